@@ -1,0 +1,7 @@
+# The deterministic generator of the bundled example art (see pipeline_examples/README.md).
+file(GLOB _gen_src CONFIGURE_DEPENDS generator/*.cpp)
+if(_gen_src)
+  add_executable(dyntex_make_examples ${_gen_src})
+  target_compile_options(dyntex_make_examples PRIVATE ${DYNTEX_WARNINGS})
+  target_link_libraries(dyntex_make_examples PRIVATE dyntex_core dyntex_rig dyntex_formats_json dyntex_formats_layers OpenImageIO::OpenImageIO)
+endif()

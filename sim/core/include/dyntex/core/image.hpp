@@ -1,0 +1,39 @@
+#pragma once
+// Plain pixel buffers: what the readers hand to the rig and render rooms. No I/O here.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace dyntex {
+
+/// Premultiplied RGBA float, scene-linear in the working colour space, row-major, top row first.
+struct ImageRGBA {
+    int width = 0;
+    int height = 0;
+    std::vector<float> pixels;  ///< width*height*4
+
+    float* at(int x, int y) { return &pixels[(static_cast<std::size_t>(y) * width + x) * 4]; }
+    const float* at(int x, int y) const { return &pixels[(static_cast<std::size_t>(y) * width + x) * 4]; }
+    float alpha(int x, int y) const { return at(x, y)[3]; }
+};
+
+struct Layer {
+    std::string name;
+    std::string group_path;   ///< "Group/Subgroup" of the PSD layer groups it sits in, "" at top
+    int x = 0;                ///< px, canvas position of the image's left column (may be < 0)
+    int y = 0;                ///< px, canvas position of its top row
+    bool visible = true;
+    float opacity = 1.0f;     ///< 0..1
+    ImageRGBA image;          ///< premultiplied linear float RGBA
+};
+
+/// Layers bottom (index 0, drawn first) to top, on a canvas of canvas_width x canvas_height.
+struct LayerStack {
+    int canvas_width = 0;
+    int canvas_height = 0;
+    std::string working_space;  ///< OCIO colour space the pixels are in
+    std::vector<Layer> layers;
+    ImageRGBA composite;        ///< the file's own flattened picture if it has one (may be empty)
+};
+
+}  // namespace dyntex

@@ -1,0 +1,68 @@
+#pragma once
+// ShotData: one job, as the shot file describes it (schemas/shot.schema.json). Paths are
+// absolute (the loader resolves them against the shot file's folder).
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "dyntex/core/rig.hpp"
+#include "dyntex/core/walk_params.hpp"
+#include "dyntex/core/wind_params.hpp"
+
+namespace dyntex {
+
+enum class LayerSource { Psd, Manifest, MultipartExr };
+enum class Dynamics { Plant, Walk, Rest };
+enum class PeriodicSolver { Spectral, Superposition };
+
+struct Background {
+    bool key = false;            ///< false: transparent background
+    float key_rgb[3] = {0, 0, 0};  ///< 0..1, in the file's encoding
+    float tolerance = 0.02f;     ///< 0..1 per channel
+};
+
+struct ShotData {
+    std::string shot_file;         ///< the file this came from
+    std::string name;
+    LayerSource layer_source = LayerSource::Psd;
+    std::string layers_path;
+    std::string layer_colorspace = "sRGB - Texture";  ///< declared colour space of 8-bit art
+    Background background;
+    std::string rig_path;          ///< empty when the rig is inline
+    RigData rig;
+    double pixels_per_metre = 500;  ///< px/m: the picture's scale
+    double ground_y_px = -1;        ///< px: ground line for automatic roots; <0 = layer bottoms
+
+    Dynamics dynamics = Dynamics::Plant;
+    WindParams wind;
+    WalkParams walk;
+    PeriodicSolver solver = PeriodicSolver::Spectral;
+    bool base_inertia = true;       ///< include the parent's base acceleration on child branches
+    double error_px = 0.05;         ///< px: Fourier compression bound at plate resolution
+
+    double period = 10.0;           ///< s, loop length
+    double fps = 24.0;
+    int start_frame = 1001;
+
+    std::string ocio_config;        ///< empty: $OCIO, else dyntex's bundled config
+    std::string working_space = "ACEScg";
+    std::string output_space = "ACEScg";
+    std::string display = "sRGB";
+    std::string view = "Standard";
+
+    struct Outputs {
+        std::string directory;      ///< absolute; default <shot dir>/out/<name>
+        std::string plates = "plates/{name}.####.exr";
+        std::string motion = "{name}.motion.json";
+        std::string gltf = "{name}.glb";
+        std::string usd = "{name}.usda";
+        bool half = true;
+        std::string compression = "zip";
+        bool layer_parts = true;
+        bool motion_vectors = true;
+        double shutter_angle = 0;   ///< degrees; 0 = no motion blur
+        bool preview = false;
+    } outputs;
+};
+
+}  // namespace dyntex

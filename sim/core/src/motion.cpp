@@ -1,0 +1,63 @@
+#include "dyntex/core/motion.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+namespace dyntex {
+
+double evaluate_channel(const Channel& c, double t, double period, bool periodic) {
+    if (c.is_sampled()) {
+        // Catmull-Rom through the samples; periodic channels wrap (the sample at t0 + period is
+        // not stored: it equals samples[0]).
+        const auto n = static_cast<long>(c.samples.size());
+        if (n == 1) return c.samples[0];
+        double u = (t - c.t0) / c.dt;
+        if (periodic) {
+            const double len = period / c.dt;
+            u = std::fmod(u, len);
+            if (u < 0) u += len;
+        } else {
+            u = std::clamp(u, 0.0, static_cast<double>(n - 1));
+        }
+        const long i1 = static_cast<long>(std::floor(u));
+        const double f = u - static_cast<double>(i1);
+        auto at = [&](long i) {
+            if (periodic) return c.samples[static_cast<std::size_t>(((i % n) + n) % n)];
+            return c.samples[static_cast<std::size_t>(std::clamp(i, 0L, n - 1))];
+        };
+        const double p0 = at(i1 - 1), p1 = at(i1), p2 = at(i1 + 1), p3 = at(i1 + 2);
+        return 0.5 * ((2 * p1) + (-p0 + p2) * f + (2 * p0 - 5 * p1 + 4 * p2 - p3) * f * f +
+                      (-p0 + 3 * p1 - 3 * p2 + p3) * f * f * f);
+    }
+    // v(t) = mean + sum_k Re(c_k e^{i k w t}), by the angle-addition recurrence (one sin/cos).
+    const double w = 2.0 * std::numbers::pi * t / period;
+    const std::complex<double> step(std::cos(w), std::sin(w));
+    std::complex<double> e = step;
+    double v = c.mean;
+    for (const auto& h : c.harmonics) {
+        v += h.real() * e.real() - h.imag() * e.imag();
+        e *= step;
+    }
+    return v;
+}
+
+Pose Motion::evaluate(double t, std::size_t bone_count, std::size_t node_count) const {
+    Pose p;
+    p.bone_angle.assign(bone_count, 0.0);
+    p.roots.assign(node_count, RootTransform{});
+    for (const Channel& c : channels) {
+        const double v = evaluate_channel(c, t, period, periodic);
+        const auto i = static_cast<std::size_t>(c.index);
+        switch (c.kind) {
+            case ChannelKind::BoneAngle: if (i < bone_count) p.bone_angle[i] = v; break;
+            case ChannelKind::RootX: if (i < node_count) p.roots[i].translation.x = v; break;
+            case ChannelKind::RootY: if (i < node_count) p.roots[i].translation.y = v; break;
+            case ChannelKind::RootScale: if (i < node_count) p.roots[i].scale = v; break;
+            case ChannelKind::RootMirror: if (i < node_count) p.roots[i].mirror = v < 0 ? -1.0 : 1.0; break;
+        }
+    }
+    return p;
+}
+
+}  // namespace dyntex

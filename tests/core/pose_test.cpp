@@ -1,0 +1,76 @@
+// Forward kinematics and skinning matrices: rest identity, length preservation, Fourier evaluation.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+
+#include "dyntex/core/motion.hpp"
+#include "dyntex/core/pose.hpp"
+
+using namespace dyntex;
+
+namespace {
+RigData chain() {
+    RigData rig;
+    rig.nodes = {{"root", {100, 200}, true}, {"a", {100, 150}, false}, {"b", {110, 100}, false}, {"c", {140, 120}, false}};
+    rig.bones = {{"b0", 0, 1}, {"b1", 1, 2}, {"b2", 1, 3}};
+    rig.groups = {PlantGroup{}};
+    EXPECT_EQ(build_topology(rig), "");
+    return rig;
+}
+}  // namespace
+
+TEST(Topology, ParentsBeforeChildren) {
+    RigData rig = chain();
+    EXPECT_EQ(rig.roots, std::vector<int>{0});
+    EXPECT_EQ(rig.parent_bone, (std::vector<int>{-1, 0, 0}));
+    EXPECT_EQ(rig.bone_order[0], 0);
+}
+
+TEST(Topology, RejectsTwoBonesIntoOneNode) {
+    RigData rig = chain();
+    rig.bones.push_back({"bad", 2, 3});
+    EXPECT_NE(build_topology(rig), "");
+}
+
+TEST(Pose, RestIsIdentity) {
+    RigData rig = chain();
+    const Pose rest = Pose::rest(rig);
+    const auto p = node_positions(rig, rest);
+    for (std::size_t i = 0; i < p.size(); ++i) EXPECT_EQ(p[i], rig.nodes[i].pos);
+    for (const auto& m : bone_skinning_matrices(rig, rest))
+        for (int c = 0; c < 3; ++c)
+            for (int r = 0; r < 3; ++r) EXPECT_NEAR(m[c][r], c == r ? 1.0 : 0.0, 1e-12);
+}
+
+TEST(Pose, KeepsBoneLengthsAndMatrixMovesNodes) {
+    RigData rig = chain();
+    Pose pose = Pose::rest(rig);
+    pose.bone_angle = {0.3, -0.2, 0.5};
+    pose.roots[0].translation = {5, -3};
+    const auto p = node_positions(rig, pose);
+    for (const Bone& b : rig.bones) {
+        const double rest_len = glm::length(rig.nodes[b.to].pos - rig.nodes[b.from].pos);
+        EXPECT_NEAR(glm::length(p[b.to] - p[b.from]), rest_len, 1e-9 * rest_len);
+    }
+    const auto m = bone_skinning_matrices(rig, pose);
+    for (std::size_t b = 0; b < rig.bones.size(); ++b) {
+        const Bone& bone = rig.bones[b];
+        const glm::dvec3 end = m[b] * glm::dvec3(rig.nodes[bone.to].pos, 1.0);
+        EXPECT_NEAR(end.x, p[bone.to].x, 1e-9);
+        EXPECT_NEAR(end.y, p[bone.to].y, 1e-9);
+    }
+}
+
+TEST(Motion, FourierChannelIsPeriodicAndExact) {
+    Channel c;
+    c.mean = 0.1;
+    c.harmonics = {{0.2, -0.1}, {0.0, 0.05}};
+    const double T = 3.0;
+    for (double t : {0.0, 0.37, 1.2, 2.9}) {
+        const double w = 2 * std::numbers::pi * t / T;
+        const double expected = 0.1 + 0.2 * std::cos(w) + 0.1 * std::sin(w) - 0.05 * std::sin(2 * w);
+        EXPECT_NEAR(evaluate_channel(c, t, T, true), expected, 1e-12);
+        EXPECT_NEAR(evaluate_channel(c, t + T, T, true), evaluate_channel(c, t, T, true), 1e-12);
+    }
+}

@@ -1,0 +1,52 @@
+#pragma once
+// What every dyntex subcommand shares: global options, progress, error reporting.
+#include <CLI/CLI.hpp>
+#include <cstdio>
+#include <string>
+
+#include "dyntex/core/status.hpp"
+
+namespace dyntex::tool {
+
+struct GlobalOptions {
+    bool quiet = false;
+    int threads = 0;  ///< 0 = all cores
+    bool stats = false;
+};
+
+/// Set by a subcommand's callback: the process exit status.
+int& exit_status();
+
+/// Prints "dyntex: <file>: <where>: <message>" to stderr and returns the error's exit code.
+int report(const Error& e);
+
+/// Progress on long work: a bar on a terminal, plain lines otherwise, nothing with --quiet.
+class Progress {
+public:
+    Progress(const GlobalOptions& g, std::string label, long total);
+    void step(long done);
+    void finish();
+    ~Progress();
+
+private:
+    bool quiet_, tty_;
+    std::string label_;
+    long total_, last_printed_ = -1;
+    bool finished_ = false;
+};
+
+/// Info line to stderr unless --quiet.
+void info(const GlobalOptions& g, const std::string& line);
+
+// One function per subcommand file (tool/cmd_<name>.cpp).
+void add_run_command(CLI::App& app, GlobalOptions& g);
+void add_inspect_command(CLI::App& app, GlobalOptions& g);
+void add_rig_command(CLI::App& app, GlobalOptions& g);
+void add_init_command(CLI::App& app, GlobalOptions& g);
+void add_bake_command(CLI::App& app, GlobalOptions& g);
+void add_pose_command(CLI::App& app, GlobalOptions& g);
+void add_wind_command(CLI::App& app, GlobalOptions& g);
+void add_render_command(CLI::App& app, GlobalOptions& g);
+void add_export_command(CLI::App& app, GlobalOptions& g);
+
+}  // namespace dyntex::tool

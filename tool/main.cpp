@@ -1,0 +1,86 @@
+// dyntex: a layered still and a skeleton in, a physically simulated seamless loop out.
+#include <unistd.h>
+
+#include <iostream>
+
+#include "command.hpp"
+
+namespace dyntex::tool {
+
+int& exit_status() {
+    static int status = 0;
+    return status;
+}
+
+int report(const Error& e) {
+    std::cerr << "dyntex: " << e.to_string() << "\n";
+    return e.exit_code;
+}
+
+void info(const GlobalOptions& g, const std::string& line) {
+    if (!g.quiet) std::cerr << line << "\n";
+}
+
+Progress::Progress(const GlobalOptions& g, std::string label, long total)
+    : quiet_(g.quiet), tty_(isatty(2) != 0), label_(std::move(label)), total_(total) {}
+
+void Progress::step(long done) {
+    if (quiet_ || total_ <= 0) return;
+    if (tty_) {
+        const int width = 30;
+        const long filled = done * width / total_;
+        std::fprintf(stderr, "\r%s [%s%s] %ld/%ld", label_.c_str(), std::string(static_cast<std::size_t>(filled), '#').c_str(),
+                     std::string(static_cast<std::size_t>(width - filled), '.').c_str(), done, total_);
+        std::fflush(stderr);
+    } else {
+        // Plain lines, at most about ten per task, for logs.
+        const long bucket = done * 10 / total_;
+        if (bucket != last_printed_) {
+            std::fprintf(stderr, "%s %ld/%ld\n", label_.c_str(), done, total_);
+            last_printed_ = bucket;
+        }
+    }
+}
+
+void Progress::finish() {
+    if (finished_) return;
+    finished_ = true;
+    if (!quiet_ && tty_ && total_ > 0) std::fprintf(stderr, "\n");
+}
+
+Progress::~Progress() { finish(); }
+
+}  // namespace dyntex::tool
+
+int main(int argc, char** argv) {
+    using namespace dyntex::tool;
+    CLI::App app{"dyntex: turns a layered still and a skeleton into a physically simulated, seamlessly looping animation"};
+    app.set_version_flag("--version", std::string("dyntex ") + DYNTEX_VERSION);
+    app.require_subcommand(1);
+    GlobalOptions g;
+    app.add_flag("-q,--quiet", g.quiet, "no progress or information lines");
+    app.add_option("-j,--threads", g.threads, "worker threads (0 = all cores); results do not depend on it");
+    app.add_flag("--stats", g.stats, "print the time of each stage");
+    add_run_command(app, g);
+    add_inspect_command(app, g);
+    add_init_command(app, g);
+    add_rig_command(app, g);
+    add_bake_command(app, g);
+    add_pose_command(app, g);
+    add_wind_command(app, g);
+    add_render_command(app, g);
+    add_export_command(app, g);
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::CallForHelp& e) {
+        return app.exit(e);
+    } catch (const CLI::CallForAllHelp& e) {
+        return app.exit(e);
+    } catch (const CLI::CallForVersion& e) {
+        return app.exit(e);
+    } catch (const CLI::ParseError& e) {
+        app.exit(e);
+        return 2;  // bad command-line usage
+    }
+    return exit_status();
+}
