@@ -1,0 +1,24 @@
+#pragma once
+// Nothing half-written under a final name: outputs are written to a temporary name beside the
+// target and renamed over it when complete (rename(2) is atomic within a file system).
+#include <string>
+#include <string_view>
+
+#include "dyntex/core/status.hpp"
+
+namespace dyntex {
+
+/// A temporary path beside `final_path` ("<dir>/.<name>.tmp-<pid>-<n>"), unique per call, with
+/// the same extension so that writers that pick a format by extension still work.
+std::string temporary_path_for(const std::string& final_path);
+
+/// Renames `tmp` to `final_path`, creating the parent folder first; removes `tmp` on failure.
+Status commit_temporary(const std::string& tmp, const std::string& final_path);
+
+/// Writes bytes to `final_path` through a temporary file.
+Status write_file_atomic(const std::string& final_path, std::string_view bytes);
+
+/// Creates the folder (and parents) of a file path.
+Status make_parent_dirs(const std::string& path);
+
+}  // namespace dyntex

@@ -1,0 +1,37 @@
+#pragma once
+// Shot and rig files: load (validated against schemas/shot.schema.json and rig.schema.json) and
+// write. Every error names the file, the JSON pointer and the problem.
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "dyntex/core/shot.hpp"
+#include "dyntex/core/status.hpp"
+
+namespace dyntex {
+
+/// Loads a *.shot.json: validates it, resolves its paths against its folder, loads its rig
+/// (inline or a *.rig.json it names) and checks that the files it names exist.
+Result<ShotData> load_shot(const std::string& path);
+
+/// Loads and validates a *.rig.json on its own.
+Result<RigData> load_rig(const std::string& path);
+
+/// Rig <-> JSON (the rig.schema.json form). `where` prefixes JSON pointers in errors.
+Result<RigData> rig_from_json(const nlohmann::json& j, const std::string& file, const std::string& where);
+nlohmann::json rig_to_json(const RigData& rig);
+
+/// Writes a rig file atomically.
+Status write_rig(const std::string& path, const RigData& rig);
+
+/// Validates a document against schemas/<schema_name>.schema.json. The error names `file`, the
+/// JSON pointer of the first bad value and what is wrong with it.
+Status validate_against_schema(const nlohmann::json& doc, const std::string& schema_name, const std::string& file);
+
+/// Parses a JSON file; a syntax error names the file, line and column.
+Result<nlohmann::json> read_json_file(const std::string& path);
+
+/// Expands "{name}" in an output pattern from the shot.
+std::string expand_output_name(const std::string& pattern, const ShotData& shot);
+
+}  // namespace dyntex
