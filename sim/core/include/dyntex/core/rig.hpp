@@ -32,7 +32,7 @@ struct Bone {
     int from = -1;   ///< node index where the bone starts (nearer the root)
     int to = -1;     ///< node index where it ends
     int group = 0;   ///< index into RigData::groups
-    int layer = 0;   ///< index into LayerStack::layers (the layer whose pixels follow this bone)
+    int layer = 0;   ///< index into RigData::layer_names: the layer whose pixels follow this bone
     std::optional<RectRegion> rect;  ///< user-given rectangle (people); none = automatic plant region
 };
 
@@ -46,6 +46,9 @@ struct RigData {
     std::vector<Node> nodes;
     std::vector<Bone> bones;
     std::vector<PlantGroup> groups;
+    /// Names of the layers the bones refer to; match them to a LayerStack by name with
+    /// match_layers() (a rig file names layers, it does not know a stack's order).
+    std::vector<std::string> layer_names;
 
     // Derived topology (fill with build_topology()).
     std::vector<int> parent_bone;   ///< per bone: the bone ending at its start node, or -1
@@ -57,5 +60,15 @@ struct RigData {
 /// Fills the derived topology; returns an error message (empty if fine) when the bones do not
 /// form a forest (a node reached by two bones, a cycle, an index out of range).
 std::string build_topology(RigData& rig);
+
+/// Per entry of rig.layer_names, the index of the LayerStack layer of that name, or -1.
+template <class LayerStackT>
+std::vector<int> match_layers(const RigData& rig, const LayerStackT& stack) {
+    std::vector<int> out(rig.layer_names.size(), -1);
+    for (std::size_t i = 0; i < rig.layer_names.size(); ++i)
+        for (std::size_t j = 0; j < stack.layers.size(); ++j)
+            if (stack.layers[j].name == rig.layer_names[i]) { out[i] = static_cast<int>(j); break; }
+    return out;
+}
 
 }  // namespace dyntex
