@@ -1,0 +1,46 @@
+#pragma once
+// Colour management through OpenColorIO: which config, colour-space conversions of premultiplied
+// working images, EXR chromaticities and display/texture encodings.
+#include <array>
+#include <cstddef>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "dyntex/core/image.hpp"
+#include "dyntex/core/status.hpp"
+
+namespace dyntex {
+
+class ColourConfig {
+public:
+    /// explicit_path if not empty, else $OCIO if set, else dyntex's bundled config
+    /// (formats/colour/data/config.ocio, found via the compile definition DYNTEX_DATA_DIR).
+    static Result<ColourConfig> load(const std::string& explicit_path);
+
+    /// The config file in use.
+    const std::string& path() const;
+    /// True if `name` is a colour space, alias or role of the config.
+    bool has_space(const std::string& name) const;
+
+    /// Converts a premultiplied image in place from one colour space to another (unpremultiply
+    /// around non-linear spaces).
+    Status convert(ImageRGBA& img, const std::string& from, const std::string& to) const;
+    /// Straight (non-premultiplied) RGB triples in place.
+    Status convert_rgb(float* rgb, std::size_t count, const std::string& from, const std::string& to) const;
+    /// EXR chromaticities of a space: red xy, green xy, blue xy, white xy.
+    Result<std::array<float, 8>> chromaticities(const std::string& space) const;
+    /// Display-referred 8-bit straight RGBA (for preview PNGs and glTF/USD textures) through display/view.
+    Status to_display_rgba8(const ImageRGBA& img, const std::string& from, const std::string& display,
+                            const std::string& view, std::vector<unsigned char>& out) const;
+    /// sRGB-encoded 8-bit straight RGBA of a working-space image (for textures): the inverse of the
+    /// load conversion.
+    Status to_srgb_texture_rgba8(const ImageRGBA& img, const std::string& from, std::vector<unsigned char>& out) const;
+
+    struct Impl;
+
+private:
+    std::shared_ptr<const Impl> impl_;  // shared: a loaded config is immutable and cheap to copy
+};
+
+}  // namespace dyntex

@@ -1,0 +1,29 @@
+#pragma once
+// Layer stacks in: PSD (through OpenImageIO, in a time-bounded child process), a manifest of
+// per-layer image files (schemas/layers.schema.json), or a multi-part EXR whose parts are layers.
+// Every reader returns premultiplied linear float RGBA in the working space, layers bottom->top.
+#include <string>
+
+#include "dyntex/core/image.hpp"
+#include "dyntex/core/shot.hpp"
+#include "dyntex/core/status.hpp"
+#include "dyntex/formats/colour.hpp"
+
+namespace dyntex {
+
+struct LayerReadOptions {
+    std::string colorspace = "sRGB - Texture";  ///< declared space of integer (8/16-bit) art
+    std::string working_space = "ACEScg";       ///< space of the returned pixels
+    Background background;                      ///< key colour -> alpha 0 (paper 5.1)
+    double timeout_s = 20;                      ///< s, bound on decoding one file
+};
+
+Result<LayerStack> read_psd(const std::string& path, const ColourConfig& cc, const LayerReadOptions& opt);
+Result<LayerStack> read_layer_manifest(const std::string& path, const ColourConfig& cc, const LayerReadOptions& opt);
+/// EXR parts = layers, already linear (colour space from the part header's "colorspace"/"oiio:ColorSpace"
+/// attribute, else the working space).
+Result<LayerStack> read_multipart_exr(const std::string& path, const ColourConfig& cc, const LayerReadOptions& opt);
+/// Dispatch on shot.layer_source, with the shot's colour space, working space and background.
+Result<LayerStack> load_layer_stack(const ShotData& shot, const ColourConfig& cc);
+
+}  // namespace dyntex
