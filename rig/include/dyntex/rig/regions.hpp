@@ -1,0 +1,95 @@
+#pragma once
+// Image <-> skeleton correspondence (method.md 5, paper Fig. 6) and the card meshes built on it.
+// Plants (bones without `rect`): per bone the six points a1..a6 found by marching perpendiculars
+// from its two nodes and its midpoint until background; at a joint the parent and its main
+// (straightest) child share the angle-bisector edge, so they meet without gap or overlap. Every
+// opaque pixel outside all regions goes to the nearest bone of its layer: nothing is lost.
+// People (bones with `rect`): one overlapping rectangle per bone (Fig. 6b).
+//
+// Layers WITHOUT bones (e.g. "background"): build_cards still returns a mesh for them (the
+// renderer draws every visible layer from its mesh), but its vertices have NO influences: all
+// four weights are 0 (bone slots 0). Skinning rule: a vertex whose weights sum to 0 stays at its
+// rest position (use skin_vertex() below, which applies it). Use mesh_is_static() to tell.
+// Bone vertices always have weights summing to 1 (up to 4 influences, largest first).
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <glm/mat3x3.hpp>
+#include <glm/vec2.hpp>
+
+#include "dyntex/core/card_mesh.hpp"
+#include "dyntex/core/image.hpp"
+#include "dyntex/core/rig.hpp"
+#include "dyntex/core/status.hpp"
+
+namespace dyntex {
+
+struct RegionOptions {
+    double alpha_threshold = 1.0 / 255;  ///< opaque = alpha > this
+    double grid_px = 4;                  ///< px, card mesh cell size
+    double blend_px = 6;                 ///< px, half-width of the weight blend across a joint
+};
+
+/// Per layer of the stack: what the correspondence found.
+struct LayerRegionReport {
+    std::string layer;
+    int bones = 0;
+    int branches = 0;            ///< chains root->tip: tips (bones with no child) of the layer
+    long opaque_pixels = 0;
+    long covered_pixels = 0;     ///< opaque pixels with a primary bone (== opaque when bones > 0)
+    long region_pixels = 0;      ///< opaque pixels inside some a1..a6 / rect region (before nearest fill)
+    long overlap_pixels = 0;     ///< opaque pixels inside two or more plant regions (diagnostic)
+    double coverage = 0;         ///< covered / opaque (1 when the layer has no opaque pixel)
+    double seconds = 0;
+};
+
+/// The six points of a plant bone's region, in canvas px: a[0..2] on the +normal side at
+/// from-node, midpoint, to-node; a[3..5] on the -normal side at to-node, midpoint, from-node
+/// (so a[0..5] is the polygon's outline in order). For rect bones, the four rectangle corners
+/// are in a[0], a[2], a[3], a[5] and a[1], a[4] are edge midpoints.
+struct BoneRegion {
+    int bone = -1;
+    std::array<glm::dvec2, 6> a{};
+};
+
+/// Per layer: the primary bone of every pixel of the layer image.
+struct RegionMap {
+    int layer = -1;              ///< index into LayerStack::layers
+    int width = 0, height = 0;   ///< = the layer image's size
+    /// per pixel (row-major, top row first): rig bone index, -1 for background pixels
+    std::vector<int> bone;
+    /// per pixel: 1 if inside some region polygon/rect before the nearest-bone fill
+    std::vector<std::uint8_t> in_region;
+    std::vector<BoneRegion> regions;  ///< the polygons of the layer's bones
+    [[nodiscard]] int at(int x, int y) const { return bone[static_cast<std::size_t>(y) * width + x]; }
+};
+
+/// Regions of every layer of `stack` (one RegionMap per stack layer, in stack order; layers
+/// without bones get an all -1 map). Errors: a bone naming a layer the stack lacks, a rig whose
+/// topology is broken.
+Result<std::vector<RegionMap>> compute_regions(const RigData& rig, const LayerStack& stack,
+                                               const RegionOptions& opt,
+                                               std::vector<LayerRegionReport>* report = nullptr);
+
+/// Card meshes, one per stack layer with any opaque pixel (in stack order; CardMesh::layer is the
+/// stack index). Cells of grid_px over the layer image that hold an opaque pixel, dilated by one
+/// cell and clipped to the image; rest = canvas px, uv = rest mapped into the layer image, so at
+/// the rest pose the meshes reproduce each layer exactly. Weights: the region's primary bone,
+/// blended over blend_px across joints with the parent / children.
+Result<CardSet> build_cards(const RigData& rig, const LayerStack& stack, const RegionOptions& opt,
+                            std::vector<LayerRegionReport>* report = nullptr);
+
+/// Same, reusing regions computed by compute_regions().
+Result<CardSet> build_cards(const RigData& rig, const LayerStack& stack, const RegionOptions& opt,
+                            const std::vector<RegionMap>& regions);
+
+/// True when no vertex of the mesh has an influence (a layer without bones).
+bool mesh_is_static(const CardMesh& mesh);
+
+/// Linear-blend skinning of one vertex with bone_skinning_matrices(); a vertex with no influence
+/// (weights sum 0) stays at rest.
+glm::dvec2 skin_vertex(const CardVertex& v, const std::vector<glm::dmat3>& bone_matrices);
+
+}  // namespace dyntex
