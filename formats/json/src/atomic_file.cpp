@@ -1,0 +1,62 @@
+#include "dyntex/formats/atomic_file.hpp"
+
+#include <unistd.h>
+
+#include <atomic>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+namespace fs = std::filesystem;
+
+namespace dyntex {
+
+std::string temporary_path_for(const std::string& final_path) {
+    static std::atomic<unsigned> counter{0};
+    const fs::path p(final_path);
+    const std::string name = "." + p.stem().string() + ".tmp-" + std::to_string(getpid()) + "-" +
+                             std::to_string(counter++) + p.extension().string();
+    return (p.parent_path() / name).string();
+}
+
+Status make_parent_dirs(const std::string& path) {
+    const fs::path parent = fs::path(path).parent_path();
+    if (parent.empty()) return {};
+    std::error_code ec;
+    fs::create_directories(parent, ec);
+    if (ec) return Error{parent.string(), "", "cannot create folder: " + ec.message()};
+    return {};
+}
+
+Status commit_temporary(const std::string& tmp, const std::string& final_path) {
+    if (Status s = make_parent_dirs(final_path); !s) {
+        std::remove(tmp.c_str());
+        return s;
+    }
+    std::error_code ec;
+    fs::rename(tmp, final_path, ec);
+    if (ec) {
+        std::remove(tmp.c_str());
+        return Error{final_path, "", "cannot rename the finished temporary file into place: " + ec.message()};
+    }
+    return {};
+}
+
+Status write_file_atomic(const std::string& final_path, std::string_view bytes) {
+    if (Status s = make_parent_dirs(final_path); !s) return s;
+    const std::string tmp = temporary_path_for(final_path);
+    {
+        std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+        if (!out) return Error{final_path, "", "cannot open for writing"};
+        out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+        out.flush();
+        if (!out) {
+            out.close();
+            std::remove(tmp.c_str());
+            return Error{final_path, "", "write failed (disk full?)"};
+        }
+    }
+    return commit_temporary(tmp, final_path);
+}
+
+}  // namespace dyntex

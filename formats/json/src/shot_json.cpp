@@ -1,0 +1,481 @@
+// Shot and rig files: parse, validate against schemas/, resolve paths, fill ShotData / RigData.
+#include "dyntex/formats/shot_json.hpp"
+
+#include <algorithm>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <mutex>
+#include <sstream>
+
+#include <valijson/adapters/nlohmann_json_adapter.hpp>
+#include <valijson/schema.hpp>
+#include <valijson/schema_parser.hpp>
+#include <valijson/validation_results.hpp>
+#include <valijson/validator.hpp>
+
+#include "dyntex/formats/atomic_file.hpp"
+#include "dyntex/formats/walk_json.hpp"
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace dyntex {
+
+namespace {
+
+std::string pointer_escape(const std::string& key) {
+    std::string out;
+    for (char c : key) {
+        if (c == '~') out += "~0";
+        else if (c == '/') out += "~1";
+        else out += c;
+    }
+    return out;
+}
+
+// Levenshtein distance, for "did you mean" on misspelt keys.
+std::size_t edit_distance(const std::string& a, const std::string& b) {
+    std::vector<std::size_t> row(b.size() + 1);
+    for (std::size_t j = 0; j <= b.size(); ++j) row[j] = j;
+    for (std::size_t i = 1; i <= a.size(); ++i) {
+        std::size_t prev = row[0];
+        row[0] = i;
+        for (std::size_t j = 1; j <= b.size(); ++j) {
+            const std::size_t cur = row[j];
+            row[j] = std::min({row[j] + 1, row[j - 1] + 1, prev + (a[i - 1] == b[j - 1] ? 0 : 1)});
+            prev = cur;
+        }
+    }
+    return row[b.size()];
+}
+
+const json* resolve_ref(const json& root, const json& node) {
+    if (!node.contains("$ref")) return &node;
+    const std::string ref = node["$ref"].get<std::string>();
+    if (ref.rfind("#/", 0) != 0) return &node;
+    try {
+        return &root.at(json::json_pointer(ref.substr(1)));
+    } catch (const json::exception&) {
+        return &node;
+    }
+}
+
+// Unknown keys first, with a suggestion: valijson's message for additionalProperties names
+// neither the key's pointer nor what was meant.
+std::optional<Error> find_unknown_key(const json& schema_root, const json& schema, const json& doc,
+                                      const std::string& pointer, const std::string& file) {
+    const json* s = resolve_ref(schema_root, schema);
+    if (doc.is_object() && s->contains("properties")) {
+        const json& props = (*s)["properties"];
+        const bool closed = s->contains("additionalProperties") && (*s)["additionalProperties"] == false;
+        for (const auto& [key, value] : doc.items()) {
+            if (props.contains(key)) {
+                if (auto e = find_unknown_key(schema_root, props[key], value, pointer + "/" + pointer_escape(key), file)) return e;
+            } else if (closed) {
+                std::string best;
+                std::size_t best_d = 3;
+                for (const auto& [known, unused] : props.items()) {
+                    (void)unused;
+                    const std::size_t d = edit_distance(key, known);
+                    if (d < best_d) { best_d = d; best = known; }
+                }
+                std::string msg = "unknown key '" + key + "'";
+                if (!best.empty()) msg += " (did you mean '" + best + "'?)";
+                else {
+                    msg += "; allowed here:";
+                    for (const auto& [known, unused] : props.items()) { (void)unused; msg += " " + known; }
+                }
+                return Error{file, pointer + "/" + pointer_escape(key), msg};
+            }
+        }
+    }
+    if (doc.is_array() && s->contains("items") && (*s)["items"].is_object()) {
+        for (std::size_t i = 0; i < doc.size(); ++i)
+            if (auto e = find_unknown_key(schema_root, (*s)["items"], doc[i], pointer + "/" + std::to_string(i), file)) return e;
+    }
+    return std::nullopt;
+}
+
+struct LoadedSchema {
+    json doc;
+    std::unique_ptr<valijson::Schema> schema;
+};
+
+Result<const LoadedSchema*> get_schema(const std::string& name) {
+    static std::mutex mutex;
+    static std::map<std::string, std::unique_ptr<LoadedSchema>> cache;
+    std::lock_guard lock(mutex);
+    if (auto it = cache.find(name); it != cache.end()) return it->second.get();
+    const std::string path = std::string(DYNTEX_SCHEMA_DIR) + "/" + name + ".schema.json";
+    std::ifstream in(path);
+    if (!in) return Error{path, "", "dyntex's schema file is missing (broken installation)"};
+    auto loaded = std::make_unique<LoadedSchema>();
+    try {
+        loaded->doc = json::parse(in);
+        loaded->schema = std::make_unique<valijson::Schema>();
+        valijson::SchemaParser parser;
+        valijson::adapters::NlohmannJsonAdapter adapter(loaded->doc);
+        parser.populateSchema(adapter, *loaded->schema);
+    } catch (const std::exception& e) {
+        return Error{path, "", std::string("dyntex's schema cannot be parsed: ") + e.what()};
+    }
+    const LoadedSchema* out = loaded.get();
+    cache[name] = std::move(loaded);
+    return out;
+}
+
+// valijson context "<root>", "[wind]", "[0]" -> JSON pointer "/wind/0".
+std::string context_to_pointer(const std::vector<std::string>& context) {
+    std::string out;
+    for (const std::string& part : context) {
+        if (part == "<root>") continue;
+        std::string key = part;
+        if (key.size() >= 2 && key.front() == '[' && key.back() == ']') key = key.substr(1, key.size() - 2);
+        if (key.size() >= 2 && key.front() == '"' && key.back() == '"') key = key.substr(1, key.size() - 2);
+        out += "/" + pointer_escape(key);
+    }
+    return out;
+}
+
+std::string describe_value(const json& v) {
+    std::string s = v.dump();
+    if (s.size() > 40) s = s.substr(0, 37) + "...";
+    return s;
+}
+
+std::string type_name(const json& v) {
+    if (v.is_number_integer()) return "integer";
+    if (v.is_number()) return "number";
+    return v.type_name();
+}
+
+}  // namespace
+
+Status validate_against_schema(const json& doc, const std::string& schema_name, const std::string& file) {
+    auto schema = get_schema(schema_name);
+    if (!schema) return schema.error();
+    if (auto e = find_unknown_key((*schema)->doc, (*schema)->doc, doc, "", file)) return *e;
+
+    valijson::Validator validator;
+    valijson::ValidationResults results;
+    valijson::adapters::NlohmannJsonAdapter target(doc);
+    if (validator.validate(*(*schema)->schema, target, &results)) return {};
+
+    // Report the most specific problem: the error with the deepest context.
+    valijson::ValidationResults::Error err, best;
+    std::size_t best_depth = 0;
+    bool have = false;
+    while (results.popError(err)) {
+        if (!have || err.context.size() > best_depth) {
+            best = err;
+            best_depth = err.context.size();
+            have = true;
+        }
+    }
+    const std::string pointer = context_to_pointer(best.context);
+    std::string msg = best.description;
+    try {
+        const json& bad = doc.at(json::json_pointer(pointer));
+        msg += " (found " + type_name(bad) + " " + describe_value(bad) + ")";
+    } catch (const json::exception&) {
+    }
+    return Error{file, pointer.empty() ? "/" : pointer, msg};
+}
+
+Result<json> read_json_file(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) return Error{path, "", fs::exists(path) ? "cannot be read" : "file not found"};
+    std::stringstream buffer;
+    buffer << in.rdbuf();
+    const std::string text = buffer.str();
+    try {
+        return json::parse(text);
+    } catch (const json::parse_error& e) {
+        // Byte offset -> line and column.
+        std::size_t line = 1, col = 1;
+        for (std::size_t i = 0; i < std::min<std::size_t>(e.byte, text.size()) && i + 1 < e.byte; ++i) {
+            if (text[i] == '\n') { ++line; col = 1; } else ++col;
+        }
+        return Error{path, "line " + std::to_string(line) + ", column " + std::to_string(col),
+                     "not valid JSON: " + std::string(e.what())};
+    }
+}
+
+Result<RigData> rig_from_json(const json& j, const std::string& file, const std::string& where) {
+    RigData rig;
+    if (j.contains("groups")) {
+        for (std::size_t i = 0; i < j["groups"].size(); ++i) {
+            const json& g = j["groups"][i];
+            PlantGroup group;
+            group.name = g.at("name").get<std::string>();
+            for (const PlantGroup& other : rig.groups)
+                if (other.name == group.name)
+                    return Error{file, where + "/groups/" + std::to_string(i) + "/name", "group '" + group.name + "' is defined twice"};
+            group.f0_hz = g.value("f0", group.f0_hz);
+            group.tau0_s = g.value("tau0", group.tau0_s);
+            group.A0 = g.value("A0", group.A0);
+            group.modes = g.value("modes", group.modes);
+            group.thickness_from_image = g.value("thickness_from_image", false);
+            rig.groups.push_back(group);
+        }
+    }
+    if (rig.groups.empty()) {
+        PlantGroup fallback;
+        fallback.name = "default";
+        rig.groups.push_back(fallback);
+    }
+
+    for (const json& n : j.at("nodes")) {
+        Node node;
+        node.name = n.value("name", "");
+        node.pos = {n["pos"][0].get<double>(), n["pos"][1].get<double>()};
+        node.fixed = n.value("fixed", false);
+        rig.nodes.push_back(node);
+    }
+    const json& bones = j.at("bones");
+    for (std::size_t i = 0; i < bones.size(); ++i) {
+        const json& b = bones[i];
+        const std::string at = where + "/bones/" + std::to_string(i);
+        Bone bone;
+        bone.name = b.value("name", "bone" + std::to_string(i));
+        bone.from = b["from"].get<int>();
+        bone.to = b["to"].get<int>();
+        for (const char* key : {"from", "to"}) {
+            const int idx = b[key].get<int>();
+            if (idx >= static_cast<int>(rig.nodes.size()))
+                return Error{file, at + "/" + key, "node index " + std::to_string(idx) + " is out of range (the rig has " +
+                                                       std::to_string(rig.nodes.size()) + " nodes)"};
+        }
+        if (b.contains("group")) {
+            const std::string name = b["group"].get<std::string>();
+            auto it = std::find_if(rig.groups.begin(), rig.groups.end(), [&](const PlantGroup& g) { return g.name == name; });
+            if (it == rig.groups.end()) return Error{file, at + "/group", "no group named '" + name + "' in /groups"};
+            bone.group = static_cast<int>(it - rig.groups.begin());
+        }
+        const std::string layer = b.value("layer", "");
+        auto it = std::find(rig.layer_names.begin(), rig.layer_names.end(), layer);
+        if (it == rig.layer_names.end()) {
+            rig.layer_names.push_back(layer);
+            it = rig.layer_names.end() - 1;
+        }
+        bone.layer = static_cast<int>(it - rig.layer_names.begin());
+        if (b.contains("rect")) {
+            RectRegion r;
+            r.half_width_px = b["rect"].value("half_width", r.half_width_px);
+            r.extend_start_px = b["rect"].value("extend_start", r.extend_start_px);
+            r.extend_end_px = b["rect"].value("extend_end", r.extend_end_px);
+            bone.rect = r;
+        }
+        rig.bones.push_back(bone);
+    }
+    if (const std::string problem = build_topology(rig); !problem.empty()) return Error{file, where + "/bones", problem};
+    if (j.contains("groups")) {
+        for (std::size_t i = 0; i < j["groups"].size(); ++i) {
+            const json& g = j["groups"][i];
+            if (!g.contains("representative")) continue;
+            const std::string name = g["representative"].get<std::string>();
+            auto it = std::find_if(rig.bones.begin(), rig.bones.end(), [&](const Bone& b) { return b.name == name; });
+            if (it == rig.bones.end())
+                return Error{file, where + "/groups/" + std::to_string(i) + "/representative", "no bone named '" + name + "'"};
+            rig.groups[i].representative_bone = static_cast<int>(it - rig.bones.begin());
+        }
+    }
+    return rig;
+}
+
+json rig_to_json(const RigData& rig) {
+    json j = json::object();
+    j["schema"] = "dyntex.rig";
+    j["version"] = 1;
+    json nodes = json::array();
+    for (const Node& n : rig.nodes) {
+        json node = {{"name", n.name}, {"pos", {n.pos.x, n.pos.y}}};
+        if (n.fixed) node["fixed"] = true;
+        nodes.push_back(node);
+    }
+    j["nodes"] = nodes;
+    json bones = json::array();
+    for (const Bone& b : rig.bones) {
+        json bone = {{"name", b.name}, {"from", b.from}, {"to", b.to}};
+        if (b.group >= 0 && b.group < static_cast<int>(rig.groups.size())) bone["group"] = rig.groups[b.group].name;
+        if (b.layer >= 0 && b.layer < static_cast<int>(rig.layer_names.size())) bone["layer"] = rig.layer_names[b.layer];
+        if (b.rect)
+            bone["rect"] = {{"half_width", b.rect->half_width_px}, {"extend_start", b.rect->extend_start_px}, {"extend_end", b.rect->extend_end_px}};
+        bones.push_back(bone);
+    }
+    j["bones"] = bones;
+    json groups = json::array();
+    for (const PlantGroup& g : rig.groups) {
+        json group = {{"name", g.name}, {"f0", g.f0_hz}, {"tau0", g.tau0_s}, {"A0", g.A0}, {"modes", g.modes}};
+        if (g.thickness_from_image) group["thickness_from_image"] = true;
+        if (g.representative_bone && *g.representative_bone < static_cast<int>(rig.bones.size()))
+            group["representative"] = rig.bones[*g.representative_bone].name;
+        groups.push_back(group);
+    }
+    j["groups"] = groups;
+    return j;
+}
+
+Status write_rig(const std::string& path, const RigData& rig) { return write_file_atomic(path, rig_to_json(rig).dump(1) + "\n"); }
+
+Result<RigData> load_rig(const std::string& path) {
+    auto doc = read_json_file(path);
+    if (!doc) return doc.error();
+    if (Status s = validate_against_schema(*doc, "rig", path); !s) return s.error();
+    return rig_from_json(*doc, path, "");
+}
+
+namespace {
+
+Status require_file(const std::string& shot_file, const std::string& pointer, const std::string& path) {
+    std::error_code ec;
+    if (!fs::exists(path, ec)) return Error{shot_file, pointer, "file not found: " + path};
+    if (!fs::is_regular_file(path, ec)) return Error{shot_file, pointer, "not a regular file: " + path};
+    return {};
+}
+
+Status parse_wind(const json& w, WindParams& out) {
+    const std::string type = w.value("type", "stochastic");
+    out.kind = type == "harmonic" ? WindKind::Harmonic : type == "none" ? WindKind::None : WindKind::Stochastic;
+    out.mean_speed = w.value("mean_speed", out.mean_speed);
+    out.direction_deg = w.value("direction", out.direction_deg);
+    out.air_density = w.value("air_density", out.air_density);
+    out.turbulence_intensity = w.value("turbulence", out.turbulence_intensity);
+    if (w.contains("spectrum")) {
+        const json& s = w["spectrum"];
+        out.spectrum = s.value("type", "kaimal") == "band" ? WindSpectrum::BandLimited : WindSpectrum::Kaimal;
+        out.cutoff_hz = s.value("cutoff_hz", out.cutoff_hz);
+        out.max_frequency_hz = s.value("max_hz", out.max_frequency_hz);
+        out.band_low_hz = s.value("low_hz", out.band_low_hz);
+        out.band_high_hz = s.value("high_hz", out.band_high_hz);
+    }
+    out.correlation_length = w.value("correlation_length", out.correlation_length);
+    out.direction_spread_deg = w.value("direction_spread", out.direction_spread_deg);
+    out.seed = w.value("seed", out.seed);
+    out.travel_speed = w.value("travel_speed", out.travel_speed);
+    if (w.contains("harmonics"))
+        for (const json& h : w["harmonics"])
+            out.harmonics.push_back({h["k"].get<int>(), h["amplitude"].get<double>(), h.value("phase", 0.0),
+                                     h.value("direction", out.direction_deg)});
+    return {};
+}
+
+}  // namespace
+
+std::string expand_output_name(const std::string& pattern, const ShotData& shot) {
+    std::string out = pattern;
+    for (std::size_t pos; (pos = out.find("{name}")) != std::string::npos;) out.replace(pos, 6, shot.name);
+    return out;
+}
+
+Result<ShotData> load_shot(const std::string& path) {
+    auto doc_r = read_json_file(path);
+    if (!doc_r) return doc_r.error();
+    const json& doc = *doc_r;
+    if (Status s = validate_against_schema(doc, "shot", path); !s) return s.error();
+
+    ShotData shot;
+    shot.shot_file = path;
+    const fs::path dir = fs::absolute(fs::path(path)).parent_path();
+    auto resolve = [&](const std::string& p) { return (dir / p).lexically_normal().string(); };
+    std::string stem = fs::path(path).filename().string();
+    if (auto pos = stem.find(".shot.json"); pos != std::string::npos) stem = stem.substr(0, pos);
+    else stem = fs::path(path).stem().string();
+    shot.name = doc.value("name", stem);
+
+    const json& layers = doc["layers"];
+    std::string layer_key;
+    if (layers.contains("psd")) { shot.layer_source = LayerSource::Psd; layer_key = "psd"; }
+    else if (layers.contains("manifest")) { shot.layer_source = LayerSource::Manifest; layer_key = "manifest"; }
+    else { shot.layer_source = LayerSource::MultipartExr; layer_key = "exr"; }
+    shot.layers_path = resolve(layers[layer_key].get<std::string>());
+    if (Status s = require_file(path, "/layers/" + layer_key, shot.layers_path); !s) return s.error();
+    shot.layer_colorspace = doc.value("layer_colorspace", shot.layer_colorspace);
+
+    if (doc.contains("background")) {
+        const json& b = doc["background"];
+        if (b.contains("key")) {
+            shot.background.key = true;
+            for (int c = 0; c < 3; ++c) shot.background.key_rgb[c] = b["key"][c].get<float>();
+        }
+        shot.background.tolerance = b.value("tolerance", shot.background.tolerance);
+    }
+    if (doc.contains("scale")) {
+        shot.pixels_per_metre = doc["scale"].value("pixels_per_metre", shot.pixels_per_metre);
+        shot.ground_y_px = doc["scale"].value("ground_y", shot.ground_y_px);
+    }
+
+    if (doc["rig"].is_string()) {
+        shot.rig_path = resolve(doc["rig"].get<std::string>());
+        if (Status s = require_file(path, "/rig", shot.rig_path); !s) return s.error();
+        auto rig = load_rig(shot.rig_path);
+        if (!rig) return rig.error();
+        shot.rig = std::move(*rig);
+    } else {
+        if (Status s = validate_against_schema(doc["rig"], "rig", path); !s) {
+            Error e = s.error();
+            e.where = "/rig" + (e.where == "/" ? "" : e.where);
+            return e;
+        }
+        auto rig = rig_from_json(doc["rig"], path, "/rig");
+        if (!rig) return rig.error();
+        shot.rig = std::move(*rig);
+    }
+
+    const std::string dyn = doc.value("dynamics", "plant");
+    shot.dynamics = dyn == "walk" ? Dynamics::Walk : dyn == "rest" ? Dynamics::Rest : Dynamics::Plant;
+    if (doc.contains("wind"))
+        if (Status s = parse_wind(doc["wind"], shot.wind); !s) return s.error();
+    if (doc.contains("walk")) {
+        if (Status s = validate_against_schema(doc["walk"], "walk", path); !s) {
+            Error e = s.error();
+            e.where = "/walk" + (e.where == "/" ? "" : e.where);
+            return e;
+        }
+        if (Status s = parse_walk(doc["walk"], path, shot.walk); !s) return s.error();
+    }
+    if (shot.dynamics == Dynamics::Walk && !doc.contains("walk"))
+        return Error{path, "/dynamics", "\"walk\" dynamics need a \"walk\" section (schemas/walk.schema.json)"};
+    if (doc.contains("solver")) {
+        const json& s = doc["solver"];
+        shot.solver = s.value("method", "spectral") == "superposition" ? PeriodicSolver::Superposition : PeriodicSolver::Spectral;
+        shot.base_inertia = s.value("base_inertia", true);
+        shot.error_px = s.value("error_px", shot.error_px);
+    }
+    if (doc.contains("loop")) {
+        shot.period = doc["loop"].value("period", shot.period);
+        shot.fps = doc["loop"].value("fps", shot.fps);
+        shot.start_frame = doc["loop"].value("start_frame", shot.start_frame);
+    }
+    if (doc.contains("colour")) {
+        const json& c = doc["colour"];
+        if (c.contains("ocio_config")) {
+            shot.ocio_config = resolve(c["ocio_config"].get<std::string>());
+            if (Status s = require_file(path, "/colour/ocio_config", shot.ocio_config); !s) return s.error();
+        }
+        shot.working_space = c.value("working_space", shot.working_space);
+        shot.output_space = c.value("output_space", shot.output_space);
+        shot.display = c.value("display", shot.display);
+        shot.view = c.value("view", shot.view);
+    }
+    auto& o = shot.outputs;
+    o.directory = (fs::current_path() / "out" / shot.name).lexically_normal().string();
+    if (doc.contains("outputs")) {
+        const json& j = doc["outputs"];
+        if (j.contains("directory")) o.directory = resolve(j["directory"].get<std::string>());
+        o.plates = j.value("plates", o.plates);
+        o.motion = j.value("motion", o.motion);
+        o.gltf = j.value("gltf", o.gltf);
+        o.usd = j.value("usd", o.usd);
+        o.half = j.value("half", o.half);
+        o.compression = j.value("compression", o.compression);
+        o.layer_parts = j.value("layer_parts", o.layer_parts);
+        o.motion_vectors = j.value("motion_vectors", o.motion_vectors);
+        o.shutter_angle = j.value("shutter_angle", o.shutter_angle);
+        o.preview = j.value("preview", o.preview);
+    }
+    return shot;
+}
+
+}  // namespace dyntex
