@@ -1,0 +1,293 @@
+// OpenColorIO behind dyntex's ColourConfig. Every OCIO exception is caught here and becomes an
+// Error naming the config and the colour space.
+#include "dyntex/formats/colour.hpp"
+
+#include <OpenColorIO/OpenColorIO.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+
+namespace OCIO = OCIO_NAMESPACE;
+
+namespace dyntex {
+
+struct ColourConfig::Impl {
+    std::string path;
+    OCIO::ConstConfigRcPtr config;
+};
+
+namespace {
+
+#ifndef DYNTEX_DATA_DIR
+#define DYNTEX_DATA_DIR ""
+#endif
+
+Error colour_error(const std::string& config_path, const std::string& message) {
+    return Error{config_path, "", message, 1};
+}
+
+std::string space_list(const OCIO::ConstConfigRcPtr& cfg) {
+    std::string out;
+    for (int i = 0; i < cfg->getNumColorSpaces(); ++i) {
+        if (!out.empty()) out += ", ";
+        out += std::string("'") + cfg->getColorSpaceNameByIndex(i) + "'";
+    }
+    return out;
+}
+
+/// Known primaries and white (CIE xy) by canonical space name.
+struct Chroma {
+    const char* name;
+    std::array<float, 8> xy;
+};
+constexpr std::array<float, 8> kAP1 = {0.713f, 0.293f, 0.165f, 0.830f, 0.128f, 0.044f, 0.32168f, 0.33767f};
+constexpr std::array<float, 8> kAP0 = {0.7347f, 0.2653f, 0.0f, 1.0f, 0.0001f, -0.077f, 0.32168f, 0.33767f};
+constexpr std::array<float, 8> kRec709 = {0.64f, 0.33f, 0.30f, 0.60f, 0.15f, 0.06f, 0.3127f, 0.3290f};
+constexpr Chroma kKnown[] = {
+    {"ACEScg", kAP1},
+    {"ACES2065-1", kAP0},
+    {"Linear Rec.709 (sRGB)", kRec709},
+    {"sRGB - Texture", kRec709},
+    {"sRGB - Display", kRec709},
+    {"Utility - Linear - sRGB", kRec709},
+    {"Utility - sRGB - Texture", kRec709},
+    {"lin_srgb", kRec709},
+};
+
+bool is_linear_or_data(const OCIO::ConstColorSpaceRcPtr& cs) {
+    if (cs->isData()) return true;
+    const std::string enc = cs->getEncoding() ? cs->getEncoding() : "";
+    return enc == "scene-linear" || enc == "data";
+}
+
+std::uint8_t to_u8(float v) {
+    if (!(v > 0.0f)) return 0;  // also NaN
+    if (v >= 1.0f) return 255;
+    return static_cast<std::uint8_t>(std::lround(v * 255.0f));
+}
+
+}  // namespace
+
+Result<ColourConfig> ColourConfig::load(const std::string& explicit_path) {
+    std::string path = explicit_path;
+    std::string origin = "--ocio-config / shot colour.ocio_config";
+    if (path.empty()) {
+        const char* env = std::getenv("OCIO");
+        if (env && *env) {
+            path = env;
+            origin = "$OCIO";
+        } else {
+            path = std::string(DYNTEX_DATA_DIR) + "/config.ocio";
+            origin = "dyntex's bundled config";
+        }
+    }
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(path, ec))
+        return colour_error(path, "OCIO config not found (from " + origin + ")");
+    try {
+        auto cfg = OCIO::Config::CreateFromFile(path.c_str());
+        cfg->validate();
+        auto impl = std::make_shared<Impl>();
+        impl->path = path;
+        impl->config = cfg;
+        ColourConfig out;
+        out.impl_ = std::move(impl);
+        return out;
+    } catch (const std::exception& e) {
+        return colour_error(path, std::string("invalid OCIO config (from ") + origin + "): " + e.what());
+    }
+}
+
+const std::string& ColourConfig::path() const {
+    static const std::string empty;
+    return impl_ ? impl_->path : empty;
+}
+
+bool ColourConfig::has_space(const std::string& name) const {
+    if (!impl_ || name.empty()) return false;
+    return impl_->config->getColorSpace(name.c_str()) != nullptr;  // names, aliases and roles
+}
+
+namespace {
+
+Result<OCIO::ConstColorSpaceRcPtr> find_space(const ColourConfig::Impl* impl, const std::string& name) {
+    if (!impl) return Error{"", "", "no OCIO config loaded", 1};
+    auto cs = impl->config->getColorSpace(name.c_str());
+    if (!cs)
+        return colour_error(impl->path, "colour space '" + name + "' is not in this OCIO config (it has " +
+                                            space_list(impl->config) + ")");
+    return cs;
+}
+
+Result<OCIO::ConstCPUProcessorRcPtr> cpu_processor(const ColourConfig::Impl* impl, const std::string& from,
+                                                   const std::string& to) {
+    auto a = find_space(impl, from);
+    if (!a) return a.error();
+    auto b = find_space(impl, to);
+    if (!b) return b.error();
+    try {
+        return impl->config->getProcessor(a.value(), b.value())->getDefaultCPUProcessor();
+    } catch (const std::exception& e) {
+        return colour_error(impl->path, "cannot convert '" + from + "' to '" + to + "': " + e.what());
+    }
+}
+
+/// Applies `p` to straight RGBA pixels of a premultiplied image: unpremultiply, convert,
+/// premultiply. Pixels with alpha 0 are converted as they are (emission-only / empty).
+void apply_unpremultiplied(const OCIO::ConstCPUProcessorRcPtr& p, std::vector<float>& px, long w, long h) {
+    const std::size_t n = px.size() / 4;
+    for (std::size_t i = 0; i < n; ++i) {
+        float* q = &px[i * 4];
+        if (q[3] > 0.0f) {
+            const float inv = 1.0f / q[3];
+            q[0] *= inv, q[1] *= inv, q[2] *= inv;
+        }
+    }
+    OCIO::PackedImageDesc desc(px.data(), w, h, 4);
+    p->apply(desc);
+    for (std::size_t i = 0; i < n; ++i) {
+        float* q = &px[i * 4];
+        if (q[3] > 0.0f) q[0] *= q[3], q[1] *= q[3], q[2] *= q[3];
+    }
+}
+
+}  // namespace
+
+Status ColourConfig::convert(ImageRGBA& img, const std::string& from, const std::string& to) const {
+    auto a = find_space(impl_.get(), from);
+    if (!a) return a.error();
+    auto b = find_space(impl_.get(), to);
+    if (!b) return b.error();
+    if (std::string(a.value()->getName()) == b.value()->getName() || img.pixels.empty()) return {};
+    auto p = cpu_processor(impl_.get(), from, to);
+    if (!p) return p.error();
+    try {
+        if (is_linear_or_data(a.value()) && is_linear_or_data(b.value())) {
+            // Linear maps commute with premultiplication: convert the premultiplied values directly.
+            OCIO::PackedImageDesc desc(img.pixels.data(), img.width, img.height, 4);
+            p.value()->apply(desc);
+        } else {
+            apply_unpremultiplied(p.value(), img.pixels, img.width, img.height);
+        }
+    } catch (const std::exception& e) {
+        return colour_error(path(), "converting '" + from + "' to '" + to + "': " + e.what());
+    }
+    return {};
+}
+
+Status ColourConfig::convert_rgb(float* rgb, std::size_t count, const std::string& from, const std::string& to) const {
+    auto p = cpu_processor(impl_.get(), from, to);
+    if (!p) return p.error();
+    if (count == 0) return {};
+    try {
+        OCIO::PackedImageDesc desc(rgb, static_cast<long>(count), 1, 3);
+        p.value()->apply(desc);
+    } catch (const std::exception& e) {
+        return colour_error(path(), "converting '" + from + "' to '" + to + "': " + e.what());
+    }
+    return {};
+}
+
+Result<std::array<float, 8>> ColourConfig::chromaticities(const std::string& space) const {
+    auto cs = find_space(impl_.get(), space);
+    if (!cs) return cs.error();
+    const std::string canonical = cs.value()->getName();
+    for (const auto& k : kKnown)
+        if (canonical == k.name) return k.xy;
+    for (std::size_t i = 0; i < cs.value()->getNumAliases(); ++i)
+        for (const auto& k : kKnown)
+            if (std::string(cs.value()->getAlias(i)) == k.name) return k.xy;
+    // A space of some other config: send its primaries and white to ACES2065-1 (the
+    // aces_interchange role) and read their xy through AP0's RGB->XYZ matrix. The white comes out
+    // as the config adapts it, which is the best a config without chromaticity metadata tells.
+    auto ref = find_space(impl_.get(), "aces_interchange");
+    if (!ref) ref = find_space(impl_.get(), "ACES2065-1");
+    if (!ref)
+        return colour_error(path(), "cannot derive chromaticities of colour space '" + space +
+                                        "': the config has no aces_interchange role");
+    float rgb[12] = {1, 0, 0, 0, 1, 0, 0, 0, 1, 1, 1, 1};
+    if (auto st = convert_rgb(rgb, 4, space, ref.value()->getName()); !st) return st.error();
+    // ACES AP0 RGB -> CIE XYZ (SMPTE ST 2065-1).
+    const double m[9] = {0.9525523959, 0.0, 0.0000936786, 0.3439664498, 0.7281660966, -0.0721325464,
+                         0.0, 0.0, 1.0088251844};
+    std::array<float, 8> out{};
+    for (int k = 0; k < 4; ++k) {
+        const float* c = &rgb[k * 3];
+        const double X = m[0] * c[0] + m[1] * c[1] + m[2] * c[2];
+        const double Y = m[3] * c[0] + m[4] * c[1] + m[5] * c[2];
+        const double Z = m[6] * c[0] + m[7] * c[1] + m[8] * c[2];
+        const double s = X + Y + Z;
+        if (std::abs(s) < 1e-12)
+            return colour_error(path(), "cannot derive chromaticities of colour space '" + space + "'");
+        out[static_cast<std::size_t>(2 * k)] = static_cast<float>(X / s);
+        out[static_cast<std::size_t>(2 * k + 1)] = static_cast<float>(Y / s);
+    }
+    return out;
+}
+
+namespace {
+
+Status to_rgba8(const OCIO::ConstCPUProcessorRcPtr& p, const ImageRGBA& img, const std::string& cfg_path,
+                std::vector<unsigned char>& out) {
+    std::vector<float> px = img.pixels;
+    const std::size_t n = px.size() / 4;
+    for (std::size_t i = 0; i < n; ++i) {  // straight colour for the encoding
+        float* q = &px[i * 4];
+        if (q[3] > 0.0f) {
+            const float inv = 1.0f / q[3];
+            q[0] *= inv, q[1] *= inv, q[2] *= inv;
+        }
+    }
+    try {
+        if (n) {
+            OCIO::PackedImageDesc desc(px.data(), img.width, img.height, 4);
+            p->apply(desc);
+        }
+    } catch (const std::exception& e) {
+        return colour_error(cfg_path, std::string("display conversion: ") + e.what());
+    }
+    out.resize(n * 4);
+    for (std::size_t i = 0; i < n * 4; ++i) out[i] = to_u8(px[i]);
+    return {};
+}
+
+}  // namespace
+
+Status ColourConfig::to_display_rgba8(const ImageRGBA& img, const std::string& from, const std::string& display,
+                                      const std::string& view, std::vector<unsigned char>& out) const {
+    auto a = find_space(impl_.get(), from);
+    if (!a) return a.error();
+    OCIO::ConstCPUProcessorRcPtr p;
+    try {
+        p = impl_->config->getProcessor(a.value()->getName(), display.c_str(), view.c_str(),
+                                        OCIO::TRANSFORM_DIR_FORWARD)
+                ->getDefaultCPUProcessor();
+    } catch (const std::exception& e) {
+        std::string displays;
+        for (int i = 0; i < impl_->config->getNumDisplays(); ++i)
+            displays += std::string(i ? ", '" : "'") + impl_->config->getDisplay(i) + "'";
+        return colour_error(path(), "display '" + display + "' / view '" + view +
+                                        "' is not usable in this OCIO config (displays: " + displays + "): " + e.what());
+    }
+    return to_rgba8(p, img, path(), out);
+}
+
+Status ColourConfig::to_srgb_texture_rgba8(const ImageRGBA& img, const std::string& from,
+                                           std::vector<unsigned char>& out) const {
+    std::string target;
+    for (const char* name : {"sRGB - Texture", "srgb_texture", "Utility - sRGB - Texture", "texture_paint"})
+        if (has_space(name)) {
+            target = name;
+            break;
+        }
+    if (target.empty())
+        return colour_error(path(), "this OCIO config has no sRGB texture space ('sRGB - Texture', 'srgb_texture' "
+                                    "or role texture_paint)");
+    auto p = cpu_processor(impl_.get(), from, target);
+    if (!p) return p.error();
+    return to_rgba8(p.value(), img, path(), out);
+}
+
+}  // namespace dyntex
