@@ -9,6 +9,7 @@
 // Evaluation costs scale with the number of points asked for, never with the picture's size.
 #include <glm/vec2.hpp>
 #include <memory>
+#include <utility>
 #include <vector>
 
 #include "dyntex/core/rig.hpp"
