@@ -1,13 +1,118 @@
-// dyntex inspect
+// dyntex inspect SHOT: what a shot will do, without doing it — layers, bones, groups, outputs.
+#include <iostream>
+
+#include <nlohmann/json.hpp>
+
 #include "command.hpp"
+#include "dyntex/formats/colour.hpp"
+#include "dyntex/formats/layer_stack_io.hpp"
+#include "dyntex/formats/shot_json.hpp"
 
 namespace dyntex::tool {
 
+namespace {
+
+const char* dynamics_name(Dynamics d) {
+    switch (d) {
+        case Dynamics::Plant: return "plant";
+        case Dynamics::Walk: return "walk";
+        case Dynamics::Rest: return "rest";
+    }
+    return "?";
+}
+
+int inspect(const std::string& shot_path, bool as_json, bool skip_layers) {
+    auto shot = load_shot(shot_path);
+    if (!shot) return report(shot.error());
+    const RigData& rig = shot->rig;
+
+    nlohmann::ordered_json out;
+    out["shot"] = shot->shot_file;
+    out["name"] = shot->name;
+    out["dynamics"] = dynamics_name(shot->dynamics);
+    out["layers_file"] = shot->layers_path;
+    if (!skip_layers) {
+        auto cc = ColourConfig::load(shot->ocio_config);
+        if (!cc) return report(cc.error());
+        auto stack = load_layer_stack(*shot, *cc);
+        if (!stack) return report(stack.error());
+        out["canvas"] = {stack->canvas_width, stack->canvas_height};
+        out["working_space"] = stack->working_space;
+        const std::vector<int> rig_layer = match_layers(rig, *stack);
+        std::vector<int> bones_on(stack->layers.size(), 0);
+        for (const Bone& b : rig.bones)
+            if (b.layer >= 0 && b.layer < static_cast<int>(rig_layer.size()) && rig_layer[b.layer] >= 0) ++bones_on[rig_layer[b.layer]];
+        for (std::size_t i = 0; i < rig.layer_names.size(); ++i)
+            if (rig_layer[i] < 0)
+                return report(Error{shot->rig_path.empty() ? shot->shot_file : shot->rig_path, "layer '" + rig.layer_names[i] + "'",
+                                    "the rig's bones name a layer that " + shot->layers_path + " does not have"});
+        auto& layers = out["layers"] = nlohmann::ordered_json::array();
+        for (std::size_t i = 0; i < stack->layers.size(); ++i) {
+            const Layer& l = stack->layers[i];
+            layers.push_back({{"name", l.name}, {"group", l.group_path}, {"origin", {l.x, l.y}},
+                              {"size", {l.image.width, l.image.height}}, {"visible", l.visible},
+                              {"opacity", l.opacity}, {"bones", bones_on[i]}});
+        }
+    }
+    out["nodes"] = rig.nodes.size();
+    out["bones"] = rig.bones.size();
+    out["roots"] = rig.roots.size();
+    auto& groups = out["groups"] = nlohmann::ordered_json::array();
+    for (std::size_t g = 0; g < rig.groups.size(); ++g) {
+        const PlantGroup& pg = rig.groups[g];
+        long count = 0;
+        for (const Bone& b : rig.bones) count += b.group == static_cast<int>(g);
+        groups.push_back({{"name", pg.name}, {"bones", count}, {"f0_hz", pg.f0_hz}, {"tau0_s", pg.tau0_s}, {"A0", pg.A0}, {"modes", pg.modes}});
+    }
+    out["loop"] = {{"period_s", shot->period}, {"fps", shot->fps}, {"start_frame", shot->start_frame},
+                   {"frames", static_cast<long>(std::llround(shot->period * shot->fps))}};
+    out["colour"] = {{"ocio_config", shot->ocio_config.empty() ? "($OCIO or bundled)" : shot->ocio_config},
+                     {"working_space", shot->working_space}, {"output_space", shot->output_space}};
+    const auto& o = shot->outputs;
+    out["outputs"] = {{"directory", o.directory}, {"plates", expand_output_name(o.plates, *shot)},
+                      {"motion", expand_output_name(o.motion, *shot)}, {"gltf", expand_output_name(o.gltf, *shot)},
+                      {"usd", expand_output_name(o.usd, *shot)}, {"compression", o.compression},
+                      {"half", o.half}, {"layer_parts", o.layer_parts}, {"motion_vectors", o.motion_vectors}};
+
+    if (as_json) {
+        std::cout << out.dump(2) << "\n";
+        return 0;
+    }
+    std::cout << "shot     " << shot->name << " (" << shot->shot_file << ")\n"
+              << "dynamics " << dynamics_name(shot->dynamics) << "\n"
+              << "layers   " << shot->layers_path << "\n";
+    if (out.contains("layers")) {
+        std::cout << "canvas   " << out["canvas"][0] << " x " << out["canvas"][1] << " px, working space "
+                  << out["working_space"].get<std::string>() << "\n";
+        for (const auto& l : out["layers"])
+            std::cout << "  " << l["name"].get<std::string>() << ": " << l["size"][0] << "x" << l["size"][1] << " at ("
+                      << l["origin"][0] << ", " << l["origin"][1] << "), " << l["bones"] << " bones"
+                      << (l["visible"].get<bool>() ? "" : ", hidden") << "\n";
+    }
+    std::cout << "rig      " << rig.nodes.size() << " nodes, " << rig.bones.size() << " bones, " << rig.roots.size() << " roots\n";
+    for (const auto& g : out["groups"])
+        std::cout << "  group " << g["name"].get<std::string>() << ": " << g["bones"] << " bones, f0 " << g["f0_hz"]
+                  << " Hz, tau0 " << g["tau0_s"] << " s, A0 " << g["A0"] << "\n";
+    std::cout << "loop     " << shot->period << " s at " << shot->fps << " fps from frame " << shot->start_frame << " ("
+              << out["loop"]["frames"] << " frames)\n"
+              << "outputs  " << o.directory << "\n";
+    for (const char* k : {"plates", "motion", "gltf", "usd"})
+        if (!out["outputs"][k].get<std::string>().empty()) std::cout << "  " << k << ": " << out["outputs"][k].get<std::string>() << "\n";
+    return 0;
+}
+
+}  // namespace
+
 void add_inspect_command(CLI::App& app, GlobalOptions& g) {
-    auto* cmd = app.add_subcommand("inspect", "(not built yet)");
+    auto* cmd = app.add_subcommand("inspect", "print what a shot holds: layers, bones, groups, loop and outputs");
+    static std::string shot;
+    static bool as_json = false, no_layers = false;
+    cmd->add_option("shot", shot, "a *.shot.json")->required();
+    cmd->add_flag("--json", as_json, "print JSON");
+    cmd->add_flag("--no-layers", no_layers, "do not read the layer stack (faster)");
     cmd->callback([&g] {
         (void)g;
-        exit_status() = report(Error{"", "", "dyntex inspect is not built yet", 1});
+        exit_status() = inspect(shot, as_json, no_layers);
     });
 }
 
