@@ -1,0 +1,92 @@
+// The dyntex command line as a user meets it: exit codes, messages, nothing half-written.
+#include <gtest/gtest.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sys/wait.h>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct Run {
+    int status = -1;
+    std::string output;  // stdout and stderr together
+};
+
+Run run(const std::string& args, const fs::path& cwd) {
+    const std::string cmd = "cd '" + cwd.string() + "' && '" + std::string(DYNTEX_TOOL) + "' " + args + " 2>&1";
+    Run r;
+    FILE* pipe = popen(cmd.c_str(), "r");
+    std::array<char, 4096> buf{};
+    while (std::size_t n = std::fread(buf.data(), 1, buf.size(), pipe)) r.output.append(buf.data(), n);
+    const int raw = pclose(pipe);
+    r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
+    return r;
+}
+
+class Cli : public ::testing::Test {
+protected:
+    fs::path dir;
+    void SetUp() override {
+        dir = fs::temp_directory_path() / (std::string("dyntex_cli_") + ::testing::UnitTest::GetInstance()->current_test_info()->name());
+        fs::remove_all(dir);
+        fs::create_directories(dir);
+    }
+    void TearDown() override { fs::remove_all(dir); }
+    // Every file below dir, to show that a failed command created nothing.
+    std::vector<std::string> listing() const {
+        std::vector<std::string> out;
+        for (const auto& e : fs::recursive_directory_iterator(dir)) out.push_back(e.path().string());
+        std::sort(out.begin(), out.end());
+        return out;
+    }
+};
+
+}  // namespace
+
+TEST_F(Cli, VersionAndHelp) {
+    Run v = run("--version", dir);
+    EXPECT_EQ(v.status, 0);
+    EXPECT_NE(v.output.find("dyntex "), std::string::npos);
+    for (const char* sub : {"run", "inspect", "init", "rig", "bake", "pose", "wind", "render", "export"}) {
+        Run h = run(std::string(sub) + " --help", dir);
+        EXPECT_EQ(h.status, 0) << sub;
+        EXPECT_NE(h.output.find(sub), std::string::npos) << sub;
+    }
+}
+
+TEST_F(Cli, BadUsageExitsTwo) {
+    EXPECT_EQ(run("", dir).status, 2);
+    EXPECT_EQ(run("no-such-subcommand", dir).status, 2);
+    EXPECT_EQ(run("inspect", dir).status, 2);  // missing the shot
+    EXPECT_EQ(run("inspect a.shot.json --no-such-flag", dir).status, 2);
+}
+
+TEST_F(Cli, BadShotsExitOneNameFilePointerReasonAndCreateNothing) {
+    std::ofstream(dir / "art.psd") << "x";
+    const std::string rig = R"("rig": {"nodes": [{"pos": [0, 10], "fixed": true}, {"pos": [0, 0]}], "bones": [{"from": 0, "to": 1, "layer": "a"}]})";
+    struct Case { const char* name; std::string text; const char* pointer; const char* reason; };
+    const std::vector<Case> cases = {
+        {"misspelt", R"({"layers": {"psd": "art.psd"}, )" + rig + R"(, "loop": {"perod": 4}})", "/loop/perod", "did you mean 'period'"},
+        {"wrongtype", R"({"layers": {"psd": "art.psd"}, )" + rig + R"(, "loop": {"period": "4"}})", "/loop/period", "string"},
+        {"missinglayers", R"({"layers": {"psd": "gone.psd"}, )" + rig + R"(})", "/layers/psd", "file not found"},
+    };
+    const auto before = listing();
+    for (const Case& c : cases) {
+        const fs::path shot = dir / (std::string(c.name) + ".shot.json");
+        std::ofstream(shot) << c.text;
+        const auto with_shot = listing();
+        for (const char* sub : {"inspect", "run", "bake"}) {
+            Run r = run(std::string(sub) + " " + shot.string() + (std::string(sub) == "bake" ? " -o m.motion.json" : ""), dir);
+            EXPECT_EQ(r.status, 1) << sub << " " << c.name << ": " << r.output;
+            EXPECT_NE(r.output.find(shot.string()), std::string::npos) << r.output;
+            EXPECT_NE(r.output.find(c.pointer), std::string::npos) << r.output;
+            EXPECT_NE(r.output.find(c.reason), std::string::npos) << r.output;
+            EXPECT_EQ(listing(), with_shot) << sub << " " << c.name << " left files behind";
+        }
+    }
+    (void)before;
+}
