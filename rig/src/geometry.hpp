@@ -1,0 +1,105 @@
+#pragma once
+// Small geometry and mask helpers shared by the rig room's sources (private header).
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <vector>
+
+#include <glm/geometric.hpp>
+#include <glm/vec2.hpp>
+
+#include "dyntex/core/image.hpp"
+
+namespace dyntex::rig_detail {
+
+/// Opaque mask of a layer image: 1 where alpha > threshold.
+inline std::vector<std::uint8_t> opaque_mask(const ImageRGBA& img, double threshold, long* count) {
+    const std::size_t n = static_cast<std::size_t>(img.width) * static_cast<std::size_t>(img.height);
+    std::vector<std::uint8_t> m(n, 0);
+    long c = 0;
+    const float thr = static_cast<float>(threshold);
+    const float* p = img.pixels.data();
+    for (std::size_t i = 0; i < n; ++i) {
+        const bool o = p[i * 4 + 3] > thr;
+        m[i] = o ? 1 : 0;
+        c += o ? 1 : 0;
+    }
+    if (count) *count = c;
+    return m;
+}
+
+/// Squared distance from p to segment ab.
+inline double dist2_to_segment(glm::dvec2 p, glm::dvec2 a, glm::dvec2 b) {
+    const glm::dvec2 ab = b - a;
+    const double l2 = glm::dot(ab, ab);
+    double t = l2 > 0 ? glm::dot(p - a, ab) / l2 : 0.0;
+    t = std::clamp(t, 0.0, 1.0);
+    const glm::dvec2 d = p - (a + t * ab);
+    return glm::dot(d, d);
+}
+
+/// Uniform grid over segments for nearest-segment queries (nearest-bone fill).
+class SegmentIndex {
+public:
+    SegmentIndex(const std::vector<glm::dvec2>& a, const std::vector<glm::dvec2>& b, double cell)
+        : a_(a), b_(b), cell_(std::max(cell, 4.0)) {
+        if (a_.empty()) return;
+        glm::dvec2 lo = a_[0], hi = a_[0];
+        for (std::size_t i = 0; i < a_.size(); ++i) {
+            lo = glm::min(lo, glm::min(a_[i], b_[i]));
+            hi = glm::max(hi, glm::max(a_[i], b_[i]));
+        }
+        lo_ = lo;
+        nx_ = static_cast<int>((hi.x - lo.x) / cell_) + 1;
+        ny_ = static_cast<int>((hi.y - lo.y) / cell_) + 1;
+        cells_.assign(static_cast<std::size_t>(nx_) * ny_, {});
+        for (std::size_t i = 0; i < a_.size(); ++i) {
+            const glm::dvec2 l = glm::min(a_[i], b_[i]), h = glm::max(a_[i], b_[i]);
+            const int x0 = cx(l.x), x1 = cx(h.x), y0 = cy(l.y), y1 = cy(h.y);
+            for (int y = y0; y <= y1; ++y)
+                for (int x = x0; x <= x1; ++x) cells_[static_cast<std::size_t>(y) * nx_ + x].push_back(static_cast<int>(i));
+        }
+    }
+    /// Index of the nearest segment (lowest index on ties), -1 if there is none.
+    [[nodiscard]] int nearest(glm::dvec2 p) const {
+        if (a_.empty()) return -1;
+        const int px = std::clamp(static_cast<int>(std::floor((p.x - lo_.x) / cell_)), 0, nx_ - 1);
+        const int py = std::clamp(static_cast<int>(std::floor((p.y - lo_.y) / cell_)), 0, ny_ - 1);
+        // Distance from p to the grid's box: rings only start to count beyond it.
+        const double ox = std::max({0.0, lo_.x - p.x, p.x - (lo_.x + nx_ * cell_)});
+        const double oy = std::max({0.0, lo_.y - p.y, p.y - (lo_.y + ny_ * cell_)});
+        const double outside = std::hypot(ox, oy);
+        double best = std::numeric_limits<double>::infinity();
+        int best_i = -1;
+        const int rmax = std::max(nx_, ny_);
+        for (int r = 0; r <= rmax; ++r) {
+            for (int y = py - r; y <= py + r; ++y) {
+                if (y < 0 || y >= ny_) continue;
+                const bool edge_row = (y == py - r || y == py + r);
+                for (int x = px - r; x <= px + r; x += (edge_row ? 1 : 2 * std::max(r, 1))) {
+                    if (x < 0 || x >= nx_) continue;
+                    for (int i : cells_[static_cast<std::size_t>(y) * nx_ + x]) {
+                        const double d = dist2_to_segment(p, a_[i], b_[i]);
+                        if (d < best || (d == best && i < best_i)) { best = d; best_i = i; }
+                    }
+                }
+            }
+            // Cells of ring r+1 are at least r*cell (+ the outside gap) away.
+            const double bound = outside + r * cell_;
+            if (best_i >= 0 && best <= bound * bound) break;
+        }
+        return best_i;
+    }
+
+private:
+    int cx(double x) const { return std::clamp(static_cast<int>((x - lo_.x) / cell_), 0, nx_ - 1); }
+    int cy(double y) const { return std::clamp(static_cast<int>((y - lo_.y) / cell_), 0, ny_ - 1); }
+    std::vector<glm::dvec2> a_, b_;
+    double cell_;
+    glm::dvec2 lo_{0, 0};
+    int nx_ = 0, ny_ = 0;
+    std::vector<std::vector<int>> cells_;
+};
+
+}  // namespace dyntex::rig_detail

@@ -1,0 +1,401 @@
+// Image <-> skeleton correspondence (method.md 5, Fig. 6) and card meshes.
+#include "dyntex/rig/regions.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+
+#include "geometry.hpp"
+
+namespace dyntex {
+
+using rig_detail::dist2_to_segment;
+using rig_detail::opaque_mask;
+using rig_detail::SegmentIndex;
+
+namespace {
+
+struct Topo {
+    std::vector<int> parent;                 // per bone
+    std::vector<std::vector<int>> children;  // per bone: bones starting at its end node
+    std::vector<int> main_child;             // per bone: straightest child on the same layer, or -1
+    std::vector<int> stack_layer;            // per bone: LayerStack index
+};
+
+glm::dvec2 dir(const RigData& r, int b) {
+    const glm::dvec2 d = r.nodes[r.bones[b].to].pos - r.nodes[r.bones[b].from].pos;
+    const double l = glm::length(d);
+    return l > 0 ? d / l : glm::dvec2(0, -1);
+}
+glm::dvec2 normal_of(glm::dvec2 u) { return {-u.y, u.x}; }
+
+Result<Topo> topology(const RigData& rig, const LayerStack& stack) {
+    Topo t;
+    const auto n = rig.bones.size();
+    for (std::size_t b = 0; b < n; ++b) {
+        const Bone& bone = rig.bones[b];
+        if (bone.from < 0 || bone.to < 0 || bone.from >= static_cast<int>(rig.nodes.size()) ||
+            bone.to >= static_cast<int>(rig.nodes.size()))
+            return Error{"", "bone '" + bone.name + "'", "node index out of range", 1};
+    }
+    if (rig.parent_bone.size() == n) {
+        t.parent = rig.parent_bone;
+    } else {
+        RigData copy = rig;
+        const std::string err = build_topology(copy);
+        if (!err.empty()) return Error{"", "rig", err, 1};
+        t.parent = copy.parent_bone;
+    }
+    const std::vector<int> lm = match_layers(rig, stack);
+    t.stack_layer.assign(n, -1);
+    for (std::size_t b = 0; b < n; ++b) {
+        const int li = rig.bones[b].layer;
+        if (li < 0 || li >= static_cast<int>(lm.size()))
+            return Error{"", "bone '" + rig.bones[b].name + "'", "layer index out of range", 1};
+        if (lm[li] < 0)
+            return Error{"", "bone '" + rig.bones[b].name + "'",
+                         "names layer '" + rig.layer_names[li] + "', which the layer stack does not have", 1};
+        t.stack_layer[b] = lm[li];
+    }
+    t.children.assign(n, {});
+    for (std::size_t b = 0; b < n; ++b)
+        if (t.parent[b] >= 0) t.children[t.parent[b]].push_back(static_cast<int>(b));
+    t.main_child.assign(n, -1);
+    for (std::size_t p = 0; p < n; ++p) {
+        double best = -0.9;  // beyond ~155 degrees a bisector edge is meaningless
+        for (int c : t.children[p]) {
+            if (t.stack_layer[c] != t.stack_layer[p] || rig.bones[c].rect || rig.bones[p].rect) continue;
+            const double d = glm::dot(dir(rig, static_cast<int>(p)), dir(rig, c));
+            if (d > best) { best = d; t.main_child[p] = c; }
+        }
+    }
+    return t;
+}
+
+/// Distance (px) marched from p along e until the pixel under it is background or off the
+/// image; half a pixel past the last opaque sample. 0 when p itself is background.
+double march(const std::vector<std::uint8_t>& mask, int w, int h, glm::dvec2 p, glm::dvec2 e, double cap) {
+    double last = -0.5;
+    for (double s = 0; s <= cap; s += 1.0) {
+        const glm::dvec2 q = p + s * e;
+        const int x = static_cast<int>(std::floor(q.x)), y = static_cast<int>(std::floor(q.y));
+        if (x < 0 || y < 0 || x >= w || y >= h || !mask[static_cast<std::size_t>(y) * w + x]) break;
+        last = s;
+    }
+    return last + 0.5;
+}
+
+/// Scanline fill of a polygon (even-odd), calling f(x, y) for each pixel whose centre is inside.
+/// Half-open on both axes, with edges evaluated in a canonical order, so two polygons sharing an
+/// edge never both claim a pixel.
+template <class F>
+void fill_polygon(const std::array<glm::dvec2, 6>& poly, int w, int h, F&& f) {
+    double ylo = poly[0].y, yhi = poly[0].y;
+    for (const auto& p : poly) { ylo = std::min(ylo, p.y); yhi = std::max(yhi, p.y); }
+    const int y0 = std::max(0, static_cast<int>(std::ceil(ylo - 0.5)));
+    const int y1 = std::min(h - 1, static_cast<int>(std::floor(yhi - 0.5)));
+    std::array<double, 6> xs{};
+    for (int y = y0; y <= y1; ++y) {
+        const double yc = y + 0.5;
+        int n = 0;
+        for (int i = 0; i < 6; ++i) {
+            glm::dvec2 a = poly[i], b = poly[(i + 1) % 6];
+            if (a.y > b.y || (a.y == b.y && a.x > b.x)) std::swap(a, b);  // canonical order
+            if (!(a.y <= yc && yc < b.y)) continue;
+            xs[n++] = a.x + (yc - a.y) * (b.x - a.x) / (b.y - a.y);
+        }
+        for (int i = 1; i < n; ++i)  // insertion sort: at most 6 crossings
+            for (int j = i; j > 0 && xs[j - 1] > xs[j]; --j) std::swap(xs[j - 1], xs[j]);
+        for (int k = 0; k + 1 < n; k += 2) {
+            const int x0 = std::max(0, static_cast<int>(std::ceil(xs[k] - 0.5)));
+            const int x1 = std::min(w - 1, static_cast<int>(std::ceil(xs[k + 1] - 0.5)) - 1);
+            for (int x = x0; x <= x1; ++x) f(x, y);
+        }
+    }
+}
+
+int count_branches(const RigData& rig, const Topo& t, const std::vector<int>& bones) {
+    // A chain starts at a root bone or at a bone that is not the first to leave its start node.
+    int n = 0;
+    for (int b : bones) {
+        if (t.parent[b] < 0) { ++n; continue; }
+        const auto& sib = t.children[t.parent[b]];
+        if (sib.empty() || sib.front() != b) ++n;
+    }
+    (void)rig;
+    return n;
+}
+
+double smoothstep01(double x) {
+    x = std::clamp(x, 0.0, 1.0);
+    return x * x * (3 - 2 * x);
+}
+
+}  // namespace
+
+Result<std::vector<RegionMap>> compute_regions(const RigData& rig, const LayerStack& stack,
+                                               const RegionOptions& opt,
+                                               std::vector<LayerRegionReport>* report) {
+    auto topo_r = topology(rig, stack);
+    if (!topo_r) return topo_r.error();
+    const Topo& t = *topo_r;
+    std::vector<std::vector<int>> layer_bones(stack.layers.size());
+    for (std::size_t b = 0; b < rig.bones.size(); ++b) layer_bones[t.stack_layer[b]].push_back(static_cast<int>(b));
+
+    std::vector<RegionMap> maps(stack.layers.size());
+    if (report) report->assign(stack.layers.size(), {});
+    for (std::size_t li = 0; li < stack.layers.size(); ++li) {
+        const auto t0 = std::chrono::steady_clock::now();
+        const Layer& L = stack.layers[li];
+        const int w = L.image.width, h = L.image.height;
+        if (static_cast<std::size_t>(w) * h * 4 != L.image.pixels.size())
+            return Error{"", "layer '" + L.name + "'", "image buffer size does not match its width x height", 1};
+        RegionMap& m = maps[li];
+        m.layer = static_cast<int>(li);
+        m.width = w;
+        m.height = h;
+        long opaque = 0;
+        const std::vector<std::uint8_t> mask = opaque_mask(L.image, opt.alpha_threshold, &opaque);
+        m.bone.assign(mask.size(), -1);
+        m.in_region.assign(mask.size(), 0);
+        const auto& bones = layer_bones[li];
+        long region_px = 0, overlap_px = 0, covered = 0;
+        if (!bones.empty()) {
+            const glm::dvec2 off(L.x, L.y);
+            std::vector<float> best(mask.size(), std::numeric_limits<float>::infinity());
+            std::vector<std::uint8_t> plant_hits(mask.size(), 0);
+            std::vector<glm::dvec2> sa, sb;  // segments in image px
+            for (int b : bones) {
+                const Bone& bone = rig.bones[b];
+                const glm::dvec2 A = rig.nodes[bone.from].pos - off, B = rig.nodes[bone.to].pos - off;
+                sa.push_back(A);
+                sb.push_back(B);
+                const glm::dvec2 u = dir(rig, b), n = normal_of(u);
+                BoneRegion reg;
+                reg.bone = b;
+                if (bone.rect) {
+                    // Fig. 6b: the user's rectangle in the bone's frame.
+                    const RectRegion& r = *bone.rect;
+                    const glm::dvec2 s = A - r.extend_start_px * u, e = B + r.extend_end_px * u;
+                    const glm::dvec2 hw = r.half_width_px * n;
+                    reg.a = {s + hw, 0.5 * (s + e) + hw, e + hw, e - hw, 0.5 * (s + e) - hw, s - hw};
+                } else {
+                    // Fig. 6a: perpendiculars at the nodes and the midpoint, marched to background;
+                    // at a joint with the parent / main child the edge runs along the bisector
+                    // e = normalize(n_parent + n_child), shared exactly by both regions.
+                    glm::dvec2 eA = n, eB = n;
+                    const int p = t.parent[b];
+                    if (p >= 0 && t.main_child[p] == b) {
+                        const glm::dvec2 s = normal_of(dir(rig, p)) + n;
+                        if (glm::length(s) > 1e-6) eA = glm::normalize(s);
+                    }
+                    if (t.main_child[b] >= 0) {
+                        const glm::dvec2 s = n + normal_of(dir(rig, t.main_child[b]));
+                        if (glm::length(s) > 1e-6) eB = glm::normalize(s);
+                    }
+                    const glm::dvec2 M = 0.5 * (A + B);
+                    const double cap = std::max(32.0, 2.0 * glm::length(B - A));
+                    reg.a = {A + march(mask, w, h, A, eA, cap) * eA, M + march(mask, w, h, M, n, cap) * n,
+                             B + march(mask, w, h, B, eB, cap) * eB, B - march(mask, w, h, B, -eB, cap) * eB,
+                             M - march(mask, w, h, M, -n, cap) * n, A - march(mask, w, h, A, -eA, cap) * eA};
+                }
+                const bool plant = !bone.rect;
+                fill_polygon(reg.a, w, h, [&](int x, int y) {
+                    const std::size_t i = static_cast<std::size_t>(y) * w + x;
+                    if (!mask[i]) return;
+                    if (plant && plant_hits[i] < 255) ++plant_hits[i];
+                    m.in_region[i] = 1;
+                    // Where regions overlap (rects; a side branch's base across its parent), the
+                    // pixel's primary bone is the one whose axis is nearest.
+                    const float d = static_cast<float>(dist2_to_segment(glm::dvec2(x + 0.5, y + 0.5), A, B));
+                    if (d < best[i]) { best[i] = d; m.bone[i] = b; }
+                });
+                m.regions.push_back(reg);
+            }
+            // Every opaque pixel outside all regions goes to the nearest bone of its layer.
+            double mean_len = 0;
+            for (std::size_t k = 0; k < sa.size(); ++k) mean_len += glm::length(sb[k] - sa[k]);
+            mean_len /= static_cast<double>(sa.size());
+            const SegmentIndex index(sa, sb, std::max(16.0, mean_len));
+            for (int y = 0; y < h; ++y)
+                for (int x = 0; x < w; ++x) {
+                    const std::size_t i = static_cast<std::size_t>(y) * w + x;
+                    if (!mask[i]) continue;
+                    region_px += m.in_region[i];
+                    overlap_px += plant_hits[i] > 1 ? 1 : 0;
+                    if (m.bone[i] < 0) m.bone[i] = bones[static_cast<std::size_t>(index.nearest({x + 0.5, y + 0.5}))];
+                    ++covered;
+                }
+        }
+        if (report) {
+            LayerRegionReport& r = (*report)[li];
+            r.layer = L.name;
+            r.bones = static_cast<int>(bones.size());
+            r.branches = count_branches(rig, t, bones);
+            r.opaque_pixels = opaque;
+            // A layer without bones is carried whole by its static mesh.
+            r.covered_pixels = bones.empty() ? opaque : covered;
+            r.region_pixels = region_px;
+            r.overlap_pixels = overlap_px;
+            r.coverage = opaque > 0 ? static_cast<double>(r.covered_pixels) / static_cast<double>(opaque) : 1.0;
+            r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        }
+    }
+    return maps;
+}
+
+bool mesh_is_static(const CardMesh& mesh) {
+    for (const auto& v : mesh.vertices)
+        for (float wt : v.weights)
+            if (wt != 0) return false;
+    return true;
+}
+
+glm::dvec2 skin_vertex(const CardVertex& v, const std::vector<glm::dmat3>& m) {
+    glm::dvec3 acc(0);
+    double total = 0;
+    for (int k = 0; k < kMaxInfluences; ++k) {
+        if (v.weights[k] == 0) continue;
+        const auto b = static_cast<std::size_t>(v.bones[k]);
+        if (b >= m.size()) continue;
+        acc += static_cast<double>(v.weights[k]) * (m[b] * glm::dvec3(v.rest, 1.0));
+        total += v.weights[k];
+    }
+    if (total == 0) return v.rest;
+    return glm::dvec2(acc) / total;
+}
+
+Result<CardSet> build_cards(const RigData& rig, const LayerStack& stack, const RegionOptions& opt,
+                            std::vector<LayerRegionReport>* report) {
+    auto regions = compute_regions(rig, stack, opt, report);
+    if (!regions) return regions.error();
+    return build_cards(rig, stack, opt, *regions);
+}
+
+Result<CardSet> build_cards(const RigData& rig, const LayerStack& stack, const RegionOptions& opt,
+                            const std::vector<RegionMap>& regions) {
+    auto topo_r = topology(rig, stack);
+    if (!topo_r) return topo_r.error();
+    const Topo& t = *topo_r;
+    if (regions.size() != stack.layers.size())
+        return Error{"", "", "regions do not match the layer stack", 1};
+    const int g = std::max(1, static_cast<int>(std::lround(opt.grid_px)));
+    const double blend = std::max(opt.blend_px, 1e-3);
+    CardSet out;
+    for (std::size_t li = 0; li < stack.layers.size(); ++li) {
+        const Layer& L = stack.layers[li];
+        const RegionMap& m = regions[li];
+        const int w = L.image.width, h = L.image.height;
+        if (m.width != w || m.height != h) return Error{"", "layer '" + L.name + "'", "region map size mismatch", 1};
+        long opaque = 0;
+        const std::vector<std::uint8_t> mask = opaque_mask(L.image, opt.alpha_threshold, &opaque);
+        if (opaque == 0) continue;  // nothing to draw
+        const int cw = (w + g - 1) / g, ch = (h + g - 1) / g;
+        std::vector<std::uint8_t> cell(static_cast<std::size_t>(cw) * ch, 0), use(cell.size(), 0);
+        for (int y = 0; y < h; ++y)
+            for (int x = 0; x < w; ++x)
+                if (mask[static_cast<std::size_t>(y) * w + x]) cell[static_cast<std::size_t>(y / g) * cw + x / g] = 1;
+        // Dilate by one cell so bilinear texture lookups at the border see the transparent fringe.
+        for (int cy = 0; cy < ch; ++cy)
+            for (int cx = 0; cx < cw; ++cx) {
+                bool any = false;
+                for (int dy = -1; dy <= 1 && !any; ++dy)
+                    for (int dx = -1; dx <= 1 && !any; ++dx) {
+                        const int x = cx + dx, y = cy + dy;
+                        any = x >= 0 && y >= 0 && x < cw && y < ch && cell[static_cast<std::size_t>(y) * cw + x];
+                    }
+                use[static_cast<std::size_t>(cy) * cw + cx] = any ? 1 : 0;
+            }
+        // Bones of this layer, for vertices that see no labelled pixel nearby.
+        std::vector<int> bones;
+        std::vector<glm::dvec2> sa, sb;
+        const glm::dvec2 off(L.x, L.y);
+        for (std::size_t b = 0; b < rig.bones.size(); ++b)
+            if (t.stack_layer[b] == static_cast<int>(li)) {
+                bones.push_back(static_cast<int>(b));
+                sa.push_back(rig.nodes[rig.bones[b].from].pos - off);
+                sb.push_back(rig.nodes[rig.bones[b].to].pos - off);
+            }
+        const SegmentIndex index(sa, sb, 32.0);
+
+        CardMesh mesh;
+        mesh.layer = static_cast<int>(li);
+        std::vector<int> vid(static_cast<std::size_t>(cw + 1) * (ch + 1), -1);
+        auto vertex = [&](int gx, int gy) -> int {
+            int& id = vid[static_cast<std::size_t>(gy) * (cw + 1) + gx];
+            if (id >= 0) return id;
+            CardVertex v;
+            const glm::dvec2 q(std::min(gx * g, w), std::min(gy * g, h));  // image px, clipped
+            v.rest = q + off;
+            v.uv = {q.x / w, q.y / h};
+            if (bones.empty()) {
+                v.weights = {0, 0, 0, 0};  // static layer: no influence, stays at rest
+            } else {
+                // Primary bone: label of the nearest labelled pixel around the corner.
+                int prim = -1;
+                double bd = std::numeric_limits<double>::infinity();
+                const int r = g + 1;
+                const int qx = static_cast<int>(q.x), qy = static_cast<int>(q.y);
+                for (int y = std::max(0, qy - r); y < std::min(h, qy + r); ++y)
+                    for (int x = std::max(0, qx - r); x < std::min(w, qx + r); ++x) {
+                        const int lb = m.at(x, y);
+                        if (lb < 0) continue;
+                        const double d = (x + 0.5 - q.x) * (x + 0.5 - q.x) + (y + 0.5 - q.y) * (y + 0.5 - q.y);
+                        if (d < bd) { bd = d; prim = lb; }
+                    }
+                if (prim < 0) prim = bones[static_cast<std::size_t>(index.nearest(q))];
+                // Blend across joints (smoothstep over blend_px) as ratios to the primary's weight:
+                // main-child joints blend symmetrically about the bisector edge (0.5/0.5 on it);
+                // a side branch takes its parent's weight at its base, fading out over 2*blend_px.
+                std::array<std::pair<int, double>, 3> wts{{{prim, 1.0}, {-1, 0.0}, {-1, 0.0}}};
+                const glm::dvec2 qc = v.rest;
+                const int p = t.parent[prim];
+                if (p >= 0) {
+                    const glm::dvec2 J = rig.nodes[rig.bones[prim].from].pos;
+                    double f;  // primary's share in the two-bone blend
+                    if (t.main_child[p] == prim) {
+                        const glm::dvec2 mdir = glm::normalize(dir(rig, p) + dir(rig, prim));
+                        f = smoothstep01((glm::dot(qc - J, mdir) + blend) / (2 * blend));
+                    } else {
+                        f = smoothstep01(glm::dot(qc - J, dir(rig, prim)) / (2 * blend));
+                    }
+                    wts[1] = {p, f > 0 ? std::min((1 - f) / f, 1e6) : 1e6};
+                }
+                const int c = t.main_child[prim];
+                if (c >= 0) {
+                    const glm::dvec2 J = rig.nodes[rig.bones[prim].to].pos;
+                    const glm::dvec2 mdir = glm::normalize(dir(rig, prim) + dir(rig, c));
+                    const double f = smoothstep01((glm::dot(qc - J, mdir) + blend) / (2 * blend));  // child's share
+                    wts[2] = {c, std::min(f / std::max(1 - f, 1e-12), 1.0)};
+                }
+                std::sort(wts.begin(), wts.end(), [](auto& a, auto& b2) { return a.second > b2.second; });
+                double sum = 0;
+                for (auto& [bi, wt] : wts) if (bi >= 0 && wt > 1e-4) sum += wt;
+                int k = 0;
+                v.bones = {0, 0, 0, 0};
+                v.weights = {0, 0, 0, 0};
+                for (auto& [bi, wt] : wts)
+                    if (bi >= 0 && wt > 1e-4) { v.bones[k] = bi; v.weights[k] = static_cast<float>(wt / sum); ++k; }
+                float rest = 1.0f;
+                for (int j = 1; j < k; ++j) rest -= v.weights[j];
+                v.weights[0] = rest;  // exact sum 1 in float
+            }
+            id = static_cast<int>(mesh.vertices.size());
+            mesh.vertices.push_back(v);
+            return id;
+        };
+        for (int cy = 0; cy < ch; ++cy)
+            for (int cx = 0; cx < cw; ++cx) {
+                if (!use[static_cast<std::size_t>(cy) * cw + cx]) continue;
+                const int v00 = vertex(cx, cy), v10 = vertex(cx + 1, cy), v11 = vertex(cx + 1, cy + 1),
+                          v01 = vertex(cx, cy + 1);
+                mesh.triangles.push_back({v00, v10, v11});
+                mesh.triangles.push_back({v00, v11, v01});
+            }
+        out.meshes.push_back(std::move(mesh));
+    }
+    return out;
+}
+
+}  // namespace dyntex
