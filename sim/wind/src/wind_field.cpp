@@ -62,6 +62,25 @@ Error bad(const std::string& where, const std::string& message) { return Error{"
 
 bool finite(double v) { return std::isfinite(v); }
 
+/// re + i im [i] = sum_m (cr_m + i ci_m)(c + i s)[m * n + i]: one row's spatial sum at n points.
+/// N > 0 fixes n = N at compile time. Each point's sum runs over m in the same order whatever n,
+/// so a point's value does not depend on which points share its block.
+template <std::size_t N>
+void feature_sum(std::size_t n_rt, const double* cr, const double* ci, const double* c, const double* s,
+                 double* re, double* im) {
+    const std::size_t n = N > 0 ? N : n_rt;
+    for (std::size_t i = 0; i < n; ++i) re[i] = im[i] = 0;
+    for (std::size_t m = 0; m < static_cast<std::size_t>(kFeatures); ++m) {
+        const double a = cr[m], b = ci[m];
+        const double* cm = c + m * n;
+        const double* sm = s + m * n;
+        for (std::size_t i = 0; i < n; ++i) {
+            re[i] += a * cm[i] - b * sm[i];
+            im[i] += a * sm[i] + b * cm[i];
+        }
+    }
+}
+
 }  // namespace
 
 struct WindField::Impl {
@@ -116,21 +135,12 @@ void WindField::Impl::amplitudes(const glm::dvec2* pts, std::size_t n, std::vect
             c[m * n + i] = std::cos(arg);
             s[m * n + i] = std::sin(arg);
         }
-    std::vector<double> re(n), im(n);
     for (std::size_t row = 0; row < 2 * nk; ++row) {
-        std::fill(re.begin(), re.end(), 0.0);
-        std::fill(im.begin(), im.end(), 0.0);
-        const double* cr = &coef_re[row * M];
-        const double* ci = &coef_im[row * M];
-        for (std::size_t m = 0; m < M; ++m) {
-            const double a = cr[m], b = ci[m];
-            const double* cm = &c[m * n];
-            const double* sm = &s[m * n];
-            for (std::size_t i = 0; i < n; ++i) {  // vectorises over points
-                re[i] += a * cm[i] - b * sm[i];
-                im[i] += a * sm[i] + b * cm[i];
-            }
-        }
+        double re[kBlock], im[kBlock];
+        if (n == kBlock)  // full blocks: a fixed trip count the compiler vectorises
+            feature_sum<kBlock>(kBlock, &coef_re[row * M], &coef_im[row * M], c.data(), s.data(), re, im);
+        else
+            feature_sum<0>(n, &coef_re[row * M], &coef_im[row * M], c.data(), s.data(), re, im);
         const glm::dvec2 e = (row % 2 == 0) ? d0 : n0;
         const std::size_t r = row / 2;
         for (std::size_t i = 0; i < n; ++i) {
@@ -293,7 +303,7 @@ void WindField::sample_uniform(const std::vector<glm::dvec2>& points_px, int n_t
     //   Z[k mod n] += (A^x + i A^y) / 2,  Z[-k mod n] += (conj A^x + i conj A^y) / 2,
     //   z_j = sum_k Z_k e^{+i 2 pi k j / n} = u(t_j) + i v(t_j)  (folding = exact aliasing).
     const kissfft<double> fft(nt, true);
-    std::vector<cpx> Z(nt), z(nt), ax, ay;
+    std::vector<cpx> Z(nt), z(kBlock * nt), ax, ay;
     const std::size_t nk = w.k.size();
     for (std::size_t b0 = 0; b0 < np; b0 += kBlock) {
         const std::size_t n = std::min(kBlock, np - b0);
@@ -304,12 +314,15 @@ void WindField::sample_uniform(const std::vector<glm::dvec2>& points_px, int n_t
                 const cpx a = ax[r * n + i], b = ay[r * n + i];
                 const std::size_t kp = static_cast<std::size_t>(w.k[r]) % nt;
                 const std::size_t km = (nt - kp) % nt;
-                Z[kp] += 0.5 * (a + cpx(0, 1) * b);
-                Z[km] += 0.5 * (std::conj(a) + cpx(0, 1) * std::conj(b));
+                // Written out: std::complex's operator* goes through __muldc3 (NaN handling).
+                Z[kp] += cpx(0.5 * (a.real() - b.imag()), 0.5 * (a.imag() + b.real()));
+                Z[km] += cpx(0.5 * (a.real() + b.imag()), 0.5 * (b.real() - a.imag()));
             }
-            fft.transform(Z.data(), z.data());
-            for (std::size_t j = 0; j < nt; ++j) out[j * np + b0 + i] += glm::dvec2(z[j].real(), z[j].imag());
+            fft.transform(Z.data(), &z[i * nt]);
         }
+        // Time-major output: write the block's points as contiguous runs per time.
+        for (std::size_t j = 0; j < nt; ++j)
+            for (std::size_t i = 0; i < n; ++i) out[j * np + b0 + i] += glm::dvec2(z[i * nt + j].real(), z[i * nt + j].imag());
     }
 }
 
