@@ -87,7 +87,9 @@ TEST(AutoSkeleton, SyntheticTreeCentrelinesAndTopology) {
         // Tips reach the drawn stroke ends; bones ordered root -> tip (parents first).
         ASSERT_EQ(rig.bone_order.size(), rig.bones.size());
         for (std::size_t b = 0; b < rig.bones.size(); ++b)
-            if (rig.parent_bone[b] >= 0) EXPECT_LT(rig.parent_bone[b], static_cast<int>(b));
+            if (rig.parent_bone[b] >= 0) {
+                EXPECT_LT(rig.parent_bone[b], static_cast<int>(b));
+            }
         for (glm::dvec2 tip : {glm::dvec2(60, 40), glm::dvec2(120, 20), glm::dvec2(175, 45)}) {
             double d = 1e9;
             for (const Node& n : rig.nodes) d = std::min(d, glm::length(n.pos - tip));

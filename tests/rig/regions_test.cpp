@@ -1,0 +1,248 @@
+// Regions and card meshes: coverage, no overlap, exact rest-pose reproduction, weights.
+#include "dyntex/rig/regions.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "dyntex/core/pose.hpp"
+#include "dyntex/rig/auto_skeleton.hpp"
+#include "rig_test_util.hpp"
+
+namespace dyntex {
+namespace {
+
+using test::Stroke;
+
+/// A hand rig: a chain of nodes on one layer.
+RigData chain_rig(const std::vector<glm::dvec2>& pts, const std::string& layer) {
+    RigData r;
+    r.layer_names = {layer};
+    r.groups.push_back({});
+    for (std::size_t i = 0; i < pts.size(); ++i) r.nodes.push_back({"n" + std::to_string(i), pts[i], i == 0});
+    for (std::size_t i = 0; i + 1 < pts.size(); ++i) {
+        Bone b;
+        b.name = "b" + std::to_string(i);
+        b.from = static_cast<int>(i);
+        b.to = static_cast<int>(i + 1);
+        r.bones.push_back(b);
+    }
+    EXPECT_EQ(build_topology(r), "");
+    return r;
+}
+
+/// Checks the contract of CardMesh against its layer: every opaque pixel centre of the layer lies
+/// in some triangle at rest, and the texture coordinate interpolated there is that pixel's own
+/// (so the rest pose reproduces the layer exactly); weights normalised.
+void check_cards(const CardSet& cards, const LayerStack& st, const RigData& rig) {
+    for (const CardMesh& m : cards.meshes) {
+        const Layer& L = st.layers[m.layer];
+        const int w = L.image.width, h = L.image.height;
+        std::vector<int> covered(static_cast<std::size_t>(w) * h, 0);
+        for (const auto& t : m.triangles) {
+            const glm::dvec2 a = m.vertices[t[0]].rest, b = m.vertices[t[1]].rest, c = m.vertices[t[2]].rest;
+            const double area = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
+            ASSERT_NE(area, 0.0);
+            const int x0 = std::max(0, int(std::floor(std::min({a.x, b.x, c.x}) - L.x)));
+            const int x1 = std::min(w - 1, int(std::ceil(std::max({a.x, b.x, c.x}) - L.x)));
+            const int y0 = std::max(0, int(std::floor(std::min({a.y, b.y, c.y}) - L.y)));
+            const int y1 = std::min(h - 1, int(std::ceil(std::max({a.y, b.y, c.y}) - L.y)));
+            for (int y = y0; y <= y1; ++y)
+                for (int x = x0; x <= x1; ++x) {
+                    const glm::dvec2 p(L.x + x + 0.5, L.y + y + 0.5);
+                    // Barycentric weights of a, b, c (signed sub-triangle areas).
+                    const double l0 = ((b.x - p.x) * (c.y - p.y) - (b.y - p.y) * (c.x - p.x)) / area;
+                    const double l1 = ((c.x - p.x) * (a.y - p.y) - (c.y - p.y) * (a.x - p.x)) / area;
+                    const double l2 = 1 - l0 - l1;
+                    if (l0 < -1e-12 || l1 < -1e-12 || l2 < -1e-12) continue;
+                    covered[static_cast<std::size_t>(y) * w + x] = 1;
+                    const glm::dvec2 uv = l0 * m.vertices[t[0]].uv + l1 * m.vertices[t[1]].uv + l2 * m.vertices[t[2]].uv;
+                    EXPECT_NEAR(uv.x * w, x + 0.5, 1e-9);
+                    EXPECT_NEAR(uv.y * h, y + 0.5, 1e-9);
+                }
+        }
+        long missing = 0;
+        for (int y = 0; y < h; ++y)
+            for (int x = 0; x < w; ++x)
+                if (L.image.alpha(x, y) > 1.0f / 255 && !covered[static_cast<std::size_t>(y) * w + x]) ++missing;
+        EXPECT_EQ(missing, 0) << "layer " << L.name;
+        const bool stat = mesh_is_static(m);
+        for (const CardVertex& v : m.vertices) {
+            EXPECT_GE(v.uv.x, 0.0);
+            EXPECT_LE(v.uv.x, 1.0);
+            EXPECT_GE(v.uv.y, 0.0);
+            EXPECT_LE(v.uv.y, 1.0);
+            float s = 0;
+            for (int k = 0; k < kMaxInfluences; ++k) {
+                s += v.weights[k];
+                EXPECT_GE(v.weights[k], 0.0f);
+                EXPECT_LT(v.bones[k], static_cast<int>(rig.bones.size()));
+                EXPECT_GE(v.bones[k], 0);
+            }
+            if (!stat) {
+                EXPECT_NEAR(s, 1.0f, 1e-6f);
+            }
+        }
+    }
+}
+
+TEST(Regions, BentChainFullCoverageNoOverlapSharedBisectorEdges) {
+    LayerStack st;
+    st.canvas_width = 160;
+    st.canvas_height = 160;
+    const std::vector<glm::dvec2> pts{{80, 150}, {80, 110}, {95, 75}, {125, 50}, {150, 45}};
+    std::vector<Stroke> s;
+    for (std::size_t i = 0; i + 1 < pts.size(); ++i) s.push_back({pts[i], pts[i + 1], 6});
+    st.layers.push_back(test::draw_layer("stem", 160, 160, s));
+    const RigData rig = chain_rig(pts, "stem");
+    std::vector<LayerRegionReport> rep;
+    auto maps = compute_regions(rig, st, {}, &rep);
+    ASSERT_TRUE(maps) << maps.error().to_string();
+    ASSERT_EQ(rep.size(), 1u);
+    EXPECT_EQ(rep[0].bones, 4);
+    EXPECT_EQ(rep[0].branches, 1);
+    EXPECT_GT(rep[0].opaque_pixels, 1000);
+    EXPECT_EQ(rep[0].covered_pixels, rep[0].opaque_pixels);
+    EXPECT_DOUBLE_EQ(rep[0].coverage, 1.0);
+    EXPECT_EQ(rep[0].overlap_pixels, 0);  // neighbouring regions meet on the bisector
+    EXPECT_GT(rep[0].region_pixels, rep[0].opaque_pixels * 8 / 10);  // most pixels are in a1..a6 regions
+    const RegionMap& m = (*maps)[0];
+    ASSERT_EQ(m.regions.size(), 4u);
+    for (std::size_t i = 0; i + 1 < m.regions.size(); ++i) {
+        // Parent's to-edge (a2, a3) is the child's from-edge (a0, a5): same points, no gap.
+        EXPECT_EQ(m.regions[i].a[2], m.regions[i + 1].a[0]);
+        EXPECT_EQ(m.regions[i].a[3], m.regions[i + 1].a[5]);
+    }
+    // Each opaque pixel has exactly one primary bone, background none.
+    for (int y = 0; y < m.height; ++y)
+        for (int x = 0; x < m.width; ++x) {
+            const bool opaque = st.layers[0].image.alpha(x, y) > 1.0f / 255;
+            EXPECT_EQ(m.at(x, y) >= 0, opaque);
+        }
+    // A pixel on the axis in the middle of bone 2 belongs to bone 2.
+    const glm::dvec2 mid = 0.5 * (pts[2] + pts[3]);
+    EXPECT_EQ(m.at(int(mid.x), int(mid.y)), 2);
+}
+
+TEST(Regions, CardsReproduceLayerAtRestAndBlendAcrossJoints) {
+    LayerStack st;
+    st.canvas_width = 200;
+    st.canvas_height = 160;
+    const std::vector<glm::dvec2> pts{{100, 158}, {100, 110}, {140, 80}};
+    // Layer image offset on the canvas and smaller than it, to exercise uv vs canvas mapping.
+    st.layers.push_back(test::draw_layer("background", 200, 160, {{{0, 80}, {200, 80}, 300}}));
+    st.layers.push_back(test::draw_layer("stem", 90, 120, {{pts[0], pts[1], 5}, {pts[1], pts[2], 5}}, 70, 40));
+    const RigData rig = chain_rig(pts, "stem");
+    std::vector<LayerRegionReport> rep;
+    auto cards = build_cards(rig, st, {}, &rep);
+    ASSERT_TRUE(cards) << cards.error().to_string();
+    ASSERT_EQ(cards->meshes.size(), 2u);
+    EXPECT_TRUE(mesh_is_static(cards->meshes[0]));
+    EXPECT_FALSE(mesh_is_static(cards->meshes[1]));
+    EXPECT_DOUBLE_EQ(rep[0].coverage, 1.0);
+    EXPECT_DOUBLE_EQ(rep[1].coverage, 1.0);
+    check_cards(*cards, st, rig);
+    // Rest pose: skinning is the identity, so vertices stay put (also for the static layer).
+    const auto mats = bone_skinning_matrices(rig, Pose::rest(rig));
+    for (const auto& m : cards->meshes)
+        for (const auto& v : m.vertices) {
+            const glm::dvec2 p = skin_vertex(v, mats);
+            EXPECT_NEAR(p.x, v.rest.x, 1e-9);
+            EXPECT_NEAR(p.y, v.rest.y, 1e-9);
+        }
+    // Weights: far from the joint one bone, near it a blend of both, 50/50 on the bisector.
+    const glm::dvec2 J = pts[1];
+    const glm::dvec2 mdir = glm::normalize(glm::normalize(pts[1] - pts[0]) + glm::normalize(pts[2] - pts[1]));
+    int blended = 0;
+    for (const auto& v : cards->meshes[1].vertices) {
+        const double s = glm::dot(v.rest - J, mdir);
+        const double along0 = glm::length(v.rest - 0.5 * (pts[0] + pts[1]));
+        if (along0 < 10) {
+            EXPECT_FLOAT_EQ(v.weights[0], 1.0f);
+        }
+        if (glm::length(v.rest - J) < 8 && std::abs(s) < 6) {
+            EXPECT_GT(v.weights[1], 0.0f);
+            ++blended;
+        }
+        if (glm::length(v.rest - J) < 6 && std::abs(s) < 1e-9) {
+            EXPECT_NEAR(v.weights[0], 0.5f, 1e-6f);
+        }
+    }
+    EXPECT_GT(blended, 3);
+}
+
+TEST(Regions, AutoSkeletonTreeIsFullyCoveredWithCards) {
+    LayerStack st;
+    st.canvas_width = 200;
+    st.canvas_height = 160;
+    const glm::dvec2 J1(100, 100), J2(130, 70);
+    st.layers.push_back(test::draw_layer("culm", 200, 160, {{{100, 200}, J1, 6}, {J1, {60, 40}, 4}, {J1, J2, 5},
+                                                            {J2, {120, 20}, 3}, {J2, {175, 45}, 3}}));
+    // Leaves with a ragged outline (pixels the a1..a6 regions miss) on the layer above.
+    std::vector<Stroke> leaves;
+    for (int i = 0; i < 6; ++i) leaves.push_back({{60.0 + 20 * i, 40.0 + 5 * (i % 2)}, {70.0 + 20 * i, 25.0}, 3.5});
+    leaves.push_back({{30, 120}, {31, 121}, 4});  // a dot: nearest bone takes it
+    st.layers.push_back(test::draw_layer("leaf", 200, 160, leaves));
+    auto rig = auto_skeleton(st, {});
+    ASSERT_TRUE(rig) << rig.error().to_string();
+    std::vector<LayerRegionReport> rep;
+    auto cards = build_cards(*rig, st, {}, &rep);
+    ASSERT_TRUE(cards) << cards.error().to_string();
+    for (const auto& r : rep) {
+        EXPECT_EQ(r.covered_pixels, r.opaque_pixels) << r.layer;
+        EXPECT_DOUBLE_EQ(r.coverage, 1.0) << r.layer;
+    }
+    EXPECT_GT(rep[0].branches, 2);
+    check_cards(*cards, st, *rig);
+}
+
+TEST(Regions, RectanglesForAPersonLikeRig) {
+    LayerStack st;
+    st.canvas_width = 120;
+    st.canvas_height = 200;
+    // torso hip(60,110)->neck(60,50); thigh hip->knee(70,160): a torso layer and a thigh layer.
+    st.layers.push_back(test::draw_layer("torso", 120, 200, {{{60, 110}, {60, 50}, 14}}));
+    st.layers.push_back(test::draw_layer("thigh_l", 120, 200, {{{60, 110}, {70, 160}, 9}}));
+    RigData r;
+    r.layer_names = {"torso", "thigh_l"};
+    r.groups.push_back({});
+    r.nodes = {{"hip", {60, 110}, false}, {"neck", {60, 50}, false}, {"knee_l", {70, 160}, false}};
+    Bone torso{"torso", 0, 1, 0, 0, RectRegion{12, 6, 6}};
+    Bone thigh{"thigh_l", 0, 2, 0, 1, RectRegion{8, 8, 4}};
+    r.bones = {torso, thigh};
+    ASSERT_EQ(build_topology(r), "");
+    std::vector<LayerRegionReport> rep;
+    auto maps = compute_regions(r, st, {}, &rep);
+    ASSERT_TRUE(maps) << maps.error().to_string();
+    // The rectangle's corners: hip - 6 px along the bone, +-12 px across.
+    const RegionMap& tm = (*maps)[0];
+    ASSERT_EQ(tm.regions.size(), 1u);
+    const auto& a = tm.regions[0].a;
+    EXPECT_NEAR(glm::length(a[0] - a[5]), 24, 1e-9);
+    EXPECT_NEAR(glm::length(a[0] - a[2]), 60 + 12, 1e-9);
+    // Pixels inside the rectangle are in the region; the round caps beyond it are not, but still
+    // belong to the bone (nearest fill): 100 % coverage.
+    EXPECT_EQ(tm.in_region[static_cast<std::size_t>(80) * 120 + 60], 1);
+    EXPECT_EQ(tm.in_region[static_cast<std::size_t>(38) * 120 + 60], 0);
+    EXPECT_EQ(tm.at(60, 38), 0);
+    for (const auto& x : rep) EXPECT_DOUBLE_EQ(x.coverage, 1.0);
+    EXPECT_LT(rep[0].region_pixels, rep[0].opaque_pixels);
+    auto cards = build_cards(r, st, {}, *maps);
+    ASSERT_TRUE(cards);
+    check_cards(*cards, st, r);
+}
+
+TEST(Regions, ErrorsNameTheBoneAndLayer) {
+    LayerStack st;
+    st.canvas_width = 10;
+    st.canvas_height = 10;
+    st.layers.push_back(test::draw_layer("a", 10, 10, {}));
+    RigData r = chain_rig({{5, 9}, {5, 1}}, "missing");
+    auto res = build_cards(r, st, {});
+    ASSERT_FALSE(res);
+    EXPECT_NE(res.error().message.find("missing"), std::string::npos);
+    EXPECT_NE(res.error().where.find("b0"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace dyntex
