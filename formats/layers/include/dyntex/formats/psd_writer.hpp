@@ -1,0 +1,43 @@
+#pragma once
+// Adobe Photoshop (PSD v1) writer: RGB, 8 bits per channel, one pixel layer per PsdLayer with
+// PackBits (RLE) channel data, a PackBits composite, Unicode layer names ("luni").
+// Written so that OpenImageIO reads the composite as subimage 0 and the layers as subimages
+// 1..N (bottom to top), named in "oiio:subimagename", placed by spec.x / spec.y.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "dyntex/core/status.hpp"
+
+namespace dyntex {
+
+struct PsdLayer {
+    std::string name;                ///< UTF-8
+    int x = 0;                       ///< px, canvas column of the layer's left edge (may be negative)
+    int y = 0;                       ///< px, canvas row of the layer's top edge (y down)
+    int width = 0;                   ///< px (0 with height 0 = empty layer)
+    int height = 0;                  ///< px
+    std::vector<std::uint8_t> rgba;  ///< width*height*4, 8-bit straight (unassociated) RGBA, rows top first
+    bool visible = true;
+    double opacity = 1.0;            ///< 0..1, layer opacity
+};
+
+struct PsdDocument {
+    int width = 0;                        ///< px, canvas
+    int height = 0;                       ///< px, canvas
+    std::vector<PsdLayer> layers;         ///< bottom to top
+    std::vector<std::uint8_t> composite;  ///< width*height*4 straight RGBA; empty = flatten_layers(doc)
+};
+
+/// The visible layers composed bottom to top with Photoshop's "normal" blend (in the stored,
+/// encoded values, as Photoshop does), straight 8-bit RGBA of canvas size.
+std::vector<std::uint8_t> flatten_layers(const PsdDocument& doc);
+
+/// PackBits-compresses one row (the PSD / TIFF run-length scheme).
+std::vector<std::uint8_t> packbits_encode(const std::uint8_t* data, std::size_t size);
+
+/// Writes `doc` to `path` atomically (temporary file, then rename). Errors name the file and,
+/// for a malformed layer, the layer.
+Status write_psd(const std::string& path, const PsdDocument& doc);
+
+}  // namespace dyntex
