@@ -1,0 +1,80 @@
+#pragma once
+// Plant dynamics (method.md 3): rig + wind -> branches -> modal beams -> periodic steady state
+// -> length-preserving pose -> Fourier-compressed Motion.
+#include <vector>
+
+#include "dyntex/core/motion.hpp"
+#include "dyntex/core/rig.hpp"
+#include "dyntex/core/shot.hpp"
+#include "dyntex/core/status.hpp"
+#include "dyntex/core/wind_params.hpp"
+#include "dyntex/plant/branches.hpp"
+
+namespace dyntex {
+
+struct PlantOptions {
+    PeriodicSolver solver = PeriodicSolver::Spectral;
+    bool base_inertia = true;   ///< parent's base acceleration as an inertial load on children
+    double error_px = 0.05;     ///< px: every node of the compressed loop within this of the exact one
+    int threads = 0;            ///< 0 = all cores; results do not depend on it
+    int time_samples = 0;       ///< samples per period; 0 = auto (frames, and enough for the wind)
+};
+
+struct PlantReport {
+    int branches = 0;
+    int bones = 0;
+    double max_error_px = 0;      ///< px, achieved, measured by evaluating the compressed motion
+    double compression_ratio = 0; ///< numbers in per-frame node positions / numbers in the channels
+    int harmonics_kept = 0;       ///< total over all channels
+    double seconds = 0;           ///< s, wall time of the bake
+    int time_samples = 0;         ///< samples per period used
+    double wind_seconds = 0;      ///< s, of which sampling the wind and drag
+};
+
+/// Shared physical constants of a group (eqs 10-12), from its kinematic parameters on its
+/// representative branch of length l (m).
+struct GroupConstants {
+    double stiffness = 0;    ///< m^4/s^2: EI/(rho A) = (2 pi f0)^2 l^4 / (beta_1 L)^4       (10)
+    double drag = 0;         ///< m^2/kg: C_d/(rho A): static mode-1 tip = A0 l under the reference
+                             ///< wind, normal to the branch and uniform along it            (11)
+    double damping_c = 0;    ///< s: c = 2 / (tau0 (2 pi f0)^2)                               (12)
+    int representative_branch = -1;
+    double representative_length_m = 0;  ///< m
+};
+
+/// reference_speed: m/s (the wind whose drag gives A0); air_density: kg/m^3.
+std::vector<GroupConstants> group_constants(const RigData& rig, const std::vector<Branch>& branches,
+                                            double pixels_per_metre, double reference_speed, double air_density);
+
+/// The reference wind speed of A0: the shot's mean wind speed, or 1 m/s when that is 0.
+double reference_wind_speed(const WindParams& wind);
+
+/// Samples per period chosen when PlantOptions::time_samples is 0.
+int auto_time_samples(const WindParams& wind, double period_s, double fps);
+
+/// The uncompressed loop: per bone its world angle (rad) at t_j = j T / n_times.
+struct PlantLoop {
+    int n_times = 0;
+    std::vector<double> bone_angle;  ///< [b * n_times + j]
+};
+
+/// Solves the periodic steady state of the whole rig for a given drag (eq. 4 without C_d,
+/// N/m^2, [b * n_times + j], e.g. from bone_drag_per_cd).
+Result<PlantLoop> solve_plant_loop(const RigData& rig, const std::vector<double>& drag_per_cd, int n_times,
+                                   double period_s, double pixels_per_metre, double reference_speed,
+                                   double air_density, const PlantOptions& opt);
+
+/// Fourier-compresses a loop into BoneAngle channels within opt.error_px of it at every node.
+Motion compress_plant_loop(const RigData& rig, const PlantLoop& loop, double period_s, double fps,
+                           const PlantOptions& opt, PlantReport* report);
+
+/// solve_plant_loop + compress_plant_loop.
+Result<Motion> bake_plant_from_drag(const RigData& rig, const std::vector<double>& drag_per_cd, int n_times,
+                                    double period_s, double fps, double pixels_per_metre, double reference_speed,
+                                    double air_density, const PlantOptions& opt, PlantReport* report = nullptr);
+
+/// The entry point: wind field -> drag -> periodic solve -> compressed Motion (source "plant").
+Result<Motion> bake_plant(const RigData& rig, const WindParams& wind, double period_s, double fps,
+                          double pixels_per_metre, const PlantOptions& opt, PlantReport* report = nullptr);
+
+}  // namespace dyntex

@@ -1,0 +1,607 @@
+#include "dyntex/plant/plant.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <complex>
+#include <kissfft/kissfft.hh>
+#include <numbers>
+#include <thread>
+
+#include <glm/geometric.hpp>
+
+#include "dyntex/plant/modal_beam.hpp"
+#include "dyntex/plant/periodic.hpp"
+#include "dyntex/wind/wind_field.hpp"
+
+namespace dyntex {
+
+namespace {
+
+using cpx = std::complex<double>;
+constexpr double kTwoPi = 2.0 * std::numbers::pi;
+/// Superposition integrates on a grid this many times finer than the loop's samples, with the
+/// force between samples the band-limited interpolant (as the wind itself is), so that the
+/// piecewise-linear force of the exact stepper matches the spectral solution to ~1e-5.
+constexpr int kSuperpositionRefine = 4;
+
+template <class F>
+void parallel_for(int n, int threads, F&& f) {
+    int t = threads > 0 ? threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+    t = std::min(t, n);
+    if (t <= 1) {
+        for (int i = 0; i < n; ++i) f(i);
+        return;
+    }
+    std::atomic<int> next{0};
+    std::vector<std::thread> pool;
+    for (int k = 0; k < t; ++k)
+        pool.emplace_back([&] {
+            for (int i = next++; i < n; i = next++) f(i);
+        });
+    for (auto& th : pool) th.join();
+}
+
+glm::dvec2 r90(glm::dvec2 v) { return {-v.y, v.x}; }  // +90 deg in image axes: +x -> +y
+
+// Unnormalised forward DFT of a real series; inverse of a Hermitian half spectrum (k = 0..n/2).
+struct Fft {
+    explicit Fft(std::size_t n) : n_(n), fwd_(n, false), inv_(n, true) {}
+    void forward(const double* x, std::vector<cpx>& out) const {
+        std::vector<cpx> in(x, x + n_);
+        out.resize(n_);
+        fwd_.transform(in.data(), out.data());
+    }
+    // x_j = (1/n) sum_k X_k e^{+i 2 pi j k / n}, X given for k = 0..n/2, conjugate-symmetric.
+    void inverse_half(const cpx* half, double* x) const {
+        std::vector<cpx> full(n_), out(n_);
+        const std::size_t h = n_ / 2;
+        for (std::size_t k = 0; k <= h; ++k) full[k] = half[k];
+        for (std::size_t k = 1; k < n_ - h; ++k) full[n_ - k] = std::conj(half[k]);
+        inv_.transform(full.data(), out.data());
+        for (std::size_t j = 0; j < n_; ++j) x[j] = out[j].real() / static_cast<double>(n_);
+    }
+    std::size_t size() const { return n_; }
+
+private:
+    std::size_t n_;
+    kissfft<double> fwd_, inv_;
+};
+
+// One branch as a modal beam, with the geometry its loads and its children need (metres).
+struct BranchModel {
+    ModalBeam beam{1, 1, 0, 1};
+    int nb = 0, modes = 0;
+    glm::dvec2 base{0, 0};            // m, rest clamp position
+    std::vector<double> len;          // m per bone
+    std::vector<double> g0;           // [r*nb + j] (1/L) int_bone V_r
+    std::vector<glm::dvec2> gn;       // per mode: sum_j g0 n_j (load of a base translation)
+    std::vector<double> gs;           // per mode: load of a unit base angular acceleration
+    std::vector<double> vn, sn;       // [r*(nb+1) + i] V_r and V_r' at the nodes
+    std::vector<glm::dvec2> dn;       // [r*(nb+1) + i] world node displacement per unit q_r (m/m)
+    double drag = 0;                  // m^2/kg, C_d/(rho A) of the group
+};
+
+struct BranchState {
+    std::vector<double> q;            // [r*N + j], m
+    std::vector<cpx> qs;              // [r*H + k] spectral Q_rk (unnormalised DFT)
+    std::vector<cpx> ux, uy, th;      // base displacement / rotation spectra, H each
+    std::vector<double> theta_base;   // rad at the N samples
+    std::vector<double> qdd;          // [r*NF + j] fine grid (superposition), m/s^2
+    std::vector<double> ax, ay, alpha;  // base accelerations on the fine grid
+};
+
+std::vector<int> bone_to_branch(const RigData& rig, const std::vector<Branch>& branches) {
+    std::vector<int> out(rig.bones.size(), -1);
+    for (std::size_t i = 0; i < branches.size(); ++i)
+        for (int b : branches[i].bones) out[b] = static_cast<int>(i);
+    return out;
+}
+
+int next_smooth(int n) {  // smallest m >= n, m even, m = 2^a 3^b 5^c (fast FFT sizes)
+    for (int m = std::max(n, 2);; ++m) {
+        if (m % 2) continue;
+        int r = m;
+        for (int p : {2, 3, 5})
+            while (r % p == 0) r /= p;
+        if (r == 1) return m;
+    }
+}
+
+// Node positions (px) of a whole rig for per-bone world angles, by forward kinematics.
+void forward_kinematics(const RigData& rig, const double* angle_of_bone, std::size_t stride,
+                        std::vector<glm::dvec2>& pos) {
+    pos.resize(rig.nodes.size());
+    for (int r : rig.roots) pos[r] = rig.nodes[r].pos;
+    for (int b : rig.bone_order) {
+        const Bone& bone = rig.bones[b];
+        const glm::dvec2 v = rig.nodes[bone.to].pos - rig.nodes[bone.from].pos;
+        const double a = angle_of_bone[static_cast<std::size_t>(b) * stride];
+        const double c = std::cos(a), s = std::sin(a);
+        pos[bone.to] = pos[bone.from] + glm::dvec2(c * v.x - s * v.y, s * v.x + c * v.y);
+    }
+}
+
+Status check_inputs(const RigData& rig, double period_s, double pixels_per_metre) {
+    if (!(period_s > 0)) return Error{"", "loop/period", "the loop period must be > 0 s"};
+    if (!(pixels_per_metre > 0)) return Error{"", "scale/pixels_per_metre", "pixels_per_metre must be > 0"};
+    for (std::size_t b = 0; b < rig.bones.size(); ++b) {
+        const Bone& bone = rig.bones[b];
+        if (bone.group < 0 || bone.group >= static_cast<int>(rig.groups.size()))
+            return Error{"", "/bones/" + std::to_string(b), "bone '" + bone.name + "' has no plant group"};
+        if (glm::length(rig.nodes[bone.to].pos - rig.nodes[bone.from].pos) <= 0)
+            return Error{"", "/bones/" + std::to_string(b), "bone '" + bone.name + "' has zero length"};
+    }
+    for (std::size_t g = 0; g < rig.groups.size(); ++g) {
+        const PlantGroup& pg = rig.groups[g];
+        if (!(pg.f0_hz > 0) || !(pg.tau0_s > 0) || pg.modes < 1 || !(pg.A0 >= 0))
+            return Error{"", "/groups/" + std::to_string(g),
+                         "group '" + pg.name + "' needs f0 > 0, tau0 > 0, A0 >= 0 and at least one mode"};
+    }
+    return {};
+}
+
+Result<RigData> with_topology(const RigData& rig) {
+    RigData r = rig;
+    if (r.bone_order.size() != r.bones.size() || r.root_of_node.size() != r.nodes.size()) {
+        const std::string err = build_topology(r);
+        if (!err.empty()) return Error{"", "rig", err};
+    }
+    return r;
+}
+
+}  // namespace
+
+double reference_wind_speed(const WindParams& wind) { return wind.mean_speed > 0 ? wind.mean_speed : 1.0; }
+
+int auto_time_samples(const WindParams& wind, double period_s, double fps) {
+    const int frames = static_cast<int>(std::lround(period_s * fps));
+    int kmax = 0;
+    if (wind.kind == WindKind::Stochastic) kmax = static_cast<int>(std::ceil(wind.max_frequency_hz * period_s));
+    if (wind.kind == WindKind::Harmonic)
+        for (const WindHarmonic& h : wind.harmonics) kmax = std::max(kmax, h.k);
+    // Drag is quadratic in the wind: harmonics up to 2 kmax, sampled without aliasing.
+    return next_smooth(std::max({frames, 4 * kmax + 4, 16}));
+}
+
+std::vector<GroupConstants> group_constants(const RigData& rig, const std::vector<Branch>& branches,
+                                            double pixels_per_metre, double reference_speed, double air_density) {
+    std::vector<GroupConstants> out(rig.groups.size());
+    const std::vector<int> branch_of = bone_to_branch(rig, branches);
+    for (std::size_t g = 0; g < rig.groups.size(); ++g) {
+        const PlantGroup& pg = rig.groups[g];
+        int rep = -1;
+        if (pg.representative_bone && *pg.representative_bone >= 0 &&
+            *pg.representative_bone < static_cast<int>(rig.bones.size()))
+            rep = branch_of[*pg.representative_bone];
+        if (rep < 0) {  // median-length branch of the group (lower median: deterministic)
+            std::vector<std::pair<double, int>> mine;
+            for (std::size_t i = 0; i < branches.size(); ++i)
+                if (branches[i].group == static_cast<int>(g)) mine.push_back({branches[i].length_px, static_cast<int>(i)});
+            if (mine.empty()) continue;
+            std::sort(mine.begin(), mine.end());
+            rep = mine[(mine.size() - 1) / 2].second;
+        }
+        GroupConstants& gc = out[g];
+        gc.representative_branch = rep;
+        const double l = branches[rep].length_px / pixels_per_metre;
+        gc.representative_length_m = l;
+        const double w0 = kTwoPi * pg.f0_hz;
+        const double b1 = clamped_free_beta_l(1);
+        // (10) EI/(rho A) = (2 pi f0)^2 l^4 / (beta_1 L)^4
+        gc.stiffness = w0 * w0 * std::pow(l, 4) / std::pow(b1, 4);
+        // (12) c = 2 / (tau0 (2 pi f0)^2): envelope exp(-c w^2 t / 2) is 1/e at tau0
+        gc.damping_c = 2.0 / (pg.tau0_s * w0 * w0);
+        // (11) static mode-1 tip |V_1(L)| q_1 = 2 K_1 (C_d/(rho A)) (rho_a U^2 / 2) / w0^2 = A0 l
+        const ModalBeam beam(l, gc.stiffness, gc.damping_c, 1);
+        const double k1 = beam.participation(0, 0, l);
+        gc.drag = pg.A0 * l * w0 * w0 / (k1 * air_density * reference_speed * reference_speed);
+    }
+    return out;
+}
+
+Result<PlantLoop> solve_plant_loop(const RigData& rig_in, const std::vector<double>& drag_per_cd, int n_times,
+                                   double period_s, double pixels_per_metre, double reference_speed,
+                                   double air_density, const PlantOptions& opt) {
+    if (Status s = check_inputs(rig_in, period_s, pixels_per_metre); !s) return s.error();
+    if (n_times < 4) return Error{"", "solver", "at least 4 time samples per period are needed"};
+    if (drag_per_cd.size() != rig_in.bones.size() * static_cast<std::size_t>(n_times))
+        return Error{"", "solver", "drag series does not match the rig's bones and the time samples"};
+    Result<RigData> rr = with_topology(rig_in);
+    if (!rr) return rr.error();
+    const RigData& rig = rr.value();
+
+    const std::vector<Branch> branches = extract_branches(rig);
+    const std::vector<GroupConstants> gcs =
+        group_constants(rig, branches, pixels_per_metre, reference_speed, air_density);
+    const auto N = static_cast<std::size_t>(n_times);
+    const std::size_t H = N / 2 + 1;
+    const bool super = opt.solver == PeriodicSolver::Superposition;
+    const std::size_t NF = super ? N * kSuperpositionRefine : N;
+    const Fft fft(N), fft_fine(NF);
+    auto m_of = [&](int node) { return rig.nodes[node].pos / pixels_per_metre; };
+
+    // Models: geometry and modal integrals per branch (independent of the load).
+    std::vector<BranchModel> models(branches.size());
+    parallel_for(static_cast<int>(branches.size()), opt.threads, [&](int bi) {
+        const Branch& br = branches[bi];
+        BranchModel& m = models[bi];
+        const GroupConstants& gc = gcs[br.group];
+        m.nb = static_cast<int>(br.bones.size());
+        m.modes = rig.groups[br.group].modes;
+        m.drag = gc.drag;
+        m.base = m_of(br.nodes[0]);
+        const double L = br.length_px / pixels_per_metre;
+        m.beam = ModalBeam(L, gc.stiffness, gc.damping_c, m.modes);
+        std::vector<double> x(m.nb + 1, 0.0);
+        std::vector<glm::dvec2> nrm(m.nb), dir(m.nb);
+        std::vector<double> srel(m.nb);
+        for (int j = 0; j < m.nb; ++j) {
+            const glm::dvec2 a = m_of(br.nodes[j]), b = m_of(br.nodes[j + 1]);
+            const double l = glm::length(b - a);
+            m.len.push_back(l);
+            x[j + 1] = x[j] + l;
+            dir[j] = (b - a) / l;
+            nrm[j] = r90(dir[j]);
+            srel[j] = glm::dot(a - m.base, dir[j]);
+        }
+        x[m.nb] = L;  // the sum of the lengths, exactly
+        const auto ns = static_cast<std::size_t>(m.nb + 1);
+        m.g0.resize(static_cast<std::size_t>(m.modes * m.nb));
+        m.gn.assign(m.modes, {0, 0});
+        m.gs.assign(m.modes, 0.0);
+        m.vn.resize(m.modes * ns);
+        m.sn.resize(m.modes * ns);
+        m.dn.assign(m.modes * ns, {0, 0});
+        for (int r = 0; r < m.modes; ++r) {
+            for (int j = 0; j < m.nb; ++j) {
+                const double p0 = m.beam.participation(r, x[j], x[j + 1]);
+                m.g0[r * m.nb + j] = p0;
+                m.gn[r] += p0 * nrm[j];
+                // lateral acceleration of a base rotation at distance s along bone j: (srel + s) alpha
+                m.gs[r] += p0 * srel[j] + m.beam.moment_participation(r, x[j], x[j + 1]);
+            }
+            for (std::size_t i = 0; i < ns; ++i) {
+                m.vn[r * ns + i] = m.beam.shape(r, x[i]);
+                m.sn[r * ns + i] = m.beam.slope(r, x[i]);
+            }
+            // Bone j turns by (v_{j+1} - v_j)/l_j, moving its end (and everything beyond) by
+            // (v_{j+1} - v_j) n_j: node displacement per unit q_r, linearised.
+            for (std::size_t i = 1; i < ns; ++i)
+                m.dn[r * ns + i] = m.dn[r * ns + i - 1] + (m.vn[r * ns + i] - m.vn[r * ns + i - 1]) * nrm[i - 1];
+        }
+    });
+
+    std::vector<BranchState> states(branches.size());
+    auto solve_branch = [&](int bi) {
+        const Branch& br = branches[bi];
+        const BranchModel& m = models[bi];
+        BranchState& s = states[bi];
+        const auto modes = static_cast<std::size_t>(m.modes);
+        // Modal drag force per unit mass, eq. (4) projected on the modes: f_r = C_d/(rho A) sum_j K_rj q_j(t)
+        std::vector<double> f(modes * N, 0.0);
+        for (std::size_t r = 0; r < modes; ++r)
+            for (int j = 0; j < m.nb; ++j) {
+                const double k = m.drag * m.g0[r * m.nb + j];
+                const double* d = &drag_per_cd[static_cast<std::size_t>(br.bones[j]) * N];
+                for (std::size_t t = 0; t < N; ++t) f[r * N + t] += k * d[t];
+            }
+        // Base motion from the parent at the clamp node (one-way coupling, method.md 3.5).
+        s.theta_base.assign(N, 0.0);
+        const bool child = br.parent >= 0;
+        glm::dvec2 rel{0, 0};
+        std::size_t pi = 0, pns = 0;
+        if (child) {
+            const BranchModel& pm = models[br.parent];
+            const BranchState& ps = states[br.parent];
+            pi = static_cast<std::size_t>(br.parent_node);
+            pns = static_cast<std::size_t>(pm.nb + 1);
+            rel = m_of(br.nodes[0]) - pm.base;
+            for (std::size_t t = 0; t < N; ++t) {
+                double th = ps.theta_base[t];
+                for (int r = 0; r < pm.modes; ++r) th += pm.sn[r * pns + pi] * ps.q[r * N + t];
+                s.theta_base[t] = th;
+            }
+        }
+        s.q.assign(modes * N, 0.0);
+        if (!super) {
+            // (a) Spectral: Q_rk = F_rk / (w_r^2 - w_k^2 + i c w_r^2 w_k), harmonic by harmonic.
+            s.qs.assign(modes * H, 0.0);
+            std::vector<cpx> spec;
+            for (std::size_t r = 0; r < modes; ++r) {
+                fft.forward(&f[r * N], spec);
+                for (std::size_t k = 0; k < H; ++k) s.qs[r * H + k] = spec[k];
+                if (N % 2 == 0) s.qs[r * H + H - 1] = 0;  // Nyquist: no well-defined real response
+            }
+            s.ux.assign(H, 0.0);
+            s.uy.assign(H, 0.0);
+            s.th.assign(H, 0.0);
+            if (child) {
+                const BranchModel& pm = models[br.parent];
+                const BranchState& ps = states[br.parent];
+                for (std::size_t k = 0; k < H; ++k) {
+                    cpx ux = ps.ux[k] - ps.th[k] * rel.y, uy = ps.uy[k] + ps.th[k] * rel.x, th = ps.th[k];
+                    for (int r = 0; r < pm.modes; ++r) {
+                        const cpx qk = ps.qs[r * H + k];
+                        ux += qk * pm.dn[r * pns + pi].x;
+                        uy += qk * pm.dn[r * pns + pi].y;
+                        th += qk * pm.sn[r * pns + pi];
+                    }
+                    s.ux[k] = ux;
+                    s.uy[k] = uy;
+                    s.th[k] = th;
+                }
+            }
+            for (std::size_t k = 0; k < H; ++k) {
+                const double wk = kTwoPi * static_cast<double>(k) / period_s;
+                for (std::size_t r = 0; r < modes; ++r) {
+                    cpx F = s.qs[r * H + k];
+                    if (child && opt.base_inertia) {
+                        // inertial load -rho A a_base on the child, per unit mass, projected
+                        const double w2 = -wk * wk;
+                        F -= w2 * (s.ux[k] * m.gn[r].x + s.uy[k] * m.gn[r].y + s.th[k] * m.gs[r]);
+                    }
+                    s.qs[r * H + k] = F * modal_transfer(m.beam.omega(static_cast<int>(r)), m.beam.damping(), wk);
+                }
+            }
+            for (std::size_t r = 0; r < modes; ++r) fft.inverse_half(&s.qs[r * H], &s.q[r * N]);
+        } else {
+            // (b) Superposition (eq. 5) on the fine grid, force band-limited between samples.
+            const double K = kSuperpositionRefine;
+            std::vector<double> ff(modes * NF);
+            std::vector<cpx> spec, half(NF / 2 + 1);
+            for (std::size_t r = 0; r < modes; ++r) {
+                fft.forward(&f[r * N], spec);
+                std::fill(half.begin(), half.end(), cpx(0));
+                for (std::size_t k = 0; k < (N + 1) / 2; ++k) half[k] = K * spec[k];
+                fft_fine.inverse_half(half.data(), &ff[r * NF]);
+            }
+            s.ax.assign(NF, 0.0);
+            s.ay.assign(NF, 0.0);
+            s.alpha.assign(NF, 0.0);
+            if (child) {
+                const BranchModel& pm = models[br.parent];
+                const BranchState& ps = states[br.parent];
+                for (std::size_t t = 0; t < NF; ++t) {
+                    glm::dvec2 a = glm::dvec2(ps.ax[t], ps.ay[t]) + ps.alpha[t] * r90(rel);
+                    double al = ps.alpha[t];
+                    for (int r = 0; r < pm.modes; ++r) {
+                        const double qdd = ps.qdd[r * NF + t];
+                        a += qdd * pm.dn[r * pns + pi];
+                        al += qdd * pm.sn[r * pns + pi];
+                    }
+                    s.ax[t] = a.x;
+                    s.ay[t] = a.y;
+                    s.alpha[t] = al;
+                }
+            }
+            s.qdd.assign(modes * NF, 0.0);
+            std::vector<double> fr(NF), q, qd;
+            for (std::size_t r = 0; r < modes; ++r) {
+                for (std::size_t t = 0; t < NF; ++t) {
+                    fr[t] = ff[r * NF + t];
+                    if (child && opt.base_inertia) fr[t] -= s.ax[t] * m.gn[r].x + s.ay[t] * m.gn[r].y + s.alpha[t] * m.gs[r];
+                }
+                const double w = m.beam.omega(static_cast<int>(r)), c = m.beam.damping();
+                superposition_periodic(w, c, period_s, fr, q, qd);
+                for (std::size_t t = 0; t < NF; ++t)
+                    s.qdd[r * NF + t] = fr[t] - c * w * w * qd[t] - w * w * q[t];  // eq. (2)
+                for (std::size_t t = 0; t < N; ++t) s.q[r * N + t] = q[t * kSuperpositionRefine];
+            }
+        }
+    };
+
+    // Top-down, one depth level at a time; branches of a level are independent.
+    int max_depth = 0;
+    for (const Branch& b : branches) max_depth = std::max(max_depth, b.depth);
+    std::vector<std::vector<int>> levels(static_cast<std::size_t>(max_depth + 1));
+    for (std::size_t i = 0; i < branches.size(); ++i) levels[branches[i].depth].push_back(static_cast<int>(i));
+    for (const auto& lv : levels)
+        parallel_for(static_cast<int>(lv.size()), opt.threads, [&](int i) { solve_branch(lv[i]); });
+
+    // Length-preserving pose: bone j's world angle = base rotation + atan((v_{j+1} - v_j) / l_j).
+    PlantLoop loop;
+    loop.n_times = n_times;
+    loop.bone_angle.assign(rig.bones.size() * N, 0.0);
+    parallel_for(static_cast<int>(branches.size()), opt.threads, [&](int bi) {
+        const Branch& br = branches[bi];
+        const BranchModel& m = models[bi];
+        const BranchState& s = states[bi];
+        const auto ns = static_cast<std::size_t>(m.nb + 1);
+        std::vector<double> v(ns);
+        for (std::size_t t = 0; t < N; ++t) {
+            for (std::size_t i = 0; i < ns; ++i) {
+                double sum = 0;
+                for (int r = 0; r < m.modes; ++r) sum += m.vn[r * ns + i] * s.q[r * N + t];
+                v[i] = sum;
+            }
+            for (int j = 0; j < m.nb; ++j)
+                loop.bone_angle[static_cast<std::size_t>(br.bones[j]) * N + t] =
+                    s.theta_base[t] + std::atan((v[j + 1] - v[j]) / m.len[j]);
+        }
+    });
+    return loop;
+}
+
+Motion compress_plant_loop(const RigData& rig_in, const PlantLoop& loop, double period_s, double fps,
+                           const PlantOptions& opt, PlantReport* report) {
+    Result<RigData> rr = with_topology(rig_in);
+    Motion motion;
+    motion.source = "plant";
+    motion.period = period_s;
+    motion.fps = fps;
+    motion.periodic = true;
+    if (!rr || rig_in.bones.empty() || loop.n_times < 2) return motion;
+    const RigData& rig = rr.value();
+    const auto N = static_cast<std::size_t>(loop.n_times);
+    const std::size_t nb = rig.bones.size();
+    const std::size_t kmax = (N - 1) / 2;  // harmonics below Nyquist
+    const Fft fft(N);
+
+    // Spectra c_k = 2 X_k / N and tail bounds T_b(K) = sum_{k>K} |c_k| (+ the dropped Nyquist
+    // term): max_t |theta(t) - theta_K(t)| <= T_b(K).
+    std::vector<double> mean(nb);
+    std::vector<cpx> coef(nb * kmax);
+    std::vector<double> tail(nb * (kmax + 1));
+    parallel_for(static_cast<int>(nb), opt.threads, [&](int b) {
+        std::vector<cpx> spec;
+        fft.forward(&loop.bone_angle[static_cast<std::size_t>(b) * N], spec);
+        const double n = static_cast<double>(N);
+        mean[b] = spec[0].real() / n;
+        for (std::size_t k = 1; k <= kmax; ++k) coef[b * kmax + k - 1] = 2.0 * spec[k] / n;
+        double acc = N % 2 == 0 ? std::abs(spec[N / 2]) / n : 0.0;
+        for (std::size_t k = kmax; k > 0; --k) {
+            tail[b * (kmax + 1) + k] = acc;
+            acc += std::abs(coef[b * kmax + k - 1]);
+        }
+        tail[b * (kmax + 1)] = acc;
+    });
+    std::vector<double> len(nb);
+    for (std::size_t b = 0; b < nb; ++b)
+        len[b] = glm::length(rig.nodes[rig.bones[b].to].pos - rig.nodes[rig.bones[b].from].pos);
+
+    // A bone's world-angle error d moves every node beyond it by at most l_b |d| (world angles:
+    // the rest of the chain translates), so sum over a node's path of l_b T_b(K_b) <= budget
+    // bounds its error. Choose K_b minimising K_b + lambda l_b T_b(K_b); bisect lambda.
+    std::vector<int> kept(nb);
+    auto choose = [&](double lambda) {
+        for (std::size_t b = 0; b < nb; ++b) {
+            std::size_t best = 0;
+            double best_cost = lambda * len[b] * tail[b * (kmax + 1)];
+            for (std::size_t k = 1; k <= kmax; ++k) {
+                const double cost = static_cast<double>(k) + lambda * len[b] * tail[b * (kmax + 1) + k];
+                if (cost < best_cost) { best_cost = cost; best = k; }
+            }
+            kept[b] = static_cast<int>(best);
+        }
+    };
+    std::vector<double> path(rig.nodes.size());
+    auto worst_bound = [&] {
+        for (int r : rig.roots) path[r] = 0;
+        double worst = 0;
+        for (int b : rig.bone_order) {
+            const Bone& bone = rig.bones[b];
+            path[bone.to] = path[bone.from] + len[b] * tail[b * (kmax + 1) + kept[b]];
+            worst = std::max(worst, path[bone.to]);
+        }
+        return worst;
+    };
+    auto fit = [&](double budget) {
+        double lo = 1e-12, hi = 1e-12;
+        for (int i = 0; i < 200; ++i, hi *= 4) {
+            choose(hi);
+            if (worst_bound() <= budget) break;
+        }
+        for (int i = 0; i < 40; ++i) {
+            const double mid = std::sqrt(lo * hi);
+            choose(mid);
+            (worst_bound() <= budget ? hi : lo) = mid;
+        }
+        choose(hi);
+    };
+
+    // Verification by evaluation: node positions of the truncated series against the loop.
+    std::vector<glm::dvec2> exact(N * rig.nodes.size());
+    parallel_for(static_cast<int>(N), opt.threads, [&](int t) {
+        std::vector<glm::dvec2> p;
+        forward_kinematics(rig, &loop.bone_angle[static_cast<std::size_t>(t)], N, p);
+        std::copy(p.begin(), p.end(), exact.begin() + static_cast<long>(static_cast<std::size_t>(t) * rig.nodes.size()));
+    });
+    std::vector<double> approx(nb * N);
+    auto measure = [&] {
+        parallel_for(static_cast<int>(nb), opt.threads, [&](int b) {
+            std::vector<cpx> half(N / 2 + 1, 0.0);
+            const double n = static_cast<double>(N);
+            half[0] = mean[b] * n;
+            for (int k = 1; k <= kept[b]; ++k) half[k] = coef[static_cast<std::size_t>(b) * kmax + k - 1] * (n / 2);
+            fft.inverse_half(half.data(), &approx[static_cast<std::size_t>(b) * N]);
+        });
+        std::vector<double> worst_t(N, 0.0);
+        parallel_for(static_cast<int>(N), opt.threads, [&](int t) {
+            std::vector<glm::dvec2> p;
+            forward_kinematics(rig, &approx[static_cast<std::size_t>(t)], N, p);
+            double w = 0;
+            for (std::size_t i = 0; i < p.size(); ++i)
+                w = std::max(w, glm::length(p[i] - exact[static_cast<std::size_t>(t) * p.size() + i]));
+            worst_t[t] = w;
+        });
+        return *std::max_element(worst_t.begin(), worst_t.end());
+    };
+    const double eps = opt.error_px;
+    double scale = 1.0;
+    fit(eps);
+    double err = measure();
+    std::vector<int> accepted = kept;
+    double accepted_err = err;
+    // The path bound adds errors as if they were in phase everywhere; they are not, so widen the
+    // budget while the measured error stays within the bound.
+    for (int round = 0; round < 3 && accepted_err > 0 && accepted_err < 0.7 * eps; ++round) {
+        scale *= std::min(8.0, 0.9 * eps / accepted_err);
+        fit(eps * scale);
+        err = measure();
+        if (err > eps) break;
+        accepted = kept;
+        accepted_err = err;
+    }
+    kept = accepted;
+
+    long numbers = 0, harmonics = 0;
+    motion.channels.resize(nb);
+    for (std::size_t b = 0; b < nb; ++b) {
+        Channel& c = motion.channels[b];
+        c.kind = ChannelKind::BoneAngle;
+        c.index = static_cast<int>(b);
+        c.mean = mean[b];
+        c.harmonics.assign(coef.begin() + static_cast<long>(b * kmax), coef.begin() + static_cast<long>(b * kmax) + kept[b]);
+        numbers += 1 + 2 * kept[b];
+        harmonics += kept[b];
+    }
+    if (report) {
+        const long frames = std::max(1L, std::lround(period_s * fps));
+        report->bones = static_cast<int>(nb);
+        report->branches = static_cast<int>(extract_branches(rig).size());
+        report->max_error_px = accepted_err;
+        report->harmonics_kept = static_cast<int>(harmonics);
+        report->compression_ratio = static_cast<double>(frames) * static_cast<double>(rig.nodes.size()) * 2.0 /
+                                    static_cast<double>(std::max(1L, numbers));
+        report->time_samples = loop.n_times;
+    }
+    return motion;
+}
+
+Result<Motion> bake_plant_from_drag(const RigData& rig, const std::vector<double>& drag_per_cd, int n_times,
+                                    double period_s, double fps, double pixels_per_metre, double reference_speed,
+                                    double air_density, const PlantOptions& opt, PlantReport* report) {
+    const auto t0 = std::chrono::steady_clock::now();
+    if (!(fps > 0)) return Error{"", "loop/fps", "fps must be > 0"};
+    if (!(opt.error_px > 0)) return Error{"", "solver/error_px", "error_px must be > 0"};
+    Result<PlantLoop> loop =
+        solve_plant_loop(rig, drag_per_cd, n_times, period_s, pixels_per_metre, reference_speed, air_density, opt);
+    if (!loop) return loop.error();
+    Motion m = compress_plant_loop(rig, loop.value(), period_s, fps, opt, report);
+    if (report) report->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return m;
+}
+
+Result<Motion> bake_plant(const RigData& rig, const WindParams& wind, double period_s, double fps,
+                          double pixels_per_metre, const PlantOptions& opt, PlantReport* report) {
+    const auto t0 = std::chrono::steady_clock::now();
+    if (Status s = check_inputs(rig, period_s, pixels_per_metre); !s) return s.error();
+    Result<RigData> rr = with_topology(rig);
+    if (!rr) return rr.error();
+    Result<WindField> w = WindField::make(wind, period_s, pixels_per_metre);
+    if (!w) return w.error();
+    const int n = opt.time_samples > 0 ? opt.time_samples : auto_time_samples(wind, period_s, fps);
+    const std::vector<double> drag = bone_drag_per_cd(w.value(), rr.value(), n, wind.air_density);
+    const double wind_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    Result<Motion> m = bake_plant_from_drag(rr.value(), drag, n, period_s, fps, pixels_per_metre,
+                                            reference_wind_speed(wind), wind.air_density, opt, report);
+    if (report) {
+        report->wind_seconds = wind_s;
+        report->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    }
+    return m;
+}
+
+}  // namespace dyntex
