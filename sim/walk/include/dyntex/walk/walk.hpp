@@ -26,10 +26,12 @@ struct Footstep {
     glm::dvec3 world_m{0, 0, 0};  ///< m, footprint on the ground (X, Y = tread height, Z)
     double heading_rad = 0;       ///< rad, body heading at landing (ground plane, from +X towards +Z)
     double path_heading_rad = 0;  ///< rad, the path's tangent heading there
+    double distance_m = 0;        ///< m, footprint distance along the (smoothed) path
     glm::dvec3 com_m{0, 0, 0};    ///< m, COM at landing
     double com_lateral_m = 0;     ///< m, signed sideways distance of the COM from the path at landing
     int iterations = 0;           ///< Newton iterations its step needed
     double com_error_m = 0;       ///< m, COM miss of the boundary condition after iterating
+    double floor_torque_nm = 0;   ///< N m, peak floor torque about the vertical that turns the body this step
 };
 
 /// Ground reaction force of both feet at one instant, world frame (N); zero off the ground.
