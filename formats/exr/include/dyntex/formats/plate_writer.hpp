@@ -1,0 +1,93 @@
+#pragma once
+// Plates: one OpenEXR file per frame, multi-part, colour-managed, with motion vectors.
+//
+// Layout (multi-part, the default):
+//   part 0 "composite": R G B A (+ forward.u forward.v backward.u backward.v), data window =
+//          display window = the canvas. A reader that ignores parts sees this picture.
+//   part 1.. one per layer, named after the layer (sanitised to [A-Za-z0-9_], made unique),
+//          channels "<name>.R" "<name>.G" "<name>.B" "<name>.A" (so the names stay unique if
+//          the parts are flattened into one), data window = the layer's drawn box.
+// Single-part: the composite part alone.
+// Colour channels are half (or float on request); motion vectors are always float (data).
+// Header (every part): chromaticities and "oiio:ColorSpace" of the output space,
+// framesPerSecond (a rational: 24/1, 24000/1001 for 23.976), timeCode (SMPTE, from the frame
+// number at the rounded frame rate), "dyntex:frame" (int), "software", compression.
+//
+// Motion vectors (the convention Nuke's VectorBlur/Kronos use with "forward"/"backward"
+// channel sets, Nuke's image y axis pointing UP): in pixels per frame,
+//   forward.u  = x(t + 1 frame) - x(t)        (+ = moving right)
+//   forward.v  = -(y(t + 1 frame) - y(t))     (+ = moving up the picture)
+//   backward.u = x(t - 1 frame) - x(t),  backward.v = -(y(t - 1 frame) - y(t))
+// where x, y are image pixel coordinates with y down. So a pixel at image (x, y) lands at
+// (x + forward.u, y - forward.v) in the next frame.
+//
+// Every plate is written to a temporary name beside the target and renamed when complete.
+#include <array>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "dyntex/core/image.hpp"
+#include "dyntex/core/status.hpp"
+
+namespace dyntex {
+
+enum class PlateCompression { Zip, Piz, Dwaa, None };
+
+/// "zip" | "piz" | "dwaa" | "none".
+Result<PlateCompression> parse_plate_compression(const std::string& name);
+std::string to_string(PlateCompression c);
+
+struct PlateOptions {
+    bool half = true;                      ///< colour channels as half; false = float
+    PlateCompression compression = PlateCompression::Zip;
+    bool single_part = false;              ///< composite only
+    bool motion_vectors = true;            ///< write forward/backward channels when given
+    double fps = 24.0;                     ///< frames per second
+    int frame = 1001;                      ///< frame number
+    std::string colour_space = "ACEScg";   ///< OCIO name of the output space
+    std::optional<std::array<float, 8>> chromaticities;  ///< red, green, blue, white (x, y)
+    std::string software = "dyntex";
+};
+
+/// One layer's picture over its box of the canvas.
+struct PlateLayerView {
+    std::string name;
+    int x = 0;  ///< px, canvas column of the image's left edge
+    int y = 0;  ///< px, canvas row of its top edge
+    const ImageRGBA* image = nullptr;  ///< premultiplied; may be 0x0 (an empty layer)
+};
+
+/// What one plate holds. Vectors: 2 floats (dx, dy) per canvas pixel in IMAGE axes (y down),
+/// px/frame; the writer converts them to the forward.v/backward.v convention above.
+struct PlateFrameView {
+    const ImageRGBA* composite = nullptr;  ///< full canvas
+    const std::vector<float>* forward = nullptr;   ///< may be null or empty
+    const std::vector<float>* backward = nullptr;
+    std::vector<PlateLayerView> layers;
+};
+
+/// Part names a plate will have for these layer names (composite first), after sanitising.
+std::vector<std::string> plate_part_names(const std::vector<std::string>& layer_names, bool single_part);
+
+/// Writes one plate atomically (temporary name, then rename). Errors name the file and frame.
+Status write_plate(const std::string& path, const PlateFrameView& frame, const PlateOptions& options);
+
+/// What a complete plate of a render must have.
+struct PlateExpectation {
+    int width = 0, height = 0;             ///< display window
+    std::vector<std::string> part_names;   ///< as plate_part_names gives them
+    bool motion_vectors = true;
+    bool read_pixels = true;               ///< decode every part (catches damaged chunks)
+};
+
+/// "Is this plate complete and valid" (for --skip-existing): it opens as OpenEXR, has the
+/// expected parts, size and channels, every part's chunks are present and (with read_pixels)
+/// decode. An error says what is wrong.
+Status check_plate(const std::string& path, const PlateExpectation& expected);
+
+/// Expands a frame pattern: "####" (run of #, zero-padded to its length) or printf "%04d" / "%d".
+/// A pattern with neither gets ".####" inserted before its extension.
+std::string expand_frame_pattern(const std::string& pattern, int frame);
+
+}  // namespace dyntex

@@ -1,0 +1,257 @@
+#include "dyntex/formats/plate_writer.hpp"
+
+#include <OpenEXR/ImfChannelList.h>
+#include <OpenEXR/ImfChromaticities.h>
+#include <OpenEXR/ImfFrameBuffer.h>
+#include <OpenEXR/ImfFramesPerSecond.h>
+#include <OpenEXR/ImfHeader.h>
+#include <OpenEXR/ImfInputPart.h>
+#include <OpenEXR/ImfIntAttribute.h>
+#include <OpenEXR/ImfMultiPartInputFile.h>
+#include <OpenEXR/ImfMultiPartOutputFile.h>
+#include <OpenEXR/ImfOutputPart.h>
+#include <OpenEXR/ImfPartType.h>
+#include <OpenEXR/ImfStandardAttributes.h>
+#include <OpenEXR/ImfStringAttribute.h>
+#include <OpenEXR/ImfTimeCode.h>
+
+#include <cmath>
+#include <cstdio>
+#include <exception>
+#include <set>
+
+#include "dyntex/formats/atomic_file.hpp"
+
+namespace dyntex {
+
+namespace {
+
+constexpr const char* kCompositePart = "composite";
+const char* const kRGBA[4] = {"R", "G", "B", "A"};
+const char* const kVectors[4] = {"forward.u", "forward.v", "backward.u", "backward.v"};
+
+Imf::Compression exr_compression(PlateCompression c) {
+    switch (c) {
+        case PlateCompression::Zip: return Imf::ZIP_COMPRESSION;
+        case PlateCompression::Piz: return Imf::PIZ_COMPRESSION;
+        case PlateCompression::Dwaa: return Imf::DWAA_COMPRESSION;
+        case PlateCompression::None: return Imf::NO_COMPRESSION;
+    }
+    return Imf::ZIP_COMPRESSION;
+}
+
+std::string sanitise(const std::string& name) {
+    std::string s;
+    for (char ch : name) {
+        const bool ok = (ch >= 'a' && ch <= 'z') || (ch >= 'A' && ch <= 'Z') || (ch >= '0' && ch <= '9') || ch == '_';
+        s += ok ? ch : '_';
+    }
+    if (s.empty() || (s[0] >= '0' && s[0] <= '9')) s = "layer_" + s;
+    return s;
+}
+
+Imf::Header base_header(int width, int height, const PlateOptions& o) {
+    Imf::Header h(width, height);
+    h.compression() = exr_compression(o.compression);
+    if (o.chromaticities) {
+        const auto& c = *o.chromaticities;
+        Imf::addChromaticities(h, Imf::Chromaticities(Imath::V2f(c[0], c[1]), Imath::V2f(c[2], c[3]),
+                                                      Imath::V2f(c[4], c[5]), Imath::V2f(c[6], c[7])));
+    }
+    Imf::addFramesPerSecond(h, Imf::guessExactFps(o.fps));
+    // SMPTE time code of the frame number at the (rounded) frame rate.
+    const int rate = std::max(1, static_cast<int>(std::lround(o.fps)));
+    const long n = std::max(0, o.frame);
+    const long secs = n / rate;
+    Imf::addTimeCode(h, Imf::TimeCode(static_cast<int>((secs / 3600) % 24), static_cast<int>((secs / 60) % 60),
+                                      static_cast<int>(secs % 60), static_cast<int>(n % rate)));
+    h.insert("dyntex:frame", Imf::IntAttribute(o.frame));
+    h.insert("oiio:ColorSpace", Imf::StringAttribute(o.colour_space));
+    h.insert("software", Imf::StringAttribute(o.software));
+    return h;
+}
+
+}  // namespace
+
+Result<PlateCompression> parse_plate_compression(const std::string& name) {
+    if (name == "zip") return PlateCompression::Zip;
+    if (name == "piz") return PlateCompression::Piz;
+    if (name == "dwaa") return PlateCompression::Dwaa;
+    if (name == "none") return PlateCompression::None;
+    return Error{"", "compression", "unknown EXR compression '" + name + "' (zip, piz, dwaa or none)"};
+}
+
+std::string to_string(PlateCompression c) {
+    switch (c) {
+        case PlateCompression::Zip: return "zip";
+        case PlateCompression::Piz: return "piz";
+        case PlateCompression::Dwaa: return "dwaa";
+        case PlateCompression::None: return "none";
+    }
+    return "zip";
+}
+
+std::vector<std::string> plate_part_names(const std::vector<std::string>& layer_names, bool single_part) {
+    std::vector<std::string> out{kCompositePart};
+    if (single_part) return out;
+    std::set<std::string> used{kCompositePart};
+    for (const std::string& n : layer_names) {
+        std::string s = sanitise(n), base = s;
+        for (int k = 2; used.count(s); ++k) s = base + "_" + std::to_string(k);
+        used.insert(s);
+        out.push_back(s);
+    }
+    return out;
+}
+
+Status write_plate(const std::string& path, const PlateFrameView& frame, const PlateOptions& o) {
+    const std::string where = "frame " + std::to_string(o.frame);
+    if (frame.composite == nullptr || frame.composite->width <= 0 || frame.composite->height <= 0)
+        return Error{path, where, "nothing to write: the composite is empty"};
+    const ImageRGBA& comp = *frame.composite;
+    const int W = comp.width, H = comp.height;
+    const auto npx = static_cast<std::size_t>(W) * H;
+    const bool mv = o.motion_vectors && frame.forward && frame.backward && frame.forward->size() == npx * 2 &&
+                    frame.backward->size() == npx * 2;
+    const Imf::PixelType colour_type = o.half ? Imf::HALF : Imf::FLOAT;
+
+    std::vector<std::string> names;
+    for (const auto& l : frame.layers) names.push_back(l.name);
+    const std::vector<std::string> parts = plate_part_names(names, o.single_part);
+
+    // Motion channels, v flipped to y-up.
+    std::vector<float> vec[4];
+    if (mv) {
+        for (auto& v : vec) v.resize(npx);
+        for (std::size_t i = 0; i < npx; ++i) {
+            vec[0][i] = (*frame.forward)[i * 2];
+            vec[1][i] = -(*frame.forward)[i * 2 + 1];
+            vec[2][i] = (*frame.backward)[i * 2];
+            vec[3][i] = -(*frame.backward)[i * 2 + 1];
+        }
+    }
+    static const ImageRGBA kEmpty{1, 1, {0, 0, 0, 0}};
+
+    std::vector<Imf::Header> headers;
+    headers.push_back(base_header(W, H, o));
+    for (const char* c : kRGBA) headers[0].channels().insert(c, Imf::Channel(colour_type));
+    if (mv)
+        for (const char* c : kVectors) headers[0].channels().insert(c, Imf::Channel(Imf::FLOAT));
+    struct PartData { const ImageRGBA* im; Imath::Box2i dw; };
+    std::vector<PartData> data{{&comp, Imath::Box2i({0, 0}, {W - 1, H - 1})}};
+    if (!o.single_part)
+        for (std::size_t l = 0; l < frame.layers.size(); ++l) {
+            const PlateLayerView& lv = frame.layers[l];
+            const bool empty = lv.image == nullptr || lv.image->width <= 0 || lv.image->height <= 0;
+            const ImageRGBA* im = empty ? &kEmpty : lv.image;
+            const int x0 = empty ? 0 : lv.x, y0 = empty ? 0 : lv.y;
+            Imf::Header h = base_header(W, H, o);
+            h.dataWindow() = Imath::Box2i({x0, y0}, {x0 + im->width - 1, y0 + im->height - 1});
+            for (const char* c : kRGBA) h.channels().insert(parts[l + 1] + "." + c, Imf::Channel(colour_type));
+            headers.push_back(h);
+            data.push_back({im, h.dataWindow()});
+        }
+    for (std::size_t p = 0; p < headers.size(); ++p) {
+        headers[p].setName(parts[p]);
+        headers[p].setType(Imf::SCANLINEIMAGE);
+    }
+
+    if (Status s = make_parent_dirs(path); !s) return s;
+    const std::string tmp = temporary_path_for(path);
+    try {
+        Imf::MultiPartOutputFile file(tmp.c_str(), headers.data(), static_cast<int>(headers.size()), false, 0);
+        for (std::size_t p = 0; p < headers.size(); ++p) {
+            Imf::OutputPart part(file, static_cast<int>(p));
+            Imf::FrameBuffer fb;
+            const PartData& d = data[p];
+            const std::size_t xs = 4 * sizeof(float), ys = xs * static_cast<std::size_t>(d.im->width);
+            const std::string prefix = p == 0 ? "" : parts[p] + ".";
+            for (int c = 0; c < 4; ++c)
+                fb.insert(prefix + kRGBA[c],
+                          Imf::Slice::Make(Imf::FLOAT, d.im->pixels.data() + c, d.dw, xs, ys));
+            if (p == 0 && mv)
+                for (int c = 0; c < 4; ++c)
+                    fb.insert(kVectors[c], Imf::Slice::Make(Imf::FLOAT, vec[c].data(), d.dw, sizeof(float),
+                                                            sizeof(float) * static_cast<std::size_t>(W)));
+            part.setFrameBuffer(fb);
+            part.writePixels(d.dw.max.y - d.dw.min.y + 1);
+        }
+    } catch (const std::exception& e) {
+        std::remove(tmp.c_str());
+        return Error{path, where, std::string("cannot write the plate: ") + e.what()};
+    }
+    return commit_temporary(tmp, path);
+}
+
+Status check_plate(const std::string& path, const PlateExpectation& ex) {
+    try {
+        Imf::MultiPartInputFile in(path.c_str(), 0);
+        const int n = in.parts();
+        if (n != static_cast<int>(ex.part_names.size()))
+            return Error{path, "", "has " + std::to_string(n) + " parts, expected " + std::to_string(ex.part_names.size())};
+        for (int p = 0; p < n; ++p) {
+            const Imf::Header& h = in.header(p);
+            const std::string want = ex.part_names[p];
+            const std::string where = "part '" + want + "'";
+            if (n > 1 && (!h.hasName() || h.name() != want))
+                return Error{path, where, "is missing or misnamed (" + (h.hasName() ? h.name() : std::string("no name")) + ")"};
+            const Imath::Box2i dw = h.displayWindow();
+            if (dw.min.x != 0 || dw.min.y != 0 || dw.max.x != ex.width - 1 || dw.max.y != ex.height - 1)
+                return Error{path, where, "display window is not " + std::to_string(ex.width) + "x" + std::to_string(ex.height)};
+            const std::string prefix = p == 0 ? "" : want + ".";
+            std::vector<std::string> channels;
+            for (const char* c : kRGBA) channels.push_back(prefix + c);
+            if (p == 0 && ex.motion_vectors)
+                for (const char* c : kVectors) channels.push_back(c);
+            for (const auto& c : channels)
+                if (h.channels().findChannel(c) == nullptr) return Error{path, where, "has no channel " + c};
+            if (!in.partComplete(p)) return Error{path, where, "is incomplete (missing chunks)"};
+            if (ex.read_pixels) {
+                Imf::InputPart part(in, p);
+                const Imath::Box2i d = h.dataWindow();
+                const std::size_t w = static_cast<std::size_t>(d.max.x - d.min.x + 1);
+                const std::size_t rows = static_cast<std::size_t>(d.max.y - d.min.y + 1);
+                std::vector<float> buf(w * rows * channels.size());
+                Imf::FrameBuffer fb;
+                for (std::size_t c = 0; c < channels.size(); ++c)
+                    fb.insert(channels[c], Imf::Slice::Make(Imf::FLOAT, buf.data() + c * w * rows, d, sizeof(float),
+                                                            sizeof(float) * w));
+                part.setFrameBuffer(fb);
+                part.readPixels(d.min.y, d.max.y);
+            }
+        }
+    } catch (const std::exception& e) {
+        return Error{path, "", std::string("not a complete, readable OpenEXR plate: ") + e.what()};
+    }
+    return {};
+}
+
+std::string expand_frame_pattern(const std::string& pattern, int frame) {
+    const auto hash = pattern.find('#');
+    if (hash != std::string::npos) {
+        std::size_t end = hash;
+        while (end < pattern.size() && pattern[end] == '#') ++end;
+        std::string num = std::to_string(frame);
+        const std::size_t width = end - hash;
+        if (num.size() < width) num = std::string(width - num.size(), '0') + num;
+        return pattern.substr(0, hash) + num + pattern.substr(end);
+    }
+    const auto pct = pattern.find('%');
+    if (pct != std::string::npos) {
+        std::size_t end = pct + 1;
+        while (end < pattern.size() && pattern[end] >= '0' && pattern[end] <= '9') ++end;
+        if (end < pattern.size() && pattern[end] == 'd') {
+            const std::string spec = pattern.substr(pct, end - pct + 1);
+            char buf[64];
+            std::snprintf(buf, sizeof buf, spec.c_str(), frame);
+            return pattern.substr(0, pct) + buf + pattern.substr(end + 1);
+        }
+    }
+    const auto dot = pattern.rfind('.');
+    const auto slash = pattern.rfind('/');
+    if (dot == std::string::npos || (slash != std::string::npos && dot < slash))
+        return expand_frame_pattern(pattern + ".####", frame);
+    return expand_frame_pattern(pattern.substr(0, dot) + ".####" + pattern.substr(dot), frame);
+}
+
+}  // namespace dyntex

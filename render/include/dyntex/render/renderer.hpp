@@ -1,0 +1,115 @@
+#pragma once
+// Renderer: card meshes deformed by linear-blend skinning, texture-mapped from their layers,
+// anti-aliased and composited back to front in scene-linear float (method.md 5.4, Fig. 8).
+// Plain buffers only: no file I/O.
+//
+// Conventions
+// - Pixels: canvas px, x right, y DOWN, pixel (i, j) covers [i, i+1) x [j, j+1); its centre is
+//   (i + 0.5, j + 0.5). Card uv (0..1) has its origin at the top-left CORNER of the layer image,
+//   so texel k's centre is at u = (k + 0.5) / width.
+// - Coverage: every pixel is sampled at 16 fixed sub-pixel points (an n-rooks pattern) where a
+//   triangle edge passes through it, with vertices snapped to 1/256 px and exact integer edge
+//   functions under the top-left fill rule, so triangles sharing an edge split every sub-sample
+//   exactly between them: no cracks, no double-covered seams. Inside a layer the coverage of its
+//   triangles is summed (where a fold makes it exceed 1 the pixel is renormalised); layers are
+//   then composited with "over". Pixels deep inside a triangle take a coverage of exactly 1.
+// - Texture: one sample per pixel at the pixel centre; bilinear, and trilinear from a box-filtered
+//   mip pyramid where a triangle minifies its texture. Outside the layer image it is transparent.
+//   A card must cover the whole pixel squares of its layer's non-transparent texels for the
+//   rest render to reproduce the layer exactly.
+// - Motion vectors (px per frame, image axes, y down): forward = where the surface under this
+//   pixel is at t + 1/fps minus where it is at t; backward = where it was at t - 1/fps minus
+//   where it is at t. Both come from the continuous motion: every vertex is skinned at t and
+//   t +- 1/fps, and the per-vertex differences are interpolated over the triangle. A layer's
+//   vector is its coverage-weighted mean; the composite's is the alpha-weighted "over" mean of
+//   the layers' vectors. (The EXR writer turns these into Nuke's y-up forward.v/backward.v.)
+// - Motion blur: the shutter is centred on the frame time; the image is the mean of
+//   `blur_samples` renders at t + (s + 0.5) / S * shutter - shutter / 2, shutter =
+//   angle / 360 / fps.
+// - Hidden layers (visible = false) are not drawn. Layer opacity scales the layer image.
+// - Influences naming no valid bone (index outside the rig) keep their share of the vertex at
+//   rest, so a layer whose mesh has no bones stays still. A layer without any mesh is drawn
+//   at rest too.
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "dyntex/core/card_mesh.hpp"
+#include "dyntex/core/image.hpp"
+#include "dyntex/core/motion.hpp"
+#include "dyntex/core/rig.hpp"
+#include "dyntex/core/status.hpp"
+
+namespace dyntex::render {
+
+struct RenderOptions {
+    double fps = 24.0;              ///< frames per second: one frame of motion vectors = 1/fps s
+    bool layer_images = true;       ///< also return each layer's own image
+    bool motion_vectors = true;     ///< forward and backward vectors
+    double shutter_angle_deg = 0;   ///< degrees; 0 = no motion blur
+    int blur_samples = 8;           ///< sub-frame samples when the shutter is open
+};
+
+/// One layer of a rendered frame, over its bounding box (the EXR part's data window).
+struct LayerFrame {
+    int layer = 0;        ///< index into LayerStack::layers
+    std::string name;
+    int x = 0;            ///< px, canvas column of image's left edge
+    int y = 0;            ///< px, canvas row of its top edge
+    ImageRGBA image;      ///< premultiplied, opacity applied; may be 0x0 when nothing is drawn
+    std::vector<float> forward, backward;  ///< 2 floats (dx, dy) per pixel of `image`, px/frame
+};
+
+struct FrameImage {
+    int width = 0;        ///< px, canvas
+    int height = 0;
+    ImageRGBA composite;  ///< full canvas, premultiplied scene-linear
+    std::vector<float> forward, backward;  ///< full canvas, 2 floats (dx, dy) per pixel, px/frame
+    std::vector<LayerFrame> layers;        ///< visible layers, bottom to top (if layer_images)
+};
+
+/// Skinned vertex positions (px) of one mesh: p' = sum_i w_i M_i (p, 1) (linear-blend
+/// skinning, method.md 5.4), with invalid bones' shares left at rest.
+void skin_vertices(const CardMesh& mesh, const std::vector<glm::dmat3>& bone_matrices,
+                   std::vector<glm::dvec2>& out);
+
+class Renderer {
+public:
+    /// Checks the meshes against the stack and rig (layer, bone and vertex indices, uv) and
+    /// prepares the textures (mip pyramids). The stack and rig are copied.
+    static Result<Renderer> create(const RigData& rig, const LayerStack& stack, const CardSet& cards,
+                                   const RenderOptions& options);
+
+    /// The frame at time t (s) of `motion`.
+    [[nodiscard]] FrameImage render(const Motion& motion, double t) const;
+    /// Same, into a caller's buffers (reused across frames: no reallocation once sized).
+    void render_into(const Motion& motion, double t, FrameImage& out) const;
+    /// The frame of one explicit pose (motion vectors zero, no blur); Pose::rest for --rest.
+    void render_pose(const Pose& pose, FrameImage& out) const;
+
+    [[nodiscard]] int width() const;
+    [[nodiscard]] int height() const;
+    [[nodiscard]] const RenderOptions& options() const;
+
+    Renderer(Renderer&&) noexcept;
+    Renderer& operator=(Renderer&&) noexcept;
+    ~Renderer();
+
+private:
+    struct Impl;
+    explicit Renderer(std::unique_ptr<Impl> impl);
+    std::unique_ptr<Impl> impl_;
+};
+
+/// Renders frames 0..count-1 on `threads` workers (0 = hardware concurrency), each frame
+/// computed by one worker alone so the results do not depend on the thread count. `time_of`
+/// gives frame i's time (s); `sink(i, frame)` is called from the worker (concurrently for
+/// different i); a sink's error stops the work (frames already started finish) and is returned
+/// (the one of the lowest frame index, so the answer does not depend on the thread count).
+Status render_frames(const Renderer& renderer, const Motion& motion, long count,
+                     const std::function<double(long)>& time_of,
+                     const std::function<Status(long, const FrameImage&)>& sink, int threads);
+
+}  // namespace dyntex::render

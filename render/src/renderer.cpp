@@ -1,0 +1,615 @@
+#include "dyntex/render/renderer.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <mutex>
+#include <thread>
+
+#include "dyntex/core/pose.hpp"
+
+namespace dyntex::render {
+
+namespace {
+
+// Fixed-point sub-pixel precision of the coverage rasteriser: 1/256 px.
+constexpr int kSubBits = 8;
+constexpr std::int64_t kOne = 1 << kSubBits;
+constexpr int kSamples = 16;
+// n-rooks pattern: sample s at ((s + 0.5) / 16, (perm[s] + 0.5) / 16) of the pixel, so both
+// horizontal and vertical edges get 16 coverage levels.
+constexpr int kPerm[kSamples] = {0, 5, 10, 15, 4, 9, 14, 3, 8, 13, 2, 7, 12, 1, 6, 11};
+constexpr double kMaxCoord = 65536.0;  // px: vertices are clamped to +-this (keeps int64 exact)
+
+struct Texture {
+    std::vector<ImageRGBA> levels;  // levels[0] is the layer image; each next is a 2x2 box mean
+};
+
+Texture build_mips(const ImageRGBA& base) {
+    Texture t;
+    t.levels.push_back(base);
+    while (t.levels.back().width > 1 || t.levels.back().height > 1) {
+        const ImageRGBA& src = t.levels.back();
+        ImageRGBA dst;
+        dst.width = std::max(1, (src.width + 1) / 2);
+        dst.height = std::max(1, (src.height + 1) / 2);
+        dst.pixels.assign(static_cast<std::size_t>(dst.width) * dst.height * 4, 0.0f);
+        for (int y = 0; y < dst.height; ++y)
+            for (int x = 0; x < dst.width; ++x) {
+                float* d = dst.at(x, y);
+                // Texels past an odd edge count as transparent (the texture's border).
+                for (int dy = 0; dy < 2; ++dy)
+                    for (int dx = 0; dx < 2; ++dx) {
+                        const int sx = 2 * x + dx, sy = 2 * y + dy;
+                        if (sx >= src.width || sy >= src.height) continue;
+                        const float* s = src.at(sx, sy);
+                        for (int c = 0; c < 4; ++c) d[c] += 0.25f * s[c];
+                    }
+            }
+        t.levels.push_back(std::move(dst));
+        if (t.levels.size() > 24) break;
+    }
+    return t;
+}
+
+inline void texel(const ImageRGBA& im, int i, int j, float w, float* acc) {
+    if (i < 0 || j < 0 || i >= im.width || j >= im.height) return;
+    const float* p = im.at(i, j);
+    acc[0] += w * p[0];
+    acc[1] += w * p[1];
+    acc[2] += w * p[2];
+    acc[3] += w * p[3];
+}
+
+// Bilinear at texel coordinates (s, t), texel k's centre at k; transparent outside.
+inline void bilinear(const ImageRGBA& im, double s, double t, float w, float* acc) {
+    if (!(s > -1.0 && t > -1.0 && s < im.width && t < im.height)) return;
+    const double fs = std::floor(s), ft = std::floor(t);
+    const int i = static_cast<int>(fs), j = static_cast<int>(ft);
+    const auto a = static_cast<float>(s - fs), b = static_cast<float>(t - ft);
+    if (i >= 0 && j >= 0 && i + 1 < im.width && j + 1 < im.height) {
+        const float* p00 = im.at(i, j);
+        const float* p10 = p00 + 4;
+        const float* p01 = p00 + static_cast<std::size_t>(im.width) * 4;
+        const float* p11 = p01 + 4;
+        const float w00 = w * (1 - a) * (1 - b), w10 = w * a * (1 - b), w01 = w * (1 - a) * b, w11 = w * a * b;
+        for (int c = 0; c < 4; ++c) acc[c] += w00 * p00[c] + w10 * p10[c] + w01 * p01[c] + w11 * p11[c];
+        return;
+    }
+    texel(im, i, j, w * (1 - a) * (1 - b), acc);
+    texel(im, i + 1, j, w * a * (1 - b), acc);
+    texel(im, i, j + 1, w * (1 - a) * b, acc);
+    texel(im, i + 1, j + 1, w * a * b, acc);
+}
+
+// Per-pixel accumulation of one layer over a box: premultiplied colour * coverage, coverage,
+// and coverage * motion vectors.
+struct Accum {
+    int x0 = 0, y0 = 0, w = 0, h = 0;
+    std::vector<float> rgba;  // 4 per px
+    std::vector<float> cov;   // 1 per px
+    std::vector<float> fwd, bwd;  // 2 per px (only with motion vectors)
+    void reset(int x, int y, int width, int height, bool mv) {
+        x0 = x; y0 = y; w = width; h = height;
+        const auto n = static_cast<std::size_t>(w) * h;
+        rgba.assign(n * 4, 0.0f);
+        cov.assign(n, 0.0f);
+        if (mv) { fwd.assign(n * 2, 0.0f); bwd.assign(n * 2, 0.0f); } else { fwd.clear(); bwd.clear(); }
+    }
+};
+
+struct Box {
+    int x0 = 0, y0 = 0, x1 = 0, y1 = 0;  // [x0, x1) x [y0, y1)
+    [[nodiscard]] bool empty() const { return x1 <= x0 || y1 <= y0; }
+    void add(const Box& b) {
+        if (b.empty()) return;
+        if (empty()) { *this = b; return; }
+        x0 = std::min(x0, b.x0); y0 = std::min(y0, b.y0);
+        x1 = std::max(x1, b.x1); y1 = std::max(y1, b.y1);
+    }
+};
+
+inline double clamp_coord(double v) {
+    if (!std::isfinite(v)) return kMaxCoord;
+    return std::clamp(v, -kMaxCoord, kMaxCoord);
+}
+inline std::int64_t snap(double v) { return std::llround(clamp_coord(v) * static_cast<double>(kOne)); }
+
+// Pixel box touched by the snapped vertices of a mesh, clipped to the canvas.
+Box mesh_box(const std::vector<glm::dvec2>& pos, int width, int height) {
+    if (pos.empty()) return {};
+    std::int64_t minx = std::numeric_limits<std::int64_t>::max(), miny = minx;
+    std::int64_t maxx = std::numeric_limits<std::int64_t>::min(), maxy = maxx;
+    for (const auto& p : pos) {
+        const std::int64_t X = snap(p.x), Y = snap(p.y);
+        minx = std::min(minx, X); maxx = std::max(maxx, X);
+        miny = std::min(miny, Y); maxy = std::max(maxy, Y);
+    }
+    auto floor_div = [](std::int64_t a) { return a >= 0 ? a / kOne : -((-a + kOne - 1) / kOne); };
+    auto ceil_div = [](std::int64_t a) { return a >= 0 ? (a + kOne - 1) / kOne : -((-a) / kOne); };
+    Box b;
+    b.x0 = static_cast<int>(std::max<std::int64_t>(0, floor_div(minx)));
+    b.y0 = static_cast<int>(std::max<std::int64_t>(0, floor_div(miny)));
+    b.x1 = static_cast<int>(std::min<std::int64_t>(width, ceil_div(maxx)));
+    b.y1 = static_cast<int>(std::min<std::int64_t>(height, ceil_div(maxy)));
+    if (b.empty()) return {};
+    return b;
+}
+
+struct Affine {  // a(x, y) = a0 + ax * x + ay * y, x y in px
+    double a0 = 0, ax = 0, ay = 0;
+    [[nodiscard]] double at(double x, double y) const { return a0 + ax * x + ay * y; }
+};
+
+// Plane through three (x, y, value) points; false when the triangle is degenerate.
+bool plane(const glm::dvec2 p[3], const double v[3], double det, Affine& out) {
+    const double e1x = p[1].x - p[0].x, e1y = p[1].y - p[0].y;
+    const double e2x = p[2].x - p[0].x, e2y = p[2].y - p[0].y;
+    const double d1 = v[1] - v[0], d2 = v[2] - v[0];
+    out.ax = (d1 * e2y - d2 * e1y) / det;
+    out.ay = (d2 * e1x - d1 * e2x) / det;
+    out.a0 = v[0] - out.ax * p[0].x - out.ay * p[0].y;
+    return std::isfinite(out.ax) && std::isfinite(out.ay);
+}
+
+struct TriangleIn {
+    glm::dvec2 p[3];     // px, deformed
+    glm::dvec2 uv[3];
+    const float* mv[3];  // per vertex (fx, fy, bx, by), or nullptr
+};
+
+// Rasterises one triangle into the accumulator (see the header for the coverage rule).
+void rasterise(const TriangleIn& tri, const Texture& tex, Accum& acc) {
+    std::int64_t X[3], Y[3];
+    for (int k = 0; k < 3; ++k) { X[k] = snap(tri.p[k].x); Y[k] = snap(tri.p[k].y); }
+    int order[3] = {0, 1, 2};
+    const std::int64_t area = (X[1] - X[0]) * (Y[2] - Y[0]) - (Y[1] - Y[0]) * (X[2] - X[0]);
+    if (area == 0) return;
+    if (area < 0) std::swap(order[1], order[2]);  // positive orientation: E > 0 inside
+    std::int64_t vx[3], vy[3];
+    for (int k = 0; k < 3; ++k) { vx[k] = X[order[k]]; vy[k] = Y[order[k]]; }
+
+    // Edge k runs from vertex k to vertex k+1: E_k(P) = (b - a) x (P - a), exact in int64.
+    // Top-left rule (y down, this orientation): top edge dy == 0 && dx > 0, left edge dy < 0;
+    // a sample exactly on an edge belongs to the triangle only for those edges.
+    std::int64_t ex[3], ey[3], bias[3], reach[3];
+    for (int k = 0; k < 3; ++k) {
+        const int n = (k + 1) % 3;
+        ex[k] = vx[n] - vx[k];
+        ey[k] = vy[n] - vy[k];
+        const bool top_left = (ey[k] < 0) || (ey[k] == 0 && ex[k] > 0);
+        bias[k] = top_left ? 0 : -1;
+        reach[k] = (kOne / 2) * (std::abs(ex[k]) + std::abs(ey[k]));  // max |dE| over a pixel from its centre
+    }
+    auto edge = [&](int k, std::int64_t px, std::int64_t py) {
+        return ex[k] * (py - vy[k]) - ey[k] * (px - vx[k]);
+    };
+
+    const std::int64_t minx = std::min({vx[0], vx[1], vx[2]}), maxx = std::max({vx[0], vx[1], vx[2]});
+    const std::int64_t miny = std::min({vy[0], vy[1], vy[2]}), maxy = std::max({vy[0], vy[1], vy[2]});
+    auto floor_div = [](std::int64_t a) { return a >= 0 ? a / kOne : -((-a + kOne - 1) / kOne); };
+    const int px0 = std::max(acc.x0, static_cast<int>(floor_div(minx)));
+    const int px1 = std::min(acc.x0 + acc.w, static_cast<int>(floor_div(maxx)) + 1);
+    const int py0 = std::max(acc.y0, static_cast<int>(floor_div(miny)));
+    const int py1 = std::min(acc.y0 + acc.h, static_cast<int>(floor_div(maxy)) + 1);
+    if (px0 >= px1 || py0 >= py1) return;
+
+    // Texture coordinates and motion vectors: affine in the pixel position, from the unsnapped
+    // double vertices (so the rest pose maps pixel centres exactly onto texel centres).
+    const double det = (tri.p[1].x - tri.p[0].x) * (tri.p[2].y - tri.p[0].y) -
+                       (tri.p[2].x - tri.p[0].x) * (tri.p[1].y - tri.p[0].y);
+    if (det == 0 || !std::isfinite(det)) return;
+    const ImageRGBA& base = tex.levels[0];
+    Affine S, T;
+    {
+        const double sv[3] = {tri.uv[0].x * base.width - 0.5, tri.uv[1].x * base.width - 0.5, tri.uv[2].x * base.width - 0.5};
+        const double tv[3] = {tri.uv[0].y * base.height - 0.5, tri.uv[1].y * base.height - 0.5, tri.uv[2].y * base.height - 0.5};
+        if (!plane(tri.p, sv, det, S) || !plane(tri.p, tv, det, T)) return;
+    }
+    const bool with_mv = tri.mv[0] != nullptr && !acc.fwd.empty();
+    Affine M[4];
+    if (with_mv)
+        for (int c = 0; c < 4; ++c) {
+            const double v[3] = {tri.mv[0][c], tri.mv[1][c], tri.mv[2][c]};
+            if (!plane(tri.p, v, det, M[c])) return;
+        }
+
+    // Level of detail: texels per pixel along the worse screen axis.
+    const double rho = std::max(std::hypot(S.ax, T.ax), std::hypot(S.ay, T.ay));
+    int lev0 = 0;
+    float lev_frac = 0;
+    const int top = static_cast<int>(tex.levels.size()) - 1;
+    if (rho > 1.0 + 1e-3) {
+        const double lod = std::min(static_cast<double>(top), std::log2(rho));
+        lev0 = static_cast<int>(std::floor(lod));
+        lev_frac = static_cast<float>(lod - lev0);
+        if (lev0 >= top) { lev0 = top; lev_frac = 0; }
+    }
+    // A pure integer translation of the texture (rest pose, still layers): copy texels.
+    const double s00 = S.at(0.5, 0.5), t00 = T.at(0.5, 0.5);
+    const bool copy = lev0 == 0 && lev_frac == 0 && std::abs(S.ax - 1) < 1e-9 && std::abs(S.ay) < 1e-9 &&
+                      std::abs(T.ax) < 1e-9 && std::abs(T.ay - 1) < 1e-9 &&
+                      std::abs(s00 - std::round(s00)) < 1e-6 && std::abs(t00 - std::round(t00)) < 1e-6;
+    const int copy_dx = copy ? static_cast<int>(std::lround(s00)) : 0;
+    const int copy_dy = copy ? static_cast<int>(std::lround(t00)) : 0;
+
+    auto sample = [&](double s, double t, float w, float* out) {
+        if (lev0 == 0 && lev_frac == 0) { bilinear(base, s, t, w, out); return; }
+        // Trilinear: level L's texel coordinate is (s + 0.5) / 2^L - 0.5.
+        const double k0 = std::ldexp(1.0, -lev0);
+        bilinear(tex.levels[lev0], (s + 0.5) * k0 - 0.5, (t + 0.5) * k0 - 0.5, w * (1 - lev_frac), out);
+        if (lev_frac > 0) {
+            const double k1 = k0 * 0.5;
+            bilinear(tex.levels[lev0 + 1], (s + 0.5) * k1 - 0.5, (t + 0.5) * k1 - 0.5, w * lev_frac, out);
+        }
+    };
+
+    for (int py = py0; py < py1; ++py) {
+        const std::int64_t cy = static_cast<std::int64_t>(py) * kOne + kOne / 2;
+        const double yc = py + 0.5;
+        for (int px = px0; px < px1; ++px) {
+            const std::int64_t cx = static_cast<std::int64_t>(px) * kOne + kOne / 2;
+            const std::int64_t e0 = edge(0, cx, cy), e1 = edge(1, cx, cy), e2 = edge(2, cx, cy);
+            if (e0 + reach[0] < 0 || e1 + reach[1] < 0 || e2 + reach[2] < 0) continue;
+            float c = 1.0f;
+            if (e0 < reach[0] || e1 < reach[1] || e2 < reach[2]) {
+                int n = 0;
+                for (int s = 0; s < kSamples; ++s) {
+                    const std::int64_t sx = static_cast<std::int64_t>(px) * kOne + (kOne * (2 * s + 1)) / (2 * kSamples);
+                    const std::int64_t sy = static_cast<std::int64_t>(py) * kOne + (kOne * (2 * kPerm[s] + 1)) / (2 * kSamples);
+                    if (edge(0, sx, sy) + bias[0] >= 0 && edge(1, sx, sy) + bias[1] >= 0 && edge(2, sx, sy) + bias[2] >= 0) ++n;
+                }
+                if (n == 0) continue;
+                c = static_cast<float>(n) / kSamples;
+            }
+            const std::size_t idx = static_cast<std::size_t>(py - acc.y0) * acc.w + (px - acc.x0);
+            float* dst = &acc.rgba[idx * 4];
+            const double xc = px + 0.5;
+            if (copy) {
+                const int i = px + copy_dx, j = py + copy_dy;
+                texel(base, i, j, c, dst);
+            } else {
+                sample(S.at(xc, yc), T.at(xc, yc), c, dst);
+            }
+            acc.cov[idx] += c;
+            if (with_mv) {
+                acc.fwd[idx * 2 + 0] += c * static_cast<float>(M[0].at(xc, yc));
+                acc.fwd[idx * 2 + 1] += c * static_cast<float>(M[1].at(xc, yc));
+                acc.bwd[idx * 2 + 0] += c * static_cast<float>(M[2].at(xc, yc));
+                acc.bwd[idx * 2 + 1] += c * static_cast<float>(M[3].at(xc, yc));
+            }
+        }
+    }
+}
+
+// Coverage above 1 (a fold) renormalises; vectors become coverage-weighted means; opacity.
+void finalise(Accum& acc, float opacity) {
+    const std::size_t n = acc.cov.size();
+    for (std::size_t i = 0; i < n; ++i) {
+        const float c = acc.cov[i];
+        if (c <= 0) continue;
+        const float k = (c > 1.0f ? 1.0f / c : 1.0f) * opacity;
+        if (k != 1.0f)
+            for (int ch = 0; ch < 4; ++ch) acc.rgba[i * 4 + ch] *= k;
+        if (!acc.fwd.empty()) {
+            const float m = 1.0f / c;
+            acc.fwd[i * 2] *= m; acc.fwd[i * 2 + 1] *= m;
+            acc.bwd[i * 2] *= m; acc.bwd[i * 2 + 1] *= m;
+        }
+    }
+}
+
+}  // namespace
+
+void skin_vertices(const CardMesh& mesh, const std::vector<glm::dmat3>& bone_matrices,
+                   std::vector<glm::dvec2>& out) {
+    out.resize(mesh.vertices.size());
+    const auto nb = static_cast<int>(bone_matrices.size());
+    for (std::size_t v = 0; v < mesh.vertices.size(); ++v) {
+        const CardVertex& cv = mesh.vertices[v];
+        const glm::dvec3 rest(cv.rest, 1.0);
+        glm::dvec2 p(0.0);
+        double used = 0;
+        for (int k = 0; k < kMaxInfluences; ++k) {
+            const int b = cv.bones[k];
+            const double w = cv.weights[k];
+            if (w == 0 || b < 0 || b >= nb) continue;
+            const glm::dvec3 q = bone_matrices[b] * rest;
+            p += w * glm::dvec2(q.x, q.y);
+            used += w;
+        }
+        // p' = sum_i w_i M_i p + (1 - sum_i w_i) p: missing shares stay at rest.
+        out[v] = p + (1.0 - used) * cv.rest;
+    }
+}
+
+struct Renderer::Impl {
+    RigData rig;
+    RenderOptions opt;
+    int width = 0, height = 0;
+    struct LayerData {
+        int layer = 0;
+        std::string name;
+        float opacity = 1;
+        std::vector<CardMesh> meshes;  // its card meshes (a rest quad when none was given)
+        Texture tex;
+    };
+    std::vector<LayerData> layers;  // visible layers, bottom to top
+
+    // Positions of every mesh of every layer at time t / pose.
+    using Positions = std::vector<std::vector<std::vector<glm::dvec2>>>;
+    void positions_at(const Pose& pose, Positions& out) const {
+        const std::vector<glm::dmat3> m = bone_skinning_matrices(rig, pose);
+        out.resize(layers.size());
+        for (std::size_t l = 0; l < layers.size(); ++l) {
+            out[l].resize(layers[l].meshes.size());
+            for (std::size_t k = 0; k < layers[l].meshes.size(); ++k) skin_vertices(layers[l].meshes[k], m, out[l][k]);
+        }
+    }
+    Pose pose_at(const Motion& motion, double t) const {
+        return motion.evaluate(t, rig.bones.size(), rig.nodes.size());
+    }
+
+    void draw_layer(std::size_t l, const std::vector<std::vector<glm::dvec2>>& pos,
+                    const std::vector<std::vector<float>>* mv, Accum& acc) const {
+        const LayerData& ld = layers[l];
+        for (std::size_t k = 0; k < ld.meshes.size(); ++k) {
+            const CardMesh& mesh = ld.meshes[k];
+            const auto& p = pos[k];
+            for (const auto& t : mesh.triangles) {
+                TriangleIn tri;
+                for (int c = 0; c < 3; ++c) {
+                    tri.p[c] = p[t[c]];
+                    tri.uv[c] = mesh.vertices[t[c]].uv;
+                    tri.mv[c] = mv ? &(*mv)[k][static_cast<std::size_t>(t[c]) * 4] : nullptr;
+                }
+                rasterise(tri, ld.tex, acc);
+            }
+        }
+    }
+
+    void render(const Motion* motion, const Pose* pose, double t, FrameImage& out) const;
+};
+
+Renderer::Renderer(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+Renderer::Renderer(Renderer&&) noexcept = default;
+Renderer& Renderer::operator=(Renderer&&) noexcept = default;
+Renderer::~Renderer() = default;
+int Renderer::width() const { return impl_->width; }
+int Renderer::height() const { return impl_->height; }
+const RenderOptions& Renderer::options() const { return impl_->opt; }
+
+Result<Renderer> Renderer::create(const RigData& rig, const LayerStack& stack, const CardSet& cards,
+                                  const RenderOptions& options) {
+    if (stack.canvas_width <= 0 || stack.canvas_height <= 0)
+        return Error{"", "layer stack", "the canvas is empty (" + std::to_string(stack.canvas_width) + "x" +
+                                            std::to_string(stack.canvas_height) + ")"};
+    if (!(options.fps > 0)) return Error{"", "render options", "fps must be positive"};
+    if (options.shutter_angle_deg < 0 || options.shutter_angle_deg > 360)
+        return Error{"", "render options", "the shutter angle must be within 0..360 degrees"};
+    if (rig.bone_order.size() != rig.bones.size() || rig.root_of_node.size() != rig.nodes.size())
+        return Error{"", "rig", "the rig's topology is not built (build_topology)"};
+    auto impl = std::make_unique<Impl>();
+    impl->rig = rig;
+    impl->opt = options;
+    impl->opt.blur_samples = std::max(1, options.blur_samples);
+    impl->width = stack.canvas_width;
+    impl->height = stack.canvas_height;
+
+    std::vector<std::vector<const CardMesh*>> by_layer(stack.layers.size());
+    for (std::size_t m = 0; m < cards.meshes.size(); ++m) {
+        const CardMesh& mesh = cards.meshes[m];
+        const std::string where = "card mesh " + std::to_string(m);
+        if (mesh.layer < 0 || mesh.layer >= static_cast<int>(stack.layers.size()))
+            return Error{"", where, "refers to layer " + std::to_string(mesh.layer) + ", but the stack has " +
+                                        std::to_string(stack.layers.size()) + " layers"};
+        for (std::size_t t = 0; t < mesh.triangles.size(); ++t)
+            for (int c : mesh.triangles[t])
+                if (c < 0 || c >= static_cast<int>(mesh.vertices.size()))
+                    return Error{"", where + " (layer '" + stack.layers[mesh.layer].name + "')",
+                                 "triangle " + std::to_string(t) + " names vertex " + std::to_string(c) +
+                                     ", which does not exist"};
+        for (std::size_t v = 0; v < mesh.vertices.size(); ++v) {
+            const CardVertex& cv = mesh.vertices[v];
+            if (!std::isfinite(cv.rest.x) || !std::isfinite(cv.rest.y) || !std::isfinite(cv.uv.x) ||
+                !std::isfinite(cv.uv.y))
+                return Error{"", where + " (layer '" + stack.layers[mesh.layer].name + "')",
+                             "vertex " + std::to_string(v) + " has a non-finite position or uv"};
+        }
+        by_layer[mesh.layer].push_back(&mesh);
+    }
+    for (std::size_t l = 0; l < stack.layers.size(); ++l) {
+        const Layer& layer = stack.layers[l];
+        if (!layer.visible) continue;
+        const ImageRGBA& im = layer.image;
+        if (im.width <= 0 || im.height <= 0) continue;
+        if (im.pixels.size() != static_cast<std::size_t>(im.width) * im.height * 4)
+            return Error{"", "layer '" + layer.name + "'", "its pixel buffer does not match its size"};
+        Impl::LayerData ld;
+        ld.layer = static_cast<int>(l);
+        ld.name = layer.name;
+        ld.opacity = layer.opacity;
+        for (const CardMesh* m : by_layer[l]) ld.meshes.push_back(*m);
+        if (ld.meshes.empty()) {
+            // No card: the layer's rectangle, at rest.
+            CardMesh quad;
+            quad.layer = static_cast<int>(l);
+            const double x0 = layer.x, y0 = layer.y, x1 = layer.x + im.width, y1 = layer.y + im.height;
+            const glm::dvec2 corners[4] = {{x0, y0}, {x1, y0}, {x1, y1}, {x0, y1}};
+            const glm::dvec2 uvs[4] = {{0, 0}, {1, 0}, {1, 1}, {0, 1}};
+            for (int c = 0; c < 4; ++c) {
+                CardVertex v;
+                v.rest = corners[c];
+                v.uv = uvs[c];
+                v.bones = {-1, -1, -1, -1};
+                v.weights = {0, 0, 0, 0};
+                quad.vertices.push_back(v);
+            }
+            quad.triangles = {{0, 1, 2}, {0, 2, 3}};
+            ld.meshes.push_back(std::move(quad));
+        }
+        ld.tex = build_mips(im);
+        impl->layers.push_back(std::move(ld));
+    }
+    return Renderer(std::move(impl));
+}
+
+void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, FrameImage& out) const {
+    const bool want_mv = opt.motion_vectors && motion != nullptr;
+    const bool blur = motion != nullptr && opt.shutter_angle_deg > 0 && opt.blur_samples > 1;
+    const double frame_dt = 1.0 / opt.fps;
+
+    // Sub-frame times over the shutter, centred on t.
+    std::vector<double> times;
+    if (blur) {
+        const double shutter = opt.shutter_angle_deg / 360.0 * frame_dt;
+        for (int s = 0; s < opt.blur_samples; ++s)
+            times.push_back(t + (s + 0.5) / opt.blur_samples * shutter - 0.5 * shutter);
+    }
+    Positions centre;
+    positions_at(pose ? *pose : pose_at(*motion, t), centre);
+    std::vector<Positions> subs(times.size());
+    for (std::size_t s = 0; s < times.size(); ++s) positions_at(pose_at(*motion, times[s]), subs[s]);
+
+    // Per-vertex motion vectors (fx, fy, bx, by), px/frame.
+    std::vector<std::vector<std::vector<float>>> mv(layers.size());
+    if (want_mv) {
+        Positions next, prev;
+        positions_at(pose_at(*motion, t + frame_dt), next);
+        positions_at(pose_at(*motion, t - frame_dt), prev);
+        for (std::size_t l = 0; l < layers.size(); ++l) {
+            mv[l].resize(centre[l].size());
+            for (std::size_t k = 0; k < centre[l].size(); ++k) {
+                auto& dst = mv[l][k];
+                dst.resize(centre[l][k].size() * 4);
+                for (std::size_t v = 0; v < centre[l][k].size(); ++v) {
+                    const glm::dvec2 f = next[l][k][v] - centre[l][k][v];
+                    const glm::dvec2 b = prev[l][k][v] - centre[l][k][v];
+                    dst[v * 4 + 0] = static_cast<float>(f.x);
+                    dst[v * 4 + 1] = static_cast<float>(f.y);
+                    dst[v * 4 + 2] = static_cast<float>(b.x);
+                    dst[v * 4 + 3] = static_cast<float>(b.y);
+                }
+            }
+        }
+    }
+
+    out.width = width;
+    out.height = height;
+    const auto npx = static_cast<std::size_t>(width) * height;
+    out.composite.width = width;
+    out.composite.height = height;
+    out.composite.pixels.assign(npx * 4, 0.0f);
+    if (want_mv) { out.forward.assign(npx * 2, 0.0f); out.backward.assign(npx * 2, 0.0f); }
+    else { out.forward.clear(); out.backward.clear(); }
+    out.layers.resize(opt.layer_images ? layers.size() : 0);
+
+    thread_local Accum acc, sub;
+    for (std::size_t l = 0; l < layers.size(); ++l) {
+        const LayerData& ld = layers[l];
+        Box box;
+        for (const auto& p : centre[l]) box.add(mesh_box(p, width, height));
+        for (const auto& s : subs)
+            for (const auto& p : s[l]) box.add(mesh_box(p, width, height));
+        acc.reset(box.x0, box.y0, box.x1 - box.x0, box.y1 - box.y0, want_mv);
+        if (!box.empty()) {
+            draw_layer(l, centre[l], want_mv ? &mv[l] : nullptr, acc);
+            finalise(acc, ld.opacity);
+            if (blur) {
+                // Colour = mean of the sub-frame renders; vectors stay those of the frame time.
+                std::fill(acc.rgba.begin(), acc.rgba.end(), 0.0f);
+                const float w = 1.0f / static_cast<float>(subs.size());
+                for (const auto& s : subs) {
+                    sub.reset(acc.x0, acc.y0, acc.w, acc.h, false);
+                    draw_layer(l, s[l], nullptr, sub);
+                    finalise(sub, ld.opacity);
+                    for (std::size_t i = 0; i < acc.rgba.size(); ++i) acc.rgba[i] += w * sub.rgba[i];
+                }
+            }
+        }
+        // Composite: C = L + (1 - a_L) C; vectors V = a_L v_L + (1 - a_L) V, divided by the
+        // composite alpha at the end (alpha-weighted "over" mean).
+        for (int y = 0; y < acc.h; ++y)
+            for (int x = 0; x < acc.w; ++x) {
+                const std::size_t i = static_cast<std::size_t>(y) * acc.w + x;
+                const std::size_t o = static_cast<std::size_t>(y + acc.y0) * width + (x + acc.x0);
+                const float* L = &acc.rgba[i * 4];
+                float* C = &out.composite.pixels[o * 4];
+                const float k = 1.0f - L[3];
+                for (int c = 0; c < 4; ++c) C[c] = L[c] + k * C[c];
+                if (want_mv) {
+                    for (int c = 0; c < 2; ++c) {
+                        out.forward[o * 2 + c] = L[3] * acc.fwd[i * 2 + c] + k * out.forward[o * 2 + c];
+                        out.backward[o * 2 + c] = L[3] * acc.bwd[i * 2 + c] + k * out.backward[o * 2 + c];
+                    }
+                }
+            }
+        if (opt.layer_images) {
+            LayerFrame& lf = out.layers[l];
+            lf.layer = ld.layer;
+            lf.name = ld.name;
+            lf.x = acc.x0;
+            lf.y = acc.y0;
+            lf.image.width = acc.w;
+            lf.image.height = acc.h;
+            lf.image.pixels.swap(acc.rgba);
+            lf.forward.swap(acc.fwd);
+            lf.backward.swap(acc.bwd);
+        }
+    }
+    if (want_mv)
+        for (std::size_t o = 0; o < npx; ++o) {
+            const float a = out.composite.pixels[o * 4 + 3];
+            const float k = a > 1e-6f ? 1.0f / a : 0.0f;
+            for (int c = 0; c < 2; ++c) { out.forward[o * 2 + c] *= k; out.backward[o * 2 + c] *= k; }
+        }
+}
+
+FrameImage Renderer::render(const Motion& motion, double t) const {
+    FrameImage f;
+    render_into(motion, t, f);
+    return f;
+}
+
+void Renderer::render_into(const Motion& motion, double t, FrameImage& out) const {
+    impl_->render(&motion, nullptr, t, out);
+}
+
+void Renderer::render_pose(const Pose& pose, FrameImage& out) const { impl_->render(nullptr, &pose, 0.0, out); }
+
+Status render_frames(const Renderer& renderer, const Motion& motion, long count,
+                     const std::function<double(long)>& time_of,
+                     const std::function<Status(long, const FrameImage&)>& sink, int threads) {
+    if (count <= 0) return {};
+    int n = threads > 0 ? threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+    n = static_cast<int>(std::min<long>(n, count));
+    std::atomic<long> next{0};
+    std::atomic<bool> stop{false};
+    std::mutex m;
+    long failed_index = -1;
+    Status failed;
+    auto work = [&] {
+        FrameImage frame;
+        for (;;) {
+            if (stop.load()) return;
+            const long i = next.fetch_add(1);
+            if (i >= count) return;
+            renderer.render_into(motion, time_of(i), frame);
+            Status s = sink(i, frame);
+            if (!s) {
+                std::lock_guard<std::mutex> lock(m);
+                if (failed_index < 0 || i < failed_index) { failed_index = i; failed = s; }
+                stop.store(true);
+            }
+        }
+    };
+    std::vector<std::thread> pool;
+    for (int k = 1; k < n; ++k) pool.emplace_back(work);
+    work();
+    for (auto& th : pool) th.join();
+    return failed;
+}
+
+}  // namespace dyntex::render

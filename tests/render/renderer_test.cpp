@@ -1,0 +1,350 @@
+// Renderer invariants on synthetic scenes: rest identity, seamless loop, crack-free seams,
+// motion vectors (closed form and frame prediction), minification filtering, motion blur,
+// thread-count independence.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <numbers>
+
+#include "dyntex/core/pose.hpp"
+#include "dyntex/render/renderer.hpp"
+#include "dyntex/render/test_scene.hpp"
+
+using namespace dyntex;
+using namespace dyntex::render;
+
+namespace {
+
+// sRGB display encoding of a linear value (IEC 61966-2-1), for "1/255 in display terms".
+double srgb_encode(double v) {
+    v = std::clamp(v, 0.0, 1.0);
+    return v <= 0.0031308 ? 12.92 * v : 1.055 * std::pow(v, 1.0 / 2.4) - 0.055;
+}
+
+double max_display_diff(const ImageRGBA& a, const ImageRGBA& b) {
+    double worst = 0;
+    for (std::size_t i = 0; i < a.pixels.size(); ++i) {
+        const bool alpha = i % 4 == 3;
+        const double d = alpha ? std::abs(a.pixels[i] - b.pixels[i])
+                               : std::abs(srgb_encode(a.pixels[i]) - srgb_encode(b.pixels[i]));
+        worst = std::max(worst, d);
+    }
+    return worst;
+}
+
+Renderer make(const TestScene& sc, RenderOptions opt = {}) {
+    opt.fps = sc.motion.fps;
+    auto r = Renderer::create(sc.rig, sc.stack, sc.cards, opt);
+    if (!r) ADD_FAILURE() << r.error().to_string();
+    return std::move(r).value();
+}
+
+double rms(const ImageRGBA& a, const ImageRGBA& b) {
+    double s = 0;
+    for (std::size_t i = 0; i < a.pixels.size(); ++i) s += (a.pixels[i] - b.pixels[i]) * (a.pixels[i] - b.pixels[i]);
+    return std::sqrt(s / a.pixels.size());
+}
+
+// A single-bone rig with an opaque layer carded by a regular grid (optionally jittered inside).
+struct GridScene {
+    RigData rig;
+    LayerStack stack;
+    CardSet cards;
+};
+GridScene grid_scene(int W, int H, int img, int cells, double jitter, bool checker) {
+    GridScene g;
+    g.rig.nodes = {Node{"a", {W / 2.0, H / 2.0}, true}, Node{"b", {W / 2.0, H / 2.0 - 50}, false}};
+    Bone b;
+    b.from = 0; b.to = 1;
+    g.rig.bones = {b};
+    g.rig.groups = {PlantGroup{"g"}};
+    g.rig.layer_names = {"card"};
+    EXPECT_EQ(build_topology(g.rig), "");
+    g.stack.canvas_width = W;
+    g.stack.canvas_height = H;
+    Layer l;
+    l.name = "card";
+    l.x = (W - img) / 2;
+    l.y = (H - img) / 2;
+    l.image.width = l.image.height = img;
+    l.image.pixels.assign(static_cast<std::size_t>(img) * img * 4, 0.0f);
+    for (int y = 0; y < img; ++y)
+        for (int x = 0; x < img; ++x) {
+            float* p = l.image.at(x, y);
+            const float v = checker ? static_cast<float>((x + y) % 2) : 0.25f + 0.5f * x / img;
+            p[0] = v; p[1] = v; p[2] = v; p[3] = 1.0f;
+        }
+    CardMesh m;
+    m.layer = 0;
+    unsigned s = 12345;
+    auto rnd = [&] { s = s * 1103515245u + 12345u; return ((s >> 8) & 0xffff) / 65535.0 - 0.5; };
+    for (int j = 0; j <= cells; ++j)
+        for (int i = 0; i <= cells; ++i) {
+            CardVertex v;
+            const bool inner = i > 0 && j > 0 && i < cells && j < cells;
+            const double cell = static_cast<double>(img) / cells;
+            v.rest = {l.x + i * cell + (inner ? jitter * cell * rnd() : 0), l.y + j * cell + (inner ? jitter * cell * rnd() : 0)};
+            v.uv = {(v.rest.x - l.x) / img, (v.rest.y - l.y) / img};
+            m.vertices.push_back(v);
+        }
+    for (int j = 0; j < cells; ++j)
+        for (int i = 0; i < cells; ++i) {
+            const int a = j * (cells + 1) + i, bb = a + 1, c = a + cells + 1, d = c + 1;
+            m.triangles.push_back({a, bb, d});
+            m.triangles.push_back({a, d, c});
+        }
+    g.cards.meshes.push_back(m);
+    g.stack.layers.push_back(std::move(l));
+    return g;
+}
+
+Motion constant_motion(ChannelKind kind, int index, double value) {
+    Motion m;
+    m.period = 1;
+    Channel c;
+    c.kind = kind;
+    c.index = index;
+    c.mean = value;
+    m.channels.push_back(c);
+    return m;
+}
+
+}  // namespace
+
+TEST(Renderer, RestReproducesTheLayerCompositeExactly) {
+    for (bool bg_card : {false, true}) {
+        TestSceneOptions o;
+        o.background_card = bg_card;
+        const TestScene sc = make_swaying_plant(o);
+        const Renderer r = make(sc);
+        FrameImage f;
+        r.render_pose(Pose::rest(sc.rig), f);
+        const ImageRGBA ref = composite_layers(sc.stack);
+        ASSERT_EQ(f.composite.pixels.size(), ref.pixels.size());
+        EXPECT_LT(max_display_diff(f.composite, ref), 1.0 / 255.0) << "background card " << bg_card;
+        EXPECT_LT(max_display_diff(f.composite, ref), 1e-4);
+        // Each layer image equals its input inside its box, and the input is empty outside it.
+        ASSERT_EQ(f.layers.size(), sc.stack.layers.size());
+        for (const LayerFrame& lf : f.layers) {
+            const Layer& in = sc.stack.layers[lf.layer];
+            double worst = 0, outside = 0;
+            for (int y = 0; y < in.image.height; ++y)
+                for (int x = 0; x < in.image.width; ++x) {
+                    const int lx = x + in.x - lf.x, ly = y + in.y - lf.y;
+                    const bool inside = lx >= 0 && ly >= 0 && lx < lf.image.width && ly < lf.image.height;
+                    for (int c = 0; c < 4; ++c) {
+                        const float v = in.image.at(x, y)[c];
+                        if (inside) worst = std::max(worst, std::abs(double(v - lf.image.at(lx, ly)[c])));
+                        else outside = std::max(outside, std::abs(double(v)));
+                    }
+                }
+            EXPECT_LT(worst, 1e-5) << lf.name;
+            EXPECT_EQ(outside, 0.0) << lf.name;
+        }
+    }
+}
+
+TEST(Renderer, LoopIsSeamless) {
+    const TestScene sc = make_swaying_plant({});
+    const Renderer r = make(sc);
+    const double t0 = 0.3;
+    const FrameImage a = r.render(sc.motion, t0), b = r.render(sc.motion, t0 + sc.motion.period);
+    EXPECT_LT(rms(a.composite, b.composite), 1e-6);
+    const FrameImage c = r.render(sc.motion, t0 + 0.25 * sc.motion.period);
+    EXPECT_GT(rms(a.composite, c.composite), 1e-3);  // it does move
+}
+
+TEST(Renderer, SharedEdgesHaveNoCracksAndNoDoubleCover) {
+    // A jittered 16x16-cell grid card of an opaque layer, rotated 0.3 rad about the bone's root:
+    // every pixel well inside the card must have alpha exactly 1, none above 1.
+    const int W = 300, H = 300;
+    const GridScene g = grid_scene(W, H, 160, 16, 0.35, false);
+    auto r = Renderer::create(g.rig, g.stack, g.cards, {});
+    ASSERT_TRUE(r) << r.error().to_string();
+    const double angle = 0.3;
+    const Motion m = constant_motion(ChannelKind::BoneAngle, 0, angle);
+    const FrameImage f = r->render(m, 0.0);
+    const double cx = W / 2.0, cy = H / 2.0, c = std::cos(angle), s = std::sin(angle);
+    int inner = 0, partial = 0;
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+            const float a = f.composite.at(x, y)[3];
+            EXPECT_LE(a, 1.0f + 1e-5f);
+            // Back to the card's rest frame (rotation about the root, the card's centre).
+            const double dx = x + 0.5 - cx, dy = y + 0.5 - cy;
+            const double rx = c * dx + s * dy, ry = -s * dx + c * dy;
+            if (std::abs(rx) < 78 && std::abs(ry) < 78) {
+                ++inner;
+                // A crack would lose at least 1/16 of the coverage; bilinear rounding is ~1e-7.
+                ASSERT_NEAR(a, 1.0f, 1e-5f) << "crack at " << x << "," << y;
+            }
+            if (a > 0 && a < 1) ++partial;
+        }
+    EXPECT_GT(inner, 20000);
+    EXPECT_GT(partial, 400);  // the outline is anti-aliased
+}
+
+TEST(Renderer, MotionVectorsMatchAClosedFormTranslation) {
+    // Root x(t) = 20 cos(2 pi t): forward at t = x(t + 1/fps) - x(t), backward = x(t - 1/fps) - x(t).
+    GridScene g = grid_scene(200, 200, 80, 4, 0.0, false);
+    RenderOptions opt;
+    opt.fps = 24;
+    auto r = Renderer::create(g.rig, g.stack, g.cards, opt);
+    ASSERT_TRUE(r);
+    Motion m;
+    m.period = 1;
+    Channel c;
+    c.kind = ChannelKind::RootX;
+    c.index = 0;
+    c.harmonics = {std::complex<double>(20, 0)};
+    m.channels.push_back(c);
+    const double t = 0.1;
+    auto x = [](double tt) { return 20 * std::cos(2 * std::numbers::pi * tt); };
+    const FrameImage f = r->render(m, t);
+    const float* fw = &f.forward[(100 * 200 + 100) * 2];
+    const float* bw = &f.backward[(100 * 200 + 100) * 2];
+    EXPECT_NEAR(fw[0], x(t + 1 / 24.0) - x(t), 1e-4);
+    EXPECT_NEAR(fw[1], 0.0, 1e-5);
+    EXPECT_NEAR(bw[0], x(t - 1 / 24.0) - x(t), 1e-4);
+    EXPECT_LT(fw[0], 0);  // moving left (x decreasing) at t = 0.1
+    // Where nothing is drawn the vectors are zero.
+    EXPECT_EQ(f.forward[0], 0.0f);
+}
+
+// Bilinear lookup of a premultiplied image at canvas point (x, y), clamped at the border.
+void lookup(const ImageRGBA& im, double x, double y, float* out) {
+    x -= 0.5;
+    y -= 0.5;
+    const int i = static_cast<int>(std::floor(x)), j = static_cast<int>(std::floor(y));
+    const double a = x - i, b = y - j;
+    for (int c = 0; c < 4; ++c) out[c] = 0;
+    for (int k = 0; k < 4; ++k) {
+        const int tx = std::clamp(i + (k & 1), 0, im.width - 1), ty = std::clamp(j + (k >> 1), 0, im.height - 1);
+        const double w = ((k & 1) ? a : 1 - a) * ((k >> 1) ? b : 1 - b);
+        for (int c = 0; c < 4; ++c) out[c] += static_cast<float>(w * im.at(tx, ty)[c]);
+    }
+}
+
+TEST(Renderer, MotionVectorsPredictTheNextFrame) {
+    // Frame f warped onto f+1 along the vectors must match f+1 at least twice as well (RMS) as f
+    // itself does. pred(q) = f(q + backward_{f+1}(q)): where a surface is visible in both frames
+    // this is where frame f's forward vectors carry it (checked: forward_f(q + backward_{f+1}(q))
+    // = -backward_{f+1}(q)). Pixels failing that forward/backward check are disocclusions, which
+    // no single-picture warp can predict; they are left out of both RMS and must stay rare.
+    TestSceneOptions o;
+    o.width = 320;
+    o.height = 240;
+    o.amplitude_rad = 0.2;
+    o.stem_half_width = 14;
+    o.stems = 3;
+    o.leaf_stems = 2;
+    const TestScene sc = make_swaying_plant(o);
+    const Renderer r = make(sc);
+    const double dt = 1.0 / sc.motion.fps;
+    for (double t : {0.1, 0.6, 1.3}) {
+        const FrameImage f0 = r.render(sc.motion, t), f1 = r.render(sc.motion, t + dt);
+        const int W = f0.width, H = f0.height;
+        double still = 0, warped = 0, moving = 0;
+        long used = 0, occluded = 0;
+        for (int y = 0; y < H; ++y)
+            for (int x = 0; x < W; ++x) {
+                const std::size_t i = static_cast<std::size_t>(y) * W + x;
+                const double bx = f1.backward[i * 2], by = f1.backward[i * 2 + 1];
+                const double px = x + 0.5 + bx, py = y + 0.5 + by;
+                const int ix = std::clamp(static_cast<int>(px), 0, W - 1), iy = std::clamp(static_cast<int>(py), 0, H - 1);
+                const std::size_t j = static_cast<std::size_t>(iy) * W + ix;
+                if (std::hypot(f0.forward[j * 2] + bx, f0.forward[j * 2 + 1] + by) > 0.5) { ++occluded; continue; }
+                float pred[4];
+                lookup(f0.composite, px, py, pred);
+                for (int c = 0; c < 4; ++c) {
+                    const double truth = f1.composite.pixels[i * 4 + c];
+                    still += std::pow(f0.composite.pixels[i * 4 + c] - truth, 2);
+                    warped += std::pow(pred[c] - truth, 2);
+                }
+                if (std::hypot(bx, by) > 0.5) ++moving;
+                ++used;
+            }
+        EXPECT_GT(moving, 2000) << "the test scene must move";
+        EXPECT_LT(occluded, 0.25 * moving) << "disocclusions must stay a minority of the moving pixels";
+        still = std::sqrt(still / used);
+        warped = std::sqrt(warped / used);
+        EXPECT_GT(still, 1e-3);
+        EXPECT_LT(warped, 0.5 * still) << "t=" << t << " moving " << moving << " occluded " << occluded << " still " << still << " warped " << warped;
+    }
+}
+
+TEST(Renderer, MinifiedTexturesAreFiltered) {
+    // A 1-texel checkerboard shrunk to a quarter: every pixel should come out near its mean 0.5.
+    GridScene g = grid_scene(200, 200, 160, 4, 0.0, true);
+    auto r = Renderer::create(g.rig, g.stack, g.cards, {});
+    ASSERT_TRUE(r);
+    const FrameImage f = r->render(constant_motion(ChannelKind::RootScale, 0, 0.25), 0.0);
+    double worst = 0;
+    for (int y = 90; y < 110; ++y)
+        for (int x = 90; x < 110; ++x) worst = std::max(worst, std::abs(f.composite.at(x, y)[0] - 0.5));
+    EXPECT_LT(worst, 0.05);
+}
+
+TEST(Renderer, MotionBlurSpreadsAMovingEdgeOverTheShutter) {
+    // Root x(t) = 40 sin(2 pi t / 1 s) at t = 0: 40*2*pi/24 = 10.5 px/frame; a 180 degree shutter
+    // smears each vertical edge over ~5.2 px.
+    GridScene g = grid_scene(200, 100, 60, 2, 0.0, false);
+    RenderOptions opt;
+    opt.fps = 24;
+    opt.shutter_angle_deg = 180;
+    opt.blur_samples = 32;
+    auto r = Renderer::create(g.rig, g.stack, g.cards, opt);
+    ASSERT_TRUE(r);
+    Motion m;
+    m.period = 1;
+    Channel c;
+    c.kind = ChannelKind::RootX;
+    c.index = 0;
+    c.harmonics = {std::complex<double>(0, -40)};  // Re(-40i e^{iwt}) = 40 sin(wt)
+    m.channels.push_back(c);
+    const FrameImage f = r->render(m, 0.0);
+    int ramp = 0;
+    for (int x = 0; x < 200; ++x) {
+        const float a = f.composite.at(x, 50)[3];
+        if (a > 0.02f && a < 0.98f) ++ramp;
+    }
+    const double smear = 40 * 2 * std::numbers::pi / 24 * 0.5;
+    EXPECT_NEAR(ramp, 2 * smear, 3.0);  // two edges
+}
+
+TEST(Renderer, FramesDoNotDependOnTheThreadCount) {
+    const TestScene sc = make_swaying_plant({});
+    const Renderer r = make(sc);
+    auto run = [&](int threads) {
+        std::vector<std::vector<float>> out(6);
+        Status s = render_frames(
+            r, sc.motion, 6, [&](long i) { return i / sc.motion.fps; },
+            [&](long i, const FrameImage& f) {
+                out[i] = f.composite.pixels;
+                out[i].insert(out[i].end(), f.forward.begin(), f.forward.end());
+                return Status{};
+            },
+            threads);
+        EXPECT_TRUE(s);
+        return out;
+    };
+    const auto a = run(1), b = run(3);
+    for (std::size_t i = 0; i < a.size(); ++i) {
+        ASSERT_EQ(a[i].size(), b[i].size());
+        EXPECT_EQ(std::memcmp(a[i].data(), b[i].data(), a[i].size() * sizeof(float)), 0) << "frame " << i;
+    }
+}
+
+TEST(Renderer, RejectsMeshesThatDoNotFit) {
+    TestScene sc = make_swaying_plant({});
+    sc.cards.meshes[0].layer = 99;
+    auto r = Renderer::create(sc.rig, sc.stack, sc.cards, {});
+    ASSERT_FALSE(r);
+    EXPECT_NE(r.error().where.find("card mesh 0"), std::string::npos);
+    sc = make_swaying_plant({});
+    sc.cards.meshes[0].triangles[0][1] = 100000;
+    auto r2 = Renderer::create(sc.rig, sc.stack, sc.cards, {});
+    ASSERT_FALSE(r2);
+    EXPECT_NE(r2.error().message.find("vertex 100000"), std::string::npos);
+}
