@@ -1,14 +1,116 @@
-// dyntex init
+// dyntex init PAINTING.psd|layers.json -o X.shot.json: the shortest way from a painting to a
+// moving picture — a shot with the layers, an automatic rig (plant defaults per layer from its
+// name) and a gentle wind, ready for `dyntex run`. Says which layers it skipped and why.
+#include <cstdio>
+#include <filesystem>
+
+#include <nlohmann/json.hpp>
+
 #include "command.hpp"
+#include "dyntex/formats/atomic_file.hpp"
+#include "dyntex/formats/colour.hpp"
+#include "dyntex/formats/layer_stack_io.hpp"
+#include "dyntex/formats/shot_json.hpp"
+#include "dyntex/rig/auto_skeleton.hpp"
+#include "dyntex/rig/regions.hpp"
 
 namespace dyntex::tool {
 
+namespace {
+
+namespace fs = std::filesystem;
+
+struct InitArgs {
+    std::string input, output;
+    double bone_length = 24;
+    double wind_speed = 2;  ///< m/s
+};
+
+std::string ends_stripped(std::string s, const std::string& suffix) {
+    if (s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0) s.resize(s.size() - suffix.size());
+    return s;
+}
+
+int run_init(const InitArgs& a, const GlobalOptions& g) {
+    if (a.output.empty()) return report(Error{"", "", "-o X.shot.json is required", 2});
+    std::string ext = fs::path(a.input).extension().string();
+    for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    const bool psd = ext == ".psd" || ext == ".psb";
+    if (!psd && ext != ".json")
+        return report(Error{a.input, "", "expected a .psd painting or a layers manifest (.json)", 2});
+    auto cc = ColourConfig::load("");
+    if (!cc) return report(cc.error());
+    LayerReadOptions ro;
+    auto stack = psd ? read_psd(a.input, *cc, ro) : read_layer_manifest(a.input, *cc, ro);
+    if (!stack) return report(stack.error());
+
+    AutoSkeletonOptions ao;
+    ao.bone_length_px = a.bone_length;
+    std::vector<AutoSkeletonLayerReport> rep;
+    auto rig = auto_skeleton(*stack, ao, &rep);
+    for (const auto& r : rep)
+        if (!r.rigged) info(g, "layer '" + r.layer + "': skipped: " + r.skipped_because);
+    if (!rig) { Error e = rig.error(); e.file = a.input; return report(e); }
+    std::vector<LayerRegionReport> reg;
+    auto cards = build_cards(*rig, *stack, RegionOptions{}, &reg);
+    if (!cards) { Error e = cards.error(); e.file = a.input; return report(e); }
+    for (const auto& r : reg)
+        if (r.bones > 0)
+            info(g, "layer '" + r.layer + "': " + std::to_string(r.bones) + " bones, " + std::to_string(r.branches) +
+                        " branches, coverage " + std::to_string(100.0 * r.coverage) + "%");
+
+    // Ground: the lowest rig root (strokes rooted on the ground line).
+    double ground = -1;
+    for (int n : rig->roots) ground = std::max(ground, rig->nodes[static_cast<std::size_t>(n)].pos.y);
+
+    const fs::path shot_path = fs::absolute(a.output);
+    const fs::path dir = shot_path.parent_path();
+    const std::string stem = ends_stripped(ends_stripped(shot_path.filename().string(), ".json"), ".shot");
+    const fs::path rig_path = dir / (stem + ".rig.json");
+    const std::string layers_rel = fs::relative(fs::absolute(a.input), dir).generic_string();
+
+    nlohmann::ordered_json shot;
+    shot["schema"] = "dyntex.shot";
+    shot["version"] = 1;
+    shot["name"] = stem;
+    shot["layers"] = {{psd ? "psd" : "manifest", layers_rel}};
+    shot["layer_colorspace"] = "sRGB - Texture";
+    shot["background"] = {{"transparent", true}};
+    // Without a known scale, call the picture about 2 m tall.
+    nlohmann::ordered_json scale{{"pixels_per_metre", std::max(1.0, stack->canvas_height / 2.0)}};
+    if (ground >= 0) scale["ground_y"] = ground;
+    shot["scale"] = scale;
+    shot["rig"] = rig_path.filename().string();
+    shot["dynamics"] = "plant";
+    shot["wind"] = {{"type", "stochastic"}, {"mean_speed", a.wind_speed}, {"direction", 0}, {"turbulence", 0.3},
+                    {"spectrum", {{"type", "kaimal"}, {"cutoff_hz", 0.2}, {"max_hz", 6}}},
+                    {"correlation_length", 2}, {"direction_spread", 15}, {"seed", 1}, {"air_density", 1.2}};
+    shot["loop"] = {{"period", 10}, {"fps", 24}, {"start_frame", 1001}};
+    const Status valid = validate_against_schema(nlohmann::json::parse(shot.dump()), "shot", shot_path.string());
+    if (!valid) return report(valid.error());
+
+    if (Status st = make_parent_dirs(shot_path.string()); !st) return report(st.error());
+    if (Status st = write_rig(rig_path.string(), *rig); !st) return report(st.error());
+    if (Status st = write_file_atomic(shot_path.string(), shot.dump(2) + "\n"); !st) {
+        std::error_code ec;
+        fs::remove(rig_path, ec);  // nothing half-written
+        return report(st.error());
+    }
+    info(g, "wrote " + shot_path.string() + " and " + rig_path.string() + " (" + std::to_string(rig->bones.size()) +
+                " bones); next: dyntex run " + a.output);
+    return 0;
+}
+
+}  // namespace
+
 void add_init_command(CLI::App& app, GlobalOptions& g) {
-    auto* cmd = app.add_subcommand("init", "(not built yet)");
-    cmd->callback([&g] {
-        (void)g;
-        exit_status() = report(Error{"", "", "dyntex init is not built yet", 1});
-    });
+    auto a = std::make_shared<InitArgs>();
+    auto* cmd = app.add_subcommand("init", "Make a shot (layers, automatic rig, plant defaults, gentle wind) from a painting");
+    cmd->add_option("painting", a->input, "PAINTING.psd or layers manifest .json")->required();
+    cmd->add_option("-o,--output", a->output, "X.shot.json to write (the rig goes beside it as X.rig.json)")->required();
+    cmd->add_option("--bone-length", a->bone_length, "px, target bone length")->check(CLI::PositiveNumber);
+    cmd->add_option("--wind", a->wind_speed, "m/s, mean wind speed")->check(CLI::NonNegativeNumber);
+    cmd->callback([a, &g] { exit_status() = run_init(*a, g); });
 }
 
 }  // namespace dyntex::tool

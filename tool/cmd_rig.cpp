@@ -1,14 +1,91 @@
-// dyntex rig
+// dyntex rig SHOT [--auto] -o X.rig.json: the skeleton (the shot's, or built from the layers) and
+// its image regions, with a per-layer report (bones, branches, coverage, time).
+#include <cstdio>
+#include <iostream>
+
+#include <nlohmann/json.hpp>
+
 #include "command.hpp"
+#include "dyntex/formats/colour.hpp"
+#include "dyntex/formats/layer_stack_io.hpp"
+#include "dyntex/formats/shot_json.hpp"
+#include "dyntex/rig/auto_skeleton.hpp"
+#include "dyntex/rig/regions.hpp"
 
 namespace dyntex::tool {
 
+namespace {
+
+struct RigArgs {
+    std::string shot, output;
+    bool automatic = false, json = false;
+    double bone_length = 24, spur = 8;
+};
+
+int run_rig(const RigArgs& a, const GlobalOptions& g) {
+    auto shot = load_shot(a.shot);
+    if (!shot) return report(shot.error());
+    auto cc = ColourConfig::load(shot->ocio_config);
+    if (!cc) return report(cc.error());
+    auto stack = load_layer_stack(*shot, *cc);
+    if (!stack) return report(stack.error());
+    RigData rig = shot->rig;
+    std::vector<AutoSkeletonLayerReport> auto_rep;
+    if (a.automatic) {
+        AutoSkeletonOptions ao;
+        ao.bone_length_px = a.bone_length;
+        ao.spur_px = a.spur;
+        ao.ground_y_px = shot->ground_y_px;
+        auto r = auto_skeleton(*stack, ao, &auto_rep);
+        if (!r) { Error e = r.error(); e.file = shot->layers_path; return report(e); }
+        rig = std::move(*r);
+    }
+    std::vector<LayerRegionReport> rep;
+    auto cards = build_cards(rig, *stack, RegionOptions{}, &rep);
+    if (!cards) { Error e = cards.error(); if (e.file.empty()) e.file = shot->shot_file; return report(e); }
+    if (!a.output.empty()) {
+        const Status st = write_rig(a.output, rig);
+        if (!st) return report(st.error());
+    }
+    if (a.json) {
+        nlohmann::ordered_json out;
+        out["bones"] = rig.bones.size();
+        out["nodes"] = rig.nodes.size();
+        out["layers"] = nlohmann::ordered_json::array();
+        for (std::size_t i = 0; i < rep.size(); ++i) {
+            nlohmann::ordered_json l{{"layer", rep[i].layer}, {"bones", rep[i].bones}, {"branches", rep[i].branches},
+                                     {"opaque_pixels", rep[i].opaque_pixels}, {"covered_pixels", rep[i].covered_pixels},
+                                     {"coverage", rep[i].coverage}, {"seconds", rep[i].seconds}};
+            if (i < auto_rep.size() && !auto_rep[i].rigged) l["skipped_because"] = auto_rep[i].skipped_because;
+            out["layers"].push_back(l);
+        }
+        if (!a.output.empty()) out["rig"] = a.output;
+        std::cout << out.dump(2) << "\n";
+    } else {
+        std::printf("%-24s %6s %8s %9s %9s\n", "layer", "bones", "branches", "coverage", "time_ms");
+        for (std::size_t i = 0; i < rep.size(); ++i) {
+            std::printf("%-24s %6d %8d %8.2f%% %9.2f", rep[i].layer.c_str(), rep[i].bones, rep[i].branches,
+                        100.0 * rep[i].coverage, 1e3 * rep[i].seconds);
+            if (i < auto_rep.size() && !auto_rep[i].rigged) std::printf("   (not rigged: %s)", auto_rep[i].skipped_because.c_str());
+            std::printf("\n");
+        }
+        if (!a.output.empty()) info(g, "wrote " + a.output);
+    }
+    return 0;
+}
+
+}  // namespace
+
 void add_rig_command(CLI::App& app, GlobalOptions& g) {
-    auto* cmd = app.add_subcommand("rig", "(not built yet)");
-    cmd->callback([&g] {
-        (void)g;
-        exit_status() = report(Error{"", "", "dyntex rig is not built yet", 1});
-    });
+    auto a = std::make_shared<RigArgs>();
+    auto* cmd = app.add_subcommand("rig", "Build the image regions of a shot's rig (or a rig from its layers with --auto) and report them");
+    cmd->add_option("shot", a->shot, "X.shot.json")->required();
+    cmd->add_flag("--auto", a->automatic, "build the skeleton from the layers by thinning");
+    cmd->add_option("-o,--output", a->output, "write the rig to this X.rig.json");
+    cmd->add_flag("--json", a->json, "print the report as JSON");
+    cmd->add_option("--bone-length", a->bone_length, "px, target bone length for --auto")->check(CLI::PositiveNumber);
+    cmd->add_option("--spur", a->spur, "px, prune end branches shorter than this (--auto)")->check(CLI::NonNegativeNumber);
+    cmd->callback([a, &g] { exit_status() = run_rig(*a, g); });
 }
 
 }  // namespace dyntex::tool
