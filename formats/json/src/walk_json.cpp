@@ -11,6 +11,7 @@ Status parse_walk(const nlohmann::json& j, const std::string& file, WalkParams& 
     num("speed", out.speed);
     num("horizon_y", out.horizon_y_px);
     num("focal_px", out.focal_px);
+    num("view_elevation", out.view_elevation_deg);
     if (j.contains("vanishing_x")) out.vanishing_x_px = j["vanishing_x"].get<double>();
     num("step_length", out.step_length_m);
     num("cadence", out.cadence_hz);

@@ -7,13 +7,13 @@
 namespace dyntex::walk_detail {
 
 glm::dvec2 GroundMap::to_ground(glm::dvec2 img) const {
-    if (!perspective) return {img.x / ppm, -img.y / ppm};
+    if (!perspective) return {img.x / ppm, (y_ref - img.y) / (ppm * sin_e)};
     const double d = f * hc / (img.y - y_h);
     return {(img.x - x0) * d / f, d};
 }
 
 glm::dvec2 GroundMap::to_image(glm::dvec2 g) const {
-    if (!perspective) return {g.x * ppm, -g.y * ppm};
+    if (!perspective) return {g.x * ppm, y_ref - g.y * ppm * sin_e};
     return {x0 + f * g.x / g.y, y_h + f * hc / g.y};
 }
 

@@ -13,10 +13,12 @@ namespace dyntex::walk_detail {
 /// With a horizon: a pinhole camera of focal length f (px) at height Hc = (y_ref - y_h) / ppm, so
 /// that a ground point on the rig's own ground row y_ref is drawn at ppm px/m:
 ///   D = f Hc / (y - y_h),  X = (x - x0) D / f,   depth scale s = (y - y_h) / (y_ref - y_h).
-/// Without a horizon: the picture is a map of the ground, X = x/ppm, Z = -y/ppm, s = 1.
+/// Without a horizon: an orthographic camera looking down at elevation e, X = x/ppm,
+/// Z = (y_ref - y) / (ppm sin e), s = 1.
 struct GroundMap {
     bool perspective = false;
     double ppm = 500, y_h = 0, y_ref = 0, f = 1500, x0 = 0, hc = 1;
+    double sin_e = 0.2588;
 
     glm::dvec2 to_ground(glm::dvec2 img) const;
     glm::dvec2 to_image(glm::dvec2 g) const;

@@ -347,6 +347,9 @@ Result<Motion> simulate_walk_impl(const RigData& rig, const WalkParams& walk, do
     GroundMap gm;
     gm.ppm = ppm;
     gm.y_ref = B.ground_y;
+    if (!(walk.view_elevation_deg > 1 && walk.view_elevation_deg <= 90))
+        return Error{"", "/walk/view_elevation", "must be 1..90 degrees"};
+    gm.sin_e = std::sin(walk.view_elevation_deg * kPi / 180);
     if (walk.horizon_y_px >= 0) {
         gm.perspective = true;
         gm.y_h = walk.horizon_y_px;
@@ -655,8 +658,9 @@ Result<Motion> simulate_walk_impl(const RigData& rig, const WalkParams& walk, do
         if (!rolled) { roll_start[si] = t; roll_toe_img[si] = toe_img_flat; }
         const glm::dvec2 toe = to_local(h, roll_toe_img[si]);
         const glm::dvec2 back = -foot_vec_rest[f];  // toe -> ankle
-        // heel rise: rotate toe->ankle upward (negative angle in y-down axes for a figure facing +x)
-        double lo = 0, hi = -1.4;
+        // heel rise: rotate toe->ankle upward about the toe (positive angle: +x towards +y, and
+        // the ankle lies behind the toe, so this lifts it)
+        double lo = 0, hi = 1.4;
         auto dist = [&](double phi) { return glm::length(toe + rot(back, phi) - hip_rest); };
         if (dist(hi) > reach_px) { fp.ok = false; fp.ankle = toe + rot(back, hi); fp.toe = toe; return fp; }
         if (dist(lo) <= reach_px) hi = lo;
@@ -733,7 +737,7 @@ Result<Motion> simulate_walk_impl(const RigData& rig, const WalkParams& walk, do
                     const FootPose off = stance_foot(from, h0, ta);
                     const glm::dvec2 off_img = h0.img + h0.scale * glm::dvec2(h0.mirror * (off.ankle - hip_rest).x, (off.ankle - hip_rest).y);
                     glm::dvec2 p = off_img + m * (s1.img_ankle - off_img);
-                    p.y -= lift * hs.scale * std::sin(kPi * std::min(1.0, u * 1.1));
+                    p.y -= lift * hs.scale * 28.935 * u * u * (1 - u) * (1 - u) * (1 - u);  // peak 1 at u = 0.4, no kink at lift-off or landing
                     const glm::dvec2 fv = off.ankle - off.toe, fr = -foot_vec_rest[f];
                     phi_off = signed_angle(fr, fv);
                     pitch = phi_off * std::max(0.0, 1 - 2 * u);
@@ -742,7 +746,10 @@ Result<Motion> simulate_walk_impl(const RigData& rig, const WalkParams& walk, do
                 auto q_des = [&](double tt) {
                     const HipState hs = hip_at(tt);
                     double pitch = 0;
-                    const glm::dvec2 a = desired_img_rel(tt, hs, pitch);
+                    glm::dvec2 a = desired_img_rel(tt, hs, pitch);
+                    // the hip runs ahead of a slowly lifting foot: keep the tip path within reach
+                    // (the knee bends instead), as the stance foot's heel rise does
+                    if (glm::length(a - hip_rest) > reach_px) a = hip_rest + glm::normalize(a - hip_rest) * reach_px;
                     glm::dvec2 kn;
                     if (!ik(hip_rest, a, kn)) kn = hip_rest + glm::normalize(a - hip_rest) * l1;
                     const glm::dvec2 u1 = (kn - hip_rest) / l1, u2 = glm::normalize(a - kn);
@@ -759,7 +766,7 @@ Result<Motion> simulate_walk_impl(const RigData& rig, const WalkParams& walk, do
                     qd = (q_des(t + 1e-4) - q_des(t - 1e-4)) / 2e-4;
                 } else {
                     // RK4 from t - dts to t with the computed-torque controller
-                    const double kp = 400, kd = 40;
+                    const double kp = 2500, kd = 100;  // 1/s^2, 1/s: critically damped at 50 rad/s
                     auto accel = [&](double tt, glm::dvec2 qq, glm::dvec2 qqd) {
                         const double e = 1e-3;
                         const glm::dvec2 qa = q_des(tt - e), qb = q_des(tt), qc = q_des(tt + e);
@@ -784,8 +791,13 @@ Result<Motion> simulate_walk_impl(const RigData& rig, const WalkParams& walk, do
                     q += (dts / 6) * (v1 + 2.0 * v2 + 2.0 * v3 + v4);
                     qd += (dts / 6) * (a1 + 2.0 * a2 + 2.0 * a3 + a4);
                 }
-                knee = hip_rest + l1 * glm::dvec2(std::sin(q.x), std::cos(q.x));
-                ankle = knee + l2 * glm::dvec2(std::sin(q.y), std::cos(q.y));
+                // Over the last fifth of the swing the dynamic result is blended into the planned
+                // landing pose so that the foot lands exactly on its footprint.
+                const double ub = std::clamp(((t - ta) / (tb - ta) - 0.8) / 0.2, 0.0, 1.0);
+                const double wb = ub * ub * (3 - 2 * ub);
+                const glm::dvec2 qs = wb > 0 ? q + wb * (q_des(t) - q) : q;
+                knee = hip_rest + l1 * glm::dvec2(std::sin(qs.x), std::cos(qs.x));
+                ankle = knee + l2 * glm::dvec2(std::sin(qs.y), std::cos(qs.y));
                 double pitch = 0;
                 (void)desired_img_rel(t, h, pitch);
                 toe = ankle + rot(foot_vec_rest[f], pitch);

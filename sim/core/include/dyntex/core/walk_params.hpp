@@ -23,6 +23,8 @@ struct WalkParams {
     double speed = 1.3;             ///< m/s mean walking speed
     double horizon_y_px = -1;       ///< px: horizon line for depth scaling; <0 = none (no scaling)
     double focal_px = 1500;         ///< px: camera focal length used with a horizon (ground-plane perspective)
+    double view_elevation_deg = 15; ///< degrees: without a horizon, the (orthographic) camera looks down at
+                                    ///< this angle, so 1 m of depth is ppm sin(elevation) px up the picture
     std::optional<double> vanishing_x_px;  ///< px: x of the vanishing point; default the path's first x
     double step_length_m = 0;       ///< m; 0 = from leg length and speed (Alexander 1984)
     double cadence_hz = 0;          ///< steps/s; 0 = speed / step length
