@@ -664,7 +664,7 @@ Result<Motion> simulate_walk_impl(const RigData& rig, const WalkParams& walk, do
         auto dist = [&](double phi) { return glm::length(toe + rot(back, phi) - hip_rest); };
         if (dist(hi) > reach_px) { fp.ok = false; fp.ankle = toe + rot(back, hi); fp.toe = toe; return fp; }
         if (dist(lo) <= reach_px) hi = lo;
-        for (int k = 0; k < 50 && hi != lo; ++k) {
+        for (int k = 0; k < 36 && hi != lo; ++k) {
             const double mid = 0.5 * (lo + hi);
             if (dist(mid) > reach_px) lo = mid; else hi = mid;
         }
@@ -707,7 +707,7 @@ Result<Motion> simulate_walk_impl(const RigData& rig, const WalkParams& walk, do
         // Swing state carried across samples.
         bool swinging = false;
         glm::dvec2 q{0, 0}, qd{0, 0};
-        double phi_off = 0;
+        std::map<int, std::pair<glm::dvec2, double>> lift_off;
         for (int k = 0; k < ns; ++k) {
             const double t = k * dts;
             const HipState& h = hips[k];
@@ -733,14 +733,17 @@ Result<Motion> simulate_walk_impl(const RigData& rig, const WalkParams& walk, do
                 auto desired_img_rel = [&](double tt, const HipState& hs, double& pitch) {
                     const double u = std::clamp((tt - ta) / (tb - ta), 0.0, 1.0);
                     const double m = u * u * u * (10 - 15 * u + 6 * u * u);  // minimum jerk
-                    const HipState h0 = hip_at(ta);
-                    const FootPose off = stance_foot(from, h0, ta);
-                    const glm::dvec2 off_img = h0.img + h0.scale * glm::dvec2(h0.mirror * (off.ankle - hip_rest).x, (off.ankle - hip_rest).y);
+                    auto cached = lift_off.find(from);
+                    if (cached == lift_off.end()) {  // the lift-off ankle (image) and foot pitch, once per swing
+                        const HipState h0 = hip_at(ta);
+                        const FootPose off = stance_foot(from, h0, ta);
+                        const glm::dvec2 oi = h0.img + h0.scale * glm::dvec2(h0.mirror * (off.ankle - hip_rest).x, (off.ankle - hip_rest).y);
+                        cached = lift_off.emplace(from, std::pair{oi, signed_angle(-foot_vec_rest[f], off.ankle - off.toe)}).first;
+                    }
+                    const glm::dvec2 off_img = cached->second.first;
                     glm::dvec2 p = off_img + m * (s1.img_ankle - off_img);
                     p.y -= lift * hs.scale * 28.935 * u * u * (1 - u) * (1 - u) * (1 - u);  // peak 1 at u = 0.4, no kink at lift-off or landing
-                    const glm::dvec2 fv = off.ankle - off.toe, fr = -foot_vec_rest[f];
-                    phi_off = signed_angle(fr, fv);
-                    pitch = phi_off * std::max(0.0, 1 - 2 * u);
+                    pitch = cached->second.second * std::max(0.0, 1 - 2 * u);
                     return to_local(hs, p);
                 };
                 auto q_des = [&](double tt) {
