@@ -308,3 +308,34 @@ TEST(WalkJson, ParsesEveryField) {
     EXPECT_EQ(s.error().where, "/walk/profile/points/1");
 }
 
+
+// The bundled person example (pipeline_examples/person): every walking shot converges, its feet
+// stay planted, it follows its path, and on stairs every foot lands on a tread.
+#include "dyntex/formats/shot_json.hpp"
+
+TEST(WalkBundled, PersonShotsWalk) {
+    for (const char* name : {"person_walk", "person_stairs", "person"}) {
+        SCOPED_TRACE(name);
+        const std::string file = std::string(DYNTEX_SOURCE_DIR) + "/pipeline_examples/person/" + name + ".shot.json";
+        auto shot = load_shot(file);
+        ASSERT_TRUE(shot.is_ok()) << shot.error().to_string();
+        if (shot->dynamics != Dynamics::Walk) continue;  // person.shot.json before it walks
+        WalkReport rep;
+        auto m = simulate_walk(shot->rig, shot->walk, shot->pixels_per_metre, shot->fps, &rep);
+        ASSERT_TRUE(m.is_ok()) << m.error().to_string();
+        EXPECT_LE(rep.max_iterations, 20);
+        EXPECT_LT(rep.max_com_error_m, 1e-3);
+        EXPECT_GE(rep.footsteps.size(), 4u);
+        for (const Footstep& f : rep.footsteps) {
+            EXPECT_LT(std::abs(f.com_lateral_m), 0.05);
+            EXPECT_LT(std::abs(f.heading_rad - f.path_heading_rad) * 180 / std::numbers::pi, 2.0);
+            if (shot->walk.profile.kind == GroundProfile::Kind::Steps) {
+                const int toe = node(shot->rig, "toe_l"), ankle = node(shot->rig, "ankle_l");
+                const double foot = glm::length(shot->rig.nodes[toe].pos - shot->rig.nodes[ankle].pos) / shot->pixels_per_metre;
+                for (const auto& p : shot->walk.profile.points)
+                    EXPECT_FALSE(f.distance_m - 0.06 < p.x && f.distance_m + foot > p.x) << "riser at " << p.x;
+            }
+        }
+        expect_no_sliding(shot->rig, WalkRun{*m, rep});
+    }
+}

@@ -52,7 +52,7 @@ struct Body {
     std::array<int, 2> elbow{}, wrist{}, knee{}, ankle{}, toe{};
     int torso = -1, head = -1;
     std::array<int, 2> upper_arm{}, forearm{}, thigh{}, shank{}, foot{};
-    double thigh_px = 0, shank_px = 0;  // px
+    std::array<double, 2> thigh_px{}, shank_px{};  // px, per side (a drawn rig need not be symmetric)
     double ground_y = 0;                // px, rest ground row (lowest foot node)
     double ankle_h_px = 0;              // px, rest ankle height above ground
     double mass = 0;                    // kg
@@ -91,11 +91,13 @@ Result<Body> find_body(const RigData& rig, const WalkParams& walk, double ppm) {
     if (std::find(rig.roots.begin(), rig.roots.end(), b.hip) == rig.roots.end())
         return Error{"", "rig", "node 'hip' must be the root of the person rig (no bone may end at it)"};
     const auto P = [&](int n) { return rig.nodes[n].pos; };
-    b.thigh_px = glm::length(P(b.knee[0]) - P(b.hip));
-    b.shank_px = glm::length(P(b.ankle[0]) - P(b.knee[0]));
+    for (int s = 0; s < 2; ++s) {
+        b.thigh_px[s] = glm::length(P(b.knee[s]) - P(b.hip));
+        b.shank_px[s] = glm::length(P(b.ankle[s]) - P(b.knee[s]));
+    }
     b.ground_y = std::max({P(b.toe[0]).y, P(b.toe[1]).y, P(b.ankle[0]).y, P(b.ankle[1]).y});
     b.ankle_h_px = b.ground_y - P(b.ankle[0]).y;
-    b.leg_m = (b.thigh_px + b.shank_px) / ppm;
+    b.leg_m = std::min(b.thigh_px[0] + b.shank_px[0], b.thigh_px[1] + b.shank_px[1]) / ppm;
     b.height_m = (b.ground_y - P(b.head_top).y) / ppm;
     b.foot_m = glm::length(P(b.toe[0]) - P(b.ankle[0])) / ppm;
     const auto links = link_masses(rig, walk, ppm);
@@ -623,9 +625,9 @@ Result<Motion> simulate_walk_impl(const RigData& rig, const WalkParams& walk, do
     }
 
     // ---- joint angles (d) ----
-    const double l1 = B.thigh_px, l2 = B.shank_px;
     const glm::dvec2 foot_vec_rest[2] = {R.nodes[B.toe[0]].pos - R.nodes[B.ankle[0]].pos, R.nodes[B.toe[1]].pos - R.nodes[B.ankle[1]].pos};
     auto rest_dir = [&](int bone) { const Bone& b = R.bones[bone]; return glm::normalize(R.nodes[b.to].pos - R.nodes[b.from].pos); };
+    double l1 = B.thigh_px[0], l2 = B.shank_px[0];  // px, of the leg being posed (set per side below)
     // Two-link IK, knee forward (+x local). Returns false when out of reach.
     auto ik = [&](glm::dvec2 hip, glm::dvec2 ankle, glm::dvec2& knee) {
         const glm::dvec2 d = ankle - hip;
@@ -699,11 +701,14 @@ Result<Motion> simulate_walk_impl(const RigData& rig, const WalkParams& walk, do
     };
 
     const glm::dvec2 dthigh = rest_dir(B.thigh[0]), dshank = rest_dir(B.shank[0]);
-    Leg2 leg{l1 / ppm, 0.433 * l1 / ppm, 0.606 * l2 / ppm, 0.100 * B.mass, 0.061 * B.mass, 0, 0};  // Winter (2009) segment fractions
-    leg.I1 = leg.m1 * std::pow(0.323 * l1 / ppm, 2);
-    leg.I2 = leg.m2 * std::pow(0.416 * l2 / ppm, 2);
-
     for (int f = 0; f < 2; ++f) {
+        l1 = B.thigh_px[f];
+        l2 = B.shank_px[f];
+        // Winter (2009) table 4.1 segment fractions: thigh 0.100 M, COM 0.433 from the hip, radius of
+        // gyration 0.323; shank + foot 0.061 M, COM 0.606, radius 0.416.
+        Leg2 leg{l1 / ppm, 0.433 * l1 / ppm, 0.606 * l2 / ppm, 0.100 * B.mass, 0.061 * B.mass, 0, 0};
+        leg.I1 = leg.m1 * std::pow(0.323 * l1 / ppm, 2);
+        leg.I2 = leg.m2 * std::pow(0.416 * l2 / ppm, 2);
         // Swing state carried across samples.
         bool swinging = false;
         glm::dvec2 q{0, 0}, qd{0, 0};
