@@ -1,15 +1,16 @@
 # One GoogleTest executable per room; tests/<room>/<thing>_test.cpp.
-set(_all dyntex_core dyntex_wind dyntex_plant dyntex_walk dyntex_rig dyntex_render
-  dyntex_formats_json dyntex_formats_colour dyntex_formats_layers dyntex_formats_exr
+# Each suite links only the rooms it tests (and the readers/writers), so that one room's
+# half-finished state does not stop another's tests from building.
+set(_formats dyntex_formats_json dyntex_formats_colour dyntex_formats_layers dyntex_formats_exr
   dyntex_formats_gltf dyntex_formats_usd nlohmann_json::nlohmann_json OpenImageIO::OpenImageIO Threads::Threads)
-dyntex_test(test_core    core    ${_all})
-dyntex_test(test_wind    wind    ${_all})
-dyntex_test(test_plant   plant   ${_all})
-dyntex_test(test_walk    walk    ${_all})
-dyntex_test(test_rig     rig     ${_all})
-dyntex_test(test_render  render  ${_all})
-dyntex_test(test_formats formats ${_all})
-dyntex_test(test_tool    tool    ${_all})
+dyntex_test(test_core    core    dyntex_core)
+dyntex_test(test_wind    wind    dyntex_wind)
+dyntex_test(test_plant   plant   dyntex_plant dyntex_formats_json)
+dyntex_test(test_walk    walk    dyntex_walk dyntex_formats_json)
+dyntex_test(test_rig     rig     dyntex_rig)
+dyntex_test(test_render  render  dyntex_render dyntex_rig ${_formats})
+dyntex_test(test_formats formats dyntex_render dyntex_rig ${_formats})
+dyntex_test(test_tool    tool    dyntex_rig ${_formats})
 # Checks by the formats' reference tools (glTF-Validator, usd-core, exrheader, oiiotool) live in
 # tests/interop/ as scripts; they are registered here when present.
 file(GLOB _interop CONFIGURE_DEPENDS interop/test_*.py)
