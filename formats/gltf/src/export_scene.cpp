@@ -154,12 +154,12 @@ ExportSkeleton build_export_skeleton(const ExportScene& s) {
         JointTRS world;
         world.translation = to_export_space(s, s.rig.nodes[s.rig.bones[b].from].pos, 0);
         world.translation.z = 0;
-        world.rotation = about_z(rest_angle(s, b));
+        k.rest_angle.push_back(rest_angle(s, b));
+        world.rotation = about_z(k.rest_angle.back());
         k.bind_world.push_back(world.matrix());
         JointTRS local = world;
         if (pj >= 0) {
-            const int parent_b = k.joint_bone[pj];
-            local.rotation = about_z(rest_angle(s, b) - rest_angle(s, parent_b));
+            local.rotation = about_z(k.rest_angle.back() - k.rest_angle[pj]);
             const glm::dvec4 p = glm::inverse(k.bind_world[pj]) * glm::dvec4(world.translation, 1.0);
             local.translation = {p.x, p.y, 0.0};
         }
@@ -178,13 +178,13 @@ std::vector<JointTRS> joint_locals_at(const ExportScene& s, const ExportSkeleton
         const int b = k.joint_bone[j];
         // World rotation of the joint: its rest direction turned by the bone's image angle a,
         // which is -a about +Z in Y-up space.
-        const double world_b = rest_angle(s, b) - pose.bone_angle[b];
+        const double world_b = k.rest_angle[j] - pose.bone_angle[b];
         const int pj = k.parent_joint[j];
         if (pj >= 0) {
             // Local = G_parent^-1 G_b: the root similarity cancels, leaving a rotation about +Z
             // by the difference of the world angles; the translation stays the rest one.
             const int pb = k.joint_bone[pj];
-            out[j].rotation = about_z(world_b - (rest_angle(s, pb) - pose.bone_angle[pb]));
+            out[j].rotation = about_z(world_b - (k.rest_angle[pj] - pose.bone_angle[pb]));
             continue;
         }
         if (!have_nodes) { nodes = node_positions(s.rig, pose); have_nodes = true; }
@@ -279,7 +279,7 @@ Result<std::vector<unsigned char>> encode_png(const ExportTexture& tex) {
     if (!out) return Error{tex.name, "", "no PNG writer available: " + OIIO::geterror()};
     // No colour-space attribute: OIIO would then add sRGB/gAMA/cHRM chunks.
     OIIO::ImageSpec spec(tex.width, tex.height, 4, OIIO::TypeDesc::UINT8);
-    spec.attribute("png:compressionLevel", 6);
+    spec.attribute("png:compressionLevel", 3);  // zlib 3: ~2x faster than 6, a little larger
     if (!out->open("texture.png", spec) || !out->write_image(OIIO::TypeDesc::UINT8, tex.rgba.data()) || !out->close())
         return Error{tex.name, "", "cannot encode PNG: " + out->geterror()};
     return bytes;

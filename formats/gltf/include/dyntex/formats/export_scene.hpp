@@ -81,6 +81,7 @@ struct ExportSkeleton {
     std::vector<std::string> paths;     ///< "root/child/..." of names (USD joint tokens)
     std::vector<glm::dmat4> bind_world; ///< world transform at rest (column vectors)
     std::vector<JointTRS> rest_local;   ///< local transform at rest
+    std::vector<double> rest_angle;     ///< rad about +Z, per joint: its bone's rest direction
 };
 
 ExportSkeleton build_export_skeleton(const ExportScene& s);
