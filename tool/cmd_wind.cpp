@@ -1,13 +1,149 @@
-// dyntex wind
+// dyntex wind SHOT --points "x,y;..." (--times t,... | --frames f,...|a-b) [--csv]
+// Prints the shot's wind (method.md 3.3) at those points and times: m/s, image axes, y down.
+#include <cstdio>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <vector>
+
 #include "command.hpp"
+#include "dyntex/formats/shot_json.hpp"
+#include "dyntex/wind/wind_field.hpp"
 
 namespace dyntex::tool {
 
+namespace {
+
+Error usage(const std::string& option, const std::string& message) { return Error{"", option, message, 2}; }
+
+std::vector<std::string> split(const std::string& s, char sep) {
+    std::vector<std::string> out;
+    std::string item;
+    std::istringstream in(s);
+    while (std::getline(in, item, sep))
+        if (item.find_first_not_of(" \t") != std::string::npos) out.push_back(item);
+    return out;
+}
+
+/// Whole string as a number (no trailing junk).
+bool parse_double(const std::string& s, double& v) {
+    try {
+        std::size_t used = 0;
+        v = std::stod(s, &used);
+        return s.find_first_not_of(" \t", used) == std::string::npos;
+    } catch (const std::exception&) {
+        return false;
+    }
+}
+
+bool parse_long(const std::string& s, long& v) {
+    try {
+        std::size_t used = 0;
+        v = std::stol(s, &used);
+        return s.find_first_not_of(" \t", used) == std::string::npos;
+    } catch (const std::exception&) {
+        return false;
+    }
+}
+
+Result<std::vector<glm::dvec2>> parse_points(const std::string& text) {
+    std::vector<glm::dvec2> pts;
+    for (const auto& item : split(text, ';')) {
+        const auto xy = split(item, ',');
+        glm::dvec2 p;
+        if (xy.size() != 2 || !parse_double(xy[0], p.x) || !parse_double(xy[1], p.y))
+            return usage("--points", "'" + item + "' is not a point 'x,y' (pixels)");
+        pts.push_back(p);
+    }
+    if (pts.empty()) return usage("--points", "give at least one point, e.g. --points \"960,540;100,900\"");
+    return pts;
+}
+
+Result<std::vector<double>> parse_times(const std::string& text) {
+    std::vector<double> ts;
+    for (const auto& item : split(text, ',')) {
+        double t;
+        if (!parse_double(item, t)) return usage("--times", "'" + item + "' is not a time in seconds");
+        ts.push_back(t);
+    }
+    if (ts.empty()) return usage("--times", "give at least one time");
+    return ts;
+}
+
+/// Frames "f1,f2,a-b" (ranges inclusive) to times t = (f - start_frame) / fps.
+Result<std::vector<double>> parse_frames(const std::string& text, const ShotData& shot) {
+    std::vector<double> ts;
+    for (const auto& item : split(text, ',')) {
+        const std::size_t dash = item.find('-', 1);  // a leading '-' is a sign
+        long a, b;
+        if (dash == std::string::npos) {
+            if (!parse_long(item, a)) return usage("--frames", "'" + item + "' is not a frame number");
+            b = a;
+        } else if (!parse_long(item.substr(0, dash), a) || !parse_long(item.substr(dash + 1), b) || b < a) {
+            return usage("--frames", "'" + item + "' is not a frame range 'first-last'");
+        }
+        if (b - a > 10000000) return usage("--frames", "range '" + item + "' is too long");
+        for (long f = a; f <= b; ++f) ts.push_back(static_cast<double>(f - shot.start_frame) / shot.fps);
+    }
+    if (ts.empty()) return usage("--frames", "give at least one frame");
+    return ts;
+}
+
+}  // namespace
+
 void add_wind_command(CLI::App& app, GlobalOptions& g) {
-    auto* cmd = app.add_subcommand("wind", "(not built yet)");
-    cmd->callback([&g] {
+    struct Args {
+        std::string shot, points, times, frames;
+        bool csv = false;
+    };
+    auto args = std::make_shared<Args>();
+    auto* cmd = app.add_subcommand("wind", "print the shot's wind velocity (m/s, image axes, y down) at points and times");
+    cmd->add_option("shot", args->shot, "the *.shot.json")->required();
+    cmd->add_option("--points", args->points, "points in pixels: \"x1,y1;x2,y2;...\"")->required();
+    auto* times = cmd->add_option("--times", args->times, "times in seconds: t1,t2,...");
+    auto* frames = cmd->add_option("--frames", args->frames, "frames f1,f2,... or first-last (t = (f - start_frame) / fps)");
+    times->excludes(frames);
+    cmd->add_flag("--csv", args->csv, "CSV (t,x,y,u,v) instead of JSON");
+    cmd->callback([args, &g] {
         (void)g;
-        exit_status() = report(Error{"", "", "dyntex wind is not built yet", 1});
+        auto pts = parse_points(args->points);
+        if (!pts) return void(exit_status() = report(pts.error()));
+        if (args->times.empty() && args->frames.empty())
+            return void(exit_status() = report(usage("", "give --times or --frames")));
+        auto shot = load_shot(args->shot);
+        if (!shot) return void(exit_status() = report(shot.error()));
+        auto ts = args->times.empty() ? parse_frames(args->frames, *shot) : parse_times(args->times);
+        if (!ts) return void(exit_status() = report(ts.error()));
+        auto wind = WindField::make(shot->wind, shot->period, shot->pixels_per_metre);
+        if (!wind) {
+            Error e = wind.error();
+            e.file = shot->shot_file.empty() ? args->shot : shot->shot_file;
+            return void(exit_status() = report(e));
+        }
+        if (args->csv) {
+            std::printf("t,x,y,u,v\n");
+            for (double t : *ts)
+                for (const auto& p : *pts) {
+                    const glm::dvec2 u = wind->velocity(p, t);
+                    std::printf("%.17g,%.17g,%.17g,%.17g,%.17g\n", t, p.x, p.y, u.x, u.y);
+                }
+            return;
+        }
+        nlohmann::ordered_json j;  // keys in the documented order
+        j["times"] = *ts;
+        j["points"] = nlohmann::ordered_json::array();
+        for (const auto& p : *pts) j["points"].push_back({p.x, p.y});
+        j["velocity"] = nlohmann::ordered_json::array();
+        for (double t : *ts) {
+            nlohmann::ordered_json row = nlohmann::ordered_json::array();
+            for (const auto& p : *pts) {
+                const glm::dvec2 u = wind->velocity(p, t);
+                row.push_back({u.x, u.y});
+            }
+            j["velocity"].push_back(std::move(row));
+        }
+        std::cout << j.dump() << "\n";
     });
 }
 

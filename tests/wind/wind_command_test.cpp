@@ -1,0 +1,109 @@
+// `dyntex wind`: the field at given points and times, for a harmonic wind with a closed form.
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+namespace {
+
+namespace fs = std::filesystem;
+constexpr double kPi = 3.14159265358979323846;
+
+struct ToolRun {
+    int status;
+    std::string out;
+};
+
+ToolRun run_tool(const std::string& args) {
+    const std::string cmd = std::string(DYNTEX_TOOL) + " -q wind " + args + " 2>/dev/null";
+    ToolRun r{-1, ""};
+    FILE* p = popen(cmd.c_str(), "r");
+    if (!p) return r;
+    std::array<char, 4096> buf{};
+    std::size_t n;
+    while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), n);
+    const int st = pclose(p);
+    r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+    return r;
+}
+
+class WindCommand : public ::testing::Test {
+protected:
+    void SetUp() override {
+        if (!fs::exists(DYNTEX_TOOL)) GTEST_SKIP() << "dyntex tool not built: " << DYNTEX_TOOL;
+        dir_ = fs::temp_directory_path() / ("dyntex_wind_cmd_" + std::to_string(::getpid()));
+        fs::create_directories(dir_);
+        std::ofstream(dir_ / "layers.psd") << "";  // the loader only checks that it exists
+    }
+    void TearDown() override {
+        std::error_code ec;
+        if (!dir_.empty()) fs::remove_all(dir_, ec);
+    }
+    std::string write_shot(const std::string& wind) {
+        const fs::path p = dir_ / "w.shot.json";
+        std::ofstream(p) << R"({"schema": "dyntex.shot", "version": 1, "layers": {"psd": "layers.psd"},
+            "scale": {"pixels_per_metre": 200},
+            "rig": {"nodes": [{"pos": [0, 0], "fixed": true}, {"pos": [0, -100]}], "bones": [{"from": 0, "to": 1}],
+                    "groups": [{"name": "g"}]},
+            "loop": {"period": 4, "fps": 24, "start_frame": 1001},
+            "wind": )" << wind << "}\n";
+        return p.string();
+    }
+    fs::path dir_;
+};
+
+TEST_F(WindCommand, PrintsTheHarmonicWindAtPointsAndFrames) {
+    const std::string shot = write_shot(
+        R"({"type": "harmonic", "mean_speed": 2, "direction": 90, "harmonics": [{"k": 1, "amplitude": 0.5, "phase": 0.25, "direction": 0}]})");
+    const ToolRun r = run_tool(shot + " --points \"10,20;300,-40\" --frames 1001-1010");
+    ASSERT_EQ(r.status, 0) << r.out;
+    const auto j = nlohmann::json::parse(r.out);
+    ASSERT_EQ(j["times"].size(), 10u);
+    ASSERT_EQ(j["points"].size(), 2u);
+    EXPECT_EQ(j["points"][1][0].get<double>(), 300);
+    EXPECT_EQ(j["points"][1][1].get<double>(), -40);
+    ASSERT_EQ(j["velocity"].size(), 10u);
+    for (int f = 0; f < 10; ++f) {
+        const double t = f / 24.0;
+        EXPECT_NEAR(j["times"][f].get<double>(), t, 1e-12);
+        for (int i = 0; i < 2; ++i) {
+            // mean 2 m/s downwards (+y), plus 0.5 cos(2 pi t / 4 + 0.25) along +x.
+            EXPECT_NEAR(j["velocity"][f][i][0].get<double>(), 0.5 * std::cos(2 * kPi * t / 4 + 0.25), 1e-12);
+            EXPECT_NEAR(j["velocity"][f][i][1].get<double>(), 2.0, 1e-12);
+        }
+    }
+}
+
+TEST_F(WindCommand, CsvAndTimesAndPeriodicity) {
+    const std::string shot = write_shot(R"({"type": "stochastic", "mean_speed": 3, "seed": 9})");
+    const ToolRun r = run_tool(shot + " --points \"100,200\" --times 0.5,4.5 --csv");
+    ASSERT_EQ(r.status, 0) << r.out;
+    double t0, x0, y0, u0, v0, t1, x1, y1, u1, v1;
+    ASSERT_EQ(std::sscanf(r.out.c_str(), "t,x,y,u,v\n%lf,%lf,%lf,%lf,%lf\n%lf,%lf,%lf,%lf,%lf", &t0, &x0, &y0, &u0, &v0,
+                          &t1, &x1, &y1, &u1, &v1), 10) << r.out;
+    EXPECT_EQ(t1 - t0, 4.0);  // one period apart
+    EXPECT_NEAR(u0, u1, 1e-12);
+    EXPECT_NEAR(v0, v1, 1e-12);
+    EXPECT_GT(u0, 0);
+}
+
+TEST_F(WindCommand, BadInputFailsWithUsageOrInputStatus) {
+    const std::string shot = write_shot(R"({"type": "stochastic"})");
+    EXPECT_EQ(run_tool(shot + " --points \"1,2,3\" --times 0").status, 2);
+    EXPECT_EQ(run_tool(shot + " --points \"1,2\" --frames 1010-1001").status, 2);
+    EXPECT_EQ(run_tool(shot + " --points \"1,2\"").status, 2);
+    EXPECT_EQ(run_tool((dir_ / "missing.shot.json").string() + " --points \"1,2\" --times 0").status, 1);
+    // A band with no harmonic of 1/T in it: the wind cannot be made.
+    const std::string bad = write_shot(R"({"spectrum": {"type": "band", "low_hz": 0.3, "high_hz": 0.4}})");
+    EXPECT_EQ(run_tool(bad + " --points \"1,2\" --times 0").status, 1);
+}
+
+}  // namespace
