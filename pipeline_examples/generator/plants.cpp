@@ -163,7 +163,7 @@ Example make_bamboo() {
         // Branches open at the upper culm nodes, alternating sides.
         const int k_first = nb / 3 + 1;
         for (int k = k_first; k < nb; ++k) {
-            const int count = rng.uniform() < 0.4 ? 2 : 1;
+            const int count = rng.uniform() < 0.5 ? 2 : 1;
             for (int bi = 0; bi < count; ++bi) {
                 const std::string bn = cn + "_" + std::to_string(k) + "_" + std::to_string(bi);
                 const double side = ((k + bi) % 2 == 0) ? 1.0 : -1.0;
