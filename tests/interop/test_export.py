@@ -47,7 +47,8 @@ def synthetic(tmp_path_factory):
 
 
 def _examples():
-    return sorted((SRC / "pipeline_examples").glob("*/*.shot.json"))
+    # One shot per example (<dir>/<dir>.shot.json); the *_manifest variants only change the layer source.
+    return sorted(p for p in (SRC / "pipeline_examples").glob("*/*.shot.json") if p.name == p.parent.name + ".shot.json")
 
 
 @pytest.fixture(scope="session")
@@ -178,10 +179,9 @@ def test_usd_validators_catch_a_missing_binding_api(synthetic, tmp_path):
     assert any(e.GetType() == pxr.UsdValidation.ValidationErrorType.Error for e in errors)
 
 
-def _usdskel_points(path, time_code):
+def _usdskel_points(stage, time_code):
     pxr = _pxr()
     Usd, UsdGeom, UsdSkel, Vt = pxr.Usd, pxr.UsdGeom, pxr.UsdSkel, pxr.Vt
-    stage = Usd.Stage.Open(str(path))
     root = UsdSkel.Root(stage.GetDefaultPrim())
     assert root, "default prim must be a SkelRoot"
     cache = UsdSkel.Cache()
@@ -201,20 +201,22 @@ def _usdskel_points(path, time_code):
     return out
 
 
-def _pointcache_points(path, time_code):
+def _pointcache_points(stage, time_code):
     pxr = _pxr()
-    stage = pxr.Usd.Stage.Open(str(path))
     return {p.GetName(): np.array(pxr.UsdGeom.Mesh(p).GetPointsAttr().Get(time_code), dtype=np.float64)
             for p in stage.Traverse() if p.IsA(pxr.UsdGeom.Mesh)}
 
 
 def _check_usdskel_matches(files):
+    pxr = _pxr()
     dump = json.loads(files["points"].read_text())
+    skel_stage = pxr.Usd.Stage.Open(str(files["usda"]))
+    cache_stage = pxr.Usd.Stage.Open(str(files["pointcache"]))
     moved = 0.0
     for i, key in enumerate(dump["keys"]):
         tc = dump["start_frame"] + key
-        skel = _usdskel_points(files["usda"], tc)
-        cache = _pointcache_points(files["pointcache"], tc)
+        skel = _usdskel_points(skel_stage, tc)
+        cache = _pointcache_points(cache_stage, tc)
         for mesh in dump["meshes"]:
             ref = np.array(mesh["points"][i])
             name = mesh["name"]
