@@ -154,6 +154,10 @@ TEST(WalkBody, MassesFromRegions) {
     EXPECT_NEAR(m[0].mass_kg, (len + 12) / kPpm * 80 / kPpm * 0.2 * 1000, 1e-9);
     w.density_kg_m3 = 500;
     EXPECT_NEAR(link_masses(rig, w, kPpm)[0].mass_kg, 0.5 * m[0].mass_kg, 1e-9);
+    w.body_mass_kg = 70;
+    double total = 0;
+    for (const auto& l : link_masses(rig, w, kPpm)) total += l.mass_kg;
+    EXPECT_NEAR(total, 70, 1e-9);
 }
 
 TEST(WalkStraight, WeightExcursionConvergenceAndNoSliding) {

@@ -20,6 +20,7 @@ Status parse_walk(const nlohmann::json& j, const std::string& file, WalkParams& 
     num("clearance", out.clearance_m);
     num("density", out.density_kg_m3);
     num("thickness", out.thickness_m);
+    num("mass", out.body_mass_kg);
     num("max_turn_deg", out.max_turn_deg);
     if (j.contains("cycle")) out.cycle = j["cycle"].get<bool>();
     if (j.contains("profile")) {

@@ -314,6 +314,12 @@ std::vector<LinkMass> link_masses(const RigData& rig, const WalkParams& walk, do
         m.centre_px = p0 + dir * (0.5 * (len + r.extend_end_px - r.extend_start_px));
         out.push_back(m);
     }
+    if (walk.body_mass_kg > 0) {
+        double total = 0;
+        for (const auto& m : out) total += m.mass_kg;
+        if (total > 0)
+            for (auto& m : out) { m.mass_kg *= walk.body_mass_kg / total; m.inertia_kgm2 *= walk.body_mass_kg / total; }
+    }
     return out;
 }
 

@@ -33,6 +33,8 @@ struct WalkParams {
     double clearance_m = 0.05;      ///< m, lift of the swinging ankle above its straight path, mid-swing
     double density_kg_m3 = 1000;    ///< kg/m^3, body density (about water)
     double thickness_m = 0.20;      ///< m, body depth: link mass = region area x thickness x density
+    double body_mass_kg = 0;        ///< kg; > 0 rescales the link masses to this total (overlapping
+                                    ///< rectangles count twice, so region masses run high)
     double max_turn_deg = 35;       ///< degrees of heading change allowed per step
     bool cycle = false;             ///< true: output one looping gait cycle walked on the spot (straight, flat)
     GroundProfile profile;          ///< ground height along the path
