@@ -16,6 +16,9 @@ struct LayerReadOptions {
     std::string working_space = "ACEScg";       ///< space of the returned pixels
     Background background;                      ///< key colour -> alpha 0 (paper 5.1)
     double timeout_s = 20;                      ///< s, bound on decoding one file
+    /// Test hook: decode through OIIO's ImageCache (the path that spins forever on some PSDs) to
+    /// show that the time bound holds whichever way OIIO reads.
+    bool through_image_cache = false;
 };
 
 Result<LayerStack> read_psd(const std::string& path, const ColourConfig& cc, const LayerReadOptions& opt);

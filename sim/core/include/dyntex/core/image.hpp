@@ -34,6 +34,7 @@ struct LayerStack {
     std::string working_space;  ///< OCIO colour space the pixels are in
     std::vector<Layer> layers;
     ImageRGBA composite;        ///< the file's own flattened picture if it has one (may be empty)
+    std::vector<std::string> notes;  ///< what the reader skipped or approximated, and why (for the user)
 };
 
 }  // namespace dyntex

@@ -1,0 +1,338 @@
+// Layer stacks from PSD, manifest or multi-part EXR -> premultiplied linear float in the working
+// space. Decoding runs in a bounded child process (bounded_read.hpp); PSD structure that
+// OpenImageIO does not expose comes from psd_scan.hpp.
+#include "dyntex/formats/layer_stack_io.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <set>
+
+#include "bounded_read.hpp"
+#include "dyntex/formats/shot_json.hpp"
+#include "psd_scan.hpp"
+
+namespace fs = std::filesystem;
+
+namespace dyntex {
+
+namespace {
+
+using detail::RawSubimage;
+
+int find_channel(const std::vector<std::string>& names, const char* want) {
+    const std::string w(want);
+    for (std::size_t i = 0; i < names.size(); ++i) {
+        const std::string& n = names[i];
+        if (n == w || (n.size() > w.size() && n.compare(n.size() - w.size() - 1, std::string::npos, "." + w) == 0))
+            return static_cast<int>(i);
+    }
+    return -1;
+}
+
+/// Straight RGBA float of a decoded subimage (values as stored: encoded for integer files).
+ImageRGBA to_rgba(const RawSubimage& s) {
+    ImageRGBA img;
+    img.width = s.width, img.height = s.height;
+    const std::size_t n = static_cast<std::size_t>(s.width) * static_cast<std::size_t>(s.height);
+    img.pixels.assign(n * 4, 0.0f);
+    const int nch = static_cast<int>(s.channels.size());
+    int r = find_channel(s.channels, "R"), g = find_channel(s.channels, "G"), b = find_channel(s.channels, "B");
+    int a = find_channel(s.channels, "A");
+    const int y = find_channel(s.channels, "Y");
+    if (r < 0 && g < 0 && b < 0) {
+        if (y >= 0) r = g = b = y;
+        else if (nch >= 3) r = 0, g = 1, b = 2;
+        else if (nch >= 1) r = g = b = 0;
+        if (a < 0 && (nch == 2 || nch == 4)) a = nch - 1;
+    }
+    const auto get = [&](std::size_t px, int c) -> float {
+        if (c < 0) return 0.0f;
+        const std::size_t i = px * static_cast<std::size_t>(nch) + static_cast<std::size_t>(c);
+        return s.is_uint8 ? static_cast<float>(s.u8[i]) / 255.0f : s.f32[i];
+    };
+    for (std::size_t p = 0; p < n; ++p) {
+        float* q = &img.pixels[p * 4];
+        q[0] = get(p, r), q[1] = get(p, g), q[2] = get(p, b);
+        q[3] = a >= 0 ? get(p, a) : 1.0f;
+    }
+    return img;
+}
+
+/// Paper 5.1: pixels within `tolerance` of the key colour (per channel, in the file's encoding)
+/// are background: alpha 0.
+void apply_key(ImageRGBA& img, const Background& bg) {
+    if (!bg.key) return;
+    for (std::size_t p = 0; p + 3 < img.pixels.size(); p += 4) {
+        float* q = &img.pixels[p];
+        if (std::abs(q[0] - bg.key_rgb[0]) <= bg.tolerance && std::abs(q[1] - bg.key_rgb[1]) <= bg.tolerance &&
+            std::abs(q[2] - bg.key_rgb[2]) <= bg.tolerance)
+            q[0] = q[1] = q[2] = q[3] = 0.0f;
+    }
+}
+
+/// Straight encoded pixels -> premultiplied `to`.
+Status straight_to_working(ImageRGBA& img, const ColourConfig& cc, const std::string& from, const std::string& to,
+                           bool already_premultiplied) {
+    if (!already_premultiplied)
+        for (std::size_t p = 0; p + 3 < img.pixels.size(); p += 4) {
+            float* q = &img.pixels[p];
+            q[0] *= q[3], q[1] *= q[3], q[2] *= q[3];
+        }
+    return cc.convert(img, from, to);
+}
+
+Status check_spaces(const ColourConfig& cc, const LayerReadOptions& opt, const std::string& file) {
+    for (const std::string* s : {&opt.colorspace, &opt.working_space})
+        if (!cc.has_space(*s))
+            return Error{file, "", "colour space '" + *s + "' is not in the OCIO config " + cc.path()};
+    return {};
+}
+
+/// Space of decoded data: float files are scene-linear (the working space unless they say),
+/// integer files are in the declared encoding.
+std::string data_space(const RawSubimage& s, const ColourConfig& cc, const std::string& declared,
+                       const std::string& working, bool declared_explicitly) {
+    if (declared_explicitly) return declared;
+    if (s.float_data) return (!s.colorspace.empty() && cc.has_space(s.colorspace)) ? s.colorspace : working;
+    return declared;
+}
+
+}  // namespace
+
+Result<LayerStack> read_psd(const std::string& path, const ColourConfig& cc, const LayerReadOptions& opt) {
+    std::error_code ec;
+    if (!fs::is_regular_file(path, ec)) return Error{path, "", "file not found"};
+    if (auto st = check_spaces(cc, opt, path); !st) return st.error();
+    auto scanned = detail::scan_psd(path);
+    if (!scanned) return scanned.error();
+    const detail::PsdScan& scan = scanned.value();
+    if (scan.mode != 3 && scan.mode != 1)
+        return Error{path, "header",
+                     "colour mode " + detail::psd_mode_name(scan.mode) +
+                         " is not supported (only RGB and grayscale): convert the document to RGB Color and save again"};
+    if (scan.depth != 8 && scan.depth != 16 && scan.depth != 32)
+        return Error{path, "header", std::to_string(scan.depth) + "-bit channels are not supported (8, 16 or 32)"};
+    const auto zip_refusal = [&](const std::string& where, int c) {
+        return Error{path, where,
+                     detail::psd_compression_name(c) + "-compressed channel data, which OpenImageIO 2.4's PSD reader "
+                     "cannot decode: save the file with RLE compression (Photoshop: Maximize Compatibility), or as 8 "
+                     "bits/channel, or export the layers to files (a layer manifest)"};
+    };
+    if (scan.composite_compression >= 2) return zip_refusal("composite image", scan.composite_compression);
+    for (const auto& r : scan.records)
+        for (int c : r.compression)
+            if (c >= 2) return zip_refusal("layer '" + r.name + "'", c);
+
+    auto raw = detail::read_image_file_bounded(path, opt.timeout_s, false,
+                                               opt.through_image_cache ? detail::ReadPath::ImageCache
+                                                                       : detail::ReadPath::ImageInput);
+    if (!raw) return raw.error();
+    auto& subs = raw->subimages;
+    if (subs.empty()) return Error{path, "", "the file has no image in it"};
+    if (scan.depth > 8 && subs.size() == 1 && scan.deep_layer_block)
+        return Error{path, "",
+                     std::to_string(scan.depth) + "-bit PSD: its layers are stored in the file's Lr" +
+                         std::to_string(scan.depth) + " block, which OpenImageIO 2.4 skips, so only the flattened "
+                         "composite would arrive. Convert it to 8 bits/channel, or export the layers to files and "
+                         "use a layer manifest"};
+
+    LayerStack stack;
+    stack.working_space = opt.working_space;
+    const RawSubimage& comp = subs[0];
+    stack.canvas_width = comp.full_width > 0 ? comp.full_width : comp.width;
+    stack.canvas_height = comp.full_height > 0 ? comp.full_height : comp.height;
+    const auto convert = [&](const RawSubimage& s, const std::string& layer) -> Result<ImageRGBA> {
+        ImageRGBA img = to_rgba(s);
+        apply_key(img, opt.background);
+        const std::string from = s.float_data ? (cc.has_space("lin_rec709") ? "lin_rec709" : opt.working_space)
+                                              : opt.colorspace;  // Photoshop's 32-bit mode is linear
+        if (auto st = straight_to_working(img, cc, from, opt.working_space, false); !st)
+            return Error{path, layer, st.error().message};
+        return img;
+    };
+    auto composite = convert(comp, "composite");
+    if (!composite) return composite.error();
+    stack.composite = std::move(composite.value());
+
+    const bool aligned = scan.records_ok && scan.records.size() + 1 == subs.size();
+    if (subs.size() > 1 && !aligned)
+        stack.notes.push_back("layer flags could not be matched to the decoded layers: visibility and opacity are "
+                              "taken as shown and fully opaque");
+    if (subs.size() == 1) {
+        Layer l;
+        l.name = "Background";
+        l.image = stack.composite;
+        stack.layers.push_back(std::move(l));
+        stack.notes.push_back("the file has no layers: its flattened picture is used as one layer 'Background'");
+        return stack;
+    }
+
+    // Groups: in bottom->top order a group starts with its end-marker record ("</Layer group>",
+    // 'lsct' type 3) and ends with the record that carries its name (type 1 or 2).
+    std::vector<std::vector<std::size_t>> open_groups;
+    for (std::size_t i = 1; i < subs.size(); ++i) {
+        const RawSubimage& s = subs[i];
+        const detail::PsdLayerRecord* rec = aligned ? &scan.records[i - 1] : nullptr;
+        const std::string name = (rec && rec->unicode_name) ? rec->name : s.name;
+        const bool empty = s.width <= 0 || s.height <= 0;
+        const bool opens = rec ? rec->section == 3 : (empty && s.name == "</Layer group>");
+        const bool closes = rec ? (rec->section == 1 || rec->section == 2) : (empty && !open_groups.empty());
+        if (opens) {
+            open_groups.emplace_back();
+            continue;
+        }
+        if (closes) {
+            if (open_groups.empty()) {
+                stack.notes.push_back("group '" + name + "' closes a group that never opened; ignored");
+                continue;
+            }
+            std::vector<std::size_t> members = std::move(open_groups.back());
+            open_groups.pop_back();
+            for (std::size_t m : members) {
+                Layer& l = stack.layers[m];
+                l.group_path = l.group_path.empty() ? name : name + "/" + l.group_path;
+                if (rec) {
+                    l.visible = l.visible && !rec->hidden;
+                    l.opacity *= static_cast<float>(rec->opacity) / 255.0f;
+                }
+            }
+            if (!open_groups.empty())
+                open_groups.back().insert(open_groups.back().end(), members.begin(), members.end());
+            continue;
+        }
+        const std::string where = "layer '" + name + "'";
+        if (empty) {
+            stack.notes.push_back(where + " skipped: it has no pixels (an adjustment, fill or empty layer)");
+            continue;
+        }
+        auto img = convert(s, where);
+        if (!img) return img.error();
+        Layer l;
+        l.name = name;
+        l.x = s.x, l.y = s.y;
+        l.image = std::move(img.value());
+        if (rec) {
+            l.visible = !rec->hidden;
+            l.opacity = static_cast<float>(rec->opacity) / 255.0f;
+            if (rec->blend != "norm")
+                stack.notes.push_back(where + " uses blend mode '" + rec->blend + "'; it is drawn with normal blending");
+            if (rec->has_mask) stack.notes.push_back(where + " has a layer mask, which is ignored");
+            if (rec->clipped) stack.notes.push_back(where + " is a clipping mask, drawn as an ordinary layer");
+        }
+        if (!open_groups.empty()) open_groups.back().push_back(stack.layers.size());
+        stack.layers.push_back(std::move(l));
+    }
+    if (!open_groups.empty()) stack.notes.push_back("a layer group is never closed; its layers are kept at the top level");
+    std::set<std::string> seen;
+    for (const auto& l : stack.layers)
+        if (!seen.insert(l.name).second)
+            stack.notes.push_back("more than one layer is named '" + l.name + "': a rig naming it gets the first");
+    if (stack.layers.empty())
+        return Error{path, "", "no layer with pixels (every layer is empty, an adjustment or a fill)"};
+    return stack;
+}
+
+Result<LayerStack> read_layer_manifest(const std::string& path, const ColourConfig& cc, const LayerReadOptions& opt) {
+    auto doc = read_json_file(path);
+    if (!doc) return doc.error();
+    if (auto st = validate_against_schema(doc.value(), "layers", path); !st) return st.error();
+    const nlohmann::json& j = doc.value();
+    if (auto st = check_spaces(cc, opt, path); !st) return st.error();
+    const fs::path dir = fs::path(path).parent_path();
+    LayerStack stack;
+    stack.working_space = opt.working_space;
+    stack.canvas_width = j["canvas"][0].get<int>();
+    stack.canvas_height = j["canvas"][1].get<int>();
+    const bool doc_space = j.contains("colorspace");
+    const std::string declared = j.value("colorspace", opt.colorspace);
+    if (!cc.has_space(declared))
+        return Error{path, "/colorspace", "colour space '" + declared + "' is not in the OCIO config " + cc.path()};
+    const auto& layers = j["layers"];
+    for (std::size_t i = 0; i < layers.size(); ++i) {
+        const auto& e = layers[i];
+        const std::string ptr = "/layers/" + std::to_string(i);
+        Layer l;
+        l.name = e["name"].get<std::string>();
+        const std::string file = (dir / e["file"].get<std::string>()).lexically_normal().string();
+        std::error_code ec;
+        if (!fs::is_regular_file(file, ec)) return Error{path, ptr + "/file", "file not found: " + file};
+        auto raw = detail::read_image_file_bounded(file, opt.timeout_s, true);
+        if (!raw) return Error{path, ptr + " (layer '" + l.name + "')", raw.error().to_string()};
+        if (raw->subimages.empty()) return Error{path, ptr + "/file", "no image in " + file};
+        const RawSubimage& s = raw->subimages[0];
+        const bool own = e.contains("colorspace");
+        const std::string cs = data_space(s, cc, own ? e["colorspace"].get<std::string>() : declared, opt.working_space,
+                                          own || (doc_space && !s.float_data));
+        if (!cc.has_space(cs))
+            return Error{path, ptr + "/colorspace", "colour space '" + cs + "' is not in the OCIO config " + cc.path()};
+        ImageRGBA img = to_rgba(s);
+        apply_key(img, opt.background);
+        if (auto st = straight_to_working(img, cc, cs, opt.working_space, raw->format == "openexr"); !st)
+            return Error{path, ptr, st.error().message};
+        l.image = std::move(img);
+        l.x = e.value("x", 0);
+        l.y = e.value("y", 0);
+        l.visible = e.value("visible", true);
+        l.opacity = e.value("opacity", 1.0f);
+        l.group_path = e.value("group", std::string());
+        stack.layers.push_back(std::move(l));
+    }
+    return stack;
+}
+
+Result<LayerStack> read_multipart_exr(const std::string& path, const ColourConfig& cc, const LayerReadOptions& opt) {
+    std::error_code ec;
+    if (!fs::is_regular_file(path, ec)) return Error{path, "", "file not found"};
+    if (auto st = check_spaces(cc, opt, path); !st) return st.error();
+    auto raw = detail::read_image_file_bounded(path, opt.timeout_s, false);
+    if (!raw) return raw.error();
+    if (raw->format != "openexr")
+        return Error{path, "", "not an OpenEXR file (OpenImageIO reads it as '" + raw->format + "')"};
+    LayerStack stack;
+    stack.working_space = opt.working_space;
+    const auto& subs = raw->subimages;
+    if (subs.empty()) return Error{path, "", "the file has no parts"};
+    stack.canvas_width = subs[0].full_width;
+    stack.canvas_height = subs[0].full_height;
+    for (std::size_t i = 0; i < subs.size(); ++i) {
+        const RawSubimage& s = subs[i];
+        const std::string name = s.name.empty() ? "part" + std::to_string(i) : s.name;
+        const std::string where = "part " + std::to_string(i) + " ('" + name + "')";
+        // Parts are scene-linear already; their header may name the space.
+        const std::string cs = (!s.colorspace.empty() && cc.has_space(s.colorspace)) ? s.colorspace : opt.working_space;
+        ImageRGBA img = to_rgba(s);
+        if (auto st = straight_to_working(img, cc, cs, opt.working_space, true); !st)
+            return Error{path, where, st.error().message};
+        if (name == "composite" || name == "rgba") {
+            stack.composite = std::move(img);
+            continue;
+        }
+        if (s.width <= 0 || s.height <= 0) {
+            stack.notes.push_back(where + " skipped: it has no pixels");
+            continue;
+        }
+        Layer l;
+        l.name = name;
+        l.x = s.x, l.y = s.y;
+        l.image = std::move(img);
+        stack.layers.push_back(std::move(l));
+    }
+    if (stack.layers.empty()) return Error{path, "", "no layer parts (only a composite)"};
+    return stack;
+}
+
+Result<LayerStack> load_layer_stack(const ShotData& shot, const ColourConfig& cc) {
+    LayerReadOptions opt;
+    opt.colorspace = shot.layer_colorspace;
+    opt.working_space = shot.working_space;
+    opt.background = shot.background;
+    switch (shot.layer_source) {
+        case LayerSource::Psd: return read_psd(shot.layers_path, cc, opt);
+        case LayerSource::Manifest: return read_layer_manifest(shot.layers_path, cc, opt);
+        case LayerSource::MultipartExr: return read_multipart_exr(shot.layers_path, cc, opt);
+    }
+    return Error{shot.shot_file, "/layers", "unknown layer source"};
+}
+
+}  // namespace dyntex

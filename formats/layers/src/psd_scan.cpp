@@ -1,0 +1,235 @@
+#include "psd_scan.hpp"
+
+#include <cstdint>
+#include <fstream>
+#include <iterator>
+
+namespace dyntex::detail {
+
+namespace {
+
+/// Big-endian reads with bounds: a read past the end sets `short_by` instead of failing loudly,
+/// so the caller can say which section is cut off.
+struct Cursor {
+    const std::string& d;
+    std::size_t pos = 0;
+    bool past_end = false;
+
+    bool need(std::size_t n) {
+        if (pos + n > d.size()) past_end = true;
+        return !past_end;
+    }
+    std::uint64_t be(int n) {
+        if (!need(static_cast<std::size_t>(n))) return 0;
+        std::uint64_t v = 0;
+        for (int i = 0; i < n; ++i) v = (v << 8) | static_cast<unsigned char>(d[pos++]);
+        return v;
+    }
+    std::uint32_t u8() { return static_cast<std::uint32_t>(be(1)); }
+    std::uint32_t u16() { return static_cast<std::uint32_t>(be(2)); }
+    std::uint32_t u32() { return static_cast<std::uint32_t>(be(4)); }
+    std::int32_t i32() { return static_cast<std::int32_t>(u32()); }
+    std::string chars(std::size_t n) {
+        if (!need(n)) return {};
+        std::string s = d.substr(pos, n);
+        pos += n;
+        return s;
+    }
+    void skip(std::uint64_t n) {
+        if (n > d.size() - std::min(pos, d.size())) {
+            past_end = true;
+            pos = d.size();
+        } else {
+            pos += static_cast<std::size_t>(n);
+        }
+    }
+};
+
+bool has_8byte_length(const std::string& key) {
+    for (const char* k : {"LMsk", "Lr16", "Lr32", "Layr", "Mt16", "Mt32", "Mtrn", "Alph", "FMsk", "lnk2", "FEid",
+                          "FXid", "PxSD"})
+        if (key == k) return true;
+    return false;
+}
+
+Error truncated(const std::string& path, const std::string& section, std::size_t size) {
+    return Error{path, section,
+                 "the file is truncated (" + std::to_string(size) + " bytes): this section runs past its end"};
+}
+
+const char* compression_name(int c) {
+    switch (c) {
+        case 0: return "raw";
+        case 1: return "RLE";
+        case 2: return "ZIP";
+        case 3: return "ZIP with prediction";
+        default: return "unknown";
+    }
+}
+
+}  // namespace
+
+std::string psd_mode_name(int mode) {
+    switch (mode) {
+        case 0: return "bitmap";
+        case 1: return "grayscale";
+        case 2: return "indexed";
+        case 3: return "RGB";
+        case 4: return "CMYK";
+        case 7: return "multichannel";
+        case 8: return "duotone";
+        case 9: return "Lab";
+        default: return "unknown (" + std::to_string(mode) + ")";
+    }
+}
+
+Result<PsdScan> scan_psd(const std::string& path) {
+    std::ifstream f(path, std::ios::binary);
+    if (!f) return Error{path, "", "cannot open the file"};
+    const std::string d((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+    Cursor c{d};
+    PsdScan s;
+    if (d.size() < 4 || d.compare(0, 4, "8BPS") != 0)
+        return Error{path, "", "not a Photoshop file (it does not start with the PSD signature '8BPS')"};
+    if (d.size() < 26) return truncated(path, "header", d.size());
+    c.skip(4);
+    s.version = static_cast<int>(c.u16());
+    if (s.version != 1 && s.version != 2)
+        return Error{path, "header", "unknown PSD version " + std::to_string(s.version) + " (1 = PSD, 2 = PSB)"};
+    c.skip(6);
+    s.channels = static_cast<int>(c.u16());
+    s.height = static_cast<int>(c.u32());
+    s.width = static_cast<int>(c.u32());
+    s.depth = static_cast<int>(c.u16());
+    s.mode = static_cast<int>(c.u16());
+    const bool psb = s.version == 2;
+    const auto len = [&](bool wide) { return wide ? c.be(8) : c.be(4); };
+
+    c.skip(c.u32());  // colour mode data
+    if (c.past_end) return truncated(path, "colour mode data", d.size());
+    c.skip(c.u32());  // image resources
+    if (c.past_end) return truncated(path, "image resources", d.size());
+
+    const std::uint64_t lm_len = len(psb);
+    const std::size_t lm_end = c.pos + static_cast<std::size_t>(std::min<std::uint64_t>(lm_len, d.size()));
+    if (c.past_end || c.pos + lm_len > d.size()) return truncated(path, "layer and mask information", d.size());
+    if (lm_len > 0) {
+        const std::uint64_t li_len = len(psb);
+        const std::size_t li_end = c.pos + static_cast<std::size_t>(li_len);
+        if (c.past_end || li_end > lm_end) return truncated(path, "layer information", d.size());
+        if (li_len > 0) {
+            int count = static_cast<std::int16_t>(c.u16());
+            if (count < 0) count = -count;  // first alpha channel holds the merged transparency
+            s.records_ok = true;
+            std::vector<std::vector<std::uint64_t>> all_len;
+            for (int i = 0; i < count && !c.past_end; ++i) {
+                PsdLayerRecord r;
+                r.top = c.i32(), r.left = c.i32(), r.bottom = c.i32(), r.right = c.i32();
+                const int nch = static_cast<int>(c.u16());
+                std::vector<std::uint64_t> ch_len;
+                for (int k = 0; k < nch && !c.past_end; ++k) {
+                    c.u16();  // channel id
+                    ch_len.push_back(len(psb));
+                }
+                if (c.chars(4) != "8BIM") s.records_ok = false;
+                r.blend = c.chars(4);
+                r.opacity = static_cast<int>(c.u8());
+                r.clipped = c.u8() != 0;
+                r.hidden = (c.u8() & 2u) != 0;
+                c.u8();
+                const std::uint32_t extra = c.u32();
+                const std::size_t extra_end = c.pos + extra;
+                const std::uint32_t mask_len = c.u32();
+                r.has_mask = mask_len > 0;
+                c.skip(mask_len);
+                c.skip(c.u32());  // blending ranges
+                const std::uint32_t nlen = c.u8();
+                r.name = c.chars(nlen);
+                // Additional layer information: signature, key, length, data.
+                c.pos = std::min(c.pos + ((4 - (1 + nlen) % 4) % 4), d.size());
+                while (!c.past_end && c.pos + 12 <= extra_end) {
+                    const std::string sig = c.chars(4);
+                    if (sig != "8BIM" && sig != "8B64") break;
+                    const std::string key = c.chars(4);
+                    const std::uint64_t n = len(psb && has_8byte_length(key));
+                    const std::size_t data_start = c.pos;
+                    if (key == "lsct" || key == "lsdk") r.section = static_cast<int>(c.u32());
+                    if (key == "vmsk" || key == "vsms") r.has_mask = true;
+                    if (key == "luni") {  // Unicode name: UTF-16BE code units -> UTF-8
+                        const std::uint32_t units = c.u32();
+                        std::string utf8;
+                        for (std::uint32_t u = 0; u < units && !c.past_end; ++u) {
+                            std::uint32_t cp = c.u16();
+                            if (cp >= 0xD800 && cp < 0xDC00 && u + 1 < units) {
+                                cp = 0x10000 + ((cp - 0xD800) << 10) + (c.u16() - 0xDC00);
+                                ++u;
+                            }
+                            if (cp == 0) continue;
+                            if (cp < 0x80) utf8 += static_cast<char>(cp);
+                            else if (cp < 0x800) utf8 += static_cast<char>(0xC0 | (cp >> 6)), utf8 += static_cast<char>(0x80 | (cp & 0x3F));
+                            else if (cp < 0x10000)
+                                utf8 += static_cast<char>(0xE0 | (cp >> 12)), utf8 += static_cast<char>(0x80 | ((cp >> 6) & 0x3F)),
+                                    utf8 += static_cast<char>(0x80 | (cp & 0x3F));
+                            else
+                                utf8 += static_cast<char>(0xF0 | (cp >> 18)), utf8 += static_cast<char>(0x80 | ((cp >> 12) & 0x3F)),
+                                    utf8 += static_cast<char>(0x80 | ((cp >> 6) & 0x3F)), utf8 += static_cast<char>(0x80 | (cp & 0x3F));
+                        }
+                        if (!utf8.empty()) r.name = utf8, r.unicode_name = true;
+                    }
+                    c.pos = data_start;
+                    c.skip(n);
+                }
+                if (extra_end > d.size()) c.past_end = true;
+                else c.pos = extra_end;
+                r.compression.assign(ch_len.size(), 0);
+                all_len.push_back(std::move(ch_len));
+                s.records.push_back(std::move(r));
+            }
+            if (c.past_end) return truncated(path, "layer records", d.size());
+            // Channel image data, record by record, channel by channel: compression code + data.
+            for (std::size_t i = 0; i < s.records.size(); ++i) {
+                auto& r = s.records[i];
+                for (std::size_t k = 0; k < r.compression.size(); ++k) {
+                    const std::uint64_t n = all_len[i][k];
+                    if (n < 2) {
+                        c.skip(n);
+                        continue;
+                    }
+                    r.compression[k] = static_cast<int>(c.u16());
+                    c.skip(n - 2);
+                    if (c.past_end) return truncated(path, "layer '" + r.name + "' channel data", d.size());
+                    if (r.compression[k] > 3)
+                        return Error{path, "layer '" + r.name + "'",
+                                     "unknown channel compression " + std::to_string(r.compression[k])};
+                }
+            }
+            if (c.pos > li_end) return truncated(path, "layer channel data", d.size());
+            c.pos = li_end;
+        }
+        if (d.find("8BIMLr16") != std::string::npos || d.find("8BIMLr32") != std::string::npos ||
+            d.find("8B64Lr16") != std::string::npos || d.find("8B64Lr32") != std::string::npos)
+            s.deep_layer_block = true;
+        c.pos = lm_end;
+    }
+    // Composite image data.
+    s.composite_compression = static_cast<int>(c.u16());
+    if (c.past_end) return truncated(path, "composite image data", d.size());
+    const std::uint64_t rows = static_cast<std::uint64_t>(s.channels) * static_cast<std::uint64_t>(s.height);
+    if (s.composite_compression == 0) {
+        const std::uint64_t row_bytes = s.depth == 1 ? (static_cast<std::uint64_t>(s.width) + 7) / 8
+                                                     : static_cast<std::uint64_t>(s.width) * static_cast<std::uint64_t>(s.depth / 8);
+        c.skip(rows * row_bytes);
+    } else if (s.composite_compression == 1) {
+        std::uint64_t total = 0;
+        for (std::uint64_t i = 0; i < rows && !c.past_end; ++i) total += psb ? c.u32() : c.u16();
+        c.skip(total);
+    } else if (s.composite_compression > 3) {
+        return Error{path, "composite image", "unknown compression " + std::to_string(s.composite_compression)};
+    }
+    if (c.past_end) return truncated(path, "composite image data", d.size());
+    return s;
+}
+
+std::string psd_compression_name(int c) { return compression_name(c); }
+
+}  // namespace dyntex::detail

@@ -1,0 +1,45 @@
+#pragma once
+// A structural pass over a PSD (Adobe Photoshop File Formats Specification): header, section
+// lengths, layer records and compression codes. It tells what OpenImageIO 2.4 does not expose
+// (visibility, opacity, blend mode, group dividers) and catches truncated files, unsupported
+// colour modes and compressions before any decoder runs. No pixels are decoded here.
+#include <string>
+#include <vector>
+
+#include "dyntex/core/status.hpp"
+
+namespace dyntex::detail {
+
+struct PsdLayerRecord {
+    std::string name;           ///< 'luni' Unicode name as UTF-8, else the Pascal name (legacy encoding)
+    bool unicode_name = false;  ///< name came from 'luni'
+    int top = 0, left = 0, bottom = 0, right = 0;
+    int opacity = 255;          ///< 0..255
+    bool hidden = false;        ///< flags bit 1
+    std::string blend;          ///< four-character blend key ("norm", "mul ", "pass", ...)
+    int section = 0;            ///< 'lsct' divider type: 0 layer, 1/2 group (open/closed), 3 group end marker
+    bool has_mask = false;      ///< a user or vector mask (OIIO ignores masks)
+    bool clipped = false;       ///< clipping mask onto the layer below
+    std::vector<int> compression;  ///< per channel: 0 raw, 1 RLE, 2 ZIP, 3 ZIP with prediction
+};
+
+struct PsdScan {
+    int version = 1;  ///< 1 PSD, 2 PSB
+    int channels = 0, width = 0, height = 0, depth = 0, mode = 0;
+    bool records_ok = false;      ///< layer records parsed
+    std::vector<PsdLayerRecord> records;  ///< bottom -> top, as in the file
+    bool deep_layer_block = false;        ///< 'Lr16'/'Lr32' layers (16/32-bit files)
+    int composite_compression = 0;
+};
+
+/// "raw", "RLE", "ZIP", "ZIP with prediction".
+std::string psd_compression_name(int c);
+
+/// Colour mode name of the header's mode number.
+std::string psd_mode_name(int mode);
+
+/// Fails with a clear message on: not a PSD, unknown version, truncated sections or channel
+/// data, compression codes outside 0..3.
+Result<PsdScan> scan_psd(const std::string& path);
+
+}  // namespace dyntex::detail

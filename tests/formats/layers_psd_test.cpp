@@ -1,0 +1,353 @@
+// PSD reader on real files (psd-tools' test suite, made by Photoshop and GIMP): every file either
+// loads with the right layers or is refused with a clear message, in bounded time.
+#include <gtest/gtest.h>
+
+#include <OpenImageIO/imageio.h>
+#include <sys/stat.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <map>
+
+#include "../../formats/layers/src/bounded_read.hpp"
+#include "dyntex/formats/layer_stack_io.hpp"
+
+using namespace dyntex;
+namespace fs = std::filesystem;
+
+namespace {
+
+const fs::path kPsdDir = fs::path(DYNTEX_SHARED_DIR) / "testdata" / "psd-tools";
+
+const ColourConfig& cc() {
+    static ColourConfig c = [] {
+        unsetenv("OCIO");
+        auto r = ColourConfig::load("");
+        EXPECT_TRUE(r.is_ok()) << r.error().to_string();
+        return r.value();
+    }();
+    return c;
+}
+
+Result<LayerStack> load(const std::string& name, LayerReadOptions opt = {}) {
+    return read_psd((kPsdDir / name).string(), cc(), opt);
+}
+
+fs::path scratch() {
+    auto d = fs::path(DYNTEX_BINARY_DIR) / "layers_psd_test";
+    fs::create_directories(d);
+    return d;
+}
+
+std::string bytes_of(const fs::path& p) {
+    std::ifstream f(p, std::ios::binary);
+    return {std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>()};
+}
+
+void write_bytes(const fs::path& p, const std::string& b) { std::ofstream(p, std::ios::binary) << b; }
+
+std::uint32_t be32(const std::string& d, std::size_t at) {
+    std::uint32_t v = 0;
+    for (int i = 0; i < 4; ++i) v = (v << 8) | static_cast<unsigned char>(d[at + i]);
+    return v;
+}
+
+struct Expect {
+    std::string name, group;
+    int w, h, x, y;
+    bool visible = true;
+};
+
+void expect_layers(const LayerStack& s, const std::vector<Expect>& want) {
+    ASSERT_EQ(s.layers.size(), want.size());
+    for (std::size_t i = 0; i < want.size(); ++i) {
+        const Layer& l = s.layers[i];
+        SCOPED_TRACE("layer " + std::to_string(i) + " '" + want[i].name + "'");
+        EXPECT_EQ(l.name, want[i].name);
+        EXPECT_EQ(l.group_path, want[i].group);
+        EXPECT_EQ(l.image.width, want[i].w);
+        EXPECT_EQ(l.image.height, want[i].h);
+        EXPECT_EQ(l.x, want[i].x);
+        EXPECT_EQ(l.y, want[i].y);
+        EXPECT_EQ(l.visible, want[i].visible);
+        EXPECT_EQ(l.image.pixels.size(), static_cast<std::size_t>(want[i].w) * want[i].h * 4);
+    }
+}
+
+bool any_note(const LayerStack& s, const std::string& text) {
+    for (const auto& n : s.notes)
+        if (n.find(text) != std::string::npos) return true;
+    return false;
+}
+
+}  // namespace
+
+// Each file: loads (premultiplied, finite, alpha in 0..1, non-empty layers) or is refused with
+// a message that names the file and says why. The refusals are exactly the files this
+// OpenImageIO cannot deliver faithfully.
+TEST(LayersPsd, EveryRealFileLoadsOrIsRefusedClearly) {
+    const std::map<std::string, std::string> refused = {
+        {"16bit5x5.psd", "Lr16"},
+        {"colormodes__4x4_16bit_rgb.psd", "Lr16"},
+        {"32bit5x5.psd", "Lr32"},
+        {"transparentbg.psd", "Lr32"},
+        {"colormodes__4x4_8bit_cmyk.psd", "CMYK"},
+        {"colormodes__4x4_8bit_lab.psd", "Lab"},
+    };
+    int files = 0;
+    for (const auto& e : fs::directory_iterator(kPsdDir)) {
+        if (e.path().extension() != ".psd") continue;
+        ++files;
+        const std::string name = e.path().filename().string();
+        SCOPED_TRACE(name);
+        LayerReadOptions opt;
+        opt.timeout_s = 30;
+        auto r = read_psd(e.path().string(), cc(), opt);
+        if (auto it = refused.find(name); it != refused.end()) {
+            ASSERT_FALSE(r.is_ok());
+            EXPECT_EQ(r.error().exit_code, 1);
+            EXPECT_NE(r.error().to_string().find(e.path().string()), std::string::npos);
+            EXPECT_NE(r.error().message.find(it->second), std::string::npos) << r.error().message;
+            continue;
+        }
+        ASSERT_TRUE(r.is_ok()) << r.error().to_string();
+        EXPECT_GT(r->canvas_width, 0);
+        EXPECT_GT(r->canvas_height, 0);
+        EXPECT_EQ(r->working_space, "ACEScg");
+        ASSERT_FALSE(r->layers.empty());
+        for (const auto& l : r->layers) {
+            EXPECT_GT(l.image.width, 0) << l.name;
+            EXPECT_GT(l.image.height, 0) << l.name;
+            EXPECT_FALSE(l.name.empty());
+            for (std::size_t p = 0; p < l.image.pixels.size(); p += 4) {
+                const float* q = &l.image.pixels[p];
+                ASSERT_TRUE(std::isfinite(q[0]) && std::isfinite(q[1]) && std::isfinite(q[2])) << l.name;
+                ASSERT_GE(q[3], 0.0f);
+                ASSERT_LE(q[3], 1.0f);
+                if (q[3] == 0.0f) {
+                    ASSERT_EQ(q[0] * q[0] + q[1] * q[1] + q[2] * q[2], 0.0f) << "premultiplied";
+                }
+            }
+        }
+    }
+    EXPECT_EQ(files, 24);
+}
+
+TEST(LayersPsd, TwoLayersNamesSizesOrigins) {
+    auto r = load("2layers.psd");
+    ASSERT_TRUE(r.is_ok()) << r.error().to_string();
+    EXPECT_EQ(r->canvas_width, 101);
+    EXPECT_EQ(r->canvas_height, 55);
+    expect_layers(*r, {{"Фон", "", 101, 55, 0, 0}, {"Слой", "", 85, 46, 8, 4}});
+    EXPECT_EQ(r->composite.width, 101);
+}
+
+TEST(LayersPsd, GroupsAndHiddenLayers) {
+    auto g = load("group.psd");
+    ASSERT_TRUE(g.is_ok()) << g.error().to_string();
+    expect_layers(*g, {{"Background", "", 100, 200, 0, 0}, {"Shape 1", "Group 1", 41, 74, 25, 24}});
+
+    auto h = load("hidden-layer.psd");
+    ASSERT_TRUE(h.is_ok());
+    expect_layers(*h, {{"Background", "", 100, 150, 0, 0}, {"Shape 1", "", 48, 49, 20, 5},
+                       {"Shape 2", "", 59, 17, 20, 58, false}});
+
+    // A hidden group hides its layers.
+    auto hg = load("hidden-groups.psd");
+    ASSERT_TRUE(hg.is_ok());
+    expect_layers(*hg, {{"Background", "", 100, 200, 0, 0}, {"Shape 1", "Group 1", 55, 54, 25, 34, false},
+                        {"Shape 2", "Group 2", 43, 62, 40, 72}});
+
+    // Negative origins, layers inside a group, adjustment layers skipped with a note.
+    auto st = load("semi-transparent-layers.psd");
+    ASSERT_TRUE(st.is_ok());
+    expect_layers(*st, {{"Background", "", 100, 100, 0, 0}, {"Rectangle 1", "grp1", 115, 52, -7, 50},
+                        {"Layer 1", "grp1", 70, 70, 14, 15}});
+    auto adj = load("adjustments__huesaturation_colorize_rgb.psd");
+    ASSERT_TRUE(adj.is_ok());
+    ASSERT_EQ(adj->layers.size(), 5u);
+    EXPECT_EQ(adj->layers[0].name, "orion");
+    EXPECT_EQ(adj->layers[0].x, -5);
+    EXPECT_EQ(adj->layers[0].y, -2);
+    EXPECT_EQ(adj->layers[4].name, "Layer 8 copy 3");
+    EXPECT_EQ(adj->layers[4].group_path, "color palettes");
+    EXPECT_TRUE(any_note(*adj, "'Hue/Saturation 1' skipped"));
+
+    // An empty layer and an empty group give no layer, the empty one a note.
+    auto el = load("empty-layer.psd");
+    ASSERT_TRUE(el.is_ok());
+    expect_layers(*el, {{"Background", "", 100, 150, 0, 0}, {"normal", "group", 16, 16, 36, 57}});
+    EXPECT_TRUE(any_note(*el, "'empty' skipped"));
+}
+
+TEST(LayersPsd, UnicodeNamesOpacityAndBlendNotes) {
+    // OIIO gives '?' for this name; the layer's 'luni' record has the real one.
+    auto r = load("layer-name-emoji.psd");
+    ASSERT_TRUE(r.is_ok());
+    ASSERT_EQ(r->layers.size(), 1u);
+    EXPECT_EQ(r->layers[0].name, "\xF0\x9F\x91\xBD");  // U+1F47D
+    EXPECT_NEAR(r->layers[0].opacity, 128.0f / 255.0f, 1e-6);
+    EXPECT_TRUE(any_note(*r, "blend mode"));
+
+    auto o = load("opacity-fill.psd");
+    ASSERT_TRUE(o.is_ok());
+    ASSERT_EQ(o->layers.size(), 1u);
+    EXPECT_NEAR(o->layers[0].opacity, 171.0f / 255.0f, 1e-6);
+}
+
+TEST(LayersPsd, TransparentGimpFile) {
+    auto r = load("transparentbg-gimp.psd");
+    ASSERT_TRUE(r.is_ok()) << r.error().to_string();
+    EXPECT_EQ(r->canvas_width, 40);
+    expect_layers(*r, {{"Фон", "", 40, 40, 0, 0}});
+    int clear = 0, opaque = 0;
+    const auto& px = r->layers[0].image.pixels;
+    for (std::size_t p = 3; p < px.size(); p += 4) clear += px[p] == 0.0f, opaque += px[p] == 1.0f;
+    EXPECT_GT(clear, 0);
+    EXPECT_GT(opaque, 0);
+}
+
+TEST(LayersPsd, FlatFileBecomesOneBackgroundLayer) {
+    auto r = load("0layers.psd");
+    ASSERT_TRUE(r.is_ok());
+    expect_layers(*r, {{"Background", "", 1600, 1200, 0, 0}});
+    EXPECT_TRUE(any_note(*r, "no layers"));
+}
+
+// The load conversion (sRGB 8-bit straight -> premultiplied ACEScg) inverted by the texture
+// encoding gives back the file's own bytes, read independently with OIIO.
+TEST(LayersPsd, PixelsMatchTheFileThroughTheColourPipeline) {
+    auto r = load("2layers.psd");
+    ASSERT_TRUE(r.is_ok());
+    const Layer& top = r->layers[1];
+    std::vector<unsigned char> enc;
+    ASSERT_TRUE(cc().to_srgb_texture_rgba8(top.image, "ACEScg", enc).is_ok());
+
+    OIIO::ImageSpec cfg;
+    cfg.attribute("oiio:UnassociatedAlpha", 1);
+    auto in = OIIO::ImageInput::open((kPsdDir / "2layers.psd").string(), &cfg);
+    ASSERT_TRUE(in);
+    ASSERT_TRUE(in->seek_subimage(2, 0));
+    const auto spec = in->spec();
+    ASSERT_EQ(spec.nchannels, 4);
+    std::vector<unsigned char> file(spec.image_pixels() * 4);
+    ASSERT_TRUE(in->read_image(2, 0, 0, 4, OIIO::TypeDesc::UINT8, file.data()));
+    ASSERT_EQ(file.size(), enc.size());
+    int compared = 0;
+    for (std::size_t p = 0; p < file.size(); p += 4) {
+        EXPECT_EQ(enc[p + 3], file[p + 3]);
+        if (file[p + 3] < 16) continue;  // colour of nearly clear pixels is not recoverable in 8 bits
+        for (int c = 0; c < 3; ++c) ASSERT_NEAR(enc[p + c], file[p + c], 1) << p;
+        ++compared;
+    }
+    EXPECT_GT(compared, 100);
+
+    // A single opaque layer equals the file's composite.
+    auto one = load("1layer.psd");
+    ASSERT_TRUE(one.is_ok());
+    ASSERT_EQ(one->layers[0].image.pixels.size(), one->composite.pixels.size());
+    for (std::size_t i = 0; i < one->composite.pixels.size(); ++i)
+        ASSERT_NEAR(one->layers[0].image.pixels[i], one->composite.pixels[i], 1e-6);
+}
+
+TEST(LayersPsd, KeyColourBecomesTransparent) {
+    auto plain = load("2layers.psd");
+    ASSERT_TRUE(plain.is_ok());
+    // The background layer's top-left pixel colour, in the file's 8-bit encoding.
+    std::vector<unsigned char> enc;
+    ASSERT_TRUE(cc().to_srgb_texture_rgba8(plain->layers[0].image, "ACEScg", enc).is_ok());
+    LayerReadOptions opt;
+    opt.background.key = true;
+    for (int c = 0; c < 3; ++c) opt.background.key_rgb[c] = enc[c] / 255.0f;
+    opt.background.tolerance = 0.5f / 255.0f;
+    auto keyed = load("2layers.psd", opt);
+    ASSERT_TRUE(keyed.is_ok());
+    const auto& k = keyed->layers[0].image;
+    int cleared = 0, kept = 0;
+    for (std::size_t p = 0; p < enc.size(); p += 4) {
+        const bool match = enc[p] == enc[0] && enc[p + 1] == enc[1] && enc[p + 2] == enc[2];
+        ASSERT_EQ(k.pixels[p + 3], match ? 0.0f : 1.0f) << p;
+        (match ? cleared : kept)++;
+    }
+    EXPECT_GT(cleared, 0);
+    EXPECT_GT(kept, 0);
+}
+
+TEST(LayersPsd, TruncatedUnsupportedCompressionAndNotAPsd) {
+    const auto d = scratch();
+    const std::string src = bytes_of(kPsdDir / "2layers.psd");
+    for (std::size_t cut : {std::size_t(20), src.size() / 2, src.size() - 100}) {
+        const auto p = d / ("cut" + std::to_string(cut) + ".psd");
+        write_bytes(p, src.substr(0, cut));
+        auto r = read_psd(p.string(), cc(), {});
+        ASSERT_FALSE(r.is_ok()) << cut;
+        EXPECT_EQ(r.error().file, p.string());
+        EXPECT_NE(r.error().message.find("truncated"), std::string::npos) << r.error().to_string();
+    }
+    // Composite compression set to ZIP (2): header 26 bytes, then three length-prefixed sections.
+    std::string zip = src;
+    std::size_t at = 26;
+    for (int s = 0; s < 3; ++s) at += 4 + be32(zip, at);
+    ASSERT_EQ(zip[at], 0);
+    ASSERT_EQ(zip[at + 1], 1);  // RLE in the original
+    zip[at + 1] = 2;
+    write_bytes(d / "zip.psd", zip);
+    auto z = read_psd((d / "zip.psd").string(), cc(), {});
+    ASSERT_FALSE(z.is_ok());
+    EXPECT_NE(z.error().message.find("ZIP"), std::string::npos) << z.error().to_string();
+    zip[at + 1] = 9;
+    write_bytes(d / "bad.psd", zip);
+    auto b = read_psd((d / "bad.psd").string(), cc(), {});
+    ASSERT_FALSE(b.is_ok());
+    EXPECT_NE(b.error().message.find("compression 9"), std::string::npos) << b.error().to_string();
+
+    write_bytes(d / "text.psd", "this is not a Photoshop file at all\n");
+    auto t = read_psd((d / "text.psd").string(), cc(), {});
+    ASSERT_FALSE(t.is_ok());
+    EXPECT_NE(t.error().message.find("not a Photoshop file"), std::string::npos);
+    auto m = read_psd((d / "missing.psd").string(), cc(), {});
+    ASSERT_FALSE(m.is_ok());
+    EXPECT_NE(m.error().message.find("not found"), std::string::npos);
+}
+
+// Time bound: a read that blocks inside OIIO (a FIFO nobody writes: open() never returns) is
+// stopped at the deadline with a clear message; the spinning file through the ImageCache path
+// (the one oiiotool takes) returns too.
+TEST(LayersPsd, ReadsAreBoundedInTime) {
+    const auto fifo = scratch() / "blocked.psd";
+    fs::remove(fifo);
+    ASSERT_EQ(mkfifo(fifo.c_str(), 0600), 0);
+    auto r = detail::read_image_file_bounded(fifo.string(), 1.0, false);
+    ASSERT_FALSE(r.is_ok());
+    EXPECT_NE(r.error().message.find("did not finish within 1 s"), std::string::npos) << r.error().to_string();
+    fs::remove(fifo);
+
+    LayerReadOptions opt;
+    opt.through_image_cache = true;
+    opt.timeout_s = 10;
+    auto s = load("adjustments__huesaturation_colorize_rgb.psd", opt);
+    if (s.is_ok()) EXPECT_EQ(s->layers.size(), 5u);
+    else EXPECT_NE(s.error().message.find("did not finish"), std::string::npos) << s.error().to_string();
+}
+
+TEST(LayersPsd, UnknownColourSpaceIsAnError) {
+    LayerReadOptions opt;
+    opt.colorspace = "Adobe RGB";
+    auto r = load("2layers.psd", opt);
+    ASSERT_FALSE(r.is_ok());
+    EXPECT_NE(r.error().message.find("'Adobe RGB'"), std::string::npos);
+}
+
+TEST(LayersPsd, ShotDispatch) {
+    ShotData shot;
+    shot.layer_source = LayerSource::Psd;
+    shot.layers_path = (kPsdDir / "group.psd").string();
+    shot.working_space = "lin_rec709";
+    auto r = load_layer_stack(shot, cc());
+    ASSERT_TRUE(r.is_ok()) << r.error().to_string();
+    EXPECT_EQ(r->working_space, "lin_rec709");
+    EXPECT_EQ(r->layers.size(), 2u);
+}
