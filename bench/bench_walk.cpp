@@ -59,15 +59,15 @@ int main() {
     }
     // COM vertical excursion and mean vertical GRF over the middle cycle
     const double T = 1.0 / rep.cadence_hz;
-    double ymin = 1e9, ymax = -1e9, fy = 0;
+    double ymin = 1e9, ymax = -1e9, fy = 0, zmin = 1e9, zmax = -1e9;
     int n = 0;
     for (const auto& g : rep.grf)
-        if (g.t >= 6 * T && g.t < 8 * T) { ymin = std::min(ymin, g.com_m.y); ymax = std::max(ymax, g.com_m.y); fy += g.left_n.y + g.right_n.y; ++n; }
+        if (g.t >= 6 * T && g.t < 8 * T) { ymin = std::min(ymin, g.com_m.y); ymax = std::max(ymax, g.com_m.y); zmin = std::min(zmin, g.com_m.z); zmax = std::max(zmax, g.com_m.z); fy += g.left_n.y + g.right_n.y; ++n; }
     std::printf("{\n  \"benchmark\": \"walk\",\n  \"simulated_seconds\": %.3f,\n  \"wall_seconds_best_of_%d\": %.4f,\n"
                 "  \"realtime_factor\": %.1f,\n  \"target_wall_seconds\": 0.1,\n  \"steps\": %zu,\n  \"max_newton_iterations\": %d,\n"
                 "  \"max_com_error_mm\": %.4f,\n  \"body_mass_kg\": %.2f,\n  \"step_length_m\": %.3f,\n  \"cadence_steps_per_s\": %.3f,\n"
-                "  \"com_vertical_excursion_m\": %.4f,\n  \"mean_vertical_grf_over_weight\": %.5f\n}\n",
+                "  \"com_vertical_excursion_m\": %.4f,\n  \"com_lateral_sway_m\": %.4f,\n  \"mean_vertical_grf_over_weight\": %.5f\n}\n",
                 simulated, reps, best, simulated / best, rep.footsteps.size(), rep.max_iterations, rep.max_com_error_m * 1000,
-                rep.body_mass_kg, rep.step_length_m, rep.cadence_hz, ymax - ymin, fy / n / (rep.body_mass_kg * 9.81));
+                rep.body_mass_kg, rep.step_length_m, rep.cadence_hz, ymax - ymin, zmax - zmin, fy / n / (rep.body_mass_kg * 9.81));
     return 0;
 }

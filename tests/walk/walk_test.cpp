@@ -177,6 +177,11 @@ TEST(WalkStraight, WeightExcursionConvergenceAndNoSliding) {
             ymin = std::min(ymin, g.com_m.y); ymax = std::max(ymax, g.com_m.y);
         }
     fy /= n;
+    // sideways: the path lies on the ground row of the rig (Z = 0); the COM sways but stays within 5 cm
+    double sway = 0;
+    for (const GrfSample& g : r.rep.grf) sway = std::max(sway, std::abs(g.com_m.z));
+    EXPECT_LT(sway, 0.05);
+    EXPECT_GT(sway, 0.005);  // and it does sway towards the stance foot
     const double weight = r.rep.body_mass_kg * 9.81;
     EXPECT_NEAR(fy / weight, 1.0, 0.01);
     EXPECT_GT(ymax - ymin, 0.02);

@@ -485,6 +485,7 @@ Result<Motion> simulate_walk_impl(const RigData& rig, const WalkParams& walk, do
     // Steady periodic gait on a straight level path (unknowns: strengths s and the landing
     // velocity v0): one step must advance L, return to the same height and mirror sideways.
     glm::dvec3 v0{walk.speed, 0, 0};
+    double sway_z0 = 0;  // m, COM offset at landing towards the landing foot's medial side
     Strength steady;
     {
         Plan sp = plan;
@@ -492,20 +493,23 @@ Result<Motion> simulate_walk_impl(const RigData& rig, const WalkParams& walk, do
         sp.first = 1;
         sp.at(-1).foot = 1; sp.at(-1).t = -plan.T;
         sp.at(0).foot = 0; sp.at(0).t = 0;
-        Vec6 p{0.0, 1.0, 1.0, walk.speed, 0.0, -0.05};  // s_x, s_y, s_z, v0x, v0y, v0z
+        // Unknowns s_x, s_y, z0 (COM offset at landing along the landing foot's medial direction),
+        // v0x, v0y, v0z. v_x(T) = v_x(0) holds for any s_x (eq 7 has no net impulse over a stance)
+        // and the lateral equations are homogeneous in (s_z, v0z), so s_x = s_z = 1: the published
+        // curves' own magnitudes; the lateral sway then follows.
+        Vec6 p{1.0, 1.0, 0.01, walk.speed, 0.0, -0.05};
         auto res = [&](const Vec6& q) {
-            Strength k{{q[0], q[1], q[2]}, {0, 0, 0}};
+            Strength k{{q[0], q[1], 1.0}, {0, 0, 0}};
             sp.at(-1).k = k; sp.at(0).k = k;
-            glm::dvec3 r{0, 0, 0}, v{q[3], q[4], q[5]};
+            glm::dvec3 r{0, 0, q[2]}, v{q[3], q[4], q[5]};
             integrate_window(sp, 0, B.mass, r, v, nullptr);
-            // v_x(T) = v_x(0) holds for any s_x (eq 7 has no net impulse over a stance), so the
-            // steady fore-aft strength is the published curve's own, s_x = 1.
-            return Vec6{r.x - L, r.y, r.z, q[0] - 1.0, (v.y - q[4]) * plan.T, (v.z + q[5]) * plan.T};
+            return Vec6{r.x - L, r.y, (r.z + q[2]), q[0] - 1.0, (v.y - q[4]) * plan.T, (v.z + q[5]) * plan.T};
         };
         double err = 0;
         newton6(p, res, 1e-10, 20, err);
-        steady = Strength{{p[0], p[1], p[2]}, {0, 0, 0}};
+        steady = Strength{{p[0], p[1], 1.0}, {0, 0, 0}};
         v0 = {p[3], p[4], p[5]};
+        sway_z0 = p[2];
         if (!(p[1] > 0) || err > 1e-6) return Error{"", "/walk", "no steady gait exists for this step length and cadence"};
     }
     // Landing velocity targets: steady values turned to the path, plus the rate of climb.
@@ -515,6 +519,8 @@ Result<Motion> simulate_walk_impl(const RigData& rig, const WalkParams& walk, do
         const glm::dvec2 m = medial(st.foot, st.heading);  // v0.z is along the left foot's medial (+Z)
         const double len_ratio = (i > -2 && i < N) ? (plan.at(i + 1).sigma_com - plan.at(i - 1).sigma_com) / (2 * L) : 1.0;
         const glm::dvec2 h = v0.x * len_ratio * fore + v0.z * m;
+        st.com_target.x += sway_z0 * m.x;  // the COM sways: at landing it is still over the other foot's side
+        st.com_target.z += sway_z0 * m.y;
         double climb = 0;
         if (i > -2 && i < N) climb = (plan.at(i + 1).com_target.y - plan.at(i - 1).com_target.y) / (2 * plan.T);
         st.vel_target = {h.x, v0.y + climb, h.y};
