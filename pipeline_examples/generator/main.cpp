@@ -7,10 +7,12 @@
 #include "output.hpp"
 
 int main(int argc, char** argv) {
-    if (argc != 2) {
-        std::fprintf(stderr, "usage: dyntex_make_examples OUTDIR   (e.g. pipeline_examples)\n");
+    const bool overwrite_shots = argc == 3 && std::string(argv[1]) == "--overwrite-shots";
+    if (argc != 2 && !overwrite_shots) {
+        std::fprintf(stderr, "usage: dyntex_make_examples [--overwrite-shots] OUTDIR   (e.g. pipeline_examples)\n");
         return 2;
     }
+    const char* outdir = argv[argc - 1];
     using namespace dyntex::examples;
     for (Example (*make)() : {make_grass, make_bamboo, make_person}) {
         Example ex = make();
@@ -18,7 +20,7 @@ int main(int argc, char** argv) {
             std::fprintf(stderr, "dyntex_make_examples: %s: bad rig: %s\n", ex.name.c_str(), err.c_str());
             return 1;
         }
-        if (dyntex::Status s = write_example(ex, argv[1]); !s) {
+        if (dyntex::Status s = write_example(ex, outdir, overwrite_shots); !s) {
             std::fprintf(stderr, "dyntex_make_examples: %s\n", s.error().to_string().c_str());
             return 1;
         }

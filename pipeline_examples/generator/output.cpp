@@ -117,7 +117,7 @@ std::vector<std::uint8_t> overlay(const Example& ex, const std::vector<std::uint
 
 }  // namespace
 
-Status write_example(const Example& ex, const std::string& root) {
+Status write_example(const Example& ex, const std::string& root, bool overwrite_shots) {
     const std::string dir = (std::filesystem::path(root) / ex.name).string();
     const std::string base = dir + "/" + ex.name;
     PsdDocument doc;
@@ -138,8 +138,14 @@ Status write_example(const Example& ex, const std::string& root) {
                          {"colorspace", "sRGB - Texture"}, {"layers", manifest_layers}};
     if (Status s = write_json(dir + "/layers/manifest.json", manifest); !s) return s;
     if (Status s = write_json(base + ".rig.json", rig_json(ex)); !s) return s;
-    if (Status s = write_json(base + ".shot.json", shot_json(ex, ex.name, {{"psd", ex.name + ".psd"}})); !s) return s;
-    if (Status s = write_json(base + "_manifest.shot.json", shot_json(ex, ex.name + "_manifest", {{"manifest", "layers/manifest.json"}})); !s)
+    // Shot files are a starting point that other rooms edit (the person's walk): written only
+    // where none exists yet, unless asked to overwrite.
+    const auto shot = [&](const std::string& path, const ojson& j) -> Status {
+        if (!overwrite_shots && std::filesystem::exists(path)) return {};
+        return write_json(path, j);
+    };
+    if (Status s = shot(base + ".shot.json", shot_json(ex, ex.name, {{"psd", ex.name + ".psd"}})); !s) return s;
+    if (Status s = shot(base + "_manifest.shot.json", shot_json(ex, ex.name + "_manifest", {{"manifest", "layers/manifest.json"}})); !s)
         return s;
     const std::vector<std::uint8_t> rgb = overlay(ex, doc.composite);
     return write_png(dir + "/rig_overlay.png", ex.width, ex.height, 3, rgb.data());
