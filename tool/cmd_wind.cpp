@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "command.hpp"
@@ -26,21 +27,13 @@ std::vector<std::string> split(const std::string& s, char sep) {
     return out;
 }
 
-/// Whole string as a number (no trailing junk).
-bool parse_double(const std::string& s, double& v) {
+/// Whole string as a number (no trailing junk): double via stod, long via stol.
+template <class T>
+bool parse_number(const std::string& s, T& v) {
     try {
         std::size_t used = 0;
-        v = std::stod(s, &used);
-        return s.find_first_not_of(" \t", used) == std::string::npos;
-    } catch (const std::exception&) {
-        return false;
-    }
-}
-
-bool parse_long(const std::string& s, long& v) {
-    try {
-        std::size_t used = 0;
-        v = std::stol(s, &used);
+        if constexpr (std::is_same_v<T, double>) v = std::stod(s, &used);
+        else v = std::stol(s, &used);
         return s.find_first_not_of(" \t", used) == std::string::npos;
     } catch (const std::exception&) {
         return false;
@@ -52,7 +45,7 @@ Result<std::vector<glm::dvec2>> parse_points(const std::string& text) {
     for (const auto& item : split(text, ';')) {
         const auto xy = split(item, ',');
         glm::dvec2 p;
-        if (xy.size() != 2 || !parse_double(xy[0], p.x) || !parse_double(xy[1], p.y))
+        if (xy.size() != 2 || !parse_number(xy[0], p.x) || !parse_number(xy[1], p.y))
             return usage("--points", "'" + item + "' is not a point 'x,y' (pixels)");
         pts.push_back(p);
     }
@@ -64,7 +57,7 @@ Result<std::vector<double>> parse_times(const std::string& text) {
     std::vector<double> ts;
     for (const auto& item : split(text, ',')) {
         double t;
-        if (!parse_double(item, t)) return usage("--times", "'" + item + "' is not a time in seconds");
+        if (!parse_number(item, t)) return usage("--times", "'" + item + "' is not a time in seconds");
         ts.push_back(t);
     }
     if (ts.empty()) return usage("--times", "give at least one time");
@@ -78,9 +71,9 @@ Result<std::vector<double>> parse_frames(const std::string& text, const ShotData
         const std::size_t dash = item.find('-', 1);  // a leading '-' is a sign
         long a, b;
         if (dash == std::string::npos) {
-            if (!parse_long(item, a)) return usage("--frames", "'" + item + "' is not a frame number");
+            if (!parse_number(item, a)) return usage("--frames", "'" + item + "' is not a frame number");
             b = a;
-        } else if (!parse_long(item.substr(0, dash), a) || !parse_long(item.substr(dash + 1), b) || b < a) {
+        } else if (!parse_number(item.substr(0, dash), a) || !parse_number(item.substr(dash + 1), b) || b < a) {
             return usage("--frames", "'" + item + "' is not a frame range 'first-last'");
         }
         if (b - a > 10000000) return usage("--frames", "range '" + item + "' is too long");
