@@ -1,14 +1,241 @@
-// dyntex render
+// dyntex render SHOT --motion X.motion.json [--frames 1001-1240|1001-1240x2|1001,1005]
+//   [-o plates/shot.####.exr] [--rest] [--half|--float] [--compression zip|piz|dwaa|none]
+//   [--single-part] [--no-motion-vectors] [--shutter DEG] [--skip-existing] [--preview]
+//   [--ocio-config PATH]
+// Renders the shot's card meshes under the motion into colour-managed multi-part EXR plates.
+#include <atomic>
+#include <cmath>
+#include <filesystem>
+#include <mutex>
+#include <sstream>
+
 #include "command.hpp"
+#include "dyntex/formats/colour.hpp"
+#include "dyntex/formats/layer_stack_io.hpp"
+#include "dyntex/formats/motion_json.hpp"
+#include "dyntex/formats/plate_writer.hpp"
+#include "dyntex/formats/shot_json.hpp"
+#include "dyntex/render/renderer.hpp"
+#include "dyntex/rig/regions.hpp"
 
 namespace dyntex::tool {
 
+namespace {
+
+namespace fs = std::filesystem;
+
+struct RenderArgs {
+    std::string shot, motion, frames, out, compression, ocio_config;
+    bool rest = false, half = false, full_float = false, single_part = false, no_mv = false;
+    bool skip_existing = false, preview = false;
+    double shutter = -1;
+};
+
+// "1001-1240", "1001-1240x2", "1001,1005,1010-1020" -> frame numbers.
+Result<std::vector<int>> parse_frames(const std::string& spec) {
+    std::vector<int> out;
+    std::stringstream ss(spec);
+    std::string item;
+    auto bad = [&](const std::string& why) { return Error{"", "--frames " + spec, why, 2}; };
+    while (std::getline(ss, item, ',')) {
+        try {
+            std::size_t pos = 0;
+            const int a = std::stoi(item, &pos);
+            if (pos == item.size()) { out.push_back(a); continue; }
+            if (item[pos] != '-') return bad("cannot read '" + item + "'");
+            std::size_t pos2 = 0;
+            const std::string rest = item.substr(pos + 1);
+            const int b = std::stoi(rest, &pos2);
+            int step = 1;
+            if (pos2 < rest.size()) {
+                if (rest[pos2] != 'x') return bad("cannot read '" + item + "'");
+                step = std::stoi(rest.substr(pos2 + 1));
+            }
+            if (b < a || step <= 0) return bad("'" + item + "' is an empty range");
+            for (int f = a; f <= b; f += step) out.push_back(f);
+        } catch (const std::exception&) {
+            return bad("cannot read '" + item + "' (use 1001-1240, 1001-1240x2 or 1001,1005)");
+        }
+    }
+    if (out.empty()) return bad("no frames");
+    return out;
+}
+
+int run_render(const RenderArgs& a, const GlobalOptions& g) {
+    Result<ShotData> shot_r = load_shot(a.shot);
+    if (!shot_r) return report(shot_r.error());
+    const ShotData& shot = shot_r.value();
+
+    // OCIO config: --ocio-config, the shot's colour.ocio_config, $OCIO, bundled (ColourConfig::load).
+    Result<ColourConfig> cc = ColourConfig::load(!a.ocio_config.empty() ? a.ocio_config : shot.ocio_config);
+    if (!cc) return report(cc.error());
+    for (const std::string* space : {&shot.working_space, &shot.output_space})
+        if (!cc->has_space(*space))
+            return report(Error{a.shot, "/colour", "colour space '" + *space + "' is not in " + cc->path()});
+
+    Result<LayerStack> stack_r = load_layer_stack(shot, cc.value());
+    if (!stack_r) return report(stack_r.error());
+    LayerStack& stack = stack_r.value();
+    Result<CardSet> cards = build_cards(shot.rig, stack, RegionOptions{});
+    if (!cards) {
+        Error e = cards.error();
+        if (e.file.empty()) e.file = a.shot;
+        return report(e);
+    }
+    // Rendering is linear (bilinear sampling, coverage sums, "over"), so converting the layers to
+    // the output space once here equals converting every plate.
+    if (shot.output_space != stack.working_space) {
+        for (Layer& l : stack.layers)
+            if (Status s = cc->convert(l.image, stack.working_space, shot.output_space); !s)
+                return report(Error{a.shot, "layer '" + l.name + "'", s.error().message});
+        stack.working_space = shot.output_space;
+    }
+
+    Motion motion;
+    if (a.rest) {
+        motion.source = "rest";
+        motion.period = shot.period;
+        motion.fps = shot.fps;
+    } else {
+        if (a.motion.empty())
+            return report(Error{"", "--motion", "a motion file is needed (dyntex bake writes one), or --rest", 2});
+        Result<Motion> m = read_motion(a.motion);
+        if (!m) return report(m.error());
+        motion = std::move(m.value());
+    }
+
+    // Frames: default one loop from the shot's start frame.
+    const double fps = shot.fps;
+    const long loop_frames = std::max(1L, std::lround(motion.period * fps));
+    std::vector<int> frames;
+    if (a.frames.empty()) {
+        for (long i = 0; i < loop_frames; ++i) frames.push_back(shot.start_frame + static_cast<int>(i));
+    } else {
+        Result<std::vector<int>> f = parse_frames(a.frames);
+        if (!f) return report(f.error());
+        frames = std::move(f.value());
+    }
+    // Whole loops wrap by integer frame arithmetic, so frame first + N renders exactly frame first.
+    const bool whole_loop = motion.periodic && std::abs(motion.period * fps - static_cast<double>(loop_frames)) < 1e-6;
+    auto time_of_frame = [&](int frame) {
+        long k = frame - shot.start_frame;
+        if (whole_loop) k = ((k % loop_frames) + loop_frames) % loop_frames;
+        return static_cast<double>(k) / fps;
+    };
+
+    std::string pattern = a.out;
+    if (pattern.empty())
+        pattern = (fs::path(shot.outputs.directory) / expand_output_name(shot.outputs.plates, shot)).string();
+
+    PlateOptions po;
+    po.half = a.full_float ? false : (a.half ? true : shot.outputs.half);
+    Result<PlateCompression> comp = parse_plate_compression(a.compression.empty() ? shot.outputs.compression : a.compression);
+    if (!comp) {
+        Error e = comp.error();
+        e.exit_code = a.compression.empty() ? 1 : 2;
+        if (a.compression.empty()) e.file = a.shot;
+        return report(e);
+    }
+    po.compression = comp.value();
+    po.single_part = a.single_part || !shot.outputs.layer_parts;
+    po.motion_vectors = !a.no_mv && shot.outputs.motion_vectors && !a.rest;
+    po.fps = fps;
+    po.colour_space = shot.output_space;
+    if (Result<std::array<float, 8>> ch = cc->chromaticities(shot.output_space)) po.chromaticities = ch.value();
+    po.software = std::string("dyntex ") + DYNTEX_VERSION;
+
+    render::RenderOptions ro;
+    ro.fps = fps;
+    ro.layer_images = !po.single_part;
+    ro.motion_vectors = po.motion_vectors;
+    ro.shutter_angle_deg = a.shutter >= 0 ? a.shutter : shot.outputs.shutter_angle;
+    Result<render::Renderer> renderer = render::Renderer::create(shot.rig, stack, cards.value(), ro);
+    if (!renderer) {
+        Error e = renderer.error();
+        if (e.file.empty()) e.file = a.shot;
+        return report(e);
+    }
+
+    std::vector<std::string> layer_names;
+    for (const Layer& l : stack.layers)
+        if (l.visible && l.image.width > 0 && l.image.height > 0) layer_names.push_back(l.name);
+    PlateExpectation expect;
+    expect.width = stack.canvas_width;
+    expect.height = stack.canvas_height;
+    expect.part_names = plate_part_names(layer_names, po.single_part);
+    expect.motion_vectors = po.motion_vectors;
+
+    std::vector<int> todo;
+    for (int f : frames) {
+        if (a.skip_existing) {
+            const std::string path = expand_frame_pattern(pattern, f);
+            if (fs::exists(path) && check_plate(path, expect)) continue;
+        }
+        todo.push_back(f);
+    }
+    if (todo.size() < frames.size())
+        info(g, "render: " + std::to_string(frames.size() - todo.size()) + " complete plates kept (--skip-existing)");
+
+    const bool preview = a.preview || shot.outputs.preview;
+    Progress progress(g, "render", static_cast<long>(todo.size()));
+    std::atomic<long> done{0};
+    std::mutex progress_mutex;
+    Status st = render::render_frames(
+        renderer.value(), motion, static_cast<long>(todo.size()),
+        [&](long i) { return time_of_frame(todo[i]); },
+        [&](long i, const render::FrameImage& f) -> Status {
+            const int frame = todo[i];
+            PlateOptions o = po;
+            o.frame = frame;
+            PlateFrameView view;
+            view.composite = &f.composite;
+            view.forward = &f.forward;
+            view.backward = &f.backward;
+            if (!po.single_part)
+                for (const render::LayerFrame& lf : f.layers) view.layers.push_back({lf.name, lf.x, lf.y, &lf.image});
+            const std::string path = expand_frame_pattern(pattern, frame);
+            if (Status s = write_plate(path, view, o); !s) return s;
+            if (preview) {
+                std::vector<unsigned char> rgba8;
+                if (Status s = cc->to_display_rgba8(f.composite, shot.output_space, shot.display, shot.view, rgba8); !s)
+                    return Error{a.shot, "frame " + std::to_string(frame), s.error().message};
+                const fs::path p(path);
+                const std::string png = (p.parent_path() / "preview" / (p.stem().string() + ".png")).string();
+                if (Status s = write_preview_png(png, f.width, f.height, rgba8); !s) return s;
+            }
+            std::lock_guard<std::mutex> lock(progress_mutex);
+            progress.step(++done);
+            return {};
+        },
+        g.threads);
+    progress.finish();
+    if (!st) return report(st.error());
+    info(g, "render: wrote " + std::to_string(todo.size()) + " plates to " + pattern);
+    return 0;
+}
+
+}  // namespace
+
 void add_render_command(CLI::App& app, GlobalOptions& g) {
-    auto* cmd = app.add_subcommand("render", "(not built yet)");
-    cmd->callback([&g] {
-        (void)g;
-        exit_status() = report(Error{"", "", "dyntex render is not built yet", 1});
-    });
+    auto* cmd = app.add_subcommand("render", "render the shot under a motion into multi-part OpenEXR plates");
+    auto a = std::make_shared<RenderArgs>();
+    cmd->add_option("shot", a->shot, "the shot file (*.shot.json)")->required();
+    cmd->add_option("--motion", a->motion, "motion file (*.motion.json) from dyntex bake");
+    cmd->add_option("--frames", a->frames, "frames: 1001-1240, 1001-1240x2 or 1001,1005 (default: one loop from the start frame)");
+    cmd->add_option("-o,--output", a->out, "plate path pattern with #### or %04d (default: the shot's outputs.plates)");
+    cmd->add_flag("--rest", a->rest, "render the rest pose (no motion needed)");
+    auto* half = cmd->add_flag("--half", a->half, "half-float colour channels (default)");
+    auto* flt = cmd->add_flag("--float", a->full_float, "32-bit float colour channels");
+    half->excludes(flt);
+    cmd->add_option("--compression", a->compression, "zip (default), piz, dwaa or none")
+        ->check(CLI::IsMember({"zip", "piz", "dwaa", "none"}));
+    cmd->add_flag("--single-part", a->single_part, "the composite only, no per-layer parts");
+    cmd->add_flag("--no-motion-vectors", a->no_mv, "leave out forward/backward motion vector channels");
+    cmd->add_option("--shutter", a->shutter, "motion blur shutter angle in degrees (0 = none)")->check(CLI::Range(0.0, 360.0));
+    cmd->add_flag("--skip-existing", a->skip_existing, "keep plates that are already complete and valid");
+    cmd->add_flag("--preview", a->preview, "also write display-referred PNGs (preview/ beside the plates)");
+    cmd->add_option("--ocio-config", a->ocio_config, "OpenColorIO config (default: the shot's, $OCIO, then dyntex's own)");
+    cmd->callback([a, &g] { exit_status() = run_render(*a, g); });
 }
 
 }  // namespace dyntex::tool

@@ -15,6 +15,8 @@
 #include <OpenEXR/ImfStringAttribute.h>
 #include <OpenEXR/ImfTimeCode.h>
 
+#include <OpenImageIO/imageio.h>
+
 #include <cmath>
 #include <cstdio>
 #include <exception>
@@ -164,11 +166,20 @@ Status write_plate(const std::string& path, const PlateFrameView& frame, const P
             Imf::OutputPart part(file, static_cast<int>(p));
             Imf::FrameBuffer fb;
             const PartData& d = data[p];
-            const std::size_t xs = 4 * sizeof(float), ys = xs * static_cast<std::size_t>(d.im->width);
             const std::string prefix = p == 0 ? "" : parts[p] + ".";
-            for (int c = 0; c < 4; ++c)
-                fb.insert(prefix + kRGBA[c],
-                          Imf::Slice::Make(Imf::FLOAT, d.im->pixels.data() + c, d.dw, xs, ys));
+            // OpenEXR does not convert float slices into half channels when writing: convert here.
+            std::vector<Imath::half> halves;
+            if (o.half) {
+                halves.resize(d.im->pixels.size());
+                for (std::size_t i = 0; i < halves.size(); ++i) halves[i] = Imath::half(d.im->pixels[i]);
+                const std::size_t xs = 4 * sizeof(Imath::half), ys = xs * static_cast<std::size_t>(d.im->width);
+                for (int c = 0; c < 4; ++c)
+                    fb.insert(prefix + kRGBA[c], Imf::Slice::Make(Imf::HALF, halves.data() + c, d.dw, xs, ys));
+            } else {
+                const std::size_t xs = 4 * sizeof(float), ys = xs * static_cast<std::size_t>(d.im->width);
+                for (int c = 0; c < 4; ++c)
+                    fb.insert(prefix + kRGBA[c], Imf::Slice::Make(Imf::FLOAT, d.im->pixels.data() + c, d.dw, xs, ys));
+            }
             if (p == 0 && mv)
                 for (int c = 0; c < 4; ++c)
                     fb.insert(kVectors[c], Imf::Slice::Make(Imf::FLOAT, vec[c].data(), d.dw, sizeof(float),
@@ -224,6 +235,22 @@ Status check_plate(const std::string& path, const PlateExpectation& ex) {
         return Error{path, "", std::string("not a complete, readable OpenEXR plate: ") + e.what()};
     }
     return {};
+}
+
+Status write_preview_png(const std::string& path, int width, int height, const std::vector<unsigned char>& rgba8) {
+    if (rgba8.size() != static_cast<std::size_t>(width) * height * 4)
+        return Error{path, "", "preview pixels do not match the picture size"};
+    if (Status s = make_parent_dirs(path); !s) return s;
+    const std::string tmp = temporary_path_for(path);
+    auto out = OIIO::ImageOutput::create(tmp);
+    if (!out) return Error{path, "", "cannot create a PNG writer: " + OIIO::geterror()};
+    const OIIO::ImageSpec spec(width, height, 4, OIIO::TypeDesc::UINT8);
+    if (!out->open(tmp, spec) || !out->write_image(OIIO::TypeDesc::UINT8, rgba8.data()) || !out->close()) {
+        const std::string why = out->geterror();
+        std::remove(tmp.c_str());
+        return Error{path, "", "cannot write the preview: " + why};
+    }
+    return commit_temporary(tmp, path);
 }
 
 std::string expand_frame_pattern(const std::string& pattern, int frame) {

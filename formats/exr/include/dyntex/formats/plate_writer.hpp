@@ -86,6 +86,10 @@ struct PlateExpectation {
 /// decode. An error says what is wrong.
 Status check_plate(const std::string& path, const PlateExpectation& expected);
 
+/// Writes display-referred 8-bit straight RGBA (ColourConfig::to_display_rgba8) as a PNG,
+/// atomically: the --preview quick look.
+Status write_preview_png(const std::string& path, int width, int height, const std::vector<unsigned char>& rgba8);
+
 /// Expands a frame pattern: "####" (run of #, zero-padded to its length) or printf "%04d" / "%d".
 /// A pattern with neither gets ".####" inserted before its extension.
 std::string expand_frame_pattern(const std::string& pattern, int frame);

@@ -1,0 +1,256 @@
+// Plate writer: part layout, header attributes, pixels read back by OpenEXR and OpenImageIO,
+// the reference tools (exrheader, oiiotool) and the completeness check.
+#include <gtest/gtest.h>
+
+#include <OpenEXR/ImfChromaticitiesAttribute.h>
+#include <OpenEXR/ImfFrameBuffer.h>
+#include <OpenEXR/ImfInputPart.h>
+#include <OpenEXR/ImfMultiPartInputFile.h>
+#include <OpenEXR/ImfRationalAttribute.h>
+#include <OpenEXR/ImfStandardAttributes.h>
+#include <OpenEXR/ImfStringAttribute.h>
+#include <OpenImageIO/imageio.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+#include "dyntex/formats/colour.hpp"
+#include "dyntex/formats/plate_writer.hpp"
+#include "dyntex/render/renderer.hpp"
+#include "dyntex/render/test_scene.hpp"
+
+using namespace dyntex;
+namespace fs = std::filesystem;
+
+namespace {
+
+fs::path temp_dir(const std::string& name) {
+    const fs::path d = fs::temp_directory_path() / ("dyntex_exr_" + name + "_" + std::to_string(::getpid()));
+    fs::remove_all(d);
+    fs::create_directories(d);
+    return d;
+}
+
+std::string run(const std::string& cmd) {
+    std::string out;
+    FILE* p = ::popen((cmd + " 2>&1").c_str(), "r");
+    if (!p) return out;
+    char buf[4096];
+    std::size_t n;
+    while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
+    ::pclose(p);
+    return out;
+}
+
+struct Rendered {
+    render::TestScene scene;
+    render::FrameImage frame;
+};
+
+Rendered render_scene() {
+    Rendered r;
+    render::TestSceneOptions o;
+    o.width = 96;
+    o.height = 64;
+    o.stems = 2;
+    o.leaf_stems = 1;
+    r.scene = render::make_swaying_plant(o);
+    auto ren = render::Renderer::create(r.scene.rig, r.scene.stack, r.scene.cards, {});
+    EXPECT_TRUE(ren);
+    r.frame = ren->render(r.scene.motion, 0.3);
+    return r;
+}
+
+PlateFrameView view_of(const render::FrameImage& f) {
+    PlateFrameView v;
+    v.composite = &f.composite;
+    v.forward = &f.forward;
+    v.backward = &f.backward;
+    for (const auto& l : f.layers) v.layers.push_back({l.name, l.x, l.y, &l.image});
+    return v;
+}
+
+const std::array<float, 8> kAP1 = {0.713f, 0.293f, 0.165f, 0.830f, 0.128f, 0.044f, 0.32168f, 0.33767f};
+
+}  // namespace
+
+TEST(ExrPlate, MultiPartLayoutHeaderAndPixels) {
+    const Rendered r = render_scene();
+    const fs::path dir = temp_dir("layout");
+    const std::string path = (dir / "shot.1001.exr").string();
+    PlateOptions o;
+    o.frame = 1001;
+    o.fps = 24;
+    o.chromaticities = kAP1;
+    o.half = false;
+    ASSERT_TRUE(write_plate(path, view_of(r.frame), o));
+
+    Imf::MultiPartInputFile in(path.c_str());
+    ASSERT_EQ(in.parts(), 4);  // composite + background, culm, leaf
+    EXPECT_EQ(in.header(0).name(), "composite");
+    EXPECT_EQ(in.header(1).name(), "background");
+    EXPECT_EQ(in.header(2).name(), "culm");
+    EXPECT_EQ(in.header(3).name(), "leaf");
+    const Imf::Header& h = in.header(0);
+    for (const char* c : {"R", "G", "B", "A", "forward.u", "forward.v", "backward.u", "backward.v"})
+        EXPECT_NE(h.channels().findChannel(c), nullptr) << c;
+    EXPECT_NE(in.header(2).channels().findChannel("culm.R"), nullptr);
+    ASSERT_TRUE(Imf::hasFramesPerSecond(h));
+    EXPECT_EQ(Imf::framesPerSecond(h).n, 24);
+    EXPECT_EQ(Imf::framesPerSecond(h).d, 1u);
+    ASSERT_TRUE(Imf::hasTimeCode(h));
+    // Frame 1001 at 24 fps = 41 s + 17 frames.
+    EXPECT_EQ(Imf::timeCode(h).seconds(), 41);
+    EXPECT_EQ(Imf::timeCode(h).frame(), 17);
+    ASSERT_TRUE(Imf::hasChromaticities(h));
+    EXPECT_FLOAT_EQ(Imf::chromaticities(h).red.x, 0.713f);
+    EXPECT_FLOAT_EQ(Imf::chromaticities(h).white.y, 0.33767f);
+    EXPECT_EQ(h.typedAttribute<Imf::StringAttribute>("oiio:ColorSpace").value(), "ACEScg");
+    // Layer part data window = its drawn box.
+    const auto& lf = r.frame.layers[1];
+    const Imath::Box2i dw = in.header(2).dataWindow();
+    EXPECT_EQ(dw.min.x, lf.x);
+    EXPECT_EQ(dw.min.y, lf.y);
+    EXPECT_EQ(dw.max.x - dw.min.x + 1, lf.image.width);
+
+    // Composite pixels and the motion convention (v up) read back exactly (float plate).
+    Imf::InputPart part(in, 0);
+    const int W = r.frame.width, H = r.frame.height;
+    std::vector<float> R(W * H), fu(W * H), fv(W * H);
+    Imf::FrameBuffer fb;
+    fb.insert("R", Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(R.data()), sizeof(float), sizeof(float) * W));
+    fb.insert("forward.u", Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(fu.data()), sizeof(float), sizeof(float) * W));
+    fb.insert("forward.v", Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(fv.data()), sizeof(float), sizeof(float) * W));
+    part.setFrameBuffer(fb);
+    part.readPixels(0, H - 1);
+    double moving = 0;
+    for (int i = 0; i < W * H; ++i) {
+        ASSERT_EQ(R[i], r.frame.composite.pixels[i * 4]);
+        ASSERT_EQ(fu[i], r.frame.forward[i * 2]);
+        ASSERT_EQ(fv[i], -r.frame.forward[i * 2 + 1]);
+        moving += std::abs(fu[i]) + std::abs(fv[i]);
+    }
+    EXPECT_GT(moving, 1.0);
+    fs::remove_all(dir);
+}
+
+TEST(ExrPlate, HalfSinglePartAndCompressions) {
+    const Rendered r = render_scene();
+    const fs::path dir = temp_dir("modes");
+    for (const char* name : {"zip", "piz", "dwaa", "none"}) {
+        Result<PlateCompression> c = parse_plate_compression(name);
+        ASSERT_TRUE(c);
+        PlateOptions o;
+        o.compression = c.value();
+        o.single_part = std::string(name) == "piz";
+        const std::string path = (dir / (std::string(name) + ".exr")).string();
+        ASSERT_TRUE(write_plate(path, view_of(r.frame), o)) << name;
+        auto in = OIIO::ImageInput::open(path);
+        ASSERT_TRUE(in) << name;
+        const OIIO::ImageSpec& spec = in->spec();
+        EXPECT_EQ(spec.get_string_attribute("compression"), name);
+        EXPECT_EQ(spec.channelformat(0), OIIO::TypeDesc::HALF) << name;
+        EXPECT_EQ(spec.channelformat(spec.channelindex("forward.u")), OIIO::TypeDesc::FLOAT) << name;
+        int parts = 1;
+        while (in->seek_subimage(parts, 0)) ++parts;
+        EXPECT_EQ(parts, o.single_part ? 1 : 4) << name;
+        // Half rounding only (the lossless codecs), dwaa within its lossy bound.
+        in->seek_subimage(0, 0);
+        std::vector<float> px(static_cast<std::size_t>(r.frame.width) * r.frame.height * 4);
+        ASSERT_TRUE(in->read_image(0, 0, 0, 4, OIIO::TypeDesc::FLOAT, px.data()));
+        double worst = 0;
+        for (std::size_t i = 0; i < px.size(); ++i) worst = std::max(worst, double(std::abs(px[i] - r.frame.composite.pixels[i])));
+        EXPECT_LT(worst, std::string(name) == "dwaa" ? 0.05 : 2e-3) << name;
+    }
+    EXPECT_FALSE(parse_plate_compression("lzw"));
+    fs::remove_all(dir);
+}
+
+TEST(ExrPlate, ReferenceToolsListPartsAndMotionChannels) {
+    const Rendered r = render_scene();
+    const fs::path dir = temp_dir("tools");
+    const std::string path = (dir / "p.1001.exr").string();
+    PlateOptions o;
+    o.chromaticities = kAP1;
+    ASSERT_TRUE(write_plate(path, view_of(r.frame), o));
+    const std::string eh = run("exrheader '" + path + "'");
+    for (const char* s : {"composite", "background", "culm", "leaf", "forward.u", "backward.v", "culm.A",
+                          "framesPerSecond", "timeCode", "chromaticities"})
+        EXPECT_NE(eh.find(s), std::string::npos) << s << "\n" << eh;
+    const std::string oi = run("oiiotool --info -v '" + path + "'");
+    for (const char* s : {"composite", "culm", "leaf", "forward.u", "forward.v", "backward.u", "backward.v", "4 subimages"})
+        EXPECT_NE(oi.find(s), std::string::npos) << s << "\n" << oi;
+    fs::remove_all(dir);
+}
+
+TEST(ExrPlate, CheckFindsCompleteAndDamagedPlates) {
+    const Rendered r = render_scene();
+    const fs::path dir = temp_dir("check");
+    const std::string path = (dir / "p.exr").string();
+    ASSERT_TRUE(write_plate(path, view_of(r.frame), {}));
+    PlateExpectation ex;
+    ex.width = r.frame.width;
+    ex.height = r.frame.height;
+    ex.part_names = plate_part_names({"background", "culm", "leaf"}, false);
+    EXPECT_TRUE(check_plate(path, ex));
+    // No temporary file is left beside it.
+    int files = 0;
+    for (const auto& e : fs::directory_iterator(dir)) { (void)e; ++files; }
+    EXPECT_EQ(files, 1);
+    PlateExpectation wrong = ex;
+    wrong.part_names.pop_back();
+    EXPECT_FALSE(check_plate(path, wrong));
+    wrong = ex;
+    wrong.width += 1;
+    EXPECT_FALSE(check_plate(path, wrong));
+    // Truncated copies are refused.
+    const auto size = fs::file_size(path);
+    for (double frac : {0.3, 0.9}) {
+        const std::string cut = (dir / "cut.exr").string();
+        fs::copy_file(path, cut, fs::copy_options::overwrite_existing);
+        fs::resize_file(cut, static_cast<std::uintmax_t>(size * frac));
+        EXPECT_FALSE(check_plate(cut, ex)) << frac;
+    }
+    EXPECT_FALSE(check_plate((dir / "missing.exr").string(), ex));
+    fs::remove_all(dir);
+}
+
+TEST(ExrPlate, SrgbRedLandsInAcescg) {
+    // A pure sRGB red texel (1, 0, 0) -> ACEScg (0.6131, 0.0702, 0.0206), written as a float plate.
+    Result<ColourConfig> cc = ColourConfig::load("");
+    ASSERT_TRUE(cc) << cc.error().to_string();
+    ImageRGBA red{2, 2, {}};
+    for (int i = 0; i < 4; ++i) red.pixels.insert(red.pixels.end(), {1.0f, 0.0f, 0.0f, 1.0f});
+    ASSERT_TRUE(cc->convert(red, "sRGB - Texture", "ACEScg"));
+    auto ch = cc->chromaticities("ACEScg");
+    ASSERT_TRUE(ch);
+    for (int i = 0; i < 8; ++i) EXPECT_NEAR(ch.value()[i], kAP1[i], 1e-4) << i;
+    const fs::path dir = temp_dir("red");
+    const std::string path = (dir / "red.exr").string();
+    PlateFrameView v;
+    v.composite = &red;
+    PlateOptions o;
+    o.half = false;
+    o.chromaticities = ch.value();
+    ASSERT_TRUE(write_plate(path, v, o));
+    auto in = OIIO::ImageInput::open(path);
+    ASSERT_TRUE(in);
+    float px[16];
+    ASSERT_TRUE(in->read_image(0, 0, 0, 4, OIIO::TypeDesc::FLOAT, px));
+    EXPECT_NEAR(px[0], 0.6131, 1e-3);
+    EXPECT_NEAR(px[1], 0.0702, 1e-3);
+    EXPECT_NEAR(px[2], 0.0206, 1e-3);
+    fs::remove_all(dir);
+}
+
+TEST(ExrPlate, FramePatterns) {
+    EXPECT_EQ(expand_frame_pattern("plates/shot.####.exr", 1001), "plates/shot.1001.exr");
+    EXPECT_EQ(expand_frame_pattern("plates/shot.######.exr", 1001), "plates/shot.001001.exr");
+    EXPECT_EQ(expand_frame_pattern("plates/shot.%04d.exr", 7), "plates/shot.0007.exr");
+    EXPECT_EQ(expand_frame_pattern("plates/shot.%d.exr", 7), "plates/shot.7.exr");
+    EXPECT_EQ(expand_frame_pattern("plates/shot.exr", 12), "plates/shot.0012.exr");
+    EXPECT_EQ(plate_part_names({"leaf 1", "composite", "leaf_1", "9x"}, false),
+              (std::vector<std::string>{"composite", "leaf_1", "composite_2", "leaf_1_2", "layer_9x"}));
+}
