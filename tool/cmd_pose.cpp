@@ -1,14 +1,85 @@
-// dyntex pose
+// dyntex pose SHOT --motion X.motion.json --times t1,t2,... [--rest]
+// Prints node positions (px, image axes, the rig's node order) at those times as JSON.
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
 #include "command.hpp"
+#include "dyntex/core/pose.hpp"
+#include "dyntex/formats/motion_json.hpp"
+#include "dyntex/formats/shot_json.hpp"
 
 namespace dyntex::tool {
 
+namespace {
+
+struct PoseArgs {
+    std::string shot, motion, times;
+    bool rest = false;
+};
+
+int run_pose(const PoseArgs& a) {
+    std::vector<double> times;
+    {
+        std::istringstream in(a.times);
+        std::string item;
+        while (std::getline(in, item, ',')) {
+            if (item.find_first_not_of(" \t") == std::string::npos) continue;
+            try {
+                std::size_t used = 0;
+                times.push_back(std::stod(item, &used));
+                if (item.find_first_not_of(" \t", used) != std::string::npos) throw std::invalid_argument(item);
+            } catch (const std::exception&) {
+                return report(Error{"", "--times", "'" + item + "' is not a time in seconds", 2});
+            }
+        }
+    }
+    if (times.empty()) times.push_back(0.0);
+    Result<ShotData> shot = load_shot(a.shot);
+    if (!shot) return report(shot.error());
+    const RigData& rig = shot->rig;
+    Motion motion;
+    if (!a.rest) {
+        if (a.motion.empty()) return report(Error{"", "--motion", "give --motion X.motion.json (or --rest)", 2});
+        Result<Motion> m = read_motion(a.motion);
+        if (!m) return report(m.error());
+        motion = std::move(m.value());
+        for (std::size_t i = 0; i < motion.channels.size(); ++i) {
+            const Channel& c = motion.channels[i];
+            const std::size_t limit = c.kind == ChannelKind::BoneAngle ? rig.bones.size() : rig.nodes.size();
+            if (static_cast<std::size_t>(c.index) >= limit)
+                return report(Error{a.motion, "/channels/" + std::to_string(i) + "/index",
+                                    "refers to a bone or node the shot's rig does not have"});
+        }
+    }
+    nlohmann::json out;
+    out["times"] = times;
+    nlohmann::json bones = nlohmann::json::array();
+    for (const Bone& b : rig.bones) bones.push_back({b.from, b.to});
+    out["bones"] = bones;
+    nlohmann::json positions = nlohmann::json::array();
+    for (double t : times) {
+        const Pose p = a.rest ? Pose::rest(rig) : motion.evaluate(t, rig.bones.size(), rig.nodes.size());
+        nlohmann::json at = nlohmann::json::array();
+        for (const glm::dvec2& q : node_positions(rig, p)) at.push_back({q.x, q.y});
+        positions.push_back(at);
+    }
+    out["positions"] = positions;
+    std::cout << out.dump() << "\n";
+    return 0;
+}
+
+}  // namespace
+
 void add_pose_command(CLI::App& app, GlobalOptions& g) {
-    auto* cmd = app.add_subcommand("pose", "(not built yet)");
-    cmd->callback([&g] {
-        (void)g;
-        exit_status() = report(Error{"", "", "dyntex pose is not built yet", 1});
-    });
+    auto* cmd = app.add_subcommand("pose", "print the rig's node positions (px) at given times of a motion file, as JSON");
+    auto a = std::make_shared<PoseArgs>();
+    cmd->add_option("shot", a->shot, "the shot file (*.shot.json)")->required();
+    cmd->add_option("--motion", a->motion, "motion file (*.motion.json) from dyntex bake");
+    cmd->add_option("--times", a->times, "comma-separated times in seconds, e.g. 0,0.5,10");
+    cmd->add_flag("--rest", a->rest, "the rest pose instead of the motion");
+    (void)g;
+    cmd->callback([a] { exit_status() = run_pose(*a); });
 }
 
 }  // namespace dyntex::tool

@@ -51,8 +51,8 @@ inline RigData bamboo_like(int culms = 6) {
         const int root = add_node(rig, {300.0 + 120.0 * c, 1040}, true);
         const double lean = -std::numbers::pi / 2 + 0.05 * (c - culms / 2.0);
         const std::vector<int> culm = add_chain(rig, root, lean, 20, 40, 0, 0.004 * (c % 2 ? 1 : -1));
-        for (int i = 12; i <= 39; i += 3) {
-            const double side = (i / 3) % 2 ? 1.0 : -1.0;
+        for (int i = 12; i <= 39; i += 4) {
+            const double side = (i / 4) % 2 ? 1.0 : -1.0;
             const double a = lean + side * 0.9;
             const std::vector<int> br = add_chain(rig, culm[i], a, 12, 6, 1, -side * 0.05);
             for (int at : {3, 6}) {

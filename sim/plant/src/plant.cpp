@@ -24,7 +24,7 @@ constexpr double kTwoPi = 2.0 * std::numbers::pi;
 /// Superposition integrates on a grid this many times finer than the loop's samples, with the
 /// force between samples the band-limited interpolant (as the wind itself is), so that the
 /// piecewise-linear force of the exact stepper matches the spectral solution to ~1e-5.
-constexpr int kSuperpositionRefine = 4;
+constexpr int kSuperpositionRefine = 16;
 
 template <class F>
 void parallel_for(int n, int threads, F&& f) {
@@ -493,7 +493,8 @@ Motion compress_plant_loop(const RigData& rig_in, const PlantLoop& loop, double 
             choose(hi);
             if (worst_bound() <= budget) break;
         }
-        for (int i = 0; i < 40; ++i) {
+        if (hi > 1e-12) lo = hi / 4;
+        for (int i = 0; i < 24 && hi > 1.05 * lo; ++i) {
             const double mid = std::sqrt(lo * hi);
             choose(mid);
             (worst_bound() <= budget ? hi : lo) = mid;
@@ -536,7 +537,7 @@ Motion compress_plant_loop(const RigData& rig_in, const PlantLoop& loop, double 
     double accepted_err = err;
     // The path bound adds errors as if they were in phase everywhere; they are not, so widen the
     // budget while the measured error stays within the bound.
-    for (int round = 0; round < 3 && accepted_err > 0 && accepted_err < 0.7 * eps; ++round) {
+    for (int round = 0; round < 2 && accepted_err > 0 && accepted_err < 0.7 * eps; ++round) {
         scale *= std::min(8.0, 0.9 * eps / accepted_err);
         fit(eps * scale);
         err = measure();

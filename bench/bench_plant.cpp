@@ -1,0 +1,108 @@
+// Plant bake speed (issue 3): ~1000 bones, 4 modes, 10 s loop at 24 fps, one thread; and how
+// it scales with bones and loop length. Prints JSON. Record: bench/results/plant.json.
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <nlohmann/json.hpp>
+#include <numbers>
+
+#include "dyntex/formats/shot_json.hpp"
+#include "dyntex/plant/plant.hpp"
+#include "dyntex/wind/wind_field.hpp"
+
+using namespace dyntex;
+
+namespace {
+
+int add_node(RigData& rig, glm::dvec2 p, bool fixed = false) {
+    rig.nodes.push_back({"n" + std::to_string(rig.nodes.size()), p, fixed});
+    return static_cast<int>(rig.nodes.size()) - 1;
+}
+
+std::vector<int> chain(RigData& rig, int from, double a, double len, int count, int group, double curl) {
+    std::vector<int> out{from};
+    glm::dvec2 p = rig.nodes[from].pos;
+    for (int i = 0; i < count; ++i) {
+        p += len * glm::dvec2(std::cos(a), std::sin(a));
+        const int n = add_node(rig, p);
+        rig.bones.push_back({"b" + std::to_string(rig.bones.size()), out.back(), n, group, 0, {}});
+        out.push_back(n);
+        a += curl;
+    }
+    return out;
+}
+
+// ~166 bones per culm: 40-bone culm, 7 side branches of 6 bones, 4 leaves of 3 on each.
+RigData bamboo(int culms) {
+    RigData rig;
+    rig.layer_names = {"culm", "branch", "leaf"};
+    rig.groups.push_back({"culm", 0.6, 3.0, 0.05, std::nullopt, 4, false});
+    rig.groups.push_back({"branch", 1.5, 1.5, 0.08, std::nullopt, 4, false});
+    rig.groups.push_back({"leaf", 3.0, 0.8, 0.15, std::nullopt, 4, false});
+    for (int c = 0; c < culms; ++c) {
+        const int root = add_node(rig, {300.0 + 120.0 * c, 1040}, true);
+        const double lean = -std::numbers::pi / 2 + 0.05 * (c % 7 - 3);
+        const auto culm = chain(rig, root, lean, 20, 40, 0, 0.004 * (c % 2 ? 1 : -1));
+        for (int i = 12; i <= 39; i += 4) {
+            const double side = (i / 4) % 2 ? 1.0 : -1.0;
+            const double a = lean + side * 0.9;
+            const auto br = chain(rig, culm[i], a, 12, 6, 1, -side * 0.05);
+            for (int at : {3, 6}) {
+                chain(rig, br[at], a + side * 0.6, 8, 3, 2, side * 0.1);
+                chain(rig, br[at], a - side * 0.5, 8, 3, 2, -side * 0.1);
+            }
+        }
+    }
+    build_topology(rig);
+    return rig;
+}
+
+nlohmann::json run(const RigData& rig, const WindParams& wind, double period, double fps, double ppm, PeriodicSolver s,
+                   int repeats = 5) {
+    PlantOptions opt;
+    opt.threads = 1;
+    opt.solver = s;
+    PlantReport rep, best;
+    best.seconds = 1e30;
+    for (int i = 0; i < repeats; ++i) {
+        auto m = bake_plant(rig, wind, period, fps, ppm, opt, &rep);
+        if (!m) {
+            std::fprintf(stderr, "%s\n", m.error().to_string().c_str());
+            return {};
+        }
+        if (rep.seconds < best.seconds) best = rep;
+    }
+    return {{"bones", best.bones}, {"branches", best.branches}, {"period_s", period}, {"fps", fps},
+            {"time_samples", best.time_samples},
+            {"solver", s == PeriodicSolver::Spectral ? "spectral" : "superposition"},
+            {"bake_ms", best.seconds * 1e3}, {"wind_ms", best.wind_seconds * 1e3},
+            {"max_error_px", best.max_error_px}, {"compression_ratio", best.compression_ratio},
+            {"harmonics_kept", best.harmonics_kept}};
+}
+
+}  // namespace
+
+int main() {
+    WindParams stochastic;  // the bundled shots' wind: Kaimal, 3 m/s, up to 6 Hz
+    WindParams harmonic;
+    harmonic.kind = WindKind::Harmonic;
+    harmonic.mean_speed = 3;
+    harmonic.harmonics = {{2, 0.8, 0.2, 0}, {3, 0.6, 1.1, 0}, {5, 0.5, 2.0, 0}, {7, 0.3, 0.5, 0}};
+    nlohmann::json out;
+    out["what"] = "bake_plant on one thread: wind sampling + drag + periodic solve + Fourier compression (best of 5)";
+    const RigData rig6 = bamboo(6);
+    out["headline"] = run(rig6, stochastic, 10, 24, 300, PeriodicSolver::Spectral);
+    out["headline_harmonic_wind"] = run(rig6, harmonic, 10, 24, 300, PeriodicSolver::Spectral);
+    out["headline_superposition"] = run(rig6, stochastic, 10, 24, 300, PeriodicSolver::Superposition, 2);
+    nlohmann::json by_bones = nlohmann::json::array();
+    for (int culms : {1, 3, 6, 12, 24}) by_bones.push_back(run(bamboo(culms), stochastic, 10, 24, 300, PeriodicSolver::Spectral));
+    out["scaling_bones"] = by_bones;
+    nlohmann::json by_len = nlohmann::json::array();
+    for (double T : {2.5, 5.0, 10.0, 20.0, 40.0}) by_len.push_back(run(rig6, stochastic, T, 24, 300, PeriodicSolver::Spectral));
+    out["scaling_loop_length"] = by_len;
+    const std::string shot_path = std::string(DYNTEX_SOURCE_DIR) + "/pipeline_examples/bamboo/bamboo.shot.json";
+    if (auto shot = load_shot(shot_path)) {
+        out["bamboo_example"] = run(shot->rig, shot->wind, shot->period, shot->fps, shot->pixels_per_metre, PeriodicSolver::Spectral);
+    }
+    std::printf("%s\n", out.dump(2).c_str());
+}
