@@ -9,53 +9,14 @@
 #include "dyntex/formats/shot_json.hpp"
 #include "dyntex/plant/plant.hpp"
 #include "dyntex/wind/wind_field.hpp"
+#include "../tests/plant/plant_rigs.hpp"
 
 using namespace dyntex;
 
 namespace {
 
-int add_node(RigData& rig, glm::dvec2 p, bool fixed = false) {
-    rig.nodes.push_back({"n" + std::to_string(rig.nodes.size()), p, fixed});
-    return static_cast<int>(rig.nodes.size()) - 1;
-}
-
-std::vector<int> chain(RigData& rig, int from, double a, double len, int count, int group, double curl) {
-    std::vector<int> out{from};
-    glm::dvec2 p = rig.nodes[from].pos;
-    for (int i = 0; i < count; ++i) {
-        p += len * glm::dvec2(std::cos(a), std::sin(a));
-        const int n = add_node(rig, p);
-        rig.bones.push_back({"b" + std::to_string(rig.bones.size()), out.back(), n, group, 0, {}});
-        out.push_back(n);
-        a += curl;
-    }
-    return out;
-}
-
-// ~166 bones per culm: 40-bone culm, 7 side branches of 6 bones, 4 leaves of 3 on each.
-RigData bamboo(int culms) {
-    RigData rig;
-    rig.layer_names = {"culm", "branch", "leaf"};
-    rig.groups.push_back({"culm", 0.6, 3.0, 0.05, std::nullopt, 4, false});
-    rig.groups.push_back({"branch", 1.5, 1.5, 0.08, std::nullopt, 4, false});
-    rig.groups.push_back({"leaf", 3.0, 0.8, 0.15, std::nullopt, 4, false});
-    for (int c = 0; c < culms; ++c) {
-        const int root = add_node(rig, {300.0 + 120.0 * c, 1040}, true);
-        const double lean = -std::numbers::pi / 2 + 0.05 * (c % 7 - 3);
-        const auto culm = chain(rig, root, lean, 20, 40, 0, 0.004 * (c % 2 ? 1 : -1));
-        for (int i = 12; i <= 39; i += 4) {
-            const double side = (i / 4) % 2 ? 1.0 : -1.0;
-            const double a = lean + side * 0.9;
-            const auto br = chain(rig, culm[i], a, 12, 6, 1, -side * 0.05);
-            for (int at : {3, 6}) {
-                chain(rig, br[at], a + side * 0.6, 8, 3, 2, side * 0.1);
-                chain(rig, br[at], a - side * 0.5, 8, 3, 2, -side * 0.1);
-            }
-        }
-    }
-    build_topology(rig);
-    return rig;
-}
+// The same procedural clump as the plant tests (~166 bones per culm).
+RigData bamboo(int culms) { return test::bamboo_like(culms); }
 
 nlohmann::json run(const RigData& rig, const WindParams& wind, double period, double fps, double ppm, PeriodicSolver s,
                    int repeats = 5) {
