@@ -2,6 +2,7 @@
 // the reference tools (exrheader, oiiotool) and the completeness check.
 #include <gtest/gtest.h>
 
+#include <OpenEXR/ImfChannelList.h>
 #include <OpenEXR/ImfChromaticitiesAttribute.h>
 #include <OpenEXR/ImfFrameBuffer.h>
 #include <OpenEXR/ImfInputPart.h>
@@ -179,7 +180,7 @@ TEST(ExrPlate, ReferenceToolsListPartsAndMotionChannels) {
     for (const char* s : {"composite", "background", "culm", "leaf", "forward.u", "backward.v", "culm.A",
                           "framesPerSecond", "timeCode", "chromaticities"})
         EXPECT_NE(eh.find(s), std::string::npos) << s << "\n" << eh;
-    const std::string oi = run("oiiotool --info -v '" + path + "'");
+    const std::string oi = run("oiiotool -a --info -v '" + path + "'");
     for (const char* s : {"composite", "culm", "leaf", "forward.u", "forward.v", "backward.u", "backward.v", "4 subimages"})
         EXPECT_NE(oi.find(s), std::string::npos) << s << "\n" << oi;
     fs::remove_all(dir);
