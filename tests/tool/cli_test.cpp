@@ -11,14 +11,14 @@ namespace fs = std::filesystem;
 
 namespace {
 
-struct Run {
+struct CommandResult {
     int status = -1;
     std::string output;  // stdout and stderr together
 };
 
-Run run(const std::string& args, const fs::path& cwd) {
+CommandResult run_tool(const std::string& args, const fs::path& cwd) {
     const std::string cmd = "cd '" + cwd.string() + "' && '" + std::string(DYNTEX_TOOL) + "' " + args + " 2>&1";
-    Run r;
+    CommandResult r;
     FILE* pipe = popen(cmd.c_str(), "r");
     std::array<char, 4096> buf{};
     while (std::size_t n = std::fread(buf.data(), 1, buf.size(), pipe)) r.output.append(buf.data(), n);
@@ -48,21 +48,21 @@ protected:
 }  // namespace
 
 TEST_F(Cli, VersionAndHelp) {
-    Run v = run("--version", dir);
+    CommandResult v = run_tool("--version", dir);
     EXPECT_EQ(v.status, 0);
     EXPECT_NE(v.output.find("dyntex "), std::string::npos);
     for (const char* sub : {"run", "inspect", "init", "rig", "bake", "pose", "wind", "render", "export"}) {
-        Run h = run(std::string(sub) + " --help", dir);
+        CommandResult h = run_tool(std::string(sub) + " --help", dir);
         EXPECT_EQ(h.status, 0) << sub;
         EXPECT_NE(h.output.find(sub), std::string::npos) << sub;
     }
 }
 
 TEST_F(Cli, BadUsageExitsTwo) {
-    EXPECT_EQ(run("", dir).status, 2);
-    EXPECT_EQ(run("no-such-subcommand", dir).status, 2);
-    EXPECT_EQ(run("inspect", dir).status, 2);  // missing the shot
-    EXPECT_EQ(run("inspect a.shot.json --no-such-flag", dir).status, 2);
+    EXPECT_EQ(run_tool("", dir).status, 2);
+    EXPECT_EQ(run_tool("no-such-subcommand", dir).status, 2);
+    EXPECT_EQ(run_tool("inspect", dir).status, 2);  // missing the shot
+    EXPECT_EQ(run_tool("inspect a.shot.json --no-such-flag", dir).status, 2);
 }
 
 TEST_F(Cli, BadShotsExitOneNameFilePointerReasonAndCreateNothing) {
@@ -80,7 +80,7 @@ TEST_F(Cli, BadShotsExitOneNameFilePointerReasonAndCreateNothing) {
         std::ofstream(shot) << c.text;
         const auto with_shot = listing();
         for (const char* sub : {"inspect", "run", "bake"}) {
-            Run r = run(std::string(sub) + " " + shot.string() + (std::string(sub) == "bake" ? " -o m.motion.json" : ""), dir);
+            CommandResult r = run_tool(std::string(sub) + " " + shot.string() + (std::string(sub) == "bake" ? " -o m.motion.json" : ""), dir);
             EXPECT_EQ(r.status, 1) << sub << " " << c.name << ": " << r.output;
             EXPECT_NE(r.output.find(shot.string()), std::string::npos) << r.output;
             EXPECT_NE(r.output.find(c.pointer), std::string::npos) << r.output;
