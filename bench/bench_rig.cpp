@@ -1,15 +1,21 @@
-// Rig benchmark (issue 5, "Speed"): automatic skeleton + regions for a bamboo-sized painting
-// (~1000 bones) in under 0.5 s, the regions alone under 10 ms, on one core. Synthetic bamboo
-// drawn here (culms, branches, leaves on three layers over a background) so the figure does not
-// depend on the example art. Prints JSON.
+// Rig benchmark (issue 5, "Speed"): automatic skeleton + regions for the bamboo example in under
+// 0.5 s, the regions alone under 10 ms, on one core. Two inputs: the bundled example
+// (pipeline_examples/bamboo, its own 934-bone rig and an automatic one) and a synthetic bamboo
+// drawn here on full-canvas layers (the worst case: no layer is cropped to its content).
+// Prints JSON; "map_hash" fingerprints the regions so a faster version can show identical results.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
+#include <string>
 #include <vector>
 
 #include <glm/geometric.hpp>
 
+#include "dyntex/formats/colour.hpp"
+#include "dyntex/formats/layer_stack_io.hpp"
+#include "dyntex/formats/shot_json.hpp"
 #include "dyntex/rig/auto_skeleton.hpp"
 #include "dyntex/rig/regions.hpp"
 
@@ -81,27 +87,79 @@ double best_of(int n, F&& f) {
     return best;
 }
 
+
+/// FNV-1a over every region map (labels, in-region flags, polygons): equal results, equal hash.
+std::uint64_t map_hash(const std::vector<RegionMap>& maps) {
+    std::uint64_t h = 1469598103934665603ull;
+    auto mix = [&](const void* p, std::size_t n) {
+        const auto* c = static_cast<const unsigned char*>(p);
+        for (std::size_t i = 0; i < n; ++i) { h ^= c[i]; h *= 1099511628211ull; }
+    };
+    for (const auto& m : maps) {
+        if (m.bone.empty()) {  // a boneless layer's map: all -1, nothing in a region
+            const int none = -1;
+            const unsigned char zero = 0;
+            const std::size_t n = static_cast<std::size_t>(m.width) * m.height;
+            for (std::size_t i = 0; i < n; ++i) mix(&none, sizeof none);
+            for (std::size_t i = 0; i < n; ++i) mix(&zero, 1);
+        } else {
+            mix(m.bone.data(), m.bone.size() * sizeof(int));
+            mix(m.in_region.data(), m.in_region.size());
+        }
+        for (const auto& r : m.regions) { mix(&r.bone, sizeof r.bone); mix(r.a.data(), sizeof r.a); }
+    }
+    return h;
+}
+
+/// Regions (and card meshes) of `rig` on `st`; with `automatic`, the rig is built first.
+std::string run_case(const char* label, const LayerStack& st, RigData rig, bool automatic, double ground_y) {
+    AutoSkeletonOptions ao;
+    ao.ground_y_px = ground_y;
+    RegionOptions ro;
+    double t_skel = 0;
+    if (automatic) t_skel = best_of(5, [&] { rig = auto_skeleton(st, ao).value(); });
+    std::vector<RegionMap> maps;
+    std::vector<LayerRegionReport> rep;
+    const double t_reg = best_of(7, [&] { maps = compute_regions(rig, st, ro, &rep).value(); });
+    CardSet cards;
+    const double t_cards = best_of(3, [&] { cards = build_cards(rig, st, ro, maps).value(); });
+    long opaque = 0, covered = 0, verts = 0, tris = 0, px = 0;
+    for (const auto& r : rep) { opaque += r.opaque_pixels; covered += r.covered_pixels; }
+    for (const auto& L : st.layers) px += static_cast<long>(L.image.width) * L.image.height;
+    for (const auto& m : cards.meshes) { verts += static_cast<long>(m.vertices.size()); tris += static_cast<long>(m.triangles.size()); }
+    char buf[1024];
+    std::snprintf(buf, sizeof buf,
+                  "    {\"input\": \"%s\", \"layers\": %zu, \"layer_pixels\": %ld, \"opaque_pixels\": %ld,\n"
+                  "     \"bones\": %zu, \"nodes\": %zu, \"auto_skeleton_s\": %.5f, \"regions_s\": %.5f,\n"
+                  "     \"skeleton_plus_regions_s\": %.5f, \"card_meshes_s\": %.5f, \"card_vertices\": %ld,\n"
+                  "     \"card_triangles\": %ld, \"coverage\": %.6f, \"map_hash\": \"%016llx\"}",
+                  label, st.layers.size(), px, opaque, rig.bones.size(), rig.nodes.size(), t_skel, t_reg,
+                  t_skel + t_reg, t_cards, verts, tris, opaque ? double(covered) / double(opaque) : 1.0,
+                  static_cast<unsigned long long>(map_hash(maps)));
+    return buf;
+}
+
 }  // namespace
 
 int main() {
-    const LayerStack st = bamboo();
-    AutoSkeletonOptions ao;
-    RegionOptions ro;
-    RigData rig;
-    const double t_skel = best_of(5, [&] { rig = auto_skeleton(st, ao).value(); });
-    std::vector<RegionMap> maps;
-    std::vector<LayerRegionReport> rep;
-    const double t_reg = best_of(5, [&] { maps = compute_regions(rig, st, ro, &rep).value(); });
-    CardSet cards;
-    const double t_cards = best_of(5, [&] { cards = build_cards(rig, st, ro, maps).value(); });
-    long opaque = 0, covered = 0, verts = 0, tris = 0;
-    for (const auto& r : rep) { opaque += r.opaque_pixels; covered += r.covered_pixels; }
-    for (const auto& m : cards.meshes) { verts += static_cast<long>(m.vertices.size()); tris += static_cast<long>(m.triangles.size()); }
-    std::printf("{\n  \"bench\": \"rig\",\n  \"input\": \"synthetic bamboo 1920x1080, 4 layers\",\n");
-    std::printf("  \"bones\": %zu,\n  \"nodes\": %zu,\n", rig.bones.size(), rig.nodes.size());
-    std::printf("  \"auto_skeleton_s\": %.5f,\n  \"regions_s\": %.5f,\n  \"skeleton_plus_regions_s\": %.5f,\n", t_skel, t_reg, t_skel + t_reg);
-    std::printf("  \"card_meshes_s\": %.5f,\n  \"card_vertices\": %ld,\n  \"card_triangles\": %ld,\n", t_cards, verts, tris);
-    std::printf("  \"coverage\": %.6f,\n  \"targets\": {\"skeleton_plus_regions_s\": 0.5, \"regions_s\": 0.010}\n}\n",
-                opaque ? double(covered) / double(opaque) : 1.0);
+    std::vector<std::string> cases;
+    const std::string shot_path = std::string(DYNTEX_SOURCE_DIR) + "/pipeline_examples/bamboo/bamboo.shot.json";
+    auto shot = load_shot(shot_path);
+    auto cc = ColourConfig::load("");
+    if (!shot || !cc) {
+        std::fprintf(stderr, "bench_rig: %s\n", (!shot ? shot.error() : cc.error()).to_string().c_str());
+        return 1;
+    }
+    auto real = load_layer_stack(*shot, *cc);
+    if (!real) {
+        std::fprintf(stderr, "bench_rig: %s\n", real.error().to_string().c_str());
+        return 1;
+    }
+    cases.push_back(run_case("pipeline_examples/bamboo, shot rig", *real, shot->rig, false, shot->ground_y_px));
+    cases.push_back(run_case("pipeline_examples/bamboo, automatic rig", *real, {}, true, shot->ground_y_px));
+    cases.push_back(run_case("synthetic bamboo 1920x1080, 4 full-canvas layers, automatic rig", bamboo(), {}, true, -1));
+    std::printf("{\n  \"bench\": \"rig\",\n  \"cases\": [\n");
+    for (std::size_t i = 0; i < cases.size(); ++i) std::printf("%s%s\n", cases[i].c_str(), i + 1 < cases.size() ? "," : "");
+    std::printf("  ],\n  \"targets\": {\"skeleton_plus_regions_s\": 0.5, \"regions_s\": 0.010}\n}\n");
     return 0;
 }

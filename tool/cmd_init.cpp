@@ -37,7 +37,7 @@ int run_init(const InitArgs& a, const GlobalOptions& g) {
     for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
     const bool psd = ext == ".psd" || ext == ".psb";
     if (!psd && ext != ".json")
-        return report(Error{a.input, "", "expected a .psd painting or a layers manifest (.json)", 2});
+        return report(Error{a.input, "", "not a painting: expected a .psd or a layers manifest (.json)", 1});
     auto cc = ColourConfig::load("");
     if (!cc) return report(cc.error());
     LayerReadOptions ro;
@@ -56,8 +56,12 @@ int run_init(const InitArgs& a, const GlobalOptions& g) {
     if (!cards) { Error e = cards.error(); e.file = a.input; return report(e); }
     for (const auto& r : reg)
         if (r.bones > 0)
+        {
+            char cov[32];
+            std::snprintf(cov, sizeof cov, "%.2f%%", 100.0 * r.coverage);
             info(g, "layer '" + r.layer + "': " + std::to_string(r.bones) + " bones, " + std::to_string(r.branches) +
-                        " branches, coverage " + std::to_string(100.0 * r.coverage) + "%");
+                        " branches, coverage " + cov);
+        }
 
     // Ground: the lowest rig root (strokes rooted on the ground line).
     double ground = -1;

@@ -73,14 +73,19 @@ Result<Topo> topology(const RigData& rig, const LayerStack& stack) {
     return t;
 }
 
+/// Pixel labels while the regions are being built: background, opaque but not yet labelled, or a
+/// bone index (>= 0).
+constexpr int kBackground = -1;
+constexpr int kUnlabelled = -2;
+
 /// Distance (px) marched from p along e until the pixel under it is background or off the
 /// image; half a pixel past the last opaque sample. 0 when p itself is background.
-double march(const std::vector<std::uint8_t>& mask, int w, int h, glm::dvec2 p, glm::dvec2 e, double cap) {
+double march(const std::vector<int>& label, int w, int h, glm::dvec2 p, glm::dvec2 e, double cap) {
     double last = -0.5;
     for (double s = 0; s <= cap; s += 1.0) {
         const glm::dvec2 q = p + s * e;
         const int x = static_cast<int>(std::floor(q.x)), y = static_cast<int>(std::floor(q.y));
-        if (x < 0 || y < 0 || x >= w || y >= h || !mask[static_cast<std::size_t>(y) * w + x]) break;
+        if (x < 0 || y < 0 || x >= w || y >= h || label[static_cast<std::size_t>(y) * w + x] == kBackground) break;
         last = s;
     }
     return last + 0.5;
@@ -89,8 +94,11 @@ double march(const std::vector<std::uint8_t>& mask, int w, int h, glm::dvec2 p, 
 /// Scanline fill of a polygon (even-odd), calling f(x, y) for each pixel whose centre is inside.
 /// Half-open on both axes, with edges evaluated in a canonical order, so two polygons sharing an
 /// edge never both claim a pixel.
+/// Only columns row_lo[y]..row_hi[y] are visited (the row's opaque span; pixels outside it are
+/// background, which the callers skip anyway).
 template <class F>
-void fill_polygon(const std::array<glm::dvec2, 6>& poly, int w, int h, F&& f) {
+void fill_polygon(const std::array<glm::dvec2, 6>& poly, int w, int h, const std::vector<int>& row_lo,
+                  const std::vector<int>& row_hi, F&& f) {
     double ylo = poly[0].y, yhi = poly[0].y;
     for (const auto& p : poly) { ylo = std::min(ylo, p.y); yhi = std::max(yhi, p.y); }
     const int y0 = std::max(0, static_cast<int>(std::ceil(ylo - 0.5)));
@@ -108,18 +116,19 @@ void fill_polygon(const std::array<glm::dvec2, 6>& poly, int w, int h, F&& f) {
         for (int i = 1; i < n; ++i)  // insertion sort: at most 6 crossings
             for (int j = i; j > 0 && xs[j - 1] > xs[j]; --j) std::swap(xs[j - 1], xs[j]);
         for (int k = 0; k + 1 < n; k += 2) {
-            const int x0 = std::max(0, static_cast<int>(std::ceil(xs[k] - 0.5)));
-            const int x1 = std::min(w - 1, static_cast<int>(std::ceil(xs[k + 1] - 0.5)) - 1);
+            const int x0 = std::max({0, row_lo[y], static_cast<int>(std::ceil(xs[k] - 0.5))});
+            const int x1 = std::min({w - 1, row_hi[y], static_cast<int>(std::ceil(xs[k + 1] - 0.5)) - 1});
             for (int x = x0; x <= x1; ++x) f(x, y);
         }
     }
 }
 
 int count_branches(const RigData& rig, const Topo& t, const std::vector<int>& bones) {
-    // A chain starts at a root bone or at a bone that is not the first to leave its start node.
+    // A chain starts at a root bone, at a bone hung on another layer's skeleton (a leaf on its
+    // branch), or at a bone that is not the first to leave its start node.
     int n = 0;
     for (int b : bones) {
-        if (t.parent[b] < 0) { ++n; continue; }
+        if (t.parent[b] < 0 || t.stack_layer[t.parent[b]] != t.stack_layer[b]) { ++n; continue; }
         const auto& sib = t.children[t.parent[b]];
         if (sib.empty() || sib.front() != b) ++n;
     }
@@ -145,6 +154,7 @@ Result<std::vector<RegionMap>> compute_regions(const RigData& rig, const LayerSt
 
     std::vector<RegionMap> maps(stack.layers.size());
     if (report) report->assign(stack.layers.size(), {});
+    const float thr = static_cast<float>(opt.alpha_threshold);
     for (std::size_t li = 0; li < stack.layers.size(); ++li) {
         const auto t0 = std::chrono::steady_clock::now();
         const Layer& L = stack.layers[li];
@@ -155,17 +165,45 @@ Result<std::vector<RegionMap>> compute_regions(const RigData& rig, const LayerSt
         m.layer = static_cast<int>(li);
         m.width = w;
         m.height = h;
-        long opaque = 0;
-        const std::vector<std::uint8_t> mask = opaque_mask(L.image, opt.alpha_threshold, &opaque);
-        m.bone.assign(mask.size(), -1);
-        m.in_region.assign(mask.size(), 0);
+        const std::size_t npx = static_cast<std::size_t>(w) * static_cast<std::size_t>(h);
+        const float* px = L.image.pixels.data();
         const auto& bones = layer_bones[li];
-        long region_px = 0, overlap_px = 0, covered = 0;
-        if (!bones.empty()) {
+        long opaque = 0, region_px = 0, overlap_px = 0, covered = 0;
+        if (bones.empty()) {
+            // Nothing to label: the map stays empty (at() gives -1); the count is only for the report.
+            if (report) {
+                long c = 0;
+                for (std::size_t i = 0; i < npx; ++i) c += px[i * 4 + 3] > thr ? 1 : 0;
+                opaque = c;
+            }
+        } else {
+            // One pass over alpha: labels (background / unlabelled opaque) and each row's opaque
+            // span, so the later passes touch only the columns that hold paint.
+            m.in_region.assign(npx, 0);
+            m.bone.resize(npx);
+            std::vector<int> row_lo(static_cast<std::size_t>(h), w), row_hi(static_cast<std::size_t>(h), -1);
+            for (int y = 0; y < h; ++y) {
+                int* lab = m.bone.data() + static_cast<std::size_t>(y) * w;
+                const float* a = px + static_cast<std::size_t>(y) * w * 4 + 3;
+                int c = 0;
+                for (int x = 0; x < w; ++x) {  // branch-free: kUnlabelled = kBackground - 1
+                    const int o = a[4 * x] > thr ? 1 : 0;
+                    lab[x] = kBackground - o;
+                    c += o;
+                }
+                opaque += c;
+                if (c == 0) continue;
+                int lo = 0, hi = w - 1;
+                while (lab[lo] == kBackground) ++lo;
+                while (lab[hi] == kBackground) --hi;
+                row_lo[y] = lo;
+                row_hi[y] = hi;
+            }
             const glm::dvec2 off(L.x, L.y);
-            std::vector<float> best(mask.size(), std::numeric_limits<float>::infinity());
-            std::vector<std::uint8_t> plant_hits(mask.size(), 0);
             std::vector<glm::dvec2> sa, sb;  // segments in image px
+            // in_region while building: bit 0 inside some region, bit 1 inside a plant region,
+            // bit 2 inside two or more plant regions (the overlap diagnostic); squashed to 0/1 below.
+            constexpr std::uint8_t kIn = 1, kPlant = 2, kOverlap = 4;
             for (int b : bones) {
                 const Bone& bone = rig.bones[b];
                 const glm::dvec2 A = rig.nodes[bone.from].pos - off, B = rig.nodes[bone.to].pos - off;
@@ -187,29 +225,41 @@ Result<std::vector<RegionMap>> compute_regions(const RigData& rig, const LayerSt
                     glm::dvec2 eA = n, eB = n;
                     const int p = t.parent[b];
                     if (p >= 0 && t.main_child[p] == b) {
-                        const glm::dvec2 s = normal_of(dir(rig, p)) + n;
-                        if (glm::length(s) > 1e-6) eA = glm::normalize(s);
+                        const glm::dvec2 sum = normal_of(dir(rig, p)) + n;
+                        if (glm::length(sum) > 1e-6) eA = glm::normalize(sum);
                     }
                     if (t.main_child[b] >= 0) {
-                        const glm::dvec2 s = n + normal_of(dir(rig, t.main_child[b]));
-                        if (glm::length(s) > 1e-6) eB = glm::normalize(s);
+                        const glm::dvec2 sum = n + normal_of(dir(rig, t.main_child[b]));
+                        if (glm::length(sum) > 1e-6) eB = glm::normalize(sum);
                     }
                     const glm::dvec2 M = 0.5 * (A + B);
                     const double cap = std::max(32.0, 2.0 * glm::length(B - A));
-                    reg.a = {A + march(mask, w, h, A, eA, cap) * eA, M + march(mask, w, h, M, n, cap) * n,
-                             B + march(mask, w, h, B, eB, cap) * eB, B - march(mask, w, h, B, -eB, cap) * eB,
-                             M - march(mask, w, h, M, -n, cap) * n, A - march(mask, w, h, A, -eA, cap) * eA};
+                    const std::vector<int>& lab = m.bone;
+                    reg.a = {A + march(lab, w, h, A, eA, cap) * eA, M + march(lab, w, h, M, n, cap) * n,
+                             B + march(lab, w, h, B, eB, cap) * eB, B - march(lab, w, h, B, -eB, cap) * eB,
+                             M - march(lab, w, h, M, -n, cap) * n, A - march(lab, w, h, A, -eA, cap) * eA};
                 }
                 const bool plant = !bone.rect;
-                fill_polygon(reg.a, w, h, [&](int x, int y) {
+                fill_polygon(reg.a, w, h, row_lo, row_hi, [&](int x, int y) {
                     const std::size_t i = static_cast<std::size_t>(y) * w + x;
-                    if (!mask[i]) return;
-                    if (plant && plant_hits[i] < 255) ++plant_hits[i];
-                    m.in_region[i] = 1;
+                    int& lb = m.bone[i];
+                    if (lb == kBackground) return;
+                    std::uint8_t& f = m.in_region[i];
+                    if (!(f & kIn)) ++region_px;
+                    if (plant) {
+                        if ((f & kPlant) && !(f & kOverlap)) { f |= kOverlap; ++overlap_px; }
+                        f |= kPlant;
+                    }
+                    f |= kIn;
                     // Where regions overlap (rects; a side branch's base across its parent), the
-                    // pixel's primary bone is the one whose axis is nearest.
-                    const float d = static_cast<float>(dist2_to_segment(glm::dvec2(x + 0.5, y + 0.5), A, B));
-                    if (d < best[i]) { best[i] = d; m.bone[i] = b; }
+                    // pixel's primary bone is the one whose axis is nearest (lowest bone order on ties).
+                    if (lb == kUnlabelled) { lb = b; return; }
+                    const glm::dvec2 c(x + 0.5, y + 0.5);
+                    const float d = static_cast<float>(dist2_to_segment(c, A, B));
+                    const Bone& ob = rig.bones[lb];
+                    const float dold = static_cast<float>(
+                        dist2_to_segment(c, rig.nodes[ob.from].pos - off, rig.nodes[ob.to].pos - off));
+                    if (d < dold) lb = b;
                 });
                 m.regions.push_back(reg);
             }
@@ -218,15 +268,15 @@ Result<std::vector<RegionMap>> compute_regions(const RigData& rig, const LayerSt
             for (std::size_t k = 0; k < sa.size(); ++k) mean_len += glm::length(sb[k] - sa[k]);
             mean_len /= static_cast<double>(sa.size());
             const SegmentIndex index(sa, sb, std::max(16.0, mean_len));
-            for (int y = 0; y < h; ++y)
-                for (int x = 0; x < w; ++x) {
-                    const std::size_t i = static_cast<std::size_t>(y) * w + x;
-                    if (!mask[i]) continue;
-                    region_px += m.in_region[i];
-                    overlap_px += plant_hits[i] > 1 ? 1 : 0;
-                    if (m.bone[i] < 0) m.bone[i] = bones[static_cast<std::size_t>(index.nearest({x + 0.5, y + 0.5}))];
-                    ++covered;
+            for (int y = 0; y < h; ++y) {
+                const std::size_t r0 = static_cast<std::size_t>(y) * w;
+                for (int x = row_lo[y]; x <= row_hi[y]; ++x) {
+                    const std::size_t i = r0 + x;
+                    m.in_region[i] &= kIn;
+                    if (m.bone[i] == kUnlabelled) m.bone[i] = bones[static_cast<std::size_t>(index.nearest({x + 0.5, y + 0.5}))];
                 }
+            }
+            covered = opaque;  // the nearest-bone fill labels every opaque pixel
         }
         if (report) {
             LayerRegionReport& r = (*report)[li];

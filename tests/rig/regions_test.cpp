@@ -13,6 +13,7 @@ namespace dyntex {
 namespace {
 
 using test::Stroke;
+using test::check_cards;
 
 /// A hand rig: a chain of nodes on one layer.
 RigData chain_rig(const std::vector<glm::dvec2>& pts, const std::string& layer) {
@@ -29,61 +30,6 @@ RigData chain_rig(const std::vector<glm::dvec2>& pts, const std::string& layer) 
     }
     EXPECT_EQ(build_topology(r), "");
     return r;
-}
-
-/// Checks the contract of CardMesh against its layer: every opaque pixel centre of the layer lies
-/// in some triangle at rest, and the texture coordinate interpolated there is that pixel's own
-/// (so the rest pose reproduces the layer exactly); weights normalised.
-void check_cards(const CardSet& cards, const LayerStack& st, const RigData& rig) {
-    for (const CardMesh& m : cards.meshes) {
-        const Layer& L = st.layers[m.layer];
-        const int w = L.image.width, h = L.image.height;
-        std::vector<int> covered(static_cast<std::size_t>(w) * h, 0);
-        for (const auto& t : m.triangles) {
-            const glm::dvec2 a = m.vertices[t[0]].rest, b = m.vertices[t[1]].rest, c = m.vertices[t[2]].rest;
-            const double area = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
-            ASSERT_NE(area, 0.0);
-            const int x0 = std::max(0, int(std::floor(std::min({a.x, b.x, c.x}) - L.x)));
-            const int x1 = std::min(w - 1, int(std::ceil(std::max({a.x, b.x, c.x}) - L.x)));
-            const int y0 = std::max(0, int(std::floor(std::min({a.y, b.y, c.y}) - L.y)));
-            const int y1 = std::min(h - 1, int(std::ceil(std::max({a.y, b.y, c.y}) - L.y)));
-            for (int y = y0; y <= y1; ++y)
-                for (int x = x0; x <= x1; ++x) {
-                    const glm::dvec2 p(L.x + x + 0.5, L.y + y + 0.5);
-                    // Barycentric weights of a, b, c (signed sub-triangle areas).
-                    const double l0 = ((b.x - p.x) * (c.y - p.y) - (b.y - p.y) * (c.x - p.x)) / area;
-                    const double l1 = ((c.x - p.x) * (a.y - p.y) - (c.y - p.y) * (a.x - p.x)) / area;
-                    const double l2 = 1 - l0 - l1;
-                    if (l0 < -1e-12 || l1 < -1e-12 || l2 < -1e-12) continue;
-                    covered[static_cast<std::size_t>(y) * w + x] = 1;
-                    const glm::dvec2 uv = l0 * m.vertices[t[0]].uv + l1 * m.vertices[t[1]].uv + l2 * m.vertices[t[2]].uv;
-                    EXPECT_NEAR(uv.x * w, x + 0.5, 1e-9);
-                    EXPECT_NEAR(uv.y * h, y + 0.5, 1e-9);
-                }
-        }
-        long missing = 0;
-        for (int y = 0; y < h; ++y)
-            for (int x = 0; x < w; ++x)
-                if (L.image.alpha(x, y) > 1.0f / 255 && !covered[static_cast<std::size_t>(y) * w + x]) ++missing;
-        EXPECT_EQ(missing, 0) << "layer " << L.name;
-        const bool stat = mesh_is_static(m);
-        for (const CardVertex& v : m.vertices) {
-            EXPECT_GE(v.uv.x, 0.0);
-            EXPECT_LE(v.uv.x, 1.0);
-            EXPECT_GE(v.uv.y, 0.0);
-            EXPECT_LE(v.uv.y, 1.0);
-            float s = 0;
-            for (int k = 0; k < kMaxInfluences; ++k) {
-                s += v.weights[k];
-                EXPECT_GE(v.weights[k], 0.0f);
-                EXPECT_LT(v.bones[k], static_cast<int>(rig.bones.size()));
-                EXPECT_GE(v.bones[k], 0);
-            }
-            if (!stat) {
-                EXPECT_NEAR(s, 1.0f, 1e-6f);
-            }
-        }
-    }
 }
 
 TEST(Regions, BentChainFullCoverageNoOverlapSharedBisectorEdges) {
@@ -229,6 +175,47 @@ TEST(Regions, RectanglesForAPersonLikeRig) {
     EXPECT_LT(rep[0].region_pixels, rep[0].opaque_pixels);
     auto cards = build_cards(r, st, {}, *maps);
     ASSERT_TRUE(cards);
+    check_cards(*cards, st, r);
+}
+
+// A leaf hung on its branch (another layer) opens a chain on the leaf layer: two leaves of two
+// bones each = 2 branches there. A boneless layer has an empty map (at() = -1) but its opaque
+// pixels are still counted and carried whole (coverage 1).
+TEST(Regions, BranchesOnHungLayersAndBonelessLayers) {
+    LayerStack st;
+    st.canvas_width = 200;
+    st.canvas_height = 200;
+    st.layers.push_back(test::draw_layer("background", 200, 200, {{{10, 10}, {190, 10}, 5}}));
+    st.layers.push_back(test::draw_layer("branch", 200, 200, {{{100, 190}, {100, 60}, 5}}));
+    st.layers.push_back(test::draw_layer("leaf", 200, 200, {{{100, 120}, {140, 100}, 4}, {{100, 80}, {60, 60}, 4}}));
+    RigData r;
+    r.layer_names = {"branch", "leaf"};
+    r.groups.push_back({});
+    r.nodes = {{"n0", {100, 190}, true}, {"n1", {100, 120}, false}, {"n2", {100, 80}, false},
+               {"l0", {120, 110}, false}, {"l1", {140, 100}, false}, {"m0", {80, 70}, false}, {"m1", {60, 60}, false}};
+    r.bones = {{"b0", 0, 1, 0, 0, {}}, {"b1", 1, 2, 0, 0, {}},
+               {"la", 1, 3, 0, 1, {}}, {"lb", 3, 4, 0, 1, {}}, {"ma", 2, 5, 0, 1, {}}, {"mb", 5, 6, 0, 1, {}}};
+    ASSERT_EQ(build_topology(r), "");
+    std::vector<LayerRegionReport> rep;
+    auto maps = compute_regions(r, st, {}, &rep);
+    ASSERT_TRUE(maps) << maps.error().to_string();
+    ASSERT_EQ(rep.size(), 3u);
+    EXPECT_EQ(rep[1].bones, 2);
+    EXPECT_EQ(rep[1].branches, 1);
+    EXPECT_EQ(rep[2].bones, 4);
+    EXPECT_EQ(rep[2].branches, 2);
+    EXPECT_EQ(rep[0].bones, 0);
+    EXPECT_GT(rep[0].opaque_pixels, 1000);
+    EXPECT_DOUBLE_EQ(rep[0].coverage, 1.0);
+    const RegionMap& bg = (*maps)[0];
+    EXPECT_TRUE(bg.bone.empty());
+    EXPECT_EQ(bg.width, 200);
+    EXPECT_EQ(bg.at(100, 10), -1);
+    for (const auto& x : rep) EXPECT_EQ(x.covered_pixels, x.opaque_pixels);
+    auto cards = build_cards(r, st, {}, *maps);
+    ASSERT_TRUE(cards) << cards.error().to_string();
+    ASSERT_EQ(cards->meshes.size(), 3u);
+    EXPECT_TRUE(mesh_is_static(cards->meshes[0]));
     check_cards(*cards, st, r);
 }
 

@@ -1,10 +1,19 @@
 #pragma once
-// Synthetic layers for the rig tests: round-capped strokes drawn with exact coverage tests.
+// Rig test helpers: synthetic layers (round-capped strokes drawn with exact coverage tests) and
+// the rasterised card-mesh contract check (also used by the tool tests on the bundled examples).
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <string>
 #include <glm/geometric.hpp>
 #include <glm/vec2.hpp>
 #include <vector>
 
+#include "dyntex/core/card_mesh.hpp"
 #include "dyntex/core/image.hpp"
+#include "dyntex/core/rig.hpp"
+#include "dyntex/rig/regions.hpp"
 
 namespace dyntex::test {
 
@@ -41,6 +50,61 @@ inline Layer draw_layer(const std::string& name, int w, int h, const std::vector
                 }
         }
     return L;
+}
+
+/// Checks the contract of CardMesh against its layer: every opaque pixel centre of the layer lies
+/// in some triangle at rest, and the texture coordinate interpolated there is that pixel's own
+/// (so the rest pose reproduces the layer exactly); weights normalised.
+inline void check_cards(const CardSet& cards, const LayerStack& st, const RigData& rig) {
+    for (const CardMesh& m : cards.meshes) {
+        const Layer& L = st.layers[m.layer];
+        const int w = L.image.width, h = L.image.height;
+        std::vector<int> covered(static_cast<std::size_t>(w) * h, 0);
+        for (const auto& t : m.triangles) {
+            const glm::dvec2 a = m.vertices[t[0]].rest, b = m.vertices[t[1]].rest, c = m.vertices[t[2]].rest;
+            const double area = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
+            ASSERT_NE(area, 0.0);
+            const int x0 = std::max(0, int(std::floor(std::min({a.x, b.x, c.x}) - L.x)));
+            const int x1 = std::min(w - 1, int(std::ceil(std::max({a.x, b.x, c.x}) - L.x)));
+            const int y0 = std::max(0, int(std::floor(std::min({a.y, b.y, c.y}) - L.y)));
+            const int y1 = std::min(h - 1, int(std::ceil(std::max({a.y, b.y, c.y}) - L.y)));
+            for (int y = y0; y <= y1; ++y)
+                for (int x = x0; x <= x1; ++x) {
+                    const glm::dvec2 p(L.x + x + 0.5, L.y + y + 0.5);
+                    // Barycentric weights of a, b, c (signed sub-triangle areas).
+                    const double l0 = ((b.x - p.x) * (c.y - p.y) - (b.y - p.y) * (c.x - p.x)) / area;
+                    const double l1 = ((c.x - p.x) * (a.y - p.y) - (c.y - p.y) * (a.x - p.x)) / area;
+                    const double l2 = 1 - l0 - l1;
+                    if (l0 < -1e-12 || l1 < -1e-12 || l2 < -1e-12) continue;
+                    covered[static_cast<std::size_t>(y) * w + x] = 1;
+                    const glm::dvec2 uv = l0 * m.vertices[t[0]].uv + l1 * m.vertices[t[1]].uv + l2 * m.vertices[t[2]].uv;
+                    EXPECT_NEAR(uv.x * w, x + 0.5, 1e-9);
+                    EXPECT_NEAR(uv.y * h, y + 0.5, 1e-9);
+                }
+        }
+        long missing = 0;
+        for (int y = 0; y < h; ++y)
+            for (int x = 0; x < w; ++x)
+                if (L.image.alpha(x, y) > 1.0f / 255 && !covered[static_cast<std::size_t>(y) * w + x]) ++missing;
+        EXPECT_EQ(missing, 0) << "layer " << L.name;
+        const bool stat = mesh_is_static(m);
+        for (const CardVertex& v : m.vertices) {
+            EXPECT_GE(v.uv.x, 0.0);
+            EXPECT_LE(v.uv.x, 1.0);
+            EXPECT_GE(v.uv.y, 0.0);
+            EXPECT_LE(v.uv.y, 1.0);
+            float s = 0;
+            for (int k = 0; k < kMaxInfluences; ++k) {
+                s += v.weights[k];
+                EXPECT_GE(v.weights[k], 0.0f);
+                EXPECT_LT(v.bones[k], static_cast<int>(rig.bones.size()));
+                EXPECT_GE(v.bones[k], 0);
+            }
+            if (!stat) {
+                EXPECT_NEAR(s, 1.0f, 1e-6f);
+            }
+        }
+    }
 }
 
 }  // namespace dyntex::test

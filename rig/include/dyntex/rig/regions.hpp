@@ -58,16 +58,21 @@ struct BoneRegion {
 struct RegionMap {
     int layer = -1;              ///< index into LayerStack::layers
     int width = 0, height = 0;   ///< = the layer image's size
-    /// per pixel (row-major, top row first): rig bone index, -1 for background pixels
+    /// per pixel (row-major, top row first): rig bone index, -1 for background pixels.
+    /// EMPTY for a layer without bones (nothing to label; at() gives -1 there).
     std::vector<int> bone;
-    /// per pixel: 1 if inside some region polygon/rect before the nearest-bone fill
+    /// per pixel: 1 if inside some region polygon/rect before the nearest-bone fill (empty as `bone`)
     std::vector<std::uint8_t> in_region;
     std::vector<BoneRegion> regions;  ///< the polygons of the layer's bones
-    [[nodiscard]] int at(int x, int y) const { return bone[static_cast<std::size_t>(y) * width + x]; }
+    [[nodiscard]] int at(int x, int y) const {
+        return bone.empty() ? -1 : bone[static_cast<std::size_t>(y) * width + x];
+    }
 };
 
 /// Regions of every layer of `stack` (one RegionMap per stack layer, in stack order; layers
-/// without bones get an all -1 map). Errors: a bone naming a layer the stack lacks, a rig whose
+/// without bones get an empty map). Cost: one pass over each rigged layer's alpha, then work in
+/// proportion to its opaque pixels (row spans) and region areas; a boneless layer's alpha is read
+/// only when a report is asked for. Errors: a bone naming a layer the stack lacks, a rig whose
 /// topology is broken.
 Result<std::vector<RegionMap>> compute_regions(const RigData& rig, const LayerStack& stack,
                                                const RegionOptions& opt,
