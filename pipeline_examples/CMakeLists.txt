@@ -3,7 +3,7 @@ file(GLOB _gen_src CONFIGURE_DEPENDS generator/*.cpp)
 if(_gen_src)
   add_executable(dyntex_make_examples ${_gen_src})
   target_compile_options(dyntex_make_examples PRIVATE ${DYNTEX_WARNINGS})
-  target_link_libraries(dyntex_make_examples PRIVATE dyntex_core dyntex_rig dyntex_formats_json dyntex_formats_layers OpenImageIO::OpenImageIO)
+  target_link_libraries(dyntex_make_examples PRIVATE dyntex_core dyntex_plant dyntex_rig dyntex_formats_json dyntex_formats_layers OpenImageIO::OpenImageIO)
 endif()
 
 # tests/tool/examples_test.cpp regenerates the examples: build the generator with test_tool

@@ -3,6 +3,8 @@
 #include <cmath>
 #include <numbers>
 
+#include "dyntex/plant/branches.hpp"
+
 #include "art.hpp"
 
 namespace dyntex::examples {
@@ -29,17 +31,20 @@ PlantGroup group(const std::string& name, double f0, double tau0, double a0) {
     return g;
 }
 
-/// The group's representative: the middle bone of the group's bones starting a branch.
+/// The group's representative: its LONGEST branch, as the modal solver splits the skeleton
+/// into branches. Under the paper's rule (one E/rho per group, eq. 10) a branch of length L sways
+/// ~ (L / l_rep)^3 A0 relative to its length, so naming the longest makes A0 the group's largest
+/// sway: what an artist means by "this much and no more". The median branch would let the
+/// longest ones swing through tens of degrees.
 void pick_representatives(RigData& rig) {
+    RigData built = rig;
+    (void)build_topology(built);  // the generator's rigs are trees by construction
+    const std::vector<Branch> branches = extract_branches(built);
     for (std::size_t g = 0; g < rig.groups.size(); ++g) {
-        std::vector<int> starts;
-        for (std::size_t b = 0; b < rig.bones.size(); ++b) {
-            if (rig.bones[b].group != static_cast<int>(g)) continue;
-            bool first = true;  // no bone of the same group ends at its start node
-            for (const Bone& o : rig.bones) first = first && !(o.to == rig.bones[b].from && o.group == static_cast<int>(g));
-            if (first) starts.push_back(static_cast<int>(b));
-        }
-        if (!starts.empty()) rig.groups[g].representative_bone = starts[starts.size() / 2];
+        const Branch* longest = nullptr;
+        for (const Branch& br : branches)
+            if (br.group == static_cast<int>(g) && (!longest || br.length_px > longest->length_px)) longest = &br;
+        if (longest) rig.groups[g].representative_bone = longest->bones.front();
     }
 }
 
