@@ -71,6 +71,8 @@ ojson shot_json(const Example& ex, const std::string& name, const ojson& layers)
         j["wind"] = {{"type", "stochastic"}, {"mean_speed", 3}, {"direction", 0}, {"turbulence", 0.3},
                      {"spectrum", {{"type", "kaimal"}, {"cutoff_hz", 0.2}, {"max_hz", 6}}}, {"correlation_length", 2},
                      {"direction_spread", 15}, {"seed", 1}, {"air_density", 1.2}};
+    if (ex.dynamics == "walk")  // a drawn path across the picture with a turn (method.md 4)
+        j["walk"] = {{"path", {{100, 671}, {650, 671}, {1000, 640}, {1200, 600}}}, {"speed", 1.3}, {"mass", 70}};
     j["solver"] = {{"method", "spectral"}, {"base_inertia", true}, {"error_px", 0.05}};
     j["loop"] = {{"period", 10}, {"fps", 24}, {"start_frame", 1001}};
     j["colour"] = {{"working_space", "ACEScg"}, {"output_space", "ACEScg"}, {"display", "sRGB"}, {"view", "Standard"}};

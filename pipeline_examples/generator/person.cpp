@@ -38,7 +38,7 @@ Example make_person() {
     ex.ground_y = 680;
     const double height_m = 1.7;
     ex.pixels_per_metre = 360;  // 1.7 m = 612 px
-    ex.dynamics = "rest";
+    ex.dynamics = "walk";
     ex.description = "a standing person, 1.7 m tall, seen from the left side, one layer per body part";
     const double H = height_m * ex.pixels_per_metre;
     const double g = ex.ground_y;
