@@ -1,5 +1,6 @@
 // dyntex bake SHOT -o X.motion.json [--solver spectral|superposition] [--no-base-inertia] [--error-px E]
-// Bakes the shot's dynamics into a motion file (method.md 3: plants).
+// Bakes the shot's dynamics into a motion file: plants (method.md 3) as Fourier series, walks
+// (method.md 4) as sampled channels.
 #include <filesystem>
 #include <nlohmann/json.hpp>
 
@@ -7,15 +8,85 @@
 #include "dyntex/formats/motion_json.hpp"
 #include "dyntex/formats/shot_json.hpp"
 #include "dyntex/plant/plant.hpp"
+#include "dyntex/walk/walk.hpp"
+#include "stages.hpp"
 
 namespace dyntex::tool {
 
 namespace {
 
+Result<BakeOutcome> bake_plant_stage(const ShotData& s, const BakeRequest& a, const GlobalOptions& g) {
+    PlantOptions opt;
+    opt.solver = s.solver;
+    if (a.solver == "superposition") opt.solver = PeriodicSolver::Superposition;
+    if (a.solver == "spectral") opt.solver = PeriodicSolver::Spectral;
+    opt.base_inertia = s.base_inertia && !a.no_base_inertia;
+    opt.error_px = a.error_px > 0 ? a.error_px : s.error_px;
+    opt.threads = g.threads;
+    PlantReport rep;
+    Result<Motion> m = bake_plant(s.rig, s.wind, s.period, s.fps, s.pixels_per_metre, opt, &rep);
+    if (!m) {
+        Error e = m.error();
+        if (e.file.empty()) e.file = s.shot_file;
+        return e;
+    }
+    BakeOutcome out{std::move(m.value()), {{"shot", s.name}}};
+    auto& facts = out.facts;
+    facts["error_px"] = rep.max_error_px;
+    facts["compression_ratio"] = rep.compression_ratio;
+    facts["solver"] = opt.solver == PeriodicSolver::Spectral ? "spectral" : "superposition";
+    facts["base_inertia"] = opt.base_inertia;
+    facts["error_bound_px"] = opt.error_px;
+    facts["branches"] = rep.branches;
+    facts["time_samples"] = rep.time_samples;
+    facts["harmonics_kept"] = rep.harmonics_kept;
+    if (g.stats)
+        info(g, "bake: " + std::to_string(rep.bones) + " bones, " + std::to_string(rep.branches) + " branches, " +
+                    std::to_string(rep.seconds) + " s (wind " + std::to_string(rep.wind_seconds) + " s)");
+    info(g, "bake: max error " + std::to_string(rep.max_error_px) + " px, compression " +
+                std::to_string(rep.compression_ratio) + "x");
+    return out;
+}
+
+nlohmann::json vec(glm::dvec3 v) { return {v.x, v.y, v.z}; }
+
+Result<BakeOutcome> bake_walk_stage(const ShotData& s, const GlobalOptions& g) {
+    WalkReport rep;
+    Result<Motion> m = simulate_walk(s.rig, s.walk, s.pixels_per_metre, s.fps, &rep);
+    if (!m) {
+        Error e = m.error();
+        if (e.file.empty()) e.file = s.shot_file;
+        return e;
+    }
+    BakeOutcome out{std::move(m.value()), {{"shot", s.name}}};
+    auto& facts = out.facts;
+    facts["error_px"] = 0.0;  // sampled channels: exact at the samples
+    facts["compression_ratio"] = 1.0;
+    facts["body_mass_kg"] = rep.body_mass_kg;
+    facts["body_height_m"] = rep.body_height_m;
+    facts["step_length_m"] = rep.step_length_m;
+    facts["cadence_hz"] = rep.cadence_hz;
+    facts["max_iterations"] = rep.max_iterations;
+    facts["max_com_error_m"] = rep.max_com_error_m;
+    // Footstep events and GRF samples, so the walk can be inspected (issue 8, "Output").
+    auto& steps = facts["footsteps"] = nlohmann::json::array();
+    for (const Footstep& f : rep.footsteps)
+        steps.push_back({{"foot", f.foot == 0 ? "left" : "right"}, {"t_land", f.t_land}, {"t_off", f.t_off},
+                         {"image_px", {f.image_px.x, f.image_px.y}}, {"world_m", vec(f.world_m)},
+                         {"heading_rad", f.heading_rad}, {"path_heading_rad", f.path_heading_rad},
+                         {"com_m", vec(f.com_m)}, {"iterations", f.iterations}, {"com_error_m", f.com_error_m}});
+    auto& grf = facts["grf"] = nlohmann::json::array();
+    for (const GrfSample& gs : rep.grf)
+        grf.push_back({{"t", gs.t}, {"left_n", vec(gs.left_n)}, {"right_n", vec(gs.right_n)}, {"com_m", vec(gs.com_m)}});
+    info(g, "bake: walk of " + std::to_string(rep.seconds) + " s, " + std::to_string(rep.footsteps.size()) +
+                " footsteps, worst COM miss " + std::to_string(rep.max_com_error_m * 1000) + " mm in at most " +
+                std::to_string(rep.max_iterations) + " iterations");
+    return out;
+}
+
 struct BakeArgs {
-    std::string shot, out, solver;
-    bool no_base_inertia = false;
-    double error_px = -1;
+    std::string shot, out;
+    BakeRequest request;
 };
 
 int run_bake(const BakeArgs& a, const GlobalOptions& g) {
@@ -24,63 +95,38 @@ int run_bake(const BakeArgs& a, const GlobalOptions& g) {
     const ShotData& s = shot.value();
     std::string out = a.out;
     if (out.empty()) out = (std::filesystem::path(s.outputs.directory) / expand_output_name(s.outputs.motion, s)).string();
-
-    if (s.dynamics == Dynamics::Walk)
-        return report(Error{a.shot, "/dynamics", "walk dynamics are baked by the walk room (not hooked into 'dyntex bake' yet)"});
-    Motion motion;
-    nlohmann::json facts = {{"shot", s.name}};
-    if (s.dynamics == Dynamics::Rest) {
-        motion.source = "rest";
-        motion.period = s.period;
-        motion.fps = s.fps;
-        facts["error_px"] = 0.0;
-        facts["compression_ratio"] = 0.0;
-    } else {
-        PlantOptions opt;
-        opt.solver = s.solver;
-        if (a.solver == "superposition") opt.solver = PeriodicSolver::Superposition;
-        if (a.solver == "spectral") opt.solver = PeriodicSolver::Spectral;
-        opt.base_inertia = s.base_inertia && !a.no_base_inertia;
-        opt.error_px = a.error_px > 0 ? a.error_px : s.error_px;
-        opt.threads = g.threads;
-        PlantReport rep;
-        Result<Motion> m = bake_plant(s.rig, s.wind, s.period, s.fps, s.pixels_per_metre, opt, &rep);
-        if (!m) {
-            Error e = m.error();
-            if (e.file.empty()) e.file = a.shot;
-            return report(e);
-        }
-        motion = std::move(m.value());
-        facts["error_px"] = rep.max_error_px;
-        facts["compression_ratio"] = rep.compression_ratio;
-        facts["solver"] = opt.solver == PeriodicSolver::Spectral ? "spectral" : "superposition";
-        facts["base_inertia"] = opt.base_inertia;
-        facts["error_bound_px"] = opt.error_px;
-        facts["branches"] = rep.branches;
-        facts["time_samples"] = rep.time_samples;
-        facts["harmonics_kept"] = rep.harmonics_kept;
-        if (g.stats)
-            info(g, "bake: " + std::to_string(rep.bones) + " bones, " + std::to_string(rep.branches) + " branches, " +
-                        std::to_string(rep.seconds) + " s (wind " + std::to_string(rep.wind_seconds) + " s)");
-        info(g, "bake: max error " + std::to_string(rep.max_error_px) + " px, compression " +
-                    std::to_string(rep.compression_ratio) + "x");
-    }
-    if (Status st = write_motion(out, motion, s.rig, facts); !st) return report(st.error());
+    Result<BakeOutcome> baked = bake_stage(s, a.request, g);
+    if (!baked) return report(baked.error());
+    if (Status st = write_motion(out, baked->motion, s.rig, baked->facts); !st) return report(st.error());
     info(g, "wrote " + out);
     return 0;
 }
 
 }  // namespace
 
+Result<BakeOutcome> bake_stage(const ShotData& s, const BakeRequest& request, const GlobalOptions& g) {
+    switch (s.dynamics) {
+        case Dynamics::Plant: return bake_plant_stage(s, request, g);
+        case Dynamics::Walk: return bake_walk_stage(s, g);
+        case Dynamics::Rest: break;
+    }
+    BakeOutcome out;
+    out.motion.source = "rest";
+    out.motion.period = s.period;
+    out.motion.fps = s.fps;
+    out.facts = {{"shot", s.name}, {"error_px", 0.0}, {"compression_ratio", 0.0}};
+    return out;
+}
+
 void add_bake_command(CLI::App& app, GlobalOptions& g) {
     auto* cmd = app.add_subcommand("bake", "bake the shot's dynamics into a looping motion file (*.motion.json)");
     auto a = std::make_shared<BakeArgs>();
     cmd->add_option("shot", a->shot, "the shot file (*.shot.json)")->required();
     cmd->add_option("-o,--output", a->out, "motion file to write (default: the shot's outputs.motion)");
-    cmd->add_option("--solver", a->solver, "periodic steady state: spectral (exact, default) or superposition (paper eq. 5)")
+    cmd->add_option("--solver", a->request.solver, "periodic steady state: spectral (exact, default) or superposition (paper eq. 5)")
         ->check(CLI::IsMember({"spectral", "superposition"}));
-    cmd->add_flag("--no-base-inertia", a->no_base_inertia, "leave out the parent's base acceleration on child branches");
-    cmd->add_option("--error-px", a->error_px, "px: Fourier compression bound (default: the shot's, 0.05)")
+    cmd->add_flag("--no-base-inertia", a->request.no_base_inertia, "leave out the parent's base acceleration on child branches");
+    cmd->add_option("--error-px", a->request.error_px, "px: Fourier compression bound (default: the shot's, 0.05)")
         ->check(CLI::PositiveNumber);
     cmd->callback([a, &g] { exit_status() = run_bake(*a, g); });
 }

@@ -1,0 +1,28 @@
+#pragma once
+// The stages `dyntex run` chains. Each is implemented beside the subcommand that exposes it alone
+// (cmd_bake.cpp, cmd_render.cpp, cmd_export.cpp), so `run` and the single commands share one path.
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "command.hpp"
+#include "dyntex/core/motion.hpp"
+#include "dyntex/core/shot.hpp"
+
+namespace dyntex::tool {
+
+struct BakeRequest {
+    std::string solver;           ///< "", "spectral" or "superposition" ("" = the shot's)
+    bool no_base_inertia = false;
+    double error_px = -1;         ///< <= 0: the shot's
+};
+
+struct BakeOutcome {
+    Motion motion;
+    nlohmann::json facts;         ///< what the bake measured; stored in the motion file
+};
+
+/// Simulates the shot's dynamics (plant, walk or rest) into a Motion. Prints its figures.
+Result<BakeOutcome> bake_stage(const ShotData& shot, const BakeRequest& request, const GlobalOptions& g);
+
+}  // namespace dyntex::tool
