@@ -25,4 +25,16 @@ struct BakeOutcome {
 /// Simulates the shot's dynamics (plant, walk or rest) into a Motion. Prints its figures.
 Result<BakeOutcome> bake_stage(const ShotData& shot, const BakeRequest& request, const GlobalOptions& g);
 
+struct ShotScene;
+
+struct ExportRequest {
+    std::string output;           ///< .glb, .gltf or .usda
+    bool rest = false;            ///< the rig without animation
+    std::string usd_mode = "skel";  ///< "skel" or "pointcache"
+    std::string dump_points;      ///< test hook: JSON of dyntex's own deformed points
+};
+
+/// Writes the shot's rig, card meshes and (unless rest) the loop of `motion` to glTF or USD.
+Status export_stage(const ShotScene& scene, const Motion* motion, const ExportRequest& req, const GlobalOptions& g);
+
 }  // namespace dyntex::tool

@@ -1,0 +1,43 @@
+#include "shot_scene.hpp"
+
+#include "dyntex/formats/layer_stack_io.hpp"
+#include "dyntex/formats/shot_json.hpp"
+#include "dyntex/rig/regions.hpp"
+
+namespace dyntex::tool {
+
+Result<ShotScene> load_shot_scene(const std::string& shot_path, const std::string& ocio_override) {
+    Result<ShotData> shot = load_shot(shot_path);
+    if (!shot) return shot.error();
+    ShotScene scene;
+    scene.shot = std::move(shot.value());
+    const ShotData& s = scene.shot;
+
+    Result<ColourConfig> cc = ColourConfig::load(!ocio_override.empty() ? ocio_override : s.ocio_config);
+    if (!cc) return cc.error();
+    scene.colour = cc.value();
+    for (const auto& [space, pointer] : {std::pair{s.working_space, "/colour/working_space"}, std::pair{s.output_space, "/colour/output_space"}})
+        if (!scene.colour.has_space(space))
+            return Error{s.shot_file, pointer, "colour space '" + space + "' is not in the OCIO config " + scene.colour.path()};
+
+    Result<LayerStack> stack = load_layer_stack(s, scene.colour);
+    if (!stack) return stack.error();
+    scene.stack = std::move(stack.value());
+
+    const std::vector<int> found = match_layers(s.rig, scene.stack);
+    for (std::size_t i = 0; i < found.size(); ++i)
+        if (found[i] < 0)
+            return Error{s.rig_path.empty() ? s.shot_file : s.rig_path, "layer '" + s.rig.layer_names[i] + "'",
+                         "the rig's bones name a layer that " + s.layers_path + " does not have"};
+
+    Result<CardSet> cards = build_cards(s.rig, scene.stack, RegionOptions{});
+    if (!cards) {
+        Error e = cards.error();
+        if (e.file.empty()) e.file = s.shot_file;
+        return e;
+    }
+    scene.cards = std::move(cards.value());
+    return scene;
+}
+
+}  // namespace dyntex::tool

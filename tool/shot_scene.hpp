@@ -1,0 +1,26 @@
+#pragma once
+// What render, export and run all start from: a shot with its colour config, its layer stack
+// (premultiplied, in the working space) and its card meshes.
+#include <string>
+
+#include "dyntex/core/card_mesh.hpp"
+#include "dyntex/core/image.hpp"
+#include "dyntex/core/shot.hpp"
+#include "dyntex/core/status.hpp"
+#include "dyntex/formats/colour.hpp"
+
+namespace dyntex::tool {
+
+struct ShotScene {
+    ShotData shot;
+    ColourConfig colour;
+    LayerStack stack;
+    CardSet cards;
+};
+
+/// Loads the shot, its OCIO config (`ocio_override`, else the shot's colour.ocio_config, else
+/// $OCIO, else dyntex's own), checks that the working and output spaces exist in it, reads the
+/// layer stack, checks that every layer the rig names is in it, and builds the card meshes.
+Result<ShotScene> load_shot_scene(const std::string& shot_path, const std::string& ocio_override = "");
+
+}  // namespace dyntex::tool
