@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <bit>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -186,6 +187,14 @@ void rasterise(const TriangleIn& tri, const Texture& tex, Accum& acc) {
     auto edge = [&](int k, std::int64_t px, std::int64_t py) {
         return ex[k] * (py - vy[k]) - ey[k] * (px - vx[k]);
     };
+    // E_k at sub-sample s = E_k at the pixel centre + off[k][s] (E is affine), bias folded in.
+    std::int64_t off[3][kSamples];
+    for (int k = 0; k < 3; ++k)
+        for (int s = 0; s < kSamples; ++s) {
+            const std::int64_t dx = (kOne * (2 * s + 1)) / (2 * kSamples) - kOne / 2;
+            const std::int64_t dy = (kOne * (2 * kPerm[s] + 1)) / (2 * kSamples) - kOne / 2;
+            off[k][s] = ex[k] * dy - ey[k] * dx + bias[k];
+        }
 
     const std::int64_t minx = std::min({vx[0], vx[1], vx[2]}), maxx = std::max({vx[0], vx[1], vx[2]});
     const std::int64_t miny = std::min({vy[0], vy[1], vy[2]}), maxy = std::max({vy[0], vy[1], vy[2]});
@@ -255,14 +264,17 @@ void rasterise(const TriangleIn& tri, const Texture& tex, Accum& acc) {
             if (e0 + reach[0] < 0 || e1 + reach[1] < 0 || e2 + reach[2] < 0) continue;
             float c = 1.0f;
             if (e0 < reach[0] || e1 < reach[1] || e2 < reach[2]) {
-                int n = 0;
-                for (int s = 0; s < kSamples; ++s) {
-                    const std::int64_t sx = static_cast<std::int64_t>(px) * kOne + (kOne * (2 * s + 1)) / (2 * kSamples);
-                    const std::int64_t sy = static_cast<std::int64_t>(py) * kOne + (kOne * (2 * kPerm[s] + 1)) / (2 * kSamples);
-                    if (edge(0, sx, sy) + bias[0] >= 0 && edge(1, sx, sy) + bias[1] >= 0 && edge(2, sx, sy) + bias[2] >= 0) ++n;
+                // Only edges that pass through the pixel can reject samples.
+                unsigned mask = 0xffffu;
+                const std::int64_t e[3] = {e0, e1, e2};
+                for (int k = 0; k < 3 && mask; ++k) {
+                    if (e[k] >= reach[k]) continue;
+                    unsigned m = 0;
+                    for (int s = 0; s < kSamples; ++s) m |= static_cast<unsigned>(e[k] + off[k][s] >= 0) << s;
+                    mask &= m;
                 }
-                if (n == 0) continue;
-                c = static_cast<float>(n) / kSamples;
+                if (mask == 0) continue;
+                c = static_cast<float>(std::popcount(mask)) / kSamples;
             }
             const std::size_t idx = static_cast<std::size_t>(py - acc.y0) * acc.w + (px - acc.x0);
             float* dst = &acc.rgba[idx * 4];
@@ -335,15 +347,20 @@ struct Renderer::Impl {
         float opacity = 1;
         std::vector<CardMesh> meshes;  // its card meshes (a rest quad when none was given)
         Texture tex;
+        // No vertex has a valid influence: the layer looks the same in every pose, so it is
+        // rasterised once, at create(), and copied into every frame.
+        bool is_static = false;
+        Accum still;
     };
     std::vector<LayerData> layers;  // visible layers, bottom to top
 
     // Positions of every mesh of every layer at time t / pose.
     using Positions = std::vector<std::vector<std::vector<glm::dvec2>>>;
-    void positions_at(const Pose& pose, Positions& out) const {
+    void positions_at(const Pose& pose, Positions& out, bool include_static = false) const {
         const std::vector<glm::dmat3> m = bone_skinning_matrices(rig, pose);
         out.resize(layers.size());
         for (std::size_t l = 0; l < layers.size(); ++l) {
+            if (layers[l].is_static && !include_static) { out[l].clear(); continue; }
             out[l].resize(layers[l].meshes.size());
             for (std::size_t k = 0; k < layers[l].meshes.size(); ++k) skin_vertices(layers[l].meshes[k], m, out[l][k]);
         }
@@ -451,7 +468,29 @@ Result<Renderer> Renderer::create(const RigData& rig, const LayerStack& stack, c
             ld.meshes.push_back(std::move(quad));
         }
         ld.tex = build_mips(im);
+        ld.is_static = true;
+        for (const CardMesh& m : ld.meshes)
+            for (const CardVertex& v : m.vertices)
+                for (int k = 0; k < kMaxInfluences; ++k)
+                    if (v.weights[k] != 0 && v.bones[k] >= 0 && v.bones[k] < static_cast<int>(rig.bones.size()))
+                        ld.is_static = false;
         impl->layers.push_back(std::move(ld));
+    }
+    // Static layers: rasterise once at rest.
+    {
+        Impl::Positions rest;
+        impl->positions_at(Pose::rest(rig), rest, true);
+        for (std::size_t l = 0; l < impl->layers.size(); ++l) {
+            Impl::LayerData& ld = impl->layers[l];
+            if (!ld.is_static) continue;
+            Box box;
+            for (const auto& p : rest[l]) box.add(mesh_box(p, impl->width, impl->height));
+            ld.still.reset(box.x0, box.y0, box.x1 - box.x0, box.y1 - box.y0, false);
+            if (!box.empty()) {
+                impl->draw_layer(l, rest[l], nullptr, ld.still);
+                finalise(ld.still, ld.opacity);
+            }
+        }
     }
     return Renderer(std::move(impl));
 }
@@ -513,8 +552,16 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
         for (const auto& p : centre[l]) box.add(mesh_box(p, width, height));
         for (const auto& s : subs)
             for (const auto& p : s[l]) box.add(mesh_box(p, width, height));
-        acc.reset(box.x0, box.y0, box.x1 - box.x0, box.y1 - box.y0, want_mv);
-        if (!box.empty()) {
+        if (ld.is_static) {
+            acc.x0 = ld.still.x0; acc.y0 = ld.still.y0; acc.w = ld.still.w; acc.h = ld.still.h;
+            acc.rgba = ld.still.rgba;
+            acc.cov = ld.still.cov;
+            const auto n = static_cast<std::size_t>(acc.w) * acc.h * 2;
+            if (want_mv) { acc.fwd.assign(n, 0.0f); acc.bwd.assign(n, 0.0f); } else { acc.fwd.clear(); acc.bwd.clear(); }
+        } else {
+            acc.reset(box.x0, box.y0, box.x1 - box.x0, box.y1 - box.y0, want_mv);
+        }
+        if (!box.empty() && !ld.is_static) {
             draw_layer(l, centre[l], want_mv ? &mv[l] : nullptr, acc);
             finalise(acc, ld.opacity);
             if (blur) {

@@ -110,6 +110,18 @@ Motion constant_motion(ChannelKind kind, int index, double value) {
     return m;
 }
 
+// Root 0 moving along x: x(t) = Re(c e^{i 2 pi t / 1 s}) px.
+Motion root_x_motion(std::complex<double> c1) {
+    Motion m;
+    m.period = 1;
+    Channel c;
+    c.kind = ChannelKind::RootX;
+    c.index = 0;
+    c.harmonics = {c1};
+    m.channels.push_back(c);
+    return m;
+}
+
 }  // namespace
 
 TEST(Renderer, RestReproducesTheLayerCompositeExactly) {
@@ -192,13 +204,7 @@ TEST(Renderer, MotionVectorsMatchAClosedFormTranslation) {
     opt.fps = 24;
     auto r = Renderer::create(g.rig, g.stack, g.cards, opt);
     ASSERT_TRUE(r);
-    Motion m;
-    m.period = 1;
-    Channel c;
-    c.kind = ChannelKind::RootX;
-    c.index = 0;
-    c.harmonics = {std::complex<double>(20, 0)};
-    m.channels.push_back(c);
+    const Motion m = root_x_motion({20, 0});
     const double t = 0.1;
     auto x = [](double tt) { return 20 * std::cos(2 * std::numbers::pi * tt); };
     const FrameImage f = r->render(m, t);
@@ -296,13 +302,7 @@ TEST(Renderer, MotionBlurSpreadsAMovingEdgeOverTheShutter) {
     opt.blur_samples = 32;
     auto r = Renderer::create(g.rig, g.stack, g.cards, opt);
     ASSERT_TRUE(r);
-    Motion m;
-    m.period = 1;
-    Channel c;
-    c.kind = ChannelKind::RootX;
-    c.index = 0;
-    c.harmonics = {std::complex<double>(0, -40)};  // Re(-40i e^{iwt}) = 40 sin(wt)
-    m.channels.push_back(c);
+    const Motion m = root_x_motion({0, -40});  // Re(-40i e^{iwt}) = 40 sin(wt)
     const FrameImage f = r->render(m, 0.0);
     int ramp = 0;
     for (int x = 0; x < 200; ++x) {

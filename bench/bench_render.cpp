@@ -1,0 +1,199 @@
+// bench_render: (1) deform + rasterise one 1920x1080 bamboo frame (~1000 bones) on one core, no
+// EXR encoding (target < 10 ms); (2) a full 240-frame render with writing vs OpenImageIO alone
+// writing the same 240 frames with the same compression and part layout (target <= 1.5x).
+// Prints JSON. Usage: bench_render [frames=240] [threads=2]
+#include <OpenImageIO/imageio.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <complex>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <thread>
+
+#include <nlohmann/json.hpp>
+
+#include "dyntex/formats/colour.hpp"
+#include "dyntex/formats/layer_stack_io.hpp"
+#include "dyntex/formats/plate_writer.hpp"
+#include "dyntex/formats/shot_json.hpp"
+#include "dyntex/render/renderer.hpp"
+#include "dyntex/rig/regions.hpp"
+
+using namespace dyntex;
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+static double secs(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); }
+
+static void die(const Error& e) {
+    std::cerr << "bench_render: " << e.to_string() << "\n";
+    std::exit(1);
+}
+
+int main(int argc, char** argv) {
+    const long frames = argc > 1 ? std::atol(argv[1]) : 240;
+    const int threads = argc > 2 ? std::atoi(argv[2]) : 2;
+    const std::string shot_path = std::string(DYNTEX_SOURCE_DIR) + "/pipeline_examples/bamboo/bamboo.shot.json";
+    Result<ShotData> shot = load_shot(shot_path);
+    if (!shot) die(shot.error());
+    Result<ColourConfig> cc = ColourConfig::load(shot->ocio_config);
+    if (!cc) die(cc.error());
+    Result<LayerStack> stack = load_layer_stack(shot.value(), cc.value());
+    if (!stack) die(stack.error());
+    Result<CardSet> cards = build_cards(shot->rig, stack.value(), RegionOptions{});
+    if (!cards) die(cards.error());
+    // A sway of every bone (harmonics 3 and 4 of the loop): moves every card.
+    Motion motion;
+    motion.period = shot->period;
+    motion.fps = shot->fps;
+    for (std::size_t b = 0; b < shot->rig.bones.size(); ++b) {
+        Channel c;
+        c.index = static_cast<int>(b);
+        c.harmonics = {0.0, 0.0, std::polar(0.1, 0.7 * b), std::polar(0.03, 1.3 * b)};
+        motion.channels.push_back(c);
+    }
+    std::size_t triangles = 0;
+    for (const auto& m : cards->meshes) triangles += m.triangles.size();
+
+    // (1) One core, one frame: median of 15 frames, composite only and with layers + vectors.
+    auto one_frame = [&](bool full, const CardSet& set) {
+        render::RenderOptions ro;
+        ro.fps = shot->fps;
+        ro.layer_images = full;
+        ro.motion_vectors = full;
+        auto r = render::Renderer::create(shot->rig, stack.value(), set, ro);
+        if (!r) die(r.error());
+        render::FrameImage f;
+        std::vector<double> t;
+        for (int i = 0; i < 15; ++i) {
+            const auto a = Clock::now();
+            r->render_into(motion, 0.37 * i, f);
+            t.push_back(secs(a, Clock::now()) * 1e3);
+        }
+        std::sort(t.begin(), t.end());
+        return t[t.size() / 2];
+    };
+    const double ms_composite = one_frame(false, cards.value());
+    const double ms_full = one_frame(true, cards.value());
+    // The same with coarser cards (the mesh density, not the pixel count, dominates).
+    RegionOptions coarse;
+    coarse.grid_px = 16;
+    Result<CardSet> coarse_cards = build_cards(shot->rig, stack.value(), coarse);
+    if (!coarse_cards) die(coarse_cards.error());
+    std::size_t coarse_triangles = 0;
+    for (const auto& m : coarse_cards->meshes) coarse_triangles += m.triangles.size();
+    const double ms_coarse = one_frame(false, coarse_cards.value());
+
+    // (2) Full render with writing (as `dyntex render` does it) vs OIIO alone writing the same
+    // plates. Each plate is removed once written, in both runs, to bound disk use.
+    const fs::path dir = fs::temp_directory_path() / ("dyntex_bench_render_" + std::to_string(::getpid()));
+    fs::create_directories(dir);
+    render::RenderOptions ro;
+    ro.fps = shot->fps;
+    auto renderer = render::Renderer::create(shot->rig, stack.value(), cards.value(), ro);
+    if (!renderer) die(renderer.error());
+    PlateOptions po;
+    po.fps = shot->fps;
+    po.chromaticities = cc->chromaticities(shot->output_space).value();
+    auto view_of = [](const render::FrameImage& f) {
+        PlateFrameView v;
+        v.composite = &f.composite;
+        v.forward = &f.forward;
+        v.backward = &f.backward;
+        for (const auto& l : f.layers) v.layers.push_back({l.name, l.x, l.y, &l.image});
+        return v;
+    };
+    const auto a = Clock::now();
+    Status st = render::render_frames(
+        renderer.value(), motion, frames, [&](long i) { return i / shot->fps; },
+        [&](long i, const render::FrameImage& f) -> Status {
+            PlateOptions o = po;
+            o.frame = shot->start_frame + static_cast<int>(i);
+            const std::string p = (dir / ("dyntex." + std::to_string(i) + ".exr")).string();
+            Status s = write_plate(p, view_of(f), o);
+            fs::remove(p);
+            return s;
+        },
+        threads);
+    if (!st) die(st.error());
+    const double dyntex_s = secs(a, Clock::now());
+
+    // OIIO alone: the same parts (composite RGBA half + float vectors, one RGBA half part per
+    // layer over its data window), zip, same thread count over frames, pixels precomputed.
+    const render::FrameImage frame = renderer->render(motion, 1.0);
+    OIIO::attribute("exr_threads", 1);
+    std::vector<OIIO::ImageSpec> specs;
+    {
+        OIIO::ImageSpec s(frame.width, frame.height, 8, OIIO::TypeDesc::HALF);
+        s.channelnames = {"R", "G", "B", "A", "forward.u", "forward.v", "backward.u", "backward.v"};
+        s.channelformats = {OIIO::TypeDesc::HALF, OIIO::TypeDesc::HALF, OIIO::TypeDesc::HALF, OIIO::TypeDesc::HALF,
+                            OIIO::TypeDesc::FLOAT, OIIO::TypeDesc::FLOAT, OIIO::TypeDesc::FLOAT, OIIO::TypeDesc::FLOAT};
+        s.alpha_channel = 3;
+        s.attribute("compression", "zip");
+        s.attribute("oiio:subimagename", "composite");
+        specs.push_back(s);
+    }
+    const auto names = plate_part_names([&] { std::vector<std::string> n; for (auto& l : frame.layers) n.push_back(l.name); return n; }(), false);
+    for (std::size_t l = 0; l < frame.layers.size(); ++l) {
+        const auto& lf = frame.layers[l];
+        OIIO::ImageSpec s(std::max(1, lf.image.width), std::max(1, lf.image.height), 4, OIIO::TypeDesc::HALF);
+        s.x = lf.x; s.y = lf.y;
+        s.full_x = 0; s.full_y = 0; s.full_width = frame.width; s.full_height = frame.height;
+        const std::string& n = names[l + 1];
+        s.channelnames = {n + ".R", n + ".G", n + ".B", n + ".A"};
+        s.alpha_channel = 3;
+        s.attribute("compression", "zip");
+        s.attribute("oiio:subimagename", n);
+        specs.push_back(s);
+    }
+    std::vector<float> comp8(static_cast<std::size_t>(frame.width) * frame.height * 8);
+    for (std::size_t i = 0; i < static_cast<std::size_t>(frame.width) * frame.height; ++i) {
+        for (int c = 0; c < 4; ++c) comp8[i * 8 + c] = frame.composite.pixels[i * 4 + c];
+        comp8[i * 8 + 4] = frame.forward[i * 2]; comp8[i * 8 + 5] = -frame.forward[i * 2 + 1];
+        comp8[i * 8 + 6] = frame.backward[i * 2]; comp8[i * 8 + 7] = -frame.backward[i * 2 + 1];
+    }
+    std::atomic<long> next{0};
+    auto oiio_worker = [&] {
+        for (long i; (i = next.fetch_add(1)) < frames;) {
+            const std::string p = (dir / ("oiio." + std::to_string(i) + ".exr")).string();
+            auto out = OIIO::ImageOutput::create(p);
+            if (!out || !out->open(p, static_cast<int>(specs.size()), specs.data())) die(Error{p, "", "OIIO open failed"});
+            out->write_image(OIIO::TypeDesc::FLOAT, comp8.data());
+            for (std::size_t l = 0; l < frame.layers.size(); ++l) {
+                out->open(p, specs[l + 1], OIIO::ImageOutput::AppendSubimage);
+                const auto& im = frame.layers[l].image;
+                static const float zero[4] = {0, 0, 0, 0};
+                out->write_image(OIIO::TypeDesc::FLOAT, im.pixels.empty() ? zero : im.pixels.data());
+            }
+            out->close();
+            fs::remove(p);
+        }
+    };
+    const auto b = Clock::now();
+    {
+        std::vector<std::thread> pool;
+        for (int k = 0; k < threads; ++k) pool.emplace_back(oiio_worker);
+        for (auto& t : pool) t.join();
+    }
+    const double oiio_s = secs(b, Clock::now());
+    fs::remove_all(dir);
+
+    nlohmann::json j = {
+        {"bench", "render"},
+        {"shot", "bamboo"},
+        {"canvas", {frame.width, frame.height}},
+        {"bones", shot->rig.bones.size()},
+        {"layers", stack->layers.size()},
+        {"triangles", triangles},
+        {"one_core_deform_rasterise_ms", {{"composite_only", ms_composite}, {"with_layers_and_motion_vectors", ms_full}, {"target_ms", 10},
+                                          {"composite_only_grid16", ms_coarse}, {"grid16_triangles", coarse_triangles}}},
+        {"full_render", {{"frames", frames}, {"threads", threads}, {"compression", "zip"}, {"parts", specs.size()},
+                         {"dyntex_render_and_write_s", dyntex_s}, {"oiio_write_only_s", oiio_s},
+                         {"ratio", dyntex_s / oiio_s}, {"target_ratio", 1.5}}},
+    };
+    std::cout << j.dump(2) << "\n";
+    return 0;
+}
