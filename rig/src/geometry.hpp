@@ -92,6 +92,21 @@ public:
         return best_i;
     }
 
+    /// Indices (ascending, unique) of every segment within distance r of p, into `out`.
+    void within(glm::dvec2 p, double r, std::vector<int>& out) const {
+        out.clear();
+        if (a_.empty()) return;
+        const int x0 = cx(p.x - r), x1 = cx(p.x + r), y0 = cy(p.y - r), y1 = cy(p.y + r);
+        for (int y = y0; y <= y1; ++y)
+            for (int x = x0; x <= x1; ++x)
+                for (int i : cells_[static_cast<std::size_t>(y) * nx_ + x])
+                    if (dist2_to_segment(p, a_[i], b_[i]) <= r * r) out.push_back(i);
+        std::sort(out.begin(), out.end());
+        out.erase(std::unique(out.begin(), out.end()), out.end());
+    }
+    [[nodiscard]] glm::dvec2 a(int i) const { return a_[static_cast<std::size_t>(i)]; }
+    [[nodiscard]] glm::dvec2 b(int i) const { return b_[static_cast<std::size_t>(i)]; }
+
 private:
     int cx(double x) const { return std::clamp(static_cast<int>((x - lo_.x) / cell_), 0, nx_ - 1); }
     int cy(double y) const { return std::clamp(static_cast<int>((y - lo_.y) / cell_), 0, ny_ - 1); }
@@ -100,6 +115,45 @@ private:
     glm::dvec2 lo_{0, 0};
     int nx_ = 0, ny_ = 0;
     std::vector<std::vector<int>> cells_;
+};
+
+/// Nearest segment for many queries over an image: per tile of `tile` px, the few segments that
+/// can be nearest anywhere in it (those within r + 2 h of its centre c, where r is the nearest
+/// distance at c and h the tile's half diagonal: for p in the tile, d_min(p) <= r + h and
+/// d(c, s) <= d(p, s) + h). Same answer as SegmentIndex::nearest (lowest index on ties), but a
+/// query scans a short list instead of grid rings.
+class TiledNearest {
+public:
+    TiledNearest(const SegmentIndex& index, int width, int height, int tile)
+        : index_(index), tile_(std::max(tile, 1)), tx_((width + tile_ - 1) / tile_),
+          lists_(static_cast<std::size_t>(tx_) * static_cast<std::size_t>((height + tile_ - 1) / tile_)),
+          done_(lists_.size(), 0) {}
+    [[nodiscard]] int nearest(glm::dvec2 p, int x, int y) {
+        const std::size_t t = static_cast<std::size_t>(y / tile_) * tx_ + static_cast<std::size_t>(x / tile_);
+        if (!done_[t]) {
+            const glm::dvec2 c((x / tile_ + 0.5) * tile_, (y / tile_ + 0.5) * tile_);
+            const int j = index_.nearest(c);
+            if (j >= 0) {
+                const double h = 0.5 * std::sqrt(2.0) * tile_;
+                const double r = std::sqrt(dist2_to_segment(c, index_.a(j), index_.b(j)));
+                index_.within(c, (r + 2 * h) * (1 + 1e-9) + 1e-9, lists_[t]);
+            }
+            done_[t] = 1;
+        }
+        double best = std::numeric_limits<double>::infinity();
+        int best_i = -1;
+        for (int i : lists_[t]) {  // ascending: the first of equal distances wins
+            const double d = dist2_to_segment(p, index_.a(i), index_.b(i));
+            if (d < best) { best = d; best_i = i; }
+        }
+        return best_i;
+    }
+
+private:
+    const SegmentIndex& index_;
+    int tile_, tx_;
+    std::vector<std::vector<int>> lists_;
+    std::vector<std::uint8_t> done_;
 };
 
 }  // namespace dyntex::rig_detail

@@ -268,12 +268,14 @@ Result<std::vector<RegionMap>> compute_regions(const RigData& rig, const LayerSt
             for (std::size_t k = 0; k < sa.size(); ++k) mean_len += glm::length(sb[k] - sa[k]);
             mean_len /= static_cast<double>(sa.size());
             const SegmentIndex index(sa, sb, std::max(16.0, mean_len));
+            rig_detail::TiledNearest nearest(index, w, h, 8);
             for (int y = 0; y < h; ++y) {
                 const std::size_t r0 = static_cast<std::size_t>(y) * w;
                 for (int x = row_lo[y]; x <= row_hi[y]; ++x) {
                     const std::size_t i = r0 + x;
                     m.in_region[i] &= kIn;
-                    if (m.bone[i] == kUnlabelled) m.bone[i] = bones[static_cast<std::size_t>(index.nearest({x + 0.5, y + 0.5}))];
+                    if (m.bone[i] == kUnlabelled)
+                        m.bone[i] = bones[static_cast<std::size_t>(nearest.nearest({x + 0.5, y + 0.5}, x, y))];
                 }
             }
             covered = opaque;  // the nearest-bone fill labels every opaque pixel

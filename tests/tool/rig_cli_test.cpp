@@ -1,0 +1,292 @@
+// The rig room on the bundled examples and through the command line: every opaque pixel of every
+// rigged layer has a bone, the card meshes reproduce each layer at rest, the person's rectangles
+// hold its body parts; `dyntex rig` reports per layer, `dyntex init` makes a shot that loads, and
+// refuses what is not a painting without writing anything.
+#include <gtest/gtest.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <set>
+#include <sys/wait.h>
+
+#include <nlohmann/json.hpp>
+
+#include "../rig/rig_test_util.hpp"
+#include "dyntex/formats/colour.hpp"
+#include "dyntex/formats/layer_stack_io.hpp"
+#include "dyntex/formats/shot_json.hpp"
+#include "dyntex/rig/regions.hpp"
+
+namespace fs = std::filesystem;
+using namespace dyntex;
+
+namespace {
+
+const fs::path kExamples = fs::path(DYNTEX_SOURCE_DIR) / "pipeline_examples";
+
+struct ToolRun {
+    int status = -1;
+    std::string out;  // stdout only
+    std::string all;  // stdout then stderr
+};
+
+/// Runs the tool in `cwd`; stdout and stderr are kept apart (the JSON report is stdout alone).
+ToolRun run(const std::string& args, const fs::path& cwd) {
+    const fs::path err = cwd / ".stderr";
+    const std::string cmd = "cd '" + cwd.string() + "' && '" + std::string(DYNTEX_TOOL) + "' " + args + " 2>'" + err.string() + "'";
+    ToolRun r;
+    FILE* pipe = popen(cmd.c_str(), "r");
+    std::array<char, 4096> buf{};
+    while (std::size_t n = std::fread(buf.data(), 1, buf.size(), pipe)) r.out.append(buf.data(), n);
+    const int raw = pclose(pipe);
+    r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
+    std::ifstream e(err);
+    r.all = r.out + std::string(std::istreambuf_iterator<char>(e), {});
+    fs::remove(err);
+    return r;
+}
+
+/// A fresh scratch folder per test (named after it), removed afterwards.
+class RigCli : public ::testing::Test {
+protected:
+    const fs::path dir = fs::temp_directory_path() /
+                         ("dyntex_rigcli_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
+    void SetUp() override { fs::remove_all(dir), fs::create_directories(dir); }
+    void TearDown() override { fs::remove_all(dir); }
+    /// Files below dir (to show that a refused command wrote nothing).
+    [[nodiscard]] std::size_t file_count() const {
+        return static_cast<std::size_t>(std::distance(fs::recursive_directory_iterator(dir), fs::recursive_directory_iterator()));
+    }
+};
+
+struct Example {
+    ShotData shot;
+    LayerStack stack;
+};
+
+Example load_example(const std::string& name) {
+    Example ex;
+    auto shot = load_shot((kExamples / name / (name + ".shot.json")).string());
+    EXPECT_TRUE(shot) << shot.error().to_string();
+    if (!shot) return ex;
+    ex.shot = *shot;
+    auto cc = ColourConfig::load(shot->ocio_config);
+    EXPECT_TRUE(cc) << cc.error().to_string();
+    if (!cc) return ex;
+    auto st = load_layer_stack(*shot, *cc);
+    EXPECT_TRUE(st) << st.error().to_string();
+    if (st) ex.stack = std::move(*st);
+    return ex;
+}
+
+}  // namespace
+
+// Coverage 100 % of opaque pixels on every example, every opaque pixel labelled with a bone of its
+// own layer (and no background pixel), and the rest-pose card meshes reproduce every layer.
+TEST(RigExamples, FullCoverageAndExactRestCards) {
+    for (const char* name : {"grass", "bamboo", "person"}) {
+        SCOPED_TRACE(name);
+        const Example ex = load_example(name);
+        ASSERT_FALSE(ex.stack.layers.empty());
+        const RigData& rig = ex.shot.rig;
+        std::vector<LayerRegionReport> rep;
+        auto maps = compute_regions(rig, ex.stack, RegionOptions{}, &rep);
+        ASSERT_TRUE(maps) << maps.error().to_string();
+        const std::vector<int> lm = match_layers(rig, ex.stack);
+        int rigged = 0, bones = 0;
+        for (std::size_t li = 0; li < ex.stack.layers.size(); ++li) {
+            const Layer& L = ex.stack.layers[li];
+            const RegionMap& m = (*maps)[li];
+            SCOPED_TRACE(L.name);
+            EXPECT_EQ(rep[li].layer, L.name);
+            EXPECT_DOUBLE_EQ(rep[li].coverage, 1.0);
+            EXPECT_EQ(rep[li].covered_pixels, rep[li].opaque_pixels);
+            bones += rep[li].bones;
+            if (rep[li].bones == 0) {
+                EXPECT_EQ(L.name, "background");  // the examples rig every other layer
+                continue;
+            }
+            ++rigged;
+            EXPECT_GT(rep[li].opaque_pixels, 0);
+            long opaque = 0, wrong = 0;
+            for (int y = 0; y < L.image.height; ++y)
+                for (int x = 0; x < L.image.width; ++x) {
+                    const bool o = L.image.alpha(x, y) > 1.0f / 255;
+                    const int b = m.at(x, y);
+                    opaque += o ? 1 : 0;
+                    if (o != (b >= 0) || (b >= 0 && lm[static_cast<std::size_t>(rig.bones[b].layer)] != static_cast<int>(li))) ++wrong;
+                }
+            EXPECT_EQ(opaque, rep[li].opaque_pixels);
+            EXPECT_EQ(wrong, 0);
+        }
+        EXPECT_EQ(bones, static_cast<int>(rig.bones.size()));
+        EXPECT_EQ(rigged + 1, static_cast<int>(ex.stack.layers.size()));
+        auto cards = build_cards(rig, ex.stack, RegionOptions{}, *maps);
+        ASSERT_TRUE(cards) << cards.error().to_string();
+        EXPECT_EQ(cards->meshes.size(), ex.stack.layers.size());  // every example layer holds paint
+        test::check_cards(*cards, ex.stack, rig);
+    }
+}
+
+// Fig. 6b: the person's rectangles alone (before the nearest-bone fill) hold every opaque pixel of
+// each body-part layer, and each part's pixels all belong to that part's bone.
+TEST(RigExamples, PersonRectsCoverTheBodyParts) {
+    const Example ex = load_example("person");
+    ASSERT_FALSE(ex.stack.layers.empty());
+    const RigData& rig = ex.shot.rig;
+    std::vector<LayerRegionReport> rep;
+    auto maps = compute_regions(rig, ex.stack, RegionOptions{}, &rep);
+    ASSERT_TRUE(maps) << maps.error().to_string();
+    int parts = 0;
+    for (std::size_t li = 0; li < ex.stack.layers.size(); ++li) {
+        const Layer& L = ex.stack.layers[li];
+        if (L.name == "background") continue;
+        SCOPED_TRACE(L.name);
+        ++parts;
+        ASSERT_EQ(rep[li].bones, 1);
+        const RegionMap& m = (*maps)[li];
+        ASSERT_EQ(m.regions.size(), 1u);
+        EXPECT_EQ(rig.bones[m.regions[0].bone].name, L.name);
+        for (std::size_t i = 0; i < m.bone.size(); ++i)
+            if (m.bone[i] >= 0) {
+                ASSERT_EQ(m.bone[i], m.regions[0].bone);
+            }
+        if (L.name == "head") {
+            // KNOWN (examples room's person.rig.json): the head rect's extend_start (6 px) stops
+            // ~13 px short of the neck stub at the layer's bottom. Every pixel it misses lies past
+            // the rect's start edge; the nearest fill still gives them to the head (above).
+            EXPECT_GE(rep[li].region_pixels, rep[li].opaque_pixels * 95 / 100);
+            const auto& a = m.regions[0].a;  // a[0], a[5]: the start-edge corners, canvas px
+            const glm::dvec2 mid = 0.5 * (a[0] + a[5]), along = glm::normalize(a[2] - a[0]);
+            for (int y = 0; y < m.height; ++y)
+                for (int x = 0; x < m.width; ++x) {
+                    const std::size_t i = static_cast<std::size_t>(y) * m.width + x;
+                    if (m.bone[i] < 0 || m.in_region[i]) continue;
+                    const glm::dvec2 p(L.x + x + 0.5, L.y + y + 0.5);
+                    ASSERT_LT(glm::dot(p - mid, along), 0.5) << x << "," << y;
+                }
+        } else {
+            EXPECT_EQ(rep[li].region_pixels, rep[li].opaque_pixels);
+        }
+    }
+    EXPECT_EQ(parts, 12);
+}
+
+// `dyntex rig SHOT`: a per-layer table (bones, branches, coverage, time) and, with --json, the
+// same as data; bones add up to the rig's, coverage is 100 %.
+TEST_F(RigCli, RigReportsEveryLayer) {
+    const std::string shot = (kExamples / "bamboo" / "bamboo.shot.json").string();
+    const ToolRun text = run("rig '" + shot + "'", dir);
+    ASSERT_EQ(text.status, 0) << text.all;
+    for (const char* col : {"layer", "bones", "branches", "coverage", "time_ms"}) EXPECT_NE(text.out.find(col), std::string::npos) << col;
+    for (const char* layer : {"background", "culm", "branch", "leaf"}) EXPECT_NE(text.out.find(layer), std::string::npos) << layer;
+
+    const ToolRun js = run("rig '" + shot + "' --json", dir);
+    ASSERT_EQ(js.status, 0) << js.all;
+    const auto j = nlohmann::json::parse(js.out);
+    auto rig = load_rig((kExamples / "bamboo" / "bamboo.rig.json").string());
+    ASSERT_TRUE(rig) << rig.error().to_string();
+    EXPECT_EQ(j.at("bones").get<std::size_t>(), rig->bones.size());
+    ASSERT_EQ(j.at("layers").size(), 4u);
+    int bones = 0;
+    for (const auto& l : j.at("layers")) {
+        bones += l.at("bones").get<int>();
+        EXPECT_DOUBLE_EQ(l.at("coverage").get<double>(), 1.0) << l.dump();
+        EXPECT_GE(l.at("seconds").get<double>(), 0.0);
+        EXPECT_GE(l.at("branches").get<int>(), l.at("bones").get<int>() > 0 ? 1 : 0);
+        EXPECT_EQ(l.at("covered_pixels"), l.at("opaque_pixels"));
+    }
+    EXPECT_EQ(bones, static_cast<int>(rig->bones.size()));
+    EXPECT_EQ(file_count(), 0u);  // no -o: nothing written
+}
+
+// `dyntex rig SHOT --auto -o X.rig.json`: an automatic rig that loads, on the painted layers only.
+TEST_F(RigCli, AutoRigWritesALoadableRig) {
+    const std::string shot = (kExamples / "bamboo" / "bamboo.shot.json").string();
+    const ToolRun r = run("rig '" + shot + "' --auto --json -o auto.rig.json", dir);
+    ASSERT_EQ(r.status, 0) << r.all;
+    auto rig = load_rig((dir / "auto.rig.json").string());
+    ASSERT_TRUE(rig) << rig.error().to_string();
+    EXPECT_GT(rig->bones.size(), 100u);
+    const std::set<std::string> names(rig->layer_names.begin(), rig->layer_names.end());
+    EXPECT_EQ(names.count("background"), 0u);
+    const auto j = nlohmann::json::parse(r.out);
+    for (const auto& l : j.at("layers")) {
+        EXPECT_DOUBLE_EQ(l.at("coverage").get<double>(), 1.0) << l.dump();
+        if (l.at("layer") == "background") {
+            EXPECT_TRUE(l.contains("skipped_because"));
+        }
+    }
+}
+
+// `dyntex init PAINTING.psd`: a shot and rig beside it that `dyntex inspect` loads; the background
+// layer is skipped with its reason.
+TEST_F(RigCli, InitMakesAShotInspectLoads) {
+    const std::string psd = (kExamples / "grass" / "grass.psd").string();
+    const ToolRun r = run("init '" + psd + "' -o g.shot.json", dir);
+    ASSERT_EQ(r.status, 0) << r.all;
+    EXPECT_TRUE(fs::exists(dir / "g.shot.json"));
+    EXPECT_TRUE(fs::exists(dir / "g.rig.json"));
+    EXPECT_NE(r.all.find("'background': skipped"), std::string::npos) << r.all;
+    const ToolRun ins = run("inspect g.shot.json", dir);
+    EXPECT_EQ(ins.status, 0) << ins.all;
+    EXPECT_NE(ins.all.find("grass_front"), std::string::npos) << ins.all;
+    auto shot = load_shot((dir / "g.shot.json").string());
+    ASSERT_TRUE(shot) << shot.error().to_string();
+    EXPECT_GT(shot->rig.bones.size(), 10u);
+}
+
+// Not a painting: a text file named .psd, a truncated PSD, a file of another kind. Exit 1, a
+// message naming the file, nothing written.
+TEST_F(RigCli, InitRefusesWhatIsNotAPaintingAndWritesNothing) {
+    const fs::path src = fs::temp_directory_path() / "dyntex_rigcli_inputs";
+    fs::create_directories(src);
+    { std::ofstream(src / "notes.psd") << "this is not a photoshop file\n"; }
+    {
+        std::ifstream in(kExamples / "grass" / "grass.psd", std::ios::binary);
+        std::string bytes((std::istreambuf_iterator<char>(in)), {});
+        std::ofstream(src / "truncated.psd", std::ios::binary) << bytes.substr(0, bytes.size() / 3);
+    }
+    { std::ofstream(src / "picture.txt") << "hello\n"; }
+    for (const char* f : {"notes.psd", "truncated.psd", "picture.txt"}) {
+        SCOPED_TRACE(f);
+        const ToolRun r = run("init '" + (src / f).string() + "' -o out/x.shot.json", dir);
+        EXPECT_EQ(r.status, 1) << r.all;
+        EXPECT_NE(r.all.find(f), std::string::npos) << r.all;
+        EXPECT_EQ(file_count(), 0u) << r.all;
+    }
+    fs::remove_all(src);
+}
+
+// PSDs no one here drew: each either makes a shot that loads, or is refused with exit 1 and a
+// message naming the file; within a bounded time (the reader's own time bound); never a crash.
+TEST_F(RigCli, InitOnThirdPartyPsdsWorksOrRefusesClearly) {
+    const fs::path td = fs::path(DYNTEX_SHARED_DIR) / "testdata" / "psd-tools";
+    if (!fs::exists(td)) GTEST_SKIP() << "no " << td;
+    int made = 0, refused = 0;
+    for (const auto& e : fs::directory_iterator(td)) {
+        if (e.path().extension() != ".psd") continue;
+        const std::string name = e.path().filename().string();
+        SCOPED_TRACE(name);
+        const fs::path out = dir / (e.path().stem().string() + ".shot.json");
+        const ToolRun r = run("init '" + e.path().string() + "' -o '" + out.string() + "'", dir);
+        ASSERT_TRUE(r.status == 0 || r.status == 1) << r.all;
+        if (r.status == 0) {
+            ++made;
+            auto shot = load_shot(out.string());
+            EXPECT_TRUE(shot) << shot.error().to_string();
+        } else {
+            ++refused;
+            EXPECT_NE(r.all.find(name), std::string::npos) << r.all;
+            EXPECT_FALSE(fs::exists(out));
+        }
+        if (name.find("16bit") != std::string::npos || name.find("32bit") != std::string::npos) {
+            EXPECT_EQ(r.status, 1) << r.all;
+        }
+    }
+    EXPECT_GT(made, 0);
+    EXPECT_GT(refused, 0);
+}
