@@ -2,12 +2,14 @@
 // 0.5 s, the regions alone under 10 ms, on one core. Two inputs: the bundled example
 // (pipeline_examples/bamboo, its own 934-bone rig and an automatic one) and a synthetic bamboo
 // drawn here on full-canvas layers (the worst case: no layer is cropped to its content).
-// Prints JSON; "map_hash" fingerprints the regions so a faster version can show identical results.
+// Times are best-of-n wall clock and, under "cpu", process CPU time (the machine is shared, so
+// wall time includes waiting for the core). Prints JSON; "map_hash" fingerprints the regions so a faster version can show identical results.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <ctime>
 #include <string>
 #include <vector>
 
@@ -76,17 +78,28 @@ LayerStack bamboo() {
     return st;
 }
 
+/// Process CPU time (s): what one core spent, whoever else shares it (the machine is shared).
+double cpu_now() {
+    timespec ts{};
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
+struct Timing { double wall = 1e30, cpu = 1e30; };
+
+/// Best of n runs, wall clock and CPU time.
 template <class F>
-double best_of(int n, F&& f) {
-    double best = 1e30;
+Timing best_of(int n, F&& f) {
+    Timing best;
     for (int i = 0; i < n; ++i) {
         const auto t0 = std::chrono::steady_clock::now();
+        const double c0 = cpu_now();
         f();
-        best = std::min(best, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+        best.cpu = std::min(best.cpu, cpu_now() - c0);
+        best.wall = std::min(best.wall, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
     }
     return best;
 }
-
 
 /// FNV-1a over every region map (labels, in-region flags, polygons): equal results, equal hash.
 std::uint64_t map_hash(const std::vector<RegionMap>& maps) {
@@ -116,25 +129,27 @@ std::string run_case(const char* label, const LayerStack& st, RigData rig, bool 
     AutoSkeletonOptions ao;
     ao.ground_y_px = ground_y;
     RegionOptions ro;
-    double t_skel = 0;
+    Timing t_skel{0, 0};
     if (automatic) t_skel = best_of(5, [&] { rig = auto_skeleton(st, ao).value(); });
     std::vector<RegionMap> maps;
     std::vector<LayerRegionReport> rep;
-    const double t_reg = best_of(7, [&] { maps = compute_regions(rig, st, ro, &rep).value(); });
+    const Timing t_reg = best_of(7, [&] { maps = compute_regions(rig, st, ro, &rep).value(); });
     CardSet cards;
-    const double t_cards = best_of(3, [&] { cards = build_cards(rig, st, ro, maps).value(); });
+    const Timing t_cards = best_of(3, [&] { cards = build_cards(rig, st, ro, maps).value(); });
     long opaque = 0, covered = 0, verts = 0, tris = 0, px = 0;
     for (const auto& r : rep) { opaque += r.opaque_pixels; covered += r.covered_pixels; }
     for (const auto& L : st.layers) px += static_cast<long>(L.image.width) * L.image.height;
     for (const auto& m : cards.meshes) { verts += static_cast<long>(m.vertices.size()); tris += static_cast<long>(m.triangles.size()); }
-    char buf[1024];
+    char buf[1400];
     std::snprintf(buf, sizeof buf,
                   "    {\"input\": \"%s\", \"layers\": %zu, \"layer_pixels\": %ld, \"opaque_pixels\": %ld,\n"
                   "     \"bones\": %zu, \"nodes\": %zu, \"auto_skeleton_s\": %.5f, \"regions_s\": %.5f,\n"
-                  "     \"skeleton_plus_regions_s\": %.5f, \"card_meshes_s\": %.5f, \"card_vertices\": %ld,\n"
-                  "     \"card_triangles\": %ld, \"coverage\": %.6f, \"map_hash\": \"%016llx\"}",
-                  label, st.layers.size(), px, opaque, rig.bones.size(), rig.nodes.size(), t_skel, t_reg,
-                  t_skel + t_reg, t_cards, verts, tris, opaque ? double(covered) / double(opaque) : 1.0,
+                  "     \"skeleton_plus_regions_s\": %.5f, \"card_meshes_s\": %.5f,\n"
+                  "     \"cpu\": {\"auto_skeleton_s\": %.5f, \"regions_s\": %.5f, \"skeleton_plus_regions_s\": %.5f, \"card_meshes_s\": %.5f},\n"
+                  "     \"card_vertices\": %ld, \"card_triangles\": %ld, \"coverage\": %.6f, \"map_hash\": \"%016llx\"}",
+                  label, st.layers.size(), px, opaque, rig.bones.size(), rig.nodes.size(), t_skel.wall, t_reg.wall,
+                  t_skel.wall + t_reg.wall, t_cards.wall, t_skel.cpu, t_reg.cpu, t_skel.cpu + t_reg.cpu, t_cards.cpu,
+                  verts, tris, opaque ? double(covered) / double(opaque) : 1.0,
                   static_cast<unsigned long long>(map_hash(maps)));
     return buf;
 }
