@@ -12,6 +12,8 @@
 #include <cmath>
 #include <complex>
 #include <filesystem>
+#include <fstream>
+#include <map>
 #include <thread>
 
 #include "dyntex/formats/colour.hpp"
@@ -238,7 +240,9 @@ TEST(RenderTool, KilledRenderLeavesNoPartialPlateAndResumes) {
     for (int f = first; f < first + count; ++f) {
         const std::string p = expand_frame_pattern(out, f);
         EXPECT_TRUE(check_plate(p, ex)) << p;
-        if (kept.count(p)) EXPECT_EQ(fs::last_write_time(p), kept[p]) << p << " was rendered again";
+        if (kept.count(p)) {
+            EXPECT_EQ(fs::last_write_time(p), kept[p]) << p << " was rendered again";
+        }
     }
     fs::remove_all(dir);
 }
@@ -249,4 +253,28 @@ TEST(RenderTool, BadArgumentsAreUsageErrors) {
     EXPECT_EQ(run_tool("render " + shot_path + " --rest --compression lzw"), 2);
     EXPECT_EQ(run_tool("render " + shot_path), 2);  // no motion and not --rest
     EXPECT_EQ(run_tool("render /nonexistent.shot.json --rest"), 1);
+}
+
+TEST(RenderTool, PlateBytesDoNotDependOnTheThreadCount) {
+    const fs::path dir = temp_dir("threads");
+    const std::string shot_path = kExamples + "/grass/grass.shot.json";
+    Result<ShotData> shot = load_shot(shot_path);
+    ASSERT_TRUE(shot) << shot.error().to_string();
+    const std::string motion = write_sway_motion(shot.value(), dir, 0.05);
+    const std::string frames = std::to_string(shot->start_frame) + "-" + std::to_string(shot->start_frame + 2);
+    for (const char* j : {"1", "2"})
+        ASSERT_EQ(run_tool(std::string("-j ") + j + " render " + shot_path + " --motion " + motion + " --frames " + frames +
+                           " -o " + (dir / j / "g.####.exr").string()),
+                  0);
+    auto bytes = [](const fs::path& p) {
+        std::ifstream in(p, std::ios::binary);
+        return std::string(std::istreambuf_iterator<char>(in), {});
+    };
+    for (int f = shot->start_frame; f <= shot->start_frame + 2; ++f) {
+        const std::string name = expand_frame_pattern("g.####.exr", f);
+        const std::string a = bytes(dir / "1" / name), b = bytes(dir / "2" / name);
+        EXPECT_FALSE(a.empty());
+        EXPECT_TRUE(a == b) << name;
+    }
+    fs::remove_all(dir);
 }
