@@ -126,7 +126,8 @@ TEST(Bamboo, SeamlessLengthPreservingAndCompressed) {
     std::printf("compressed: error %.4g px, ratio %.3g, %d harmonics\n", worst, rep.compression_ratio, rep.harmonics_kept);
     EXPECT_NEAR(worst, rep.max_error_px, 1e-9);
     long numbers = 0;
-    for (const auto& c : m.channels) numbers += 1 + 2 * static_cast<long>(c.harmonics.size());
+    for (const auto& c : m.channels)  // mean, [re, im] per harmonic, and a local channel's parent index
+        numbers += 1 + 2 * static_cast<long>(c.harmonics.size()) + (c.kind == ChannelKind::BoneLocalAngle ? 1 : 0);
     const double per_frame = kT * kFps * rig.nodes.size() * 2.0;
     EXPECT_GE(per_frame / numbers, 10.0);
     EXPECT_NEAR(rep.compression_ratio, per_frame / numbers, 1e-9);

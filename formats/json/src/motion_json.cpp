@@ -16,6 +16,7 @@ const char* kind_name(ChannelKind k) {
         case ChannelKind::RootY: return "root_y";
         case ChannelKind::RootScale: return "root_scale";
         case ChannelKind::RootMirror: return "root_mirror";
+        case ChannelKind::BoneLocalAngle: return "bone_local_angle";
     }
     return "bone_angle";
 }
@@ -45,7 +46,9 @@ std::string motion_to_string(const Motion& m, const RigData& rig, const nlohmann
         ojson ch;
         ch["kind"] = kind_name(c.kind);
         ch["index"] = c.index;
-        if (c.kind == ChannelKind::BoneAngle && c.index >= 0 && c.index < static_cast<int>(rig.bones.size()))
+        if (c.kind == ChannelKind::BoneLocalAngle) ch["parent"] = c.parent;
+        const bool bone = c.kind == ChannelKind::BoneAngle || c.kind == ChannelKind::BoneLocalAngle;
+        if (bone && c.index >= 0 && c.index < static_cast<int>(rig.bones.size()))
             ch["name"] = rig.bones[c.index].name;
         if (c.is_sampled()) {
             ch["t0"] = c.t0;
@@ -85,8 +88,17 @@ Result<Motion> read_motion(const std::string& path) {
         const std::string kind = cj.at("kind").get<std::string>();
         c.kind = kind == "root_x" ? ChannelKind::RootX : kind == "root_y" ? ChannelKind::RootY
                : kind == "root_scale" ? ChannelKind::RootScale : kind == "root_mirror" ? ChannelKind::RootMirror
-               : ChannelKind::BoneAngle;
+               : kind == "bone_local_angle" ? ChannelKind::BoneLocalAngle : ChannelKind::BoneAngle;
         c.index = cj.at("index").get<int>();
+        if (c.kind == ChannelKind::BoneLocalAngle) {
+            const std::string where = "/channels/" + std::to_string(i) + "/parent";
+            if (!cj.contains("parent")) return Error{path, where, "a bone_local_angle channel needs its parent bone"};
+            c.parent = cj.at("parent").get<int>();
+            if (c.parent == c.index) return Error{path, where, "a bone cannot be its own parent"};
+            if (j.contains("bones") && (static_cast<std::size_t>(c.parent) >= j["bones"].size() ||
+                                        static_cast<std::size_t>(c.index) >= j["bones"].size()))
+                return Error{path, "/channels/" + std::to_string(i), "index or parent is not one of the file's bones"};
+        }
         if (cj.contains("samples")) {
             c.t0 = cj.value("t0", 0.0);
             c.dt = cj.at("dt").get<double>();

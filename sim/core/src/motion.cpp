@@ -46,15 +46,45 @@ Pose Motion::evaluate(double t, std::size_t bone_count, std::size_t node_count) 
     Pose p;
     p.bone_angle.assign(bone_count, 0.0);
     p.roots.assign(node_count, RootTransform{});
+    std::vector<int> parent;  // per bone, for BoneLocalAngle channels; filled on first use
     for (const Channel& c : channels) {
         const double v = evaluate_channel(c, t, period, periodic);
         const auto i = static_cast<std::size_t>(c.index);
         switch (c.kind) {
             case ChannelKind::BoneAngle: if (i < bone_count) p.bone_angle[i] = v; break;
+            case ChannelKind::BoneLocalAngle:
+                if (i < bone_count) {
+                    p.bone_angle[i] = v;
+                    if (parent.empty()) parent.assign(bone_count, -1);
+                    if (c.parent >= 0 && static_cast<std::size_t>(c.parent) < bone_count && c.parent != c.index)
+                        parent[i] = c.parent;
+                }
+                break;
             case ChannelKind::RootX: if (i < node_count) p.roots[i].translation.x = v; break;
             case ChannelKind::RootY: if (i < node_count) p.roots[i].translation.y = v; break;
             case ChannelKind::RootScale: if (i < node_count) p.roots[i].scale = v; break;
             case ChannelKind::RootMirror: if (i < node_count) p.roots[i].mirror = v < 0 ? -1.0 : 1.0; break;
+        }
+    }
+    if (!parent.empty()) {
+        // world(b) = local(b) + world(parent(b)): walk up to a resolved bone, then add downwards.
+        std::vector<char> done(bone_count);
+        for (std::size_t b = 0; b < bone_count; ++b) done[b] = parent[b] < 0;
+        std::vector<std::size_t> chain;
+        for (std::size_t b = 0; b < bone_count; ++b) {
+            chain.clear();
+            std::size_t c = b;
+            while (!done[c] && chain.size() <= bone_count) {
+                chain.push_back(c);
+                c = static_cast<std::size_t>(parent[c]);
+            }
+            if (!done[c]) done[c] = 1;  // a cycle: its first bone stands as it is
+            for (auto it = chain.rbegin(); it != chain.rend(); ++it) {
+                const std::size_t u = *it;
+                if (done[u]) continue;
+                p.bone_angle[u] += p.bone_angle[static_cast<std::size_t>(parent[u])];
+                done[u] = 1;
+            }
         }
     }
     return p;

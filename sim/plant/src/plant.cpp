@@ -45,7 +45,9 @@ void parallel_for(int n, int threads, F&& f) {
 
 glm::dvec2 r90(glm::dvec2 v) { return {-v.y, v.x}; }  // +90 deg in image axes: +x -> +y
 
-// Unnormalised forward DFT of a real series; inverse of a Hermitian half spectrum (k = 0..n/2).
+// Unnormalised forward DFT of real series; inverse of Hermitian half spectra (k = 0..n/2). The
+// pair forms do two real series in one complex transform: z = x + i y, X_k = (Z_k + conj Z_{n-k})/2,
+// Y_k = (Z_k - conj Z_{n-k})/(2i); and back, IDFT(X + i Y) = x + i y.
 struct Fft {
     explicit Fft(std::size_t n) : n_(n), fwd_(n, false), inv_(n, true) {}
     void forward(const double* x, std::vector<cpx>& out) const {
@@ -53,14 +55,31 @@ struct Fft {
         out.resize(n_);
         fwd_.transform(in.data(), out.data());
     }
+    // Half spectra (n/2 + 1 each) of x and y (y may be null: x alone).
+    void forward_pair(const double* x, const double* y, cpx* hx, cpx* hy) const {
+        std::vector<cpx> in(n_), out(n_);
+        for (std::size_t j = 0; j < n_; ++j) in[j] = cpx(x[j], y ? y[j] : 0.0);
+        fwd_.transform(in.data(), out.data());
+        for (std::size_t k = 0; k <= n_ / 2; ++k) {
+            const cpx a = out[k], b = std::conj(out[(n_ - k) % n_]);
+            hx[k] = 0.5 * (a + b);
+            if (hy) hy[k] = cpx(0, -0.5) * (a - b);
+        }
+    }
     // x_j = (1/n) sum_k X_k e^{+i 2 pi j k / n}, X given for k = 0..n/2, conjugate-symmetric.
-    void inverse_half(const cpx* half, double* x) const {
+    void inverse_half(const cpx* half, double* x) const { inverse_pair(half, nullptr, x, nullptr); }
+    void inverse_pair(const cpx* hx, const cpx* hy, double* x, double* y) const {
         std::vector<cpx> full(n_), out(n_);
         const std::size_t h = n_ / 2;
-        for (std::size_t k = 0; k <= h; ++k) full[k] = half[k];
-        for (std::size_t k = 1; k < n_ - h; ++k) full[n_ - k] = std::conj(half[k]);
+        const cpx i1(0, 1);
+        for (std::size_t k = 0; k <= h; ++k) full[k] = hx[k] + (hy ? i1 * hy[k] : cpx(0));
+        for (std::size_t k = 1; k < n_ - h; ++k) full[n_ - k] = std::conj(hx[k]) + (hy ? i1 * std::conj(hy[k]) : cpx(0));
         inv_.transform(full.data(), out.data());
-        for (std::size_t j = 0; j < n_; ++j) x[j] = out[j].real() / static_cast<double>(n_);
+        const double s = 1.0 / static_cast<double>(n_);
+        for (std::size_t j = 0; j < n_; ++j) {
+            x[j] = out[j].real() * s;
+            if (y) y[j] = out[j].imag() * s;
+        }
     }
     std::size_t size() const { return n_; }
 
@@ -151,7 +170,53 @@ Result<RigData> with_topology(const RigData& rig) {
     return r;
 }
 
+// Lever arm of each bone's channel error: the largest sum, along a path down from the bone, of
+// the lengths of the bones whose reference chain (p, ref(p), ref(ref(p)), ...) holds it.
+std::vector<double> lever_arms(const RigData& rig, const std::vector<int>& ref, const std::vector<double>& len) {
+    const std::size_t nb = rig.bones.size();
+    std::vector<std::vector<int>> starts(rig.nodes.size());
+    for (std::size_t b = 0; b < nb; ++b) starts[rig.bones[b].from].push_back(static_cast<int>(b));
+    std::vector<double> out(nb, 0.0);
+    std::vector<std::pair<int, double>> stack;
+    for (std::size_t b = 0; b < nb; ++b) {
+        stack.assign(1, {static_cast<int>(b), 0.0});
+        double best = 0;
+        while (!stack.empty()) {
+            auto [p, sum] = stack.back();
+            stack.pop_back();
+            for (int c = p; c >= 0; c = ref[c])
+                if (c == static_cast<int>(b)) { sum += len[p]; break; }
+            best = std::max(best, sum);
+            for (int c : starts[rig.bones[p].to]) stack.push_back({c, sum});
+        }
+        out[b] = best;
+    }
+    return out;
+}
+
 }  // namespace
+
+std::vector<int> channel_references(const RigData& rig, MotionChannels mode) {
+    std::vector<int> ref(rig.bones.size(), -1);
+    if (mode == MotionChannels::World) return ref;
+    if (mode == MotionChannels::Parent) {
+        for (std::size_t b = 0; b < ref.size(); ++b) ref[b] = rig.parent_bone[b];
+        return ref;
+    }
+    for (const Branch& br : extract_branches(rig)) {
+        if (br.parent < 0) continue;
+        for (std::size_t j = 0; j < br.bones.size(); ++j) {
+            const int b = br.bones[j];
+            ref[b] = mode == MotionChannels::Branch || j == 0 ? rig.parent_bone[br.bones[0]] : rig.parent_bone[b];
+        }
+    }
+    return ref;
+}
+
+long channel_numbers(const Channel& c) {
+    const long n = c.is_sampled() ? static_cast<long>(c.samples.size()) + 2 : 1 + 2 * static_cast<long>(c.harmonics.size());
+    return n + (c.kind == ChannelKind::BoneLocalAngle ? 1 : 0);
+}
 
 double reference_wind_speed(const WindParams& wind) { return wind.mean_speed > 0 ? wind.mean_speed : 1.0; }
 
@@ -308,12 +373,12 @@ Result<PlantLoop> solve_plant_loop(const RigData& rig_in, const std::vector<doub
         if (!super) {
             // (a) Spectral: Q_rk = F_rk / (w_r^2 - w_k^2 + i c w_r^2 w_k), harmonic by harmonic.
             s.qs.assign(modes * H, 0.0);
-            std::vector<cpx> spec;
-            for (std::size_t r = 0; r < modes; ++r) {
-                fft.forward(&f[r * N], spec);
-                for (std::size_t k = 0; k < H; ++k) s.qs[r * H + k] = spec[k];
-                if (N % 2 == 0) s.qs[r * H + H - 1] = 0;  // Nyquist: no well-defined real response
+            for (std::size_t r = 0; r < modes; r += 2) {
+                const bool two = r + 1 < modes;
+                fft.forward_pair(&f[r * N], two ? &f[(r + 1) * N] : nullptr, &s.qs[r * H], two ? &s.qs[(r + 1) * H] : nullptr);
             }
+            if (N % 2 == 0)  // Nyquist: no well-defined real response
+                for (std::size_t r = 0; r < modes; ++r) s.qs[r * H + H - 1] = 0;
             s.ux.assign(H, 0.0);
             s.uy.assign(H, 0.0);
             s.th.assign(H, 0.0);
@@ -345,7 +410,10 @@ Result<PlantLoop> solve_plant_loop(const RigData& rig_in, const std::vector<doub
                     s.qs[r * H + k] = F * modal_transfer(m.beam.omega(static_cast<int>(r)), m.beam.damping(), wk);
                 }
             }
-            for (std::size_t r = 0; r < modes; ++r) fft.inverse_half(&s.qs[r * H], &s.q[r * N]);
+            for (std::size_t r = 0; r < modes; r += 2) {
+                const bool two = r + 1 < modes;
+                fft.inverse_pair(&s.qs[r * H], two ? &s.qs[(r + 1) * H] : nullptr, &s.q[r * N], two ? &s.q[(r + 1) * N] : nullptr);
+            }
         } else {
             // (b) Superposition (eq. 5) on the fine grid, force band-limited between samples.
             const double K = kSuperpositionRefine;
@@ -439,50 +507,93 @@ Motion compress_plant_loop(const RigData& rig_in, const PlantLoop& loop, double 
     const std::size_t kmax = (N - 1) / 2;  // harmonics below Nyquist
     const Fft fft(N);
 
+    // Channel references (method.md 3.6): a bone that hangs on another stores its angle relative
+    // to that bone, theta_b - theta_ref(b), which leaves out the motion it rides on.
+    const std::vector<int> ref = channel_references(rig, opt.channels);
+    std::vector<double> series(nb * N);
+    for (std::size_t b = 0; b < nb; ++b) {
+        const double* x = &loop.bone_angle[b * N];
+        const double* r = ref[b] >= 0 ? &loop.bone_angle[static_cast<std::size_t>(ref[b]) * N] : nullptr;
+        for (std::size_t t = 0; t < N; ++t) series[b * N + t] = r ? x[t] - r[t] : x[t];
+    }
+
     // Spectra c_k = 2 X_k / N and tail bounds T_b(K) = sum_{k>K} |c_k| (+ the dropped Nyquist
-    // term): max_t |theta(t) - theta_K(t)| <= T_b(K).
+    // term): max_t |x_b(t) - x_{b,K}(t)| <= T_b(K).
     std::vector<double> mean(nb);
     std::vector<cpx> coef(nb * kmax);
     std::vector<double> tail(nb * (kmax + 1));
-    parallel_for(static_cast<int>(nb), opt.threads, [&](int b) {
-        std::vector<cpx> spec;
-        fft.forward(&loop.bone_angle[static_cast<std::size_t>(b) * N], spec);
-        const double n = static_cast<double>(N);
-        mean[b] = spec[0].real() / n;
-        for (std::size_t k = 1; k <= kmax; ++k) coef[b * kmax + k - 1] = 2.0 * spec[k] / n;
-        double acc = N % 2 == 0 ? std::abs(spec[N / 2]) / n : 0.0;
-        for (std::size_t k = kmax; k > 0; --k) {
-            tail[b * (kmax + 1) + k] = acc;
-            acc += std::abs(coef[b * kmax + k - 1]);
+    const std::size_t H = N / 2 + 1;
+    parallel_for(static_cast<int>((nb + 1) / 2), opt.threads, [&](int pair) {
+        std::vector<cpx> spec(2 * H);
+        const std::size_t b0 = 2 * static_cast<std::size_t>(pair);
+        const bool two = b0 + 1 < nb;
+        fft.forward_pair(&series[b0 * N], two ? &series[(b0 + 1) * N] : nullptr, spec.data(), two ? spec.data() + H : nullptr);
+        for (std::size_t b = b0; b < b0 + (two ? 2 : 1); ++b) {
+            const cpx* sp = spec.data() + (b - b0) * H;
+            const double n = static_cast<double>(N);
+            mean[b] = sp[0].real() / n;
+            for (std::size_t k = 1; k <= kmax; ++k) coef[b * kmax + k - 1] = 2.0 * sp[k] / n;
+            double acc = N % 2 == 0 ? std::abs(sp[N / 2]) / n : 0.0;
+            for (std::size_t k = kmax; k > 0; --k) {
+                tail[b * (kmax + 1) + k] = acc;
+                acc += std::abs(coef[b * kmax + k - 1]);
+            }
+            tail[b * (kmax + 1)] = acc;
         }
-        tail[b * (kmax + 1)] = acc;
     });
     std::vector<double> len(nb);
     for (std::size_t b = 0; b < nb; ++b)
         len[b] = glm::length(rig.nodes[rig.bones[b].to].pos - rig.nodes[rig.bones[b].from].pos);
 
-    // A bone's world-angle error d moves every node beyond it by at most l_b |d| (world angles:
-    // the rest of the chain translates), so sum over a node's path of l_b T_b(K_b) <= budget
-    // bounds its error. Choose K_b minimising K_b + lambda l_b T_b(K_b); bisect lambda.
+    // World-angle error of bone b: E_b = e_b + E_ref(b) (e_b its own channel's truncation); it
+    // moves every node beyond the bone by at most l_b E_b (the rest of the chain translates),
+    // so a node's error is at most sum over its path of l_b E_b. An error e_b reaches the nodes
+    // below b through every bone whose reference chain holds b: its lever arm w_b is the largest
+    // sum of those bones' lengths along a path. Choose K_b minimising K_b + lambda w_b T_b(K_b)
+    // and bisect lambda on the path bound.
+    const std::vector<double> lever = lever_arms(rig, ref, len);
+    // The minimiser lies on the lower convex hull of (K, T_b(K)); cost is convex along it, so
+    // walk (by bisection) to the first hull vertex the next one does not improve on.
+    std::vector<std::size_t> hull, hull_start(nb + 1, 0);
+    for (std::size_t b = 0; b < nb; ++b) {
+        hull_start[b] = hull.size();
+        const double* tb = &tail[b * (kmax + 1)];
+        for (std::size_t k = 0; k <= kmax; ++k) {
+            while (hull.size() >= hull_start[b] + 2) {
+                const std::size_t i = hull[hull.size() - 2], j = hull.back();
+                // drop j if it is not below the segment i -> k
+                const double cross = (static_cast<double>(j - i)) * (tb[k] - tb[i]) - (static_cast<double>(k - i)) * (tb[j] - tb[i]);
+                if (cross <= 0) hull.pop_back(); else break;
+            }
+            hull.push_back(k);
+        }
+    }
+    hull_start[nb] = hull.size();
     std::vector<int> kept(nb);
     auto choose = [&](double lambda) {
         for (std::size_t b = 0; b < nb; ++b) {
-            std::size_t best = 0;
-            double best_cost = lambda * len[b] * tail[b * (kmax + 1)];
-            for (std::size_t k = 1; k <= kmax; ++k) {
-                const double cost = static_cast<double>(k) + lambda * len[b] * tail[b * (kmax + 1) + k];
-                if (cost < best_cost) { best_cost = cost; best = k; }
+            const double wl = lambda * lever[b];
+            const double* tb = &tail[b * (kmax + 1)];
+            auto improves = [&](std::size_t v) {  // hull vertex v+1 costs less than v
+                const std::size_t i = hull[v], j = hull[v + 1];
+                return static_cast<double>(j - i) + wl * (tb[j] - tb[i]) < 0;
+            };
+            std::size_t lo = hull_start[b], hi = hull_start[b + 1] - 1;  // answer in [lo, hi]
+            while (lo < hi) {
+                const std::size_t mid = (lo + hi) / 2;
+                if (improves(mid)) lo = mid + 1; else hi = mid;
             }
-            kept[b] = static_cast<int>(best);
+            kept[b] = static_cast<int>(hull[lo]);
         }
     };
-    std::vector<double> path(rig.nodes.size());
+    std::vector<double> path(rig.nodes.size()), werr(nb);
     auto worst_bound = [&] {
         for (int r : rig.roots) path[r] = 0;
         double worst = 0;
         for (int b : rig.bone_order) {
             const Bone& bone = rig.bones[b];
-            path[bone.to] = path[bone.from] + len[b] * tail[b * (kmax + 1) + kept[b]];
+            werr[b] = tail[b * (kmax + 1) + kept[b]] + (ref[b] >= 0 ? werr[ref[b]] : 0.0);
+            path[bone.to] = path[bone.from] + len[b] * werr[b];
             worst = std::max(worst, path[bone.to]);
         }
         return worst;
@@ -511,13 +622,22 @@ Motion compress_plant_loop(const RigData& rig_in, const PlantLoop& loop, double 
     });
     std::vector<double> approx(nb * N);
     auto measure = [&] {
-        parallel_for(static_cast<int>(nb), opt.threads, [&](int b) {
-            std::vector<cpx> half(N / 2 + 1, 0.0);
+        parallel_for(static_cast<int>((nb + 1) / 2), opt.threads, [&](int pair) {
+            std::vector<cpx> half(2 * H, 0.0);
+            const std::size_t b0 = 2 * static_cast<std::size_t>(pair);
+            const bool two = b0 + 1 < nb;
             const double n = static_cast<double>(N);
-            half[0] = mean[b] * n;
-            for (int k = 1; k <= kept[b]; ++k) half[k] = coef[static_cast<std::size_t>(b) * kmax + k - 1] * (n / 2);
-            fft.inverse_half(half.data(), &approx[static_cast<std::size_t>(b) * N]);
+            for (std::size_t b = b0; b < b0 + (two ? 2 : 1); ++b) {
+                cpx* h = half.data() + (b - b0) * H;
+                h[0] = mean[b] * n;
+                for (int k = 1; k <= kept[b]; ++k) h[k] = coef[b * kmax + static_cast<std::size_t>(k) - 1] * (n / 2);
+            }
+            fft.inverse_pair(half.data(), two ? half.data() + H : nullptr, &approx[b0 * N], two ? &approx[(b0 + 1) * N] : nullptr);
         });
+        for (int b : rig.bone_order)  // world angles, references first (they are ancestors)
+            if (ref[b] >= 0)
+                for (std::size_t t = 0; t < N; ++t)
+                    approx[static_cast<std::size_t>(b) * N + t] += approx[static_cast<std::size_t>(ref[b]) * N + t];
         std::vector<double> worst_t(N, 0.0);
         parallel_for(static_cast<int>(N), opt.threads, [&](int t) {
             std::vector<glm::dvec2> p;
@@ -551,11 +671,12 @@ Motion compress_plant_loop(const RigData& rig_in, const PlantLoop& loop, double 
     motion.channels.resize(nb);
     for (std::size_t b = 0; b < nb; ++b) {
         Channel& c = motion.channels[b];
-        c.kind = ChannelKind::BoneAngle;
+        c.kind = ref[b] >= 0 ? ChannelKind::BoneLocalAngle : ChannelKind::BoneAngle;
         c.index = static_cast<int>(b);
+        c.parent = ref[b];
         c.mean = mean[b];
         c.harmonics.assign(coef.begin() + static_cast<long>(b * kmax), coef.begin() + static_cast<long>(b * kmax) + kept[b]);
-        numbers += 1 + 2 * kept[b];
+        numbers += channel_numbers(c);
         harmonics += kept[b];
     }
     if (report) {

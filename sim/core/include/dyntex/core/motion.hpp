@@ -17,6 +17,9 @@ enum class ChannelKind {
     RootY,       ///< px
     RootScale,   ///< unitless, uniform scale of the root's tree about its rest root position
     RootMirror,  ///< +1 or -1: the card flipped horizontally about the root (walker turning back)
+    BoneLocalAngle,  ///< rad, a bone's world rotation MINUS that of bone Channel::parent (added to it
+                     ///< by Motion::evaluate, parents first): stores a bone's own sway without the
+                     ///< motion it rides on, which needs far fewer harmonics
 };
 
 /// One animated value. Either a truncated Fourier series over the period,
@@ -24,7 +27,8 @@ enum class ChannelKind {
 /// (so c_k = 2 X_k / N of a DFT), or uniformly sampled values with Catmull-Rom interpolation.
 struct Channel {
     ChannelKind kind = ChannelKind::BoneAngle;
-    int index = 0;  ///< bone index (BoneAngle) or node index of the root (Root*)
+    int index = 0;  ///< bone index (BoneAngle, BoneLocalAngle) or node index of the root (Root*)
+    int parent = -1;  ///< BoneLocalAngle: the bone whose world angle this channel adds to
     // Fourier form
     double mean = 0;
     std::vector<std::complex<double>> harmonics;  ///< c_1..c_K
@@ -42,7 +46,9 @@ struct Motion {
     bool periodic = true;   ///< evaluate(t) wraps t into [0, period)
     std::vector<Channel> channels;
 
-    /// Pose at time t (s). Channels not present stay at rest.
+    /// Pose at time t (s). Channels not present stay at rest. Pose::bone_angle holds WORLD angles:
+    /// a BoneLocalAngle channel's value is added to its parent bone's world angle (resolved
+    /// parents first, whatever the channel order; a cycle of parents is cut where it closes).
     Pose evaluate(double t, std::size_t bone_count, std::size_t node_count) const;
 };
 
