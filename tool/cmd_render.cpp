@@ -17,6 +17,8 @@
 #include "dyntex/formats/shot_json.hpp"
 #include "dyntex/render/renderer.hpp"
 #include "dyntex/rig/regions.hpp"
+#include "shot_scene.hpp"
+#include "stages.hpp"
 
 namespace dyntex::tool {
 
@@ -25,10 +27,9 @@ namespace {
 namespace fs = std::filesystem;
 
 struct RenderArgs {
-    std::string shot, motion, frames, out, compression, ocio_config;
-    bool rest = false, half = false, full_float = false, single_part = false, no_mv = false;
-    bool skip_existing = false, preview = false;
-    double shutter = -1;
+    std::string shot, motion, ocio_config;
+    bool rest = false;
+    RenderRequest request;
 };
 
 // "1001-1240", "1001-1240x2", "1001,1005,1010-1020" -> frame numbers.
@@ -62,40 +63,13 @@ Result<std::vector<int>> parse_frames(const std::string& spec) {
 }
 
 int run_render(const RenderArgs& a, const GlobalOptions& g) {
-    Result<ShotData> shot_r = load_shot(a.shot);
-    if (!shot_r) return report(shot_r.error());
-    const ShotData& shot = shot_r.value();
-
-    // OCIO config: --ocio-config, the shot's colour.ocio_config, $OCIO, bundled (ColourConfig::load).
-    Result<ColourConfig> cc = ColourConfig::load(!a.ocio_config.empty() ? a.ocio_config : shot.ocio_config);
-    if (!cc) return report(cc.error());
-    for (const std::string* space : {&shot.working_space, &shot.output_space})
-        if (!cc->has_space(*space))
-            return report(Error{a.shot, "/colour", "colour space '" + *space + "' is not in " + cc->path()});
-
-    Result<LayerStack> stack_r = load_layer_stack(shot, cc.value());
-    if (!stack_r) return report(stack_r.error());
-    LayerStack& stack = stack_r.value();
-    Result<CardSet> cards = build_cards(shot.rig, stack, RegionOptions{});
-    if (!cards) {
-        Error e = cards.error();
-        if (e.file.empty()) e.file = a.shot;
-        return report(e);
-    }
-    // Rendering is linear (bilinear sampling, coverage sums, "over"), so converting the layers to
-    // the output space once here equals converting every plate.
-    if (shot.output_space != stack.working_space) {
-        for (Layer& l : stack.layers)
-            if (Status s = cc->convert(l.image, stack.working_space, shot.output_space); !s)
-                return report(Error{a.shot, "layer '" + l.name + "'", s.error().message});
-        stack.working_space = shot.output_space;
-    }
-
+    Result<ShotScene> scene = load_shot_scene(a.shot, a.ocio_config);
+    if (!scene) return report(scene.error());
     Motion motion;
     if (a.rest) {
         motion.source = "rest";
-        motion.period = shot.period;
-        motion.fps = shot.fps;
+        motion.period = scene->shot.period;
+        motion.fps = scene->shot.fps;
     } else {
         if (a.motion.empty())
             return report(Error{"", "--motion", "a motion file is needed (dyntex bake writes one), or --rest", 2});
@@ -103,7 +77,27 @@ int run_render(const RenderArgs& a, const GlobalOptions& g) {
         if (!m) return report(m.error());
         motion = std::move(m.value());
     }
+    RenderRequest request = a.request;
+    request.rest = a.rest;
+    if (Status s = render_stage(scene.value(), motion, request, g); !s) return report(s.error());
+    return 0;
+}
 
+}  // namespace
+
+Status render_stage(const ShotScene& scene, const Motion& motion, const RenderRequest& a, const GlobalOptions& g) {
+    const ShotData& shot = scene.shot;
+    const ColourConfig* cc = &scene.colour;
+    // Rendering is linear (bilinear sampling, coverage sums, "over"), so converting the layers to
+    // the output space once here equals converting every plate.
+    LayerStack stack = scene.stack;
+    if (shot.output_space != stack.working_space) {
+        for (Layer& l : stack.layers)
+            if (Status s = cc->convert(l.image, stack.working_space, shot.output_space); !s)
+                return Error{shot.shot_file, "layer '" + l.name + "'", s.error().message};
+        stack.working_space = shot.output_space;
+    }
+    const CardSet& cards = scene.cards;
     // Frames: default one loop from the shot's start frame.
     const double fps = shot.fps;
     const long loop_frames = std::max(1L, std::lround(motion.period * fps));
@@ -112,7 +106,7 @@ int run_render(const RenderArgs& a, const GlobalOptions& g) {
         for (long i = 0; i < loop_frames; ++i) frames.push_back(shot.start_frame + static_cast<int>(i));
     } else {
         Result<std::vector<int>> f = parse_frames(a.frames);
-        if (!f) return report(f.error());
+        if (!f) return f.error();
         frames = std::move(f.value());
     }
     // Whole loops wrap by integer frame arithmetic, so frame first + N renders exactly frame first.
@@ -123,7 +117,7 @@ int run_render(const RenderArgs& a, const GlobalOptions& g) {
         return static_cast<double>(k) / fps;
     };
 
-    std::string pattern = a.out;
+    std::string pattern = a.pattern;
     if (pattern.empty())
         pattern = (fs::path(shot.outputs.directory) / expand_output_name(shot.outputs.plates, shot)).string();
 
@@ -133,12 +127,12 @@ int run_render(const RenderArgs& a, const GlobalOptions& g) {
     if (!comp) {
         Error e = comp.error();
         e.exit_code = a.compression.empty() ? 1 : 2;
-        if (a.compression.empty()) e.file = a.shot;
-        return report(e);
+        if (a.compression.empty()) e.file = shot.shot_file;
+        return e;
     }
     po.compression = comp.value();
     po.single_part = a.single_part || !shot.outputs.layer_parts;
-    po.motion_vectors = !a.no_mv && shot.outputs.motion_vectors && !a.rest;
+    po.motion_vectors = !a.no_motion_vectors && shot.outputs.motion_vectors && !a.rest;
     po.fps = fps;
     po.colour_space = shot.output_space;
     if (Result<std::array<float, 8>> ch = cc->chromaticities(shot.output_space)) po.chromaticities = ch.value();
@@ -149,11 +143,11 @@ int run_render(const RenderArgs& a, const GlobalOptions& g) {
     ro.layer_images = !po.single_part;
     ro.motion_vectors = po.motion_vectors;
     ro.shutter_angle_deg = a.shutter >= 0 ? a.shutter : shot.outputs.shutter_angle;
-    Result<render::Renderer> renderer = render::Renderer::create(shot.rig, stack, cards.value(), ro);
+    Result<render::Renderer> renderer = render::Renderer::create(shot.rig, stack, cards, ro);
     if (!renderer) {
         Error e = renderer.error();
-        if (e.file.empty()) e.file = a.shot;
-        return report(e);
+        if (e.file.empty()) e.file = shot.shot_file;
+        return e;
     }
 
     std::vector<std::string> layer_names;
@@ -198,7 +192,7 @@ int run_render(const RenderArgs& a, const GlobalOptions& g) {
             if (preview) {
                 std::vector<unsigned char> rgba8;
                 if (Status s = cc->to_display_rgba8(f.composite, shot.output_space, shot.display, shot.view, rgba8); !s)
-                    return Error{a.shot, "frame " + std::to_string(frame), s.error().message};
+                    return Error{shot.shot_file, "frame " + std::to_string(frame), s.error().message};
                 const fs::path p(path);
                 const std::string png = (p.parent_path() / "preview" / (p.stem().string() + ".png")).string();
                 if (Status s = write_preview_png(png, f.width, f.height, rgba8); !s) return s;
@@ -209,31 +203,30 @@ int run_render(const RenderArgs& a, const GlobalOptions& g) {
         },
         g.threads);
     progress.finish();
-    if (!st) return report(st.error());
+    if (!st) return st;
     info(g, "render: wrote " + std::to_string(todo.size()) + " plates to " + pattern);
-    return 0;
+    return {};
 }
 
-}  // namespace
 
 void add_render_command(CLI::App& app, GlobalOptions& g) {
     auto* cmd = app.add_subcommand("render", "render the shot under a motion into multi-part OpenEXR plates");
     auto a = std::make_shared<RenderArgs>();
     cmd->add_option("shot", a->shot, "the shot file (*.shot.json)")->required();
     cmd->add_option("--motion", a->motion, "motion file (*.motion.json) from dyntex bake");
-    cmd->add_option("--frames", a->frames, "frames: 1001-1240, 1001-1240x2 or 1001,1005 (default: one loop from the start frame)");
-    cmd->add_option("-o,--output", a->out, "plate path pattern with #### or %04d (default: the shot's outputs.plates)");
+    cmd->add_option("--frames", a->request.frames, "frames: 1001-1240, 1001-1240x2 or 1001,1005 (default: one loop from the start frame)");
+    cmd->add_option("-o,--output", a->request.pattern, "plate path pattern with #### or %04d (default: the shot's outputs.plates)");
     cmd->add_flag("--rest", a->rest, "render the rest pose (no motion needed)");
-    auto* half = cmd->add_flag("--half", a->half, "half-float colour channels (default)");
-    auto* flt = cmd->add_flag("--float", a->full_float, "32-bit float colour channels");
+    auto* half = cmd->add_flag("--half", a->request.half, "half-float colour channels (default)");
+    auto* flt = cmd->add_flag("--float", a->request.full_float, "32-bit float colour channels");
     half->excludes(flt);
-    cmd->add_option("--compression", a->compression, "zip (default), piz, dwaa or none")
+    cmd->add_option("--compression", a->request.compression, "zip (default), piz, dwaa or none")
         ->check(CLI::IsMember({"zip", "piz", "dwaa", "none"}));
-    cmd->add_flag("--single-part", a->single_part, "the composite only, no per-layer parts");
-    cmd->add_flag("--no-motion-vectors", a->no_mv, "leave out forward/backward motion vector channels");
-    cmd->add_option("--shutter", a->shutter, "motion blur shutter angle in degrees (0 = none)")->check(CLI::Range(0.0, 360.0));
-    cmd->add_flag("--skip-existing", a->skip_existing, "keep plates that are already complete and valid");
-    cmd->add_flag("--preview", a->preview, "also write display-referred PNGs (preview/ beside the plates)");
+    cmd->add_flag("--single-part", a->request.single_part, "the composite only, no per-layer parts");
+    cmd->add_flag("--no-motion-vectors", a->request.no_motion_vectors, "leave out forward/backward motion vector channels");
+    cmd->add_option("--shutter", a->request.shutter, "motion blur shutter angle in degrees (0 = none)")->check(CLI::Range(0.0, 360.0));
+    cmd->add_flag("--skip-existing", a->request.skip_existing, "keep plates that are already complete and valid");
+    cmd->add_flag("--preview", a->request.preview, "also write display-referred PNGs (preview/ beside the plates)");
     cmd->add_option("--ocio-config", a->ocio_config, "OpenColorIO config (default: the shot's, $OCIO, then dyntex's own)");
     cmd->callback([a, &g] { exit_status() = run_render(*a, g); });
 }

@@ -1,14 +1,127 @@
-// dyntex run
+// dyntex run SHOT: the whole job from one shot file, as a list of named, timed stages —
+// load (shot, colour, layers, card meshes) -> bake -> motion file -> EXR plates -> glTF -> USD.
+#include <chrono>
+#include <filesystem>
+#include <functional>
+#include <iomanip>
+#include <sstream>
+
 #include "command.hpp"
+#include "dyntex/formats/motion_json.hpp"
+#include "dyntex/formats/shot_json.hpp"
+#include "shot_scene.hpp"
+#include "stages.hpp"
 
 namespace dyntex::tool {
 
+namespace {
+
+namespace fs = std::filesystem;
+
+struct RunArgs {
+    std::string shot, output_dir, frames, ocio_config;
+    bool no_plates = false, no_gltf = false, no_usd = false, preview = false, skip_existing = false;
+};
+
+// Times a stage into the profile that --stats prints.
+class Profile {
+public:
+    explicit Profile(const GlobalOptions& g) : g_(g) {}
+    Status stage(const std::string& name, const std::function<Status()>& work) {
+        const auto start = std::chrono::steady_clock::now();
+        Status s = work();
+        const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+        rows_.emplace_back(name, seconds);
+        return s;
+    }
+    void print() const {
+        if (!g_.stats) return;
+        double total = 0;
+        for (const auto& [name, s] : rows_) total += s;
+        std::ostringstream out;
+        out << std::fixed << std::setprecision(3) << "stages (s):";
+        for (const auto& [name, s] : rows_) out << "  " << name << " " << s;
+        out << "  total " << total;
+        info(g_, out.str());
+    }
+
+private:
+    const GlobalOptions& g_;
+    std::vector<std::pair<std::string, double>> rows_;
+};
+
+int run_shot(const RunArgs& a, const GlobalOptions& g) {
+    Profile profile(g);
+    ShotScene scene;
+    if (Status s = profile.stage("load", [&]() -> Status {
+            auto loaded = load_shot_scene(a.shot, a.ocio_config);
+            if (!loaded) return loaded.error();
+            scene = std::move(loaded.value());
+            return {};
+        });
+        !s)
+        return report(s.error());
+    ShotData& shot = scene.shot;
+    if (!a.output_dir.empty()) shot.outputs.directory = fs::absolute(a.output_dir).lexically_normal().string();
+    const fs::path dir(shot.outputs.directory);
+    auto output = [&](const std::string& pattern) { return (dir / expand_output_name(pattern, shot)).string(); };
+
+    BakeOutcome baked;
+    if (Status s = profile.stage("bake", [&]() -> Status {
+            auto b = bake_stage(shot, BakeRequest{}, g);
+            if (!b) return b.error();
+            baked = std::move(b.value());
+            return {};
+        });
+        !s)
+        return report(s.error());
+
+    const std::string motion_path = output(shot.outputs.motion);
+    if (Status s = profile.stage("motion", [&] { return write_motion(motion_path, baked.motion, shot.rig, baked.facts); }); !s)
+        return report(s.error());
+    info(g, "wrote " + motion_path);
+
+    if (!a.no_plates && !shot.outputs.plates.empty()) {
+        RenderRequest req;
+        req.pattern = output(shot.outputs.plates);
+        req.frames = a.frames;
+        req.preview = a.preview || shot.outputs.preview;
+        req.skip_existing = a.skip_existing;
+        if (Status s = profile.stage("plates", [&] { return render_stage(scene, baked.motion, req, g); }); !s)
+            return report(s.error());
+    }
+    if (!a.no_gltf && !shot.outputs.gltf.empty()) {
+        ExportRequest req;
+        req.output = output(shot.outputs.gltf);
+        if (Status s = profile.stage("gltf", [&] { return export_stage(scene, &baked.motion, req, g); }); !s)
+            return report(s.error());
+    }
+    if (!a.no_usd && !shot.outputs.usd.empty()) {
+        ExportRequest req;
+        req.output = output(shot.outputs.usd);
+        if (Status s = profile.stage("usd", [&] { return export_stage(scene, &baked.motion, req, g); }); !s)
+            return report(s.error());
+    }
+    profile.print();
+    info(g, "run: " + shot.name + " done in " + dir.string());
+    return 0;
+}
+
+}  // namespace
+
 void add_run_command(CLI::App& app, GlobalOptions& g) {
-    auto* cmd = app.add_subcommand("run", "(not built yet)");
-    cmd->callback([&g] {
-        (void)g;
-        exit_status() = report(Error{"", "", "dyntex run is not built yet", 1});
-    });
+    auto* cmd = app.add_subcommand("run", "the whole job from one shot file: bake, motion file, EXR plates, glTF and USD");
+    auto a = std::make_shared<RunArgs>();
+    cmd->add_option("shot", a->shot, "the shot file (*.shot.json)")->required();
+    cmd->add_option("--output-dir", a->output_dir, "folder for every output (default: the shot's outputs.directory)");
+    cmd->add_option("--frames", a->frames, "plates to render: 1001-1240, 1001-1240x2 or 1001,1005 (default: one loop)");
+    cmd->add_option("--ocio-config", a->ocio_config, "OpenColorIO config (default: the shot's, $OCIO, then dyntex's own)");
+    cmd->add_flag("--no-plates", a->no_plates, "skip the EXR plates");
+    cmd->add_flag("--no-gltf", a->no_gltf, "skip the glTF export");
+    cmd->add_flag("--no-usd", a->no_usd, "skip the USD export");
+    cmd->add_flag("--preview", a->preview, "also write display-referred PNG previews of the plates");
+    cmd->add_flag("--skip-existing", a->skip_existing, "keep plates that are already complete and valid");
+    cmd->callback([a, &g] { exit_status() = run_shot(*a, g); });
 }
 
 }  // namespace dyntex::tool

@@ -27,6 +27,22 @@ Result<BakeOutcome> bake_stage(const ShotData& shot, const BakeRequest& request,
 
 struct ShotScene;
 
+struct RenderRequest {
+    std::string pattern;          ///< plate path with #### or %04d ("" = the shot's outputs.plates)
+    std::string frames;           ///< "1001-1240", "1001-1240x2", "1001,1005" ("" = one loop)
+    bool rest = false;            ///< render the rest pose (motion vectors off)
+    bool half = false, full_float = false;  ///< override the shot's outputs.half
+    std::string compression;      ///< "" = the shot's
+    bool single_part = false;
+    bool no_motion_vectors = false;
+    double shutter = -1;          ///< degrees; < 0 = the shot's
+    bool skip_existing = false;
+    bool preview = false;
+};
+
+/// Renders `motion` into the shot's EXR plates (and PNG previews when asked).
+Status render_stage(const ShotScene& scene, const Motion& motion, const RenderRequest& req, const GlobalOptions& g);
+
 struct ExportRequest {
     std::string output;           ///< .glb, .gltf or .usda
     bool rest = false;            ///< the rig without animation
