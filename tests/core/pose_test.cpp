@@ -74,3 +74,29 @@ TEST(Motion, FourierChannelIsPeriodicAndExact) {
         EXPECT_NEAR(evaluate_channel(c, t + T, T, true), evaluate_channel(c, t, T, true), 1e-12);
     }
 }
+
+TEST(Motion, LocalAnglesAccumulateParentsFirstInAnyOrder) {
+    // bone 2 on bone 1 on bone 0 (world); channels listed children first
+    auto constant = [](ChannelKind k, int index, int parent, double v) {
+        Channel c;
+        c.kind = k;
+        c.index = index;
+        c.parent = parent;
+        c.mean = v;
+        return c;
+    };
+    Motion m;
+    m.channels = {constant(ChannelKind::BoneLocalAngle, 2, 1, 0.25), constant(ChannelKind::BoneLocalAngle, 1, 0, -0.5),
+                  constant(ChannelKind::BoneAngle, 0, -1, 0.125), constant(ChannelKind::BoneLocalAngle, 3, 2, 1.0)};
+    const Pose p = m.evaluate(1.0, 5, 6);
+    EXPECT_DOUBLE_EQ(p.bone_angle[0], 0.125);
+    EXPECT_DOUBLE_EQ(p.bone_angle[1], 0.125 - 0.5);
+    EXPECT_DOUBLE_EQ(p.bone_angle[2], 0.125 - 0.5 + 0.25);
+    EXPECT_DOUBLE_EQ(p.bone_angle[3], 0.125 - 0.5 + 0.25 + 1.0);
+    EXPECT_DOUBLE_EQ(p.bone_angle[4], 0.0);  // no channel: rest
+    // a parent cycle terminates (cut where it closes)
+    Motion cyc;
+    cyc.channels = {constant(ChannelKind::BoneLocalAngle, 0, 1, 1.0), constant(ChannelKind::BoneLocalAngle, 1, 0, 2.0)};
+    const Pose q = cyc.evaluate(0.0, 2, 3);
+    EXPECT_TRUE(std::isfinite(q.bone_angle[0]) && std::isfinite(q.bone_angle[1]));
+}

@@ -146,13 +146,19 @@ TEST(Bamboo, MotionFileIsByteIdenticalWhateverTheThreadCount) {
             auto m = bake_plant_from_drag(rig, drag, kN, kT, kFps, kPpm, kU, kRho, opt, &rep);
             ASSERT_TRUE(m.is_ok());
             const nlohmann::json info = {{"error_px", rep.max_error_px}, {"compression_ratio", rep.compression_ratio}};
-            const std::string path = std::string(DYNTEX_BINARY_DIR) + "/plant_test_threads" + std::to_string(i) + ".motion.json";
+            // same file name, one folder per thread count: the JSON names its sidecar
+            const std::filesystem::path dir = std::filesystem::path(DYNTEX_BINARY_DIR) / ("plant_test_threads" + std::to_string(i));
+            std::filesystem::create_directories(dir);
+            const std::string path = (dir / "bamboo.motion.json").string();
             ASSERT_TRUE(write_motion(path, m.value(), rig, info).is_ok());
-            std::ifstream f(path, std::ios::binary);
-            std::stringstream ss;
-            ss << f.rdbuf();
-            text[i] += ss.str();
-            std::filesystem::remove(path);
+            for (const std::string& file : {path, path + ".bin"}) {  // the JSON and its packed sidecar
+                ASSERT_TRUE(std::filesystem::exists(file)) << file;
+                std::ifstream f(file, std::ios::binary);
+                std::stringstream ss;
+                ss << f.rdbuf();
+                text[i] += ss.str();
+            }
+            std::filesystem::remove_all(dir);
         }
     }
     EXPECT_FALSE(text[0].empty());
@@ -198,9 +204,44 @@ TEST(Bamboo, BundledExample) {
     PlantReport rep;
     const Motion m = compress_plant_loop(rig, a.value(), s.period, s.fps, spec, &rep);
     EXPECT_LE(rep.max_error_px, spec.error_px);
-    std::printf("bamboo example: %d bones, %d samples, solvers differ by %.3g px, error %.4g px, ratio %.3g\n",
-                rep.bones, n, worst, rep.max_error_px, rep.compression_ratio);
-    // Stochastic Kaimal wind up to 6 Hz: known to compress less than 10x at 0.05 px (see report).
-    EXPECT_GT(rep.compression_ratio, 1.0);
     EXPECT_EQ(m.channels.size(), rig.bones.size());
+
+    // The motion file as written (packed: JSON + binary sidecar), read back by read_motion.
+    const std::filesystem::path dir = std::filesystem::path(DYNTEX_BINARY_DIR) / "plant_bundled_bamboo";
+    std::filesystem::create_directories(dir);
+    const std::string file = (dir / "bamboo.motion.json").string();
+    ASSERT_TRUE(write_motion(file, m, rig, {{"error_px", rep.max_error_px}}).is_ok());
+    ASSERT_TRUE(std::filesystem::exists(file + ".bin")) << "the plant bake did not pack";
+    auto back = read_motion(file);
+    ASSERT_TRUE(back.is_ok()) << back.error().to_string();
+    // every node within the bound of the uncompressed loop, at every solver sample (independent
+    // of the baker's own measurement: forward kinematics of the motion read from disk)
+    double err = 0;
+    for (int j = 0; j < n; ++j) {
+        const auto comp = node_positions(rig, back->evaluate(j * s.period / n, rig.bones.size(), rig.nodes.size()));
+        err = std::max(err, max_node_distance(loop_nodes(rig, a.value(), j), comp));
+    }
+    EXPECT_LE(err, spec.error_px);
+    EXPECT_NEAR(err, rep.max_error_px, 1e-9);
+    // at least 10x smaller than float32 x, y of every node at every frame, in bytes on disk
+    const double frames = std::round(s.period * s.fps);
+    const double positions_bytes = frames * static_cast<double>(rig.nodes.size()) * 2 * 4;
+    const double motion_bytes = static_cast<double>(std::filesystem::file_size(file) + std::filesystem::file_size(file + ".bin"));
+    const double ratio = positions_bytes / motion_bytes;
+    EXPECT_GE(ratio, 10.0);
+    const auto doc = read_json_file(file);
+    ASSERT_TRUE(doc.is_ok());
+    EXPECT_NEAR(doc.value().at("compression_ratio").get<double>(), ratio, 1e-3);
+    // seamless and length-preserving as read back
+    for (double t : {0.37, 4.2}) {
+        const auto p0 = node_positions(rig, back->evaluate(t, rig.bones.size(), rig.nodes.size()));
+        const auto p1 = node_positions(rig, back->evaluate(t + s.period, rig.bones.size(), rig.nodes.size()));
+        EXPECT_LT(max_node_distance(p0, p1), 1e-9 * 2000);
+        for (const Bone& bone : rig.bones)
+            EXPECT_NEAR(glm::length(p0[bone.to] - p0[bone.from]) / glm::length(rig.nodes[bone.to].pos - rig.nodes[bone.from].pos), 1.0, 1e-9);
+    }
+    std::printf("bamboo example: %d bones, %d samples, solvers differ by %.3g px, error %.4g px, %.0f bytes (JSON + "
+                "sidecar) vs %.0f bytes of float32 positions: %.2fx (%.2fx in numbers as floats)\n",
+                rep.bones, n, worst, err, motion_bytes, positions_bytes, ratio, rep.compression_ratio);
+    std::filesystem::remove_all(dir);
 }

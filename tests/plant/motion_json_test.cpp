@@ -55,3 +55,56 @@ TEST(MotionJson, BadFileNamesFileAndPointer) {
     EXPECT_NE(r.error().where.find("period"), std::string::npos) << r.error().to_string();
     std::filesystem::remove(path);
 }
+
+TEST(MotionJson, PackedSidecarRoundTripsExactly) {
+    const RigData rig = test::single_branch(3, 90, 1, 2, 0.05);
+    Motion m;
+    m.source = "plant";
+    m.period = 10;
+    m.fps = 24;
+    Channel w;  // world channel, quantised on a float32 step
+    w.index = 0;
+    w.mean = 0.25f;
+    w.step = 0.001953125;  // 2^-9
+    w.harmonics = {{3 * w.step, -70000 * w.step}, {0, 0}, {-w.step, 1 * w.step}};
+    Channel l = w;  // local channel of bone 1 on bone 0
+    l.kind = ChannelKind::BoneLocalAngle;
+    l.index = 1;
+    l.parent = 0;
+    l.mean = -0.125f;
+    l.harmonics = {{5 * w.step, 0}};
+    Channel empty = w;
+    empty.index = 2;
+    empty.harmonics.clear();
+    m.channels = {w, l, empty};
+    const std::string path = std::string(DYNTEX_BINARY_DIR) + "/plant_packed.motion.json";
+    ASSERT_TRUE(write_motion(path, m, rig, {}).is_ok());
+    ASSERT_TRUE(std::filesystem::exists(path + ".bin"));
+    auto r = read_motion(path);
+    ASSERT_TRUE(r.is_ok()) << r.error().to_string();
+    ASSERT_EQ(r->channels.size(), 3u);
+    EXPECT_EQ(r->channels[0].harmonics, w.harmonics);
+    EXPECT_EQ(r->channels[1].kind, ChannelKind::BoneLocalAngle);
+    EXPECT_EQ(r->channels[1].parent, 0);
+    EXPECT_EQ(r->channels[1].mean, l.mean);
+    EXPECT_TRUE(r->channels[2].harmonics.empty());
+    for (double t : {0.0, 1.3, 8.0}) {
+        const Pose p = r->evaluate(t, 3, 4);
+        EXPECT_EQ(p.bone_angle, m.evaluate(t, 3, 4).bone_angle);
+        // local: world(1) = local(1) + world(0)
+        EXPECT_DOUBLE_EQ(p.bone_angle[1], evaluate_channel(l, t, 10, true) + evaluate_channel(w, t, 10, true));
+    }
+    // a truncated sidecar names the sidecar and the channel
+    const std::string bytes = pack_motion_channels(m);
+    auto bad = unpack_motion_channels(bytes.substr(0, bytes.size() - 3), "x.bin");
+    ASSERT_FALSE(bad.is_ok());
+    EXPECT_EQ(bad.error().file, "x.bin");
+    EXPECT_NE(bad.error().where.find("channel"), std::string::npos) << bad.error().to_string();
+    // unquantised channels stay in the JSON
+    Channel exact = w;
+    exact.step = 0;
+    exact.mean = 0.1;
+    EXPECT_TRUE(pack_motion_channels(Motion{"plant", 10, 24, true, {exact}}).empty());
+    std::filesystem::remove(path);
+    std::filesystem::remove(path + ".bin");
+}

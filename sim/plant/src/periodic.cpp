@@ -74,8 +74,11 @@ void ModalStepper::free_step(std::array<double, 2>& x) const {
 }
 
 std::complex<double> modal_transfer(double omega, double c, double wk) {
+    // 1 / (a + i b) = (a - i b) / (a^2 + b^2): no library complex division (__divdc3), which
+    // was a tenth of the bake.
     const double w2 = omega * omega;
-    return 1.0 / std::complex<double>(w2 - wk * wk, c * w2 * wk);
+    const double a = w2 - wk * wk, b = c * w2 * wk, d = a * a + b * b;
+    return {a / d, -b / d};
 }
 
 void superposition_periodic(double omega, double c, double period, const std::vector<double>& f,

@@ -25,6 +25,9 @@ constexpr double kTwoPi = 2.0 * std::numbers::pi;
 /// force between samples the band-limited interpolant (as the wind itself is), so that the
 /// piecewise-linear force of the exact stepper matches the spectral solution to ~1e-5.
 constexpr int kSuperpositionRefine = 16;
+/// First quantisation step delta (px) per px of error bound; measured on the bundled bamboo
+/// (0.06 error_px lands near the bound there); shrunk by 0.7 until the bound holds.
+constexpr double kQuantumPerErrorPx = 0.06;
 
 template <class F>
 void parallel_for(int n, int threads, F&& f) {
@@ -168,30 +171,6 @@ Result<RigData> with_topology(const RigData& rig) {
         if (!err.empty()) return Error{"", "rig", err};
     }
     return r;
-}
-
-// Lever arm of each bone's channel error: the largest sum, along a path down from the bone, of
-// the lengths of the bones whose reference chain (p, ref(p), ref(ref(p)), ...) holds it.
-std::vector<double> lever_arms(const RigData& rig, const std::vector<int>& ref, const std::vector<double>& len) {
-    const std::size_t nb = rig.bones.size();
-    std::vector<std::vector<int>> starts(rig.nodes.size());
-    for (std::size_t b = 0; b < nb; ++b) starts[rig.bones[b].from].push_back(static_cast<int>(b));
-    std::vector<double> out(nb, 0.0);
-    std::vector<std::pair<int, double>> stack;
-    for (std::size_t b = 0; b < nb; ++b) {
-        stack.assign(1, {static_cast<int>(b), 0.0});
-        double best = 0;
-        while (!stack.empty()) {
-            auto [p, sum] = stack.back();
-            stack.pop_back();
-            for (int c = p; c >= 0; c = ref[c])
-                if (c == static_cast<int>(b)) { sum += len[p]; break; }
-            best = std::max(best, sum);
-            for (int c : starts[rig.bones[p].to]) stack.push_back({c, sum});
-        }
-        out[b] = best;
-    }
-    return out;
 }
 
 }  // namespace
@@ -507,113 +486,73 @@ Motion compress_plant_loop(const RigData& rig_in, const PlantLoop& loop, double 
     const std::size_t kmax = (N - 1) / 2;  // harmonics below Nyquist
     const Fft fft(N);
 
-    // Channel references (method.md 3.6): a bone that hangs on another stores its angle relative
-    // to that bone, theta_b - theta_ref(b), which leaves out the motion it rides on.
-    const std::vector<int> ref = channel_references(rig, opt.channels);
-    std::vector<double> series(nb * N);
-    for (std::size_t b = 0; b < nb; ++b) {
-        const double* x = &loop.bone_angle[b * N];
-        const double* r = ref[b] >= 0 ? &loop.bone_angle[static_cast<std::size_t>(ref[b]) * N] : nullptr;
-        for (std::size_t t = 0; t < N; ++t) series[b * N + t] = r ? x[t] - r[t] : x[t];
-    }
-
-    // Spectra c_k = 2 X_k / N and tail bounds T_b(K) = sum_{k>K} |c_k| (+ the dropped Nyquist
-    // term): max_t |x_b(t) - x_{b,K}(t)| <= T_b(K).
-    std::vector<double> mean(nb);
-    std::vector<cpx> coef(nb * kmax);
-    std::vector<double> tail(nb * (kmax + 1));
+    // World-angle spectra W_b: mean and c_k = 2 X_k / N of each bone's loop.
+    std::vector<double> wmean(nb);
+    std::vector<cpx> wc(nb * kmax);
     const std::size_t H = N / 2 + 1;
     parallel_for(static_cast<int>((nb + 1) / 2), opt.threads, [&](int pair) {
         std::vector<cpx> spec(2 * H);
         const std::size_t b0 = 2 * static_cast<std::size_t>(pair);
         const bool two = b0 + 1 < nb;
-        fft.forward_pair(&series[b0 * N], two ? &series[(b0 + 1) * N] : nullptr, spec.data(), two ? spec.data() + H : nullptr);
+        fft.forward_pair(&loop.bone_angle[b0 * N], two ? &loop.bone_angle[(b0 + 1) * N] : nullptr, spec.data(),
+                         two ? spec.data() + H : nullptr);
+        const double n = static_cast<double>(N);
         for (std::size_t b = b0; b < b0 + (two ? 2 : 1); ++b) {
             const cpx* sp = spec.data() + (b - b0) * H;
-            const double n = static_cast<double>(N);
-            mean[b] = sp[0].real() / n;
-            for (std::size_t k = 1; k <= kmax; ++k) coef[b * kmax + k - 1] = 2.0 * sp[k] / n;
-            double acc = N % 2 == 0 ? std::abs(sp[N / 2]) / n : 0.0;
-            for (std::size_t k = kmax; k > 0; --k) {
-                tail[b * (kmax + 1) + k] = acc;
-                acc += std::abs(coef[b * kmax + k - 1]);
-            }
-            tail[b * (kmax + 1)] = acc;
+            wmean[b] = sp[0].real() / n;
+            for (std::size_t k = 1; k <= kmax; ++k) wc[b * kmax + k - 1] = 2.0 * sp[k] / n;
         }
     });
     std::vector<double> len(nb);
     for (std::size_t b = 0; b < nb; ++b)
         len[b] = glm::length(rig.nodes[rig.bones[b].to].pos - rig.nodes[rig.bones[b].from].pos);
-
-    // World-angle error of bone b: E_b = e_b + E_ref(b) (e_b its own channel's truncation); it
-    // moves every node beyond the bone by at most l_b E_b (the rest of the chain translates),
-    // so a node's error is at most sum over its path of l_b E_b. An error e_b reaches the nodes
-    // below b through every bone whose reference chain holds b: its lever arm w_b is the largest
-    // sum of those bones' lengths along a path. Choose K_b minimising K_b + lambda w_b T_b(K_b)
-    // and bisect lambda on the path bound.
-    const std::vector<double> lever = lever_arms(rig, ref, len);
-    // The minimiser lies on the lower convex hull of (K, T_b(K)); cost is convex along it, so
-    // walk (by bisection) to the first hull vertex the next one does not improve on.
-    std::vector<std::size_t> hull, hull_start(nb + 1, 0);
-    for (std::size_t b = 0; b < nb; ++b) {
-        hull_start[b] = hull.size();
-        const double* tb = &tail[b * (kmax + 1)];
-        for (std::size_t k = 0; k <= kmax; ++k) {
-            while (hull.size() >= hull_start[b] + 2) {
-                const std::size_t i = hull[hull.size() - 2], j = hull.back();
-                // drop j if it is not below the segment i -> k
-                const double cross = (static_cast<double>(j - i)) * (tb[k] - tb[i]) - (static_cast<double>(k - i)) * (tb[j] - tb[i]);
-                if (cross <= 0) hull.pop_back(); else break;
-            }
-            hull.push_back(k);
-        }
+    // Bones in each bone's subtree (itself included): the error of a bone's world angle moves its
+    // end node, and every node below it sums such errors along its path.
+    std::vector<double> subtree(nb, 1.0);
+    {
+        std::vector<std::vector<int>> starts(rig.nodes.size());
+        for (std::size_t b = 0; b < nb; ++b) starts[rig.bones[b].from].push_back(static_cast<int>(b));
+        for (auto it = rig.bone_order.rbegin(); it != rig.bone_order.rend(); ++it)
+            for (int c : starts[rig.bones[*it].to]) subtree[*it] += subtree[c];
     }
-    hull_start[nb] = hull.size();
+
+    // Channels (method.md 3.6): bone b stores x_b = theta_b - theta^_ref(b), relative to the
+    // RECONSTRUCTED world angle of its reference (closed loop), so that a reference's error is
+    // not inherited: the world angle evaluated is theta^_b = x^_b + theta^_ref(b), and its error
+    // is bone b's own quantisation. Every coefficient is quantised on the step
+    //   s_b = delta / (l_b sqrt(n_b))     (l_b px length, n_b bones in its subtree)
+    // (a world-angle error e moves the bone's end by l_b e, and a node's error sums those along
+    // its path, so bones many paths share get finer steps); K_b is the last non-zero harmonic,
+    // which makes the truncation a result of the quantisation. delta is then shrunk until the
+    // evaluated nodes are within error_px of the loop.
+    const std::vector<int> ref = channel_references(rig, opt.channels);
+    std::vector<cpx> qc(nb * kmax), hc(nb * kmax);  // stored local / reconstructed world coefficients
+    std::vector<double> qmean(nb), hmean(nb), step(nb);
     std::vector<int> kept(nb);
-    auto choose = [&](double lambda) {
-        for (std::size_t b = 0; b < nb; ++b) {
-            const double wl = lambda * lever[b];
-            const double* tb = &tail[b * (kmax + 1)];
-            auto improves = [&](std::size_t v) {  // hull vertex v+1 costs less than v
-                const std::size_t i = hull[v], j = hull[v + 1];
-                return static_cast<double>(j - i) + wl * (tb[j] - tb[i]) < 0;
-            };
-            std::size_t lo = hull_start[b], hi = hull_start[b + 1] - 1;  // answer in [lo, hi]
-            while (lo < hi) {
-                const std::size_t mid = (lo + hi) / 2;
-                if (improves(mid)) lo = mid + 1; else hi = mid;
-            }
-            kept[b] = static_cast<int>(hull[lo]);
-        }
-    };
-    std::vector<double> path(rig.nodes.size()), werr(nb);
-    auto worst_bound = [&] {
-        for (int r : rig.roots) path[r] = 0;
-        double worst = 0;
+    auto quantise = [&](double delta) {
         for (int b : rig.bone_order) {
-            const Bone& bone = rig.bones[b];
-            werr[b] = tail[b * (kmax + 1) + kept[b]] + (ref[b] >= 0 ? werr[ref[b]] : 0.0);
-            path[bone.to] = path[bone.from] + len[b] * werr[b];
-            worst = std::max(worst, path[bone.to]);
+            const std::size_t u = static_cast<std::size_t>(b);
+            const int r = ref[u];
+            const cpx* base = r >= 0 ? &hc[static_cast<std::size_t>(r) * kmax] : nullptr;
+            const double bm = r >= 0 ? hmean[static_cast<std::size_t>(r)] : 0.0;
+            qmean[u] = static_cast<float>(wmean[u] - bm);
+            hmean[u] = bm + qmean[u];
+            const double st = static_cast<float>(delta / (std::max(len[u], 1e-9) * std::sqrt(subtree[u])));
+            step[u] = st;
+            int last = 0;
+            for (std::size_t k = 0; k < kmax; ++k) {
+                const cpx x = wc[u * kmax + k] - (base ? base[k] : cpx(0));
+                const cpx q = st > 0 ? cpx(st * std::nearbyint(x.real() / st), st * std::nearbyint(x.imag() / st)) : x;
+                qc[u * kmax + k] = q;
+                if (q != cpx(0)) last = static_cast<int>(k) + 1;
+            }
+            kept[u] = last;
+            for (std::size_t k = 0; k < kmax; ++k)
+                hc[u * kmax + k] = (k < static_cast<std::size_t>(last) ? qc[u * kmax + k] : cpx(0)) + (base ? base[k] : cpx(0));
         }
-        return worst;
-    };
-    auto fit = [&](double budget) {
-        double lo = 1e-12, hi = 1e-12;
-        for (int i = 0; i < 200; ++i, hi *= 4) {
-            choose(hi);
-            if (worst_bound() <= budget) break;
-        }
-        if (hi > 1e-12) lo = hi / 4;
-        for (int i = 0; i < 24 && hi > 1.05 * lo; ++i) {
-            const double mid = std::sqrt(lo * hi);
-            choose(mid);
-            (worst_bound() <= budget ? hi : lo) = mid;
-        }
-        choose(hi);
     };
 
-    // Verification by evaluation: node positions of the truncated series against the loop.
+    // Verification by evaluation: node positions of the stored motion against the loop.
     std::vector<glm::dvec2> exact(N * rig.nodes.size());
     parallel_for(static_cast<int>(N), opt.threads, [&](int t) {
         std::vector<glm::dvec2> p;
@@ -629,15 +568,11 @@ Motion compress_plant_loop(const RigData& rig_in, const PlantLoop& loop, double 
             const double n = static_cast<double>(N);
             for (std::size_t b = b0; b < b0 + (two ? 2 : 1); ++b) {
                 cpx* h = half.data() + (b - b0) * H;
-                h[0] = mean[b] * n;
-                for (int k = 1; k <= kept[b]; ++k) h[k] = coef[b * kmax + static_cast<std::size_t>(k) - 1] * (n / 2);
+                h[0] = hmean[b] * n;
+                for (std::size_t k = 1; k <= kmax; ++k) h[k] = hc[b * kmax + k - 1] * (n / 2);
             }
             fft.inverse_pair(half.data(), two ? half.data() + H : nullptr, &approx[b0 * N], two ? &approx[(b0 + 1) * N] : nullptr);
         });
-        for (int b : rig.bone_order)  // world angles, references first (they are ancestors)
-            if (ref[b] >= 0)
-                for (std::size_t t = 0; t < N; ++t)
-                    approx[static_cast<std::size_t>(b) * N + t] += approx[static_cast<std::size_t>(ref[b]) * N + t];
         std::vector<double> worst_t(N, 0.0);
         parallel_for(static_cast<int>(N), opt.threads, [&](int t) {
             std::vector<glm::dvec2> p;
@@ -650,22 +585,13 @@ Motion compress_plant_loop(const RigData& rig_in, const PlantLoop& loop, double 
         return *std::max_element(worst_t.begin(), worst_t.end());
     };
     const double eps = opt.error_px;
-    double scale = 1.0;
-    fit(eps);
-    double err = measure();
-    std::vector<int> accepted = kept;
-    double accepted_err = err;
-    // The path bound adds errors as if they were in phase everywhere; they are not, so widen the
-    // budget while the measured error stays within the bound.
-    for (int round = 0; round < 2 && accepted_err > 0 && accepted_err < 0.7 * eps; ++round) {
-        scale *= std::min(8.0, 0.9 * eps / accepted_err);
-        fit(eps * scale);
-        err = measure();
-        if (err > eps) break;
-        accepted = kept;
-        accepted_err = err;
+    double delta = kQuantumPerErrorPx * eps, accepted_err = 0;
+    for (int round = 0;; ++round) {
+        quantise(round < 24 ? delta : 0.0);
+        accepted_err = measure();
+        if (accepted_err <= eps || round >= 24) break;
+        delta *= 0.7;
     }
-    kept = accepted;
 
     long numbers = 0, harmonics = 0;
     motion.channels.resize(nb);
@@ -674,8 +600,9 @@ Motion compress_plant_loop(const RigData& rig_in, const PlantLoop& loop, double 
         c.kind = ref[b] >= 0 ? ChannelKind::BoneLocalAngle : ChannelKind::BoneAngle;
         c.index = static_cast<int>(b);
         c.parent = ref[b];
-        c.mean = mean[b];
-        c.harmonics.assign(coef.begin() + static_cast<long>(b * kmax), coef.begin() + static_cast<long>(b * kmax) + kept[b]);
+        c.mean = qmean[b];
+        c.step = step[b];
+        c.harmonics.assign(qc.begin() + static_cast<long>(b * kmax), qc.begin() + static_cast<long>(b * kmax) + kept[b]);
         numbers += channel_numbers(c);
         harmonics += kept[b];
     }

@@ -32,6 +32,9 @@ struct Channel {
     // Fourier form
     double mean = 0;
     std::vector<std::complex<double>> harmonics;  ///< c_1..c_K
+    /// > 0: the coefficients are quantised, every re and im an integer multiple of `step` (and
+    /// `step` and `mean` exact in float32), so a writer may store them as integers (packed form).
+    double step = 0;
     // Sampled form (used when samples is not empty)
     double t0 = 0;             ///< s, time of samples[0]
     double dt = 0;             ///< s, sample spacing

@@ -34,6 +34,8 @@ struct PlantReport {
     int bones = 0;
     double max_error_px = 0;      ///< px, achieved, measured by evaluating the compressed motion
     double compression_ratio = 0; ///< numbers in per-frame node positions / numbers in the channels
+                                  ///< (as floats; the packed motion file's byte ratio is larger, see
+                                  ///< write_motion)
     int harmonics_kept = 0;       ///< total over all channels
     double seconds = 0;           ///< s, wall time of the bake
     int time_samples = 0;         ///< samples per period used
