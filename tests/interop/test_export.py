@@ -73,7 +73,8 @@ def examples(tmp_path_factory):
         else:
             _handmade_motion(shot, motion)
         files = {"glb": out / f"{name}.glb", "gltf": out / f"{name}.gltf", "usda": out / f"{name}.usda",
-                 "pointcache": out / f"{name}_pointcache.usda", "points": out / f"{name}.points.json"}
+                 "pointcache": out / f"{name}_pointcache.usda", "points": out / f"{name}.points.json",
+                 "periodic": json.loads(motion.read_text()).get("periodic", True)}
         for key, extra in [("glb", ["--dump-points", str(files["points"])]), ("gltf", []), ("usda", []),
                            ("pointcache", ["--usd-mode", "pointcache"])]:
             r = subprocess.run([str(tool), "-q", "export", str(shot), "--motion", str(motion), "-o", str(files[key])] + extra,
@@ -130,8 +131,8 @@ def test_examples_exported(examples):
         for key in ("usda", "pointcache"):
             _usd_validate(files[key])
         _check_usdskel_matches(files)
-        _check_gltf_skinning(files["glb"], files["points"])
-        _check_gltf_skinning(files["gltf"], files["points"])
+        _check_gltf_skinning(files["glb"], files["points"], files["periodic"])
+        _check_gltf_skinning(files["gltf"], files["points"], files["periodic"])
 
 
 # ---------------------------------------------------------------- USD
@@ -284,7 +285,7 @@ def _trs(t, r, s):
     return m
 
 
-def _check_gltf_skinning(path, points_json):
+def _check_gltf_skinning(path, points_json, periodic=True):
     doc, accessor = _load_gltf(path)
     dump = json.loads(points_json.read_text())
     nodes = doc["nodes"]
@@ -327,8 +328,8 @@ def _check_gltf_skinning(path, points_json):
                     skinned += w[:, s:s + 1] * np.einsum("vij,vj->vi", joint_mats[jidx[:, s]], hom)
                 pos = skinned[:, :3]
             assert np.abs(pos - ref).max() < TOL, f"{path.name}: glTF skinning vs dyntex, {node['name']}, key {key}"
-    # One loop: last key equals the first.
-    for smp in anim["samplers"]:
+    # One loop: last key equals the first (a walk that does not loop ends where it ends).
+    for smp in anim["samplers"] if periodic else []:
         out = accessor(smp["output"])
         assert np.array_equal(out[0], out[-1])
 

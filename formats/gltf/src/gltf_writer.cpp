@@ -210,13 +210,14 @@ Result<Built> build_model(const ExportScene& s, bool glb, const std::string& ste
         if (sw.skinned) model.nodes[m].skin = skin;
     }
 
-    // One looping animation: keys 0..N, key N (t = period) a copy of key 0.
+    // One animation over the motion: keys 0..N at t = k period / N; for a loop key N is a copy of key 0.
     const int nf = loop_frames(s);
     if (nf > 0 && nj > 0) {
         std::vector<std::vector<JointTRS>> frames;
         frames.reserve(nf + 1);
         for (int k = 0; k < nf; ++k) frames.push_back(joint_locals_at(s, sk, key_time(s, k)));
-        frames.push_back(frames.front());
+        // A loop's last key is its first, exactly; a walk that does not loop ends where it ends.
+        frames.push_back(s.motion.periodic ? frames.front() : joint_locals_at(s, sk, key_time(s, nf)));
         const std::size_t nk = frames.size();
         std::vector<float> times(nk);
         for (std::size_t k = 0; k < nk; ++k) times[k] = static_cast<float>(key_time(s, static_cast<int>(k)));

@@ -134,7 +134,8 @@ std::string usda_text(const ExportScene& s, UsdMode mode, const std::string& tex
         if (animated) {
             std::vector<std::vector<JointTRS>> frames;
             for (int k = 0; k < nf; ++k) frames.push_back(joint_locals_at(s, sk, key_time(s, k)));
-            frames.push_back(frames.front());  // the loop's last frame is its first
+            // A loop's last frame is its first, exactly; a walk that does not loop ends where it ends.
+            frames.push_back(s.motion.periodic ? frames.front() : joint_locals_at(s, sk, key_time(s, nf)));
             auto samples = [&](const char* decl, auto&& value) {
                 o << "        " << decl << ".timeSamples = {\n";
                 for (std::size_t k = 0; k < frames.size(); ++k) {
@@ -185,7 +186,7 @@ std::string usda_text(const ExportScene& s, UsdMode mode, const std::string& tex
             o << "        point3f[] points.timeSamples = {\n";
             std::vector<glm::dvec3> first;
             for (int k = 0; k <= nf; ++k) {
-                const std::vector<glm::dvec3> p = k == nf ? first : deformed_points(s, cm, key_time(s, k));
+                const std::vector<glm::dvec3> p = k == nf && s.motion.periodic ? first : deformed_points(s, cm, key_time(s, k));
                 if (k == 0) first = p;
                 for (const auto& q : p) { lo = glm::min(lo, q); hi = glm::max(hi, q); }
                 o << "            ";
