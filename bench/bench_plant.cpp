@@ -6,6 +6,9 @@
 #include <nlohmann/json.hpp>
 #include <numbers>
 
+#include <filesystem>
+
+#include "dyntex/formats/motion_json.hpp"
 #include "dyntex/formats/shot_json.hpp"
 #include "dyntex/plant/plant.hpp"
 #include "dyntex/wind/wind_field.hpp"
@@ -25,6 +28,7 @@ nlohmann::json run(const RigData& rig, const WindParams& wind, double period, do
     opt.solver = s;
     PlantReport rep, best;
     best.seconds = 1e30;
+    Motion motion;
     for (int i = 0; i < repeats; ++i) {
         auto m = bake_plant(rig, wind, period, fps, ppm, opt, &rep);
         if (!m) {
@@ -32,12 +36,26 @@ nlohmann::json run(const RigData& rig, const WindParams& wind, double period, do
             return {};
         }
         if (rep.seconds < best.seconds) best = rep;
+        motion = std::move(m.value());
     }
+    // The motion file as written (JSON + packed sidecar) against float32 node positions.
+    const std::filesystem::path dir = std::filesystem::temp_directory_path() / "dyntex_bench_plant";
+    std::filesystem::create_directories(dir);
+    const std::string file = (dir / "bench.motion.json").string();
+    double file_bytes = 0;
+    if (write_motion(file, motion, rig, nlohmann::json::object())) {
+        file_bytes = static_cast<double>(std::filesystem::file_size(file));
+        if (std::filesystem::exists(file + ".bin")) file_bytes += static_cast<double>(std::filesystem::file_size(file + ".bin"));
+    }
+    std::filesystem::remove_all(dir);
+    const double positions_bytes = std::round(period * fps) * static_cast<double>(rig.nodes.size()) * 8.0;
     return {{"bones", best.bones}, {"branches", best.branches}, {"period_s", period}, {"fps", fps},
             {"time_samples", best.time_samples},
             {"solver", s == PeriodicSolver::Spectral ? "spectral" : "superposition"},
             {"bake_ms", best.seconds * 1e3}, {"wind_ms", best.wind_seconds * 1e3},
-            {"max_error_px", best.max_error_px}, {"compression_ratio", best.compression_ratio},
+            {"max_error_px", best.max_error_px}, {"compression_ratio_numbers", best.compression_ratio},
+            {"motion_file_bytes", file_bytes}, {"float32_positions_bytes", positions_bytes},
+            {"compression_ratio_bytes", file_bytes > 0 ? positions_bytes / file_bytes : 0.0},
             {"harmonics_kept", best.harmonics_kept}};
 }
 
@@ -50,7 +68,9 @@ int main() {
     harmonic.mean_speed = 3;
     harmonic.harmonics = {{2, 0.8, 0.2, 0}, {3, 0.6, 1.1, 0}, {5, 0.5, 2.0, 0}, {7, 0.3, 0.5, 0}};
     nlohmann::json out;
-    out["what"] = "bake_plant on one thread: wind sampling + drag + periodic solve + Fourier compression (best of 5)";
+    out["what"] = "bake_plant on one thread: wind sampling + drag + periodic solve + Fourier compression (best of 5). "
+                  "compression_ratio_bytes: float32 x, y of every node at every frame over the motion file's bytes "
+                  "(JSON + packed sidecar); compression_ratio_numbers: the same in numbers, coefficients as floats";
     const RigData rig6 = bamboo(6);
     out["headline"] = run(rig6, stochastic, 10, 24, 300, PeriodicSolver::Spectral);
     out["headline_harmonic_wind"] = run(rig6, harmonic, 10, 24, 300, PeriodicSolver::Spectral);

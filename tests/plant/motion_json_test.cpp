@@ -4,7 +4,12 @@
 #include <filesystem>
 #include <fstream>
 
+#include <cstdlib>
+
+#include "dyntex/core/pose.hpp"
 #include "dyntex/formats/motion_json.hpp"
+#include "dyntex/formats/shot_json.hpp"
+#include "dyntex/plant/plant.hpp"
 #include "plant_rigs.hpp"
 
 using namespace dyntex;
@@ -107,4 +112,40 @@ TEST(MotionJson, PackedSidecarRoundTripsExactly) {
     EXPECT_TRUE(pack_motion_channels(Motion{"plant", 10, 24, true, {exact}}).empty());
     std::filesystem::remove(path);
     std::filesystem::remove(path + ".bin");
+}
+
+TEST(MotionJson, AnIndependentReaderFromTheSchemaAgrees) {
+    // tests/plant/motion_decode.py decodes the packed bamboo motion from the schema's text alone.
+    const std::string src = DYNTEX_SOURCE_DIR;
+    const std::string python = src + "/.tools/venv/bin/python";
+    const std::string shot_path = src + "/pipeline_examples/bamboo/bamboo.shot.json";
+    if (!std::filesystem::exists(python) || !std::filesystem::exists(shot_path)) GTEST_SKIP() << "no python or no bamboo";
+    auto shot = load_shot(shot_path);
+    ASSERT_TRUE(shot.is_ok()) << shot.error().to_string();
+    PlantOptions opt;
+    auto m = bake_plant(shot->rig, shot->wind, shot->period, shot->fps, shot->pixels_per_metre, opt);
+    ASSERT_TRUE(m.is_ok());
+    const std::filesystem::path dir = std::filesystem::path(DYNTEX_BINARY_DIR) / "plant_independent_reader";
+    std::filesystem::create_directories(dir);
+    const std::string file = (dir / "bamboo.motion.json").string(), out = (dir / "positions.json").string();
+    ASSERT_TRUE(write_motion(file, m.value(), shot->rig, {}).is_ok());
+    ASSERT_TRUE(std::filesystem::exists(file + ".bin"));
+    const std::vector<double> times = {0.3, 7.77, 13.1};
+    const std::string cmd = python + " " + src + "/tests/plant/motion_decode.py " + file + " " + src +
+                            "/pipeline_examples/bamboo/bamboo.rig.json 0.3,7.77,13.1 > " + out;
+    ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+    auto py = read_json_file(out);
+    ASSERT_TRUE(py.is_ok());
+    auto back = read_motion(file);
+    ASSERT_TRUE(back.is_ok());
+    double worst = 0;
+    for (std::size_t i = 0; i < times.size(); ++i) {
+        const auto p = node_positions(shot->rig, back->evaluate(times[i], shot->rig.bones.size(), shot->rig.nodes.size()));
+        const auto& q = py.value()["positions"][i];
+        ASSERT_EQ(q.size(), p.size());
+        for (std::size_t n = 0; n < p.size(); ++n)
+            worst = std::max(worst, glm::length(p[n] - glm::dvec2(q[n][0].get<double>(), q[n][1].get<double>())));
+    }
+    EXPECT_LT(worst, 1e-9);
+    std::filesystem::remove_all(dir);
 }

@@ -73,14 +73,6 @@ void ModalStepper::free_step(std::array<double, 2>& x) const {
     x = {phi_[0] * x[0] + phi_[1] * x[1], phi_[2] * x[0] + phi_[3] * x[1]};
 }
 
-std::complex<double> modal_transfer(double omega, double c, double wk) {
-    // 1 / (a + i b) = (a - i b) / (a^2 + b^2): no library complex division (__divdc3), which
-    // was a tenth of the bake.
-    const double w2 = omega * omega;
-    const double a = w2 - wk * wk, b = c * w2 * wk, d = a * a + b * b;
-    return {a / d, -b / d};
-}
-
 void superposition_periodic(double omega, double c, double period, const std::vector<double>& f,
                             std::vector<double>& q, std::vector<double>& qdot) {
     const std::size_t n = f.size();

@@ -131,20 +131,6 @@ int next_smooth(int n) {  // smallest m >= n, m even, m = 2^a 3^b 5^c (fast FFT 
     }
 }
 
-// Node positions (px) of a whole rig for per-bone world angles, by forward kinematics.
-void forward_kinematics(const RigData& rig, const double* angle_of_bone, std::size_t stride,
-                        std::vector<glm::dvec2>& pos) {
-    pos.resize(rig.nodes.size());
-    for (int r : rig.roots) pos[r] = rig.nodes[r].pos;
-    for (int b : rig.bone_order) {
-        const Bone& bone = rig.bones[b];
-        const glm::dvec2 v = rig.nodes[bone.to].pos - rig.nodes[bone.from].pos;
-        const double a = angle_of_bone[static_cast<std::size_t>(b) * stride];
-        const double c = std::cos(a), s = std::sin(a);
-        pos[bone.to] = pos[bone.from] + glm::dvec2(c * v.x - s * v.y, s * v.x + c * v.y);
-    }
-}
-
 Status check_inputs(const RigData& rig, double period_s, double pixels_per_metre) {
     if (!(period_s > 0)) return Error{"", "loop/period", "the loop period must be > 0 s"};
     if (!(pixels_per_metre > 0)) return Error{"", "scale/pixels_per_metre", "pixels_per_metre must be > 0"};
@@ -177,18 +163,8 @@ Result<RigData> with_topology(const RigData& rig) {
 
 std::vector<int> channel_references(const RigData& rig, MotionChannels mode) {
     std::vector<int> ref(rig.bones.size(), -1);
-    if (mode == MotionChannels::World) return ref;
-    if (mode == MotionChannels::Parent) {
+    if (mode == MotionChannels::Parent)
         for (std::size_t b = 0; b < ref.size(); ++b) ref[b] = rig.parent_bone[b];
-        return ref;
-    }
-    for (const Branch& br : extract_branches(rig)) {
-        if (br.parent < 0) continue;
-        for (std::size_t j = 0; j < br.bones.size(); ++j) {
-            const int b = br.bones[j];
-            ref[b] = mode == MotionChannels::Branch || j == 0 ? rig.parent_bone[br.bones[0]] : rig.parent_bone[b];
-        }
-    }
     return ref;
 }
 
@@ -377,6 +353,10 @@ Result<PlantLoop> solve_plant_loop(const RigData& rig_in, const std::vector<doub
                     s.th[k] = th;
                 }
             }
+            double omega[16];  // modes per branch are few; hoisted out of the harmonic loop
+            const std::size_t mh = std::min<std::size_t>(modes, 16);
+            for (std::size_t r = 0; r < mh; ++r) omega[r] = m.beam.omega(static_cast<int>(r));
+            const double damping = m.beam.damping();
             for (std::size_t k = 0; k < H; ++k) {
                 const double wk = kTwoPi * static_cast<double>(k) / period_s;
                 for (std::size_t r = 0; r < modes; ++r) {
@@ -386,7 +366,8 @@ Result<PlantLoop> solve_plant_loop(const RigData& rig_in, const std::vector<doub
                         const double w2 = -wk * wk;
                         F -= w2 * (s.ux[k] * m.gn[r].x + s.uy[k] * m.gn[r].y + s.th[k] * m.gs[r]);
                     }
-                    s.qs[r * H + k] = F * modal_transfer(m.beam.omega(static_cast<int>(r)), m.beam.damping(), wk);
+                    const double w = r < mh ? omega[r] : m.beam.omega(static_cast<int>(r));
+                    s.qs[r * H + k] = F * modal_transfer(w, damping, wk);
                 }
             }
             for (std::size_t r = 0; r < modes; r += 2) {
@@ -516,7 +497,7 @@ Motion compress_plant_loop(const RigData& rig_in, const PlantLoop& loop, double 
             for (int c : starts[rig.bones[*it].to]) subtree[*it] += subtree[c];
     }
 
-    // Channels (method.md 3.6): bone b stores x_b = theta_b - theta^_ref(b), relative to the
+    // Channels (Fourier compression, method.md 3.4): bone b stores x_b = theta_b - theta^_ref(b), relative to the
     // RECONSTRUCTED world angle of its reference (closed loop), so that a reference's error is
     // not inherited: the world angle evaluated is theta^_b = x^_b + theta^_ref(b), and its error
     // is bone b's own quantisation. Every coefficient is quantised on the step
@@ -552,12 +533,46 @@ Motion compress_plant_loop(const RigData& rig_in, const PlantLoop& loop, double 
         }
     };
 
-    // Verification by evaluation: node positions of the stored motion against the loop.
-    std::vector<glm::dvec2> exact(N * rig.nodes.size());
+    // Verification by evaluation: node positions of the stored motion against the loop. The
+    // exact pass keeps cos/sin of every angle; the stored angles are within a small d of them, so
+    // their cos/sin come from the angle-addition formulas with cos d, sin d by Taylor series
+    // (|d| < 0.02: remainder < 1e-18), std::cos/sin otherwise.
+    const std::size_t nn = rig.nodes.size();
+    std::vector<glm::dvec2> exact(N * nn);
+    std::vector<glm::dvec2> cs(N * nb);  // [t * nb + b] (cos, sin) of the exact angle
+    auto fk = [&](std::size_t t, const double* angle_of_bone, std::size_t stride, bool exact_pass, glm::dvec2* pos) {
+        for (int r : rig.roots) pos[r] = rig.nodes[r].pos;
+        for (int b : rig.bone_order) {
+            const Bone& bone = rig.bones[b];
+            const auto u = static_cast<std::size_t>(b);
+            const glm::dvec2 v = rig.nodes[bone.to].pos - rig.nodes[bone.from].pos;
+            const double a = angle_of_bone[u * stride];
+            double c, sn;
+            if (exact_pass) {
+                c = std::cos(a);
+                sn = std::sin(a);
+                cs[t * nb + u] = {c, sn};
+            } else {
+                const double d = a - loop.bone_angle[u * N + t];
+                double cd, sd;
+                if (std::abs(d) < 0.02) {
+                    const double d2 = d * d;
+                    cd = 1 - d2 / 2 * (1 - d2 / 12 * (1 - d2 / 30));
+                    sd = d * (1 - d2 / 6 * (1 - d2 / 20 * (1 - d2 / 42)));
+                } else {
+                    cd = std::cos(d);
+                    sd = std::sin(d);
+                }
+                const glm::dvec2 e = cs[t * nb + u];
+                c = e.x * cd - e.y * sd;
+                sn = e.y * cd + e.x * sd;
+            }
+            pos[bone.to] = pos[bone.from] + glm::dvec2(c * v.x - sn * v.y, sn * v.x + c * v.y);
+        }
+    };
     parallel_for(static_cast<int>(N), opt.threads, [&](int t) {
-        std::vector<glm::dvec2> p;
-        forward_kinematics(rig, &loop.bone_angle[static_cast<std::size_t>(t)], N, p);
-        std::copy(p.begin(), p.end(), exact.begin() + static_cast<long>(static_cast<std::size_t>(t) * rig.nodes.size()));
+        const auto u = static_cast<std::size_t>(t);
+        fk(u, &loop.bone_angle[u], N, true, &exact[u * nn]);
     });
     std::vector<double> approx(nb * N);
     auto measure = [&] {
@@ -575,11 +590,11 @@ Motion compress_plant_loop(const RigData& rig_in, const PlantLoop& loop, double 
         });
         std::vector<double> worst_t(N, 0.0);
         parallel_for(static_cast<int>(N), opt.threads, [&](int t) {
-            std::vector<glm::dvec2> p;
-            forward_kinematics(rig, &approx[static_cast<std::size_t>(t)], N, p);
+            const auto u = static_cast<std::size_t>(t);
+            std::vector<glm::dvec2> p(nn);
+            fk(u, &approx[u], N, false, p.data());
             double w = 0;
-            for (std::size_t i = 0; i < p.size(); ++i)
-                w = std::max(w, glm::length(p[i] - exact[static_cast<std::size_t>(t) * p.size() + i]));
+            for (std::size_t i = 0; i < nn; ++i) w = std::max(w, glm::length(p[i] - exact[u * nn + i]));
             worst_t[t] = w;
         });
         return *std::max_element(worst_t.begin(), worst_t.end());

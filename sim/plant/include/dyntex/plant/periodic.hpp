@@ -25,7 +25,13 @@ private:
 };
 
 /// Transfer function of eq. (2) at angular frequency wk (rad/s): Q/F = 1/(w^2 - wk^2 + i c w^2 wk).
-std::complex<double> modal_transfer(double omega, double c, double wk);
+inline std::complex<double> modal_transfer(double omega, double c, double wk) {
+    // 1 / (a + i b) = (a - i b) / (a^2 + b^2), inline and without library complex division
+    // (__divdc3), which was a tenth of the bake.
+    const double w2 = omega * omega;
+    const double a = w2 - wk * wk, b = c * w2 * wk, d = a * a + b * b;
+    return {a / d, -b / d};
+}
 
 /// Superposition method (eq. 5): f holds the force at t_j = j T / n (n = f.size()), taken linear
 /// between samples and periodic. Applies it for one period from rest, then sums the decaying

@@ -12,18 +12,17 @@
 
 namespace dyntex {
 
-/// What the baked channels store per bone (method.md 3.6).
+/// What the baked channels store per bone.
 enum class MotionChannels {
-    World,        ///< bone_angle: each bone's world angle
-    Parent,       ///< bone_local_angle relative to the bone it hangs on (RigData::parent_bone)
-    Branch,       ///< every bone of a side branch relative to the bone its branch hangs on; culms world
-    ParentNoRoot, ///< Parent, but the bones of root branches (culms) world
+    World,   ///< bone_angle: each bone's world angle
+    Parent,  ///< bone_local_angle relative to the (reconstructed) bone it hangs on (RigData::parent_bone)
 };
 
 struct PlantOptions {
     PeriodicSolver solver = PeriodicSolver::Spectral;
     bool base_inertia = true;   ///< parent's base acceleration as an inertial load on children
     double error_px = 0.05;     ///< px: every node of the compressed loop within this of the exact one
+                                ///< (quantisation and truncation, measured at every solver sample)
     int threads = 0;            ///< 0 = all cores; results do not depend on it
     int time_samples = 0;       ///< samples per period; 0 = auto (frames, and enough for the wind)
     MotionChannels channels = MotionChannels::Parent;
@@ -81,7 +80,9 @@ std::vector<int> channel_references(const RigData& rig, MotionChannels mode);
 /// Numbers a channel stores: 1 + 2 K for a Fourier series (+ 1 for a local channel's parent).
 long channel_numbers(const Channel& c);
 
-/// Fourier-compresses a loop into BoneAngle channels within opt.error_px of it at every node.
+/// Fourier-compresses a loop into quantised channels (Channel::step > 0; bone_local_angle
+/// relative to the parent bone's reconstructed angle, or bone_angle) within opt.error_px of it
+/// at every node and every loop sample, measured by evaluating the stored coefficients.
 Motion compress_plant_loop(const RigData& rig, const PlantLoop& loop, double period_s, double fps,
                            const PlantOptions& opt, PlantReport* report);
 
