@@ -78,7 +78,7 @@ Example make_person() {
 
     // Bones in formats.md order; rects cover each part's pixels with some overlap at the joints.
     bone("torso", hip, neck, 56, 52, 34);
-    bone("head", neck, head_top, 52, 6, 10);
+    bone("head", neck, head_top, 52, 20, 10);  // extend_start 20: reaches the neck stub at the layer's bottom
     bone("upper_arm_l", neck, elbow_l, 26, 26, 20);
     bone("forearm_l", elbow_l, wrist_l, 20, 18, 44);
     bone("upper_arm_r", neck, elbow_r, 26, 26, 20);

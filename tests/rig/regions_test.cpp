@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 
 #include "dyntex/core/pose.hpp"
@@ -217,6 +218,68 @@ TEST(Regions, BranchesOnHungLayersAndBonelessLayers) {
     ASSERT_EQ(cards->meshes.size(), 3u);
     EXPECT_TRUE(mesh_is_static(cards->meshes[0]));
     check_cards(*cards, st, r);
+}
+
+// Two unrelated sticks side by side on one layer (each its own root and two-bone chain), one
+// turned rigidly by a pose: no card triangle may bridge them (that stretched texture into streaks
+// in the bamboo plates), while the rest mesh still draws every opaque pixel exactly once. Three
+// layouts: touching on a cell line (vertex copies there), touching inside cells (split cells),
+// and 3 px apart (partly transparent cells beside the other stick).
+TEST(Regions, UnrelatedBonesDoNotShareCardVertices) {
+    const std::array<std::pair<double, double>, 3> layouts{{{40, 48}, {42, 50}, {40, 51}}};  // x of A, B; radius 4
+    for (const auto& [xa, xb] : layouts) {
+        SCOPED_TRACE(xb - xa);
+        LayerStack st;
+        st.canvas_width = 120;
+        st.canvas_height = 160;
+        const glm::dvec2 a0(xa, 150), a1(xa, 90), a2(xa, 30), b0(xb, 150), b1(xb, 90), b2(xb, 30);
+        st.layers.push_back(test::draw_layer("leaf", 120, 160, {{a0, a1, 4}, {a1, a2, 4}, {b0, b1, 4}, {b1, b2, 4}}));
+        RigData r;
+        r.layer_names = {"leaf"};
+        r.groups.push_back({});
+        r.nodes = {{"a0", a0, true}, {"a1", a1, false}, {"a2", a2, false},
+                   {"b0", b0, true}, {"b1", b1, false}, {"b2", b2, false}};
+        r.bones = {{"a_0", 0, 1, 0, 0, {}}, {"a_1", 1, 2, 0, 0, {}}, {"b_0", 3, 4, 0, 0, {}}, {"b_1", 4, 5, 0, 0, {}}};
+        ASSERT_EQ(build_topology(r), "");
+        RegionOptions opt;
+        auto cards = build_cards(r, st, opt);
+        ASSERT_TRUE(cards) << cards.error().to_string();
+        ASSERT_EQ(cards->meshes.size(), 1u);
+        check_cards(*cards, st, r);  // covers every opaque pixel, exactly once, uv exact at rest
+        // Turn stick B rigidly by 0.6 rad about its root (both bones: world rotations).
+        Pose pose = Pose::rest(r);
+        pose.bone_angle[2] = pose.bone_angle[3] = 0.6;
+        const auto mats = bone_skinning_matrices(r, pose);
+        const CardMesh& m = cards->meshes[0];
+        std::vector<glm::dvec2> p;
+        for (const auto& v : m.vertices) p.push_back(skin_vertex(v, mats));
+        // Rigid motion keeps every within-stick edge at its rest length (<= the cell diagonal).
+        const double limit = 2 * opt.grid_px * 1.0;
+        double longest = 0;
+        for (const auto& t : m.triangles)
+            for (int k = 0; k < 3; ++k) longest = std::max(longest, glm::length(p[t[k]] - p[t[(k + 1) % 3]]));
+        EXPECT_LE(longest, limit);
+        // No triangle mixes the sticks' bones (A: 0, 1; B: 2, 3).
+        long mixed = 0;
+        for (const auto& t : m.triangles) {
+            bool on_a = false, on_b = false;
+            for (int k = 0; k < 3; ++k)
+                for (int j = 0; j < kMaxInfluences; ++j)
+                    if (m.vertices[t[k]].weights[j] > 0) (m.vertices[t[k]].bones[j] < 2 ? on_a : on_b) = true;
+            mixed += on_a && on_b ? 1 : 0;
+        }
+        EXPECT_EQ(mixed, 0);
+        // Both sticks really moved apart: the tip of B is far from its rest place.
+        EXPECT_GT(glm::length(node_positions(r, pose)[5] - b2), 50);
+        if (xb - xa == 8) {
+            // Touching along the cell line x = 44: one vertex copy per stick there.
+            int copies = 0;
+            for (std::size_t i = 0; i < m.vertices.size(); ++i)
+                for (std::size_t j = i + 1; j < m.vertices.size(); ++j)
+                    if (m.vertices[i].rest == m.vertices[j].rest) ++copies;
+            EXPECT_GT(copies, 20);
+        }
+    }
 }
 
 TEST(Regions, ErrorsNameTheBoneAndLayer) {

@@ -52,6 +52,31 @@ inline Layer draw_layer(const std::string& name, int w, int h, const std::vector
     return L;
 }
 
+/// Per pixel of the layer image: how many rest triangles strictly contain the point
+/// (x + 0.5 + 0.0123, y + 0.5 + 0.0371) (generic, so never on a grid edge or cell diagonal).
+inline std::vector<int> rest_coverage_counts(const CardMesh& m, const Layer& L) {
+    const int w = L.image.width, h = L.image.height;
+    std::vector<int> count(static_cast<std::size_t>(w) * h, 0);
+    for (const auto& t : m.triangles) {
+        const glm::dvec2 a = m.vertices[t[0]].rest, b = m.vertices[t[1]].rest, c = m.vertices[t[2]].rest;
+        const double area = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
+        if (area == 0) continue;
+        const int x0 = std::max(0, int(std::floor(std::min({a.x, b.x, c.x}) - L.x)) - 1);
+        const int x1 = std::min(w - 1, int(std::ceil(std::max({a.x, b.x, c.x}) - L.x)));
+        const int y0 = std::max(0, int(std::floor(std::min({a.y, b.y, c.y}) - L.y)) - 1);
+        const int y1 = std::min(h - 1, int(std::ceil(std::max({a.y, b.y, c.y}) - L.y)));
+        for (int y = y0; y <= y1; ++y)
+            for (int x = x0; x <= x1; ++x) {
+                const glm::dvec2 p(L.x + x + 0.5 + 0.0123, L.y + y + 0.5 + 0.0371);
+                const double l0 = ((b.x - p.x) * (c.y - p.y) - (b.y - p.y) * (c.x - p.x)) / area;
+                const double l1 = ((c.x - p.x) * (a.y - p.y) - (c.y - p.y) * (a.x - p.x)) / area;
+                const double l2 = 1 - l0 - l1;
+                if (l0 > 0 && l1 > 0 && l2 > 0) ++count[static_cast<std::size_t>(y) * w + x];
+            }
+    }
+    return count;
+}
+
 /// Checks the contract of CardMesh against its layer: every opaque pixel centre of the layer lies
 /// in some triangle at rest, and the texture coordinate interpolated there is that pixel's own
 /// (so the rest pose reproduces the layer exactly); weights normalised.
@@ -87,6 +112,19 @@ inline void check_cards(const CardSet& cards, const LayerStack& st, const RigDat
             for (int x = 0; x < w; ++x)
                 if (L.image.alpha(x, y) > 1.0f / 255 && !covered[static_cast<std::size_t>(y) * w + x]) ++missing;
         EXPECT_EQ(missing, 0) << "layer " << L.name;
+        // Drawn exactly once: a point near each pixel centre, off every grid line and cell
+        // diagonal, lies strictly inside exactly one rest triangle (split copies of a vertex
+        // coincide at rest, so they must not make cells overlap).
+        const std::vector<int> once = rest_coverage_counts(m, L);
+        long twice = 0, none = 0;
+        for (int y = 0; y < h; ++y)
+            for (int x = 0; x < w; ++x) {
+                const int c = once[static_cast<std::size_t>(y) * w + x];
+                if (c > 1) ++twice;
+                if (c == 0 && L.image.alpha(x, y) > 1.0f / 255) ++none;
+            }
+        EXPECT_EQ(twice, 0) << "layer " << L.name;
+        EXPECT_EQ(none, 0) << "layer " << L.name;
         const bool stat = mesh_is_static(m);
         for (const CardVertex& v : m.vertices) {
             EXPECT_GE(v.uv.x, 0.0);

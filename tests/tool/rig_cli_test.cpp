@@ -154,23 +154,8 @@ TEST(RigExamples, PersonRectsCoverTheBodyParts) {
             if (m.bone[i] >= 0) {
                 ASSERT_EQ(m.bone[i], m.regions[0].bone);
             }
-        if (L.name == "head") {
-            // KNOWN (examples room's person.rig.json): the head rect's extend_start (6 px) stops
-            // ~13 px short of the neck stub at the layer's bottom. Every pixel it misses lies past
-            // the rect's start edge; the nearest fill still gives them to the head (above).
-            EXPECT_GE(rep[li].region_pixels, rep[li].opaque_pixels * 95 / 100);
-            const auto& a = m.regions[0].a;  // a[0], a[5]: the start-edge corners, canvas px
-            const glm::dvec2 mid = 0.5 * (a[0] + a[5]), along = glm::normalize(a[2] - a[0]);
-            for (int y = 0; y < m.height; ++y)
-                for (int x = 0; x < m.width; ++x) {
-                    const std::size_t i = static_cast<std::size_t>(y) * m.width + x;
-                    if (m.bone[i] < 0 || m.in_region[i]) continue;
-                    const glm::dvec2 p(L.x + x + 0.5, L.y + y + 0.5);
-                    ASSERT_LT(glm::dot(p - mid, along), 0.5) << x << "," << y;
-                }
-        } else {
-            EXPECT_EQ(rep[li].region_pixels, rep[li].opaque_pixels);
-        }
+        // Every part's rect holds all its pixels (the head's reaches down to the neck stub).
+        EXPECT_EQ(rep[li].region_pixels, rep[li].opaque_pixels);
     }
     EXPECT_EQ(parts, 12);
 }
