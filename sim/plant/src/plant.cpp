@@ -293,6 +293,20 @@ Result<PlantLoop> solve_plant_loop(const RigData& rig_in, const std::vector<doub
         }
     });
 
+    // Spectral: every bone's drag spectrum once (pairs of bones in one complex FFT).
+    std::vector<cpx> drag_spec;
+    std::vector<double> spectral_angles;
+    if (!super) {
+        const std::size_t nb = rig.bones.size();
+        drag_spec.assign(nb * H, 0.0);
+        spectral_angles.assign(nb * N, 0.0);
+        parallel_for(static_cast<int>((nb + 1) / 2), opt.threads, [&](int pair) {
+            const std::size_t b0 = 2 * static_cast<std::size_t>(pair);
+            const bool two = b0 + 1 < nb;
+            fft.forward_pair(&drag_per_cd[b0 * N], two ? &drag_per_cd[(b0 + 1) * N] : nullptr, &drag_spec[b0 * H],
+                             two ? &drag_spec[(b0 + 1) * H] : nullptr);
+        });
+    }
     std::vector<BranchState> states(branches.size());
     auto solve_branch = [&](int bi) {
         const Branch& br = branches[bi];
@@ -300,13 +314,17 @@ Result<PlantLoop> solve_plant_loop(const RigData& rig_in, const std::vector<doub
         BranchState& s = states[bi];
         const auto modes = static_cast<std::size_t>(m.modes);
         // Modal drag force per unit mass, eq. (4) projected on the modes: f_r = C_d/(rho A) sum_j K_rj q_j(t)
-        std::vector<double> f(modes * N, 0.0);
-        for (std::size_t r = 0; r < modes; ++r)
-            for (int j = 0; j < m.nb; ++j) {
-                const double k = m.drag * m.g0[r * m.nb + j];
-                const double* d = &drag_per_cd[static_cast<std::size_t>(br.bones[j]) * N];
-                for (std::size_t t = 0; t < N; ++t) f[r * N + t] += k * d[t];
-            }
+        // (superposition: in time; spectral: the same sum on the bones' drag spectra, below)
+        std::vector<double> f;
+        if (super) {
+            f.assign(modes * N, 0.0);
+            for (std::size_t r = 0; r < modes; ++r)
+                for (int j = 0; j < m.nb; ++j) {
+                    const double k = m.drag * m.g0[r * m.nb + j];
+                    const double* d = &drag_per_cd[static_cast<std::size_t>(br.bones[j]) * N];
+                    for (std::size_t t = 0; t < N; ++t) f[r * N + t] += k * d[t];
+                }
+        }
         // Base motion from the parent at the clamp node (one-way coupling, method.md 3.5).
         s.theta_base.assign(N, 0.0);
         const bool child = br.parent >= 0;
@@ -318,20 +336,22 @@ Result<PlantLoop> solve_plant_loop(const RigData& rig_in, const std::vector<doub
             pi = static_cast<std::size_t>(br.parent_node);
             pns = static_cast<std::size_t>(pm.nb + 1);
             rel = m_of(br.nodes[0]) - pm.base;
-            for (std::size_t t = 0; t < N; ++t) {
+            for (std::size_t t = 0; super && t < N; ++t) {
                 double th = ps.theta_base[t];
                 for (int r = 0; r < pm.modes; ++r) th += pm.sn[r * pns + pi] * ps.q[r * N + t];
                 s.theta_base[t] = th;
             }
         }
-        s.q.assign(modes * N, 0.0);
+        if (super) s.q.assign(modes * N, 0.0);
         if (!super) {
             // (a) Spectral: Q_rk = F_rk / (w_r^2 - w_k^2 + i c w_r^2 w_k), harmonic by harmonic.
             s.qs.assign(modes * H, 0.0);
-            for (std::size_t r = 0; r < modes; r += 2) {
-                const bool two = r + 1 < modes;
-                fft.forward_pair(&f[r * N], two ? &f[(r + 1) * N] : nullptr, &s.qs[r * H], two ? &s.qs[(r + 1) * H] : nullptr);
-            }
+            for (std::size_t r = 0; r < modes; ++r)
+                for (int j = 0; j < m.nb; ++j) {
+                    const double k = m.drag * m.g0[r * m.nb + j];
+                    const cpx* d = &drag_spec[static_cast<std::size_t>(br.bones[j]) * H];
+                    for (std::size_t h = 0; h < H; ++h) s.qs[r * H + h] += k * d[h];
+                }
             if (N % 2 == 0)  // Nyquist: no well-defined real response
                 for (std::size_t r = 0; r < modes; ++r) s.qs[r * H + H - 1] = 0;
             s.ux.assign(H, 0.0);
@@ -370,9 +390,28 @@ Result<PlantLoop> solve_plant_loop(const RigData& rig_in, const std::vector<doub
                     s.qs[r * H + k] = F * modal_transfer(w, damping, wk);
                 }
             }
-            for (std::size_t r = 0; r < modes; r += 2) {
-                const bool two = r + 1 < modes;
-                fft.inverse_pair(&s.qs[r * H], two ? &s.qs[(r + 1) * H] : nullptr, &s.q[r * N], two ? &s.q[(r + 1) * N] : nullptr);
+            // Length-preserving pose straight from the spectra: bone j's world angle is
+            // theta_base(t) + atan(dv_j(t) / l_j), dv_j = sum_r (V_r(x_{j+1}) - V_r(x_j)) q_r; the
+            // base rotation and the dv_j are linear in the Q_rk, so only they go back to time.
+            const auto ns = static_cast<std::size_t>(m.nb + 1);
+            const std::size_t nsig = static_cast<std::size_t>(m.nb) + (child ? 1 : 0);
+            std::vector<cpx> sig(nsig * H, 0.0);
+            for (int j = 0; j < m.nb; ++j)
+                for (std::size_t r = 0; r < modes; ++r) {
+                    const double dv = m.vn[r * ns + static_cast<std::size_t>(j) + 1] - m.vn[r * ns + static_cast<std::size_t>(j)];
+                    for (std::size_t k = 0; k < H; ++k) sig[static_cast<std::size_t>(j) * H + k] += dv * s.qs[r * H + k];
+                }
+            if (child) std::copy(s.th.begin(), s.th.end(), sig.begin() + static_cast<long>(static_cast<std::size_t>(m.nb) * H));
+            std::vector<double> tsig(nsig * N);
+            for (std::size_t i = 0; i < nsig; i += 2) {
+                const bool two = i + 1 < nsig;
+                fft.inverse_pair(&sig[i * H], two ? &sig[(i + 1) * H] : nullptr, &tsig[i * N], two ? &tsig[(i + 1) * N] : nullptr);
+            }
+            const double* th = child ? &tsig[static_cast<std::size_t>(m.nb) * N] : nullptr;
+            for (int j = 0; j < m.nb; ++j) {
+                double* out = &spectral_angles[static_cast<std::size_t>(br.bones[j]) * N];
+                const double* dv = &tsig[static_cast<std::size_t>(j) * N];
+                for (std::size_t t = 0; t < N; ++t) out[t] = (th ? th[t] : 0.0) + std::atan(dv[t] / m.len[j]);
             }
         } else {
             // (b) Superposition (eq. 5) on the fine grid, force band-limited between samples.
@@ -431,6 +470,10 @@ Result<PlantLoop> solve_plant_loop(const RigData& rig_in, const std::vector<doub
     // Length-preserving pose: bone j's world angle = base rotation + atan((v_{j+1} - v_j) / l_j).
     PlantLoop loop;
     loop.n_times = n_times;
+    if (!super) {
+        loop.bone_angle = std::move(spectral_angles);
+        return loop;
+    }
     loop.bone_angle.assign(rig.bones.size() * N, 0.0);
     parallel_for(static_cast<int>(branches.size()), opt.threads, [&](int bi) {
         const Branch& br = branches[bi];
