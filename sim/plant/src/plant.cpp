@@ -26,8 +26,9 @@ constexpr double kTwoPi = 2.0 * std::numbers::pi;
 /// piecewise-linear force of the exact stepper matches the spectral solution to ~1e-5.
 constexpr int kSuperpositionRefine = 16;
 /// First quantisation step delta (px) per px of error bound; measured on the bundled bamboo
-/// (0.06 error_px lands near the bound there); shrunk by 0.7 until the bound holds.
-constexpr double kQuantumPerErrorPx = 0.06;
+/// (0.05 error_px lands at ~0.75 of the bound there, the procedural test clump at ~0.85);
+/// shrunk by 0.7 until the bound holds (each retry is one more verification pass).
+constexpr double kQuantumPerErrorPx = 0.05;
 
 template <class F>
 void parallel_for(int n, int threads, F&& f) {
