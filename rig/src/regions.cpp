@@ -6,7 +6,6 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
-#include <unordered_map>
 
 #include "geometry.hpp"
 
@@ -482,19 +481,22 @@ Result<CardSet> build_cards(const RigData& rig, const LayerStack& stack, const R
             } else {
                 // Primary bone: label of the nearest labelled pixel around the corner among the
                 // bones related to every cell sharing this copy (else the first cell's bone).
+                // The four pixels touching the corner are searched first: any of them is nearer
+                // (0.71 px) than every other pixel (>= 1.58 px), and the scan order is the same.
                 int prim = -1;
                 double bd = std::numeric_limits<double>::infinity();
-                const int r = g + 1;
-                for (int y = std::max(0, fy - r); y < std::min(h, fy + r); ++y)
-                    for (int x = std::max(0, fx - r); x < std::min(w, fx + r); ++x) {
-                        const int lb = m.at(x, y);
-                        if (lb < 0) continue;
-                        const double d = (x + 0.5 - q.x) * (x + 0.5 - q.x) + (y + 0.5 - q.y) * (y + 0.5 - q.y);
-                        if (d >= bd) continue;
-                        bool ok = true;
-                        for (int k = 0; k < ng && ok; ++k) ok = related(lb, group_bones[static_cast<std::size_t>(k)]);
-                        if (ok) { bd = d; prim = lb; }
-                    }
+                for (int r = 1; prim < 0 && r <= g + 1; r += g) {
+                    for (int y = std::max(0, fy - r); y < std::min(h, fy + r); ++y)
+                        for (int x = std::max(0, fx - r); x < std::min(w, fx + r); ++x) {
+                            const int lb = m.at(x, y);
+                            if (lb < 0) continue;
+                            const double d = (x + 0.5 - q.x) * (x + 0.5 - q.x) + (y + 0.5 - q.y) * (y + 0.5 - q.y);
+                            if (d >= bd) continue;
+                            bool ok = true;
+                            for (int k = 0; k < ng && ok; ++k) ok = related(lb, group_bones[static_cast<std::size_t>(k)]);
+                            if (ok) { bd = d; prim = lb; }
+                        }
+                }
                 if (prim < 0) prim = group_bones[0];
                 // Blend across joints (smoothstep over blend_px) as ratios to the primary's weight:
                 // main-child joints blend symmetrically about the bisector edge (0.5/0.5 on it);
@@ -570,15 +572,28 @@ Result<CardSet> build_cards(const RigData& rig, const LayerStack& stack, const R
         for (int gy = 0; gy <= ch; ++gy)
             for (int gx = 0; gx <= cw; ++gx)
                 vid[static_cast<std::size_t>(gy) * (cw + 1) + gx] = corner_copies(std::min(gx * g, w), std::min(gy * g, h));
-        std::unordered_map<std::int64_t, std::array<int, 4>> fine_vid;
+        // A 1 px corner's copies are kept by the first split cell (in quadrant order) around it,
+        // in that cell's (g + 1)^2 table.
+        const std::size_t fine_n = static_cast<std::size_t>(g + 1) * (g + 1);
+        std::vector<std::array<int, 4>> fine_vid(sub.size() / static_cast<std::size_t>(g * g) * fine_n);
+        std::vector<std::uint8_t> fine_done(fine_vid.size(), 0);
         auto corner = [&](int fx, int fy, int slot) -> int {
             const bool lx = fx % g == 0 || fx == w, ly = fy % g == 0 || fy == h;
             if (lx && ly)
                 return vid[static_cast<std::size_t>((fy + g - 1) / g) * (cw + 1) + (fx + g - 1) / g][static_cast<std::size_t>(slot)];
-            const std::int64_t key = static_cast<std::int64_t>(fy) * (w + 1) + fx;
-            auto it = fine_vid.find(key);
-            if (it == fine_vid.end()) it = fine_vid.emplace(key, corner_copies(fx, fy)).first;
-            return it->second[static_cast<std::size_t>(slot)];
+            std::size_t e = 0;
+            for (int k = 0; k < 4; ++k) {
+                const int px = fx - 1 + k % 2, py = fy - 1 + k / 2;
+                if (px < 0 || py < 0 || px >= w || py >= h) continue;
+                const int cx = px / g, cy = py / g;
+                const int so = sub_off[static_cast<std::size_t>(cy) * cw + cx];
+                if (so < 0) continue;
+                e = static_cast<std::size_t>(so / (g * g)) * fine_n +
+                    static_cast<std::size_t>((fy - cy * g) * (g + 1) + (fx - cx * g));
+                break;
+            }
+            if (!fine_done[e]) { fine_vid[e] = corner_copies(fx, fy); fine_done[e] = 1; }
+            return fine_vid[e][static_cast<std::size_t>(slot)];
         };
         auto quad = [&](int x0, int y0, int x1, int y1) {
             // This cell is quadrant 3 of its top-left corner, 2 of top-right, 0 of bottom-right, 1 of bottom-left.
