@@ -387,9 +387,9 @@ Result<CardSet> build_cards(const RigData& rig, const LayerStack& stack, const R
             return a == b || t.parent[a] == b || t.parent[b] == a || rig.bones[a].from == rig.bones[b].from;
         };
         // Each used cell's bone: the most frequent label among its opaque pixels. A cell
-        // holding pixels of two unrelated bones is "split": drawn as 1 px sub-cells of its opaque
-        // pixels, each bound to its own pixel's bone, so the tear follows the region map pixel
-        // for pixel.
+        // holding pixels of two unrelated bones is "split": drawn as 1 px high strips over its
+        // opaque pixels, each bound to its own pixels' bone, so the tear follows the region map
+        // pixel for pixel.
         std::vector<int> cell_bone(cell.size(), -1), sub_off(cell.size(), -1), sub;
         // Sub-cell bones of a split cell: the pixel's label; transparent pixels (-1) are not drawn.
         auto split_cell = [&](int cx, int cy) {
@@ -457,7 +457,7 @@ Result<CardSet> build_cards(const RigData& rig, const LayerStack& stack, const R
         mesh.layer = static_cast<int>(li);
         // Corners live on the 1 px lattice (fx, fy), 0..w x 0..h; quadrant k of a corner is the
         // pixel (fx - 1 + k % 2, fy - 1 + k / 2). The bone of the cell there that has a vertex at
-        // this corner, or -1: a split cell's sub-cell always does, a whole cell only at its corners.
+        // this corner, or -1: a split cell's strip at its ends, a whole cell at its corners.
         auto quadrant_bone = [&](int fx, int fy, int k) -> int {
             const int px = fx - 1 + k % 2, py = fy - 1 + k / 2;
             if (px < 0 || py < 0 || px >= w || py >= h) return -1;
@@ -465,8 +465,17 @@ Result<CardSet> build_cards(const RigData& rig, const LayerStack& stack, const R
             const std::size_t ci = static_cast<std::size_t>(cy) * cw + cx;
             if (!use[ci]) return -1;
             if (bones.empty()) return 0;
-            if (sub_off[ci] >= 0)
-                return sub[static_cast<std::size_t>(sub_off[ci] + (py - cy * g) * g + (px - cx * g))];
+            if (sub_off[ci] >= 0) {
+                // Split cell: drawn as 1 px high strips, runs of one bone along each row; a strip
+                // has vertices only at its two ends.
+                const int* row = sub.data() + sub_off[ci] + (py - cy * g) * g;
+                const int lb = row[px - cx * g];
+                if (lb < 0) return -1;
+                int a = px - cx * g, b = a;
+                while (a > 0 && row[a - 1] == lb) --a;
+                while (b + 1 < g && row[b + 1] == lb) ++b;
+                return fx == cx * g + a || fx == cx * g + b + 1 ? lb : -1;
+            }
             const bool cornerx = fx == cx * g || fx == std::min((cx + 1) * g, w);
             const bool cornery = fy == cy * g || fy == std::min((cy + 1) * g, h);
             return cornerx && cornery ? cell_bone[ci] : -1;
@@ -610,10 +619,15 @@ Result<CardSet> build_cards(const RigData& rig, const LayerStack& stack, const R
                     quad(cx * g, cy * g, xe, ye);
                     continue;
                 }
-                for (int y = cy * g; y < ye; ++y)
-                    for (int x = cx * g; x < xe; ++x)
-                        if (sub[static_cast<std::size_t>(sub_off[ci] + (y - cy * g) * g + (x - cx * g))] >= 0)
-                            quad(x, y, x + 1, y + 1);
+                for (int y = cy * g; y < ye; ++y) {
+                    const int* row = sub.data() + sub_off[ci] + (y - cy * g) * g;
+                    for (int a = 0; a < xe - cx * g;) {
+                        int b = a;
+                        while (b + 1 < g && row[b + 1] == row[a]) ++b;
+                        if (row[a] >= 0) quad(cx * g + a, y, cx * g + b + 1, y + 1);
+                        a = b + 1;
+                    }
+                }
             }
         out.meshes.push_back(std::move(mesh));
     }
