@@ -1,11 +1,13 @@
 // Plant bake speed (issue 3): ~1000 bones, 4 modes, 10 s loop at 24 fps, one thread; and how
 // it scales with bones and loop length. Prints JSON. Record: bench/results/plant.json.
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <nlohmann/json.hpp>
 #include <numbers>
 
+#include <ctime>
 #include <filesystem>
 
 #include "dyntex/formats/motion_json.hpp"
@@ -18,6 +20,14 @@ using namespace dyntex;
 
 namespace {
 
+// CPU seconds of this process: the bake runs on one thread, so this is its time on one core,
+// whatever else the shared machine runs (wall time is reported too).
+double cpu_seconds() {
+    timespec ts{};
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
 // The same procedural clump as the plant tests (~166 bones per culm).
 RigData bamboo(int culms) { return test::bamboo_like(culms); }
 
@@ -29,8 +39,11 @@ nlohmann::json run(const RigData& rig, const WindParams& wind, double period, do
     PlantReport rep, best;
     best.seconds = 1e30;
     Motion motion;
+    double best_cpu = 1e30;
     for (int i = 0; i < repeats; ++i) {
+        const double c0 = cpu_seconds();
         auto m = bake_plant(rig, wind, period, fps, ppm, opt, &rep);
+        best_cpu = std::min(best_cpu, cpu_seconds() - c0);
         if (!m) {
             std::fprintf(stderr, "%s\n", m.error().to_string().c_str());
             return {};
@@ -52,7 +65,7 @@ nlohmann::json run(const RigData& rig, const WindParams& wind, double period, do
     return {{"bones", best.bones}, {"branches", best.branches}, {"period_s", period}, {"fps", fps},
             {"time_samples", best.time_samples},
             {"solver", s == PeriodicSolver::Spectral ? "spectral" : "superposition"},
-            {"bake_ms", best.seconds * 1e3}, {"wind_ms", best.wind_seconds * 1e3},
+            {"bake_cpu_ms", best_cpu * 1e3}, {"bake_ms", best.seconds * 1e3}, {"wind_ms", best.wind_seconds * 1e3},
             {"max_error_px", best.max_error_px}, {"compression_ratio_numbers", best.compression_ratio},
             {"motion_file_bytes", file_bytes}, {"float32_positions_bytes", positions_bytes},
             {"compression_ratio_bytes", file_bytes > 0 ? positions_bytes / file_bytes : 0.0},
@@ -68,7 +81,8 @@ int main() {
     harmonic.mean_speed = 3;
     harmonic.harmonics = {{2, 0.8, 0.2, 0}, {3, 0.6, 1.1, 0}, {5, 0.5, 2.0, 0}, {7, 0.3, 0.5, 0}};
     nlohmann::json out;
-    out["what"] = "bake_plant on one thread: wind sampling + drag + periodic solve + Fourier compression (best of 5). "
+    out["what"] = "bake_plant on one thread: wind sampling + drag + periodic solve + Fourier compression (best of 5; "
+                  "bake_cpu_ms: CPU time of the process, i.e. on one core; bake_ms: wall time, wind_ms: of it the wind). "
                   "compression_ratio_bytes: float32 x, y of every node at every frame over the motion file's bytes "
                   "(JSON + packed sidecar); compression_ratio_numbers: the same in numbers, coefficients as floats";
     const RigData rig6 = bamboo(6);

@@ -577,47 +577,11 @@ Motion compress_plant_loop(const RigData& rig_in, const PlantLoop& loop, double 
         }
     };
 
-    // Verification by evaluation: node positions of the stored motion against the loop. The
-    // exact pass keeps cos/sin of every angle; the stored angles are within a small d of them, so
-    // their cos/sin come from the angle-addition formulas with cos d, sin d by Taylor series
-    // (|d| < 0.02: remainder < 1e-18), std::cos/sin otherwise.
+    // Verification by evaluation: node positions of the stored motion against the loop, both by
+    // forward kinematics in one sweep per sample. The stored angles are within a small d of the
+    // exact ones, so their cos/sin come from the angle-addition formulas with cos d, sin d by
+    // Taylor series (|d| < 0.02: remainder < 1e-18), std::cos/sin otherwise.
     const std::size_t nn = rig.nodes.size();
-    std::vector<glm::dvec2> exact(N * nn);
-    std::vector<glm::dvec2> cs(N * nb);  // [t * nb + b] (cos, sin) of the exact angle
-    auto fk = [&](std::size_t t, const double* angle_of_bone, std::size_t stride, bool exact_pass, glm::dvec2* pos) {
-        for (int r : rig.roots) pos[r] = rig.nodes[r].pos;
-        for (int b : rig.bone_order) {
-            const Bone& bone = rig.bones[b];
-            const auto u = static_cast<std::size_t>(b);
-            const glm::dvec2 v = rig.nodes[bone.to].pos - rig.nodes[bone.from].pos;
-            const double a = angle_of_bone[u * stride];
-            double c, sn;
-            if (exact_pass) {
-                c = std::cos(a);
-                sn = std::sin(a);
-                cs[t * nb + u] = {c, sn};
-            } else {
-                const double d = a - loop.bone_angle[u * N + t];
-                double cd, sd;
-                if (std::abs(d) < 0.02) {
-                    const double d2 = d * d;
-                    cd = 1 - d2 / 2 * (1 - d2 / 12 * (1 - d2 / 30));
-                    sd = d * (1 - d2 / 6 * (1 - d2 / 20 * (1 - d2 / 42)));
-                } else {
-                    cd = std::cos(d);
-                    sd = std::sin(d);
-                }
-                const glm::dvec2 e = cs[t * nb + u];
-                c = e.x * cd - e.y * sd;
-                sn = e.y * cd + e.x * sd;
-            }
-            pos[bone.to] = pos[bone.from] + glm::dvec2(c * v.x - sn * v.y, sn * v.x + c * v.y);
-        }
-    };
-    parallel_for(static_cast<int>(N), opt.threads, [&](int t) {
-        const auto u = static_cast<std::size_t>(t);
-        fk(u, &loop.bone_angle[u], N, true, &exact[u * nn]);
-    });
     std::vector<double> approx(nb * N);
     auto measure = [&] {
         parallel_for(static_cast<int>((nb + 1) / 2), opt.threads, [&](int pair) {
@@ -633,12 +597,32 @@ Motion compress_plant_loop(const RigData& rig_in, const PlantLoop& loop, double 
             fft.inverse_pair(half.data(), two ? half.data() + H : nullptr, &approx[b0 * N], two ? &approx[(b0 + 1) * N] : nullptr);
         });
         std::vector<double> worst_t(N, 0.0);
-        parallel_for(static_cast<int>(N), opt.threads, [&](int t) {
-            const auto u = static_cast<std::size_t>(t);
-            std::vector<glm::dvec2> p(nn);
-            fk(u, &approx[u], N, false, p.data());
+        parallel_for(static_cast<int>(N), opt.threads, [&](int ti) {
+            const auto t = static_cast<std::size_t>(ti);
+            std::vector<glm::dvec2> pe(nn), pa(nn);
+            for (int r : rig.roots) pe[r] = pa[r] = rig.nodes[r].pos;
             double w = 0;
-            for (std::size_t i = 0; i < nn; ++i) w = std::max(w, glm::length(p[i] - exact[u * nn + i]));
+            for (int b : rig.bone_order) {
+                const Bone& bone = rig.bones[b];
+                const auto u = static_cast<std::size_t>(b);
+                const glm::dvec2 v = rig.nodes[bone.to].pos - rig.nodes[bone.from].pos;
+                const double a = loop.bone_angle[u * N + t];
+                const double c = std::cos(a), sn = std::sin(a);
+                const double d = approx[u * N + t] - a;
+                double cd, sd;
+                if (std::abs(d) < 0.02) {
+                    const double d2 = d * d;
+                    cd = 1 - d2 / 2 * (1 - d2 / 12 * (1 - d2 / 30));
+                    sd = d * (1 - d2 / 6 * (1 - d2 / 20 * (1 - d2 / 42)));
+                } else {
+                    cd = std::cos(d);
+                    sd = std::sin(d);
+                }
+                const double ca = c * cd - sn * sd, sa = sn * cd + c * sd;
+                pe[bone.to] = pe[bone.from] + glm::dvec2(c * v.x - sn * v.y, sn * v.x + c * v.y);
+                pa[bone.to] = pa[bone.from] + glm::dvec2(ca * v.x - sa * v.y, sa * v.x + ca * v.y);
+                w = std::max(w, glm::length(pa[bone.to] - pe[bone.to]));
+            }
             worst_t[t] = w;
         });
         return *std::max_element(worst_t.begin(), worst_t.end());
