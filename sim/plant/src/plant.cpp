@@ -327,7 +327,7 @@ Result<PlantLoop> solve_plant_loop(const RigData& rig_in, const std::vector<doub
                 }
         }
         // Base motion from the parent at the clamp node (one-way coupling, method.md 3.5).
-        s.theta_base.assign(N, 0.0);
+        if (super) s.theta_base.assign(N, 0.0);  // spectral: the base rotation stays a spectrum (s.th)
         const bool child = br.parent >= 0;
         glm::dvec2 rel{0, 0};
         std::size_t pi = 0, pns = 0;
