@@ -79,10 +79,17 @@ Result<std::vector<RegionMap>> compute_regions(const RigData& rig, const LayerSt
                                                std::vector<LayerRegionReport>* report = nullptr);
 
 /// Card meshes, one per stack layer with any opaque pixel (in stack order; CardMesh::layer is the
-/// stack index). Cells of grid_px over the layer image that hold an opaque pixel, dilated by one
-/// cell and clipped to the image; rest = canvas px, uv = rest mapped into the layer image, so at
-/// the rest pose the meshes reproduce each layer exactly. Weights: the region's primary bone,
-/// blended over blend_px across joints with the parent / children.
+/// stack index). Cells of grid_px over the layer image that hold an opaque pixel, clipped to the
+/// image (a boneless layer's are dilated by one cell); rest = canvas px, uv = rest mapped into the
+/// layer image, so at the rest pose the meshes reproduce each layer exactly, every pixel drawn by
+/// exactly one cell. Each cell is bound to its most frequent bone; neighbouring cells share
+/// vertices only when their bones are the same or meet at a joint (parent/child, siblings from
+/// one node), elsewhere each side has its own copy of the corner (same rest position), so
+/// unrelated parts separate instead of stretching triangles across the gap. A cell holding pixels
+/// of two unrelated bones, or a partly transparent one beside an unrelated bone's cell, is drawn
+/// as 1 px high strips over its opaque pixels, each bound to its pixels' bone (T-junctions with
+/// the whole cells around it). Weights: the primary bone (nearest labelled pixel related to the
+/// vertex's cells), blended over blend_px across joints with the parent / children.
 Result<CardSet> build_cards(const RigData& rig, const LayerStack& stack, const RegionOptions& opt,
                             std::vector<LayerRegionReport>* report = nullptr);
 
