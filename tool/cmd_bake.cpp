@@ -33,7 +33,9 @@ Result<BakeOutcome> bake_plant_stage(const ShotData& s, const BakeRequest& a, co
     BakeOutcome out{std::move(m.value()), {{"shot", s.name}}};
     auto& facts = out.facts;
     facts["error_px"] = rep.max_error_px;
-    facts["compression_ratio"] = rep.compression_ratio;
+    // The file's own "compression_ratio" (bytes, set by write_motion) is the one users read; this
+    // is the baker's count of stored numbers against per-frame node coordinates.
+    facts["compression_ratio_numbers"] = rep.compression_ratio;
     facts["solver"] = opt.solver == PeriodicSolver::Spectral ? "spectral" : "superposition";
     facts["base_inertia"] = opt.base_inertia;
     facts["error_bound_px"] = opt.error_px;
@@ -43,8 +45,7 @@ Result<BakeOutcome> bake_plant_stage(const ShotData& s, const BakeRequest& a, co
     if (g.stats)
         info(g, "bake: " + std::to_string(rep.bones) + " bones, " + std::to_string(rep.branches) + " branches, " +
                     std::to_string(rep.seconds) + " s (wind " + std::to_string(rep.wind_seconds) + " s)");
-    info(g, "bake: max error " + std::to_string(rep.max_error_px) + " px, compression " +
-                std::to_string(rep.compression_ratio) + "x");
+    info(g, "bake: max error " + std::to_string(rep.max_error_px) + " px (bound " + std::to_string(opt.error_px) + " px)");
     return out;
 }
 
@@ -61,7 +62,6 @@ Result<BakeOutcome> bake_walk_stage(const ShotData& s, const GlobalOptions& g) {
     BakeOutcome out{std::move(m.value()), {{"shot", s.name}}};
     auto& facts = out.facts;
     facts["error_px"] = 0.0;  // sampled channels: exact at the samples
-    facts["compression_ratio"] = 1.0;
     facts["body_mass_kg"] = rep.body_mass_kg;
     facts["body_height_m"] = rep.body_height_m;
     facts["step_length_m"] = rep.step_length_m;
@@ -98,7 +98,10 @@ int run_bake(const BakeArgs& a, const GlobalOptions& g) {
     Result<BakeOutcome> baked = bake_stage(s, a.request, g);
     if (!baked) return report(baked.error());
     if (Status st = write_motion(out, baked->motion, s.rig, baked->facts); !st) return report(st.error());
-    info(g, "wrote " + out);
+    std::string ratio;
+    if (auto doc = read_json_file(out); doc && doc->contains("compression_ratio") && (*doc)["compression_ratio"].is_number())
+        ratio = ", " + std::to_string((*doc)["compression_ratio"].get<double>()) + "x smaller than per-frame node positions";
+    info(g, "wrote " + out + ratio);
     return 0;
 }
 
@@ -114,7 +117,7 @@ Result<BakeOutcome> bake_stage(const ShotData& s, const BakeRequest& request, co
     out.motion.source = "rest";
     out.motion.period = s.period;
     out.motion.fps = s.fps;
-    out.facts = {{"shot", s.name}, {"error_px", 0.0}, {"compression_ratio", 0.0}};
+    out.facts = {{"shot", s.name}, {"error_px", 0.0}};
     return out;
 }
 
