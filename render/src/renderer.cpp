@@ -22,7 +22,9 @@ constexpr int kSamples = 16;
 // n-rooks pattern: sample s at ((s + 0.5) / 16, (perm[s] + 0.5) / 16) of the pixel, so both
 // horizontal and vertical edges get 16 coverage levels.
 constexpr int kPerm[kSamples] = {0, 5, 10, 15, 4, 9, 14, 3, 8, 13, 2, 7, 12, 1, 6, 11};
-constexpr double kMaxCoord = 65536.0;  // px: vertices are clamped to +-this (keeps int64 exact)
+constexpr double kMaxCoord = 65536.0;
+// Share of a fully transparent texel's coverage in the motion-vector weight.
+constexpr float kVectorFloor = 1e-3f;  // px: vertices are clamped to +-this (keeps int64 exact)
 
 struct Texture {
     std::vector<ImageRGBA> levels;  // levels[0] is the layer image; each next is a 2x2 box mean
@@ -279,30 +281,39 @@ void rasterise(const TriangleIn& tri, const Texture& tex, Accum& acc) {
             const std::size_t idx = static_cast<std::size_t>(py - acc.y0) * acc.w + (px - acc.x0);
             float* dst = &acc.rgba[idx * 4];
             const double xc = px + 0.5;
+            const float alpha_before = dst[3];
             if (copy) {
                 const int i = px + copy_dx, j = py + copy_dy;
                 texel(base, i, j, c, dst);
             } else {
                 sample(S.at(xc, yc), T.at(xc, yc), c, dst);
             }
-            acc.cov[idx] += c;
+            // Vector weight: coverage x texture alpha (the visible surface moves the pixel),
+            // with a small floor so transparent texels still carry their geometry's vector.
+            const float wv = std::max(0.0f, dst[3] - alpha_before) + kVectorFloor * c;
+            acc.cov[idx] += wv;
             if (with_mv) {
-                acc.fwd[idx * 2 + 0] += c * static_cast<float>(M[0].at(xc, yc));
-                acc.fwd[idx * 2 + 1] += c * static_cast<float>(M[1].at(xc, yc));
-                acc.bwd[idx * 2 + 0] += c * static_cast<float>(M[2].at(xc, yc));
-                acc.bwd[idx * 2 + 1] += c * static_cast<float>(M[3].at(xc, yc));
+                acc.fwd[idx * 2 + 0] += wv * static_cast<float>(M[0].at(xc, yc));
+                acc.fwd[idx * 2 + 1] += wv * static_cast<float>(M[1].at(xc, yc));
+                acc.bwd[idx * 2 + 0] += wv * static_cast<float>(M[2].at(xc, yc));
+                acc.bwd[idx * 2 + 1] += wv * static_cast<float>(M[3].at(xc, yc));
             }
         }
     }
 }
 
-// Coverage above 1 (a fold) renormalises; vectors become coverage-weighted means; opacity.
+// Overlaps inside a layer: the accumulated alpha A = sum_i c_i a_i (coverage x texture alpha)
+// above 1 renormalises colour by 1/A, so a partly transparent (anti-aliased) texel of one card
+// over another card does not pale the pixel (dividing by sum_i c_i would); at rest every pixel
+// is covered once (sum c_i = 1, A = the texel's alpha <= 1) and nothing is rescaled. Vectors
+// become (c a)-weighted means; then opacity.
 void finalise(Accum& acc, float opacity) {
     const std::size_t n = acc.cov.size();
     for (std::size_t i = 0; i < n; ++i) {
         const float c = acc.cov[i];
         if (c <= 0) continue;
-        const float k = (c > 1.0f ? 1.0f / c : 1.0f) * opacity;
+        const float A = acc.rgba[i * 4 + 3];
+        const float k = (A > 1.0f ? 1.0f / A : 1.0f) * opacity;
         if (k != 1.0f)
             for (int ch = 0; ch < 4; ++ch) acc.rgba[i * 4 + ch] *= k;
         if (!acc.fwd.empty()) {

@@ -348,3 +348,51 @@ TEST(Renderer, RejectsMeshesThatDoNotFit) {
     ASSERT_FALSE(r2);
     EXPECT_NE(r2.error().message.find("vertex 100000"), std::string::npos);
 }
+
+TEST(Renderer, OverlappingCardsKeepAnAntiAliasedEdgeOpaque) {
+    // Two cards of one layer over the same 4x4 px: card A maps the opaque blue texels 0..3,
+    // card B the texels 4..7, whose first column is a half-transparent green edge and the rest
+    // transparent. A over B (either order) is opaque: the pixel must not be paled by B's
+    // transparent texels counting as coverage. Colour: alpha-weighted (0, .5, 1) / 1.5.
+    GridScene g = grid_scene(8, 4, 4, 1, 0.0, false);
+    Layer& l = g.stack.layers[0];
+    l.x = 0; l.y = 0;
+    l.image.width = 8; l.image.height = 4;
+    l.image.pixels.assign(8 * 4 * 4, 0.0f);
+    for (int y = 0; y < 4; ++y) {
+        for (int x = 0; x < 4; ++x) { float* p = l.image.at(x, y); p[2] = 1; p[3] = 1; }
+        float* e = l.image.at(4, y); e[1] = 0.5f; e[3] = 0.5f;
+    }
+    g.cards.meshes.clear();
+    for (double u0 : {0.0, 0.5}) {
+        CardMesh m;
+        m.layer = 0;
+        const glm::dvec2 corners[4] = {{0, 0}, {4, 0}, {4, 4}, {0, 4}};
+        for (const auto& c : corners) {
+            CardVertex v;
+            v.rest = c;
+            v.uv = {u0 + c.x / 8.0, c.y / 4.0};
+            v.bones = {0, -1, -1, -1};
+            v.weights = {1, 0, 0, 0};
+            m.vertices.push_back(v);
+        }
+        m.triangles = {{0, 1, 2}, {0, 2, 3}};
+        g.cards.meshes.push_back(m);
+    }
+    RenderOptions opt;
+    opt.motion_vectors = false;
+    auto r = Renderer::create(g.rig, g.stack, g.cards, opt);
+    ASSERT_TRUE(r) << r.error().to_string();
+    FrameImage f;
+    r->render_pose(Pose::rest(g.rig), f);
+    for (int y = 0; y < 4; ++y)
+        for (int x = 0; x < 4; ++x) {
+            const float* p = f.composite.at(x, y);
+            EXPECT_NEAR(p[3], 1.0f, 1e-6) << x << "," << y;
+            const float green = x == 0 ? 0.5f / 1.5f : 0.0f, blue = x == 0 ? 1.0f / 1.5f : 1.0f;
+            EXPECT_NEAR(p[1], green, 1e-6) << x << "," << y;
+            EXPECT_NEAR(p[2], blue, 1e-6) << x << "," << y;
+        }
+    // Outside the cards nothing is drawn.
+    EXPECT_EQ(f.composite.at(5, 1)[3], 0.0f);
+}

@@ -10,8 +10,10 @@
 // - Coverage: every pixel is sampled at 16 fixed sub-pixel points (an n-rooks pattern) where a
 //   triangle edge passes through it, with vertices snapped to 1/256 px and exact integer edge
 //   functions under the top-left fill rule, so triangles sharing an edge split every sub-sample
-//   exactly between them: no cracks, no double-covered seams. Inside a layer the coverage of its
-//   triangles is summed (where a fold makes it exceed 1 the pixel is renormalised); layers are
+//   exactly between them: no cracks, no double-covered seams. Inside a layer its triangles'
+//   coverage x texture colour is summed; where the summed alpha (sum of coverage x texture
+//   alpha) exceeds 1 (overlapping cards, folds) the pixel is divided by it, so a partly
+//   transparent card edge over another card does not pale the pixel; layers are
 //   then composited with "over". Pixels deep inside a triangle take a coverage of exactly 1.
 // - Texture: one sample per pixel at the pixel centre; bilinear, and trilinear from a box-filtered
 //   mip pyramid where a triangle minifies its texture. Outside the layer image it is transparent.
@@ -21,7 +23,7 @@
 //   pixel is at t + 1/fps minus where it is at t; backward = where it was at t - 1/fps minus
 //   where it is at t. Both come from the continuous motion: every vertex is skinned at t and
 //   t +- 1/fps, and the per-vertex differences are interpolated over the triangle. A layer's
-//   vector is its coverage-weighted mean; the composite's is the alpha-weighted "over" mean of
+//   vector is its (coverage x texture alpha)-weighted mean; the composite's is the alpha-weighted "over" mean of
 //   the layers' vectors. (The EXR writer turns these into Nuke's y-up forward.v/backward.v.)
 // - Motion blur: the shutter is centred on the frame time; the image is the mean of
 //   `blur_samples` renders at t + (s + 0.5) / S * shutter - shutter / 2, shutter =
