@@ -5,7 +5,7 @@ set(_formats dyntex_formats_json dyntex_formats_colour dyntex_formats_layers dyn
   dyntex_formats_gltf dyntex_formats_usd nlohmann_json::nlohmann_json OpenImageIO::OpenImageIO Threads::Threads)
 dyntex_test(test_core    core    dyntex_core)
 dyntex_test(test_wind    wind    dyntex_wind)
-dyntex_test(test_plant   plant   dyntex_plant dyntex_formats_json)
+dyntex_test(test_plant   plant   dyntex_plant dyntex_rig dyntex_formats_json)
 dyntex_test(test_walk    walk    dyntex_walk dyntex_formats_json)
 dyntex_test(test_rig     rig     dyntex_rig)
 dyntex_test(test_render  render  dyntex_render dyntex_rig ${_formats})

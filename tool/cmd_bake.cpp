@@ -5,15 +5,34 @@
 #include <nlohmann/json.hpp>
 
 #include "command.hpp"
+#include "dyntex/formats/colour.hpp"
+#include "dyntex/formats/layer_stack_io.hpp"
 #include "dyntex/formats/motion_json.hpp"
 #include "dyntex/formats/shot_json.hpp"
 #include "dyntex/plant/plant.hpp"
+#include "dyntex/rig/regions.hpp"
 #include "dyntex/walk/walk.hpp"
 #include "stages.hpp"
 
 namespace dyntex::tool {
 
 namespace {
+
+/// The shot's rig, with bone widths measured from its layers when a group asks for thickness
+/// from the image (method.md 3.2); otherwise the rig as is (the layers are not read).
+Result<RigData> rig_with_widths(const ShotData& s, const GlobalOptions& g) {
+    RigData rig = s.rig;
+    bool wanted = false;
+    for (const PlantGroup& pg : rig.groups) wanted = wanted || pg.thickness_from_image;
+    if (!wanted || !rig.bone_width_px.empty()) return rig;
+    Result<ColourConfig> cc = ColourConfig::load(s.ocio_config);
+    if (!cc) return cc.error();
+    Result<LayerStack> stack = load_layer_stack(s, *cc);
+    if (!stack) return stack.error();
+    rig.bone_width_px = measure_bone_widths(rig, *stack);
+    info(g, "bake: thickness from the image: measured " + std::to_string(rig.bone_width_px.size()) + " bone widths");
+    return rig;
+}
 
 Result<BakeOutcome> bake_plant_stage(const ShotData& s, const BakeRequest& a, const GlobalOptions& g) {
     PlantOptions opt;
@@ -24,7 +43,13 @@ Result<BakeOutcome> bake_plant_stage(const ShotData& s, const BakeRequest& a, co
     opt.error_px = a.error_px > 0 ? a.error_px : s.error_px;
     opt.threads = g.threads;
     PlantReport rep;
-    Result<Motion> m = bake_plant(s.rig, s.wind, s.period, s.fps, s.pixels_per_metre, opt, &rep);
+    Result<RigData> rig = rig_with_widths(s, g);
+    if (!rig) {
+        Error e = rig.error();
+        if (e.file.empty()) e.file = s.shot_file;
+        return e;
+    }
+    Result<Motion> m = bake_plant(*rig, s.wind, s.period, s.fps, s.pixels_per_metre, opt, &rep);
     if (!m) {
         Error e = m.error();
         if (e.file.empty()) e.file = s.shot_file;

@@ -222,6 +222,52 @@ std::vector<GroupConstants> group_constants(const RigData& rig, const std::vecto
     return out;
 }
 
+Result<std::vector<double>> branch_stiffness(const RigData& rig, const std::vector<Branch>& branches,
+                                             const std::vector<GroupConstants>& constants) {
+    std::vector<double> out(branches.size(), 0.0);
+    const bool measured = rig.bone_width_px.size() == rig.bones.size();
+    // Length-weighted mean width (px) of a branch over its bones with a measured width.
+    auto mean_width = [&](const Branch& br) {
+        double sw = 0, sl = 0;
+        for (std::size_t j = 0; j < br.bones.size(); ++j) {
+            const double w = rig.bone_width_px[static_cast<std::size_t>(br.bones[j])];
+            if (!(w > 0) || !std::isfinite(w)) continue;
+            const double l = glm::length(rig.nodes[br.nodes[j + 1]].pos - rig.nodes[br.nodes[j]].pos);
+            sw += w * l;
+            sl += l;
+        }
+        return sl > 0 ? sw / sl : 0.0;
+    };
+    for (std::size_t bi = 0; bi < branches.size(); ++bi) {
+        const Branch& br = branches[bi];
+        const GroupConstants& gc = constants[static_cast<std::size_t>(br.group)];
+        const PlantGroup& pg = rig.groups[static_cast<std::size_t>(br.group)];
+        if (!pg.thickness_from_image) {
+            out[bi] = gc.stiffness;  // the paper: one EI/(rho A) per group
+            continue;
+        }
+        const std::string where = "/groups/" + std::to_string(br.group) + "/thickness_from_image";
+        if (!measured)
+            return Error{"", where,
+                         "group '" + pg.name + "' asks for thickness from the image but the rig has no measured bone "
+                         "widths (" + std::to_string(rig.bone_width_px.size()) + " for " +
+                             std::to_string(rig.bones.size()) + " bones): measure them from the layer stack "
+                             "(measure_bone_widths) or turn the option off"};
+        const double w = mean_width(br), w_rep = mean_width(branches[static_cast<std::size_t>(gc.representative_branch)]);
+        if (!(w > 0) || !(w_rep > 0)) {
+            const int bone = !(w > 0) ? br.bones.front() : branches[static_cast<std::size_t>(gc.representative_branch)].bones.front();
+            return Error{"", where,
+                         "group '" + pg.name + "' asks for thickness from the image but no width was measured along the " +
+                             std::string(!(w > 0) ? "branch" : "representative branch") + " starting with bone '" +
+                             rig.bones[static_cast<std::size_t>(bone)].name + "' (no opaque pixel across it on its layer)"};
+        }
+        // method.md 3.2 option: EI/(rho A) ∝ I/A ∝ w^2 (round section), relative to the representative
+        const double ratio = w / w_rep;
+        out[bi] = gc.stiffness * ratio * ratio;
+    }
+    return out;
+}
+
 Result<PlantLoop> solve_plant_loop(const RigData& rig_in, const std::vector<double>& drag_per_cd, int n_times,
                                    double period_s, double pixels_per_metre, double reference_speed,
                                    double air_density, const PlantOptions& opt) {
@@ -236,6 +282,8 @@ Result<PlantLoop> solve_plant_loop(const RigData& rig_in, const std::vector<doub
     const std::vector<Branch> branches = extract_branches(rig);
     const std::vector<GroupConstants> gcs =
         group_constants(rig, branches, pixels_per_metre, reference_speed, air_density);
+    Result<std::vector<double>> stiff = branch_stiffness(rig, branches, gcs);
+    if (!stiff) return stiff.error();
     const auto N = static_cast<std::size_t>(n_times);
     const std::size_t H = N / 2 + 1;
     const bool super = opt.solver == PeriodicSolver::Superposition;
@@ -254,7 +302,7 @@ Result<PlantLoop> solve_plant_loop(const RigData& rig_in, const std::vector<doub
         m.drag = gc.drag;
         m.base = m_of(br.nodes[0]);
         const double L = br.length_px / pixels_per_metre;
-        m.beam = ModalBeam(L, gc.stiffness, gc.damping_c, m.modes);
+        m.beam = ModalBeam(L, (*stiff)[static_cast<std::size_t>(bi)], gc.damping_c, m.modes);
         std::vector<double> x(m.nb + 1, 0.0);
         std::vector<glm::dvec2> nrm(m.nb), dir(m.nb);
         std::vector<double> srel(m.nb);

@@ -97,6 +97,16 @@ Result<CardSet> build_cards(const RigData& rig, const LayerStack& stack, const R
 Result<CardSet> build_cards(const RigData& rig, const LayerStack& stack, const RegionOptions& opt,
                             const std::vector<RegionMap>& regions);
 
+/// Per rig bone its mean width in px (for RigData::bone_width_px and the plant option
+/// thickness_from_image, method.md 3.2): at its from-node, midpoint and to-node (the stations of
+/// a1..a6, method.md 5) the perpendicular to the bone is marched both ways on the bone's layer
+/// until background (alpha <= alpha_threshold or off the image); the station's width is the
+/// distance between the last opaque samples, and the bone's width the mean over the stations
+/// that stand on an opaque pixel (0 when none does, or the bone's layer is not in the stack).
+/// Implemented in bone_width.cpp.
+std::vector<double> measure_bone_widths(const RigData& rig, const LayerStack& stack,
+                                        double alpha_threshold = 1.0 / 255);
+
 /// True when no vertex of the mesh has an influence (a layer without bones).
 bool mesh_is_static(const CardMesh& mesh);
 

@@ -49,6 +49,11 @@ struct RigData {
     /// Names of the layers the bones refer to; match them to a LayerStack by name with
     /// match_layers() (a rig file names layers, it does not know a stack's order).
     std::vector<std::string> layer_names;
+    /// px, per bone: its mean width measured from the image (perpendicular extents at its two
+    /// nodes and midpoint, marched to background: measure_bone_widths() in dyntex_rig); <= 0 for
+    /// a bone where nothing was found. EMPTY = not measured (the rig file does not carry it).
+    /// Read by the plant solver only for groups with thickness_from_image (method.md 3.2).
+    std::vector<double> bone_width_px;
 
     // Derived topology (fill with build_topology()).
     std::vector<int> parent_bone;   ///< per bone: the bone ending at its start node, or -1

@@ -56,6 +56,14 @@ struct GroupConstants {
 std::vector<GroupConstants> group_constants(const RigData& rig, const std::vector<Branch>& branches,
                                             double pixels_per_metre, double reference_speed, double air_density);
 
+/// Per branch its EI/(rho A) (m^4/s^2). A group without thickness_from_image: the group's
+/// constant (eq. 10, the paper: I/A folded in). With it (method.md 3.2; I/A ∝ w^2 for a round
+/// section): constant × (w_branch / w_representative)^2, w = the branch's length-weighted mean of
+/// RigData::bone_width_px over its bones with a width > 0. Errors when the flag is on and the
+/// widths are missing (not measured, wrong count) or a branch of the group has none.
+Result<std::vector<double>> branch_stiffness(const RigData& rig, const std::vector<Branch>& branches,
+                                             const std::vector<GroupConstants>& constants);
+
 /// The reference wind speed of A0: the shot's mean wind speed, or 1 m/s when that is 0.
 double reference_wind_speed(const WindParams& wind);
 
