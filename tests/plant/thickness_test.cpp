@@ -5,11 +5,15 @@
 
 #include <array>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
+#include <filesystem>
+#include <fstream>
 #include <numbers>
 
 #include "dyntex/core/image.hpp"
 #include "dyntex/core/pose.hpp"
+#include "dyntex/formats/shot_json.hpp"
 #include "dyntex/plant/modal_beam.hpp"
 #include "dyntex/plant/plant.hpp"
 #include "dyntex/rig/regions.hpp"
@@ -165,4 +169,38 @@ TEST(Thickness, MeasuresASyntheticStrokeWithin1Px) {
     // a bone on a layer the stack lacks measures 0
     rig.layer_names = {"missing"};
     for (double v : measure_bone_widths(rig, stack)) EXPECT_EQ(v, 0.0);
+}
+
+TEST(Thickness, BakeMeasuresTheBambooLayers) {
+    // dyntex bake on the bundled bamboo with the option on in every group: it reads the layers,
+    // measures the widths and bakes (no "no measured bone widths" error); the loop differs from
+    // the paper's.
+    const std::filesystem::path src = std::filesystem::path(DYNTEX_SOURCE_DIR) / "pipeline_examples/bamboo";
+    const std::string tool = DYNTEX_TOOL;
+    if (!std::filesystem::exists(src / "bamboo.shot.json") || !std::filesystem::exists(tool))
+        GTEST_SKIP() << "no bamboo example or no dyntex tool";
+    const std::filesystem::path dir = std::filesystem::path(DYNTEX_BINARY_DIR) / "plant_thickness_bake";
+    std::filesystem::remove_all(dir);
+    std::filesystem::create_directories(dir);
+    auto rig = read_json_file((src / "bamboo.rig.json").string());
+    auto shot = read_json_file((src / "bamboo.shot.json").string());
+    ASSERT_TRUE(rig.is_ok() && shot.is_ok());
+    for (auto& g : (*rig)["groups"]) g["thickness_from_image"] = true;
+    (*shot)["rig"] = (dir / "thick.rig.json").string();
+    (*shot)["layers"]["psd"] = (src / "bamboo.psd").string();
+    std::ofstream(dir / "thick.rig.json") << rig->dump();
+    std::ofstream(dir / "thick.shot.json") << shot->dump();
+    const std::string on = (dir / "on.motion.json").string(), off = (dir / "off.motion.json").string();
+    const std::string cmd_on = tool + " bake " + (dir / "thick.shot.json").string() + " -o " + on + " 2>/dev/null";
+    const std::string cmd_off = tool + " bake " + (src / "bamboo.shot.json").string() + " -o " + off + " 2>/dev/null";
+    ASSERT_EQ(std::system(cmd_on.c_str()), 0) << cmd_on;
+    ASSERT_EQ(std::system(cmd_off.c_str()), 0) << cmd_off;
+    auto read_bytes = [](const std::string& f) {
+        std::ifstream in(f, std::ios::binary);
+        return std::string(std::istreambuf_iterator<char>(in), {});
+    };
+    const std::string a = read_bytes(on + ".bin"), b = read_bytes(off + ".bin");
+    EXPECT_FALSE(a.empty());
+    EXPECT_NE(a, b);
+    std::filesystem::remove_all(dir);
 }
