@@ -178,9 +178,11 @@ TEST(RenderTool, LoopIsSeamlessAndVectorsPredictBamboo) {
     still = std::sqrt(still / used);
     warped = std::sqrt(warped / used);
     // KNOWN SHORTFALL: the issue asks for 0.5 here; bamboo's thin leaves are mostly outline, and
-    // the 16-sample edge coverage quantises sub-pixel edge motion, so this measures ~0.57
-    // (the synthetic plant in renderer_test.cpp meets 0.5). Guarding the current level.
-    EXPECT_LT(warped, 0.62 * still) << "still " << still << " warped " << warped << " moving " << moving
+    // the 16-sample edge coverage quantises sub-pixel edge motion, so this measures ~0.56
+    // (1.79x; the synthetic plant in renderer_test.cpp meets 0.5). Guarding the current level.
+    // (Composite vectors of the dominant layer instead of the alpha-weighted mean measured
+    // worse, 0.58.)
+    EXPECT_LT(warped, 0.6 * still) << "still " << still << " warped " << warped << " moving " << moving
                                    << " occluded " << occluded;
     fs::remove_all(dir);
 }
