@@ -563,13 +563,16 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
         for (const auto& p : centre[l]) box.add(mesh_box(p, width, height));
         for (const auto& s : subs)
             for (const auto& p : s[l]) box.add(mesh_box(p, width, height));
-        if (ld.is_static) {
+        // A still layer composites straight from its cached image (no per-frame copy unless
+        // the frame returns layer images); its vectors are zero.
+        const bool still_direct = ld.is_static && !opt.layer_images;
+        if (ld.is_static && !still_direct) {
             acc.x0 = ld.still.x0; acc.y0 = ld.still.y0; acc.w = ld.still.w; acc.h = ld.still.h;
             acc.rgba = ld.still.rgba;
             acc.cov = ld.still.cov;
             const auto n = static_cast<std::size_t>(acc.w) * acc.h * 2;
             if (want_mv) { acc.fwd.assign(n, 0.0f); acc.bwd.assign(n, 0.0f); } else { acc.fwd.clear(); acc.bwd.clear(); }
-        } else {
+        } else if (!ld.is_static) {
             acc.reset(box.x0, box.y0, box.x1 - box.x0, box.y1 - box.y0, want_mv);
         }
         if (!box.empty() && !ld.is_static) {
@@ -589,19 +592,23 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
         }
         // Composite: C = L + (1 - a_L) C; vectors V = a_L v_L + (1 - a_L) V, divided by the
         // composite alpha at the end (alpha-weighted "over" mean).
-        for (int y = 0; y < acc.h; ++y)
-            for (int x = 0; x < acc.w; ++x) {
-                const std::size_t i = static_cast<std::size_t>(y) * acc.w + x;
-                const std::size_t o = static_cast<std::size_t>(y + acc.y0) * width + (x + acc.x0);
-                const float* L = &acc.rgba[i * 4];
+        const Accum& src = still_direct ? ld.still : acc;
+        const bool src_mv = want_mv && !still_direct;
+        for (int y = 0; y < src.h; ++y)
+            for (int x = 0; x < src.w; ++x) {
+                const std::size_t i = static_cast<std::size_t>(y) * src.w + x;
+                const std::size_t o = static_cast<std::size_t>(y + src.y0) * width + (x + src.x0);
+                const float* L = &src.rgba[i * 4];
                 float* C = &out.composite.pixels[o * 4];
                 const float k = 1.0f - L[3];
                 for (int c = 0; c < 4; ++c) C[c] = L[c] + k * C[c];
-                if (want_mv) {
+                if (src_mv) {
                     for (int c = 0; c < 2; ++c) {
                         out.forward[o * 2 + c] = L[3] * acc.fwd[i * 2 + c] + k * out.forward[o * 2 + c];
                         out.backward[o * 2 + c] = L[3] * acc.bwd[i * 2 + c] + k * out.backward[o * 2 + c];
                     }
+                } else if (want_mv) {
+                    for (int c = 0; c < 2; ++c) { out.forward[o * 2 + c] *= k; out.backward[o * 2 + c] *= k; }
                 }
             }
         if (opt.layer_images) {
