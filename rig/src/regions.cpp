@@ -7,6 +7,7 @@
 #include <cmath>
 #include <limits>
 
+#include "dyntex/rig/opaque_masks.hpp"
 #include "geometry.hpp"
 
 namespace dyntex {
@@ -95,11 +96,11 @@ double march(const std::vector<int>& label, int w, int h, glm::dvec2 p, glm::dve
 /// Scanline fill of a polygon (even-odd), calling f(x, y) for each pixel whose centre is inside.
 /// Half-open on both axes, with edges evaluated in a canonical order, so two polygons sharing an
 /// edge never both claim a pixel.
-/// Only columns row_lo[y]..row_hi[y] are visited (the row's opaque span; pixels outside it are
-/// background, which the callers skip anyway).
+/// Only the row's opaque runs are visited (LayerMask::runs; pixels outside them are background,
+/// which the callers skip anyway).
 template <class F>
-void fill_polygon(const std::array<glm::dvec2, 6>& poly, int w, int h, const std::vector<int>& row_lo,
-                  const std::vector<int>& row_hi, F&& f) {
+void fill_polygon(const std::array<glm::dvec2, 6>& poly, int w, int h, const std::vector<int>& runs,
+                  const std::vector<int>& row_run, F&& f) {
     double ylo = poly[0].y, yhi = poly[0].y;
     for (const auto& p : poly) { ylo = std::min(ylo, p.y); yhi = std::max(yhi, p.y); }
     const int y0 = std::max(0, static_cast<int>(std::ceil(ylo - 0.5)));
@@ -116,10 +117,22 @@ void fill_polygon(const std::array<glm::dvec2, 6>& poly, int w, int h, const std
         }
         for (int i = 1; i < n; ++i)  // insertion sort: at most 6 crossings
             for (int j = i; j > 0 && xs[j - 1] > xs[j]; --j) std::swap(xs[j - 1], xs[j]);
+        const int* r_begin = runs.data() + 2 * static_cast<std::size_t>(row_run[static_cast<std::size_t>(y)]);
+        const int* r_end = runs.data() + 2 * static_cast<std::size_t>(row_run[static_cast<std::size_t>(y) + 1]);
+        if (r_begin == r_end) continue;
         for (int k = 0; k + 1 < n; k += 2) {
-            const int x0 = std::max({0, row_lo[y], static_cast<int>(std::ceil(xs[k] - 0.5))});
-            const int x1 = std::min({w - 1, row_hi[y], static_cast<int>(std::ceil(xs[k + 1] - 0.5)) - 1});
-            for (int x = x0; x <= x1; ++x) f(x, y);
+            const int x0 = std::max(0, static_cast<int>(std::ceil(xs[k] - 0.5)));
+            const int x1 = std::min(w - 1, static_cast<int>(std::ceil(xs[k + 1] - 0.5)) - 1);
+            if (x1 < x0) continue;
+            // First run ending at or after x0 (runs are [first, last] pairs in column order).
+            const int* r = r_begin;
+            std::size_t lo = 0, hi = static_cast<std::size_t>(r_end - r_begin) / 2;
+            while (lo < hi) {
+                const std::size_t mid = (lo + hi) / 2;
+                if (r_begin[2 * mid + 1] < x0) lo = mid + 1; else hi = mid;
+            }
+            for (r = r_begin + 2 * lo; r != r_end && r[0] <= x1; r += 2)
+                for (int x = std::max(x0, r[0]), xe = std::min(x1, r[1]); x <= xe; ++x) f(x, y);
         }
     }
 }
@@ -142,11 +155,82 @@ double smoothstep01(double x) {
     return x * x * (3 - 2 * x);
 }
 
+
+/// Opaque mask of one layer image, with its count and row spans (one pass over float alpha).
+LayerMask mask_of(const ImageRGBA& img, float thr) {
+    LayerMask lm;
+    const int w = img.width, h = img.height;
+    lm.width = w;
+    lm.height = h;
+    lm.mask.resize(static_cast<std::size_t>(w) * static_cast<std::size_t>(h));
+    lm.row_lo.assign(static_cast<std::size_t>(h), w);
+    lm.row_hi.assign(static_cast<std::size_t>(h), -1);
+    lm.row_run.assign(static_cast<std::size_t>(h) + 1, 0);
+    for (int y = 0; y < h; ++y) {
+        std::uint8_t* mk = lm.mask.data() + static_cast<std::size_t>(y) * w;
+        const float* a = img.pixels.data() + static_cast<std::size_t>(y) * w * 4 + 3;
+        const std::size_t first = lm.runs.size();
+        std::uint8_t prev = 0;
+        int start = 0;
+        for (int x = 0; x < w; ++x) {
+            const std::uint8_t o = a[4 * x] > thr ? 1 : 0;
+            mk[x] = o;
+            if (o != prev) {  // a run starts or ends (rare: predictable)
+                if (o) start = x;
+                else { lm.runs.push_back(start); lm.runs.push_back(x - 1); lm.opaque += x - start; }
+                prev = o;
+            }
+        }
+        if (prev) { lm.runs.push_back(start); lm.runs.push_back(w - 1); lm.opaque += w - start; }
+        lm.row_run[static_cast<std::size_t>(y) + 1] = static_cast<int>(lm.runs.size() / 2);
+        if (lm.runs.size() == first) continue;
+        lm.row_lo[static_cast<std::size_t>(y)] = lm.runs[first];
+        lm.row_hi[static_cast<std::size_t>(y)] = lm.runs.back();
+    }
+    return lm;
+}
+
+Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack& stack, const OpaqueMasks* masks,
+                                            const RegionOptions& opt, std::vector<LayerRegionReport>* report);
+
 }  // namespace
+
+OpaqueMasks opaque_masks(const LayerStack& stack, double alpha_threshold) {
+    OpaqueMasks m;
+    m.alpha_threshold = alpha_threshold;
+    m.layers.reserve(stack.layers.size());
+    for (const Layer& L : stack.layers) m.layers.push_back(mask_of(L.image, static_cast<float>(alpha_threshold)));
+    return m;
+}
 
 Result<std::vector<RegionMap>> compute_regions(const RigData& rig, const LayerStack& stack,
                                                const RegionOptions& opt,
                                                std::vector<LayerRegionReport>* report) {
+    return regions_impl(rig, stack, nullptr, opt, report);
+}
+
+Result<std::vector<RegionMap>> compute_regions(const RigData& rig, const LayerStack& stack,
+                                               const OpaqueMasks& masks, const RegionOptions& opt,
+                                               std::vector<LayerRegionReport>* report) {
+    if (masks.layers.size() != stack.layers.size())
+        return Error{"", "", "opaque masks do not match the layer stack (layer count)", 1};
+    for (std::size_t li = 0; li < stack.layers.size(); ++li) {
+        const LayerMask& lm = masks.layers[li];
+        const ImageRGBA& img = stack.layers[li].image;
+        if (lm.width != img.width || lm.height != img.height ||
+            lm.mask.size() != static_cast<std::size_t>(img.width) * static_cast<std::size_t>(img.height) ||
+            lm.row_lo.size() != static_cast<std::size_t>(img.height) || lm.row_hi.size() != lm.row_lo.size())
+            return Error{"", "layer '" + stack.layers[li].name + "'", "opaque mask does not match the layer image", 1};
+    }
+    RegionOptions o = opt;
+    o.alpha_threshold = masks.alpha_threshold;
+    return regions_impl(rig, stack, &masks, o, report);
+}
+
+namespace {
+
+Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack& stack, const OpaqueMasks* masks,
+                                            const RegionOptions& opt, std::vector<LayerRegionReport>* report) {
     auto topo_r = topology(rig, stack);
     if (!topo_r) return topo_r.error();
     const Topo& t = *topo_r;
@@ -170,35 +254,37 @@ Result<std::vector<RegionMap>> compute_regions(const RigData& rig, const LayerSt
         const float* px = L.image.pixels.data();
         const auto& bones = layer_bones[li];
         long opaque = 0, region_px = 0, overlap_px = 0, covered = 0;
+        // The layer's mask: prebuilt, or made here (for a boneless layer only if a report wants its count).
+        LayerMask local;
+        const LayerMask* lm = nullptr;
+        if (masks) {
+            lm = &masks->layers[li];
+        } else if (!bones.empty()) {
+            local = mask_of(L.image, thr);
+            lm = &local;
+        }
         if (bones.empty()) {
             // Nothing to label: the map stays empty (at() gives -1); the count is only for the report.
-            if (report) {
+            if (lm) {
+                opaque = lm->opaque;
+            } else if (report) {
                 long c = 0;
                 for (std::size_t i = 0; i < npx; ++i) c += px[i * 4 + 3] > thr ? 1 : 0;
                 opaque = c;
             }
         } else {
-            // One pass over alpha: labels (background / unlabelled opaque) and each row's opaque
-            // span, so the later passes touch only the columns that hold paint.
+            // Labels from the mask (background / unlabelled opaque); each row's opaque span lets
+            // the later passes touch only the columns that hold paint.
+            // Background everywhere, then the opaque runs: the later passes visit only those.
             m.in_region.assign(npx, 0);
-            m.bone.resize(npx);
-            std::vector<int> row_lo(static_cast<std::size_t>(h), w), row_hi(static_cast<std::size_t>(h), -1);
+            m.bone.assign(npx, kBackground);
+            const std::vector<int>& runs = lm->runs;
+            const std::vector<int>& row_run = lm->row_run;
+            opaque = lm->opaque;
             for (int y = 0; y < h; ++y) {
                 int* lab = m.bone.data() + static_cast<std::size_t>(y) * w;
-                const float* a = px + static_cast<std::size_t>(y) * w * 4 + 3;
-                int c = 0;
-                for (int x = 0; x < w; ++x) {  // branch-free: kUnlabelled = kBackground - 1
-                    const int o = a[4 * x] > thr ? 1 : 0;
-                    lab[x] = kBackground - o;
-                    c += o;
-                }
-                opaque += c;
-                if (c == 0) continue;
-                int lo = 0, hi = w - 1;
-                while (lab[lo] == kBackground) ++lo;
-                while (lab[hi] == kBackground) --hi;
-                row_lo[y] = lo;
-                row_hi[y] = hi;
+                for (int k = row_run[static_cast<std::size_t>(y)]; k < row_run[static_cast<std::size_t>(y) + 1]; ++k)
+                    std::fill(lab + runs[2 * static_cast<std::size_t>(k)], lab + runs[2 * static_cast<std::size_t>(k) + 1] + 1, kUnlabelled);
             }
             const glm::dvec2 off(L.x, L.y);
             std::vector<glm::dvec2> sa, sb;  // segments in image px
@@ -241,7 +327,7 @@ Result<std::vector<RegionMap>> compute_regions(const RigData& rig, const LayerSt
                              M - march(lab, w, h, M, -n, cap) * n, A - march(lab, w, h, A, -eA, cap) * eA};
                 }
                 const bool plant = !bone.rect;
-                fill_polygon(reg.a, w, h, row_lo, row_hi, [&](int x, int y) {
+                fill_polygon(reg.a, w, h, runs, row_run, [&](int x, int y) {
                     const std::size_t i = static_cast<std::size_t>(y) * w + x;
                     int& lb = m.bone[i];
                     if (lb == kBackground) return;
@@ -272,11 +358,14 @@ Result<std::vector<RegionMap>> compute_regions(const RigData& rig, const LayerSt
             rig_detail::TiledNearest nearest(index, w, h, 8);
             for (int y = 0; y < h; ++y) {
                 const std::size_t r0 = static_cast<std::size_t>(y) * w;
-                for (int x = row_lo[y]; x <= row_hi[y]; ++x) {
-                    const std::size_t i = r0 + x;
-                    m.in_region[i] &= kIn;
-                    if (m.bone[i] == kUnlabelled)
-                        m.bone[i] = bones[static_cast<std::size_t>(nearest.nearest({x + 0.5, y + 0.5}, x, y))];
+                for (int k = row_run[static_cast<std::size_t>(y)]; k < row_run[static_cast<std::size_t>(y) + 1]; ++k) {
+                    const int x0 = runs[2 * static_cast<std::size_t>(k)], x1 = runs[2 * static_cast<std::size_t>(k) + 1];
+                    std::uint8_t* f = m.in_region.data() + r0;
+                    for (int x = x0; x <= x1; ++x) f[x] &= kIn;
+                    const int* lab = m.bone.data() + r0;
+                    for (int x = x0; x <= x1; ++x)
+                        if (lab[x] == kUnlabelled)
+                            m.bone[r0 + x] = bones[static_cast<std::size_t>(nearest.nearest({x + 0.5, y + 0.5}, x, y))];
                 }
             }
             covered = opaque;  // the nearest-bone fill labels every opaque pixel
@@ -297,6 +386,8 @@ Result<std::vector<RegionMap>> compute_regions(const RigData& rig, const LayerSt
     }
     return maps;
 }
+
+}  // namespace
 
 bool mesh_is_static(const CardMesh& mesh) {
     for (const auto& v : mesh.vertices)
