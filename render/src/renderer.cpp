@@ -1,6 +1,7 @@
 #include "dyntex/render/renderer.hpp"
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <bit>
 #include <cmath>
@@ -23,6 +24,12 @@ constexpr int kSamples = 16;
 // horizontal and vertical edges get 16 coverage levels.
 constexpr int kPerm[kSamples] = {0, 5, 10, 15, 4, 9, 14, 3, 8, 13, 2, 7, 12, 1, 6, 11};
 constexpr double kMaxCoord = 65536.0;
+// Bits set in a byte (a table: std::popcount is a libgcc call without -mpopcnt).
+constexpr auto kPop8 = [] {
+    std::array<std::uint8_t, 256> t{};
+    for (unsigned i = 0; i < 256; ++i) t[i] = static_cast<std::uint8_t>(std::popcount(i));
+    return t;
+}();
 // Share of a fully transparent texel's coverage in the motion-vector weight.
 constexpr float kVectorFloor = 1e-3f;  // px: vertices are clamped to +-this (keeps int64 exact)
 
@@ -276,7 +283,7 @@ void rasterise(const TriangleIn& tri, const Texture& tex, Accum& acc) {
                     mask &= m;
                 }
                 if (mask == 0) continue;
-                c = static_cast<float>(std::popcount(mask)) / kSamples;
+                c = static_cast<float>(kPop8[mask & 0xffu] + kPop8[mask >> 8]) / kSamples;
             }
             const std::size_t idx = static_cast<std::size_t>(py - acc.y0) * acc.w + (px - acc.x0);
             float* dst = &acc.rgba[idx * 4];
@@ -599,6 +606,8 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
                 const std::size_t i = static_cast<std::size_t>(y) * src.w + x;
                 const std::size_t o = static_cast<std::size_t>(y + src.y0) * width + (x + src.x0);
                 const float* L = &src.rgba[i * 4];
+                // Nothing drawn here: "over" would leave colour and vectors exactly as they are.
+                if (L[0] == 0.0f && L[1] == 0.0f && L[2] == 0.0f && L[3] == 0.0f) continue;
                 float* C = &out.composite.pixels[o * 4];
                 const float k = 1.0f - L[3];
                 for (int c = 0; c < 4; ++c) C[c] = L[c] + k * C[c];
