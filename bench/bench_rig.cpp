@@ -4,6 +4,8 @@
 // drawn here on full-canvas layers (the worst case: no layer is cropped to its content).
 // Times are best-of-n wall clock and, under "cpu", process CPU time (the machine is shared, so
 // wall time includes waiting for the core). Prints JSON; "map_hash" fingerprints the regions so a faster version can show identical results.
+// "masks_s" / "regions_from_masks_s": the stack's opaque masks built once (rig-independent), then
+// the regions from them ("from_masks_identical": same maps as from the stack).
 #include <algorithm>
 #include <chrono>
 #include <cmath>
