@@ -279,6 +279,8 @@ void rasterise(const TriangleIn& tri, const Texture& tex, Accum& acc) {
                 for (int k = 0; k < 3 && mask; ++k) {
                     if (e[k] >= reach[k]) continue;
                     unsigned m = 0;
+                    // Unrolled: 16 independent compares (the hot loop of the frame).
+#pragma GCC unroll 16
                     for (int s = 0; s < kSamples; ++s) m |= static_cast<unsigned>(e[k] + off[k][s] >= 0) << s;
                     mask &= m;
                 }
