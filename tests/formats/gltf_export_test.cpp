@@ -46,7 +46,9 @@ TEST(ExportSkeleton, JointsParentsFirstAndBindsInvert) {
     ASSERT_EQ(k.joint_bone.size(), s.rig.bones.size());
     for (std::size_t j = 0; j < k.parent_joint.size(); ++j) {
         EXPECT_LT(k.parent_joint[j], static_cast<int>(j));
-        if (k.parent_joint[j] >= 0) EXPECT_EQ(k.paths[j].rfind(k.paths[k.parent_joint[j]] + "/", 0), 0u);
+        if (k.parent_joint[j] >= 0) {
+            EXPECT_EQ(k.paths[j].rfind(k.paths[k.parent_joint[j]] + "/", 0), 0u);
+        }
         for (char c : k.names[j]) EXPECT_TRUE(std::isalnum(static_cast<unsigned char>(c)) || c == '_') << k.names[j];
     }
     // The rest locals compose to the bind (world) transforms; IBM * bind = identity.
@@ -117,7 +119,9 @@ TEST(ExportSkeleton, WeightsSumToOneInFloat32) {
             float sum = 0;
             for (int i = 0; i < 4; ++i) {
                 EXPECT_GE(sw.weights[v][i], 0.f);
-                if (sw.weights[v][i] == 0) EXPECT_EQ(sw.joints[v][i], 0);
+                if (sw.weights[v][i] == 0) {
+                    EXPECT_EQ(sw.joints[v][i], 0);
+                }
                 sum += sw.weights[v][i];
             }
             EXPECT_EQ(sum, 1.0f) << v;
