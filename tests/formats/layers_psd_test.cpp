@@ -14,6 +14,7 @@
 
 #include "../../formats/layers/src/bounded_read.hpp"
 #include "dyntex/formats/layer_stack_io.hpp"
+#include "bundled_colour.hpp"
 
 using namespace dyntex;
 namespace fs = std::filesystem;
@@ -22,15 +23,7 @@ namespace {
 
 const fs::path kPsdDir = fs::path(DYNTEX_SHARED_DIR) / "testdata" / "psd-tools";
 
-const ColourConfig& cc() {
-    static ColourConfig c = [] {
-        unsetenv("OCIO");
-        auto r = ColourConfig::load("");
-        EXPECT_TRUE(r.is_ok()) << r.error().to_string();
-        return r.value();
-    }();
-    return c;
-}
+const ColourConfig& cc() { return test::bundled_colour_config(); }
 
 Result<LayerStack> load(const std::string& name, LayerReadOptions opt = {}) {
     return read_psd((kPsdDir / name).string(), cc(), opt);

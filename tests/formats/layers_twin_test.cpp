@@ -21,21 +21,14 @@
 
 #include "dyntex/formats/colour.hpp"
 #include "dyntex/formats/layer_stack_io.hpp"
+#include "bundled_colour.hpp"
 
 using namespace dyntex;
 namespace fs = std::filesystem;
 
 namespace {
 
-const ColourConfig& cc() {
-    static ColourConfig c = [] {
-        unsetenv("OCIO");
-        auto r = ColourConfig::load("");
-        EXPECT_TRUE(r.is_ok()) << r.error().to_string();
-        return r.value();
-    }();
-    return c;
-}
+const ColourConfig& cc() { return test::bundled_colour_config(); }
 
 class LayersTwin : public ::testing::TestWithParam<const char*> {};
 
