@@ -7,6 +7,7 @@
 #include "dyntex/formats/colour.hpp"
 #include "dyntex/formats/layer_stack_io.hpp"
 #include "dyntex/formats/shot_json.hpp"
+#include "shot_scene.hpp"
 
 namespace dyntex::tool {
 
@@ -42,10 +43,7 @@ int inspect(const std::string& shot_path, bool as_json, bool skip_layers) {
         std::vector<int> bones_on(stack->layers.size(), 0);
         for (const Bone& b : rig.bones)
             if (b.layer >= 0 && b.layer < static_cast<int>(rig_layer.size()) && rig_layer[b.layer] >= 0) ++bones_on[rig_layer[b.layer]];
-        for (std::size_t i = 0; i < rig.layer_names.size(); ++i)
-            if (rig_layer[i] < 0)
-                return report(Error{shot->rig_path.empty() ? shot->shot_file : shot->rig_path, "layer '" + rig.layer_names[i] + "'",
-                                    "the rig's bones name a layer that " + shot->layers_path + " does not have"});
+        if (Status st = check_rig_layers(*shot, *stack); !st) return report(st.error());
         auto& layers = out["layers"] = nlohmann::ordered_json::array();
         for (std::size_t i = 0; i < stack->layers.size(); ++i) {
             const Layer& l = stack->layers[i];

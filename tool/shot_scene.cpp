@@ -6,6 +6,15 @@
 
 namespace dyntex::tool {
 
+Status check_rig_layers(const ShotData& s, const LayerStack& stack) {
+    const std::vector<int> found = match_layers(s.rig, stack);
+    for (std::size_t i = 0; i < found.size(); ++i)
+        if (found[i] < 0)
+            return Error{s.rig_path.empty() ? s.shot_file : s.rig_path, "layer '" + s.rig.layer_names[i] + "'",
+                         "the rig's bones name a layer that " + s.layers_path + " does not have"};
+    return {};
+}
+
 Result<ShotScene> load_shot_scene(const std::string& shot_path, const std::string& ocio_override) {
     Result<ShotData> shot = load_shot(shot_path);
     if (!shot) return shot.error();
@@ -24,11 +33,7 @@ Result<ShotScene> load_shot_scene(const std::string& shot_path, const std::strin
     if (!stack) return stack.error();
     scene.stack = std::move(stack.value());
 
-    const std::vector<int> found = match_layers(s.rig, scene.stack);
-    for (std::size_t i = 0; i < found.size(); ++i)
-        if (found[i] < 0)
-            return Error{s.rig_path.empty() ? s.shot_file : s.rig_path, "layer '" + s.rig.layer_names[i] + "'",
-                         "the rig's bones name a layer that " + s.layers_path + " does not have"};
+    if (Status st = check_rig_layers(s, scene.stack); !st) return st.error();
 
     Result<CardSet> cards = build_cards(s.rig, scene.stack, RegionOptions{});
     if (!cards) {

@@ -18,6 +18,9 @@ struct ShotScene {
     CardSet cards;
 };
 
+/// Every layer the rig's bones name must be in the stack; the error names the rig file and layer.
+Status check_rig_layers(const ShotData& shot, const LayerStack& stack);
+
 /// Loads the shot, its OCIO config (`ocio_override`, else the shot's colour.ocio_config, else
 /// $OCIO, else dyntex's own), checks that the working and output spaces exist in it, reads the
 /// layer stack, checks that every layer the rig names is in it, and builds the card meshes.
