@@ -1,6 +1,7 @@
 #pragma once
 // Small geometry and mask helpers shared by the rig room's sources (private header).
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -10,6 +11,10 @@
 #include <glm/vec2.hpp>
 
 #include "dyntex/core/image.hpp"
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 namespace dyntex::rig_detail {
 
@@ -27,6 +32,68 @@ inline std::vector<std::uint8_t> opaque_mask(const ImageRGBA& img, double thresh
     }
     if (count) *count = c;
     return m;
+}
+
+/// Opacity of 16 pixels as bits (bit i: pixel i's alpha > thr); `a` points at pixel 0's alpha,
+/// pixels are 4 floats apart. The float alpha is 16 bytes a pixel: this read is the bound.
+inline unsigned opaque_bits16(const float* a, float thr) {
+#if defined(__SSE2__)
+    const __m128 t = _mm_set1_ps(thr);
+    const float* p = a - 3;  // pixel 0's red
+    unsigned bits = 0;
+    for (int q = 0; q < 4; ++q, p += 16) {
+        // [r g b a] x 4 pixels -> their 4 alphas.
+        const __m128 lo = _mm_unpackhi_ps(_mm_loadu_ps(p), _mm_loadu_ps(p + 4));
+        const __m128 hi = _mm_unpackhi_ps(_mm_loadu_ps(p + 8), _mm_loadu_ps(p + 12));
+        bits |= static_cast<unsigned>(_mm_movemask_ps(_mm_cmpgt_ps(_mm_movehl_ps(hi, lo), t))) << (4 * q);
+    }
+    return bits;
+#else
+    unsigned bits = 0;
+    for (int i = 0; i < 16; ++i) bits |= (a[4 * i] > thr ? 1u : 0u) << i;
+    return bits;
+#endif
+}
+
+/// Appends the opaque runs (alpha > thr) of one image row as [first, last] column pairs to
+/// `runs`; returns the row's opaque pixel count. Groups of 16 pixels that continue the current
+/// state (all background or all opaque: most of them) cost one comparison.
+inline long row_runs(const float* alpha, int w, float thr, std::vector<int>& runs) {
+    long opaque = 0;
+    unsigned prev = 0;
+    int start = 0;
+    auto group = [&](unsigned bits, int x0, int n) {
+        const unsigned full = (1u << n) - 1;  // n <= 16
+        opaque += std::popcount(bits);
+        if (bits == (prev ? full : 0u)) return;
+        for (int i = 0; i < n; ++i) {
+            const unsigned o = (bits >> i) & 1u;
+            if (o == prev) continue;
+            if (o) start = x0 + i;
+            else { runs.push_back(start); runs.push_back(x0 + i - 1); }
+            prev = o;
+        }
+    };
+    int x = 0;
+    for (; x + 16 <= w; x += 16) group(opaque_bits16(alpha + 4 * x, thr), x, 16);
+    if (x < w) {
+        unsigned bits = 0;
+        for (int i = 0; x + i < w; ++i) bits |= (alpha[4 * (x + i)] > thr ? 1u : 0u) << i;
+        group(bits, x, w - x);
+    }
+    if (prev) { runs.push_back(start); runs.push_back(w - 1); }
+    return opaque;
+}
+
+/// Opaque pixels (alpha > thr) of a whole image, by the same 16-pixel groups.
+inline long count_opaque(const ImageRGBA& img, float thr) {
+    const std::size_t n = static_cast<std::size_t>(img.width) * static_cast<std::size_t>(img.height);
+    const float* a = img.pixels.data() + 3;
+    long c = 0;
+    std::size_t i = 0;
+    for (; i + 16 <= n; i += 16) c += std::popcount(opaque_bits16(a + 4 * i, thr));
+    for (; i < n; ++i) c += a[4 * i] > thr ? 1 : 0;
+    return c;
 }
 
 /// Squared distance from p to segment ab.

@@ -89,14 +89,11 @@ double march(const std::vector<int>& label, int w, int h, glm::dvec2 p, glm::dve
     return last + 0.5;
 }
 
-/// Scanline fill of a polygon (even-odd), calling f(x, y) for each pixel whose centre is inside.
-/// Half-open on both axes, with edges evaluated in a canonical order, so two polygons sharing an
-/// edge never both claim a pixel.
-/// Only the row's opaque runs are visited (LayerMask::runs; pixels outside them are background,
-/// which the callers skip anyway).
+/// Row spans of a polygon (even-odd): f(y, x0, x1) for each run of pixels, clipped to the
+/// image, whose centres are inside. Half-open on both axes, with edges evaluated in a canonical
+/// order, so two polygons sharing an edge never both claim a pixel.
 template <class F>
-void fill_polygon(const std::array<glm::dvec2, 6>& poly, int w, int h, const std::vector<int>& runs,
-                  const std::vector<int>& row_run, F&& f) {
+void polygon_spans(const std::array<glm::dvec2, 6>& poly, int w, int h, F&& f) {
     double ylo = poly[0].y, yhi = poly[0].y;
     for (const auto& p : poly) { ylo = std::min(ylo, p.y); yhi = std::max(yhi, p.y); }
     const int y0 = std::max(0, static_cast<int>(std::ceil(ylo - 0.5)));
@@ -113,24 +110,26 @@ void fill_polygon(const std::array<glm::dvec2, 6>& poly, int w, int h, const std
         }
         for (int i = 1; i < n; ++i)  // insertion sort: at most 6 crossings
             for (int j = i; j > 0 && xs[j - 1] > xs[j]; --j) std::swap(xs[j - 1], xs[j]);
-        const int* r_begin = runs.data() + 2 * static_cast<std::size_t>(row_run[static_cast<std::size_t>(y)]);
-        const int* r_end = runs.data() + 2 * static_cast<std::size_t>(row_run[static_cast<std::size_t>(y) + 1]);
-        if (r_begin == r_end) continue;
         for (int k = 0; k + 1 < n; k += 2) {
             const int x0 = std::max(0, static_cast<int>(std::ceil(xs[k] - 0.5)));
             const int x1 = std::min(w - 1, static_cast<int>(std::ceil(xs[k + 1] - 0.5)) - 1);
-            if (x1 < x0) continue;
-            // First run ending at or after x0 (runs are [first, last] pairs in column order).
-            const int* r = r_begin;
-            std::size_t lo = 0, hi = static_cast<std::size_t>(r_end - r_begin) / 2;
-            while (lo < hi) {
-                const std::size_t mid = (lo + hi) / 2;
-                if (r_begin[2 * mid + 1] < x0) lo = mid + 1; else hi = mid;
-            }
-            for (r = r_begin + 2 * lo; r != r_end && r[0] <= x1; r += 2)
-                for (int x = std::max(x0, r[0]), xe = std::min(x1, r[1]); x <= xe; ++x) f(x, y);
+            if (x1 >= x0) f(y, x0, x1);
         }
     }
+}
+
+/// f(x) for every opaque pixel of [x0, x1] in a row whose runs are [r_begin, r_end) ([first,
+/// last] pairs in column order).
+template <class F>
+void over_runs(const int* r_begin, const int* r_end, int x0, int x1, F&& f) {
+    // First run ending at or after x0.
+    std::size_t lo = 0, hi = static_cast<std::size_t>(r_end - r_begin) / 2;
+    while (lo < hi) {
+        const std::size_t mid = (lo + hi) / 2;
+        if (r_begin[2 * mid + 1] < x0) lo = mid + 1; else hi = mid;
+    }
+    for (const int* r = r_begin + 2 * lo; r != r_end && r[0] <= x1; r += 2)
+        for (int x = std::max(x0, r[0]), xe = std::min(x1, r[1]); x <= xe; ++x) f(x);
 }
 
 int count_branches(const RigData& rig, const Topo& t, const std::vector<int>& bones) {
@@ -147,36 +146,30 @@ int count_branches(const RigData& rig, const Topo& t, const std::vector<int>& bo
 }
 
 
-/// Opaque mask of one layer image, with its count and row spans (one pass over float alpha).
-LayerMask mask_of(const ImageRGBA& img, float thr) {
+/// Opaque runs of one layer image and its count (one pass over float alpha); the byte mask and
+/// row spans only `with_mask` (the regions need the runs alone).
+LayerMask mask_of(const ImageRGBA& img, float thr, bool with_mask) {
     LayerMask lm;
     const int w = img.width, h = img.height;
     lm.width = w;
     lm.height = h;
-    lm.mask.resize(static_cast<std::size_t>(w) * static_cast<std::size_t>(h));
-    lm.row_lo.assign(static_cast<std::size_t>(h), w);
-    lm.row_hi.assign(static_cast<std::size_t>(h), -1);
     lm.row_run.assign(static_cast<std::size_t>(h) + 1, 0);
     for (int y = 0; y < h; ++y) {
-        std::uint8_t* mk = lm.mask.data() + static_cast<std::size_t>(y) * w;
-        const float* a = img.pixels.data() + static_cast<std::size_t>(y) * w * 4 + 3;
-        const std::size_t first = lm.runs.size();
-        std::uint8_t prev = 0;
-        int start = 0;
-        for (int x = 0; x < w; ++x) {
-            const std::uint8_t o = a[4 * x] > thr ? 1 : 0;
-            mk[x] = o;
-            if (o != prev) {  // a run starts or ends (rare: predictable)
-                if (o) start = x;
-                else { lm.runs.push_back(start); lm.runs.push_back(x - 1); lm.opaque += x - start; }
-                prev = o;
-            }
-        }
-        if (prev) { lm.runs.push_back(start); lm.runs.push_back(w - 1); lm.opaque += w - start; }
+        lm.opaque += rig_detail::row_runs(img.pixels.data() + static_cast<std::size_t>(y) * w * 4 + 3, w, thr, lm.runs);
         lm.row_run[static_cast<std::size_t>(y) + 1] = static_cast<int>(lm.runs.size() / 2);
-        if (lm.runs.size() == first) continue;
-        lm.row_lo[static_cast<std::size_t>(y)] = lm.runs[first];
-        lm.row_hi[static_cast<std::size_t>(y)] = lm.runs.back();
+    }
+    if (!with_mask) return lm;
+    lm.mask.assign(static_cast<std::size_t>(w) * static_cast<std::size_t>(h), 0);
+    lm.row_lo.assign(static_cast<std::size_t>(h), w);
+    lm.row_hi.assign(static_cast<std::size_t>(h), -1);
+    for (int y = 0; y < h; ++y) {
+        const int k0 = lm.row_run[static_cast<std::size_t>(y)], k1 = lm.row_run[static_cast<std::size_t>(y) + 1];
+        if (k0 == k1) continue;
+        std::uint8_t* mk = lm.mask.data() + static_cast<std::size_t>(y) * w;
+        for (int k = k0; k < k1; ++k)
+            std::fill(mk + lm.runs[2 * static_cast<std::size_t>(k)], mk + lm.runs[2 * static_cast<std::size_t>(k) + 1] + 1, 1);
+        lm.row_lo[static_cast<std::size_t>(y)] = lm.runs[2 * static_cast<std::size_t>(k0)];
+        lm.row_hi[static_cast<std::size_t>(y)] = lm.runs[2 * static_cast<std::size_t>(k1) - 1];
     }
     return lm;
 }
@@ -190,7 +183,7 @@ OpaqueMasks opaque_masks(const LayerStack& stack, double alpha_threshold) {
     OpaqueMasks m;
     m.alpha_threshold = alpha_threshold;
     m.layers.reserve(stack.layers.size());
-    for (const Layer& L : stack.layers) m.layers.push_back(mask_of(L.image, static_cast<float>(alpha_threshold)));
+    for (const Layer& L : stack.layers) m.layers.push_back(mask_of(L.image, static_cast<float>(alpha_threshold), true));
     return m;
 }
 
@@ -242,30 +235,23 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
         m.width = w;
         m.height = h;
         const std::size_t npx = static_cast<std::size_t>(w) * static_cast<std::size_t>(h);
-        const float* px = L.image.pixels.data();
         const auto& bones = layer_bones[li];
         long opaque = 0, region_px = 0, overlap_px = 0, covered = 0;
-        // The layer's mask: prebuilt, or made here (for a boneless layer only if a report wants its count).
+        // The layer's runs: prebuilt, or made here (for a boneless layer only its count, and
+        // only if a report wants it).
         LayerMask local;
         const LayerMask* lm = nullptr;
         if (masks) {
             lm = &masks->layers[li];
         } else if (!bones.empty()) {
-            local = mask_of(L.image, thr);
+            local = mask_of(L.image, thr, false);
             lm = &local;
         }
         if (bones.empty()) {
             // Nothing to label: the map stays empty (at() gives -1); the count is only for the report.
-            if (lm) {
-                opaque = lm->opaque;
-            } else if (report) {
-                long c = 0;
-                for (std::size_t i = 0; i < npx; ++i) c += px[i * 4 + 3] > thr ? 1 : 0;
-                opaque = c;
-            }
+            if (lm) opaque = lm->opaque;
+            else if (report) opaque = rig_detail::count_opaque(L.image, thr);
         } else {
-            // Labels from the mask (background / unlabelled opaque); each row's opaque span lets
-            // the later passes touch only the columns that hold paint.
             // Background everywhere, then the opaque runs: the later passes visit only those.
             m.in_region.assign(npx, 0);
             m.bone.assign(npx, kBackground);
@@ -279,9 +265,11 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
             }
             const glm::dvec2 off(L.x, L.y);
             std::vector<glm::dvec2> sa, sb;  // segments in image px
-            // in_region while building: bit 0 inside some region, bit 1 inside a plant region,
-            // bit 2 inside two or more plant regions (the overlap diagnostic); squashed to 0/1 below.
-            constexpr std::uint8_t kIn = 1, kPlant = 2, kOverlap = 4;
+            // Every region's row spans first (the marches read only background / opaque, which
+            // the fill never changes), bucketed by row below, so the fill walks the maps row by
+            // row instead of hopping across them polygon by polygon.
+            struct Span { int y, x0, x1, k; };
+            std::vector<Span> spans;
             for (int b : bones) {
                 const Bone& bone = rig.bones[b];
                 const glm::dvec2 A = rig.nodes[bone.from].pos - off, B = rig.nodes[bone.to].pos - off;
@@ -317,29 +305,22 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                              B + march(lab, w, h, B, eB, cap) * eB, B - march(lab, w, h, B, -eB, cap) * eB,
                              M - march(lab, w, h, M, -n, cap) * n, A - march(lab, w, h, A, -eA, cap) * eA};
                 }
-                const bool plant = !bone.rect;
-                fill_polygon(reg.a, w, h, runs, row_run, [&](int x, int y) {
-                    const std::size_t i = static_cast<std::size_t>(y) * w + x;
-                    int& lb = m.bone[i];
-                    if (lb == kBackground) return;
-                    std::uint8_t& f = m.in_region[i];
-                    if (!(f & kIn)) ++region_px;
-                    if (plant) {
-                        if ((f & kPlant) && !(f & kOverlap)) { f |= kOverlap; ++overlap_px; }
-                        f |= kPlant;
-                    }
-                    f |= kIn;
-                    // Where regions overlap (rects; a side branch's base across its parent), the
-                    // pixel's primary bone is the one whose axis is nearest (lowest bone order on ties).
-                    if (lb == kUnlabelled) { lb = b; return; }
-                    const glm::dvec2 c(x + 0.5, y + 0.5);
-                    const float d = static_cast<float>(dist2_to_segment(c, A, B));
-                    const Bone& ob = rig.bones[lb];
-                    const float dold = static_cast<float>(
-                        dist2_to_segment(c, rig.nodes[ob.from].pos - off, rig.nodes[ob.to].pos - off));
-                    if (d < dold) lb = b;
+                const int k = static_cast<int>(m.regions.size());
+                polygon_spans(reg.a, w, h, [&](int y, int x0, int x1) {
+                    if (row_run[static_cast<std::size_t>(y)] != row_run[static_cast<std::size_t>(y) + 1])
+                        spans.push_back({y, x0, x1, k});
                 });
                 m.regions.push_back(reg);
+            }
+            // Stable counting sort by row: within a row the spans keep the bone order, so each
+            // pixel sees its regions in the same order as a polygon-by-polygon fill.
+            std::vector<int> row_span(static_cast<std::size_t>(h) + 1, 0);
+            for (const Span& sp : spans) ++row_span[static_cast<std::size_t>(sp.y) + 1];
+            for (int y = 0; y < h; ++y) row_span[static_cast<std::size_t>(y) + 1] += row_span[static_cast<std::size_t>(y)];
+            std::vector<Span> by_row(spans.size());
+            {
+                std::vector<int> next(row_span.begin(), row_span.end() - 1);
+                for (const Span& sp : spans) by_row[static_cast<std::size_t>(next[static_cast<std::size_t>(sp.y)]++)] = sp;
             }
             // Every opaque pixel outside all regions goes to the nearest bone of its layer.
             double mean_len = 0;
@@ -347,17 +328,58 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
             mean_len /= static_cast<double>(sa.size());
             const SegmentIndex index(sa, sb, std::max(16.0, mean_len));
             rig_detail::TiledNearest nearest(index, w, h, 8);
+            // in_region while building: bit 0 inside some region, bit 1 inside a plant region,
+            // bit 2 inside two or more plant regions (the overlap diagnostic); squashed to 0/1 below.
+            constexpr std::uint8_t kIn = 1, kPlant = 2, kOverlap = 4;
+            // Per pixel of the current row: the local index of its bone and that bone's float
+            // squared distance (-1: not needed yet), so each overlap costs one distance.
+            std::vector<int> row_k(static_cast<std::size_t>(w));
+            std::vector<float> row_d(static_cast<std::size_t>(w));
             for (int y = 0; y < h; ++y) {
+                const int* r_begin = runs.data() + 2 * static_cast<std::size_t>(row_run[static_cast<std::size_t>(y)]);
+                const int* r_end = runs.data() + 2 * static_cast<std::size_t>(row_run[static_cast<std::size_t>(y) + 1]);
+                if (r_begin == r_end) continue;
                 const std::size_t r0 = static_cast<std::size_t>(y) * w;
-                for (int k = row_run[static_cast<std::size_t>(y)]; k < row_run[static_cast<std::size_t>(y) + 1]; ++k) {
-                    const int x0 = runs[2 * static_cast<std::size_t>(k)], x1 = runs[2 * static_cast<std::size_t>(k) + 1];
-                    std::uint8_t* f = m.in_region.data() + r0;
-                    for (int x = x0; x <= x1; ++x) f[x] &= kIn;
-                    const int* lab = m.bone.data() + r0;
-                    for (int x = x0; x <= x1; ++x)
-                        if (lab[x] == kUnlabelled)
-                            m.bone[r0 + x] = bones[static_cast<std::size_t>(nearest.nearest({x + 0.5, y + 0.5}, x, y))];
+                int* lab = m.bone.data() + r0;
+                std::uint8_t* flags = m.in_region.data() + r0;
+                for (int si = row_span[static_cast<std::size_t>(y)]; si < row_span[static_cast<std::size_t>(y) + 1]; ++si) {
+                    const Span& sp = by_row[static_cast<std::size_t>(si)];
+                    const int b = bones[static_cast<std::size_t>(sp.k)];
+                    const glm::dvec2 A = sa[static_cast<std::size_t>(sp.k)], B = sb[static_cast<std::size_t>(sp.k)];
+                    const std::uint8_t plant = rig.bones[b].rect ? 0 : kPlant;
+                    over_runs(r_begin, r_end, sp.x0, sp.x1, [&](int x) {
+                        std::uint8_t& f = flags[x];
+                        if (lab[x] == kUnlabelled) {  // the pixel's first region
+                            lab[x] = b;
+                            row_k[x] = sp.k;
+                            row_d[x] = -1;  // its distance only when a second region comes
+                            f = kIn | plant;
+                            ++region_px;
+                            return;
+                        }
+                        if (f & plant) {
+                            overlap_px += (f & kOverlap) ? 0 : 1;
+                            f |= kOverlap;
+                        }
+                        f |= plant;
+                        // Where regions overlap (rects; a side branch's base across its parent), the
+                        // pixel's primary bone is the one whose axis is nearest (first in bone order
+                        // on ties). float: half-pixel-scale differences are not worth a flip.
+                        const glm::dvec2 c(x + 0.5, y + 0.5);
+                        if (row_d[x] < 0) {
+                            const auto ko = static_cast<std::size_t>(row_k[x]);
+                            row_d[x] = static_cast<float>(dist2_to_segment(c, sa[ko], sb[ko]));
+                        }
+                        const float d = static_cast<float>(dist2_to_segment(c, A, B));
+                        if (d < row_d[x]) { lab[x] = b; row_k[x] = sp.k; row_d[x] = d; }
+                    });
                 }
+                for (const int* r = r_begin; r != r_end; r += 2)
+                    for (int x = r[0]; x <= r[1]; ++x) {
+                        flags[x] &= kIn;
+                        if (lab[x] == kUnlabelled)
+                            lab[x] = bones[static_cast<std::size_t>(nearest.nearest({x + 0.5, y + 0.5}, x, y))];
+                    }
             }
             covered = opaque;  // the nearest-bone fill labels every opaque pixel
         }
