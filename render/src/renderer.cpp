@@ -95,18 +95,61 @@ inline void bilinear(const ImageRGBA& im, double s, double t, float w, float* ac
 }
 
 // Per-pixel accumulation of one layer over a box: premultiplied colour * coverage, coverage,
-// and coverage * motion vectors.
+// and coverage * motion vectors. Only tiles of kTile x kTile px that a triangle touched hold
+// non-zero data (the rest are zero): a frame resets, finalises and composites just those, so the
+// cost follows the drawn area, not the layer's bounding box (bamboo leaves: 0.3 Mpx drawn in a
+// 1.2 Mpx box).
+constexpr int kTile = 16;
 struct Accum {
     int x0 = 0, y0 = 0, w = 0, h = 0;
     std::vector<float> rgba;  // 4 per px
     std::vector<float> cov;   // 1 per px
     std::vector<float> fwd, bwd;  // 2 per px (only with motion vectors)
+    int tw = 0, th = 0;                // tiles across, down
+    std::vector<std::uint8_t> dirty;   // per tile: holds data
+    std::vector<int> tiles;            // dirty tiles in the order first touched
+    // Ready for a new layer over [x, x+width) x [y, y+height): all zero. Reuses the buffers
+    // (zeroing only the dirty tiles) when the box and the vector choice are unchanged.
     void reset(int x, int y, int width, int height, bool mv) {
+        const bool same = x == x0 && y == y0 && width == w && height == h && mv == !fwd.empty() &&
+                          cov.size() == static_cast<std::size_t>(w) * h;
+        if (same) {
+            for (int t : tiles) {
+                for_tile_rows(t, [&](std::size_t i, int n) {
+                    std::fill_n(&rgba[i * 4], n * 4, 0.0f);
+                    std::fill_n(&cov[i], n, 0.0f);
+                    if (mv) { std::fill_n(&fwd[i * 2], n * 2, 0.0f); std::fill_n(&bwd[i * 2], n * 2, 0.0f); }
+                });
+                dirty[static_cast<std::size_t>(t)] = 0;
+            }
+            tiles.clear();
+            return;
+        }
         x0 = x; y0 = y; w = width; h = height;
         const auto n = static_cast<std::size_t>(w) * h;
         rgba.assign(n * 4, 0.0f);
         cov.assign(n, 0.0f);
         if (mv) { fwd.assign(n * 2, 0.0f); bwd.assign(n * 2, 0.0f); } else { fwd.clear(); bwd.clear(); }
+        tw = (w + kTile - 1) / kTile;
+        th = (h + kTile - 1) / kTile;
+        dirty.assign(static_cast<std::size_t>(tw) * th, 0);
+        tiles.clear();
+    }
+    // Marks the tiles under the canvas pixel box [px0, px1) x [py0, py1) (inside this box).
+    void mark(int px0, int px1, int py0, int py1) {
+        for (int ty = (py0 - y0) / kTile; ty <= (py1 - 1 - y0) / kTile; ++ty)
+            for (int tx = (px0 - x0) / kTile; tx <= (px1 - 1 - x0) / kTile; ++tx) {
+                const int t = ty * tw + tx;
+                if (!dirty[static_cast<std::size_t>(t)]) { dirty[static_cast<std::size_t>(t)] = 1; tiles.push_back(t); }
+            }
+    }
+    // f(first pixel index, pixel count) for each row of tile t, clipped to the box.
+    template <class F>
+    void for_tile_rows(int t, F&& f) const {
+        const int tx = t % tw, ty = t / tw;
+        const int xa = tx * kTile, xb = std::min(w, xa + kTile);
+        const int ya = ty * kTile, yb = std::min(h, ya + kTile);
+        for (int y = ya; y < yb; ++y) f(static_cast<std::size_t>(y) * w + xa, xb - xa);
     }
 };
 
@@ -168,7 +211,35 @@ struct TriangleIn {
     glm::dvec2 p[3];     // px, deformed
     glm::dvec2 uv[3];
     const float* mv[3];  // per vertex (fx, fy, bx, by), or nullptr
+    unsigned outline = 7;  // bit k: edge k -> k+1 is on the mesh's outline (no triangle beyond it)
 };
+
+// Per triangle, which of its edges (k -> k+1) no other triangle of the mesh shares: the mesh's
+// outline (and its tears), where coverage must be anti-aliased. Inside the mesh, neighbours
+// split every pixel centre exactly by the top-left rule, so one centre sample decides.
+std::vector<std::uint8_t> outline_edges(const CardMesh& mesh) {
+    struct E { int a, b, tri, k; };
+    std::vector<E> edges;
+    edges.reserve(mesh.triangles.size() * 3);
+    for (std::size_t t = 0; t < mesh.triangles.size(); ++t)
+        for (int k = 0; k < 3; ++k) {
+            const int a = mesh.triangles[t][static_cast<std::size_t>(k)], b = mesh.triangles[t][static_cast<std::size_t>((k + 1) % 3)];
+            edges.push_back({std::min(a, b), std::max(a, b), static_cast<int>(t), k});
+        }
+    std::sort(edges.begin(), edges.end(), [](const E& x, const E& y) {
+        return x.a != y.a ? x.a < y.a : x.b != y.b ? x.b < y.b : x.tri < y.tri;
+    });
+    std::vector<std::uint8_t> out(mesh.triangles.size(), 7);
+    for (std::size_t i = 0; i < edges.size();) {
+        std::size_t j = i;
+        while (j < edges.size() && edges[j].a == edges[i].a && edges[j].b == edges[i].b) ++j;
+        if (j - i == 2)  // exactly two triangles: an inner edge (more would be a fold: keep AA)
+            for (std::size_t e = i; e < j; ++e)
+                out[static_cast<std::size_t>(edges[e].tri)] &= static_cast<std::uint8_t>(~(1u << edges[e].k));
+        i = j;
+    }
+    return out;
+}
 
 // Rasterises one triangle into the accumulator (see the header for the coverage rule).
 void rasterise(const TriangleIn& tri, const Texture& tex, Accum& acc) {
@@ -180,6 +251,13 @@ void rasterise(const TriangleIn& tri, const Texture& tex, Accum& acc) {
     if (area < 0) std::swap(order[1], order[2]);  // positive orientation: E > 0 inside
     std::int64_t vx[3], vy[3];
     for (int k = 0; k < 3; ++k) { vx[k] = X[order[k]]; vy[k] = Y[order[k]]; }
+    // Edge k of the oriented triangle joins input vertices order[k], order[k+1]: which input edge.
+    bool aa[3];
+    for (int k = 0; k < 3; ++k) {
+        const int a = order[k], b = order[(k + 1) % 3];
+        const int input_edge = (b == (a + 1) % 3) ? a : b;  // input edge i joins i -> i+1
+        aa[k] = (tri.outline >> input_edge) & 1u;
+    }
 
     // Edge k runs from vertex k to vertex k+1: E_k(P) = (b - a) x (P - a), exact in int64.
     // Top-left rule (y down, this orientation): top edge dy == 0 && dx > 0, left edge dy < 0;
@@ -199,7 +277,7 @@ void rasterise(const TriangleIn& tri, const Texture& tex, Accum& acc) {
     // E_k at sub-sample s = E_k at the pixel centre + off[k][s] (E is affine), bias folded in.
     std::int64_t off[3][kSamples];
     for (int k = 0; k < 3; ++k)
-        for (int s = 0; s < kSamples; ++s) {
+        for (int s = 0; s < kSamples && aa[k]; ++s) {
             const std::int64_t dx = (kOne * (2 * s + 1)) / (2 * kSamples) - kOne / 2;
             const std::int64_t dy = (kOne * (2 * kPerm[s] + 1)) / (2 * kSamples) - kOne / 2;
             off[k][s] = ex[k] * dy - ey[k] * dx + bias[k];
@@ -213,6 +291,7 @@ void rasterise(const TriangleIn& tri, const Texture& tex, Accum& acc) {
     const int py0 = std::max(acc.y0, static_cast<int>(floor_div(miny)));
     const int py1 = std::min(acc.y0 + acc.h, static_cast<int>(floor_div(maxy)) + 1);
     if (px0 >= px1 || py0 >= py1) return;
+    acc.mark(px0, px1, py0, py1);
 
     // Texture coordinates and motion vectors: affine in the pixel position, from the unsnapped
     // double vertices (so the rest pose maps pixel centres exactly onto texel centres).
@@ -269,15 +348,21 @@ void rasterise(const TriangleIn& tri, const Texture& tex, Accum& acc) {
         const double yc = py + 0.5;
         for (int px = px0; px < px1; ++px) {
             const std::int64_t cx = static_cast<std::int64_t>(px) * kOne + kOne / 2;
-            const std::int64_t e0 = edge(0, cx, cy), e1 = edge(1, cx, cy), e2 = edge(2, cx, cy);
-            if (e0 + reach[0] < 0 || e1 + reach[1] < 0 || e2 + reach[2] < 0) continue;
+            const std::int64_t e[3] = {edge(0, cx, cy), edge(1, cx, cy), edge(2, cx, cy)};
+            // Inner edges: the pixel centre alone decides (top-left rule). Outline edges: out
+            // when the whole pixel is outside, 16 samples when the edge passes through it.
+            bool out = false, partial = false;
+            for (int k = 0; k < 3; ++k) {
+                if (!aa[k]) out = out || e[k] + bias[k] < 0;
+                else if (e[k] + reach[k] < 0) out = true;
+                else partial = partial || e[k] < reach[k];
+            }
+            if (out) continue;
             float c = 1.0f;
-            if (e0 < reach[0] || e1 < reach[1] || e2 < reach[2]) {
-                // Only edges that pass through the pixel can reject samples.
+            if (partial) {
                 unsigned mask = 0xffffu;
-                const std::int64_t e[3] = {e0, e1, e2};
                 for (int k = 0; k < 3 && mask; ++k) {
-                    if (e[k] >= reach[k]) continue;
+                    if (!aa[k] || e[k] >= reach[k]) continue;
                     unsigned m = 0;
                     // Unrolled: 16 independent compares (the hot loop of the frame).
 #pragma GCC unroll 16
@@ -317,20 +402,23 @@ void rasterise(const TriangleIn& tri, const Texture& tex, Accum& acc) {
 // is covered once (sum c_i = 1, A = the texel's alpha <= 1) and nothing is rescaled. Vectors
 // become (c a)-weighted means; then opacity.
 void finalise(Accum& acc, float opacity) {
-    const std::size_t n = acc.cov.size();
-    for (std::size_t i = 0; i < n; ++i) {
-        const float c = acc.cov[i];
-        if (c <= 0) continue;
-        const float A = acc.rgba[i * 4 + 3];
-        const float k = (A > 1.0f ? 1.0f / A : 1.0f) * opacity;
-        if (k != 1.0f)
-            for (int ch = 0; ch < 4; ++ch) acc.rgba[i * 4 + ch] *= k;
-        if (!acc.fwd.empty()) {
-            const float m = 1.0f / c;
-            acc.fwd[i * 2] *= m; acc.fwd[i * 2 + 1] *= m;
-            acc.bwd[i * 2] *= m; acc.bwd[i * 2 + 1] *= m;
-        }
-    }
+    const bool mv = !acc.fwd.empty();
+    for (int t : acc.tiles)
+        acc.for_tile_rows(t, [&](std::size_t i0, int n) {
+            for (std::size_t i = i0; i < i0 + static_cast<std::size_t>(n); ++i) {
+                const float c = acc.cov[i];
+                if (c <= 0) continue;
+                const float A = acc.rgba[i * 4 + 3];
+                const float k = (A > 1.0f ? 1.0f / A : 1.0f) * opacity;
+                if (k != 1.0f)
+                    for (int ch = 0; ch < 4; ++ch) acc.rgba[i * 4 + ch] *= k;
+                if (mv) {
+                    const float m = 1.0f / c;
+                    acc.fwd[i * 2] *= m; acc.fwd[i * 2 + 1] *= m;
+                    acc.bwd[i * 2] *= m; acc.bwd[i * 2 + 1] *= m;
+                }
+            }
+        });
 }
 
 }  // namespace
@@ -366,6 +454,7 @@ struct Renderer::Impl {
         std::string name;
         float opacity = 1;
         std::vector<CardMesh> meshes;  // its card meshes (a rest quad when none was given)
+        std::vector<std::vector<std::uint8_t>> outlines;  // per mesh, per triangle: outline_edges()
         Texture tex;
         // No vertex has a valid influence: the layer looks the same in every pose, so it is
         // rasterised once, at create(), and copied into every frame.
@@ -395,8 +484,11 @@ struct Renderer::Impl {
         for (std::size_t k = 0; k < ld.meshes.size(); ++k) {
             const CardMesh& mesh = ld.meshes[k];
             const auto& p = pos[k];
-            for (const auto& t : mesh.triangles) {
+            const std::vector<std::uint8_t>& outline = ld.outlines[k];
+            for (std::size_t ti = 0; ti < mesh.triangles.size(); ++ti) {
+                const auto& t = mesh.triangles[ti];
                 TriangleIn tri;
+                tri.outline = outline[ti];
                 for (int c = 0; c < 3; ++c) {
                     tri.p[c] = p[t[c]];
                     tri.uv[c] = mesh.vertices[t[c]].uv;
@@ -487,6 +579,7 @@ Result<Renderer> Renderer::create(const RigData& rig, const LayerStack& stack, c
             quad.triangles = {{0, 1, 2}, {0, 2, 3}};
             ld.meshes.push_back(std::move(quad));
         }
+        for (const CardMesh& m : ld.meshes) ld.outlines.push_back(outline_edges(m));
         ld.tex = build_mips(im);
         ld.is_static = true;
         for (const CardMesh& m : ld.meshes)
@@ -560,79 +653,124 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
     const auto npx = static_cast<std::size_t>(width) * height;
     out.composite.width = width;
     out.composite.height = height;
-    out.composite.pixels.assign(npx * 4, 0.0f);
+    // "Over" onto nothing is a copy: when the bottom layer is a still one drawn over the whole
+    // canvas (a painted background), it initialises the composite and nothing is zeroed first.
+    const bool base_copy = !layers.empty() && layers[0].is_static && layers[0].still.x0 == 0 &&
+                           layers[0].still.y0 == 0 && layers[0].still.w == width && layers[0].still.h == height &&
+                           layers[0].still.tiles.size() == layers[0].still.dirty.size();
+    if (base_copy) out.composite.pixels.resize(npx * 4);
+    else out.composite.pixels.assign(npx * 4, 0.0f);
     if (want_mv) { out.forward.assign(npx * 2, 0.0f); out.backward.assign(npx * 2, 0.0f); }
     else { out.forward.clear(); out.backward.clear(); }
     out.layers.resize(opt.layer_images ? layers.size() : 0);
 
-    thread_local Accum acc, sub;
+    // Per thread, one canvas-sized accumulator per layer (and per blur sample), kept between
+    // frames so that only the tiles drawn last time are cleared.
+    thread_local std::vector<Accum> pool, sub_pool;
+    if (pool.size() < layers.size()) pool.resize(layers.size());
+    if (blur && sub_pool.size() < layers.size()) sub_pool.resize(layers.size());
     for (std::size_t l = 0; l < layers.size(); ++l) {
         const LayerData& ld = layers[l];
         Box box;
         for (const auto& p : centre[l]) box.add(mesh_box(p, width, height));
         for (const auto& s : subs)
             for (const auto& p : s[l]) box.add(mesh_box(p, width, height));
-        // A still layer composites straight from its cached image (no per-frame copy unless
-        // the frame returns layer images); its vectors are zero.
-        const bool still_direct = ld.is_static && !opt.layer_images;
-        if (ld.is_static && !still_direct) {
-            acc.x0 = ld.still.x0; acc.y0 = ld.still.y0; acc.w = ld.still.w; acc.h = ld.still.h;
-            acc.rgba = ld.still.rgba;
-            acc.cov = ld.still.cov;
-            const auto n = static_cast<std::size_t>(acc.w) * acc.h * 2;
-            if (want_mv) { acc.fwd.assign(n, 0.0f); acc.bwd.assign(n, 0.0f); } else { acc.fwd.clear(); acc.bwd.clear(); }
-        } else if (!ld.is_static) {
-            acc.reset(box.x0, box.y0, box.x1 - box.x0, box.y1 - box.y0, want_mv);
-        }
-        if (!box.empty() && !ld.is_static) {
-            draw_layer(l, centre[l], want_mv ? &mv[l] : nullptr, acc);
-            finalise(acc, ld.opacity);
-            if (blur) {
-                // Colour = mean of the sub-frame renders; vectors stay those of the frame time.
-                std::fill(acc.rgba.begin(), acc.rgba.end(), 0.0f);
-                const float w = 1.0f / static_cast<float>(subs.size());
-                for (const auto& s : subs) {
-                    sub.reset(acc.x0, acc.y0, acc.w, acc.h, false);
-                    draw_layer(l, s[l], nullptr, sub);
-                    finalise(sub, ld.opacity);
-                    for (std::size_t i = 0; i < acc.rgba.size(); ++i) acc.rgba[i] += w * sub.rgba[i];
+        // A still layer composites straight from its cached image; its vectors are zero.
+        const Accum* src = &ld.still;
+        if (!ld.is_static) {
+            Accum& acc = pool[l];
+            acc.reset(0, 0, width, height, want_mv);
+            if (!box.empty()) {
+                draw_layer(l, centre[l], want_mv ? &mv[l] : nullptr, acc);
+                finalise(acc, ld.opacity);
+                if (blur) {
+                    // Colour = mean of the sub-frame renders; vectors stay those of the frame time.
+                    for (int tile : acc.tiles)
+                        acc.for_tile_rows(tile, [&](std::size_t i, int n) { std::fill_n(&acc.rgba[i * 4], n * 4, 0.0f); });
+                    const float w = 1.0f / static_cast<float>(subs.size());
+                    Accum& sub = sub_pool[l];
+                    for (const auto& sp : subs) {
+                        sub.reset(0, 0, width, height, false);
+                        draw_layer(l, sp[l], nullptr, sub);
+                        finalise(sub, ld.opacity);
+                        for (int tile : sub.tiles) {
+                            const int tx = tile % sub.tw, ty = tile / sub.tw;
+                            acc.mark(tx * kTile, std::min(width, tx * kTile + kTile), ty * kTile,
+                                     std::min(height, ty * kTile + kTile));
+                            sub.for_tile_rows(tile, [&](std::size_t i, int n) {
+                                for (std::size_t k = i * 4; k < (i + static_cast<std::size_t>(n)) * 4; ++k)
+                                    acc.rgba[k] += w * sub.rgba[k];
+                            });
+                        }
+                    }
                 }
             }
+            src = &acc;
         }
         // Composite: C = L + (1 - a_L) C; vectors V = a_L v_L + (1 - a_L) V, divided by the
         // composite alpha at the end (alpha-weighted "over" mean).
-        const Accum& src = still_direct ? ld.still : acc;
-        const bool src_mv = want_mv && !still_direct;
-        for (int y = 0; y < src.h; ++y)
-            for (int x = 0; x < src.w; ++x) {
-                const std::size_t i = static_cast<std::size_t>(y) * src.w + x;
-                const std::size_t o = static_cast<std::size_t>(y + src.y0) * width + (x + src.x0);
-                const float* L = &src.rgba[i * 4];
-                // Nothing drawn here: "over" would leave colour and vectors exactly as they are.
-                if (L[0] == 0.0f && L[1] == 0.0f && L[2] == 0.0f && L[3] == 0.0f) continue;
-                float* C = &out.composite.pixels[o * 4];
-                const float k = 1.0f - L[3];
-                for (int c = 0; c < 4; ++c) C[c] = L[c] + k * C[c];
-                if (src_mv) {
-                    for (int c = 0; c < 2; ++c) {
-                        out.forward[o * 2 + c] = L[3] * acc.fwd[i * 2 + c] + k * out.forward[o * 2 + c];
-                        out.backward[o * 2 + c] = L[3] * acc.bwd[i * 2 + c] + k * out.backward[o * 2 + c];
-                    }
-                } else if (want_mv) {
-                    for (int c = 0; c < 2; ++c) { out.forward[o * 2 + c] *= k; out.backward[o * 2 + c] *= k; }
+        const bool src_mv = want_mv && !ld.is_static;
+        const bool copy = base_copy && l == 0;
+        for (int tile : src->tiles)
+            src->for_tile_rows(tile, [&](std::size_t i0, int n) {
+                const int y = static_cast<int>(i0 / static_cast<std::size_t>(src->w));
+                const int x = static_cast<int>(i0 % static_cast<std::size_t>(src->w));
+                const std::size_t o0 = static_cast<std::size_t>(y + src->y0) * width + (x + src->x0);
+                if (copy) {
+                    std::copy_n(&src->rgba[i0 * 4], n * 4, &out.composite.pixels[o0 * 4]);
+                    return;
                 }
-            }
+                for (int d = 0; d < n; ++d) {
+                    const std::size_t i = i0 + static_cast<std::size_t>(d), o = o0 + static_cast<std::size_t>(d);
+                    const float* L = &src->rgba[i * 4];
+                    // Nothing drawn here: "over" would leave colour and vectors exactly as they are.
+                    if (L[0] == 0.0f && L[1] == 0.0f && L[2] == 0.0f && L[3] == 0.0f) continue;
+                    float* C = &out.composite.pixels[o * 4];
+                    const float k = 1.0f - L[3];
+                    for (int c = 0; c < 4; ++c) C[c] = L[c] + k * C[c];
+                    if (src_mv) {
+                        for (int c = 0; c < 2; ++c) {
+                            out.forward[o * 2 + c] = L[3] * src->fwd[i * 2 + c] + k * out.forward[o * 2 + c];
+                            out.backward[o * 2 + c] = L[3] * src->bwd[i * 2 + c] + k * out.backward[o * 2 + c];
+                        }
+                    } else if (want_mv) {
+                        for (int c = 0; c < 2; ++c) { out.forward[o * 2 + c] *= k; out.backward[o * 2 + c] *= k; }
+                    }
+                }
+            });
         if (opt.layer_images) {
+            // The layer over its box (the EXR part's data window): zero, then its drawn tiles.
+            const Box lb = ld.is_static ? Box{ld.still.x0, ld.still.y0, ld.still.x0 + ld.still.w, ld.still.y0 + ld.still.h}
+                                        : box;
             LayerFrame& lf = out.layers[l];
             lf.layer = ld.layer;
             lf.name = ld.name;
-            lf.x = acc.x0;
-            lf.y = acc.y0;
-            lf.image.width = acc.w;
-            lf.image.height = acc.h;
-            lf.image.pixels.swap(acc.rgba);
-            lf.forward.swap(acc.fwd);
-            lf.backward.swap(acc.bwd);
+            lf.x = lb.x0;
+            lf.y = lb.y0;
+            lf.image.width = lb.x1 - lb.x0;
+            lf.image.height = lb.y1 - lb.y0;
+            const auto n = static_cast<std::size_t>(std::max(0, lf.image.width)) * std::max(0, lf.image.height);
+            lf.image.pixels.assign(n * 4, 0.0f);
+            if (want_mv) { lf.forward.assign(n * 2, 0.0f); lf.backward.assign(n * 2, 0.0f); }
+            else { lf.forward.clear(); lf.backward.clear(); }
+            for (int tile : src->tiles)
+                src->for_tile_rows(tile, [&](std::size_t i0, int cnt) {
+                    const int y = static_cast<int>(i0 / static_cast<std::size_t>(src->w)) + src->y0;
+                    int xa = static_cast<int>(i0 % static_cast<std::size_t>(src->w)) + src->x0, xb = xa + cnt;
+                    if (y < lb.y0 || y >= lb.y1) return;
+                    const int skip = std::max(0, lb.x0 - xa);
+                    xa += skip;
+                    xb = std::min(xb, lb.x1);
+                    if (xb <= xa) return;
+                    const std::size_t si = i0 + static_cast<std::size_t>(skip);
+                    const std::size_t di = static_cast<std::size_t>(y - lb.y0) * lf.image.width + (xa - lb.x0);
+                    const auto m = static_cast<std::size_t>(xb - xa);
+                    std::copy_n(&src->rgba[si * 4], m * 4, &lf.image.pixels[di * 4]);
+                    if (src_mv) {
+                        std::copy_n(&src->fwd[si * 2], m * 2, &lf.forward[di * 2]);
+                        std::copy_n(&src->bwd[si * 2], m * 2, &lf.backward[di * 2]);
+                    }
+                });
         }
     }
     if (want_mv)
