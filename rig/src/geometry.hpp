@@ -193,25 +193,29 @@ class TiledNearest {
 public:
     TiledNearest(const SegmentIndex& index, int width, int height, int tile)
         : index_(index), tile_(std::max(tile, 1)), tx_((width + tile_ - 1) / tile_),
-          lists_(static_cast<std::size_t>(tx_) * static_cast<std::size_t>((height + tile_ - 1) / tile_)),
-          done_(lists_.size(), 0) {}
+          first_(static_cast<std::size_t>(tx_) * static_cast<std::size_t>((height + tile_ - 1) / tile_) + 1, -1) {}
     [[nodiscard]] int nearest(glm::dvec2 p, int x, int y) {
         const std::size_t t = static_cast<std::size_t>(y / tile_) * tx_ + static_cast<std::size_t>(x / tile_);
-        if (!done_[t]) {
+        if (first_[t] < 0) {  // the tile's list, on its first query (flat: no allocation per tile)
             const glm::dvec2 c((x / tile_ + 0.5) * tile_, (y / tile_ + 0.5) * tile_);
             const int j = index_.nearest(c);
+            first_[t] = static_cast<int>(flat_.size());
             if (j >= 0) {
                 const double h = 0.5 * std::sqrt(2.0) * tile_;
                 const double r = std::sqrt(dist2_to_segment(c, index_.a(j), index_.b(j)));
-                index_.within(c, (r + 2 * h) * (1 + 1e-9) + 1e-9, lists_[t]);
+                index_.within(c, (r + 2 * h) * (1 + 1e-9) + 1e-9, list_);
+                flat_.push_back(static_cast<int>(list_.size()));
+                flat_.insert(flat_.end(), list_.begin(), list_.end());
+            } else {
+                flat_.push_back(0);
             }
-            done_[t] = 1;
         }
+        const int* l = flat_.data() + first_[t];
         double best = std::numeric_limits<double>::infinity();
         int best_i = -1;
-        for (int i : lists_[t]) {  // ascending: the first of equal distances wins
-            const double d = dist2_to_segment(p, index_.a(i), index_.b(i));
-            if (d < best) { best = d; best_i = i; }
+        for (const int* i = l + 1; i != l + 1 + l[0]; ++i) {  // ascending: the first of equal distances wins
+            const double d = dist2_to_segment(p, index_.a(*i), index_.b(*i));
+            if (d < best) { best = d; best_i = *i; }
         }
         return best_i;
     }
@@ -219,8 +223,8 @@ public:
 private:
     const SegmentIndex& index_;
     int tile_, tx_;
-    std::vector<std::vector<int>> lists_;
-    std::vector<std::uint8_t> done_;
+    std::vector<int> first_;  ///< per tile: offset of its list in flat_ (count, then indices), -1 not built
+    std::vector<int> flat_, list_;
 };
 
 }  // namespace dyntex::rig_detail

@@ -118,18 +118,15 @@ void polygon_spans(const std::array<glm::dvec2, 6>& poly, int w, int h, F&& f) {
     }
 }
 
-/// f(x) for every opaque pixel of [x0, x1] in a row whose runs are [r_begin, r_end) ([first,
+/// The first run ending at or after column x0 in a row whose runs are [r_begin, r_end) ([first,
 /// last] pairs in column order).
-template <class F>
-void over_runs(const int* r_begin, const int* r_end, int x0, int x1, F&& f) {
-    // First run ending at or after x0.
+const int* first_run_from(const int* r_begin, const int* r_end, int x0) {
     std::size_t lo = 0, hi = static_cast<std::size_t>(r_end - r_begin) / 2;
     while (lo < hi) {
         const std::size_t mid = (lo + hi) / 2;
         if (r_begin[2 * mid + 1] < x0) lo = mid + 1; else hi = mid;
     }
-    for (const int* r = r_begin + 2 * lo; r != r_end && r[0] <= x1; r += 2)
-        for (int x = std::max(x0, r[0]), xe = std::min(x1, r[1]); x <= xe; ++x) f(x);
+    return r_begin + 2 * lo;
 }
 
 int count_branches(const RigData& rig, const Topo& t, const std::vector<int>& bones) {
@@ -254,14 +251,20 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
         } else {
             // Background everywhere, then the opaque runs: the later passes visit only those.
             m.in_region.assign(npx, 0);
-            m.bone.assign(npx, kBackground);
             const std::vector<int>& runs = lm->runs;
             const std::vector<int>& row_run = lm->row_run;
             opaque = lm->opaque;
+            // Appended gap by gap and run by run: each label written once.
+            m.bone.reserve(npx);
             for (int y = 0; y < h; ++y) {
-                int* lab = m.bone.data() + static_cast<std::size_t>(y) * w;
-                for (int k = row_run[static_cast<std::size_t>(y)]; k < row_run[static_cast<std::size_t>(y) + 1]; ++k)
-                    std::fill(lab + runs[2 * static_cast<std::size_t>(k)], lab + runs[2 * static_cast<std::size_t>(k) + 1] + 1, kUnlabelled);
+                int x = 0;
+                for (int k = row_run[static_cast<std::size_t>(y)]; k < row_run[static_cast<std::size_t>(y) + 1]; ++k) {
+                    const int r0 = runs[2 * static_cast<std::size_t>(k)], r1 = runs[2 * static_cast<std::size_t>(k) + 1];
+                    m.bone.insert(m.bone.end(), static_cast<std::size_t>(r0 - x), kBackground);
+                    m.bone.insert(m.bone.end(), static_cast<std::size_t>(r1 - r0 + 1), kUnlabelled);
+                    x = r1 + 1;
+                }
+                m.bone.insert(m.bone.end(), static_cast<std::size_t>(w - x), kBackground);
             }
             const glm::dvec2 off(L.x, L.y);
             std::vector<glm::dvec2> sa, sb;  // segments in image px
@@ -327,7 +330,7 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
             for (std::size_t k = 0; k < sa.size(); ++k) mean_len += glm::length(sb[k] - sa[k]);
             mean_len /= static_cast<double>(sa.size());
             const SegmentIndex index(sa, sb, std::max(16.0, mean_len));
-            rig_detail::TiledNearest nearest(index, w, h, 8);
+            rig_detail::TiledNearest nearest(index, w, h, 16);
             // in_region while building: bit 0 inside some region, bit 1 inside a plant region,
             // bit 2 inside two or more plant regions (the overlap diagnostic); squashed to 0/1 below.
             constexpr std::uint8_t kIn = 1, kPlant = 2, kOverlap = 4;
@@ -347,32 +350,33 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                     const int b = bones[static_cast<std::size_t>(sp.k)];
                     const glm::dvec2 A = sa[static_cast<std::size_t>(sp.k)], B = sb[static_cast<std::size_t>(sp.k)];
                     const std::uint8_t plant = rig.bones[b].rect ? 0 : kPlant;
-                    over_runs(r_begin, r_end, sp.x0, sp.x1, [&](int x) {
-                        std::uint8_t& f = flags[x];
-                        if (lab[x] == kUnlabelled) {  // the pixel's first region
-                            lab[x] = b;
-                            row_k[x] = sp.k;
-                            row_d[x] = -1;  // its distance only when a second region comes
-                            f = kIn | plant;
-                            ++region_px;
-                            return;
+                    for (const int* r = first_run_from(r_begin, r_end, sp.x0); r != r_end && r[0] <= sp.x1; r += 2)
+                        for (int x = std::max(sp.x0, r[0]), xe = std::min(sp.x1, r[1]); x <= xe; ++x) {
+                            std::uint8_t& f = flags[x];
+                            if (lab[x] == kUnlabelled) {  // the pixel's first region
+                                lab[x] = b;
+                                row_k[x] = sp.k;
+                                row_d[x] = -1;  // its distance only when a second region comes
+                                f = kIn | plant;
+                                ++region_px;
+                                continue;
+                            }
+                            if (f & plant) {
+                                overlap_px += (f & kOverlap) ? 0 : 1;
+                                f |= kOverlap;
+                            }
+                            f |= plant;
+                            // Where regions overlap (rects; a side branch's base across its parent), the
+                            // pixel's primary bone is the one whose axis is nearest (first in bone order
+                            // on ties). float: half-pixel-scale differences are not worth a flip.
+                            const glm::dvec2 c(x + 0.5, y + 0.5);
+                            if (row_d[x] < 0) {
+                                const auto ko = static_cast<std::size_t>(row_k[x]);
+                                row_d[x] = static_cast<float>(dist2_to_segment(c, sa[ko], sb[ko]));
+                            }
+                            const float d = static_cast<float>(dist2_to_segment(c, A, B));
+                            if (d < row_d[x]) { lab[x] = b; row_k[x] = sp.k; row_d[x] = d; }
                         }
-                        if (f & plant) {
-                            overlap_px += (f & kOverlap) ? 0 : 1;
-                            f |= kOverlap;
-                        }
-                        f |= plant;
-                        // Where regions overlap (rects; a side branch's base across its parent), the
-                        // pixel's primary bone is the one whose axis is nearest (first in bone order
-                        // on ties). float: half-pixel-scale differences are not worth a flip.
-                        const glm::dvec2 c(x + 0.5, y + 0.5);
-                        if (row_d[x] < 0) {
-                            const auto ko = static_cast<std::size_t>(row_k[x]);
-                            row_d[x] = static_cast<float>(dist2_to_segment(c, sa[ko], sb[ko]));
-                        }
-                        const float d = static_cast<float>(dist2_to_segment(c, A, B));
-                        if (d < row_d[x]) { lab[x] = b; row_k[x] = sp.k; row_d[x] = d; }
-                    });
                 }
                 for (const int* r = r_begin; r != r_end; r += 2)
                     for (int x = r[0]; x <= r[1]; ++x) {
