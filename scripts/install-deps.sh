@@ -16,6 +16,7 @@ PACKAGES=(
   nlohmann-json3-dev libvalijson-dev        # JSON and JSON Schema validation
   libcli11-dev                              # command line
   libkissfft-dev                            # FFT (BSD; FFTW is GPL)
+  zlib1g-dev                                # crc32 for the .usdz package writer
 )
 TEST_PACKAGES=(nodejs npm python3 python3-venv)
 

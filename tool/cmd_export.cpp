@@ -1,4 +1,4 @@
-// dyntex export SHOT --motion X.motion.json -o out.glb|out.gltf|out.usda [--rest] [--usd-mode skel|pointcache]
+// dyntex export SHOT --motion X.motion.json -o out.glb|out.gltf|out.usda|out.usdz [--rest] [--usd-mode skel|pointcache]
 // Glue only: shot + layers + card meshes + motion -> ExportScene -> the glTF or USD writer.
 #include <algorithm>
 #include <filesystem>
@@ -25,16 +25,16 @@ struct ExportArgs {
     bool rest = false;
 };
 
-Error in_file(Error e, const std::string& file) {
-    if (e.file.empty()) e.file = file;
-    return e;
+Status check_export_extension(const std::string& output) {
+    const std::string ext = std::filesystem::path(output).extension().string();
+    if (ext != ".glb" && ext != ".gltf" && ext != ".usda" && ext != ".usdz")
+        return Error{output, "", "output must end in .glb, .gltf, .usda or .usdz", 2};
+    return {};
 }
 
 int run_export(const ExportArgs& a, const GlobalOptions& g) {
     if (a.motion.empty() && !a.rest) return report(Error{"", "--motion", "a motion file is needed (or --rest)", 2});
-    const std::string ext = std::filesystem::path(a.output).extension().string();
-    if (ext != ".glb" && ext != ".gltf" && ext != ".usda")
-        return report(Error{a.output, "", "output must end in .glb, .gltf or .usda", 2});
+    if (Status st = check_export_extension(a.output); !st) return report(st.error());
     auto scene = load_shot_scene(a.shot);
     if (!scene) return report(scene.error());
     std::optional<Motion> motion;
@@ -55,42 +55,14 @@ int run_export(const ExportArgs& a, const GlobalOptions& g) {
 }  // namespace
 
 Status export_stage(const ShotScene& scene, const Motion* motion, const ExportRequest& req, const GlobalOptions& g) {
-    const ShotData& shot = scene.shot;
-    const LayerStack& stack = scene.stack;
+    if (Status st = check_export_extension(req.output); !st) return st;
     const std::string ext = std::filesystem::path(req.output).extension().string();
-    if (ext != ".glb" && ext != ".gltf" && ext != ".usda")
-        return Error{req.output, "", "output must end in .glb, .gltf or .usda", 2};
-
-    ExportScene s;
-    s.name = shot.name;
-    s.rig = shot.rig;
-    if (std::string e = build_topology(s.rig); !e.empty()) return Error{shot.shot_file, "rig", e};
-    s.meshes = scene.cards.meshes;
-    for (const Layer& l : stack.layers) {
-        ExportTexture t;
-        t.name = l.name;
-        t.width = l.image.width;
-        t.height = l.image.height;
-        t.x = l.x;
-        t.y = l.y;
-        if (Status st = scene.colour.to_srgb_texture_rgba8(l.image, stack.working_space, t.rgba); !st)
-            return in_file(st.error(), shot.layers_path);
-        s.layers.push_back(std::move(t));
-    }
-    s.pixels_per_metre = shot.pixels_per_metre;
-    s.fps = shot.fps;
-    s.period = shot.period;
-    s.start_frame = shot.start_frame;
-    s.canvas_width = stack.canvas_width;
-    s.canvas_height = stack.canvas_height;
-    s.origin_px = {0.5 * stack.canvas_width, shot.ground_y_px >= 0 ? shot.ground_y_px : stack.canvas_height};
-    s.rest_only = req.rest;
-    if (motion) {
-        s.motion = *motion;
-        s.period = s.motion.period;
-    }
-    Status st = ext == ".usda" ? write_usda(s, req.output, req.usd_mode == "pointcache" ? UsdMode::PointCache : UsdMode::Skel)
-                               : write_gltf(s, req.output);
+    Result<ExportScene> built = export_scene_from_shot(scene.shot, scene.colour, scene.stack, scene.cards, motion, req.rest);
+    if (!built) return built.error();
+    const ExportScene& s = built.value();
+    const bool usd = ext == ".usda" || ext == ".usdz";
+    Status st = usd ? write_usda(s, req.output, req.usd_mode == "pointcache" ? UsdMode::PointCache : UsdMode::Skel)
+                    : write_gltf(s, req.output);
     if (!st) return st;
     if (!req.dump_points.empty()) {
         // Test hook: dyntex's own deformed mesh at a few keys across the loop.
@@ -104,11 +76,11 @@ Status export_stage(const ShotScene& scene, const Motion* motion, const ExportRe
 }
 
 void add_export_command(CLI::App& app, GlobalOptions& g) {
-    auto* cmd = app.add_subcommand("export", "Export the rig, card meshes and loop to glTF (.glb/.gltf) or USD (.usda)");
+    auto* cmd = app.add_subcommand("export", "Export the rig, card meshes and loop to glTF (.glb/.gltf) or USD (.usda/.usdz)");
     auto a = std::make_shared<ExportArgs>();
     cmd->add_option("shot", a->shot, "the shot file")->required();
     cmd->add_option("--motion", a->motion, "baked motion (dyntex bake)")->check(CLI::ExistingFile);
-    cmd->add_option("-o,--output", a->output, "out.glb, out.gltf (+ .bin, PNGs) or out.usda (+ PNGs)")->required();
+    cmd->add_option("-o,--output", a->output, "out.glb, out.gltf (+ .bin, PNGs), out.usda (+ PNGs) or out.usdz (one package)")->required();
     cmd->add_flag("--rest", a->rest, "the rig at rest without animation (for re-rigging elsewhere)");
     cmd->add_option("--usd-mode", a->usd_mode, "skel: UsdSkel skeleton + animation; pointcache: time-sampled points")
         ->check(CLI::IsMember({"skel", "pointcache"}));

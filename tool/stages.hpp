@@ -44,7 +44,7 @@ struct RenderRequest {
 Status render_stage(const ShotScene& scene, const Motion& motion, const RenderRequest& req, const GlobalOptions& g);
 
 struct ExportRequest {
-    std::string output;           ///< .glb, .gltf or .usda
+    std::string output;           ///< .glb, .gltf, .usda or .usdz
     bool rest = false;            ///< the rig without animation
     std::string usd_mode = "skel";  ///< "skel" or "pointcache"
     std::string dump_points;      ///< test hook: JSON of dyntex's own deformed points

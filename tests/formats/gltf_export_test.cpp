@@ -210,6 +210,8 @@ TEST(ExportFixture, WritesSyntheticExports) {
     ASSERT_TRUE(write_gltf(s, (dir / "synthetic.gltf").string()).is_ok());
     ASSERT_TRUE(write_usda(s, (dir / "synthetic.usda").string(), UsdMode::Skel).is_ok());
     ASSERT_TRUE(write_usda(s, (dir / "synthetic_pointcache.usda").string(), UsdMode::PointCache).is_ok());
+    ASSERT_TRUE(write_usda(s, (dir / "synthetic.usdz").string(), UsdMode::Skel).is_ok());
+    ASSERT_TRUE(write_usda(s, (dir / "synthetic_pointcache.usdz").string(), UsdMode::PointCache).is_ok());
     ASSERT_TRUE(write_points_dump(s, {0, 5, 12, 17, 23, 24}, (dir / "synthetic.points.json").string()).is_ok());
     s.rest_only = true;
     ASSERT_TRUE(write_gltf(s, (dir / "synthetic_rest.glb").string()).is_ok());

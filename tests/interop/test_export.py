@@ -1,8 +1,10 @@
 """dyntex's glTF and USD exports checked by the formats' reference tools.
 
 - Khronos glTF-Validator: 0 errors, 0 warnings (.gltf with .bin/PNGs, and .glb).
-- Pixar usd-core: every .usda opens in Usd.Stage and the USD validators (UsdValidation, the
-  successor of UsdUtils.ComplianceChecker / usdchecker in usd-core >= 25) report no errors.
+- Pixar usd-core: every .usda and .usdz opens in Usd.Stage and the USD validators (UsdValidation,
+  the successor of UsdUtils.ComplianceChecker / usdchecker in usd-core >= 25; for packages its
+  usdUtilsValidators check storage, 64-byte alignment, file types, encapsulation) report no errors;
+  Sdf.ZipFile and Python's zipfile agree on the package layout; textures resolve inside it.
 - The motion itself: at several keys of the loop, UsdSkel's skinned points == the pointcache
   export's points == dyntex's own deformed mesh (dumped by dyntex) within 1e-4 m, and the glTF's
   skinning computed here from the file's own accessors matches too.
@@ -43,6 +45,7 @@ def synthetic(tmp_path_factory):
         "glb": out / "synthetic.glb", "gltf": out / "synthetic.gltf", "rest_glb": out / "synthetic_rest.glb",
         "usda": out / "synthetic.usda", "pointcache": out / "synthetic_pointcache.usda",
         "rest_usda": out / "synthetic_rest.usda", "points": out / "synthetic.points.json",
+        "usdz": out / "synthetic.usdz", "pointcache_usdz": out / "synthetic_pointcache.usdz",
     }
 
 
@@ -74,9 +77,11 @@ def examples(tmp_path_factory):
             _handmade_motion(shot, motion)
         files = {"glb": out / f"{name}.glb", "gltf": out / f"{name}.gltf", "usda": out / f"{name}.usda",
                  "pointcache": out / f"{name}_pointcache.usda", "points": out / f"{name}.points.json",
+                 "usdz": out / f"{name}.usdz", "pointcache_usdz": out / f"{name}_pointcache.usdz",
                  "periodic": json.loads(motion.read_text()).get("periodic", True)}
         for key, extra in [("glb", ["--dump-points", str(files["points"])]), ("gltf", []), ("usda", []),
-                           ("pointcache", ["--usd-mode", "pointcache"])]:
+                           ("pointcache", ["--usd-mode", "pointcache"]), ("usdz", []),
+                           ("pointcache_usdz", ["--usd-mode", "pointcache"])]:
             r = subprocess.run([str(tool), "-q", "export", str(shot), "--motion", str(motion), "-o", str(files[key])] + extra,
                                capture_output=True, text=True)
             assert r.returncode == 0, f"dyntex export {shot} -> {files[key].name}: {r.stderr}"
@@ -128,9 +133,12 @@ def test_examples_exported(examples):
     for files in examples:
         for key in ("glb", "gltf"):
             _validate_gltf(files[key])
-        for key in ("usda", "pointcache"):
+        for key in ("usda", "pointcache", "usdz", "pointcache_usdz"):
             _usd_validate(files[key])
+        for key in ("usdz", "pointcache_usdz"):
+            _check_usdz_layout(files[key])
         _check_usdskel_matches(files)
+        _check_usdskel_matches(files, "usdz", "pointcache_usdz")
         _check_gltf_skinning(files["glb"], files["points"], files["periodic"])
         _check_gltf_skinning(files["gltf"], files["points"], files["periodic"])
 
@@ -139,7 +147,7 @@ def test_examples_exported(examples):
 
 def _pxr():
     try:
-        from pxr import Usd, UsdGeom, UsdSkel, UsdValidation, Vt  # noqa: F401
+        from pxr import Ar, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, UsdValidation, Vt  # noqa: F401
     except ImportError as e:
         pytest.fail(f"usd-core (pxr) is not importable from {os.sys.executable}: {e}")
     import pxr
@@ -162,9 +170,86 @@ def _usd_validate(path):
     return stage
 
 
-@pytest.mark.parametrize("key", ["usda", "pointcache", "rest_usda"])
+@pytest.mark.parametrize("key", ["usda", "pointcache", "rest_usda", "usdz", "pointcache_usdz"])
 def test_usd_opens_and_validates(synthetic, key):
     _usd_validate(synthetic[key])
+
+
+# ---------------------------------------------------------------- USDZ packages
+
+def _check_usdz_layout(path):
+    """USDZ: a stored zip, the .usda first, every file's data at a multiple of 64 bytes (read
+    independently by Python's zipfile from the local headers and by USD's own Sdf.ZipFile)."""
+    import zipfile
+    pxr = _pxr()
+    raw = path.read_bytes()
+    with zipfile.ZipFile(path) as z:
+        infos = z.infolist()
+        assert infos and infos[0].filename.endswith(".usda"), [i.filename for i in infos]
+        for i in infos:
+            assert i.compress_type == zipfile.ZIP_STORED and i.flag_bits & 1 == 0, i.filename
+            h = i.header_offset
+            assert raw[h:h + 4] == b"PK\x03\x04"
+            name_len, extra_len = struct.unpack_from("<HH", raw, h + 26)
+            data = h + 30 + name_len + extra_len
+            assert data % 64 == 0, f"{i.filename} data at {data}"
+            assert raw[data:data + i.file_size] == z.read(i.filename)  # CRC checked by zipfile too
+        names = [i.filename for i in infos]
+    zf = pxr.Sdf.ZipFile.Open(str(path))
+    assert list(zf.GetFileNames()) == names
+    for n in names:
+        info = zf.GetFileInfo(n)
+        assert info.dataOffset % 64 == 0 and info.compressionMethod == 0 and not info.encrypted, n
+        assert info.size == info.uncompressedSize
+    return names
+
+
+@pytest.mark.parametrize("key", ["usdz", "pointcache_usdz"])
+def test_usdz_package_layout(synthetic, key):
+    names = _check_usdz_layout(synthetic[key])
+    assert names[0] == synthetic[key].stem + ".usda"
+    assert all(n.endswith(".png") for n in names[1:]) and len(names) > 1
+
+
+@pytest.mark.parametrize("key", ["usdz", "pointcache_usdz"])
+def test_usdz_textures_resolve_inside_the_package(synthetic, key):
+    pxr = _pxr()
+    stage = pxr.Usd.Stage.Open(str(synthetic[key]))
+    files = []
+    for prim in stage.Traverse():
+        shader = pxr.UsdShade.Shader(prim)
+        if shader and shader.GetIdAttr().Get() == "UsdUVTexture":
+            asset = shader.GetInput("file").Get()
+            assert asset.path.startswith("./"), asset.path  # relative, as in the loose .usda
+            resolved = asset.resolvedPath
+            assert resolved.startswith(str(synthetic[key])) and resolved.endswith("]"), resolved  # pkg.usdz[file.png]
+            data = pxr.Ar.GetResolver().OpenAsset(pxr.Ar.ResolvedPath(resolved))
+            assert data, resolved
+            assert bytes(data.GetBuffer())[:8] == b"\x89PNG\r\n\x1a\n"
+            files.append(asset.path)
+    assert len(files) >= 2
+
+
+def test_usdz_points_agree_with_dyntex(synthetic):
+    """Inside packages the motion is the same: UsdSkel (.usdz) == pointcache (.usdz) == dyntex."""
+    _check_usdskel_matches(synthetic, "usdz", "pointcache_usdz")
+
+
+def test_usdz_validators_catch_misalignment(synthetic, tmp_path):
+    """Negative control: a package zipped by Python (stored, unpadded) draws the alignment error."""
+    import zipfile
+    pxr = _pxr()
+    bad = tmp_path / "bad.usdz"
+    with zipfile.ZipFile(synthetic["usdz"]) as src, zipfile.ZipFile(bad, "w", zipfile.ZIP_STORED) as dst:
+        for i in src.infolist():
+            dst.writestr("x" + i.filename if i.filename.endswith(".usda") else i.filename, src.read(i.filename))
+    offsets = [f.dataOffset % 64 for f in (pxr.Sdf.ZipFile.Open(str(bad)).GetFileInfo(n)
+                                           for n in pxr.Sdf.ZipFile.Open(str(bad)).GetFileNames())]
+    assert any(offsets), "the control package must be misaligned somewhere"
+    stage = pxr.Usd.Stage.Open(str(bad))
+    errors = pxr.UsdValidation.ValidationContext(pxr.UsdValidation.ValidationRegistry().GetOrLoadAllValidators()).Validate(stage)
+    assert any(e.GetType() == pxr.UsdValidation.ValidationErrorType.Error and e.GetName() == "ByteMisalignment" for e in errors), \
+        [(e.GetName(), e.GetMessage()) for e in errors]
 
 
 def test_usd_validators_catch_a_missing_binding_api(synthetic, tmp_path):
@@ -203,16 +288,22 @@ def _usdskel_points(stage, time_code):
 
 
 def _pointcache_points(stage, time_code):
+    """World-space points: a pointcache card holds its points in its plane and its depth as a translate."""
     pxr = _pxr()
-    return {p.GetName(): np.array(pxr.UsdGeom.Mesh(p).GetPointsAttr().Get(time_code), dtype=np.float64)
-            for p in stage.Traverse() if p.IsA(pxr.UsdGeom.Mesh)}
+    out = {}
+    for p in stage.Traverse():
+        if p.IsA(pxr.UsdGeom.Mesh):
+            pts = np.array(pxr.UsdGeom.Mesh(p).GetPointsAttr().Get(time_code), dtype=np.float64)
+            m = np.array(pxr.UsdGeom.Xformable(p).ComputeLocalToWorldTransform(time_code), dtype=np.float64)
+            out[p.GetName()] = np.c_[pts, np.ones(len(pts))] @ m[:, :3]  # USD is row-vector
+    return out
 
 
-def _check_usdskel_matches(files):
+def _check_usdskel_matches(files, skel_key="usda", cache_key="pointcache"):
     pxr = _pxr()
     dump = json.loads(files["points"].read_text())
-    skel_stage = pxr.Usd.Stage.Open(str(files["usda"]))
-    cache_stage = pxr.Usd.Stage.Open(str(files["pointcache"]))
+    skel_stage = pxr.Usd.Stage.Open(str(files[skel_key]))
+    cache_stage = pxr.Usd.Stage.Open(str(files[cache_key]))
     moved = 0.0
     for i, key in enumerate(dump["keys"]):
         tc = dump["start_frame"] + key
@@ -337,3 +428,27 @@ def _check_gltf_skinning(path, points_json, periodic=True):
 @pytest.mark.parametrize("key", ["glb", "gltf"])
 def test_gltf_skinning_matches_dyntex(synthetic, key):
     _check_gltf_skinning(synthetic[key], synthetic["points"])
+
+
+# ---------------------------------------------------------------- dyntex run with a .usdz output
+
+def test_run_writes_the_shots_usdz_output(tmp_path):
+    """A shot whose outputs.usd names a .usdz: `dyntex run` writes one valid, aligned package."""
+    src = SRC / "pipeline_examples" / "grass" / "grass.shot.json"
+    if not src.exists():
+        pytest.skip("pipeline_examples/grass is not bundled")
+    tool = _require(os.environ.get("DYNTEX_TOOL", BIN / "tool" / "dyntex"), "the dyntex tool")
+    doc = json.loads(src.read_text())
+    doc["layers"] = {k: str(src.parent / v) for k, v in doc["layers"].items()}
+    doc["rig"] = str(src.parent / doc["rig"]) if isinstance(doc["rig"], str) else doc["rig"]
+    doc["outputs"] = dict(doc.get("outputs", {}), directory=str(tmp_path / "out"), usd="{name}.usdz", gltf="")
+    shot = tmp_path / "grass.shot.json"
+    shot.write_text(json.dumps(doc))
+    r = subprocess.run([str(tool), "-q", "run", str(shot), "--no-plates"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    package = tmp_path / "out" / "grass.usdz"
+    beside = [p.name for p in package.parent.iterdir()]
+    assert "grass.usdz" in beside and not [n for n in beside if n.endswith((".usda", ".png", ".glb"))], beside
+    assert _check_usdz_layout(package)[0] == "grass.usda"
+    stage = _usd_validate(package)
+    assert any(p.GetTypeName() == "SkelAnimation" for p in stage.Traverse())

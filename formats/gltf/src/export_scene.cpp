@@ -10,8 +10,45 @@
 
 #include "dyntex/core/pose.hpp"
 #include "dyntex/formats/atomic_file.hpp"
+#include "dyntex/formats/colour.hpp"
 
 namespace dyntex {
+
+Result<ExportScene> export_scene_from_shot(const ShotData& shot, const ColourConfig& colour, const LayerStack& stack,
+                                           const CardSet& cards, const Motion* motion, bool rest_only) {
+    ExportScene s;
+    s.name = shot.name;
+    s.rig = shot.rig;
+    if (std::string e = build_topology(s.rig); !e.empty()) return Error{shot.shot_file, "rig", e};
+    s.meshes = cards.meshes;
+    for (const Layer& l : stack.layers) {
+        ExportTexture t;
+        t.name = l.name;
+        t.width = l.image.width;
+        t.height = l.image.height;
+        t.x = l.x;
+        t.y = l.y;
+        if (Status st = colour.to_srgb_texture_rgba8(l.image, stack.working_space, t.rgba); !st) {
+            Error e = st.error();
+            if (e.file.empty()) e.file = shot.layers_path;
+            return e;
+        }
+        s.layers.push_back(std::move(t));
+    }
+    s.pixels_per_metre = shot.pixels_per_metre;
+    s.fps = shot.fps;
+    s.period = shot.period;
+    s.start_frame = shot.start_frame;
+    s.canvas_width = stack.canvas_width;
+    s.canvas_height = stack.canvas_height;
+    s.origin_px = {0.5 * stack.canvas_width, shot.ground_y_px >= 0 ? shot.ground_y_px : stack.canvas_height};
+    s.rest_only = rest_only || !motion;
+    if (motion) {
+        s.motion = *motion;
+        s.period = s.motion.period;
+    }
+    return s;
+}
 
 Status validate_scene(const ExportScene& s) {
     const std::string file = s.name;

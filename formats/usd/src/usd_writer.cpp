@@ -1,65 +1,239 @@
 #include "dyntex/formats/usd_writer.hpp"
 
+#include <algorithm>
+#include <cerrno>
 #include <charconv>
+#include <cstdio>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <filesystem>
+#include <memory>
+
+#include "dyntex/core/pose.hpp"
 
 #include "dyntex/formats/atomic_file.hpp"
+#include "dyntex/formats/usdz_package.hpp"
 
 namespace fs = std::filesystem;
 
 namespace dyntex {
 namespace {
 
-/// Text builder with fixed, locale-free number formatting (shortest round-trip form).
-struct Out {
-    std::string s;
-    Out& operator<<(const std::string& t) { s += t; return *this; }
-    Out& operator<<(const char* t) { s += t; return *this; }
-    Out& operator<<(char c) { s += c; return *this; }
-    Out& num(double v) {
-        if (v == 0) v = 0;  // no "-0"
-        char buf[32];
-        auto r = std::to_chars(buf, buf + sizeof buf, v);
-        s.append(buf, r.ptr);
+constexpr std::size_t kFlushBytes = std::size_t{8} << 20;  // hand text to the sink in ~8 MB pieces
+
+/// Text builder with fixed, locale-free number formatting (shortest round-trip form), in one
+/// growing buffer (not zero-filled: the pointcache writes straight into it) that is handed to a
+/// sink whenever it passes kFlushBytes.
+class Out {
+public:
+    explicit Out(const TextSink& sink) : sink_(sink) {}
+    Out& operator<<(std::string_view t) {
+        char* p = reserve(t.size());
+        std::memcpy(p, t.data(), t.size());
+        size_ += t.size();
         return *this;
     }
+    Out& operator<<(const std::string& t) { return *this << std::string_view(t); }
+    Out& operator<<(const char* t) { return *this << std::string_view(t); }
+    Out& operator<<(char c) { *reserve(1) = c; ++size_; return *this; }
+    template <class T>
+    Out& put_chars(T v) {
+        char* p = reserve(32);
+        size_ = static_cast<std::size_t>(std::to_chars(p, p + 32, v).ptr - buf_.get());
+        return *this;
+    }
+    Out& num(double v) { return put_chars(v == 0 ? 0.0 : v); }  // no "-0"
     Out& numf(double v) {
-        float f = static_cast<float>(v);
-        if (f == 0) f = 0;
-        char buf[32];
-        auto r = std::to_chars(buf, buf + sizeof buf, f);
-        s.append(buf, r.ptr);
-        return *this;
+        const float f = static_cast<float>(v);
+        return put_chars(f == 0 ? 0.0f : f);
     }
-    Out& integer(long v) {
-        char buf[24];
-        auto r = std::to_chars(buf, buf + sizeof buf, v);
-        s.append(buf, r.ptr);
-        return *this;
-    }
+    Out& integer(long v) { return put_chars(v); }
     template <class F>
     Out& list(std::size_t n, F&& each) {
-        s += '[';
+        *this << '[';
         for (std::size_t i = 0; i < n; ++i) {
-            if (i) s += ", ";
+            if (i) *this << ", ";
             each(i);
+            if ((i & 1023) == 1023) maybe_flush();
         }
-        s += ']';
-        return *this;
+        return *this << ']';
     }
-    Out& vec3f(const glm::dvec3& v) { s += '('; numf(v.x); s += ", "; numf(v.y); s += ", "; numf(v.z); s += ')'; return *this; }
+    Out& vec3f(const glm::dvec3& v) { *this << '('; numf(v.x) << ", "; numf(v.y) << ", "; numf(v.z) << ')'; return *this; }
     /// matrix4d rows: USD is row-vector, so its rows are glm's (column-major) columns.
     Out& matrix(const glm::dmat4& m) {
-        s += '(';
+        *this << '(';
         for (int c = 0; c < 4; ++c) {
-            s += c ? ", (" : "(";
-            for (int r = 0; r < 4; ++r) { if (r) s += ", "; num(m[c][r]); }
-            s += ')';
+            *this << (c ? ", (" : "(");
+            for (int r = 0; r < 4; ++r) { if (r) *this << ", "; num(m[c][r]); }
+            *this << ')';
         }
-        s += ')';
-        return *this;
+        return *this << ')';
     }
+
+    /// Room for n more bytes at the end; write them, then commit(end).
+    char* reserve(std::size_t n) {
+        if (size_ + n > cap_) grow(size_ + n);
+        return buf_.get() + size_;
+    }
+    void commit(const char* end) { size_ = static_cast<std::size_t>(end - buf_.get()); }
+    void maybe_flush() { if (size_ >= kFlushBytes) (void)flush(); }  // the error is kept for the final flush
+    Status flush() {
+        if (status_ && size_) status_ = sink_(std::string_view(buf_.get(), size_));
+        size_ = 0;
+        return status_;
+    }
+
+private:
+    void grow(std::size_t need) {
+        std::size_t cap = std::max<std::size_t>(cap_ * 2, std::max(need, kFlushBytes + (std::size_t{1} << 20)));
+        std::unique_ptr<char[]> b(new char[cap]);
+        if (size_) std::memcpy(b.get(), buf_.get(), size_);
+        buf_ = std::move(b);
+        cap_ = cap;
+    }
+    const TextSink& sink_;
+    std::unique_ptr<char[]> buf_;
+    std::size_t size_ = 0, cap_ = 0;
+    Status status_;
 };
+
+// ---- pointcache: fixed-point points -----------------------------------------------------------
+
+constexpr double kFixedScale = 1e5;  // 10^kPointCacheDecimals
+static_assert(kPointCacheDecimals == 5, "put_fixed writes five decimals");
+
+constexpr char kDigitPairs[] =
+    "0001020304050607080910111213141516171819202122232425262728293031323334353637383940414243444546474849"
+    "5051525354555657585960616263646566676869707172737475767778798081828384858687888990919293949596979899";
+
+/// n / 10^5 as decimal text, trailing zeros dropped ("-1.2345", "3", "0.00001"); no "-0".
+inline char* put_fixed(char* p, std::int32_t n) {
+    auto u = static_cast<std::uint32_t>(n);
+    if (n < 0) { *p++ = '-'; u = 0u - u; }
+    const std::uint32_t ip = u / 100000, fp = u % 100000;
+    if (ip < 10) *p++ = static_cast<char>('0' + ip);
+    else p = std::to_chars(p, p + 12, ip).ptr;
+    if (fp) {
+        p[0] = '.';
+        p[1] = static_cast<char>('0' + fp / 10000);
+        std::memcpy(p + 2, kDigitPairs + 2 * ((fp / 100) % 100), 2);
+        std::memcpy(p + 4, kDigitPairs + 2 * (fp % 100), 2);
+        p += 6;
+        while (p[-1] == '0') --p;
+    }
+    return p;
+}
+
+/// Nearest integer, halves away from zero (inline: no libm call in the per-vertex loop). Export
+/// coordinates are metres, so |v| * 10^5 stays far inside int32 (deform_fixed checks).
+inline std::int32_t round_fixed(double scaled) { return static_cast<std::int32_t>(scaled < 0 ? scaled - 0.5 : scaled + 0.5); }
+inline std::int32_t to_fixed(double v) { return round_fixed(v * kFixedScale); }
+
+/// Per bone, at one time: the renderer's skinning map (px -> px) followed by the export mapping,
+/// in fixed-point units: (X, Y) * 10^5 = A (x_px, y_px, 1) with
+///   X = (x - origin.x) / ppm,  Y = -(y - origin.y) / ppm   (export_scene.hpp).
+struct FixedAffine {
+    double ax, bx, cx, ay, by, cy;
+};
+
+std::vector<FixedAffine> fixed_affines(const ExportScene& s, const Pose& pose) {
+    const std::vector<glm::dmat3> mats = bone_skinning_matrices(s.rig, pose);
+    const double k = kFixedScale / s.pixels_per_metre;
+    std::vector<FixedAffine> out(mats.size());
+    for (std::size_t b = 0; b < mats.size(); ++b) {
+        const glm::dmat3& m = mats[b];  // q = m * (x, y, 1): column-major
+        out[b] = {k * m[0][0], k * m[1][0], k * (m[2][0] - s.origin_px.x),
+                  -k * m[0][1], -k * m[1][1], -k * (m[2][1] - s.origin_px.y)};
+    }
+    return out;
+}
+
+/// A card mesh's influences flattened for the per-frame loop: v = sum_i w_i M_b_i (rest, 1) with
+/// the weights divided by their sum, as deformed_points does.
+struct FlatSkin {
+    std::vector<std::uint32_t> first;  ///< per vertex, into bone/weight; size nv + 1
+    std::vector<int> bone;
+    std::vector<double> weight;
+    std::vector<glm::dvec2> rest;      ///< px
+};
+
+FlatSkin flatten(const CardMesh& m) {
+    FlatSkin f;
+    f.first.reserve(m.vertices.size() + 1);
+    f.rest.reserve(m.vertices.size());
+    for (const CardVertex& v : m.vertices) {
+        f.first.push_back(static_cast<std::uint32_t>(f.bone.size()));
+        f.rest.push_back(v.rest);
+        double sum = 0;
+        for (int i = 0; i < kMaxInfluences; ++i)
+            if (v.weights[i] > 0) sum += v.weights[i];
+        for (int i = 0; i < kMaxInfluences; ++i) {
+            if (!(v.weights[i] > 0)) continue;
+            f.bone.push_back(v.bones[i]);
+            f.weight.push_back(static_cast<double>(v.weights[i]) / sum);
+        }
+    }
+    f.first.push_back(static_cast<std::uint32_t>(f.bone.size()));
+    return f;
+}
+
+/// Fixed-point XY of every vertex under the bone maps `a` (per bone); vertices without
+/// influences, or all of them when `a` is null, take `rest_map` (the export mapping alone).
+/// False when a point lies beyond the fixed-point range (+-21 km).
+[[nodiscard]] bool deform_fixed(const FlatSkin& f, const FixedAffine* a, const FixedAffine& rest_map, std::vector<std::int32_t>& xy) {
+    const std::size_t nv = f.rest.size();
+    xy.resize(2 * nv);
+    bool ok = true;
+    for (std::size_t v = 0; v < nv; ++v) {
+        const double x = f.rest[v].x, y = f.rest[v].y;
+        double X = 0, Y = 0;
+        const std::uint32_t e = f.first[v + 1];
+        if (!a || f.first[v] == e) {
+            X = rest_map.ax * x + rest_map.bx * y + rest_map.cx;
+            Y = rest_map.ay * x + rest_map.by * y + rest_map.cy;
+        }
+        for (std::uint32_t i = a ? f.first[v] : e; i < e; ++i) {
+            const FixedAffine& m = a[f.bone[i]];
+            const double w = f.weight[i];
+            X += w * (m.ax * x + m.bx * y + m.cx);
+            Y += w * (m.ay * x + m.by * y + m.cy);
+        }
+        ok &= std::abs(X) < 2.1e9 && std::abs(Y) < 2.1e9;  // false for NaN too
+        xy[2 * v] = round_fixed(X);
+        xy[2 * v + 1] = round_fixed(Y);
+    }
+    return ok;
+}
+
+/// "[(x,y,z),(x,y,z),...]" of fixed-point XY and a constant, preformatted z; updates the bounds.
+void put_fixed_points(Out& o, const std::vector<std::int32_t>& xy, std::string_view z, std::int32_t lo[2], std::int32_t hi[2]) {
+    const std::size_t nv = xy.size() / 2;
+    o << '[';
+    const std::size_t per = 2 * 24 + z.size() + 8;
+    std::size_t v = 0;
+    while (v < nv) {
+        const std::size_t n = std::min<std::size_t>(nv - v, 4096);
+        char* p = o.reserve(n * per);
+        for (const std::size_t end = v + n; v < end; ++v) {
+            const std::int32_t X = xy[2 * v], Y = xy[2 * v + 1];
+            lo[0] = std::min(lo[0], X); hi[0] = std::max(hi[0], X);
+            lo[1] = std::min(lo[1], Y); hi[1] = std::max(hi[1], Y);
+            if (v) *p++ = ',';
+            *p++ = '(';
+            p = put_fixed(p, X);
+            *p++ = ',';
+            p = put_fixed(p, Y);
+            *p++ = ',';
+            std::memcpy(p, z.data(), z.size());
+            p += z.size();
+            *p++ = ')';
+        }
+        o.commit(p);
+        o.maybe_flush();
+    }
+    o << ']';
+}
 
 std::string quoted_tokens(const std::vector<std::string>& v) {
     std::string out = "[";
@@ -96,7 +270,7 @@ void write_material(Out& o, const std::string& looks, const std::string& name, c
 
 }  // namespace
 
-std::string usda_text(const ExportScene& s, UsdMode mode, const std::string& texture_stem) {
+Status stream_usda(const ExportScene& s, UsdMode mode, const std::string& texture_stem, const TextSink& sink) {
     const ExportSkeleton sk = build_export_skeleton(s);
     const std::size_t nj = sk.joint_bone.size();
     const std::vector<std::string> names = mesh_names(s);
@@ -109,8 +283,7 @@ std::string usda_text(const ExportScene& s, UsdMode mode, const std::string& tex
     // Time codes: frame k of the loop is start_frame + k; timeCodesPerSecond = N / period.
     const double tcps = animated ? nf / s.period : s.fps;
 
-    Out o;
-    o.s.reserve(1 << 20);
+    Out o(sink);
     o << "#usda 1.0\n(\n    defaultPrim = \"" << root_name << "\"\n"
       << "    doc = \"dyntex export of '" << root_name << "' (" << (skel ? "UsdSkel" : "point cache") << ")\"\n"
       << "    endTimeCode = ";
@@ -142,6 +315,7 @@ std::string usda_text(const ExportScene& s, UsdMode mode, const std::string& tex
                     o << "            ";
                     o.integer(s.start_frame + static_cast<long>(k)) << ": ";
                     o.list(nj, [&](std::size_t j) { value(frames[k][j]); }) << ",\n";
+                    o.maybe_flush();
                 }
                 o << "        }\n";
             };
@@ -158,12 +332,28 @@ std::string usda_text(const ExportScene& s, UsdMode mode, const std::string& tex
         o << "def Xform \"" << root_name << "\" (\n    kind = \"component\"\n)\n{\n";
     }
 
+    // Pointcache: the bone maps of every key, shared by all meshes; the rest map for still vertices.
+    const double kf = kFixedScale / s.pixels_per_metre;
+    const FixedAffine rest_map{kf, 0, -kf * s.origin_px.x, 0, -kf, kf * s.origin_px.y};
+    std::vector<std::vector<FixedAffine>> frame_maps;
+    if (!skel && animated)
+        for (int k = 0; k <= nf; ++k)
+            frame_maps.push_back(k == nf && s.motion.periodic
+                                     ? frame_maps.front()
+                                     : fixed_affines(s, s.motion.evaluate(key_time(s, k), s.rig.bones.size(), s.rig.nodes.size())));
+
     const std::string looks = root + "/Looks";
     for (std::size_t m = 0; m < s.meshes.size(); ++m) {
         const CardMesh& cm = s.meshes[m];
         const SkinWeights sw = export_weights(s, sk, cm);
         const bool bind = skel && sw.skinned;
-        const std::vector<glm::dvec3> rest = rest_points(s, cm);
+        // Without a skeleton (pointcache) each card's points lie in its layer's plane, z = 0, and
+        // a translate puts the plane at its depth: one number per mesh instead of one per point.
+        const bool planar = !skel;
+        const double layer_z = to_export_space(s, {0, 0}, cm.layer).z;
+        std::vector<glm::dvec3> rest = rest_points(s, cm);
+        if (planar)
+            for (glm::dvec3& q : rest) q.z = 0;
         const std::size_t nv = rest.size();
         std::vector<std::string> schemas;
         if (bind) schemas.push_back("SkelBindingAPI");
@@ -175,30 +365,52 @@ std::string usda_text(const ExportScene& s, UsdMode mode, const std::string& tex
         o << "        int[] faceVertexIndices = ";
         o.list(cm.triangles.size() * 3, [&](std::size_t i) { o.integer(cm.triangles[i / 3][i % 3]); }) << "\n";
         o << "        rel material:binding = <" << looks << "/" << names[m] << ">\n";
+        if (planar && layer_z != 0) {
+            o << "        double3 xformOp:translate = (0, 0, ";
+            o.num(layer_z) << ")\n        uniform token[] xformOpOrder = [\"xformOp:translate\"]\n";
+        }
         auto point_list = [&](const std::vector<glm::dvec3>& p) { o.list(p.size(), [&](std::size_t v) { o.vec3f(p[v]); }); };
-        // Extent: rest bounds (skinned meshes: UsdSkel computes its own while animating).
-        glm::dvec3 lo(1e300), hi(-1e300);
-        for (const auto& p : rest) { lo = glm::min(lo, p); hi = glm::max(hi, p); }
-        o << "        point3f[] points = ";
-        point_list(rest);
-        o << "\n";
         if (!skel && animated && sw.skinned) {
-            o << "        point3f[] points.timeSamples = {\n";
-            std::vector<glm::dvec3> first;
+            // Pointcache of a moving mesh: fixed-point x, y (kPointCacheDecimals), z = 0, rest as
+            // the default value, then every key of the loop; the extent bounds them all.
+            const FlatSkin flat = flatten(cm);
+            std::vector<std::int32_t> xy, first;
+            std::int32_t lo[2] = {INT32_MAX, INT32_MAX}, hi[2] = {INT32_MIN, INT32_MIN};
+            const std::string_view z = "0";  // planar
+            auto out_of_range = [&](int key) {
+                return Error{s.name, "mesh '" + names[m] + "'" + (key < 0 ? std::string(", rest") : ", key " + std::to_string(key)),
+                             "a point is not finite or beyond +-21 km: the pointcache's fixed-point range"};
+            };
+            if (!deform_fixed(flat, nullptr, rest_map, xy)) return out_of_range(-1);
+            o << "        point3f[] points = ";
+            put_fixed_points(o, xy, z, lo, hi);
+            o << "\n        point3f[] points.timeSamples = {\n";
             for (int k = 0; k <= nf; ++k) {
-                const std::vector<glm::dvec3> p = k == nf && s.motion.periodic ? first : deformed_points(s, cm, key_time(s, k));
-                if (k == 0) first = p;
-                for (const auto& q : p) { lo = glm::min(lo, q); hi = glm::max(hi, q); }
+                if (k == nf && s.motion.periodic) xy = first;
+                else if (!deform_fixed(flat, frame_maps[static_cast<std::size_t>(k)].data(), rest_map, xy)) return out_of_range(k);
+                if (k == 0) first = xy;
                 o << "            ";
                 o.integer(s.start_frame + k) << ": ";
-                point_list(p);
+                put_fixed_points(o, xy, z, lo, hi);
                 o << ",\n";
             }
-            o << "        }\n";
+            o << "        }\n        float3[] extent = [(";
+            char* p = o.reserve(128);
+            p = put_fixed(p, lo[0]); *p++ = ','; p = put_fixed(p, lo[1]); *p++ = ','; std::memcpy(p, z.data(), z.size()); p += z.size();
+            *p++ = ')'; *p++ = ','; *p++ = ' '; *p++ = '(';
+            p = put_fixed(p, hi[0]); *p++ = ','; p = put_fixed(p, hi[1]); *p++ = ','; std::memcpy(p, z.data(), z.size()); p += z.size();
+            o.commit(p);
+            o << ")]\n";
+        } else {
+            // Extent: rest bounds (skinned meshes: UsdSkel computes its own while animating).
+            glm::dvec3 lo(1e300), hi(-1e300);
+            for (const auto& q : rest) { lo = glm::min(lo, q); hi = glm::max(hi, q); }
+            o << "        point3f[] points = ";
+            point_list(rest);
+            o << "\n        float3[] extent = [";
+            o.vec3f(lo) << ", ";
+            o.vec3f(hi) << "]\n";
         }
-        o << "        float3[] extent = [";
-        o.vec3f(lo) << ", ";
-        o.vec3f(hi) << "]\n";
         // UsdUVTexture's st origin is the image's bottom-left: v_usd = 1 - v.
         o << "        texCoord2f[] primvars:st = ";
         o.list(nv, [&](std::size_t v) {
@@ -217,6 +429,7 @@ std::string usda_text(const ExportScene& s, UsdMode mode, const std::string& tex
             o << "        rel skel:skeleton = <" << skel_path << ">\n";
         }
         o << "        uniform token subdivisionScheme = \"none\"\n    }\n\n";
+        o.maybe_flush();
     }
 
     o << "    def Scope \"Looks\"\n    {\n";
@@ -227,23 +440,72 @@ std::string usda_text(const ExportScene& s, UsdMode mode, const std::string& tex
         done[l] = true;
     }
     o << "    }\n}\n";
-    return std::move(o.s);
+    return o.flush();
 }
+
+std::string usda_text(const ExportScene& s, UsdMode mode, const std::string& texture_stem) {
+    std::string text;
+    (void)stream_usda(s, mode, texture_stem, [&](std::string_view piece) -> Status {
+        text += piece;
+        return {};
+    });
+    return text;
+}
+
+namespace {
+
+/// Streams the text into a new file (buffered by stdio), then renames it over `path`.
+Status write_text_atomic(const std::string& path, const std::function<Status(const TextSink&)>& produce) {
+    if (Status st = make_parent_dirs(path); !st) return st;
+    const std::string tmp = temporary_path_for(path);
+    std::FILE* f = std::fopen(tmp.c_str(), "wb");
+    if (!f) return Error{path, "", std::string("cannot create ") + tmp + ": " + std::strerror(errno)};
+    Status st = produce([&](std::string_view piece) -> Status {
+        if (std::fwrite(piece.data(), 1, piece.size(), f) != piece.size())
+            return Error{path, "", std::string("write failed: ") + std::strerror(errno)};
+        return {};
+    });
+    if (std::fclose(f) != 0 && st) st = Error{path, "", std::string("write failed: ") + std::strerror(errno)};
+    if (!st) {
+        std::remove(tmp.c_str());
+        return st;
+    }
+    return commit_temporary(tmp, path);
+}
+
+}  // namespace
 
 Status write_usda(const ExportScene& scene, const std::string& path, UsdMode mode) {
     if (Status st = validate_scene(scene); !st) return st;
     const fs::path p(path);
-    if (p.extension() != ".usda") return Error{path, "", "USD output must end in .usda", 2};
+    const bool usdz = p.extension() == ".usdz";
+    if (p.extension() != ".usda" && !usdz) return Error{path, "", "USD output must end in .usda or .usdz", 2};
     const std::string stem = p.stem().string();
     const std::vector<std::string> names = mesh_names(scene);
+    std::vector<std::pair<std::string, std::vector<unsigned char>>> textures;  // file name, PNG bytes
     for (std::size_t m = 0; m < scene.meshes.size(); ++m) {
         Result<std::vector<unsigned char>> png = encode_png(scene.layers[scene.meshes[m].layer]);
         if (!png) return png.error();
-        const fs::path tex = p.parent_path() / (stem + "_" + names[m] + ".png");
-        if (Status st = write_file_atomic(tex.string(), std::string_view(reinterpret_cast<const char*>(png->data()), png->size())); !st)
-            return st;
+        textures.emplace_back(stem + "_" + names[m] + ".png", std::move(png.value()));
     }
-    return write_file_atomic(path, usda_text(scene, mode, stem));
+    auto bytes = [](const std::vector<unsigned char>& b) { return std::string_view(reinterpret_cast<const char*>(b.data()), b.size()); };
+    if (!usdz) {
+        for (const auto& [file, png] : textures)
+            if (Status st = write_file_atomic((p.parent_path() / file).string(), bytes(png)); !st) return st;
+        return write_text_atomic(path, [&](const TextSink& sink) { return stream_usda(scene, mode, stem, sink); });
+    }
+    // USDZ: the root layer first, then its textures at the same relative paths.
+    if (Status st = make_parent_dirs(path); !st) return st;
+    const std::string tmp = temporary_path_for(path);
+    UsdzWriter zip;
+    if (Status st = zip.open(tmp); !st) return st;
+    if (Status st = zip.begin_file(stem + ".usda"); !st) return st;
+    if (Status st = stream_usda(scene, mode, stem, [&](std::string_view piece) { return zip.append(piece); }); !st) return st;
+    if (Status st = zip.end_file(); !st) return st;
+    for (const auto& [file, png] : textures)
+        if (Status st = zip.add_file(file, bytes(png)); !st) return st;
+    if (Status st = zip.finish(); !st) return st;
+    return commit_temporary(tmp, path);
 }
 
 }  // namespace dyntex

@@ -16,8 +16,10 @@
 #include <vector>
 
 #include "dyntex/core/card_mesh.hpp"
+#include "dyntex/core/image.hpp"
 #include "dyntex/core/motion.hpp"
 #include "dyntex/core/rig.hpp"
+#include "dyntex/core/shot.hpp"
 #include "dyntex/core/status.hpp"
 
 namespace dyntex {
@@ -48,6 +50,15 @@ struct ExportScene {
     double layer_spacing_m = 0.001;     ///< m, +Z step between consecutive layers (draw order)
     bool rest_only = false;             ///< rig without animation
 };
+
+class ColourConfig;
+
+/// The ExportScene of a loaded shot (what `dyntex export` and `run` write, and the benchmark
+/// times): its rig with topology, card meshes, layers as sRGB textures through `colour`, scale,
+/// loop, origin at the canvas centre on the ground line; `motion` when given (its period wins),
+/// else or with `rest_only` the rig at rest. Errors name the shot or layer file.
+Result<ExportScene> export_scene_from_shot(const ShotData& shot, const ColourConfig& colour, const LayerStack& stack,
+                                           const CardSet& cards, const Motion* motion, bool rest_only);
 
 /// Checks indices and sizes (bones, layers, vertex weights); errors name the layer/vertex.
 Status validate_scene(const ExportScene& s);
