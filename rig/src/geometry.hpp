@@ -194,11 +194,14 @@ public:
     TiledNearest(const SegmentIndex& index, int width, int height, int tile)
         : index_(index), tile_(std::max(tile, 1)), tx_((width + tile_ - 1) / tile_),
           first_(static_cast<std::size_t>(tx_) * static_cast<std::size_t>((height + tile_ - 1) / tile_) + 1, -1) {}
-    [[nodiscard]] int nearest(glm::dvec2 p, int x, int y) {
+    /// `hint`: a segment likely near p (or -1): when the tile's list is still to be made, its
+    /// distance to the tile centre stands in for r (any upper bound of r keeps the answer
+    /// exact), which saves the grid search for the nearest one.
+    [[nodiscard]] int nearest(glm::dvec2 p, int x, int y, int hint = -1) {
         const std::size_t t = static_cast<std::size_t>(y / tile_) * tx_ + static_cast<std::size_t>(x / tile_);
         if (first_[t] < 0) {  // the tile's list, on its first query (flat: no allocation per tile)
             const glm::dvec2 c((x / tile_ + 0.5) * tile_, (y / tile_ + 0.5) * tile_);
-            const int j = index_.nearest(c);
+            const int j = hint >= 0 ? hint : index_.nearest(c);
             first_[t] = static_cast<int>(flat_.size());
             if (j >= 0) {
                 const double h = 0.5 * std::sqrt(2.0) * tile_;

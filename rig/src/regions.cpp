@@ -5,6 +5,7 @@
 #include <array>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <limits>
 
 #include "dyntex/rig/opaque_masks.hpp"
@@ -76,14 +77,15 @@ namespace {
 constexpr int kBackground = -1;
 constexpr int kUnlabelled = -2;
 
-/// Distance (px) marched from p along e until the pixel under it is background or off the
-/// image; half a pixel past the last opaque sample. 0 when p itself is background.
-double march(const std::vector<int>& label, int w, int h, glm::dvec2 p, glm::dvec2 e, double cap) {
+/// Distance (px) marched from p along e until the pixel under it is background (!opaque(x, y))
+/// or off the image; half a pixel past the last opaque sample. 0 when p itself is background.
+template <class Opaque>
+double march(const Opaque& opaque, int w, int h, glm::dvec2 p, glm::dvec2 e, double cap) {
     double last = -0.5;
     for (double s = 0; s <= cap; s += 1.0) {
         const glm::dvec2 q = p + s * e;
         const int x = static_cast<int>(std::floor(q.x)), y = static_cast<int>(std::floor(q.y));
-        if (x < 0 || y < 0 || x >= w || y >= h || label[static_cast<std::size_t>(y) * w + x] == kBackground) break;
+        if (x < 0 || y < 0 || x >= w || y >= h || !opaque(x, y)) break;
         last = s;
     }
     return last + 0.5;
@@ -219,6 +221,7 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
     for (std::size_t b = 0; b < rig.bones.size(); ++b) layer_bones[t.stack_layer[b]].push_back(static_cast<int>(b));
 
     std::vector<RegionMap> maps(stack.layers.size());
+    std::vector<int> local_of(rig.bones.size(), -1);  // rig bone -> index among its layer's bones
     if (report) report->assign(stack.layers.size(), {});
     const float thr = static_cast<float>(opt.alpha_threshold);
     for (std::size_t li = 0; li < stack.layers.size(); ++li) {
@@ -234,8 +237,8 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
         const std::size_t npx = static_cast<std::size_t>(w) * static_cast<std::size_t>(h);
         const auto& bones = layer_bones[li];
         long opaque = 0, region_px = 0, overlap_px = 0, covered = 0;
-        // The layer's runs: prebuilt, or made here (for a boneless layer only its count, and
-        // only if a report wants it).
+        // The layer's runs: prebuilt, or made here (a boneless layer's only counted, and only
+        // if a report wants it).
         LayerMask local;
         const LayerMask* lm = nullptr;
         if (masks) {
@@ -249,28 +252,21 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
             if (lm) opaque = lm->opaque;
             else if (report) opaque = rig_detail::count_opaque(L.image, thr);
         } else {
-            // Background everywhere, then the opaque runs: the later passes visit only those.
-            m.in_region.assign(npx, 0);
+            opaque = lm->opaque;
             const std::vector<int>& runs = lm->runs;
             const std::vector<int>& row_run = lm->row_run;
-            opaque = lm->opaque;
-            // Appended gap by gap and run by run: each label written once.
-            m.bone.reserve(npx);
-            for (int y = 0; y < h; ++y) {
-                int x = 0;
-                for (int k = row_run[static_cast<std::size_t>(y)]; k < row_run[static_cast<std::size_t>(y) + 1]; ++k) {
-                    const int r0 = runs[2 * static_cast<std::size_t>(k)], r1 = runs[2 * static_cast<std::size_t>(k) + 1];
-                    m.bone.insert(m.bone.end(), static_cast<std::size_t>(r0 - x), kBackground);
-                    m.bone.insert(m.bone.end(), static_cast<std::size_t>(r1 - r0 + 1), kUnlabelled);
-                    x = r1 + 1;
-                }
-                m.bone.insert(m.bone.end(), static_cast<std::size_t>(w - x), kBackground);
-            }
+            auto row_begin = [&](int y) { return runs.data() + 2 * static_cast<std::size_t>(row_run[static_cast<std::size_t>(y)]); };
+            // Opacity for the marches, from the runs (compact, in cache: a full-size map is only
+            // written later, row by row).
+            auto is_opaque = [&](int x, int y) {
+                const int* e = row_begin(y + 1);
+                const int* r = first_run_from(row_begin(y), e, x);
+                return r != e && r[0] <= x;
+            };
             const glm::dvec2 off(L.x, L.y);
             std::vector<glm::dvec2> sa, sb;  // segments in image px
-            // Every region's row spans first (the marches read only background / opaque, which
-            // the fill never changes), bucketed by row below, so the fill walks the maps row by
-            // row instead of hopping across them polygon by polygon.
+            // Every region's row spans first, bucketed by row below, so that one pass over the
+            // rows then writes each row's labels and fills it while it is in cache.
             struct Span { int y, x0, x1, k; };
             std::vector<Span> spans;
             for (int b : bones) {
@@ -303,16 +299,13 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                     }
                     const glm::dvec2 M = 0.5 * (A + B);
                     const double cap = std::max(32.0, 2.0 * glm::length(B - A));
-                    const std::vector<int>& lab = m.bone;
-                    reg.a = {A + march(lab, w, h, A, eA, cap) * eA, M + march(lab, w, h, M, n, cap) * n,
-                             B + march(lab, w, h, B, eB, cap) * eB, B - march(lab, w, h, B, -eB, cap) * eB,
-                             M - march(lab, w, h, M, -n, cap) * n, A - march(lab, w, h, A, -eA, cap) * eA};
+                    const auto& o = is_opaque;
+                    reg.a = {A + march(o, w, h, A, eA, cap) * eA, M + march(o, w, h, M, n, cap) * n,
+                             B + march(o, w, h, B, eB, cap) * eB, B - march(o, w, h, B, -eB, cap) * eB,
+                             M - march(o, w, h, M, -n, cap) * n, A - march(o, w, h, A, -eA, cap) * eA};
                 }
                 const int k = static_cast<int>(m.regions.size());
-                polygon_spans(reg.a, w, h, [&](int y, int x0, int x1) {
-                    if (row_run[static_cast<std::size_t>(y)] != row_run[static_cast<std::size_t>(y) + 1])
-                        spans.push_back({y, x0, x1, k});
-                });
+                polygon_spans(reg.a, w, h, [&](int y, int x0, int x1) { spans.push_back({y, x0, x1, k}); });
                 m.regions.push_back(reg);
             }
             // Stable counting sort by row: within a row the spans keep the bone order, so each
@@ -325,7 +318,6 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                 std::vector<int> next(row_span.begin(), row_span.end() - 1);
                 for (const Span& sp : spans) by_row[static_cast<std::size_t>(next[static_cast<std::size_t>(sp.y)]++)] = sp;
             }
-            // Every opaque pixel outside all regions goes to the nearest bone of its layer.
             double mean_len = 0;
             for (std::size_t k = 0; k < sa.size(); ++k) mean_len += glm::length(sb[k] - sa[k]);
             mean_len /= static_cast<double>(sa.size());
@@ -338,13 +330,20 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
             // squared distance (-1: not needed yet), so each overlap costs one distance.
             std::vector<int> row_k(static_cast<std::size_t>(w));
             std::vector<float> row_d(static_cast<std::size_t>(w));
+            // The maps are made row by row in two row buffers, then appended (a fast copy): each
+            // pixel of the full-size maps is written once.
+            std::vector<int> lab(static_cast<std::size_t>(w));
+            std::vector<std::uint8_t> flags(static_cast<std::size_t>(w));
+            m.bone.reserve(npx);
+            m.in_region.reserve(npx);
+            std::vector<std::size_t> outside;  // pixels (row-major index) left unlabelled by the regions
             for (int y = 0; y < h; ++y) {
-                const int* r_begin = runs.data() + 2 * static_cast<std::size_t>(row_run[static_cast<std::size_t>(y)]);
-                const int* r_end = runs.data() + 2 * static_cast<std::size_t>(row_run[static_cast<std::size_t>(y) + 1]);
-                if (r_begin == r_end) continue;
-                const std::size_t r0 = static_cast<std::size_t>(y) * w;
-                int* lab = m.bone.data() + r0;
-                std::uint8_t* flags = m.in_region.data() + r0;
+                const int* r_begin = row_begin(y);
+                const int* r_end = row_begin(y + 1);
+                static_assert(kBackground == -1, "all bits set: a memset");
+                std::memset(lab.data(), 0xFF, lab.size() * sizeof(int));
+                std::memset(flags.data(), 0, flags.size());
+                for (const int* r = r_begin; r != r_end; r += 2) std::fill(lab.data() + r[0], lab.data() + r[1] + 1, kUnlabelled);
                 for (int si = row_span[static_cast<std::size_t>(y)]; si < row_span[static_cast<std::size_t>(y) + 1]; ++si) {
                     const Span& sp = by_row[static_cast<std::size_t>(si)];
                     const int b = bones[static_cast<std::size_t>(sp.k)];
@@ -381,9 +380,22 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                 for (const int* r = r_begin; r != r_end; r += 2)
                     for (int x = r[0]; x <= r[1]; ++x) {
                         flags[x] &= kIn;
-                        if (lab[x] == kUnlabelled)
-                            lab[x] = bones[static_cast<std::size_t>(nearest.nearest({x + 0.5, y + 0.5}, x, y))];
+                        if (lab[x] == kUnlabelled) outside.push_back(static_cast<std::size_t>(y) * w + x);
                     }
+                m.bone.insert(m.bone.end(), lab.begin(), lab.end());
+                m.in_region.insert(m.in_region.end(), flags.begin(), flags.end());
+            }
+            // Every opaque pixel outside all regions goes to the nearest bone of its layer; done
+            // after the rows, when streaming them no longer evicts the segment grid from cache.
+            // The hint for a tile's list: the bone of the pixel to the left or above (labelled
+            // by now), usually about as near as the nearest.
+            for (std::size_t k = 0; k < bones.size(); ++k) local_of[static_cast<std::size_t>(bones[k])] = static_cast<int>(k);
+            for (const std::size_t i : outside) {
+                const int x = static_cast<int>(i % w), y = static_cast<int>(i / w);
+                int hint = x > 0 ? m.bone[i - 1] : -1;
+                if (hint < 0 && y > 0) hint = m.bone[i - static_cast<std::size_t>(w)];
+                if (hint >= 0) hint = local_of[static_cast<std::size_t>(hint)];
+                m.bone[i] = bones[static_cast<std::size_t>(nearest.nearest({x + 0.5, y + 0.5}, x, y, hint))];
             }
             covered = opaque;  // the nearest-bone fill labels every opaque pixel
         }
