@@ -13,6 +13,8 @@
 #include <iostream>
 #include <thread>
 
+#include <time.h>
+
 #include <nlohmann/json.hpp>
 
 #include "dyntex/formats/colour.hpp"
@@ -27,6 +29,13 @@ namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
 static double secs(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); }
+// CPU time of this thread (s): the one-core figures do not count time the core spent elsewhere
+// on a shared machine.
+static double thread_cpu_s() {
+    timespec ts{};
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
 
 static void die(const Error& e) {
     std::cerr << "bench_render: " << e.to_string() << "\n";
@@ -58,7 +67,7 @@ int main(int argc, char** argv) {
     std::size_t triangles = 0;
     for (const auto& m : cards->meshes) triangles += m.triangles.size();
 
-    // (1) One core, one frame: median of 15 frames, composite only and with layers + vectors.
+    // (1) One core, one frame: median CPU time of 15 frames, composite only and with layers + vectors.
     auto one_frame = [&](bool full, const CardSet& set) {
         render::RenderOptions ro;
         ro.fps = shot->fps;
@@ -69,9 +78,9 @@ int main(int argc, char** argv) {
         render::FrameImage f;
         std::vector<double> t;
         for (int i = 0; i < 15; ++i) {
-            const auto a = Clock::now();
+            const double a = thread_cpu_s();
             r->render_into(motion, 0.37 * i, f);
-            t.push_back(secs(a, Clock::now()) * 1e3);
+            t.push_back((thread_cpu_s() - a) * 1e3);
         }
         std::sort(t.begin(), t.end());
         return t[t.size() / 2];

@@ -105,6 +105,9 @@ struct Accum {
     std::vector<float> rgba;  // 4 per px
     std::vector<float> cov;   // 1 per px
     std::vector<float> fwd, bwd;  // 2 per px (only with motion vectors)
+    // per px: an outline edge may pass through it (coverage from 16 samples there); zero
+    // between draws
+    std::vector<std::uint8_t> edge_px;
     int tw = 0, th = 0;                // tiles across, down
     std::vector<std::uint8_t> dirty;   // per tile: holds data
     std::vector<int> tiles;            // dirty tiles in the order first touched
@@ -129,6 +132,7 @@ struct Accum {
         const auto n = static_cast<std::size_t>(w) * h;
         rgba.assign(n * 4, 0.0f);
         cov.assign(n, 0.0f);
+        edge_px.assign(n, 0);
         if (mv) { fwd.assign(n * 2, 0.0f); bwd.assign(n * 2, 0.0f); } else { fwd.clear(); bwd.clear(); }
         tw = (w + kTile - 1) / kTile;
         th = (h + kTile - 1) / kTile;
@@ -211,7 +215,6 @@ struct TriangleIn {
     glm::dvec2 p[3];     // px, deformed
     glm::dvec2 uv[3];
     const float* mv[3];  // per vertex (fx, fy, bx, by), or nullptr
-    unsigned outline = 7;  // bit k: edge k -> k+1 is on the mesh's outline (no triangle beyond it)
 };
 
 // Per triangle, which of its edges (k -> k+1) no other triangle of the mesh shares: the mesh's
@@ -251,14 +254,6 @@ void rasterise(const TriangleIn& tri, const Texture& tex, Accum& acc) {
     if (area < 0) std::swap(order[1], order[2]);  // positive orientation: E > 0 inside
     std::int64_t vx[3], vy[3];
     for (int k = 0; k < 3; ++k) { vx[k] = X[order[k]]; vy[k] = Y[order[k]]; }
-    // Edge k of the oriented triangle joins input vertices order[k], order[k+1]: which input edge.
-    bool aa[3];
-    for (int k = 0; k < 3; ++k) {
-        const int a = order[k], b = order[(k + 1) % 3];
-        const int input_edge = (b == (a + 1) % 3) ? a : b;  // input edge i joins i -> i+1
-        aa[k] = (tri.outline >> input_edge) & 1u;
-    }
-
     // Edge k runs from vertex k to vertex k+1: E_k(P) = (b - a) x (P - a), exact in int64.
     // Top-left rule (y down, this orientation): top edge dy == 0 && dx > 0, left edge dy < 0;
     // a sample exactly on an edge belongs to the triangle only for those edges.
@@ -277,7 +272,7 @@ void rasterise(const TriangleIn& tri, const Texture& tex, Accum& acc) {
     // E_k at sub-sample s = E_k at the pixel centre + off[k][s] (E is affine), bias folded in.
     std::int64_t off[3][kSamples];
     for (int k = 0; k < 3; ++k)
-        for (int s = 0; s < kSamples && aa[k]; ++s) {
+        for (int s = 0; s < kSamples; ++s) {
             const std::int64_t dx = (kOne * (2 * s + 1)) / (2 * kSamples) - kOne / 2;
             const std::int64_t dy = (kOne * (2 * kPerm[s] + 1)) / (2 * kSamples) - kOne / 2;
             off[k][s] = ex[k] * dy - ey[k] * dx + bias[k];
@@ -349,20 +344,19 @@ void rasterise(const TriangleIn& tri, const Texture& tex, Accum& acc) {
         for (int px = px0; px < px1; ++px) {
             const std::int64_t cx = static_cast<std::int64_t>(px) * kOne + kOne / 2;
             const std::int64_t e[3] = {edge(0, cx, cy), edge(1, cx, cy), edge(2, cx, cy)};
-            // Inner edges: the pixel centre alone decides (top-left rule). Outline edges: out
-            // when the whole pixel is outside, 16 samples when the edge passes through it.
-            bool out = false, partial = false;
-            for (int k = 0; k < 3; ++k) {
-                if (!aa[k]) out = out || e[k] + bias[k] < 0;
-                else if (e[k] + reach[k] < 0) out = true;
-                else partial = partial || e[k] < reach[k];
-            }
-            if (out) continue;
+            const std::size_t idx = static_cast<std::size_t>(py - acc.y0) * acc.w + (px - acc.x0);
             float c = 1.0f;
-            if (partial) {
+            if (!acc.edge_px[idx]) {
+                // No outline edge passes through this pixel: its neighbours across every edge
+                // here are triangles of the mesh, which split the pixel centre exactly by the
+                // top-left rule, so the centre alone decides.
+                if (e[0] + bias[0] < 0 || e[1] + bias[1] < 0 || e[2] + bias[2] < 0) continue;
+            } else {
+                if (e[0] + reach[0] < 0 || e[1] + reach[1] < 0 || e[2] + reach[2] < 0) continue;
+                // Only edges that pass through the pixel can reject samples.
                 unsigned mask = 0xffffu;
                 for (int k = 0; k < 3 && mask; ++k) {
-                    if (!aa[k] || e[k] >= reach[k]) continue;
+                    if (e[k] >= reach[k]) continue;
                     unsigned m = 0;
                     // Unrolled: 16 independent compares (the hot loop of the frame).
 #pragma GCC unroll 16
@@ -372,7 +366,6 @@ void rasterise(const TriangleIn& tri, const Texture& tex, Accum& acc) {
                 if (mask == 0) continue;
                 c = static_cast<float>(kPop8[mask & 0xffu] + kPop8[mask >> 8]) / kSamples;
             }
-            const std::size_t idx = static_cast<std::size_t>(py - acc.y0) * acc.w + (px - acc.x0);
             float* dst = &acc.rgba[idx * 4];
             const double xc = px + 0.5;
             const float alpha_before = dst[3];
@@ -481,14 +474,42 @@ struct Renderer::Impl {
     void draw_layer(std::size_t l, const std::vector<std::vector<glm::dvec2>>& pos,
                     const std::vector<std::vector<float>>* mv, Accum& acc) const {
         const LayerData& ld = layers[l];
+        // Pixels an outline edge (mesh border, tear) may cross: the box of its end points,
+        // widened past the 1/256 px snapping. There the coverage is sampled (anti-aliased),
+        // elsewhere the pixel centre decides. Marked for the whole layer first, so every
+        // triangle sharing a pixel uses the same rule; cleared afterwards.
+        auto mark_outlines = [&](std::uint8_t value) {
+            constexpr double kMargin = 1.0 / 128;
+            for (std::size_t k = 0; k < ld.meshes.size(); ++k) {
+                const CardMesh& mesh = ld.meshes[k];
+                const auto& p = pos[k];
+                const std::vector<std::uint8_t>& outline = ld.outlines[k];
+                for (std::size_t ti = 0; ti < mesh.triangles.size(); ++ti) {
+                    if (!outline[ti]) continue;
+                    for (int e = 0; e < 3; ++e) {
+                        if (!((outline[ti] >> e) & 1u)) continue;
+                        const glm::dvec2 a = p[static_cast<std::size_t>(mesh.triangles[ti][static_cast<std::size_t>(e)])];
+                        const glm::dvec2 b = p[static_cast<std::size_t>(mesh.triangles[ti][static_cast<std::size_t>((e + 1) % 3)])];
+                        const double lo_x = clamp_coord(std::min(a.x, b.x)) - kMargin, hi_x = clamp_coord(std::max(a.x, b.x)) + kMargin;
+                        const double lo_y = clamp_coord(std::min(a.y, b.y)) - kMargin, hi_y = clamp_coord(std::max(a.y, b.y)) + kMargin;
+                        const int x0 = std::max(acc.x0, static_cast<int>(std::floor(lo_x)));
+                        const int x1 = std::min(acc.x0 + acc.w - 1, static_cast<int>(std::floor(hi_x)));
+                        const int y0 = std::max(acc.y0, static_cast<int>(std::floor(lo_y)));
+                        const int y1 = std::min(acc.y0 + acc.h - 1, static_cast<int>(std::floor(hi_y)));
+                        for (int y = y0; y <= y1; ++y)
+                            for (int x = x0; x <= x1; ++x)
+                                acc.edge_px[static_cast<std::size_t>(y - acc.y0) * acc.w + (x - acc.x0)] = value;
+                    }
+                }
+            }
+        };
+        mark_outlines(1);
         for (std::size_t k = 0; k < ld.meshes.size(); ++k) {
             const CardMesh& mesh = ld.meshes[k];
             const auto& p = pos[k];
-            const std::vector<std::uint8_t>& outline = ld.outlines[k];
             for (std::size_t ti = 0; ti < mesh.triangles.size(); ++ti) {
                 const auto& t = mesh.triangles[ti];
                 TriangleIn tri;
-                tri.outline = outline[ti];
                 for (int c = 0; c < 3; ++c) {
                     tri.p[c] = p[t[c]];
                     tri.uv[c] = mesh.vertices[t[c]].uv;
@@ -497,6 +518,7 @@ struct Renderer::Impl {
                 rasterise(tri, ld.tex, acc);
             }
         }
+        mark_outlines(0);
     }
 
     void render(const Motion* motion, const Pose* pose, double t, FrameImage& out) const;

@@ -53,7 +53,6 @@ Result<CardSet> build_cards(const RigData& rig, const LayerStack& stack, const R
     const Topo& t = *topo_r;
     if (regions.size() != stack.layers.size())
         return Error{"", "", "regions do not match the layer stack", 1};
-    const int g = std::max(1, static_cast<int>(std::lround(opt.grid_px)));
     const double blend = std::max(opt.blend_px, 1e-3);
     CardSet out;
     for (std::size_t li = 0; li < stack.layers.size(); ++li) {
@@ -64,6 +63,10 @@ Result<CardSet> build_cards(const RigData& rig, const LayerStack& stack, const R
         long opaque = 0;
         const std::vector<std::uint8_t> mask = opaque_mask(L.image, opt.alpha_threshold, &opaque);
         if (opaque == 0) continue;  // nothing to draw
+        const bool rigged = std::any_of(t.stack_layer.begin(), t.stack_layer.end(),
+                                        [&](int sl) { return sl == static_cast<int>(li); });
+        // A still layer moves nowhere: coarse cells are enough (fewer vertices to export).
+        const int g = std::max(1, static_cast<int>(std::lround(rigged ? opt.grid_px : std::max(opt.grid_px, opt.still_grid_px))));
         const int cw = (w + g - 1) / g, ch = (h + g - 1) / g;
         std::vector<std::uint8_t> cell(static_cast<std::size_t>(cw) * ch, 0), use(cell.size(), 0);
         for (int y = 0; y < h; ++y)
@@ -74,8 +77,6 @@ Result<CardSet> build_cards(const RigData& rig, const LayerStack& stack, const R
         // and the renderer averages the coverage of overlapping triangles of a layer, so a
         // transparent fringe over another piece would fade it (its opaque texels' squares are
         // inside the undilated cells, so the rest pose is still exact).
-        const bool rigged = std::any_of(t.stack_layer.begin(), t.stack_layer.end(),
-                                        [&](int sl) { return sl == static_cast<int>(li); });
         for (int cy = 0; cy < ch; ++cy)
             for (int cx = 0; cx < cw; ++cx) {
                 bool any = false;
@@ -111,6 +112,105 @@ Result<CardSet> build_cards(const RigData& rig, const LayerStack& stack, const R
         // opaque pixels, each bound to its own pixels' bone, so the tear follows the region map
         // pixel for pixel.
         std::vector<int> cell_bone(cell.size(), -1), sub_off(cell.size(), -1), sub;
+        // A split cell whose labels fall into exactly two classes of related bones is "cut"
+        // instead: one straight line, the best separator of the two classes' pixels, splits the
+        // cell square into two convex pieces, each bound to its class's most frequent bone. A
+        // few pixels next to the line go with the other side, but the pieces are a handful of
+        // large triangles instead of dozens of 1 px strips (the renderer's cost is per triangle
+        // and per outline pixel). At rest both pieces map texels exactly, so the cell is still
+        // reproduced exactly; cut points are vertices of their own, one copy per side.
+        struct Cut {
+            glm::dvec2 n{0, 0};  // unit normal: side 0 where dot(n, q) < d
+            double d = 0;
+            int bone[2] = {-1, -1};
+        };
+        std::vector<int> cut_of(cell.size(), -1);
+        std::vector<Cut> cuts;
+        // Tries to cut cell (cx, cy); false when its labels are not two classes.
+        auto cut_cell = [&](int cx, int cy) -> bool {
+            const int xe = std::min(w, (cx + 1) * g), ye = std::min(h, (cy + 1) * g);
+            // Classes: greedy by relatedness to the class's first label (deterministic scan order).
+            std::array<int, 2> first{-1, -1};
+            std::array<std::vector<std::pair<int, int>>, 2> hist;  // per class: (bone, count)
+            std::array<glm::dvec2, 2> sum{glm::dvec2(0), glm::dvec2(0)};
+            std::array<int, 2> count{0, 0};
+            for (int y = cy * g; y < ye; ++y)
+                for (int x = cx * g; x < xe; ++x) {
+                    const int lb = m.at(x, y);
+                    if (lb < 0) continue;
+                    int c = 0;
+                    for (; c < 2; ++c) {
+                        if (first[static_cast<std::size_t>(c)] < 0) { first[static_cast<std::size_t>(c)] = lb; break; }
+                        if (related(lb, first[static_cast<std::size_t>(c)])) break;
+                    }
+                    if (c == 2) return false;  // a third class
+                    auto& hc = hist[static_cast<std::size_t>(c)];
+                    std::size_t k = 0;
+                    while (k < hc.size() && hc[k].first != lb) ++k;
+                    if (k == hc.size()) hc.push_back({lb, 0});
+                    ++hc[k].second;
+                    sum[static_cast<std::size_t>(c)] += glm::dvec2(x + 0.5, y + 0.5);
+                    ++count[static_cast<std::size_t>(c)];
+                }
+            if (count[1] == 0) return false;
+            // Class members must be related to every other member, or the piece would bind
+            // unrelated bones together.
+            for (const auto& hc : hist)
+                for (std::size_t i = 0; i < hc.size(); ++i)
+                    for (std::size_t j = 0; j < i; ++j)
+                        if (!related(hc[i].first, hc[j].first)) return false;
+            Cut cut;
+            const glm::dvec2 c0 = sum[0] / double(count[0]), c1 = sum[1] / double(count[1]);
+            const glm::dvec2 dd = c1 - c0;
+            if (glm::length(dd) < 1e-9) return false;
+            cut.n = glm::normalize(dd);
+            // Threshold with the fewest pixels on the wrong side, among midpoints of the sorted
+            // projections (ties: nearest the centroids' midpoint).
+            std::vector<std::pair<double, int>> proj;
+            for (int y = cy * g; y < ye; ++y)
+                for (int x = cx * g; x < xe; ++x) {
+                    const int lb = m.at(x, y);
+                    if (lb < 0) continue;
+                    proj.push_back({glm::dot(cut.n, glm::dvec2(x + 0.5, y + 0.5)), related(lb, first[0]) ? 0 : 1});
+                }
+            std::sort(proj.begin(), proj.end());
+            const double mid = glm::dot(cut.n, 0.5 * (c0 + c1));
+            int wrong = count[0];  // threshold below everything: all of class 0 on side 1
+            int best_wrong = std::numeric_limits<int>::max();
+            double best_d = mid;
+            for (std::size_t i = 0; i <= proj.size(); ++i) {
+                if (i > 0) wrong += proj[i - 1].second == 0 ? -1 : 1;
+                if (i > 0 && i < proj.size() && proj[i].first == proj[i - 1].first) continue;
+                const double d = i == 0 ? proj[0].first - 0.5 : i == proj.size() ? proj.back().first + 0.5
+                                                                                : 0.5 * (proj[i - 1].first + proj[i].first);
+                if (wrong < best_wrong || (wrong == best_wrong && std::abs(d - mid) < std::abs(best_d - mid))) {
+                    best_wrong = wrong;
+                    best_d = d;
+                }
+            }
+            cut.d = best_d;
+            // Keep the line off the cell's corners (a corner on it would belong to both pieces).
+            for (int k = 0; k < 4; ++k) {
+                const glm::dvec2 q(k % 2 ? xe : cx * g, k / 2 ? ye : cy * g);
+                if (std::abs(glm::dot(cut.n, q) - cut.d) < 1e-3) cut.d += 2e-3;
+            }
+            for (int c = 0; c < 2; ++c) {
+                const auto& hc = hist[static_cast<std::size_t>(c)];
+                int bc = 0;
+                for (const auto& [bn, cnt] : hc)
+                    if (cnt > bc || (cnt == bc && bn < cut.bone[c])) { bc = cnt; cut.bone[c] = bn; }
+            }
+            // Both pieces must hold a corner-side area: the line crosses the square.
+            int side0 = 0;
+            for (int k = 0; k < 4; ++k) {
+                const glm::dvec2 q(k % 2 ? xe : cx * g, k / 2 ? ye : cy * g);
+                side0 += glm::dot(cut.n, q) < cut.d ? 1 : 0;
+            }
+            if (side0 == 0 || side0 == 4) return false;
+            cut_of[static_cast<std::size_t>(cy) * cw + cx] = static_cast<int>(cuts.size());
+            cuts.push_back(cut);
+            return true;
+        };
         // Sub-cell bones of a split cell: the pixel's label; transparent pixels (-1) are not drawn.
         auto split_cell = [&](int cx, int cy) {
             sub_off[static_cast<std::size_t>(cy) * cw + cx] = static_cast<int>(sub.size());
@@ -118,7 +218,6 @@ Result<CardSet> build_cards(const RigData& rig, const LayerStack& stack, const R
                 for (int x = cx * g; x < cx * g + g; ++x) sub.push_back(x < w && y < h ? m.at(x, y) : -1);
         };
         if (!bones.empty()) {
-            std::vector<std::uint8_t> ragged(cell.size(), 0);
             std::vector<std::pair<int, int>> hist;  // (bone, count)
             for (int cy = 0; cy < ch; ++cy)
                 for (int cx = 0; cx < cw; ++cx) {
@@ -144,24 +243,7 @@ Result<CardSet> build_cards(const RigData& rig, const LayerStack& stack, const R
                         for (std::size_t j = 0; j < k && !mixed; ++j) mixed = !related(bn, hist[j].first);
                     }
                     cell_bone[ci] = best;
-                    if (mixed) split_cell(cx, cy);
-                    else if (total < (xe - cx * g) * (ye - cy * g)) ragged[ci] = 1;
-                }
-            // A ragged cell (partly transparent) beside an unrelated bone's cell is split too: it
-            // would otherwise drag transparent texels over the neighbour when they separate.
-            for (int cy = 0; cy < ch; ++cy)
-                for (int cx = 0; cx < cw; ++cx) {
-                    const std::size_t ci = static_cast<std::size_t>(cy) * cw + cx;
-                    if (!ragged[ci]) continue;
-                    bool near_unrelated = false;
-                    for (int dy = -1; dy <= 1 && !near_unrelated; ++dy)
-                        for (int dx = -1; dx <= 1 && !near_unrelated; ++dx) {
-                            const int x = cx + dx, y = cy + dy;
-                            if (x < 0 || y < 0 || x >= cw || y >= ch) continue;
-                            const int nb = cell_bone[static_cast<std::size_t>(y) * cw + x];
-                            near_unrelated = nb >= 0 && !related(nb, cell_bone[ci]);
-                        }
-                    if (near_unrelated) split_cell(cx, cy);
+                    if (mixed && !cut_cell(cx, cy)) split_cell(cx, cy);
                 }
             for (int cy = 0; cy < ch; ++cy)
                 for (int cx = 0; cx < cw; ++cx) {
@@ -198,11 +280,19 @@ Result<CardSet> build_cards(const RigData& rig, const LayerStack& stack, const R
             }
             const bool cornerx = fx == cx * g || fx == std::min((cx + 1) * g, w);
             const bool cornery = fy == cy * g || fy == std::min((cy + 1) * g, h);
-            return cornerx && cornery ? cell_bone[ci] : -1;
+            if (!(cornerx && cornery)) return -1;
+            if (cut_of[ci] >= 0) {
+                // A cut cell's corner belongs to the piece on its side of the line.
+                const Cut& cut = cuts[static_cast<std::size_t>(cut_of[ci])];
+                return cut.bone[glm::dot(cut.n, glm::dvec2(fx, fy)) < cut.d ? 0 : 1];
+            }
+            return cell_bone[ci];
         };
-        auto make_vertex = [&](int fx, int fy, const std::array<int, 4>& group_bones, int ng) -> int {
+        auto make_vertex = [&](glm::dvec2 q, const std::array<int, 4>& group_bones, int ng) -> int {
             CardVertex v;
-            const glm::dvec2 q(fx, fy);  // image px
+            // q: image px (a lattice corner, or a cut point on a cell edge); the search for the
+            // nearest labelled pixel is centred on its nearest lattice corner.
+            const int fx = static_cast<int>(std::lround(q.x)), fy = static_cast<int>(std::lround(q.y));
             v.rest = q + off;
             v.uv = {q.x / w, q.y / h};
             if (bones.empty()) {
@@ -290,7 +380,7 @@ Result<CardSet> build_cards(const RigData& rig, const LayerStack& stack, const R
             std::array<int, 4> gvid{-1, -1, -1, -1};
             for (int gi = 0; gi < ngroups; ++gi)
                 gvid[static_cast<std::size_t>(gi)] =
-                    make_vertex(fx, fy, gb[static_cast<std::size_t>(gi)], gn[static_cast<std::size_t>(gi)]);
+                    make_vertex(glm::dvec2(fx, fy), gb[static_cast<std::size_t>(gi)], gn[static_cast<std::size_t>(gi)]);
             for (std::size_t k = 0; k < 4; ++k)
                 if (slot_group[k] >= 0) out_vid[k] = gvid[static_cast<std::size_t>(slot_group[k])];
             return out_vid;
@@ -335,6 +425,34 @@ Result<CardSet> build_cards(const RigData& rig, const LayerStack& stack, const R
                 const std::size_t ci = static_cast<std::size_t>(cy) * cw + cx;
                 if (!use[ci]) continue;
                 const int xe = std::min(w, (cx + 1) * g), ye = std::min(h, (cy + 1) * g);
+                if (cut_of[ci] >= 0) {
+                    // The two pieces: the cell square clipped by each side of the line, fanned.
+                    const Cut& cut = cuts[static_cast<std::size_t>(cut_of[ci])];
+                    const int x0 = cx * g, y0 = cy * g;
+                    const std::array<glm::ivec2, 4> sq{{{x0, y0}, {xe, y0}, {xe, ye}, {x0, ye}}};
+                    const std::array<int, 4> slot{3, 2, 0, 1};  // this cell's quadrant at each corner
+                    for (int side = 0; side < 2; ++side) {
+                        std::vector<int> poly;
+                        for (int k = 0; k < 4; ++k) {
+                            const glm::dvec2 a(sq[static_cast<std::size_t>(k)]), b(sq[static_cast<std::size_t>((k + 1) % 4)]);
+                            const double fa = glm::dot(cut.n, a) - cut.d, fb = glm::dot(cut.n, b) - cut.d;
+                            const bool ina = side == 0 ? fa < 0 : fa >= 0, inb = side == 0 ? fb < 0 : fb >= 0;
+                            if (ina) poly.push_back(corner(sq[static_cast<std::size_t>(k)].x, sq[static_cast<std::size_t>(k)].y, slot[static_cast<std::size_t>(k)]));
+                            if (ina != inb) {
+                                const glm::dvec2 q = a + (fa / (fa - fb)) * (b - a);
+                                poly.push_back(make_vertex(q, {cut.bone[side], 0, 0, 0}, 1));
+                            }
+                        }
+                        for (std::size_t k = 1; k + 1 < poly.size(); ++k) {
+                            const glm::dvec2 p0 = mesh.vertices[static_cast<std::size_t>(poly[0])].rest;
+                            const glm::dvec2 p1 = mesh.vertices[static_cast<std::size_t>(poly[k])].rest;
+                            const glm::dvec2 p2 = mesh.vertices[static_cast<std::size_t>(poly[k + 1])].rest;
+                            const double area = (p1.x - p0.x) * (p2.y - p0.y) - (p1.y - p0.y) * (p2.x - p0.x);
+                            if (std::abs(area) > 1e-9) mesh.triangles.push_back({poly[0], poly[k], poly[k + 1]});
+                        }
+                    }
+                    continue;
+                }
                 if (sub_off[ci] < 0) {
                     quad(cx * g, cy * g, xe, ye);
                     continue;

@@ -28,7 +28,8 @@ namespace dyntex {
 
 struct RegionOptions {
     double alpha_threshold = 1.0 / 255;  ///< opaque = alpha > this
-    double grid_px = 4;                  ///< px, card mesh cell size
+    double grid_px = 4;                  ///< px, card mesh cell size on rigged layers
+    double still_grid_px = 32;           ///< px, cell size on layers without bones (they never move)
     double blend_px = 6;                 ///< px, half-width of the weight blend across a joint
 };
 
@@ -86,9 +87,11 @@ Result<std::vector<RegionMap>> compute_regions(const RigData& rig, const LayerSt
 /// vertices only when their bones are the same or meet at a joint (parent/child, siblings from
 /// one node), elsewhere each side has its own copy of the corner (same rest position), so
 /// unrelated parts separate instead of stretching triangles across the gap. A cell holding pixels
-/// of two unrelated bones, or a partly transparent one beside an unrelated bone's cell, is drawn
-/// as 1 px high strips over its opaque pixels, each bound to its pixels' bone (T-junctions with
-/// the whole cells around it). Weights: the primary bone (nearest labelled pixel related to the
+/// of two classes of unrelated bones is cut in two by the straight line that best separates
+/// them (each piece bound to its class; pixels beside the line may go with the other side); one
+/// of three or more classes is drawn as 1 px high strips over its opaque pixels, each bound to
+/// its pixels' bone (T-junctions with the whole cells around both). Layers without bones use
+/// cells of still_grid_px. Weights: the primary bone (nearest labelled pixel related to the
 /// vertex's cells), blended over blend_px across joints with the parent / children.
 Result<CardSet> build_cards(const RigData& rig, const LayerStack& stack, const RegionOptions& opt,
                             std::vector<LayerRegionReport>* report = nullptr);
