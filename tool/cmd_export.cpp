@@ -56,10 +56,14 @@ int run_export(const ExportArgs& a, const GlobalOptions& g) {
 
 Status export_stage(const ShotScene& scene, const Motion* motion, const ExportRequest& req, const GlobalOptions& g) {
     if (Status st = check_export_extension(req.output); !st) return st;
-    const std::string ext = std::filesystem::path(req.output).extension().string();
     Result<ExportScene> built = export_scene_from_shot(scene.shot, scene.colour, scene.stack, scene.cards, motion, req.rest);
     if (!built) return built.error();
-    const ExportScene& s = built.value();
+    return export_stage(built.value(), req, g);
+}
+
+Status export_stage(const ExportScene& s, const ExportRequest& req, const GlobalOptions& g) {
+    if (Status st = check_export_extension(req.output); !st) return st;
+    const std::string ext = std::filesystem::path(req.output).extension().string();
     const bool usd = ext == ".usda" || ext == ".usdz";
     Status st = usd ? write_usda(s, req.output, req.usd_mode == "pointcache" ? UsdMode::PointCache : UsdMode::Skel)
                     : write_gltf(s, req.output);

@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "command.hpp"
+#include "dyntex/formats/export_scene.hpp"
 #include "dyntex/formats/motion_json.hpp"
 #include "dyntex/formats/shot_json.hpp"
 #include "shot_scene.hpp"
@@ -90,17 +91,27 @@ int run_shot(const RunArgs& a, const GlobalOptions& g) {
         if (Status s = profile.stage("plates", [&] { return render_stage(scene, baked.motion, req, g); }); !s)
             return report(s.error());
     }
-    if (!a.no_gltf && !shot.outputs.gltf.empty()) {
-        ExportRequest req;
-        req.output = output(shot.outputs.gltf);
-        if (Status s = profile.stage("gltf", [&] { return export_stage(scene, &baked.motion, req, g); }); !s)
+    const bool gltf = !a.no_gltf && !shot.outputs.gltf.empty(), usd = !a.no_usd && !shot.outputs.usd.empty();
+    ExportScene exported;  // built once (layer textures to sRGB) for both exports
+    if (gltf || usd) {
+        if (Status s = profile.stage("export_scene", [&]() -> Status {
+                auto e = export_scene_from_shot(shot, scene.colour, scene.stack, scene.cards, &baked.motion, false);
+                if (!e) return e.error();
+                exported = std::move(e.value());
+                return {};
+            });
+            !s)
             return report(s.error());
     }
-    if (!a.no_usd && !shot.outputs.usd.empty()) {
+    if (gltf) {
+        ExportRequest req;
+        req.output = output(shot.outputs.gltf);
+        if (Status s = profile.stage("gltf", [&] { return export_stage(exported, req, g); }); !s) return report(s.error());
+    }
+    if (usd) {
         ExportRequest req;
         req.output = output(shot.outputs.usd);
-        if (Status s = profile.stage("usd", [&] { return export_stage(scene, &baked.motion, req, g); }); !s)
-            return report(s.error());
+        if (Status s = profile.stage("usd", [&] { return export_stage(exported, req, g); }); !s) return report(s.error());
     }
     profile.print();
     info(g, "run: " + shot.name + " done in " + dir.string());

@@ -9,6 +9,10 @@
 #include "dyntex/core/motion.hpp"
 #include "dyntex/core/shot.hpp"
 
+namespace dyntex {
+struct ExportScene;  // dyntex/formats/export_scene.hpp
+}
+
 namespace dyntex::tool {
 
 struct BakeRequest {
@@ -52,5 +56,8 @@ struct ExportRequest {
 
 /// Writes the shot's rig, card meshes and (unless rest) the loop of `motion` to glTF or USD.
 Status export_stage(const ShotScene& scene, const Motion* motion, const ExportRequest& req, const GlobalOptions& g);
+/// The same from an ExportScene built once (export_scene_from_shot): `run` converts the layer
+/// textures once for its glTF and USD outputs. `req.rest` is the scene's own rest_only then.
+Status export_stage(const ExportScene& scene, const ExportRequest& req, const GlobalOptions& g);
 
 }  // namespace dyntex::tool

@@ -20,7 +20,10 @@ namespace fs = std::filesystem;
 namespace dyntex {
 namespace {
 
-constexpr std::size_t kFlushBytes = std::size_t{8} << 20;  // hand text to the sink in ~8 MB pieces
+// Text goes to the sink in ~256 KB pieces: small enough to be still in cache (L2) when the kernel
+// copies it into the file and zlib sums it (bamboo pointcache, one core: 8 MB pieces 0.76-0.86 s
+// CPU, 1 MB 0.67 s, 256 KB 0.60 s, 128 KB no better), large enough to make few system calls.
+constexpr std::size_t kFlushBytes = std::size_t{256} << 10;
 
 /// Text builder with fixed, locale-free number formatting (shortest round-trip form), in one
 /// growing buffer (not zero-filled: the pointcache writes straight into it) that is handed to a
@@ -107,10 +110,14 @@ constexpr char kDigitPairs[] =
     "0001020304050607080910111213141516171819202122232425262728293031323334353637383940414243444546474849"
     "5051525354555657585960616263646566676869707172737475767778798081828384858687888990919293949596979899";
 
-/// n / 10^5 as decimal text, trailing zeros dropped ("-1.2345", "3", "0.00001"); no "-0".
+/// n / 10^5 as decimal text with all five decimals ("-1.23450", "0.00001"; "3" when whole, no
+/// "-0"). Trailing zeros are kept: stripping them saved ~1% of the bytes for an unpredictable
+/// branch per number. The sign is written branch-free (coordinates change sign at random).
 inline char* put_fixed(char* p, std::int32_t n) {
-    auto u = static_cast<std::uint32_t>(n);
-    if (n < 0) { *p++ = '-'; u = 0u - u; }
+    const std::uint32_t neg = static_cast<std::uint32_t>(n) >> 31;
+    *p = '-';
+    p += neg;
+    const std::uint32_t u = neg ? 0u - static_cast<std::uint32_t>(n) : static_cast<std::uint32_t>(n);
     const std::uint32_t ip = u / 100000, fp = u % 100000;
     if (ip < 10) *p++ = static_cast<char>('0' + ip);
     else p = std::to_chars(p, p + 12, ip).ptr;
@@ -120,7 +127,6 @@ inline char* put_fixed(char* p, std::int32_t n) {
         std::memcpy(p + 2, kDigitPairs + 2 * ((fp / 100) % 100), 2);
         std::memcpy(p + 4, kDigitPairs + 2 * (fp % 100), 2);
         p += 6;
-        while (p[-1] == '0') --p;
     }
     return p;
 }
@@ -213,7 +219,7 @@ void put_fixed_points(Out& o, const std::vector<std::int32_t>& xy, std::string_v
     const std::size_t per = 2 * 24 + z.size() + 8;
     std::size_t v = 0;
     while (v < nv) {
-        const std::size_t n = std::min<std::size_t>(nv - v, 4096);
+        const std::size_t n = std::min<std::size_t>(nv - v, 2048);
         char* p = o.reserve(n * per);
         for (const std::size_t end = v + n; v < end; ++v) {
             const std::int32_t X = xy[2 * v], Y = xy[2 * v + 1];

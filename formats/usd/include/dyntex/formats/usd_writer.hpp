@@ -26,7 +26,7 @@ enum class UsdMode { Skel, PointCache };
 /// 100-500 px/m. (Everything else uses the shortest round-trip form.)
 inline constexpr int kPointCacheDecimals = 5;
 
-/// Receives the .usda text in order, in pieces of up to a few MB.
+/// Receives the .usda text in order, in pieces of a few hundred KB.
 using TextSink = std::function<Status(std::string_view)>;
 
 /// Streams the .usda text to `sink` (deterministic bytes). `texture_stem` names the PNGs:
