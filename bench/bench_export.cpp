@@ -25,6 +25,8 @@ namespace fs = std::filesystem;
 
 namespace {
 
+constexpr int kRepeats = 3;
+
 struct Case { const char* name; const char* file; int usd; };  // usd: -1 glTF, 0 skel, 1 pointcache
 const Case kCases[] = {{"glb", "x.glb", -1},           {"gltf", "x.gltf", -1},
                        {"usda_skel", "x.usda", 0},     {"usda_pointcache", "x_pc.usda", 1},
@@ -55,21 +57,28 @@ int run_cases(const char* label, const ExportScene& s, const fs::path& dir) {
                 label, s.rig.bones.size(), nf, s.meshes.size(), verts, moving);
     int failed = 0;
     double sec[6] = {}, cpu[6] = {};
-    for (std::size_t i = 0; i < 6; ++i) {
-        const Case& c = kCases[i];
-        const std::string path = (dir / c.file).string();
-        const auto t0 = std::chrono::steady_clock::now();
-        const double c0 = cpu_seconds();
-        const Status st = c.usd < 0 ? write_gltf(s, path) : write_usda(s, path, c.usd ? UsdMode::PointCache : UsdMode::Skel);
-        cpu[i] = cpu_seconds() - c0;
-        sec[i] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        if (!st) { std::fprintf(stderr, "%s\n", st.error().to_string().c_str()); ++failed; }
-    }
+    // Best of kRepeats: the machine is shared, and interference only ever adds time.
+    for (int r = 0; r < kRepeats; ++r)
+        for (std::size_t i = 0; i < 6; ++i) {
+            const Case& c = kCases[i];
+            const std::string path = (dir / c.file).string();
+            if (r) fs::remove(path);
+            const auto t0 = std::chrono::steady_clock::now();
+            const double c0 = cpu_seconds();
+            const Status st = c.usd < 0 ? write_gltf(s, path) : write_usda(s, path, c.usd ? UsdMode::PointCache : UsdMode::Skel);
+            const double dc = cpu_seconds() - c0;
+            const double dw = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+            cpu[i] = r ? std::min(cpu[i], dc) : dc;
+            sec[i] = r ? std::min(sec[i], dw) : dw;
+            if (!st) { std::fprintf(stderr, "%s\n", st.error().to_string().c_str()); ++failed; }
+        }
     // The pointcache text alone, into a sink that drops it: deformation + formatting, no file I/O.
-    const double f0 = cpu_seconds();
-    std::size_t text_bytes = 0;
-    (void)stream_usda(s, UsdMode::PointCache, "x", [&](std::string_view piece) -> Status { text_bytes += piece.size(); return {}; });
-    const double format_cpu = cpu_seconds() - f0;
+    double format_cpu = 0;
+    for (int r = 0; r < kRepeats; ++r) {
+        const double f0 = cpu_seconds();
+        (void)stream_usda(s, UsdMode::PointCache, "x", [](std::string_view) -> Status { return {}; });
+        format_cpu = r ? std::min(format_cpu, cpu_seconds() - f0) : cpu_seconds() - f0;
+    }
     std::printf("    \"seconds\": {");
     for (std::size_t i = 0; i < 6; ++i) std::printf("%s\"%s\": %.3f", i ? ", " : "", kCases[i].name, sec[i]);
     std::printf("},\n    \"cpu_seconds\": {");
@@ -129,7 +138,10 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "%s\n", real.error().to_string().c_str());
         return 1;
     }
-    std::printf("{\n  \"shot\": \"%s\",\n", fs::path(shot).filename().c_str());
+    std::printf("{\n  \"command\": \"taskset -c 0 build/bench/bench_export\",\n"
+                "  \"note\": \"best of 3 runs each; seconds: wall; cpu_seconds: this thread's user+system CPU (steadier on a shared machine); "
+                "pointcache_text_only: the pointcache text into a sink that drops it (no file I/O)\",\n"
+                "  \"shot\": \"%s\",\n", fs::path(shot).filename().c_str());
     int failed = run_cases("real", *real, dir);
     std::printf(",\n");
     // 20 culms x 10 segments x (1 + 4 branch bones) = 1,000 joints; 10 s at 24 fps = 240 frames.
