@@ -6,6 +6,8 @@
 // wall time includes waiting for the core). Prints JSON; "map_hash" fingerprints the regions so a faster version can show identical results.
 // "masks_s" / "regions_from_masks_s": the stack's opaque masks built once (rig-independent), then
 // the regions from them ("from_masks_identical": same maps as from the stack).
+// "regions_no_report_s": the regions alone, no per-layer report asked (a caller that needs only
+// the maps): a boneless layer (the bamboo's 2 Mpx background) is then not read at all.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -137,31 +139,34 @@ std::string run_case(const char* label, const LayerStack& st, RigData rig, bool 
     std::vector<RegionMap> maps;
     std::vector<LayerRegionReport> rep;
     const Timing t_reg = best_of(7, [&] { maps = compute_regions(rig, st, ro, &rep).value(); });
+    std::vector<RegionMap> maps_q;
+    const Timing t_reg_q = best_of(7, [&] { maps_q = compute_regions(rig, st, ro).value(); });
     // The stack's opaque masks once (rig-independent: one read of the float alpha), then the
     // regions from them; same maps, bit for bit (checked below).
     OpaqueMasks masks;
     const Timing t_masks = best_of(7, [&] { masks = opaque_masks(st, ro.alpha_threshold); });
     std::vector<RegionMap> maps_m;
     const Timing t_reg_m = best_of(7, [&] { maps_m = compute_regions(rig, st, masks, ro, &rep).value(); });
-    const bool same = map_hash(maps_m) == map_hash(maps);
+    const bool same = map_hash(maps_m) == map_hash(maps) && map_hash(maps_q) == map_hash(maps);
     CardSet cards;
     const Timing t_cards = best_of(3, [&] { cards = build_cards(rig, st, ro, maps).value(); });
     long opaque = 0, covered = 0, verts = 0, tris = 0, px = 0;
     for (const auto& r : rep) { opaque += r.opaque_pixels; covered += r.covered_pixels; }
     for (const auto& L : st.layers) px += static_cast<long>(L.image.width) * L.image.height;
     for (const auto& m : cards.meshes) { verts += static_cast<long>(m.vertices.size()); tris += static_cast<long>(m.triangles.size()); }
-    char buf[2000];
+    char buf[2400];
     std::snprintf(buf, sizeof buf,
                   "    {\"input\": \"%s\", \"layers\": %zu, \"layer_pixels\": %ld, \"opaque_pixels\": %ld,\n"
                   "     \"bones\": %zu, \"nodes\": %zu, \"auto_skeleton_s\": %.5f, \"regions_s\": %.5f,\n"
                   "     \"skeleton_plus_regions_s\": %.5f, \"card_meshes_s\": %.5f,\n"
                   "     \"cpu\": {\"auto_skeleton_s\": %.5f, \"regions_s\": %.5f, \"skeleton_plus_regions_s\": %.5f, \"card_meshes_s\": %.5f},\n"
-                  "     \"masks_s\": %.5f, \"regions_from_masks_s\": %.5f,\n"
-                  "     \"cpu_masks\": {\"masks_s\": %.5f, \"regions_from_masks_s\": %.5f}, \"from_masks_identical\": %s,\n"
+                  "     \"masks_s\": %.5f, \"regions_from_masks_s\": %.5f, \"regions_no_report_s\": %.5f,\n"
+                  "     \"cpu_masks\": {\"masks_s\": %.5f, \"regions_from_masks_s\": %.5f, \"regions_no_report_s\": %.5f},\n"
+                  "     \"from_masks_identical\": %s,\n"
                   "     \"card_vertices\": %ld, \"card_triangles\": %ld, \"coverage\": %.6f, \"map_hash\": \"%016llx\"}",
                   label, st.layers.size(), px, opaque, rig.bones.size(), rig.nodes.size(), t_skel.wall, t_reg.wall,
                   t_skel.wall + t_reg.wall, t_cards.wall, t_skel.cpu, t_reg.cpu, t_skel.cpu + t_reg.cpu, t_cards.cpu,
-                  t_masks.wall, t_reg_m.wall, t_masks.cpu, t_reg_m.cpu, same ? "true" : "false",
+                  t_masks.wall, t_reg_m.wall, t_reg_q.wall, t_masks.cpu, t_reg_m.cpu, t_reg_q.cpu, same ? "true" : "false",
                   verts, tris, opaque ? double(covered) / double(opaque) : 1.0,
                   static_cast<unsigned long long>(map_hash(maps)));
     return buf;

@@ -336,7 +336,8 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
             std::vector<std::uint8_t> flags(static_cast<std::size_t>(w));
             m.bone.reserve(npx);
             m.in_region.reserve(npx);
-            std::vector<std::size_t> outside;  // pixels (row-major index) left unlabelled by the regions
+            std::vector<int> above(static_cast<std::size_t>(w), kBackground);  // the previous row's labels
+            for (std::size_t k = 0; k < bones.size(); ++k) local_of[static_cast<std::size_t>(bones[k])] = static_cast<int>(k);
             for (int y = 0; y < h; ++y) {
                 const int* r_begin = row_begin(y);
                 const int* r_end = row_begin(y + 1);
@@ -377,25 +378,21 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                             if (d < row_d[x]) { lab[x] = b; row_k[x] = sp.k; row_d[x] = d; }
                         }
                 }
+                // Every opaque pixel outside all regions goes to the nearest bone of its layer.
+                // The hint bounding a new tile's list: the bone of the pixel to the left (final
+                // by now) or above, usually about as near as the nearest.
                 for (const int* r = r_begin; r != r_end; r += 2)
                     for (int x = r[0]; x <= r[1]; ++x) {
                         flags[x] &= kIn;
-                        if (lab[x] == kUnlabelled) outside.push_back(static_cast<std::size_t>(y) * w + x);
+                        if (lab[x] != kUnlabelled) continue;
+                        int hint = x > 0 ? lab[x - 1] : -1;
+                        if (hint < 0) hint = above[x];
+                        if (hint >= 0) hint = local_of[static_cast<std::size_t>(hint)];
+                        lab[x] = bones[static_cast<std::size_t>(nearest.nearest({x + 0.5, y + 0.5}, x, y, hint))];
                     }
                 m.bone.insert(m.bone.end(), lab.begin(), lab.end());
                 m.in_region.insert(m.in_region.end(), flags.begin(), flags.end());
-            }
-            // Every opaque pixel outside all regions goes to the nearest bone of its layer; done
-            // after the rows, when streaming them no longer evicts the segment grid from cache.
-            // The hint for a tile's list: the bone of the pixel to the left or above (labelled
-            // by now), usually about as near as the nearest.
-            for (std::size_t k = 0; k < bones.size(); ++k) local_of[static_cast<std::size_t>(bones[k])] = static_cast<int>(k);
-            for (const std::size_t i : outside) {
-                const int x = static_cast<int>(i % w), y = static_cast<int>(i / w);
-                int hint = x > 0 ? m.bone[i - 1] : -1;
-                if (hint < 0 && y > 0) hint = m.bone[i - static_cast<std::size_t>(w)];
-                if (hint >= 0) hint = local_of[static_cast<std::size_t>(hint)];
-                m.bone[i] = bones[static_cast<std::size_t>(nearest.nearest({x + 0.5, y + 0.5}, x, y, hint))];
+                std::swap(lab, above);
             }
             covered = opaque;  // the nearest-bone fill labels every opaque pixel
         }

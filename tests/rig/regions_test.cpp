@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 
@@ -218,6 +219,84 @@ TEST(Regions, BranchesOnHungLayersAndBonelessLayers) {
     ASSERT_EQ(cards->meshes.size(), 3u);
     EXPECT_TRUE(mesh_is_static(cards->meshes[0]));
     check_cards(*cards, st, r);
+}
+
+// The nearest-bone fill against brute force: blobs far from any bone's a1..a6 region (a disc
+// beside a stroke, a stroke with no bone, specks at the image's left edge) must each go to the
+// bone whose axis is nearest their pixel centre (first in bone order on ties). The layer is wide
+// enough for the tiled search to build many tiles, some from a neighbour's bone as their bound
+// and some (a blob's first pixel, at x = 0 or after background) without.
+TEST(Regions, PixelsOutsideAllRegionsGoToTheNearestBone) {
+    LayerStack st;
+    st.canvas_width = 240;
+    st.canvas_height = 150;
+    const std::vector<Stroke> strokes{{{40, 140}, {40, 20}, 5},     {{40, 80}, {120, 40}, 4},
+                                      {{200, 140}, {200, 30}, 5},   {{60, 120}, {100, 120}, 14},
+                                      {{150, 60}, {180, 100}, 3},   {{0, 10}, {6, 12}, 2},
+                                      {{1, 70}, {1, 90}, 1.5},      {{120, 140}, {160, 141}, 6}};
+    st.layers.push_back(test::draw_layer("plant", 240, 150, strokes));
+    RigData r;
+    r.layer_names = {"plant"};
+    r.groups.push_back({});
+    r.nodes = {{"a0", {40, 140}, true}, {"a1", {40, 80}, false}, {"a2", {40, 20}, false},
+               {"b1", {120, 40}, false}, {"c0", {200, 140}, true}, {"c1", {200, 30}, false}};
+    r.bones = {{"a_0", 0, 1, 0, 0, {}}, {"a_1", 1, 2, 0, 0, {}}, {"b_0", 1, 3, 0, 0, {}}, {"c_0", 4, 5, 0, 0, {}}};
+    ASSERT_EQ(build_topology(r), "");
+    std::vector<LayerRegionReport> rep;
+    auto maps = compute_regions(r, st, {}, &rep);
+    ASSERT_TRUE(maps) << maps.error().to_string();
+    const RegionMap& m = (*maps)[0];
+    long outside = 0;
+    for (int y = 0; y < m.height; ++y)
+        for (int x = 0; x < m.width; ++x) {
+            const std::size_t i = static_cast<std::size_t>(y) * m.width + x;
+            if (st.layers[0].image.alpha(x, y) <= 1.0f / 255) {
+                EXPECT_EQ(m.bone[i], -1);
+                continue;
+            }
+            if (m.in_region[i]) continue;
+            ++outside;
+            const glm::dvec2 c(x + 0.5, y + 0.5);
+            int best = -1;
+            double bd = 1e300;
+            for (std::size_t b = 0; b < r.bones.size(); ++b) {
+                const glm::dvec2 A = r.nodes[r.bones[b].from].pos, B = r.nodes[r.bones[b].to].pos;
+                const glm::dvec2 ab = B - A;
+                const double t = std::clamp(glm::dot(c - A, ab) / glm::dot(ab, ab), 0.0, 1.0);
+                const glm::dvec2 d = c - (A + t * ab);
+                if (glm::dot(d, d) < bd) { bd = glm::dot(d, d); best = static_cast<int>(b); }
+            }
+            EXPECT_EQ(m.bone[i], best) << x << "," << y;
+        }
+    EXPECT_GT(outside, 1000);  // the disc, the boneless strokes and the specks
+    EXPECT_EQ(rep[0].region_pixels + outside, rep[0].opaque_pixels);
+    EXPECT_EQ(rep[0].covered_pixels, rep[0].opaque_pixels);
+}
+
+// A boneless layer's opaque count (asked for by the report) on an image whose pixel count is not
+// a multiple of the 16-pixel groups the count reads, against a direct count.
+TEST(Regions, BonelessLayerCountIsExactOnAnyImageSize) {
+    LayerStack st;
+    st.canvas_width = 60;
+    st.canvas_height = 50;
+    st.layers.push_back(test::draw_layer("background", 37, 23, {{{3, 3}, {30, 20}, 4}}, 2, 1));
+    st.layers.push_back(test::draw_layer("stem", 60, 50, {{{30, 48}, {30, 5}, 4}}));
+    st.layers[0].image.at(36, 22)[3] = 0.5f;  // the very last pixel, in the scalar tail
+    st.layers[0].image.at(35, 22)[3] = 0.5f / 255;  // below the threshold
+    long direct = 0;
+    for (int y = 0; y < 23; ++y)
+        for (int x = 0; x < 37; ++x) direct += st.layers[0].image.alpha(x, y) > 1.0f / 255 ? 1 : 0;
+    const RigData r = chain_rig({{30, 48}, {30, 25}, {30, 5}}, "stem");
+    std::vector<LayerRegionReport> rep;
+    auto maps = compute_regions(r, st, {}, &rep);
+    ASSERT_TRUE(maps) << maps.error().to_string();
+    EXPECT_EQ(rep[0].opaque_pixels, direct);
+    EXPECT_GT(direct, 100);
+    // Without a report the boneless layer is not read at all; the maps are the same.
+    auto quiet = compute_regions(r, st, {});
+    ASSERT_TRUE(quiet);
+    EXPECT_EQ((*quiet)[1].bone, (*maps)[1].bone);
+    EXPECT_TRUE((*quiet)[0].bone.empty());
 }
 
 // Two unrelated sticks side by side on one layer (each its own root and two-bone chain), one
