@@ -3,15 +3,14 @@
 #include <algorithm>
 #include <cerrno>
 #include <charconv>
-#include <cstdio>
 #include <cmath>
+#include <cstdio>
 #include <cstdint>
 #include <cstring>
 #include <filesystem>
 #include <memory>
 
 #include "dyntex/core/pose.hpp"
-
 #include "dyntex/formats/atomic_file.hpp"
 #include "dyntex/formats/usdz_package.hpp"
 
@@ -155,8 +154,9 @@ std::vector<FixedAffine> fixed_affines(const ExportScene& s, const Pose& pose) {
     return out;
 }
 
-/// A card mesh's influences flattened for the per-frame loop: v = sum_i w_i M_b_i (rest, 1) with
-/// the weights divided by their sum, as deformed_points does.
+/// A card mesh's influences flattened for the per-frame loop. Linear blend skinning of the cards
+/// (method.md 5), as deformed_points and the renderer do:
+///   v = sum_i (w_i / sum_j w_j) M_b_i (rest, 1)
 struct FlatSkin {
     std::vector<std::uint32_t> first;  ///< per vertex, into bone/weight; size nv + 1
     std::vector<int> bone;
@@ -205,9 +205,10 @@ FlatSkin flatten(const CardMesh& m) {
             X += w * (m.ax * x + m.bx * y + m.cx);
             Y += w * (m.ay * x + m.by * y + m.cy);
         }
-        ok &= std::abs(X) < 2.1e9 && std::abs(Y) < 2.1e9;  // false for NaN too
-        xy[2 * v] = round_fixed(X);
-        xy[2 * v + 1] = round_fixed(Y);
+        const bool in = std::abs(X) < 2.1e9 && std::abs(Y) < 2.1e9;  // false for NaN too
+        ok &= in;
+        xy[2 * v] = in ? round_fixed(X) : 0;  // (no out-of-range double -> int conversion)
+        xy[2 * v + 1] = in ? round_fixed(Y) : 0;
     }
     return ok;
 }
