@@ -104,10 +104,10 @@ std::vector<glm::dvec3> parse_points(const std::string& list) {
     return out;
 }
 
-}  // namespace
-
-TEST(UsdPointCache, SamplesEqualDyntexDeformationAndLoopCloses) {
-    const ExportScene s = export_fixture::small_scene();
+/// Every key of the pointcache against deformed_points. `open_ended`: how many meshes' closing
+/// sample differs from their first.
+void check_pointcache(const ExportScene& s, int& open_ended) {
+    open_ended = 0;
     const std::string text = usda_text(s, UsdMode::PointCache, "x");
     const std::vector<std::string> names = mesh_names(s);
     const int nf = loop_frames(s);
@@ -154,11 +154,41 @@ TEST(UsdPointCache, SamplesEqualDyntexDeformationAndLoopCloses) {
             // Fixed point: each coordinate within half of 10^-kPointCacheDecimals.
             EXPECT_LE(err, std::sqrt(3.0) * 0.5e-5 + 1e-12) << names[m] << " key " << k;
         }
-        EXPECT_EQ(lines.front().substr(lines.front().find(':')), lines.back().substr(lines.back().find(':')))
-            << "a loop's closing sample is its first";
+        if (lines.front().substr(lines.front().find(':')) != lines.back().substr(lines.back().find(':'))) ++open_ended;
     }
     EXPECT_GE(animated, 1);
     EXPECT_GE(still, 1);
+    EXPECT_EQ(text.find("-0,"), std::string::npos) << "no negative zero";
+    EXPECT_EQ(text.find("-0)"), std::string::npos) << "no negative zero";
+}
+
+}  // namespace
+
+TEST(UsdPointCache, SamplesEqualDyntexDeformationAndLoopCloses) {
+    int open_ended = -1;
+    check_pointcache(export_fixture::small_scene(), open_ended);
+    EXPECT_EQ(open_ended, 0) << "a loop's closing sample is its first";
+}
+
+TEST(UsdPointCache, MotionThatDoesNotLoopGetsItsOwnLastSample) {
+    ExportScene s = export_fixture::small_scene();
+    s.motion.periodic = false;
+    // The free tree walks away: its root x sampled along a ramp of 100 px over the clip.
+    bool found = false;
+    for (Channel& c : s.motion.channels)
+        if (c.kind == ChannelKind::RootX) {
+            c = Channel{};
+            c.kind = ChannelKind::RootX;
+            c.index = 5;
+            c.t0 = 0;
+            c.dt = s.period / 10;
+            for (int i = 0; i <= 10; ++i) c.samples.push_back(10.0 * i);
+            found = true;
+        }
+    ASSERT_TRUE(found);
+    int open_ended = -1;
+    check_pointcache(s, open_ended);
+    EXPECT_EQ(open_ended, 1) << "the walking tree ends where it ends; the fixed one loops anyway";
 }
 
 TEST(UsdPointCache, OutOfRangePointsAreRefusedAndNothingIsWritten) {
