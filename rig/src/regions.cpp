@@ -76,6 +76,9 @@ namespace {
 /// bone index (>= 0).
 constexpr int kBackground = -1;
 constexpr int kUnlabelled = -2;
+/// in_region while building: bit 0 inside some region, bit 1 inside a plant region, bit 2 inside
+/// two or more plant regions (the overlap diagnostic); squashed to 0/1 once a row is filled.
+constexpr std::uint8_t kIn = 1, kPlant = 2, kOverlap = 4;
 
 /// Distance (px) marched from p along e until the pixel under it is background (!opaque(x, y))
 /// or off the image; half a pixel past the last opaque sample. 0 when p itself is background.
@@ -100,13 +103,22 @@ void polygon_spans(const std::array<glm::dvec2, 6>& poly, int w, int h, F&& f) {
     for (const auto& p : poly) { ylo = std::min(ylo, p.y); yhi = std::max(yhi, p.y); }
     const int y0 = std::max(0, static_cast<int>(std::ceil(ylo - 0.5)));
     const int y1 = std::min(h - 1, static_cast<int>(std::floor(yhi - 0.5)));
+    // The edges once, in canonical order (lower end first); horizontal ones never cross a row.
+    std::array<glm::dvec2, 6> ea{}, eb{};
+    int ne = 0;
+    for (int i = 0; i < 6; ++i) {
+        glm::dvec2 a = poly[i], b = poly[(i + 1) % 6];
+        if (a.y > b.y || (a.y == b.y && a.x > b.x)) std::swap(a, b);
+        if (a.y == b.y) continue;
+        ea[ne] = a;
+        eb[ne++] = b;
+    }
     std::array<double, 6> xs{};
     for (int y = y0; y <= y1; ++y) {
         const double yc = y + 0.5;
         int n = 0;
-        for (int i = 0; i < 6; ++i) {
-            glm::dvec2 a = poly[i], b = poly[(i + 1) % 6];
-            if (a.y > b.y || (a.y == b.y && a.x > b.x)) std::swap(a, b);  // canonical order
+        for (int i = 0; i < ne; ++i) {
+            const glm::dvec2 a = ea[i], b = eb[i];
             if (!(a.y <= yc && yc < b.y)) continue;
             xs[n++] = a.x + (yc - a.y) * (b.x - a.x) / (b.y - a.y);
         }
@@ -265,6 +277,7 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
             };
             const glm::dvec2 off(L.x, L.y);
             std::vector<glm::dvec2> sa, sb;  // segments in image px
+            std::vector<std::uint8_t> is_plant;  // per layer bone: kPlant, or 0 for a rect
             // Every region's row spans first, bucketed by row below, so that one pass over the
             // rows then writes each row's labels and fills it while it is in cache.
             struct Span { int y, x0, x1, k; };
@@ -274,6 +287,7 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                 const glm::dvec2 A = rig.nodes[bone.from].pos - off, B = rig.nodes[bone.to].pos - off;
                 sa.push_back(A);
                 sb.push_back(B);
+                is_plant.push_back(bone.rect ? 0 : kPlant);
                 const glm::dvec2 u = dir(rig, b), n = normal_of(u);
                 BoneRegion reg;
                 reg.bone = b;
@@ -323,9 +337,6 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
             mean_len /= static_cast<double>(sa.size());
             const SegmentIndex index(sa, sb, std::max(16.0, mean_len));
             rig_detail::TiledNearest nearest(index, w, h, 16);
-            // in_region while building: bit 0 inside some region, bit 1 inside a plant region,
-            // bit 2 inside two or more plant regions (the overlap diagnostic); squashed to 0/1 below.
-            constexpr std::uint8_t kIn = 1, kPlant = 2, kOverlap = 4;
             // Per pixel of the current row: the local index of its bone and that bone's float
             // squared distance (-1: not needed yet), so each overlap costs one distance.
             std::vector<int> row_k(static_cast<std::size_t>(w));
@@ -349,7 +360,7 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                     const Span& sp = by_row[static_cast<std::size_t>(si)];
                     const int b = bones[static_cast<std::size_t>(sp.k)];
                     const glm::dvec2 A = sa[static_cast<std::size_t>(sp.k)], B = sb[static_cast<std::size_t>(sp.k)];
-                    const std::uint8_t plant = rig.bones[b].rect ? 0 : kPlant;
+                    const std::uint8_t plant = is_plant[static_cast<std::size_t>(sp.k)];
                     for (const int* r = first_run_from(r_begin, r_end, sp.x0); r != r_end && r[0] <= sp.x1; r += 2)
                         for (int x = std::max(sp.x0, r[0]), xe = std::min(sp.x1, r[1]); x <= xe; ++x) {
                             std::uint8_t& f = flags[x];
