@@ -186,9 +186,9 @@ private:
 
 /// Nearest segment for many queries over an image: per tile of `tile` px, the few segments that
 /// can be nearest anywhere in it (those within r + 2 h of its centre c, where r is the nearest
-/// distance at c and h the tile's half diagonal: for p in the tile, d_min(p) <= r + h and
-/// d(c, s) <= d(p, s) + h). Same answer as SegmentIndex::nearest (lowest index on ties), but a
-/// query scans a short list instead of grid rings.
+/// distance at c, or any upper bound of it, and h the tile's half diagonal: for p in the tile,
+/// d_min(p) <= r + h and d(c, s) <= d(p, s) + h). Same answer as SegmentIndex::nearest (lowest
+/// index on ties), but a query scans a short list instead of grid rings.
 class TiledNearest {
 public:
     TiledNearest(const SegmentIndex& index, int width, int height, int tile)
