@@ -202,16 +202,15 @@ public:
         if (first_[t] < 0) {  // the tile's list, on its first query (flat: no allocation per tile)
             const glm::dvec2 c((x / tile_ + 0.5) * tile_, (y / tile_ + 0.5) * tile_);
             const int j = hint >= 0 ? hint : index_.nearest(c);
-            first_[t] = static_cast<int>(flat_.size());
+            list_.clear();  // stays empty when there is no segment at all
             if (j >= 0) {
                 const double h = 0.5 * std::sqrt(2.0) * tile_;
                 const double r = std::sqrt(dist2_to_segment(c, index_.a(j), index_.b(j)));
                 index_.within(c, (r + 2 * h) * (1 + 1e-9) + 1e-9, list_);
-                flat_.push_back(static_cast<int>(list_.size()));
-                flat_.insert(flat_.end(), list_.begin(), list_.end());
-            } else {
-                flat_.push_back(0);
             }
+            first_[t] = static_cast<int>(flat_.size());
+            flat_.push_back(static_cast<int>(list_.size()));
+            flat_.insert(flat_.end(), list_.begin(), list_.end());
         }
         const int* l = flat_.data() + first_[t];
         double best = std::numeric_limits<double>::infinity();
