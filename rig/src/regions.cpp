@@ -268,12 +268,21 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
             const std::vector<int>& runs = lm->runs;
             const std::vector<int>& row_run = lm->row_run;
             auto row_begin = [&](int y) { return runs.data() + 2 * static_cast<std::size_t>(row_run[static_cast<std::size_t>(y)]); };
-            // Opacity for the marches, from the runs (compact, in cache: a full-size map is only
-            // written later, row by row).
+            // Opacity for the marches: one bit a pixel, set from the runs (an eighth of a byte
+            // mask, so it stays in cache; the full-size maps are only written later, row by row).
+            std::vector<std::uint64_t> opaque_bits((npx + 63) / 64, 0);
+            for (int y = 0; y < h; ++y)
+                for (const int* r = row_begin(y); r != row_begin(y + 1); r += 2) {
+                    const std::size_t i0 = static_cast<std::size_t>(y) * w + r[0], i1 = static_cast<std::size_t>(y) * w + r[1];
+                    for (std::size_t i = i0; i <= i1;) {
+                        const std::size_t n = std::min<std::size_t>(64 - i % 64, i1 - i + 1);
+                        opaque_bits[i / 64] |= (n == 64 ? ~std::uint64_t{0} : ((std::uint64_t{1} << n) - 1)) << (i % 64);
+                        i += n;
+                    }
+                }
             auto is_opaque = [&](int x, int y) {
-                const int* e = row_begin(y + 1);
-                const int* r = first_run_from(row_begin(y), e, x);
-                return r != e && r[0] <= x;
+                const std::size_t i = static_cast<std::size_t>(y) * w + x;
+                return (opaque_bits[i / 64] >> (i % 64)) & 1u;
             };
             const glm::dvec2 off(L.x, L.y);
             std::vector<glm::dvec2> sa, sb;  // segments in image px
