@@ -1,7 +1,8 @@
 // bench_render: (1) deform + rasterise one 1920x1080 bamboo frame (~1000 bones) on one core, no
 // EXR encoding (target < 10 ms); (2) a full 240-frame render with writing vs OpenImageIO alone
 // writing the same 240 frames with the same compression and part layout (target <= 1.5x).
-// Prints JSON. Usage: bench_render [frames=240] [threads=2]
+// Prints JSON. Usage: bench_render [frames=240] [threads=2]; bench_render profile N renders N
+// composite frames only (to profile the frame loop).
 #include <OpenImageIO/imageio.h>
 
 #include <algorithm>
@@ -85,6 +86,20 @@ int main(int argc, char** argv) {
         std::sort(t.begin(), t.end());
         return t[t.size() / 2];
     };
+    // `bench_render profile N`: only N composite frames (for perf record), no JSON.
+    if (argc > 2 && std::string(argv[1]) == "profile") {
+        render::RenderOptions ro;
+        ro.fps = shot->fps;
+        ro.layer_images = false;
+        ro.motion_vectors = false;
+        auto r = render::Renderer::create(shot->rig, stack.value(), cards.value(), ro);
+        if (!r) die(r.error());
+        render::FrameImage f;
+        const double a = thread_cpu_s();
+        for (int i = 0; i < std::atoi(argv[2]); ++i) r->render_into(motion, 0.37 * i, f);
+        std::cout << (thread_cpu_s() - a) * 1e3 / std::atoi(argv[2]) << " ms CPU per frame\n";
+        return 0;
+    }
     const double ms_composite = one_frame(false, cards.value());
     const double ms_full = one_frame(true, cards.value());
     // The same with coarser cards (the mesh density, not the pixel count, dominates).

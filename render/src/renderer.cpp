@@ -684,6 +684,9 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
     else out.composite.pixels.assign(npx * 4, 0.0f);
     if (want_mv) { out.forward.assign(npx * 2, 0.0f); out.backward.assign(npx * 2, 0.0f); }
     else { out.forward.clear(); out.backward.clear(); }
+    // Visible share of the moving layers in each pixel (their alpha through "over").
+    thread_local std::vector<float> moving;
+    if (want_mv) moving.assign(npx, 0.0f);
     out.layers.resize(opt.layer_images ? layers.size() : 0);
 
     // Per thread, one canvas-sized accumulator per layer (and per blur sample), kept between
@@ -751,11 +754,13 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
                     const float k = 1.0f - L[3];
                     for (int c = 0; c < 4; ++c) C[c] = L[c] + k * C[c];
                     if (src_mv) {
+                        moving[o] = L[3] + k * moving[o];
                         for (int c = 0; c < 2; ++c) {
                             out.forward[o * 2 + c] = L[3] * src->fwd[i * 2 + c] + k * out.forward[o * 2 + c];
                             out.backward[o * 2 + c] = L[3] * src->bwd[i * 2 + c] + k * out.backward[o * 2 + c];
                         }
                     } else if (want_mv) {
+                        moving[o] *= k;
                         for (int c = 0; c < 2; ++c) { out.forward[o * 2 + c] *= k; out.backward[o * 2 + c] *= k; }
                     }
                 }
@@ -795,9 +800,12 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
                 });
         }
     }
+    // V / W: the moving layers' vectors, weighted by their visible share. Still layers (zero
+    // vectors) do not dilute them: a leaf's anti-aliased edge over the painted background moves
+    // with the leaf, which is what a warp along the vectors needs there.
     if (want_mv)
         for (std::size_t o = 0; o < npx; ++o) {
-            const float a = out.composite.pixels[o * 4 + 3];
+            const float a = moving[o];
             const float k = a > 1e-6f ? 1.0f / a : 0.0f;
             for (int c = 0; c < 2; ++c) { out.forward[o * 2 + c] *= k; out.backward[o * 2 + c] *= k; }
         }

@@ -177,12 +177,10 @@ TEST(RenderTool, LoopIsSeamlessAndVectorsPredictBamboo) {
     EXPECT_LT(occluded, 0.25 * moving);
     still = std::sqrt(still / used);
     warped = std::sqrt(warped / used);
-    // KNOWN SHORTFALL: the issue asks for 0.5 here; bamboo's thin leaves are mostly outline, and
-    // the 16-sample edge coverage quantises sub-pixel edge motion, so this measures ~0.56
-    // (1.79x; the synthetic plant in renderer_test.cpp meets 0.5). Guarding the current level.
-    // (Composite vectors of the dominant layer instead of the alpha-weighted mean measured
-    // worse, 0.58.)
-    EXPECT_LT(warped, 0.6 * still) << "still " << still << " warped " << warped << " moving " << moving
+    // The issue's figure: at least twice as well (RMS) as the frame itself. The composite's
+    // vectors are those of the moving layers (see renderer.hpp), so the leaves' anti-aliased
+    // edges move with them; measured ~0.29.
+    EXPECT_LT(warped, 0.5 * still) << "still " << still << " warped " << warped << " moving " << moving
                                    << " occluded " << occluded;
     fs::remove_all(dir);
 }

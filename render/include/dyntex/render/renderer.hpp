@@ -23,8 +23,11 @@
 //   pixel is at t + 1/fps minus where it is at t; backward = where it was at t - 1/fps minus
 //   where it is at t. Both come from the continuous motion: every vertex is skinned at t and
 //   t +- 1/fps, and the per-vertex differences are interpolated over the triangle. A layer's
-//   vector is its (coverage x texture alpha)-weighted mean; the composite's is the alpha-weighted "over" mean of
-//   the layers' vectors. (The EXR writer turns these into Nuke's y-up forward.v/backward.v.)
+//   vector is its (coverage x texture alpha)-weighted mean; the composite's is the mean of the
+//   MOVING layers' vectors weighted by their visible share (alpha through "over"): still layers
+//   never move and do not dilute it, so an anti-aliased leaf edge over the background carries
+//   the leaf's vector; a pixel where no moving layer shows has zero vectors. (The EXR writer
+//   turns these into Nuke's y-up forward.v/backward.v.)
 // - Motion blur: the shutter is centred on the frame time; the image is the mean of
 //   `blur_samples` renders at t + (s + 0.5) / S * shutter - shutter / 2, shutter =
 //   angle / 360 / fps.
