@@ -270,13 +270,18 @@ void rasterise(const TriangleIn& tri, const Texture& tex, Accum& acc) {
         return ex[k] * (py - vy[k]) - ey[k] * (px - vx[k]);
     };
     // E_k at sub-sample s = E_k at the pixel centre + off[k][s] (E is affine), bias folded in.
+    // Made on the first pixel that needs samples (most triangles have none).
     std::int64_t off[3][kSamples];
-    for (int k = 0; k < 3; ++k)
-        for (int s = 0; s < kSamples; ++s) {
-            const std::int64_t dx = (kOne * (2 * s + 1)) / (2 * kSamples) - kOne / 2;
-            const std::int64_t dy = (kOne * (2 * kPerm[s] + 1)) / (2 * kSamples) - kOne / 2;
-            off[k][s] = ex[k] * dy - ey[k] * dx + bias[k];
-        }
+    bool have_off = false;
+    auto make_off = [&] {
+        for (int k = 0; k < 3; ++k)
+            for (int s = 0; s < kSamples; ++s) {
+                const std::int64_t dx = (kOne * (2 * s + 1)) / (2 * kSamples) - kOne / 2;
+                const std::int64_t dy = (kOne * (2 * kPerm[s] + 1)) / (2 * kSamples) - kOne / 2;
+                off[k][s] = ex[k] * dy - ey[k] * dx + bias[k];
+            }
+        have_off = true;
+    };
 
     const std::int64_t minx = std::min({vx[0], vx[1], vx[2]}), maxx = std::max({vx[0], vx[1], vx[2]});
     const std::int64_t miny = std::min({vy[0], vy[1], vy[2]}), maxy = std::max({vy[0], vy[1], vy[2]});
@@ -353,6 +358,7 @@ void rasterise(const TriangleIn& tri, const Texture& tex, Accum& acc) {
                 if (e[0] + bias[0] < 0 || e[1] + bias[1] < 0 || e[2] + bias[2] < 0) continue;
             } else {
                 if (e[0] + reach[0] < 0 || e[1] + reach[1] < 0 || e[2] + reach[2] < 0) continue;
+                if (!have_off) make_off();
                 // Only edges that pass through the pixel can reject samples.
                 unsigned mask = 0xffffu;
                 for (int k = 0; k < 3 && mask; ++k) {
