@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "command.hpp"
+#include "dyntex/formats/atomic_file.hpp"
 #include "dyntex/formats/colour.hpp"
 #include "dyntex/formats/layer_stack_io.hpp"
 #include "dyntex/formats/motion_json.hpp"
@@ -160,13 +161,17 @@ Status render_stage(const ShotScene& scene, const Motion& motion, const RenderRe
     expect.motion_vectors = po.motion_vectors;
 
     std::vector<int> todo;
+    int stale = 0;
     for (int f : frames) {
+        // An interrupted render's temporaries (hidden, beside the plates) are cleared.
+        stale += remove_stale_temporaries(expand_frame_pattern(pattern, f));
         if (a.skip_existing) {
             const std::string path = expand_frame_pattern(pattern, f);
             if (fs::exists(path) && check_plate(path, expect)) continue;
         }
         todo.push_back(f);
     }
+    if (stale > 0) info(g, "render: removed " + std::to_string(stale) + " temporary files an interrupted render left");
     if (todo.size() < frames.size())
         info(g, "render: " + std::to_string(frames.size() - todo.size()) + " complete plates kept (--skip-existing)");
 

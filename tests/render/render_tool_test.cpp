@@ -237,6 +237,9 @@ TEST(RenderTool, KilledRenderLeavesNoPartialPlateAndResumes) {
                        " --skip-existing"),
               0);
     EXPECT_EQ(plates(), count);
+    // The killed render's hidden temporaries are gone too.
+    for (const auto& e : fs::directory_iterator(dir / "plates"))
+        EXPECT_EQ(e.path().filename().string().find(".tmp-"), std::string::npos) << e.path() << " left behind";
     for (int f = first; f < first + count; ++f) {
         const std::string p = expand_frame_pattern(out, f);
         EXPECT_TRUE(check_plate(p, ex)) << p;

@@ -1,6 +1,10 @@
 #include "dyntex/formats/atomic_file.hpp"
 
+#include <signal.h>
 #include <unistd.h>
+
+#include <cerrno>
+#include <cstdlib>
 
 #include <atomic>
 #include <cstdio>
@@ -17,6 +21,32 @@ std::string temporary_path_for(const std::string& final_path) {
     const std::string name = "." + p.stem().string() + ".tmp-" + std::to_string(getpid()) + "-" +
                              std::to_string(counter++) + p.extension().string();
     return (p.parent_path() / name).string();
+}
+
+int remove_stale_temporaries(const std::string& final_path) {
+    const fs::path p(final_path);
+    const fs::path dir = p.parent_path().empty() ? fs::path(".") : p.parent_path();
+    const std::string prefix = "." + p.stem().string() + ".tmp-", ext = p.extension().string();
+    std::error_code ec;
+    int removed = 0;
+    for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+        const std::string name = it->path().filename().string();
+        if (name.size() <= prefix.size() + ext.size() || name.compare(0, prefix.size(), prefix) != 0 ||
+            name.compare(name.size() - ext.size(), ext.size(), ext) != 0)
+            continue;
+        // "<pid>-<n>" between the prefix and the extension.
+        const std::string mid = name.substr(prefix.size(), name.size() - prefix.size() - ext.size());
+        const std::size_t dash = mid.find('-');
+        if (dash == 0 || dash == std::string::npos ||
+            mid.find_first_not_of("0123456789-") != std::string::npos)
+            continue;
+        const long pid = std::strtol(mid.substr(0, dash).c_str(), nullptr, 10);
+        if (pid <= 0 || pid == getpid()) continue;
+        if (::kill(static_cast<pid_t>(pid), 0) == 0 || errno != ESRCH) continue;  // alive (or not ours to judge)
+        std::error_code rm;
+        if (fs::remove(it->path(), rm)) ++removed;
+    }
+    return removed;
 }
 
 Status make_parent_dirs(const std::string& path) {

@@ -18,6 +18,11 @@ Status commit_temporary(const std::string& tmp, const std::string& final_path);
 /// Writes bytes to `final_path` through a temporary file.
 Status write_file_atomic(const std::string& final_path, std::string_view bytes);
 
+/// Removes the temporaries of `final_path` that an interrupted writer left behind: the files
+/// temporary_path_for() names beside it whose process is gone (a live writer's are kept).
+/// Returns how many it removed.
+int remove_stale_temporaries(const std::string& final_path);
+
 /// Creates the folder (and parents) of a file path.
 Status make_parent_dirs(const std::string& path);
 
