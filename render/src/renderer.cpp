@@ -346,9 +346,11 @@ void rasterise(const TriangleIn& tri, const Texture& tex, Accum& acc) {
     for (int py = py0; py < py1; ++py) {
         const std::int64_t cy = static_cast<std::int64_t>(py) * kOne + kOne / 2;
         const double yc = py + 0.5;
-        for (int px = px0; px < px1; ++px) {
-            const std::int64_t cx = static_cast<std::int64_t>(px) * kOne + kOne / 2;
-            const std::int64_t e[3] = {edge(0, cx, cy), edge(1, cx, cy), edge(2, cx, cy)};
+        // Edge values at the row's first pixel centre, then stepped exactly (E is affine).
+        const std::int64_t cx0 = static_cast<std::int64_t>(px0) * kOne + kOne / 2;
+        std::int64_t e[3] = {edge(0, cx0, cy), edge(1, cx0, cy), edge(2, cx0, cy)};
+        const std::int64_t step[3] = {-ey[0] * kOne, -ey[1] * kOne, -ey[2] * kOne};
+        for (int px = px0; px < px1; ++px, e[0] += step[0], e[1] += step[1], e[2] += step[2]) {
             const std::size_t idx = static_cast<std::size_t>(py - acc.y0) * acc.w + (px - acc.x0);
             float c = 1.0f;
             if (!acc.edge_px[idx]) {
