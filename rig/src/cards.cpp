@@ -3,6 +3,7 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <tuple>
 
 #include "dyntex/rig/opaque_masks.hpp"
 #include "dyntex/rig/regions.hpp"
@@ -38,6 +39,109 @@ glm::dvec2 skin_vertex(const CardVertex& v, const std::vector<glm::dmat3>& m) {
     if (total == 0) return v.rest;
     return glm::dvec2(acc) / total;
 }
+
+namespace {
+
+// Pieces of a bone's label that do not touch its own axis are islands: where leaves of one layer
+// overlap, a region polygon reaches across into the other leaf and the nearest-axis rule hands it
+// patches of that leaf (bamboo: ~13 % of the leaf pixels in ~2,700 patches). Bound to the
+// far-away bone they would tear off and float with it. Each island joins the label it shares the
+// longest border with (4-neighbours); pieces that touch the axis, even several (a leaf cut in two
+// by a crossing one), keep their bone. Repeated until nothing changes (islands next to islands).
+// `axes`: per bone of the layer, (bone, from, to) in layer px. Returns the relabelled map.
+std::vector<int> join_islands(const RegionMap& m, const std::vector<std::tuple<int, glm::dvec2, glm::dvec2>>& axes) {
+    std::vector<int> lab = m.bone;
+    const int w = m.width, h = m.height;
+    if (lab.empty()) return lab;
+    std::vector<int> comp(lab.size()), stack;
+    for (int pass = 0; pass < 4; ++pass) {
+        // Components: 4-connected pixels of one label.
+        std::fill(comp.begin(), comp.end(), -1);
+        std::vector<int> comp_label;
+        for (std::size_t i = 0; i < lab.size(); ++i) {
+            if (lab[i] < 0 || comp[i] >= 0) continue;
+            const int c = static_cast<int>(comp_label.size());
+            comp_label.push_back(lab[i]);
+            comp[i] = c;
+            stack.assign(1, static_cast<int>(i));
+            while (!stack.empty()) {
+                const int j = stack.back();
+                stack.pop_back();
+                const int x = j % w, y = j / w;
+                const int nb[4] = {x > 0 ? j - 1 : -1, x + 1 < w ? j + 1 : -1, y > 0 ? j - w : -1, y + 1 < h ? j + w : -1};
+                for (int q : nb)
+                    if (q >= 0 && comp[static_cast<std::size_t>(q)] < 0 && lab[static_cast<std::size_t>(q)] == lab[i]) {
+                        comp[static_cast<std::size_t>(q)] = c;
+                        stack.push_back(q);
+                    }
+            }
+        }
+        // Anchored: a component its own bone's axis passes over (sampled every 1/2 px).
+        std::vector<std::uint8_t> anchored(comp_label.size(), 0);
+        for (const auto& [bone, a, b] : axes) {
+            const double len = glm::length(b - a);
+            const int n = std::max(1, static_cast<int>(std::ceil(len * 2)));
+            for (int k = 0; k <= n; ++k) {
+                const glm::dvec2 q = a + (b - a) * (static_cast<double>(k) / n);
+                const int x = static_cast<int>(std::floor(q.x)), y = static_cast<int>(std::floor(q.y));
+                if (x < 0 || y < 0 || x >= w || y >= h) continue;
+                const std::size_t i = static_cast<std::size_t>(y) * w + x;
+                if (lab[i] == bone) anchored[static_cast<std::size_t>(comp[i])] = 1;
+            }
+        }
+        // A bone whose axis lies on none of its pixels keeps its largest piece.
+        std::vector<long> size(comp_label.size(), 0);
+        for (int c : comp)
+            if (c >= 0) ++size[static_cast<std::size_t>(c)];
+        {
+            std::vector<int> best_of;  // per label seen: largest component (labels are bone ids)
+            std::vector<std::uint8_t> has_anchor;
+            for (std::size_t c = 0; c < comp_label.size(); ++c) {
+                const auto L = static_cast<std::size_t>(comp_label[c]);
+                if (L >= best_of.size()) { best_of.resize(L + 1, -1); has_anchor.resize(L + 1, 0); }
+                if (anchored[c]) has_anchor[L] = 1;
+                if (best_of[L] < 0 || size[c] > size[static_cast<std::size_t>(best_of[L])]) best_of[L] = static_cast<int>(c);
+            }
+            for (std::size_t L = 0; L < best_of.size(); ++L)
+                if (best_of[L] >= 0 && !has_anchor[L]) anchored[static_cast<std::size_t>(best_of[L])] = 1;
+        }
+        // Border counts of every island with its neighbouring labels; the longest wins (ties: the
+        // lower bone index, for a deterministic answer).
+        std::vector<std::vector<std::pair<int, int>>> border(comp_label.size());
+        for (int y = 0; y < h; ++y)
+            for (int x = 0; x < w; ++x) {
+                const std::size_t i = static_cast<std::size_t>(y) * w + x;
+                const int c = comp[i];
+                if (c < 0 || anchored[static_cast<std::size_t>(c)]) continue;
+                const int nb[4] = {x > 0 ? static_cast<int>(i) - 1 : -1, x + 1 < w ? static_cast<int>(i) + 1 : -1,
+                                   y > 0 ? static_cast<int>(i) - w : -1, y + 1 < h ? static_cast<int>(i) + w : -1};
+                for (int q : nb) {
+                    if (q < 0) continue;
+                    const int L = lab[static_cast<std::size_t>(q)];
+                    if (L < 0 || L == lab[i]) continue;
+                    auto& bl = border[static_cast<std::size_t>(c)];
+                    std::size_t k = 0;
+                    while (k < bl.size() && bl[k].first != L) ++k;
+                    if (k == bl.size()) bl.push_back({L, 0});
+                    ++bl[k].second;
+                }
+            }
+        std::vector<int> target(comp_label.size(), -1);
+        bool changed = false;
+        for (std::size_t c = 0; c < comp_label.size(); ++c) {
+            int best = -1, bc = 0;
+            for (const auto& [L, cnt] : border[c])
+                if (cnt > bc || (cnt == bc && L < best)) { bc = cnt; best = L; }
+            if (best >= 0) { target[c] = best; changed = true; }
+        }
+        if (!changed) break;
+        for (std::size_t i = 0; i < lab.size(); ++i)
+            if (comp[i] >= 0 && target[static_cast<std::size_t>(comp[i])] >= 0) lab[i] = target[static_cast<std::size_t>(comp[i])];
+    }
+    return lab;
+}
+
+}  // namespace
 
 Result<CardSet> build_cards(const RigData& rig, const LayerStack& stack, const RegionOptions& opt,
                             std::vector<LayerRegionReport>* report) {
@@ -98,6 +202,11 @@ Result<CardSet> build_cards(const RigData& rig, const LayerStack& stack, const R
                 sb.push_back(rig.nodes[rig.bones[b].to].pos - off);
             }
         const SegmentIndex index(sa, sb, 32.0);
+        std::vector<std::tuple<int, glm::dvec2, glm::dvec2>> axes;
+        for (std::size_t k = 0; k < bones.size(); ++k) axes.emplace_back(bones[k], sa[k], sb[k]);
+        // What each pixel moves with: its region-map bone, islands joined to their surroundings.
+        const std::vector<int> lab = join_islands(m, axes);
+        auto label = [&](int x, int y) { return lab.empty() ? -1 : lab[static_cast<std::size_t>(y) * w + x]; };
 
         // Two bones may share mesh vertices when they are the same bone or meet at a joint
         // (parent/child, or siblings leaving the same node): only then do they move together
@@ -136,7 +245,7 @@ Result<CardSet> build_cards(const RigData& rig, const LayerStack& stack, const R
             std::array<int, 2> count{0, 0};
             for (int y = cy * g; y < ye; ++y)
                 for (int x = cx * g; x < xe; ++x) {
-                    const int lb = m.at(x, y);
+                    const int lb = label(x, y);
                     if (lb < 0) continue;
                     int c = 0;
                     for (; c < 2; ++c) {
@@ -169,7 +278,7 @@ Result<CardSet> build_cards(const RigData& rig, const LayerStack& stack, const R
             std::vector<std::pair<double, int>> proj;
             for (int y = cy * g; y < ye; ++y)
                 for (int x = cx * g; x < xe; ++x) {
-                    const int lb = m.at(x, y);
+                    const int lb = label(x, y);
                     if (lb < 0) continue;
                     proj.push_back({glm::dot(cut.n, glm::dvec2(x + 0.5, y + 0.5)), related(lb, first[0]) ? 0 : 1});
                 }
@@ -215,7 +324,7 @@ Result<CardSet> build_cards(const RigData& rig, const LayerStack& stack, const R
         auto split_cell = [&](int cx, int cy) {
             sub_off[static_cast<std::size_t>(cy) * cw + cx] = static_cast<int>(sub.size());
             for (int y = cy * g; y < cy * g + g; ++y)
-                for (int x = cx * g; x < cx * g + g; ++x) sub.push_back(x < w && y < h ? m.at(x, y) : -1);
+                for (int x = cx * g; x < cx * g + g; ++x) sub.push_back(x < w && y < h ? label(x, y) : -1);
         };
         if (!bones.empty()) {
             std::vector<std::pair<int, int>> hist;  // (bone, count)
@@ -227,7 +336,7 @@ Result<CardSet> build_cards(const RigData& rig, const LayerStack& stack, const R
                     const int xe = std::min(w, (cx + 1) * g), ye = std::min(h, (cy + 1) * g);
                     for (int y = cy * g; y < ye; ++y)
                         for (int x = cx * g; x < xe; ++x) {
-                            const int lb = m.at(x, y);
+                            const int lb = label(x, y);
                             if (lb < 0) continue;
                             std::size_t k = 0;
                             while (k < hist.size() && hist[k].first != lb) ++k;
@@ -307,7 +416,7 @@ Result<CardSet> build_cards(const RigData& rig, const LayerStack& stack, const R
                 for (int r = 1; prim < 0 && r <= g + 1; r += g) {
                     for (int y = std::max(0, fy - r); y < std::min(h, fy + r); ++y)
                         for (int x = std::max(0, fx - r); x < std::min(w, fx + r); ++x) {
-                            const int lb = m.at(x, y);
+                            const int lb = label(x, y);
                             if (lb < 0) continue;
                             const double d = (x + 0.5 - q.x) * (x + 0.5 - q.x) + (y + 0.5 - q.y) * (y + 0.5 - q.y);
                             if (d >= bd) continue;

@@ -361,6 +361,53 @@ TEST(Regions, UnrelatedBonesDoNotShareCardVertices) {
     }
 }
 
+TEST(Regions, CardsJoinIslandsToTheLeafAroundThem) {
+    // Two unrelated sticks side by side (a: x 20..27, b: x 40..47). The region map hands a patch
+    // in the middle of stick b to bone a (what an overlapping neighbour's polygon does): that
+    // patch does not touch a's axis, so the cards bind it to b, the leaf it lies in; pieces on a's
+    // own axis stay a's even when cut apart.
+    LayerStack st;
+    st.canvas_width = 80;
+    st.canvas_height = 100;
+    const glm::dvec2 a0(24, 95), a1(24, 5), b0(44, 95), b1(44, 5);
+    st.layers.push_back(test::draw_layer("leaf", 80, 100, {{a0, a1, 4}, {b0, b1, 4}}));
+    RigData r;
+    r.layer_names = {"leaf"};
+    r.groups.push_back({});
+    r.nodes = {{"a0", a0, true}, {"a1", a1, false}, {"b0", b0, true}, {"b1", b1, false}};
+    r.bones = {{"a", 0, 1, 0, 0, {}}, {"b", 2, 3, 0, 0, {}}};
+    ASSERT_EQ(build_topology(r), "");
+    auto maps = compute_regions(r, st, {});
+    ASSERT_TRUE(maps) << maps.error().to_string();
+    RegionMap& m = (*maps)[0];
+    // The patch: b's pixels in rows 40..59; and a cut across a (rows 70..71 labelled b) that
+    // leaves a in two pieces on its own axis.
+    for (int y = 40; y < 60; ++y)
+        for (int x = 40; x < 48; ++x)
+            if (m.at(x, y) == 1) m.bone[static_cast<std::size_t>(y) * m.width + x] = 0;
+    for (int y = 70; y < 72; ++y)
+        for (int x = 20; x < 28; ++x)
+            if (m.at(x, y) == 0) m.bone[static_cast<std::size_t>(y) * m.width + x] = 1;
+    auto cards = build_cards(r, st, {}, *maps);
+    ASSERT_TRUE(cards) << cards.error().to_string();
+    check_cards(*cards, st, r);
+    // Vertices inside the patch (away from its border) move with b; those of stick a away from
+    // the cut move with a.
+    int in_patch = 0, on_a = 0;
+    for (const CardVertex& v : cards->meshes[0].vertices) {
+        if (v.rest.x > 41 && v.rest.x < 47 && v.rest.y > 44 && v.rest.y < 56) {
+            ++in_patch;
+            EXPECT_EQ(v.bones[0], 1) << "at " << v.rest.x << "," << v.rest.y;
+        }
+        if (v.rest.x > 21 && v.rest.x < 27 && (v.rest.y < 60 || v.rest.y > 80)) {
+            ++on_a;
+            EXPECT_EQ(v.bones[0], 0) << "at " << v.rest.x << "," << v.rest.y;
+        }
+    }
+    EXPECT_GE(in_patch, 2);  // the lattice column x = 44, rows 48 and 52
+    EXPECT_GE(on_a, 10);
+}
+
 TEST(Regions, ErrorsNameTheBoneAndLayer) {
     LayerStack st;
     st.canvas_width = 10;

@@ -91,7 +91,9 @@ Result<std::vector<RegionMap>> compute_regions(const RigData& rig, const LayerSt
 /// them (each piece bound to its class; pixels beside the line may go with the other side); one
 /// of three or more classes is drawn as 1 px high strips over its opaque pixels, each bound to
 /// its pixels' bone (T-junctions with the whole cells around both). Layers without bones use
-/// cells of still_grid_px. Weights: the primary bone (nearest labelled pixel related to the
+/// cells of still_grid_px. The cards follow the region map except for islands: a connected piece
+/// of a bone's pixels that its own axis does not cross (a patch of an overlapping leaf that the
+/// nearest-axis rule handed over) moves with the label it shares the longest border with. Weights: the primary bone (nearest labelled pixel related to the
 /// vertex's cells), blended over blend_px across joints with the parent / children.
 Result<CardSet> build_cards(const RigData& rig, const LayerStack& stack, const RegionOptions& opt,
                             std::vector<LayerRegionReport>* report = nullptr);
