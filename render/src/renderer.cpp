@@ -24,6 +24,17 @@ constexpr int kSamples = 16;
 // horizontal and vertical edges get 16 coverage levels.
 constexpr int kPerm[kSamples] = {0, 5, 10, 15, 4, 9, 14, 3, 8, 13, 2, 7, 12, 1, 6, 11};
 constexpr double kMaxCoord = 65536.0;
+// Sample s's offset from the pixel centre, in 1/256 px.
+constexpr auto kSubDX = [] {
+    std::array<std::int64_t, kSamples> d{};
+    for (int s = 0; s < kSamples; ++s) d[static_cast<std::size_t>(s)] = (kOne * (2 * s + 1)) / (2 * kSamples) - kOne / 2;
+    return d;
+}();
+constexpr auto kSubDY = [] {
+    std::array<std::int64_t, kSamples> d{};
+    for (int s = 0; s < kSamples; ++s) d[static_cast<std::size_t>(s)] = (kOne * (2 * kPerm[s] + 1)) / (2 * kSamples) - kOne / 2;
+    return d;
+}();
 // Bits set in a byte (a table: std::popcount is a libgcc call without -mpopcnt).
 constexpr auto kPop8 = [] {
     std::array<std::uint8_t, 256> t{};
@@ -76,8 +87,9 @@ inline void texel(const ImageRGBA& im, int i, int j, float w, float* acc) {
 // Bilinear at texel coordinates (s, t), texel k's centre at k; transparent outside.
 inline void bilinear(const ImageRGBA& im, double s, double t, float w, float* acc) {
     if (!(s > -1.0 && t > -1.0 && s < im.width && t < im.height)) return;
-    const double fs = std::floor(s), ft = std::floor(t);
-    const int i = static_cast<int>(fs), j = static_cast<int>(ft);
+    // floor() for s, t > -1: truncation of s + 1 (exact, and no libm call).
+    const int i = static_cast<int>(s + 1.0) - 1, j = static_cast<int>(t + 1.0) - 1;
+    const double fs = i, ft = j;
     const auto a = static_cast<float>(s - fs), b = static_cast<float>(t - ft);
     if (i >= 0 && j >= 0 && i + 1 < im.width && j + 1 < im.height) {
         const float* p00 = im.at(i, j);
@@ -117,13 +129,22 @@ struct Accum {
         const bool same = x == x0 && y == y0 && width == w && height == h && mv == !fwd.empty() &&
                           cov.size() == static_cast<std::size_t>(w) * h;
         if (same) {
-            for (int t : tiles) {
-                for_tile_rows(t, [&](std::size_t i, int n) {
+            // Runs of neighbouring dirty tiles along a tile row are cleared row by row in one go.
+            std::sort(tiles.begin(), tiles.end());
+            for (std::size_t k = 0; k < tiles.size();) {
+                std::size_t e = k + 1;
+                while (e < tiles.size() && tiles[e] == tiles[e - 1] + 1 && tiles[e] % tw != 0) ++e;
+                const int ty = tiles[k] / tw, xa = (tiles[k] % tw) * kTile;
+                const int xb = std::min(w, (tiles[e - 1] % tw + 1) * kTile);
+                const int n = xb - xa;
+                for (int row = ty * kTile; row < std::min(h, ty * kTile + kTile); ++row) {
+                    const std::size_t i = static_cast<std::size_t>(row) * w + xa;
                     std::fill_n(&rgba[i * 4], n * 4, 0.0f);
                     std::fill_n(&cov[i], n, 0.0f);
                     if (mv) { std::fill_n(&fwd[i * 2], n * 2, 0.0f); std::fill_n(&bwd[i * 2], n * 2, 0.0f); }
-                });
-                dirty[static_cast<std::size_t>(t)] = 0;
+                }
+                for (std::size_t q = k; q < e; ++q) dirty[static_cast<std::size_t>(tiles[q])] = 0;
+                k = e;
             }
             tiles.clear();
             return;
@@ -172,7 +193,15 @@ inline double clamp_coord(double v) {
     if (!std::isfinite(v)) return kMaxCoord;
     return std::clamp(v, -kMaxCoord, kMaxCoord);
 }
-inline std::int64_t snap(double v) { return std::llround(clamp_coord(v) * static_cast<double>(kOne)); }
+// llround(v * 256): round half away from zero, inline (this runs for every triangle corner).
+inline std::int64_t snap(double v) {
+    const double x = clamp_coord(v) * static_cast<double>(kOne);
+    auto r = static_cast<std::int64_t>(x);  // toward zero
+    const double f = x - static_cast<double>(r);
+    if (f >= 0.5) ++r;
+    else if (f <= -0.5) --r;
+    return r;
+}
 
 // Pixel box touched by the snapped vertices of a mesh, clipped to the canvas.
 Box mesh_box(const std::vector<glm::dvec2>& pos, int width, int height) {
@@ -276,9 +305,7 @@ void rasterise(const TriangleIn& tri, const Texture& tex, Accum& acc) {
     auto make_off = [&] {
         for (int k = 0; k < 3; ++k)
             for (int s = 0; s < kSamples; ++s) {
-                const std::int64_t dx = (kOne * (2 * s + 1)) / (2 * kSamples) - kOne / 2;
-                const std::int64_t dy = (kOne * (2 * kPerm[s] + 1)) / (2 * kSamples) - kOne / 2;
-                off[k][s] = ex[k] * dy - ey[k] * dx + bias[k];
+                off[k][s] = ex[k] * kSubDY[s] - ey[k] * kSubDX[s] + bias[k];
             }
         have_off = true;
     };
@@ -314,7 +341,7 @@ void rasterise(const TriangleIn& tri, const Texture& tex, Accum& acc) {
         }
 
     // Level of detail: texels per pixel along the worse screen axis.
-    const double rho = std::max(std::hypot(S.ax, T.ax), std::hypot(S.ay, T.ay));
+    const double rho = std::sqrt(std::max(S.ax * S.ax + T.ax * T.ax, S.ay * S.ay + T.ay * T.ay));
     int lev0 = 0;
     float lev_frac = 0;
     const int top = static_cast<int>(tex.levels.size()) - 1;
@@ -744,7 +771,8 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
         // composite alpha at the end (alpha-weighted "over" mean).
         const bool src_mv = want_mv && !ld.is_static;
         const bool copy = base_copy && l == 0;
-        for (int tile : src->tiles)
+        if (copy) std::copy(src->rgba.begin(), src->rgba.end(), out.composite.pixels.begin());
+        for (int tile : copy ? std::vector<int>{} : src->tiles)
             src->for_tile_rows(tile, [&](std::size_t i0, int n) {
                 const int y = static_cast<int>(i0 / static_cast<std::size_t>(src->w));
                 const int x = static_cast<int>(i0 % static_cast<std::size_t>(src->w));
