@@ -6,6 +6,7 @@
 #include <bit>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <limits>
 #include <mutex>
 #include <thread>
@@ -97,7 +98,17 @@ inline void bilinear(const ImageRGBA& im, double s, double t, float w, float* ac
         const float* p01 = p00 + static_cast<std::size_t>(im.width) * 4;
         const float* p11 = p01 + 4;
         const float w00 = w * (1 - a) * (1 - b), w10 = w * a * (1 - b), w01 = w * (1 - a) * b, w11 = w * a * b;
-        for (int c = 0; c < 4; ++c) acc[c] += w00 * p00[c] + w10 * p10[c] + w01 * p01[c] + w11 * p11[c];
+        // One RGBA texel is one 4-float vector (GCC vector extension: SSE on x86-64, NEON on
+        // ARM); the same operations in the same order per channel as the scalar form.
+        using v4 = float __attribute__((vector_size(16)));
+        v4 q00, q10, q01, q11, r;
+        std::memcpy(&q00, p00, 16);
+        std::memcpy(&q10, p10, 16);
+        std::memcpy(&q01, p01, 16);
+        std::memcpy(&q11, p11, 16);
+        std::memcpy(&r, acc, 16);
+        r += w00 * q00 + w10 * q10 + w01 * q01 + w11 * q11;
+        std::memcpy(acc, &r, 16);
         return;
     }
     texel(im, i, j, w * (1 - a) * (1 - b), acc);
@@ -271,6 +282,39 @@ std::vector<std::uint8_t> outline_edges(const CardMesh& mesh) {
         i = j;
     }
     return out;
+}
+
+// Outline edges along which the layer is transparent (alpha 0 on every texel within 1.5 texels of
+// the edge at rest) drop the flag: whatever coverage such an edge gives, the texels it can blend
+// add nothing, so the pixel-centre rule draws the same picture there. Most of a card's outline
+// runs through the transparent margin of its cells; only tears and borders through paint keep
+// the 16-sample coverage.
+void drop_clear_outlines(const CardMesh& mesh, const ImageRGBA& im, std::vector<std::uint8_t>& outline) {
+    const glm::dvec2 size(im.width, im.height);
+    for (std::size_t t = 0; t < mesh.triangles.size(); ++t) {
+        for (int k = 0; k < 3; ++k) {
+            if (!((outline[t] >> k) & 1u)) continue;
+            const glm::dvec2 a = mesh.vertices[static_cast<std::size_t>(mesh.triangles[t][static_cast<std::size_t>(k)])].uv * size;
+            const glm::dvec2 b = mesh.vertices[static_cast<std::size_t>(mesh.triangles[t][static_cast<std::size_t>((k + 1) % 3)])].uv * size;
+            constexpr double kBand = 1.5;  // texels
+            const int x0 = std::max(0, static_cast<int>(std::floor(std::min(a.x, b.x) - kBand)));
+            const int x1 = std::min(im.width - 1, static_cast<int>(std::floor(std::max(a.x, b.x) + kBand)));
+            const int y0 = std::max(0, static_cast<int>(std::floor(std::min(a.y, b.y) - kBand)));
+            const int y1 = std::min(im.height - 1, static_cast<int>(std::floor(std::max(a.y, b.y) + kBand)));
+            const glm::dvec2 d = b - a;
+            const double dd = glm::dot(d, d);
+            bool paint = !(std::isfinite(dd));
+            for (int y = y0; y <= y1 && !paint; ++y)
+                for (int x = x0; x <= x1 && !paint; ++x) {
+                    if (im.at(x, y)[3] == 0.0f) continue;
+                    const glm::dvec2 c(x + 0.5, y + 0.5);
+                    const double u = dd > 0 ? std::clamp(glm::dot(c - a, d) / dd, 0.0, 1.0) : 0.0;
+                    const glm::dvec2 q = a + u * d - c;
+                    paint = glm::dot(q, q) <= kBand * kBand;
+                }
+            if (!paint) outline[t] = static_cast<std::uint8_t>(outline[t] & ~(1u << k));
+        }
+    }
 }
 
 // Rasterises one triangle into the accumulator (see the header for the coverage rule).
@@ -636,7 +680,10 @@ Result<Renderer> Renderer::create(const RigData& rig, const LayerStack& stack, c
             quad.triangles = {{0, 1, 2}, {0, 2, 3}};
             ld.meshes.push_back(std::move(quad));
         }
-        for (const CardMesh& m : ld.meshes) ld.outlines.push_back(outline_edges(m));
+        for (const CardMesh& m : ld.meshes) {
+            ld.outlines.push_back(outline_edges(m));
+            drop_clear_outlines(m, im, ld.outlines.back());
+        }
         ld.tex = build_mips(im);
         ld.is_static = true;
         for (const CardMesh& m : ld.meshes)
