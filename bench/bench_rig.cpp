@@ -13,6 +13,8 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <cstdlib>
+#include <utility>
 #include <ctime>
 #include <string>
 #include <vector>
@@ -174,7 +176,36 @@ std::string run_case(const char* label, const LayerStack& st, RigData rig, bool 
 
 }  // namespace
 
-int main() {
+/// `bench_rig --regions N`: only the bundled bamboo's regions with its own rig, N runs each,
+/// medians and minima (quick before/after comparisons on a noisy machine).
+void regions_only(const LayerStack& st, const RigData& rig, int n) {
+    RegionOptions ro;
+    std::vector<RegionMap> maps;
+    std::vector<LayerRegionReport> rep;
+    auto stats = [&](auto&& f) {
+        std::vector<double> t;
+        for (int i = 0; i < n; ++i) {
+            const auto t0 = std::chrono::steady_clock::now();
+            f();
+            t.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+        }
+        std::sort(t.begin(), t.end());
+        return std::pair<double, double>(t[t.size() / 2], t.front());
+    };
+    const auto r = stats([&] { maps = compute_regions(rig, st, ro, &rep).value(); });
+    const auto q = stats([&] { maps = compute_regions(rig, st, ro).value(); });
+    OpaqueMasks masks;
+    const auto mk = stats([&] { masks = opaque_masks(st, ro.alpha_threshold); });
+    std::vector<RegionMap> maps_m;
+    const auto fm = stats([&] { maps_m = compute_regions(rig, st, masks, ro).value(); });
+    std::printf("{\"runs\": %d, \"median\": {\"regions_s\": %.5f, \"regions_no_report_s\": %.5f, \"masks_s\": %.5f, \"regions_from_masks_s\": %.5f},\n"
+                " \"min\": {\"regions_s\": %.5f, \"regions_no_report_s\": %.5f, \"masks_s\": %.5f, \"regions_from_masks_s\": %.5f},\n"
+                " \"map_hash\": \"%016llx\", \"from_masks_identical\": %s}\n",
+                n, r.first, q.first, mk.first, fm.first, r.second, q.second, mk.second, fm.second,
+                static_cast<unsigned long long>(map_hash(maps)), map_hash(maps) == map_hash(maps_m) ? "true" : "false");
+}
+
+int main(int argc, char** argv) {
     std::vector<std::string> cases;
     const std::string shot_path = std::string(DYNTEX_SOURCE_DIR) + "/pipeline_examples/bamboo/bamboo.shot.json";
     auto shot = load_shot(shot_path);
@@ -187,6 +218,16 @@ int main() {
     if (!real) {
         std::fprintf(stderr, "bench_rig: %s\n", real.error().to_string().c_str());
         return 1;
+    }
+    if (argc == 4 && std::string(argv[1]) == "--from-masks") {  // profiling: only the regions from masks
+        const OpaqueMasks masks = opaque_masks(*real, 1.0 / 255);
+        std::vector<LayerRegionReport> rep;
+        for (int i = 0; i < std::atoi(argv[2]); ++i) (void)compute_regions(shot->rig, *real, masks, RegionOptions{}, &rep).value();
+        return 0;
+    }
+    if (argc == 3 && std::string(argv[1]) == "--regions") {
+        regions_only(*real, shot->rig, std::max(1, std::atoi(argv[2])));
+        return 0;
     }
     cases.push_back(run_case("pipeline_examples/bamboo, shot rig", *real, shot->rig, false, shot->ground_y_px));
     cases.push_back(run_case("pipeline_examples/bamboo, automatic rig", *real, {}, true, shot->ground_y_px));

@@ -57,22 +57,23 @@ inline unsigned opaque_bits16(const float* a, float thr) {
 
 /// Appends the opaque runs (alpha > thr) of one image row as [first, last] column pairs to
 /// `runs`; returns the row's opaque pixel count. Groups of 16 pixels that continue the current
-/// state (all background or all opaque: most of them) cost one comparison.
+/// state (all background or all opaque: most of them) cost one comparison; the others are walked
+/// by their state changes (bit scans, no population count: that is a library call without POPCNT).
 inline long row_runs(const float* alpha, int w, float thr, std::vector<int>& runs) {
-    long opaque = 0;
-    unsigned prev = 0;
+    const std::size_t first = runs.size();
+    unsigned prev = 0;  // state of the pixel before the group: 0 background, 1 opaque
     int start = 0;
     auto group = [&](unsigned bits, int x0, int n) {
         const unsigned full = (1u << n) - 1;  // n <= 16
-        opaque += std::popcount(bits);
         if (bits == (prev ? full : 0u)) return;
-        for (int i = 0; i < n; ++i) {
-            const unsigned o = (bits >> i) & 1u;
-            if (o == prev) continue;
-            if (o) start = x0 + i;
+        unsigned change = (bits ^ ((bits << 1) | prev)) & full;  // bit i: pixel i differs from i-1
+        while (change) {
+            const int i = std::countr_zero(change);
+            if ((bits >> i) & 1u) start = x0 + i;
             else { runs.push_back(start); runs.push_back(x0 + i - 1); }
-            prev = o;
+            change &= change - 1;
         }
+        prev = (bits >> (n - 1)) & 1u;
     };
     int x = 0;
     for (; x + 16 <= w; x += 16) group(opaque_bits16(alpha + 4 * x, thr), x, 16);
@@ -82,17 +83,37 @@ inline long row_runs(const float* alpha, int w, float thr, std::vector<int>& run
         group(bits, x, w - x);
     }
     if (prev) { runs.push_back(start); runs.push_back(w - 1); }
+    long opaque = 0;
+    for (std::size_t k = first; k < runs.size(); k += 2) opaque += runs[k + 1] - runs[k] + 1;
     return opaque;
 }
 
-/// Opaque pixels (alpha > thr) of a whole image, by the same 16-pixel groups.
+/// Opaque pixels (alpha > thr) of a whole image: a streaming count (one compare a pixel).
 inline long count_opaque(const ImageRGBA& img, float thr) {
     const std::size_t n = static_cast<std::size_t>(img.width) * static_cast<std::size_t>(img.height);
-    const float* a = img.pixels.data() + 3;
+    const float* p = img.pixels.data();
     long c = 0;
     std::size_t i = 0;
-    for (; i + 16 <= n; i += 16) c += std::popcount(opaque_bits16(a + 4 * i, thr));
-    for (; i < n; ++i) c += a[4 * i] > thr ? 1 : 0;
+#if defined(__SSE2__)
+    // r, g, b against +inf never count; lane 3 (alpha) against thr. Lanes hold -1 per hit.
+    const __m128 t = _mm_set_ps(thr, std::numeric_limits<float>::infinity(), std::numeric_limits<float>::infinity(),
+                                std::numeric_limits<float>::infinity());
+    while (i + 4 <= n) {
+        const std::size_t e = std::min(n & ~std::size_t{3}, i + (std::size_t{1} << 20));  // no lane overflow
+        __m128i a0 = _mm_setzero_si128(), a1 = _mm_setzero_si128();
+        for (; i + 4 <= e; i += 4) {
+            const float* q = p + 4 * i;
+            a0 = _mm_sub_epi32(a0, _mm_castps_si128(_mm_cmpgt_ps(_mm_loadu_ps(q), t)));
+            a1 = _mm_sub_epi32(a1, _mm_castps_si128(_mm_cmpgt_ps(_mm_loadu_ps(q + 4), t)));
+            a0 = _mm_sub_epi32(a0, _mm_castps_si128(_mm_cmpgt_ps(_mm_loadu_ps(q + 8), t)));
+            a1 = _mm_sub_epi32(a1, _mm_castps_si128(_mm_cmpgt_ps(_mm_loadu_ps(q + 12), t)));
+        }
+        alignas(16) std::int32_t lanes[4];
+        _mm_store_si128(reinterpret_cast<__m128i*>(lanes), _mm_add_epi32(a0, a1));
+        c += lanes[3];
+    }
+#endif
+    for (; i < n; ++i) c += p[4 * i + 3] > thr ? 1 : 0;
     return c;
 }
 

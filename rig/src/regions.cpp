@@ -71,7 +71,6 @@ Result<Topo> topology(const RigData& rig, const LayerStack& stack) {
 }  // namespace rig_detail
 
 namespace {
-
 /// Pixel labels while the regions are being built: background, opaque but not yet labelled, or a
 /// bone index (>= 0).
 constexpr int kBackground = -1;
@@ -79,6 +78,24 @@ constexpr int kUnlabelled = -2;
 /// in_region while building: bit 0 inside some region, bit 1 inside a plant region, bit 2 inside
 /// two or more plant regions (the overlap diagnostic); squashed to 0/1 once a row is filled.
 constexpr std::uint8_t kIn = 1, kPlant = 2, kOverlap = 4;
+
+/// A segment in float with its 1/|AB|^2: squared distances without a division. Monotone-
+/// equivalent to dist2_to_segment up to float rounding (used where regions overlap).
+struct SegF {
+    float ax = 0, ay = 0, abx = 0, aby = 0, inv = 0;
+    static SegF of(glm::dvec2 a, glm::dvec2 b) {
+        const glm::dvec2 ab = b - a;
+        const double l2 = glm::dot(ab, ab);
+        return {static_cast<float>(a.x), static_cast<float>(a.y), static_cast<float>(ab.x), static_cast<float>(ab.y),
+                l2 > 0 ? static_cast<float>(1.0 / l2) : 0.0f};
+    }
+    [[nodiscard]] float d2(float px, float py) const {
+        const float dx = px - ax, dy = py - ay;
+        const float t = std::clamp((dx * abx + dy * aby) * inv, 0.0f, 1.0f);
+        const float ex = dx - t * abx, ey = dy - t * aby;
+        return ex * ex + ey * ey;
+    }
+};
 
 /// Distance (px) marched from p along e until the pixel under it is background (!opaque(x, y))
 /// or off the image; half a pixel past the last opaque sample. 0 when p itself is background.
@@ -346,37 +363,41 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
             mean_len /= static_cast<double>(sa.size());
             const SegmentIndex index(sa, sb, std::max(16.0, mean_len));
             rig_detail::TiledNearest nearest(index, w, h, 16);
+            // Per layer bone: its axis in float with 1/|AB|^2, for the overlap comparisons.
+            std::vector<SegF> segf(sa.size());
+            for (std::size_t k = 0; k < sa.size(); ++k) segf[k] = SegF::of(sa[k], sb[k]);
             // Per pixel of the current row: the local index of its bone and that bone's float
             // squared distance (-1: not needed yet), so each overlap costs one distance.
             std::vector<int> row_k(static_cast<std::size_t>(w));
             std::vector<float> row_d(static_cast<std::size_t>(w));
-            // The maps are made row by row in two row buffers, then appended (a fast copy): each
-            // pixel of the full-size maps is written once.
-            std::vector<int> lab(static_cast<std::size_t>(w));
-            std::vector<std::uint8_t> flags(static_cast<std::size_t>(w));
-            m.bone.reserve(npx);
-            m.in_region.reserve(npx);
-            std::vector<int> above(static_cast<std::size_t>(w), kBackground);  // the previous row's labels
+            // The full-size maps: one fill pass (background, outside every region), then only the
+            // opaque runs are written, row by row in place (the previous row is the hint row).
+            m.bone.assign(npx, kBackground);
+            m.in_region.assign(npx, 0);
             for (std::size_t k = 0; k < bones.size(); ++k) local_of[static_cast<std::size_t>(bones[k])] = static_cast<int>(k);
+            int* const rk = row_k.data();
+            float* const rd = row_d.data();
             for (int y = 0; y < h; ++y) {
                 const int* r_begin = row_begin(y);
                 const int* r_end = row_begin(y + 1);
-                static_assert(kBackground == -1, "all bits set: a memset");
-                std::memset(lab.data(), 0xFF, lab.size() * sizeof(int));
-                std::memset(flags.data(), 0, flags.size());
-                for (const int* r = r_begin; r != r_end; r += 2) std::fill(lab.data() + r[0], lab.data() + r[1] + 1, kUnlabelled);
+                if (r_begin == r_end) continue;  // an empty row: background only
+                int* const lb = m.bone.data() + static_cast<std::size_t>(y) * w;
+                std::uint8_t* const fl = m.in_region.data() + static_cast<std::size_t>(y) * w;
+                const int* const above = y > 0 ? lb - w : nullptr;
+                for (const int* r = r_begin; r != r_end; r += 2) std::fill(lb + r[0], lb + r[1] + 1, kUnlabelled);
+                const float cy = static_cast<float>(y) + 0.5f;
                 for (int si = row_span[static_cast<std::size_t>(y)]; si < row_span[static_cast<std::size_t>(y) + 1]; ++si) {
                     const Span& sp = by_row[static_cast<std::size_t>(si)];
                     const int b = bones[static_cast<std::size_t>(sp.k)];
-                    const glm::dvec2 A = sa[static_cast<std::size_t>(sp.k)], B = sb[static_cast<std::size_t>(sp.k)];
+                    const SegF sg = segf[static_cast<std::size_t>(sp.k)];
                     const std::uint8_t plant = is_plant[static_cast<std::size_t>(sp.k)];
                     for (const int* r = first_run_from(r_begin, r_end, sp.x0); r != r_end && r[0] <= sp.x1; r += 2)
                         for (int x = std::max(sp.x0, r[0]), xe = std::min(sp.x1, r[1]); x <= xe; ++x) {
-                            std::uint8_t& f = flags[x];
-                            if (lab[x] == kUnlabelled) {  // the pixel's first region
-                                lab[x] = b;
-                                row_k[x] = sp.k;
-                                row_d[x] = -1;  // its distance only when a second region comes
+                            std::uint8_t& f = fl[x];
+                            if (lb[x] == kUnlabelled) {  // the pixel's first region
+                                lb[x] = b;
+                                rk[x] = sp.k;
+                                rd[x] = -1;  // its distance only when a second region comes
                                 f = kIn | plant;
                                 ++region_px;
                                 continue;
@@ -388,14 +409,12 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                             f |= plant;
                             // Where regions overlap (rects; a side branch's base across its parent), the
                             // pixel's primary bone is the one whose axis is nearest (first in bone order
-                            // on ties). float: half-pixel-scale differences are not worth a flip.
-                            const glm::dvec2 c(x + 0.5, y + 0.5);
-                            if (row_d[x] < 0) {
-                                const auto ko = static_cast<std::size_t>(row_k[x]);
-                                row_d[x] = static_cast<float>(dist2_to_segment(c, sa[ko], sb[ko]));
-                            }
-                            const float d = static_cast<float>(dist2_to_segment(c, A, B));
-                            if (d < row_d[x]) { lab[x] = b; row_k[x] = sp.k; row_d[x] = d; }
+                            // on ties), by float squared distances: half-pixel-scale differences are not
+                            // worth a flip.
+                            const float cx = static_cast<float>(x) + 0.5f;
+                            if (rd[x] < 0) rd[x] = segf[static_cast<std::size_t>(rk[x])].d2(cx, cy);
+                            const float d = sg.d2(cx, cy);
+                            if (d < rd[x]) { lb[x] = b; rk[x] = sp.k; rd[x] = d; }
                         }
                 }
                 // Every opaque pixel outside all regions goes to the nearest bone of its layer.
@@ -403,16 +422,13 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                 // by now) or above, usually about as near as the nearest.
                 for (const int* r = r_begin; r != r_end; r += 2)
                     for (int x = r[0]; x <= r[1]; ++x) {
-                        flags[x] &= kIn;
-                        if (lab[x] != kUnlabelled) continue;
-                        int hint = x > 0 ? lab[x - 1] : -1;
-                        if (hint < 0) hint = above[x];
+                        fl[x] &= kIn;
+                        if (lb[x] != kUnlabelled) continue;
+                        int hint = x > r[0] ? lb[x - 1] : -1;
+                        if (hint < 0 && above) hint = above[x];
                         if (hint >= 0) hint = local_of[static_cast<std::size_t>(hint)];
-                        lab[x] = bones[static_cast<std::size_t>(nearest.nearest({x + 0.5, y + 0.5}, x, y, hint))];
+                        lb[x] = bones[static_cast<std::size_t>(nearest.nearest({x + 0.5, y + 0.5}, x, y, hint))];
                     }
-                m.bone.insert(m.bone.end(), lab.begin(), lab.end());
-                m.in_region.insert(m.in_region.end(), flags.begin(), flags.end());
-                std::swap(lab, above);
             }
             covered = opaque;  // the nearest-bone fill labels every opaque pixel
         }
