@@ -134,11 +134,19 @@ struct Accum {
     int tw = 0, th = 0;                // tiles across, down
     std::vector<std::uint8_t> dirty;   // per tile: holds data
     std::vector<int> tiles;            // dirty tiles in the order first touched
+    bool consumed = false;             // the data of the dirty tiles was zeroed while read
     // Ready for a new layer over [x, x+width) x [y, y+height): all zero. Reuses the buffers
     // (zeroing only the dirty tiles) when the box and the vector choice are unchanged.
     void reset(int x, int y, int width, int height, bool mv) {
         const bool same = x == x0 && y == y0 && width == w && height == h && mv == !fwd.empty() &&
                           cov.size() == static_cast<std::size_t>(w) * h;
+        if (same && consumed) {
+            for (int t : tiles) dirty[static_cast<std::size_t>(t)] = 0;
+            tiles.clear();
+            consumed = false;
+            return;
+        }
+        consumed = false;
         if (same) {
             // Runs of neighbouring dirty tiles along a tile row are cleared row by row in one go.
             std::sort(tiles.begin(), tiles.end());
@@ -773,6 +781,8 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
 
     // Per thread, one canvas-sized accumulator per layer (and per blur sample), kept between
     // frames so that only the tiles drawn last time are cleared.
+    // Composite only (no vectors, layer images or blur): normalise and composite in one pass.
+    const bool fused = !want_mv && !opt.layer_images && !blur;
     thread_local std::vector<Accum> pool, sub_pool;
     if (pool.size() < layers.size()) pool.resize(layers.size());
     if (blur && sub_pool.size() < layers.size()) sub_pool.resize(layers.size());
@@ -789,7 +799,7 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
             acc.reset(0, 0, width, height, want_mv);
             if (!box.empty()) {
                 draw_layer(l, centre[l], want_mv ? &mv[l] : nullptr, acc);
-                finalise(acc, ld.opacity);
+                if (!fused) finalise(acc, ld.opacity);
                 if (blur) {
                     // Colour = mean of the sub-frame renders; vectors stay those of the frame time.
                     for (int tile : acc.tiles)
@@ -818,6 +828,33 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
         // composite alpha at the end (alpha-weighted "over" mean).
         const bool src_mv = want_mv && !ld.is_static;
         const bool copy = base_copy && l == 0;
+        if (fused && !ld.is_static) {
+            // finalise() and "over" in one pass, zeroing the layer's data as it is read (the
+            // same operations per pixel as the two passes, so the same result).
+            Accum& acc = pool[l];
+            for (int tile : acc.tiles)
+                acc.for_tile_rows(tile, [&](std::size_t i0, int n) {
+                    for (std::size_t i = i0; i < i0 + static_cast<std::size_t>(n); ++i) {
+                        const float c = acc.cov[i];
+                        if (c <= 0) continue;
+                        float* L = &acc.rgba[i * 4];
+                        const float A = L[3];
+                        const float kn = (A > 1.0f ? 1.0f / A : 1.0f) * ld.opacity;
+                        if (kn != 1.0f)
+                            for (int ch = 0; ch < 4; ++ch) L[ch] *= kn;
+                        if (!(L[0] == 0.0f && L[1] == 0.0f && L[2] == 0.0f && L[3] == 0.0f)) {
+                            // acc spans the canvas: pixel i is composite pixel i.
+                            float* C = &out.composite.pixels[i * 4];
+                            const float k = 1.0f - L[3];
+                            for (int ch = 0; ch < 4; ++ch) C[ch] = L[ch] + k * C[ch];
+                        }
+                        L[0] = L[1] = L[2] = L[3] = 0.0f;
+                        acc.cov[i] = 0.0f;
+                    }
+                });
+            acc.consumed = true;
+            continue;
+        }
         if (copy) std::copy(src->rgba.begin(), src->rgba.end(), out.composite.pixels.begin());
         for (int tile : copy ? std::vector<int>{} : src->tiles)
             src->for_tile_rows(tile, [&](std::size_t i0, int n) {

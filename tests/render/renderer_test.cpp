@@ -336,6 +336,25 @@ TEST(Renderer, FramesDoNotDependOnTheThreadCount) {
     }
 }
 
+TEST(Renderer, CompositeOnlyFramesEqualTheCompositeOfFullFrames) {
+    // Without vectors, layer images or blur the renderer takes a one-pass path; its composite
+    // must be the same bytes as the full path's, frame after frame (buffers reused).
+    const TestScene sc = make_swaying_plant({});
+    RenderOptions lean;
+    lean.layer_images = false;
+    lean.motion_vectors = false;
+    const Renderer full = make(sc), quick = make(sc, lean);
+    FrameImage a, b;
+    for (double t : {0.0, 0.3, 0.7, 0.3, 1.1}) {
+        full.render_into(sc.motion, t, a);
+        quick.render_into(sc.motion, t, b);
+        ASSERT_EQ(a.composite.pixels.size(), b.composite.pixels.size());
+        EXPECT_EQ(std::memcmp(a.composite.pixels.data(), b.composite.pixels.data(), a.composite.pixels.size() * sizeof(float)), 0)
+            << "t=" << t;
+        EXPECT_TRUE(b.forward.empty());
+    }
+}
+
 TEST(Renderer, RejectsMeshesThatDoNotFit) {
     TestScene sc = make_swaying_plant({});
     sc.cards.meshes[0].layer = 99;
