@@ -7,6 +7,10 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 #include <limits>
 #include <mutex>
 #include <thread>
@@ -353,13 +357,37 @@ void rasterise(const TriangleIn& tri, const Texture& tex, Accum& acc) {
     // E_k at sub-sample s = E_k at the pixel centre + off[k][s] (E is affine), bias folded in.
     // Made on the first pixel that needs samples (most triangles have none).
     std::int64_t off[3][kSamples];
+    // The same offsets in 32 bits when every value the sample test adds up fits: |E| < reach
+    // where a sample is tested and |off| <= reach + 1, so 2 * reach + 1 < 2^31 suffices.
+    alignas(16) std::int32_t off32[3][kSamples];
+    const bool narrow = reach[0] < (1 << 29) && reach[1] < (1 << 29) && reach[2] < (1 << 29);
     bool have_off = false;
     auto make_off = [&] {
         for (int k = 0; k < 3; ++k)
             for (int s = 0; s < kSamples; ++s) {
                 off[k][s] = ex[k] * kSubDY[s] - ey[k] * kSubDX[s] + bias[k];
+                off32[k][s] = static_cast<std::int32_t>(off[k][s]);
             }
         have_off = true;
+    };
+    // Bit s set where sample s is on the inner side of edge k (E + off >= 0).
+    auto sample_mask = [&](int k, std::int64_t ek) -> unsigned {
+#if defined(__SSE2__)
+        if (narrow) {
+            const __m128i e4 = _mm_set1_epi32(static_cast<std::int32_t>(ek)), neg1 = _mm_set1_epi32(-1);
+            unsigned m = 0;
+            for (int q = 0; q < kSamples / 4; ++q) {
+                const __m128i o = _mm_load_si128(reinterpret_cast<const __m128i*>(&off32[k][4 * q]));
+                const __m128i ge = _mm_cmpgt_epi32(_mm_add_epi32(e4, o), neg1);
+                m |= static_cast<unsigned>(_mm_movemask_ps(_mm_castsi128_ps(ge))) << (4 * q);
+            }
+            return m;
+        }
+#endif
+        unsigned m = 0;
+#pragma GCC unroll 16
+        for (int s = 0; s < kSamples; ++s) m |= static_cast<unsigned>(ek + off[k][s] >= 0) << s;
+        return m;
     };
 
     const std::int64_t minx = std::min({vx[0], vx[1], vx[2]}), maxx = std::max({vx[0], vx[1], vx[2]});
@@ -444,11 +472,7 @@ void rasterise(const TriangleIn& tri, const Texture& tex, Accum& acc) {
                 unsigned mask = 0xffffu;
                 for (int k = 0; k < 3 && mask; ++k) {
                     if (e[k] >= reach[k]) continue;
-                    unsigned m = 0;
-                    // Unrolled: 16 independent compares (the hot loop of the frame).
-#pragma GCC unroll 16
-                    for (int s = 0; s < kSamples; ++s) m |= static_cast<unsigned>(e[k] + off[k][s] >= 0) << s;
-                    mask &= m;
+                    mask &= sample_mask(k, e[k]);
                 }
                 if (mask == 0) continue;
                 c = static_cast<float>(kPop8[mask & 0xffu] + kPop8[mask >> 8]) / kSamples;
