@@ -372,7 +372,14 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
             std::vector<float> row_d(static_cast<std::size_t>(w));
             // The full-size maps: one fill pass (background, outside every region), then only the
             // opaque runs are written, row by row in place (the previous row is the hint row).
-            m.bone.assign(npx, kBackground);
+            {
+                // Appended from a block of background labels: a vector copy (memmove), several
+                // times faster than assign(n, -1), which stores int by int.
+                static const std::vector<int> block(4096, kBackground);
+                m.bone.reserve(npx);
+                for (std::size_t i = 0; i < npx; i += block.size())
+                    m.bone.insert(m.bone.end(), block.begin(), block.begin() + static_cast<std::ptrdiff_t>(std::min(block.size(), npx - i)));
+            }
             m.in_region.assign(npx, 0);
             for (std::size_t k = 0; k < bones.size(); ++k) local_of[static_cast<std::size_t>(bones[k])] = static_cast<int>(k);
             int* const rk = row_k.data();
