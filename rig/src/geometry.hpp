@@ -214,11 +214,19 @@ class TiledNearest {
 public:
     TiledNearest(const SegmentIndex& index, int width, int height, int tile)
         : index_(index), tile_(std::max(tile, 1)), tx_((width + tile_ - 1) / tile_),
-          first_(static_cast<std::size_t>(tx_) * static_cast<std::size_t>((height + tile_ - 1) / tile_) + 1, -1) {}
+          first_(static_cast<std::size_t>(tx_) * static_cast<std::size_t>((height + tile_ - 1) / tile_) + 1, -1),
+          radius_(first_.size(), 0) {}
     /// `hint`: a segment likely near p (or -1): when the tile's list is still to be made, its
     /// distance to the tile centre stands in for r (any upper bound of r keeps the answer
     /// exact), which saves the grid search for the nearest one.
     [[nodiscard]] int nearest(glm::dvec2 p, int x, int y, int hint = -1) {
+        double margin = 0;
+        return nearest(p, x, y, hint, margin);
+    }
+    /// The same, and `margin` = (distance to the second nearest - distance to the nearest) / 2
+    /// (0 on a tie, infinity with one candidate): every segment's distance is 1-Lipschitz in p,
+    /// so the answer is the same, and unique, for every point closer to p than `margin`.
+    [[nodiscard]] int nearest(glm::dvec2 p, int x, int y, int hint, double& margin) {
         const std::size_t t = static_cast<std::size_t>(y / tile_) * tx_ + static_cast<std::size_t>(x / tile_);
         if (first_[t] < 0) {  // the tile's list, on its first query (flat: no allocation per tile)
             const glm::dvec2 c((x / tile_ + 0.5) * tile_, (y / tile_ + 0.5) * tile_);
@@ -227,19 +235,25 @@ public:
             if (j >= 0) {
                 const double h = 0.5 * std::sqrt(2.0) * tile_;
                 const double r = std::sqrt(dist2_to_segment(c, index_.a(j), index_.b(j)));
-                index_.within(c, (r + 2 * h) * (1 + 1e-9) + 1e-9, list_);
+                radius_[t] = (r + 2 * h) * (1 + 1e-9) + 1e-9;
+                index_.within(c, radius_[t], list_);
             }
             first_[t] = static_cast<int>(flat_.size());
             flat_.push_back(static_cast<int>(list_.size()));
             flat_.insert(flat_.end(), list_.begin(), list_.end());
         }
         const int* l = flat_.data() + first_[t];
-        double best = std::numeric_limits<double>::infinity();
+        double best = std::numeric_limits<double>::infinity(), second = best;
         int best_i = -1;
         for (const int* i = l + 1; i != l + 1 + l[0]; ++i) {  // ascending: the first of equal distances wins
             const double d = dist2_to_segment(p, index_.a(*i), index_.b(*i));
-            if (d < best) { best = d; best_i = *i; }
+            if (d < best) { second = best; best = d; best_i = *i; }
+            else if (d < second) second = d;
         }
+        // A segment left out of the list is farther than radius - |p - c| (it missed the disc).
+        const glm::dvec2 c((x / tile_ + 0.5) * tile_, (y / tile_ + 0.5) * tile_);
+        const double outside = radius_[t] - glm::length(p - c);
+        margin = 0.5 * (std::min(std::sqrt(second), outside) - std::sqrt(best));
         return best_i;
     }
 
@@ -247,6 +261,7 @@ private:
     const SegmentIndex& index_;
     int tile_, tx_;
     std::vector<int> first_;  ///< per tile: offset of its list in flat_ (count, then indices), -1 not built
+    std::vector<double> radius_;  ///< per tile: the radius about its centre its list holds every segment within
     std::vector<int> flat_, list_;
 };
 

@@ -77,7 +77,8 @@ constexpr int kBackground = -1;
 constexpr int kUnlabelled = -2;
 /// in_region while building: bit 0 inside some region, bit 1 inside a plant region, bit 2 inside
 /// two or more plant regions (the overlap diagnostic); squashed to 0/1 once a row is filled.
-constexpr std::uint8_t kIn = 1, kPlant = 2, kOverlap = 4;
+/// Bit 3: row_d holds the pixel's distance to its current bone (set at its first overlap).
+constexpr std::uint8_t kIn = 1, kPlant = 2, kOverlap = 4, kHaveD = 8;
 
 /// A segment in float with its 1/|AB|^2: squared distances without a division. Monotone-
 /// equivalent to dist2_to_segment up to float rounding (used where regions overlap).
@@ -366,25 +367,29 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
             // Per layer bone: its axis in float with 1/|AB|^2, for the overlap comparisons.
             std::vector<SegF> segf(sa.size());
             for (std::size_t k = 0; k < sa.size(); ++k) segf[k] = SegF::of(sa[k], sb[k]);
-            // Per pixel of the current row: the local index of its bone and that bone's float
-            // squared distance (-1: not needed yet), so each overlap costs one distance.
-            std::vector<int> row_k(static_cast<std::size_t>(w));
+            // Per pixel of the current row: the float squared distance to its bone, once it is
+            // in a second region (kHaveD), so each further overlap costs one distance.
             std::vector<float> row_d(static_cast<std::size_t>(w));
-            // The full-size maps: one fill pass (background, outside every region), then only the
-            // opaque runs are written, row by row in place (the previous row is the hint row).
-            {
-                // Appended from a block of background labels: a vector copy (memmove), several
-                // times faster than assign(n, -1), which stores int by int.
-                static const std::vector<int> block(4096, kBackground);
-                m.bone.reserve(npx);
-                for (std::size_t i = 0; i < npx; i += block.size())
-                    m.bone.insert(m.bone.end(), block.begin(), block.begin() + static_cast<std::ptrdiff_t>(std::min(block.size(), npx - i)));
-            }
-            m.in_region.assign(npx, 0);
+            // The full-size maps, written row by row: each row is appended as background (copied
+            // from a block: a memmove, several times faster than assign(n, -1), which stores int by
+            // int), then its opaque runs are labelled while it is still in cache, so every element
+            // goes to memory once (a whole-map fill first would send it there twice). The previous
+            // row is the hint row of the nearest fill.
+            static const std::vector<int> bg_block(4096, kBackground);
+            static const std::vector<std::uint8_t> zero_block(4096, 0);
+            m.bone.reserve(npx);
+            m.in_region.reserve(npx);
+            auto append_row = [&] {
+                for (int i = 0; i < w; i += static_cast<int>(bg_block.size())) {
+                    const auto n = static_cast<std::ptrdiff_t>(std::min<std::size_t>(bg_block.size(), static_cast<std::size_t>(w - i)));
+                    m.bone.insert(m.bone.end(), bg_block.begin(), bg_block.begin() + n);
+                    m.in_region.insert(m.in_region.end(), zero_block.begin(), zero_block.begin() + n);
+                }
+            };
             for (std::size_t k = 0; k < bones.size(); ++k) local_of[static_cast<std::size_t>(bones[k])] = static_cast<int>(k);
-            int* const rk = row_k.data();
             float* const rd = row_d.data();
             for (int y = 0; y < h; ++y) {
+                append_row();
                 const int* r_begin = row_begin(y);
                 const int* r_end = row_begin(y + 1);
                 if (r_begin == r_end) continue;  // an empty row: background only
@@ -401,10 +406,8 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                     for (const int* r = first_run_from(r_begin, r_end, sp.x0); r != r_end && r[0] <= sp.x1; r += 2)
                         for (int x = std::max(sp.x0, r[0]), xe = std::min(sp.x1, r[1]); x <= xe; ++x) {
                             std::uint8_t& f = fl[x];
-                            if (lb[x] == kUnlabelled) {  // the pixel's first region
-                                lb[x] = b;
-                                rk[x] = sp.k;
-                                rd[x] = -1;  // its distance only when a second region comes
+                            if (lb[x] == kUnlabelled) {  // the pixel's first region; its distance
+                                lb[x] = b;               // only when a second region comes
                                 f = kIn | plant;
                                 ++region_px;
                                 continue;
@@ -419,22 +422,37 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                             // on ties), by float squared distances: half-pixel-scale differences are not
                             // worth a flip.
                             const float cx = static_cast<float>(x) + 0.5f;
-                            if (rd[x] < 0) rd[x] = segf[static_cast<std::size_t>(rk[x])].d2(cx, cy);
+                            if (!(f & kHaveD)) {
+                                rd[x] = segf[static_cast<std::size_t>(local_of[static_cast<std::size_t>(lb[x])])].d2(cx, cy);
+                                f |= kHaveD;
+                            }
                             const float d = sg.d2(cx, cy);
-                            if (d < rd[x]) { lb[x] = b; rk[x] = sp.k; rd[x] = d; }
+                            if (d < rd[x]) { lb[x] = b; rd[x] = d; }
                         }
                 }
                 // Every opaque pixel outside all regions goes to the nearest bone of its layer.
                 // The hint bounding a new tile's list: the bone of the pixel to the left (final
                 // by now) or above, usually about as near as the nearest.
+                // Along the row the answer is reused while it provably stays the nearest: within
+                // `margin` px of the pixel it was found for (strictly, with a rounding allowance),
+                // no other segment can have become as near, so the labels are exactly those of a
+                // search at every pixel.
+                int known_x = -1, known_bone = -1;
+                double known_margin = 0;
                 for (const int* r = r_begin; r != r_end; r += 2)
                     for (int x = r[0]; x <= r[1]; ++x) {
                         fl[x] &= kIn;
                         if (lb[x] != kUnlabelled) continue;
+                        if (known_x >= 0 && static_cast<double>(x - known_x) < known_margin * (1 - 1e-9) - 1e-9) {
+                            lb[x] = known_bone;
+                            continue;
+                        }
                         int hint = x > r[0] ? lb[x - 1] : -1;
                         if (hint < 0 && above) hint = above[x];
                         if (hint >= 0) hint = local_of[static_cast<std::size_t>(hint)];
-                        lb[x] = bones[static_cast<std::size_t>(nearest.nearest({x + 0.5, y + 0.5}, x, y, hint))];
+                        const int k = nearest.nearest({x + 0.5, y + 0.5}, x, y, hint, known_margin);
+                        known_x = x;
+                        known_bone = lb[x] = bones[static_cast<std::size_t>(k)];
                     }
             }
             covered = opaque;  // the nearest-bone fill labels every opaque pixel
