@@ -185,12 +185,17 @@ public:
         out.clear();
         if (a_.empty()) return;
         const int x0 = cx(p.x - r), x1 = cx(p.x + r), y0 = cy(p.y - r), y1 = cy(p.y + r);
+        // A segment spanning several cells is tested once per query (stamped), not once a cell.
+        if (++stamp_ == 0) { std::fill(seen_.begin(), seen_.end(), 0u); stamp_ = 1; }
         for (int y = y0; y <= y1; ++y)
             for (int x = x0; x <= x1; ++x)
-                for (int i : cells_[static_cast<std::size_t>(y) * nx_ + x])
+                for (int i : cells_[static_cast<std::size_t>(y) * nx_ + x]) {
+                    unsigned& s = seen_[static_cast<std::size_t>(i)];
+                    if (s == stamp_) continue;
+                    s = stamp_;
                     if (dist2_to_segment(p, a_[i], b_[i]) <= r * r) out.push_back(i);
+                }
         std::sort(out.begin(), out.end());
-        out.erase(std::unique(out.begin(), out.end()), out.end());
     }
     [[nodiscard]] glm::dvec2 a(int i) const { return a_[static_cast<std::size_t>(i)]; }
     [[nodiscard]] glm::dvec2 b(int i) const { return b_[static_cast<std::size_t>(i)]; }
@@ -203,6 +208,9 @@ private:
     glm::dvec2 lo_{0, 0};
     int nx_ = 0, ny_ = 0;
     std::vector<std::vector<int>> cells_;
+    /// within()'s per-segment stamps: scratch, so one index is not for concurrent queries.
+    mutable std::vector<unsigned> seen_ = std::vector<unsigned>(a_.size(), 0u);
+    mutable unsigned stamp_ = 0;
 };
 
 /// Nearest segment for many queries over an image: per tile of `tile` px, the few segments that

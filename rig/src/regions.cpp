@@ -122,13 +122,17 @@ void polygon_spans(const std::array<glm::dvec2, 6>& poly, int w, int h, F&& f) {
     const int y0 = std::max(0, static_cast<int>(std::ceil(ylo - 0.5)));
     const int y1 = std::min(h - 1, static_cast<int>(std::floor(yhi - 0.5)));
     // The edges once, in canonical order (lower end first); horizontal ones never cross a row.
+    // Each edge's slope once: x(yc) = a.x + (yc - a.y) * slope (a multiply a row, not a divide;
+    // the same expression for both polygons sharing the edge, so they still meet exactly).
     std::array<glm::dvec2, 6> ea{}, eb{};
+    std::array<double, 6> slope{};
     int ne = 0;
     for (int i = 0; i < 6; ++i) {
         glm::dvec2 a = poly[i], b = poly[(i + 1) % 6];
         if (a.y > b.y || (a.y == b.y && a.x > b.x)) std::swap(a, b);
         if (a.y == b.y) continue;
         ea[ne] = a;
+        slope[ne] = (b.x - a.x) / (b.y - a.y);
         eb[ne++] = b;
     }
     std::array<double, 6> xs{};
@@ -138,7 +142,7 @@ void polygon_spans(const std::array<glm::dvec2, 6>& poly, int w, int h, F&& f) {
         for (int i = 0; i < ne; ++i) {
             const glm::dvec2 a = ea[i], b = eb[i];
             if (!(a.y <= yc && yc < b.y)) continue;
-            xs[n++] = a.x + (yc - a.y) * (b.x - a.x) / (b.y - a.y);
+            xs[n++] = a.x + (yc - a.y) * slope[i];
         }
         for (int i = 1; i < n; ++i)  // insertion sort: at most 6 crossings
             for (int j = i; j > 0 && xs[j - 1] > xs[j]; --j) std::swap(xs[j - 1], xs[j]);
