@@ -374,6 +374,9 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
             // Per pixel of the current row: the float squared distance to its bone, once it is
             // in a second region (kHaveD), so each further overlap costs one distance.
             std::vector<float> row_d(static_cast<std::size_t>(w));
+            // Per column: the last nearest-fill pixel's row and its margin (see the fill below).
+            struct FillMargin { int y; double m; };
+            std::vector<FillMargin> fill_margin(static_cast<std::size_t>(w), FillMargin{-2, 0.0});
             // The full-size maps, written row by row: each row is appended as background (copied
             // from a block: a memmove, several times faster than assign(n, -1), which stores int by
             // int), then its opaque runs are labelled while it is still in cache, so every element
@@ -435,28 +438,34 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                         }
                 }
                 // Every opaque pixel outside all regions goes to the nearest bone of its layer.
-                // The hint bounding a new tile's list: the bone of the pixel to the left (final
-                // by now) or above, usually about as near as the nearest.
-                // Along the row the answer is reused while it provably stays the nearest: within
-                // `margin` px of the pixel it was found for (strictly, with a rounding allowance),
-                // no other segment can have become as near, so the labels are exactly those of a
-                // search at every pixel.
-                int known_x = -1, known_bone = -1;
-                double known_margin = 0;
+                // The hint bounding a new tile's list: the bone of a pixel close by (left, above,
+                // or a few to the right, labelled by the regions), usually about as near as the
+                // nearest. An answer is reused while it provably stays the nearest: every
+                // segment's distance is 1-Lipschitz, so within `margin` px of the pixel it was
+                // found for (strictly, less a rounding allowance) no other segment can have become
+                // as near; a neighbour 1 px away inherits margin - 1. The labels are exactly
+                // those of a search at every pixel.
                 for (const int* r = r_begin; r != r_end; r += 2)
                     for (int x = r[0]; x <= r[1]; ++x) {
                         fl[x] &= kIn;
                         if (lb[x] != kUnlabelled) continue;
-                        if (known_x >= 0 && static_cast<double>(x - known_x) < known_margin * (1 - 1e-9) - 1e-9) {
-                            lb[x] = known_bone;
+                        FillMargin& fm = fill_margin[static_cast<std::size_t>(x)];
+                        const bool left = x > r[0] && fill_margin[static_cast<std::size_t>(x) - 1].y == y;
+                        const double ml = left ? fill_margin[static_cast<std::size_t>(x) - 1].m - 1 : 0;
+                        const double ma = fm.y == y - 1 ? fm.m - 1 : 0;
+                        if (ml > 0 || ma > 0) {
+                            lb[x] = ml >= ma ? lb[x - 1] : above[x];
+                            fm = {y, std::max(ml, ma)};
                             continue;
                         }
                         int hint = x > r[0] ? lb[x - 1] : -1;
                         if (hint < 0 && above) hint = above[x];
+                        for (int xr = x + 1; hint < 0 && xr <= std::min(r[1], x + 8); ++xr) hint = lb[xr] >= 0 ? lb[xr] : -1;
                         if (hint >= 0) hint = local_of[static_cast<std::size_t>(hint)];
-                        const int k = nearest.nearest({x + 0.5, y + 0.5}, x, y, hint, known_margin);
-                        known_x = x;
-                        known_bone = lb[x] = bones[static_cast<std::size_t>(k)];
+                        double margin = 0;
+                        const int k = nearest.nearest({x + 0.5, y + 0.5}, x, y, hint, margin);
+                        lb[x] = bones[static_cast<std::size_t>(k)];
+                        fm = {y, margin * (1 - 1e-9) - 1e-9};
                     }
             }
             covered = opaque;  // the nearest-bone fill labels every opaque pixel
