@@ -376,58 +376,67 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
             std::vector<float> row_d(static_cast<std::size_t>(w));
             // Per column: the last nearest-fill pixel's row and its margin (see the fill below).
             struct FillMargin { int y; double m; };
+            std::vector<std::pair<int, int>> cov;  // the current row's labelled pixels (below)
             std::vector<FillMargin> fill_margin(static_cast<std::size_t>(w), FillMargin{-2, 0.0});
-            // The full-size maps, written row by row: each row is appended as background (copied
-            // from a block: a memmove, several times faster than assign(n, -1), which stores int by
-            // int), then its opaque runs are labelled while it is still in cache, so every element
-            // goes to memory once (a whole-map fill first would send it there twice). The previous
-            // row is the hint row of the nearest fill.
+            // The full-size maps, written row by row: a row is labelled in a scratch row (in L1)
+            // and then appended, so every element goes to memory once, by one streaming copy (a
+            // whole-map fill first would send it there twice; labelling in place after the copy
+            // stalls, as the copy's fast-string stores leave the lines out of cache). An empty row
+            // is appended from a block of background labels. The previous row is the hint row of
+            // the nearest fill.
+            static_assert(kBackground == -1, "a background row is all one bits (memset 0xFF)");
             static const std::vector<int> bg_block(4096, kBackground);
             static const std::vector<std::uint8_t> zero_block(4096, 0);
             m.bone.reserve(npx);
             m.in_region.reserve(npx);
-            auto append_row = [&] {
+            auto append_background_row = [&] {
                 for (int i = 0; i < w; i += static_cast<int>(bg_block.size())) {
                     const auto n = static_cast<std::ptrdiff_t>(std::min<std::size_t>(bg_block.size(), static_cast<std::size_t>(w - i)));
                     m.bone.insert(m.bone.end(), bg_block.begin(), bg_block.begin() + n);
                     m.in_region.insert(m.in_region.end(), zero_block.begin(), zero_block.begin() + n);
                 }
             };
+            std::vector<int> lb_row(static_cast<std::size_t>(w)), above_row(static_cast<std::size_t>(w));
+            std::vector<std::uint8_t> fl_row(static_cast<std::size_t>(w));
+            // The row's working flags (kPlant, kOverlap, kHaveD); fl_row holds only kIn.
+            std::vector<std::uint8_t> fx_row(static_cast<std::size_t>(w));
+            std::uint8_t* const fx = fx_row.data();
+            bool have_above = false;
             for (std::size_t k = 0; k < bones.size(); ++k) local_of[static_cast<std::size_t>(bones[k])] = static_cast<int>(k);
             float* const rd = row_d.data();
             for (int y = 0; y < h; ++y) {
-                append_row();
                 const int* r_begin = row_begin(y);
                 const int* r_end = row_begin(y + 1);
-                if (r_begin == r_end) continue;  // an empty row: background only
-                int* const lb = m.bone.data() + static_cast<std::size_t>(y) * w;
-                std::uint8_t* const fl = m.in_region.data() + static_cast<std::size_t>(y) * w;
-                const int* const above = y > 0 ? lb - w : nullptr;
-                for (const int* r = r_begin; r != r_end; r += 2) std::fill(lb + r[0], lb + r[1] + 1, kUnlabelled);
+                if (r_begin == r_end) {  // an empty row: background only
+                    append_background_row();
+                    have_above = false;
+                    continue;
+                }
+                int* const lb = lb_row.data();
+                std::uint8_t* const fl = fl_row.data();
+                std::memset(lb, 0xFF, static_cast<std::size_t>(w) * sizeof(int));
+                std::memset(fl, 0, static_cast<std::size_t>(w));
+                std::memset(fx, 0, static_cast<std::size_t>(w));
+                const int* const above = have_above ? above_row.data() : nullptr;
                 const float cy = static_cast<float>(y) + 0.5f;
+                cov.clear();
                 for (int si = row_span[static_cast<std::size_t>(y)]; si < row_span[static_cast<std::size_t>(y) + 1]; ++si) {
                     const Span& sp = by_row[static_cast<std::size_t>(si)];
                     const int b = bones[static_cast<std::size_t>(sp.k)];
                     const SegF sg = segf[static_cast<std::size_t>(sp.k)];
                     const std::uint8_t plant = is_plant[static_cast<std::size_t>(sp.k)];
-                    for (const int* r = first_run_from(r_begin, r_end, sp.x0); r != r_end && r[0] <= sp.x1; r += 2)
-                        for (int x = std::max(sp.x0, r[0]), xe = std::min(sp.x1, r[1]); x <= xe; ++x) {
-                            std::uint8_t& f = fl[x];
-                            if (lb[x] == kUnlabelled) {  // the pixel's first region; its distance
-                                lb[x] = b;               // only when a second region comes
-                                f = kIn | plant;
-                                ++region_px;
-                                continue;
-                            }
+                    // Where regions overlap (rects; a side branch's base across its parent), the
+                    // pixel's primary bone is the one whose axis is nearest (first in bone order
+                    // on ties), by float squared distances: half-pixel-scale differences are not
+                    // worth a flip.
+                    auto overlap = [&](int x0, int x1) {
+                        for (int x = x0; x <= x1; ++x) {
+                            std::uint8_t& f = fx[x];
                             if (f & plant) {
                                 overlap_px += (f & kOverlap) ? 0 : 1;
                                 f |= kOverlap;
                             }
                             f |= plant;
-                            // Where regions overlap (rects; a side branch's base across its parent), the
-                            // pixel's primary bone is the one whose axis is nearest (first in bone order
-                            // on ties), by float squared distances: half-pixel-scale differences are not
-                            // worth a flip.
                             const float cx = static_cast<float>(x) + 0.5f;
                             if (!(f & kHaveD)) {
                                 rd[x] = segf[static_cast<std::size_t>(local_of[static_cast<std::size_t>(lb[x])])].d2(cx, cy);
@@ -436,6 +445,39 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                             const float d = sg.d2(cx, cy);
                             if (d < rd[x]) { lb[x] = b; rd[x] = d; }
                         }
+                    };
+                    // The pixels' first region: a fill (their distance only when a second comes).
+                    auto first = [&](int x0, int x1) {
+                        std::fill(lb + x0, lb + x1 + 1, b);
+                        std::memset(fl + x0, kIn, static_cast<std::size_t>(x1 - x0 + 1));
+                        std::memset(fx + x0, plant, static_cast<std::size_t>(x1 - x0 + 1));
+                        region_px += x1 - x0 + 1;
+                    };
+                    for (const int* r = first_run_from(r_begin, r_end, sp.x0); r != r_end && r[0] <= sp.x1; r += 2) {
+                        const int a = std::max(sp.x0, r[0]), e = std::min(sp.x1, r[1]);
+                        if (a > e) continue;
+                        // The row's labelled pixels are the union of the spans so far, kept as
+                        // sorted disjoint intervals: the gaps in [a, e] are filled, the rest
+                        // compared pixel by pixel.
+                        std::size_t lo = static_cast<std::size_t>(
+                            std::partition_point(cov.begin(), cov.end(), [a](const std::pair<int, int>& c) { return c.second < a; }) -
+                            cov.begin());
+                        std::size_t hi = lo;
+                        int pos = a;
+                        for (; hi < cov.size() && cov[hi].first <= e; ++hi) {
+                            if (cov[hi].first > pos) first(pos, cov[hi].first - 1);
+                            overlap(std::max(cov[hi].first, pos), std::min(cov[hi].second, e));
+                            pos = cov[hi].second + 1;
+                        }
+                        if (pos <= e) first(pos, e);
+                        // [a, e] joins the intervals it overlaps or touches.
+                        if (lo > 0 && cov[lo - 1].second == a - 1) --lo;
+                        if (hi < cov.size() && cov[hi].first == e + 1) ++hi;
+                        const std::pair<int, int> u{lo < hi ? std::min(a, cov[lo].first) : a,
+                                                    lo < hi ? std::max(e, cov[hi - 1].second) : e};
+                        cov.erase(cov.begin() + static_cast<std::ptrdiff_t>(lo), cov.begin() + static_cast<std::ptrdiff_t>(hi));
+                        cov.insert(cov.begin() + static_cast<std::ptrdiff_t>(lo), u);
+                    }
                 }
                 // Every opaque pixel outside all regions goes to the nearest bone of its layer.
                 // The hint bounding a new tile's list: the bone of a pixel close by (left, above,
@@ -444,11 +486,11 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                 // segment's distance is 1-Lipschitz, so within `margin` px of the pixel it was
                 // found for (strictly, less a rounding allowance) no other segment can have become
                 // as near; a neighbour 1 px away inherits margin - 1. The labels are exactly
-                // those of a search at every pixel.
-                for (const int* r = r_begin; r != r_end; r += 2)
-                    for (int x = r[0]; x <= r[1]; ++x) {
-                        fl[x] &= kIn;
-                        if (lb[x] != kUnlabelled) continue;
+                // those of a search at every pixel. The pixels to fill are the runs' gaps between
+                // the labelled intervals.
+                std::size_t ci = 0;
+                auto fill = [&](const int* r, int x0, int x1) {
+                    for (int x = x0; x <= x1; ++x) {
                         FillMargin& fm = fill_margin[static_cast<std::size_t>(x)];
                         const bool left = x > r[0] && fill_margin[static_cast<std::size_t>(x) - 1].y == y;
                         const double ml = left ? fill_margin[static_cast<std::size_t>(x) - 1].m - 1 : 0;
@@ -467,6 +509,20 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                         lb[x] = bones[static_cast<std::size_t>(k)];
                         fm = {y, margin * (1 - 1e-9) - 1e-9};
                     }
+                };
+                for (const int* r = r_begin; r != r_end; r += 2) {
+                    int pos = r[0];
+                    while (ci < cov.size() && cov[ci].second < r[0]) ++ci;
+                    for (; ci < cov.size() && cov[ci].first <= r[1]; ++ci) {
+                        if (cov[ci].first > pos) fill(r, pos, cov[ci].first - 1);
+                        pos = cov[ci].second + 1;
+                    }
+                    if (pos <= r[1]) fill(r, pos, r[1]);
+                }
+                m.bone.insert(m.bone.end(), lb, lb + w);
+                m.in_region.insert(m.in_region.end(), fl, fl + w);
+                std::swap(lb_row, above_row);
+                have_above = true;
             }
             covered = opaque;  // the nearest-bone fill labels every opaque pixel
         }
