@@ -154,17 +154,6 @@ void polygon_spans(const std::array<glm::dvec2, 6>& poly, int w, int h, F&& f) {
     }
 }
 
-/// The first run ending at or after column x0 in a row whose runs are [r_begin, r_end) ([first,
-/// last] pairs in column order).
-const int* first_run_from(const int* r_begin, const int* r_end, int x0) {
-    std::size_t lo = 0, hi = static_cast<std::size_t>(r_end - r_begin) / 2;
-    while (lo < hi) {
-        const std::size_t mid = (lo + hi) / 2;
-        if (r_begin[2 * mid + 1] < x0) lo = mid + 1; else hi = mid;
-    }
-    return r_begin + 2 * lo;
-}
-
 int count_branches(const RigData& rig, const Topo& t, const std::vector<int>& bones) {
     // A chain starts at a root bone, at a bone hung on another layer's skeleton (a leaf on its
     // branch), or at a bone that is not the first to leave its start node.
@@ -353,8 +342,9 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                 polygon_spans(reg.a, w, h, [&](int y, int x0, int x1) { spans.push_back({y, x0, x1, k}); });
                 m.regions.push_back(reg);
             }
-            // Stable counting sort by row: within a row the spans keep the bone order, so each
-            // pixel sees its regions in the same order as a polygon-by-polygon fill.
+            // Counting sort by row, then each row's spans by left end (and bone): the sweep below
+            // walks the row's runs and labelled intervals forward only. The labels do not depend
+            // on the order: an overlap goes to the nearest axis, the lower bone index on ties.
             std::vector<int> row_span(static_cast<std::size_t>(h) + 1, 0);
             for (const Span& sp : spans) ++row_span[static_cast<std::size_t>(sp.y) + 1];
             for (int y = 0; y < h; ++y) row_span[static_cast<std::size_t>(y) + 1] += row_span[static_cast<std::size_t>(y)];
@@ -362,6 +352,9 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
             {
                 std::vector<int> next(row_span.begin(), row_span.end() - 1);
                 for (const Span& sp : spans) by_row[static_cast<std::size_t>(next[static_cast<std::size_t>(sp.y)]++)] = sp;
+                for (int y = 0; y < h; ++y)
+                    std::sort(by_row.begin() + row_span[static_cast<std::size_t>(y)], by_row.begin() + row_span[static_cast<std::size_t>(y) + 1],
+                              [](const Span& p, const Span& q) { return p.x0 != q.x0 ? p.x0 < q.x0 : p.k < q.k; });
             }
             double mean_len = 0;
             for (std::size_t k = 0; k < sa.size(); ++k) mean_len += glm::length(sb[k] - sa[k]);
@@ -420,13 +413,15 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                 const int* const above = have_above ? above_row.data() : nullptr;
                 const float cy = static_cast<float>(y) + 0.5f;
                 cov.clear();
+                const int* run = r_begin;  // the first run that may meet the current span
+                std::size_t cbase = 0;     // the first interval that may meet the current span
                 for (int si = row_span[static_cast<std::size_t>(y)]; si < row_span[static_cast<std::size_t>(y) + 1]; ++si) {
                     const Span& sp = by_row[static_cast<std::size_t>(si)];
                     const int b = bones[static_cast<std::size_t>(sp.k)];
                     const SegF sg = segf[static_cast<std::size_t>(sp.k)];
                     const std::uint8_t plant = is_plant[static_cast<std::size_t>(sp.k)];
                     // Where regions overlap (rects; a side branch's base across its parent), the
-                    // pixel's primary bone is the one whose axis is nearest (first in bone order
+                    // pixel's primary bone is the one whose axis is nearest (the lower bone index
                     // on ties), by float squared distances: half-pixel-scale differences are not
                     // worth a flip.
                     auto overlap = [&](int x0, int x1) {
@@ -443,25 +438,28 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                                 f |= kHaveD;
                             }
                             const float d = sg.d2(cx, cy);
-                            if (d < rd[x]) { lb[x] = b; rd[x] = d; }
+                            if (d < rd[x] || (d == rd[x] && b < lb[x])) { lb[x] = b; rd[x] = d; }
                         }
                     };
                     // The pixels' first region: a fill (their distance only when a second comes).
                     auto first = [&](int x0, int x1) {
-                        std::fill(lb + x0, lb + x1 + 1, b);
-                        std::memset(fl + x0, kIn, static_cast<std::size_t>(x1 - x0 + 1));
-                        std::memset(fx + x0, plant, static_cast<std::size_t>(x1 - x0 + 1));
+                        for (int x = x0; x <= x1; ++x) {  // short runs mostly: one loop, no calls
+                            lb[x] = b;
+                            fl[x] = kIn;
+                            fx[x] = plant;
+                        }
                         region_px += x1 - x0 + 1;
                     };
-                    for (const int* r = first_run_from(r_begin, r_end, sp.x0); r != r_end && r[0] <= sp.x1; r += 2) {
+                    while (run != r_end && run[1] < sp.x0) run += 2;
+                    while (cbase < cov.size() && cov[cbase].second < sp.x0) ++cbase;
+                    for (const int* r = run; r != r_end && r[0] <= sp.x1; r += 2) {
                         const int a = std::max(sp.x0, r[0]), e = std::min(sp.x1, r[1]);
                         if (a > e) continue;
                         // The row's labelled pixels are the union of the spans so far, kept as
                         // sorted disjoint intervals: the gaps in [a, e] are filled, the rest
                         // compared pixel by pixel.
-                        std::size_t lo = static_cast<std::size_t>(
-                            std::partition_point(cov.begin(), cov.end(), [a](const std::pair<int, int>& c) { return c.second < a; }) -
-                            cov.begin());
+                        std::size_t lo = cbase;
+                        while (lo < cov.size() && cov[lo].second < a) ++lo;
                         std::size_t hi = lo;
                         int pos = a;
                         for (; hi < cov.size() && cov[hi].first <= e; ++hi) {
@@ -477,6 +475,7 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                                                     lo < hi ? std::max(e, cov[hi - 1].second) : e};
                         cov.erase(cov.begin() + static_cast<std::ptrdiff_t>(lo), cov.begin() + static_cast<std::ptrdiff_t>(hi));
                         cov.insert(cov.begin() + static_cast<std::ptrdiff_t>(lo), u);
+                        cbase = std::min(cbase, lo);
                     }
                 }
                 // Every opaque pixel outside all regions goes to the nearest bone of its layer.
