@@ -473,8 +473,14 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                         if (hi < cov.size() && cov[hi].first == e + 1) ++hi;
                         const std::pair<int, int> u{lo < hi ? std::min(a, cov[lo].first) : a,
                                                     lo < hi ? std::max(e, cov[hi - 1].second) : e};
-                        cov.erase(cov.begin() + static_cast<std::ptrdiff_t>(lo), cov.begin() + static_cast<std::ptrdiff_t>(hi));
-                        cov.insert(cov.begin() + static_cast<std::ptrdiff_t>(lo), u);
+                        if (hi == lo + 1) {
+                            cov[lo] = u;  // grows one interval (the usual case): no shifting
+                        } else if (hi == lo && lo == cov.size()) {
+                            cov.push_back(u);
+                        } else {
+                            cov.erase(cov.begin() + static_cast<std::ptrdiff_t>(lo), cov.begin() + static_cast<std::ptrdiff_t>(hi));
+                            cov.insert(cov.begin() + static_cast<std::ptrdiff_t>(lo), u);
+                        }
                         cbase = std::min(cbase, lo);
                     }
                 }
