@@ -90,6 +90,13 @@ struct SegF {
         return {static_cast<float>(a.x), static_cast<float>(a.y), static_cast<float>(ab.x), static_cast<float>(ab.y),
                 l2 > 0 ? static_cast<float>(1.0 / l2) : 0.0f};
     }
+    /// Squared distance and the projection parameter t in [0, 1] of the nearest axis point.
+    [[nodiscard]] float d2t(float px, float py, float& t) const {
+        const float dx = px - ax, dy = py - ay;
+        t = std::clamp((dx * abx + dy * aby) * inv, 0.0f, 1.0f);
+        const float ex = dx - t * abx, ey = dy - t * aby;
+        return ex * ex + ey * ey;
+    }
     [[nodiscard]] float d2(float px, float py) const {
         const float dx = px - ax, dy = py - ay;
         const float t = std::clamp((dx * abx + dy * aby) * inv, 0.0f, 1.0f);
@@ -298,6 +305,9 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
             const glm::dvec2 off(L.x, L.y);
             std::vector<glm::dvec2> sa, sb;  // segments in image px
             std::vector<std::uint8_t> is_plant;  // per layer bone: kPlant, or 0 for a rect
+            // Per layer bone: its own half-width at its start, middle and end (the shorter side of
+            // each station's a-points: a crossing leaf lengthens the march on one side only).
+            std::vector<std::array<float, 3>> half_width;
             // Every region's row spans first, bucketed by row below, so that one pass over the
             // rows then writes each row's labels and fills it while it is in cache.
             struct Span { int y, x0, x1, k; };
@@ -340,6 +350,13 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                 }
                 const int k = static_cast<int>(m.regions.size());
                 polygon_spans(reg.a, w, h, [&](int y, int x0, int x1) { spans.push_back({y, x0, x1, k}); });
+                {
+                    const glm::dvec2 M = 0.5 * (A + B);
+                    auto side = [](glm::dvec2 p, glm::dvec2 q) { return static_cast<float>(glm::length(q - p)); };
+                    half_width.push_back({std::min(side(A, reg.a[0]), side(A, reg.a[5])),
+                                          std::min(side(M, reg.a[1]), side(M, reg.a[4])),
+                                          std::min(side(B, reg.a[2]), side(B, reg.a[3]))});
+                }
                 m.regions.push_back(reg);
             }
             // Counting sort by row, then each row's spans by left end (and bone): the sweep below
@@ -363,6 +380,25 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
             rig_detail::TiledNearest nearest(index, w, h, 16);
             // Per layer bone: its axis in float with 1/|AB|^2, for the overlap comparisons.
             std::vector<SegF> segf(sa.size());
+            // Bones sharing a node (a joint, a fan of leaves) are related: their overlaps go by
+            // the nearest axis.
+            std::vector<std::array<int, 2>> ends(bones.size());
+            for (std::size_t k = 0; k < bones.size(); ++k)
+                ends[k] = {rig.bones[static_cast<std::size_t>(bones[k])].from, rig.bones[static_cast<std::size_t>(bones[k])].to};
+            auto related = [&](std::size_t p, std::size_t q) {
+                const auto& u = ends[p];
+                const auto& v = ends[q];
+                return (u[0] == v[0]) | (u[0] == v[1]) | (u[1] == v[0]) | (u[1] == v[1]);
+            };
+            // Inside bone k's own outline: squared axis distance d2 against its
+            // half-width there (linear between the three stations) at parameter u, with a pixel's
+            // tolerance.
+            auto within_outline = [&](std::size_t k, float d2, float u) {
+                const auto& hw = half_width[k];
+                const float wk = u < 0.5f ? hw[0] + (hw[1] - hw[0]) * (2 * u) : hw[1] + (hw[2] - hw[1]) * (2 * u - 1);
+                const float r = wk + 1.0f;
+                return d2 <= r * r;
+            };
             for (std::size_t k = 0; k < sa.size(); ++k) segf[k] = SegF::of(sa[k], sb[k]);
             // Per pixel of the current row: the float squared distance to its bone, once it is
             // in a second region (kHaveD), so each further overlap costs one distance.
@@ -420,10 +456,15 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                     const int b = bones[static_cast<std::size_t>(sp.k)];
                     const SegF sg = segf[static_cast<std::size_t>(sp.k)];
                     const std::uint8_t plant = is_plant[static_cast<std::size_t>(sp.k)];
-                    // Where regions overlap (rects; a side branch's base across its parent), the
-                    // pixel's primary bone is the one whose axis is nearest (the lower bone index
-                    // on ties), by float squared distances: half-pixel-scale differences are not
-                    // worth a flip.
+                    // Where regions overlap, the pixel's primary bone is the one whose axis is
+                    // nearest (the lower bone index on ties), by float squared distances (half-
+                    // pixel-scale differences are not worth a flip): rects, a side branch's base
+                    // across its parent, leaves fanning from one node. Two unrelated plant bones
+                    // (no shared node: leaves crossing in one flat layer) instead keep each
+                    // pixel within a bone's own outline (its half-width profile) for that bone,
+                    // and give their crossing wholly to one of them (the lower bone index): the
+                    // nearest-axis rule split a crossing into four triangles, two for each leaf,
+                    // which tore off as shards when the leaves moved apart.
                     auto overlap = [&](int x0, int x1) {
                         for (int x = x0; x <= x1; ++x) {
                             std::uint8_t& f = fx[x];
@@ -433,12 +474,24 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                             }
                             f |= plant;
                             const float cx = static_cast<float>(x) + 0.5f;
+                            const auto ko = static_cast<std::size_t>(local_of[static_cast<std::size_t>(lb[x])]);
                             if (!(f & kHaveD)) {
-                                rd[x] = segf[static_cast<std::size_t>(local_of[static_cast<std::size_t>(lb[x])])].d2(cx, cy);
+                                rd[x] = segf[ko].d2(cx, cy);
                                 f |= kHaveD;
                             }
-                            const float d = sg.d2(cx, cy);
-                            if (d < rd[x] || (d == rd[x] && b < lb[x])) { lb[x] = b; rd[x] = d; }
+                            float tb = 0;
+                            const float d = sg.d2t(cx, cy, tb);
+                            bool take = d < rd[x] || (d == rd[x] && b < lb[x]);
+                            if (plant && is_plant[ko] && !related(ko, static_cast<std::size_t>(sp.k))) {
+                                float to = 0;
+                                (void)segf[ko].d2t(cx, cy, to);
+                                const bool in_o = within_outline(ko, rd[x], to), in_b = within_outline(static_cast<std::size_t>(sp.k), d, tb);
+                                // One inside: that one; both (the crossing): the lower index; neither: the nearer.
+                                if (in_o != in_b) take = in_b;
+                                else if (in_o) take = b < lb[x];
+                            }
+                            lb[x] = take ? b : lb[x];
+                            rd[x] = take ? d : rd[x];
                         }
                     };
                     // The pixels' first region: a fill (their distance only when a second comes).

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <set>
 
 #include "dyntex/core/pose.hpp"
 #include "dyntex/rig/auto_skeleton.hpp"
@@ -299,6 +300,19 @@ TEST(Regions, BonelessLayerCountIsExactOnAnyImageSize) {
     EXPECT_TRUE((*quiet)[0].bone.empty());
 }
 
+/// Two unrelated two-bone sticks a0-a1-a2 and b0-b1-b2 on layer "leaf" (bones a_0, a_1 = 0, 1;
+/// b_0, b_1 = 2, 3), each its own root.
+RigData two_sticks_rig(glm::dvec2 a0, glm::dvec2 a1, glm::dvec2 a2, glm::dvec2 b0, glm::dvec2 b1, glm::dvec2 b2) {
+    RigData r;
+    r.layer_names = {"leaf"};
+    r.groups.push_back({});
+    r.nodes = {{"a0", a0, true}, {"a1", a1, false}, {"a2", a2, false},
+               {"b0", b0, true}, {"b1", b1, false}, {"b2", b2, false}};
+    r.bones = {{"a_0", 0, 1, 0, 0, {}}, {"a_1", 1, 2, 0, 0, {}}, {"b_0", 3, 4, 0, 0, {}}, {"b_1", 4, 5, 0, 0, {}}};
+    EXPECT_EQ(build_topology(r), "");
+    return r;
+}
+
 // Two unrelated sticks side by side on one layer (each its own root and two-bone chain), one
 // turned rigidly by a pose: no card triangle may bridge them (that stretched texture into streaks
 // in the bamboo plates), while the rest mesh still draws every opaque pixel exactly once. Three
@@ -313,13 +327,7 @@ TEST(Regions, UnrelatedBonesDoNotShareCardVertices) {
         st.canvas_height = 160;
         const glm::dvec2 a0(xa, 150), a1(xa, 90), a2(xa, 30), b0(xb, 150), b1(xb, 90), b2(xb, 30);
         st.layers.push_back(test::draw_layer("leaf", 120, 160, {{a0, a1, 4}, {a1, a2, 4}, {b0, b1, 4}, {b1, b2, 4}}));
-        RigData r;
-        r.layer_names = {"leaf"};
-        r.groups.push_back({});
-        r.nodes = {{"a0", a0, true}, {"a1", a1, false}, {"a2", a2, false},
-                   {"b0", b0, true}, {"b1", b1, false}, {"b2", b2, false}};
-        r.bones = {{"a_0", 0, 1, 0, 0, {}}, {"a_1", 1, 2, 0, 0, {}}, {"b_0", 3, 4, 0, 0, {}}, {"b_1", 4, 5, 0, 0, {}}};
-        ASSERT_EQ(build_topology(r), "");
+        const RigData r = two_sticks_rig(a0, a1, a2, b0, b1, b2);
         RegionOptions opt;
         auto cards = build_cards(r, st, opt);
         ASSERT_TRUE(cards) << cards.error().to_string();
@@ -406,6 +414,42 @@ TEST(Regions, CardsJoinIslandsToTheLeafAroundThem) {
     }
     EXPECT_GE(in_patch, 2);  // the lattice column x = 44, rows 48 and 52
     EXPECT_GE(on_a, 10);
+}
+
+// Two unrelated sticks crossing in an X on one flat layer (leaves drawn over each other). The
+// crossing goes wholly to one stick and every other pixel of each stick stays with its own
+// bones: the nearest-axis rule split the crossing along the bisectors into four triangles, two
+// for each stick, which tore off as shards when the sticks moved apart.
+TEST(Regions, CrossingSticksKeepTheirOutlinesAndTheCrossingGoesWhole) {
+    LayerStack st;
+    st.canvas_width = 120;
+    st.canvas_height = 120;
+    const glm::dvec2 a0(16, 104), a1(76, 44), a2(104, 16), b0(16, 16), b1(76, 76), b2(104, 104);
+    const double radius = 4;
+    st.layers.push_back(test::draw_layer("leaf", 120, 120, {{a0, a1, radius}, {a1, a2, radius}, {b0, b1, radius}, {b1, b2, radius}}));
+    const RigData r = two_sticks_rig(a0, a1, a2, b0, b1, b2);
+    std::vector<LayerRegionReport> rep;
+    auto maps = compute_regions(r, st, {}, &rep);
+    ASSERT_TRUE(maps) << maps.error().to_string();
+    const RegionMap& m = (*maps)[0];
+    EXPECT_EQ(rep[0].coverage, 1.0);
+    const auto dist = test::seg_dist;
+    std::set<int> crossing;
+    long own_a = 0, own_b = 0;
+    for (int y = 0; y < m.height; ++y)
+        for (int x = 0; x < m.width; ++x) {
+            const int lab = m.at(x, y);
+            if (lab < 0) continue;
+            const glm::dvec2 p(x + 0.5, y + 0.5);
+            const double da = std::min(dist(p, a0, a1), dist(p, a1, a2)), db = std::min(dist(p, b0, b1), dist(p, b1, b2));
+            if (da < radius - 1 && db < radius - 1) crossing.insert(lab);
+            // Clear of the other stick's outline (2 px of margin): the pixel's own stick.
+            if (da < radius && db > radius + 2) { ++own_a; EXPECT_LT(lab, 2) << x << "," << y; }
+            if (db < radius && da > radius + 2) { ++own_b; EXPECT_GE(lab, 2) << x << "," << y; }
+        }
+    EXPECT_EQ(crossing.size(), 1u);  // one bone holds the whole crossing
+    EXPECT_GT(own_a, 500);
+    EXPECT_GT(own_b, 500);
 }
 
 TEST(Regions, ErrorsNameTheBoneAndLayer) {
