@@ -105,6 +105,26 @@ struct SegF {
     }
 };
 
+/// Inside a bone's own outline: squared axis distance d2 at axis parameter u against its
+/// half-width there (linear between the three stations hw), with a pixel's tolerance.
+bool within_outline(const std::array<float, 3>& hw, float d2, float u) {
+    const float wk = u < 0.5f ? hw[0] + (hw[1] - hw[0]) * (2 * u) : hw[1] + (hw[2] - hw[1]) * (2 * u - 1);
+    const float r = wk + 1.0f;
+    return d2 <= r * r;
+}
+
+/// Whether an unrelated plant bone b takes a pixel from its owner o (see the overlap rule in
+/// regions_impl): inside one outline only, that one; inside both (the crossing), the lower bone
+/// index (`b_lower`); inside neither, the nearer axis (`nearer`). Out of line, for the rare case.
+[[gnu::noinline]] bool crossing_take(const SegF& so, const std::array<float, 3>& hw_o, const std::array<float, 3>& hw_b,
+                                     float cx, float cy, float d_o, float d_b, float t_b, bool b_lower, bool nearer) {
+    float t_o = 0;
+    (void)so.d2t(cx, cy, t_o);
+    const bool in_o = within_outline(hw_o, d_o, t_o), in_b = within_outline(hw_b, d_b, t_b);
+    if (in_o != in_b) return in_b;
+    return in_o ? b_lower : nearer;
+}
+
 /// Distance (px) marched from p along e until the pixel under it is background (!opaque(x, y))
 /// or off the image; half a pixel past the last opaque sample. 0 when p itself is background.
 template <class Opaque>
@@ -390,15 +410,6 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                 const auto& v = ends[q];
                 return (u[0] == v[0]) | (u[0] == v[1]) | (u[1] == v[0]) | (u[1] == v[1]);
             };
-            // Inside bone k's own outline: squared axis distance d2 against its
-            // half-width there (linear between the three stations) at parameter u, with a pixel's
-            // tolerance.
-            auto within_outline = [&](std::size_t k, float d2, float u) {
-                const auto& hw = half_width[k];
-                const float wk = u < 0.5f ? hw[0] + (hw[1] - hw[0]) * (2 * u) : hw[1] + (hw[2] - hw[1]) * (2 * u - 1);
-                const float r = wk + 1.0f;
-                return d2 <= r * r;
-            };
             for (std::size_t k = 0; k < sa.size(); ++k) segf[k] = SegF::of(sa[k], sb[k]);
             // Per pixel of the current row: the float squared distance to its bone, once it is
             // in a second region (kHaveD), so each further overlap costs one distance.
@@ -482,14 +493,8 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                             float tb = 0;
                             const float d = sg.d2t(cx, cy, tb);
                             bool take = d < rd[x] || (d == rd[x] && b < lb[x]);
-                            if (plant && is_plant[ko] && !related(ko, static_cast<std::size_t>(sp.k))) {
-                                float to = 0;
-                                (void)segf[ko].d2t(cx, cy, to);
-                                const bool in_o = within_outline(ko, rd[x], to), in_b = within_outline(static_cast<std::size_t>(sp.k), d, tb);
-                                // One inside: that one; both (the crossing): the lower index; neither: the nearer.
-                                if (in_o != in_b) take = in_b;
-                                else if (in_o) take = b < lb[x];
-                            }
+                            if (plant && is_plant[ko] && !related(ko, static_cast<std::size_t>(sp.k)))
+                                take = crossing_take(segf[ko], half_width[ko], half_width[static_cast<std::size_t>(sp.k)], cx, cy, rd[x], d, tb, b < lb[x], take);
                             lb[x] = take ? b : lb[x];
                             rd[x] = take ? d : rd[x];
                         }
