@@ -9,9 +9,11 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <map>
 #include <set>
 #include <sys/wait.h>
 
+#include <OpenImageIO/imageio.h>
 #include <nlohmann/json.hpp>
 
 #include "../rig/rig_test_util.hpp"
@@ -186,6 +188,56 @@ TEST_F(RigCli, RigReportsEveryLayer) {
     }
     EXPECT_EQ(bones, static_cast<int>(rig->bones.size()));
     EXPECT_EQ(file_count(), 0u);  // no -o: nothing written
+}
+
+// `dyntex rig SHOT --regions-png DIR`: one picture per rigged layer, read back with OpenImageIO:
+// opaque exactly where the region map has a bone, one colour per bone (the same for all its
+// region pixels, 3/5 of it where the nearest-bone fill gave the pixel), different bones told
+// apart.
+TEST_F(RigCli, RegionsPngShowsEveryBoneInItsOwnColour) {
+    const Example ex = load_example("grass");
+    auto maps = compute_regions(ex.shot.rig, ex.stack, RegionOptions{});
+    ASSERT_TRUE(maps) << maps.error().to_string();
+    const ToolRun r = run("rig '" + (kExamples / "grass" / "grass.shot.json").string() + "' --regions-png pics", dir);
+    ASSERT_EQ(r.status, 0) << r.all;
+    int pictures = 0;
+    for (const RegionMap& m : *maps) {
+        const std::string name = ex.stack.layers[static_cast<std::size_t>(m.layer)].name;
+        const fs::path png = dir / "pics" / (name + ".regions.png");
+        if (m.bone.empty()) {
+            EXPECT_FALSE(fs::exists(png)) << name;
+            continue;
+        }
+        SCOPED_TRACE(name);
+        ++pictures;
+        auto in = OIIO::ImageInput::open(png.string());
+        ASSERT_TRUE(in) << png;
+        ASSERT_EQ(in->spec().width, m.width);
+        ASSERT_EQ(in->spec().height, m.height);
+        ASSERT_EQ(in->spec().nchannels, 4);
+        std::vector<unsigned char> px(static_cast<std::size_t>(m.width) * m.height * 4);
+        ASSERT_TRUE(in->read_image(0, 0, 0, 4, OIIO::TypeDesc::UINT8, px.data()));
+        std::map<int, std::array<unsigned char, 3>> colour;  // per bone, from its region pixels
+        long wrong = 0;
+        for (std::size_t i = 0; i < m.bone.size(); ++i) {
+            const unsigned char* p = &px[4 * i];
+            if ((p[3] == 255) != (m.bone[i] >= 0)) ++wrong;
+            if (m.bone[i] < 0 || !m.in_region[i]) continue;
+            const auto [it, fresh] = colour.insert({m.bone[i], {p[0], p[1], p[2]}});
+            if (!fresh && (it->second[0] != p[0] || it->second[1] != p[1] || it->second[2] != p[2])) ++wrong;
+        }
+        for (std::size_t i = 0; i < m.bone.size(); ++i) {
+            if (m.bone[i] < 0 || m.in_region[i] || !colour.count(m.bone[i])) continue;
+            const auto& c = colour[m.bone[i]];
+            for (int k = 0; k < 3; ++k)
+                if (px[4 * i + k] != c[k] * 3 / 5) ++wrong;
+        }
+        EXPECT_EQ(wrong, 0);
+        std::set<std::array<unsigned char, 3>> distinct;
+        for (const auto& [bone, c] : colour) distinct.insert(c);
+        EXPECT_EQ(distinct.size(), colour.size());  // no two bones of a layer share a colour
+    }
+    EXPECT_GT(pictures, 0);
 }
 
 // `dyntex rig SHOT --auto -o X.rig.json`: an automatic rig that loads, on the painted layers only.

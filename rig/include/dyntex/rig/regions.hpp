@@ -112,6 +112,12 @@ Result<CardSet> build_cards(const RigData& rig, const LayerStack& stack, const R
 std::vector<double> measure_bone_widths(const RigData& rig, const LayerStack& stack,
                                         double alpha_threshold = 1.0 / 255);
 
+/// The region map as 8-bit straight RGBA (width x height, row-major): each bone its own colour
+/// (from its rig index, the same in every layer), pixels the nearest-bone fill gave (outside every
+/// a1..a6 region) at 60 % brightness, background and boneless layers transparent. For checking
+/// the correspondence by eye (`dyntex rig --regions-png`). Implemented in region_preview.cpp.
+std::vector<unsigned char> region_map_rgba8(const RegionMap& m);
+
 /// True when no vertex of the mesh has an influence (a layer without bones).
 bool mesh_is_static(const CardMesh& mesh);
 
