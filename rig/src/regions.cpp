@@ -380,8 +380,10 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                 m.regions.push_back(reg);
             }
             // Counting sort by row, then each row's spans by left end (and bone): the sweep below
-            // walks the row's runs and labelled intervals forward only. The labels do not depend
-            // on the order: an overlap goes to the nearest axis, the lower bone index on ties.
+            // walks the row's runs and labelled intervals forward only. The order is fixed, so the
+            // labels are too; by the nearest axis alone they would not depend on it at all (ties
+            // go to the lower bone index), and the crossing rule below compares the pixel's current
+            // bone with each newcomer in this order.
             std::vector<int> row_span(static_cast<std::size_t>(h) + 1, 0);
             for (const Span& sp : spans) ++row_span[static_cast<std::size_t>(sp.y) + 1];
             for (int y = 0; y < h; ++y) row_span[static_cast<std::size_t>(y) + 1] += row_span[static_cast<std::size_t>(y)];
