@@ -1,14 +1,13 @@
 // dyntex rig SHOT [--auto] -o X.rig.json: the skeleton (the shot's, or built from the layers) and
 // its image regions, with a per-layer report (bones, branches, coverage, time).
-#include <cctype>
 #include <cstdio>
-#include <set>
 #include <iostream>
 
 #include <nlohmann/json.hpp>
 
 #include "command.hpp"
 #include "dyntex/formats/colour.hpp"
+#include "dyntex/formats/export_scene.hpp"
 #include "dyntex/formats/layer_stack_io.hpp"
 #include "dyntex/formats/plate_writer.hpp"
 #include "dyntex/formats/shot_json.hpp"
@@ -24,14 +23,6 @@ struct RigArgs {
     bool automatic = false, json = false;
     double bone_length = 24, spur = 8;
 };
-
-/// A layer name as a file name: anything but letters, digits, '.', '-' and '_' becomes '_'.
-std::string file_safe_name(const std::string& name) {
-    std::string out = name.empty() ? "layer" : name;
-    for (char& c : out)
-        if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '-' || c == '_')) c = '_';
-    return out;
-}
 
 int run_rig(const RigArgs& a, const GlobalOptions& g) {
     auto shot = load_shot(a.shot);
@@ -57,13 +48,12 @@ int run_rig(const RigArgs& a, const GlobalOptions& g) {
     auto cards = build_cards(rig, *stack, RegionOptions{}, *maps);
     if (!cards) { Error e = cards.error(); if (e.file.empty()) e.file = shot->shot_file; return report(e); }
     if (!a.regions_png.empty()) {
-        // One picture per rigged layer: DIR/<layer>.regions.png, the layer image's size (a name
-        // two layers share gets the layer's index too).
-        std::set<std::string> used;
+        // One picture per rigged layer: DIR/<layer>.regions.png, the layer image's size, the
+        // layer's name made an identifier (as the export names its meshes), unique.
+        std::vector<std::string> taken;
         for (const RegionMap& m : *maps) {
             if (m.bone.empty()) continue;
-            std::string name = file_safe_name(stack->layers[static_cast<std::size_t>(m.layer)].name);
-            if (!used.insert(name).second) name += "_" + std::to_string(m.layer);
+            const std::string name = sanitise_identifier(stack->layers[static_cast<std::size_t>(m.layer)].name, taken);
             const std::string path = a.regions_png + "/" + name + ".regions.png";
             const Status st = write_preview_png(path, m.width, m.height, region_map_rgba8(m));
             if (!st) return report(st.error());
@@ -110,7 +100,7 @@ void add_rig_command(CLI::App& app, GlobalOptions& g) {
     cmd->add_flag("--auto", a->automatic, "build the skeleton from the layers by thinning");
     cmd->add_option("-o,--output", a->output, "write the rig to this X.rig.json");
     cmd->add_option("--regions-png", a->regions_png,
-                    "write each rigged layer's regions as DIR/<layer>.regions.png (a colour per bone; nearest-fill pixels darker)");
+                    "write each rigged layer's regions as DIR/<layer>.regions.png (a colour per bone; nearest-fill pixels darker; the layer name as an identifier)");
     cmd->add_flag("--json", a->json, "print the report as JSON");
     cmd->add_option("--bone-length", a->bone_length, "px, target bone length for --auto")->check(CLI::PositiveNumber);
     cmd->add_option("--spur", a->spur, "px, prune end branches shorter than this (--auto)")->check(CLI::NonNegativeNumber);

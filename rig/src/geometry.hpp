@@ -236,8 +236,8 @@ public:
     /// so the answer is the same, and unique, for every point closer to p than `margin`.
     [[nodiscard]] int nearest(glm::dvec2 p, int x, int y, int hint, double& margin) {
         const std::size_t t = static_cast<std::size_t>(y / tile_) * tx_ + static_cast<std::size_t>(x / tile_);
+        const glm::dvec2 c((x / tile_ + 0.5) * tile_, (y / tile_ + 0.5) * tile_);  // the tile's centre
         if (first_[t] < 0) {  // the tile's list, on its first query (flat: no allocation per tile)
-            const glm::dvec2 c((x / tile_ + 0.5) * tile_, (y / tile_ + 0.5) * tile_);
             const int j = hint >= 0 ? hint : index_.nearest(c);
             list_.clear();  // stays empty when there is no segment at all
             if (j >= 0) {
@@ -259,7 +259,6 @@ public:
             else if (d < second) second = d;
         }
         // A segment left out of the list is farther than radius - |p - c| (it missed the disc).
-        const glm::dvec2 c((x / tile_ + 0.5) * tile_, (y / tile_ + 0.5) * tile_);
         const double outside = radius_[t] - glm::length(p - c);
         margin = 0.5 * (std::min(std::sqrt(second), outside) - std::sqrt(best));
         return best_i;

@@ -71,13 +71,12 @@ Result<Topo> topology(const RigData& rig, const LayerStack& stack) {
 }  // namespace rig_detail
 
 namespace {
-/// Pixel labels while the regions are being built: background, opaque but not yet labelled, or a
+/// A pixel's label: background (and, while a row is built, opaque but not yet labelled), or a
 /// bone index (>= 0).
 constexpr int kBackground = -1;
-constexpr int kUnlabelled = -2;
-/// in_region while building: bit 0 inside some region, bit 1 inside a plant region, bit 2 inside
-/// two or more plant regions (the overlap diagnostic); squashed to 0/1 once a row is filled.
-/// Bit 3: row_d holds the pixel's distance to its current bone (set at its first overlap).
+/// kIn: the in_region value of a pixel inside some region. The row's working flags: kPlant inside
+/// a plant region, kOverlap inside two or more (the overlap diagnostic), kHaveD row_d holds the
+/// pixel's distance to its current bone (set at its first overlap).
 constexpr std::uint8_t kIn = 1, kPlant = 2, kOverlap = 4, kHaveD = 8;
 
 /// A segment in float with its 1/|AB|^2: squared distances without a division. Monotone-
@@ -98,10 +97,8 @@ struct SegF {
         return ex * ex + ey * ey;
     }
     [[nodiscard]] float d2(float px, float py) const {
-        const float dx = px - ax, dy = py - ay;
-        const float t = std::clamp((dx * abx + dy * aby) * inv, 0.0f, 1.0f);
-        const float ex = dx - t * abx, ey = dy - t * aby;
-        return ex * ex + ey * ey;
+        float t = 0;
+        return d2t(px, py, t);
     }
 };
 
@@ -423,21 +420,11 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
             // The full-size maps, written row by row: a row is labelled in a scratch row (in L1)
             // and then appended, so every element goes to memory once, by one streaming copy (a
             // whole-map fill first would send it there twice; labelling in place after the copy
-            // stalls, as the copy's fast-string stores leave the lines out of cache). An empty row
-            // is appended from a block of background labels. The previous row is the hint row of
-            // the nearest fill.
+            // stalls, as the copy's fast-string stores leave the lines out of cache). The previous
+            // row is the hint row of the nearest fill.
             static_assert(kBackground == -1, "a background row is all one bits (memset 0xFF)");
-            static const std::vector<int> bg_block(4096, kBackground);
-            static const std::vector<std::uint8_t> zero_block(4096, 0);
             m.bone.reserve(npx);
             m.in_region.reserve(npx);
-            auto append_background_row = [&] {
-                for (int i = 0; i < w; i += static_cast<int>(bg_block.size())) {
-                    const auto n = static_cast<std::ptrdiff_t>(std::min<std::size_t>(bg_block.size(), static_cast<std::size_t>(w - i)));
-                    m.bone.insert(m.bone.end(), bg_block.begin(), bg_block.begin() + n);
-                    m.in_region.insert(m.in_region.end(), zero_block.begin(), zero_block.begin() + n);
-                }
-            };
             std::vector<int> lb_row(static_cast<std::size_t>(w)), above_row(static_cast<std::size_t>(w));
             std::vector<std::uint8_t> fl_row(static_cast<std::size_t>(w));
             // The row's working flags (kPlant, kOverlap, kHaveD); fl_row holds only kIn.
@@ -449,15 +436,19 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
             for (int y = 0; y < h; ++y) {
                 const int* r_begin = row_begin(y);
                 const int* r_end = row_begin(y + 1);
-                if (r_begin == r_end) {  // an empty row: background only
-                    append_background_row();
-                    have_above = false;
-                    continue;
-                }
                 int* const lb = lb_row.data();
                 std::uint8_t* const fl = fl_row.data();
                 std::memset(lb, 0xFF, static_cast<std::size_t>(w) * sizeof(int));
                 std::memset(fl, 0, static_cast<std::size_t>(w));
+                auto append_row = [&] {
+                    m.bone.insert(m.bone.end(), lb, lb + w);
+                    m.in_region.insert(m.in_region.end(), fl, fl + w);
+                };
+                if (r_begin == r_end) {  // an empty row: background only
+                    append_row();
+                    have_above = false;
+                    continue;
+                }
                 std::memset(fx, 0, static_cast<std::size_t>(w));
                 const int* const above = have_above ? above_row.data() : nullptr;
                 const float cy = static_cast<float>(y) + 0.5f;
@@ -584,8 +575,7 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                     }
                     if (pos <= r[1]) fill(r, pos, r[1]);
                 }
-                m.bone.insert(m.bone.end(), lb, lb + w);
-                m.in_region.insert(m.in_region.end(), fl, fl + w);
+                append_row();
                 std::swap(lb_row, above_row);
                 have_above = true;
             }
