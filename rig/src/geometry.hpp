@@ -127,27 +127,49 @@ inline double dist2_to_segment(glm::dvec2 p, glm::dvec2 a, glm::dvec2 b) {
     return glm::dot(d, d);
 }
 
-/// Uniform grid over segments for nearest-segment queries (nearest-bone fill).
+/// Uniform grid over segments for nearest-segment queries (nearest-bone fill). Distances by
+/// d2(): each segment's direction and 1/|AB|^2 kept, so a distance needs no division (the same
+/// value for a segment and point everywhere in the index, which is all the comparisons need).
 class SegmentIndex {
 public:
     SegmentIndex(const std::vector<glm::dvec2>& a, const std::vector<glm::dvec2>& b, double cell)
-        : a_(a), b_(b), cell_(std::max(cell, 4.0)) {
+        : a_(a), cell_(std::max(cell, 4.0)) {
         if (a_.empty()) return;
+        ab_.resize(a_.size());
+        inv_.resize(a_.size());
         glm::dvec2 lo = a_[0], hi = a_[0];
         for (std::size_t i = 0; i < a_.size(); ++i) {
-            lo = glm::min(lo, glm::min(a_[i], b_[i]));
-            hi = glm::max(hi, glm::max(a_[i], b_[i]));
+            lo = glm::min(lo, glm::min(a_[i], b[i]));
+            hi = glm::max(hi, glm::max(a_[i], b[i]));
+            ab_[i] = b[i] - a_[i];
+            const double l2 = glm::dot(ab_[i], ab_[i]);
+            inv_[i] = l2 > 0 ? 1.0 / l2 : 0.0;
         }
         lo_ = lo;
         nx_ = static_cast<int>((hi.x - lo.x) / cell_) + 1;
         ny_ = static_cast<int>((hi.y - lo.y) / cell_) + 1;
-        cells_.assign(static_cast<std::size_t>(nx_) * ny_, {});
-        for (std::size_t i = 0; i < a_.size(); ++i) {
-            const glm::dvec2 l = glm::min(a_[i], b_[i]), h = glm::max(a_[i], b_[i]);
+        // Cells as one flat list (counts, then offsets, then the segment indices ascending).
+        start_.assign(static_cast<std::size_t>(nx_) * ny_ + 1, 0);
+        auto each_cell = [&](std::size_t i, auto&& f) {
+            const glm::dvec2 l = glm::min(a_[i], b[i]), h = glm::max(a_[i], b[i]);
             const int x0 = cx(l.x), x1 = cx(h.x), y0 = cy(l.y), y1 = cy(h.y);
             for (int y = y0; y <= y1; ++y)
-                for (int x = x0; x <= x1; ++x) cells_[static_cast<std::size_t>(y) * nx_ + x].push_back(static_cast<int>(i));
-        }
+                for (int x = x0; x <= x1; ++x) f(static_cast<std::size_t>(y) * nx_ + x);
+        };
+        for (std::size_t i = 0; i < a_.size(); ++i) each_cell(i, [&](std::size_t c) { ++start_[c + 1]; });
+        for (std::size_t c = 1; c < start_.size(); ++c) start_[c] += start_[c - 1];
+        items_.resize(static_cast<std::size_t>(start_.back()));
+        std::vector<int> next(start_.begin(), start_.end() - 1);
+        for (std::size_t i = 0; i < a_.size(); ++i)
+            each_cell(i, [&](std::size_t c) { items_[static_cast<std::size_t>(next[c]++)] = static_cast<int>(i); });
+    }
+    /// Squared distance from p to segment i (as dist2_to_segment, up to rounding).
+    [[nodiscard]] double d2(int i, glm::dvec2 p) const {
+        const auto k = static_cast<std::size_t>(i);
+        const glm::dvec2 ap = p - a_[k];
+        const double t = std::clamp(glm::dot(ap, ab_[k]) * inv_[k], 0.0, 1.0);
+        const glm::dvec2 d = ap - t * ab_[k];
+        return glm::dot(d, d);
     }
     /// Index of the nearest segment (lowest index on ties), -1 if there is none.
     [[nodiscard]] int nearest(glm::dvec2 p) const {
@@ -167,8 +189,10 @@ public:
                 const bool edge_row = (y == py - r || y == py + r);
                 for (int x = px - r; x <= px + r; x += (edge_row ? 1 : 2 * std::max(r, 1))) {
                     if (x < 0 || x >= nx_) continue;
-                    for (int i : cells_[static_cast<std::size_t>(y) * nx_ + x]) {
-                        const double d = dist2_to_segment(p, a_[i], b_[i]);
+                    const std::size_t c = static_cast<std::size_t>(y) * nx_ + x;
+                    for (int k = start_[c]; k < start_[c + 1]; ++k) {
+                        const int i = items_[static_cast<std::size_t>(k)];
+                        const double d = d2(i, p);
                         if (d < best || (d == best && i < best_i)) { best = d; best_i = i; }
                     }
                 }
@@ -187,27 +211,29 @@ public:
         const int x0 = cx(p.x - r), x1 = cx(p.x + r), y0 = cy(p.y - r), y1 = cy(p.y + r);
         // A segment spanning several cells is tested once per query (stamped), not once a cell.
         if (++stamp_ == 0) { std::fill(seen_.begin(), seen_.end(), 0u); stamp_ = 1; }
-        for (int y = y0; y <= y1; ++y)
-            for (int x = x0; x <= x1; ++x)
-                for (int i : cells_[static_cast<std::size_t>(y) * nx_ + x]) {
-                    unsigned& s = seen_[static_cast<std::size_t>(i)];
-                    if (s == stamp_) continue;
-                    s = stamp_;
-                    if (dist2_to_segment(p, a_[i], b_[i]) <= r * r) out.push_back(i);
-                }
+        const double r2 = r * r;
+        for (int y = y0; y <= y1; ++y) {
+            const std::size_t row = static_cast<std::size_t>(y) * nx_;
+            for (int k = start_[row + static_cast<std::size_t>(x0)]; k < start_[row + static_cast<std::size_t>(x1) + 1]; ++k) {
+                const int i = items_[static_cast<std::size_t>(k)];  // cells x0..x1 of a row are contiguous
+                unsigned& s = seen_[static_cast<std::size_t>(i)];
+                if (s == stamp_) continue;
+                s = stamp_;
+                if (d2(i, p) <= r2) out.push_back(i);
+            }
+        }
         std::sort(out.begin(), out.end());
     }
-    [[nodiscard]] glm::dvec2 a(int i) const { return a_[static_cast<std::size_t>(i)]; }
-    [[nodiscard]] glm::dvec2 b(int i) const { return b_[static_cast<std::size_t>(i)]; }
 
 private:
     int cx(double x) const { return std::clamp(static_cast<int>((x - lo_.x) / cell_), 0, nx_ - 1); }
     int cy(double y) const { return std::clamp(static_cast<int>((y - lo_.y) / cell_), 0, ny_ - 1); }
-    std::vector<glm::dvec2> a_, b_;
+    std::vector<glm::dvec2> a_, ab_;
+    std::vector<double> inv_;  ///< 1/|AB|^2, 0 for a point
     double cell_;
     glm::dvec2 lo_{0, 0};
     int nx_ = 0, ny_ = 0;
-    std::vector<std::vector<int>> cells_;
+    std::vector<int> start_, items_;  ///< cell c holds items_[start_[c] .. start_[c+1])
     /// within()'s per-segment stamps: scratch, so one index is not for concurrent queries.
     mutable std::vector<unsigned> seen_ = std::vector<unsigned>(a_.size(), 0u);
     mutable unsigned stamp_ = 0;
@@ -242,7 +268,7 @@ public:
             list_.clear();  // stays empty when there is no segment at all
             if (j >= 0) {
                 const double h = 0.5 * std::sqrt(2.0) * tile_;
-                const double r = std::sqrt(dist2_to_segment(c, index_.a(j), index_.b(j)));
+                const double r = std::sqrt(index_.d2(j, c));
                 radius_[t] = (r + 2 * h) * (1 + 1e-9) + 1e-9;
                 index_.within(c, radius_[t], list_);
             }
@@ -254,7 +280,7 @@ public:
         double best = std::numeric_limits<double>::infinity(), second = best;
         int best_i = -1;
         for (const int* i = l + 1; i != l + 1 + l[0]; ++i) {  // ascending: the first of equal distances wins
-            const double d = dist2_to_segment(p, index_.a(*i), index_.b(*i));
+            const double d = index_.d2(*i, p);
             if (d < best) { second = best; best = d; best_i = *i; }
             else if (d < second) second = d;
         }

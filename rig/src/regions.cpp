@@ -76,8 +76,9 @@ namespace {
 constexpr int kBackground = -1;
 /// kIn: the in_region value of a pixel inside some region. The row's working flags: kPlant inside
 /// a plant region, kOverlap inside two or more (the overlap diagnostic), kHaveD row_d holds the
-/// pixel's distance to its current bone (set at its first overlap).
-constexpr std::uint8_t kIn = 1, kPlant = 2, kOverlap = 4, kHaveD = 8;
+/// pixel's distance to its current bone and kInOwn says whether the pixel is inside that bone's
+/// own outline (both set at its first overlap, kept as the bone changes).
+constexpr std::uint8_t kIn = 1, kPlant = 2, kOverlap = 4, kHaveD = 8, kInOwn = 16;
 
 /// A segment in float with its 1/|AB|^2: squared distances without a division. Monotone-
 /// equivalent to dist2_to_segment up to float rounding (used where regions overlap).
@@ -108,18 +109,6 @@ bool within_outline(const std::array<float, 3>& hw, float d2, float u) {
     const float wk = u < 0.5f ? hw[0] + (hw[1] - hw[0]) * (2 * u) : hw[1] + (hw[2] - hw[1]) * (2 * u - 1);
     const float r = wk + 1.0f;
     return d2 <= r * r;
-}
-
-/// Whether an unrelated plant bone b takes a pixel from its owner o (see the overlap rule in
-/// regions_impl): inside one outline only, that one; inside both (the crossing), the lower bone
-/// index (`b_lower`); inside neither, the nearer axis (`nearer`). Out of line, for the rare case.
-[[gnu::noinline]] bool crossing_take(const SegF& so, const std::array<float, 3>& hw_o, const std::array<float, 3>& hw_b,
-                                     float cx, float cy, float d_o, float d_b, float t_b, bool b_lower, bool nearer) {
-    float t_o = 0;
-    (void)so.d2t(cx, cy, t_o);
-    const bool in_o = within_outline(hw_o, d_o, t_o), in_b = within_outline(hw_b, d_b, t_b);
-    if (in_o != in_b) return in_b;
-    return in_o ? b_lower : nearer;
 }
 
 /// Distance (px) marched from p along e until the pixel under it is background (!opaque(x, y))
@@ -404,11 +393,6 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
             std::vector<std::array<int, 2>> ends(bones.size());
             for (std::size_t k = 0; k < bones.size(); ++k)
                 ends[k] = {rig.bones[static_cast<std::size_t>(bones[k])].from, rig.bones[static_cast<std::size_t>(bones[k])].to};
-            auto related = [&](std::size_t p, std::size_t q) {
-                const auto& u = ends[p];
-                const auto& v = ends[q];
-                return (u[0] == v[0]) | (u[0] == v[1]) | (u[1] == v[0]) | (u[1] == v[1]);
-            };
             for (std::size_t k = 0; k < sa.size(); ++k) segf[k] = SegF::of(sa[k], sb[k]);
             // Per pixel of the current row: the float squared distance to its bone, once it is
             // in a second region (kHaveD), so each further overlap costs one distance.
@@ -469,28 +453,62 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                     // and give their crossing wholly to one of them (the lower bone index): the
                     // nearest-axis rule split a crossing into four triangles, two for each leaf,
                     // which tore off as shards when the leaves moved apart.
+                    // The crossing rule needs the owner's outline test only once per pixel
+                    // (kInOwn, cached with its distance): inside its owner's outline a pixel
+                    // goes only to a lower-indexed bone that also holds it inside its outline,
+                    // so most newcomers are turned away without a distance.
+                    const std::array<float, 3> hw_b = half_width[static_cast<std::size_t>(sp.k)];
                     auto overlap = [&](int x0, int x1) {
+                        // Plain local pointers: through the lambda's captures every store to a
+                        // row would make the compiler reload every array's address.
+                        std::uint8_t* __restrict const fxp = fx;
+                        float* __restrict const rdp = rd;
+                        int* __restrict const lbp = lb;
+                        const int* const lo = local_of.data();
+                        const SegF* const sf = segf.data();
+                        const std::array<float, 3>* const hwp = half_width.data();
+                        const std::uint8_t* const ip = is_plant.data();
+                        const std::array<int, 2>* const en = ends.data();
+                        const std::array<int, 2> eb = en[sp.k];
+                        long n_overlap = 0;
                         for (int x = x0; x <= x1; ++x) {
-                            std::uint8_t& f = fx[x];
-                            if (f & plant) {
-                                overlap_px += (f & kOverlap) ? 0 : 1;
-                                f |= kOverlap;
-                            }
-                            f |= plant;
+                            std::uint8_t f = fxp[x];
+                            n_overlap += (f & plant) && !(f & kOverlap) ? 1 : 0;
+                            f = static_cast<std::uint8_t>(f | ((f & plant) ? kOverlap : 0) | plant);
                             const float cx = static_cast<float>(x) + 0.5f;
-                            const auto ko = static_cast<std::size_t>(local_of[static_cast<std::size_t>(lb[x])]);
+                            const int o = lbp[x];
+                            const auto ko = static_cast<std::size_t>(lo[static_cast<std::size_t>(o)]);
+                            float ro = rdp[x];
                             if (!(f & kHaveD)) {
-                                rd[x] = segf[ko].d2(cx, cy);
-                                f |= kHaveD;
+                                float to = 0;
+                                ro = sf[ko].d2t(cx, cy, to);
+                                rdp[x] = ro;
+                                f = static_cast<std::uint8_t>(f | kHaveD | (ip[ko] && within_outline(hwp[ko], ro, to) ? kInOwn : 0));
+                            }
+                            const std::array<int, 2> eo = en[ko];
+                            const bool rel = (eo[0] == eb[0]) | (eo[0] == eb[1]) | (eo[1] == eb[0]) | (eo[1] == eb[1]);
+                            const bool crossing = plant && ip[ko] && !rel;
+                            const bool b_lower = b < o;
+                            if (crossing && (f & kInOwn) && !b_lower) {  // stays with its owner
+                                fxp[x] = f;
+                                continue;
                             }
                             float tb = 0;
                             const float d = sg.d2t(cx, cy, tb);
-                            bool take = d < rd[x] || (d == rd[x] && b < lb[x]);
-                            if (plant && is_plant[ko] && !related(ko, static_cast<std::size_t>(sp.k)))
-                                take = crossing_take(segf[ko], half_width[ko], half_width[static_cast<std::size_t>(sp.k)], cx, cy, rd[x], d, tb, b < lb[x], take);
-                            lb[x] = take ? b : lb[x];
-                            rd[x] = take ? d : rd[x];
+                            const bool in_b = plant && within_outline(hw_b, d, tb);
+                            const bool nearer = d < ro || (d == ro && b_lower);
+                            // Unrelated plant bones: inside one outline only, that one; inside
+                            // both, the lower index (b_lower holds here); inside neither, the
+                            // nearer axis. Otherwise the nearer axis.
+                            const bool take = crossing ? ((f & kInOwn) ? in_b : (in_b || nearer)) : nearer;
+                            if (take) {
+                                lbp[x] = b;
+                                rdp[x] = d;
+                                f = static_cast<std::uint8_t>((f & ~kInOwn) | (in_b ? kInOwn : 0));
+                            }
+                            fxp[x] = f;
                         }
+                        overlap_px += n_overlap;
                     };
                     // The pixels' first region: a fill (their distance only when a second comes).
                     auto first = [&](int x0, int x1) {
