@@ -204,6 +204,39 @@ public:
         return best_i;
     }
 
+    /// Nearest segment to p (lowest index on ties) given `hint`, a segment near p (or -1: then
+    /// the grid search finds one), and `margin` = (min(distance to the second nearest, the
+    /// search radius) - distance to the nearest) / 2: every segment's distance is 1-Lipschitz
+    /// in p, so the answer is the same, and unique, for every point closer to p than that. The
+    /// candidates are those within d(p, hint) + `reach` of p (the nearest is among them); a
+    /// larger reach costs more and yields larger margins.
+    [[nodiscard]] int nearest_from(glm::dvec2 p, int hint, double reach, double& margin) const {
+        margin = 0;
+        if (a_.empty()) return -1;
+        const int j = hint >= 0 ? hint : nearest(p);
+        const double r = (std::sqrt(d2(j, p)) + reach) * (1 + 1e-9) + 1e-9;
+        // Every segment of the cells under the disc's box, once (stamped): a segment outside
+        // them is farther than r. The nearest and the second nearest over them, in one pass.
+        const int x0 = cx(p.x - r), x1 = cx(p.x + r), y0 = cy(p.y - r), y1 = cy(p.y + r);
+        if (++stamp_ == 0) { std::fill(seen_.begin(), seen_.end(), 0u); stamp_ = 1; }
+        double best = std::numeric_limits<double>::infinity(), second = best;
+        int best_i = -1;
+        for (int y = y0; y <= y1; ++y) {
+            const std::size_t row = static_cast<std::size_t>(y) * nx_;
+            for (int k = start_[row + static_cast<std::size_t>(x0)]; k < start_[row + static_cast<std::size_t>(x1) + 1]; ++k) {
+                const int i = items_[static_cast<std::size_t>(k)];
+                unsigned& s = seen_[static_cast<std::size_t>(i)];
+                if (s == stamp_) continue;
+                s = stamp_;
+                const double d = d2(i, p);
+                if (d < best || (d == best && i < best_i)) { second = best; best = d; best_i = i; }
+                else if (d < second) second = d;
+            }
+        }
+        margin = 0.5 * (std::min(std::sqrt(second), r) - std::sqrt(best));
+        return best_i;
+    }
+
     /// Indices (ascending, unique) of every segment within distance r of p, into `out`.
     void within(glm::dvec2 p, double r, std::vector<int>& out) const {
         out.clear();
@@ -239,63 +272,5 @@ private:
     mutable unsigned stamp_ = 0;
 };
 
-/// Nearest segment for many queries over an image: per tile of `tile` px, the few segments that
-/// can be nearest anywhere in it (those within r + 2 h of its centre c, where r is the nearest
-/// distance at c, or any upper bound of it, and h the tile's half diagonal: for p in the tile,
-/// d_min(p) <= r + h and d(c, s) <= d(p, s) + h). Same answer as SegmentIndex::nearest (lowest
-/// index on ties), but a query scans a short list instead of grid rings.
-class TiledNearest {
-public:
-    TiledNearest(const SegmentIndex& index, int width, int height, int tile)
-        : index_(index), tile_(std::max(tile, 1)), tx_((width + tile_ - 1) / tile_),
-          first_(static_cast<std::size_t>(tx_) * static_cast<std::size_t>((height + tile_ - 1) / tile_) + 1, -1),
-          radius_(first_.size(), 0) {}
-    /// `hint`: a segment likely near p (or -1): when the tile's list is still to be made, its
-    /// distance to the tile centre stands in for r (any upper bound of r keeps the answer
-    /// exact), which saves the grid search for the nearest one.
-    [[nodiscard]] int nearest(glm::dvec2 p, int x, int y, int hint = -1) {
-        double margin = 0;
-        return nearest(p, x, y, hint, margin);
-    }
-    /// The same, and `margin` = (distance to the second nearest - distance to the nearest) / 2
-    /// (0 on a tie, infinity with one candidate): every segment's distance is 1-Lipschitz in p,
-    /// so the answer is the same, and unique, for every point closer to p than `margin`.
-    [[nodiscard]] int nearest(glm::dvec2 p, int x, int y, int hint, double& margin) {
-        const std::size_t t = static_cast<std::size_t>(y / tile_) * tx_ + static_cast<std::size_t>(x / tile_);
-        const glm::dvec2 c((x / tile_ + 0.5) * tile_, (y / tile_ + 0.5) * tile_);  // the tile's centre
-        if (first_[t] < 0) {  // the tile's list, on its first query (flat: no allocation per tile)
-            const int j = hint >= 0 ? hint : index_.nearest(c);
-            list_.clear();  // stays empty when there is no segment at all
-            if (j >= 0) {
-                const double h = 0.5 * std::sqrt(2.0) * tile_;
-                const double r = std::sqrt(index_.d2(j, c));
-                radius_[t] = (r + 2 * h) * (1 + 1e-9) + 1e-9;
-                index_.within(c, radius_[t], list_);
-            }
-            first_[t] = static_cast<int>(flat_.size());
-            flat_.push_back(static_cast<int>(list_.size()));
-            flat_.insert(flat_.end(), list_.begin(), list_.end());
-        }
-        const int* l = flat_.data() + first_[t];
-        double best = std::numeric_limits<double>::infinity(), second = best;
-        int best_i = -1;
-        for (const int* i = l + 1; i != l + 1 + l[0]; ++i) {  // ascending: the first of equal distances wins
-            const double d = index_.d2(*i, p);
-            if (d < best) { second = best; best = d; best_i = *i; }
-            else if (d < second) second = d;
-        }
-        // A segment left out of the list is farther than radius - |p - c| (it missed the disc).
-        const double outside = radius_[t] - glm::length(p - c);
-        margin = 0.5 * (std::min(std::sqrt(second), outside) - std::sqrt(best));
-        return best_i;
-    }
-
-private:
-    const SegmentIndex& index_;
-    int tile_, tx_;
-    std::vector<int> first_;  ///< per tile: offset of its list in flat_ (count, then indices), -1 not built
-    std::vector<double> radius_;  ///< per tile: the radius about its centre its list holds every segment within
-    std::vector<int> flat_, list_;
-};
 
 }  // namespace dyntex::rig_detail

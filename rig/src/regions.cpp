@@ -381,11 +381,8 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                     std::sort(by_row.begin() + row_span[static_cast<std::size_t>(y)], by_row.begin() + row_span[static_cast<std::size_t>(y) + 1],
                               [](const Span& p, const Span& q) { return p.x0 != q.x0 ? p.x0 < q.x0 : p.k < q.k; });
             }
-            double mean_len = 0;
-            for (std::size_t k = 0; k < sa.size(); ++k) mean_len += glm::length(sb[k] - sa[k]);
-            mean_len /= static_cast<double>(sa.size());
-            const SegmentIndex index(sa, sb, std::max(16.0, mean_len));
-            rig_detail::TiledNearest nearest(index, w, h, 16);
+            // Fine cells: the fill's queries reach only a few px past a nearby bone.
+            const SegmentIndex index(sa, sb, 8.0);
             // Per layer bone: its axis in float with 1/|AB|^2, for the overlap comparisons.
             std::vector<SegF> segf(sa.size());
             // Bones sharing a node (a joint, a fan of leaves) are related: their overlaps go by
@@ -554,15 +551,18 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                     }
                 }
                 // Every opaque pixel outside all regions goes to the nearest bone of its layer.
-                // The hint bounding a new tile's list: the bone of a pixel close by (left, above,
-                // or a few to the right, labelled by the regions), usually about as near as the
-                // nearest. An answer is reused while it provably stays the nearest: every
+                // The hint bounding the search (SegmentIndex::nearest_from): the bone of a pixel
+                // close by (left, above, or a few to the right, labelled by the regions), usually
+                // about as near as the nearest. An answer is reused while it provably stays the nearest: every
                 // segment's distance is 1-Lipschitz, so within `margin` px of the pixel it was
                 // found for (strictly, less a rounding allowance) no other segment can have become
                 // as near; a neighbour 1 px away inherits margin - 1. The labels are exactly
                 // those of a search at every pixel. The pixels to fill are the runs' gaps between
                 // the labelled intervals.
                 std::size_t ci = 0;
+                // Candidates within the hint's distance + 3 px: margins up to 1.5 px, enough for a
+                // neighbour to inherit the answer (a wider reach cost more than it saved).
+                constexpr double kFillReach = 3.0;
                 auto fill = [&](const int* r, int x0, int x1) {
                     for (int x = x0; x <= x1; ++x) {
                         FillMargin& fm = fill_margin[static_cast<std::size_t>(x)];
@@ -579,7 +579,7 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                         for (int xr = x + 1; hint < 0 && xr <= std::min(r[1], x + 8); ++xr) hint = lb[xr] >= 0 ? lb[xr] : -1;
                         if (hint >= 0) hint = local_of[static_cast<std::size_t>(hint)];
                         double margin = 0;
-                        const int k = nearest.nearest({x + 0.5, y + 0.5}, x, y, hint, margin);
+                        const int k = index.nearest_from({x + 0.5, y + 0.5}, hint, kFillReach, margin);
                         lb[x] = bones[static_cast<std::size_t>(k)];
                         fm = {y, margin * (1 - 1e-9) - 1e-9};
                     }

@@ -224,9 +224,9 @@ TEST(Regions, BranchesOnHungLayersAndBonelessLayers) {
 
 // The nearest-bone fill against brute force: blobs far from any bone's a1..a6 region (a disc
 // beside a stroke, a stroke with no bone, specks at the image's left edge) must each go to the
-// bone whose axis is nearest their pixel centre (first in bone order on ties). The layer is wide
-// enough for the tiled search to build many tiles, some from a neighbour's bone as their bound
-// and some (a blob's first pixel, at x = 0 or after background) without.
+// bone whose axis is nearest their pixel centre (first in bone order on ties). Searches start
+// from a neighbour's bone as their bound, some (a blob's first pixel, at x = 0 or after
+// background) without one, and answers are reused across neighbours within their margins.
 TEST(Regions, PixelsOutsideAllRegionsGoToTheNearestBone) {
     LayerStack st;
     st.canvas_width = 240;
