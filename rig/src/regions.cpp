@@ -381,8 +381,7 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                     std::sort(by_row.begin() + row_span[static_cast<std::size_t>(y)], by_row.begin() + row_span[static_cast<std::size_t>(y) + 1],
                               [](const Span& p, const Span& q) { return p.x0 != q.x0 ? p.x0 < q.x0 : p.k < q.k; });
             }
-            // Fine cells: the fill's queries reach only a few px past a nearby bone.
-            const SegmentIndex index(sa, sb, 8.0);
+            const SegmentIndex index(sa, sb, 16.0);
             // Per layer bone: its axis in float with 1/|AB|^2, for the overlap comparisons.
             std::vector<SegF> segf(sa.size());
             // Bones sharing a node (a joint, a fan of leaves) are related: their overlaps go by
@@ -401,37 +400,30 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
             // The full-size maps, written row by row: a row is labelled in a scratch row (in L1)
             // and then appended, so every element goes to memory once, by one streaming copy (a
             // whole-map fill first would send it there twice; labelling in place after the copy
-            // stalls, as the copy's fast-string stores leave the lines out of cache). The previous
-            // row is the hint row of the nearest fill.
-            static_assert(kBackground == -1, "a background row is all one bits (memset 0xFF)");
+            // stalls, as the copy's fast-string stores leave the lines out of cache). The scratch
+            // rows are background between rows: after the copy only the pixels the row labelled
+            // are reset. The map's previous row is the hint row of the nearest fill.
             m.bone.reserve(npx);
             m.in_region.reserve(npx);
-            std::vector<int> lb_row(static_cast<std::size_t>(w)), above_row(static_cast<std::size_t>(w));
-            std::vector<std::uint8_t> fl_row(static_cast<std::size_t>(w));
-            // The row's working flags (kPlant, kOverlap, kHaveD); fl_row holds only kIn.
+            std::vector<int> lb_row(static_cast<std::size_t>(w), kBackground);
+            std::vector<std::uint8_t> fl_row(static_cast<std::size_t>(w), 0);
+            // The row's working flags (kPlant, kOverlap, kHaveD, kInOwn), set by a pixel's first
+            // region before any read; fl_row holds only kIn.
             std::vector<std::uint8_t> fx_row(static_cast<std::size_t>(w));
             std::uint8_t* const fx = fx_row.data();
-            bool have_above = false;
+            int* const lb = lb_row.data();
+            std::uint8_t* const fl = fl_row.data();
             for (std::size_t k = 0; k < bones.size(); ++k) local_of[static_cast<std::size_t>(bones[k])] = static_cast<int>(k);
             float* const rd = row_d.data();
             for (int y = 0; y < h; ++y) {
                 const int* r_begin = row_begin(y);
                 const int* r_end = row_begin(y + 1);
-                int* const lb = lb_row.data();
-                std::uint8_t* const fl = fl_row.data();
-                std::memset(lb, 0xFF, static_cast<std::size_t>(w) * sizeof(int));
-                std::memset(fl, 0, static_cast<std::size_t>(w));
-                auto append_row = [&] {
-                    m.bone.insert(m.bone.end(), lb, lb + w);
-                    m.in_region.insert(m.in_region.end(), fl, fl + w);
-                };
                 if (r_begin == r_end) {  // an empty row: background only
-                    append_row();
-                    have_above = false;
+                    m.bone.insert(m.bone.end(), static_cast<std::size_t>(w), kBackground);
+                    m.in_region.insert(m.in_region.end(), static_cast<std::size_t>(w), std::uint8_t{0});
                     continue;
                 }
-                std::memset(fx, 0, static_cast<std::size_t>(w));
-                const int* const above = have_above ? above_row.data() : nullptr;
+                const int* const above = y > 0 ? m.bone.data() + static_cast<std::size_t>(y - 1) * w : nullptr;
                 const float cy = static_cast<float>(y) + 0.5f;
                 cov.clear();
                 const int* run = r_begin;  // the first run that may meet the current span
@@ -560,10 +552,12 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                 // those of a search at every pixel. The pixels to fill are the runs' gaps between
                 // the labelled intervals.
                 std::size_t ci = 0;
-                // Candidates within the hint's distance + 3 px: margins up to 1.5 px, enough for a
-                // neighbour to inherit the answer (a wider reach cost more than it saved).
-                constexpr double kFillReach = 3.0;
-                auto fill = [&](const int* r, int x0, int x1) {
+                // Candidates within the hint's distance + 4 px: margins up to 2 px, enough for a
+                // neighbour or two to inherit the answer (wider or narrower cost more, as did
+                // 8- or 24-px index cells).
+                constexpr double kFillReach = 4.0;
+                // `next`: the first labelled pixel right of the gap in its run, or -1.
+                auto fill = [&](const int* r, int x0, int x1, int next) {
                     for (int x = x0; x <= x1; ++x) {
                         FillMargin& fm = fill_margin[static_cast<std::size_t>(x)];
                         const bool left = x > r[0] && fill_margin[static_cast<std::size_t>(x) - 1].y == y;
@@ -576,7 +570,7 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                         }
                         int hint = x > r[0] ? lb[x - 1] : -1;
                         if (hint < 0 && above) hint = above[x];
-                        for (int xr = x + 1; hint < 0 && xr <= std::min(r[1], x + 8); ++xr) hint = lb[xr] >= 0 ? lb[xr] : -1;
+                        if (hint < 0 && next >= 0 && next <= x + 8) hint = lb[next];
                         if (hint >= 0) hint = local_of[static_cast<std::size_t>(hint)];
                         double margin = 0;
                         const int k = index.nearest_from({x + 0.5, y + 0.5}, hint, kFillReach, margin);
@@ -588,14 +582,15 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                     int pos = r[0];
                     while (ci < cov.size() && cov[ci].second < r[0]) ++ci;
                     for (; ci < cov.size() && cov[ci].first <= r[1]; ++ci) {
-                        if (cov[ci].first > pos) fill(r, pos, cov[ci].first - 1);
+                        if (cov[ci].first > pos) fill(r, pos, cov[ci].first - 1, cov[ci].first);
                         pos = cov[ci].second + 1;
                     }
-                    if (pos <= r[1]) fill(r, pos, r[1]);
+                    if (pos <= r[1]) fill(r, pos, r[1], -1);
                 }
-                append_row();
-                std::swap(lb_row, above_row);
-                have_above = true;
+                m.bone.insert(m.bone.end(), lb, lb + w);
+                m.in_region.insert(m.in_region.end(), fl, fl + w);
+                for (const int* r = r_begin; r != r_end; r += 2) std::fill(lb + r[0], lb + r[1] + 1, kBackground);
+                for (const auto& c : cov) std::fill(fl + c.first, fl + c.second + 1, std::uint8_t{0});
             }
             covered = opaque;  // the nearest-bone fill labels every opaque pixel
         }
