@@ -1,8 +1,9 @@
 // bench_render: (1) deform + rasterise one 1920x1080 bamboo frame (~1000 bones) on one core, no
 // EXR encoding (target < 10 ms); (2) a full 240-frame render with writing vs OpenImageIO alone
 // writing the same 240 frames with the same compression and part layout (target <= 1.5x).
-// Prints JSON. Usage: bench_render [frames=240] [threads=2]; bench_render profile N renders N
-// composite frames only (to profile the frame loop).
+// Prints JSON. Usage: bench_render [frames=240] [threads=2]; bench_render profile N [full] renders
+// N composite-only frames (or, with `full`, with layer images and vectors) to profile the frame
+// loop, and prints a hash of the last frame's bytes (a speed change must not change it).
 #include <OpenImageIO/imageio.h>
 
 #include <algorithm>
@@ -86,18 +87,30 @@ int main(int argc, char** argv) {
         std::sort(t.begin(), t.end());
         return t[t.size() / 2];
     };
-    // `bench_render profile N`: only N composite frames (for perf record), no JSON.
+    // `bench_render profile N [full]`: only N frames (for perf record), no JSON.
     if (argc > 2 && std::string(argv[1]) == "profile") {
+        const bool full = argc > 3 && std::string(argv[3]) == "full";
         render::RenderOptions ro;
         ro.fps = shot->fps;
-        ro.layer_images = false;
-        ro.motion_vectors = false;
+        ro.layer_images = full;
+        ro.motion_vectors = full;
         auto r = render::Renderer::create(shot->rig, stack.value(), cards.value(), ro);
         if (!r) die(r.error());
         render::FrameImage f;
         const double a = thread_cpu_s();
         for (int i = 0; i < std::atoi(argv[2]); ++i) r->render_into(motion, 0.37 * i, f);
-        std::cout << (thread_cpu_s() - a) * 1e3 / std::atoi(argv[2]) << " ms CPU per frame\n";
+        const double ms = (thread_cpu_s() - a) * 1e3 / std::atoi(argv[2]);
+        // FNV-1a over every float buffer of the last frame.
+        std::uint64_t h = 1469598103934665603ull;
+        auto add = [&](const std::vector<float>& v) {
+            const auto* b = reinterpret_cast<const unsigned char*>(v.data());
+            for (std::size_t i = 0; i < v.size() * sizeof(float); ++i) h = (h ^ b[i]) * 1099511628211ull;
+        };
+        add(f.composite.pixels);
+        add(f.forward);
+        add(f.backward);
+        for (const auto& l : f.layers) add(l.image.pixels);
+        std::cout << ms << " ms CPU per frame, last frame hash " << std::hex << h << std::dec << "\n";
         return 0;
     }
     const double ms_composite = one_frame(false, cards.value());

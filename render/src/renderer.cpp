@@ -127,30 +127,21 @@ inline void bilinear(const ImageRGBA& im, double s, double t, float w, float* ac
 // cost follows the drawn area, not the layer's bounding box (bamboo leaves: 0.3 Mpx drawn in a
 // 1.2 Mpx box).
 constexpr int kTile = 16;
+// Screen tiles of the composite-only path (its per-tile sums: 20 KB).
+constexpr int kBin = 32;
 struct Accum {
     int x0 = 0, y0 = 0, w = 0, h = 0;
     std::vector<float> rgba;  // 4 per px
     std::vector<float> cov;   // 1 per px
     std::vector<float> fwd, bwd;  // 2 per px (only with motion vectors)
-    // per px: an outline edge may pass through it (coverage from 16 samples there); zero
-    // between draws
-    std::vector<std::uint8_t> edge_px;
     int tw = 0, th = 0;                // tiles across, down
     std::vector<std::uint8_t> dirty;   // per tile: holds data
     std::vector<int> tiles;            // dirty tiles in the order first touched
-    bool consumed = false;             // the data of the dirty tiles was zeroed while read
     // Ready for a new layer over [x, x+width) x [y, y+height): all zero. Reuses the buffers
     // (zeroing only the dirty tiles) when the box and the vector choice are unchanged.
     void reset(int x, int y, int width, int height, bool mv) {
         const bool same = x == x0 && y == y0 && width == w && height == h && mv == !fwd.empty() &&
                           cov.size() == static_cast<std::size_t>(w) * h;
-        if (same && consumed) {
-            for (int t : tiles) dirty[static_cast<std::size_t>(t)] = 0;
-            tiles.clear();
-            consumed = false;
-            return;
-        }
-        consumed = false;
         if (same) {
             // Runs of neighbouring dirty tiles along a tile row are cleared row by row in one go.
             std::sort(tiles.begin(), tiles.end());
@@ -176,7 +167,6 @@ struct Accum {
         const auto n = static_cast<std::size_t>(w) * h;
         rgba.assign(n * 4, 0.0f);
         cov.assign(n, 0.0f);
-        edge_px.assign(n, 0);
         if (mv) { fwd.assign(n * 2, 0.0f); bwd.assign(n * 2, 0.0f); } else { fwd.clear(); bwd.clear(); }
         tw = (w + kTile - 1) / kTile;
         th = (h + kTile - 1) / kTile;
@@ -329,16 +319,133 @@ void drop_clear_outlines(const CardMesh& mesh, const ImageRGBA& im, std::vector<
     }
 }
 
-// Rasterises one triangle into the accumulator (see the header for the coverage rule).
-void rasterise(const TriangleIn& tri, const Texture& tex, Accum& acc) {
+// One triangle as the pixel loop needs it, set up once per frame (see the header for the
+// coverage rule). Vertices snapped to 1/256 px and ordered for positive orientation.
+struct Setup {
+    std::int64_t vx[3], vy[3];
+    int px0, px1, py0, py1;  // pixel box, clipped to the canvas
+    Affine S, T;             // texel coordinates at a pixel position (level 0)
+    int lev0;                // mip level and blend towards the next (trilinear)
+    float lev_frac;
+    bool copy;               // a pure integer translation of the texture: copy texels
+    int copy_dx, copy_dy;
+};
+
+// Where a triangle is drawn: premultiplied colour, vector weight and (optionally) weighted
+// vectors per pixel of the box [x0, x0 + w) x [y0, y0 + h), pixel (x, y) at (y - y0) * w + x - x0.
+struct Target {
+    float* rgba;
+    float* cov;
+    float* fwd;  // nullptr without vectors
+    float* bwd;
+    int x0, y0, w, h;
+};
+
+Target target_of(Accum& a) {
+    return {a.rgba.data(), a.cov.data(), a.fwd.empty() ? nullptr : a.fwd.data(), a.bwd.empty() ? nullptr : a.bwd.data(),
+            a.x0, a.y0, a.w, a.h};
+}
+
+// Sets up the triangle; false when it draws nothing (outside the canvas, degenerate). With
+// `M`, also the planes of its four per-vertex vector components.
+bool setup_triangle(const TriangleIn& tri, const Texture& tex, int width, int height, Setup& st, Affine* M) {
     std::int64_t X[3], Y[3];
     for (int k = 0; k < 3; ++k) { X[k] = snap(tri.p[k].x); Y[k] = snap(tri.p[k].y); }
     int order[3] = {0, 1, 2};
     const std::int64_t area = (X[1] - X[0]) * (Y[2] - Y[0]) - (Y[1] - Y[0]) * (X[2] - X[0]);
-    if (area == 0) return;
+    if (area == 0) return false;
     if (area < 0) std::swap(order[1], order[2]);  // positive orientation: E > 0 inside
-    std::int64_t vx[3], vy[3];
-    for (int k = 0; k < 3; ++k) { vx[k] = X[order[k]]; vy[k] = Y[order[k]]; }
+    for (int k = 0; k < 3; ++k) { st.vx[k] = X[order[k]]; st.vy[k] = Y[order[k]]; }
+    const std::int64_t minx = std::min({X[0], X[1], X[2]}), maxx = std::max({X[0], X[1], X[2]});
+    const std::int64_t miny = std::min({Y[0], Y[1], Y[2]}), maxy = std::max({Y[0], Y[1], Y[2]});
+    auto floor_div = [](std::int64_t a) { return a >= 0 ? a / kOne : -((-a + kOne - 1) / kOne); };
+    st.px0 = std::max(0, static_cast<int>(floor_div(minx)));
+    st.px1 = std::min(width, static_cast<int>(floor_div(maxx)) + 1);
+    st.py0 = std::max(0, static_cast<int>(floor_div(miny)));
+    st.py1 = std::min(height, static_cast<int>(floor_div(maxy)) + 1);
+    if (st.px0 >= st.px1 || st.py0 >= st.py1) return false;
+
+    // Texture coordinates and motion vectors: affine in the pixel position, from the unsnapped
+    // double vertices (so the rest pose maps pixel centres exactly onto texel centres).
+    const double det = (tri.p[1].x - tri.p[0].x) * (tri.p[2].y - tri.p[0].y) -
+                       (tri.p[2].x - tri.p[0].x) * (tri.p[1].y - tri.p[0].y);
+    if (det == 0 || !std::isfinite(det)) return false;
+    const ImageRGBA& base = tex.levels[0];
+    Affine& S = st.S;
+    Affine& T = st.T;
+    {
+        const double sv[3] = {tri.uv[0].x * base.width - 0.5, tri.uv[1].x * base.width - 0.5, tri.uv[2].x * base.width - 0.5};
+        const double tv[3] = {tri.uv[0].y * base.height - 0.5, tri.uv[1].y * base.height - 0.5, tri.uv[2].y * base.height - 0.5};
+        if (!plane(tri.p, sv, det, S) || !plane(tri.p, tv, det, T)) return false;
+    }
+    if (M)
+        for (int c = 0; c < 4; ++c) {
+            const double v[3] = {tri.mv[0][c], tri.mv[1][c], tri.mv[2][c]};
+            if (!plane(tri.p, v, det, M[c])) return false;
+        }
+
+    // Level of detail: texels per pixel along the worse screen axis.
+    const double rho = std::sqrt(std::max(S.ax * S.ax + T.ax * T.ax, S.ay * S.ay + T.ay * T.ay));
+    st.lev0 = 0;
+    st.lev_frac = 0;
+    const int top = static_cast<int>(tex.levels.size()) - 1;
+    if (rho > 1.0 + 1e-3) {
+        const double lod = std::min(static_cast<double>(top), std::log2(rho));
+        st.lev0 = static_cast<int>(std::floor(lod));
+        st.lev_frac = static_cast<float>(lod - st.lev0);
+        if (st.lev0 >= top) { st.lev0 = top; st.lev_frac = 0; }
+    }
+    const double s00 = S.at(0.5, 0.5), t00 = T.at(0.5, 0.5);
+    st.copy = st.lev0 == 0 && st.lev_frac == 0 && std::abs(S.ax - 1) < 1e-9 && std::abs(S.ay) < 1e-9 &&
+              std::abs(T.ax) < 1e-9 && std::abs(T.ay - 1) < 1e-9 &&
+              std::abs(s00 - std::round(s00)) < 1e-6 && std::abs(t00 - std::round(t00)) < 1e-6;
+    st.copy_dx = st.copy ? static_cast<int>(std::lround(s00)) : 0;
+    st.copy_dy = st.copy ? static_cast<int>(std::lround(t00)) : 0;
+    return true;
+}
+
+// Along a row an edge function is a + s n at pixel n (exact in int64); it is >= 0 from the
+// crossing on (s > 0) or up to it (s < 0). edge_from(): the first n >= 0 with a + s n >= 0
+// for s > 0, edge_to(): one past the last n with a + s n >= 0 for s < 0, both clamped to
+// [lo, hi]. The crossing -a / s is estimated in double (inv = 1 / s; off by at most one
+// pixel after the rounding and the clamp) and settled by the integer test both ways, so a span
+// is exactly the set of pixels the per-pixel test accepts. Each edge is independent of the
+// others (no chain of dependent steps along the row).
+inline int floor_estimate(std::int64_t a, double inv, int lo, int hi) {
+    const double q = std::clamp(-static_cast<double>(a) * inv, lo - 2.0, hi + 2.0);
+    return static_cast<int>(q + 4.0) - 4;  // floor for q > -4 (truncation); +-1 is settled below
+}
+inline int edge_from(std::int64_t a, std::int64_t s, double inv, int lo, int hi) {
+    int n = floor_estimate(a, inv, lo, hi);
+    n += static_cast<int>(a + s * n < 0);
+    n -= static_cast<int>(a + s * (n - 1) >= 0);
+    return std::clamp(n, lo, hi);
+}
+inline int edge_to(std::int64_t a, std::int64_t s, double inv, int lo, int hi) {
+    int n = floor_estimate(a, inv, lo, hi);  // the last n that holds
+    n -= static_cast<int>(a + s * n < 0);
+    n += static_cast<int>(a + s * (n + 1) >= 0);
+    return std::clamp(n + 1, lo, hi);
+}
+// Narrows [lo, hi) to the pixels where all three a_k + s_k n >= 0.
+[[gnu::always_inline]] inline void clip_span(const std::int64_t a[3], const std::int64_t s[3], const double inv[3], int& lo, int& hi) {
+    const int l0 = lo, h0 = hi;
+    for (int k = 0; k < 3; ++k) {
+        if (s[k] > 0) lo = std::max(lo, edge_from(a[k], s[k], inv[k], l0, h0));
+        else if (s[k] < 0) hi = std::min(hi, edge_to(a[k], s[k], inv[k], l0, h0));
+        else if (a[k] < 0) hi = l0;
+    }
+}
+
+// Draws a set-up triangle into the target, clipped to it. `edge` (canvas-wide, `edge_w` px a
+// row) flags the pixels an outline edge may cross; only there are the 16 samples tested.
+void raster(const Setup& st, const Affine* M, const Texture& tex, const Target& tg, const std::uint8_t* edge,
+            int edge_w) {
+    const int px0 = std::max(st.px0, tg.x0), px1 = std::min(st.px1, tg.x0 + tg.w);
+    const int py0 = std::max(st.py0, tg.y0), py1 = std::min(st.py1, tg.y0 + tg.h);
+    if (px0 >= px1 || py0 >= py1) return;
+    const std::int64_t* vx = st.vx;
+    const std::int64_t* vy = st.vy;
     // Edge k runs from vertex k to vertex k+1: E_k(P) = (b - a) x (P - a), exact in int64.
     // Top-left rule (y down, this orientation): top edge dy == 0 && dx > 0, left edge dy < 0;
     // a sample exactly on an edge belongs to the triangle only for those edges.
@@ -351,7 +458,7 @@ void rasterise(const TriangleIn& tri, const Texture& tex, Accum& acc) {
         bias[k] = top_left ? 0 : -1;
         reach[k] = (kOne / 2) * (std::abs(ex[k]) + std::abs(ey[k]));  // max |dE| over a pixel from its centre
     }
-    auto edge = [&](int k, std::int64_t px, std::int64_t py) {
+    auto edge_fn = [&](int k, std::int64_t px, std::int64_t py) {
         return ex[k] * (py - vy[k]) - ey[k] * (px - vx[k]);
     };
     // E_k at sub-sample s = E_k at the pixel centre + off[k][s] (E is affine), bias folded in.
@@ -390,55 +497,9 @@ void rasterise(const TriangleIn& tri, const Texture& tex, Accum& acc) {
         return m;
     };
 
-    const std::int64_t minx = std::min({vx[0], vx[1], vx[2]}), maxx = std::max({vx[0], vx[1], vx[2]});
-    const std::int64_t miny = std::min({vy[0], vy[1], vy[2]}), maxy = std::max({vy[0], vy[1], vy[2]});
-    auto floor_div = [](std::int64_t a) { return a >= 0 ? a / kOne : -((-a + kOne - 1) / kOne); };
-    const int px0 = std::max(acc.x0, static_cast<int>(floor_div(minx)));
-    const int px1 = std::min(acc.x0 + acc.w, static_cast<int>(floor_div(maxx)) + 1);
-    const int py0 = std::max(acc.y0, static_cast<int>(floor_div(miny)));
-    const int py1 = std::min(acc.y0 + acc.h, static_cast<int>(floor_div(maxy)) + 1);
-    if (px0 >= px1 || py0 >= py1) return;
-    acc.mark(px0, px1, py0, py1);
-
-    // Texture coordinates and motion vectors: affine in the pixel position, from the unsnapped
-    // double vertices (so the rest pose maps pixel centres exactly onto texel centres).
-    const double det = (tri.p[1].x - tri.p[0].x) * (tri.p[2].y - tri.p[0].y) -
-                       (tri.p[2].x - tri.p[0].x) * (tri.p[1].y - tri.p[0].y);
-    if (det == 0 || !std::isfinite(det)) return;
     const ImageRGBA& base = tex.levels[0];
-    Affine S, T;
-    {
-        const double sv[3] = {tri.uv[0].x * base.width - 0.5, tri.uv[1].x * base.width - 0.5, tri.uv[2].x * base.width - 0.5};
-        const double tv[3] = {tri.uv[0].y * base.height - 0.5, tri.uv[1].y * base.height - 0.5, tri.uv[2].y * base.height - 0.5};
-        if (!plane(tri.p, sv, det, S) || !plane(tri.p, tv, det, T)) return;
-    }
-    const bool with_mv = tri.mv[0] != nullptr && !acc.fwd.empty();
-    Affine M[4];
-    if (with_mv)
-        for (int c = 0; c < 4; ++c) {
-            const double v[3] = {tri.mv[0][c], tri.mv[1][c], tri.mv[2][c]};
-            if (!plane(tri.p, v, det, M[c])) return;
-        }
-
-    // Level of detail: texels per pixel along the worse screen axis.
-    const double rho = std::sqrt(std::max(S.ax * S.ax + T.ax * T.ax, S.ay * S.ay + T.ay * T.ay));
-    int lev0 = 0;
-    float lev_frac = 0;
-    const int top = static_cast<int>(tex.levels.size()) - 1;
-    if (rho > 1.0 + 1e-3) {
-        const double lod = std::min(static_cast<double>(top), std::log2(rho));
-        lev0 = static_cast<int>(std::floor(lod));
-        lev_frac = static_cast<float>(lod - lev0);
-        if (lev0 >= top) { lev0 = top; lev_frac = 0; }
-    }
-    // A pure integer translation of the texture (rest pose, still layers): copy texels.
-    const double s00 = S.at(0.5, 0.5), t00 = T.at(0.5, 0.5);
-    const bool copy = lev0 == 0 && lev_frac == 0 && std::abs(S.ax - 1) < 1e-9 && std::abs(S.ay) < 1e-9 &&
-                      std::abs(T.ax) < 1e-9 && std::abs(T.ay - 1) < 1e-9 &&
-                      std::abs(s00 - std::round(s00)) < 1e-6 && std::abs(t00 - std::round(t00)) < 1e-6;
-    const int copy_dx = copy ? static_cast<int>(std::lround(s00)) : 0;
-    const int copy_dy = copy ? static_cast<int>(std::lround(t00)) : 0;
-
+    const int lev0 = st.lev0;
+    const float lev_frac = st.lev_frac;
     auto sample = [&](double s, double t, float w, float* out) {
         if (lev0 == 0 && lev_frac == 0) { bilinear(base, s, t, w, out); return; }
         // Trilinear: level L's texel coordinate is (s + 0.5) / 2^L - 0.5.
@@ -449,52 +510,69 @@ void rasterise(const TriangleIn& tri, const Texture& tex, Accum& acc) {
             bilinear(tex.levels[lev0 + 1], (s + 0.5) * k1 - 0.5, (t + 0.5) * k1 - 0.5, w * lev_frac, out);
         }
     };
-
+    const bool with_mv = M != nullptr && tg.fwd != nullptr;
+    const std::int64_t step[3] = {-ey[0] * kOne, -ey[1] * kOne, -ey[2] * kOne};
+    const double inv[3] = {step[0] ? 1.0 / static_cast<double>(step[0]) : 0.0,
+                           step[1] ? 1.0 / static_cast<double>(step[1]) : 0.0,
+                           step[2] ? 1.0 / static_cast<double>(step[2]) : 0.0};
+    const int n = px1 - px0;
+    const std::int64_t cx0 = static_cast<std::int64_t>(px0) * kOne + kOne / 2;
     for (int py = py0; py < py1; ++py) {
         const std::int64_t cy = static_cast<std::int64_t>(py) * kOne + kOne / 2;
         const double yc = py + 0.5;
-        // Edge values at the row's first pixel centre, then stepped exactly (E is affine).
-        const std::int64_t cx0 = static_cast<std::int64_t>(px0) * kOne + kOne / 2;
-        std::int64_t e[3] = {edge(0, cx0, cy), edge(1, cx0, cy), edge(2, cx0, cy)};
-        const std::int64_t step[3] = {-ey[0] * kOne, -ey[1] * kOne, -ey[2] * kOne};
-        for (int px = px0; px < px1; ++px, e[0] += step[0], e[1] += step[1], e[2] += step[2]) {
-            const std::size_t idx = static_cast<std::size_t>(py - acc.y0) * acc.w + (px - acc.x0);
+        // Edge values at the row's first pixel centre; E is affine, so along the row
+        // E_k(px0 + i) = e_k + step_k i. Pixel i can be touched only where every
+        // e_k + reach_k + step_k i >= 0 (some sample on the inner side), and its centre is
+        // inside where every e_k + bias_k + step_k i >= 0: two exact spans [r0, r1) ⊇ [c0, c1).
+        const std::int64_t e[3] = {edge_fn(0, cx0, cy), edge_fn(1, cx0, cy), edge_fn(2, cx0, cy)};
+        const std::uint8_t* erow = edge + static_cast<std::size_t>(py) * edge_w + px0;
+        // Rows no outline edge crosses (most) need only the centre span.
+        const bool any_edge = std::find_if(erow, erow + n, [](std::uint8_t v) { return v != 0; }) != erow + n;
+        const std::int64_t ec[3] = {e[0] + bias[0], e[1] + bias[1], e[2] + bias[2]};
+        int r0 = 0, r1 = n, c0 = 0, c1 = n;
+        if (any_edge) {
+            const std::int64_t er[3] = {e[0] + reach[0], e[1] + reach[1], e[2] + reach[2]};
+            clip_span(er, step, inv, r0, r1);
+            if (r0 >= r1) continue;
+        }
+        clip_span(ec, step, inv, c0, c1);
+        if (!any_edge) r0 = c0, r1 = c1;
+        const std::size_t row = static_cast<std::size_t>(py - tg.y0) * tg.w + (px0 - tg.x0);
+        for (int i = r0; i < r1; ++i) {
+            const int px = px0 + i;
+            const std::size_t idx = row + static_cast<std::size_t>(i);
             float c = 1.0f;
-            if (!acc.edge_px[idx]) {
+            if (!erow[i]) {
                 // No outline edge passes through this pixel: its neighbours across every edge
                 // here are triangles of the mesh, which split the pixel centre exactly by the
                 // top-left rule, so the centre alone decides.
-                if (e[0] + bias[0] < 0 || e[1] + bias[1] < 0 || e[2] + bias[2] < 0) continue;
+                if (i < c0 || i >= c1) continue;
             } else {
-                if (e[0] + reach[0] < 0 || e[1] + reach[1] < 0 || e[2] + reach[2] < 0) continue;
                 if (!have_off) make_off();
                 // Only edges that pass through the pixel can reject samples.
                 unsigned mask = 0xffffu;
                 for (int k = 0; k < 3 && mask; ++k) {
-                    if (e[k] >= reach[k]) continue;
-                    mask &= sample_mask(k, e[k]);
+                    const std::int64_t ek = e[k] + step[k] * i;
+                    if (ek >= reach[k]) continue;
+                    mask &= sample_mask(k, ek);
                 }
                 if (mask == 0) continue;
                 c = static_cast<float>(kPop8[mask & 0xffu] + kPop8[mask >> 8]) / kSamples;
             }
-            float* dst = &acc.rgba[idx * 4];
+            float* dst = &tg.rgba[idx * 4];
             const double xc = px + 0.5;
             const float alpha_before = dst[3];
-            if (copy) {
-                const int i = px + copy_dx, j = py + copy_dy;
-                texel(base, i, j, c, dst);
-            } else {
-                sample(S.at(xc, yc), T.at(xc, yc), c, dst);
-            }
+            if (st.copy) texel(base, px + st.copy_dx, py + st.copy_dy, c, dst);
+            else sample(st.S.at(xc, yc), st.T.at(xc, yc), c, dst);
             // Vector weight: coverage x texture alpha (the visible surface moves the pixel),
             // with a small floor so transparent texels still carry their geometry's vector.
             const float wv = std::max(0.0f, dst[3] - alpha_before) + kVectorFloor * c;
-            acc.cov[idx] += wv;
+            tg.cov[idx] += wv;
             if (with_mv) {
-                acc.fwd[idx * 2 + 0] += wv * static_cast<float>(M[0].at(xc, yc));
-                acc.fwd[idx * 2 + 1] += wv * static_cast<float>(M[1].at(xc, yc));
-                acc.bwd[idx * 2 + 0] += wv * static_cast<float>(M[2].at(xc, yc));
-                acc.bwd[idx * 2 + 1] += wv * static_cast<float>(M[3].at(xc, yc));
+                tg.fwd[idx * 2 + 0] += wv * static_cast<float>(M[0].at(xc, yc));
+                tg.fwd[idx * 2 + 1] += wv * static_cast<float>(M[1].at(xc, yc));
+                tg.bwd[idx * 2 + 0] += wv * static_cast<float>(M[2].at(xc, yc));
+                tg.bwd[idx * 2 + 1] += wv * static_cast<float>(M[3].at(xc, yc));
             }
         }
     }
@@ -582,39 +660,42 @@ struct Renderer::Impl {
         return motion.evaluate(t, rig.bones.size(), rig.nodes.size());
     }
 
-    void draw_layer(std::size_t l, const std::vector<std::vector<glm::dvec2>>& pos,
-                    const std::vector<std::vector<float>>* mv, Accum& acc) const {
-        const LayerData& ld = layers[l];
-        // Pixels an outline edge (mesh border, tear) may cross: the box of its end points,
-        // widened past the 1/256 px snapping. There the coverage is sampled (anti-aliased),
-        // elsewhere the pixel centre decides. Marked for the whole layer first, so every
-        // triangle sharing a pixel uses the same rule; cleared afterwards.
-        auto mark_outlines = [&](std::uint8_t value) {
-            constexpr double kMargin = 1.0 / 128;
-            for (std::size_t k = 0; k < ld.meshes.size(); ++k) {
-                const CardMesh& mesh = ld.meshes[k];
-                const auto& p = pos[k];
-                const std::vector<std::uint8_t>& outline = ld.outlines[k];
-                for (std::size_t ti = 0; ti < mesh.triangles.size(); ++ti) {
-                    if (!outline[ti]) continue;
-                    for (int e = 0; e < 3; ++e) {
-                        if (!((outline[ti] >> e) & 1u)) continue;
-                        const glm::dvec2 a = p[static_cast<std::size_t>(mesh.triangles[ti][static_cast<std::size_t>(e)])];
-                        const glm::dvec2 b = p[static_cast<std::size_t>(mesh.triangles[ti][static_cast<std::size_t>((e + 1) % 3)])];
-                        const double lo_x = clamp_coord(std::min(a.x, b.x)) - kMargin, hi_x = clamp_coord(std::max(a.x, b.x)) + kMargin;
-                        const double lo_y = clamp_coord(std::min(a.y, b.y)) - kMargin, hi_y = clamp_coord(std::max(a.y, b.y)) + kMargin;
-                        const int x0 = std::max(acc.x0, static_cast<int>(std::floor(lo_x)));
-                        const int x1 = std::min(acc.x0 + acc.w - 1, static_cast<int>(std::floor(hi_x)));
-                        const int y0 = std::max(acc.y0, static_cast<int>(std::floor(lo_y)));
-                        const int y1 = std::min(acc.y0 + acc.h - 1, static_cast<int>(std::floor(hi_y)));
-                        for (int y = y0; y <= y1; ++y)
-                            for (int x = x0; x <= x1; ++x)
-                                acc.edge_px[static_cast<std::size_t>(y - acc.y0) * acc.w + (x - acc.x0)] = value;
-                    }
+    // Flags (value 1) or clears (0) the pixels an outline edge (mesh border, tear) may cross:
+    // the box of its end points, widened past the 1/256 px snapping. There the coverage is
+    // sampled (anti-aliased), elsewhere the pixel centre decides. Marked for the whole layer
+    // before any triangle is drawn, so every triangle sharing a pixel uses the same rule.
+    void mark_outlines(const LayerData& ld, const std::vector<std::vector<glm::dvec2>>& pos, std::uint8_t value,
+                       std::vector<std::uint8_t>& edge) const {
+        constexpr double kMargin = 1.0 / 128;
+        for (std::size_t k = 0; k < ld.meshes.size(); ++k) {
+            const CardMesh& mesh = ld.meshes[k];
+            const auto& p = pos[k];
+            const std::vector<std::uint8_t>& outline = ld.outlines[k];
+            for (std::size_t ti = 0; ti < mesh.triangles.size(); ++ti) {
+                if (!outline[ti]) continue;
+                for (int e = 0; e < 3; ++e) {
+                    if (!((outline[ti] >> e) & 1u)) continue;
+                    const glm::dvec2 a = p[static_cast<std::size_t>(mesh.triangles[ti][static_cast<std::size_t>(e)])];
+                    const glm::dvec2 b = p[static_cast<std::size_t>(mesh.triangles[ti][static_cast<std::size_t>((e + 1) % 3)])];
+                    const double lo_x = clamp_coord(std::min(a.x, b.x)) - kMargin, hi_x = clamp_coord(std::max(a.x, b.x)) + kMargin;
+                    const double lo_y = clamp_coord(std::min(a.y, b.y)) - kMargin, hi_y = clamp_coord(std::max(a.y, b.y)) + kMargin;
+                    const int x0 = std::max(0, static_cast<int>(std::floor(lo_x)));
+                    const int x1 = std::min(width - 1, static_cast<int>(std::floor(hi_x)));
+                    const int y0 = std::max(0, static_cast<int>(std::floor(lo_y)));
+                    const int y1 = std::min(height - 1, static_cast<int>(std::floor(hi_y)));
+                    for (int y = y0; y <= y1; ++y)
+                        if (x0 <= x1) std::fill_n(&edge[static_cast<std::size_t>(y) * width + x0], x1 - x0 + 1, value);
                 }
             }
-        };
-        mark_outlines(1);
+        }
+    }
+
+    // f(setup, vector planes or nullptr) for each triangle of layer l that draws something, in
+    // mesh and triangle order (the order of the sums per pixel).
+    template <class F>
+    void for_each_setup(std::size_t l, const std::vector<std::vector<glm::dvec2>>& pos,
+                        const std::vector<std::vector<float>>* mv, F&& f) const {
+        const LayerData& ld = layers[l];
         for (std::size_t k = 0; k < ld.meshes.size(); ++k) {
             const CardMesh& mesh = ld.meshes[k];
             const auto& p = pos[k];
@@ -626,10 +707,102 @@ struct Renderer::Impl {
                     tri.uv[c] = mesh.vertices[t[c]].uv;
                     tri.mv[c] = mv ? &(*mv)[k][static_cast<std::size_t>(t[c]) * 4] : nullptr;
                 }
-                rasterise(tri, ld.tex, acc);
+                Setup st;
+                Affine M[4];
+                if (setup_triangle(tri, ld.tex, width, height, st, mv ? M : nullptr)) f(st, mv ? M : nullptr);
             }
         }
-        mark_outlines(0);
+    }
+
+    // Layer l into a canvas-wide (or, at create(), its own box's) accumulator.
+    void draw_layer(std::size_t l, const std::vector<std::vector<glm::dvec2>>& pos,
+                    const std::vector<std::vector<float>>* mv, Accum& acc) const {
+        const LayerData& ld = layers[l];
+        std::vector<std::uint8_t>& edge = edge_map();
+        mark_outlines(ld, pos, 1, edge);
+        const Target tg = target_of(acc);
+        for_each_setup(l, pos, acc.fwd.empty() ? nullptr : mv, [&](const Setup& st, const Affine* M) {
+            const int px0 = std::max(st.px0, acc.x0), px1 = std::min(st.px1, acc.x0 + acc.w);
+            const int py0 = std::max(st.py0, acc.y0), py1 = std::min(st.py1, acc.y0 + acc.h);
+            if (px0 >= px1 || py0 >= py1) return;
+            acc.mark(px0, px1, py0, py1);
+            raster(st, M, ld.tex, tg, edge.data(), width);
+        });
+        mark_outlines(ld, pos, 0, edge);
+    }
+
+    // Composite only: layer l drawn and composited ("over") into `comp` (the canvas) screen
+    // tile by screen tile. The triangles are set up once and binned to kBin x kBin px tiles;
+    // each tile's layer sums stay in a small buffer (in cache) from the first triangle to the
+    // composite. Per pixel the same sums in the same (triangle) order, and then the same
+    // finalise() and "over" operations, as draw_layer() + finalise() + the composite loop.
+    void draw_composite(std::size_t l, const std::vector<std::vector<glm::dvec2>>& pos, float* comp) const {
+        const LayerData& ld = layers[l];
+        thread_local std::vector<Setup> setups;
+        thread_local std::vector<int> bin_start, bin_fill, bin_tri;
+        thread_local std::vector<float> tile_rgba(kBin * kBin * 4, 0.0f), tile_cov(kBin * kBin, 0.0f);
+        std::vector<std::uint8_t>& edge = edge_map();
+        setups.clear();
+        for_each_setup(l, pos, nullptr, [&](const Setup& st, const Affine*) { setups.push_back(st); });
+        if (setups.empty()) return;
+        // Bins: counting sort of the triangles by the tiles their boxes overlap, keeping order.
+        const int bw = (width + kBin - 1) / kBin, bh = (height + kBin - 1) / kBin;
+        bin_start.assign(static_cast<std::size_t>(bw) * bh + 1, 0);
+        auto for_bins = [&](const Setup& st, auto&& g) {
+            for (int by = st.py0 / kBin; by <= (st.py1 - 1) / kBin; ++by)
+                for (int bx = st.px0 / kBin; bx <= (st.px1 - 1) / kBin; ++bx) g(by * bw + bx);
+        };
+        for (const Setup& st : setups) for_bins(st, [&](int b) { ++bin_start[static_cast<std::size_t>(b) + 1]; });
+        for (std::size_t b = 1; b < bin_start.size(); ++b) bin_start[b] += bin_start[b - 1];
+        bin_tri.resize(static_cast<std::size_t>(bin_start.back()));
+        bin_fill.assign(bin_start.begin(), bin_start.end() - 1);
+        for (std::size_t i = 0; i < setups.size(); ++i)
+            for_bins(setups[i], [&](int b) { bin_tri[static_cast<std::size_t>(bin_fill[static_cast<std::size_t>(b)]++)] = static_cast<int>(i); });
+        mark_outlines(ld, pos, 1, edge);
+        for (int b = 0; b < bw * bh; ++b) {
+            const int i0 = bin_start[static_cast<std::size_t>(b)], i1 = bin_start[static_cast<std::size_t>(b) + 1];
+            if (i0 == i1) continue;
+            const int tx0 = (b % bw) * kBin, ty0 = (b / bw) * kBin;
+            const Target tg{tile_rgba.data(), tile_cov.data(), nullptr, nullptr, tx0, ty0, kBin, kBin};
+            // The part of the tile the triangles' boxes touch: all that can hold data.
+            int ux0 = width, ux1 = 0, uy0 = height, uy1 = 0;
+            for (int i = i0; i < i1; ++i) {
+                const Setup& st = setups[static_cast<std::size_t>(bin_tri[static_cast<std::size_t>(i)])];
+                raster(st, nullptr, ld.tex, tg, edge.data(), width);
+                ux0 = std::min(ux0, st.px0); ux1 = std::max(ux1, st.px1);
+                uy0 = std::min(uy0, st.py0); uy1 = std::max(uy1, st.py1);
+            }
+            ux0 = std::max(ux0, tx0); ux1 = std::min({ux1, tx0 + kBin, width});
+            uy0 = std::max(uy0, ty0); uy1 = std::min({uy1, ty0 + kBin, height});
+            // finalise() and "over" in one pass, zeroing the tile's sums as they are read.
+            for (int y = uy0; y < uy1; ++y)
+                for (int x = ux0; x < ux1; ++x) {
+                    const std::size_t i = static_cast<std::size_t>(y - ty0) * kBin + (x - tx0);
+                    const float c = tile_cov[i];
+                    if (c <= 0) continue;
+                    float* L = &tile_rgba[i * 4];
+                    const float A = L[3];
+                    const float kn = (A > 1.0f ? 1.0f / A : 1.0f) * ld.opacity;
+                    if (kn != 1.0f)
+                        for (int ch = 0; ch < 4; ++ch) L[ch] *= kn;
+                    if (!(L[0] == 0.0f && L[1] == 0.0f && L[2] == 0.0f && L[3] == 0.0f)) {
+                        float* C = &comp[(static_cast<std::size_t>(y) * width + x) * 4];
+                        const float k = 1.0f - L[3];
+                        for (int ch = 0; ch < 4; ++ch) C[ch] = L[ch] + k * C[ch];
+                    }
+                    L[0] = L[1] = L[2] = L[3] = 0.0f;
+                    tile_cov[i] = 0.0f;
+                }
+        }
+        mark_outlines(ld, pos, 0, edge);
+    }
+
+    // Per thread, the canvas-wide outline flags (zero between draws).
+    std::vector<std::uint8_t>& edge_map() const {
+        thread_local std::vector<std::uint8_t> edge;
+        const auto n = static_cast<std::size_t>(width) * height;
+        if (edge.size() < n) edge.assign(n, 0);
+        return edge;
     }
 
     void render(const Motion* motion, const Pose* pose, double t, FrameImage& out) const;
@@ -818,12 +991,16 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
             for (const auto& p : s[l]) box.add(mesh_box(p, width, height));
         // A still layer composites straight from its cached image; its vectors are zero.
         const Accum* src = &ld.still;
+        if (fused && !ld.is_static) {
+            if (!box.empty()) draw_composite(l, centre[l], out.composite.pixels.data());
+            continue;
+        }
         if (!ld.is_static) {
             Accum& acc = pool[l];
             acc.reset(0, 0, width, height, want_mv);
             if (!box.empty()) {
                 draw_layer(l, centre[l], want_mv ? &mv[l] : nullptr, acc);
-                if (!fused) finalise(acc, ld.opacity);
+                finalise(acc, ld.opacity);
                 if (blur) {
                     // Colour = mean of the sub-frame renders; vectors stay those of the frame time.
                     for (int tile : acc.tiles)
@@ -852,33 +1029,6 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
         // composite alpha at the end (alpha-weighted "over" mean).
         const bool src_mv = want_mv && !ld.is_static;
         const bool copy = base_copy && l == 0;
-        if (fused && !ld.is_static) {
-            // finalise() and "over" in one pass, zeroing the layer's data as it is read (the
-            // same operations per pixel as the two passes, so the same result).
-            Accum& acc = pool[l];
-            for (int tile : acc.tiles)
-                acc.for_tile_rows(tile, [&](std::size_t i0, int n) {
-                    for (std::size_t i = i0; i < i0 + static_cast<std::size_t>(n); ++i) {
-                        const float c = acc.cov[i];
-                        if (c <= 0) continue;
-                        float* L = &acc.rgba[i * 4];
-                        const float A = L[3];
-                        const float kn = (A > 1.0f ? 1.0f / A : 1.0f) * ld.opacity;
-                        if (kn != 1.0f)
-                            for (int ch = 0; ch < 4; ++ch) L[ch] *= kn;
-                        if (!(L[0] == 0.0f && L[1] == 0.0f && L[2] == 0.0f && L[3] == 0.0f)) {
-                            // acc spans the canvas: pixel i is composite pixel i.
-                            float* C = &out.composite.pixels[i * 4];
-                            const float k = 1.0f - L[3];
-                            for (int ch = 0; ch < 4; ++ch) C[ch] = L[ch] + k * C[ch];
-                        }
-                        L[0] = L[1] = L[2] = L[3] = 0.0f;
-                        acc.cov[i] = 0.0f;
-                    }
-                });
-            acc.consumed = true;
-            continue;
-        }
         if (copy) std::copy(src->rgba.begin(), src->rgba.end(), out.composite.pixels.begin());
         for (int tile : copy ? std::vector<int>{} : src->tiles)
             src->for_tile_rows(tile, [&](std::size_t i0, int n) {
