@@ -50,7 +50,7 @@ namespace {
 // by a crossing one), keep their bone. Repeated until nothing changes (islands next to islands).
 // `axes`: per bone of the layer, (bone, from, to) in layer px. Returns the relabelled map.
 std::vector<int> join_islands(const RegionMap& m, const std::vector<std::tuple<int, glm::dvec2, glm::dvec2>>& axes) {
-    std::vector<int> lab = m.bone;
+    std::vector<int> lab(m.bone.begin(), m.bone.end());
     const int w = m.width, h = m.height;
     if (lab.empty()) return lab;
     std::vector<int> comp(lab.size()), stack;

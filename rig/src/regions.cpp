@@ -8,6 +8,10 @@
 #include <cstring>
 #include <limits>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include "dyntex/rig/opaque_masks.hpp"
 #include "geometry.hpp"
 #include "rig_topology.hpp"
@@ -102,6 +106,31 @@ struct SegF {
         return d2t(px, py, t);
     }
 };
+
+/// Copies n bytes to dst with streaming stores where SSE2 has them: the full-size maps are
+/// written once, row by row, and not read again here, so their lines need not be fetched
+/// before being overwritten (ordinary stores read each line first: twice the memory traffic).
+/// Callers end with stream_fence().
+void stream_copy(void* dst, const void* src, std::size_t n) {
+    auto* d = static_cast<unsigned char*>(dst);
+    const auto* s = static_cast<const unsigned char*>(src);
+#if defined(__SSE2__)
+    const std::size_t head = std::min(n, (64 - reinterpret_cast<std::uintptr_t>(d) % 64) % 64);
+    std::memcpy(d, s, head);  // up to the first whole line: lines are streamed whole
+    d += head;
+    s += head;
+    n -= head;
+    for (; n >= 64; n -= 64, d += 64, s += 64)
+        for (int q = 0; q < 4; ++q)
+            _mm_stream_si128(reinterpret_cast<__m128i*>(d + 16 * q), _mm_loadu_si128(reinterpret_cast<const __m128i*>(s + 16 * q)));
+#endif
+    std::memcpy(d, s, n);
+}
+void stream_fence() {
+#if defined(__SSE2__)
+    _mm_sfence();  // streaming stores are weakly ordered: visible to other threads after this
+#endif
+}
 
 /// Inside a bone's own outline: squared axis distance d2 at axis parameter u against its
 /// half-width there (linear between the three stations hw), with a pixel's tolerance.
@@ -397,33 +426,36 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
             struct FillMargin { int y; double m; };
             std::vector<std::pair<int, int>> cov;  // the current row's labelled pixels (below)
             std::vector<FillMargin> fill_margin(static_cast<std::size_t>(w), FillMargin{-2, 0.0});
-            // The full-size maps, written row by row: a row is labelled in a scratch row (in L1)
-            // and then appended, so every element goes to memory once, by one streaming copy (a
-            // whole-map fill first would send it there twice; labelling in place after the copy
-            // stalls, as the copy's fast-string stores leave the lines out of cache). The scratch
-            // rows are background between rows: after the copy only the pixels the row labelled
-            // are reset. The map's previous row is the hint row of the nearest fill.
-            m.bone.reserve(npx);
-            m.in_region.reserve(npx);
-            std::vector<int> lb_row(static_cast<std::size_t>(w), kBackground);
+            // The full-size maps, sized uninitialised and written row by row: a row is labelled
+            // in a scratch row (in L1) and then copied by streaming stores, so every element goes
+            // to memory once (a whole-map fill first would send it there twice; labelling in
+            // place stalls on the lines' fetches). Scratch rows are background where a row has
+            // no label: a row's pixels are reset when its scratch row is next used. Two label
+            // rows alternate: the one above is the hint row of the nearest fill.
+            m.bone.resize(npx);
+            m.in_region.resize(npx);
+            std::vector<int> lb_rows(2 * static_cast<std::size_t>(w), kBackground);
             std::vector<std::uint8_t> fl_row(static_cast<std::size_t>(w), 0);
             // The row's working flags (kPlant, kOverlap, kHaveD, kInOwn), set by a pixel's first
             // region before any read; fl_row holds only kIn.
             std::vector<std::uint8_t> fx_row(static_cast<std::size_t>(w));
             std::uint8_t* const fx = fx_row.data();
-            int* const lb = lb_row.data();
             std::uint8_t* const fl = fl_row.data();
             for (std::size_t k = 0; k < bones.size(); ++k) local_of[static_cast<std::size_t>(bones[k])] = static_cast<int>(k);
             float* const rd = row_d.data();
             for (int y = 0; y < h; ++y) {
                 const int* r_begin = row_begin(y);
                 const int* r_end = row_begin(y + 1);
+                int* const lb = lb_rows.data() + static_cast<std::size_t>(y & 1) * w;
+                if (y >= 2)  // row y - 2's labels, left in this scratch row
+                    for (const int* r = row_begin(y - 2); r != row_begin(y - 1); r += 2) std::fill(lb + r[0], lb + r[1] + 1, kBackground);
+                const std::size_t row0 = static_cast<std::size_t>(y) * w;
                 if (r_begin == r_end) {  // an empty row: background only
-                    m.bone.insert(m.bone.end(), static_cast<std::size_t>(w), kBackground);
-                    m.in_region.insert(m.in_region.end(), static_cast<std::size_t>(w), std::uint8_t{0});
+                    stream_copy(m.bone.data() + row0, lb, static_cast<std::size_t>(w) * sizeof(int));
+                    stream_copy(m.in_region.data() + row0, fl, static_cast<std::size_t>(w));
                     continue;
                 }
-                const int* const above = y > 0 ? m.bone.data() + static_cast<std::size_t>(y - 1) * w : nullptr;
+                const int* const above = y > 0 ? lb_rows.data() + static_cast<std::size_t>((y - 1) & 1) * w : nullptr;
                 const float cy = static_cast<float>(y) + 0.5f;
                 cov.clear();
                 const int* run = r_begin;  // the first run that may meet the current span
@@ -587,11 +619,11 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                     }
                     if (pos <= r[1]) fill(r, pos, r[1], -1);
                 }
-                m.bone.insert(m.bone.end(), lb, lb + w);
-                m.in_region.insert(m.in_region.end(), fl, fl + w);
-                for (const int* r = r_begin; r != r_end; r += 2) std::fill(lb + r[0], lb + r[1] + 1, kBackground);
+                stream_copy(m.bone.data() + row0, lb, static_cast<std::size_t>(w) * sizeof(int));
+                stream_copy(m.in_region.data() + row0, fl, static_cast<std::size_t>(w));
                 for (const auto& c : cov) std::fill(fl + c.first, fl + c.second + 1, std::uint8_t{0});
             }
+            stream_fence();
             covered = opaque;  // the nearest-bone fill labels every opaque pixel
         }
         if (report) {

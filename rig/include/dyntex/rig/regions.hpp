@@ -13,7 +13,10 @@
 // Bone vertices always have weights summing to 1 (up to 4 influences, largest first).
 #include <array>
 #include <cstdint>
+#include <memory>
+#include <new>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <glm/mat3x3.hpp>
@@ -55,15 +58,32 @@ struct BoneRegion {
     std::array<glm::dvec2, 6> a{};
 };
 
+/// An allocator whose value-less construct() leaves trivial elements uninitialised, so a
+/// full-size map can be sized and then written once (std::vector's resize would zero it first,
+/// sending every byte to memory twice).
+template <class T>
+struct UninitialisedAllocator : std::allocator<T> {
+    using value_type = T;
+    UninitialisedAllocator() noexcept = default;
+    template <class U>
+    UninitialisedAllocator(const UninitialisedAllocator<U>&) noexcept {}  // NOLINT: rebinding
+    template <class U>
+    struct rebind { using other = UninitialisedAllocator<U>; };
+    template <class U>
+    void construct(U* p) noexcept { ::new (static_cast<void*>(p)) U; }
+    template <class U, class... A>
+    void construct(U* p, A&&... a) { ::new (static_cast<void*>(p)) U(std::forward<A>(a)...); }
+};
+
 /// Per layer: the primary bone of every pixel of the layer image.
 struct RegionMap {
     int layer = -1;              ///< index into LayerStack::layers
     int width = 0, height = 0;   ///< = the layer image's size
     /// per pixel (row-major, top row first): rig bone index, -1 for background pixels.
     /// EMPTY for a layer without bones (nothing to label; at() gives -1 there).
-    std::vector<int> bone;
+    std::vector<int, UninitialisedAllocator<int>> bone;
     /// per pixel: 1 if inside some region polygon/rect before the nearest-bone fill (empty as `bone`)
-    std::vector<std::uint8_t> in_region;
+    std::vector<std::uint8_t, UninitialisedAllocator<std::uint8_t>> in_region;
     std::vector<BoneRegion> regions;  ///< the polygons of the layer's bones
     [[nodiscard]] int at(int x, int y) const {
         return bone.empty() ? -1 : bone[static_cast<std::size_t>(y) * width + x];
