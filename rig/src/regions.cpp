@@ -406,9 +406,22 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
             {
                 std::vector<int> next(row_span.begin(), row_span.end() - 1);
                 for (const Span& sp : spans) by_row[static_cast<std::size_t>(next[static_cast<std::size_t>(sp.y)]++)] = sp;
-                for (int y = 0; y < h; ++y)
-                    std::sort(by_row.begin() + row_span[static_cast<std::size_t>(y)], by_row.begin() + row_span[static_cast<std::size_t>(y) + 1],
-                              [](const Span& p, const Span& q) { return p.x0 != q.x0 ? p.x0 < q.x0 : p.k < q.k; });
+                // The scatter keeps each row's spans in bone order, so a stable sort by left end
+                // gives (x0, k) order: insertion sort for the usual few spans a row.
+                for (int y = 0; y < h; ++y) {
+                    Span* const b = by_row.data() + row_span[static_cast<std::size_t>(y)];
+                    Span* const e = by_row.data() + row_span[static_cast<std::size_t>(y) + 1];
+                    if (e - b > 48) {
+                        std::stable_sort(b, e, [](const Span& p, const Span& q) { return p.x0 < q.x0; });
+                        continue;
+                    }
+                    for (Span* i = b + 1; i < e; ++i) {
+                        const Span v = *i;
+                        Span* j = i;
+                        for (; j > b && (j - 1)->x0 > v.x0; --j) *j = *(j - 1);
+                        *j = v;
+                    }
+                }
             }
             const SegmentIndex index(sa, sb, 16.0);
             // Per layer bone: its axis in float with 1/|AB|^2, for the overlap comparisons.
