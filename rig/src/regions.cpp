@@ -135,7 +135,9 @@ void stream_fence() {
 /// Inside a bone's own outline: squared axis distance d2 at axis parameter u against its
 /// half-width there (linear between the three stations hw), with a pixel's tolerance.
 bool within_outline(const std::array<float, 3>& hw, float d2, float u) {
-    const float wk = u < 0.5f ? hw[0] + (hw[1] - hw[0]) * (2 * u) : hw[1] + (hw[2] - hw[1]) * (2 * u - 1);
+    // hw[1] + (end - hw[1]) |2u - 1|, the end station on u's side picked by index (no branch:
+    // which half a crossing pixel falls in is not predictable).
+    const float wk = hw[1] + (hw[u < 0.5f ? 0 : 2] - hw[1]) * std::fabs(2 * u - 1);
     const float r = wk + 1.0f;
     return d2 <= r * r;
 }
@@ -186,8 +188,14 @@ void polygon_spans(const std::array<glm::dvec2, 6>& poly, int w, int h, F&& f) {
             if (!(a.y <= yc && yc < b.y)) continue;
             xs[n++] = a.x + (yc - a.y) * slope[i];
         }
-        for (int i = 1; i < n; ++i)  // insertion sort: at most 6 crossings
-            for (int j = i; j > 0 && xs[j - 1] > xs[j]; --j) std::swap(xs[j - 1], xs[j]);
+        if (n == 2) {  // the usual case (a convex outline): no branch on which edge is left
+            const double lo = std::min(xs[0], xs[1]), hi = std::max(xs[0], xs[1]);
+            xs[0] = lo;
+            xs[1] = hi;
+        } else {
+            for (int i = 1; i < n; ++i)  // insertion sort: at most 6 crossings
+                for (int j = i; j > 0 && xs[j - 1] > xs[j]; --j) std::swap(xs[j - 1], xs[j]);
+        }
         for (int k = 0; k + 1 < n; k += 2) {
             const int x0 = std::max(0, static_cast<int>(std::ceil(xs[k] - 0.5)));
             const int x1 = std::min(w - 1, static_cast<int>(std::ceil(xs[k + 1] - 0.5)) - 1);
