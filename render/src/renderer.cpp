@@ -40,6 +40,12 @@ constexpr auto kSubDY = [] {
     for (int s = 0; s < kSamples; ++s) d[static_cast<std::size_t>(s)] = (kOne * (2 * kPerm[s] + 1)) / (2 * kSamples) - kOne / 2;
     return d;
 }();
+constexpr auto narrow32 = [](const std::array<std::int64_t, kSamples>& d) {
+    std::array<std::int32_t, kSamples> r{};
+    for (std::size_t s = 0; s < kSamples; ++s) r[s] = static_cast<std::int32_t>(d[s]);
+    return r;
+};
+constexpr auto kSubDX32 = narrow32(kSubDX), kSubDY32 = narrow32(kSubDY);
 // Bits set in a byte (a table: std::popcount is a libgcc call without -mpopcnt).
 constexpr auto kPop8 = [] {
     std::array<std::uint8_t, 256> t{};
@@ -327,6 +333,7 @@ struct Setup {
     Affine S, T;             // texel coordinates at a pixel position (level 0)
     int lev0;                // mip level and blend towards the next (trilinear)
     float lev_frac;
+    double lev_scale;        // 2^-lev0
     bool copy;               // a pure integer translation of the texture: copy texels
     int copy_dx, copy_dy;
 };
@@ -395,6 +402,7 @@ bool setup_triangle(const TriangleIn& tri, const Texture& tex, int width, int he
         st.lev_frac = static_cast<float>(lod - st.lev0);
         if (st.lev0 >= top) { st.lev0 = top; st.lev_frac = 0; }
     }
+    st.lev_scale = std::ldexp(1.0, -st.lev0);
     const double s00 = S.at(0.5, 0.5), t00 = T.at(0.5, 0.5);
     st.copy = st.lev0 == 0 && st.lev_frac == 0 && std::abs(S.ax - 1) < 1e-9 && std::abs(S.ay) < 1e-9 &&
               std::abs(T.ax) < 1e-9 && std::abs(T.ay - 1) < 1e-9 &&
@@ -402,39 +410,6 @@ bool setup_triangle(const TriangleIn& tri, const Texture& tex, int width, int he
     st.copy_dx = st.copy ? static_cast<int>(std::lround(s00)) : 0;
     st.copy_dy = st.copy ? static_cast<int>(std::lround(t00)) : 0;
     return true;
-}
-
-// Along a row an edge function is a + s n at pixel n (exact in int64); it is >= 0 from the
-// crossing on (s > 0) or up to it (s < 0). edge_from(): the first n >= 0 with a + s n >= 0
-// for s > 0, edge_to(): one past the last n with a + s n >= 0 for s < 0, both clamped to
-// [lo, hi]. The crossing -a / s is estimated in double (inv = 1 / s; off by at most one
-// pixel after the rounding and the clamp) and settled by the integer test both ways, so a span
-// is exactly the set of pixels the per-pixel test accepts. Each edge is independent of the
-// others (no chain of dependent steps along the row).
-inline int floor_estimate(std::int64_t a, double inv, int lo, int hi) {
-    const double q = std::clamp(-static_cast<double>(a) * inv, lo - 2.0, hi + 2.0);
-    return static_cast<int>(q + 4.0) - 4;  // floor for q > -4 (truncation); +-1 is settled below
-}
-inline int edge_from(std::int64_t a, std::int64_t s, double inv, int lo, int hi) {
-    int n = floor_estimate(a, inv, lo, hi);
-    n += static_cast<int>(a + s * n < 0);
-    n -= static_cast<int>(a + s * (n - 1) >= 0);
-    return std::clamp(n, lo, hi);
-}
-inline int edge_to(std::int64_t a, std::int64_t s, double inv, int lo, int hi) {
-    int n = floor_estimate(a, inv, lo, hi);  // the last n that holds
-    n -= static_cast<int>(a + s * n < 0);
-    n += static_cast<int>(a + s * (n + 1) >= 0);
-    return std::clamp(n + 1, lo, hi);
-}
-// Narrows [lo, hi) to the pixels where all three a_k + s_k n >= 0.
-[[gnu::always_inline]] inline void clip_span(const std::int64_t a[3], const std::int64_t s[3], const double inv[3], int& lo, int& hi) {
-    const int l0 = lo, h0 = hi;
-    for (int k = 0; k < 3; ++k) {
-        if (s[k] > 0) lo = std::max(lo, edge_from(a[k], s[k], inv[k], l0, h0));
-        else if (s[k] < 0) hi = std::min(hi, edge_to(a[k], s[k], inv[k], l0, h0));
-        else if (a[k] < 0) hi = l0;
-    }
 }
 
 // Draws a set-up triangle into the target, clipped to it. `edge` (canvas-wide, `edge_w` px a
@@ -462,23 +437,27 @@ void raster(const Setup& st, const Affine* M, const Texture& tex, const Target& 
         return ex[k] * (py - vy[k]) - ey[k] * (px - vx[k]);
     };
     // E_k at sub-sample s = E_k at the pixel centre + off[k][s] (E is affine), bias folded in.
-    // Made on the first pixel that needs samples (most triangles have none).
+    // Made for an edge on the first pixel that tests its samples (most triangles have none).
     std::int64_t off[3][kSamples];
     // The same offsets in 32 bits when every value the sample test adds up fits: |E| < reach
-    // where a sample is tested and |off| <= reach + 1, so 2 * reach + 1 < 2^31 suffices.
+    // where a sample is tested and |off| <= reach + 1, so 2 * reach + 1 < 2^31 suffices (and
+    // then |ex|, |ey| < 2^22, so the products below fit too).
     alignas(16) std::int32_t off32[3][kSamples];
     const bool narrow = reach[0] < (1 << 29) && reach[1] < (1 << 29) && reach[2] < (1 << 29);
-    bool have_off = false;
-    auto make_off = [&] {
-        for (int k = 0; k < 3; ++k)
-            for (int s = 0; s < kSamples; ++s) {
-                off[k][s] = ex[k] * kSubDY[s] - ey[k] * kSubDX[s] + bias[k];
-                off32[k][s] = static_cast<std::int32_t>(off[k][s]);
-            }
-        have_off = true;
+    unsigned have_off = 0;  // bit k: off (or off32) of edge k made
+    auto make_off = [&](int k) {
+        if (narrow) {
+            const auto ex32 = static_cast<std::int32_t>(ex[k]), ey32 = static_cast<std::int32_t>(ey[k]);
+            const auto b32 = static_cast<std::int32_t>(bias[k]);
+            for (int s = 0; s < kSamples; ++s) off32[k][s] = ex32 * kSubDY32[s] - ey32 * kSubDX32[s] + b32;
+        } else {
+            for (int s = 0; s < kSamples; ++s) off[k][s] = ex[k] * kSubDY[s] - ey[k] * kSubDX[s] + bias[k];
+        }
+        have_off |= 1u << k;
     };
     // Bit s set where sample s is on the inner side of edge k (E + off >= 0).
     auto sample_mask = [&](int k, std::int64_t ek) -> unsigned {
+        if (!((have_off >> k) & 1u)) make_off(k);
 #if defined(__SSE2__)
         if (narrow) {
             const __m128i e4 = _mm_set1_epi32(static_cast<std::int32_t>(ek)), neg1 = _mm_set1_epi32(-1);
@@ -492,6 +471,10 @@ void raster(const Setup& st, const Affine* M, const Texture& tex, const Target& 
         }
 #endif
         unsigned m = 0;
+        if (narrow) {
+            for (int s = 0; s < kSamples; ++s) m |= static_cast<unsigned>(static_cast<std::int32_t>(ek) + off32[k][s] >= 0) << s;
+            return m;
+        }
 #pragma GCC unroll 16
         for (int s = 0; s < kSamples; ++s) m |= static_cast<unsigned>(ek + off[k][s] >= 0) << s;
         return m;
@@ -503,7 +486,7 @@ void raster(const Setup& st, const Affine* M, const Texture& tex, const Target& 
     auto sample = [&](double s, double t, float w, float* out) {
         if (lev0 == 0 && lev_frac == 0) { bilinear(base, s, t, w, out); return; }
         // Trilinear: level L's texel coordinate is (s + 0.5) / 2^L - 0.5.
-        const double k0 = std::ldexp(1.0, -lev0);
+        const double k0 = st.lev_scale;
         bilinear(tex.levels[lev0], (s + 0.5) * k0 - 0.5, (t + 0.5) * k0 - 0.5, w * (1 - lev_frac), out);
         if (lev_frac > 0) {
             const double k1 = k0 * 0.5;
@@ -511,34 +494,20 @@ void raster(const Setup& st, const Affine* M, const Texture& tex, const Target& 
         }
     };
     const bool with_mv = M != nullptr && tg.fwd != nullptr;
+    // E is affine: one pixel right adds step_k = -ey_k * 256, one row down ex_k * 256 (exact).
     const std::int64_t step[3] = {-ey[0] * kOne, -ey[1] * kOne, -ey[2] * kOne};
-    const double inv[3] = {step[0] ? 1.0 / static_cast<double>(step[0]) : 0.0,
-                           step[1] ? 1.0 / static_cast<double>(step[1]) : 0.0,
-                           step[2] ? 1.0 / static_cast<double>(step[2]) : 0.0};
     const int n = px1 - px0;
     const std::int64_t cx0 = static_cast<std::int64_t>(px0) * kOne + kOne / 2;
-    for (int py = py0; py < py1; ++py) {
-        const std::int64_t cy = static_cast<std::int64_t>(py) * kOne + kOne / 2;
+    const std::int64_t cy0 = static_cast<std::int64_t>(py0) * kOne + kOne / 2;
+    std::int64_t e[3] = {edge_fn(0, cx0, cy0), edge_fn(1, cx0, cy0), edge_fn(2, cx0, cy0)};
+    for (int py = py0; py < py1; ++py, e[0] += ex[0] * kOne, e[1] += ex[1] * kOne, e[2] += ex[2] * kOne) {
         const double yc = py + 0.5;
-        // Edge values at the row's first pixel centre; E is affine, so along the row
-        // E_k(px0 + i) = e_k + step_k i. Pixel i can be touched only where every
-        // e_k + reach_k + step_k i >= 0 (some sample on the inner side), and its centre is
-        // inside where every e_k + bias_k + step_k i >= 0: two exact spans [r0, r1) ⊇ [c0, c1).
-        const std::int64_t e[3] = {edge_fn(0, cx0, cy), edge_fn(1, cx0, cy), edge_fn(2, cx0, cy)};
         const std::uint8_t* erow = edge + static_cast<std::size_t>(py) * edge_w + px0;
-        // Rows no outline edge crosses (most) need only the centre span.
-        const bool any_edge = std::find_if(erow, erow + n, [](std::uint8_t v) { return v != 0; }) != erow + n;
-        const std::int64_t ec[3] = {e[0] + bias[0], e[1] + bias[1], e[2] + bias[2]};
-        int r0 = 0, r1 = n, c0 = 0, c1 = n;
-        if (any_edge) {
-            const std::int64_t er[3] = {e[0] + reach[0], e[1] + reach[1], e[2] + reach[2]};
-            clip_span(er, step, inv, r0, r1);
-            if (r0 >= r1) continue;
-        }
-        clip_span(ec, step, inv, c0, c1);
-        if (!any_edge) r0 = c0, r1 = c1;
         const std::size_t row = static_cast<std::size_t>(py - tg.y0) * tg.w + (px0 - tg.x0);
-        for (int i = r0; i < r1; ++i) {
+        // Biased centre values E_k + bias_k: the centre is inside where all three are >= 0, i.e.
+        // where their bitwise OR is.
+        std::int64_t b0 = e[0] + bias[0], b1 = e[1] + bias[1], b2 = e[2] + bias[2];
+        for (int i = 0; i < n; ++i, b0 += step[0], b1 += step[1], b2 += step[2]) {
             const int px = px0 + i;
             const std::size_t idx = row + static_cast<std::size_t>(i);
             float c = 1.0f;
@@ -546,15 +515,15 @@ void raster(const Setup& st, const Affine* M, const Texture& tex, const Target& 
                 // No outline edge passes through this pixel: its neighbours across every edge
                 // here are triangles of the mesh, which split the pixel centre exactly by the
                 // top-left rule, so the centre alone decides.
-                if (i < c0 || i >= c1) continue;
+                if ((b0 | b1 | b2) < 0) continue;
             } else {
-                if (!have_off) make_off();
+                const std::int64_t ek[3] = {b0 - bias[0], b1 - bias[1], b2 - bias[2]};
+                if (ek[0] + reach[0] < 0 || ek[1] + reach[1] < 0 || ek[2] + reach[2] < 0) continue;
                 // Only edges that pass through the pixel can reject samples.
                 unsigned mask = 0xffffu;
                 for (int k = 0; k < 3 && mask; ++k) {
-                    const std::int64_t ek = e[k] + step[k] * i;
-                    if (ek >= reach[k]) continue;
-                    mask &= sample_mask(k, ek);
+                    if (ek[k] >= reach[k]) continue;
+                    mask &= sample_mask(k, ek[k]);
                 }
                 if (mask == 0) continue;
                 c = static_cast<float>(kPop8[mask & 0xffu] + kPop8[mask >> 8]) / kSamples;
