@@ -342,8 +342,8 @@ struct Setup {
 // vectors per pixel of the box [x0, x0 + w) x [y0, y0 + h), pixel (x, y) at (y - y0) * w + x - x0.
 struct Target {
     float* rgba;
-    float* cov;
-    float* fwd;  // nullptr without vectors
+    float* cov;  // nullptr: not kept (composite only, where a pixel without colour is not drawn)
+    float* fwd;  // nullptr without vectors (and then with cov)
     float* bwd;
     int x0, y0, w, h;
 };
@@ -533,6 +533,7 @@ void raster(const Setup& st, const Affine* M, const Texture& tex, const Target& 
             const float alpha_before = dst[3];
             if (st.copy) texel(base, px + st.copy_dx, py + st.copy_dy, c, dst);
             else sample(st.S.at(xc, yc), st.T.at(xc, yc), c, dst);
+            if (!tg.cov) continue;
             // Vector weight: coverage x texture alpha (the visible surface moves the pixel),
             // with a small floor so transparent texels still carry their geometry's vector.
             const float wv = std::max(0.0f, dst[3] - alpha_before) + kVectorFloor * c;
@@ -705,11 +706,13 @@ struct Renderer::Impl {
     // each tile's layer sums stay in a small buffer (in cache) from the first triangle to the
     // composite. Per pixel the same sums in the same (triangle) order, and then the same
     // finalise() and "over" operations, as draw_layer() + finalise() + the composite loop.
+    // Without vectors the weights (cov) only tell which pixels were touched, and a touched
+    // pixel whose colour sums are zero composites to nothing: colour zero decides alone.
     void draw_composite(std::size_t l, const std::vector<std::vector<glm::dvec2>>& pos, float* comp) const {
         const LayerData& ld = layers[l];
         thread_local std::vector<Setup> setups;
         thread_local std::vector<int> bin_start, bin_fill, bin_tri;
-        thread_local std::vector<float> tile_rgba(kBin * kBin * 4, 0.0f), tile_cov(kBin * kBin, 0.0f);
+        thread_local std::vector<float> tile_rgba(kBin * kBin * 4, 0.0f);
         std::vector<std::uint8_t>& edge = edge_map();
         setups.clear();
         for_each_setup(l, pos, nullptr, [&](const Setup& st, const Affine*) { setups.push_back(st); });
@@ -732,7 +735,7 @@ struct Renderer::Impl {
             const int i0 = bin_start[static_cast<std::size_t>(b)], i1 = bin_start[static_cast<std::size_t>(b) + 1];
             if (i0 == i1) continue;
             const int tx0 = (b % bw) * kBin, ty0 = (b / bw) * kBin;
-            const Target tg{tile_rgba.data(), tile_cov.data(), nullptr, nullptr, tx0, ty0, kBin, kBin};
+            const Target tg{tile_rgba.data(), nullptr, nullptr, nullptr, tx0, ty0, kBin, kBin};
             // The part of the tile the triangles' boxes touch: all that can hold data.
             int ux0 = width, ux1 = 0, uy0 = height, uy1 = 0;
             for (int i = i0; i < i1; ++i) {
@@ -746,10 +749,8 @@ struct Renderer::Impl {
             // finalise() and "over" in one pass, zeroing the tile's sums as they are read.
             for (int y = uy0; y < uy1; ++y)
                 for (int x = ux0; x < ux1; ++x) {
-                    const std::size_t i = static_cast<std::size_t>(y - ty0) * kBin + (x - tx0);
-                    const float c = tile_cov[i];
-                    if (c <= 0) continue;
-                    float* L = &tile_rgba[i * 4];
+                    float* L = &tile_rgba[(static_cast<std::size_t>(y - ty0) * kBin + (x - tx0)) * 4];
+                    if (L[0] == 0.0f && L[1] == 0.0f && L[2] == 0.0f && L[3] == 0.0f) continue;
                     const float A = L[3];
                     const float kn = (A > 1.0f ? 1.0f / A : 1.0f) * ld.opacity;
                     if (kn != 1.0f)
@@ -760,7 +761,6 @@ struct Renderer::Impl {
                         for (int ch = 0; ch < 4; ++ch) C[ch] = L[ch] + k * C[ch];
                     }
                     L[0] = L[1] = L[2] = L[3] = 0.0f;
-                    tile_cov[i] = 0.0f;
                 }
         }
         mark_outlines(ld, pos, 0, edge);
