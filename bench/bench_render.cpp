@@ -3,7 +3,8 @@
 // writing the same 240 frames with the same compression and part layout (target <= 1.5x).
 // Prints JSON. Usage: bench_render [frames=240] [threads=2]; bench_render profile N [full] renders
 // N composite-only frames (or, with `full`, with layer images and vectors) to profile the frame
-// loop, and prints a hash of the last frame's bytes (a speed change must not change it).
+// loop, and prints their median CPU time and a hash of the last frame's bytes (a speed change
+// must not change it).
 #include <OpenImageIO/imageio.h>
 
 #include <algorithm>
@@ -97,9 +98,14 @@ int main(int argc, char** argv) {
         auto r = render::Renderer::create(shot->rig, stack.value(), cards.value(), ro);
         if (!r) die(r.error());
         render::FrameImage f;
-        const double a = thread_cpu_s();
-        for (int i = 0; i < std::atoi(argv[2]); ++i) r->render_into(motion, 0.37 * i, f);
-        const double ms = (thread_cpu_s() - a) * 1e3 / std::atoi(argv[2]);
+        std::vector<double> t;
+        for (int i = 0; i < std::atoi(argv[2]); ++i) {
+            const double a = thread_cpu_s();
+            r->render_into(motion, 0.37 * i, f);
+            t.push_back((thread_cpu_s() - a) * 1e3);
+        }
+        std::sort(t.begin(), t.end());
+        const double ms = t.empty() ? 0.0 : t[t.size() / 2];
         // FNV-1a over every float buffer of the last frame.
         std::uint64_t h = 1469598103934665603ull;
         auto add = [&](const std::vector<float>& v) {
@@ -110,7 +116,7 @@ int main(int argc, char** argv) {
         add(f.forward);
         add(f.backward);
         for (const auto& l : f.layers) add(l.image.pixels);
-        std::cout << ms << " ms CPU per frame, last frame hash " << std::hex << h << std::dec << "\n";
+        std::cout << ms << " ms CPU per frame (median), last frame hash " << std::hex << h << std::dec << "\n";
         return 0;
     }
     const double ms_composite = one_frame(false, cards.value());

@@ -950,6 +950,10 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
     // Composite only (no vectors, layer images or blur): normalise and composite in one pass.
     const bool fused = !want_mv && !opt.layer_images && !blur;
     thread_local std::vector<Accum> pool, sub_pool;
+    // Canvas tiles (kTile px, as the moving layers' accumulators) where a moving layer drew.
+    const int moved_tw = (width + kTile - 1) / kTile;
+    thread_local std::vector<std::uint8_t> moved;
+    if (want_mv) moved.assign(static_cast<std::size_t>(moved_tw) * ((height + kTile - 1) / kTile), 0);
     if (pool.size() < layers.size()) pool.resize(layers.size());
     if (blur && sub_pool.size() < layers.size()) sub_pool.resize(layers.size());
     for (std::size_t l = 0; l < layers.size(); ++l) {
@@ -1029,7 +1033,8 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
                 }
             });
         if (opt.layer_images) {
-            // The layer over its box (the EXR part's data window): zero, then its drawn tiles.
+            // The layer over its box (the EXR part's data window): its drawn tiles, zero
+            // elsewhere (each pixel written once).
             const Box lb = ld.is_static ? Box{ld.still.x0, ld.still.y0, ld.still.x0 + ld.still.w, ld.still.y0 + ld.still.h}
                                         : box;
             LayerFrame& lf = out.layers[l];
@@ -1037,40 +1042,57 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
             lf.name = ld.name;
             lf.x = lb.x0;
             lf.y = lb.y0;
-            lf.image.width = lb.x1 - lb.x0;
-            lf.image.height = lb.y1 - lb.y0;
-            const auto n = static_cast<std::size_t>(std::max(0, lf.image.width)) * std::max(0, lf.image.height);
-            lf.image.pixels.assign(n * 4, 0.0f);
-            if (want_mv) { lf.forward.assign(n * 2, 0.0f); lf.backward.assign(n * 2, 0.0f); }
+            lf.image.width = std::max(0, lb.x1 - lb.x0);
+            lf.image.height = std::max(0, lb.y1 - lb.y0);
+            const auto n = static_cast<std::size_t>(lf.image.width) * lf.image.height;
+            lf.image.pixels.resize(n * 4);
+            if (src_mv) { lf.forward.resize(n * 2); lf.backward.resize(n * 2); }
+            else if (want_mv) { lf.forward.assign(n * 2, 0.0f); lf.backward.assign(n * 2, 0.0f); }
             else { lf.forward.clear(); lf.backward.clear(); }
-            for (int tile : src->tiles)
-                src->for_tile_rows(tile, [&](std::size_t i0, int cnt) {
-                    const int y = static_cast<int>(i0 / static_cast<std::size_t>(src->w)) + src->y0;
-                    int xa = static_cast<int>(i0 % static_cast<std::size_t>(src->w)) + src->x0, xb = xa + cnt;
-                    if (y < lb.y0 || y >= lb.y1) return;
-                    const int skip = std::max(0, lb.x0 - xa);
-                    xa += skip;
-                    xb = std::min(xb, lb.x1);
-                    if (xb <= xa) return;
-                    const std::size_t si = i0 + static_cast<std::size_t>(skip);
-                    const std::size_t di = static_cast<std::size_t>(y - lb.y0) * lf.image.width + (xa - lb.x0);
-                    const auto m = static_cast<std::size_t>(xb - xa);
-                    std::copy_n(&src->rgba[si * 4], m * 4, &lf.image.pixels[di * 4]);
-                    if (src_mv) {
-                        std::copy_n(&src->fwd[si * 2], m * 2, &lf.forward[di * 2]);
-                        std::copy_n(&src->bwd[si * 2], m * 2, &lf.backward[di * 2]);
+            // lb lies inside src's box; walk each row tile column by tile column of src.
+            for (int y = lb.y0; y < lb.y1; ++y) {
+                const int sy = y - src->y0;
+                for (int x = lb.x0; x < lb.x1;) {
+                    const int sx = x - src->x0, tx = sx / kTile;
+                    const int xe = std::min(lb.x1, src->x0 + (tx + 1) * kTile);
+                    const std::size_t si = static_cast<std::size_t>(sy) * src->w + sx;
+                    const std::size_t di = static_cast<std::size_t>(y - lb.y0) * lf.image.width + (x - lb.x0);
+                    const auto m = static_cast<std::size_t>(xe - x);
+                    if (src->dirty[static_cast<std::size_t>((sy / kTile) * src->tw + tx)]) {
+                        std::copy_n(&src->rgba[si * 4], m * 4, &lf.image.pixels[di * 4]);
+                        if (src_mv) {
+                            std::copy_n(&src->fwd[si * 2], m * 2, &lf.forward[di * 2]);
+                            std::copy_n(&src->bwd[si * 2], m * 2, &lf.backward[di * 2]);
+                        }
+                    } else {
+                        std::fill_n(&lf.image.pixels[di * 4], m * 4, 0.0f);
+                        if (src_mv) {
+                            std::fill_n(&lf.forward[di * 2], m * 2, 0.0f);
+                            std::fill_n(&lf.backward[di * 2], m * 2, 0.0f);
+                        }
                     }
-                });
+                    x = xe;
+                }
+            }
         }
+        if (src_mv)
+            for (int tile : src->tiles) moved[static_cast<std::size_t>(tile)] = 1;
     }
     // V / W: the moving layers' vectors, weighted by their visible share. Still layers (zero
     // vectors) do not dilute them: a leaf's anti-aliased edge over the painted background moves
     // with the leaf, which is what a warp along the vectors needs there.
+    // Only where a moving layer drew: elsewhere V and W are (signed) zeros, which V x 0 keeps.
     if (want_mv)
-        for (std::size_t o = 0; o < npx; ++o) {
-            const float a = moving[o];
-            const float k = a > 1e-6f ? 1.0f / a : 0.0f;
-            for (int c = 0; c < 2; ++c) { out.forward[o * 2 + c] *= k; out.backward[o * 2 + c] *= k; }
+        for (std::size_t tile = 0; tile < moved.size(); ++tile) {
+            if (!moved[tile]) continue;
+            const int tx = static_cast<int>(tile) % moved_tw, ty = static_cast<int>(tile) / moved_tw;
+            for (int y = ty * kTile; y < std::min(height, ty * kTile + kTile); ++y)
+                for (int x = tx * kTile; x < std::min(width, tx * kTile + kTile); ++x) {
+                    const std::size_t o = static_cast<std::size_t>(y) * width + x;
+                    const float a = moving[o];
+                    const float k = a > 1e-6f ? 1.0f / a : 0.0f;
+                    for (int c = 0; c < 2; ++c) { out.forward[o * 2 + c] *= k; out.backward[o * 2 + c] *= k; }
+                }
         }
 }
 
