@@ -553,6 +553,18 @@ void raster(const Setup& st, const Affine* M, const Texture& tex, const Target& 
 // over another card does not pale the pixel (dividing by sum_i c_i would); at rest every pixel
 // is covered once (sum c_i = 1, A = the texel's alpha <= 1) and nothing is rescaled. Vectors
 // become (c a)-weighted means; then opacity.
+// One pixel of it: rgba (4), its weight c > 0, fwd, bwd (2 each, or nullptr without vectors).
+inline void finalise_px(float* rgba, float c, float* fwd, float* bwd, float opacity) {
+    const float A = rgba[3];
+    const float k = (A > 1.0f ? 1.0f / A : 1.0f) * opacity;
+    if (k != 1.0f)
+        for (int ch = 0; ch < 4; ++ch) rgba[ch] *= k;
+    if (fwd) {
+        const float m = 1.0f / c;
+        fwd[0] *= m; fwd[1] *= m;
+        bwd[0] *= m; bwd[1] *= m;
+    }
+}
 void finalise(Accum& acc, float opacity) {
     const bool mv = !acc.fwd.empty();
     for (int t : acc.tiles)
@@ -560,15 +572,7 @@ void finalise(Accum& acc, float opacity) {
             for (std::size_t i = i0; i < i0 + static_cast<std::size_t>(n); ++i) {
                 const float c = acc.cov[i];
                 if (c <= 0) continue;
-                const float A = acc.rgba[i * 4 + 3];
-                const float k = (A > 1.0f ? 1.0f / A : 1.0f) * opacity;
-                if (k != 1.0f)
-                    for (int ch = 0; ch < 4; ++ch) acc.rgba[i * 4 + ch] *= k;
-                if (mv) {
-                    const float m = 1.0f / c;
-                    acc.fwd[i * 2] *= m; acc.fwd[i * 2 + 1] *= m;
-                    acc.bwd[i * 2] *= m; acc.bwd[i * 2 + 1] *= m;
-                }
+                finalise_px(&acc.rgba[i * 4], c, mv ? &acc.fwd[i * 2] : nullptr, mv ? &acc.bwd[i * 2] : nullptr, opacity);
             }
         });
 }
@@ -701,22 +705,40 @@ struct Renderer::Impl {
         mark_outlines(ld, pos, 0, edge);
     }
 
-    // Composite only: layer l drawn and composited ("over") into `comp` (the canvas) screen
-    // tile by screen tile. The triangles are set up once and binned to kBin x kBin px tiles;
-    // each tile's layer sums stay in a small buffer (in cache) from the first triangle to the
-    // composite. Per pixel the same sums in the same (triangle) order, and then the same
-    // finalise() and "over" operations, as draw_layer() + finalise() + the composite loop.
-    // Without vectors the weights (cov) only tell which pixels were touched, and a touched
-    // pixel whose colour sums are zero composites to nothing: colour zero decides alone.
-    void draw_composite(std::size_t l, const std::vector<std::vector<glm::dvec2>>& pos, float* comp) const {
+    // A layer's sums over one screen tile (kBin x kBin px), zero between uses.
+    struct TileSums {
+        std::vector<float> rgba = std::vector<float>(kBin * kBin * 4, 0.0f), cov = std::vector<float>(kBin * kBin, 0.0f);
+        std::vector<float> fwd = std::vector<float>(kBin * kBin * 2, 0.0f), bwd = std::vector<float>(kBin * kBin * 2, 0.0f);
+    };
+    // A tile as draw_tiles() hands it over: [x0, x1) x [y0, y1) on the canvas; [ux0, ux1) x
+    // [uy0, uy1) the part its triangles' boxes touch (empty when none did): all that can hold
+    // data, which the callback must leave zero.
+    struct Tile {
+        int x0, y0, x1, y1, ux0, ux1, uy0, uy1;
+        [[nodiscard]] std::size_t at(int x, int y) const { return static_cast<std::size_t>(y - y0) * kBin + (x - x0); }
+    };
+
+    // Layer l drawn screen tile by screen tile: its triangles are set up once and binned to the
+    // kBin x kBin px tiles their boxes overlap, in order; each tile's sums stay in a small
+    // buffer (in cache) from the first triangle to f(tile, sums), called for every tile that
+    // meets `box` (drawn or not), in raster order. Per pixel the same sums in the same
+    // (triangle) order as draw_layer(). Weights (cov) are kept only `with_cov`; vectors
+    // only with `mv`.
+    template <class F>
+    void draw_tiles(std::size_t l, const std::vector<std::vector<glm::dvec2>>& pos,
+                    const std::vector<std::vector<float>>* mv, bool with_cov, const Box& box, F&& f) const {
         const LayerData& ld = layers[l];
         thread_local std::vector<Setup> setups;
+        thread_local std::vector<std::array<Affine, 4>> planes;
         thread_local std::vector<int> bin_start, bin_fill, bin_tri;
-        thread_local std::vector<float> tile_rgba(kBin * kBin * 4, 0.0f);
+        thread_local TileSums sums;
         std::vector<std::uint8_t>& edge = edge_map();
         setups.clear();
-        for_each_setup(l, pos, nullptr, [&](const Setup& st, const Affine*) { setups.push_back(st); });
-        if (setups.empty()) return;
+        planes.clear();
+        for_each_setup(l, pos, mv, [&](const Setup& st, const Affine* M) {
+            setups.push_back(st);
+            if (M) planes.push_back({M[0], M[1], M[2], M[3]});
+        });
         // Bins: counting sort of the triangles by the tiles their boxes overlap, keeping order.
         const int bw = (width + kBin - 1) / kBin, bh = (height + kBin - 1) / kBin;
         bin_start.assign(static_cast<std::size_t>(bw) * bh + 1, 0);
@@ -731,28 +753,42 @@ struct Renderer::Impl {
         for (std::size_t i = 0; i < setups.size(); ++i)
             for_bins(setups[i], [&](int b) { bin_tri[static_cast<std::size_t>(bin_fill[static_cast<std::size_t>(b)]++)] = static_cast<int>(i); });
         mark_outlines(ld, pos, 1, edge);
-        for (int b = 0; b < bw * bh; ++b) {
-            const int i0 = bin_start[static_cast<std::size_t>(b)], i1 = bin_start[static_cast<std::size_t>(b) + 1];
-            if (i0 == i1) continue;
-            const int tx0 = (b % bw) * kBin, ty0 = (b / bw) * kBin;
-            const Target tg{tile_rgba.data(), nullptr, nullptr, nullptr, tx0, ty0, kBin, kBin};
-            // The part of the tile the triangles' boxes touch: all that can hold data.
-            int ux0 = width, ux1 = 0, uy0 = height, uy1 = 0;
-            for (int i = i0; i < i1; ++i) {
-                const Setup& st = setups[static_cast<std::size_t>(bin_tri[static_cast<std::size_t>(i)])];
-                raster(st, nullptr, ld.tex, tg, edge.data(), width);
-                ux0 = std::min(ux0, st.px0); ux1 = std::max(ux1, st.px1);
-                uy0 = std::min(uy0, st.py0); uy1 = std::max(uy1, st.py1);
-            }
-            ux0 = std::max(ux0, tx0); ux1 = std::min({ux1, tx0 + kBin, width});
-            uy0 = std::max(uy0, ty0); uy1 = std::min({uy1, ty0 + kBin, height});
-            // finalise() and "over" in one pass, zeroing the tile's sums as they are read.
-            for (int y = uy0; y < uy1; ++y)
-                for (int x = ux0; x < ux1; ++x) {
-                    float* L = &tile_rgba[(static_cast<std::size_t>(y - ty0) * kBin + (x - tx0)) * 4];
+        if (!box.empty())
+            for (int by = box.y0 / kBin; by <= (box.y1 - 1) / kBin; ++by)
+                for (int bx = box.x0 / kBin; bx <= (box.x1 - 1) / kBin; ++bx) {
+                    const int b = by * bw + bx;
+                    Tile tile{bx * kBin, by * kBin, std::min(width, bx * kBin + kBin), std::min(height, by * kBin + kBin),
+                              0, 0, 0, 0};
+                    tile.ux0 = tile.x1; tile.ux1 = tile.x0; tile.uy0 = tile.y1; tile.uy1 = tile.y0;
+                    const Target tg{sums.rgba.data(), with_cov ? sums.cov.data() : nullptr, mv ? sums.fwd.data() : nullptr,
+                                    mv ? sums.bwd.data() : nullptr, tile.x0, tile.y0, kBin, kBin};
+                    for (int i = bin_start[static_cast<std::size_t>(b)]; i < bin_start[static_cast<std::size_t>(b) + 1]; ++i) {
+                        const auto k = static_cast<std::size_t>(bin_tri[static_cast<std::size_t>(i)]);
+                        const Setup& st = setups[k];
+                        raster(st, mv ? planes[k].data() : nullptr, ld.tex, tg, edge.data(), width);
+                        tile.ux0 = std::min(tile.ux0, st.px0); tile.ux1 = std::max(tile.ux1, st.px1);
+                        tile.uy0 = std::min(tile.uy0, st.py0); tile.uy1 = std::max(tile.uy1, st.py1);
+                    }
+                    tile.ux0 = std::max(tile.ux0, tile.x0); tile.ux1 = std::min(tile.ux1, tile.x1);
+                    tile.uy0 = std::max(tile.uy0, tile.y0); tile.uy1 = std::min(tile.uy1, tile.y1);
+                    f(tile, sums);
+                }
+        mark_outlines(ld, pos, 0, edge);
+    }
+
+    // Composite only: layer l drawn (draw_tiles) and composited ("over") into `comp` (the
+    // canvas), with the same finalise() and "over" operations per pixel as the general path.
+    // Without vectors the weights (cov) only tell which pixels were touched, and a touched
+    // pixel whose colour sums are zero composites to nothing: colour zero decides alone.
+    void draw_composite(std::size_t l, const std::vector<std::vector<glm::dvec2>>& pos, const Box& box, float* comp) const {
+        const float opacity = layers[l].opacity;
+        draw_tiles(l, pos, nullptr, false, box, [&](const Tile& t, TileSums& s) {
+            for (int y = t.uy0; y < t.uy1; ++y)
+                for (int x = t.ux0; x < t.ux1; ++x) {
+                    float* L = &s.rgba[t.at(x, y) * 4];
                     if (L[0] == 0.0f && L[1] == 0.0f && L[2] == 0.0f && L[3] == 0.0f) continue;
                     const float A = L[3];
-                    const float kn = (A > 1.0f ? 1.0f / A : 1.0f) * ld.opacity;
+                    const float kn = (A > 1.0f ? 1.0f / A : 1.0f) * opacity;
                     if (kn != 1.0f)
                         for (int ch = 0; ch < 4; ++ch) L[ch] *= kn;
                     if (!(L[0] == 0.0f && L[1] == 0.0f && L[2] == 0.0f && L[3] == 0.0f)) {
@@ -762,8 +798,7 @@ struct Renderer::Impl {
                     }
                     L[0] = L[1] = L[2] = L[3] = 0.0f;
                 }
-        }
-        mark_outlines(ld, pos, 0, edge);
+        });
     }
 
     // Per thread, the canvas-wide outline flags (zero between draws).
@@ -950,6 +985,20 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
     // Composite only (no vectors, layer images or blur): normalise and composite in one pass.
     const bool fused = !want_mv && !opt.layer_images && !blur;
     thread_local std::vector<Accum> pool, sub_pool;
+    // Composite: C = L + (1 - a_L) C; vectors V = a_L v_L + (1 - a_L) V, divided by the
+    // composite alpha at the end (alpha-weighted "over" mean). A moving layer's pixel L with its
+    // vectors f, b (or, without vectors, nullptr) over composite pixel o:
+    auto over_px = [&](const float* L, const float* f, const float* b, std::size_t o) {
+        float* C = &out.composite.pixels[o * 4];
+        const float k = 1.0f - L[3];
+        for (int c = 0; c < 4; ++c) C[c] = L[c] + k * C[c];
+        if (!f) return;
+        moving[o] = L[3] + k * moving[o];
+        for (int c = 0; c < 2; ++c) {
+            out.forward[o * 2 + c] = L[3] * f[c] + k * out.forward[o * 2 + c];
+            out.backward[o * 2 + c] = L[3] * b[c] + k * out.backward[o * 2 + c];
+        }
+    };
     // Canvas tiles (kTile px, as the moving layers' accumulators) where a moving layer drew.
     const int moved_tw = (width + kTile - 1) / kTile;
     thread_local std::vector<std::uint8_t> moved;
@@ -965,7 +1014,67 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
         // A still layer composites straight from its cached image; its vectors are zero.
         const Accum* src = &ld.still;
         if (fused && !ld.is_static) {
-            if (!box.empty()) draw_composite(l, centre[l], out.composite.pixels.data());
+            if (!box.empty()) draw_composite(l, centre[l], box, out.composite.pixels.data());
+            continue;
+        }
+        if (!ld.is_static && !blur && !box.empty()) {
+            // A moving layer without blur: drawn tile by tile (draw_tiles), each tile finalised,
+            // composited and copied into the layer image while in cache, with per pixel the
+            // same operations as finalise(), the composite loop below and the layer image copy.
+            LayerFrame* lf = opt.layer_images ? &out.layers[l] : nullptr;
+            if (lf) {
+                lf->layer = ld.layer;
+                lf->name = ld.name;
+                lf->x = box.x0;
+                lf->y = box.y0;
+                lf->image.width = box.x1 - box.x0;
+                lf->image.height = box.y1 - box.y0;
+                const auto n = static_cast<std::size_t>(lf->image.width) * lf->image.height;
+                lf->image.pixels.resize(n * 4);  // every pixel is written below (tiles cover the box)
+                if (want_mv) { lf->forward.resize(n * 2); lf->backward.resize(n * 2); }
+                else { lf->forward.clear(); lf->backward.clear(); }
+            }
+            draw_tiles(l, centre[l], want_mv ? &mv[l] : nullptr, true, box, [&](const Tile& tl, TileSums& s) {
+                for (int y = tl.uy0; y < tl.uy1; ++y)
+                    for (int x = tl.ux0; x < tl.ux1; ++x) {
+                        const std::size_t i = tl.at(x, y), o = static_cast<std::size_t>(y) * width + x;
+                        float* L = &s.rgba[i * 4];
+                        // finalise()
+                        const float c = s.cov[i];
+                        if (c <= 0) continue;
+                        float* F = want_mv ? &s.fwd[i * 2] : nullptr;
+                        float* B = want_mv ? &s.bwd[i * 2] : nullptr;
+                        finalise_px(L, c, F, B, ld.opacity);
+                        if (L[0] == 0.0f && L[1] == 0.0f && L[2] == 0.0f && L[3] == 0.0f) continue;
+                        over_px(L, F, B, o);
+                    }
+                if (lf) {
+                    // The tile's part of the layer's box (zero where nothing was drawn).
+                    const int xa = std::max(tl.x0, box.x0), xb = std::min(tl.x1, box.x1);
+                    const auto m = static_cast<std::size_t>(xb - xa);
+                    for (int y = std::max(tl.y0, box.y0); y < std::min(tl.y1, box.y1); ++y) {
+                        const std::size_t i = tl.at(xa, y);
+                        const std::size_t d = static_cast<std::size_t>(y - box.y0) * lf->image.width + (xa - box.x0);
+                        std::copy_n(&s.rgba[i * 4], m * 4, &lf->image.pixels[d * 4]);
+                        if (want_mv) {
+                            std::copy_n(&s.fwd[i * 2], m * 2, &lf->forward[d * 2]);
+                            std::copy_n(&s.bwd[i * 2], m * 2, &lf->backward[d * 2]);
+                        }
+                    }
+                }
+                if (tl.ux0 >= tl.ux1 || tl.uy0 >= tl.uy1) return;
+                const auto m = static_cast<std::size_t>(tl.ux1 - tl.ux0);
+                for (int y = tl.uy0; y < tl.uy1; ++y) {
+                    const std::size_t i = tl.at(tl.ux0, y);
+                    std::fill_n(&s.rgba[i * 4], m * 4, 0.0f);
+                    std::fill_n(&s.cov[i], m, 0.0f);
+                    if (want_mv) { std::fill_n(&s.fwd[i * 2], m * 2, 0.0f); std::fill_n(&s.bwd[i * 2], m * 2, 0.0f); }
+                }
+                if (want_mv)
+                    for (int ty = tl.uy0 / kTile; ty <= (tl.uy1 - 1) / kTile; ++ty)
+                        for (int tx = tl.ux0 / kTile; tx <= (tl.ux1 - 1) / kTile; ++tx)
+                            moved[static_cast<std::size_t>(ty * moved_tw + tx)] = 1;
+            });
             continue;
         }
         if (!ld.is_static) {
@@ -998,8 +1107,7 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
             }
             src = &acc;
         }
-        // Composite: C = L + (1 - a_L) C; vectors V = a_L v_L + (1 - a_L) V, divided by the
-        // composite alpha at the end (alpha-weighted "over" mean).
+        // Composite (over_px; a still layer has zero vectors: V = (1 - a_L) V).
         const bool src_mv = want_mv && !ld.is_static;
         const bool copy = base_copy && l == 0;
         if (copy) std::copy(src->rgba.begin(), src->rgba.end(), out.composite.pixels.begin());
@@ -1017,16 +1125,14 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
                     const float* L = &src->rgba[i * 4];
                     // Nothing drawn here: "over" would leave colour and vectors exactly as they are.
                     if (L[0] == 0.0f && L[1] == 0.0f && L[2] == 0.0f && L[3] == 0.0f) continue;
+                    if (src_mv) {
+                        over_px(L, &src->fwd[i * 2], &src->bwd[i * 2], o);
+                        continue;
+                    }
                     float* C = &out.composite.pixels[o * 4];
                     const float k = 1.0f - L[3];
                     for (int c = 0; c < 4; ++c) C[c] = L[c] + k * C[c];
-                    if (src_mv) {
-                        moving[o] = L[3] + k * moving[o];
-                        for (int c = 0; c < 2; ++c) {
-                            out.forward[o * 2 + c] = L[3] * src->fwd[i * 2 + c] + k * out.forward[o * 2 + c];
-                            out.backward[o * 2 + c] = L[3] * src->bwd[i * 2 + c] + k * out.backward[o * 2 + c];
-                        }
-                    } else if (want_mv) {
+                    if (want_mv) {
                         moving[o] *= k;
                         for (int c = 0; c < 2; ++c) { out.forward[o * 2 + c] *= k; out.backward[o * 2 + c] *= k; }
                     }

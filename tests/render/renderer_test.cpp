@@ -355,6 +355,58 @@ TEST(Renderer, CompositeOnlyFramesEqualTheCompositeOfFullFrames) {
     }
 }
 
+TEST(Renderer, TiledMovingLayersEqualTheStillLayerPath) {
+    // A moving layer (bound to a bone) is drawn screen tile by screen tile, finalised and
+    // composited per tile; a still layer (no bone) is drawn once at create() into its own box by
+    // the general accumulator and composited from it. At rest both must give the same bytes.
+    // The rest positions are rotated (and, second, shrunk) against the uv, so pixels are sampled
+    // bilinearly (and trilinearly), across a transparent band and anti-aliased outlines.
+    for (double scale : {1.0, 0.6}) {
+        GridScene moving = grid_scene(240, 200, 120, 12, 0.3, false);
+        Layer& l = moving.stack.layers[0];
+        for (int y = 40; y < 70; ++y)
+            for (int x = 0; x < l.image.width; ++x) std::fill_n(l.image.at(x, y), 4, 0.0f);
+        const glm::dvec2 c(120.3, 100.1);
+        const double a = 0.37;
+        for (CardVertex& v : moving.cards.meshes[0].vertices) {
+            const glm::dvec2 d = v.rest - c;
+            v.rest = c + scale * glm::dvec2(std::cos(a) * d.x - std::sin(a) * d.y, std::sin(a) * d.x + std::cos(a) * d.y);
+            v.bones = {0, -1, -1, -1};
+            v.weights = {1, 0, 0, 0};
+        }
+        GridScene still = moving;
+        for (CardVertex& v : still.cards.meshes[0].vertices) v.weights = {0, 0, 0, 0};
+        for (bool full : {false, true}) {
+            RenderOptions opt;
+            opt.layer_images = full;
+            opt.motion_vectors = full;
+            auto rm = Renderer::create(moving.rig, moving.stack, moving.cards, opt);
+            auto rs = Renderer::create(still.rig, still.stack, still.cards, opt);
+            ASSERT_TRUE(rm && rs);
+            FrameImage fm, fs;
+            const Motion rest = constant_motion(ChannelKind::BoneAngle, 0, 0.0);
+            rm->render_into(rest, 0.0, fm);
+            rs->render_into(rest, 0.0, fs);
+            ASSERT_EQ(fm.composite.pixels.size(), fs.composite.pixels.size());
+            EXPECT_EQ(std::memcmp(fm.composite.pixels.data(), fs.composite.pixels.data(), fm.composite.pixels.size() * sizeof(float)), 0)
+                << "scale " << scale << " full " << full;
+            double alpha = 0;
+            for (std::size_t i = 3; i < fm.composite.pixels.size(); i += 4) alpha += fm.composite.pixels[i];
+            EXPECT_GT(alpha, 0.5 * 120 * 120 * scale * scale);  // the card is drawn
+            if (!full) continue;
+            ASSERT_EQ(fm.layers.size(), 1u);
+            ASSERT_EQ(fs.layers.size(), 1u);
+            EXPECT_EQ(fm.layers[0].x, fs.layers[0].x);
+            EXPECT_EQ(fm.layers[0].y, fs.layers[0].y);
+            ASSERT_EQ(fm.layers[0].image.pixels.size(), fs.layers[0].image.pixels.size());
+            EXPECT_EQ(std::memcmp(fm.layers[0].image.pixels.data(), fs.layers[0].image.pixels.data(),
+                                  fm.layers[0].image.pixels.size() * sizeof(float)), 0);
+            for (const auto* v : {&fm.forward, &fm.backward, &fm.layers[0].forward, &fm.layers[0].backward})
+                for (float x : *v) ASSERT_EQ(x, 0.0f);  // at rest nothing moves
+        }
+    }
+}
+
 TEST(Renderer, RejectsMeshesThatDoNotFit) {
     TestScene sc = make_swaying_plant({});
     sc.cards.meshes[0].layer = 99;
