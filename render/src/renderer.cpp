@@ -133,8 +133,10 @@ inline void bilinear(const ImageRGBA& im, double s, double t, float w, float* ac
 // cost follows the drawn area, not the layer's bounding box (bamboo leaves: 0.3 Mpx drawn in a
 // 1.2 Mpx box).
 constexpr int kTile = 16;
-// Screen tiles of the composite-only path (its per-tile sums: 20 KB).
-constexpr int kBin = 32;
+// Screen tiles of draw_tiles() (a tile's colour sums: 16 KB, all sums with vectors 40 KB).
+// Wide and low: fewer texture, composite and flag rows in flight per tile (measured ~2 %
+// faster than 32 x 32; 128 x 8 the same).
+constexpr int kBinW = 64, kBinH = 16;
 struct Accum {
     int x0 = 0, y0 = 0, w = 0, h = 0;
     std::vector<float> rgba;  // 4 per px
@@ -705,21 +707,21 @@ struct Renderer::Impl {
         mark_outlines(ld, pos, 0, edge);
     }
 
-    // A layer's sums over one screen tile (kBin x kBin px), zero between uses.
+    // A layer's sums over one screen tile (kBinW x kBinH px), zero between uses.
     struct TileSums {
-        std::vector<float> rgba = std::vector<float>(kBin * kBin * 4, 0.0f), cov = std::vector<float>(kBin * kBin, 0.0f);
-        std::vector<float> fwd = std::vector<float>(kBin * kBin * 2, 0.0f), bwd = std::vector<float>(kBin * kBin * 2, 0.0f);
+        std::vector<float> rgba = std::vector<float>(kBinW * kBinH * 4, 0.0f), cov = std::vector<float>(kBinW * kBinH, 0.0f);
+        std::vector<float> fwd = std::vector<float>(kBinW * kBinH * 2, 0.0f), bwd = std::vector<float>(kBinW * kBinH * 2, 0.0f);
     };
     // A tile as draw_tiles() hands it over: [x0, x1) x [y0, y1) on the canvas; [ux0, ux1) x
     // [uy0, uy1) the part its triangles' boxes touch (empty when none did): all that can hold
     // data, which the callback must leave zero.
     struct Tile {
         int x0, y0, x1, y1, ux0, ux1, uy0, uy1;
-        [[nodiscard]] std::size_t at(int x, int y) const { return static_cast<std::size_t>(y - y0) * kBin + (x - x0); }
+        [[nodiscard]] std::size_t at(int x, int y) const { return static_cast<std::size_t>(y - y0) * kBinW + (x - x0); }
     };
 
     // Layer l drawn screen tile by screen tile: its triangles are set up once and binned to the
-    // kBin x kBin px tiles their boxes overlap, in order; each tile's sums stay in a small
+    // kBinW x kBinH px tiles their boxes overlap, in order; each tile's sums stay in a small
     // buffer (in cache) from the first triangle to f(tile, sums), called for every tile that
     // meets `box` (drawn or not), in raster order. Per pixel the same sums in the same
     // (triangle) order as draw_layer(). Weights (cov) are kept only `with_cov`; vectors
@@ -740,11 +742,11 @@ struct Renderer::Impl {
             if (M) planes.push_back({M[0], M[1], M[2], M[3]});
         });
         // Bins: counting sort of the triangles by the tiles their boxes overlap, keeping order.
-        const int bw = (width + kBin - 1) / kBin, bh = (height + kBin - 1) / kBin;
+        const int bw = (width + kBinW - 1) / kBinW, bh = (height + kBinH - 1) / kBinH;
         bin_start.assign(static_cast<std::size_t>(bw) * bh + 1, 0);
         auto for_bins = [&](const Setup& st, auto&& g) {
-            for (int by = st.py0 / kBin; by <= (st.py1 - 1) / kBin; ++by)
-                for (int bx = st.px0 / kBin; bx <= (st.px1 - 1) / kBin; ++bx) g(by * bw + bx);
+            for (int by = st.py0 / kBinH; by <= (st.py1 - 1) / kBinH; ++by)
+                for (int bx = st.px0 / kBinW; bx <= (st.px1 - 1) / kBinW; ++bx) g(by * bw + bx);
         };
         for (const Setup& st : setups) for_bins(st, [&](int b) { ++bin_start[static_cast<std::size_t>(b) + 1]; });
         for (std::size_t b = 1; b < bin_start.size(); ++b) bin_start[b] += bin_start[b - 1];
@@ -754,14 +756,14 @@ struct Renderer::Impl {
             for_bins(setups[i], [&](int b) { bin_tri[static_cast<std::size_t>(bin_fill[static_cast<std::size_t>(b)]++)] = static_cast<int>(i); });
         mark_outlines(ld, pos, 1, edge);
         if (!box.empty())
-            for (int by = box.y0 / kBin; by <= (box.y1 - 1) / kBin; ++by)
-                for (int bx = box.x0 / kBin; bx <= (box.x1 - 1) / kBin; ++bx) {
+            for (int by = box.y0 / kBinH; by <= (box.y1 - 1) / kBinH; ++by)
+                for (int bx = box.x0 / kBinW; bx <= (box.x1 - 1) / kBinW; ++bx) {
                     const int b = by * bw + bx;
-                    Tile tile{bx * kBin, by * kBin, std::min(width, bx * kBin + kBin), std::min(height, by * kBin + kBin),
+                    Tile tile{bx * kBinW, by * kBinH, std::min(width, bx * kBinW + kBinW), std::min(height, by * kBinH + kBinH),
                               0, 0, 0, 0};
                     tile.ux0 = tile.x1; tile.ux1 = tile.x0; tile.uy0 = tile.y1; tile.uy1 = tile.y0;
                     const Target tg{sums.rgba.data(), with_cov ? sums.cov.data() : nullptr, mv ? sums.fwd.data() : nullptr,
-                                    mv ? sums.bwd.data() : nullptr, tile.x0, tile.y0, kBin, kBin};
+                                    mv ? sums.bwd.data() : nullptr, tile.x0, tile.y0, kBinW, kBinH};
                     for (int i = bin_start[static_cast<std::size_t>(b)]; i < bin_start[static_cast<std::size_t>(b) + 1]; ++i) {
                         const auto k = static_cast<std::size_t>(bin_tri[static_cast<std::size_t>(i)]);
                         const Setup& st = setups[k];
