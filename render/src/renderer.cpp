@@ -414,10 +414,18 @@ bool setup_triangle(const TriangleIn& tri, const Texture& tex, int width, int he
     return true;
 }
 
+// Canvas-wide flags (one byte a pixel, `stamp` where an outline edge of the current draw may
+// cross it; see Impl::new_edge_flags()).
+struct EdgeFlags {
+    std::vector<std::uint8_t> map;
+    std::uint8_t stamp = 0;
+};
+
 // Draws a set-up triangle into the target, clipped to it. `edge` (canvas-wide, `edge_w` px a
-// row) flags the pixels an outline edge may cross; only there are the 16 samples tested.
+// row) holds `stamp` at the pixels an outline edge may cross; only there are the 16 samples
+// tested.
 void raster(const Setup& st, const Affine* M, const Texture& tex, const Target& tg, const std::uint8_t* edge,
-            int edge_w) {
+            std::uint8_t stamp, int edge_w) {
     const int px0 = std::max(st.px0, tg.x0), px1 = std::min(st.px1, tg.x0 + tg.w);
     const int py0 = std::max(st.py0, tg.y0), py1 = std::min(st.py1, tg.y0 + tg.h);
     if (px0 >= px1 || py0 >= py1) return;
@@ -513,7 +521,7 @@ void raster(const Setup& st, const Affine* M, const Texture& tex, const Target& 
             const int px = px0 + i;
             const std::size_t idx = row + static_cast<std::size_t>(i);
             float c = 1.0f;
-            if (!erow[i]) {
+            if (erow[i] != stamp) {
                 // No outline edge passes through this pixel: its neighbours across every edge
                 // here are triangles of the mesh, which split the pixel centre exactly by the
                 // top-left rule, so the centre alone decides.
@@ -636,12 +644,11 @@ struct Renderer::Impl {
         return motion.evaluate(t, rig.bones.size(), rig.nodes.size());
     }
 
-    // Flags (value 1) or clears (0) the pixels an outline edge (mesh border, tear) may cross:
+    // Flags (with the draw's stamp) the pixels an outline edge (mesh border, tear) may cross:
     // the box of its end points, widened past the 1/256 px snapping. There the coverage is
     // sampled (anti-aliased), elsewhere the pixel centre decides. Marked for the whole layer
     // before any triangle is drawn, so every triangle sharing a pixel uses the same rule.
-    void mark_outlines(const LayerData& ld, const std::vector<std::vector<glm::dvec2>>& pos, std::uint8_t value,
-                       std::vector<std::uint8_t>& edge) const {
+    void mark_outlines(const LayerData& ld, const std::vector<std::vector<glm::dvec2>>& pos, EdgeFlags& edge) const {
         constexpr double kMargin = 1.0 / 128;
         for (std::size_t k = 0; k < ld.meshes.size(); ++k) {
             const CardMesh& mesh = ld.meshes[k];
@@ -660,7 +667,7 @@ struct Renderer::Impl {
                     const int y0 = std::max(0, static_cast<int>(std::floor(lo_y)));
                     const int y1 = std::min(height - 1, static_cast<int>(std::floor(hi_y)));
                     for (int y = y0; y <= y1; ++y)
-                        if (x0 <= x1) std::fill_n(&edge[static_cast<std::size_t>(y) * width + x0], x1 - x0 + 1, value);
+                        if (x0 <= x1) std::fill_n(&edge.map[static_cast<std::size_t>(y) * width + x0], x1 - x0 + 1, edge.stamp);
                 }
             }
         }
@@ -694,17 +701,16 @@ struct Renderer::Impl {
     void draw_layer(std::size_t l, const std::vector<std::vector<glm::dvec2>>& pos,
                     const std::vector<std::vector<float>>* mv, Accum& acc) const {
         const LayerData& ld = layers[l];
-        std::vector<std::uint8_t>& edge = edge_map();
-        mark_outlines(ld, pos, 1, edge);
+        EdgeFlags& edge = new_edge_flags();
+        mark_outlines(ld, pos, edge);
         const Target tg = target_of(acc);
         for_each_setup(l, pos, acc.fwd.empty() ? nullptr : mv, [&](const Setup& st, const Affine* M) {
             const int px0 = std::max(st.px0, acc.x0), px1 = std::min(st.px1, acc.x0 + acc.w);
             const int py0 = std::max(st.py0, acc.y0), py1 = std::min(st.py1, acc.y0 + acc.h);
             if (px0 >= px1 || py0 >= py1) return;
             acc.mark(px0, px1, py0, py1);
-            raster(st, M, ld.tex, tg, edge.data(), width);
+            raster(st, M, ld.tex, tg, edge.map.data(), edge.stamp, width);
         });
-        mark_outlines(ld, pos, 0, edge);
     }
 
     // A layer's sums over one screen tile (kBinW x kBinH px), zero between uses.
@@ -734,7 +740,7 @@ struct Renderer::Impl {
         thread_local std::vector<std::array<Affine, 4>> planes;
         thread_local std::vector<int> bin_start, bin_fill, bin_tri;
         thread_local TileSums sums;
-        std::vector<std::uint8_t>& edge = edge_map();
+        EdgeFlags& edge = new_edge_flags();
         setups.clear();
         planes.clear();
         for_each_setup(l, pos, mv, [&](const Setup& st, const Affine* M) {
@@ -754,7 +760,7 @@ struct Renderer::Impl {
         bin_fill.assign(bin_start.begin(), bin_start.end() - 1);
         for (std::size_t i = 0; i < setups.size(); ++i)
             for_bins(setups[i], [&](int b) { bin_tri[static_cast<std::size_t>(bin_fill[static_cast<std::size_t>(b)]++)] = static_cast<int>(i); });
-        mark_outlines(ld, pos, 1, edge);
+        mark_outlines(ld, pos, edge);
         if (!box.empty())
             for (int by = box.y0 / kBinH; by <= (box.y1 - 1) / kBinH; ++by)
                 for (int bx = box.x0 / kBinW; bx <= (box.x1 - 1) / kBinW; ++bx) {
@@ -767,7 +773,7 @@ struct Renderer::Impl {
                     for (int i = bin_start[static_cast<std::size_t>(b)]; i < bin_start[static_cast<std::size_t>(b) + 1]; ++i) {
                         const auto k = static_cast<std::size_t>(bin_tri[static_cast<std::size_t>(i)]);
                         const Setup& st = setups[k];
-                        raster(st, mv ? planes[k].data() : nullptr, ld.tex, tg, edge.data(), width);
+                        raster(st, mv ? planes[k].data() : nullptr, ld.tex, tg, edge.map.data(), edge.stamp, width);
                         tile.ux0 = std::min(tile.ux0, st.px0); tile.ux1 = std::max(tile.ux1, st.px1);
                         tile.uy0 = std::min(tile.uy0, st.py0); tile.uy1 = std::max(tile.uy1, st.py1);
                     }
@@ -775,7 +781,6 @@ struct Renderer::Impl {
                     tile.uy0 = std::max(tile.uy0, tile.y0); tile.uy1 = std::min(tile.uy1, tile.y1);
                     f(tile, sums);
                 }
-        mark_outlines(ld, pos, 0, edge);
     }
 
     // Composite only: layer l drawn (draw_tiles) and composited ("over") into `comp` (the
@@ -789,10 +794,7 @@ struct Renderer::Impl {
                 for (int x = t.ux0; x < t.ux1; ++x) {
                     float* L = &s.rgba[t.at(x, y) * 4];
                     if (L[0] == 0.0f && L[1] == 0.0f && L[2] == 0.0f && L[3] == 0.0f) continue;
-                    const float A = L[3];
-                    const float kn = (A > 1.0f ? 1.0f / A : 1.0f) * opacity;
-                    if (kn != 1.0f)
-                        for (int ch = 0; ch < 4; ++ch) L[ch] *= kn;
+                    finalise_px(L, 1.0f, nullptr, nullptr, opacity);
                     if (!(L[0] == 0.0f && L[1] == 0.0f && L[2] == 0.0f && L[3] == 0.0f)) {
                         float* C = &comp[(static_cast<std::size_t>(y) * width + x) * 4];
                         const float k = 1.0f - L[3];
@@ -803,12 +805,18 @@ struct Renderer::Impl {
         });
     }
 
-    // Per thread, the canvas-wide outline flags (zero between draws).
-    std::vector<std::uint8_t>& edge_map() const {
-        thread_local std::vector<std::uint8_t> edge;
+    // Per thread, the canvas-wide outline flags of the next draw: a fresh stamp (flags of
+    // earlier draws hold other values, so nothing is cleared between draws; the map is cleared
+    // when the stamp wraps).
+    EdgeFlags& new_edge_flags() const {
+        thread_local EdgeFlags f;
         const auto n = static_cast<std::size_t>(width) * height;
-        if (edge.size() < n) edge.assign(n, 0);
-        return edge;
+        if (f.map.size() < n) f.map.assign(n, 0);
+        if (++f.stamp == 0) {
+            std::fill(f.map.begin(), f.map.end(), std::uint8_t{0});
+            f.stamp = 1;
+        }
+        return f;
     }
 
     void render(const Motion* motion, const Pose* pose, double t, FrameImage& out) const;

@@ -407,6 +407,47 @@ TEST(Renderer, TiledMovingLayersEqualTheStillLayerPath) {
     }
 }
 
+TEST(Renderer, StaleOutlineFlagsAreNeverReused) {
+    // Outline flags carry a per-draw stamp (1..255; the thread's flag map is cleared when it
+    // wraps). A draw of a card whose triangles share no edges (flags all over it), then 254
+    // draws of a tiny card elsewhere, then a frame of the first card's scene: that last draw
+    // has the same stamp as the flag-covered one, so without the clear it would take the old
+    // flags for its own and sample 16-fold where the centre rule holds. Its bytes must equal
+    // the same frame rendered before.
+    // A checker texture on cards whose positions are jittered against their uv: every
+    // triangle maps the texture differently, so the two coverage rules give different sums.
+    GridScene g = grid_scene(200, 200, 120, 12, 0.0, true);
+    for (CardVertex& v : g.cards.meshes[0].vertices) v.rest += glm::dvec2(1.3 * std::sin(0.7 * v.rest.y), 1.1 * std::cos(0.9 * v.rest.x));
+    GridScene shattered = g;
+    CardMesh& m = shattered.cards.meshes[0];
+    CardMesh split = m;
+    split.vertices.clear();
+    split.triangles.clear();
+    for (const auto& t : m.triangles) {
+        const int base = static_cast<int>(split.vertices.size());
+        for (int c : t) split.vertices.push_back(m.vertices[static_cast<std::size_t>(c)]);
+        split.triangles.push_back({base, base + 1, base + 2});
+    }
+    m = split;
+    const GridScene tiny = grid_scene(20, 20, 8, 2, 0.0, false);  // flags in the map's first rows
+    RenderOptions lean;
+    lean.layer_images = false;
+    lean.motion_vectors = false;
+    auto r = Renderer::create(g.rig, g.stack, g.cards, lean);
+    auto flagged = Renderer::create(shattered.rig, shattered.stack, shattered.cards, lean);
+    auto small = Renderer::create(tiny.rig, tiny.stack, tiny.cards, lean);
+    ASSERT_TRUE(r && flagged && small);
+    const Motion turn = constant_motion(ChannelKind::BoneAngle, 0, 0.2);
+    FrameImage a, b;
+    r->render_into(turn, 0.0, a);
+    const std::vector<float> first = a.composite.pixels;
+    flagged->render_into(turn, 0.0, b);  // one layer: one draw, one stamp
+    for (int i = 0; i < 254; ++i) small->render_into(turn, 0.0, b);
+    r->render_into(turn, 0.0, a);
+    ASSERT_EQ(a.composite.pixels.size(), first.size());
+    EXPECT_EQ(std::memcmp(a.composite.pixels.data(), first.data(), first.size() * sizeof(float)), 0);
+}
+
 TEST(Renderer, RejectsMeshesThatDoNotFit) {
     TestScene sc = make_swaying_plant({});
     sc.cards.meshes[0].layer = 99;
