@@ -734,7 +734,7 @@ struct Renderer::Impl {
     // only with `mv`.
     template <class F>
     void draw_tiles(std::size_t l, const std::vector<std::vector<glm::dvec2>>& pos,
-                    const std::vector<std::vector<float>>* mv, bool with_cov, const Box& box, F&& f) const {
+                    const std::vector<std::vector<float>>* mv, bool with_cov, const Box& box, const float* warm, F&& f) const {
         const LayerData& ld = layers[l];
         thread_local std::vector<Setup> setups;
         thread_local std::vector<std::array<Affine, 4>> planes;
@@ -770,15 +770,25 @@ struct Renderer::Impl {
                     tile.ux0 = tile.x1; tile.ux1 = tile.x0; tile.uy0 = tile.y1; tile.uy1 = tile.y0;
                     const Target tg{sums.rgba.data(), with_cov ? sums.cov.data() : nullptr, mv ? sums.fwd.data() : nullptr,
                                     mv ? sums.bwd.data() : nullptr, tile.x0, tile.y0, kBinW, kBinH};
-                    for (int i = bin_start[static_cast<std::size_t>(b)]; i < bin_start[static_cast<std::size_t>(b) + 1]; ++i) {
-                        const auto k = static_cast<std::size_t>(bin_tri[static_cast<std::size_t>(i)]);
-                        const Setup& st = setups[k];
-                        raster(st, mv ? planes[k].data() : nullptr, ld.tex, tg, edge.map.data(), edge.stamp, width);
+                    const int i0 = bin_start[static_cast<std::size_t>(b)], i1 = bin_start[static_cast<std::size_t>(b) + 1];
+                    for (int i = i0; i < i1; ++i) {
+                        const Setup& st = setups[static_cast<std::size_t>(bin_tri[static_cast<std::size_t>(i)])];
                         tile.ux0 = std::min(tile.ux0, st.px0); tile.ux1 = std::max(tile.ux1, st.px1);
                         tile.uy0 = std::min(tile.uy0, st.py0); tile.uy1 = std::max(tile.uy1, st.py1);
                     }
                     tile.ux0 = std::max(tile.ux0, tile.x0); tile.ux1 = std::min(tile.ux1, tile.x1);
                     tile.uy0 = std::max(tile.uy0, tile.y0); tile.uy1 = std::min(tile.uy1, tile.y1);
+                    // The canvas pixels f() will update there are asked for while the tile is drawn.
+                    if (warm && tile.ux0 < tile.ux1)
+                        for (int y = tile.uy0; y < tile.uy1; ++y) {
+                            const char* p0 = reinterpret_cast<const char*>(warm + (static_cast<std::size_t>(y) * width + tile.ux0) * 4);
+                            const char* p1 = reinterpret_cast<const char*>(warm + (static_cast<std::size_t>(y) * width + tile.ux1) * 4);
+                            for (const char* q = p0; q < p1; q += 64) __builtin_prefetch(q, 1);
+                        }
+                    for (int i = i0; i < i1; ++i) {
+                        const auto k = static_cast<std::size_t>(bin_tri[static_cast<std::size_t>(i)]);
+                        raster(setups[k], mv ? planes[k].data() : nullptr, ld.tex, tg, edge.map.data(), edge.stamp, width);
+                    }
                     f(tile, sums);
                 }
     }
@@ -789,7 +799,7 @@ struct Renderer::Impl {
     // pixel whose colour sums are zero composites to nothing: colour zero decides alone.
     void draw_composite(std::size_t l, const std::vector<std::vector<glm::dvec2>>& pos, const Box& box, float* comp) const {
         const float opacity = layers[l].opacity;
-        draw_tiles(l, pos, nullptr, false, box, [&](const Tile& t, TileSums& s) {
+        draw_tiles(l, pos, nullptr, false, box, comp, [&](const Tile& t, TileSums& s) {
             for (int y = t.uy0; y < t.uy1; ++y)
                 for (int x = t.ux0; x < t.ux1; ++x) {
                     float* L = &s.rgba[t.at(x, y) * 4];
@@ -1044,7 +1054,7 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
                 if (want_mv) { lf->forward.resize(n * 2); lf->backward.resize(n * 2); }
                 else { lf->forward.clear(); lf->backward.clear(); }
             }
-            draw_tiles(l, centre[l], want_mv ? &mv[l] : nullptr, true, box, [&](const Tile& tl, TileSums& s) {
+            draw_tiles(l, centre[l], want_mv ? &mv[l] : nullptr, true, box, out.composite.pixels.data(), [&](const Tile& tl, TileSums& s) {
                 for (int y = tl.uy0; y < tl.uy1; ++y)
                     for (int x = tl.ux0; x < tl.ux1; ++x) {
                         const std::size_t i = tl.at(x, y), o = static_cast<std::size_t>(y) * width + x;
