@@ -1000,9 +1000,10 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
     if (want_mv) moving.assign(npx, 0.0f);
     out.layers.resize(opt.layer_images ? layers.size() : 0);
 
-    // Per thread, one canvas-sized accumulator per layer (and per blur sample), kept between
-    // frames so that only the tiles drawn last time are cleared.
-    // Composite only (no vectors, layer images or blur): normalise and composite in one pass.
+    // Moving layers are drawn screen tile by screen tile (draw_tiles); with motion blur they
+    // go through per-thread canvas-sized accumulators (one per layer and one per blur sample),
+    // kept between frames so that only the tiles drawn last time are cleared.
+    // Composite only (no vectors, layer images or blur): no weights, "over" straight away.
     const bool fused = !want_mv && !opt.layer_images && !blur;
     thread_local std::vector<Accum> pool, sub_pool;
     // Composite: C = L + (1 - a_L) C; vectors V = a_L v_L + (1 - a_L) V, divided by the
