@@ -731,10 +731,16 @@ struct Renderer::Impl {
     // buffer (in cache) from the first triangle to f(tile, sums), called for every tile that
     // meets `box` (drawn or not), in raster order. Per pixel the same sums in the same
     // (triangle) order as draw_layer(). Weights (cov) are kept only `with_cov`; vectors
-    // only with `mv`.
+    // only with `mv`. `warm`: the canvas-wide buffers f() updates (floats per pixel, pointer;
+    // unused entries null), asked for in cache while the tile is drawn.
+    struct Warm {
+        int floats = 0;
+        const float* data = nullptr;
+    };
     template <class F>
     void draw_tiles(std::size_t l, const std::vector<std::vector<glm::dvec2>>& pos,
-                    const std::vector<std::vector<float>>* mv, bool with_cov, const Box& box, const float* warm, F&& f) const {
+                    const std::vector<std::vector<float>>* mv, bool with_cov, const Box& box,
+                    const std::array<Warm, 4>& warm, F&& f) const {
         const LayerData& ld = layers[l];
         thread_local std::vector<Setup> setups;
         thread_local std::vector<std::array<Affine, 4>> planes;
@@ -779,12 +785,15 @@ struct Renderer::Impl {
                     tile.ux0 = std::max(tile.ux0, tile.x0); tile.ux1 = std::min(tile.ux1, tile.x1);
                     tile.uy0 = std::max(tile.uy0, tile.y0); tile.uy1 = std::min(tile.uy1, tile.y1);
                     // The canvas pixels f() will update there are asked for while the tile is drawn.
-                    if (warm && tile.ux0 < tile.ux1)
+                    for (const Warm& w : warm) {
+                        if (!w.data || tile.ux0 >= tile.ux1) continue;
                         for (int y = tile.uy0; y < tile.uy1; ++y) {
-                            const char* p0 = reinterpret_cast<const char*>(warm + (static_cast<std::size_t>(y) * width + tile.ux0) * 4);
-                            const char* p1 = reinterpret_cast<const char*>(warm + (static_cast<std::size_t>(y) * width + tile.ux1) * 4);
+                            const std::size_t row = static_cast<std::size_t>(y) * width;
+                            const char* p0 = reinterpret_cast<const char*>(w.data + (row + tile.ux0) * w.floats);
+                            const char* p1 = reinterpret_cast<const char*>(w.data + (row + tile.ux1) * w.floats);
                             for (const char* q = p0; q < p1; q += 64) __builtin_prefetch(q, 1);
                         }
+                    }
                     for (int i = i0; i < i1; ++i) {
                         const auto k = static_cast<std::size_t>(bin_tri[static_cast<std::size_t>(i)]);
                         raster(setups[k], mv ? planes[k].data() : nullptr, ld.tex, tg, edge.map.data(), edge.stamp, width);
@@ -799,7 +808,7 @@ struct Renderer::Impl {
     // pixel whose colour sums are zero composites to nothing: colour zero decides alone.
     void draw_composite(std::size_t l, const std::vector<std::vector<glm::dvec2>>& pos, const Box& box, float* comp) const {
         const float opacity = layers[l].opacity;
-        draw_tiles(l, pos, nullptr, false, box, comp, [&](const Tile& t, TileSums& s) {
+        draw_tiles(l, pos, nullptr, false, box, {Warm{4, comp}}, [&](const Tile& t, TileSums& s) {
             for (int y = t.uy0; y < t.uy1; ++y)
                 for (int x = t.ux0; x < t.ux1; ++x) {
                     float* L = &s.rgba[t.at(x, y) * 4];
@@ -1055,7 +1064,13 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
                 if (want_mv) { lf->forward.resize(n * 2); lf->backward.resize(n * 2); }
                 else { lf->forward.clear(); lf->backward.clear(); }
             }
-            draw_tiles(l, centre[l], want_mv ? &mv[l] : nullptr, true, box, out.composite.pixels.data(), [&](const Tile& tl, TileSums& s) {
+            std::array<Warm, 4> warm{Warm{4, out.composite.pixels.data()}};
+            if (want_mv) {
+                warm[1] = {2, out.forward.data()};
+                warm[2] = {2, out.backward.data()};
+                warm[3] = {1, moving.data()};
+            }
+            draw_tiles(l, centre[l], want_mv ? &mv[l] : nullptr, true, box, warm, [&](const Tile& tl, TileSums& s) {
                 for (int y = tl.uy0; y < tl.uy1; ++y)
                     for (int x = tl.ux0; x < tl.ux1; ++x) {
                         const std::size_t i = tl.at(x, y), o = static_cast<std::size_t>(y) * width + x;
