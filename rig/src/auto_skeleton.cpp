@@ -10,6 +10,7 @@
 #include <functional>
 #include <numeric>
 
+#include "dyntex/rig/opaque_masks.hpp"
 #include "geometry.hpp"
 
 namespace dyntex {
@@ -314,15 +315,15 @@ PlantGroup guess_plant_group(const std::string& layer_name) {
     return g;
 }
 
-bool layer_is_background(const Layer& layer, const LayerStack& stack, double alpha_threshold, std::string* reason) {
+namespace {
+// layer_is_background() given the layer's opaque pixel count.
+bool background_by(const Layer& layer, const LayerStack& stack, long opaque, std::string* reason) {
     auto why = [&](const std::string& r) { if (reason) *reason = r; return true; };
     const std::string n = lower(layer.name);
     if (!layer.visible) return why("hidden layer");
     if (has(n, {"background", "backdrop", "sky"}) || n == "bg" || n.rfind("bg_", 0) == 0 || n.rfind("bg ", 0) == 0 ||
         n == "paper" || n == "canvas")
         return why("background layer (by its name): kept still");
-    long opaque = 0;
-    (void)rig_detail::opaque_mask(layer.image, alpha_threshold, &opaque);
     if (opaque == 0) return why("no opaque pixels");
     if (opaque < 16) return why("fewer than 16 opaque pixels");
     const double canvas = static_cast<double>(std::max(1, stack.canvas_width)) * std::max(1, stack.canvas_height);
@@ -330,9 +331,20 @@ bool layer_is_background(const Layer& layer, const LayerStack& stack, double alp
     if (reason) reason->clear();
     return false;
 }
+}  // namespace
+
+bool layer_is_background(const Layer& layer, const LayerStack& stack, double alpha_threshold, std::string* reason) {
+    return background_by(layer, stack, rig_detail::count_opaque(layer.image, static_cast<float>(alpha_threshold)), reason);
+}
 
 Result<RigData> auto_skeleton(const LayerStack& stack, const AutoSkeletonOptions& opt,
                               std::vector<AutoSkeletonLayerReport>* report) {
+    return auto_skeleton(stack, opaque_masks(stack, opt.alpha_threshold), opt, report);
+}
+
+Result<RigData> auto_skeleton(const LayerStack& stack, const OpaqueMasks& masks, const AutoSkeletonOptions& opt,
+                              std::vector<AutoSkeletonLayerReport>* report) {
+    if (Status st = masks_match(masks, stack); !st) return st.error();
     RigData rig;
     if (report) report->assign(stack.layers.size(), {});
     const double blen = std::max(opt.bone_length_px, 2.0);
@@ -342,14 +354,12 @@ Result<RigData> auto_skeleton(const LayerStack& stack, const AutoSkeletonOptions
     // foot of the painting; a layer's own lowest row would root its lowest leaf on the ground).
     double ground = opt.ground_y_px;
     if (ground < 0) {
-        for (const Layer& L : stack.layers) {
-            if (layer_is_background(L, stack, opt.alpha_threshold, nullptr)) continue;
-            const std::vector<std::uint8_t> m = rig_detail::opaque_mask(L.image, opt.alpha_threshold, nullptr);
-            for (int y = L.image.height - 1; y >= 0; --y) {
-                bool any = false;
-                for (int x = 0; x < L.image.width && !any; ++x) any = m[static_cast<std::size_t>(y) * L.image.width + x] != 0;
-                if (any) { ground = std::max(ground, static_cast<double>(L.y + y + 1)); break; }
-            }
+        for (std::size_t li = 0; li < stack.layers.size(); ++li) {
+            const Layer& L = stack.layers[li];
+            const LayerMask& lm = masks.layers[li];
+            if (background_by(L, stack, lm.opaque, nullptr)) continue;
+            for (int y = L.image.height - 1; y >= 0; --y)
+                if (lm.row_hi[static_cast<std::size_t>(y)] >= 0) { ground = std::max(ground, static_cast<double>(L.y + y + 1)); break; }
         }
     }
     for (std::size_t li = 0; li < stack.layers.size(); ++li) {
@@ -359,17 +369,23 @@ Result<RigData> auto_skeleton(const LayerStack& stack, const AutoSkeletonOptions
         rep.layer = L.name;
         std::string reason;
         const bool listed = std::find(opt.skip_layers.begin(), opt.skip_layers.end(), L.name) != opt.skip_layers.end();
-        if (listed || layer_is_background(L, stack, opt.alpha_threshold, &reason)) {
+        const LayerMask& lm = masks.layers[li];
+        if (listed || background_by(L, stack, lm.opaque, &reason)) {
             rep.skipped_because = listed ? "skipped on request" : reason;
             if (report) (*report)[li] = rep;
             continue;
         }
         const int w = L.image.width, h = L.image.height;
-        const std::vector<std::uint8_t> mask = rig_detail::opaque_mask(L.image, opt.alpha_threshold, nullptr);
+        const std::vector<std::uint8_t>& mask = lm.mask;
         int x0 = w, y0 = h, x1 = -1, y1 = -1;
-        for (int y = 0; y < h; ++y)
-            for (int x = 0; x < w; ++x)
-                if (mask[static_cast<std::size_t>(y) * w + x]) { x0 = std::min(x0, x); x1 = std::max(x1, x); y0 = std::min(y0, y); y1 = std::max(y1, y); }
+        for (int y = 0; y < h; ++y) {
+            const int lo = lm.row_lo[static_cast<std::size_t>(y)], hi = lm.row_hi[static_cast<std::size_t>(y)];
+            if (hi < 0) continue;
+            x0 = std::min(x0, lo);
+            x1 = std::max(x1, hi);
+            y0 = std::min(y0, y);
+            y1 = std::max(y1, y);
+        }
         Grid g;
         g.w = x1 - x0 + 3;
         g.h = y1 - y0 + 3;

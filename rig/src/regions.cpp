@@ -259,6 +259,20 @@ OpaqueMasks opaque_masks(const LayerStack& stack, double alpha_threshold) {
     return m;
 }
 
+Status masks_match(const OpaqueMasks& masks, const LayerStack& stack) {
+    if (masks.layers.size() != stack.layers.size())
+        return Error{"", "", "opaque masks do not match the layer stack (layer count)", 1};
+    for (std::size_t li = 0; li < stack.layers.size(); ++li) {
+        const LayerMask& lm = masks.layers[li];
+        const ImageRGBA& img = stack.layers[li].image;
+        const auto w = static_cast<std::size_t>(img.width), h = static_cast<std::size_t>(img.height);
+        if (lm.width != img.width || lm.height != img.height || lm.mask.size() != w * h || lm.row_lo.size() != h ||
+            lm.row_hi.size() != h || lm.row_run.size() != h + 1)
+            return Error{"", "layer '" + stack.layers[li].name + "'", "opaque mask does not match the layer image", 1};
+    }
+    return {};
+}
+
 Result<std::vector<RegionMap>> compute_regions(const RigData& rig, const LayerStack& stack,
                                                const RegionOptions& opt,
                                                std::vector<LayerRegionReport>* report) {
@@ -268,16 +282,7 @@ Result<std::vector<RegionMap>> compute_regions(const RigData& rig, const LayerSt
 Result<std::vector<RegionMap>> compute_regions(const RigData& rig, const LayerStack& stack,
                                                const OpaqueMasks& masks, const RegionOptions& opt,
                                                std::vector<LayerRegionReport>* report) {
-    if (masks.layers.size() != stack.layers.size())
-        return Error{"", "", "opaque masks do not match the layer stack (layer count)", 1};
-    for (std::size_t li = 0; li < stack.layers.size(); ++li) {
-        const LayerMask& lm = masks.layers[li];
-        const ImageRGBA& img = stack.layers[li].image;
-        if (lm.width != img.width || lm.height != img.height ||
-            lm.mask.size() != static_cast<std::size_t>(img.width) * static_cast<std::size_t>(img.height) ||
-            lm.row_lo.size() != static_cast<std::size_t>(img.height) || lm.row_hi.size() != lm.row_lo.size())
-            return Error{"", "layer '" + stack.layers[li].name + "'", "opaque mask does not match the layer image", 1};
-    }
+    if (Status st = masks_match(masks, stack); !st) return st.error();
     RegionOptions o = opt;
     o.alpha_threshold = masks.alpha_threshold;
     return regions_impl(rig, stack, &masks, o, report);

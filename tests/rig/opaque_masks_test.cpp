@@ -2,6 +2,7 @@
 // equal, bit for bit, regions computed from the stack itself.
 #include <gtest/gtest.h>
 
+#include "dyntex/rig/auto_skeleton.hpp"
 #include "dyntex/rig/opaque_masks.hpp"
 #include "rig_test_util.hpp"
 
@@ -121,6 +122,43 @@ TEST(OpaqueMasks, MasksOfAnotherStackAreRefused) {
     res = compute_regions(r, st, m, {});
     ASSERT_FALSE(res);
     EXPECT_NE(res.error().where.find("plant"), std::string::npos);
+}
+
+// The automatic skeleton from prebuilt masks (one pass over alpha instead of one per use) is the
+// skeleton from the stack itself, node for node; masks of another stack are refused.
+TEST(OpaqueMasks, AutoSkeletonFromMasksEqualsItFromTheStack) {
+    const LayerStack st = two_layer_stack();
+    AutoSkeletonOptions opt;
+    std::vector<AutoSkeletonLayerReport> rep_a, rep_b;
+    auto a = auto_skeleton(st, opt, &rep_a);
+    auto b = auto_skeleton(st, opaque_masks(st, opt.alpha_threshold), opt, &rep_b);
+    ASSERT_TRUE(a) << a.error().to_string();
+    ASSERT_TRUE(b) << b.error().to_string();
+    ASSERT_GT(a->bones.size(), 3u);
+    ASSERT_EQ(a->nodes.size(), b->nodes.size());
+    for (std::size_t i = 0; i < a->nodes.size(); ++i) {
+        EXPECT_EQ(a->nodes[i].name, b->nodes[i].name);
+        EXPECT_EQ(a->nodes[i].pos, b->nodes[i].pos);
+        EXPECT_EQ(a->nodes[i].fixed, b->nodes[i].fixed);
+    }
+    ASSERT_EQ(a->bones.size(), b->bones.size());
+    for (std::size_t i = 0; i < a->bones.size(); ++i) {
+        EXPECT_EQ(a->bones[i].name, b->bones[i].name);
+        EXPECT_EQ(a->bones[i].from, b->bones[i].from);
+        EXPECT_EQ(a->bones[i].to, b->bones[i].to);
+        EXPECT_EQ(a->bones[i].layer, b->bones[i].layer);
+    }
+    ASSERT_EQ(rep_a.size(), rep_b.size());
+    for (std::size_t i = 0; i < rep_a.size(); ++i) {
+        EXPECT_EQ(rep_a[i].rigged, rep_b[i].rigged);
+        EXPECT_EQ(rep_a[i].skipped_because, rep_b[i].skipped_because);
+        EXPECT_EQ(rep_a[i].bones, rep_b[i].bones);
+    }
+    OpaqueMasks m = opaque_masks(st, opt.alpha_threshold);
+    m.layers[1].height -= 1;
+    auto c = auto_skeleton(st, m, opt);
+    ASSERT_FALSE(c);
+    EXPECT_NE(c.error().where.find("plant"), std::string::npos);
 }
 
 }  // namespace

@@ -55,4 +55,12 @@ bool layer_is_background(const Layer& layer, const LayerStack& stack, double alp
 Result<RigData> auto_skeleton(const LayerStack& stack, const AutoSkeletonOptions& opt,
                               std::vector<AutoSkeletonLayerReport>* report = nullptr);
 
+struct OpaqueMasks;
+/// The same from prebuilt opaque masks of the stack (opaque_masks.hpp; their threshold is used,
+/// not opt.alpha_threshold): the same rig as auto_skeleton() with that threshold. (The overload
+/// above builds them once; the regions' masks use a lower threshold, so they are not these.)
+/// Error when the masks do not match the stack's layers.
+Result<RigData> auto_skeleton(const LayerStack& stack, const OpaqueMasks& masks, const AutoSkeletonOptions& opt,
+                              std::vector<AutoSkeletonLayerReport>* report = nullptr);
+
 }  // namespace dyntex

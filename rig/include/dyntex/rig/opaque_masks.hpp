@@ -32,6 +32,10 @@ struct OpaqueMasks {
 /// Masks of every layer of `stack` (opaque = alpha > alpha_threshold).
 OpaqueMasks opaque_masks(const LayerStack& stack, double alpha_threshold);
 
+/// Whether `masks` were made from `stack` (as far as their shape tells): one per layer, each the
+/// layer image's size. Error naming the first layer that does not match.
+Status masks_match(const OpaqueMasks& masks, const LayerStack& stack);
+
 /// compute_regions() from prebuilt masks (their threshold is used, not opt.alpha_threshold):
 /// same result, bit for bit, as compute_regions(rig, stack, opt, report) with that threshold.
 /// Error when the masks do not match the stack's layers.
