@@ -117,16 +117,6 @@ inline long count_opaque(const ImageRGBA& img, float thr) {
     return c;
 }
 
-/// Squared distance from p to segment ab.
-inline double dist2_to_segment(glm::dvec2 p, glm::dvec2 a, glm::dvec2 b) {
-    const glm::dvec2 ab = b - a;
-    const double l2 = glm::dot(ab, ab);
-    double t = l2 > 0 ? glm::dot(p - a, ab) / l2 : 0.0;
-    t = std::clamp(t, 0.0, 1.0);
-    const glm::dvec2 d = p - (a + t * ab);
-    return glm::dot(d, d);
-}
-
 /// Uniform grid over segments for nearest-segment queries (nearest-bone fill). Distances by
 /// d2(): each segment's direction and 1/|AB|^2 kept, so a distance needs no division (the same
 /// value for a segment and point everywhere in the index, which is all the comparisons need).
@@ -163,7 +153,7 @@ public:
         for (std::size_t i = 0; i < a_.size(); ++i)
             each_cell(i, [&](std::size_t c) { items_[static_cast<std::size_t>(next[c]++)] = static_cast<int>(i); });
     }
-    /// Squared distance from p to segment i (as dist2_to_segment, up to rounding).
+    /// Squared distance from p to segment i: |p - (a + t ab)|^2, t = clamp((p - a).ab / |ab|^2).
     [[nodiscard]] double d2(int i, glm::dvec2 p) const {
         const auto k = static_cast<std::size_t>(i);
         const glm::dvec2 ap = p - a_[k];
@@ -237,27 +227,6 @@ public:
         return best_i;
     }
 
-    /// Indices (ascending, unique) of every segment within distance r of p, into `out`.
-    void within(glm::dvec2 p, double r, std::vector<int>& out) const {
-        out.clear();
-        if (a_.empty()) return;
-        const int x0 = cx(p.x - r), x1 = cx(p.x + r), y0 = cy(p.y - r), y1 = cy(p.y + r);
-        // A segment spanning several cells is tested once per query (stamped), not once a cell.
-        if (++stamp_ == 0) { std::fill(seen_.begin(), seen_.end(), 0u); stamp_ = 1; }
-        const double r2 = r * r;
-        for (int y = y0; y <= y1; ++y) {
-            const std::size_t row = static_cast<std::size_t>(y) * nx_;
-            for (int k = start_[row + static_cast<std::size_t>(x0)]; k < start_[row + static_cast<std::size_t>(x1) + 1]; ++k) {
-                const int i = items_[static_cast<std::size_t>(k)];  // cells x0..x1 of a row are contiguous
-                unsigned& s = seen_[static_cast<std::size_t>(i)];
-                if (s == stamp_) continue;
-                s = stamp_;
-                if (d2(i, p) <= r2) out.push_back(i);
-            }
-        }
-        std::sort(out.begin(), out.end());
-    }
-
 private:
     int cx(double x) const { return std::clamp(static_cast<int>((x - lo_.x) / cell_), 0, nx_ - 1); }
     int cy(double y) const { return std::clamp(static_cast<int>((y - lo_.y) / cell_), 0, ny_ - 1); }
@@ -267,10 +236,9 @@ private:
     glm::dvec2 lo_{0, 0};
     int nx_ = 0, ny_ = 0;
     std::vector<int> start_, items_;  ///< cell c holds items_[start_[c] .. start_[c+1])
-    /// within()'s per-segment stamps: scratch, so one index is not for concurrent queries.
+    /// nearest_from()'s per-segment stamps: scratch, so one index is not for concurrent queries.
     mutable std::vector<unsigned> seen_ = std::vector<unsigned>(a_.size(), 0u);
     mutable unsigned stamp_ = 0;
 };
-
 
 }  // namespace dyntex::rig_detail

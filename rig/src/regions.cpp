@@ -18,7 +18,6 @@
 
 namespace dyntex {
 
-using rig_detail::dist2_to_segment;
 using rig_detail::opaque_mask;
 using rig_detail::SegmentIndex;
 using rig_detail::dir;
@@ -84,8 +83,8 @@ constexpr int kBackground = -1;
 /// own outline (both set at its first overlap, kept as the bone changes).
 constexpr std::uint8_t kIn = 1, kPlant = 2, kOverlap = 4, kHaveD = 8, kInOwn = 16;
 
-/// A segment in float with its 1/|AB|^2: squared distances without a division. Monotone-
-/// equivalent to dist2_to_segment up to float rounding (used where regions overlap).
+/// A segment in float with its 1/|AB|^2: squared distances without a division (as
+/// SegmentIndex::d2, in float; used where regions overlap).
 struct SegF {
     float ax = 0, ay = 0, abx = 0, aby = 0, inv = 0;
     static SegF of(glm::dvec2 a, glm::dvec2 b) {
@@ -100,10 +99,6 @@ struct SegF {
         t = std::clamp((dx * abx + dy * aby) * inv, 0.0f, 1.0f);
         const float ex = dx - t * abx, ey = dy - t * aby;
         return ex * ex + ey * ey;
-    }
-    [[nodiscard]] float d2(float px, float py) const {
-        float t = 0;
-        return d2t(px, py, t);
     }
 };
 
@@ -603,12 +598,12 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                 // Every opaque pixel outside all regions goes to the nearest bone of its layer.
                 // The hint bounding the search (SegmentIndex::nearest_from): the bone of a pixel
                 // close by (left, above, or a few to the right, labelled by the regions), usually
-                // about as near as the nearest. An answer is reused while it provably stays the nearest: every
-                // segment's distance is 1-Lipschitz, so within `margin` px of the pixel it was
-                // found for (strictly, less a rounding allowance) no other segment can have become
-                // as near; a neighbour 1 px away inherits margin - 1. The labels are exactly
-                // those of a search at every pixel. The pixels to fill are the runs' gaps between
-                // the labelled intervals.
+                // about as near as the nearest. An answer is reused while it provably stays the
+                // nearest: every segment's distance is 1-Lipschitz, so within `margin` px of the
+                // pixel it was found for (strictly, less a rounding allowance) no other segment
+                // can have become as near; a neighbour 1 px away inherits margin - 1. The labels
+                // are exactly those of a search at every pixel. The pixels to fill are the runs'
+                // gaps between the labelled intervals.
                 std::size_t ci = 0;
                 // Candidates within the hint's distance + 4 px: margins up to 2 px, enough for a
                 // neighbour or two to inherit the answer (wider or narrower cost more, as did
