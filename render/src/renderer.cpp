@@ -133,7 +133,7 @@ inline void bilinear(const ImageRGBA& im, double s, double t, float w, float* ac
 // cost follows the drawn area, not the layer's bounding box (bamboo leaves: 0.3 Mpx drawn in a
 // 1.2 Mpx box).
 constexpr int kTile = 16;
-// Screen tiles of draw_tiles() (a tile's colour sums: 16 KB, all sums with vectors 40 KB).
+// Screen tiles of render_tiled(), kBinH rows a band (a tile's colour sums: 16 KB, all sums with vectors 40 KB).
 // Wide and low: fewer texture, composite and flag rows in flight per tile (measured ~2 %
 // faster than 32 x 32; 128 x 8 the same).
 constexpr int kBinW = 64, kBinH = 16;
@@ -263,6 +263,7 @@ bool plane(const glm::dvec2 p[3], const double v[3], double det, Affine& out) {
 
 struct TriangleIn {
     glm::dvec2 p[3];     // px, deformed
+    std::int64_t X[3], Y[3];  // p snapped to 1/256 px (snap())
     glm::dvec2 uv[3];
     const float* mv[3];  // per vertex (fx, fy, bx, by), or nullptr
 };
@@ -358,8 +359,8 @@ Target target_of(Accum& a) {
 // Sets up the triangle; false when it draws nothing (outside the canvas, degenerate). With
 // `M`, also the planes of its four per-vertex vector components.
 bool setup_triangle(const TriangleIn& tri, const Texture& tex, int width, int height, Setup& st, Affine* M) {
-    std::int64_t X[3], Y[3];
-    for (int k = 0; k < 3; ++k) { X[k] = snap(tri.p[k].x); Y[k] = snap(tri.p[k].y); }
+    const std::int64_t* X = tri.X;
+    const std::int64_t* Y = tri.Y;
     int order[3] = {0, 1, 2};
     const std::int64_t area = (X[1] - X[0]) * (Y[2] - Y[0]) - (Y[1] - Y[0]) * (X[2] - X[0]);
     if (area == 0) return false;
@@ -687,6 +688,8 @@ struct Renderer::Impl {
                 TriangleIn tri;
                 for (int c = 0; c < 3; ++c) {
                     tri.p[c] = p[t[c]];
+                    tri.X[c] = snap(tri.p[c].x);
+                    tri.Y[c] = snap(tri.p[c].y);
                     tri.uv[c] = mesh.vertices[t[c]].uv;
                     tri.mv[c] = mv ? &(*mv)[k][static_cast<std::size_t>(t[c]) * 4] : nullptr;
                 }
@@ -718,126 +721,172 @@ struct Renderer::Impl {
         std::vector<float> rgba = std::vector<float>(kBinW * kBinH * 4, 0.0f), cov = std::vector<float>(kBinW * kBinH, 0.0f);
         std::vector<float> fwd = std::vector<float>(kBinW * kBinH * 2, 0.0f), bwd = std::vector<float>(kBinW * kBinH * 2, 0.0f);
     };
-    // A tile as draw_tiles() hands it over: [x0, x1) x [y0, y1) on the canvas; [ux0, ux1) x
-    // [uy0, uy1) the part its triangles' boxes touch (empty when none did): all that can hold
-    // data, which the callback must leave zero.
+    // One moving layer of a frame, ready to be drawn band by band (kBinH rows): its vertices
+    // snapped once, its triangles sorted (counting sort, keeping the mesh order) by the bands
+    // their pixel boxes overlap, its outline flags marked in its own map.
+    struct Binned {
+        Box box;                               // pixel box of its meshes (empty: draws nothing)
+        std::vector<std::vector<std::int64_t>> X, Y;  // per mesh, per vertex: snap(position)
+        struct Ref { int mesh, tri; };
+        std::vector<int> start;                // band b holds refs[start[b] .. start[b + 1])
+        std::vector<Ref> refs;
+        EdgeFlags* edge = nullptr;
+    };
+    void bin_layer(std::size_t l, const std::vector<std::vector<glm::dvec2>>& pos, EdgeFlags& edge, Binned& out) const {
+        const LayerData& ld = layers[l];
+        out.edge = &edge;
+        out.X.resize(pos.size());
+        out.Y.resize(pos.size());
+        const int bh = (height + kBinH - 1) / kBinH;
+        out.start.assign(static_cast<std::size_t>(bh) + 1, 0);
+        out.refs.clear();
+        // Pixel box of the snapped vertices, clipped to the canvas (as mesh_box()).
+        std::int64_t minx = std::numeric_limits<std::int64_t>::max(), miny = minx;
+        std::int64_t maxx = std::numeric_limits<std::int64_t>::min(), maxy = maxx;
+        for (std::size_t k = 0; k < pos.size(); ++k) {
+            const auto n = pos[k].size();
+            out.X[k].resize(n);
+            out.Y[k].resize(n);
+            for (std::size_t v = 0; v < n; ++v) {
+                const std::int64_t X = snap(pos[k][v].x), Y = snap(pos[k][v].y);
+                out.X[k][v] = X;
+                out.Y[k][v] = Y;
+                minx = std::min(minx, X); maxx = std::max(maxx, X);
+                miny = std::min(miny, Y); maxy = std::max(maxy, Y);
+            }
+        }
+        auto floor_div = [](std::int64_t a) { return a >= 0 ? a / kOne : -((-a + kOne - 1) / kOne); };
+        auto ceil_div = [](std::int64_t a) { return a >= 0 ? (a + kOne - 1) / kOne : -((-a) / kOne); };
+        out.box = {};
+        if (minx <= maxx) {
+            out.box.x0 = static_cast<int>(std::max<std::int64_t>(0, floor_div(minx)));
+            out.box.y0 = static_cast<int>(std::max<std::int64_t>(0, floor_div(miny)));
+            out.box.x1 = static_cast<int>(std::min<std::int64_t>(width, ceil_div(maxx)));
+            out.box.y1 = static_cast<int>(std::min<std::int64_t>(height, ceil_div(maxy)));
+            if (out.box.empty()) out.box = {};
+        }
+        if (out.box.empty()) return;
+        // Rows a triangle's pixel box covers (as setup_triangle()), clipped; empty: none.
+        auto rows = [&](std::size_t k, const std::array<int, 3>& t, int& r0, int& r1) {
+            const std::int64_t a = out.Y[k][static_cast<std::size_t>(t[0])], b = out.Y[k][static_cast<std::size_t>(t[1])],
+                               c = out.Y[k][static_cast<std::size_t>(t[2])];
+            r0 = std::max(0, static_cast<int>(floor_div(std::min({a, b, c}))));
+            r1 = std::min(height, static_cast<int>(floor_div(std::max({a, b, c}))) + 1);
+        };
+        for (std::size_t k = 0; k < ld.meshes.size(); ++k)
+            for (const auto& t : ld.meshes[k].triangles) {
+                int r0, r1;
+                rows(k, t, r0, r1);
+                if (r0 >= r1) continue;
+                for (int b = r0 / kBinH; b <= (r1 - 1) / kBinH; ++b) ++out.start[static_cast<std::size_t>(b) + 1];
+            }
+        for (std::size_t b = 1; b < out.start.size(); ++b) out.start[b] += out.start[b - 1];
+        out.refs.resize(static_cast<std::size_t>(out.start.back()));
+        thread_local std::vector<int> fill;
+        fill.assign(out.start.begin(), out.start.end() - 1);
+        for (std::size_t k = 0; k < ld.meshes.size(); ++k)
+            for (std::size_t ti = 0; ti < ld.meshes[k].triangles.size(); ++ti) {
+                int r0, r1;
+                rows(k, ld.meshes[k].triangles[ti], r0, r1);
+                if (r0 >= r1) continue;
+                for (int b = r0 / kBinH; b <= (r1 - 1) / kBinH; ++b)
+                    out.refs[static_cast<std::size_t>(fill[static_cast<std::size_t>(b)]++)] = {static_cast<int>(k), static_cast<int>(ti)};
+            }
+        next_stamp(edge);
+        mark_outlines(ld, pos, edge);
+    }
+
+    // One band of a binned layer, ready to draw: its triangles set up (a triangle over two bands
+    // is set up in each) and sorted, keeping their order, by the kBinW px tiles they overlap.
+    struct BandSetups {
+        std::vector<Setup> setups;
+        std::vector<std::array<Affine, 4>> planes;  // per setup, with vectors
+        std::vector<int> start, tri;                // tile bx holds tri[start[bx] .. start[bx + 1])
+    };
+    void setup_band(std::size_t l, const std::vector<std::vector<glm::dvec2>>& pos,
+                    const std::vector<std::vector<float>>* mv, const Binned& bl, int band, BandSetups& out) const {
+        const LayerData& ld = layers[l];
+        const int bw = (width + kBinW - 1) / kBinW;
+        out.setups.clear();
+        out.planes.clear();
+        out.start.assign(static_cast<std::size_t>(bw) + 1, 0);
+        for (int i = bl.start[static_cast<std::size_t>(band)]; i < bl.start[static_cast<std::size_t>(band) + 1]; ++i) {
+            const Binned::Ref r = bl.refs[static_cast<std::size_t>(i)];
+            const auto k = static_cast<std::size_t>(r.mesh);
+            const CardMesh& mesh = ld.meshes[k];
+            const auto& t = mesh.triangles[static_cast<std::size_t>(r.tri)];
+            TriangleIn tri;
+            for (int c = 0; c < 3; ++c) {
+                const auto v = static_cast<std::size_t>(t[static_cast<std::size_t>(c)]);
+                tri.p[c] = pos[k][v];
+                tri.X[c] = bl.X[k][v];
+                tri.Y[c] = bl.Y[k][v];
+                tri.uv[c] = mesh.vertices[v].uv;
+                tri.mv[c] = mv ? &(*mv)[k][v * 4] : nullptr;
+            }
+            Setup st;
+            Affine M[4];
+            if (!setup_triangle(tri, ld.tex, width, height, st, mv ? M : nullptr)) continue;
+            out.setups.push_back(st);
+            if (mv) out.planes.push_back({M[0], M[1], M[2], M[3]});
+            for (int bx = st.px0 / kBinW; bx <= (st.px1 - 1) / kBinW; ++bx) ++out.start[static_cast<std::size_t>(bx) + 1];
+        }
+        for (std::size_t b = 1; b < out.start.size(); ++b) out.start[b] += out.start[b - 1];
+        out.tri.resize(static_cast<std::size_t>(out.start.back()));
+        thread_local std::vector<int> fill;
+        fill.assign(out.start.begin(), out.start.end() - 1);
+        for (std::size_t i = 0; i < out.setups.size(); ++i) {
+            const Setup& st = out.setups[i];
+            for (int bx = st.px0 / kBinW; bx <= (st.px1 - 1) / kBinW; ++bx)
+                out.tri[static_cast<std::size_t>(fill[static_cast<std::size_t>(bx)]++)] = static_cast<int>(i);
+        }
+    }
+
+    // A screen tile: [x0, x1) x [y0, y1) on the canvas, pixel (x, y) at at(x, y) of its buffers.
     struct Tile {
-        int x0, y0, x1, y1, ux0, ux1, uy0, uy1;
+        int x0, y0, x1, y1;
         [[nodiscard]] std::size_t at(int x, int y) const { return static_cast<std::size_t>(y - y0) * kBinW + (x - x0); }
     };
-
-    // Layer l drawn screen tile by screen tile: its triangles are set up once and binned to the
-    // kBinW x kBinH px tiles their boxes overlap, in order; each tile's sums stay in a small
-    // buffer (in cache) from the first triangle to f(tile, sums), called for every tile that
-    // meets `box` (drawn or not), in raster order. Per pixel the same sums in the same
-    // (triangle) order as draw_layer(). Weights (cov) are kept only `with_cov`; vectors
-    // only with `mv`. `warm`: the canvas-wide buffers f() updates (floats per pixel, pointer;
-    // unused entries null), asked for in cache while the tile is drawn.
-    struct Warm {
-        int floats = 0;
-        const float* data = nullptr;
-    };
-    template <class F>
-    void draw_tiles(std::size_t l, const std::vector<std::vector<glm::dvec2>>& pos,
-                    const std::vector<std::vector<float>>* mv, bool with_cov, const Box& box,
-                    const std::array<Warm, 4>& warm, F&& f) const {
-        const LayerData& ld = layers[l];
-        thread_local std::vector<Setup> setups;
-        thread_local std::vector<std::array<Affine, 4>> planes;
-        thread_local std::vector<int> bin_start, bin_fill, bin_tri;
-        thread_local TileSums sums;
-        EdgeFlags& edge = new_edge_flags();
-        setups.clear();
-        planes.clear();
-        for_each_setup(l, pos, mv, [&](const Setup& st, const Affine* M) {
-            setups.push_back(st);
-            if (M) planes.push_back({M[0], M[1], M[2], M[3]});
-        });
-        // Bins: counting sort of the triangles by the tiles their boxes overlap, keeping order.
-        const int bw = (width + kBinW - 1) / kBinW, bh = (height + kBinH - 1) / kBinH;
-        bin_start.assign(static_cast<std::size_t>(bw) * bh + 1, 0);
-        auto for_bins = [&](const Setup& st, auto&& g) {
-            for (int by = st.py0 / kBinH; by <= (st.py1 - 1) / kBinH; ++by)
-                for (int bx = st.px0 / kBinW; bx <= (st.px1 - 1) / kBinW; ++bx) g(by * bw + bx);
-        };
-        for (const Setup& st : setups) for_bins(st, [&](int b) { ++bin_start[static_cast<std::size_t>(b) + 1]; });
-        for (std::size_t b = 1; b < bin_start.size(); ++b) bin_start[b] += bin_start[b - 1];
-        bin_tri.resize(static_cast<std::size_t>(bin_start.back()));
-        bin_fill.assign(bin_start.begin(), bin_start.end() - 1);
-        for (std::size_t i = 0; i < setups.size(); ++i)
-            for_bins(setups[i], [&](int b) { bin_tri[static_cast<std::size_t>(bin_fill[static_cast<std::size_t>(b)]++)] = static_cast<int>(i); });
-        mark_outlines(ld, pos, edge);
-        if (!box.empty())
-            for (int by = box.y0 / kBinH; by <= (box.y1 - 1) / kBinH; ++by)
-                for (int bx = box.x0 / kBinW; bx <= (box.x1 - 1) / kBinW; ++bx) {
-                    const int b = by * bw + bx;
-                    Tile tile{bx * kBinW, by * kBinH, std::min(width, bx * kBinW + kBinW), std::min(height, by * kBinH + kBinH),
-                              0, 0, 0, 0};
-                    tile.ux0 = tile.x1; tile.ux1 = tile.x0; tile.uy0 = tile.y1; tile.uy1 = tile.y0;
-                    const Target tg{sums.rgba.data(), with_cov ? sums.cov.data() : nullptr, mv ? sums.fwd.data() : nullptr,
-                                    mv ? sums.bwd.data() : nullptr, tile.x0, tile.y0, kBinW, kBinH};
-                    const int i0 = bin_start[static_cast<std::size_t>(b)], i1 = bin_start[static_cast<std::size_t>(b) + 1];
-                    for (int i = i0; i < i1; ++i) {
-                        const Setup& st = setups[static_cast<std::size_t>(bin_tri[static_cast<std::size_t>(i)])];
-                        tile.ux0 = std::min(tile.ux0, st.px0); tile.ux1 = std::max(tile.ux1, st.px1);
-                        tile.uy0 = std::min(tile.uy0, st.py0); tile.uy1 = std::max(tile.uy1, st.py1);
-                    }
-                    tile.ux0 = std::max(tile.ux0, tile.x0); tile.ux1 = std::min(tile.ux1, tile.x1);
-                    tile.uy0 = std::max(tile.uy0, tile.y0); tile.uy1 = std::min(tile.uy1, tile.y1);
-                    // The canvas pixels f() will update there are asked for while the tile is drawn.
-                    for (const Warm& w : warm) {
-                        if (!w.data || tile.ux0 >= tile.ux1) continue;
-                        for (int y = tile.uy0; y < tile.uy1; ++y) {
-                            const std::size_t row = static_cast<std::size_t>(y) * width;
-                            const char* p0 = reinterpret_cast<const char*>(w.data + (row + tile.ux0) * w.floats);
-                            const char* p1 = reinterpret_cast<const char*>(w.data + (row + tile.ux1) * w.floats);
-                            for (const char* q = p0; q < p1; q += 64) __builtin_prefetch(q, 1);
-                        }
-                    }
-                    for (int i = i0; i < i1; ++i) {
-                        const auto k = static_cast<std::size_t>(bin_tri[static_cast<std::size_t>(i)]);
-                        raster(setups[k], mv ? planes[k].data() : nullptr, ld.tex, tg, edge.map.data(), edge.stamp, width);
-                    }
-                    f(tile, sums);
-                }
+    // Draws tile bx of a set-up band into `sums`; returns the part its triangles' boxes touch
+    // (clipped to the tile; empty when none did): all that can hold data.
+    Box draw_bin(std::size_t l, const BandSetups& bs, const EdgeFlags& edge, int bx, const Tile& tile, bool with_cov,
+                 bool with_mv, TileSums& sums) const {
+        Box u{tile.x1, tile.y1, tile.x0, tile.y0};
+        const int i0 = bs.start[static_cast<std::size_t>(bx)], i1 = bs.start[static_cast<std::size_t>(bx) + 1];
+        if (i0 == i1) return {};
+        const Target tg{sums.rgba.data(), with_cov ? sums.cov.data() : nullptr, with_mv ? sums.fwd.data() : nullptr,
+                        with_mv ? sums.bwd.data() : nullptr, tile.x0, tile.y0, kBinW, kBinH};
+        for (int i = i0; i < i1; ++i) {
+            const auto k = static_cast<std::size_t>(bs.tri[static_cast<std::size_t>(i)]);
+            const Setup& st = bs.setups[k];
+            u.x0 = std::min(u.x0, st.px0); u.x1 = std::max(u.x1, st.px1);
+            u.y0 = std::min(u.y0, st.py0); u.y1 = std::max(u.y1, st.py1);
+            raster(st, with_mv ? bs.planes[k].data() : nullptr, layers[l].tex, tg, edge.map.data(), edge.stamp, width);
+        }
+        u.x0 = std::max(u.x0, tile.x0); u.x1 = std::min(u.x1, tile.x1);
+        u.y0 = std::max(u.y0, tile.y0); u.y1 = std::min(u.y1, tile.y1);
+        return u.empty() ? Box{} : u;
     }
 
-    // Composite only: layer l drawn (draw_tiles) and composited ("over") into `comp` (the
-    // canvas), with the same finalise() and "over" operations per pixel as the general path.
-    // Without vectors the weights (cov) only tell which pixels were touched, and a touched
-    // pixel whose colour sums are zero composites to nothing: colour zero decides alone.
-    void draw_composite(std::size_t l, const std::vector<std::vector<glm::dvec2>>& pos, const Box& box, float* comp) const {
-        const float opacity = layers[l].opacity;
-        draw_tiles(l, pos, nullptr, false, box, {Warm{4, comp}}, [&](const Tile& t, TileSums& s) {
-            for (int y = t.uy0; y < t.uy1; ++y)
-                for (int x = t.ux0; x < t.ux1; ++x) {
-                    float* L = &s.rgba[t.at(x, y) * 4];
-                    if (L[0] == 0.0f && L[1] == 0.0f && L[2] == 0.0f && L[3] == 0.0f) continue;
-                    finalise_px(L, 1.0f, nullptr, nullptr, opacity);
-                    if (!(L[0] == 0.0f && L[1] == 0.0f && L[2] == 0.0f && L[3] == 0.0f)) {
-                        float* C = &comp[(static_cast<std::size_t>(y) * width + x) * 4];
-                        const float k = 1.0f - L[3];
-                        for (int ch = 0; ch < 4; ++ch) C[ch] = L[ch] + k * C[ch];
-                    }
-                    L[0] = L[1] = L[2] = L[3] = 0.0f;
-                }
-        });
-    }
-
-    // Per thread, the canvas-wide outline flags of the next draw: a fresh stamp (flags of
-    // earlier draws hold other values, so nothing is cleared between draws; the map is cleared
-    // when the stamp wraps).
-    EdgeFlags& new_edge_flags() const {
-        thread_local EdgeFlags f;
+    // Sizes a map for the canvas and takes the next stamp for a draw: flags of earlier draws hold
+    // other values, so nothing is cleared between draws (the map is cleared when the stamp wraps).
+    void next_stamp(EdgeFlags& f) const {
         const auto n = static_cast<std::size_t>(width) * height;
         if (f.map.size() < n) f.map.assign(n, 0);
         if (++f.stamp == 0) {
             std::fill(f.map.begin(), f.map.end(), std::uint8_t{0});
             f.stamp = 1;
         }
+    }
+    // Per thread, the canvas-wide outline flags of the next draw_layer().
+    EdgeFlags& new_edge_flags() const {
+        thread_local EdgeFlags f;
+        next_stamp(f);
         return f;
     }
 
+    void render_tiled(const Positions& centre, const std::vector<std::vector<std::vector<float>>>& mv, bool want_mv,
+                      bool base_copy, FrameImage& out) const;
     void render(const Motion* motion, const Pose* pose, double t, FrameImage& out) const;
 };
 
@@ -950,6 +999,52 @@ Result<Renderer> Renderer::create(const RigData& rig, const LayerStack& stack, c
     return Renderer(std::move(impl));
 }
 
+namespace {
+// The layer over its box lb (the EXR part's data window), from its accumulator: its drawn
+// tiles, zero elsewhere (each pixel written once). Vectors zero where the layer has none (a
+// still layer) but the frame has them.
+void accum_layer_image(int layer, const std::string& name, const Accum& acc, const Box& lb, bool src_mv,
+                       bool want_mv, LayerFrame& lf) {
+    const Accum* src = &acc;
+    lf.layer = layer;
+    lf.name = name;
+    lf.x = lb.x0;
+    lf.y = lb.y0;
+    lf.image.width = std::max(0, lb.x1 - lb.x0);
+    lf.image.height = std::max(0, lb.y1 - lb.y0);
+    const auto n = static_cast<std::size_t>(lf.image.width) * lf.image.height;
+    lf.image.pixels.resize(n * 4);
+    if (src_mv) { lf.forward.resize(n * 2); lf.backward.resize(n * 2); }
+    else if (want_mv) { lf.forward.assign(n * 2, 0.0f); lf.backward.assign(n * 2, 0.0f); }
+    else { lf.forward.clear(); lf.backward.clear(); }
+    // lb lies inside src's box; walk each row tile column by tile column of src.
+    for (int y = lb.y0; y < lb.y1; ++y) {
+        const int sy = y - src->y0;
+        for (int x = lb.x0; x < lb.x1;) {
+            const int sx = x - src->x0, tx = sx / kTile;
+            const int xe = std::min(lb.x1, src->x0 + (tx + 1) * kTile);
+            const std::size_t si = static_cast<std::size_t>(sy) * src->w + sx;
+            const std::size_t di = static_cast<std::size_t>(y - lb.y0) * lf.image.width + (x - lb.x0);
+            const auto m = static_cast<std::size_t>(xe - x);
+            if (src->dirty[static_cast<std::size_t>((sy / kTile) * src->tw + tx)]) {
+                std::copy_n(&src->rgba[si * 4], m * 4, &lf.image.pixels[di * 4]);
+                if (src_mv) {
+                    std::copy_n(&src->fwd[si * 2], m * 2, &lf.forward[di * 2]);
+                    std::copy_n(&src->bwd[si * 2], m * 2, &lf.backward[di * 2]);
+                }
+            } else {
+                std::fill_n(&lf.image.pixels[di * 4], m * 4, 0.0f);
+                if (src_mv) {
+                    std::fill_n(&lf.forward[di * 2], m * 2, 0.0f);
+                    std::fill_n(&lf.backward[di * 2], m * 2, 0.0f);
+                }
+            }
+            x = xe;
+        }
+    }
+}
+}  // namespace
+
 void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, FrameImage& out) const {
     const bool want_mv = opt.motion_vectors && motion != nullptr;
     const bool blur = motion != nullptr && opt.shutter_angle_deg > 0 && opt.blur_samples > 1;
@@ -1000,6 +1095,11 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
     const bool base_copy = !layers.empty() && layers[0].is_static && layers[0].still.x0 == 0 &&
                            layers[0].still.y0 == 0 && layers[0].still.w == width && layers[0].still.h == height &&
                            layers[0].still.tiles.size() == layers[0].still.dirty.size();
+    out.layers.resize(opt.layer_images ? layers.size() : 0);
+    if (!blur) {
+        render_tiled(centre, mv, want_mv, base_copy, out);
+        return;
+    }
     if (base_copy) out.composite.pixels.resize(npx * 4);
     else out.composite.pixels.assign(npx * 4, 0.0f);
     if (want_mv) { out.forward.assign(npx * 2, 0.0f); out.backward.assign(npx * 2, 0.0f); }
@@ -1007,13 +1107,10 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
     // Visible share of the moving layers in each pixel (their alpha through "over").
     thread_local std::vector<float> moving;
     if (want_mv) moving.assign(npx, 0.0f);
-    out.layers.resize(opt.layer_images ? layers.size() : 0);
 
-    // Moving layers are drawn screen tile by screen tile (draw_tiles); with motion blur they
-    // go through per-thread canvas-sized accumulators (one per layer and one per blur sample),
-    // kept between frames so that only the tiles drawn last time are cleared.
-    // Composite only (no vectors, layer images or blur): no weights, "over" straight away.
-    const bool fused = !want_mv && !opt.layer_images && !blur;
+    // With motion blur, moving layers go through per-thread canvas-sized accumulators (one per
+    // layer and one per blur sample), kept between frames so that only the tiles drawn last time
+    // are cleared (without blur: render_tiled()).
     thread_local std::vector<Accum> pool, sub_pool;
     // Composite: C = L + (1 - a_L) C; vectors V = a_L v_L + (1 - a_L) V, divided by the
     // composite alpha at the end (alpha-weighted "over" mean). A moving layer's pixel L with its
@@ -1043,76 +1140,6 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
             for (const auto& p : s[l]) box.add(mesh_box(p, width, height));
         // A still layer composites straight from its cached image; its vectors are zero.
         const Accum* src = &ld.still;
-        if (fused && !ld.is_static) {
-            if (!box.empty()) draw_composite(l, centre[l], box, out.composite.pixels.data());
-            continue;
-        }
-        if (!ld.is_static && !blur && !box.empty()) {
-            // A moving layer without blur: drawn tile by tile (draw_tiles), each tile finalised,
-            // composited and copied into the layer image while in cache, with per pixel the
-            // same operations as finalise(), the composite loop below and the layer image copy.
-            LayerFrame* lf = opt.layer_images ? &out.layers[l] : nullptr;
-            if (lf) {
-                lf->layer = ld.layer;
-                lf->name = ld.name;
-                lf->x = box.x0;
-                lf->y = box.y0;
-                lf->image.width = box.x1 - box.x0;
-                lf->image.height = box.y1 - box.y0;
-                const auto n = static_cast<std::size_t>(lf->image.width) * lf->image.height;
-                lf->image.pixels.resize(n * 4);  // every pixel is written below (tiles cover the box)
-                if (want_mv) { lf->forward.resize(n * 2); lf->backward.resize(n * 2); }
-                else { lf->forward.clear(); lf->backward.clear(); }
-            }
-            std::array<Warm, 4> warm{Warm{4, out.composite.pixels.data()}};
-            if (want_mv) {
-                warm[1] = {2, out.forward.data()};
-                warm[2] = {2, out.backward.data()};
-                warm[3] = {1, moving.data()};
-            }
-            draw_tiles(l, centre[l], want_mv ? &mv[l] : nullptr, true, box, warm, [&](const Tile& tl, TileSums& s) {
-                for (int y = tl.uy0; y < tl.uy1; ++y)
-                    for (int x = tl.ux0; x < tl.ux1; ++x) {
-                        const std::size_t i = tl.at(x, y), o = static_cast<std::size_t>(y) * width + x;
-                        float* L = &s.rgba[i * 4];
-                        // finalise()
-                        const float c = s.cov[i];
-                        if (c <= 0) continue;
-                        float* F = want_mv ? &s.fwd[i * 2] : nullptr;
-                        float* B = want_mv ? &s.bwd[i * 2] : nullptr;
-                        finalise_px(L, c, F, B, ld.opacity);
-                        if (L[0] == 0.0f && L[1] == 0.0f && L[2] == 0.0f && L[3] == 0.0f) continue;
-                        over_px(L, F, B, o);
-                    }
-                if (lf) {
-                    // The tile's part of the layer's box (zero where nothing was drawn).
-                    const int xa = std::max(tl.x0, box.x0), xb = std::min(tl.x1, box.x1);
-                    const auto m = static_cast<std::size_t>(xb - xa);
-                    for (int y = std::max(tl.y0, box.y0); y < std::min(tl.y1, box.y1); ++y) {
-                        const std::size_t i = tl.at(xa, y);
-                        const std::size_t d = static_cast<std::size_t>(y - box.y0) * lf->image.width + (xa - box.x0);
-                        std::copy_n(&s.rgba[i * 4], m * 4, &lf->image.pixels[d * 4]);
-                        if (want_mv) {
-                            std::copy_n(&s.fwd[i * 2], m * 2, &lf->forward[d * 2]);
-                            std::copy_n(&s.bwd[i * 2], m * 2, &lf->backward[d * 2]);
-                        }
-                    }
-                }
-                if (tl.ux0 >= tl.ux1 || tl.uy0 >= tl.uy1) return;
-                const auto m = static_cast<std::size_t>(tl.ux1 - tl.ux0);
-                for (int y = tl.uy0; y < tl.uy1; ++y) {
-                    const std::size_t i = tl.at(tl.ux0, y);
-                    std::fill_n(&s.rgba[i * 4], m * 4, 0.0f);
-                    std::fill_n(&s.cov[i], m, 0.0f);
-                    if (want_mv) { std::fill_n(&s.fwd[i * 2], m * 2, 0.0f); std::fill_n(&s.bwd[i * 2], m * 2, 0.0f); }
-                }
-                if (want_mv)
-                    for (int ty = tl.uy0 / kTile; ty <= (tl.uy1 - 1) / kTile; ++ty)
-                        for (int tx = tl.ux0 / kTile; tx <= (tl.ux1 - 1) / kTile; ++tx)
-                            moved[static_cast<std::size_t>(ty * moved_tw + tx)] = 1;
-            });
-            continue;
-        }
         if (!ld.is_static) {
             Accum& acc = pool[l];
             acc.reset(0, 0, width, height, want_mv);
@@ -1175,47 +1202,9 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
                 }
             });
         if (opt.layer_images) {
-            // The layer over its box (the EXR part's data window): its drawn tiles, zero
-            // elsewhere (each pixel written once).
             const Box lb = ld.is_static ? Box{ld.still.x0, ld.still.y0, ld.still.x0 + ld.still.w, ld.still.y0 + ld.still.h}
                                         : box;
-            LayerFrame& lf = out.layers[l];
-            lf.layer = ld.layer;
-            lf.name = ld.name;
-            lf.x = lb.x0;
-            lf.y = lb.y0;
-            lf.image.width = std::max(0, lb.x1 - lb.x0);
-            lf.image.height = std::max(0, lb.y1 - lb.y0);
-            const auto n = static_cast<std::size_t>(lf.image.width) * lf.image.height;
-            lf.image.pixels.resize(n * 4);
-            if (src_mv) { lf.forward.resize(n * 2); lf.backward.resize(n * 2); }
-            else if (want_mv) { lf.forward.assign(n * 2, 0.0f); lf.backward.assign(n * 2, 0.0f); }
-            else { lf.forward.clear(); lf.backward.clear(); }
-            // lb lies inside src's box; walk each row tile column by tile column of src.
-            for (int y = lb.y0; y < lb.y1; ++y) {
-                const int sy = y - src->y0;
-                for (int x = lb.x0; x < lb.x1;) {
-                    const int sx = x - src->x0, tx = sx / kTile;
-                    const int xe = std::min(lb.x1, src->x0 + (tx + 1) * kTile);
-                    const std::size_t si = static_cast<std::size_t>(sy) * src->w + sx;
-                    const std::size_t di = static_cast<std::size_t>(y - lb.y0) * lf.image.width + (x - lb.x0);
-                    const auto m = static_cast<std::size_t>(xe - x);
-                    if (src->dirty[static_cast<std::size_t>((sy / kTile) * src->tw + tx)]) {
-                        std::copy_n(&src->rgba[si * 4], m * 4, &lf.image.pixels[di * 4]);
-                        if (src_mv) {
-                            std::copy_n(&src->fwd[si * 2], m * 2, &lf.forward[di * 2]);
-                            std::copy_n(&src->bwd[si * 2], m * 2, &lf.backward[di * 2]);
-                        }
-                    } else {
-                        std::fill_n(&lf.image.pixels[di * 4], m * 4, 0.0f);
-                        if (src_mv) {
-                            std::fill_n(&lf.forward[di * 2], m * 2, 0.0f);
-                            std::fill_n(&lf.backward[di * 2], m * 2, 0.0f);
-                        }
-                    }
-                    x = xe;
-                }
-            }
+            accum_layer_image(ld.layer, ld.name, *src, lb, src_mv, want_mv, out.layers[l]);
         }
         if (src_mv)
             for (int tile : src->tiles) moved[static_cast<std::size_t>(tile)] = 1;
@@ -1236,6 +1225,180 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
                     for (int c = 0; c < 2; ++c) { out.forward[o * 2 + c] *= k; out.backward[o * 2 + c] *= k; }
                 }
         }
+}
+
+// A frame without motion blur, screen tile by screen tile (kBinW x kBinH px): each tile's
+// composite (and vectors) is made in small buffers that stay in cache, from the background's
+// pixels through every layer, bottom to top, and written to the frame once. Per pixel these are
+// the same operations in the same order as the general path in render() (the moving layers'
+// triangles in mesh order, then finalise, then "over"), so both give the same bytes.
+void Renderer::Impl::render_tiled(const Positions& centre, const std::vector<std::vector<std::vector<float>>>& mv,
+                                  bool want_mv, bool base_copy, FrameImage& out) const {
+    const auto npx = static_cast<std::size_t>(width) * height;
+    out.composite.pixels.resize(npx * 4);  // every pixel is written below
+    if (want_mv) { out.forward.resize(npx * 2); out.backward.resize(npx * 2); }
+    else { out.forward.clear(); out.backward.clear(); }
+    // Composite only (no vectors, no layer images): no weights; a touched pixel whose colour
+    // sums are zero composites to nothing, so colour zero decides alone.
+    const bool with_cov = want_mv || opt.layer_images;
+
+    thread_local std::vector<Binned> binned;
+    thread_local std::vector<EdgeFlags> flags;  // per layer: the layers' outlines are marked at once
+    if (binned.size() < layers.size()) binned.resize(layers.size());
+    if (flags.size() < layers.size()) flags.resize(layers.size());
+    for (std::size_t l = 0; l < layers.size(); ++l) {
+        const LayerData& ld = layers[l];
+        if (ld.is_static) {
+            if (opt.layer_images)
+                accum_layer_image(ld.layer, ld.name, ld.still,
+                                  Box{ld.still.x0, ld.still.y0, ld.still.x0 + ld.still.w, ld.still.y0 + ld.still.h}, false,
+                                  want_mv, out.layers[l]);
+            continue;
+        }
+        Binned& bl = binned[l];
+        bin_layer(l, centre[l], flags[l], bl);
+        if (!opt.layer_images) continue;
+        // The layer over its box (the EXR part's data window); the tiles fill every pixel.
+        LayerFrame& lf = out.layers[l];
+        lf.layer = ld.layer;
+        lf.name = ld.name;
+        lf.x = bl.box.x0;
+        lf.y = bl.box.y0;
+        lf.image.width = bl.box.x1 - bl.box.x0;
+        lf.image.height = bl.box.y1 - bl.box.y0;
+        const auto n = static_cast<std::size_t>(lf.image.width) * lf.image.height;
+        lf.image.pixels.resize(n * 4);
+        if (want_mv) { lf.forward.resize(n * 2); lf.backward.resize(n * 2); }
+        else { lf.forward.clear(); lf.backward.clear(); }
+    }
+
+    // Band by band (kBinH rows of the frame, in cache while every layer draws into it): the
+    // composite C and with vectors the moving layers' alpha-weighted vectors V (forward,
+    // backward) are made in place in the frame, and the moving layers' visible share W in a
+    // band buffer. A band's layer is drawn tile by tile (draw_bin).
+    thread_local TileSums sums;
+    thread_local BandSetups band;
+    thread_local std::vector<float> band_w;
+    thread_local std::vector<std::uint8_t> moved;
+    if (want_mv) band_w.resize(static_cast<std::size_t>(width) * kBinH);
+    const int bw = (width + kBinW - 1) / kBinW, bh = (height + kBinH - 1) / kBinH;
+    moved.resize(static_cast<std::size_t>(bw));
+    float* const comp = out.composite.pixels.data();
+    float* const fwd = want_mv ? out.forward.data() : nullptr;
+    float* const bwd = want_mv ? out.backward.data() : nullptr;
+    for (int by = 0; by < bh; ++by) {
+        const int y0 = by * kBinH, y1 = std::min(height, y0 + kBinH);
+        const std::size_t band0 = static_cast<std::size_t>(y0) * width, band_n = static_cast<std::size_t>(y1 - y0) * width;
+        float* const W = want_mv ? band_w.data() - band0 : nullptr;  // W[o] for frame pixel o of the band
+        // "Over" onto nothing is a copy: a still bottom layer over the whole canvas (a painted
+        // background) initialises the composite.
+        if (base_copy) std::copy_n(&layers[0].still.rgba[band0 * 4], band_n * 4, comp + band0 * 4);
+        else std::fill_n(comp + band0 * 4, band_n * 4, 0.0f);
+        if (want_mv) {
+            std::fill_n(band_w.data(), band_n, 0.0f);
+            std::fill_n(fwd + band0 * 2, band_n * 2, 0.0f);
+            std::fill_n(bwd + band0 * 2, band_n * 2, 0.0f);
+        }
+        std::fill(moved.begin(), moved.end(), std::uint8_t{0});
+        // Composite: C = L + (1 - a_L) C; vectors V = a_L v_L + (1 - a_L) V, divided by W,
+        // the moving layers' alpha through the same "over", at the end (alpha-weighted mean).
+        // A still layer has zero vectors: V = (1 - a_L) V.
+        for (std::size_t l = 0; l < layers.size(); ++l) {
+            const LayerData& ld = layers[l];
+            if (ld.is_static) {
+                if (l == 0 && base_copy) continue;
+                const Accum& st = ld.still;
+                const int xa = st.x0, xb = st.x0 + st.w;
+                for (int y = std::max(y0, st.y0); y < std::min(y1, st.y0 + st.h); ++y)
+                    for (int x = xa; x < xb; ++x) {
+                        const float* L = &st.rgba[(static_cast<std::size_t>(y - st.y0) * st.w + (x - st.x0)) * 4];
+                        // Nothing drawn here: "over" would leave colour and vectors as they are.
+                        if (L[0] == 0.0f && L[1] == 0.0f && L[2] == 0.0f && L[3] == 0.0f) continue;
+                        const std::size_t o = static_cast<std::size_t>(y) * width + x;
+                        float* C = comp + o * 4;
+                        const float k = 1.0f - L[3];
+                        for (int c = 0; c < 4; ++c) C[c] = L[c] + k * C[c];
+                        if (want_mv) {
+                            W[o] *= k;
+                            for (int c = 0; c < 2; ++c) { fwd[o * 2 + c] *= k; bwd[o * 2 + c] *= k; }
+                        }
+                    }
+                continue;
+            }
+            const Binned& bl = binned[l];
+            const Box& box = bl.box;
+            if (box.empty() || y1 <= box.y0 || y0 >= box.y1) continue;
+            setup_band(l, centre[l], want_mv ? &mv[l] : nullptr, bl, by, band);
+            for (int bx = box.x0 / kBinW; bx <= (box.x1 - 1) / kBinW; ++bx) {
+                const Tile tile{bx * kBinW, y0, std::min(width, bx * kBinW + kBinW), y1};
+                const Box u = draw_bin(l, band, *bl.edge, bx, tile, with_cov, want_mv, sums);
+                for (int y = u.y0; y < u.y1; ++y)
+                    for (int x = u.x0; x < u.x1; ++x) {
+                        const std::size_t i = tile.at(x, y), o = static_cast<std::size_t>(y) * width + x;
+                        float* L = &sums.rgba[i * 4];
+                        if (!with_cov) {
+                            if (L[0] == 0.0f && L[1] == 0.0f && L[2] == 0.0f && L[3] == 0.0f) continue;
+                            finalise_px(L, 1.0f, nullptr, nullptr, ld.opacity);
+                        } else {
+                            // finalise()
+                            const float c = sums.cov[i];
+                            if (c <= 0) continue;
+                            finalise_px(L, c, want_mv ? &sums.fwd[i * 2] : nullptr, want_mv ? &sums.bwd[i * 2] : nullptr,
+                                        ld.opacity);
+                        }
+                        if (L[0] == 0.0f && L[1] == 0.0f && L[2] == 0.0f && L[3] == 0.0f) continue;
+                        float* C = comp + o * 4;
+                        const float k = 1.0f - L[3];
+                        for (int c = 0; c < 4; ++c) C[c] = L[c] + k * C[c];
+                        if (!want_mv) continue;
+                        W[o] = L[3] + k * W[o];
+                        for (int c = 0; c < 2; ++c) {
+                            fwd[o * 2 + c] = L[3] * sums.fwd[i * 2 + c] + k * fwd[o * 2 + c];
+                            bwd[o * 2 + c] = L[3] * sums.bwd[i * 2 + c] + k * bwd[o * 2 + c];
+                        }
+                    }
+                if (opt.layer_images) {
+                    // The tile's part of the layer's box (zero where nothing was drawn).
+                    LayerFrame& lf = out.layers[l];
+                    const int xa = std::max(tile.x0, box.x0), xb = std::min(tile.x1, box.x1);
+                    const auto m = static_cast<std::size_t>(xb - xa);
+                    for (int y = std::max(tile.y0, box.y0); y < std::min(tile.y1, box.y1); ++y) {
+                        const std::size_t i = tile.at(xa, y);
+                        const std::size_t d = static_cast<std::size_t>(y - box.y0) * lf.image.width + (xa - box.x0);
+                        std::copy_n(&sums.rgba[i * 4], m * 4, &lf.image.pixels[d * 4]);
+                        if (want_mv) {
+                            std::copy_n(&sums.fwd[i * 2], m * 2, &lf.forward[d * 2]);
+                            std::copy_n(&sums.bwd[i * 2], m * 2, &lf.backward[d * 2]);
+                        }
+                    }
+                }
+                if (u.empty()) continue;
+                moved[static_cast<std::size_t>(bx)] = 1;
+                const auto m = static_cast<std::size_t>(u.x1 - u.x0);
+                for (int y = u.y0; y < u.y1; ++y) {
+                    const std::size_t i = tile.at(u.x0, y);
+                    std::fill_n(&sums.rgba[i * 4], m * 4, 0.0f);
+                    if (with_cov) std::fill_n(&sums.cov[i], m, 0.0f);
+                    if (want_mv) { std::fill_n(&sums.fwd[i * 2], m * 2, 0.0f); std::fill_n(&sums.bwd[i * 2], m * 2, 0.0f); }
+                }
+            }
+        }
+        // V / W: the moving layers' vectors, weighted by their visible share. Still layers (zero
+        // vectors) do not dilute them: a leaf's anti-aliased edge over the painted background
+        // moves with the leaf, which is what a warp along the vectors needs there. Where no
+        // moving layer drew, V and W are (signed) zeros, which V x 0 keeps.
+        if (want_mv)
+            for (int bx = 0; bx < bw; ++bx) {
+                if (!moved[static_cast<std::size_t>(bx)]) continue;
+                for (int y = y0; y < y1; ++y)
+                    for (int x = bx * kBinW; x < std::min(width, bx * kBinW + kBinW); ++x) {
+                        const std::size_t o = static_cast<std::size_t>(y) * width + x;
+                        const float a = W[o];
+                        const float k = a > 1e-6f ? 1.0f / a : 0.0f;
+                        for (int c = 0; c < 2; ++c) { fwd[o * 2 + c] *= k; bwd[o * 2 + c] *= k; }
+                    }
+            }
+    }
 }
 
 FrameImage Renderer::render(const Motion& motion, double t) const {
