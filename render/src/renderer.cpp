@@ -418,15 +418,18 @@ bool setup_triangle(const TriangleIn& tri, const Texture& tex, int width, int he
 // Canvas-wide flags (one byte a pixel, `stamp` where an outline edge of the current draw may
 // cross it; see Impl::new_edge_flags()).
 struct EdgeFlags {
-    std::vector<std::uint8_t> map;
+    std::vector<std::uint8_t> map;  // rows y0.. of the canvas, `width` bytes a row
     std::uint8_t stamp = 0;
+    int y0 = 0;
 };
 
-// Draws a set-up triangle into the target, clipped to it. `edge` (canvas-wide, `edge_w` px a
-// row) holds `stamp` at the pixels an outline edge may cross; only there are the 16 samples
-// tested.
-void raster(const Setup& st, const Affine* M, const Texture& tex, const Target& tg, const std::uint8_t* edge,
-            std::uint8_t stamp, int edge_w) {
+// Draws a set-up triangle into the target, clipped to it. `flags` (`edge_w` px a row, from
+// canvas row flags.y0 and covering the target's rows) holds flags.stamp at the pixels an
+// outline edge may cross; only there are the 16 samples tested.
+void raster(const Setup& st, const Affine* M, const Texture& tex, const Target& tg, const EdgeFlags& flags,
+            int edge_w) {
+    const std::uint8_t* edge = flags.map.data();
+    const std::uint8_t stamp = flags.stamp;
     const int px0 = std::max(st.px0, tg.x0), px1 = std::min(st.px1, tg.x0 + tg.w);
     const int py0 = std::max(st.py0, tg.y0), py1 = std::min(st.py1, tg.y0 + tg.h);
     if (px0 >= px1 || py0 >= py1) return;
@@ -513,7 +516,7 @@ void raster(const Setup& st, const Affine* M, const Texture& tex, const Target& 
     std::int64_t e[3] = {edge_fn(0, cx0, cy0), edge_fn(1, cx0, cy0), edge_fn(2, cx0, cy0)};
     for (int py = py0; py < py1; ++py, e[0] += ex[0] * kOne, e[1] += ex[1] * kOne, e[2] += ex[2] * kOne) {
         const double yc = py + 0.5;
-        const std::uint8_t* erow = edge + static_cast<std::size_t>(py) * edge_w + px0;
+        const std::uint8_t* erow = edge + static_cast<std::size_t>(py - flags.y0) * edge_w + px0;
         const std::size_t row = static_cast<std::size_t>(py - tg.y0) * tg.w + (px0 - tg.x0);
         // Biased centre values E_k + bias_k: the centre is inside where all three are >= 0, i.e.
         // where their bitwise OR is.
@@ -645,11 +648,10 @@ struct Renderer::Impl {
         return motion.evaluate(t, rig.bones.size(), rig.nodes.size());
     }
 
-    // Flags (with the draw's stamp) the pixels an outline edge (mesh border, tear) may cross:
-    // the box of its end points, widened past the 1/256 px snapping. There the coverage is
-    // sampled (anti-aliased), elsewhere the pixel centre decides. Marked for the whole layer
-    // before any triangle is drawn, so every triangle sharing a pixel uses the same rule.
-    void mark_outlines(const LayerData& ld, const std::vector<std::vector<glm::dvec2>>& pos, EdgeFlags& edge) const {
+    // f(x0, x1, y0, y1) for the pixel box (inclusive, clipped to the canvas; maybe empty) of each
+    // outline edge of the layer.
+    template <class F>
+    void for_outline_boxes(const LayerData& ld, const std::vector<std::vector<glm::dvec2>>& pos, F&& f) const {
         constexpr double kMargin = 1.0 / 128;
         for (std::size_t k = 0; k < ld.meshes.size(); ++k) {
             const CardMesh& mesh = ld.meshes[k];
@@ -663,15 +665,21 @@ struct Renderer::Impl {
                     const glm::dvec2 b = p[static_cast<std::size_t>(mesh.triangles[ti][static_cast<std::size_t>((e + 1) % 3)])];
                     const double lo_x = clamp_coord(std::min(a.x, b.x)) - kMargin, hi_x = clamp_coord(std::max(a.x, b.x)) + kMargin;
                     const double lo_y = clamp_coord(std::min(a.y, b.y)) - kMargin, hi_y = clamp_coord(std::max(a.y, b.y)) + kMargin;
-                    const int x0 = std::max(0, static_cast<int>(std::floor(lo_x)));
-                    const int x1 = std::min(width - 1, static_cast<int>(std::floor(hi_x)));
-                    const int y0 = std::max(0, static_cast<int>(std::floor(lo_y)));
-                    const int y1 = std::min(height - 1, static_cast<int>(std::floor(hi_y)));
-                    for (int y = y0; y <= y1; ++y)
-                        if (x0 <= x1) std::fill_n(&edge.map[static_cast<std::size_t>(y) * width + x0], x1 - x0 + 1, edge.stamp);
+                    f(std::max(0, static_cast<int>(std::floor(lo_x))), std::min(width - 1, static_cast<int>(std::floor(hi_x))),
+                      std::max(0, static_cast<int>(std::floor(lo_y))), std::min(height - 1, static_cast<int>(std::floor(hi_y))));
                 }
             }
         }
+    }
+    // Flags (with the draw's stamp) the pixels an outline edge (mesh border, tear) may cross:
+    // the box of its end points, widened past the 1/256 px snapping. There the coverage is
+    // sampled (anti-aliased), elsewhere the pixel centre decides. Marked for the whole layer
+    // before any triangle is drawn, so every triangle sharing a pixel uses the same rule.
+    void mark_outlines(const LayerData& ld, const std::vector<std::vector<glm::dvec2>>& pos, EdgeFlags& edge) const {
+        for_outline_boxes(ld, pos, [&](int x0, int x1, int y0, int y1) {
+            for (int y = y0; y <= y1; ++y)
+                if (x0 <= x1) std::fill_n(&edge.map[static_cast<std::size_t>(y) * width + x0], x1 - x0 + 1, edge.stamp);
+        });
     }
 
     // f(setup, vector planes or nullptr) for each triangle of layer l that draws something, in
@@ -712,7 +720,7 @@ struct Renderer::Impl {
             const int py0 = std::max(st.py0, acc.y0), py1 = std::min(st.py1, acc.y0 + acc.h);
             if (px0 >= px1 || py0 >= py1) return;
             acc.mark(px0, px1, py0, py1);
-            raster(st, M, ld.tex, tg, edge.map.data(), edge.stamp, width);
+            raster(st, M, ld.tex, tg, edge, width);
         });
     }
 
@@ -722,19 +730,19 @@ struct Renderer::Impl {
         std::vector<float> fwd = std::vector<float>(kBinW * kBinH * 2, 0.0f), bwd = std::vector<float>(kBinW * kBinH * 2, 0.0f);
     };
     // One moving layer of a frame, ready to be drawn band by band (kBinH rows): its vertices
-    // snapped once, its triangles sorted (counting sort, keeping the mesh order) by the bands
-    // their pixel boxes overlap, its outline flags marked in its own map.
+    // snapped once; its triangles, and its outline edges' flag boxes (mark_outlines()), sorted
+    // (counting sort, keeping the mesh order) by the bands they overlap.
     struct Binned {
         Box box;                               // pixel box of its meshes (empty: draws nothing)
         std::vector<std::vector<std::int64_t>> X, Y;  // per mesh, per vertex: snap(position)
         struct Ref { int mesh, tri; };
         std::vector<int> start;                // band b holds refs[start[b] .. start[b + 1])
         std::vector<Ref> refs;
-        EdgeFlags* edge = nullptr;
+        std::vector<int> outline_start;        // band b holds outlines[outline_start[b] ..]
+        std::vector<std::array<int, 4>> outlines;  // x0, x1, y0, y1 (inclusive)
     };
-    void bin_layer(std::size_t l, const std::vector<std::vector<glm::dvec2>>& pos, EdgeFlags& edge, Binned& out) const {
+    void bin_layer(std::size_t l, const std::vector<std::vector<glm::dvec2>>& pos, Binned& out) const {
         const LayerData& ld = layers[l];
-        out.edge = &edge;
         out.X.resize(pos.size());
         out.Y.resize(pos.size());
         const int bh = (height + kBinH - 1) / kBinH;
@@ -792,8 +800,33 @@ struct Renderer::Impl {
                 for (int b = r0 / kBinH; b <= (r1 - 1) / kBinH; ++b)
                     out.refs[static_cast<std::size_t>(fill[static_cast<std::size_t>(b)]++)] = {static_cast<int>(k), static_cast<int>(ti)};
             }
-        next_stamp(edge);
-        mark_outlines(ld, pos, edge);
+        // Outline flags are marked band by band into a band-sized map (draw_band_flags()): the same
+        // flags over the band as one canvas-wide map marked for the whole layer.
+        out.outline_start.assign(static_cast<std::size_t>(bh) + 1, 0);
+        thread_local std::vector<std::array<int, 4>> boxes;
+        boxes.clear();
+        for_outline_boxes(ld, pos, [&](int x0, int x1, int y0, int y1) {
+            if (x0 > x1 || y0 > y1) return;
+            boxes.push_back({x0, x1, y0, y1});
+            for (int b = y0 / kBinH; b <= y1 / kBinH; ++b) ++out.outline_start[static_cast<std::size_t>(b) + 1];
+        });
+        for (std::size_t b = 1; b < out.outline_start.size(); ++b) out.outline_start[b] += out.outline_start[b - 1];
+        out.outlines.resize(static_cast<std::size_t>(out.outline_start.back()));
+        fill.assign(out.outline_start.begin(), out.outline_start.end() - 1);
+        for (const auto& bx : boxes)
+            for (int b = bx[2] / kBinH; b <= bx[3] / kBinH; ++b) out.outlines[static_cast<std::size_t>(fill[static_cast<std::size_t>(b)]++)] = bx;
+    }
+    // The outline flags of band `band` (rows y0 .. y0 + kBinH) of a binned layer, in `flags` with
+    // a fresh stamp.
+    void band_flags(const Binned& bl, int band, EdgeFlags& flags) const {
+        next_stamp(flags, static_cast<std::size_t>(width) * kBinH);
+        const int y0 = band * kBinH, y1 = std::min(height, y0 + kBinH);
+        flags.y0 = y0;
+        for (int i = bl.outline_start[static_cast<std::size_t>(band)]; i < bl.outline_start[static_cast<std::size_t>(band) + 1]; ++i) {
+            const auto& b = bl.outlines[static_cast<std::size_t>(i)];
+            for (int y = std::max(b[2], y0); y <= std::min(b[3], y1 - 1); ++y)
+                std::fill_n(&flags.map[static_cast<std::size_t>(y - y0) * width + b[0]], b[1] - b[0] + 1, flags.stamp);
+        }
     }
 
     // One band of a binned layer, ready to draw: its triangles set up (a triangle over two bands
@@ -861,17 +894,16 @@ struct Renderer::Impl {
             const Setup& st = bs.setups[k];
             u.x0 = std::min(u.x0, st.px0); u.x1 = std::max(u.x1, st.px1);
             u.y0 = std::min(u.y0, st.py0); u.y1 = std::max(u.y1, st.py1);
-            raster(st, with_mv ? bs.planes[k].data() : nullptr, layers[l].tex, tg, edge.map.data(), edge.stamp, width);
+            raster(st, with_mv ? bs.planes[k].data() : nullptr, layers[l].tex, tg, edge, width);
         }
         u.x0 = std::max(u.x0, tile.x0); u.x1 = std::min(u.x1, tile.x1);
         u.y0 = std::max(u.y0, tile.y0); u.y1 = std::min(u.y1, tile.y1);
         return u.empty() ? Box{} : u;
     }
 
-    // Sizes a map for the canvas and takes the next stamp for a draw: flags of earlier draws hold
+    // Sizes a map for n pixels and takes the next stamp for a draw: flags of earlier draws hold
     // other values, so nothing is cleared between draws (the map is cleared when the stamp wraps).
-    void next_stamp(EdgeFlags& f) const {
-        const auto n = static_cast<std::size_t>(width) * height;
+    static void next_stamp(EdgeFlags& f, std::size_t n) {
         if (f.map.size() < n) f.map.assign(n, 0);
         if (++f.stamp == 0) {
             std::fill(f.map.begin(), f.map.end(), std::uint8_t{0});
@@ -881,7 +913,7 @@ struct Renderer::Impl {
     // Per thread, the canvas-wide outline flags of the next draw_layer().
     EdgeFlags& new_edge_flags() const {
         thread_local EdgeFlags f;
-        next_stamp(f);
+        next_stamp(f, static_cast<std::size_t>(width) * height);
         return f;
     }
 
@@ -1243,9 +1275,7 @@ void Renderer::Impl::render_tiled(const Positions& centre, const std::vector<std
     const bool with_cov = want_mv || opt.layer_images;
 
     thread_local std::vector<Binned> binned;
-    thread_local std::vector<EdgeFlags> flags;  // per layer: the layers' outlines are marked at once
     if (binned.size() < layers.size()) binned.resize(layers.size());
-    if (flags.size() < layers.size()) flags.resize(layers.size());
     for (std::size_t l = 0; l < layers.size(); ++l) {
         const LayerData& ld = layers[l];
         if (ld.is_static) {
@@ -1256,7 +1286,7 @@ void Renderer::Impl::render_tiled(const Positions& centre, const std::vector<std
             continue;
         }
         Binned& bl = binned[l];
-        bin_layer(l, centre[l], flags[l], bl);
+        bin_layer(l, centre[l], bl);
         if (!opt.layer_images) continue;
         // The layer over its box (the EXR part's data window); the tiles fill every pixel.
         LayerFrame& lf = out.layers[l];
@@ -1278,6 +1308,7 @@ void Renderer::Impl::render_tiled(const Positions& centre, const std::vector<std
     // band buffer. A band's layer is drawn tile by tile (draw_bin).
     thread_local TileSums sums;
     thread_local BandSetups band;
+    thread_local EdgeFlags flags;  // the outline flags of the band and layer being drawn
     thread_local std::vector<float> band_w;
     thread_local std::vector<std::uint8_t> moved;
     if (want_mv) band_w.resize(static_cast<std::size_t>(width) * kBinH);
@@ -1329,9 +1360,10 @@ void Renderer::Impl::render_tiled(const Positions& centre, const std::vector<std
             const Box& box = bl.box;
             if (box.empty() || y1 <= box.y0 || y0 >= box.y1) continue;
             setup_band(l, centre[l], want_mv ? &mv[l] : nullptr, bl, by, band);
+            band_flags(bl, by, flags);
             for (int bx = box.x0 / kBinW; bx <= (box.x1 - 1) / kBinW; ++bx) {
                 const Tile tile{bx * kBinW, y0, std::min(width, bx * kBinW + kBinW), y1};
-                const Box u = draw_bin(l, band, *bl.edge, bx, tile, with_cov, want_mv, sums);
+                const Box u = draw_bin(l, band, flags, bx, tile, with_cov, want_mv, sums);
                 for (int y = u.y0; y < u.y1; ++y)
                     for (int x = u.x0; x < u.x1; ++x) {
                         const std::size_t i = tile.at(x, y), o = static_cast<std::size_t>(y) * width + x;

@@ -409,11 +409,12 @@ TEST(Renderer, TiledMovingLayersEqualTheStillLayerPath) {
 
 TEST(Renderer, StaleOutlineFlagsAreNeverReused) {
     // Outline flags carry a per-draw stamp (1..255; the thread's flag map is cleared when it
-    // wraps). A draw of a card whose triangles share no edges (flags all over it), then 254
-    // draws of a tiny card elsewhere, then a frame of the first card's scene: that last draw
-    // has the same stamp as the flag-covered one, so without the clear it would take the old
-    // flags for its own and sample 16-fold where the centre rule holds. Its bytes must equal
-    // the same frame rendered before.
+    // wraps); a frame takes one stamp for each band (16 rows) of each moving layer. A frame of
+    // a card whose triangles share no edges (flags all over it), then n frames of a tiny card
+    // elsewhere (one stamp each), then a frame of the first card's scene: for some n its stamps
+    // are those of the flag-covered frame, and without the clear it would take the old flags
+    // for its own and sample 16-fold where the centre rule holds. Its bytes must equal the same
+    // frame rendered first, for every n (a step of 4 stamps is finer than a frame's ~10).
     // A checker texture on cards whose positions are jittered against their uv: every
     // triangle maps the texture differently, so the two coverage rules give different sums.
     GridScene g = grid_scene(200, 200, 120, 12, 0.0, true);
@@ -441,11 +442,13 @@ TEST(Renderer, StaleOutlineFlagsAreNeverReused) {
     FrameImage a, b;
     r->render_into(turn, 0.0, a);
     const std::vector<float> first = a.composite.pixels;
-    flagged->render_into(turn, 0.0, b);  // one layer: one draw, one stamp
-    for (int i = 0; i < 254; ++i) small->render_into(turn, 0.0, b);
-    r->render_into(turn, 0.0, a);
-    ASSERT_EQ(a.composite.pixels.size(), first.size());
-    EXPECT_EQ(std::memcmp(a.composite.pixels.data(), first.data(), first.size() * sizeof(float)), 0);
+    for (int n = 0; n < 256; n += 4) {
+        flagged->render_into(turn, 0.0, b);
+        for (int i = 0; i < n; ++i) small->render_into(turn, 0.0, b);
+        r->render_into(turn, 0.0, a);
+        ASSERT_EQ(a.composite.pixels.size(), first.size());
+        ASSERT_EQ(std::memcmp(a.composite.pixels.data(), first.data(), first.size() * sizeof(float)), 0) << "n = " << n;
+    }
 }
 
 TEST(Renderer, RejectsMeshesThatDoNotFit) {
