@@ -46,6 +46,9 @@ constexpr auto narrow32 = [](const std::array<std::int64_t, kSamples>& d) {
     return r;
 };
 constexpr auto kSubDX32 = narrow32(kSubDX), kSubDY32 = narrow32(kSubDY);
+// Pixel index of a coordinate in 1/256 px, rounded down / up.
+inline std::int64_t floor_div(std::int64_t a) { return a >= 0 ? a / kOne : -((-a + kOne - 1) / kOne); }
+inline std::int64_t ceil_div(std::int64_t a) { return a >= 0 ? (a + kOne - 1) / kOne : -((-a) / kOne); }
 // Bits set in a byte (a table: std::popcount is a libgcc call without -mpopcnt).
 constexpr auto kPop8 = [] {
     std::array<std::uint8_t, 256> t{};
@@ -234,8 +237,6 @@ Box mesh_box(const std::vector<glm::dvec2>& pos, int width, int height) {
         minx = std::min(minx, X); maxx = std::max(maxx, X);
         miny = std::min(miny, Y); maxy = std::max(maxy, Y);
     }
-    auto floor_div = [](std::int64_t a) { return a >= 0 ? a / kOne : -((-a + kOne - 1) / kOne); };
-    auto ceil_div = [](std::int64_t a) { return a >= 0 ? (a + kOne - 1) / kOne : -((-a) / kOne); };
     Box b;
     b.x0 = static_cast<int>(std::max<std::int64_t>(0, floor_div(minx)));
     b.y0 = static_cast<int>(std::max<std::int64_t>(0, floor_div(miny)));
@@ -368,7 +369,6 @@ bool setup_triangle(const TriangleIn& tri, const Texture& tex, int width, int he
     for (int k = 0; k < 3; ++k) { st.vx[k] = X[order[k]]; st.vy[k] = Y[order[k]]; }
     const std::int64_t minx = std::min({X[0], X[1], X[2]}), maxx = std::max({X[0], X[1], X[2]});
     const std::int64_t miny = std::min({Y[0], Y[1], Y[2]}), maxy = std::max({Y[0], Y[1], Y[2]});
-    auto floor_div = [](std::int64_t a) { return a >= 0 ? a / kOne : -((-a + kOne - 1) / kOne); };
     st.px0 = std::max(0, static_cast<int>(floor_div(minx)));
     st.px1 = std::min(width, static_cast<int>(floor_div(maxx)) + 1);
     st.py0 = std::max(0, static_cast<int>(floor_div(miny)));
@@ -748,13 +748,15 @@ struct Renderer::Impl {
         const int bh = (height + kBinH - 1) / kBinH;
         out.start.assign(static_cast<std::size_t>(bh) + 1, 0);
         out.refs.clear();
-        // Pixel box of the snapped vertices, clipped to the canvas (as mesh_box()).
-        std::int64_t minx = std::numeric_limits<std::int64_t>::max(), miny = minx;
-        std::int64_t maxx = std::numeric_limits<std::int64_t>::min(), maxy = maxx;
+        // The union of each mesh's pixel box of its snapped vertices, clipped to the canvas
+        // (mesh_box(); a mesh wholly off the canvas adds nothing).
+        out.box = {};
         for (std::size_t k = 0; k < pos.size(); ++k) {
             const auto n = pos[k].size();
             out.X[k].resize(n);
             out.Y[k].resize(n);
+            std::int64_t minx = std::numeric_limits<std::int64_t>::max(), miny = minx;
+            std::int64_t maxx = std::numeric_limits<std::int64_t>::min(), maxy = maxx;
             for (std::size_t v = 0; v < n; ++v) {
                 const std::int64_t X = snap(pos[k][v].x), Y = snap(pos[k][v].y);
                 out.X[k][v] = X;
@@ -762,16 +764,13 @@ struct Renderer::Impl {
                 minx = std::min(minx, X); maxx = std::max(maxx, X);
                 miny = std::min(miny, Y); maxy = std::max(maxy, Y);
             }
-        }
-        auto floor_div = [](std::int64_t a) { return a >= 0 ? a / kOne : -((-a + kOne - 1) / kOne); };
-        auto ceil_div = [](std::int64_t a) { return a >= 0 ? (a + kOne - 1) / kOne : -((-a) / kOne); };
-        out.box = {};
-        if (minx <= maxx) {
-            out.box.x0 = static_cast<int>(std::max<std::int64_t>(0, floor_div(minx)));
-            out.box.y0 = static_cast<int>(std::max<std::int64_t>(0, floor_div(miny)));
-            out.box.x1 = static_cast<int>(std::min<std::int64_t>(width, ceil_div(maxx)));
-            out.box.y1 = static_cast<int>(std::min<std::int64_t>(height, ceil_div(maxy)));
-            if (out.box.empty()) out.box = {};
+            if (n == 0) continue;
+            Box b;
+            b.x0 = static_cast<int>(std::max<std::int64_t>(0, floor_div(minx)));
+            b.y0 = static_cast<int>(std::max<std::int64_t>(0, floor_div(miny)));
+            b.x1 = static_cast<int>(std::min<std::int64_t>(width, ceil_div(maxx)));
+            b.y1 = static_cast<int>(std::min<std::int64_t>(height, ceil_div(maxy)));
+            out.box.add(b);
         }
         if (out.box.empty()) return;
         // Rows a triangle's pixel box covers (as setup_triangle()), clipped; empty: none.

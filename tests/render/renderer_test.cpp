@@ -407,6 +407,66 @@ TEST(Renderer, TiledMovingLayersEqualTheStillLayerPath) {
     }
 }
 
+TEST(Renderer, BandedFramesEqualTheGeneralPathInMotion) {
+    // A frame's moving layers are drawn band by band (16 rows), each band's triangles set up and
+    // sorted by tile, its outline flags marked in a band-sized map; a still layer is drawn once at
+    // create() by the canvas accumulators. A swaying plant at a strongly bent pose, its layers'
+    // cards split into two meshes each (more outline) and shifted partly off the canvas, against
+    // the same scene with every card vertex placed where that pose puts it and bound to no bone:
+    // both must give the same bytes, composite and layer images.
+    TestSceneOptions o;
+    o.amplitude_rad = 0.5;
+    o.background_card = true;
+    TestScene sc = make_swaying_plant(o);
+    CardSet split;
+    for (const CardMesh& m : sc.cards.meshes) {
+        CardMesh a = m, b = m;
+        a.triangles.clear();
+        b.triangles.clear();
+        for (std::size_t t = 0; t < m.triangles.size(); ++t) (t % 3 == 0 ? b : a).triangles.push_back(m.triangles[t]);
+        for (CardMesh* h : {&a, &b}) {
+            for (CardVertex& v : h->vertices) v.rest.x -= 60;  // off the canvas's left edge
+            split.meshes.push_back(*h);
+        }
+    }
+    sc.cards = split;
+    const Pose pose = sc.motion.evaluate(0.37 * sc.motion.period, sc.rig.bones.size(), sc.rig.nodes.size());
+    const std::vector<glm::dmat3> m = bone_skinning_matrices(sc.rig, pose);
+    CardSet placed = sc.cards;
+    for (CardMesh& mesh : placed.meshes) {
+        std::vector<glm::dvec2> p;
+        skin_vertices(mesh, m, p);
+        for (std::size_t v = 0; v < p.size(); ++v) {
+            mesh.vertices[v].rest = p[v];
+            mesh.vertices[v].weights = {0, 0, 0, 0};
+        }
+    }
+    RenderOptions opt;
+    opt.motion_vectors = false;
+    auto moving = Renderer::create(sc.rig, sc.stack, sc.cards, opt);
+    auto still = Renderer::create(sc.rig, sc.stack, placed, opt);
+    ASSERT_TRUE(moving && still);
+    FrameImage fm, fs;
+    moving->render_pose(pose, fm);
+    still->render_pose(Pose::rest(sc.rig), fs);
+    ASSERT_EQ(fm.composite.pixels.size(), fs.composite.pixels.size());
+    EXPECT_EQ(std::memcmp(fm.composite.pixels.data(), fs.composite.pixels.data(), fm.composite.pixels.size() * sizeof(float)), 0);
+    ASSERT_EQ(fm.layers.size(), fs.layers.size());
+    for (std::size_t l = 0; l < fm.layers.size(); ++l) {
+        EXPECT_EQ(fm.layers[l].x, fs.layers[l].x);
+        EXPECT_EQ(fm.layers[l].y, fs.layers[l].y);
+        ASSERT_EQ(fm.layers[l].image.pixels.size(), fs.layers[l].image.pixels.size()) << fm.layers[l].name;
+        EXPECT_EQ(std::memcmp(fm.layers[l].image.pixels.data(), fs.layers[l].image.pixels.data(),
+                              fm.layers[l].image.pixels.size() * sizeof(float)), 0)
+            << fm.layers[l].name;
+    }
+    // The scene does move and reach past the edge: the posed frame differs from the rest one.
+    FrameImage rest;
+    moving->render_pose(Pose::rest(sc.rig), rest);
+    EXPECT_GT(rms(rest.composite, fm.composite), 1e-3);
+    EXPECT_GT(fm.layers.size(), 2u);
+}
+
 TEST(Renderer, StaleOutlineFlagsAreNeverReused) {
     // Outline flags carry a per-draw stamp (1..255; the thread's flag map is cleared when it
     // wraps); a frame takes one stamp for each band (16 rows) of each moving layer. A frame of
