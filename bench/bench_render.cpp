@@ -121,7 +121,8 @@ int main(int argc, char** argv) {
     }
     const double ms_composite = one_frame(false, cards.value());
     const double ms_full = one_frame(true, cards.value());
-    // The same with coarser cards (the mesh density, not the pixel count, dominates).
+    // The same with 16 px cards (a third of the triangles, covering more transparent pixels): about
+    // the same time, so the drawn pixels cost more than the mesh density.
     RegionOptions coarse;
     coarse.grid_px = 16;
     Result<CardSet> coarse_cards = build_cards(shot->rig, stack.value(), coarse);
