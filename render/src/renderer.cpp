@@ -1,5 +1,19 @@
 #include "dyntex/render/renderer.hpp"
 
+// How a frame is made (the conventions are in renderer.hpp):
+// - create(): checks the meshes; per layer the mip pyramid (build_mips), each triangle's outline
+//   edges (outline_edges, drop_clear_outlines); a layer no bone moves ("still") is drawn once, here,
+//   into a canvas accumulator (draw_layer -> raster -> finalise).
+// - render(): poses the rig, skins every moving mesh (skin_vertices), and the per-vertex vectors.
+//   Without motion blur: render_tiled(), band by band (kBinH rows): for each layer bottom to top,
+//   the band's triangles are set up (setup_band -> setup_triangle) and drawn tile by tile into
+//   small sums (draw_bin -> raster), which are finalised and composited ("over") into the frame;
+//   a still layer composites from its accumulator. With motion blur: canvas accumulators per layer
+//   and sub-frame (the rest of render()).
+// - raster() is the one place where coverage is decided: exact integer edge functions, the
+//   top-left rule at pixel centres, and 16 samples only where a band's outline flags say an
+//   outline edge may pass.
+
 #include <algorithm>
 #include <array>
 #include <atomic>
