@@ -593,6 +593,32 @@ inline void finalise_px(float* rgba, float c, float* fwd, float* bwd, float opac
         bwd[0] *= m; bwd[1] *= m;
     }
 }
+// "Over": composite pixel C (4 floats) under a finalised layer pixel L: C = L + (1 - a_L) C.
+// With vectors (W, F, B: the pixel's moving share and forward, backward sums; all nullptr
+// without), a moving layer's vectors f, b enter as W = a_L + (1 - a_L) W, V = a_L v + (1 - a_L) V;
+// a still layer (f == nullptr) has zero vectors: W and V only take the factor (1 - a_L).
+inline void over_px(const float* L, const float* f, const float* b, float* C, float* W, float* F, float* B) {
+    const float k = 1.0f - L[3];
+    for (int c = 0; c < 4; ++c) C[c] = L[c] + k * C[c];
+    if (!W) return;
+    if (!f) {
+        *W *= k;
+        for (int c = 0; c < 2; ++c) { F[c] *= k; B[c] *= k; }
+        return;
+    }
+    *W = L[3] + k * *W;
+    for (int c = 0; c < 2; ++c) {
+        F[c] = L[3] * f[c] + k * F[c];
+        B[c] = L[3] * b[c] + k * B[c];
+    }
+}
+// The composite's vectors at the end: V / W, the moving layers' vectors weighted by their
+// visible share (zero where none shows).
+inline void divide_by_share(float W, float* F, float* B) {
+    const float k = W > 1e-6f ? 1.0f / W : 0.0f;
+    for (int c = 0; c < 2; ++c) { F[c] *= k; B[c] *= k; }
+}
+
 void finalise(Accum& acc, float opacity) {
     const bool mv = !acc.fwd.empty();
     for (int t : acc.tiles)
@@ -1157,20 +1183,6 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
     // layer and one per blur sample), kept between frames so that only the tiles drawn last time
     // are cleared (without blur: render_tiled()).
     thread_local std::vector<Accum> pool, sub_pool;
-    // Composite: C = L + (1 - a_L) C; vectors V = a_L v_L + (1 - a_L) V, divided by the
-    // composite alpha at the end (alpha-weighted "over" mean). A moving layer's pixel L with its
-    // vectors f, b (or, without vectors, nullptr) over composite pixel o:
-    auto over_px = [&](const float* L, const float* f, const float* b, std::size_t o) {
-        float* C = &out.composite.pixels[o * 4];
-        const float k = 1.0f - L[3];
-        for (int c = 0; c < 4; ++c) C[c] = L[c] + k * C[c];
-        if (!f) return;
-        moving[o] = L[3] + k * moving[o];
-        for (int c = 0; c < 2; ++c) {
-            out.forward[o * 2 + c] = L[3] * f[c] + k * out.forward[o * 2 + c];
-            out.backward[o * 2 + c] = L[3] * b[c] + k * out.backward[o * 2 + c];
-        }
-    };
     // Canvas tiles (kTile px, as the moving layers' accumulators) where a moving layer drew.
     const int moved_tw = (width + kTile - 1) / kTile;
     thread_local std::vector<std::uint8_t> moved;
@@ -1233,17 +1245,9 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
                     const float* L = &src->rgba[i * 4];
                     // Nothing drawn here: "over" would leave colour and vectors exactly as they are.
                     if (L[0] == 0.0f && L[1] == 0.0f && L[2] == 0.0f && L[3] == 0.0f) continue;
-                    if (src_mv) {
-                        over_px(L, &src->fwd[i * 2], &src->bwd[i * 2], o);
-                        continue;
-                    }
-                    float* C = &out.composite.pixels[o * 4];
-                    const float k = 1.0f - L[3];
-                    for (int c = 0; c < 4; ++c) C[c] = L[c] + k * C[c];
-                    if (want_mv) {
-                        moving[o] *= k;
-                        for (int c = 0; c < 2; ++c) { out.forward[o * 2 + c] *= k; out.backward[o * 2 + c] *= k; }
-                    }
+                    over_px(L, src_mv ? &src->fwd[i * 2] : nullptr, src_mv ? &src->bwd[i * 2] : nullptr,
+                            &out.composite.pixels[o * 4], want_mv ? &moving[o] : nullptr,
+                            want_mv ? &out.forward[o * 2] : nullptr, want_mv ? &out.backward[o * 2] : nullptr);
                 }
             });
         if (opt.layer_images) {
@@ -1265,9 +1269,7 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
             for (int y = ty * kTile; y < std::min(height, ty * kTile + kTile); ++y)
                 for (int x = tx * kTile; x < std::min(width, tx * kTile + kTile); ++x) {
                     const std::size_t o = static_cast<std::size_t>(y) * width + x;
-                    const float a = moving[o];
-                    const float k = a > 1e-6f ? 1.0f / a : 0.0f;
-                    for (int c = 0; c < 2; ++c) { out.forward[o * 2 + c] *= k; out.backward[o * 2 + c] *= k; }
+                    divide_by_share(moving[o], &out.forward[o * 2], &out.backward[o * 2]);
                 }
         }
 }
@@ -1344,9 +1346,7 @@ void Renderer::Impl::render_tiled(const Positions& centre, const std::vector<std
             std::fill_n(bwd + band0 * 2, band_n * 2, 0.0f);
         }
         std::fill(moved.begin(), moved.end(), std::uint8_t{0});
-        // Composite: C = L + (1 - a_L) C; vectors V = a_L v_L + (1 - a_L) V, divided by W,
-        // the moving layers' alpha through the same "over", at the end (alpha-weighted mean).
-        // A still layer has zero vectors: V = (1 - a_L) V.
+        // Composite and vectors by over_px(), divided by the moving share at the end.
         for (std::size_t l = 0; l < layers.size(); ++l) {
             const LayerData& ld = layers[l];
             if (ld.is_static) {
@@ -1359,13 +1359,8 @@ void Renderer::Impl::render_tiled(const Positions& centre, const std::vector<std
                         // Nothing drawn here: "over" would leave colour and vectors as they are.
                         if (L[0] == 0.0f && L[1] == 0.0f && L[2] == 0.0f && L[3] == 0.0f) continue;
                         const std::size_t o = static_cast<std::size_t>(y) * width + x;
-                        float* C = comp + o * 4;
-                        const float k = 1.0f - L[3];
-                        for (int c = 0; c < 4; ++c) C[c] = L[c] + k * C[c];
-                        if (want_mv) {
-                            W[o] *= k;
-                            for (int c = 0; c < 2; ++c) { fwd[o * 2 + c] *= k; bwd[o * 2 + c] *= k; }
-                        }
+                        over_px(L, nullptr, nullptr, comp + o * 4, want_mv ? W + o : nullptr, want_mv ? fwd + o * 2 : nullptr,
+                                want_mv ? bwd + o * 2 : nullptr);
                     }
                 continue;
             }
@@ -1392,15 +1387,9 @@ void Renderer::Impl::render_tiled(const Positions& centre, const std::vector<std
                                         ld.opacity);
                         }
                         if (L[0] == 0.0f && L[1] == 0.0f && L[2] == 0.0f && L[3] == 0.0f) continue;
-                        float* C = comp + o * 4;
-                        const float k = 1.0f - L[3];
-                        for (int c = 0; c < 4; ++c) C[c] = L[c] + k * C[c];
-                        if (!want_mv) continue;
-                        W[o] = L[3] + k * W[o];
-                        for (int c = 0; c < 2; ++c) {
-                            fwd[o * 2 + c] = L[3] * sums.fwd[i * 2 + c] + k * fwd[o * 2 + c];
-                            bwd[o * 2 + c] = L[3] * sums.bwd[i * 2 + c] + k * bwd[o * 2 + c];
-                        }
+                        if (want_mv)
+                            over_px(L, &sums.fwd[i * 2], &sums.bwd[i * 2], comp + o * 4, W + o, fwd + o * 2, bwd + o * 2);
+                        else over_px(L, nullptr, nullptr, comp + o * 4, nullptr, nullptr, nullptr);
                     }
                 if (opt.layer_images) {
                     // The tile's part of the layer's box (zero where nothing was drawn).
@@ -1438,9 +1427,7 @@ void Renderer::Impl::render_tiled(const Positions& centre, const std::vector<std
                 for (int y = y0; y < y1; ++y)
                     for (int x = bx * kBinW; x < std::min(width, bx * kBinW + kBinW); ++x) {
                         const std::size_t o = static_cast<std::size_t>(y) * width + x;
-                        const float a = W[o];
-                        const float k = a > 1e-6f ? 1.0f / a : 0.0f;
-                        for (int c = 0; c < 2; ++c) { fwd[o * 2 + c] *= k; bwd[o * 2 + c] *= k; }
+                        divide_by_share(W[o], fwd + o * 2, bwd + o * 2);
                     }
             }
     }
