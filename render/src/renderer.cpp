@@ -63,6 +63,12 @@ constexpr auto kSubDX32 = narrow32(kSubDX), kSubDY32 = narrow32(kSubDY);
 // Pixel index of a coordinate in 1/256 px, rounded down / up.
 inline std::int64_t floor_div(std::int64_t a) { return a >= 0 ? a / kOne : -((-a + kOne - 1) / kOne); }
 inline std::int64_t ceil_div(std::int64_t a) { return a >= 0 ? (a + kOne - 1) / kOne : -((-a) / kOne); }
+// The pixels [first, end) a triangle whose snapped corners span lo..hi (1/256 px) along one axis
+// can touch, clipped to [0, limit): its setup's box, and the bands it is sorted into.
+inline void pixel_span(std::int64_t lo, std::int64_t hi, int limit, int& first, int& end) {
+    first = std::max(0, static_cast<int>(floor_div(lo)));
+    end = std::min(limit, static_cast<int>(floor_div(hi)) + 1);
+}
 // Bits set in a byte (a table: std::popcount is a libgcc call without -mpopcnt).
 constexpr auto kPop8 = [] {
     std::array<std::uint8_t, 256> t{};
@@ -227,6 +233,9 @@ struct Box {
     }
 };
 
+// The canvas box an accumulator covers (a still layer's: its EXR part's data window).
+Box box_of(const Accum& a) { return {a.x0, a.y0, a.x0 + a.w, a.y0 + a.h}; }
+
 inline double clamp_coord(double v) {
     if (!std::isfinite(v)) return kMaxCoord;
     return std::clamp(v, -kMaxCoord, kMaxCoord);
@@ -242,14 +251,18 @@ inline std::int64_t snap(double v) {
 }
 
 // Pixel box touched by the snapped vertices of a mesh, clipped to the canvas.
-Box mesh_box(const std::vector<glm::dvec2>& pos, int width, int height) {
+// With X, Y: also the snapped coordinates, per vertex.
+Box mesh_box(const std::vector<glm::dvec2>& pos, int width, int height, std::vector<std::int64_t>* X = nullptr,
+             std::vector<std::int64_t>* Y = nullptr) {
+    if (X) { X->resize(pos.size()); Y->resize(pos.size()); }
     if (pos.empty()) return {};
     std::int64_t minx = std::numeric_limits<std::int64_t>::max(), miny = minx;
     std::int64_t maxx = std::numeric_limits<std::int64_t>::min(), maxy = maxx;
-    for (const auto& p : pos) {
-        const std::int64_t X = snap(p.x), Y = snap(p.y);
-        minx = std::min(minx, X); maxx = std::max(maxx, X);
-        miny = std::min(miny, Y); maxy = std::max(maxy, Y);
+    for (std::size_t v = 0; v < pos.size(); ++v) {
+        const std::int64_t sx = snap(pos[v].x), sy = snap(pos[v].y);
+        if (X) { (*X)[v] = sx; (*Y)[v] = sy; }
+        minx = std::min(minx, sx); maxx = std::max(maxx, sx);
+        miny = std::min(miny, sy); maxy = std::max(maxy, sy);
     }
     Box b;
     b.x0 = static_cast<int>(std::max<std::int64_t>(0, floor_div(minx)));
@@ -383,10 +396,8 @@ bool setup_triangle(const TriangleIn& tri, const Texture& tex, int width, int he
     for (int k = 0; k < 3; ++k) { st.vx[k] = X[order[k]]; st.vy[k] = Y[order[k]]; }
     const std::int64_t minx = std::min({X[0], X[1], X[2]}), maxx = std::max({X[0], X[1], X[2]});
     const std::int64_t miny = std::min({Y[0], Y[1], Y[2]}), maxy = std::max({Y[0], Y[1], Y[2]});
-    st.px0 = std::max(0, static_cast<int>(floor_div(minx)));
-    st.px1 = std::min(width, static_cast<int>(floor_div(maxx)) + 1);
-    st.py0 = std::max(0, static_cast<int>(floor_div(miny)));
-    st.py1 = std::min(height, static_cast<int>(floor_div(maxy)) + 1);
+    pixel_span(minx, maxx, width, st.px0, st.px1);
+    pixel_span(miny, maxy, height, st.py0, st.py1);
     if (st.px0 >= st.px1 || st.py0 >= st.py1) return false;
 
     // Texture coordinates and motion vectors: affine in the pixel position, from the unsnapped
@@ -788,37 +799,16 @@ struct Renderer::Impl {
         const int bh = (height + kBinH - 1) / kBinH;
         out.start.assign(static_cast<std::size_t>(bh) + 1, 0);
         out.refs.clear();
-        // The union of each mesh's pixel box of its snapped vertices, clipped to the canvas
-        // (mesh_box(); a mesh wholly off the canvas adds nothing).
+        // The union of its meshes' boxes, as for a still layer (a mesh wholly off the canvas adds
+        // nothing); the snapped vertices kept for the setups.
         out.box = {};
-        for (std::size_t k = 0; k < pos.size(); ++k) {
-            const auto n = pos[k].size();
-            out.X[k].resize(n);
-            out.Y[k].resize(n);
-            std::int64_t minx = std::numeric_limits<std::int64_t>::max(), miny = minx;
-            std::int64_t maxx = std::numeric_limits<std::int64_t>::min(), maxy = maxx;
-            for (std::size_t v = 0; v < n; ++v) {
-                const std::int64_t X = snap(pos[k][v].x), Y = snap(pos[k][v].y);
-                out.X[k][v] = X;
-                out.Y[k][v] = Y;
-                minx = std::min(minx, X); maxx = std::max(maxx, X);
-                miny = std::min(miny, Y); maxy = std::max(maxy, Y);
-            }
-            if (n == 0) continue;
-            Box b;
-            b.x0 = static_cast<int>(std::max<std::int64_t>(0, floor_div(minx)));
-            b.y0 = static_cast<int>(std::max<std::int64_t>(0, floor_div(miny)));
-            b.x1 = static_cast<int>(std::min<std::int64_t>(width, ceil_div(maxx)));
-            b.y1 = static_cast<int>(std::min<std::int64_t>(height, ceil_div(maxy)));
-            out.box.add(b);
-        }
+        for (std::size_t k = 0; k < pos.size(); ++k) out.box.add(mesh_box(pos[k], width, height, &out.X[k], &out.Y[k]));
         if (out.box.empty()) return;
-        // Rows a triangle's pixel box covers (as setup_triangle()), clipped; empty: none.
+        // Rows a triangle's pixel box covers (as setup_triangle()); empty: none.
         auto rows = [&](std::size_t k, const std::array<int, 3>& t, int& r0, int& r1) {
             const std::int64_t a = out.Y[k][static_cast<std::size_t>(t[0])], b = out.Y[k][static_cast<std::size_t>(t[1])],
                                c = out.Y[k][static_cast<std::size_t>(t[2])];
-            r0 = std::max(0, static_cast<int>(floor_div(std::min({a, b, c}))));
-            r1 = std::min(height, static_cast<int>(floor_div(std::max({a, b, c}))) + 1);
+            pixel_span(std::min({a, b, c}), std::max({a, b, c}), height, r0, r1);
         };
         for (std::size_t k = 0; k < ld.meshes.size(); ++k)
             for (const auto& t : ld.meshes[k].triangles) {
@@ -839,7 +829,7 @@ struct Renderer::Impl {
                 for (int b = r0 / kBinH; b <= (r1 - 1) / kBinH; ++b)
                     out.refs[static_cast<std::size_t>(fill[static_cast<std::size_t>(b)]++)] = {static_cast<int>(k), static_cast<int>(ti)};
             }
-        // Outline flags are marked band by band into a band-sized map (draw_band_flags()): the same
+        // Outline flags are marked band by band into a band-sized map (band_flags()): the same
         // flags over the band as one canvas-wide map marked for the whole layer.
         out.outline_start.assign(static_cast<std::size_t>(bh) + 1, 0);
         thread_local std::vector<std::array<int, 4>> boxes;
@@ -1251,8 +1241,7 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
                 }
             });
         if (opt.layer_images) {
-            const Box lb = ld.is_static ? Box{ld.still.x0, ld.still.y0, ld.still.x0 + ld.still.w, ld.still.y0 + ld.still.h}
-                                        : box;
+            const Box lb = ld.is_static ? box_of(ld.still) : box;
             accum_layer_image(ld.layer, ld.name, *src, lb, src_mv, want_mv, out.layers[l]);
         }
         if (src_mv)
@@ -1274,11 +1263,10 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
         }
 }
 
-// A frame without motion blur, screen tile by screen tile (kBinW x kBinH px): each tile's
-// composite (and vectors) is made in small buffers that stay in cache, from the background's
-// pixels through every layer, bottom to top, and written to the frame once. Per pixel these are
-// the same operations in the same order as the general path in render() (the moving layers'
-// triangles in mesh order, then finalise, then "over"), so both give the same bytes.
+// A frame without motion blur, band by band (kBinH rows, in cache while every layer draws into
+// it, bottom to top; a moving layer tile by tile of kBinW px). Per pixel these are the same
+// operations in the same order as the general path in render() (the moving layers' triangles in
+// mesh order, then finalise, then "over"), so both give the same bytes.
 void Renderer::Impl::render_tiled(const Positions& centre, const std::vector<std::vector<std::vector<float>>>& mv,
                                   bool want_mv, bool base_copy, FrameImage& out) const {
     const auto npx = static_cast<std::size_t>(width) * height;
@@ -1295,9 +1283,7 @@ void Renderer::Impl::render_tiled(const Positions& centre, const std::vector<std
         const LayerData& ld = layers[l];
         if (ld.is_static) {
             if (opt.layer_images)
-                accum_layer_image(ld.layer, ld.name, ld.still,
-                                  Box{ld.still.x0, ld.still.y0, ld.still.x0 + ld.still.w, ld.still.y0 + ld.still.h}, false,
-                                  want_mv, out.layers[l]);
+                accum_layer_image(ld.layer, ld.name, ld.still, box_of(ld.still), false, want_mv, out.layers[l]);
             continue;
         }
         Binned& bl = binned[l];
