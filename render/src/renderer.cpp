@@ -236,6 +236,20 @@ struct Box {
 // The canvas box an accumulator covers (a still layer's: its EXR part's data window).
 Box box_of(const Accum& a) { return {a.x0, a.y0, a.x0 + a.w, a.y0 + a.h}; }
 
+// Counting sort into `bins` bins, keeping the items' order within a bin: each(put) calls
+// put(bin, item) for every bin of every item, in item order (it is called twice). Bin b then
+// holds out[start[b] .. start[b + 1]).
+template <class T, class Each>
+void bin_sort(std::size_t bins, Each&& each, std::vector<int>& start, std::vector<T>& out) {
+    start.assign(bins + 1, 0);
+    each([&](int b, const T&) { ++start[static_cast<std::size_t>(b) + 1]; });
+    for (std::size_t b = 1; b < start.size(); ++b) start[b] += start[b - 1];
+    out.resize(static_cast<std::size_t>(start.back()));
+    thread_local std::vector<int> fill;
+    fill.assign(start.begin(), start.end() - 1);
+    each([&](int b, const T& v) { out[static_cast<std::size_t>(fill[static_cast<std::size_t>(b)]++)] = v; });
+}
+
 inline double clamp_coord(double v) {
     if (!std::isfinite(v)) return kMaxCoord;
     return std::clamp(v, -kMaxCoord, kMaxCoord);
@@ -796,9 +810,11 @@ struct Renderer::Impl {
         const LayerData& ld = layers[l];
         out.X.resize(pos.size());
         out.Y.resize(pos.size());
-        const int bh = (height + kBinH - 1) / kBinH;
-        out.start.assign(static_cast<std::size_t>(bh) + 1, 0);
+        const auto bh = static_cast<std::size_t>((height + kBinH - 1) / kBinH);
+        out.start.assign(bh + 1, 0);
         out.refs.clear();
+        out.outline_start.assign(bh + 1, 0);
+        out.outlines.clear();
         // The union of its meshes' boxes, as for a still layer (a mesh wholly off the canvas adds
         // nothing); the snapped vertices kept for the setups.
         out.box = {};
@@ -810,40 +826,26 @@ struct Renderer::Impl {
                                c = out.Y[k][static_cast<std::size_t>(t[2])];
             pixel_span(std::min({a, b, c}), std::max({a, b, c}), height, r0, r1);
         };
-        for (std::size_t k = 0; k < ld.meshes.size(); ++k)
-            for (const auto& t : ld.meshes[k].triangles) {
-                int r0, r1;
-                rows(k, t, r0, r1);
-                if (r0 >= r1) continue;
-                for (int b = r0 / kBinH; b <= (r1 - 1) / kBinH; ++b) ++out.start[static_cast<std::size_t>(b) + 1];
-            }
-        for (std::size_t b = 1; b < out.start.size(); ++b) out.start[b] += out.start[b - 1];
-        out.refs.resize(static_cast<std::size_t>(out.start.back()));
-        thread_local std::vector<int> fill;
-        fill.assign(out.start.begin(), out.start.end() - 1);
-        for (std::size_t k = 0; k < ld.meshes.size(); ++k)
-            for (std::size_t ti = 0; ti < ld.meshes[k].triangles.size(); ++ti) {
-                int r0, r1;
-                rows(k, ld.meshes[k].triangles[ti], r0, r1);
-                if (r0 >= r1) continue;
-                for (int b = r0 / kBinH; b <= (r1 - 1) / kBinH; ++b)
-                    out.refs[static_cast<std::size_t>(fill[static_cast<std::size_t>(b)]++)] = {static_cast<int>(k), static_cast<int>(ti)};
-            }
+        bin_sort(bh, [&](auto&& put) {
+            for (std::size_t k = 0; k < ld.meshes.size(); ++k)
+                for (std::size_t ti = 0; ti < ld.meshes[k].triangles.size(); ++ti) {
+                    int r0, r1;
+                    rows(k, ld.meshes[k].triangles[ti], r0, r1);
+                    if (r0 >= r1) continue;
+                    for (int b = r0 / kBinH; b <= (r1 - 1) / kBinH; ++b) put(b, Binned::Ref{static_cast<int>(k), static_cast<int>(ti)});
+                }
+        }, out.start, out.refs);
         // Outline flags are marked band by band into a band-sized map (band_flags()): the same
         // flags over the band as one canvas-wide map marked for the whole layer.
-        out.outline_start.assign(static_cast<std::size_t>(bh) + 1, 0);
-        thread_local std::vector<std::array<int, 4>> boxes;
+        thread_local std::vector<std::array<int, 4>> boxes;  // found once: bin_sort walks them twice
         boxes.clear();
         for_outline_boxes(ld, pos, [&](int x0, int x1, int y0, int y1) {
-            if (x0 > x1 || y0 > y1) return;
-            boxes.push_back({x0, x1, y0, y1});
-            for (int b = y0 / kBinH; b <= y1 / kBinH; ++b) ++out.outline_start[static_cast<std::size_t>(b) + 1];
+            if (x0 <= x1 && y0 <= y1) boxes.push_back({x0, x1, y0, y1});
         });
-        for (std::size_t b = 1; b < out.outline_start.size(); ++b) out.outline_start[b] += out.outline_start[b - 1];
-        out.outlines.resize(static_cast<std::size_t>(out.outline_start.back()));
-        fill.assign(out.outline_start.begin(), out.outline_start.end() - 1);
-        for (const auto& bx : boxes)
-            for (int b = bx[2] / kBinH; b <= bx[3] / kBinH; ++b) out.outlines[static_cast<std::size_t>(fill[static_cast<std::size_t>(b)]++)] = bx;
+        bin_sort(bh, [&](auto&& put) {
+            for (const auto& bx : boxes)
+                for (int b = bx[2] / kBinH; b <= bx[3] / kBinH; ++b) put(b, bx);
+        }, out.outline_start, out.outlines);
     }
     // The outline flags of band `band` (rows y0 .. y0 + kBinH) of a binned layer, in `flags` with
     // a fresh stamp.
@@ -871,7 +873,6 @@ struct Renderer::Impl {
         const int bw = (width + kBinW - 1) / kBinW;
         out.setups.clear();
         out.planes.clear();
-        out.start.assign(static_cast<std::size_t>(bw) + 1, 0);
         for (int i = bl.start[static_cast<std::size_t>(band)]; i < bl.start[static_cast<std::size_t>(band) + 1]; ++i) {
             const Binned::Ref r = bl.refs[static_cast<std::size_t>(i)];
             const auto k = static_cast<std::size_t>(r.mesh);
@@ -891,17 +892,11 @@ struct Renderer::Impl {
             if (!setup_triangle(tri, ld.tex, width, height, st, mv ? M : nullptr)) continue;
             out.setups.push_back(st);
             if (mv) out.planes.push_back({M[0], M[1], M[2], M[3]});
-            for (int bx = st.px0 / kBinW; bx <= (st.px1 - 1) / kBinW; ++bx) ++out.start[static_cast<std::size_t>(bx) + 1];
         }
-        for (std::size_t b = 1; b < out.start.size(); ++b) out.start[b] += out.start[b - 1];
-        out.tri.resize(static_cast<std::size_t>(out.start.back()));
-        thread_local std::vector<int> fill;
-        fill.assign(out.start.begin(), out.start.end() - 1);
-        for (std::size_t i = 0; i < out.setups.size(); ++i) {
-            const Setup& st = out.setups[i];
-            for (int bx = st.px0 / kBinW; bx <= (st.px1 - 1) / kBinW; ++bx)
-                out.tri[static_cast<std::size_t>(fill[static_cast<std::size_t>(bx)]++)] = static_cast<int>(i);
-        }
+        bin_sort(static_cast<std::size_t>(bw), [&](auto&& put) {
+            for (std::size_t i = 0; i < out.setups.size(); ++i)
+                for (int bx = out.setups[i].px0 / kBinW; bx <= (out.setups[i].px1 - 1) / kBinW; ++bx) put(bx, static_cast<int>(i));
+        }, out.start, out.tri);
     }
 
     // A screen tile: [x0, x1) x [y0, y1) on the canvas, pixel (x, y) at at(x, y) of its buffers.
