@@ -305,10 +305,19 @@ bool plane(const glm::dvec2 p[3], const double v[3], double det, Affine& out) {
     return std::isfinite(out.ax) && std::isfinite(out.ay);
 }
 
+// A mesh's texture coordinates in texels of the layer's level 0 (texel k's centre at k), per
+// vertex: made once, so a frame's setups read 16 bytes a vertex, not its CardVertex.
+std::vector<glm::dvec2> texel_coords(const CardMesh& mesh, const ImageRGBA& base) {
+    std::vector<glm::dvec2> st(mesh.vertices.size());
+    for (std::size_t v = 0; v < st.size(); ++v)
+        st[v] = {mesh.vertices[v].uv.x * base.width - 0.5, mesh.vertices[v].uv.y * base.height - 0.5};
+    return st;
+}
+
 struct TriangleIn {
     glm::dvec2 p[3];     // px, deformed
     std::int64_t X[3], Y[3];  // p snapped to 1/256 px (snap())
-    glm::dvec2 uv[3];
+    glm::dvec2 st[3];    // texel coordinates of level 0 (texel_coords())
     const float* mv[3];  // per vertex (fx, fy, bx, by), or nullptr
 };
 
@@ -421,12 +430,11 @@ bool setup_triangle(const TriangleIn& tri, const Texture& tex, int width, int he
     const double det = (tri.p[1].x - tri.p[0].x) * (tri.p[2].y - tri.p[0].y) -
                        (tri.p[2].x - tri.p[0].x) * (tri.p[1].y - tri.p[0].y);
     if (det == 0 || !std::isfinite(det)) return false;
-    const ImageRGBA& base = tex.levels[0];
     Affine& S = st.S;
     Affine& T = st.T;
     {
-        const double sv[3] = {tri.uv[0].x * base.width - 0.5, tri.uv[1].x * base.width - 0.5, tri.uv[2].x * base.width - 0.5};
-        const double tv[3] = {tri.uv[0].y * base.height - 0.5, tri.uv[1].y * base.height - 0.5, tri.uv[2].y * base.height - 0.5};
+        const double sv[3] = {tri.st[0].x, tri.st[1].x, tri.st[2].x};
+        const double tv[3] = {tri.st[0].y, tri.st[1].y, tri.st[2].y};
         if (!plane(tri.p, sv, det, S) || !plane(tri.p, tv, det, T)) return false;
     }
     if (M)
@@ -692,6 +700,7 @@ struct Renderer::Impl {
         float opacity = 1;
         std::vector<CardMesh> meshes;  // its card meshes (a rest quad when none was given)
         std::vector<std::vector<std::uint8_t>> outlines;  // per mesh, per triangle: outline_edges()
+        std::vector<std::vector<glm::dvec2>> texels;      // per mesh, per vertex: texel_coords()
         Texture tex;
         // No vertex has a valid influence: the layer looks the same in every pose, so it is
         // rasterised once, at create(), and copied into every frame.
@@ -765,7 +774,7 @@ struct Renderer::Impl {
                     tri.p[c] = p[t[c]];
                     tri.X[c] = snap(tri.p[c].x);
                     tri.Y[c] = snap(tri.p[c].y);
-                    tri.uv[c] = mesh.vertices[t[c]].uv;
+                    tri.st[c] = ld.texels[k][static_cast<std::size_t>(t[c])];
                     tri.mv[c] = mv ? &(*mv)[k][static_cast<std::size_t>(t[c]) * 4] : nullptr;
                 }
                 Setup st;
@@ -886,14 +895,15 @@ struct Renderer::Impl {
                 tri.p[c] = pos[k][v];
                 tri.X[c] = bl.X[k][v];
                 tri.Y[c] = bl.Y[k][v];
-                tri.uv[c] = mesh.vertices[v].uv;
+                tri.st[c] = ld.texels[k][v];
                 tri.mv[c] = mv ? &(*mv)[k][v * 4] : nullptr;
             }
-            Setup st;
-            Affine M[4];
-            if (!setup_triangle(tri, ld.tex, width, height, st, mv ? M : nullptr)) continue;
-            out.setups.push_back(st);
-            if (mv) out.planes.push_back({M[0], M[1], M[2], M[3]});
+            // Set up in place: dropped again when it draws nothing.
+            Setup& st = out.setups.emplace_back();
+            Affine* M = mv ? out.planes.emplace_back().data() : nullptr;
+            if (setup_triangle(tri, ld.tex, width, height, st, M)) continue;
+            out.setups.pop_back();
+            if (mv) out.planes.pop_back();
         }
         bin_sort(static_cast<std::size_t>(bw), [&](auto&& put) {
             for (std::size_t i = 0; i < out.setups.size(); ++i)
@@ -1028,6 +1038,7 @@ Result<Renderer> Renderer::create(const RigData& rig, const LayerStack& stack, c
         for (const CardMesh& m : ld.meshes) {
             ld.outlines.push_back(outline_edges(m));
             drop_clear_outlines(m, im, ld.outlines.back());
+            ld.texels.push_back(texel_coords(m, im));
         }
         ld.tex = build_mips(im);
         ld.is_static = true;
