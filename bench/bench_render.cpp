@@ -120,6 +120,22 @@ int main(int argc, char** argv) {
         return 0;
     }
     const double ms_composite = one_frame(false, cards.value());
+    // A floor no rasteriser of float frames gets under: copying one painted background (RGBA
+    // float, the canvas) into a frame, as every frame begins. Median of 15, buffers pre-faulted.
+    const double ms_copy = [&] {
+        const std::size_t n = static_cast<std::size_t>(stack->canvas_width) * stack->canvas_height * 4;
+        std::vector<float> src(n, 0.5f), dst(n, 0.0f);
+        std::vector<double> t;
+        for (int i = 0; i < 15; ++i) {
+            src[static_cast<std::size_t>(i)] = static_cast<float>(i);  // not a copy of the same bytes
+            const double a = thread_cpu_s();
+            std::copy(src.begin(), src.end(), dst.begin());
+            t.push_back((thread_cpu_s() - a) * 1e3);
+        }
+        if (dst[7] != 7.0f) std::cerr << "bench_render: copy check failed\n";
+        std::sort(t.begin(), t.end());
+        return t[t.size() / 2];
+    }();
     const double ms_full = one_frame(true, cards.value());
     // The same with 16 px cards (a third of the triangles, covering more transparent pixels): about
     // the same time, so the drawn pixels cost more than the mesh density.
@@ -233,7 +249,8 @@ int main(int argc, char** argv) {
         {"layers", stack->layers.size()},
         {"triangles", triangles},
         {"one_core_deform_rasterise_ms", {{"composite_only", ms_composite}, {"with_layers_and_motion_vectors", ms_full}, {"target_ms", 10},
-                                          {"composite_only_grid16", ms_coarse}, {"grid16_triangles", coarse_triangles}}},
+                                          {"composite_only_grid16", ms_coarse}, {"grid16_triangles", coarse_triangles},
+                                          {"background_copy_floor", ms_copy}}},
         {"full_render", {{"frames", frames}, {"threads", threads}, {"compression", "zip"}, {"parts", specs.size()},
                          {"dyntex_render_and_write_s", dyntex_s}, {"oiio_write_only_s", oiio_s},
                          {"ratio", dyntex_s / oiio_s}, {"target_ratio", 1.5}}},
