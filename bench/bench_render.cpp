@@ -40,6 +40,19 @@ static double thread_cpu_s() {
     return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
 }
 
+// Median thread CPU time (ms) of n calls f(i).
+template <class F>
+static double median_cpu_ms(int n, F&& f) {
+    std::vector<double> t;
+    for (int i = 0; i < n; ++i) {
+        const double a = thread_cpu_s();
+        f(i);
+        t.push_back((thread_cpu_s() - a) * 1e3);
+    }
+    std::sort(t.begin(), t.end());
+    return t.empty() ? 0.0 : t[t.size() / 2];
+}
+
 static void die(const Error& e) {
     std::cerr << "bench_render: " << e.to_string() << "\n";
     std::exit(1);
@@ -79,14 +92,7 @@ int main(int argc, char** argv) {
         auto r = render::Renderer::create(shot->rig, stack.value(), set, ro);
         if (!r) die(r.error());
         render::FrameImage f;
-        std::vector<double> t;
-        for (int i = 0; i < 15; ++i) {
-            const double a = thread_cpu_s();
-            r->render_into(motion, 0.37 * i, f);
-            t.push_back((thread_cpu_s() - a) * 1e3);
-        }
-        std::sort(t.begin(), t.end());
-        return t[t.size() / 2];
+        return median_cpu_ms(15, [&](int i) { r->render_into(motion, 0.37 * i, f); });
     };
     // `bench_render profile N [full]`: only N frames (for perf record), no JSON.
     if (argc > 2 && std::string(argv[1]) == "profile") {
@@ -98,14 +104,7 @@ int main(int argc, char** argv) {
         auto r = render::Renderer::create(shot->rig, stack.value(), cards.value(), ro);
         if (!r) die(r.error());
         render::FrameImage f;
-        std::vector<double> t;
-        for (int i = 0; i < std::atoi(argv[2]); ++i) {
-            const double a = thread_cpu_s();
-            r->render_into(motion, 0.37 * i, f);
-            t.push_back((thread_cpu_s() - a) * 1e3);
-        }
-        std::sort(t.begin(), t.end());
-        const double ms = t.empty() ? 0.0 : t[t.size() / 2];
+        const double ms = median_cpu_ms(std::atoi(argv[2]), [&](int i) { r->render_into(motion, 0.37 * i, f); });
         // FNV-1a over every float buffer of the last frame.
         std::uint64_t h = 1469598103934665603ull;
         auto add = [&](const std::vector<float>& v) {
@@ -125,16 +124,12 @@ int main(int argc, char** argv) {
     const double ms_copy = [&] {
         const std::size_t n = static_cast<std::size_t>(stack->canvas_width) * stack->canvas_height * 4;
         std::vector<float> src(n, 0.5f), dst(n, 0.0f);
-        std::vector<double> t;
-        for (int i = 0; i < 15; ++i) {
+        const double ms = median_cpu_ms(15, [&](int i) {
             src[static_cast<std::size_t>(i)] = static_cast<float>(i);  // not a copy of the same bytes
-            const double a = thread_cpu_s();
             std::copy(src.begin(), src.end(), dst.begin());
-            t.push_back((thread_cpu_s() - a) * 1e3);
-        }
+        });
         if (dst[7] != 7.0f) std::cerr << "bench_render: copy check failed\n";
-        std::sort(t.begin(), t.end());
-        return t[t.size() / 2];
+        return ms;
     }();
     const double ms_full = one_frame(true, cards.value());
     // The same with 16 px cards (a third of the triangles, covering more transparent pixels): about
