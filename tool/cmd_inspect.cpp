@@ -70,7 +70,8 @@ int inspect(const std::string& shot_path, bool as_json, bool skip_layers) {
     out["outputs"] = {{"directory", o.directory}, {"plates", expand_output_name(o.plates, *shot)},
                       {"motion", expand_output_name(o.motion, *shot)}, {"gltf", expand_output_name(o.gltf, *shot)},
                       {"usd", expand_output_name(o.usd, *shot)}, {"compression", o.compression},
-                      {"half", o.half}, {"layer_parts", o.layer_parts}, {"motion_vectors", o.motion_vectors}};
+                      {"half", o.half}, {"layer_parts", o.layer_parts}, {"motion_vectors", o.motion_vectors},
+                      {"layer_vectors", o.layer_vectors}};
 
     if (as_json) {
         std::cout << out.dump(2) << "\n";

@@ -1,6 +1,6 @@
 // dyntex render SHOT --motion X.motion.json [--frames 1001-1240|1001-1240x2|1001,1005]
 //   [-o plates/shot.####.exr] [--rest] [--half|--float] [--compression zip|piz|dwaa|none]
-//   [--single-part] [--no-motion-vectors] [--shutter DEG] [--skip-existing] [--preview]
+//   [--single-part] [--no-motion-vectors] [--layer-vectors] [--shutter DEG] [--skip-existing] [--preview]
 //   [--ocio-config PATH]
 // Renders the shot's card meshes under the motion into colour-managed multi-part EXR plates.
 #include <atomic>
@@ -134,6 +134,7 @@ Status render_stage(const ShotScene& scene, const Motion& motion, const RenderRe
     po.compression = comp.value();
     po.single_part = a.single_part || !shot.outputs.layer_parts;
     po.motion_vectors = !a.no_motion_vectors && shot.outputs.motion_vectors && !a.rest;
+    po.layer_vectors = po.motion_vectors && !po.single_part && (a.layer_vectors || shot.outputs.layer_vectors);
     po.fps = fps;
     po.colour_space = shot.output_space;
     if (Result<std::array<float, 8>> ch = cc->chromaticities(shot.output_space)) po.chromaticities = ch.value();
@@ -159,6 +160,7 @@ Status render_stage(const ShotScene& scene, const Motion& motion, const RenderRe
     expect.height = stack.canvas_height;
     expect.part_names = plate_part_names(layer_names, po.single_part);
     expect.motion_vectors = po.motion_vectors;
+    expect.layer_vectors = po.layer_vectors;
 
     std::vector<int> todo;
     int stale = 0;
@@ -191,7 +193,8 @@ Status render_stage(const ShotScene& scene, const Motion& motion, const RenderRe
             view.forward = &f.forward;
             view.backward = &f.backward;
             if (!po.single_part)
-                for (const render::LayerFrame& lf : f.layers) view.layers.push_back({lf.name, lf.x, lf.y, &lf.image});
+                for (const render::LayerFrame& lf : f.layers)
+                    view.layers.push_back({lf.name, lf.x, lf.y, &lf.image, &lf.forward, &lf.backward});
             const std::string path = expand_frame_pattern(pattern, frame);
             if (Status s = write_plate(path, view, o); !s) return s;
             if (preview) {
@@ -227,8 +230,13 @@ void add_render_command(CLI::App& app, GlobalOptions& g) {
     half->excludes(flt);
     cmd->add_option("--compression", a->request.compression, "zip (default), piz, dwaa or none")
         ->check(CLI::IsMember({"zip", "piz", "dwaa", "none"}));
-    cmd->add_flag("--single-part", a->request.single_part, "the composite only, no per-layer parts");
-    cmd->add_flag("--no-motion-vectors", a->request.no_motion_vectors, "leave out forward/backward motion vector channels");
+    auto* single = cmd->add_flag("--single-part", a->request.single_part, "the composite only, no per-layer parts");
+    auto* no_mv = cmd->add_flag("--no-motion-vectors", a->request.no_motion_vectors,
+                                "leave out forward/backward motion vector channels");
+    cmd->add_flag("--layer-vectors", a->request.layer_vectors,
+                  "also write each layer part's own motion vectors (<layer>.forward.u ...), to vector-blur a part on its own")
+        ->excludes(single)
+        ->excludes(no_mv);
     cmd->add_option("--shutter", a->request.shutter, "motion blur shutter angle in degrees (0 = none)")->check(CLI::Range(0.0, 360.0));
     cmd->add_flag("--skip-existing", a->request.skip_existing, "keep plates that are already complete and valid");
     cmd->add_flag("--preview", a->request.preview, "also write display-referred PNGs (preview/ beside the plates)");

@@ -39,6 +39,7 @@ struct RenderRequest {
     std::string compression;      ///< "" = the shot's
     bool single_part = false;
     bool no_motion_vectors = false;
+    bool layer_vectors = false;   ///< each layer part's own vectors too (or the shot's outputs.layer_vectors)
     double shutter = -1;          ///< degrees; < 0 = the shot's
     bool skip_existing = false;
     bool preview = false;

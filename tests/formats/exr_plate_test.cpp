@@ -137,6 +137,62 @@ TEST(ExrPlate, MultiPartLayoutHeaderAndPixels) {
     fs::remove_all(dir);
 }
 
+TEST(ExrPlate, LayerVectorsInEachLayerPart) {
+    // layer_vectors: every layer part gets "<part>.forward.u" ... over its data window, the layer's
+    // own vectors exactly (float), v flipped up like the composite's.
+    const Rendered r = render_scene();
+    const fs::path dir = temp_dir("layer_vectors");
+    const std::string path = (dir / "shot.1001.exr").string();
+    PlateOptions o;
+    o.layer_vectors = true;
+    PlateFrameView v = view_of(r.frame);
+    for (std::size_t l = 0; l < v.layers.size(); ++l) {
+        v.layers[l].forward = &r.frame.layers[l].forward;
+        v.layers[l].backward = &r.frame.layers[l].backward;
+    }
+    ASSERT_TRUE(write_plate(path, v, o));
+    Imf::MultiPartInputFile in(path.c_str());
+    ASSERT_EQ(in.parts(), 4);
+    double moving = 0;
+    for (int p = 1; p < in.parts(); ++p) {
+        const render::LayerFrame& lf = r.frame.layers[static_cast<std::size_t>(p - 1)];
+        const std::string name = in.header(p).name();
+        const Imath::Box2i dw = in.header(p).dataWindow();
+        ASSERT_EQ(dw.max.x - dw.min.x + 1, lf.image.width) << name;
+        const int w = lf.image.width, h = lf.image.height;
+        std::vector<float> fu(static_cast<std::size_t>(w) * h), fv(fu.size()), bu(fu.size()), bv(fu.size());
+        Imf::FrameBuffer fb;
+        const std::pair<const char*, std::vector<float>*> ch[4] = {{"forward.u", &fu}, {"forward.v", &fv}, {"backward.u", &bu}, {"backward.v", &bv}};
+        for (const auto& [c, buf] : ch) {
+            ASSERT_NE(in.header(p).channels().findChannel(name + "." + c), nullptr) << name << "." << c;
+            EXPECT_EQ(in.header(p).channels().findChannel(name + "." + c)->type, Imf::FLOAT);
+            fb.insert(name + "." + c, Imf::Slice::Make(Imf::FLOAT, buf->data(), dw, sizeof(float), sizeof(float) * w));
+        }
+        Imf::InputPart part(in, p);
+        part.setFrameBuffer(fb);
+        part.readPixels(dw.min.y, dw.max.y);
+        for (std::size_t i = 0; i < fu.size(); ++i) {
+            ASSERT_EQ(fu[i], lf.forward[i * 2]) << name;
+            ASSERT_EQ(fv[i], -lf.forward[i * 2 + 1]) << name;
+            ASSERT_EQ(bu[i], lf.backward[i * 2]) << name;
+            ASSERT_EQ(bv[i], -lf.backward[i * 2 + 1]) << name;
+            moving += std::abs(fu[i]);
+        }
+    }
+    EXPECT_GT(moving, 1.0);
+    PlateExpectation ex;
+    ex.width = r.frame.width;
+    ex.height = r.frame.height;
+    ex.part_names = {"composite", "background", "culm", "leaf"};
+    ex.layer_vectors = true;
+    EXPECT_TRUE(check_plate(path, ex));
+    // A layer view without vectors gets zero channels (the part layout does not depend on it).
+    PlateFrameView bare = view_of(r.frame);
+    ASSERT_TRUE(write_plate(path, bare, o));
+    EXPECT_TRUE(check_plate(path, ex));
+    fs::remove_all(dir);
+}
+
 TEST(ExrPlate, HalfSinglePartAndCompressions) {
     const Rendered r = render_scene();
     const fs::path dir = temp_dir("modes");

@@ -8,6 +8,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <complex>
@@ -98,6 +99,15 @@ std::string write_sway_motion(const ShotData& shot, const fs::path& dir, double 
     return path;
 }
 
+// Channel c of an RGBA canvas (w px a row) at pixel-index coordinates (px, py), bilinear,
+// clamped to the picture: frame f's prediction of frame f+1 along a vector.
+double bilinear_rgba(const std::vector<float>& rgba, int w, int h, double px, double py, int c) {
+    const int x0 = std::clamp(static_cast<int>(std::floor(px)), 0, w - 2), y0 = std::clamp(static_cast<int>(std::floor(py)), 0, h - 2);
+    const double ax = std::clamp(px - x0, 0.0, 1.0), ay = std::clamp(py - y0, 0.0, 1.0);
+    auto at = [&](int xx, int yy) { return double(rgba[(static_cast<std::size_t>(yy) * w + xx) * 4 + c]); };
+    return (1 - ay) * ((1 - ax) * at(x0, y0) + ax * at(x0 + 1, y0)) + ay * ((1 - ax) * at(x0, y0 + 1) + ax * at(x0 + 1, y0 + 1));
+}
+
 }  // namespace
 
 TEST(RenderTool, RestReproducesEveryExampleComposite) {
@@ -160,12 +170,8 @@ TEST(RenderTool, LoopIsSeamlessAndVectorsPredictBamboo) {
             const int iy = std::clamp(static_cast<int>(std::lround(py)), 0, H - 1);
             const std::size_t j = static_cast<std::size_t>(iy) * W + ix;
             if (std::hypot(f0.fwd[j * 2] + bx, f0.fwd[j * 2 + 1] + by) > 0.5) { ++occluded; continue; }
-            const int x0 = std::clamp(static_cast<int>(std::floor(px)), 0, W - 2), y0 = std::clamp(static_cast<int>(std::floor(py)), 0, H - 2);
-            const double ax = std::clamp(px - x0, 0.0, 1.0), ay = std::clamp(py - y0, 0.0, 1.0);
             for (int c = 0; c < 4; ++c) {
-                auto at = [&](int xx, int yy) { return double(f0.rgba.at(xx, yy)[c]); };
-                const double pred = (1 - ay) * ((1 - ax) * at(x0, y0) + ax * at(x0 + 1, y0)) +
-                                    ay * ((1 - ax) * at(x0, y0 + 1) + ax * at(x0 + 1, y0 + 1));
+                const double pred = bilinear_rgba(f0.rgba.pixels, W, H, px, py, c);
                 const double truth = f1.rgba.pixels[i * 4 + c];
                 still += std::pow(f0.rgba.pixels[i * 4 + c] - truth, 2);
                 warped += std::pow(pred - truth, 2);
@@ -182,6 +188,162 @@ TEST(RenderTool, LoopIsSeamlessAndVectorsPredictBamboo) {
     // edges move with them; measured ~0.29.
     EXPECT_LT(warped, 0.5 * still) << "still " << still << " warped " << warped << " moving " << moving
                                    << " occluded " << occluded;
+    fs::remove_all(dir);
+}
+
+// One layer part of a plate over the whole canvas (zero outside its data window), with its own
+// vectors converted to image axes.
+struct LayerPart {
+    int width = 0, height = 0;
+    std::vector<float> rgba, fwd, bwd;
+};
+LayerPart read_layer_part(const std::string& path, const std::string& part) {
+    LayerPart p;
+    auto in = OIIO::ImageInput::open(path);
+    EXPECT_TRUE(in) << path;
+    if (!in) return p;
+    for (int sub = 0; in->seek_subimage(sub, 0); ++sub) {
+        const OIIO::ImageSpec& s = in->spec();
+        if (s.get_string_attribute("oiio:subimagename") != part) continue;
+        p.width = s.full_width;
+        p.height = s.full_height;
+        const auto n = static_cast<std::size_t>(p.width) * p.height;
+        p.rgba.assign(n * 4, 0.0f);
+        p.fwd.assign(n * 2, 0.0f);
+        p.bwd.assign(n * 2, 0.0f);
+        std::vector<float> all(static_cast<std::size_t>(s.width) * s.height * s.nchannels);
+        EXPECT_TRUE(in->read_image(sub, 0, 0, s.nchannels, OIIO::TypeDesc::FLOAT, all.data()));
+        const int rgba[4] = {s.channelindex(part + ".R"), s.channelindex(part + ".G"), s.channelindex(part + ".B"),
+                             s.channelindex(part + ".A")};
+        const int fu = s.channelindex(part + ".forward.u"), fv = s.channelindex(part + ".forward.v");
+        const int bu = s.channelindex(part + ".backward.u"), bv = s.channelindex(part + ".backward.v");
+        EXPECT_TRUE(rgba[0] >= 0 && rgba[3] >= 0 && fu >= 0 && fv >= 0 && bu >= 0 && bv >= 0) << path << " " << part;
+        if (rgba[0] < 0 || rgba[3] < 0 || fu < 0 || fv < 0 || bu < 0 || bv < 0) return p;
+        for (int y = 0; y < s.height; ++y)
+            for (int x = 0; x < s.width; ++x) {
+                const float* px = &all[(static_cast<std::size_t>(y) * s.width + x) * s.nchannels];
+                const std::size_t o = static_cast<std::size_t>(y + s.y) * p.width + (x + s.x);
+                for (int c = 0; c < 4; ++c) p.rgba[o * 4 + c] = px[rgba[c]];
+                p.fwd[o * 2] = px[fu];
+                p.fwd[o * 2 + 1] = -px[fv];  // the plate's v points up
+                p.bwd[o * 2] = px[bu];
+                p.bwd[o * 2 + 1] = -px[bv];
+            }
+        return p;
+    }
+    ADD_FAILURE() << path << " has no part " << part;
+    return p;
+}
+
+TEST(RenderTool, LayerPartsCarryTheirOwnVectors) {
+    // --layer-vectors: each layer part has its own forward/backward channels, listed by the
+    // reference tools, and warping a moving layer part along them predicts that part in the next
+    // frame at least twice as well (RMS) as the part itself does.
+    const fs::path dir = temp_dir("layer_vectors");
+    const std::string shot_path = kExamples + "/bamboo/bamboo.shot.json";
+    Result<ShotData> shot = load_shot(shot_path);
+    ASSERT_TRUE(shot) << shot.error().to_string();
+    const std::string motion = write_sway_motion(shot.value(), dir, 0.1);
+    const int first = shot->start_frame;
+    const std::string out = (dir / "bamboo.####.exr").string();
+    ASSERT_EQ(run_tool("-j 2 render " + shot_path + " --motion " + motion + " --layer-vectors --float --frames " +
+                       std::to_string(first + 50) + "-" + std::to_string(first + 51) + " -o " + out),
+              0);
+    const std::string p0 = expand_frame_pattern(out, first + 50), p1 = expand_frame_pattern(out, first + 51);
+    // The reference tools list every layer part's vector channels.
+    for (const std::string tool : {"exrheader " + p0, "oiiotool -a --info -v " + p0}) {
+        std::string listing;
+        FILE* f = ::popen((tool + " 2>&1").c_str(), "r");
+        ASSERT_NE(f, nullptr);
+        char buf[4096];
+        for (std::size_t k; (k = std::fread(buf, 1, sizeof buf, f)) > 0;) listing.append(buf, k);
+        EXPECT_EQ(::pclose(f), 0) << tool << "\n" << listing;
+        for (const char* part : {"background", "culm", "branch", "leaf"})
+            for (const char* c : {"forward.u", "forward.v", "backward.u", "backward.v"})
+                EXPECT_NE(listing.find(std::string(part) + "." + c), std::string::npos) << tool << ": " << part << "." << c;
+    }
+    // --skip-existing accepts these plates only with the same choice.
+    PlateExpectation ex;
+    ex.width = 1920;
+    ex.height = 1080;
+    ex.part_names = {"composite", "background", "culm", "branch", "leaf"};
+    ex.layer_vectors = true;
+    EXPECT_TRUE(check_plate(p0, ex));
+
+    // The still background's vectors are zero; the moving layers' predict them.
+    const LayerPart bg = read_layer_part(p0, "background");
+    EXPECT_TRUE(std::all_of(bg.fwd.begin(), bg.fwd.end(), [](float v) { return v == 0.0f; }));
+    for (const char* name : {"culm", "branch", "leaf"}) {
+        const LayerPart f0 = read_layer_part(p0, name), f1 = read_layer_part(p1, name);
+        ASSERT_EQ(f0.width, 1920);
+        ASSERT_EQ(f1.width, 1920);
+        const int W = f0.width, H = f0.height;
+        double still = 0, warped = 0;
+        long used = 0, moving = 0;
+        for (int y = 0; y < H; ++y)
+            for (int x = 0; x < W; ++x) {
+                const std::size_t i = static_cast<std::size_t>(y) * W + x;
+                if (f0.rgba[i * 4 + 3] == 0.0f && f1.rgba[i * 4 + 3] == 0.0f) continue;  // neither frame has the layer here
+                // Backward vectors of f+1 point to where the surface was in f (as in the composite's test).
+                const double bx = f1.bwd[i * 2], by = f1.bwd[i * 2 + 1];
+                const double px = x + bx, py = y + by;
+                for (int c = 0; c < 4; ++c) {
+                    const double pred = bilinear_rgba(f0.rgba, W, H, px, py, c);
+                    const double truth = f1.rgba[i * 4 + c];
+                    still += std::pow(f0.rgba[i * 4 + c] - truth, 2);
+                    warped += std::pow(pred - truth, 2);
+                }
+                if (std::hypot(bx, by) > 0.5) ++moving;
+                ++used;
+            }
+        EXPECT_GT(moving, 1000) << name;
+        still = std::sqrt(still / used);
+        warped = std::sqrt(warped / used);
+        // Measured: culm 0.24, branch 0.27, leaf 0.34 of the part's own RMS.
+        EXPECT_LT(warped, 0.5 * still) << name << ": still " << still << " warped " << warped << " moving " << moving;
+    }
+    // Without the flag the plates keep their layout (layer parts without vectors), and a plate
+    // without them does not pass for one with them.
+    const std::string plain = (dir / "plain.####.exr").string();
+    ASSERT_EQ(run_tool("render " + shot_path + " --motion " + motion + " --frames " + std::to_string(first) + " -o " + plain), 0);
+    const std::string q = expand_frame_pattern(plain, first);
+    EXPECT_FALSE(check_plate(q, ex));
+    ex.layer_vectors = false;
+    EXPECT_TRUE(check_plate(q, ex));
+    EXPECT_EQ(run_tool("render " + shot_path + " --motion " + motion + " --layer-vectors --single-part -o " + plain), 2);
+    fs::remove_all(dir);
+}
+
+TEST(RenderTool, ShotAsksForLayerVectors) {
+    // outputs.layer_vectors in the shot file does what --layer-vectors does.
+    const fs::path dir = temp_dir("shot_layer_vectors");
+    const std::string src = kExamples + "/grass/grass.shot.json";
+    nlohmann::json doc = nlohmann::json::parse(std::ifstream(src));
+    doc["layers"]["psd"] = kExamples + "/grass/" + doc["layers"]["psd"].get<std::string>();
+    doc["rig"] = kExamples + "/grass/" + doc["rig"].get<std::string>();
+    doc["outputs"]["layer_vectors"] = true;
+    const std::string shot_path = (dir / "grass.shot.json").string();
+    std::ofstream(shot_path) << doc.dump(2);
+    Result<ShotData> shot = load_shot(shot_path);
+    ASSERT_TRUE(shot) << shot.error().to_string();
+    EXPECT_TRUE(shot->outputs.layer_vectors);
+    const std::string motion = write_sway_motion(shot.value(), dir, 0.1);
+    const std::string out = (dir / "grass.####.exr").string();
+    ASSERT_EQ(run_tool("render " + shot_path + " --motion " + motion + " --frames 1001 -o " + out), 0);
+    Result<ColourConfig> cc = ColourConfig::load(shot->ocio_config);
+    ASSERT_TRUE(cc);
+    Result<LayerStack> stack = load_layer_stack(shot.value(), cc.value());
+    ASSERT_TRUE(stack);
+    std::vector<std::string> layers;
+    for (const Layer& l : stack->layers)
+        if (l.visible && l.image.width > 0 && l.image.height > 0) layers.push_back(l.name);
+    PlateExpectation ex;
+    ex.width = stack->canvas_width;
+    ex.height = stack->canvas_height;
+    ex.part_names = plate_part_names(layers, false);
+    ex.layer_vectors = true;
+    const Status s = check_plate(expand_frame_pattern(out, 1001), ex);
+    EXPECT_TRUE(s) << s.error().to_string();
     fs::remove_all(dir);
 }
 

@@ -17,6 +17,7 @@
 
 #include <OpenImageIO/imageio.h>
 
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <exception>
@@ -121,16 +122,25 @@ Status write_plate(const std::string& path, const PlateFrameView& frame, const P
     for (const auto& l : frame.layers) names.push_back(l.name);
     const std::vector<std::string> parts = plate_part_names(names, o.single_part);
 
-    // Motion channels, v flipped to y-up.
-    std::vector<float> vec[4];
-    if (mv) {
-        for (auto& v : vec) v.resize(npx);
-        for (std::size_t i = 0; i < npx; ++i) {
-            vec[0][i] = (*frame.forward)[i * 2];
-            vec[1][i] = -(*frame.forward)[i * 2 + 1];
-            vec[2][i] = (*frame.backward)[i * 2];
-            vec[3][i] = -(*frame.backward)[i * 2 + 1];
+    // Motion channels, v flipped to y-up: one plane per channel, n pixels of (dx, dy) pairs.
+    using Planes = std::array<std::vector<float>, 4>;
+    auto vector_planes = [](const std::vector<float>& fwd, const std::vector<float>& bwd, std::size_t n) {
+        Planes v;
+        for (auto& c : v) c.resize(n);
+        for (std::size_t i = 0; i < n; ++i) {
+            v[0][i] = fwd[i * 2];
+            v[1][i] = -fwd[i * 2 + 1];
+            v[2][i] = bwd[i * 2];
+            v[3][i] = -bwd[i * 2 + 1];
         }
+        return v;
+    };
+    // Per part (0: the composite): its vector planes, or none.
+    std::vector<Planes> vec(1 + frame.layers.size());
+    std::vector<bool> part_mv(1 + frame.layers.size(), false);
+    if (mv) {
+        vec[0] = vector_planes(*frame.forward, *frame.backward, npx);
+        part_mv[0] = true;
     }
     static const ImageRGBA kEmpty{1, 1, {0, 0, 0, 0}};
 
@@ -150,6 +160,17 @@ Status write_plate(const std::string& path, const PlateFrameView& frame, const P
             Imf::Header h = base_header(W, H, o);
             h.dataWindow() = Imath::Box2i({x0, y0}, {x0 + im->width - 1, y0 + im->height - 1});
             for (const char* c : kRGBA) h.channels().insert(parts[l + 1] + "." + c, Imf::Channel(colour_type));
+            if (mv && o.layer_vectors) {
+                // The layer's own vectors; zero when it has none (an empty layer).
+                const std::size_t m = static_cast<std::size_t>(im->width) * im->height;
+                const bool given = !empty && lv.forward && lv.backward && lv.forward->size() == m * 2 &&
+                                   lv.backward->size() == m * 2;
+                if (given) vec[l + 1] = vector_planes(*lv.forward, *lv.backward, m);
+                else
+                    for (auto& c : vec[l + 1]) c.assign(m, 0.0f);
+                part_mv[l + 1] = true;
+                for (const char* c : kVectors) h.channels().insert(parts[l + 1] + "." + c, Imf::Channel(Imf::FLOAT));
+            }
             headers.push_back(h);
             data.push_back({im, h.dataWindow()});
         }
@@ -180,10 +201,10 @@ Status write_plate(const std::string& path, const PlateFrameView& frame, const P
                 for (int c = 0; c < 4; ++c)
                     fb.insert(prefix + kRGBA[c], Imf::Slice::Make(Imf::FLOAT, d.im->pixels.data() + c, d.dw, xs, ys));
             }
-            if (p == 0 && mv)
+            if (part_mv[p])
                 for (int c = 0; c < 4; ++c)
-                    fb.insert(kVectors[c], Imf::Slice::Make(Imf::FLOAT, vec[c].data(), d.dw, sizeof(float),
-                                                            sizeof(float) * static_cast<std::size_t>(W)));
+                    fb.insert(prefix + kVectors[c], Imf::Slice::Make(Imf::FLOAT, vec[p][c].data(), d.dw, sizeof(float),
+                                                                     sizeof(float) * static_cast<std::size_t>(d.im->width)));
             part.setFrameBuffer(fb);
             part.writePixels(d.dw.max.y - d.dw.min.y + 1);
         }
@@ -212,8 +233,8 @@ Status check_plate(const std::string& path, const PlateExpectation& ex) {
             const std::string prefix = p == 0 ? "" : want + ".";
             std::vector<std::string> channels;
             for (const char* c : kRGBA) channels.push_back(prefix + c);
-            if (p == 0 && ex.motion_vectors)
-                for (const char* c : kVectors) channels.push_back(c);
+            if (ex.motion_vectors && (p == 0 || ex.layer_vectors))
+                for (const char* c : kVectors) channels.push_back(prefix + c);
             for (const auto& c : channels)
                 if (h.channels().findChannel(c) == nullptr) return Error{path, where, "has no channel " + c};
             if (!in.partComplete(p)) return Error{path, where, "is incomplete (missing chunks)"};

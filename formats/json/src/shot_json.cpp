@@ -472,6 +472,7 @@ Result<ShotData> load_shot(const std::string& path) {
         o.compression = j.value("compression", o.compression);
         o.layer_parts = j.value("layer_parts", o.layer_parts);
         o.motion_vectors = j.value("motion_vectors", o.motion_vectors);
+        o.layer_vectors = j.value("layer_vectors", o.layer_vectors);
         o.shutter_angle = j.value("shutter_angle", o.shutter_angle);
         o.preview = j.value("preview", o.preview);
     }

@@ -6,7 +6,10 @@
 //          display window = the canvas. A reader that ignores parts sees this picture.
 //   part 1.. one per layer, named after the layer (sanitised to [A-Za-z0-9_], made unique),
 //          channels "<name>.R" "<name>.G" "<name>.B" "<name>.A" (so the names stay unique if
-//          the parts are flattened into one), data window = the layer's drawn box.
+//          the parts are flattened into one), data window = the layer's drawn box; with
+//          layer vectors (PlateOptions::layer_vectors) also "<name>.forward.u" "<name>.forward.v"
+//          "<name>.backward.u" "<name>.backward.v": that layer's own vectors (below), so a
+//          compositor can vector-blur a layer part on its own after grading it.
 // Single-part: the composite part alone.
 // Colour channels are half (or float on request); motion vectors are always float (data).
 // Header (every part): chromaticities and "oiio:ColorSpace" of the output space,
@@ -43,6 +46,7 @@ struct PlateOptions {
     PlateCompression compression = PlateCompression::Zip;
     bool single_part = false;              ///< composite only
     bool motion_vectors = true;            ///< write forward/backward channels when given
+    bool layer_vectors = false;            ///< also in each layer part (with motion_vectors, when given)
     double fps = 24.0;                     ///< frames per second
     int frame = 1001;                      ///< frame number
     std::string colour_space = "ACEScg";   ///< OCIO name of the output space
@@ -56,6 +60,10 @@ struct PlateLayerView {
     int x = 0;  ///< px, canvas column of the image's left edge
     int y = 0;  ///< px, canvas row of its top edge
     const ImageRGBA* image = nullptr;  ///< premultiplied; may be 0x0 (an empty layer)
+    /// The layer's own vectors over the same box, 2 floats (dx, dy) per pixel of `image`, image
+    /// axes, px/frame (as PlateFrameView's); null or empty: none.
+    const std::vector<float>* forward = nullptr;
+    const std::vector<float>* backward = nullptr;
 };
 
 /// What one plate holds. Vectors: 2 floats (dx, dy) per canvas pixel in IMAGE axes (y down),
@@ -78,6 +86,7 @@ struct PlateExpectation {
     int width = 0, height = 0;             ///< display window
     std::vector<std::string> part_names;   ///< as plate_part_names gives them
     bool motion_vectors = true;
+    bool layer_vectors = false;            ///< the layer parts have vector channels too
     bool read_pixels = true;               ///< decode every part (catches damaged chunks)
 };
 

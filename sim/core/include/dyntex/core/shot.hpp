@@ -60,6 +60,7 @@ struct ShotData {
         std::string compression = "zip";
         bool layer_parts = true;
         bool motion_vectors = true;
+        bool layer_vectors = false; ///< also each layer part's own motion vectors
         double shutter_angle = 0;   ///< degrees; 0 = no motion blur
         bool preview = false;
     } outputs;
