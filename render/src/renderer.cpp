@@ -60,6 +60,15 @@ constexpr auto narrow32 = [](const std::array<std::int64_t, kSamples>& d) {
     return r;
 };
 constexpr auto kSubDX32 = narrow32(kSubDX), kSubDY32 = narrow32(kSubDY);
+// (dy_s, dx_s) of each sample as 16-bit pairs, for pmaddwd in raster()'s sample offsets.
+alignas(16) constexpr auto kSubPairs = [] {
+    std::array<std::int16_t, 2 * kSamples> p{};
+    for (std::size_t s = 0; s < kSamples; ++s) {
+        p[2 * s] = static_cast<std::int16_t>(kSubDY[s]);
+        p[2 * s + 1] = static_cast<std::int16_t>(kSubDX[s]);
+    }
+    return p;
+}();
 // Pixel index of a coordinate in 1/256 px, rounded down / up.
 inline std::int64_t floor_div(std::int64_t a) { return a >= 0 ? a / kOne : -((-a + kOne - 1) / kOne); }
 inline std::int64_t ceil_div(std::int64_t a) { return a >= 0 ? (a + kOne - 1) / kOne : -((-a) / kOne); }
@@ -512,6 +521,21 @@ void raster(const Setup& st, const Affine* M, const Texture& tex, const Target& 
         if (narrow) {
             const auto ex32 = static_cast<std::int32_t>(ex[k]), ey32 = static_cast<std::int32_t>(ey[k]);
             const auto b32 = static_cast<std::int32_t>(bias[k]);
+#if defined(__SSE2__)
+            // Edges shorter than 128 px: ex * dy - ey * dx as 16-bit pairs, four samples a
+            // pmaddwd (the same integers).
+            if (ex32 >= -32767 && ex32 <= 32767 && ey32 >= -32767 && ey32 <= 32767) {
+                const __m128i m = _mm_set1_epi32(static_cast<std::int32_t>((static_cast<std::uint32_t>(-ey32) << 16) |
+                                                                           static_cast<std::uint16_t>(ex32)));
+                const __m128i b4 = _mm_set1_epi32(b32);
+                for (int q = 0; q < kSamples / 4; ++q) {
+                    const __m128i d = _mm_load_si128(reinterpret_cast<const __m128i*>(&kSubPairs[8 * q]));
+                    _mm_store_si128(reinterpret_cast<__m128i*>(&off32[k][4 * q]), _mm_add_epi32(_mm_madd_epi16(d, m), b4));
+                }
+                have_off |= 1u << k;
+                return;
+            }
+#endif
             for (int s = 0; s < kSamples; ++s) off32[k][s] = ex32 * kSubDY32[s] - ey32 * kSubDX32[s] + b32;
         } else {
             for (int s = 0; s < kSamples; ++s) off[k][s] = ex[k] * kSubDY[s] - ey[k] * kSubDX[s] + bias[k];
