@@ -7,10 +7,11 @@
 // - render(): poses the rig, skins every moving mesh (skin_vertices), and the per-vertex vectors.
 //   Without motion blur: render_tiled(), band by band (kBinH rows): for each layer bottom to top,
 //   the band's triangles are set up (setup_band -> setup_triangle) and drawn tile by tile into
-//   small sums (draw_bin -> raster), which are finalised and composited ("over") into the frame;
+//   small sums (draw_bin -> raster, or raster_pair for two triangles sharing an edge, e.g. a card
+//   cell's halves), which are finalised and composited ("over") into the frame;
 //   a still layer composites from its accumulator. With motion blur: canvas accumulators per layer
 //   and sub-frame (the rest of render()).
-// - raster() is the one place where coverage is decided: exact integer edge functions, the
+// - TriangleRaster::pixel() is the one place where coverage is decided: exact integer edge functions, the
 //   top-left rule at pixel centres, and 16 samples only where a band's outline flags say an
 //   outline edge may pass.
 
@@ -323,6 +324,19 @@ std::vector<glm::dvec2> texel_coords(const CardMesh& mesh, const ImageRGBA& base
     return st;
 }
 
+// Per triangle t, 1 when it shares an edge with triangle t + 1 (a card cell's two halves, a fan's
+// neighbours): such pairs are drawn together (raster_pair()).
+std::vector<std::uint8_t> shares_next_edge(const CardMesh& mesh) {
+    std::vector<std::uint8_t> out(mesh.triangles.size(), 0);
+    for (std::size_t t = 0; t + 1 < mesh.triangles.size(); ++t) {
+        int common = 0;
+        for (int a : mesh.triangles[t])
+            for (int b : mesh.triangles[t + 1]) common += a == b;
+        out[t] = common == 2;
+    }
+    return out;
+}
+
 struct TriangleIn {
     glm::dvec2 p[3];     // px, deformed
     std::int64_t X[3], Y[3];  // p snapped to 1/256 px (snap())
@@ -481,46 +495,96 @@ struct EdgeFlags {
     int y0 = 0;
 };
 
-// Draws a set-up triangle into the target, clipped to it. `flags` (`edge_w` px a row, from
-// canvas row flags.y0 and covering the target's rows) holds flags.stamp at the pixels an
-// outline edge may cross; only there are the 16 samples tested.
-void raster(const Setup& st, const Affine* M, const Texture& tex, const Target& tg, const EdgeFlags& flags,
-            int edge_w) {
-    const std::uint8_t* edge = flags.map.data();
-    const std::uint8_t stamp = flags.stamp;
-    const int px0 = std::max(st.px0, tg.x0), px1 = std::min(st.px1, tg.x0 + tg.w);
-    const int py0 = std::max(st.py0, tg.y0), py1 = std::min(st.py1, tg.y0 + tg.h);
-    if (px0 >= px1 || py0 >= py1) return;
-    const std::int64_t* vx = st.vx;
-    const std::int64_t* vy = st.vy;
-    // Edge k runs from vertex k to vertex k+1: E_k(P) = (b - a) x (P - a), exact in int64.
-    // Top-left rule (y down, this orientation): top edge dy == 0 && dx > 0, left edge dy < 0;
-    // a sample exactly on an edge belongs to the triangle only for those edges.
-    std::int64_t ex[3], ey[3], bias[3], reach[3];
-    for (int k = 0; k < 3; ++k) {
-        const int n = (k + 1) % 3;
-        ex[k] = vx[n] - vx[k];
-        ey[k] = vy[n] - vy[k];
-        const bool top_left = (ey[k] < 0) || (ey[k] == 0 && ex[k] > 0);
-        bias[k] = top_left ? 0 : -1;
-        reach[k] = (kOne / 2) * (std::abs(ex[k]) + std::abs(ey[k]));  // max |dE| over a pixel from its centre
+// One set-up triangle as the pixel loop draws it: its edge functions, the top-left rule and the
+// 16-sample coverage test. raster() and raster_pair() drive it over the pixels of a box.
+class TriangleRaster {
+public:
+    TriangleRaster(const Setup& st, const Affine* M, const Texture& tex, const Target& tg)
+        : st_(st), M_(M), tex_(tex), tg_(tg), with_mv_(M != nullptr && tg.fwd != nullptr) {
+        // Edge k runs from vertex k to vertex k+1: E_k(P) = (b - a) x (P - a), exact in int64.
+        // Top-left rule (y down, this orientation): top edge dy == 0 && dx > 0, left edge dy < 0;
+        // a sample exactly on an edge belongs to the triangle only for those edges.
+        for (int k = 0; k < 3; ++k) {
+            const int n = (k + 1) % 3;
+            ex_[k] = st.vx[n] - st.vx[k];
+            ey_[k] = st.vy[n] - st.vy[k];
+            const bool top_left = (ey_[k] < 0) || (ey_[k] == 0 && ex_[k] > 0);
+            bias_[k] = top_left ? 0 : -1;
+            reach_[k] = (kOne / 2) * (std::abs(ex_[k]) + std::abs(ey_[k]));  // max |dE| over a pixel from its centre
+            // E is affine: one pixel right adds -ey_k * 256, one row down ex_k * 256 (exact).
+            right_[k] = -ey_[k] * kOne;
+            down_[k] = ex_[k] * kOne;
+        }
+        narrow_ = reach_[0] < (1 << 29) && reach_[1] < (1 << 29) && reach_[2] < (1 << 29);
     }
-    auto edge_fn = [&](int k, std::int64_t px, std::int64_t py) {
-        return ex[k] * (py - vy[k]) - ey[k] * (px - vx[k]);
-    };
+    // Biased centre values E_k + bias_k of pixel (px, py): the centre is inside where all three
+    // are >= 0, i.e. where their bitwise OR is.
+    void centre(int px, int py, std::int64_t b[3]) const {
+        const std::int64_t cx = static_cast<std::int64_t>(px) * kOne + kOne / 2;
+        const std::int64_t cy = static_cast<std::int64_t>(py) * kOne + kOne / 2;
+        for (int k = 0; k < 3; ++k) b[k] = ex_[k] * (cy - st_.vy[k]) - ey_[k] * (cx - st_.vx[k]) + bias_[k];
+    }
+    [[nodiscard]] const std::int64_t* right() const { return right_; }
+    [[nodiscard]] const std::int64_t* down() const { return down_; }
+
+    // Pixel (px, py), at index idx of the target, with biased centre values b0..b2; `flagged`:
+    // an outline edge may cross it, so its samples decide. Elsewhere its neighbours across every
+    // edge here are triangles of the mesh, which split the pixel centre exactly by the top-left
+    // rule, so the centre alone decides.
+    [[gnu::always_inline]] void pixel(int px, int py, std::size_t idx, bool flagged, std::int64_t b0, std::int64_t b1,
+                                      std::int64_t b2) {
+        float c = 1.0f;
+        if (!flagged) {
+            if ((b0 | b1 | b2) < 0) return;
+        } else {
+            const std::int64_t ek[3] = {b0 - bias_[0], b1 - bias_[1], b2 - bias_[2]};
+            if (ek[0] + reach_[0] < 0 || ek[1] + reach_[1] < 0 || ek[2] + reach_[2] < 0) return;
+            // Only edges that pass through the pixel can reject samples.
+            unsigned mask = 0xffffu;
+            for (int k = 0; k < 3 && mask; ++k) {
+                if (ek[k] >= reach_[k]) continue;
+                mask &= sample_mask(k, ek[k]);
+            }
+            if (mask == 0) return;
+            c = static_cast<float>(kPop8[mask & 0xffu] + kPop8[mask >> 8]) / kSamples;
+        }
+        float* dst = &tg_.rgba[idx * 4];
+        const double xc = px + 0.5, yc = py + 0.5;
+        const float alpha_before = dst[3];
+        if (st_.copy) texel(tex_.levels[0], px + st_.copy_dx, py + st_.copy_dy, c, dst);
+        else sample(st_.S.at(xc, yc), st_.T.at(xc, yc), c, dst);
+        if (!tg_.cov) return;
+        // Vector weight: coverage x texture alpha (the visible surface moves the pixel), with a
+        // small floor so transparent texels still carry their geometry's vector.
+        const float wv = std::max(0.0f, dst[3] - alpha_before) + kVectorFloor * c;
+        tg_.cov[idx] += wv;
+        if (with_mv_) {
+            tg_.fwd[idx * 2 + 0] += wv * static_cast<float>(M_[0].at(xc, yc));
+            tg_.fwd[idx * 2 + 1] += wv * static_cast<float>(M_[1].at(xc, yc));
+            tg_.bwd[idx * 2 + 0] += wv * static_cast<float>(M_[2].at(xc, yc));
+            tg_.bwd[idx * 2 + 1] += wv * static_cast<float>(M_[3].at(xc, yc));
+        }
+    }
+
+private:
+    [[gnu::always_inline]] void sample(double s, double t, float w, float* out) const {
+        const int lev0 = st_.lev0;
+        const float lev_frac = st_.lev_frac;
+        if (lev0 == 0 && lev_frac == 0) { bilinear(tex_.levels[0], s, t, w, out); return; }
+        // Trilinear: level L's texel coordinate is (s + 0.5) / 2^L - 0.5.
+        const double k0 = st_.lev_scale;
+        bilinear(tex_.levels[static_cast<std::size_t>(lev0)], (s + 0.5) * k0 - 0.5, (t + 0.5) * k0 - 0.5, w * (1 - lev_frac), out);
+        if (lev_frac > 0) {
+            const double k1 = k0 * 0.5;
+            bilinear(tex_.levels[static_cast<std::size_t>(lev0) + 1], (s + 0.5) * k1 - 0.5, (t + 0.5) * k1 - 0.5, w * lev_frac, out);
+        }
+    }
     // E_k at sub-sample s = E_k at the pixel centre + off[k][s] (E is affine), bias folded in.
     // Made for an edge on the first pixel that tests its samples (most triangles have none).
-    std::int64_t off[3][kSamples];
-    // The same offsets in 32 bits when every value the sample test adds up fits: |E| < reach
-    // where a sample is tested and |off| <= reach + 1, so 2 * reach + 1 < 2^31 suffices (and
-    // then |ex|, |ey| < 2^22, so the products below fit too).
-    alignas(16) std::int32_t off32[3][kSamples];
-    const bool narrow = reach[0] < (1 << 29) && reach[1] < (1 << 29) && reach[2] < (1 << 29);
-    unsigned have_off = 0;  // bit k: off (or off32) of edge k made
-    auto make_off = [&](int k) {
-        if (narrow) {
-            const auto ex32 = static_cast<std::int32_t>(ex[k]), ey32 = static_cast<std::int32_t>(ey[k]);
-            const auto b32 = static_cast<std::int32_t>(bias[k]);
+    void make_off(int k) {
+        if (narrow_) {
+            const auto ex32 = static_cast<std::int32_t>(ex_[k]), ey32 = static_cast<std::int32_t>(ey_[k]);
+            const auto b32 = static_cast<std::int32_t>(bias_[k]);
 #if defined(__SSE2__)
             // Edges shorter than 128 px: ex * dy - ey * dx as 16-bit pairs, four samples a
             // pmaddwd (the same integers).
@@ -530,27 +594,27 @@ void raster(const Setup& st, const Affine* M, const Texture& tex, const Target& 
                 const __m128i b4 = _mm_set1_epi32(b32);
                 for (int q = 0; q < kSamples / 4; ++q) {
                     const __m128i d = _mm_load_si128(reinterpret_cast<const __m128i*>(&kSubPairs[8 * q]));
-                    _mm_store_si128(reinterpret_cast<__m128i*>(&off32[k][4 * q]), _mm_add_epi32(_mm_madd_epi16(d, m), b4));
+                    _mm_store_si128(reinterpret_cast<__m128i*>(&off32_[k][4 * q]), _mm_add_epi32(_mm_madd_epi16(d, m), b4));
                 }
-                have_off |= 1u << k;
+                have_off_ |= 1u << k;
                 return;
             }
 #endif
-            for (int s = 0; s < kSamples; ++s) off32[k][s] = ex32 * kSubDY32[s] - ey32 * kSubDX32[s] + b32;
+            for (int s = 0; s < kSamples; ++s) off32_[k][s] = ex32 * kSubDY32[s] - ey32 * kSubDX32[s] + b32;
         } else {
-            for (int s = 0; s < kSamples; ++s) off[k][s] = ex[k] * kSubDY[s] - ey[k] * kSubDX[s] + bias[k];
+            for (int s = 0; s < kSamples; ++s) off_[k][s] = ex_[k] * kSubDY[s] - ey_[k] * kSubDX[s] + bias_[k];
         }
-        have_off |= 1u << k;
-    };
+        have_off_ |= 1u << k;
+    }
     // Bit s set where sample s is on the inner side of edge k (E + off >= 0).
-    auto sample_mask = [&](int k, std::int64_t ek) -> unsigned {
-        if (!((have_off >> k) & 1u)) make_off(k);
+    unsigned sample_mask(int k, std::int64_t ek) {
+        if (!((have_off_ >> k) & 1u)) make_off(k);
 #if defined(__SSE2__)
-        if (narrow) {
+        if (narrow_) {
             const __m128i e4 = _mm_set1_epi32(static_cast<std::int32_t>(ek)), neg1 = _mm_set1_epi32(-1);
             unsigned m = 0;
             for (int q = 0; q < kSamples / 4; ++q) {
-                const __m128i o = _mm_load_si128(reinterpret_cast<const __m128i*>(&off32[k][4 * q]));
+                const __m128i o = _mm_load_si128(reinterpret_cast<const __m128i*>(&off32_[k][4 * q]));
                 const __m128i ge = _mm_cmpgt_epi32(_mm_add_epi32(e4, o), neg1);
                 m |= static_cast<unsigned>(_mm_movemask_ps(_mm_castsi128_ps(ge))) << (4 * q);
             }
@@ -558,80 +622,80 @@ void raster(const Setup& st, const Affine* M, const Texture& tex, const Target& 
         }
 #endif
         unsigned m = 0;
-        if (narrow) {
-            for (int s = 0; s < kSamples; ++s) m |= static_cast<unsigned>(static_cast<std::int32_t>(ek) + off32[k][s] >= 0) << s;
+        if (narrow_) {
+            for (int s = 0; s < kSamples; ++s) m |= static_cast<unsigned>(static_cast<std::int32_t>(ek) + off32_[k][s] >= 0) << s;
             return m;
         }
 #pragma GCC unroll 16
-        for (int s = 0; s < kSamples; ++s) m |= static_cast<unsigned>(ek + off[k][s] >= 0) << s;
+        for (int s = 0; s < kSamples; ++s) m |= static_cast<unsigned>(ek + off_[k][s] >= 0) << s;
         return m;
-    };
+    }
 
-    const ImageRGBA& base = tex.levels[0];
-    const int lev0 = st.lev0;
-    const float lev_frac = st.lev_frac;
-    auto sample = [&](double s, double t, float w, float* out) {
-        if (lev0 == 0 && lev_frac == 0) { bilinear(base, s, t, w, out); return; }
-        // Trilinear: level L's texel coordinate is (s + 0.5) / 2^L - 0.5.
-        const double k0 = st.lev_scale;
-        bilinear(tex.levels[lev0], (s + 0.5) * k0 - 0.5, (t + 0.5) * k0 - 0.5, w * (1 - lev_frac), out);
-        if (lev_frac > 0) {
-            const double k1 = k0 * 0.5;
-            bilinear(tex.levels[lev0 + 1], (s + 0.5) * k1 - 0.5, (t + 0.5) * k1 - 0.5, w * lev_frac, out);
-        }
-    };
-    const bool with_mv = M != nullptr && tg.fwd != nullptr;
-    // E is affine: one pixel right adds step_k = -ey_k * 256, one row down ex_k * 256 (exact).
-    const std::int64_t step[3] = {-ey[0] * kOne, -ey[1] * kOne, -ey[2] * kOne};
+    const Setup& st_;
+    const Affine* M_;
+    const Texture& tex_;
+    const Target& tg_;
+    bool with_mv_;
+    std::int64_t ex_[3], ey_[3], bias_[3], reach_[3], right_[3], down_[3];
+    // The sample offsets in 32 bits when every value the sample test adds up fits: |E| < reach
+    // where a sample is tested and |off| <= reach + 1, so 2 * reach + 1 < 2^31 suffices (and
+    // then |ex|, |ey| < 2^22, so the products fit too).
+    bool narrow_ = false;
+    unsigned have_off_ = 0;  // bit k: off (or off32) of edge k made
+    alignas(16) std::int32_t off32_[3][kSamples];
+    std::int64_t off_[3][kSamples];
+};
+
+// Draws a set-up triangle into the target, clipped to it. `flags` (`edge_w` px a row, from
+// canvas row flags.y0 and covering the target's rows) holds flags.stamp at the pixels an
+// outline edge may cross; only there are the 16 samples tested.
+void raster(const Setup& st, const Affine* M, const Texture& tex, const Target& tg, const EdgeFlags& flags,
+            int edge_w) {
+    const int px0 = std::max(st.px0, tg.x0), px1 = std::min(st.px1, tg.x0 + tg.w);
+    const int py0 = std::max(st.py0, tg.y0), py1 = std::min(st.py1, tg.y0 + tg.h);
+    if (px0 >= px1 || py0 >= py1) return;
+    TriangleRaster r(st, M, tex, tg);
+    const std::int64_t* right = r.right();
+    const std::int64_t* down = r.down();
     const int n = px1 - px0;
-    const std::int64_t cx0 = static_cast<std::int64_t>(px0) * kOne + kOne / 2;
-    const std::int64_t cy0 = static_cast<std::int64_t>(py0) * kOne + kOne / 2;
-    std::int64_t e[3] = {edge_fn(0, cx0, cy0), edge_fn(1, cx0, cy0), edge_fn(2, cx0, cy0)};
-    for (int py = py0; py < py1; ++py, e[0] += ex[0] * kOne, e[1] += ex[1] * kOne, e[2] += ex[2] * kOne) {
-        const double yc = py + 0.5;
-        const std::uint8_t* erow = edge + static_cast<std::size_t>(py - flags.y0) * edge_w + px0;
+    std::int64_t e[3];
+    r.centre(px0, py0, e);
+    for (int py = py0; py < py1; ++py, e[0] += down[0], e[1] += down[1], e[2] += down[2]) {
+        const std::uint8_t* erow = flags.map.data() + static_cast<std::size_t>(py - flags.y0) * edge_w + px0;
         const std::size_t row = static_cast<std::size_t>(py - tg.y0) * tg.w + (px0 - tg.x0);
-        // Biased centre values E_k + bias_k: the centre is inside where all three are >= 0, i.e.
-        // where their bitwise OR is.
-        std::int64_t b0 = e[0] + bias[0], b1 = e[1] + bias[1], b2 = e[2] + bias[2];
-        for (int i = 0; i < n; ++i, b0 += step[0], b1 += step[1], b2 += step[2]) {
-            const int px = px0 + i;
+        std::int64_t b0 = e[0], b1 = e[1], b2 = e[2];
+        for (int i = 0; i < n; ++i, b0 += right[0], b1 += right[1], b2 += right[2])
+            r.pixel(px0 + i, py, row + static_cast<std::size_t>(i), erow[i] == flags.stamp, b0, b1, b2);
+    }
+}
+
+// Two triangles that follow each other in mesh order and share an edge (a card cell's halves),
+// over the union of their boxes: each pixel is visited once and drawn by the first, then the
+// second, as two raster() calls in a row would, so the sums are the same in the same order.
+void raster_pair(const Setup& sa, const Setup& sb, const Affine* Ma, const Affine* Mb, const Texture& tex,
+                 const Target& tg, const EdgeFlags& flags, int edge_w) {
+    const int px0 = std::max(std::min(sa.px0, sb.px0), tg.x0), px1 = std::min(std::max(sa.px1, sb.px1), tg.x0 + tg.w);
+    const int py0 = std::max(std::min(sa.py0, sb.py0), tg.y0), py1 = std::min(std::max(sa.py1, sb.py1), tg.y0 + tg.h);
+    if (px0 >= px1 || py0 >= py1) return;
+    TriangleRaster a(sa, Ma, tex, tg), b(sb, Mb, tex, tg);
+    const std::int64_t *ra = a.right(), *da = a.down(), *rb = b.right(), *db = b.down();
+    const int n = px1 - px0;
+    std::int64_t ea[3], eb[3];
+    a.centre(px0, py0, ea);
+    b.centre(px0, py0, eb);
+    for (int py = py0; py < py1; ++py) {
+        const std::uint8_t* erow = flags.map.data() + static_cast<std::size_t>(py - flags.y0) * edge_w + px0;
+        const std::size_t row = static_cast<std::size_t>(py - tg.y0) * tg.w + (px0 - tg.x0);
+        std::int64_t a0 = ea[0], a1 = ea[1], a2 = ea[2], b0 = eb[0], b1 = eb[1], b2 = eb[2];
+        for (int i = 0; i < n; ++i) {
+            const bool flagged = erow[i] == flags.stamp;
             const std::size_t idx = row + static_cast<std::size_t>(i);
-            float c = 1.0f;
-            if (erow[i] != stamp) {
-                // No outline edge passes through this pixel: its neighbours across every edge
-                // here are triangles of the mesh, which split the pixel centre exactly by the
-                // top-left rule, so the centre alone decides.
-                if ((b0 | b1 | b2) < 0) continue;
-            } else {
-                const std::int64_t ek[3] = {b0 - bias[0], b1 - bias[1], b2 - bias[2]};
-                if (ek[0] + reach[0] < 0 || ek[1] + reach[1] < 0 || ek[2] + reach[2] < 0) continue;
-                // Only edges that pass through the pixel can reject samples.
-                unsigned mask = 0xffffu;
-                for (int k = 0; k < 3 && mask; ++k) {
-                    if (ek[k] >= reach[k]) continue;
-                    mask &= sample_mask(k, ek[k]);
-                }
-                if (mask == 0) continue;
-                c = static_cast<float>(kPop8[mask & 0xffu] + kPop8[mask >> 8]) / kSamples;
-            }
-            float* dst = &tg.rgba[idx * 4];
-            const double xc = px + 0.5;
-            const float alpha_before = dst[3];
-            if (st.copy) texel(base, px + st.copy_dx, py + st.copy_dy, c, dst);
-            else sample(st.S.at(xc, yc), st.T.at(xc, yc), c, dst);
-            if (!tg.cov) continue;
-            // Vector weight: coverage x texture alpha (the visible surface moves the pixel),
-            // with a small floor so transparent texels still carry their geometry's vector.
-            const float wv = std::max(0.0f, dst[3] - alpha_before) + kVectorFloor * c;
-            tg.cov[idx] += wv;
-            if (with_mv) {
-                tg.fwd[idx * 2 + 0] += wv * static_cast<float>(M[0].at(xc, yc));
-                tg.fwd[idx * 2 + 1] += wv * static_cast<float>(M[1].at(xc, yc));
-                tg.bwd[idx * 2 + 0] += wv * static_cast<float>(M[2].at(xc, yc));
-                tg.bwd[idx * 2 + 1] += wv * static_cast<float>(M[3].at(xc, yc));
-            }
+            a.pixel(px0 + i, py, idx, flagged, a0, a1, a2);
+            b.pixel(px0 + i, py, idx, flagged, b0, b1, b2);
+            a0 += ra[0]; a1 += ra[1]; a2 += ra[2];
+            b0 += rb[0]; b1 += rb[1]; b2 += rb[2];
         }
+        for (int k = 0; k < 3; ++k) { ea[k] += da[k]; eb[k] += db[k]; }
     }
 }
 
@@ -725,6 +789,7 @@ struct Renderer::Impl {
         std::vector<CardMesh> meshes;  // its card meshes (a rest quad when none was given)
         std::vector<std::vector<std::uint8_t>> outlines;  // per mesh, per triangle: outline_edges()
         std::vector<std::vector<glm::dvec2>> texels;      // per mesh, per vertex: texel_coords()
+        std::vector<std::vector<std::uint8_t>> shares_next;  // per mesh, per triangle: shares_next_edge()
         Texture tex;
         // No vertex has a valid influence: the layer looks the same in every pose, so it is
         // rasterised once, at create(), and copied into every frame.
@@ -900,7 +965,9 @@ struct Renderer::Impl {
     struct BandSetups {
         std::vector<Setup> setups;
         std::vector<std::array<Affine, 4>> planes;  // per setup, with vectors
-        std::vector<int> start, tri;                // tile bx holds tri[start[bx] .. start[bx + 1])
+        // Per setup: 0 alone, 1 drawn with the next as a pair (raster_pair()), 2 that next.
+        std::vector<std::uint8_t> pair;
+        std::vector<int> start, tri;                // tile bx holds tri[start[bx] .. start[bx + 1]) (not a pair's second)
     };
     void setup_band(std::size_t l, const std::vector<std::vector<glm::dvec2>>& pos,
                     const std::vector<std::vector<float>>* mv, const Binned& bl, int band, BandSetups& out) const {
@@ -908,6 +975,8 @@ struct Renderer::Impl {
         const int bw = (width + kBinW - 1) / kBinW;
         out.setups.clear();
         out.planes.clear();
+        out.pair.clear();
+        Binned::Ref last{-1, -1};  // the triangle of the last setup kept
         for (int i = bl.start[static_cast<std::size_t>(band)]; i < bl.start[static_cast<std::size_t>(band) + 1]; ++i) {
             const Binned::Ref r = bl.refs[static_cast<std::size_t>(i)];
             const auto k = static_cast<std::size_t>(r.mesh);
@@ -925,13 +994,25 @@ struct Renderer::Impl {
             // Set up in place: dropped again when it draws nothing.
             Setup& st = out.setups.emplace_back();
             Affine* M = mv ? out.planes.emplace_back().data() : nullptr;
-            if (setup_triangle(tri, ld.tex, width, height, st, M)) continue;
-            out.setups.pop_back();
-            if (mv) out.planes.pop_back();
+            if (!setup_triangle(tri, ld.tex, width, height, st, M)) {
+                out.setups.pop_back();
+                if (mv) out.planes.pop_back();
+                continue;
+            }
+            // The second half of a pair when the last setup kept is its mesh predecessor.
+            const bool second = last.mesh == r.mesh && last.tri + 1 == r.tri && out.pair.back() == 0 &&
+                                ld.shares_next[k][static_cast<std::size_t>(last.tri)];
+            if (second) out.pair.back() = 1;
+            out.pair.push_back(second ? 2 : 0);
+            last = r;
         }
         bin_sort(static_cast<std::size_t>(bw), [&](auto&& put) {
-            for (std::size_t i = 0; i < out.setups.size(); ++i)
-                for (int bx = out.setups[i].px0 / kBinW; bx <= (out.setups[i].px1 - 1) / kBinW; ++bx) put(bx, static_cast<int>(i));
+            for (std::size_t i = 0; i < out.setups.size(); ++i) {
+                if (out.pair[i] == 2) continue;
+                const int x0 = out.pair[i] == 1 ? std::min(out.setups[i].px0, out.setups[i + 1].px0) : out.setups[i].px0;
+                const int x1 = out.pair[i] == 1 ? std::max(out.setups[i].px1, out.setups[i + 1].px1) : out.setups[i].px1;
+                for (int bx = x0 / kBinW; bx <= (x1 - 1) / kBinW; ++bx) put(bx, static_cast<int>(i));
+            }
         }, out.start, out.tri);
     }
 
@@ -949,12 +1030,21 @@ struct Renderer::Impl {
         if (i0 == i1) return {};
         const Target tg{sums.rgba.data(), with_cov ? sums.cov.data() : nullptr, with_mv ? sums.fwd.data() : nullptr,
                         with_mv ? sums.bwd.data() : nullptr, tile.x0, tile.y0, kBinW, kBinH};
+        auto add = [&](const Setup& st) {
+            u.x0 = std::min(u.x0, st.px0); u.x1 = std::max(u.x1, st.px1);
+            u.y0 = std::min(u.y0, st.py0); u.y1 = std::max(u.y1, st.py1);
+        };
         for (int i = i0; i < i1; ++i) {
             const auto k = static_cast<std::size_t>(bs.tri[static_cast<std::size_t>(i)]);
             const Setup& st = bs.setups[k];
-            u.x0 = std::min(u.x0, st.px0); u.x1 = std::max(u.x1, st.px1);
-            u.y0 = std::min(u.y0, st.py0); u.y1 = std::max(u.y1, st.py1);
-            raster(st, with_mv ? bs.planes[k].data() : nullptr, layers[l].tex, tg, edge, width);
+            add(st);
+            if (bs.pair[k] == 1) {
+                add(bs.setups[k + 1]);
+                raster_pair(st, bs.setups[k + 1], with_mv ? bs.planes[k].data() : nullptr,
+                            with_mv ? bs.planes[k + 1].data() : nullptr, layers[l].tex, tg, edge, width);
+            } else {
+                raster(st, with_mv ? bs.planes[k].data() : nullptr, layers[l].tex, tg, edge, width);
+            }
         }
         u.x0 = std::max(u.x0, tile.x0); u.x1 = std::min(u.x1, tile.x1);
         u.y0 = std::max(u.y0, tile.y0); u.y1 = std::min(u.y1, tile.y1);
@@ -1063,6 +1153,7 @@ Result<Renderer> Renderer::create(const RigData& rig, const LayerStack& stack, c
             ld.outlines.push_back(outline_edges(m));
             drop_clear_outlines(m, im, ld.outlines.back());
             ld.texels.push_back(texel_coords(m, im));
+            ld.shares_next.push_back(shares_next_edge(m));
         }
         ld.tex = build_mips(im);
         ld.is_static = true;
