@@ -920,20 +920,25 @@ struct Renderer::Impl {
         out.box = {};
         for (std::size_t k = 0; k < pos.size(); ++k) out.box.add(mesh_box(pos[k], width, height, &out.X[k], &out.Y[k]));
         if (out.box.empty()) return;
-        // Rows a triangle's pixel box covers (as setup_triangle()); empty: none.
-        auto rows = [&](std::size_t k, const std::array<int, 3>& t, int& r0, int& r1) {
-            const std::int64_t a = out.Y[k][static_cast<std::size_t>(t[0])], b = out.Y[k][static_cast<std::size_t>(t[1])],
-                               c = out.Y[k][static_cast<std::size_t>(t[2])];
-            pixel_span(std::min({a, b, c}), std::max({a, b, c}), height, r0, r1);
-        };
+        // The bands a triangle's pixel box covers (its rows as setup_triangle()), found once:
+        // bin_sort walks them twice.
+        struct Span { Binned::Ref ref; int b0, b1; };
+        thread_local std::vector<Span> spans;
+        spans.clear();
+        for (std::size_t k = 0; k < ld.meshes.size(); ++k) {
+            const std::vector<std::int64_t>& Y = out.Y[k];
+            const auto& tris = ld.meshes[k].triangles;
+            for (std::size_t ti = 0; ti < tris.size(); ++ti) {
+                const std::int64_t a = Y[static_cast<std::size_t>(tris[ti][0])], b = Y[static_cast<std::size_t>(tris[ti][1])],
+                                   c = Y[static_cast<std::size_t>(tris[ti][2])];
+                int r0, r1;
+                pixel_span(std::min({a, b, c}), std::max({a, b, c}), height, r0, r1);
+                if (r0 < r1) spans.push_back({{static_cast<int>(k), static_cast<int>(ti)}, r0 / kBinH, (r1 - 1) / kBinH});
+            }
+        }
         bin_sort(bh, [&](auto&& put) {
-            for (std::size_t k = 0; k < ld.meshes.size(); ++k)
-                for (std::size_t ti = 0; ti < ld.meshes[k].triangles.size(); ++ti) {
-                    int r0, r1;
-                    rows(k, ld.meshes[k].triangles[ti], r0, r1);
-                    if (r0 >= r1) continue;
-                    for (int b = r0 / kBinH; b <= (r1 - 1) / kBinH; ++b) put(b, Binned::Ref{static_cast<int>(k), static_cast<int>(ti)});
-                }
+            for (const Span& sp : spans)
+                for (int b = sp.b0; b <= sp.b1; ++b) put(b, sp.ref);
         }, out.start, out.refs);
         // Outline flags are marked band by band into a band-sized map (band_flags()): the same
         // flags over the band as one canvas-wide map marked for the whole layer.
