@@ -161,6 +161,7 @@ Status render_stage(const ShotScene& scene, const Motion& motion, const RenderRe
     expect.part_names = plate_part_names(layer_names, po.single_part);
     expect.motion_vectors = po.motion_vectors;
     expect.layer_vectors = po.layer_vectors;
+    expect.half = po.half;
 
     std::vector<int> todo;
     int stale = 0;

@@ -311,6 +311,22 @@ TEST(RenderTool, LayerPartsCarryTheirOwnVectors) {
     ex.layer_vectors = false;
     EXPECT_TRUE(check_plate(q, ex));
     EXPECT_EQ(run_tool("render " + shot_path + " --motion " + motion + " --layer-vectors --single-part -o " + plain), 2);
+    // Nor does one with more than asked for, or with another colour type: a resumed render
+    // must not mix layouts in one sequence.
+    const Status extra = check_plate(p0, ex);
+    ASSERT_FALSE(extra);
+    EXPECT_NE(extra.error().to_string().find("which this render does not write"), std::string::npos) << extra.error().to_string();
+    ex.layer_vectors = true;
+    ex.half = true;
+    EXPECT_FALSE(check_plate(p0, ex));  // written with --float
+    ex.half = false;
+    EXPECT_TRUE(check_plate(p0, ex));
+    // --skip-existing re-renders the plate that lacks the layer vectors now asked for.
+    ASSERT_EQ(run_tool("render " + shot_path + " --motion " + motion + " --layer-vectors --skip-existing --frames " +
+                       std::to_string(first) + " -o " + plain),
+              0);
+    ex.half = true;
+    EXPECT_TRUE(check_plate(q, ex));
     fs::remove_all(dir);
 }
 

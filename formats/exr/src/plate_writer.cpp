@@ -18,6 +18,7 @@
 #include <OpenImageIO/imageio.h>
 
 #include <array>
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <exception>
@@ -237,6 +238,16 @@ Status check_plate(const std::string& path, const PlateExpectation& ex) {
                 for (const char* c : kVectors) channels.push_back(prefix + c);
             for (const auto& c : channels)
                 if (h.channels().findChannel(c) == nullptr) return Error{path, where, "has no channel " + c};
+            // Exactly these channels: a plate made with other options (vectors on or off, layer
+            // vectors, half or float) would leave a resumed sequence with mixed layouts.
+            for (auto it = h.channels().begin(); it != h.channels().end(); ++it)
+                if (std::find(channels.begin(), channels.end(), it.name()) == channels.end())
+                    return Error{path, where, std::string("has channel ") + it.name() + ", which this render does not write"};
+            if (ex.half)
+                for (std::size_t c = 0; c < 4; ++c)
+                    if (h.channels().findChannel(channels[c])->type != (*ex.half ? Imf::HALF : Imf::FLOAT))
+                        return Error{path, where, "colour channel " + channels[c] + " is " + (*ex.half ? "32-bit float" : "half") +
+                                                      ", this render writes " + (*ex.half ? "half" : "32-bit float")};
             if (!in.partComplete(p)) return Error{path, where, "is incomplete (missing chunks)"};
             if (ex.read_pixels) {
                 Imf::InputPart part(in, p);

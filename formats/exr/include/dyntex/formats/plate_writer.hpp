@@ -87,12 +87,14 @@ struct PlateExpectation {
     std::vector<std::string> part_names;   ///< as plate_part_names gives them
     bool motion_vectors = true;
     bool layer_vectors = false;            ///< the layer parts have vector channels too
+    std::optional<bool> half;              ///< colour channels half (true) or float (false); unset: either
     bool read_pixels = true;               ///< decode every part (catches damaged chunks)
 };
 
 /// "Is this plate complete and valid" (for --skip-existing): it opens as OpenEXR, has the
-/// expected parts, size and channels, every part's chunks are present and (with read_pixels)
-/// decode. An error says what is wrong.
+/// expected parts, size and exactly the expected channels (of the expected colour type, when
+/// given), every part's chunks are present and (with read_pixels) decode. An error says what is
+/// wrong.
 Status check_plate(const std::string& path, const PlateExpectation& expected);
 
 /// Writes display-referred 8-bit straight RGBA (ColourConfig::to_display_rgba8) as a PNG,
