@@ -61,7 +61,7 @@ constexpr auto narrow32 = [](const std::array<std::int64_t, kSamples>& d) {
     return r;
 };
 constexpr auto kSubDX32 = narrow32(kSubDX), kSubDY32 = narrow32(kSubDY);
-// (dy_s, dx_s) of each sample as 16-bit pairs, for pmaddwd in raster()'s sample offsets.
+// (dy_s, dx_s) of each sample as 16-bit pairs, for pmaddwd in TriangleRaster::make_off().
 alignas(16) constexpr auto kSubPairs = [] {
     std::array<std::int16_t, 2 * kSamples> p{};
     for (std::size_t s = 0; s < kSamples; ++s) {
@@ -646,57 +646,60 @@ private:
     std::int64_t off_[3][kSamples];
 };
 
-// Draws a set-up triangle into the target, clipped to it. `flags` (`edge_w` px a row, from
-// canvas row flags.y0 and covering the target's rows) holds flags.stamp at the pixels an
-// outline edge may cross; only there are the 16 samples tested.
+// Draws triangles tr[0..N) over the pixel box [px0, px1) x [py0, py1) of the target: each pixel
+// is visited once and drawn by each triangle in turn, as N raster() calls in a row would (the same
+// sums in the same order). `flags` (`edge_w` px a row, from canvas row flags.y0 and covering the
+// box's rows) holds flags.stamp at the pixels an outline edge may cross; only there are the 16
+// samples tested.
+template <std::size_t N>
+void raster_box(const std::array<TriangleRaster*, N>& tr, int px0, int px1, int py0, int py1, const Target& tg,
+                const EdgeFlags& flags, int edge_w) {
+    std::int64_t e[N][3], right[N][3], down[N][3];  // e: biased centre values at the row's first pixel
+    for (std::size_t t = 0; t < N; ++t) {
+        tr[t]->centre(px0, py0, e[t]);
+        for (int k = 0; k < 3; ++k) { right[t][k] = tr[t]->right()[k]; down[t][k] = tr[t]->down()[k]; }
+    }
+    const int n = px1 - px0;
+    for (int py = py0; py < py1; ++py) {
+        const std::uint8_t* erow = flags.map.data() + static_cast<std::size_t>(py - flags.y0) * edge_w + px0;
+        const std::size_t row = static_cast<std::size_t>(py - tg.y0) * tg.w + (px0 - tg.x0);
+        std::int64_t b[N][3];
+#pragma GCC unroll 2
+        for (std::size_t t = 0; t < N; ++t)
+            for (int k = 0; k < 3; ++k) b[t][k] = e[t][k];
+        for (int i = 0; i < n; ++i) {
+            const bool flagged = erow[i] == flags.stamp;
+#pragma GCC unroll 2
+            for (std::size_t t = 0; t < N; ++t) {
+                tr[t]->pixel(px0 + i, py, row + static_cast<std::size_t>(i), flagged, b[t][0], b[t][1], b[t][2]);
+                for (int k = 0; k < 3; ++k) b[t][k] += right[t][k];
+            }
+        }
+#pragma GCC unroll 2
+        for (std::size_t t = 0; t < N; ++t)
+            for (int k = 0; k < 3; ++k) e[t][k] += down[t][k];
+    }
+}
+
+// Draws a set-up triangle into the target, clipped to it (see raster_box()).
 void raster(const Setup& st, const Affine* M, const Texture& tex, const Target& tg, const EdgeFlags& flags,
             int edge_w) {
     const int px0 = std::max(st.px0, tg.x0), px1 = std::min(st.px1, tg.x0 + tg.w);
     const int py0 = std::max(st.py0, tg.y0), py1 = std::min(st.py1, tg.y0 + tg.h);
     if (px0 >= px1 || py0 >= py1) return;
     TriangleRaster r(st, M, tex, tg);
-    const std::int64_t* right = r.right();
-    const std::int64_t* down = r.down();
-    const int n = px1 - px0;
-    std::int64_t e[3];
-    r.centre(px0, py0, e);
-    for (int py = py0; py < py1; ++py, e[0] += down[0], e[1] += down[1], e[2] += down[2]) {
-        const std::uint8_t* erow = flags.map.data() + static_cast<std::size_t>(py - flags.y0) * edge_w + px0;
-        const std::size_t row = static_cast<std::size_t>(py - tg.y0) * tg.w + (px0 - tg.x0);
-        std::int64_t b0 = e[0], b1 = e[1], b2 = e[2];
-        for (int i = 0; i < n; ++i, b0 += right[0], b1 += right[1], b2 += right[2])
-            r.pixel(px0 + i, py, row + static_cast<std::size_t>(i), erow[i] == flags.stamp, b0, b1, b2);
-    }
+    raster_box<1>({&r}, px0, px1, py0, py1, tg, flags, edge_w);
 }
 
 // Two triangles that follow each other in mesh order and share an edge (a card cell's halves),
-// over the union of their boxes: each pixel is visited once and drawn by the first, then the
-// second, as two raster() calls in a row would, so the sums are the same in the same order.
+// over the union of their boxes, clipped to the target: each pixel visited once, not twice.
 void raster_pair(const Setup& sa, const Setup& sb, const Affine* Ma, const Affine* Mb, const Texture& tex,
                  const Target& tg, const EdgeFlags& flags, int edge_w) {
     const int px0 = std::max(std::min(sa.px0, sb.px0), tg.x0), px1 = std::min(std::max(sa.px1, sb.px1), tg.x0 + tg.w);
     const int py0 = std::max(std::min(sa.py0, sb.py0), tg.y0), py1 = std::min(std::max(sa.py1, sb.py1), tg.y0 + tg.h);
     if (px0 >= px1 || py0 >= py1) return;
     TriangleRaster a(sa, Ma, tex, tg), b(sb, Mb, tex, tg);
-    const std::int64_t *ra = a.right(), *da = a.down(), *rb = b.right(), *db = b.down();
-    const int n = px1 - px0;
-    std::int64_t ea[3], eb[3];
-    a.centre(px0, py0, ea);
-    b.centre(px0, py0, eb);
-    for (int py = py0; py < py1; ++py) {
-        const std::uint8_t* erow = flags.map.data() + static_cast<std::size_t>(py - flags.y0) * edge_w + px0;
-        const std::size_t row = static_cast<std::size_t>(py - tg.y0) * tg.w + (px0 - tg.x0);
-        std::int64_t a0 = ea[0], a1 = ea[1], a2 = ea[2], b0 = eb[0], b1 = eb[1], b2 = eb[2];
-        for (int i = 0; i < n; ++i) {
-            const bool flagged = erow[i] == flags.stamp;
-            const std::size_t idx = row + static_cast<std::size_t>(i);
-            a.pixel(px0 + i, py, idx, flagged, a0, a1, a2);
-            b.pixel(px0 + i, py, idx, flagged, b0, b1, b2);
-            a0 += ra[0]; a1 += ra[1]; a2 += ra[2];
-            b0 += rb[0]; b1 += rb[1]; b2 += rb[2];
-        }
-        for (int k = 0; k < 3; ++k) { ea[k] += da[k]; eb[k] += db[k]; }
-    }
+    raster_box<2>({&a, &b}, px0, px1, py0, py1, tg, flags, edge_w);
 }
 
 // Overlaps inside a layer: the accumulated alpha A = sum_i c_i a_i (coverage x texture alpha)
