@@ -239,7 +239,7 @@ void add_render_command(CLI::App& app, GlobalOptions& g) {
         ->excludes(single)
         ->excludes(no_mv);
     cmd->add_option("--shutter", a->request.shutter, "motion blur shutter angle in degrees (0 = none)")->check(CLI::Range(0.0, 360.0));
-    cmd->add_flag("--skip-existing", a->request.skip_existing, "keep plates that are already complete and valid");
+    cmd->add_flag("--skip-existing", a->request.skip_existing, "keep plates that are already complete, valid and of this render's layout (parts, channels, half/float)");
     cmd->add_flag("--preview", a->request.preview, "also write display-referred PNGs (preview/ beside the plates)");
     cmd->add_option("--ocio-config", a->ocio_config, "OpenColorIO config (default: the shot's, $OCIO, then dyntex's own)");
     cmd->callback([a, &g] { exit_status() = run_render(*a, g); });

@@ -17,8 +17,8 @@
 
 #include <OpenImageIO/imageio.h>
 
-#include <array>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <exception>
@@ -136,13 +136,9 @@ Status write_plate(const std::string& path, const PlateFrameView& frame, const P
         }
         return v;
     };
-    // Per part (0: the composite): its vector planes, or none.
+    // Per part (0: the composite): its vector planes, or none (empty).
     std::vector<Planes> vec(1 + frame.layers.size());
-    std::vector<bool> part_mv(1 + frame.layers.size(), false);
-    if (mv) {
-        vec[0] = vector_planes(*frame.forward, *frame.backward, npx);
-        part_mv[0] = true;
-    }
+    if (mv) vec[0] = vector_planes(*frame.forward, *frame.backward, npx);
     static const ImageRGBA kEmpty{1, 1, {0, 0, 0, 0}};
 
     std::vector<Imf::Header> headers;
@@ -169,7 +165,6 @@ Status write_plate(const std::string& path, const PlateFrameView& frame, const P
                 if (given) vec[l + 1] = vector_planes(*lv.forward, *lv.backward, m);
                 else
                     for (auto& c : vec[l + 1]) c.assign(m, 0.0f);
-                part_mv[l + 1] = true;
                 for (const char* c : kVectors) h.channels().insert(parts[l + 1] + "." + c, Imf::Channel(Imf::FLOAT));
             }
             headers.push_back(h);
@@ -202,7 +197,7 @@ Status write_plate(const std::string& path, const PlateFrameView& frame, const P
                 for (int c = 0; c < 4; ++c)
                     fb.insert(prefix + kRGBA[c], Imf::Slice::Make(Imf::FLOAT, d.im->pixels.data() + c, d.dw, xs, ys));
             }
-            if (part_mv[p])
+            if (!vec[p][0].empty())
                 for (int c = 0; c < 4; ++c)
                     fb.insert(prefix + kVectors[c], Imf::Slice::Make(Imf::FLOAT, vec[p][c].data(), d.dw, sizeof(float),
                                                                      sizeof(float) * static_cast<std::size_t>(d.im->width)));
