@@ -89,10 +89,14 @@ int run_render(const RenderArgs& a, const GlobalOptions& g) {
 Status render_stage(const ShotScene& scene, const Motion& motion, const RenderRequest& a, const GlobalOptions& g) {
     const ShotData& shot = scene.shot;
     const ColourConfig* cc = &scene.colour;
-    // Rendering is linear (bilinear sampling, coverage sums, "over"), so converting the layers to
-    // the output space once here equals converting every plate.
+    // Rendering is linear (bilinear sampling, coverage sums, "over"), so in a scene-linear output
+    // space converting the layers once here equals converting every plate. In a display-referred
+    // one (e.g. "sRGB - Texture" plates) the renderer would then blend encoded values (a soft edge
+    // over a light background would come out darker), so there the frames are rendered in the
+    // working space and each plate is encoded as it is written (encode_plates).
     LayerStack stack = scene.stack;
-    if (shot.output_space != stack.working_space) {
+    const bool encode_plates = shot.output_space != stack.working_space && !cc->is_scene_linear(shot.output_space);
+    if (shot.output_space != stack.working_space && !encode_plates) {
         for (Layer& l : stack.layers)
             if (Status s = cc->convert(l.image, stack.working_space, shot.output_space); !s)
                 return Error{shot.shot_file, "layer '" + l.name + "'", s.error().message};
@@ -189,18 +193,44 @@ Status render_stage(const ShotScene& scene, const Motion& motion, const RenderRe
             const int frame = todo[i];
             PlateOptions o = po;
             o.frame = frame;
+            // In the output space: the frame itself, or its encoded copies (see encode_plates).
+            const ImageRGBA* composite = &f.composite;
+            std::vector<const ImageRGBA*> layer_images;
+            for (const render::LayerFrame& lf : f.layers) layer_images.push_back(&lf.image);
+            ImageRGBA encoded_composite;
+            std::vector<ImageRGBA> encoded_layers;
+            if (encode_plates) {
+                auto encode = [&](const ImageRGBA& from, ImageRGBA& to, const std::string& what) -> Status {
+                    to = from;
+                    if (Status s = cc->convert(to, stack.working_space, shot.output_space); !s)
+                        return Error{shot.shot_file, "frame " + std::to_string(frame) + ", " + what, s.error().message};
+                    return {};
+                };
+                if (Status s = encode(f.composite, encoded_composite, "composite"); !s) return s;
+                composite = &encoded_composite;
+                if (!po.single_part) {
+                    encoded_layers.resize(f.layers.size());
+                    for (std::size_t l = 0; l < f.layers.size(); ++l) {
+                        if (Status s = encode(f.layers[l].image, encoded_layers[l], "layer '" + f.layers[l].name + "'"); !s)
+                            return s;
+                        layer_images[l] = &encoded_layers[l];
+                    }
+                }
+            }
             PlateFrameView view;
-            view.composite = &f.composite;
+            view.composite = composite;
             view.forward = &f.forward;
             view.backward = &f.backward;
             if (!po.single_part)
-                for (const render::LayerFrame& lf : f.layers)
-                    view.layers.push_back({lf.name, lf.x, lf.y, &lf.image, &lf.forward, &lf.backward});
+                for (std::size_t l = 0; l < f.layers.size(); ++l) {
+                    const render::LayerFrame& lf = f.layers[l];
+                    view.layers.push_back({lf.name, lf.x, lf.y, layer_images[l], &lf.forward, &lf.backward});
+                }
             const std::string path = expand_frame_pattern(pattern, frame);
             if (Status s = write_plate(path, view, o); !s) return s;
             if (preview) {
                 std::vector<unsigned char> rgba8;
-                if (Status s = cc->to_display_rgba8(f.composite, shot.output_space, shot.display, shot.view, rgba8); !s)
+                if (Status s = cc->to_display_rgba8(*composite, shot.output_space, shot.display, shot.view, rgba8); !s)
                     return Error{shot.shot_file, "frame " + std::to_string(frame), s.error().message};
                 const fs::path p(path);
                 const std::string png = (p.parent_path() / "preview" / (p.stem().string() + ".png")).string();

@@ -48,6 +48,19 @@ TEST(Colour, BundledConfigHasTheSpacesAndAliases) {
     EXPECT_FALSE(cc.has_space("Rec.2020 PQ"));
 }
 
+TEST(Colour, SceneLinearSpacesAreTheOnesTheConfigDeclares) {
+    // The bundled config's encodings (config.ocio): what the working space and the plate writer's
+    // "convert the layers once" shortcut rely on.
+    auto cc = bundled();
+    for (const char* s : {"ACEScg", "acescg", "ACES2065-1", "lin_rec709", "scene_linear", "Raw"})
+        EXPECT_TRUE(cc.is_scene_linear(s)) << s;
+    for (const char* s : {"sRGB - Texture", "srgb_texture", "sRGB - Display", "no such space"})
+        EXPECT_FALSE(cc.is_scene_linear(s)) << s;
+    EXPECT_EQ(cc.encoding_of("sRGB - Texture"), "sdr-video");
+    EXPECT_EQ(cc.encoding_of("ACEScg"), "scene-linear");
+    EXPECT_EQ(cc.encoding_of("no such space"), "");
+}
+
 TEST(Colour, PureSrgbRedLandsOnAcescgReference) {
     auto cc = bundled();
     float rgb[3] = {1, 0, 0};

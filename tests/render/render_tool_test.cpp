@@ -14,6 +14,7 @@
 #include <complex>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <map>
 #include <thread>
 
@@ -99,6 +100,19 @@ std::string write_sway_motion(const ShotData& shot, const fs::path& dir, double 
     return path;
 }
 
+// A copy of bundled example `name`'s shot in dir (its layers and rig still the example's), changed
+// by edit; returns its path.
+std::string example_shot_variant(const std::string& name, const fs::path& dir, const std::function<void(nlohmann::json&)>& edit) {
+    const std::string src = kExamples + "/" + name + "/" + name + ".shot.json";
+    nlohmann::json doc = nlohmann::json::parse(std::ifstream(src));
+    doc["layers"]["psd"] = kExamples + "/" + name + "/" + doc["layers"]["psd"].get<std::string>();
+    doc["rig"] = kExamples + "/" + name + "/" + doc["rig"].get<std::string>();
+    edit(doc);
+    const std::string path = (dir / (name + ".shot.json")).string();
+    std::ofstream(path) << doc.dump(2);
+    return path;
+}
+
 // Channel c of an RGBA canvas (w px a row) at pixel-index coordinates (px, py), bilinear,
 // clamped to the picture: frame f's prediction of frame f+1 along a vector.
 double bilinear_rgba(const std::vector<float>& rgba, int w, int h, double px, double py, int c) {
@@ -134,6 +148,68 @@ TEST(RenderTool, RestReproducesEveryExampleComposite) {
         for (std::size_t i = 0; i < a.size(); ++i) worst = std::max(worst, std::abs(int(a[i]) - int(b[i])));
         EXPECT_LE(worst, 1) << name << ": display code values differ by " << worst;
     }
+    fs::remove_all(dir);
+}
+
+TEST(RenderTool, NonLinearOutputSpaceEncodesTheLinearComposite) {
+    // Plates in a display-referred space ("sRGB - Texture", as some cel pipelines deliver) are the
+    // same scene-linear composite, only encoded: the layers must not be blended in the encoded
+    // space (where a soft edge over a light background comes out darker). The person example's
+    // anti-aliased outlines over its pale sky tell the two apart.
+    const fs::path dir = temp_dir("srgb_out");
+    const std::string shot_path =
+        example_shot_variant("person", dir, [](nlohmann::json& doc) { doc["colour"]["output_space"] = "sRGB - Texture"; });
+    const std::string out = (dir / "person.####.exr").string();
+    ASSERT_EQ(run_tool("render " + shot_path + " --rest --frames 1001 --float -o " + out), 0);
+    Result<ShotData> shot = load_shot(shot_path);
+    ASSERT_TRUE(shot) << shot.error().to_string();
+    Result<ColourConfig> cc = ColourConfig::load(shot->ocio_config);
+    ASSERT_TRUE(cc);
+    Result<LayerStack> stack = load_layer_stack(shot.value(), cc.value());
+    ASSERT_TRUE(stack) << stack.error().to_string();
+    ImageRGBA ref = render::composite_layers(stack.value());
+    ASSERT_TRUE(cc->convert(ref, stack->working_space, "sRGB - Texture"));
+    // The same layers blended in the encoded space (what must NOT come out).
+    LayerStack encoded = stack.value();
+    for (Layer& l : encoded.layers) ASSERT_TRUE(cc->convert(l.image, stack->working_space, "sRGB - Texture"));
+    const ImageRGBA wrong = render::composite_layers(encoded);
+    const Plate plate = read_plate(expand_frame_pattern(out, 1001));
+    ASSERT_EQ(plate.rgba.pixels.size(), ref.pixels.size());
+    double worst = 0, apart = 0;
+    for (std::size_t i = 0; i < ref.pixels.size(); ++i) {
+        worst = std::max(worst, std::abs(double(plate.rgba.pixels[i]) - ref.pixels[i]));
+        apart = std::max(apart, std::abs(double(wrong.pixels[i]) - ref.pixels[i]));
+    }
+    EXPECT_GT(apart, 4.0 / 255) << "the example should tell linear from encoded blending apart";
+    EXPECT_LE(worst, 1.0 / 255 + 1e-6) << "the plate is not the linear composite, encoded";
+    // Each layer part is that layer alone, encoded (over its data window).
+    auto in = OIIO::ImageInput::open(expand_frame_pattern(out, 1001));
+    ASSERT_TRUE(in);
+    EXPECT_EQ(in->spec().get_string_attribute("oiio:ColorSpace"), "sRGB - Texture");
+    int parts = 0;
+    for (int sub = 1; in->seek_subimage(sub, 0); ++sub, ++parts) {
+        const OIIO::ImageSpec& ps = in->spec();
+        const std::string name = ps.get_string_attribute("oiio:subimagename");
+        LayerStack one = stack.value();
+        one.layers.clear();
+        for (const Layer& l : stack->layers)
+            if (l.name == name) one.layers.push_back(l);
+        ASSERT_EQ(one.layers.size(), 1u) << name;
+        ImageRGBA lref = render::composite_layers(one);
+        ASSERT_TRUE(cc->convert(lref, stack->working_space, "sRGB - Texture"));
+        std::vector<float> px(ps.image_pixels() * 4);
+        ASSERT_TRUE(in->read_image(sub, 0, 0, 4, OIIO::TypeDesc::FLOAT, px.data()));
+        double lw = 0;
+        for (int y = 0; y < ps.height; ++y)
+            for (int x = 0; x < ps.width; ++x)
+                for (int c = 0; c < 4; ++c) {
+                    const std::size_t r = (static_cast<std::size_t>(y + ps.y) * lref.width + (x + ps.x)) * 4 + c;
+                    lw = std::max(lw, std::abs(double(px[(static_cast<std::size_t>(y) * ps.width + x) * 4 + c]) - lref.pixels[r]));
+                }
+        // (Pixels of alpha 1/255 and less hold no card: the rest identity's 1/255.)
+        EXPECT_LE(lw, 1.0 / 255 + 1e-6) << "layer part " << name;
+    }
+    EXPECT_GT(parts, 1);
     fs::remove_all(dir);
 }
 
@@ -251,7 +327,7 @@ TEST(RenderTool, LayerPartsCarryTheirOwnVectors) {
               0);
     const std::string p0 = expand_frame_pattern(out, first + 50), p1 = expand_frame_pattern(out, first + 51);
     // The reference tools list every layer part's vector channels.
-    for (const std::string tool : {"exrheader " + p0, "oiiotool -a --info -v " + p0}) {
+    for (const std::string& tool : {"exrheader " + p0, "oiiotool -a --info -v " + p0}) {
         std::string listing;
         FILE* f = ::popen((tool + " 2>&1").c_str(), "r");
         ASSERT_NE(f, nullptr);
@@ -333,13 +409,8 @@ TEST(RenderTool, LayerPartsCarryTheirOwnVectors) {
 TEST(RenderTool, ShotAsksForLayerVectors) {
     // outputs.layer_vectors in the shot file does what --layer-vectors does.
     const fs::path dir = temp_dir("shot_layer_vectors");
-    const std::string src = kExamples + "/grass/grass.shot.json";
-    nlohmann::json doc = nlohmann::json::parse(std::ifstream(src));
-    doc["layers"]["psd"] = kExamples + "/grass/" + doc["layers"]["psd"].get<std::string>();
-    doc["rig"] = kExamples + "/grass/" + doc["rig"].get<std::string>();
-    doc["outputs"]["layer_vectors"] = true;
-    const std::string shot_path = (dir / "grass.shot.json").string();
-    std::ofstream(shot_path) << doc.dump(2);
+    const std::string shot_path =
+        example_shot_variant("grass", dir, [](nlohmann::json& doc) { doc["outputs"]["layer_vectors"] = true; });
     Result<ShotData> shot = load_shot(shot_path);
     ASSERT_TRUE(shot) << shot.error().to_string();
     EXPECT_TRUE(shot->outputs.layer_vectors);

@@ -90,3 +90,20 @@ TEST_F(Cli, BadShotsExitOneNameFilePointerReasonAndCreateNothing) {
     }
     (void)before;
 }
+
+TEST_F(Cli, DisplayReferredWorkingSpaceIsRefused) {
+    // Blending and filtering happen in the working space; an encoded one would change the picture.
+    std::ofstream(dir / "art.psd") << "x";
+    const fs::path shot = dir / "srgb.shot.json";
+    std::ofstream(shot) << R"({"layers": {"psd": "art.psd"}, "rig": {"nodes": [{"pos": [0, 10], "fixed": true}, {"pos": [0, 0]}],
+        "bones": [{"from": 0, "to": 1, "layer": "a"}]}, "colour": {"working_space": "sRGB - Texture"}})";
+    const auto with_shot = listing();
+    for (const char* sub : {"inspect", "run", "render --rest"}) {
+        CommandResult r = run_tool(std::string(sub) + " " + shot.string(), dir);
+        EXPECT_EQ(r.status, 1) << sub << ": " << r.output;
+        EXPECT_NE(r.output.find(shot.string()), std::string::npos) << r.output;
+        EXPECT_NE(r.output.find("/colour/working_space"), std::string::npos) << r.output;
+        EXPECT_NE(r.output.find("not scene-linear"), std::string::npos) << r.output;
+        EXPECT_EQ(listing(), with_shot) << sub << " left files behind";
+    }
+}

@@ -155,6 +155,17 @@ void apply_unpremultiplied(const OCIO::ConstCPUProcessorRcPtr& p, std::vector<fl
 
 }  // namespace
 
+bool ColourConfig::is_scene_linear(const std::string& name) const {
+    auto cs = find_space(impl_.get(), name);
+    return cs && is_linear_or_data(cs.value());
+}
+
+std::string ColourConfig::encoding_of(const std::string& name) const {
+    auto cs = find_space(impl_.get(), name);
+    if (!cs || !cs.value()->getEncoding()) return "";
+    return cs.value()->getEncoding();
+}
+
 Status ColourConfig::convert(ImageRGBA& img, const std::string& from, const std::string& to) const {
     auto a = find_space(impl_.get(), from);
     if (!a) return a.error();

@@ -22,6 +22,12 @@ public:
     const std::string& path() const;
     /// True if `name` is a colour space, alias or role of the config.
     bool has_space(const std::string& name) const;
+    /// True if the config declares `name` scene-linear (OCIO encoding "scene-linear") or data,
+    /// i.e. premultiplied values may be blended and filtered in it. False for display-referred
+    /// encodings (sdr-video, log, ...), for spaces that declare no encoding, and unknown names.
+    bool is_scene_linear(const std::string& name) const;
+    /// The OCIO encoding a space declares ("scene-linear", "sdr-video", "log", ...; "" if none).
+    std::string encoding_of(const std::string& name) const;
 
     /// Converts a premultiplied image in place from one colour space to another (unpremultiply
     /// around non-linear spaces).
