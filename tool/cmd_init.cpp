@@ -43,6 +43,7 @@ int run_init(const InitArgs& a, const GlobalOptions& g) {
     LayerReadOptions ro;
     auto stack = psd ? read_psd(a.input, *cc, ro) : read_layer_manifest(a.input, *cc, ro);
     if (!stack) return report(stack.error());
+    layer_notes(g, a.input, stack->notes);
 
     AutoSkeletonOptions ao;
     ao.bone_length_px = a.bone_length;
@@ -78,7 +79,6 @@ int run_init(const InitArgs& a, const GlobalOptions& g) {
     shot["version"] = 1;
     shot["name"] = stem;
     shot["layers"] = {{psd ? "psd" : "manifest", layers_rel}};
-    shot["layer_colorspace"] = "sRGB - Texture";
     shot["background"] = {{"transparent", true}};
     // Without a known scale, call the picture about 2 m tall.
     nlohmann::ordered_json scale{{"pixels_per_metre", std::max(1.0, stack->canvas_height / 2.0)}};

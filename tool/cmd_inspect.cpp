@@ -38,6 +38,7 @@ int inspect(const std::string& shot_path, bool as_json, bool skip_layers) {
         auto stack = load_layer_stack(*shot, *cc);
         if (!stack) return report(stack.error());
         out["canvas"] = {stack->canvas_width, stack->canvas_height};
+        out["notes"] = stack->notes;  // what the layer reader skipped or approximated
         out["working_space"] = stack->working_space;
         const std::vector<int> rig_layer = match_layers(rig, *stack);
         std::vector<int> bones_on(stack->layers.size(), 0);
@@ -87,6 +88,7 @@ int inspect(const std::string& shot_path, bool as_json, bool skip_layers) {
             std::cout << "  " << l["name"].get<std::string>() << ": " << l["size"][0] << "x" << l["size"][1] << " at ("
                       << l["origin"][0] << ", " << l["origin"][1] << "), " << l["bones"] << " bones"
                       << (l["visible"].get<bool>() ? "" : ", hidden") << "\n";
+        for (const auto& n : out["notes"]) std::cout << "note     " << n.get<std::string>() << "\n";
     }
     std::cout << "rig      " << rig.nodes.size() << " nodes, " << rig.bones.size() << " bones, " << rig.roots.size() << " roots\n";
     for (const auto& g : out["groups"])

@@ -66,6 +66,7 @@ Result<std::vector<int>> parse_frames(const std::string& spec) {
 int run_render(const RenderArgs& a, const GlobalOptions& g) {
     Result<ShotScene> scene = load_shot_scene(a.shot, a.ocio_config);
     if (!scene) return report(scene.error());
+    layer_notes(g, scene->shot.layers_path, scene->stack.notes);
     Motion motion;
     if (a.rest) {
         motion.source = "rest";

@@ -31,6 +31,7 @@ int run_rig(const RigArgs& a, const GlobalOptions& g) {
     if (!cc) return report(cc.error());
     auto stack = load_layer_stack(*shot, *cc);
     if (!stack) return report(stack.error());
+    layer_notes(g, shot->layers_path, stack->notes);
     RigData rig = shot->rig;
     std::vector<AutoSkeletonLayerReport> auto_rep;
     if (a.automatic) {

@@ -58,6 +58,7 @@ int run_shot(const RunArgs& a, const GlobalOptions& g) {
             auto loaded = load_shot_scene(a.shot, a.ocio_config);
             if (!loaded) return loaded.error();
             scene = std::move(loaded.value());
+            layer_notes(g, scene.shot.layers_path, scene.stack.notes);
             return {};
         });
         !s)

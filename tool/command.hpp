@@ -37,6 +37,9 @@ private:
 
 /// Info line to stderr unless --quiet.
 void info(const GlobalOptions& g, const std::string& line);
+/// What the layer reader skipped or approximated in `file` (LayerStack::notes), one info line
+/// each: "note: FILE: ...".
+void layer_notes(const GlobalOptions& g, const std::string& file, const std::vector<std::string>& notes);
 
 // One function per subcommand file (tool/cmd_<name>.cpp).
 void add_run_command(CLI::App& app, GlobalOptions& g);

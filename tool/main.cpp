@@ -21,6 +21,10 @@ void info(const GlobalOptions& g, const std::string& line) {
     if (!g.quiet) std::cerr << line << "\n";
 }
 
+void layer_notes(const GlobalOptions& g, const std::string& file, const std::vector<std::string>& notes) {
+    for (const std::string& n : notes) info(g, "note: " + file + ": " + n);
+}
+
 Progress::Progress(const GlobalOptions& g, std::string label, long total)
     : quiet_(g.quiet), tty_(isatty(2) != 0), label_(std::move(label)), total_(total) {}
 

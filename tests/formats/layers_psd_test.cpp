@@ -344,3 +344,148 @@ TEST(LayersPsd, ShotDispatch) {
     EXPECT_EQ(r->working_space, "lin_rec709");
     EXPECT_EQ(r->layers.size(), 2u);
 }
+
+namespace {
+
+// The ICC profile (image resource 1039) inside PSD bytes: its offset and size.
+std::pair<std::size_t, std::size_t> icc_resource(const std::string& d) {
+    std::size_t p = 26;
+    p += 4 + be32(d, p);                  // colour mode data
+    const std::size_t end = p + 4 + be32(d, p);
+    p += 4;
+    while (p + 12 <= end && d.compare(p, 4, "8BIM") == 0) {
+        const unsigned id = (static_cast<unsigned char>(d[p + 4]) << 8) | static_cast<unsigned char>(d[p + 5]);
+        std::size_t q = p + 6;
+        const std::size_t name_len = static_cast<unsigned char>(d[q]);
+        q += (name_len + 2) & ~std::size_t{1};  // Pascal string, padded to even
+        const std::size_t size = be32(d, q);
+        q += 4;
+        if (id == 1039) return {q, size};
+        p = q + ((size + 1) & ~std::size_t{1});
+    }
+    return {0, 0};
+}
+
+void put_be32(std::string& d, std::size_t at, std::uint32_t v) {
+    for (int i = 0; i < 4; ++i) d[at + i] = static_cast<char>((v >> (24 - 8 * i)) & 0xffu);
+}
+
+// Adobe RGB (1998)'s colorants, adapted to the ICC's D50 PCS (as its own profile holds them).
+constexpr double kAdobeColorants[3][3] = {{0.60974, 0.31111, 0.01947}, {0.20528, 0.62567, 0.06087}, {0.14919, 0.06322, 0.74457}};
+
+// semi-transparent-layers.psd (white, a green rectangle, a soft red disc) with its embedded sRGB
+// profile's colorants (rXYZ, gXYZ, bXYZ) replaced by Adobe RGB's: a profile with the sRGB curve
+// and wider primaries. Returns the file's path.
+fs::path wide_gamut_copy() {
+    std::string d = bytes_of(kPsdDir / "semi-transparent-layers.psd");
+    const auto [at, size] = icc_resource(d);
+    EXPECT_GT(size, 132u);
+    const std::uint32_t tags = be32(d, at + 128);
+    int patched = 0;
+    for (std::uint32_t t = 0; t < tags; ++t) {
+        const std::size_t e = at + 132 + 12 * t;
+        const std::string sig = d.substr(e, 4);
+        const int k = sig == "rXYZ" ? 0 : sig == "gXYZ" ? 1 : sig == "bXYZ" ? 2 : -1;
+        if (k < 0) continue;
+        const std::size_t data = at + be32(d, e + 4);
+        EXPECT_EQ(d.substr(data, 4), "XYZ ");
+        for (int c = 0; c < 3; ++c)
+            put_be32(d, data + 8 + 4 * c, static_cast<std::uint32_t>(static_cast<std::int32_t>(std::lround(kAdobeColorants[k][c] * 65536.0))));
+        ++patched;
+    }
+    EXPECT_EQ(patched, 3);
+    const fs::path out = scratch() / "semi_transparent_adobe_primaries.psd";
+    write_bytes(out, d);
+    return out;
+}
+
+double srgb_decode(double v) { return v <= 0.04045 ? v / 12.92 : std::pow((v + 0.055) / 1.055, 2.4); }
+
+}  // namespace
+
+TEST(LayersPsd, EmbeddedSrgbProfileReadsAsSrgbTexture) {
+    // group.psd embeds "sRGB IEC61966-2.1": the same as the declared space, so no note and the
+    // same pixels as ignoring the profile.
+    auto with = load("group.psd");
+    LayerReadOptions off;
+    off.embedded_profile = false;
+    auto without = load("group.psd", off);
+    ASSERT_TRUE(with && without);
+    EXPECT_FALSE(any_note(*with, "ICC"));
+    ASSERT_EQ(with->layers.size(), without->layers.size());
+    for (std::size_t l = 0; l < with->layers.size(); ++l) EXPECT_EQ(with->layers[l].image.pixels, without->layers[l].image.pixels);
+
+    // The profile against the bundled config's spaces (CIE XYZ over a grid of colours).
+    std::string d = bytes_of(kPsdDir / "group.psd");
+    const auto [at, size] = icc_resource(d);
+    const std::vector<unsigned char> icc(d.begin() + static_cast<long>(at), d.begin() + static_cast<long>(at + size));
+    auto same = cc().icc_distance(icc, "sRGB - Texture");
+    ASSERT_TRUE(same) << same.error().to_string();
+    EXPECT_LT(same.value(), 2e-3);
+    auto other = cc().icc_distance(icc, "lin_rec709");
+    ASSERT_TRUE(other);
+    EXPECT_GT(other.value(), 0.1);
+}
+
+TEST(LayersPsd, EmbeddedWideGamutProfileDecodesTheArt) {
+    const fs::path file = wide_gamut_copy();
+    auto r = read_psd(file.string(), cc(), {});
+    ASSERT_TRUE(r) << r.error().to_string();
+    EXPECT_TRUE(any_note(*r, "decoded through the profile")) << (r->notes.empty() ? "" : r->notes[0]);
+    // Closed form for every opaque pixel of the green rectangle: the file's 8-bit value through the sRGB
+    // curve, the Adobe colorants (D50), Bradford to D65 (the matrix OpenColorIO's ICC reader uses),
+    // then the config's XYZ-D65 -> ACEScg.
+    constexpr double kBradford[3][3] = {{0.955509474537, -0.023074829492, 0.063312392987},
+                                        {-0.028327238868, 1.00994465504, 0.021055592145},
+                                        {0.012329273379, -0.020536209966, 1.33072998567}};
+    OIIO::ImageSpec cfg;
+    cfg.attribute("oiio:UnassociatedAlpha", 1);
+    auto in = OIIO::ImageInput::open(file.string(), &cfg);
+    ASSERT_TRUE(in);
+    const auto rect = std::find_if(r->layers.begin(), r->layers.end(), [](const Layer& l) { return l.name == "Rectangle 1"; });
+    ASSERT_NE(rect, r->layers.end());
+    const Layer& top = *rect;
+    int sub = -1;
+    for (int s = 1; in->seek_subimage(s, 0); ++s)
+        if (in->spec().get_string_attribute("oiio:subimagename") == top.name) sub = s;
+    ASSERT_GT(sub, 0) << top.name;
+    ASSERT_TRUE(in->seek_subimage(sub, 0));
+    const OIIO::ImageSpec spec = in->spec();
+    ASSERT_EQ(spec.nchannels, 4);
+    std::vector<unsigned char> px(spec.image_pixels() * 4);
+    ASSERT_TRUE(in->read_image(sub, 0, 0, 4, OIIO::TypeDesc::UINT8, px.data()));
+    ASSERT_EQ(px.size(), top.image.pixels.size());
+    std::vector<float> want, got;
+    for (std::size_t p = 0; p < px.size(); p += 4) {
+        if (px[p + 3] != 255) continue;
+        double lin[3], xyz50[3] = {0, 0, 0};
+        for (int c = 0; c < 3; ++c) lin[c] = srgb_decode(px[p + c] / 255.0);
+        for (int k = 0; k < 3; ++k)
+            for (int c = 0; c < 3; ++c) xyz50[c] += kAdobeColorants[k][c] * lin[k];
+        for (int c = 0; c < 3; ++c)
+            want.push_back(static_cast<float>(kBradford[c][0] * xyz50[0] + kBradford[c][1] * xyz50[1] + kBradford[c][2] * xyz50[2]));
+        for (int c = 0; c < 3; ++c) got.push_back(top.image.pixels[p + c]);
+    }
+    ASSERT_GT(want.size(), 300u);
+    ASSERT_TRUE(cc().convert_rgb(want.data(), want.size() / 3, "cie_xyz_d65_interchange", "ACEScg"));
+    double worst = 0;
+    for (std::size_t i = 0; i < want.size(); ++i) worst = std::max(worst, std::abs(double(want[i]) - got[i]));
+    EXPECT_LT(worst, 2e-3);
+
+    // Naming layer_colorspace overrides the profile (and says so).
+    LayerReadOptions named;
+    named.embedded_profile = false;
+    auto plain = read_psd(file.string(), cc(), named);
+    ASSERT_TRUE(plain);
+    EXPECT_TRUE(any_note(*plain, "layer_colorspace 'sRGB - Texture' is used"));
+    auto srgb = load("semi-transparent-layers.psd");
+    ASSERT_TRUE(srgb);
+    ASSERT_EQ(srgb->layers.size(), r->layers.size());
+    const auto i = static_cast<std::size_t>(rect - r->layers.begin());
+    EXPECT_EQ(plain->layers[i].image.pixels, srgb->layers[i].image.pixels);
+    // The wider primaries move the green: by more than a few 8-bit steps in ACEScg.
+    double moved = 0;
+    for (std::size_t p = 0; p < top.image.pixels.size(); ++p)
+        moved = std::max(moved, std::abs(double(top.image.pixels[p]) - srgb->layers[i].image.pixels[p]));
+    EXPECT_GT(moved, 0.05);
+}

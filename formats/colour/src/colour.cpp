@@ -8,6 +8,8 @@
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
+#include <unistd.h>
 
 namespace OCIO = OCIO_NAMESPACE;
 
@@ -134,6 +136,19 @@ Result<OCIO::ConstCPUProcessorRcPtr> cpu_processor(const ColourConfig::Impl* imp
     }
 }
 
+/// Applies `p` to `count` packed RGB triples; `what` heads the error.
+Status apply_rgb(const OCIO::ConstCPUProcessorRcPtr& p, float* rgb, std::size_t count, const std::string& config_path,
+                 const std::string& what) {
+    if (count == 0) return {};
+    try {
+        OCIO::PackedImageDesc desc(rgb, static_cast<long>(count), 1, 3);
+        p->apply(desc);
+    } catch (const std::exception& e) {
+        return colour_error(config_path, what + ": " + e.what());
+    }
+    return {};
+}
+
 /// Applies `p` to straight RGBA pixels of a premultiplied image: unpremultiply, convert,
 /// premultiply. Pixels with alpha 0 are converted as they are (emission-only / empty).
 void apply_unpremultiplied(const OCIO::ConstCPUProcessorRcPtr& p, std::vector<float>& px, long w, long h) {
@@ -154,6 +169,78 @@ void apply_unpremultiplied(const OCIO::ConstCPUProcessorRcPtr& p, std::vector<fl
 }
 
 }  // namespace
+
+namespace {
+
+constexpr const char* kXyzRole = "cie_xyz_d65_interchange";
+
+/// A processor from an ICC profile's device RGB to `to` (see convert_rgb_from_icc()). OCIO reads
+/// profiles from files only, so the bytes go to a private temporary file for the time it takes.
+Result<OCIO::ConstCPUProcessorRcPtr> icc_processor(const ColourConfig::Impl* impl, const std::vector<unsigned char>& icc,
+                                                   const std::string& to) {
+    if (!impl) return Error{"", "", "no OCIO config loaded", 1};
+    if (icc.empty()) return colour_error(impl->path, "the ICC profile is empty");
+    auto dst = find_space(impl, to);
+    if (!dst) return dst.error();
+    if (!impl->config->getColorSpace(kXyzRole))
+        return colour_error(impl->path, std::string("the config has no '") + kXyzRole +
+                                            "' role, which an embedded ICC profile is brought in through");
+    // The name: this process, and the profile's bytes (FNV-1a), so OCIO's file cache keyed by the
+    // path can never hand one profile's ops to another.
+    std::uint64_t h = 1469598103934665603ull;
+    for (unsigned char b : icc) h = (h ^ b) * 1099511628211ull;
+    namespace fs = std::filesystem;
+    const fs::path file = fs::temp_directory_path() /
+                          ("dyntex-" + std::to_string(::getpid()) + "-" + std::to_string(h) + ".icc");
+    {
+        std::ofstream out(file, std::ios::binary | std::ios::trunc);
+        out.write(reinterpret_cast<const char*>(icc.data()), static_cast<std::streamsize>(icc.size()));
+        if (!out) return colour_error(impl->path, "cannot write the ICC profile to " + file.string());
+    }
+    try {
+        auto group = OCIO::GroupTransform::Create();
+        auto ft = OCIO::FileTransform::Create();
+        ft->setSrc(file.c_str());
+        ft->setInterpolation(OCIO::INTERP_LINEAR);
+        ft->setDirection(OCIO::TRANSFORM_DIR_INVERSE);  // OCIO's ICC "forward" is XYZ -> device
+        group->appendTransform(ft);
+        auto cs = OCIO::ColorSpaceTransform::Create();
+        cs->setSrc(kXyzRole);
+        cs->setDst(dst.value()->getName());
+        group->appendTransform(cs);
+        auto p = impl->config->getProcessor(group)->getDefaultCPUProcessor();
+        std::error_code ec;
+        fs::remove(file, ec);
+        return p;
+    } catch (const std::exception& e) {
+        std::error_code ec;
+        fs::remove(file, ec);
+        return colour_error(impl->path, std::string("cannot apply the embedded ICC profile: ") + e.what());
+    }
+}
+
+}  // namespace
+
+Status ColourConfig::convert_rgb_from_icc(float* rgb, std::size_t count, const std::vector<unsigned char>& icc,
+                                          const std::string& to) const {
+    auto p = icc_processor(impl_.get(), icc, to);
+    if (!p) return p.error();
+    return apply_rgb(p.value(), rgb, count, path(), "applying the embedded ICC profile");
+}
+
+Result<double> ColourConfig::icc_distance(const std::vector<unsigned char>& icc, const std::string& space) const {
+    // 5 levels a channel: the greys, the primaries and secondaries, and mixes, in 0..1.
+    std::vector<float> a;
+    for (int r = 0; r < 5; ++r)
+        for (int g = 0; g < 5; ++g)
+            for (int b = 0; b < 5; ++b) a.insert(a.end(), {r / 4.0f, g / 4.0f, b / 4.0f});
+    std::vector<float> b = a;
+    if (Status st = convert_rgb_from_icc(a.data(), a.size() / 3, icc, kXyzRole); !st) return st.error();
+    if (Status st = convert_rgb(b.data(), b.size() / 3, space, kXyzRole); !st) return st.error();
+    double d = 0;
+    for (std::size_t i = 0; i < a.size(); ++i) d = std::max(d, std::abs(static_cast<double>(a[i]) - b[i]));
+    return d;
+}
 
 bool ColourConfig::is_scene_linear(const std::string& name) const {
     auto cs = find_space(impl_.get(), name);
@@ -191,14 +278,7 @@ Status ColourConfig::convert(ImageRGBA& img, const std::string& from, const std:
 Status ColourConfig::convert_rgb(float* rgb, std::size_t count, const std::string& from, const std::string& to) const {
     auto p = cpu_processor(impl_.get(), from, to);
     if (!p) return p.error();
-    if (count == 0) return {};
-    try {
-        OCIO::PackedImageDesc desc(rgb, static_cast<long>(count), 1, 3);
-        p.value()->apply(desc);
-    } catch (const std::exception& e) {
-        return colour_error(path(), "converting '" + from + "' to '" + to + "': " + e.what());
-    }
-    return {};
+    return apply_rgb(p.value(), rgb, count, path(), "converting '" + from + "' to '" + to + "'");
 }
 
 Result<std::array<float, 8>> ColourConfig::chromaticities(const std::string& space) const {

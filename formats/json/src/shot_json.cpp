@@ -392,6 +392,7 @@ Result<ShotData> load_shot(const std::string& path) {
     shot.layers_path = resolve(layers[layer_key].get<std::string>());
     if (Status s = require_file(path, "/layers/" + layer_key, shot.layers_path); !s) return s.error();
     shot.layer_colorspace = doc.value("layer_colorspace", shot.layer_colorspace);
+    shot.layer_colorspace_set = doc.contains("layer_colorspace");
 
     if (doc.contains("background")) {
         const json& b = doc["background"];

@@ -90,6 +90,13 @@ void send_subimage(Writer& w, const OIIO::ImageSpec& spec, const void* pixels) {
     for (int v : {spec.x, spec.y, spec.width, spec.height, spec.full_width, spec.full_height, spec.nchannels}) w.i32(v);
     for (const auto& c : spec.channelnames) w.str(c);
     w.str(spec_colorspace(spec));
+    const OIIO::ParamValue* icc = spec.find_attribute("ICCProfile");
+    if (icc && icc->type().basetype == OIIO::TypeDesc::UINT8)
+        w.str(std::string(static_cast<const char*>(icc->data()), icc->type().size()));
+    else w.str("");
+    std::string icc_name = spec.get_string_attribute("ICCProfile:profile_description");
+    if (icc_name.empty()) icc_name = spec.get_string_attribute("photoshop:ICCProfile");
+    w.str(icc_name);
     const bool u8 = spec.format == OIIO::TypeDesc::UINT8;
     w.i32(u8 ? 1 : 0);
     w.i32(spec.format.is_floating_point() ? 1 : 0);
@@ -198,6 +205,9 @@ Result<RawImageFile> parse_stream(const std::string& buf, const std::string& pat
         if (nch < 0 || nch > 1024 || s.width < 0 || s.height < 0) break;
         for (int c = 0; c < nch && r.ok; ++c) s.channels.push_back(r.str());
         s.colorspace = r.str();
+        const std::string icc = r.str();
+        s.icc.assign(icc.begin(), icc.end());
+        s.icc_name = r.str();
         s.is_uint8 = r.i32() != 0;
         s.float_data = r.i32() != 0;
         const std::size_t n = static_cast<std::size_t>(s.width) * static_cast<std::size_t>(s.height) *

@@ -21,6 +21,8 @@ struct RawSubimage {
     std::vector<unsigned char> u8;
     std::vector<float> f32;
     std::string colorspace;               ///< oiio:ColorSpace or a "colorspace" attribute
+    std::vector<unsigned char> icc;       ///< an embedded ICC profile's bytes ("ICCProfile"), or empty
+    std::string icc_name;                 ///< its description where OIIO gives one, or ""
 };
 
 struct RawImageFile {

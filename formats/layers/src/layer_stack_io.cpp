@@ -142,9 +142,48 @@ Result<LayerStack> read_psd(const std::string& path, const ColourConfig& cc, con
     const RawSubimage& comp = subs[0];
     stack.canvas_width = comp.full_width > 0 ? comp.full_width : comp.width;
     stack.canvas_height = comp.full_height > 0 ? comp.full_height : comp.height;
+    // The ICC profile the file embeds (OIIO gives it with the composite) decodes the integer art
+    // in place of opt.colorspace when the shot lets it (opt.embedded_profile), OpenColorIO can
+    // apply it, and it is not that space already (an sRGB profile is read as "sRGB - Texture").
+    std::vector<unsigned char> profile;
+    if (!comp.icc.empty() && !comp.float_data) {
+        // Within this of opt.colorspace (CIE XYZ, 0..1) over a grid of colours: the same space.
+        constexpr double kSameSpace = 2e-3;
+        const std::string label = comp.icc_name.empty() ? "an ICC profile" : "ICC profile '" + comp.icc_name + "'";
+        Result<double> d = cc.icc_distance(comp.icc, opt.colorspace);
+        if (!d) {
+            // (OCIO's own message names a temporary file and the reader's internals.)
+            stack.notes.push_back("the file embeds " + label + ", which OpenColorIO cannot apply (it reads RGB "
+                                  "matrix/TRC profiles only): its layers are read as '" + opt.colorspace + "'");
+        } else if (d.value() > kSameSpace) {
+            if (opt.embedded_profile) {
+                profile = comp.icc;
+                stack.notes.push_back("the file embeds " + label + ", which is not '" + opt.colorspace +
+                                      "': its layers are decoded through the profile (a shot's layer_colorspace "
+                                      "overrides it)");
+            } else {
+                stack.notes.push_back("the file embeds " + label + ", which is not '" + opt.colorspace +
+                                      "': the shot's layer_colorspace '" + opt.colorspace + "' is used, as it asks");
+            }
+        }
+    }
     const auto convert = [&](const RawSubimage& s, const std::string& layer) -> Result<ImageRGBA> {
         ImageRGBA img = to_rgba(s);
         apply_key(img, opt.background);
+        if (!profile.empty() && !s.float_data) {
+            // Straight colour through the profile to the working space, then premultiplied.
+            const std::size_t n = img.pixels.size() / 4;
+            std::vector<float> rgb(n * 3);
+            for (std::size_t i = 0; i < n; ++i)
+                for (int c = 0; c < 3; ++c) rgb[i * 3 + c] = img.pixels[i * 4 + c];
+            if (Status st = cc.convert_rgb_from_icc(rgb.data(), n, profile, opt.working_space); !st)
+                return Error{path, layer, st.error().message};
+            for (std::size_t i = 0; i < n; ++i) {
+                float* q = &img.pixels[i * 4];
+                for (int c = 0; c < 3; ++c) q[c] = rgb[i * 3 + c] * q[3];
+            }
+            return img;
+        }
         const std::string from = s.float_data ? (cc.has_space("lin_rec709") ? "lin_rec709" : opt.working_space)
                                               : opt.colorspace;  // Photoshop's 32-bit mode is linear
         if (auto st = straight_to_working(img, cc, from, opt.working_space, false); !st)
@@ -331,6 +370,7 @@ Result<LayerStack> load_layer_stack(const ShotData& shot, const ColourConfig& cc
                          "'): layers are blended and filtered in the working space, so it must be linear light"};
     LayerReadOptions opt;
     opt.colorspace = shot.layer_colorspace;
+    opt.embedded_profile = !shot.layer_colorspace_set;
     opt.working_space = shot.working_space;
     opt.background = shot.background;
     switch (shot.layer_source) {

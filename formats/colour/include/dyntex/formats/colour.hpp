@@ -34,6 +34,17 @@ public:
     Status convert(ImageRGBA& img, const std::string& from, const std::string& to) const;
     /// Straight (non-premultiplied) RGB triples in place.
     Status convert_rgb(float* rgb, std::size_t count, const std::string& from, const std::string& to) const;
+    /// Straight RGB triples in place from the device RGB of an ICC profile (the bytes of one
+    /// embedded in an image file) to `to`: OpenColorIO's ICC reader (RGB matrix/TRC profiles
+    /// only) takes them to CIE XYZ D65 (Bradford from the profile's D50), and the config's
+    /// `cie_xyz_d65_interchange` role on to `to`. Errors: a profile OCIO cannot apply (grey,
+    /// CMYK, LUT-based), a config without that role.
+    Status convert_rgb_from_icc(float* rgb, std::size_t count, const std::vector<unsigned char>& icc,
+                                const std::string& to) const;
+    /// Largest difference, over a grid of straight RGB colours, between decoding them through the
+    /// ICC profile and through colour space `space` (both to the XYZ role): ~0 when the profile
+    /// is `space` (e.g. "sRGB IEC61966-2.1" and "sRGB - Texture").
+    Result<double> icc_distance(const std::vector<unsigned char>& icc, const std::string& space) const;
     /// EXR chromaticities of a space: red xy, green xy, blue xy, white xy.
     Result<std::array<float, 8>> chromaticities(const std::string& space) const;
     /// Display-referred 8-bit straight RGBA (for preview PNGs and glTF/USD textures) through display/view.

@@ -13,6 +13,9 @@ namespace dyntex {
 
 struct LayerReadOptions {
     std::string colorspace = "sRGB - Texture";  ///< declared space of integer (8/16-bit) art
+    /// A PSD's embedded ICC profile, where OpenColorIO can apply it and it is not `colorspace`
+    /// already, decodes its integer art instead of `colorspace` (false: `colorspace` always).
+    bool embedded_profile = true;
     std::string working_space = "ACEScg";       ///< space of the returned pixels
     Background background;                      ///< key colour -> alpha 0 (paper 5.1)
     double timeout_s = 20;                      ///< s, bound on decoding one file

@@ -27,6 +27,8 @@ struct ShotData {
     LayerSource layer_source = LayerSource::Psd;
     std::string layers_path;
     std::string layer_colorspace = "sRGB - Texture";  ///< declared colour space of 8-bit art
+    /// The shot names layer_colorspace: it then wins over a profile embedded in the file.
+    bool layer_colorspace_set = false;
     Background background;
     std::string rig_path;          ///< empty when the rig is inline
     RigData rig;
