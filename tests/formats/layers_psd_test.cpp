@@ -5,6 +5,7 @@
 #include <OpenImageIO/imageio.h>
 #include <sys/stat.h>
 
+#include <array>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -401,6 +402,22 @@ fs::path wide_gamut_copy() {
 
 double srgb_decode(double v) { return v <= 0.04045 ? v / 12.92 : std::pow((v + 0.055) / 1.055, 2.4); }
 
+// CIE XYZ D65 of 8-bit (r, g, b) under the wide-gamut profile, in closed form: the sRGB curve, the
+// Adobe colorants (D50), then Bradford to D65 (the matrix OpenColorIO's ICC reader uses).
+std::array<float, 3> wide_gamut_xyz65(int r, int g, int b) {
+    constexpr double kBradford[3][3] = {{0.955509474537, -0.023074829492, 0.063312392987},
+                                        {-0.028327238868, 1.00994465504, 0.021055592145},
+                                        {0.012329273379, -0.020536209966, 1.33072998567}};
+    const double lin[3] = {srgb_decode(r / 255.0), srgb_decode(g / 255.0), srgb_decode(b / 255.0)};
+    double xyz50[3] = {0, 0, 0};
+    for (int k = 0; k < 3; ++k)
+        for (int c = 0; c < 3; ++c) xyz50[c] += kAdobeColorants[k][c] * lin[k];
+    std::array<float, 3> out{};
+    for (int c = 0; c < 3; ++c)
+        out[c] = static_cast<float>(kBradford[c][0] * xyz50[0] + kBradford[c][1] * xyz50[1] + kBradford[c][2] * xyz50[2]);
+    return out;
+}
+
 }  // namespace
 
 TEST(LayersPsd, EmbeddedSrgbProfileReadsAsSrgbTexture) {
@@ -432,12 +449,8 @@ TEST(LayersPsd, EmbeddedWideGamutProfileDecodesTheArt) {
     auto r = read_psd(file.string(), cc(), {});
     ASSERT_TRUE(r) << r.error().to_string();
     EXPECT_TRUE(any_note(*r, "decoded through the profile")) << (r->notes.empty() ? "" : r->notes[0]);
-    // Closed form for every opaque pixel of the green rectangle: the file's 8-bit value through the sRGB
-    // curve, the Adobe colorants (D50), Bradford to D65 (the matrix OpenColorIO's ICC reader uses),
-    // then the config's XYZ-D65 -> ACEScg.
-    constexpr double kBradford[3][3] = {{0.955509474537, -0.023074829492, 0.063312392987},
-                                        {-0.028327238868, 1.00994465504, 0.021055592145},
-                                        {0.012329273379, -0.020536209966, 1.33072998567}};
+    // Closed form for every opaque pixel of the green rectangle (wide_gamut_xyz65), then the
+    // config's XYZ-D65 -> ACEScg.
     OIIO::ImageSpec cfg;
     cfg.attribute("oiio:UnassociatedAlpha", 1);
     auto in = OIIO::ImageInput::open(file.string(), &cfg);
@@ -458,12 +471,7 @@ TEST(LayersPsd, EmbeddedWideGamutProfileDecodesTheArt) {
     std::vector<float> want, got;
     for (std::size_t p = 0; p < px.size(); p += 4) {
         if (px[p + 3] != 255) continue;
-        double lin[3], xyz50[3] = {0, 0, 0};
-        for (int c = 0; c < 3; ++c) lin[c] = srgb_decode(px[p + c] / 255.0);
-        for (int k = 0; k < 3; ++k)
-            for (int c = 0; c < 3; ++c) xyz50[c] += kAdobeColorants[k][c] * lin[k];
-        for (int c = 0; c < 3; ++c)
-            want.push_back(static_cast<float>(kBradford[c][0] * xyz50[0] + kBradford[c][1] * xyz50[1] + kBradford[c][2] * xyz50[2]));
+        for (float v : wide_gamut_xyz65(px[p], px[p + 1], px[p + 2])) want.push_back(v);
         for (int c = 0; c < 3; ++c) got.push_back(top.image.pixels[p + c]);
     }
     ASSERT_GT(want.size(), 300u);
@@ -477,7 +485,7 @@ TEST(LayersPsd, EmbeddedWideGamutProfileDecodesTheArt) {
     named.embedded_profile = false;
     auto plain = read_psd(file.string(), cc(), named);
     ASSERT_TRUE(plain);
-    EXPECT_TRUE(any_note(*plain, "layer_colorspace 'sRGB - Texture' is used"));
+    EXPECT_TRUE(any_note(*plain, "'sRGB - Texture' is used, as the shot or manifest names it"));
     auto srgb = load("semi-transparent-layers.psd");
     ASSERT_TRUE(srgb);
     ASSERT_EQ(srgb->layers.size(), r->layers.size());
@@ -488,4 +496,47 @@ TEST(LayersPsd, EmbeddedWideGamutProfileDecodesTheArt) {
     for (std::size_t p = 0; p < top.image.pixels.size(); ++p)
         moved = std::max(moved, std::abs(double(top.image.pixels[p]) - srgb->layers[i].image.pixels[p]));
     EXPECT_GT(moved, 0.05);
+}
+
+TEST(LayersPsd, ManifestLayerFilesProfileDecodesToo) {
+    // A PNG layer of a manifest carrying the same wide-gamut profile (iCCP, written by OIIO): its
+    // green lands where the PSD's does; a manifest that names its colour space keeps sRGB.
+    const fs::path psd = wide_gamut_copy();
+    std::string d = bytes_of(psd);
+    const auto [at, size] = icc_resource(d);
+    const std::vector<unsigned char> icc(d.begin() + static_cast<long>(at), d.begin() + static_cast<long>(at + size));
+    const fs::path dir = scratch() / "manifest_icc";
+    fs::create_directories(dir);
+    std::vector<unsigned char> px(4 * 4 * 4);
+    for (std::size_t p = 0; p < px.size(); p += 4) px[p] = 40, px[p + 1] = 200, px[p + 2] = 60, px[p + 3] = 255;
+    for (const bool tagged : {true, false}) {
+        const fs::path png = dir / (tagged ? "wide.png" : "plain.png");
+        OIIO::ImageSpec spec(4, 4, 4, OIIO::TypeDesc::UINT8);
+        if (tagged) spec.attribute("ICCProfile", OIIO::TypeDesc(OIIO::TypeDesc::UINT8, static_cast<int>(icc.size())), icc.data());
+        auto out = OIIO::ImageOutput::create(png.string());
+        ASSERT_TRUE(out && out->open(png.string(), spec));
+        ASSERT_TRUE(out->write_image(OIIO::TypeDesc::UINT8, px.data()));
+        out->close();
+    }
+    auto manifest = [&](const std::string& extra) {
+        const fs::path m = dir / "layers.json";
+        std::ofstream(m) << R"({"canvas": [4, 4], )" + extra +
+                                R"("layers": [{"name": "wide", "file": "wide.png"}, {"name": "plain", "file": "plain.png"}]})";
+        return read_layer_manifest(m.string(), cc(), {});
+    };
+    auto r = manifest("");
+    ASSERT_TRUE(r) << r.error().to_string();
+    EXPECT_TRUE(any_note(*r, "layer 'wide' embeds")) << (r->notes.empty() ? "" : r->notes[0]);
+    // The closed form, as for the PSD above.
+    std::array<float, 3> want = wide_gamut_xyz65(40, 200, 60);
+    ASSERT_TRUE(cc().convert_rgb(want.data(), 1, "cie_xyz_d65_interchange", "ACEScg"));
+    for (int c = 0; c < 3; ++c) EXPECT_NEAR(r->layers[0].image.pixels[c], want[c], 2e-3) << c;
+    float plain[3] = {40 / 255.0f, 200 / 255.0f, 60 / 255.0f};
+    ASSERT_TRUE(cc().convert_rgb(plain, 1, "sRGB - Texture", "ACEScg"));
+    for (int c = 0; c < 3; ++c) EXPECT_NEAR(r->layers[1].image.pixels[c], plain[c], 1e-5) << c;
+
+    auto named = manifest(R"("colorspace": "sRGB - Texture", )");
+    ASSERT_TRUE(named);
+    for (int c = 0; c < 3; ++c) EXPECT_NEAR(named->layers[0].image.pixels[c], plain[c], 1e-5) << c;
+    EXPECT_TRUE(any_note(*named, "as the shot or manifest names it"));
 }

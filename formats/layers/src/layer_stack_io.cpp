@@ -71,6 +71,50 @@ void apply_key(ImageRGBA& img, const Background& bg) {
     }
 }
 
+/// The ICC profile embedded with `s` that should decode its integer art instead of `declared`
+/// (empty: use `declared`): when `allowed` (nothing names a space), OpenColorIO can apply it, and
+/// it is not `declared` already (an sRGB profile is read as "sRGB - Texture"). What was decided
+/// goes into `notes` (`where`: "" for the whole file, else "layer 'x'").
+std::vector<unsigned char> embedded_profile(const RawSubimage& s, const ColourConfig& cc, const std::string& declared,
+                                            bool allowed, const std::string& where, std::vector<std::string>& notes) {
+    if (s.icc.empty()) return {};
+    // Within this of `declared` (CIE XYZ, 0..1) over a grid of colours: the same space.
+    constexpr double kSameSpace = 2e-3;
+    const std::string label = s.icc_name.empty() ? "an ICC profile" : "ICC profile '" + s.icc_name + "'";
+    const std::string who = where.empty() ? "the file" : where;
+    Result<double> d = cc.icc_distance(s.icc, declared);
+    if (!d) {
+        // (OCIO's own message names a temporary file and the reader's internals.)
+        notes.push_back(who + " embeds " + label + ", which OpenColorIO cannot apply (it reads RGB matrix/TRC "
+                        "profiles only): read as '" + declared + "'");
+        return {};
+    }
+    if (d.value() <= kSameSpace) return {};
+    if (!allowed) {
+        notes.push_back(who + " embeds " + label + ", which is not '" + declared + "': '" + declared +
+                        "' is used, as the shot or manifest names it");
+        return {};
+    }
+    notes.push_back(who + " embeds " + label + ", which is not '" + declared +
+                    "': decoded through the profile (naming a colour space in the shot or manifest overrides it)");
+    return s.icc;
+}
+
+/// Straight encoded pixels in an ICC profile's device RGB -> premultiplied `to`.
+Status profile_to_working(ImageRGBA& img, const ColourConfig& cc, const std::vector<unsigned char>& profile,
+                          const std::string& to) {
+    const std::size_t n = img.pixels.size() / 4;
+    std::vector<float> rgb(n * 3);
+    for (std::size_t i = 0; i < n; ++i)
+        for (int c = 0; c < 3; ++c) rgb[i * 3 + c] = img.pixels[i * 4 + c];
+    if (Status st = cc.convert_rgb_from_icc(rgb.data(), n, profile, to); !st) return st;
+    for (std::size_t i = 0; i < n; ++i) {
+        float* q = &img.pixels[i * 4];
+        for (int c = 0; c < 3; ++c) q[c] = rgb[i * 3 + c] * q[3];
+    }
+    return {};
+}
+
 /// Straight encoded pixels -> premultiplied `to`.
 Status straight_to_working(ImageRGBA& img, const ColourConfig& cc, const std::string& from, const std::string& to,
                            bool already_premultiplied) {
@@ -142,46 +186,15 @@ Result<LayerStack> read_psd(const std::string& path, const ColourConfig& cc, con
     const RawSubimage& comp = subs[0];
     stack.canvas_width = comp.full_width > 0 ? comp.full_width : comp.width;
     stack.canvas_height = comp.full_height > 0 ? comp.full_height : comp.height;
-    // The ICC profile the file embeds (OIIO gives it with the composite) decodes the integer art
-    // in place of opt.colorspace when the shot lets it (opt.embedded_profile), OpenColorIO can
-    // apply it, and it is not that space already (an sRGB profile is read as "sRGB - Texture").
-    std::vector<unsigned char> profile;
-    if (!comp.icc.empty() && !comp.float_data) {
-        // Within this of opt.colorspace (CIE XYZ, 0..1) over a grid of colours: the same space.
-        constexpr double kSameSpace = 2e-3;
-        const std::string label = comp.icc_name.empty() ? "an ICC profile" : "ICC profile '" + comp.icc_name + "'";
-        Result<double> d = cc.icc_distance(comp.icc, opt.colorspace);
-        if (!d) {
-            // (OCIO's own message names a temporary file and the reader's internals.)
-            stack.notes.push_back("the file embeds " + label + ", which OpenColorIO cannot apply (it reads RGB "
-                                  "matrix/TRC profiles only): its layers are read as '" + opt.colorspace + "'");
-        } else if (d.value() > kSameSpace) {
-            if (opt.embedded_profile) {
-                profile = comp.icc;
-                stack.notes.push_back("the file embeds " + label + ", which is not '" + opt.colorspace +
-                                      "': its layers are decoded through the profile (a shot's layer_colorspace "
-                                      "overrides it)");
-            } else {
-                stack.notes.push_back("the file embeds " + label + ", which is not '" + opt.colorspace +
-                                      "': the shot's layer_colorspace '" + opt.colorspace + "' is used, as it asks");
-            }
-        }
-    }
+    // The ICC profile the file embeds (OIIO gives it with the composite).
+    const std::vector<unsigned char> profile =
+        comp.float_data ? std::vector<unsigned char>{} : embedded_profile(comp, cc, opt.colorspace, opt.embedded_profile, "", stack.notes);
     const auto convert = [&](const RawSubimage& s, const std::string& layer) -> Result<ImageRGBA> {
         ImageRGBA img = to_rgba(s);
         apply_key(img, opt.background);
         if (!profile.empty() && !s.float_data) {
-            // Straight colour through the profile to the working space, then premultiplied.
-            const std::size_t n = img.pixels.size() / 4;
-            std::vector<float> rgb(n * 3);
-            for (std::size_t i = 0; i < n; ++i)
-                for (int c = 0; c < 3; ++c) rgb[i * 3 + c] = img.pixels[i * 4 + c];
-            if (Status st = cc.convert_rgb_from_icc(rgb.data(), n, profile, opt.working_space); !st)
+            if (Status st = profile_to_working(img, cc, profile, opt.working_space); !st)
                 return Error{path, layer, st.error().message};
-            for (std::size_t i = 0; i < n; ++i) {
-                float* q = &img.pixels[i * 4];
-                for (int c = 0; c < 3; ++c) q[c] = rgb[i * 3 + c] * q[3];
-            }
             return img;
         }
         const std::string from = s.float_data ? (cc.has_space("lin_rec709") ? "lin_rec709" : opt.working_space)
@@ -307,8 +320,16 @@ Result<LayerStack> read_layer_manifest(const std::string& path, const ColourConf
             return Error{path, ptr + "/colorspace", "colour space '" + cs + "' is not in the OCIO config " + cc.path()};
         ImageRGBA img = to_rgba(s);
         apply_key(img, opt.background);
-        if (auto st = straight_to_working(img, cc, cs, opt.working_space, raw->format == "openexr"); !st)
+        const std::vector<unsigned char> profile =
+            s.float_data ? std::vector<unsigned char>{}
+                         : embedded_profile(s, cc, cs, opt.embedded_profile && !own && !doc_space, "layer '" + l.name + "'",
+                                            stack.notes);
+        if (!profile.empty()) {
+            if (Status st = profile_to_working(img, cc, profile, opt.working_space); !st)
+                return Error{path, ptr, st.error().message};
+        } else if (auto st = straight_to_working(img, cc, cs, opt.working_space, raw->format == "openexr"); !st) {
             return Error{path, ptr, st.error().message};
+        }
         l.image = std::move(img);
         l.x = e.value("x", 0);
         l.y = e.value("y", 0);
