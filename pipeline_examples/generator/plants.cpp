@@ -1,7 +1,10 @@
 // Grass and bamboo: every stroke is drawn along exactly the rig's node polyline, so the rig
 // needs no fitting (each bone's endpoints lie on its own layer's opaque pixels).
+#include <algorithm>
 #include <cmath>
 #include <numbers>
+
+#include <glm/geometric.hpp>
 
 #include "dyntex/plant/branches.hpp"
 
@@ -122,12 +125,59 @@ Example make_bamboo() {
     ex.pixels_per_metre = 120;  // culms 7-8 m tall
     ex.description = "a grove of seven bamboo culms with branches opening at the culm nodes and leaves on the branches";
     RigData& rig = ex.rig;
-    rig.layer_names = {"culm", "branch", "leaf"};
     rig.groups = {group("culm", 0.5, 3.0, 0.03), group("branch", 1.5, 2.0, 0.06), group("leaf", 3.0, 1.0, 0.1)};
 
     Raster bg(ex.width, ex.height);
     bg.background({0.70, 0.80, 0.88}, {0.90, 0.91, 0.84}, {0.46, 0.42, 0.30}, {0.34, 0.30, 0.22}, static_cast<int>(ex.ground_y));
-    Raster culm_l(ex.width, ex.height), branch_l(ex.width, ex.height), leaf_l(ex.width, ex.height);
+    Raster culm_l(ex.width, ex.height), branch_l(ex.width, ex.height);
+    // Leaves that overlap go on different layers (leaf_1, leaf_2, ...: each leaf on the lowest
+    // layer where it overlaps no other leaf), as the method asks of its input (method.md 5.1):
+    // each layer's region map then gives every painted pixel to the leaf that painted it, and a
+    // leaf uncovers the whole leaf behind it when they move apart. (Crossing leaves in one flat
+    // layer tear: the paint under the front one does not exist.)
+    struct PlacedLeaf { std::vector<StrokePoint> outline; int base; };
+    std::vector<std::vector<PlacedLeaf>> leaf_sets;
+    std::vector<Raster> leaf_layers;
+    auto segment_distance = [](glm::dvec2 p, glm::dvec2 q, glm::dvec2 u, glm::dvec2 v) {
+        auto point_seg = [](glm::dvec2 x, glm::dvec2 a, glm::dvec2 b) {
+            const glm::dvec2 ab = b - a;
+            const double t = std::clamp(glm::dot(x - a, ab) / std::max(1e-12, glm::dot(ab, ab)), 0.0, 1.0);
+            return glm::length(x - (a + t * ab));
+        };
+        // Segments that cross are at distance 0; otherwise the nearest endpoint-to-segment distance.
+        auto cross = [](glm::dvec2 a, glm::dvec2 b, glm::dvec2 c) { return (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x); };
+        if (cross(p, q, u) * cross(p, q, v) < 0 && cross(u, v, p) * cross(u, v, q) < 0) return 0.0;
+        return std::min({point_seg(p, u, v), point_seg(q, u, v), point_seg(u, p, q), point_seg(v, p, q)});
+    };
+    // Two leaves' strokes (centreline points with half-widths) come within 1 px of each other
+    // (the anti-aliased rim): piece by piece, each piece as wide as its wider end.
+    auto touch = [&](const std::vector<StrokePoint>& p, const std::vector<StrokePoint>& q) {
+        for (std::size_t i = 0; i + 1 < p.size(); ++i)
+            for (std::size_t j = 0; j + 1 < q.size(); ++j) {
+                const double reach = std::max(p[i].r, p[i + 1].r) + std::max(q[j].r, q[j + 1].r) + 1.0;
+                if (segment_distance(p[i].p, p[i + 1].p, q[j].p, q[j + 1].p) < reach) return true;
+            }
+        return false;
+    };
+    // Leaves from one node may share a layer: they hinge on that node together (regions.hpp).
+    auto leaf_layer_for = [&](const std::vector<StrokePoint>& outline, int base) {
+        std::size_t k = 0;
+        for (; k < leaf_sets.size(); ++k) {
+            bool clear = true;
+            for (const PlacedLeaf& o : leaf_sets[k])
+                if (o.base != base && glm::length(o.outline.front().p - outline.front().p) < 200 && touch(outline, o.outline)) {
+                    clear = false;
+                    break;
+                }
+            if (clear) break;
+        }
+        if (k == leaf_sets.size()) {
+            leaf_sets.emplace_back();
+            leaf_layers.emplace_back(ex.width, ex.height);
+        }
+        leaf_sets[k].push_back({outline, base});
+        return k;
+    };
 
     Rng rng(19990808);
     const int culms = 7;
@@ -209,7 +259,6 @@ Example make_bamboo() {
                         if (!inside(tipp, ex.width, ex.height, 8)) continue;
                         const std::string ln = bn + "_" + std::to_string(j) + "_" + std::to_string(li);
                         const int n = add_node(rig, "l" + ln, tipp);
-                        add_bone(rig, "leaf" + ln, bnodes[j], n, 2, 2);
                         // The leaf blade along the bone: widest a third of the way out.
                         const glm::dvec2 p0 = rig.nodes[static_cast<std::size_t>(bnodes[j])].pos, p1 = rig.nodes[static_cast<std::size_t>(n)].pos;
                         const double wmax = rng.uniform(4.5, 7.5);
@@ -218,20 +267,27 @@ Example make_bamboo() {
                             const double prof = std::pow(std::sin(kPi * std::pow(t, 0.75)), 0.7);
                             lp.push_back({p0 + t * (p1 - p0), std::max(kMinRadius, wmax * prof)});
                         }
+                        const std::size_t layer = leaf_layer_for(lp, bnodes[j]);
+                        add_bone(rig, "leaf" + ln, bnodes[j], n, 2, 2 + static_cast<int>(layer));
                         StrokeStyle lsy;
                         const double g = rng.uniform(-0.06, 0.06), y = rng.uniform(0.0, 0.08);
                         lsy.start = {0.16 + y, 0.36 + g, 0.10};
                         lsy.end = {0.34 + y, 0.58 + g, 0.18};
                         lsy.edge_darken = 0.3;
                         lsy.highlight = 0.1;
-                        leaf_l.stroke(lp, lsy);
+                        leaf_layers[layer].stroke(lp, lsy);
                     }
                 }
             }
         }
     }
     pick_representatives(rig);
-    ex.layers = {bg.to_layer("background"), culm_l.to_layer("culm"), branch_l.to_layer("branch"), leaf_l.to_layer("leaf")};
+    rig.layer_names = {"culm", "branch"};
+    ex.layers = {bg.to_layer("background"), culm_l.to_layer("culm"), branch_l.to_layer("branch")};
+    for (std::size_t k = 0; k < leaf_layers.size(); ++k) {
+        rig.layer_names.push_back("leaf_" + std::to_string(k + 1));
+        ex.layers.push_back(leaf_layers[k].to_layer(rig.layer_names.back()));
+    }
     return ex;
 }
 

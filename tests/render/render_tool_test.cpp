@@ -81,6 +81,10 @@ Plate read_plate(const std::string& path) {
     return p;
 }
 
+// The bamboo example's layers, bottom to top (its generator puts overlapping leaves on separate
+// layers; tests/tool/examples_test.cpp pins the list).
+const char* const kBambooLayers[] = {"background", "culm", "branch", "leaf_1", "leaf_2", "leaf_3", "leaf_4", "leaf_5", "leaf_6"};
+
 // A small deterministic sway of every bone of a shot's rig (harmonics 3 and 4 of the loop),
 // written as a motion file.
 std::string write_sway_motion(const ShotData& shot, const fs::path& dir, double amplitude) {
@@ -334,7 +338,7 @@ TEST(RenderTool, LayerPartsCarryTheirOwnVectors) {
         char buf[4096];
         for (std::size_t k; (k = std::fread(buf, 1, sizeof buf, f)) > 0;) listing.append(buf, k);
         EXPECT_EQ(::pclose(f), 0) << tool << "\n" << listing;
-        for (const char* part : {"background", "culm", "branch", "leaf"})
+        for (const char* part : kBambooLayers)
             for (const char* c : {"forward.u", "forward.v", "backward.u", "backward.v"})
                 EXPECT_NE(listing.find(std::string(part) + "." + c), std::string::npos) << tool << ": " << part << "." << c;
     }
@@ -342,14 +346,16 @@ TEST(RenderTool, LayerPartsCarryTheirOwnVectors) {
     PlateExpectation ex;
     ex.width = 1920;
     ex.height = 1080;
-    ex.part_names = {"composite", "background", "culm", "branch", "leaf"};
+    ex.part_names = {"composite"};
+    ex.part_names.insert(ex.part_names.end(), std::begin(kBambooLayers), std::end(kBambooLayers));
     ex.layer_vectors = true;
     EXPECT_TRUE(check_plate(p0, ex));
 
     // The still background's vectors are zero; the moving layers' predict them.
     const LayerPart bg = read_layer_part(p0, "background");
     EXPECT_TRUE(std::all_of(bg.fwd.begin(), bg.fwd.end(), [](float v) { return v == 0.0f; }));
-    for (const char* name : {"culm", "branch", "leaf"}) {
+    // (The last leaf layers hold a few leaves each: the three largest tell.)
+    for (const char* name : {"culm", "branch", "leaf_1", "leaf_2", "leaf_3"}) {
         const LayerPart f0 = read_layer_part(p0, name), f1 = read_layer_part(p1, name);
         ASSERT_EQ(f0.width, 1920);
         ASSERT_EQ(f1.width, 1920);
@@ -375,7 +381,8 @@ TEST(RenderTool, LayerPartsCarryTheirOwnVectors) {
         EXPECT_GT(moving, 1000) << name;
         still = std::sqrt(still / used);
         warped = std::sqrt(warped / used);
-        // Measured: culm 0.24, branch 0.27, leaf 0.34 of the part's own RMS.
+        // Measured: culm 0.24, branch 0.27, leaf_1..3 0.23, 0.24, 0.26 of the part's own RMS (0.34 when all
+        // leaves were one layer and tore where they crossed).
         EXPECT_LT(warped, 0.5 * still) << name << ": still " << still << " warped " << warped << " moving " << moving;
     }
     // Without the flag the plates keep their layout (layer parts without vectors), and a plate

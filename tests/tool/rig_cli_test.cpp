@@ -177,7 +177,7 @@ TEST_F(RigCli, RigReportsEveryLayer) {
     auto rig = load_rig((kExamples / "bamboo" / "bamboo.rig.json").string());
     ASSERT_TRUE(rig) << rig.error().to_string();
     EXPECT_EQ(j.at("bones").get<std::size_t>(), rig->bones.size());
-    ASSERT_EQ(j.at("layers").size(), 4u);
+    ASSERT_EQ(j.at("layers").size(), 9u);  // background, culm, branch, leaf_1 .. leaf_6
     int bones = 0;
     for (const auto& l : j.at("layers")) {
         bones += l.at("bones").get<int>();
