@@ -55,6 +55,7 @@ int run_init(const InitArgs& a, const GlobalOptions& g) {
     std::vector<LayerRegionReport> reg;
     auto cards = build_cards(*rig, *stack, RegionOptions{}, &reg);
     if (!cards) { Error e = cards.error(); e.file = a.input; return report(e); }
+    crossing_notes(g, reg);
     for (const auto& r : reg)
         if (r.bones > 0)
         {

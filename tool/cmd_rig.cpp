@@ -73,22 +73,27 @@ int run_rig(const RigArgs& a, const GlobalOptions& g) {
         for (std::size_t i = 0; i < rep.size(); ++i) {
             nlohmann::ordered_json l{{"layer", rep[i].layer}, {"bones", rep[i].bones}, {"branches", rep[i].branches},
                                      {"opaque_pixels", rep[i].opaque_pixels}, {"covered_pixels", rep[i].covered_pixels},
-                                     {"coverage", rep[i].coverage}, {"seconds", rep[i].seconds}};
+                                     {"coverage", rep[i].coverage}, {"crossing_pixels", rep[i].crossing_pixels},
+                                     {"seconds", rep[i].seconds}};
             if (i < auto_rep.size() && !auto_rep[i].rigged) l["skipped_because"] = auto_rep[i].skipped_because;
             out["layers"].push_back(l);
         }
         if (!a.output.empty()) out["rig"] = a.output;
         std::cout << out.dump(2) << "\n";
     } else {
-        std::printf("%-24s %6s %8s %9s %9s\n", "layer", "bones", "branches", "coverage", "time_ms");
+        std::printf("%-24s %6s %8s %9s %9s %9s\n", "layer", "bones", "branches", "coverage", "crossing", "time_ms");
         for (std::size_t i = 0; i < rep.size(); ++i) {
-            std::printf("%-24s %6d %8d %8.2f%% %9.2f", rep[i].layer.c_str(), rep[i].bones, rep[i].branches,
-                        100.0 * rep[i].coverage, 1e3 * rep[i].seconds);
+            const double crossing = rep[i].opaque_pixels > 0 ? 100.0 * static_cast<double>(rep[i].crossing_pixels) /
+                                                                   static_cast<double>(rep[i].opaque_pixels)
+                                                             : 0.0;
+            std::printf("%-24s %6d %8d %8.2f%% %8.2f%% %9.2f", rep[i].layer.c_str(), rep[i].bones, rep[i].branches,
+                        100.0 * rep[i].coverage, crossing, 1e3 * rep[i].seconds);
             if (i < auto_rep.size() && !auto_rep[i].rigged) std::printf("   (not rigged: %s)", auto_rep[i].skipped_because.c_str());
             std::printf("\n");
         }
         if (!a.output.empty()) info(g, "wrote " + a.output);
     }
+    crossing_notes(g, rep);
     return 0;
 }
 

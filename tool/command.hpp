@@ -5,6 +5,7 @@
 #include <string>
 
 #include "dyntex/core/status.hpp"
+#include "dyntex/rig/regions.hpp"
 
 namespace dyntex::tool {
 
@@ -40,6 +41,9 @@ void info(const GlobalOptions& g, const std::string& line);
 /// What the layer reader skipped or approximated in `file` (LayerStack::notes), one info line
 /// each: "note: FILE: ...".
 void layer_notes(const GlobalOptions& g, const std::string& file, const std::vector<std::string>& notes);
+/// A note for each rigged layer where parts cross in the one layer (LayerRegionReport::
+/// crossing_pixels over 0.5 % of its opaque pixels): they tear apart when they move.
+void crossing_notes(const GlobalOptions& g, const std::vector<LayerRegionReport>& layers);
 
 // One function per subcommand file (tool/cmd_<name>.cpp).
 void add_run_command(CLI::App& app, GlobalOptions& g);

@@ -25,6 +25,17 @@ void layer_notes(const GlobalOptions& g, const std::string& file, const std::vec
     for (const std::string& n : notes) info(g, "note: " + file + ": " + n);
 }
 
+void crossing_notes(const GlobalOptions& g, const std::vector<LayerRegionReport>& layers) {
+    for (const LayerRegionReport& r : layers) {
+        if (r.bones == 0 || r.crossing_pixels * 200 <= r.opaque_pixels) continue;
+        char share[32];
+        std::snprintf(share, sizeof share, "%.1f %%", 100.0 * static_cast<double>(r.crossing_pixels) / static_cast<double>(r.opaque_pixels));
+        info(g, "note: layer '" + r.layer + "': parts that share no joint cross over " + share +
+                    " of its paint; each crossing goes to one of them and the other has no paint there, so they "
+                    "tear apart when they move: put overlapping parts on separate layers");
+    }
+}
+
 Progress::Progress(const GlobalOptions& g, std::string label, long total)
     : quiet_(g.quiet), tty_(isatty(2) != 0), label_(std::move(label)), total_(total) {}
 

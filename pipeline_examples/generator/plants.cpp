@@ -4,6 +4,7 @@
 #include <cmath>
 #include <numbers>
 
+#include <glm/common.hpp>
 #include <glm/geometric.hpp>
 
 #include "dyntex/plant/branches.hpp"
@@ -129,15 +130,23 @@ Example make_bamboo() {
 
     Raster bg(ex.width, ex.height);
     bg.background({0.70, 0.80, 0.88}, {0.90, 0.91, 0.84}, {0.46, 0.42, 0.30}, {0.34, 0.30, 0.22}, static_cast<int>(ex.ground_y));
-    Raster culm_l(ex.width, ex.height), branch_l(ex.width, ex.height);
-    // Leaves that overlap go on different layers (leaf_1, leaf_2, ...: each leaf on the lowest
-    // layer where it overlaps no other leaf), as the method asks of its input (method.md 5.1):
-    // each layer's region map then gives every painted pixel to the leaf that painted it, and a
-    // leaf uncovers the whole leaf behind it when they move apart. (Crossing leaves in one flat
-    // layer tear: the paint under the front one does not exist.)
-    struct PlacedLeaf { std::vector<StrokePoint> outline; int base; };
-    std::vector<std::vector<PlacedLeaf>> leaf_sets;
-    std::vector<Raster> leaf_layers;
+    Raster culm_l(ex.width, ex.height);
+    // Branches that cross, and leaves that overlap, go on different layers (branch_1, ...,
+    // leaf_1, ...: each stroke on the lowest layer of its kind where it touches no stroke from
+    // another node), as the method asks of its input (method.md 5.1): each layer's region map then
+    // gives every painted pixel to the part that painted it, and a part uncovers the whole part
+    // behind it when they move apart. (Parts crossing in one flat layer tear: the paint under the
+    // front one does not exist; `dyntex rig` reports such crossings.)
+    struct Placed {
+        std::vector<StrokePoint> outline;
+        int base;                 // the rig node it grows from
+        glm::dvec2 lo, hi;        // its box, half-widths included
+    };
+    struct Split {
+        std::vector<std::vector<Placed>> sets;
+        std::vector<Raster> layers;
+    };
+    Split branches, leaves;
     auto segment_distance = [](glm::dvec2 p, glm::dvec2 q, glm::dvec2 u, glm::dvec2 v) {
         auto point_seg = [](glm::dvec2 x, glm::dvec2 a, glm::dvec2 b) {
             const glm::dvec2 ab = b - a;
@@ -149,35 +158,45 @@ Example make_bamboo() {
         if (cross(p, q, u) * cross(p, q, v) < 0 && cross(u, v, p) * cross(u, v, q) < 0) return 0.0;
         return std::min({point_seg(p, u, v), point_seg(q, u, v), point_seg(u, p, q), point_seg(v, p, q)});
     };
-    // Two leaves' strokes (centreline points with half-widths) come within 1 px of each other
-    // (the anti-aliased rim): piece by piece, each piece as wide as its wider end.
-    auto touch = [&](const std::vector<StrokePoint>& p, const std::vector<StrokePoint>& q) {
-        for (std::size_t i = 0; i + 1 < p.size(); ++i)
-            for (std::size_t j = 0; j + 1 < q.size(); ++j) {
-                const double reach = std::max(p[i].r, p[i + 1].r) + std::max(q[j].r, q[j + 1].r) + 1.0;
-                if (segment_distance(p[i].p, p[i + 1].p, q[j].p, q[j + 1].p) < reach) return true;
+    // Two strokes (centreline points with half-widths) come within 1 px of each other (the
+    // anti-aliased rim): piece by piece, each piece as wide as its wider end.
+    auto touch = [&](const Placed& p, const Placed& q) {
+        if (p.hi.x + 1 < q.lo.x || q.hi.x + 1 < p.lo.x || p.hi.y + 1 < q.lo.y || q.hi.y + 1 < p.lo.y) return false;
+        for (std::size_t i = 0; i + 1 < p.outline.size(); ++i)
+            for (std::size_t j = 0; j + 1 < q.outline.size(); ++j) {
+                const double reach = std::max(p.outline[i].r, p.outline[i + 1].r) + std::max(q.outline[j].r, q.outline[j + 1].r) + 1.0;
+                if (segment_distance(p.outline[i].p, p.outline[i + 1].p, q.outline[j].p, q.outline[j + 1].p) < reach) return true;
             }
         return false;
     };
-    // Leaves from one node may share a layer: they hinge on that node together (regions.hpp).
-    auto leaf_layer_for = [&](const std::vector<StrokePoint>& outline, int base) {
+    // The layer (of `split`) a stroke from node `base` goes on. Strokes from one node may share a
+    // layer: they hinge on that node together (regions.hpp).
+    auto layer_for = [&](Split& split, const std::vector<StrokePoint>& outline, int base) {
+        Placed me{outline, base, outline.front().p, outline.front().p};
+        for (const StrokePoint& q : outline) {
+            me.lo = glm::min(me.lo, q.p - q.r);
+            me.hi = glm::max(me.hi, q.p + q.r);
+        }
         std::size_t k = 0;
-        for (; k < leaf_sets.size(); ++k) {
+        for (; k < split.sets.size(); ++k) {
             bool clear = true;
-            for (const PlacedLeaf& o : leaf_sets[k])
-                if (o.base != base && glm::length(o.outline.front().p - outline.front().p) < 200 && touch(outline, o.outline)) {
+            for (const Placed& o : split.sets[k])
+                if (o.base != base && touch(me, o)) {
                     clear = false;
                     break;
                 }
             if (clear) break;
         }
-        if (k == leaf_sets.size()) {
-            leaf_sets.emplace_back();
-            leaf_layers.emplace_back(ex.width, ex.height);
+        if (k == split.sets.size()) {
+            split.sets.emplace_back();
+            split.layers.emplace_back(ex.width, ex.height);
         }
-        leaf_sets[k].push_back({outline, base});
+        split.sets[k].push_back(std::move(me));
         return k;
     };
+    // Bone layer indices are fixed once the layers are counted: culm 0, then the branch layers,
+    // then the leaf layers. Meanwhile a branch bone holds kBranchLayer + k, a leaf bone kLeafLayer + k.
+    constexpr int kBranchLayer = 1000, kLeafLayer = 2000;
 
     Rng rng(19990808);
     const int culms = 7;
@@ -231,7 +250,7 @@ Example make_bamboo() {
                     const glm::dvec2 p = rig.nodes[static_cast<std::size_t>(bnodes.back())].pos + (length / nbb) * dir_from_up(a);
                     if (!inside(p, ex.width, ex.height, 60)) break;
                     const int n = add_node(rig, "n" + bn + "_" + std::to_string(j + 1), p);
-                    add_bone(rig, "branch" + bn + "_" + std::to_string(j), bnodes.back(), n, 1, 1);
+                    add_bone(rig, "branch" + bn + "_" + std::to_string(j), bnodes.back(), n, 1, kBranchLayer - 1);
                     bnodes.push_back(n);
                     bangle.push_back(a);
                     a += side * rng.uniform(0.12, 0.25);  // droops outward and down
@@ -243,7 +262,11 @@ Example make_bamboo() {
                 bs.start = {0.40 + v, 0.50 + v, 0.22};
                 bs.end = {0.50 + v, 0.58 + v, 0.27};
                 bs.edge_darken = 0.2;
-                branch_l.stroke(stroke_along(rig, bnodes, br), bs);
+                const std::vector<StrokePoint> branch_stroke = stroke_along(rig, bnodes, br);
+                const std::size_t bl = layer_for(branches, branch_stroke, bnodes[0]);
+                for (Bone& b : rig.bones)
+                    if (b.layer == kBranchLayer - 1) b.layer = kBranchLayer + static_cast<int>(bl);  // this branch's bones
+                branches.layers[bl].stroke(branch_stroke, bs);
 
                 // Leaves: one each side at the inner branch nodes, three at the tip.
                 for (std::size_t j = 1; j < bnodes.size(); ++j) {
@@ -267,26 +290,32 @@ Example make_bamboo() {
                             const double prof = std::pow(std::sin(kPi * std::pow(t, 0.75)), 0.7);
                             lp.push_back({p0 + t * (p1 - p0), std::max(kMinRadius, wmax * prof)});
                         }
-                        const std::size_t layer = leaf_layer_for(lp, bnodes[j]);
-                        add_bone(rig, "leaf" + ln, bnodes[j], n, 2, 2 + static_cast<int>(layer));
+                        const std::size_t layer = layer_for(leaves, lp, bnodes[j]);
+                        add_bone(rig, "leaf" + ln, bnodes[j], n, 2, kLeafLayer + static_cast<int>(layer));
                         StrokeStyle lsy;
                         const double g = rng.uniform(-0.06, 0.06), y = rng.uniform(0.0, 0.08);
                         lsy.start = {0.16 + y, 0.36 + g, 0.10};
                         lsy.end = {0.34 + y, 0.58 + g, 0.18};
                         lsy.edge_darken = 0.3;
                         lsy.highlight = 0.1;
-                        leaf_layers[layer].stroke(lp, lsy);
+                        leaves.layers[layer].stroke(lp, lsy);
                     }
                 }
             }
         }
     }
     pick_representatives(rig);
-    rig.layer_names = {"culm", "branch"};
-    ex.layers = {bg.to_layer("background"), culm_l.to_layer("culm"), branch_l.to_layer("branch")};
-    for (std::size_t k = 0; k < leaf_layers.size(); ++k) {
-        rig.layer_names.push_back("leaf_" + std::to_string(k + 1));
-        ex.layers.push_back(leaf_layers[k].to_layer(rig.layer_names.back()));
+    rig.layer_names = {"culm"};
+    ex.layers = {bg.to_layer("background"), culm_l.to_layer("culm")};
+    for (const auto& [split, kind] : {std::pair<const Split*, const char*>{&branches, "branch"}, {&leaves, "leaf"}})
+        for (std::size_t k = 0; k < split->layers.size(); ++k) {
+            rig.layer_names.push_back(std::string(kind) + "_" + std::to_string(k + 1));
+            ex.layers.push_back(split->layers[k].to_layer(rig.layer_names.back()));
+        }
+    const int n_branch = static_cast<int>(branches.layers.size());
+    for (Bone& b : rig.bones) {
+        if (b.layer >= kLeafLayer) b.layer = 1 + n_branch + (b.layer - kLeafLayer);
+        else if (b.layer >= kBranchLayer) b.layer = 1 + (b.layer - kBranchLayer);
     }
     return ex;
 }

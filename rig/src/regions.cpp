@@ -81,7 +81,7 @@ constexpr int kBackground = -1;
 /// a plant region, kOverlap inside two or more (the overlap diagnostic), kHaveD row_d holds the
 /// pixel's distance to its current bone and kInOwn says whether the pixel is inside that bone's
 /// own outline (both set at its first overlap, kept as the bone changes).
-constexpr std::uint8_t kIn = 1, kPlant = 2, kOverlap = 4, kHaveD = 8, kInOwn = 16;
+constexpr std::uint8_t kIn = 1, kPlant = 2, kOverlap = 4, kHaveD = 8, kInOwn = 16, kCrossed = 32;
 
 /// A segment in float with its 1/|AB|^2: squared distances without a division (as
 /// SegmentIndex::d2, in float; used where regions overlap).
@@ -309,7 +309,7 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
         m.height = h;
         const std::size_t npx = static_cast<std::size_t>(w) * static_cast<std::size_t>(h);
         const auto& bones = layer_bones[li];
-        long opaque = 0, region_px = 0, overlap_px = 0, covered = 0;
+        long opaque = 0, region_px = 0, overlap_px = 0, crossed_px = 0, covered = 0;
         // The layer's runs: prebuilt, or made here (a boneless layer's only counted, and only
         // if a report wants it).
         LayerMask local;
@@ -512,7 +512,7 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                         const std::uint8_t* const ip = is_plant.data();
                         const std::array<int, 2>* const en = ends.data();
                         const std::array<int, 2> eb = en[sp.k];
-                        long n_overlap = 0;
+                        long n_overlap = 0, n_crossed = 0;
                         for (int x = x0; x <= x1; ++x) {
                             std::uint8_t f = fxp[x];
                             n_overlap += (f & plant) && !(f & kOverlap) ? 1 : 0;
@@ -531,9 +531,13 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                             const bool rel = (eo[0] == eb[0]) | (eo[0] == eb[1]) | (eo[1] == eb[0]) | (eo[1] == eb[1]);
                             const bool crossing = plant && ip[ko] && !rel;
                             const bool b_lower = b < o;
-                            if (crossing && (f & kInOwn) && !b_lower) {  // stays with its owner
-                                fxp[x] = f;
-                                continue;
+                            if (crossing && (f & kInOwn)) {  // painted by its owner, in an unrelated bone's region
+                                n_crossed += (f & kCrossed) ? 0 : 1;
+                                f = static_cast<std::uint8_t>(f | kCrossed);
+                                if (!b_lower) {  // stays with its owner
+                                    fxp[x] = f;
+                                    continue;
+                                }
                             }
                             float tb = 0;
                             const float d = sg.d2t(cx, cy, tb);
@@ -551,6 +555,7 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
                             fxp[x] = f;
                         }
                         overlap_px += n_overlap;
+                        crossed_px += n_crossed;
                     };
                     // The pixels' first region: a fill (their distance only when a second comes).
                     auto first = [&](int x0, int x1) {
@@ -657,6 +662,7 @@ Result<std::vector<RegionMap>> regions_impl(const RigData& rig, const LayerStack
             r.covered_pixels = bones.empty() ? opaque : covered;
             r.region_pixels = region_px;
             r.overlap_pixels = overlap_px;
+            r.crossing_pixels = crossed_px;
             r.coverage = opaque > 0 ? static_cast<double>(r.covered_pixels) / static_cast<double>(opaque) : 1.0;
             r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         }

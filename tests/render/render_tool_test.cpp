@@ -81,9 +81,10 @@ Plate read_plate(const std::string& path) {
     return p;
 }
 
-// The bamboo example's layers, bottom to top (its generator puts overlapping leaves on separate
-// layers; tests/tool/examples_test.cpp pins the list).
-const char* const kBambooLayers[] = {"background", "culm", "branch", "leaf_1", "leaf_2", "leaf_3", "leaf_4", "leaf_5", "leaf_6"};
+// The bamboo example's layers, bottom to top (its generator puts crossing branches and
+// overlapping leaves on separate layers; tests/tool/examples_test.cpp pins the list).
+const char* const kBambooLayers[] = {"background", "culm",   "branch_1", "branch_2", "leaf_1",
+                                     "leaf_2",     "leaf_3", "leaf_4",   "leaf_5",   "leaf_6"};
 
 // A small deterministic sway of every bone of a shot's rig (harmonics 3 and 4 of the loop),
 // written as a motion file.
@@ -355,7 +356,7 @@ TEST(RenderTool, LayerPartsCarryTheirOwnVectors) {
     const LayerPart bg = read_layer_part(p0, "background");
     EXPECT_TRUE(std::all_of(bg.fwd.begin(), bg.fwd.end(), [](float v) { return v == 0.0f; }));
     // (The last leaf layers hold a few leaves each: the three largest tell.)
-    for (const char* name : {"culm", "branch", "leaf_1", "leaf_2", "leaf_3"}) {
+    for (const char* name : {"culm", "branch_1", "leaf_1", "leaf_2", "leaf_3"}) {
         const LayerPart f0 = read_layer_part(p0, name), f1 = read_layer_part(p1, name);
         ASSERT_EQ(f0.width, 1920);
         ASSERT_EQ(f1.width, 1920);

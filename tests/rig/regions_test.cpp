@@ -450,6 +450,29 @@ TEST(Regions, CrossingSticksKeepTheirOutlinesAndTheCrossingGoesWhole) {
     EXPECT_EQ(crossing.size(), 1u);  // one bone holds the whole crossing
     EXPECT_GT(own_a, 500);
     EXPECT_GT(own_b, 500);
+
+    // The report counts the crossing (parts that will tear): about the painted overlap of the
+    // two 8 px wide strokes, and nothing once each stick has a layer of its own.
+    long painted_overlap = 0;
+    for (int y = 0; y < m.height; ++y)
+        for (int x = 0; x < m.width; ++x) {
+            const glm::dvec2 p(x + 0.5, y + 0.5);
+            painted_overlap += std::min(dist(p, a0, a1), dist(p, a1, a2)) < radius && std::min(dist(p, b0, b1), dist(p, b1, b2)) < radius;
+        }
+    EXPECT_GE(rep[0].crossing_pixels, painted_overlap * 8 / 10) << painted_overlap;
+    EXPECT_LE(rep[0].crossing_pixels, painted_overlap * 2) << painted_overlap;
+    LayerStack two;
+    two.canvas_width = two.canvas_height = 120;
+    two.layers.push_back(test::draw_layer("leaf", 120, 120, {{a0, a1, radius}, {a1, a2, radius}}));
+    two.layers.push_back(test::draw_layer("leaf_2", 120, 120, {{b0, b1, radius}, {b1, b2, radius}}));
+    RigData r2 = r;
+    r2.layer_names = {"leaf", "leaf_2"};
+    for (Bone& b : r2.bones) b.layer = b.from >= 3 ? 1 : 0;  // sticks a (nodes 0..2) and b (3..5)
+    ASSERT_EQ(build_topology(r2), "");
+    std::vector<LayerRegionReport> rep2;
+    ASSERT_TRUE(compute_regions(r2, two, {}, &rep2));
+    EXPECT_EQ(rep2[0].crossing_pixels, 0);
+    EXPECT_EQ(rep2[1].crossing_pixels, 0);
 }
 
 TEST(Regions, ErrorsNameTheBoneAndLayer) {

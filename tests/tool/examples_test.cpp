@@ -151,7 +151,7 @@ TEST(Examples, PsdAndManifestGiveTheSameLayers) {
 TEST(Examples, LayerNamesAndOrderFollowFormatsMd) {
     const std::map<std::string, std::vector<std::string>> expect = {
         {"grass", {"background", "grass_back", "grass_front"}},
-        {"bamboo", {"background", "culm", "branch", "leaf_1", "leaf_2", "leaf_3", "leaf_4", "leaf_5", "leaf_6"}},
+        {"bamboo", {"background", "culm", "branch_1", "branch_2", "leaf_1", "leaf_2", "leaf_3", "leaf_4", "leaf_5", "leaf_6"}},
         {"person", {"background", "upper_arm_r", "forearm_r", "thigh_r", "shank_r", "foot_r", "torso", "head", "thigh_l",
                     "shank_l", "foot_l", "upper_arm_l", "forearm_l"}}};
     for (const auto& [name, layers] : expect) {

@@ -177,7 +177,7 @@ TEST_F(RigCli, RigReportsEveryLayer) {
     auto rig = load_rig((kExamples / "bamboo" / "bamboo.rig.json").string());
     ASSERT_TRUE(rig) << rig.error().to_string();
     EXPECT_EQ(j.at("bones").get<std::size_t>(), rig->bones.size());
-    ASSERT_EQ(j.at("layers").size(), 9u);  // background, culm, branch, leaf_1 .. leaf_6
+    ASSERT_EQ(j.at("layers").size(), 10u);  // background, culm, branch_1, branch_2, leaf_1 .. leaf_6
     int bones = 0;
     for (const auto& l : j.at("layers")) {
         bones += l.at("bones").get<int>();
@@ -188,6 +188,50 @@ TEST_F(RigCli, RigReportsEveryLayer) {
     }
     EXPECT_EQ(bones, static_cast<int>(rig->bones.size()));
     EXPECT_EQ(file_count(), 0u);  // no -o: nothing written
+    // The bundled bamboo keeps crossing parts on separate layers: nothing to warn about.
+    for (const auto& l : j.at("layers"))
+        EXPECT_LE(l.at("crossing_pixels").get<long>() * 200, l.at("opaque_pixels").get<long>()) << l.dump();
+    EXPECT_EQ(js.all.find("tear apart"), std::string::npos) << js.all;
+}
+
+// Two unrelated strokes crossing in an X on one layer: `dyntex rig` says they will tear and what
+// to do; drawn on two layers, it says nothing.
+TEST_F(RigCli, RigWarnsOfPartsCrossingInOneLayer) {
+    const int W = 120;
+    auto stick = [](int x, int y, bool rising) { return std::abs((rising ? (W - 1 - x) : x) - y) <= 4; };
+    auto write_png = [&](const std::string& name, bool a, bool b) {
+        std::vector<unsigned char> px(static_cast<std::size_t>(W) * W * 4, 0);
+        for (int y = 0; y < W; ++y)
+            for (int x = 0; x < W; ++x)
+                if ((a && stick(x, y, true)) || (b && stick(x, y, false))) {
+                    unsigned char* q = &px[(static_cast<std::size_t>(y) * W + x) * 4];
+                    q[0] = 60, q[1] = 140, q[2] = 40, q[3] = 255;
+                }
+        auto out = OIIO::ImageOutput::create((dir / name).string());
+        ASSERT_TRUE(out && out->open((dir / name).string(), OIIO::ImageSpec(W, W, 4, OIIO::TypeDesc::UINT8)));
+        ASSERT_TRUE(out->write_image(OIIO::TypeDesc::UINT8, px.data()));
+        out->close();
+    };
+    write_png("x.png", true, true);
+    write_png("a.png", true, false);
+    write_png("b.png", false, true);
+    std::ofstream(dir / "one.json") << R"({"canvas": [120, 120], "layers": [{"name": "leaf", "file": "x.png"}]})";
+    std::ofstream(dir / "two.json") << R"({"canvas": [120, 120], "layers": [{"name": "leaf", "file": "a.png"}, {"name": "leaf_2", "file": "b.png"}]})";
+    auto shot = [&](const std::string& name, const std::string& manifest, const std::string& layer_b) {
+        std::ofstream(dir / name) << R"({"layers": {"manifest": ")" + manifest + R"("}, "rig": {"nodes": [
+            {"pos": [6, 114], "fixed": true}, {"pos": [114, 6]}, {"pos": [6, 6], "fixed": true}, {"pos": [114, 114]}],
+            "bones": [{"from": 0, "to": 1, "layer": "leaf"}, {"from": 2, "to": 3, "layer": ")" + layer_b + R"("}]}})";
+    };
+    shot("one.shot.json", "one.json", "leaf");
+    shot("two.shot.json", "two.json", "leaf_2");
+    const ToolRun one = run("rig one.shot.json", dir);
+    ASSERT_EQ(one.status, 0) << one.all;
+    EXPECT_NE(one.all.find("note: layer 'leaf': parts that share no joint cross over"), std::string::npos) << one.all;
+    EXPECT_NE(one.all.find("put overlapping parts on separate layers"), std::string::npos) << one.all;
+    const ToolRun two = run("rig two.shot.json --json", dir);
+    ASSERT_EQ(two.status, 0) << two.all;
+    EXPECT_EQ(two.all.find("tear apart"), std::string::npos) << two.all;
+    for (const auto& l : nlohmann::json::parse(two.out).at("layers")) EXPECT_EQ(l.at("crossing_pixels"), 0) << l.dump();
 }
 
 // `dyntex rig SHOT --regions-png DIR`: one picture per rigged layer, read back with OpenImageIO:

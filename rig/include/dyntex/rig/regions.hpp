@@ -45,6 +45,11 @@ struct LayerRegionReport {
     long covered_pixels = 0;     ///< opaque pixels with a primary bone (== opaque when bones > 0)
     long region_pixels = 0;      ///< opaque pixels inside some a1..a6 / rect region (before nearest fill)
     long overlap_pixels = 0;     ///< opaque pixels inside two or more plant regions (diagnostic)
+    /// Opaque pixels inside one plant bone's outline and the region of another bone of the layer
+    /// that shares no node with it: parts crossing in one flat layer. Each pixel goes to one of
+    /// them, and the other's paint there does not exist, so they tear apart when they move
+    /// (method.md 5.1 asks for overlapping parts on separate layers).
+    long crossing_pixels = 0;
     double coverage = 0;         ///< covered / opaque (1 when the layer has no opaque pixel)
     double seconds = 0;
 };
