@@ -266,7 +266,7 @@ TEST(RenderTool, LoopIsSeamlessAndVectorsPredictBamboo) {
     warped = std::sqrt(warped / used);
     // The figure: at least twice as well (RMS) as the frame itself. The composite's
     // vectors are those of the moving layers (see renderer.hpp), so the leaves' anti-aliased
-    // edges move with them; measured ~0.29.
+    // edges move with them; measured 0.25 (0.29 when all leaves were one layer and tore).
     EXPECT_LT(warped, 0.5 * still) << "still " << still << " warped " << warped << " moving " << moving
                                    << " occluded " << occluded;
     fs::remove_all(dir);
