@@ -4,8 +4,10 @@
 
 #include <OpenImageIO/imageio.h>
 #include <sys/stat.h>
+#include <zlib.h>
 
 #include <array>
+#include <bit>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -14,7 +16,9 @@
 #include <map>
 
 #include "../../formats/layers/src/bounded_read.hpp"
+#include "../../formats/layers/src/psd_deep.hpp"
 #include "dyntex/formats/layer_stack_io.hpp"
+#include "dyntex/render/test_scene.hpp"
 #include "bundled_colour.hpp"
 
 using namespace dyntex;
@@ -84,10 +88,10 @@ bool any_note(const LayerStack& s, const std::string& text) {
 // OpenImageIO cannot deliver faithfully.
 TEST(LayersPsd, EveryRealFileLoadsOrIsRefusedClearly) {
     const std::map<std::string, std::string> refused = {
-        {"16bit5x5.psd", "Lr16"},
-        {"colormodes__4x4_16bit_rgb.psd", "Lr16"},
-        {"32bit5x5.psd", "Lr32"},
-        {"transparentbg.psd", "Lr32"},
+        // (Its layers: an empty one and a gradient fill, which is a rendering, not paint.)
+        {"colormodes__4x4_16bit_rgb.psd", "no layer with pixels"},
+        // (A 32-bit file whose one layer, a shape, is empty.)
+        {"transparentbg.psd", "no layer with pixels"},
         {"colormodes__4x4_8bit_cmyk.psd", "CMYK"},
         {"colormodes__4x4_8bit_lab.psd", "Lab"},
     };
@@ -539,4 +543,131 @@ TEST(LayersPsd, ManifestLayerFilesProfileDecodesToo) {
     ASSERT_TRUE(named);
     for (int c = 0; c < 3; ++c) EXPECT_NEAR(named->layers[0].image.pixels[c], plain[c], 1e-5) << c;
     EXPECT_TRUE(any_note(*named, "as the shot or manifest names it"));
+}
+
+// The layers' composite, in `space`, against the composite the file stores (read by OIIO as
+// float), within `tol`, pixel by pixel.
+void expect_composite_is_the_files(const LayerStack& st, const std::string& file, const std::string& space, double tol) {
+    ImageRGBA ours = render::composite_layers(st);
+    ASSERT_TRUE(cc().convert(ours, st.working_space, space));
+    auto in = OIIO::ImageInput::open((kPsdDir / file).string());
+    ASSERT_TRUE(in);
+    const auto n = static_cast<std::size_t>(ours.width) * static_cast<std::size_t>(ours.height);
+    ASSERT_EQ(in->spec().image_pixels(), n);
+    std::vector<float> px(n * 3);
+    ASSERT_TRUE(in->read_image(0, 0, 0, 3, OIIO::TypeDesc::FLOAT, px.data()));
+    for (std::size_t i = 0; i < n; ++i)
+        for (int c = 0; c < 3; ++c) EXPECT_NEAR(ours.pixels[i * 4 + c], px[i * 3 + c], tol) << file << " " << i << " " << c;
+}
+
+// A 16-bit file's layers come from its 'Lr16' block (ZIP with prediction here), which OIIO skips:
+// names, sizes and offsets as psd-tools reads them, and the pixels: psd-tools gives 'Background
+// copy 2' the 16-bit colour (12020, 50409, 26806) / 65535 = (0.183413, 0.769192, 0.409033), and
+// the layers' composite is the file's own (all opaque, so blending space does not matter).
+TEST(LayersPsd, SixteenBitLayersAreDecoded) {
+    auto r = load("16bit5x5.psd");
+    ASSERT_TRUE(r) << r.error().to_string();
+    expect_layers(*r, {{"Background", "", 5, 5, 0, 0}, {"Background copy", "", 5, 5, 0, 0}, {"Background copy 2", "", 1, 3, 4, 1}});
+    ImageRGBA top = r->layers[2].image;
+    ASSERT_TRUE(cc().convert(top, "ACEScg", "sRGB - Texture"));
+    const float want[3] = {12020 / 65535.0f, 50409 / 65535.0f, 26806 / 65535.0f};
+    for (std::size_t p = 0; p < top.pixels.size(); p += 4) {
+        EXPECT_FLOAT_EQ(top.pixels[p + 3], 1.0f);
+        for (int c = 0; c < 3; ++c) EXPECT_NEAR(top.pixels[p + c], want[c], 2e-5) << p << " " << c;
+    }
+    expect_composite_is_the_files(*r, "16bit5x5.psd", "sRGB - Texture", 2e-5);
+}
+
+// The four channel codings of 16-bit layer data, on known bytes: PackBits by Apple's Technical
+// Note TN1023 example (15 packed bytes unpack to 24), ZIP by zlib, and ZIP with prediction's
+// row-wise differences (modulo 2^16).
+TEST(LayersPsd, SixteenBitChannelCodings) {
+    const std::vector<unsigned char> unpacked = {0xAA, 0xAA, 0xAA, 0x80, 0x00, 0x2A, 0xAA, 0xAA, 0xAA, 0xAA, 0x80, 0x00,
+                                                 0x2A, 0x22, 0xAA, 0xAA, 0xAA, 0xAA, 0xAA, 0xAA, 0xAA, 0xAA, 0xAA, 0xAA};
+    std::vector<std::uint16_t> want;
+    for (std::size_t i = 0; i < unpacked.size(); i += 2) want.push_back(static_cast<std::uint16_t>(unpacked[i] << 8 | unpacked[i + 1]));
+    std::vector<std::uint16_t> got;
+    ASSERT_TRUE(detail::decode_psd_channel16(unpacked.data(), unpacked.size(), 0, 12, 1, false, got));
+    EXPECT_EQ(got, want);
+    // RLE: one row of 15 bytes (its count first), as TN1023 packs it.
+    const std::vector<unsigned char> rle = {0x00, 0x0F, 0xFE, 0xAA, 0x02, 0x80, 0x00, 0x2A, 0xFD, 0xAA, 0x03, 0x80, 0x00, 0x2A, 0x22, 0xF7, 0xAA};
+    ASSERT_TRUE(detail::decode_psd_channel16(rle.data(), rle.size(), 1, 12, 1, false, got));
+    EXPECT_EQ(got, want);
+    // The same in a PSB: 4-byte row counts.
+    std::vector<unsigned char> rle_psb = {0x00, 0x00};
+    rle_psb.insert(rle_psb.end(), rle.begin(), rle.end());
+    ASSERT_TRUE(detail::decode_psd_channel16(rle_psb.data(), rle_psb.size(), 1, 12, 1, true, got));
+    EXPECT_EQ(got, want);
+    // ZIP: zlib of the big-endian samples, two rows of six.
+    std::vector<unsigned char> z(compressBound(static_cast<uLong>(unpacked.size())));
+    uLongf zn = static_cast<uLongf>(z.size());
+    ASSERT_EQ(compress(z.data(), &zn, unpacked.data(), static_cast<uLong>(unpacked.size())), Z_OK);
+    ASSERT_TRUE(detail::decode_psd_channel16(z.data(), zn, 2, 6, 2, false, got));
+    EXPECT_EQ(got, want);
+    // ZIP with prediction: each row stored as its first sample and the differences after it.
+    std::vector<unsigned char> delta(unpacked.size());
+    for (int y = 0; y < 2; ++y)
+        for (int x = 0; x < 6; ++x) {
+            const std::size_t i = static_cast<std::size_t>(y * 6 + x);
+            const auto v = static_cast<std::uint16_t>(want[i] - (x > 0 ? want[i - 1] : 0));
+            delta[2 * i] = static_cast<unsigned char>(v >> 8);
+            delta[2 * i + 1] = static_cast<unsigned char>(v & 0xFF);
+        }
+    zn = static_cast<uLongf>(z.size());
+    ASSERT_EQ(compress(z.data(), &zn, delta.data(), static_cast<uLong>(delta.size())), Z_OK);
+    ASSERT_TRUE(detail::decode_psd_channel16(z.data(), zn, 3, 6, 2, false, got));
+    EXPECT_EQ(got, want);
+    // Data that do not hold the size: refused, not read past.
+    EXPECT_FALSE(detail::decode_psd_channel16(rle.data(), rle.size(), 1, 13, 1, false, got));
+    EXPECT_FALSE(detail::decode_psd_channel16(unpacked.data(), unpacked.size() - 1, 0, 12, 1, false, got));
+    EXPECT_FALSE(detail::decode_psd_channel16(z.data(), zn - 3, 3, 6, 2, false, got));
+}
+
+// A 32-bit file's layers come from its 'Lr32' block (ZIP with prediction, byte planes): the same
+// picture as 16bit5x5.psd in Photoshop's linear 32-bit mode. psd-tools reads 'Background copy 2'
+// as (0.028183414, 0.5529412, 0.13929962), linear Rec.709; the layers' composite is the file's own.
+TEST(LayersPsd, ThirtyTwoBitLayersAreDecodedAsLinear) {
+    auto r = load("32bit5x5.psd");
+    ASSERT_TRUE(r) << r.error().to_string();
+    expect_layers(*r, {{"Background", "", 5, 5, 0, 0}, {"Background copy", "", 5, 5, 0, 0}, {"Background copy 2", "", 1, 3, 4, 1}});
+    ImageRGBA top = r->layers[2].image;
+    ASSERT_TRUE(cc().convert(top, "ACEScg", "lin_rec709"));
+    const float want[3] = {0.028183413669466972f, 0.5529412031173706f, 0.13929961621761322f};
+    for (std::size_t p = 0; p < top.pixels.size(); p += 4) {
+        EXPECT_FLOAT_EQ(top.pixels[p + 3], 1.0f);
+        for (int c = 0; c < 3; ++c) EXPECT_NEAR(top.pixels[p + c], want[c], 1e-5) << p << " " << c;
+    }
+    expect_composite_is_the_files(*r, "32bit5x5.psd", "lin_rec709", 1e-5);
+    // The 16-bit file holds the same picture, sRGB-encoded: within 16-bit steps of each other.
+    auto r16 = load("16bit5x5.psd");
+    ASSERT_TRUE(r16);
+    for (std::size_t l = 0; l < 3; ++l)
+        for (std::size_t p = 0; p < r->layers[l].image.pixels.size(); ++p)
+            EXPECT_NEAR(r->layers[l].image.pixels[p], r16->layers[l].image.pixels[p], 1e-4) << l << " " << p;
+}
+
+// 32-bit channel codings: big-endian floats raw, and ZIP with prediction's byte planes.
+TEST(LayersPsd, ThirtyTwoBitChannelCodings) {
+    const std::vector<float> want = {0.25f, -1.5f, 3.0e-3f, 1.0f, 0.0f, 65504.0f};  // two rows of three
+    std::vector<unsigned char> raw, planes;
+    for (float v : want) {
+        const auto u = std::bit_cast<std::uint32_t>(v);
+        for (int b = 3; b >= 0; --b) raw.push_back(static_cast<unsigned char>(u >> (8 * b)));
+    }
+    std::vector<float> got;
+    ASSERT_TRUE(detail::decode_psd_channel32(raw.data(), raw.size(), 0, 3, 2, false, got));
+    EXPECT_EQ(got, want);
+    // Per row: the three samples' first bytes, then second, third, fourth; then byte differences.
+    for (int y = 0; y < 2; ++y) {
+        std::vector<unsigned char> row;
+        for (int b = 0; b < 4; ++b)
+            for (int x = 0; x < 3; ++x) row.push_back(raw[static_cast<std::size_t>((y * 3 + x) * 4 + b)]);
+        for (std::size_t i = row.size(); i-- > 1;) row[i] = static_cast<unsigned char>(row[i] - row[i - 1]);
+        planes.insert(planes.end(), row.begin(), row.end());
+    }
+    std::vector<unsigned char> z(compressBound(static_cast<uLong>(planes.size())));
+    uLongf zn = static_cast<uLongf>(z.size());
+    ASSERT_EQ(compress(z.data(), &zn, planes.data(), static_cast<uLong>(planes.size())), Z_OK);
+    ASSERT_TRUE(detail::decode_psd_channel32(z.data(), zn, 3, 3, 2, false, got));
+    EXPECT_EQ(got, want);
 }

@@ -9,6 +9,7 @@
 #include <set>
 
 #include "bounded_read.hpp"
+#include "psd_deep.hpp"
 #include "dyntex/formats/shot_json.hpp"
 #include "psd_scan.hpp"
 
@@ -167,6 +168,10 @@ Result<LayerStack> read_psd(const std::string& path, const ColourConfig& cc, con
     for (const auto& r : scan.records)
         for (int c : r.compression)
             if (c >= 2) return zip_refusal("layer '" + r.name + "'", c);
+    // A 16- or 32-bit file's layers are in its 'Lr16' / 'Lr32' block, which OIIO skips: decoded
+    // here (psd_deep).
+    const bool deep = scan.depth > 8 && scan.deep_depth == scan.depth && scan.deep_records_ok && !scan.deep_records.empty();
+    const std::vector<detail::PsdLayerRecord>& records = deep ? scan.deep_records : scan.records;
 
     auto raw = detail::read_image_file_bounded(path, opt.timeout_s, false,
                                                opt.through_image_cache ? detail::ReadPath::ImageCache
@@ -174,6 +179,11 @@ Result<LayerStack> read_psd(const std::string& path, const ColourConfig& cc, con
     if (!raw) return raw.error();
     auto& subs = raw->subimages;
     if (subs.empty()) return Error{path, "", "the file has no image in it"};
+    if (deep && subs.size() == 1) {
+        auto layers = detail::decode_psd_deep_layers(path, scan);
+        if (!layers) return layers.error();
+        for (auto& l : layers.value()) subs.push_back(std::move(l));
+    }
     if (scan.depth > 8 && subs.size() == 1 && scan.deep_layer_block)
         return Error{path, "",
                      std::to_string(scan.depth) + "-bit PSD: its layers are stored in the file's Lr" +
@@ -207,7 +217,7 @@ Result<LayerStack> read_psd(const std::string& path, const ColourConfig& cc, con
     if (!composite) return composite.error();
     stack.composite = std::move(composite.value());
 
-    const bool aligned = scan.records_ok && scan.records.size() + 1 == subs.size();
+    const bool aligned = (deep ? scan.deep_records_ok : scan.records_ok) && records.size() + 1 == subs.size();
     if (subs.size() > 1 && !aligned)
         stack.notes.push_back("layer flags could not be matched to the decoded layers: visibility and opacity are "
                               "taken as shown and fully opaque");
@@ -225,7 +235,7 @@ Result<LayerStack> read_psd(const std::string& path, const ColourConfig& cc, con
     std::vector<std::vector<std::size_t>> open_groups;
     for (std::size_t i = 1; i < subs.size(); ++i) {
         const RawSubimage& s = subs[i];
-        const detail::PsdLayerRecord* rec = aligned ? &scan.records[i - 1] : nullptr;
+        const detail::PsdLayerRecord* rec = aligned ? &records[i - 1] : nullptr;
         const std::string name = (rec && rec->unicode_name) ? rec->name : s.name;
         const bool empty = s.width <= 0 || s.height <= 0;
         const bool opens = rec ? rec->section == 3 : (empty && s.name == "</Layer group>");

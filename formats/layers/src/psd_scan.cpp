@@ -1,5 +1,6 @@
 #include "psd_scan.hpp"
 
+#include <algorithm>
 #include <cstdint>
 #include <fstream>
 #include <iterator>
@@ -45,6 +46,14 @@ struct Cursor {
     }
 };
 
+/// Fill and adjustment layers' keys: their pixels (if any) are a rendering, not paint.
+bool is_fill_or_adjustment(const std::string& key) {
+    for (const char* k : {"SoCo", "GdFl", "PtFl", "brit", "levl", "curv", "expA", "vibA", "hue ", "hue2", "blnc",
+                          "blwh", "phfl", "mixr", "clrL", "nvrt", "post", "thrs", "grdm", "selc"})
+        if (key == k) return true;
+    return false;
+}
+
 bool has_8byte_length(const std::string& key) {
     for (const char* k : {"LMsk", "Lr16", "Lr32", "Layr", "Mt16", "Mt32", "Mtrn", "Alph", "FMsk", "lnk2", "FEid",
                           "FXid", "PxSD"})
@@ -65,6 +74,105 @@ const char* compression_name(int c) {
         case 3: return "ZIP with prediction";
         default: return "unknown";
     }
+}
+
+/// The layer information structure from c.pos (count, records, channel image data), the
+/// file's own or the one inside an 'Lr16'/'Lr32' block: `records` gets each layer's flags and,
+/// per channel, its id, compression code and where its data lies in the file.
+Status parse_layer_info(Cursor& c, bool psb, const std::string& path, std::vector<PsdLayerRecord>& records,
+                        bool& records_ok) {
+    const auto len = [&](bool wide) { return wide ? c.be(8) : c.be(4); };
+    int count = static_cast<std::int16_t>(c.u16());
+    if (count < 0) count = -count;  // first alpha channel holds the merged transparency
+    records_ok = true;
+    std::vector<std::vector<std::uint64_t>> all_len;
+    for (int i = 0; i < count && !c.past_end; ++i) {
+        PsdLayerRecord r;
+        r.top = c.i32(), r.left = c.i32(), r.bottom = c.i32(), r.right = c.i32();
+        const int nch = static_cast<int>(c.u16());
+        std::vector<std::uint64_t> ch_len;
+        for (int k = 0; k < nch && !c.past_end; ++k) {
+            r.channel_id.push_back(static_cast<std::int16_t>(c.u16()));
+            ch_len.push_back(len(psb));
+        }
+        if (c.chars(4) != "8BIM") records_ok = false;
+        r.blend = c.chars(4);
+        r.opacity = static_cast<int>(c.u8());
+        r.clipped = c.u8() != 0;
+        r.hidden = (c.u8() & 2u) != 0;
+        c.u8();
+        const std::uint32_t extra = c.u32();
+        const std::size_t extra_end = c.pos + extra;
+        const std::uint32_t mask_len = c.u32();
+        r.has_mask = mask_len > 0;
+        c.skip(mask_len);
+        c.skip(c.u32());  // blending ranges
+        const std::uint32_t nlen = c.u8();
+        r.name = c.chars(nlen);
+        // Additional layer information: signature, key, length, data.
+        c.pos = std::min(c.pos + ((4 - (1 + nlen) % 4) % 4), c.d.size());
+        while (!c.past_end && c.pos + 12 <= extra_end) {
+            const std::string sig = c.chars(4);
+            if (sig != "8BIM" && sig != "8B64") break;
+            const std::string key = c.chars(4);
+            const std::uint64_t n = len(psb && has_8byte_length(key));
+            const std::size_t data_start = c.pos;
+            if (key == "lsct" || key == "lsdk") r.section = static_cast<int>(c.u32());
+            if (key == "vmsk" || key == "vsms") r.has_mask = true;
+            if (is_fill_or_adjustment(key)) r.fill_or_adjustment = true;
+            if (key == "luni") {  // Unicode name: UTF-16BE code units -> UTF-8
+                const std::uint32_t units = c.u32();
+                std::string utf8;
+                for (std::uint32_t u = 0; u < units && !c.past_end; ++u) {
+                    std::uint32_t cp = c.u16();
+                    if (cp >= 0xD800 && cp < 0xDC00 && u + 1 < units) {
+                        cp = 0x10000 + ((cp - 0xD800) << 10) + (c.u16() - 0xDC00);
+                        ++u;
+                    }
+                    if (cp == 0) continue;
+                    if (cp < 0x80) utf8 += static_cast<char>(cp);
+                    else if (cp < 0x800) utf8 += static_cast<char>(0xC0 | (cp >> 6)), utf8 += static_cast<char>(0x80 | (cp & 0x3F));
+                    else if (cp < 0x10000)
+                        utf8 += static_cast<char>(0xE0 | (cp >> 12)), utf8 += static_cast<char>(0x80 | ((cp >> 6) & 0x3F)),
+                            utf8 += static_cast<char>(0x80 | (cp & 0x3F));
+                    else
+                        utf8 += static_cast<char>(0xF0 | (cp >> 18)), utf8 += static_cast<char>(0x80 | ((cp >> 12) & 0x3F)),
+                            utf8 += static_cast<char>(0x80 | ((cp >> 6) & 0x3F)), utf8 += static_cast<char>(0x80 | (cp & 0x3F));
+                }
+                if (!utf8.empty()) r.name = utf8, r.unicode_name = true;
+            }
+            c.pos = data_start;
+            c.skip(n);
+        }
+        if (extra_end > c.d.size()) c.past_end = true;
+        else c.pos = extra_end;
+        r.compression.assign(ch_len.size(), 0);
+        r.channel_data.assign(ch_len.size(), 0);
+        r.channel_bytes.assign(ch_len.size(), 0);
+        all_len.push_back(std::move(ch_len));
+        records.push_back(std::move(r));
+    }
+    if (c.past_end) return truncated(path, "layer records", c.d.size());
+    // Channel image data, record by record, channel by channel: compression code + data.
+    for (std::size_t i = 0; i < records.size(); ++i) {
+        auto& r = records[i];
+        for (std::size_t k = 0; k < r.compression.size(); ++k) {
+            const std::uint64_t n = all_len[i][k];
+            if (n < 2) {
+                c.skip(n);
+                continue;
+            }
+            r.compression[k] = static_cast<int>(c.u16());
+            r.channel_data[k] = c.pos;
+            r.channel_bytes[k] = n - 2;
+            c.skip(n - 2);
+            if (c.past_end) return truncated(path, "layer '" + r.name + "' channel data", c.d.size());
+            if (r.compression[k] > 3)
+                return Error{path, "layer '" + r.name + "'",
+                             "unknown channel compression " + std::to_string(r.compression[k])};
+        }
+    }
+    return {};
 }
 
 }  // namespace
@@ -118,97 +226,36 @@ Result<PsdScan> scan_psd(const std::string& path) {
         const std::size_t li_end = c.pos + static_cast<std::size_t>(li_len);
         if (c.past_end || li_end > lm_end) return truncated(path, "layer information", d.size());
         if (li_len > 0) {
-            int count = static_cast<std::int16_t>(c.u16());
-            if (count < 0) count = -count;  // first alpha channel holds the merged transparency
-            s.records_ok = true;
-            std::vector<std::vector<std::uint64_t>> all_len;
-            for (int i = 0; i < count && !c.past_end; ++i) {
-                PsdLayerRecord r;
-                r.top = c.i32(), r.left = c.i32(), r.bottom = c.i32(), r.right = c.i32();
-                const int nch = static_cast<int>(c.u16());
-                std::vector<std::uint64_t> ch_len;
-                for (int k = 0; k < nch && !c.past_end; ++k) {
-                    c.u16();  // channel id
-                    ch_len.push_back(len(psb));
-                }
-                if (c.chars(4) != "8BIM") s.records_ok = false;
-                r.blend = c.chars(4);
-                r.opacity = static_cast<int>(c.u8());
-                r.clipped = c.u8() != 0;
-                r.hidden = (c.u8() & 2u) != 0;
-                c.u8();
-                const std::uint32_t extra = c.u32();
-                const std::size_t extra_end = c.pos + extra;
-                const std::uint32_t mask_len = c.u32();
-                r.has_mask = mask_len > 0;
-                c.skip(mask_len);
-                c.skip(c.u32());  // blending ranges
-                const std::uint32_t nlen = c.u8();
-                r.name = c.chars(nlen);
-                // Additional layer information: signature, key, length, data.
-                c.pos = std::min(c.pos + ((4 - (1 + nlen) % 4) % 4), d.size());
-                while (!c.past_end && c.pos + 12 <= extra_end) {
-                    const std::string sig = c.chars(4);
-                    if (sig != "8BIM" && sig != "8B64") break;
-                    const std::string key = c.chars(4);
-                    const std::uint64_t n = len(psb && has_8byte_length(key));
-                    const std::size_t data_start = c.pos;
-                    if (key == "lsct" || key == "lsdk") r.section = static_cast<int>(c.u32());
-                    if (key == "vmsk" || key == "vsms") r.has_mask = true;
-                    if (key == "luni") {  // Unicode name: UTF-16BE code units -> UTF-8
-                        const std::uint32_t units = c.u32();
-                        std::string utf8;
-                        for (std::uint32_t u = 0; u < units && !c.past_end; ++u) {
-                            std::uint32_t cp = c.u16();
-                            if (cp >= 0xD800 && cp < 0xDC00 && u + 1 < units) {
-                                cp = 0x10000 + ((cp - 0xD800) << 10) + (c.u16() - 0xDC00);
-                                ++u;
-                            }
-                            if (cp == 0) continue;
-                            if (cp < 0x80) utf8 += static_cast<char>(cp);
-                            else if (cp < 0x800) utf8 += static_cast<char>(0xC0 | (cp >> 6)), utf8 += static_cast<char>(0x80 | (cp & 0x3F));
-                            else if (cp < 0x10000)
-                                utf8 += static_cast<char>(0xE0 | (cp >> 12)), utf8 += static_cast<char>(0x80 | ((cp >> 6) & 0x3F)),
-                                    utf8 += static_cast<char>(0x80 | (cp & 0x3F));
-                            else
-                                utf8 += static_cast<char>(0xF0 | (cp >> 18)), utf8 += static_cast<char>(0x80 | ((cp >> 12) & 0x3F)),
-                                    utf8 += static_cast<char>(0x80 | ((cp >> 6) & 0x3F)), utf8 += static_cast<char>(0x80 | (cp & 0x3F));
-                        }
-                        if (!utf8.empty()) r.name = utf8, r.unicode_name = true;
-                    }
-                    c.pos = data_start;
-                    c.skip(n);
-                }
-                if (extra_end > d.size()) c.past_end = true;
-                else c.pos = extra_end;
-                r.compression.assign(ch_len.size(), 0);
-                all_len.push_back(std::move(ch_len));
-                s.records.push_back(std::move(r));
-            }
-            if (c.past_end) return truncated(path, "layer records", d.size());
-            // Channel image data, record by record, channel by channel: compression code + data.
-            for (std::size_t i = 0; i < s.records.size(); ++i) {
-                auto& r = s.records[i];
-                for (std::size_t k = 0; k < r.compression.size(); ++k) {
-                    const std::uint64_t n = all_len[i][k];
-                    if (n < 2) {
-                        c.skip(n);
-                        continue;
-                    }
-                    r.compression[k] = static_cast<int>(c.u16());
-                    c.skip(n - 2);
-                    if (c.past_end) return truncated(path, "layer '" + r.name + "' channel data", d.size());
-                    if (r.compression[k] > 3)
-                        return Error{path, "layer '" + r.name + "'",
-                                     "unknown channel compression " + std::to_string(r.compression[k])};
-                }
-            }
+            if (Status st = parse_layer_info(c, psb, path, s.records, s.records_ok); !st) return st.error();
             if (c.pos > li_end) return truncated(path, "layer channel data", d.size());
             c.pos = li_end;
         }
-        if (d.find("8BIMLr16") != std::string::npos || d.find("8BIMLr32") != std::string::npos ||
-            d.find("8B64Lr16") != std::string::npos || d.find("8B64Lr32") != std::string::npos)
-            s.deep_layer_block = true;
+        // Global layer mask information, then tagged blocks: a 16- or 32-bit file keeps its layers
+        // in an 'Lr16' / 'Lr32' block here (its own layer information structure).
+        c.pos = std::max(c.pos, li_end);
+        if (c.pos + 4 <= lm_end) c.skip(c.u32());
+        while (c.pos + 12 <= lm_end && !c.past_end) {
+            const std::string sig = c.chars(4);
+            if (sig != "8BIM" && sig != "8B64") break;
+            const std::string key = c.chars(4);
+            const std::uint64_t n = len(psb && has_8byte_length(key));
+            const std::size_t start = c.pos;
+            if (c.past_end || start + n > lm_end) break;
+            if (key == "Lr16" || key == "Lr32") {
+                s.deep_layer_block = true;
+                s.deep_depth = key == "Lr16" ? 16 : 32;
+                if (Status st = parse_layer_info(c, psb, path, s.deep_records, s.deep_records_ok); !st) return st.error();
+                if (c.pos > start + n) return truncated(path, key + " layer data", d.size());
+            }
+            c.pos = start + static_cast<std::size_t>(n);
+            // Blocks are padded to a multiple of 4 bytes (in practice; the specification says 2).
+            while (c.pos < lm_end && c.pos + 4 <= d.size() && d.compare(c.pos, 4, "8BIM") != 0 && d.compare(c.pos, 4, "8B64") != 0 &&
+                   c.pos < start + n + 3)
+                ++c.pos;
+        }
+        if (!s.deep_layer_block && (d.find("8BIMLr16") != std::string::npos || d.find("8BIMLr32") != std::string::npos ||
+                                    d.find("8B64Lr16") != std::string::npos || d.find("8B64Lr32") != std::string::npos))
+            s.deep_layer_block = true;  // a block this pass could not reach: refused as before
         c.pos = lm_end;
     }
     // Composite image data.

@@ -2,7 +2,9 @@
 // A structural pass over a PSD (Adobe Photoshop File Formats Specification): header, section
 // lengths, layer records and compression codes. It tells what OpenImageIO 2.4 does not expose
 // (visibility, opacity, blend mode, group dividers) and catches truncated files, unsupported
-// colour modes and compressions before any decoder runs. No pixels are decoded here.
+// colour modes and compressions before any decoder runs. No pixels are decoded here (the 16-bit
+// layers' are, from what this finds, in psd_deep.cpp).
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -21,6 +23,10 @@ struct PsdLayerRecord {
     bool has_mask = false;      ///< a user or vector mask (OIIO ignores masks)
     bool clipped = false;       ///< clipping mask onto the layer below
     std::vector<int> compression;  ///< per channel: 0 raw, 1 RLE, 2 ZIP, 3 ZIP with prediction
+    std::vector<int> channel_id;   ///< per channel: 0, 1, 2 colour, -1 transparency, -2/-3 masks
+    std::vector<std::uint64_t> channel_data;   ///< per channel: file offset of its data (after the code)
+    std::vector<std::uint64_t> channel_bytes;  ///< per channel: its data's length
+    bool fill_or_adjustment = false;  ///< a fill or adjustment layer (its pixels are a rendering, not paint)
 };
 
 struct PsdScan {
@@ -29,6 +35,9 @@ struct PsdScan {
     bool records_ok = false;      ///< layer records parsed
     std::vector<PsdLayerRecord> records;  ///< bottom -> top, as in the file
     bool deep_layer_block = false;        ///< 'Lr16'/'Lr32' layers (16/32-bit files)
+    int deep_depth = 0;                   ///< 16 or 32: which block deep_records came from
+    bool deep_records_ok = false;
+    std::vector<PsdLayerRecord> deep_records;  ///< that block's layers, bottom -> top
     int composite_compression = 0;
 };
 
