@@ -364,8 +364,10 @@ TEST_F(RigCli, InitOnThirdPartyPsdsWorksOrRefusesClearly) {
             EXPECT_NE(r.all.find(name), std::string::npos) << r.all;
             EXPECT_FALSE(fs::exists(out));
         }
+        // 16- and 32-bit layers are decoded (psd_deep): these 5 px files are refused only for being
+        // too small to carry a bone, not for their depth.
         if (name.find("16bit") != std::string::npos || name.find("32bit") != std::string::npos) {
-            EXPECT_EQ(r.status, 1) << r.all;
+            EXPECT_EQ(r.all.find("which OpenImageIO 2.4 skips"), std::string::npos) << r.all;
         }
     }
     EXPECT_GT(made, 0);
