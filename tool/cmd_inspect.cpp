@@ -50,7 +50,7 @@ int inspect(const std::string& shot_path, bool as_json, bool skip_layers) {
             const Layer& l = stack->layers[i];
             layers.push_back({{"name", l.name}, {"group", l.group_path}, {"origin", {l.x, l.y}},
                               {"size", {l.image.width, l.image.height}}, {"visible", l.visible},
-                              {"opacity", l.opacity}, {"bones", bones_on[i]}});
+                              {"opacity", l.opacity}, {"blend", blend_mode_name(l.blend)}, {"bones", bones_on[i]}});
         }
     }
     out["nodes"] = rig.nodes.size();
@@ -87,7 +87,8 @@ int inspect(const std::string& shot_path, bool as_json, bool skip_layers) {
         for (const auto& l : out["layers"])
             std::cout << "  " << l["name"].get<std::string>() << ": " << l["size"][0] << "x" << l["size"][1] << " at ("
                       << l["origin"][0] << ", " << l["origin"][1] << "), " << l["bones"] << " bones"
-                      << (l["visible"].get<bool>() ? "" : ", hidden") << "\n";
+                      << (l["visible"].get<bool>() ? "" : ", hidden")
+                      << (l["blend"] == "normal" ? "" : ", blend " + l["blend"].get<std::string>()) << "\n";
         for (const auto& n : out["notes"]) std::cout << "note     " << n.get<std::string>() << "\n";
     }
     std::cout << "rig      " << rig.nodes.size() << " nodes, " << rig.bones.size() << " bones, " << rig.roots.size() << " roots\n";

@@ -225,7 +225,8 @@ Status render_stage(const ShotScene& scene, const Motion& motion, const RenderRe
             if (!po.single_part)
                 for (std::size_t l = 0; l < f.layers.size(); ++l) {
                     const render::LayerFrame& lf = f.layers[l];
-                    view.layers.push_back({lf.name, lf.x, lf.y, layer_images[l], &lf.forward, &lf.backward});
+                    view.layers.push_back({lf.name, lf.x, lf.y, layer_images[l], &lf.forward, &lf.backward,
+                                           blend_mode_name(lf.blend)});
                 }
             const std::string path = expand_frame_pattern(pattern, frame);
             if (Status s = write_plate(path, view, o); !s) return s;

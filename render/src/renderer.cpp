@@ -723,9 +723,28 @@ inline void finalise_px(float* rgba, float c, float* fwd, float* bwd, float opac
 // With vectors (W, F, B: the pixel's moving share and forward, backward sums; all nullptr
 // without), a moving layer's vectors f, b enter as W = a_L + (1 - a_L) W, V = a_L v + (1 - a_L) V;
 // a still layer (f == nullptr) has zero vectors: W and V only take the factor (1 - a_L).
-inline void over_px(const float* L, const float* f, const float* b, float* C, float* W, float* F, float* B) {
+// With a blend mode other than normal the colour follows the mode (BlendMode in image.hpp),
+// alpha and the vectors as "over" (the layer's alpha is its share of the pixel's motion).
+inline void over_px(const float* L, const float* f, const float* b, float* C, float* W, float* F, float* B,
+                    BlendMode mode = BlendMode::Normal) {
     const float k = 1.0f - L[3];
-    for (int c = 0; c < 4; ++c) C[c] = L[c] + k * C[c];
+    switch (mode) {
+        case BlendMode::Normal:
+            for (int c = 0; c < 4; ++c) C[c] = L[c] + k * C[c];
+            break;
+        case BlendMode::Multiply:
+            for (int c = 0; c < 3; ++c) C[c] = L[c] * (1.0f - C[3]) + C[c] * k + L[c] * C[c];
+            C[3] = L[3] + k * C[3];
+            break;
+        case BlendMode::Screen:
+            for (int c = 0; c < 3; ++c) C[c] = L[c] + C[c] - L[c] * C[c];
+            C[3] = L[3] + k * C[3];
+            break;
+        case BlendMode::Add:
+            for (int c = 0; c < 3; ++c) C[c] = L[c] + C[c];
+            C[3] = L[3] + k * C[3];
+            break;
+    }
     if (!W) return;
     if (!f) {
         *W *= k;
@@ -789,6 +808,7 @@ struct Renderer::Impl {
         int layer = 0;
         std::string name;
         float opacity = 1;
+        BlendMode blend = BlendMode::Normal;
         std::vector<CardMesh> meshes;  // its card meshes (a rest quad when none was given)
         std::vector<std::vector<std::uint8_t>> outlines;  // per mesh, per triangle: outline_edges()
         std::vector<std::vector<glm::dvec2>> texels;      // per mesh, per vertex: texel_coords()
@@ -1138,6 +1158,7 @@ Result<Renderer> Renderer::create(const RigData& rig, const LayerStack& stack, c
         ld.layer = static_cast<int>(l);
         ld.name = layer.name;
         ld.opacity = layer.opacity;
+        ld.blend = layer.blend;
         for (const CardMesh* m : by_layer[l]) ld.meshes.push_back(*m);
         if (ld.meshes.empty()) {
             // No card: the layer's rectangle, at rest.
@@ -1288,6 +1309,7 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
                            layers[0].still.y0 == 0 && layers[0].still.w == width && layers[0].still.h == height &&
                            layers[0].still.tiles.size() == layers[0].still.dirty.size();
     out.layers.resize(opt.layer_images ? layers.size() : 0);
+    for (std::size_t l = 0; l < out.layers.size(); ++l) out.layers[l].blend = layers[l].blend;
     if (!blur) {
         render_tiled(centre, mv, want_mv, base_copy, out);
         return;
@@ -1368,7 +1390,7 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
                     if (L[0] == 0.0f && L[1] == 0.0f && L[2] == 0.0f && L[3] == 0.0f) continue;
                     over_px(L, src_mv ? &src->fwd[i * 2] : nullptr, src_mv ? &src->bwd[i * 2] : nullptr,
                             &out.composite.pixels[o * 4], want_mv ? &moving[o] : nullptr,
-                            want_mv ? &out.forward[o * 2] : nullptr, want_mv ? &out.backward[o * 2] : nullptr);
+                            want_mv ? &out.forward[o * 2] : nullptr, want_mv ? &out.backward[o * 2] : nullptr, ld.blend);
                 }
             });
         if (opt.layer_images) {
@@ -1477,7 +1499,7 @@ void Renderer::Impl::render_tiled(const Positions& centre, const std::vector<std
                         if (L[0] == 0.0f && L[1] == 0.0f && L[2] == 0.0f && L[3] == 0.0f) continue;
                         const std::size_t o = static_cast<std::size_t>(y) * width + x;
                         over_px(L, nullptr, nullptr, comp + o * 4, want_mv ? W + o : nullptr, want_mv ? fwd + o * 2 : nullptr,
-                                want_mv ? bwd + o * 2 : nullptr);
+                                want_mv ? bwd + o * 2 : nullptr, ld.blend);
                     }
                 continue;
             }
@@ -1505,8 +1527,9 @@ void Renderer::Impl::render_tiled(const Positions& centre, const std::vector<std
                         }
                         if (L[0] == 0.0f && L[1] == 0.0f && L[2] == 0.0f && L[3] == 0.0f) continue;
                         if (want_mv)
-                            over_px(L, &sums.fwd[i * 2], &sums.bwd[i * 2], comp + o * 4, W + o, fwd + o * 2, bwd + o * 2);
-                        else over_px(L, nullptr, nullptr, comp + o * 4, nullptr, nullptr, nullptr);
+                            over_px(L, &sums.fwd[i * 2], &sums.bwd[i * 2], comp + o * 4, W + o, fwd + o * 2, bwd + o * 2,
+                                    ld.blend);
+                        else over_px(L, nullptr, nullptr, comp + o * 4, nullptr, nullptr, nullptr, ld.blend);
                     }
                 if (opt.layer_images) {
                     // The tile's part of the layer's box (zero where nothing was drawn).

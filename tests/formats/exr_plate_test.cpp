@@ -137,6 +137,25 @@ TEST(ExrPlate, MultiPartLayoutHeaderAndPixels) {
     fs::remove_all(dir);
 }
 
+TEST(ExrPlate, APartThatIsNotOverSaysItsBlendMode) {
+    // A compositor rebuilding the composite from the parts needs the merge each took.
+    const Rendered r = render_scene();
+    const fs::path dir = temp_dir("blend");
+    const std::string path = (dir / "shot.1001.exr").string();
+    PlateFrameView v = view_of(r.frame);
+    ASSERT_GE(v.layers.size(), 2u);
+    v.layers[1].blend = "multiply";
+    v.layers[0].blend = "normal";
+    ASSERT_TRUE(write_plate(path, v, {}));
+    Imf::MultiPartInputFile in(path.c_str());
+    const auto* a = in.header(2).findTypedAttribute<Imf::StringAttribute>("dyntex:blend");
+    ASSERT_NE(a, nullptr);
+    EXPECT_EQ(a->value(), "multiply");
+    EXPECT_EQ(in.header(1).findTypedAttribute<Imf::StringAttribute>("dyntex:blend"), nullptr);  // over: nothing
+    EXPECT_EQ(in.header(0).findTypedAttribute<Imf::StringAttribute>("dyntex:blend"), nullptr);
+    fs::remove_all(dir);
+}
+
 TEST(ExrPlate, LayerVectorsInEachLayerPart) {
     // layer_vectors: every layer part gets "<part>.forward.u" ... over its data window, the layer's
     // own vectors exactly (float), v flipped up like the composite's.

@@ -112,6 +112,16 @@ TEST(LayersManifest, SchemaAndFileErrorsNamePlace) {
     ASSERT_FALSE(r.is_ok());
     EXPECT_NE(r.error().where.find("/layers/0/opacity"), std::string::npos) << r.error().to_string();
 
+    // A blend mode the renderer has arrives; one it has not is the schema's error, at its place.
+    write_text(m, R"({"canvas": [4, 4], "layers": [{"name": "a", "file": "a.png", "blend": "multiply"}]})");
+    r = read_layer_manifest(m.string(), cc(), {});
+    ASSERT_TRUE(r.is_ok()) << r.error().to_string();
+    EXPECT_EQ(r->layers[0].blend, BlendMode::Multiply);
+    write_text(m, R"({"canvas": [4, 4], "layers": [{"name": "a", "file": "a.png", "blend": "overlay"}]})");
+    r = read_layer_manifest(m.string(), cc(), {});
+    ASSERT_FALSE(r.is_ok());
+    EXPECT_NE(r.error().where.find("/layers/0/blend"), std::string::npos) << r.error().to_string();
+
     write_text(d / "junk.png", "not an image");
     write_text(m, R"({"canvas": [4, 4], "layers": [{"name": "j", "file": "junk.png"}]})");
     r = read_layer_manifest(m.string(), cc(), {});

@@ -18,6 +18,7 @@
 #include "../../formats/layers/src/bounded_read.hpp"
 #include "../../formats/layers/src/psd_deep.hpp"
 #include "dyntex/formats/layer_stack_io.hpp"
+#include "dyntex/formats/psd_writer.hpp"
 #include "dyntex/render/test_scene.hpp"
 #include "bundled_colour.hpp"
 
@@ -188,7 +189,9 @@ TEST(LayersPsd, UnicodeNamesOpacityAndBlendNotes) {
     ASSERT_EQ(r->layers.size(), 1u);
     EXPECT_EQ(r->layers[0].name, "\xF0\x9F\x91\xBD");  // U+1F47D
     EXPECT_NEAR(r->layers[0].opacity, 128.0f / 255.0f, 1e-6);
-    EXPECT_TRUE(any_note(*r, "blend mode"));
+    // Its blend key is Linear Dodge ('lddg', as psd-tools reads it): the renderer's add.
+    EXPECT_EQ(r->layers[0].blend, BlendMode::Add);
+    EXPECT_TRUE(any_note(*r, "blends by add, in linear light"));
 
     auto o = load("opacity-fill.psd");
     ASSERT_TRUE(o.is_ok());
@@ -670,4 +673,29 @@ TEST(LayersPsd, ThirtyTwoBitChannelCodings) {
     ASSERT_EQ(compress(z.data(), &zn, planes.data(), static_cast<uLong>(planes.size())), Z_OK);
     ASSERT_TRUE(detail::decode_psd_channel32(z.data(), zn, 3, 3, 2, false, got));
     EXPECT_EQ(got, want);
+}
+
+// Photoshop's blend keys: multiply, screen and linear dodge become the renderer's modes (with a
+// note that they blend in linear light); others (overlay here) are drawn normally, with a note.
+TEST(LayersPsd, BlendModesArrivePerLayer) {
+    PsdDocument doc;
+    doc.width = doc.height = 8;
+    for (const char* key : {"norm", "mul ", "scrn", "lddg", "over"}) {
+        PsdLayer l;
+        l.name = std::string("k_") + key;
+        l.width = l.height = 4;
+        l.rgba.assign(4 * 4 * 4, 200);
+        l.blend = key;
+        doc.layers.push_back(l);
+    }
+    const fs::path file = scratch() / "blend_keys.psd";
+    ASSERT_TRUE(write_psd(file.string(), doc));
+    auto r = read_psd(file.string(), cc(), {});
+    ASSERT_TRUE(r) << r.error().to_string();
+    ASSERT_EQ(r->layers.size(), 5u);
+    const BlendMode want[] = {BlendMode::Normal, BlendMode::Multiply, BlendMode::Screen, BlendMode::Add, BlendMode::Normal};
+    for (std::size_t i = 0; i < 5; ++i) EXPECT_EQ(r->layers[i].blend, want[i]) << r->layers[i].name;
+    EXPECT_TRUE(any_note(*r, "layer 'k_mul ' blends by multiply, in linear light"));
+    EXPECT_TRUE(any_note(*r, "layer 'k_over' uses blend mode 'over'; it is drawn with normal blending"));
+    EXPECT_FALSE(any_note(*r, "layer 'k_norm'"));
 }

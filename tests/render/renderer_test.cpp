@@ -3,6 +3,8 @@
 // thread-count independence.
 #include <gtest/gtest.h>
 
+#include <array>
+
 #include <cmath>
 #include <cstring>
 #include <numbers>
@@ -154,6 +156,49 @@ TEST(Renderer, RestReproducesTheLayerCompositeExactly) {
             EXPECT_LT(worst, 1e-5) << lf.name;
             EXPECT_EQ(outside, 0.0) << lf.name;
         }
+    }
+}
+
+// Blend modes on flat colours, against the closed forms (premultiplied, W3C separable): a paper
+// (0.8, 0.6, 0.4) under an ink L = (0.25, 0.125, 0.5) at alpha 0.5. Multiply L(1 - a_C) +
+// C(1 - a_L) + LC = (0.6, 0.375, 0.4); screen L + C - LC = (0.85, 0.65, 0.7); add L + C =
+// (1.05, 0.725, 0.9); normal L + (1 - a_L) C = (0.65, 0.425, 0.7). Alpha composites as over (1).
+// composite_layers (the rest reference, by the general straight-colour form) agrees everywhere.
+TEST(Renderer, BlendModesFollowTheirClosedForms) {
+    const std::pair<BlendMode, std::array<float, 3>> cases[] = {{BlendMode::Normal, {0.65f, 0.425f, 0.7f}},
+                                                                {BlendMode::Multiply, {0.6f, 0.375f, 0.4f}},
+                                                                {BlendMode::Screen, {0.85f, 0.65f, 0.7f}},
+                                                                {BlendMode::Add, {1.05f, 0.725f, 0.9f}}};
+    for (const auto& [mode, want] : cases) {
+        LayerStack st;
+        st.canvas_width = st.canvas_height = 16;
+        auto flat = [](const std::string& name, int x, int y, int n, std::array<float, 4> premult) {
+            Layer l;
+            l.name = name;
+            l.x = x, l.y = y;
+            l.image.width = l.image.height = n;
+            for (int i = 0; i < n * n; ++i) l.image.pixels.insert(l.image.pixels.end(), premult.begin(), premult.end());
+            return l;
+        };
+        st.layers.push_back(flat("paper", 0, 0, 16, {0.8f, 0.6f, 0.4f, 1.0f}));
+        st.layers.push_back(flat("ink", 4, 4, 8, {0.25f, 0.125f, 0.5f, 0.5f}));
+        st.layers[1].blend = mode;
+        RigData rig;
+        ASSERT_EQ(build_topology(rig), "");
+        RenderOptions ro;
+        auto r = Renderer::create(rig, st, CardSet{}, ro);
+        ASSERT_TRUE(r) << r.error().to_string();
+        FrameImage f;
+        r->render_pose(Pose::rest(rig), f);
+        const float* in = f.composite.at(8, 8);
+        for (int c = 0; c < 3; ++c) EXPECT_NEAR(in[c], want[static_cast<std::size_t>(c)], 1e-6) << blend_mode_name(mode) << " " << c;
+        EXPECT_NEAR(in[3], 1.0f, 1e-6);
+        const float* out = f.composite.at(1, 1);
+        EXPECT_NEAR(out[0], 0.8f, 1e-6);
+        const ImageRGBA ref = composite_layers(st);
+        for (std::size_t i = 0; i < ref.pixels.size(); ++i) EXPECT_NEAR(f.composite.pixels[i], ref.pixels[i], 1e-6) << i;
+        ASSERT_EQ(f.layers.size(), 2u);
+        EXPECT_EQ(f.layers[1].blend, mode);
     }
 }
 

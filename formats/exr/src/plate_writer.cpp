@@ -167,6 +167,8 @@ Status write_plate(const std::string& path, const PlateFrameView& frame, const P
                     for (auto& c : vec[l + 1]) c.assign(m, 0.0f);
                 for (const char* c : kVectors) h.channels().insert(parts[l + 1] + "." + c, Imf::Channel(Imf::FLOAT));
             }
+            // A part that is not "over" says how the composite took it, for the compositor's merge.
+            if (!lv.blend.empty() && lv.blend != "normal") h.insert("dyntex:blend", Imf::StringAttribute(lv.blend));
             headers.push_back(h);
             data.push_back({im, h.dataWindow()});
         }

@@ -277,8 +277,16 @@ Result<LayerStack> read_psd(const std::string& path, const ColourConfig& cc, con
         if (rec) {
             l.visible = !rec->hidden;
             l.opacity = static_cast<float>(rec->opacity) / 255.0f;
-            if (rec->blend != "norm")
+            // Photoshop's keys for the modes the renderer has (BlendMode); others are drawn normally.
+            if (rec->blend == "mul ") l.blend = BlendMode::Multiply;
+            else if (rec->blend == "scrn") l.blend = BlendMode::Screen;
+            else if (rec->blend == "lddg") l.blend = BlendMode::Add;
+            else if (rec->blend != "norm")
                 stack.notes.push_back(where + " uses blend mode '" + rec->blend + "'; it is drawn with normal blending");
+            if (l.blend != BlendMode::Normal)
+                stack.notes.push_back(where + " blends by " + blend_mode_name(l.blend) +
+                                      ", in linear light (Photoshop blends the encoded values: screen and add can "
+                                      "look brighter, multiply nearly the same)");
             if (rec->has_mask) stack.notes.push_back(where + " has a layer mask, which is ignored");
             if (rec->clipped) stack.notes.push_back(where + " is a clipping mask, drawn as an ordinary layer");
         }
@@ -345,6 +353,9 @@ Result<LayerStack> read_layer_manifest(const std::string& path, const ColourConf
         l.y = e.value("y", 0);
         l.visible = e.value("visible", true);
         l.opacity = e.value("opacity", 1.0f);
+        const std::string blend = e.value("blend", std::string("normal"));
+        l.blend = blend == "multiply" ? BlendMode::Multiply : blend == "screen" ? BlendMode::Screen
+                : blend == "add"      ? BlendMode::Add      : BlendMode::Normal;
         l.group_path = e.value("group", std::string());
         stack.layers.push_back(std::move(l));
     }

@@ -148,6 +148,7 @@ Status write_psd(const std::string& path, const PsdDocument& doc) {
         if (l.rgba.size() != static_cast<std::size_t>(l.width) * static_cast<std::size_t>(l.height) * 4)
             return Error{path, where, "pixel buffer holds " + std::to_string(l.rgba.size()) + " bytes, expected width*height*4"};
         if (!(l.opacity >= 0 && l.opacity <= 1)) return Error{path, where, "opacity must be within 0..1"};
+        if (l.blend.size() != 4) return Error{path, where, "blend key '" + l.blend + "' is not four characters"};
     }
     const std::size_t canvas_bytes = static_cast<std::size_t>(doc.width) * static_cast<std::size_t>(doc.height) * 4;
     if (!doc.composite.empty() && doc.composite.size() != canvas_bytes)
@@ -207,7 +208,7 @@ Status write_psd(const std::string& path, const PsdDocument& doc) {
             out.u32(static_cast<std::uint32_t>(2 + 2 * p.row_lengths.size() + p.data.size()));
         }
         out.tag("8BIM");
-        out.tag("norm");
+        out.tag(l.blend.c_str());
         out.u8(to_u8(l.opacity));
         out.u8(0);                             // clipping: base
         out.u8(l.visible ? 0x08 : 0x08 | 0x02);  // bit 1 = hidden; bit 3 = bit 4 meaningful

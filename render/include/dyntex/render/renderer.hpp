@@ -31,7 +31,9 @@
 // - Motion blur: the shutter is centred on the frame time; the image is the mean of
 //   `blur_samples` renders at t + (s + 0.5) / S * shutter - shutter / 2, shutter =
 //   angle / 360 / fps.
-// - Hidden layers (visible = false) are not drawn. Layer opacity scales the layer image.
+// - Hidden layers (visible = false) are not drawn. Layer opacity scales the layer image. A layer's
+//   blend mode (BlendMode: normal, multiply, screen, add) combines its colour with the composite
+//   below; alpha and vectors composite as "over" whatever the mode.
 // - Influences naming no valid bone (index outside the rig) keep their share of the vertex at
 //   rest, so a layer whose mesh has no bones stays still. A layer without any mesh is drawn
 //   at rest too.
@@ -65,6 +67,7 @@ struct LayerFrame {
     int y = 0;            ///< px, canvas row of its top edge
     ImageRGBA image;      ///< premultiplied, opacity applied; may be 0x0 when nothing is drawn
     std::vector<float> forward, backward;  ///< 2 floats (dx, dy) per pixel of `image`, px/frame
+    BlendMode blend = BlendMode::Normal;   ///< how the composite took it (the EXR part says so)
 };
 
 struct FrameImage {

@@ -64,6 +64,9 @@ struct PlateLayerView {
     /// axes, px/frame (as PlateFrameView's); null or empty: none.
     const std::vector<float>* forward = nullptr;
     const std::vector<float>* backward = nullptr;
+    /// How the composite took the layer ("multiply", "screen", "add"; "" or "normal": over). Any
+    /// other than over is written as the part's "dyntex:blend" string attribute.
+    std::string blend;
 };
 
 /// What one plate holds. Vectors: 2 floats (dx, dy) per canvas pixel in IMAGE axes (y down),

@@ -20,6 +20,7 @@ struct PsdLayer {
     std::vector<std::uint8_t> rgba;  ///< width*height*4, 8-bit straight (unassociated) RGBA, rows top first
     bool visible = true;
     double opacity = 1.0;            ///< 0..1, layer opacity
+    std::string blend = "norm";      ///< Photoshop's four-character blend key ("norm", "mul ", "scrn", "lddg", ...)
 };
 
 struct PsdDocument {
@@ -30,7 +31,8 @@ struct PsdDocument {
 };
 
 /// The visible layers composed bottom to top with Photoshop's "normal" blend (in the stored,
-/// encoded values, as Photoshop does), straight 8-bit RGBA of canvas size.
+/// encoded values, as Photoshop does; every layer, whatever its blend key), straight 8-bit RGBA
+/// of canvas size.
 std::vector<std::uint8_t> flatten_layers(const PsdDocument& doc);
 
 /// PackBits-compresses one row (the PSD / TIFF run-length scheme).

@@ -17,6 +17,23 @@ struct ImageRGBA {
     float alpha(int x, int y) const { return at(x, y)[3]; }
 };
 
+/// How a layer combines with what is below it (W3C Compositing and Blending Level 1 separable
+/// modes, premultiplied, in the linear working space; alpha always composites as "over"):
+/// normal C = L + (1 - a_L) C; multiply C = L (1 - a_C) + C (1 - a_L) + L C; screen
+/// C = L + C - L C; add (Photoshop's Linear Dodge) C = L + C, unclamped in scene-linear light.
+enum class BlendMode { Normal, Multiply, Screen, Add };
+
+/// "normal", "multiply", "screen", "add".
+inline const char* blend_mode_name(BlendMode m) {
+    switch (m) {
+        case BlendMode::Multiply: return "multiply";
+        case BlendMode::Screen: return "screen";
+        case BlendMode::Add: return "add";
+        case BlendMode::Normal: break;
+    }
+    return "normal";
+}
+
 struct Layer {
     std::string name;
     std::string group_path;   ///< "Group/Subgroup" of the PSD layer groups it sits in, "" at top
@@ -24,6 +41,7 @@ struct Layer {
     int y = 0;                ///< px, canvas position of its top row
     bool visible = true;
     float opacity = 1.0f;     ///< 0..1
+    BlendMode blend = BlendMode::Normal;
     ImageRGBA image;          ///< premultiplied linear float RGBA
 };
 
