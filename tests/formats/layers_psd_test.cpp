@@ -699,3 +699,41 @@ TEST(LayersPsd, BlendModesArrivePerLayer) {
     EXPECT_TRUE(any_note(*r, "layer 'k_over' uses blend mode 'over'; it is drawn with normal blending"));
     EXPECT_FALSE(any_note(*r, "layer 'k_norm'"));
 }
+
+// A clipping mask (Photoshop's "Create Clipping Mask") shows only where its base, the nearest
+// unclipped layer below, has alpha: at load its alpha (and premultiplied colour) is the product.
+TEST(LayersPsd, ClippingMasksTakeTheirBasesAlpha) {
+    PsdDocument doc;
+    doc.width = doc.height = 8;
+    PsdLayer base;
+    base.name = "base";
+    base.x = base.y = 2;
+    base.width = base.height = 4;
+    for (int y = 0; y < 4; ++y)
+        for (int x = 0; x < 4; ++x) base.rgba.insert(base.rgba.end(), {200, 200, 200, static_cast<std::uint8_t>(x < 2 ? 255 : 51)});
+    PsdLayer shade;
+    shade.name = "shade";
+    shade.width = shade.height = 8;
+    for (int i = 0; i < 64; ++i) shade.rgba.insert(shade.rgba.end(), {255, 0, 0, 255});
+    shade.clipped = true;
+    PsdLayer shade2 = shade;
+    shade2.name = "shade2";  // a second clipped layer clips to the same base
+    doc.layers = {base, shade, shade2};
+    const fs::path file = scratch() / "clipping.psd";
+    ASSERT_TRUE(write_psd(file.string(), doc));
+    auto r = read_psd(file.string(), cc(), {});
+    ASSERT_TRUE(r) << r.error().to_string();
+    ASSERT_EQ(r->layers.size(), 3u);
+    for (std::size_t k = 1; k < 3; ++k) {
+        const ImageRGBA& im = r->layers[k].image;
+        for (int y = 0; y < 8; ++y)
+            for (int x = 0; x < 8; ++x) {
+                const bool in_base = x >= 2 && x < 6 && y >= 2 && y < 6;
+                const float want = !in_base ? 0.0f : (x < 4 ? 1.0f : 51 / 255.0f);
+                EXPECT_NEAR(im.at(x, y)[3], want, 1e-6) << k << " " << x << "," << y;
+                if (want == 0.0f) EXPECT_EQ(im.at(x, y)[0], 0.0f);
+            }
+    }
+    EXPECT_TRUE(any_note(*r, "layer 'shade' is clipped to 'base' at rest"));
+    EXPECT_TRUE(any_note(*r, "layer 'shade2' is clipped to 'base' at rest"));
+}

@@ -116,6 +116,18 @@ Status profile_to_working(ImageRGBA& img, const ColourConfig& cc, const std::vec
     return {};
 }
 
+/// Photoshop's clipping mask: `l` (premultiplied) shows only where `base` has alpha, scaled by it
+/// (canvas positions; outside the base's image, nothing).
+void clip_to(Layer& l, const Layer& base) {
+    for (int y = 0; y < l.image.height; ++y)
+        for (int x = 0; x < l.image.width; ++x) {
+            const int bx = x + l.x - base.x, by = y + l.y - base.y;
+            const float a = (bx >= 0 && by >= 0 && bx < base.image.width && by < base.image.height) ? base.image.at(bx, by)[3] : 0.0f;
+            float* q = &l.image.pixels[(static_cast<std::size_t>(y) * static_cast<std::size_t>(l.image.width) + static_cast<std::size_t>(x)) * 4];
+            for (int c = 0; c < 4; ++c) q[c] *= a;
+        }
+}
+
 /// Straight encoded pixels -> premultiplied `to`.
 Status straight_to_working(ImageRGBA& img, const ColourConfig& cc, const std::string& from, const std::string& to,
                            bool already_premultiplied) {
@@ -233,6 +245,7 @@ Result<LayerStack> read_psd(const std::string& path, const ColourConfig& cc, con
     // Groups: in bottom->top order a group starts with its end-marker record ("</Layer group>",
     // 'lsct' type 3) and ends with the record that carries its name (type 1 or 2).
     std::vector<std::vector<std::size_t>> open_groups;
+    long clip_base = -1;  // stack index of the latest unclipped layer: what a clipping mask clips to
     for (std::size_t i = 1; i < subs.size(); ++i) {
         const RawSubimage& s = subs[i];
         const detail::PsdLayerRecord* rec = aligned ? &records[i - 1] : nullptr;
@@ -288,8 +301,20 @@ Result<LayerStack> read_psd(const std::string& path, const ColourConfig& cc, con
                                       ", in linear light (Photoshop blends the encoded values: screen and add can "
                                       "look brighter, multiply nearly the same)");
             if (rec->has_mask) stack.notes.push_back(where + " has a layer mask, which is ignored");
-            if (rec->clipped) stack.notes.push_back(where + " is a clipping mask, drawn as an ordinary layer");
+            if (rec->clipped) {
+                // A clipping mask shows only over its base, the nearest unclipped layer below: its
+                // pixels take the base's alpha here, at rest (it then moves with its own bones).
+                if (clip_base < 0) {
+                    stack.notes.push_back(where + " is a clipping mask with no layer below it; drawn as an ordinary layer");
+                } else {
+                    const Layer& base = stack.layers[static_cast<std::size_t>(clip_base)];
+                    clip_to(l, base);
+                    l.visible = l.visible && base.visible;
+                    stack.notes.push_back(where + " is clipped to '" + base.name + "' at rest (it moves with its own bones)");
+                }
+            }
         }
+        if (!rec || !rec->clipped) clip_base = static_cast<long>(stack.layers.size());
         if (!open_groups.empty()) open_groups.back().push_back(stack.layers.size());
         stack.layers.push_back(std::move(l));
     }

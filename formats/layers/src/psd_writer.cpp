@@ -210,7 +210,7 @@ Status write_psd(const std::string& path, const PsdDocument& doc) {
         out.tag("8BIM");
         out.tag(l.blend.c_str());
         out.u8(to_u8(l.opacity));
-        out.u8(0);                             // clipping: base
+        out.u8(l.clipped ? 1 : 0);             // clipping: 0 base, 1 clipped to the layer below
         out.u8(l.visible ? 0x08 : 0x08 | 0x02);  // bit 1 = hidden; bit 3 = bit 4 meaningful
         out.u8(0);                             // filler
         const std::size_t extra_len = out.reserve32();

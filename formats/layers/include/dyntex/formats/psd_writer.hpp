@@ -21,6 +21,7 @@ struct PsdLayer {
     bool visible = true;
     double opacity = 1.0;            ///< 0..1, layer opacity
     std::string blend = "norm";      ///< Photoshop's four-character blend key ("norm", "mul ", "scrn", "lddg", ...)
+    bool clipped = false;            ///< a clipping mask onto the layer below
 };
 
 struct PsdDocument {
