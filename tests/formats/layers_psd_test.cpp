@@ -89,7 +89,8 @@ bool any_note(const LayerStack& s, const std::string& text) {
 // OpenImageIO cannot deliver faithfully.
 TEST(LayersPsd, EveryRealFileLoadsOrIsRefusedClearly) {
     const std::map<std::string, std::string> refused = {
-        // (Its layers: an empty one and a gradient fill, which is a rendering, not paint.)
+        // (Its layers: an empty one, and a gradient fill whose 16-bit record holds no pixels, only
+        // its mask: nothing painted.)
         {"colormodes__4x4_16bit_rgb.psd", "no layer with pixels"},
         // (A 32-bit file whose one layer, a shape, is empty.)
         {"transparentbg.psd", "no layer with pixels"},
@@ -193,10 +194,12 @@ TEST(LayersPsd, UnicodeNamesOpacityAndBlendNotes) {
     EXPECT_EQ(r->layers[0].blend, BlendMode::Add);
     EXPECT_TRUE(any_note(*r, "blends by add, in linear light"));
 
+    // Opacity 171 and fill opacity 171 ('iOpa'), as psd-tools reads them: without layer effects
+    // Photoshop draws the layer at their product.
     auto o = load("opacity-fill.psd");
     ASSERT_TRUE(o.is_ok());
     ASSERT_EQ(o->layers.size(), 1u);
-    EXPECT_NEAR(o->layers[0].opacity, 171.0f / 255.0f, 1e-6);
+    EXPECT_NEAR(o->layers[0].opacity, (171.0f / 255.0f) * (171.0f / 255.0f), 1e-6);
 }
 
 TEST(LayersPsd, TransparentGimpFile) {

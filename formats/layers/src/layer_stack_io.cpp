@@ -289,7 +289,8 @@ Result<LayerStack> read_psd(const std::string& path, const ColourConfig& cc, con
         l.image = std::move(img.value());
         if (rec) {
             l.visible = !rec->hidden;
-            l.opacity = static_cast<float>(rec->opacity) / 255.0f;
+            // Fill opacity scales the layer's own pixels; dyntex draws no layer effects, so the two multiply.
+            l.opacity = static_cast<float>(rec->opacity) / 255.0f * (static_cast<float>(rec->fill_opacity) / 255.0f);
             // Photoshop's keys for the modes the renderer has (BlendMode); others are drawn normally.
             if (rec->blend == "mul ") l.blend = BlendMode::Multiply;
             else if (rec->blend == "scrn") l.blend = BlendMode::Screen;

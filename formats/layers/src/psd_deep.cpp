@@ -120,8 +120,9 @@ Result<std::vector<RawSubimage>> decode_psd_deep_layers(const std::string& path,
         s.full_width = scan.width;
         s.full_height = scan.height;
         const int w = r.right - r.left, h = r.bottom - r.top;
-        // Group markers, fill and adjustment layers stay zero-sized, as OIIO gives them.
-        if (w <= 0 || h <= 0 || r.section != 0 || r.fill_or_adjustment) {
+        // Group markers and layers without pixels (adjustments) stay zero-sized, as OIIO gives
+        // them; a fill layer's stored rendering is kept, as OIIO keeps it in 8-bit files.
+        if (w <= 0 || h <= 0 || r.section != 0) {
             out.push_back(std::move(s));
             continue;
         }

@@ -27,7 +27,7 @@ bool decode_psd_channel32(const unsigned char* p, std::size_t n, int code, int w
                           std::vector<float>& out);
 
 /// One RawSubimage per record of scan.deep_records, bottom -> top: a zero-sized one for group
-/// markers, fill and adjustment layers and layers without pixels, else straight RGB(A): 16-bit
+/// markers and layers without pixels, else straight RGB(A): 16-bit
 /// integer art in 0..1 (not float data), or 32-bit floats (float data: Photoshop's 32-bit mode is
 /// linear); channels "R", "G", "B" and "A" when the layer has transparency; grey files give
 /// R = G = B. Errors name the file, the layer and the channel.

@@ -46,14 +46,6 @@ struct Cursor {
     }
 };
 
-/// Fill and adjustment layers' keys: their pixels (if any) are a rendering, not paint.
-bool is_fill_or_adjustment(const std::string& key) {
-    for (const char* k : {"SoCo", "GdFl", "PtFl", "brit", "levl", "curv", "expA", "vibA", "hue ", "hue2", "blnc",
-                          "blwh", "phfl", "mixr", "clrL", "nvrt", "post", "thrs", "grdm", "selc"})
-        if (key == k) return true;
-    return false;
-}
-
 bool has_8byte_length(const std::string& key) {
     for (const char* k : {"LMsk", "Lr16", "Lr32", "Layr", "Mt16", "Mt32", "Mtrn", "Alph", "FMsk", "lnk2", "FEid",
                           "FXid", "PxSD"})
@@ -119,7 +111,7 @@ Status parse_layer_info(Cursor& c, bool psb, const std::string& path, std::vecto
             const std::size_t data_start = c.pos;
             if (key == "lsct" || key == "lsdk") r.section = static_cast<int>(c.u32());
             if (key == "vmsk" || key == "vsms") r.has_mask = true;
-            if (is_fill_or_adjustment(key)) r.fill_or_adjustment = true;
+            if (key == "iOpa") r.fill_opacity = static_cast<int>(c.u8());
             if (key == "luni") {  // Unicode name: UTF-16BE code units -> UTF-8
                 const std::uint32_t units = c.u32();
                 std::string utf8;

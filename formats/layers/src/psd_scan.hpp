@@ -17,6 +17,7 @@ struct PsdLayerRecord {
     bool unicode_name = false;  ///< name came from 'luni'
     int top = 0, left = 0, bottom = 0, right = 0;
     int opacity = 255;          ///< 0..255
+    int fill_opacity = 255;     ///< 0..255, 'iOpa': scales the layer's own pixels (not its effects)
     bool hidden = false;        ///< flags bit 1
     std::string blend;          ///< four-character blend key ("norm", "mul ", "pass", ...)
     int section = 0;            ///< 'lsct' divider type: 0 layer, 1/2 group (open/closed), 3 group end marker
@@ -26,7 +27,6 @@ struct PsdLayerRecord {
     std::vector<int> channel_id;   ///< per channel: 0, 1, 2 colour, -1 transparency, -2/-3 masks
     std::vector<std::uint64_t> channel_data;   ///< per channel: file offset of its data (after the code)
     std::vector<std::uint64_t> channel_bytes;  ///< per channel: its data's length
-    bool fill_or_adjustment = false;  ///< a fill or adjustment layer (its pixels are a rendering, not paint)
 };
 
 struct PsdScan {
