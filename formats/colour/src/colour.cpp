@@ -5,6 +5,7 @@
 #include <OpenColorIO/OpenColorIO.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -185,13 +186,14 @@ Result<OCIO::ConstCPUProcessorRcPtr> icc_processor(const ColourConfig::Impl* imp
     if (!impl->config->getColorSpace(kXyzRole))
         return colour_error(impl->path, std::string("the config has no '") + kXyzRole +
                                             "' role, which an embedded ICC profile is brought in through");
-    // The name: this process, and the profile's bytes (FNV-1a), so OCIO's file cache keyed by the
-    // path can never hand one profile's ops to another.
+    // The name: this process, a call counter (threads never share a file) and the profile's bytes
+    // (FNV-1a), so OCIO's file cache keyed by the path can never hand one profile's ops to another.
+    static std::atomic<unsigned long> calls{0};
     std::uint64_t h = 1469598103934665603ull;
     for (unsigned char b : icc) h = (h ^ b) * 1099511628211ull;
     namespace fs = std::filesystem;
-    const fs::path file = fs::temp_directory_path() /
-                          ("dyntex-" + std::to_string(::getpid()) + "-" + std::to_string(h) + ".icc");
+    const fs::path file = fs::temp_directory_path() / ("dyntex-" + std::to_string(::getpid()) + "-" +
+                                                       std::to_string(calls.fetch_add(1)) + "-" + std::to_string(h) + ".icc");
     {
         std::ofstream out(file, std::ios::binary | std::ios::trunc);
         out.write(reinterpret_cast<const char*>(icc.data()), static_cast<std::streamsize>(icc.size()));
