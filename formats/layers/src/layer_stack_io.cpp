@@ -264,6 +264,11 @@ Result<LayerStack> read_psd(const std::string& path, const ColourConfig& cc, con
             }
             std::vector<std::size_t> members = std::move(open_groups.back());
             open_groups.pop_back();
+            // A group composites its layers on their own first only when it is not "pass through";
+            // dyntex composites every layer into the frame directly.
+            if (rec && rec->blend != "pass" && rec->blend != "norm")
+                stack.notes.push_back("group '" + name + "' uses blend mode '" + rec->blend +
+                                      "'; its layers are composited by their own modes, as if it passed through");
             for (std::size_t m : members) {
                 Layer& l = stack.layers[m];
                 l.group_path = l.group_path.empty() ? name : name + "/" + l.group_path;
