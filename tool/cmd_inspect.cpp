@@ -66,7 +66,8 @@ int inspect(const std::string& shot_path, bool as_json, bool skip_layers) {
     out["loop"] = {{"period_s", shot->period}, {"fps", shot->fps}, {"start_frame", shot->start_frame},
                    {"frames", static_cast<long>(std::llround(shot->period * shot->fps))}};
     out["colour"] = {{"ocio_config", shot->ocio_config.empty() ? "($OCIO or bundled)" : shot->ocio_config},
-                     {"working_space", shot->working_space}, {"output_space", shot->output_space}};
+                     {"working_space", shot->working_space}, {"output_space", shot->output_space},
+                     {"blend", shot->blend_painting ? "painting" : "linear"}};
     const auto& o = shot->outputs;
     out["outputs"] = {{"directory", o.directory}, {"plates", expand_output_name(o.plates, *shot)},
                       {"motion", expand_output_name(o.motion, *shot)}, {"gltf", expand_output_name(o.gltf, *shot)},

@@ -94,9 +94,12 @@ Status render_stage(const ShotScene& scene, const Motion& motion, const RenderRe
     // space converting the layers once here equals converting every plate. In a display-referred
     // one (e.g. "sRGB - Texture" plates) the renderer would then blend encoded values (a soft edge
     // over a light background would come out darker), so there the frames are rendered in the
-    // working space and each plate is encoded as it is written (encode_plates).
+    // working space and each plate is encoded as it is written (encode_plates). The same when the
+    // layers are in an encoded space themselves (colour.blend "painting"): the plates are converted
+    // from it, unpremultiplied around its curve.
     LayerStack stack = scene.stack;
-    const bool encode_plates = shot.output_space != stack.working_space && !cc->is_scene_linear(shot.output_space);
+    const bool encode_plates = shot.output_space != stack.working_space &&
+                               (!cc->is_scene_linear(shot.output_space) || !cc->is_scene_linear(stack.working_space));
     if (shot.output_space != stack.working_space && !encode_plates) {
         for (Layer& l : stack.layers)
             if (Status s = cc->convert(l.image, stack.working_space, shot.output_space); !s)

@@ -218,6 +218,45 @@ TEST(RenderTool, NonLinearOutputSpaceEncodesTheLinearComposite) {
     fs::remove_all(dir);
 }
 
+TEST(RenderTool, PaintingBlendMatchesThePaintingProgramsComposite) {
+    // colour.blend "painting": the layers are composited in the space their art is encoded in, as
+    // Photoshop blends, so the rest plate is the encoded-value composite (the one the linear
+    // default must not give; see NonLinearOutputSpaceEncodesTheLinearComposite), in ACEScg.
+    const fs::path dir = temp_dir("painting_blend");
+    const std::string shot_path =
+        example_shot_variant("person", dir, [](nlohmann::json& doc) { doc["colour"]["blend"] = "painting"; });
+    const std::string out = (dir / "person.####.exr").string();
+    ASSERT_EQ(run_tool("render " + shot_path + " --rest --frames 1001 --float --single-part -o " + out), 0);
+    Result<ShotData> shot = load_shot(shot_path);
+    ASSERT_TRUE(shot) << shot.error().to_string();
+    EXPECT_TRUE(shot->blend_painting);
+    Result<ColourConfig> cc = ColourConfig::load(shot->ocio_config);
+    ASSERT_TRUE(cc);
+    ShotData linear_shot = shot.value();
+    linear_shot.blend_painting = false;
+    Result<LayerStack> stack = load_layer_stack(linear_shot, cc.value());
+    ASSERT_TRUE(stack) << stack.error().to_string();
+    LayerStack encoded = stack.value();
+    for (Layer& l : encoded.layers) ASSERT_TRUE(cc->convert(l.image, stack->working_space, "sRGB - Texture"));
+    ImageRGBA ref = render::composite_layers(encoded);  // blended in the encoded values
+    ASSERT_TRUE(cc->convert(ref, "sRGB - Texture", "ACEScg"));
+    ImageRGBA lin = render::composite_layers(stack.value());
+    const Plate plate = read_plate(expand_frame_pattern(out, 1001));
+    ASSERT_EQ(plate.rgba.pixels.size(), ref.pixels.size());
+    std::vector<unsigned char> a, b, c;
+    ASSERT_TRUE(cc->to_display_rgba8(plate.rgba, "ACEScg", shot->display, shot->view, a));
+    ASSERT_TRUE(cc->to_display_rgba8(ref, "ACEScg", shot->display, shot->view, b));
+    ASSERT_TRUE(cc->to_display_rgba8(lin, "ACEScg", shot->display, shot->view, c));
+    int worst = 0, apart = 0;
+    for (std::size_t i = 0; i < a.size(); ++i) {
+        worst = std::max(worst, std::abs(int(a[i]) - int(b[i])));
+        apart = std::max(apart, std::abs(int(a[i]) - int(c[i])));
+    }
+    EXPECT_LE(worst, 1) << "display code values differ from the encoded-value composite by " << worst;
+    EXPECT_GT(apart, 4) << "the painting blend should differ visibly from the linear one at soft edges";
+    fs::remove_all(dir);
+}
+
 TEST(RenderTool, LoopIsSeamlessAndVectorsPredictBamboo) {
     const fs::path dir = temp_dir("loop");
     const std::string shot_path = kExamples + "/bamboo/bamboo.shot.json";

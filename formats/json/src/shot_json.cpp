@@ -457,6 +457,7 @@ Result<ShotData> load_shot(const std::string& path) {
         }
         shot.working_space = c.value("working_space", shot.working_space);
         shot.output_space = c.value("output_space", shot.output_space);
+        shot.blend_painting = c.value("blend", std::string("linear")) == "painting";
         shot.display = c.value("display", shot.display);
         shot.view = c.value("view", shot.view);
     }

@@ -436,15 +436,17 @@ Result<LayerStack> read_multipart_exr(const std::string& path, const ColourConfi
 
 Result<LayerStack> load_layer_stack(const ShotData& shot, const ColourConfig& cc) {
     // Layers are blended, filtered and composited in the working space, so it must be linear
-    // light. A space that declares no encoding (older configs) is taken at its word.
-    if (const std::string enc = cc.encoding_of(shot.working_space); !enc.empty() && !cc.is_scene_linear(shot.working_space))
+    // light. A space that declares no encoding (older configs) is taken at its word. (With
+    // colour.blend "painting" the layers stay in their own encoded space instead, by request.)
+    if (const std::string enc = cc.encoding_of(shot.working_space);
+        !shot.blend_painting && !enc.empty() && !cc.is_scene_linear(shot.working_space))
         return Error{shot.shot_file, "/colour/working_space",
                      "colour space '" + shot.working_space + "' is not scene-linear (its OCIO encoding is '" + enc +
                          "'): layers are blended and filtered in the working space, so it must be linear light"};
     LayerReadOptions opt;
     opt.colorspace = shot.layer_colorspace;
     opt.embedded_profile = !shot.layer_colorspace_set;
-    opt.working_space = shot.working_space;
+    opt.working_space = shot.blend_painting ? shot.layer_colorspace : shot.working_space;
     opt.background = shot.background;
     switch (shot.layer_source) {
         case LayerSource::Psd: return read_psd(shot.layers_path, cc, opt);

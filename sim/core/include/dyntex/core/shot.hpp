@@ -49,6 +49,10 @@ struct ShotData {
     std::string ocio_config;        ///< empty: $OCIO, else dyntex's bundled config
     std::string working_space = "ACEScg";
     std::string output_space = "ACEScg";
+    /// colour.blend "painting": layers are filtered and composited in the space their art is
+    /// encoded in (layer_colorspace), as painting programs blend, instead of in linear light; the
+    /// plates are still written in output_space.
+    bool blend_painting = false;
     std::string display = "sRGB";
     std::string view = "Standard";
 
