@@ -627,6 +627,8 @@ TEST(LayersPsd, SixteenBitChannelCodings) {
     EXPECT_FALSE(detail::decode_psd_channel16(rle.data(), rle.size(), 1, 13, 1, false, got));
     EXPECT_FALSE(detail::decode_psd_channel16(unpacked.data(), unpacked.size() - 1, 0, 12, 1, false, got));
     EXPECT_FALSE(detail::decode_psd_channel16(z.data(), zn - 3, 3, 6, 2, false, got));
+    // A size no deflate stream of these bytes can hold is refused before it is allocated.
+    EXPECT_FALSE(detail::decode_psd_channel16(z.data(), zn, 2, 100000, 100000, false, got));
 }
 
 // A 32-bit file's layers come from its 'Lr32' block (ZIP with prediction, byte planes): the same

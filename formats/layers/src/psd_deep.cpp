@@ -27,6 +27,7 @@ bool unpack_rows(const unsigned char* p, std::size_t n, int code, std::size_t ro
         const std::size_t cb = psb ? 4 : 2, count_bytes = cb * static_cast<std::size_t>(h);
         if (n < count_bytes) return false;
         std::size_t at = count_bytes;
+        if (size / 128 > n + 1) return false;  // PackBits expands two bytes to 128 at the most
         bytes.reserve(size);
         for (int y = 0; y < h; ++y) {
             std::size_t len = 0;
@@ -50,6 +51,9 @@ bool unpack_rows(const unsigned char* p, std::size_t n, int code, std::size_t ro
         return true;
     }
     if (code == 2 || code == 3) {
+        // Deflate cannot expand data more than ~1032 times: a size beyond that is a damaged
+        // record, refused before it is allocated.
+        if (size / 1032 > n + 1) return false;
         bytes.resize(size);
         uLongf got = static_cast<uLongf>(size);
         return size == 0 || (uncompress(bytes.data(), &got, p, static_cast<uLong>(n)) == Z_OK && got == size);
@@ -126,6 +130,10 @@ Result<std::vector<RawSubimage>> decode_psd_deep_layers(const std::string& path,
             out.push_back(std::move(s));
             continue;
         }
+        // Photoshop's limit is 300,000 px a side (PSB); a record past it is damaged.
+        if (w > 300000 || h > 300000 || static_cast<std::uint64_t>(w) * static_cast<std::uint64_t>(h) > (1ull << 31))
+            return Error{path, "layer '" + r.name + "'",
+                         "its bounds (" + std::to_string(w) + "x" + std::to_string(h) + " px) are past Photoshop's limits (damaged file?)"};
         s.width = w;
         s.height = h;
         // Colour channels 0..2 (grey: 0) and transparency -1; masks (-2, -3) have rects of their own.
