@@ -199,6 +199,16 @@ TEST(Renderer, BlendModesFollowTheirClosedForms) {
         for (std::size_t i = 0; i < ref.pixels.size(); ++i) EXPECT_NEAR(f.composite.pixels[i], ref.pixels[i], 1e-6) << i;
         ASSERT_EQ(f.layers.size(), 2u);
         EXPECT_EQ(f.layers[1].blend, mode);
+        // The motion-blur path (sub-frame accumulators) composites by the same modes.
+        RenderOptions blur = ro;
+        blur.shutter_angle_deg = 180;
+        blur.blur_samples = 4;
+        auto rb = Renderer::create(rig, st, CardSet{}, blur);
+        ASSERT_TRUE(rb) << rb.error().to_string();
+        Motion still;
+        still.period = 1;
+        const FrameImage fb = rb->render(still, 0.0);
+        for (int c = 0; c < 4; ++c) EXPECT_NEAR(fb.composite.at(8, 8)[c], in[c], 1e-6) << blend_mode_name(mode) << " blur " << c;
     }
 }
 
