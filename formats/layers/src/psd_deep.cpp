@@ -5,7 +5,6 @@
 #include <bit>
 #include <cstdint>
 #include <fstream>
-#include <iterator>
 
 namespace dyntex::detail {
 
@@ -110,10 +109,11 @@ Result<std::vector<RawSubimage>> decode_psd_deep_layers(const std::string& path,
     if (scan.deep_depth != 16 && scan.deep_depth != 32)
         return Error{path, "", "no 16- or 32-bit layer data ('Lr16', 'Lr32') to decode"};
     const bool f32 = scan.deep_depth == 32;
-    std::ifstream f(path, std::ios::binary);
+    // Only the channels' own bytes are read (scan_psd found where they lie), not the file again.
+    std::ifstream f(path, std::ios::binary | std::ios::ate);
     if (!f) return Error{path, "", "cannot open the file"};
-    const std::string d((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
-    const auto* bytes = reinterpret_cast<const unsigned char*>(d.data());
+    const auto file_size = static_cast<std::uint64_t>(f.tellg());
+    std::vector<unsigned char> bytes;
     const bool grey = scan.mode == 1;
     std::vector<RawSubimage> out;
     for (const PsdLayerRecord& r : scan.deep_records) {
@@ -146,11 +146,16 @@ Result<std::vector<RawSubimage>> decode_psd_deep_layers(const std::string& path,
             if (slot < 0) continue;
             const std::uint64_t at = r.channel_data[k], n = r.channel_bytes[k];
             const bool psb = scan.version == 2;
-            bool ok = at + n <= d.size();
+            bool ok = at + n <= file_size;
+            if (ok) {
+                bytes.resize(static_cast<std::size_t>(n));
+                f.seekg(static_cast<std::streamoff>(at));
+                ok = static_cast<bool>(f.read(reinterpret_cast<char*>(bytes.data()), static_cast<std::streamsize>(n)));
+            }
             if (ok && f32) {
-                ok = decode_psd_channel32(bytes + at, static_cast<std::size_t>(n), r.compression[k], w, h, psb, planes[slot]);
+                ok = decode_psd_channel32(bytes.data(), bytes.size(), r.compression[k], w, h, psb, planes[slot]);
             } else if (ok) {
-                ok = decode_psd_channel16(bytes + at, static_cast<std::size_t>(n), r.compression[k], w, h, psb, samples);
+                ok = decode_psd_channel16(bytes.data(), bytes.size(), r.compression[k], w, h, psb, samples);
                 planes[slot].resize(samples.size());
                 for (std::size_t i = 0; i < samples.size(); ++i) planes[slot][i] = samples[i] / 65535.0f;
             }
