@@ -246,11 +246,12 @@ Example make_bamboo() {
                 double a = angle[static_cast<std::size_t>(k - 1)] + side * rng.uniform(0.7, 1.1);
                 std::vector<int> bnodes{nodes[static_cast<std::size_t>(k)]};
                 std::vector<double> bangle;
+                std::vector<int> branch_bones;  // their layer is known once the whole stroke is
                 for (int j = 0; j < nbb; ++j) {
                     const glm::dvec2 p = rig.nodes[static_cast<std::size_t>(bnodes.back())].pos + (length / nbb) * dir_from_up(a);
                     if (!inside(p, ex.width, ex.height, 60)) break;
                     const int n = add_node(rig, "n" + bn + "_" + std::to_string(j + 1), p);
-                    add_bone(rig, "branch" + bn + "_" + std::to_string(j), bnodes.back(), n, 1, kBranchLayer - 1);
+                    branch_bones.push_back(add_bone(rig, "branch" + bn + "_" + std::to_string(j), bnodes.back(), n, 1, kBranchLayer));
                     bnodes.push_back(n);
                     bangle.push_back(a);
                     a += side * rng.uniform(0.12, 0.25);  // droops outward and down
@@ -264,8 +265,7 @@ Example make_bamboo() {
                 bs.edge_darken = 0.2;
                 const std::vector<StrokePoint> branch_stroke = stroke_along(rig, bnodes, br);
                 const std::size_t bl = layer_for(branches, branch_stroke, bnodes[0]);
-                for (Bone& b : rig.bones)
-                    if (b.layer == kBranchLayer - 1) b.layer = kBranchLayer + static_cast<int>(bl);  // this branch's bones
+                for (int b : branch_bones) rig.bones[static_cast<std::size_t>(b)].layer = kBranchLayer + static_cast<int>(bl);
                 branches.layers[bl].stroke(branch_stroke, bs);
 
                 // Leaves: one each side at the inner branch nodes, three at the tip.
