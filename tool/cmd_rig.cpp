@@ -83,11 +83,8 @@ int run_rig(const RigArgs& a, const GlobalOptions& g) {
     } else {
         std::printf("%-24s %6s %8s %9s %9s %9s\n", "layer", "bones", "branches", "coverage", "crossing", "time_ms");
         for (std::size_t i = 0; i < rep.size(); ++i) {
-            const double crossing = rep[i].opaque_pixels > 0 ? 100.0 * static_cast<double>(rep[i].crossing_pixels) /
-                                                                   static_cast<double>(rep[i].opaque_pixels)
-                                                             : 0.0;
             std::printf("%-24s %6d %8d %8.2f%% %8.2f%% %9.2f", rep[i].layer.c_str(), rep[i].bones, rep[i].branches,
-                        100.0 * rep[i].coverage, crossing, 1e3 * rep[i].seconds);
+                        100.0 * rep[i].coverage, 100.0 * rep[i].crossing_share(), 1e3 * rep[i].seconds);
             if (i < auto_rep.size() && !auto_rep[i].rigged) std::printf("   (not rigged: %s)", auto_rep[i].skipped_because.c_str());
             std::printf("\n");
         }

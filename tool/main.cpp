@@ -27,9 +27,9 @@ void layer_notes(const GlobalOptions& g, const std::string& file, const std::vec
 
 void crossing_notes(const GlobalOptions& g, const std::vector<LayerRegionReport>& layers) {
     for (const LayerRegionReport& r : layers) {
-        if (r.bones == 0 || r.crossing_pixels * 200 <= r.opaque_pixels) continue;
+        if (r.bones == 0 || r.crossing_share() <= 0.005) continue;
         char share[32];
-        std::snprintf(share, sizeof share, "%.1f %%", 100.0 * static_cast<double>(r.crossing_pixels) / static_cast<double>(r.opaque_pixels));
+        std::snprintf(share, sizeof share, "%.1f %%", 100.0 * r.crossing_share());
         info(g, "note: layer '" + r.layer + "': parts that share no joint cross over " + share +
                     " of its paint; each crossing goes to one of them and the other has no paint there, so they "
                     "tear apart when they move: put overlapping parts on separate layers");

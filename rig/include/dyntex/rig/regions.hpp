@@ -50,6 +50,10 @@ struct LayerRegionReport {
     /// them, and the other's paint there does not exist, so they tear apart when they move
     /// (method.md 5.1 asks for overlapping parts on separate layers).
     long crossing_pixels = 0;
+    /// crossing_pixels / opaque_pixels (0 when the layer has no opaque pixel).
+    [[nodiscard]] double crossing_share() const {
+        return opaque_pixels > 0 ? static_cast<double>(crossing_pixels) / static_cast<double>(opaque_pixels) : 0.0;
+    }
     double coverage = 0;         ///< covered / opaque (1 when the layer has no opaque pixel)
     double seconds = 0;
 };
