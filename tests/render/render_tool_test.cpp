@@ -118,6 +118,13 @@ std::string example_shot_variant(const std::string& name, const fs::path& dir, c
     return path;
 }
 
+// The stack's layers composited in their sRGB-encoded values (as Photoshop blends), sRGB - Texture.
+ImageRGBA encoded_value_composite(const LayerStack& stack, const ColourConfig& cc) {
+    LayerStack encoded = stack;
+    for (Layer& l : encoded.layers) EXPECT_TRUE(cc.convert(l.image, stack.working_space, "sRGB - Texture")) << l.name;
+    return render::composite_layers(encoded);
+}
+
 // Channel c of an RGBA canvas (w px a row) at pixel-index coordinates (px, py), bilinear,
 // clamped to the picture: frame f's prediction of frame f+1 along a vector.
 double bilinear_rgba(const std::vector<float>& rgba, int w, int h, double px, double py, int c) {
@@ -175,9 +182,7 @@ TEST(RenderTool, NonLinearOutputSpaceEncodesTheLinearComposite) {
     ImageRGBA ref = render::composite_layers(stack.value());
     ASSERT_TRUE(cc->convert(ref, stack->working_space, "sRGB - Texture"));
     // The same layers blended in the encoded space (what must NOT come out).
-    LayerStack encoded = stack.value();
-    for (Layer& l : encoded.layers) ASSERT_TRUE(cc->convert(l.image, stack->working_space, "sRGB - Texture"));
-    const ImageRGBA wrong = render::composite_layers(encoded);
+    const ImageRGBA wrong = encoded_value_composite(stack.value(), cc.value());
     const Plate plate = read_plate(expand_frame_pattern(out, 1001));
     ASSERT_EQ(plate.rgba.pixels.size(), ref.pixels.size());
     double worst = 0, apart = 0;
@@ -236,9 +241,7 @@ TEST(RenderTool, PaintingBlendMatchesThePaintingProgramsComposite) {
     linear_shot.blend_painting = false;
     Result<LayerStack> stack = load_layer_stack(linear_shot, cc.value());
     ASSERT_TRUE(stack) << stack.error().to_string();
-    LayerStack encoded = stack.value();
-    for (Layer& l : encoded.layers) ASSERT_TRUE(cc->convert(l.image, stack->working_space, "sRGB - Texture"));
-    ImageRGBA ref = render::composite_layers(encoded);  // blended in the encoded values
+    ImageRGBA ref = encoded_value_composite(stack.value(), cc.value());  // blended in the encoded values
     ASSERT_TRUE(cc->convert(ref, "sRGB - Texture", "ACEScg"));
     ImageRGBA lin = render::composite_layers(stack.value());
     const Plate plate = read_plate(expand_frame_pattern(out, 1001));

@@ -169,10 +169,6 @@ void apply_unpremultiplied(const OCIO::ConstCPUProcessorRcPtr& p, std::vector<fl
     }
 }
 
-}  // namespace
-
-namespace {
-
 constexpr const char* kXyzRole = "cie_xyz_d65_interchange";
 
 /// A processor from an ICC profile's device RGB to `to` (see convert_rgb_from_icc()). OCIO reads

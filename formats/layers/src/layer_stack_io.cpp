@@ -229,7 +229,7 @@ Result<LayerStack> read_psd(const std::string& path, const ColourConfig& cc, con
     if (!composite) return composite.error();
     stack.composite = std::move(composite.value());
 
-    const bool aligned = (deep ? scan.deep_records_ok : scan.records_ok) && records.size() + 1 == subs.size();
+    const bool aligned = (deep || scan.records_ok) && records.size() + 1 == subs.size();  // (deep: its records parsed)
     if (subs.size() > 1 && !aligned)
         stack.notes.push_back("layer flags could not be matched to the decoded layers: visibility and opacity are "
                               "taken as shown and fully opaque");
