@@ -370,7 +370,11 @@ Result<RigData> auto_skeleton(const LayerStack& stack, const OpaqueMasks& masks,
         std::string reason;
         const bool listed = std::find(opt.skip_layers.begin(), opt.skip_layers.end(), L.name) != opt.skip_layers.end();
         const LayerMask& lm = masks.layers[li];
-        if (listed || background_by(L, stack, lm.opaque, &reason)) {
+        // A clipping mask moves with its base (build_cards draws it on the base's cards), so a
+        // skeleton of its own, thinned from a shape inside the base, would only make it drift off.
+        const bool clipped = L.clip_base >= 0 && static_cast<std::size_t>(L.clip_base) < stack.layers.size();
+        if (clipped) reason = "clipped to '" + stack.layers[static_cast<std::size_t>(L.clip_base)].name + "': moves with it";
+        if (listed || clipped || background_by(L, stack, lm.opaque, &reason)) {
             rep.skipped_because = listed ? "skipped on request" : reason;
             if (report) (*report)[li] = rep;
             continue;

@@ -5,6 +5,8 @@
 #include <limits>
 #include <tuple>
 
+#include <glm/common.hpp>
+
 #include "dyntex/rig/opaque_masks.hpp"
 #include "dyntex/rig/regions.hpp"
 #include "geometry.hpp"
@@ -141,6 +143,59 @@ std::vector<int> join_islands(const RegionMap& m, const std::vector<std::tuple<i
     return lab;
 }
 
+// A clipping mask's cards: its base's, textured from the clipped layer. Its opaque pixels lie
+// inside the base's (its alpha is the base's times its own), whose cards draw every one of them
+// exactly once at rest; and the two layers' pixels at one canvas point share vertices, bones and
+// weights, so they move as one and the shading never leaves its base. Triangles whose rest box
+// holds no paint of this layer are dropped (fewer to draw; they would draw nothing).
+CardMesh clipped_mesh(const CardMesh& base, const Layer& L, const std::vector<std::uint8_t>& mask, int layer) {
+    const int w = L.image.width, h = L.image.height;
+    // Summed-area table of the paint, (w + 1) x (h + 1).
+    std::vector<long> sat(static_cast<std::size_t>(w + 1) * (h + 1), 0);
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x)
+            sat[static_cast<std::size_t>(y + 1) * (w + 1) + x + 1] = mask[static_cast<std::size_t>(y) * w + x] +
+                                                                     sat[static_cast<std::size_t>(y) * (w + 1) + x + 1] +
+                                                                     sat[static_cast<std::size_t>(y + 1) * (w + 1) + x] -
+                                                                     sat[static_cast<std::size_t>(y) * (w + 1) + x];
+    auto paint_in = [&](int x0, int y0, int x1, int y1) {  // [x0, x1) x [y0, y1), image px
+        x0 = std::clamp(x0, 0, w), x1 = std::clamp(x1, 0, w), y0 = std::clamp(y0, 0, h), y1 = std::clamp(y1, 0, h);
+        if (x0 >= x1 || y0 >= y1) return false;
+        auto at = [&](int x, int y) { return sat[static_cast<std::size_t>(y) * (w + 1) + x]; };
+        return at(x1, y1) - at(x0, y1) - at(x1, y0) + at(x0, y0) > 0;
+    };
+    const glm::dvec2 off(L.x, L.y);
+    std::vector<std::array<int, 3>> kept;
+    std::vector<int> remap(base.vertices.size(), -1);
+    for (const auto& tri : base.triangles) {
+        glm::dvec2 lo(1e300), hi(-1e300);
+        for (int v : tri) {
+            lo = glm::min(lo, base.vertices[static_cast<std::size_t>(v)].rest - off);
+            hi = glm::max(hi, base.vertices[static_cast<std::size_t>(v)].rest - off);
+        }
+        if (!paint_in(static_cast<int>(std::floor(lo.x)), static_cast<int>(std::floor(lo.y)),
+                      static_cast<int>(std::ceil(hi.x)), static_cast<int>(std::ceil(hi.y))))
+            continue;
+        kept.push_back(tri);
+        for (int v : tri) remap[static_cast<std::size_t>(v)] = 0;
+    }
+    CardMesh m;
+    m.layer = layer;
+    for (std::size_t v = 0; v < base.vertices.size(); ++v) {
+        if (remap[v] < 0) continue;
+        remap[v] = static_cast<int>(m.vertices.size());
+        CardVertex cv = base.vertices[v];
+        const glm::dvec2 q = cv.rest - off;  // this layer's image px (integer offsets: exact)
+        cv.uv = {q.x / w, q.y / h};
+        m.vertices.push_back(cv);
+    }
+    for (auto tri : kept) {
+        for (int& v : tri) v = remap[static_cast<std::size_t>(v)];
+        m.triangles.push_back(tri);
+    }
+    return m;
+}
+
 }  // namespace
 
 Result<CardSet> build_cards(const RigData& rig, const LayerStack& stack, const RegionOptions& opt,
@@ -169,6 +224,14 @@ Result<CardSet> build_cards(const RigData& rig, const LayerStack& stack, const R
         if (opaque == 0) continue;  // nothing to draw
         const bool rigged = std::any_of(t.stack_layer.begin(), t.stack_layer.end(),
                                         [&](int sl) { return sl == static_cast<int>(li); });
+        if (!rigged && L.clip_base >= 0 && static_cast<std::size_t>(L.clip_base) < li) {
+            const auto base = std::find_if(out.meshes.begin(), out.meshes.end(),
+                                           [&](const CardMesh& bm) { return bm.layer == L.clip_base; });
+            if (base != out.meshes.end()) {
+                out.meshes.push_back(clipped_mesh(*base, L, mask, static_cast<int>(li)));
+                continue;
+            }
+        }
         // A still layer moves nowhere: coarse cells are enough (fewer vertices to export).
         const int g = std::max(1, static_cast<int>(std::lround(rigged ? opt.grid_px : std::max(opt.grid_px, opt.still_grid_px))));
         const int cw = (w + g - 1) / g, ch = (h + g - 1) / g;

@@ -736,9 +736,12 @@ TEST(LayersPsd, ClippingMasksTakeTheirBasesAlpha) {
                 const bool in_base = x >= 2 && x < 6 && y >= 2 && y < 6;
                 const float want = !in_base ? 0.0f : (x < 4 ? 1.0f : 51 / 255.0f);
                 EXPECT_NEAR(im.at(x, y)[3], want, 1e-6) << k << " " << x << "," << y;
-                if (want == 0.0f) EXPECT_EQ(im.at(x, y)[0], 0.0f);
+                if (want == 0.0f) { EXPECT_EQ(im.at(x, y)[0], 0.0f); }
             }
     }
-    EXPECT_TRUE(any_note(*r, "layer 'shade' is clipped to 'base' at rest"));
-    EXPECT_TRUE(any_note(*r, "layer 'shade2' is clipped to 'base' at rest"));
+    EXPECT_TRUE(any_note(*r, "layer 'shade' is clipped to 'base': it takes the base's alpha and moves with the base"));
+    EXPECT_TRUE(any_note(*r, "layer 'shade2' is clipped to 'base': it takes the base's alpha"));
+    EXPECT_EQ(r->layers[0].clip_base, -1);
+    EXPECT_EQ(r->layers[1].clip_base, 0);
+    EXPECT_EQ(r->layers[2].clip_base, 0);
 }

@@ -12,6 +12,8 @@
 #include "dyntex/core/pose.hpp"
 #include "dyntex/render/renderer.hpp"
 #include "dyntex/render/test_scene.hpp"
+#include "dyntex/rig/auto_skeleton.hpp"
+#include "dyntex/rig/regions.hpp"
 
 using namespace dyntex;
 using namespace dyntex::render;
@@ -625,4 +627,111 @@ TEST(Renderer, OverlappingCardsKeepAnAntiAliasedEdgeOpaque) {
         }
     // Outside the cards nothing is drawn.
     EXPECT_EQ(f.composite.at(5, 1)[3], 0.0f);
+}
+
+// A clipping mask (shading painted over a base, clipped to it) has no skeleton of its own: it is
+// drawn on its base's cards, so at any pose it stays inside the base. A curved stem with a soft
+// right edge; "shade" covers the canvas (a bigger image than the stem's), and "band" only the
+// stem's upper half; both hold the stem's alpha, as the PSD reader's clip gives them.
+TEST(Renderer, ClippingMasksMoveWithTheirBase) {
+    const int W = 96, H = 128;
+    auto make_stack = [&](bool linked) {
+        LayerStack s;
+        s.canvas_width = W;
+        s.canvas_height = H;
+        Layer stem;
+        stem.name = "stem";
+        stem.x = 40; stem.y = 8;
+        stem.image.width = 14; stem.image.height = 112;
+        stem.image.pixels.assign(14 * 112 * 4, 0.0f);
+        for (int y = 0; y < 112; ++y)
+            for (int x = 0; x < 14; ++x) {
+                const float a = x < 12 ? 1.0f : (x == 12 ? 0.5f : 0.0f);
+                float* p = stem.image.at(x, y);
+                p[0] = 0.2f * a; p[1] = 0.6f * a; p[2] = 0.1f * a; p[3] = a;
+            }
+        s.layers.push_back(stem);
+        for (const char* name : {"shade", "band"}) {
+            Layer l;
+            l.name = name;
+            l.image.width = W; l.image.height = H;
+            l.image.pixels.assign(static_cast<std::size_t>(W) * H * 4, 0.0f);
+            for (int y = 0; y < H; ++y)
+                for (int x = 0; x < W; ++x) {
+                    const int bx = x - stem.x, by = y - stem.y;
+                    const bool own = std::string(name) == "shade" || (by >= 0 && by < 56);
+                    if (!own || bx < 0 || by < 0 || bx >= 14 || by >= 112) continue;
+                    const float a = stem.image.at(bx, by)[3];
+                    float* p = l.image.at(x, y);
+                    p[0] = 0.9f * a; p[3] = a;
+                }
+            l.clip_base = linked ? 0 : -1;
+            s.layers.push_back(l);
+        }
+        return s;
+    };
+    struct Drawn {
+        std::vector<std::vector<float>> alpha;  // per layer, canvas-sized
+    };
+    auto draw = [&](bool linked, bool rest, std::vector<AutoSkeletonLayerReport>* rep) {
+        const LayerStack stack = make_stack(linked);
+        AutoSkeletonOptions ao;
+        ao.bone_length_px = 16;
+        auto rig = auto_skeleton(stack, ao, rep);
+        EXPECT_TRUE(rig) << rig.error().to_string();
+        auto cards = build_cards(*rig, stack, RegionOptions{});
+        EXPECT_TRUE(cards) << cards.error().to_string();
+        RenderOptions opt;
+        opt.motion_vectors = false;
+        auto r = Renderer::create(*rig, stack, *cards, opt);
+        EXPECT_TRUE(r) << r.error().to_string();
+        Pose pose = Pose::rest(*rig);
+        if (!rest)
+            for (std::size_t b = 0; b < pose.bone_angle.size(); ++b) pose.bone_angle[b] = 0.05 * static_cast<double>(b + 1);
+        FrameImage f;
+        r->render_pose(pose, f);
+        Drawn d;
+        d.alpha.assign(3, std::vector<float>(static_cast<std::size_t>(W) * H, 0.0f));
+        for (const LayerFrame& lf : f.layers)
+            for (int y = 0; y < lf.image.height; ++y)
+                for (int x = 0; x < lf.image.width; ++x)
+                    d.alpha[static_cast<std::size_t>(lf.layer)][static_cast<std::size_t>(lf.y + y) * W + lf.x + x] =
+                        lf.image.at(x, y)[3];
+        return std::make_pair(d, stack);
+    };
+    std::vector<AutoSkeletonLayerReport> rep;
+    const auto [bent, stack] = draw(true, false, &rep);
+    ASSERT_EQ(rep.size(), 3u);
+    EXPECT_TRUE(rep[0].rigged);
+    for (int k : {1, 2}) {
+        EXPECT_FALSE(rep[static_cast<std::size_t>(k)].rigged);
+        EXPECT_NE(rep[static_cast<std::size_t>(k)].skipped_because.find("clipped to 'stem'"), std::string::npos);
+    }
+    // The shade covers all of the stem: its drawn alpha is the stem's (to float rounding: the two
+    // images' texel coordinates differ by the offset of their boxes).
+    float shade_diff = 0;
+    for (std::size_t i = 0; i < bent.alpha[1].size(); ++i) shade_diff = std::max(shade_diff, std::abs(bent.alpha[1][i] - bent.alpha[0][i]));
+    EXPECT_LE(shade_diff, 1e-6f);
+    // The band never leaves the stem, and it does show.
+    float band_max = 0, worst = 0;
+    for (std::size_t i = 0; i < bent.alpha[2].size(); ++i) {
+        band_max = std::max(band_max, bent.alpha[2][i]);
+        worst = std::max(worst, bent.alpha[2][i] - bent.alpha[0][i]);
+    }
+    EXPECT_GT(band_max, 0.99f);
+    // (Its cards lack the stem's lower half, so its cut edge is anti-aliased by 16 samples where
+    // the stem's interior edge is decided at pixel centres: a few 1e-5 apart at most.)
+    EXPECT_LE(worst, 1e-4f);
+    // At rest each clipped layer is its own image.
+    const auto [rest, unused] = draw(true, true, nullptr);
+    for (int k : {1, 2})
+        for (int y = 0; y < H; ++y)
+            for (int x = 0; x < W; ++x)
+                ASSERT_NEAR(rest.alpha[static_cast<std::size_t>(k)][static_cast<std::size_t>(y) * W + x],
+                            stack.layers[static_cast<std::size_t>(k)].image.at(x, y)[3], 1e-6) << k << " " << x << "," << y;
+    // Unlinked (each thinned into bones of its own), the same pose tears the band off the stem.
+    const auto [apart, unused2] = draw(false, false, nullptr);
+    float off = 0;
+    for (std::size_t i = 0; i < apart.alpha[2].size(); ++i) off = std::max(off, apart.alpha[2][i] - apart.alpha[0][i]);
+    EXPECT_GT(off, 0.5f);
 }

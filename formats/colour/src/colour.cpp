@@ -231,7 +231,7 @@ Result<double> ColourConfig::icc_distance(const std::vector<unsigned char>& icc,
     std::vector<float> a;
     for (int r = 0; r < 5; ++r)
         for (int g = 0; g < 5; ++g)
-            for (int b = 0; b < 5; ++b) a.insert(a.end(), {r / 4.0f, g / 4.0f, b / 4.0f});
+            for (int b = 0; b < 5; ++b) a.insert(a.end(), {static_cast<float>(r) / 4.0f, static_cast<float>(g) / 4.0f, static_cast<float>(b) / 4.0f});
     std::vector<float> b = a;
     if (Status st = convert_rgb_from_icc(a.data(), a.size() / 3, icc, kXyzRole); !st) return st.error();
     if (Status st = convert_rgb(b.data(), b.size() / 3, space, kXyzRole); !st) return st.error();

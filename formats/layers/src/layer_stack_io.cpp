@@ -309,14 +309,18 @@ Result<LayerStack> read_psd(const std::string& path, const ColourConfig& cc, con
             if (rec->has_mask) stack.notes.push_back(where + " has a layer mask, which is ignored");
             if (rec->clipped) {
                 // A clipping mask shows only over its base, the nearest unclipped layer below: its
-                // pixels take the base's alpha here, at rest (it then moves with its own bones).
+                // pixels take the base's alpha here, at rest, and build_cards draws it on the base's
+                // card mesh (unless the rig gives it bones of its own), so it stays inside the base
+                // as the base moves.
                 if (clip_base < 0) {
                     stack.notes.push_back(where + " is a clipping mask with no layer below it; drawn as an ordinary layer");
                 } else {
                     const Layer& base = stack.layers[static_cast<std::size_t>(clip_base)];
                     clip_to(l, base);
                     l.visible = l.visible && base.visible;
-                    stack.notes.push_back(where + " is clipped to '" + base.name + "' at rest (it moves with its own bones)");
+                    l.clip_base = static_cast<int>(clip_base);
+                    stack.notes.push_back(where + " is clipped to '" + base.name + "': it takes the base's alpha and moves "
+                                          "with the base, unless the rig gives it bones of its own");
                 }
             }
         }

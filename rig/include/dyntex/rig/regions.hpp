@@ -124,6 +124,8 @@ Result<std::vector<RegionMap>> compute_regions(const RigData& rig, const LayerSt
 /// of a bone's pixels that its own axis does not cross (a patch of an overlapping leaf that the
 /// nearest-axis rule handed over) moves with the label it shares the longest border with. Weights: the primary bone (nearest labelled pixel related to the
 /// vertex's cells), blended over blend_px across joints with the parent / children.
+/// A clipping mask without bones of its own (Layer::clip_base) gets its base's cards instead,
+/// textured from itself (minus triangles over none of its paint), so it moves with its base.
 Result<CardSet> build_cards(const RigData& rig, const LayerStack& stack, const RegionOptions& opt,
                             std::vector<LayerRegionReport>* report = nullptr);
 

@@ -42,6 +42,10 @@ struct Layer {
     bool visible = true;
     float opacity = 1.0f;     ///< 0..1
     BlendMode blend = BlendMode::Normal;
+    /// Stack index of the layer this one is clipped to (a PSD clipping mask: its image already
+    /// holds the base's alpha at rest), or -1. Such a layer has no skeleton of its own by default:
+    /// build_cards draws it on its base's card mesh, so it moves with its base and stays inside it.
+    int clip_base = -1;
     ImageRGBA image;          ///< premultiplied linear float RGBA
 };
 
