@@ -745,3 +745,55 @@ TEST(LayersPsd, ClippingMasksTakeTheirBasesAlpha) {
     EXPECT_EQ(r->layers[1].clip_base, 0);
     EXPECT_EQ(r->layers[2].clip_base, 0);
 }
+
+// mask.psd (psd-tools' suite): 'Background copy' has a user mask over (23, 10)-(94, 67), black
+// outside it (as psd-tools reads the record). The layer shows only through it, and the stack,
+// composited as Photoshop does (normal blending of the encoded values), gives the file's own
+// flattened picture; with the mask ignored it would not.
+TEST(LayersPsd, UserMasksAreApplied) {
+    LayerReadOptions o;
+    o.working_space = "sRGB - Texture";
+    auto r = load("mask.psd", o);
+    ASSERT_TRUE(r) << r.error().to_string();
+    ASSERT_EQ(r->layers.size(), 3u);
+    const Layer& copy = r->layers[1];
+    ASSERT_EQ(copy.name, "Background copy");
+    long inside_opaque = 0;
+    for (int y = 0; y < copy.image.height; ++y)
+        for (int x = 0; x < copy.image.width; ++x) {
+            const int cx = copy.x + x, cy = copy.y + y;
+            const bool in = cx >= 23 && cx < 94 && cy >= 10 && cy < 67;
+            if (!in) {
+                ASSERT_EQ(copy.image.at(x, y)[3], 0.0f) << cx << "," << cy;
+            } else if (copy.image.at(x, y)[3] > 0.99f) {
+                ++inside_opaque;
+            }
+        }
+    EXPECT_GT(inside_opaque, 500);
+    EXPECT_FALSE(any_note(*r, "'Background copy' has a layer mask"));
+    EXPECT_TRUE(any_note(*r, "layer 'Shape 1' has a vector mask, which is not applied"));
+    const ImageRGBA ours = render::composite_layers(*r);
+    ASSERT_EQ(ours.pixels.size(), r->composite.pixels.size());
+    double worst = 0;
+    for (std::size_t i = 0; i < ours.pixels.size(); ++i)
+        worst = std::max(worst, std::abs(double(ours.pixels[i]) - r->composite.pixels[i]));
+    EXPECT_LE(worst, 1.5 / 255);
+    // The same file with the mask switched off (flags bit 1, the byte after the rectangle and the
+    // default colour): nothing is masked, with a note, and the picture is no longer the file's.
+    std::string d = bytes_of(kPsdDir / "mask.psd");
+    const std::string rect = std::string("\0\0\0\x0a\0\0\0\x17\0\0\0\x43\0\0\0\x5e", 16);
+    const std::size_t at = d.find(rect);
+    ASSERT_NE(at, std::string::npos);
+    ASSERT_EQ(d.find(rect, at + 1), std::string::npos);
+    d[at + 17] = static_cast<char>(d[at + 17] | 2);
+    const fs::path off = scratch() / "mask_off.psd";
+    std::ofstream(off, std::ios::binary) << d;
+    auto u = read_psd(off.string(), cc(), o);
+    ASSERT_TRUE(u) << u.error().to_string();
+    EXPECT_TRUE(any_note(*u, "'Background copy' has a layer mask that is switched off"));
+    const ImageRGBA plain = render::composite_layers(*u);
+    double apart = 0;
+    for (std::size_t i = 0; i < plain.pixels.size(); ++i)
+        apart = std::max(apart, std::abs(double(plain.pixels[i]) - r->composite.pixels[i]));
+    EXPECT_GT(apart, 20.0 / 255);
+}

@@ -109,23 +109,23 @@ TEST_F(Cli, DisplayReferredWorkingSpaceIsRefused) {
 }
 
 TEST_F(Cli, LayerReaderNotesReachTheUser) {
-    // mask.psd (psd-tools' suite) has layer masks, which dyntex ignores: a user must be told, by
-    // inspect (text and JSON) and by the commands that render from the layers.
+    // mask.psd (psd-tools' suite) has a vector mask, which dyntex does not apply: a user must be
+    // told, by inspect (text and JSON) and by the commands that render from the layers.
     const std::string psd = std::string(DYNTEX_SHARED_DIR) + "/testdata/psd-tools/mask.psd";
     CommandResult init = run_tool("init '" + psd + "' -o " + (dir / "mask.shot.json").string(), dir);
     ASSERT_EQ(init.status, 0) << init.output;
-    EXPECT_NE(init.output.find("note: " + psd + ": layer 'Shape 1' has a layer mask, which is ignored"), std::string::npos)
+    EXPECT_NE(init.output.find("note: " + psd + ": layer 'Shape 1' has a vector mask, which is not applied"), std::string::npos)
         << init.output;
     CommandResult text = run_tool("inspect " + (dir / "mask.shot.json").string(), dir);
     ASSERT_EQ(text.status, 0) << text.output;
-    EXPECT_NE(text.output.find("note     layer 'Shape 1' has a layer mask"), std::string::npos) << text.output;
+    EXPECT_NE(text.output.find("note     layer 'Shape 1' has a vector mask"), std::string::npos) << text.output;
     CommandResult json = run_tool("inspect --json " + (dir / "mask.shot.json").string() + " 2>/dev/null", dir);
     ASSERT_EQ(json.status, 0) << json.output;
     EXPECT_NE(json.output.find("\"notes\": ["), std::string::npos) << json.output;
     CommandResult render = run_tool("render --rest --frames 1001 -o " + (dir / "r.####.exr").string() + " " +
                                         (dir / "mask.shot.json").string(), dir);
     ASSERT_EQ(render.status, 0) << render.output;
-    EXPECT_NE(render.output.find("has a layer mask, which is ignored"), std::string::npos) << render.output;
+    EXPECT_NE(render.output.find("has a vector mask, which is not applied"), std::string::npos) << render.output;
     CommandResult quiet = run_tool("-q render --rest --frames 1001 -o " + (dir / "q.####.exr").string() + " " +
                                        (dir / "mask.shot.json").string(), dir);
     ASSERT_EQ(quiet.status, 0) << quiet.output;

@@ -128,6 +128,38 @@ void clip_to(Layer& l, const Layer& base) {
         }
 }
 
+/// A layer (or group) mask on `l` (premultiplied): every channel times the mask's value at the
+/// pixel's canvas position, its default colour outside its rectangle, with Photoshop's density
+/// (m' = 1 - density (1 - m)). A disabled mask changes nothing; feathering is not applied (noted).
+Status apply_user_mask(Layer& l, const std::string& path, const detail::PsdScan& scan, const detail::PsdLayerRecord& rec,
+                       int depth, const std::string& where, std::vector<std::string>& notes) {
+    const detail::PsdUserMask& m = rec.user_mask;
+    if (!m.present) return {};
+    if (m.disabled) {
+        notes.push_back(where + " has a layer mask that is switched off; it is not applied");
+        return {};
+    }
+    auto values = detail::decode_psd_user_mask(path, scan, rec, depth);
+    if (!values) return values.error();
+    if (m.feather_px > 0)
+        notes.push_back(where + "'s layer mask is feathered by " + std::to_string(m.feather_px) +
+                        " px in Photoshop; it is applied unfeathered");
+    const float density = static_cast<float>(m.density) / 255.0f;
+    const int mw = m.right - m.left, mh = m.bottom - m.top;
+    const float outside = static_cast<float>(m.default_colour) / 255.0f;
+    for (int y = 0; y < l.image.height; ++y)
+        for (int x = 0; x < l.image.width; ++x) {
+            const int mx = l.x + x - m.left, my = l.y + y - m.top;
+            const bool in = mx >= 0 && my >= 0 && mx < mw && my < mh && !values->empty();
+            const float v = in ? (*values)[static_cast<std::size_t>(my) * static_cast<std::size_t>(mw) + static_cast<std::size_t>(mx)] : outside;
+            const float k = 1.0f - density * (1.0f - v);
+            if (k == 1.0f) continue;
+            float* q = l.image.at(x, y);
+            for (int c = 0; c < 4; ++c) q[c] *= k;
+        }
+    return {};
+}
+
 /// Straight encoded pixels -> premultiplied `to`.
 Status straight_to_working(ImageRGBA& img, const ColourConfig& cc, const std::string& from, const std::string& to,
                            bool already_premultiplied) {
@@ -246,6 +278,7 @@ Result<LayerStack> read_psd(const std::string& path, const ColourConfig& cc, con
     // 'lsct' type 3) and ends with the record that carries its name (type 1 or 2).
     std::vector<std::vector<std::size_t>> open_groups;
     long clip_base = -1;  // stack index of the latest unclipped layer: what a clipping mask clips to
+    const int mask_depth = deep ? scan.deep_depth : 8;  // sample size of the records' mask channels
     for (std::size_t i = 1; i < subs.size(); ++i) {
         const RawSubimage& s = subs[i];
         const detail::PsdLayerRecord* rec = aligned ? &records[i - 1] : nullptr;
@@ -275,8 +308,13 @@ Result<LayerStack> read_psd(const std::string& path, const ColourConfig& cc, con
                 if (rec) {
                     l.visible = l.visible && !rec->hidden;
                     l.opacity *= static_cast<float>(rec->opacity) / 255.0f;
+                    // A group's mask masks each of its layers (as the group's composite would be).
+                    if (Status st = apply_user_mask(l, path, scan, *rec, mask_depth, "group '" + name + "'", stack.notes); !st)
+                        return st.error();
                 }
             }
+            if (rec && rec->user_mask.present && !rec->user_mask.disabled && members.empty())
+                stack.notes.push_back("group '" + name + "' has a layer mask but no layers");
             if (!open_groups.empty())
                 open_groups.back().insert(open_groups.back().end(), members.begin(), members.end());
             continue;
@@ -306,7 +344,10 @@ Result<LayerStack> read_psd(const std::string& path, const ColourConfig& cc, con
                 stack.notes.push_back(where + " blends by " + blend_mode_name(l.blend) +
                                       ", in linear light (Photoshop blends the encoded values: screen and add can "
                                       "look brighter, multiply nearly the same)");
-            if (rec->has_mask) stack.notes.push_back(where + " has a layer mask, which is ignored");
+            if (Status st = apply_user_mask(l, path, scan, *rec, mask_depth, where, stack.notes); !st) return st.error();
+            if (rec->has_vector_mask)
+                stack.notes.push_back(where + " has a vector mask, which is not applied (a shape layer's pixels already "
+                                      "hold its shape; rasterise a pixel layer's vector mask in Photoshop)");
             if (rec->clipped) {
                 // A clipping mask shows only over its base, the nearest unclipped layer below: its
                 // pixels take the base's alpha here, at rest, and build_cards draws it on the base's

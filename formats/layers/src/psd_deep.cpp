@@ -2,6 +2,7 @@
 
 #include <zlib.h>
 
+#include <algorithm>
 #include <bit>
 #include <cstdint>
 #include <fstream>
@@ -77,6 +78,17 @@ bool decode_psd_channel16(const unsigned char* p, std::size_t n, int code, int w
     return true;
 }
 
+bool decode_psd_channel8(const unsigned char* p, std::size_t n, int code, int w, int h, bool psb,
+                         std::vector<std::uint8_t>& out) {
+    if (!unpack_rows(p, n, code, static_cast<std::size_t>(w), h, psb, out)) return false;
+    if (code == 3)
+        for (int y = 0; y < h; ++y) {
+            std::uint8_t* r = &out[static_cast<std::size_t>(y) * static_cast<std::size_t>(w)];
+            for (int x = 1; x < w; ++x) r[x] = static_cast<std::uint8_t>(r[x] + r[x - 1]);
+        }
+    return true;
+}
+
 bool decode_psd_channel32(const unsigned char* p, std::size_t n, int code, int w, int h, bool psb,
                           std::vector<float>& out) {
     std::vector<unsigned char> bytes;
@@ -103,6 +115,53 @@ bool decode_psd_channel32(const unsigned char* p, std::size_t n, int code, int w
         }
     }
     return true;
+}
+
+Result<std::vector<float>> decode_psd_user_mask(const std::string& path, const PsdScan& scan, const PsdLayerRecord& r,
+                                                int depth) {
+    const PsdUserMask& m = r.user_mask;
+    const std::string where = "layer '" + r.name + "'";
+    const int w = m.right - m.left, h = m.bottom - m.top;
+    std::vector<float> out;
+    if (w <= 0 || h <= 0) return out;
+    if (w > 300000 || h > 300000 || static_cast<std::uint64_t>(w) * static_cast<std::uint64_t>(h) > (1ull << 31))
+        return Error{path, where, "its layer mask's bounds are past Photoshop's limits (damaged file?)"};
+    const auto k = static_cast<std::size_t>(
+        std::find(r.channel_id.begin(), r.channel_id.end(), m.channel) - r.channel_id.begin());
+    if (k >= r.channel_id.size()) return Error{path, where, "its layer mask has no channel data"};
+    std::ifstream f(path, std::ios::binary | std::ios::ate);
+    if (!f) return Error{path, "", "cannot open the file"};
+    const auto file_size = static_cast<std::uint64_t>(f.tellg());
+    const std::uint64_t at = r.channel_data[k], n = r.channel_bytes[k];
+    std::vector<unsigned char> bytes;
+    bool ok = at + n <= file_size;
+    if (ok) {
+        bytes.resize(static_cast<std::size_t>(n));
+        f.seekg(static_cast<std::streamoff>(at));
+        ok = static_cast<bool>(f.read(reinterpret_cast<char*>(bytes.data()), static_cast<std::streamsize>(n)));
+    }
+    const bool psb = scan.version == 2;
+    const int code = r.compression[k];
+    if (ok && depth == 8) {
+        std::vector<std::uint8_t> v;
+        ok = decode_psd_channel8(bytes.data(), bytes.size(), code, w, h, psb, v);
+        out.resize(v.size());
+        for (std::size_t i = 0; i < v.size(); ++i) out[i] = static_cast<float>(v[i]) / 255.0f;
+    } else if (ok && depth == 16) {
+        std::vector<std::uint16_t> v;
+        ok = decode_psd_channel16(bytes.data(), bytes.size(), code, w, h, psb, v);
+        out.resize(v.size());
+        for (std::size_t i = 0; i < v.size(); ++i) out[i] = static_cast<float>(v[i]) / 65535.0f;
+    } else if (ok && depth == 32) {
+        ok = decode_psd_channel32(bytes.data(), bytes.size(), code, w, h, psb, out);
+    } else {
+        ok = false;
+    }
+    if (!ok)
+        return Error{path, where,
+                     "its layer mask (channel " + std::to_string(m.channel) + ", " + psd_compression_name(code) +
+                         ") does not decode to its " + std::to_string(w) + "x" + std::to_string(h) + " px (damaged file?)"};
+    return out;
 }
 
 Result<std::vector<RawSubimage>> decode_psd_deep_layers(const std::string& path, const PsdScan& scan) {

@@ -26,6 +26,17 @@ bool decode_psd_channel16(const unsigned char* p, std::size_t n, int code, int w
 bool decode_psd_channel32(const unsigned char* p, std::size_t n, int code, int w, int h, bool psb,
                           std::vector<float>& out);
 
+/// The same for 8-bit samples (ZIP with prediction: each byte a difference from the one before
+/// it in the row, modulo 256).
+bool decode_psd_channel8(const unsigned char* p, std::size_t n, int code, int w, int h, bool psb,
+                         std::vector<std::uint8_t>& out);
+
+/// Layer record r's user mask (r.user_mask, which must be present) as 0..1 values over its
+/// rectangle, row by row, from its channel's bytes in the file: `depth` 8-, 16- or 32-bit samples
+/// (the depth of the layer block the record came from). Errors name the file and the layer.
+Result<std::vector<float>> decode_psd_user_mask(const std::string& path, const PsdScan& scan, const PsdLayerRecord& r,
+                                                int depth);
+
 /// One RawSubimage per record of scan.deep_records, bottom -> top: a zero-sized one for group
 /// markers and layers without pixels, else straight RGB(A): 16-bit
 /// integer art in 0..1 (not float data), or 32-bit floats (float data: Photoshop's 32-bit mode is

@@ -1,6 +1,7 @@
 #include "psd_scan.hpp"
 
 #include <algorithm>
+#include <bit>
 #include <cstdint>
 #include <fstream>
 #include <iterator>
@@ -96,7 +97,34 @@ Status parse_layer_info(Cursor& c, bool psb, const std::string& path, std::vecto
         const std::uint32_t extra = c.u32();
         const std::size_t extra_end = c.pos + extra;
         const std::uint32_t mask_len = c.u32();
-        r.has_mask = mask_len > 0;
+        const std::size_t mask_start = c.pos;
+        if (mask_len >= 18) {
+            // Layer mask data (Adobe's specification, in the order Photoshop writes it, as psd-tools
+            // reads it): rectangle, default colour, flags; from 36 bytes on, the "real" user mask's
+            // flags, default colour and rectangle (its pixels are channel -3, present when a vector
+            // mask is too); then the parameters, when flags bit 4 says so.
+            PsdUserMask& m = r.user_mask;
+            m.present = true;
+            m.top = c.i32(), m.left = c.i32(), m.bottom = c.i32(), m.right = c.i32();
+            m.default_colour = static_cast<int>(c.u8());
+            const std::uint32_t flags = c.u8();
+            m.disabled = (flags & 2u) != 0;
+            if (mask_len >= 36 && std::find(r.channel_id.begin(), r.channel_id.end(), -3) != r.channel_id.end()) {
+                m.channel = -3;
+                m.disabled = (c.u8() & 2u) != 0;
+                m.default_colour = static_cast<int>(c.u8());
+                m.top = c.i32(), m.left = c.i32(), m.bottom = c.i32(), m.right = c.i32();
+            } else if (mask_len >= 36) {
+                c.skip(18);
+            }
+            if ((flags & 16u) != 0 && c.pos < mask_start + mask_len) {
+                const std::uint32_t params = c.u8();
+                if (params & 1u) m.density = static_cast<int>(c.u8());
+                if (params & 2u) m.feather_px = std::bit_cast<double>(c.be(8));
+            }
+            if (std::find(r.channel_id.begin(), r.channel_id.end(), m.channel) == r.channel_id.end()) m.present = false;
+        }
+        c.pos = mask_start;
         c.skip(mask_len);
         c.skip(c.u32());  // blending ranges
         const std::uint32_t nlen = c.u8();
@@ -110,7 +138,7 @@ Status parse_layer_info(Cursor& c, bool psb, const std::string& path, std::vecto
             const std::uint64_t n = len(psb && has_8byte_length(key));
             const std::size_t data_start = c.pos;
             if (key == "lsct" || key == "lsdk") r.section = static_cast<int>(c.u32());
-            if (key == "vmsk" || key == "vsms") r.has_mask = true;
+            if (key == "vmsk" || key == "vsms") r.has_vector_mask = true;
             if (key == "iOpa") r.fill_opacity = static_cast<int>(c.u8());
             if (key == "luni") {  // Unicode name: UTF-16BE code units -> UTF-8
                 const std::uint32_t units = c.u32();

@@ -12,6 +12,19 @@
 
 namespace dyntex::detail {
 
+/// A layer's user mask, from its layer record's mask data: a grey picture over its own canvas
+/// rectangle (channel -2, or -3, the "real" user mask, when a vector mask is present too) that
+/// scales the layer's alpha, and `default_colour` (0 or 255) everywhere outside the rectangle.
+struct PsdUserMask {
+    bool present = false;
+    int channel = -2;            ///< the channel id holding its pixels
+    int top = 0, left = 0, bottom = 0, right = 0;  ///< canvas px
+    int default_colour = 255;
+    bool disabled = false;       ///< flags bit 1: the mask is switched off
+    int density = 255;           ///< 0..255; parameters applied (flags bit 4)
+    double feather_px = 0;       ///< not applied by dyntex (a note says so)
+};
+
 struct PsdLayerRecord {
     std::string name;           ///< 'luni' Unicode name as UTF-8, else the Pascal name (legacy encoding)
     bool unicode_name = false;  ///< name came from 'luni'
@@ -21,7 +34,8 @@ struct PsdLayerRecord {
     bool hidden = false;        ///< flags bit 1
     std::string blend;          ///< four-character blend key ("norm", "mul ", "pass", ...)
     int section = 0;            ///< 'lsct' divider type: 0 layer, 1/2 group (open/closed), 3 group end marker
-    bool has_mask = false;      ///< a user or vector mask (OIIO ignores masks)
+    PsdUserMask user_mask;      ///< applied by read_psd (OIIO ignores masks)
+    bool has_vector_mask = false;  ///< 'vmsk'/'vsms': a path; a shape layer's pixels already hold it
     bool clipped = false;       ///< clipping mask onto the layer below
     std::vector<int> compression;  ///< per channel: 0 raw, 1 RLE, 2 ZIP, 3 ZIP with prediction
     std::vector<int> channel_id;   ///< per channel: 0, 1, 2 colour, -1 transparency, -2/-3 masks
