@@ -18,6 +18,7 @@
 #include <map>
 #include <thread>
 
+#include "dyntex/core/composite.hpp"
 #include "dyntex/formats/colour.hpp"
 #include "dyntex/formats/layer_stack_io.hpp"
 #include "dyntex/formats/motion_json.hpp"
@@ -122,7 +123,7 @@ std::string example_shot_variant(const std::string& name, const fs::path& dir, c
 ImageRGBA encoded_value_composite(const LayerStack& stack, const ColourConfig& cc) {
     LayerStack encoded = stack;
     for (Layer& l : encoded.layers) EXPECT_TRUE(cc.convert(l.image, stack.working_space, "sRGB - Texture")) << l.name;
-    return render::composite_layers(encoded);
+    return composite_layers(encoded);
 }
 
 // Channel c of an RGBA canvas (w px a row) at pixel-index coordinates (px, py), bilinear,
@@ -149,7 +150,7 @@ TEST(RenderTool, RestReproducesEveryExampleComposite) {
         Result<LayerStack> stack = load_layer_stack(shot.value(), cc.value());
         ASSERT_TRUE(stack) << stack.error().to_string();
         // The input composite: its layers "over" in linear light, converted to the output space.
-        ImageRGBA ref = render::composite_layers(stack.value());
+        ImageRGBA ref = composite_layers(stack.value());
         ASSERT_TRUE(cc->convert(ref, stack->working_space, shot->output_space));
         const Plate plate = read_plate(expand_frame_pattern(out, 1001));
         ASSERT_EQ(plate.rgba.pixels.size(), ref.pixels.size());
@@ -179,7 +180,7 @@ TEST(RenderTool, NonLinearOutputSpaceEncodesTheLinearComposite) {
     ASSERT_TRUE(cc);
     Result<LayerStack> stack = load_layer_stack(shot.value(), cc.value());
     ASSERT_TRUE(stack) << stack.error().to_string();
-    ImageRGBA ref = render::composite_layers(stack.value());
+    ImageRGBA ref = composite_layers(stack.value());
     ASSERT_TRUE(cc->convert(ref, stack->working_space, "sRGB - Texture"));
     // The same layers blended in the encoded space (what must NOT come out).
     const ImageRGBA wrong = encoded_value_composite(stack.value(), cc.value());
@@ -205,7 +206,7 @@ TEST(RenderTool, NonLinearOutputSpaceEncodesTheLinearComposite) {
         for (const Layer& l : stack->layers)
             if (l.name == name) one.layers.push_back(l);
         ASSERT_EQ(one.layers.size(), 1u) << name;
-        ImageRGBA lref = render::composite_layers(one);
+        ImageRGBA lref = composite_layers(one);
         ASSERT_TRUE(cc->convert(lref, stack->working_space, "sRGB - Texture"));
         std::vector<float> px(ps.image_pixels() * 4);
         ASSERT_TRUE(in->read_image(sub, 0, 0, 4, OIIO::TypeDesc::FLOAT, px.data()));
@@ -243,7 +244,7 @@ TEST(RenderTool, PaintingBlendMatchesThePaintingProgramsComposite) {
     ASSERT_TRUE(stack) << stack.error().to_string();
     ImageRGBA ref = encoded_value_composite(stack.value(), cc.value());  // blended in the encoded values
     ASSERT_TRUE(cc->convert(ref, "sRGB - Texture", "ACEScg"));
-    ImageRGBA lin = render::composite_layers(stack.value());
+    ImageRGBA lin = composite_layers(stack.value());
     const Plate plate = read_plate(expand_frame_pattern(out, 1001));
     ASSERT_EQ(plate.rgba.pixels.size(), ref.pixels.size());
     std::vector<unsigned char> a, b, c;

@@ -9,6 +9,7 @@
 #include <cstring>
 #include <numbers>
 
+#include "dyntex/core/composite.hpp"
 #include "dyntex/core/pose.hpp"
 #include "dyntex/render/renderer.hpp"
 #include "dyntex/render/test_scene.hpp"

@@ -35,9 +35,4 @@ struct TestScene {
 
 TestScene make_swaying_plant(const TestSceneOptions& options);
 
-/// The layers composited back to front at rest ("over", or the layer's blend mode by the W3C
-/// general form on straight colours), straight from the layer images: the picture a rest render
-/// must reproduce.
-ImageRGBA composite_layers(const LayerStack& stack);
-
 }  // namespace dyntex::render
