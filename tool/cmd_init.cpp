@@ -41,6 +41,7 @@ int run_init(const InitArgs& a, const GlobalOptions& g) {
     auto cc = ColourConfig::load("");
     if (!cc) return report(cc.error());
     LayerReadOptions ro;
+    ro.check_flattened = true;  // say now if the layers will not look like the painting
     auto stack = psd ? read_psd(a.input, *cc, ro) : read_layer_manifest(a.input, *cc, ro);
     if (!stack) return report(stack.error());
     layer_notes(g, a.input, stack->notes);

@@ -35,7 +35,7 @@ int inspect(const std::string& shot_path, bool as_json, bool skip_layers) {
     if (!skip_layers) {
         auto cc = ColourConfig::load(shot->ocio_config);
         if (!cc) return report(cc.error());
-        auto stack = load_layer_stack(*shot, *cc);
+        auto stack = load_layer_stack(*shot, *cc, /*check_flattened=*/true);
         if (!stack) return report(stack.error());
         out["canvas"] = {stack->canvas_width, stack->canvas_height};
         out["notes"] = stack->notes;  // what the layer reader skipped or approximated

@@ -17,6 +17,7 @@
 
 #include "../../formats/layers/src/bounded_read.hpp"
 #include "../../formats/layers/src/psd_deep.hpp"
+#include "dyntex/core/composite.hpp"
 #include "dyntex/formats/layer_stack_io.hpp"
 #include "dyntex/formats/psd_writer.hpp"
 #include "dyntex/render/test_scene.hpp"
@@ -554,7 +555,7 @@ TEST(LayersPsd, ManifestLayerFilesProfileDecodesToo) {
 // The layers' composite, in `space`, against the composite the file stores (read by OIIO as
 // float), within `tol`, pixel by pixel.
 void expect_composite_is_the_files(const LayerStack& st, const std::string& file, const std::string& space, double tol) {
-    ImageRGBA ours = render::composite_layers(st);
+    ImageRGBA ours = composite_layers(st);
     ASSERT_TRUE(cc().convert(ours, st.working_space, space));
     auto in = OIIO::ImageInput::open((kPsdDir / file).string());
     ASSERT_TRUE(in);
@@ -746,6 +747,20 @@ TEST(LayersPsd, ClippingMasksTakeTheirBasesAlpha) {
     EXPECT_EQ(r->layers[2].clip_base, 0);
 }
 
+// A copy of psd-tools' mask.psd with its user mask switched off: flags bit 1, the byte after the
+// mask's rectangle (23, 10)-(94, 67) and its default colour. Empty if the rectangle is not found
+// exactly once.
+fs::path mask_switched_off() {
+    std::string d = bytes_of(kPsdDir / "mask.psd");
+    const std::string rect = std::string("\0\0\0\x0a\0\0\0\x17\0\0\0\x43\0\0\0\x5e", 16);
+    const std::size_t at = d.find(rect);
+    if (at == std::string::npos || d.find(rect, at + 1) != std::string::npos) return {};
+    d[at + 17] = static_cast<char>(d[at + 17] | 2);
+    const fs::path off = scratch() / "mask_off.psd";
+    std::ofstream(off, std::ios::binary) << d;
+    return off;
+}
+
 // mask.psd (psd-tools' suite): 'Background copy' has a user mask over (23, 10)-(94, 67), black
 // outside it (as psd-tools reads the record). The layer shows only through it, and the stack,
 // composited as Photoshop does (normal blending of the encoded values), gives the file's own
@@ -772,28 +787,72 @@ TEST(LayersPsd, UserMasksAreApplied) {
     EXPECT_GT(inside_opaque, 500);
     EXPECT_FALSE(any_note(*r, "'Background copy' has a layer mask"));
     EXPECT_TRUE(any_note(*r, "layer 'Shape 1' has a vector mask, which is not applied"));
-    const ImageRGBA ours = render::composite_layers(*r);
+    const ImageRGBA ours = composite_layers(*r);
     ASSERT_EQ(ours.pixels.size(), r->composite.pixels.size());
     double worst = 0;
     for (std::size_t i = 0; i < ours.pixels.size(); ++i)
         worst = std::max(worst, std::abs(double(ours.pixels[i]) - r->composite.pixels[i]));
     EXPECT_LE(worst, 1.5 / 255);
-    // The same file with the mask switched off (flags bit 1, the byte after the rectangle and the
-    // default colour): nothing is masked, with a note, and the picture is no longer the file's.
-    std::string d = bytes_of(kPsdDir / "mask.psd");
-    const std::string rect = std::string("\0\0\0\x0a\0\0\0\x17\0\0\0\x43\0\0\0\x5e", 16);
-    const std::size_t at = d.find(rect);
-    ASSERT_NE(at, std::string::npos);
-    ASSERT_EQ(d.find(rect, at + 1), std::string::npos);
-    d[at + 17] = static_cast<char>(d[at + 17] | 2);
-    const fs::path off = scratch() / "mask_off.psd";
-    std::ofstream(off, std::ios::binary) << d;
+    // The same file with the mask switched off: nothing is masked, with a note, and the picture
+    // is no longer the file's.
+    const fs::path off = mask_switched_off();
+    ASSERT_FALSE(off.empty());
     auto u = read_psd(off.string(), cc(), o);
     ASSERT_TRUE(u) << u.error().to_string();
     EXPECT_TRUE(any_note(*u, "'Background copy' has a layer mask that is switched off"));
-    const ImageRGBA plain = render::composite_layers(*u);
+    const ImageRGBA plain = composite_layers(*u);
     double apart = 0;
     for (std::size_t i = 0; i < plain.pixels.size(); ++i)
         apart = std::max(apart, std::abs(double(plain.pixels[i]) - r->composite.pixels[i]));
     EXPECT_GT(apart, 20.0 / 255);
+}
+
+// OpenImageIO 2.4 gives a grayscale PSD's layers zero alpha; dyntex decodes them itself. In
+// colormodes__4x4_8bit_grayscale.psd, 'Gradient Fill 1' stores (as psd-tools' record shows) an
+// opaque transparency channel and grey samples 0x18 0x32 0x5f 0xac / 0x32 0x17 ... 0x18, row by
+// row; the layers then add up to the file's own picture.
+TEST(LayersPsd, GrayscaleLayersKeepTheirAlpha) {
+    LayerReadOptions o;
+    o.working_space = "sRGB - Texture";
+    o.check_flattened = true;
+    auto r = load("colormodes__4x4_8bit_grayscale.psd", o);
+    ASSERT_TRUE(r) << r.error().to_string();
+    ASSERT_EQ(r->layers.size(), 1u);
+    const Layer& l = r->layers[0];
+    EXPECT_EQ(l.name, "Gradient Fill 1");
+    for (int y = 0; y < 4; ++y)
+        for (int x = 0; x < 4; ++x) EXPECT_EQ(l.image.at(x, y)[3], 1.0f) << x << "," << y;
+    const int grey[16] = {0x18, 0x32, 0x5f, 0xac, 0x32, 0x17, 0x32, 0x5e, 0x5f, 0x33, 0x18, 0x32, 0xad, 0x5f, 0x32, 0x18};
+    for (int y = 0; y < 4; ++y)
+        for (int x = 0; x < 4; ++x)
+            for (int c = 0; c < 3; ++c) EXPECT_NEAR(l.image.at(x, y)[c], grey[y * 4 + x] / 255.0, 1e-6) << x << "," << y;
+    EXPECT_FALSE(any_note(*r, "do not add up"));
+}
+
+// The layers as read against the file's own flattened picture: psd-tools' mask.psd adds up (its
+// mask applied) and says nothing; with the mask switched off, and with a Hue/Saturation
+// adjustment layer that dyntex skips, the note says how much of the picture differs.
+TEST(LayersPsd, LayersThatDoNotAddUpToTheFlattenedPictureAreReported) {
+    LayerReadOptions o;
+    o.check_flattened = true;
+    auto m = load("mask.psd", o);
+    ASSERT_TRUE(m) << m.error().to_string();
+    EXPECT_FALSE(any_note(*m, "do not add up")) << m->notes.size();
+    const fs::path off = mask_switched_off();
+    ASSERT_FALSE(off.empty());
+    auto u = read_psd(off.string(), cc(), o);
+    ASSERT_TRUE(u) << u.error().to_string();
+    EXPECT_TRUE(any_note(*u, "the layers do not add up to the file's flattened picture"));
+    auto adj = load("adjustments__huesaturation_colorize_rgb.psd", o);
+    ASSERT_TRUE(adj) << adj.error().to_string();
+    EXPECT_TRUE(any_note(*adj, "the layers do not add up to the file's flattened picture: 100.0 % of the canvas"));
+    // Without the option nothing is compared.
+    auto quiet = load("adjustments__huesaturation_colorize_rgb.psd", {});
+    ASSERT_TRUE(quiet);
+    EXPECT_FALSE(any_note(*quiet, "do not add up"));
+    // A file saved without a real flattened picture (version info: hasRealMergedData 0) is not
+    // compared: psd-tools finds no composite in layers-minimal__pixel-layer.psd.
+    auto blank = load("layers-minimal__pixel-layer.psd", o);
+    ASSERT_TRUE(blank);
+    EXPECT_FALSE(any_note(*blank, "do not add up"));
 }

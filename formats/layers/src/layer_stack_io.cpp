@@ -5,10 +5,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <set>
 
 #include "bounded_read.hpp"
+#include "dyntex/core/composite.hpp"
 #include "psd_deep.hpp"
 #include "dyntex/formats/shot_json.hpp"
 #include "psd_scan.hpp"
@@ -160,6 +162,68 @@ Status apply_user_mask(Layer& l, const std::string& path, const detail::PsdScan&
     return {};
 }
 
+/// The file's own flattened picture against its layers as read (masks, clipping, opacity, blend
+/// modes), both composited where Photoshop blends (`blend_space`: the art's encoding, or linear
+/// light for 32-bit files): where they differ, something of the painting is not in the layers
+/// (layer effects, adjustment layers, vector masks on pixel layers, unsupported blend modes), so
+/// the rest plate will not look like the painting. A note says how much differs and where.
+/// Photoshop flattens a document without transparency onto white, so the layers are too when
+/// the picture is opaque everywhere.
+Status check_flattened(LayerStack& stack, const ColourConfig& cc, const std::string& blend_space) {
+    const ImageRGBA& file_picture = stack.composite;
+    const auto npx = static_cast<std::size_t>(stack.canvas_width) * static_cast<std::size_t>(stack.canvas_height);
+    if (file_picture.width != stack.canvas_width || file_picture.height != stack.canvas_height || npx == 0) return {};
+    LayerStack enc;
+    enc.canvas_width = stack.canvas_width;
+    enc.canvas_height = stack.canvas_height;
+    enc.layers = stack.layers;
+    ImageRGBA ref = file_picture;
+    if (blend_space != stack.working_space) {
+        for (Layer& l : enc.layers)
+            if (Status st = cc.convert(l.image, stack.working_space, blend_space); !st) return st;
+        if (Status st = cc.convert(ref, stack.working_space, blend_space); !st) return st;
+    }
+    // A picture opaque everywhere over layers that are not: Photoshop flattened them onto white,
+    // and blended them with it (a screen or add layer over the white is white).
+    bool opaque = true;
+    for (std::size_t i = 0; i < npx && opaque; ++i) opaque = ref.pixels[i * 4 + 3] >= 0.999f;
+    if (opaque) {
+        Layer white;
+        white.name = "(white)";
+        white.image.width = stack.canvas_width;
+        white.image.height = stack.canvas_height;
+        white.image.pixels.assign(npx * 4, 1.0f);
+        enc.layers.insert(enc.layers.begin(), std::move(white));
+    }
+    const ImageRGBA ours = composite_layers(enc);
+    constexpr float kTolerance = 3.0f / 255;  // the file's 8-bit rounding and blend-space subtleties
+    std::size_t differ = 0;
+    float worst = 0;
+    int wx = 0, wy = 0, x0 = stack.canvas_width, y0 = stack.canvas_height, x1 = -1, y1 = -1;
+    for (int y = 0; y < stack.canvas_height; ++y)
+        for (int x = 0; x < stack.canvas_width; ++x) {
+            const float* a = ours.at(x, y);
+            const float* b = ref.at(x, y);
+            float d = std::abs(a[3] - b[3]);
+            for (int c = 0; c < 3; ++c) d = std::max(d, std::abs(a[c] - b[c]));
+            if (d <= kTolerance) continue;
+            ++differ;
+            if (d > worst) worst = d, wx = x, wy = y;
+            x0 = std::min(x0, x), y0 = std::min(y0, y), x1 = std::max(x1, x), y1 = std::max(y1, y);
+        }
+    if (differ * 1000 <= npx) return {};  // a few stray pixels: not worth a word
+    char share[32];
+    std::snprintf(share, sizeof share, "%.1f", 100.0 * static_cast<double>(differ) / static_cast<double>(npx));
+    stack.notes.push_back("the layers do not add up to the file's flattened picture: " + std::string(share) +
+                          " % of the canvas differs, by up to " + std::to_string(static_cast<int>(std::lround(worst * 255))) +
+                          "/255 (at " + std::to_string(wx) + "," + std::to_string(wy) + "; within " + std::to_string(x0) + "," +
+                          std::to_string(y0) + "-" + std::to_string(x1 + 1) + "," + std::to_string(y1 + 1) +
+                          "), so the rest plate will not look like the painting. Likely: layer effects, adjustment "
+                          "layers, vector masks or blend modes dyntex does not draw (rasterise or merge them in Photoshop), "
+                          "or a file saved without Maximize Compatibility");
+    return {};
+}
+
 /// Straight encoded pixels -> premultiplied `to`.
 Status straight_to_working(ImageRGBA& img, const ColourConfig& cc, const std::string& from, const std::string& to,
                            bool already_premultiplied) {
@@ -212,19 +276,21 @@ Result<LayerStack> read_psd(const std::string& path, const ColourConfig& cc, con
     for (const auto& r : scan.records)
         for (int c : r.compression)
             if (c >= 2) return zip_refusal("layer '" + r.name + "'", c);
-    // A 16- or 32-bit file's layers are in its 'Lr16' / 'Lr32' block, which OIIO skips: decoded
-    // here (psd_deep).
+    // A 16- or 32-bit file's layers are in its 'Lr16' / 'Lr32' block, which OIIO skips, and OIIO
+    // gives a grayscale file's layers zero alpha: those are decoded here (psd_deep), and OIIO reads
+    // only the flattened picture.
     const bool deep = scan.depth > 8 && scan.deep_depth == scan.depth && scan.deep_records_ok && !scan.deep_records.empty();
+    const bool own8 = scan.depth == 8 && scan.mode == 1 && scan.records_ok && !scan.records.empty();
     const std::vector<detail::PsdLayerRecord>& records = deep ? scan.deep_records : scan.records;
 
-    auto raw = detail::read_image_file_bounded(path, opt.timeout_s, false,
+    auto raw = detail::read_image_file_bounded(path, opt.timeout_s, own8,
                                                opt.through_image_cache ? detail::ReadPath::ImageCache
                                                                        : detail::ReadPath::ImageInput);
     if (!raw) return raw.error();
     auto& subs = raw->subimages;
     if (subs.empty()) return Error{path, "", "the file has no image in it"};
-    if (deep && subs.size() == 1) {
-        auto layers = detail::decode_psd_deep_layers(path, scan);
+    if ((deep || own8) && subs.size() == 1) {
+        auto layers = detail::decode_psd_layers(path, scan, records, deep ? scan.deep_depth : 8);
         if (!layers) return layers.error();
         for (auto& l : layers.value()) subs.push_back(std::move(l));
     }
@@ -376,6 +442,9 @@ Result<LayerStack> read_psd(const std::string& path, const ColourConfig& cc, con
             stack.notes.push_back("more than one layer is named '" + l.name + "': a rig naming it gets the first");
     if (stack.layers.empty())
         return Error{path, "", "no layer with pixels (every layer is empty, an adjustment or a fill)"};
+    if (opt.check_flattened && scan.has_real_merged_data)
+        if (Status st = check_flattened(stack, cc, comp.float_data ? stack.working_space : opt.colorspace); !st)
+            return Error{path, "", st.error().message};
     return stack;
 }
 
@@ -479,7 +548,7 @@ Result<LayerStack> read_multipart_exr(const std::string& path, const ColourConfi
     return stack;
 }
 
-Result<LayerStack> load_layer_stack(const ShotData& shot, const ColourConfig& cc) {
+Result<LayerStack> load_layer_stack(const ShotData& shot, const ColourConfig& cc, bool check_flattened) {
     // Layers are blended, filtered and composited in the working space, so it must be linear
     // light. A space that declares no encoding (older configs) is taken at its word. (With
     // colour.blend "painting" the layers stay in their own encoded space instead, by request.)
@@ -493,6 +562,7 @@ Result<LayerStack> load_layer_stack(const ShotData& shot, const ColourConfig& cc
     opt.embedded_profile = !shot.layer_colorspace_set;
     opt.working_space = shot.blend_painting ? shot.layer_colorspace : shot.working_space;
     opt.background = shot.background;
+    opt.check_flattened = check_flattened;
     switch (shot.layer_source) {
         case LayerSource::Psd: return read_psd(shot.layers_path, cc, opt);
         case LayerSource::Manifest: return read_layer_manifest(shot.layers_path, cc, opt);

@@ -164,10 +164,10 @@ Result<std::vector<float>> decode_psd_user_mask(const std::string& path, const P
     return out;
 }
 
-Result<std::vector<RawSubimage>> decode_psd_deep_layers(const std::string& path, const PsdScan& scan) {
-    if (scan.deep_depth != 16 && scan.deep_depth != 32)
-        return Error{path, "", "no 16- or 32-bit layer data ('Lr16', 'Lr32') to decode"};
-    const bool f32 = scan.deep_depth == 32;
+Result<std::vector<RawSubimage>> decode_psd_layers(const std::string& path, const PsdScan& scan,
+                                                   const std::vector<PsdLayerRecord>& records, int depth) {
+    if (depth != 8 && depth != 16 && depth != 32) return Error{path, "", std::to_string(depth) + "-bit layer data"};
+    const bool f32 = depth == 32;
     // Only the channels' own bytes are read (scan_psd found where they lie), not the file again.
     std::ifstream f(path, std::ios::binary | std::ios::ate);
     if (!f) return Error{path, "", "cannot open the file"};
@@ -175,7 +175,8 @@ Result<std::vector<RawSubimage>> decode_psd_deep_layers(const std::string& path,
     std::vector<unsigned char> bytes;
     const bool grey = scan.mode == 1;
     std::vector<RawSubimage> out;
-    for (const PsdLayerRecord& r : scan.deep_records) {
+    std::vector<std::uint8_t> samples8;
+    for (const PsdLayerRecord& r : records) {
         RawSubimage s;
         s.name = r.name;
         s.x = r.left;
@@ -213,6 +214,10 @@ Result<std::vector<RawSubimage>> decode_psd_deep_layers(const std::string& path,
             }
             if (ok && f32) {
                 ok = decode_psd_channel32(bytes.data(), bytes.size(), r.compression[k], w, h, psb, planes[slot]);
+            } else if (ok && depth == 8) {
+                ok = decode_psd_channel8(bytes.data(), bytes.size(), r.compression[k], w, h, psb, samples8);
+                planes[slot].resize(samples8.size());
+                for (std::size_t i = 0; i < samples8.size(); ++i) planes[slot][i] = static_cast<float>(samples8[i]) / 255.0f;
             } else if (ok) {
                 ok = decode_psd_channel16(bytes.data(), bytes.size(), r.compression[k], w, h, psb, samples);
                 planes[slot].resize(samples.size());
@@ -222,7 +227,7 @@ Result<std::vector<RawSubimage>> decode_psd_deep_layers(const std::string& path,
                 return Error{path, "layer '" + r.name + "'",
                              "channel " + std::to_string(id) + " (" + psd_compression_name(r.compression[k]) +
                                  ") does not decode to the layer's " + std::to_string(w) + "x" + std::to_string(h) + " " +
-                                 std::to_string(scan.deep_depth) + "-bit samples (damaged file?)"};
+                                 std::to_string(depth) + "-bit samples (damaged file?)"};
             have[slot] = true;
         }
         if (grey) have[1] = have[2] = have[0], planes[1] = planes[2] = planes[0];

@@ -1,6 +1,7 @@
 #pragma once
-// The layers of a 16- or 32-bit PSD. OpenImageIO 2.4 reads only the flattened composite of such a
-// file: its layers live in the 'Lr16' / 'Lr32' block, which that reader skips. psd_scan finds the block's layer
+// PSD layers that OpenImageIO 2.4 does not read: a 16- or 32-bit file's (they live in the 'Lr16' /
+// 'Lr32' block, which that reader skips), and an 8-bit grayscale file's (it gives their alpha as
+// zero). psd_scan finds the block's layer
 // records and where each channel's data lies; this decodes the channels (raw, RLE, ZIP, ZIP with
 // prediction, per the Adobe Photoshop File Formats Specification; zlib inflates) into the same
 // RawSubimage form the OIIO reader gives, so read_psd treats both alike.
@@ -37,11 +38,13 @@ bool decode_psd_channel8(const unsigned char* p, std::size_t n, int code, int w,
 Result<std::vector<float>> decode_psd_user_mask(const std::string& path, const PsdScan& scan, const PsdLayerRecord& r,
                                                 int depth);
 
-/// One RawSubimage per record of scan.deep_records, bottom -> top: a zero-sized one for group
-/// markers and layers without pixels, else straight RGB(A): 16-bit
-/// integer art in 0..1 (not float data), or 32-bit floats (float data: Photoshop's 32-bit mode is
-/// linear); channels "R", "G", "B" and "A" when the layer has transparency; grey files give
-/// R = G = B. Errors name the file, the layer and the channel.
-Result<std::vector<RawSubimage>> decode_psd_deep_layers(const std::string& path, const PsdScan& scan);
+/// One RawSubimage per layer record (scan.records for 8-bit samples, scan.deep_records with
+/// scan.deep_depth for 16 and 32), bottom -> top: a zero-sized one for group markers and layers
+/// without pixels, else straight RGB(A): 8- or 16-bit integer art in 0..1 (not float data), or
+/// 32-bit floats (float data: Photoshop's 32-bit mode is linear); channels "R", "G", "B" and "A"
+/// when the layer has transparency; grey files give R = G = B. Errors name the file, the layer
+/// and the channel.
+Result<std::vector<RawSubimage>> decode_psd_layers(const std::string& path, const PsdScan& scan,
+                                                   const std::vector<PsdLayerRecord>& records, int depth);
 
 }  // namespace dyntex::detail

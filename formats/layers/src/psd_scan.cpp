@@ -235,7 +235,27 @@ Result<PsdScan> scan_psd(const std::string& path) {
 
     c.skip(c.u32());  // colour mode data
     if (c.past_end) return truncated(path, "colour mode data", d.size());
-    c.skip(c.u32());  // image resources
+    // Image resources: only 1057 (version info) matters here. Its hasRealMergedData byte is 0
+    // when the file was saved without Maximize Compatibility: the flattened picture is a blank.
+    {
+        const std::uint32_t res_len = c.u32();
+        const std::size_t res_start = c.pos, res_end = c.pos + res_len;
+        while (!c.past_end && c.pos + 12 <= res_end && c.chars(4) == "8BIM") {
+            const std::uint32_t id = c.u16();
+            const std::uint32_t nlen = c.u8();
+            c.skip(nlen + ((nlen + 1) % 2));  // Pascal name, padded to even
+            const std::uint32_t n = c.u32();
+            const std::size_t data_start = c.pos;
+            if (id == 1057 && n >= 5) {
+                c.u32();  // version
+                s.has_real_merged_data = c.u8() != 0;
+            }
+            c.pos = data_start;
+            c.skip(n + (n % 2));
+        }
+        c.pos = res_start;
+        c.skip(res_len);
+    }
     if (c.past_end) return truncated(path, "image resources", d.size());
 
     const std::uint64_t lm_len = len(psb);

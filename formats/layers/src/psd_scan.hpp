@@ -53,6 +53,7 @@ struct PsdScan {
     bool deep_records_ok = false;
     std::vector<PsdLayerRecord> deep_records;  ///< that block's layers, bottom -> top
     int composite_compression = 0;
+    bool has_real_merged_data = true;     ///< image resource 1057: false = no real flattened picture
 };
 
 /// "raw", "RLE", "ZIP", "ZIP with prediction".

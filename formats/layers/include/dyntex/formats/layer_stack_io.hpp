@@ -19,6 +19,10 @@ struct LayerReadOptions {
     std::string working_space = "ACEScg";       ///< space of the returned pixels
     Background background;                      ///< key colour -> alpha 0 (paper 5.1)
     double timeout_s = 20;                      ///< s, bound on decoding one file
+    /// PSD: composite the layers as read and compare them with the file's own flattened picture;
+    /// a note when they differ (what the layers lack will be missing from the plates). Costs a
+    /// colour conversion of every layer: for init and inspect, not for every render.
+    bool check_flattened = false;
     /// Test hook: decode through OIIO's ImageCache (the path that spins forever on some PSDs) to
     /// show that the time bound holds whichever way OIIO reads.
     bool through_image_cache = false;
@@ -29,7 +33,8 @@ Result<LayerStack> read_layer_manifest(const std::string& path, const ColourConf
 /// EXR parts = layers, already linear (colour space from the part header's "colorspace"/"oiio:ColorSpace"
 /// attribute, else the working space).
 Result<LayerStack> read_multipart_exr(const std::string& path, const ColourConfig& cc, const LayerReadOptions& opt);
-/// Dispatch on shot.layer_source, with the shot's colour space, working space and background.
-Result<LayerStack> load_layer_stack(const ShotData& shot, const ColourConfig& cc);
+/// Dispatch on shot.layer_source, with the shot's colour space, working space and background
+/// (`check_flattened`: LayerReadOptions::check_flattened).
+Result<LayerStack> load_layer_stack(const ShotData& shot, const ColourConfig& cc, bool check_flattened = false);
 
 }  // namespace dyntex
