@@ -856,3 +856,21 @@ TEST(LayersPsd, LayersThatDoNotAddUpToTheFlattenedPictureAreReported) {
     ASSERT_TRUE(blank);
     EXPECT_FALSE(any_note(*blank, "do not add up"));
 }
+
+// colour.blend "painting" asks for the layers in the art's encoded space, but a 32-bit file is
+// linear light (Photoshop blends it linearly): with float_working_space set it stays linear, the
+// same pixels as an ordinary read, while 8-bit art does go to the encoded space.
+TEST(LayersPsd, PaintingBlendKeeps32BitArtLinear) {
+    LayerReadOptions painting;
+    painting.working_space = "sRGB - Texture";
+    painting.float_working_space = "ACEScg";
+    auto deep = load("32bit5x5.psd", painting);
+    auto linear = load("32bit5x5.psd", {});
+    ASSERT_TRUE(deep && linear);
+    EXPECT_EQ(deep->working_space, "ACEScg");
+    ASSERT_EQ(deep->layers.size(), linear->layers.size());
+    for (std::size_t i = 0; i < deep->layers.size(); ++i) EXPECT_EQ(deep->layers[i].image.pixels, linear->layers[i].image.pixels);
+    auto art = load("semi-transparent-layers.psd", painting);
+    ASSERT_TRUE(art);
+    EXPECT_EQ(art->working_space, "sRGB - Texture");
+}

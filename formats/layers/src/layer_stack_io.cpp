@@ -302,8 +302,12 @@ Result<LayerStack> read_psd(const std::string& path, const ColourConfig& cc, con
                          "use a layer manifest"};
 
     LayerStack stack;
-    stack.working_space = opt.working_space;
     const RawSubimage& comp = subs[0];
+    // A 32-bit file is linear light, and Photoshop blends it so: it keeps the linear space when
+    // the caller asks for the art's encoded space (colour.blend "painting").
+    const std::string& working =
+        comp.float_data && !opt.float_working_space.empty() ? opt.float_working_space : opt.working_space;
+    stack.working_space = working;
     stack.canvas_width = comp.full_width > 0 ? comp.full_width : comp.width;
     stack.canvas_height = comp.full_height > 0 ? comp.full_height : comp.height;
     // The ICC profile the file embeds (OIIO gives it with the composite).
@@ -313,13 +317,13 @@ Result<LayerStack> read_psd(const std::string& path, const ColourConfig& cc, con
         ImageRGBA img = to_rgba(s);
         apply_key(img, opt.background);
         if (!profile.empty() && !s.float_data) {
-            if (Status st = profile_to_working(img, cc, profile, opt.working_space); !st)
+            if (Status st = profile_to_working(img, cc, profile, working); !st)
                 return Error{path, layer, st.error().message};
             return img;
         }
-        const std::string from = s.float_data ? (cc.has_space("lin_rec709") ? "lin_rec709" : opt.working_space)
+        const std::string from = s.float_data ? (cc.has_space("lin_rec709") ? "lin_rec709" : working)
                                               : opt.colorspace;  // Photoshop's 32-bit mode is linear
-        if (auto st = straight_to_working(img, cc, from, opt.working_space, false); !st)
+        if (auto st = straight_to_working(img, cc, from, working, false); !st)
             return Error{path, layer, st.error().message};
         return img;
     };
@@ -516,7 +520,9 @@ Result<LayerStack> read_multipart_exr(const std::string& path, const ColourConfi
     if (raw->format != "openexr")
         return Error{path, "", "not an OpenEXR file (OpenImageIO reads it as '" + raw->format + "')"};
     LayerStack stack;
-    stack.working_space = opt.working_space;
+    // Parts are linear light: they keep the linear space when asked (LayerReadOptions).
+    const std::string& working = opt.float_working_space.empty() ? opt.working_space : opt.float_working_space;
+    stack.working_space = working;
     const auto& subs = raw->subimages;
     if (subs.empty()) return Error{path, "", "the file has no parts"};
     stack.canvas_width = subs[0].full_width;
@@ -526,9 +532,9 @@ Result<LayerStack> read_multipart_exr(const std::string& path, const ColourConfi
         const std::string name = s.name.empty() ? "part" + std::to_string(i) : s.name;
         const std::string where = "part " + std::to_string(i) + " ('" + name + "')";
         // Parts are scene-linear already; their header may name the space.
-        const std::string cs = (!s.colorspace.empty() && cc.has_space(s.colorspace)) ? s.colorspace : opt.working_space;
+        const std::string cs = (!s.colorspace.empty() && cc.has_space(s.colorspace)) ? s.colorspace : working;
         ImageRGBA img = to_rgba(s);
-        if (auto st = straight_to_working(img, cc, cs, opt.working_space, true); !st)
+        if (auto st = straight_to_working(img, cc, cs, working, true); !st)
             return Error{path, where, st.error().message};
         if (name == "composite" || name == "rgba") {
             stack.composite = std::move(img);
@@ -561,6 +567,7 @@ Result<LayerStack> load_layer_stack(const ShotData& shot, const ColourConfig& cc
     opt.colorspace = shot.layer_colorspace;
     opt.embedded_profile = !shot.layer_colorspace_set;
     opt.working_space = shot.blend_painting ? shot.layer_colorspace : shot.working_space;
+    if (shot.blend_painting) opt.float_working_space = shot.working_space;  // 32-bit art blends linearly
     opt.background = shot.background;
     opt.check_flattened = check_flattened;
     switch (shot.layer_source) {

@@ -17,6 +17,10 @@ struct LayerReadOptions {
     /// already, decodes its integer art instead of `colorspace` (false: `colorspace` always).
     bool embedded_profile = true;
     std::string working_space = "ACEScg";       ///< space of the returned pixels
+    /// When set, the space of the returned pixels for art stored as floats instead (a 32-bit PSD,
+    /// a multi-part EXR): with colour.blend "painting" working_space is the art's encoded space,
+    /// but float art is linear light and Photoshop blends 32-bit documents linearly.
+    std::string float_working_space;
     Background background;                      ///< key colour -> alpha 0 (paper 5.1)
     double timeout_s = 20;                      ///< s, bound on decoding one file
     /// PSD: composite the layers as read and compare them with the file's own flattened picture;
