@@ -168,6 +168,14 @@ TEST(GltfWriter, GlbAndGltfStructure) {
         EXPECT_EQ(model.materials[0].alphaMode, "OPAQUE");
         EXPECT_EQ(model.materials[1].alphaMode, "BLEND");
         EXPECT_EQ(model.materials[2].alphaMode, "MASK");
+        // The plant layer's opacity scales its texture's alpha; its screen mode rides in extras.
+        const auto& f1 = model.materials[1].pbrMetallicRoughness.baseColorFactor;
+        ASSERT_EQ(f1.size(), 4u);
+        EXPECT_EQ(f1[0], 1.0); EXPECT_EQ(f1[1], 1.0); EXPECT_EQ(f1[2], 1.0); EXPECT_EQ(f1[3], 0.75);
+        ASSERT_TRUE(model.materials[1].extras.Has("dyntex:blend"));
+        EXPECT_EQ(model.materials[1].extras.Get("dyntex:blend").Get<std::string>(), "screen");
+        EXPECT_FALSE(model.materials[0].extras.Has("dyntex:blend"));
+        EXPECT_EQ(model.materials[0].pbrMetallicRoughness.baseColorFactor[3], 1.0);
     }
     // No temporaries left.
     for (const auto& e : fs::directory_iterator(dir)) EXPECT_NE(e.path().filename().string()[0], '.') << e.path();

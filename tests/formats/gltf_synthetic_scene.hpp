@@ -96,6 +96,8 @@ inline ExportScene small_scene() {
     s.layers.push_back(synthetic_texture("background", 0, 0, 32, 24, false));
     for (std::size_t i = 0; i < s.layers.back().rgba.size(); ++i) s.layers.back().rgba[i] = (i % 4 == 3) ? 255 : 200;
     s.layers.push_back(synthetic_texture("plant", 150, 150, 160, 300, true));
+    s.layers.back().opacity = 0.75f;               // exported as baseColorFactor / texture scale
+    s.layers.back().blend = BlendMode::Screen;     // and as metadata
     s.layers.push_back(synthetic_texture("walker", 430, 220, 100, 210, false));
     s.layers[0].width = 32; s.layers[0].height = 24;  // stretched over the canvas by its card
     s.meshes.push_back(strips_along_bones(r, 1, s.layers[1], 12));

@@ -175,6 +175,28 @@ def test_usd_opens_and_validates(synthetic, key):
     _usd_validate(synthetic[key])
 
 
+@pytest.mark.parametrize("key", ["usda", "pointcache"])
+def test_usd_carries_layer_opacity_and_blend_mode(synthetic, key):
+    """The plant layer (opacity 0.75, screen): its texture's alpha is scaled by the opacity
+    (UsdUVTexture inputs:scale), its blend mode is the Mesh's customData; the others have neither."""
+    pxr = _pxr()
+    stage = pxr.Usd.Stage.Open(str(synthetic[key]))
+    meshes = {p.GetName(): p for p in stage.Traverse() if p.IsA(pxr.UsdGeom.Mesh)}
+    plant = [n for n in meshes if "plant" in n]
+    assert plant, list(meshes)
+    for name, prim in meshes.items():
+        blend = prim.GetCustomDataByKey("dyntex:blend")
+        material = pxr.UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()[0]
+        texture = pxr.UsdShade.Shader(material.GetPrim().GetChild("Texture"))
+        scale = texture.GetInput("scale")
+        if name in plant:
+            assert blend == "screen", name
+            assert tuple(scale.Get()) == (1, 1, 1, 0.75), name
+        else:
+            assert blend is None, name
+            assert not scale or scale.Get() is None, name
+
+
 # ---------------------------------------------------------------- USDZ packages
 
 def _check_usdz_layout(path):

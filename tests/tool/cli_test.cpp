@@ -131,3 +131,19 @@ TEST_F(Cli, LayerReaderNotesReachTheUser) {
     ASSERT_EQ(quiet.status, 0) << quiet.output;
     EXPECT_EQ(quiet.output.find("note:"), std::string::npos) << quiet.output;
 }
+
+TEST_F(Cli, ExportsLeaveHiddenLayersOut) {
+    // hidden-layer.psd (psd-tools' suite) hides 'Shape 2': the plates do not draw it, and the
+    // glTF and USD a TD imports must not show it either.
+    const std::string psd = std::string(DYNTEX_SHARED_DIR) + "/testdata/psd-tools/hidden-layer.psd";
+    const std::string shot = (dir / "hidden.shot.json").string();
+    ASSERT_EQ(run_tool("init '" + psd + "' -o " + shot, dir).status, 0);
+    for (const char* out : {"h.gltf", "h.usda"}) {
+        CommandResult r = run_tool("export " + shot + " --rest -o " + (dir / out).string(), dir);
+        ASSERT_EQ(r.status, 0) << r.output;
+        std::ifstream f(dir / out);
+        const std::string text((std::istreambuf_iterator<char>(f)), {});
+        EXPECT_NE(text.find("Shape_1"), std::string::npos) << out;
+        EXPECT_EQ(text.find("Shape_2"), std::string::npos) << out;
+    }
+}

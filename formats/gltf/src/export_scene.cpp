@@ -20,10 +20,16 @@ Result<ExportScene> export_scene_from_shot(const ShotData& shot, const ColourCon
     s.name = shot.name;
     s.rig = shot.rig;
     if (std::string e = build_topology(s.rig); !e.empty()) return Error{shot.shot_file, "rig", e};
-    s.meshes = cards.meshes;
+    // Hidden layers are not drawn in the plates, and not exported either.
+    for (const CardMesh& m : cards.meshes)
+        if (m.layer >= 0 && static_cast<std::size_t>(m.layer) < stack.layers.size() &&
+            stack.layers[static_cast<std::size_t>(m.layer)].visible)
+            s.meshes.push_back(m);
     for (const Layer& l : stack.layers) {
         ExportTexture t;
         t.name = l.name;
+        t.opacity = l.opacity;
+        t.blend = l.blend;
         t.width = l.image.width;
         t.height = l.image.height;
         t.x = l.x;
@@ -305,6 +311,7 @@ std::string alpha_mode_for(const ExportTexture& tex) {
         if (a != 255) opaque = false;
         if (a != 0 && a != 255) { binary = false; break; }
     }
+    if (tex.opacity < 1.0f) return "BLEND";  // the layer's opacity scales every texel's alpha
     if (opaque) return "OPAQUE";
     return binary ? "MASK" : "BLEND";
 }

@@ -146,6 +146,13 @@ Result<Built> build_model(const ExportScene& s, bool glb, const std::string& ste
             mat.doubleSided = true;
             mat.alphaMode = alpha_mode_for(tex);
             if (mat.alphaMode == "MASK") mat.alphaCutoff = 0.5;
+            if (tex.opacity < 1.0f) mat.pbrMetallicRoughness.baseColorFactor = {1.0, 1.0, 1.0, tex.opacity};
+            // glTF has no blend modes: a layer's non-normal mode goes along for the importer's script.
+            if (tex.blend != BlendMode::Normal) {
+                tinygltf::Value::Object extras;
+                extras["dyntex:blend"] = tinygltf::Value(std::string(blend_mode_name(tex.blend)));
+                mat.extras = tinygltf::Value(extras);
+            }
             model.materials.push_back(mat);
             layer_material[cm.layer] = static_cast<int>(model.materials.size()) - 1;
         }

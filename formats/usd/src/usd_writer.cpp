@@ -248,7 +248,8 @@ std::string quoted_tokens(const std::vector<std::string>& v) {
     return out + "]";
 }
 
-void write_material(Out& o, const std::string& looks, const std::string& name, const std::string& file, const std::string& alpha_mode) {
+void write_material(Out& o, const std::string& looks, const std::string& name, const std::string& file, const std::string& alpha_mode,
+                    float opacity) {
     const std::string mat = looks + "/" + name;
     o << "        def Material \"" << name << "\"\n        {\n"
       << "            token outputs:surface.connect = <" << mat << "/Surface.outputs:surface>\n\n"
@@ -263,7 +264,13 @@ void write_material(Out& o, const std::string& looks, const std::string& name, c
       << "            def Shader \"Texture\"\n            {\n"
       << "                uniform token info:id = \"UsdUVTexture\"\n"
       << "                asset inputs:file = @./" << file << "@\n"
-      << "                token inputs:sourceColorSpace = \"sRGB\"\n"
+      << "                token inputs:sourceColorSpace = \"sRGB\"\n";
+    // The layer's opacity scales the texture's alpha (UsdUVTexture's scale, per channel).
+    if (opacity < 1.0f) {
+        o << "                float4 inputs:scale = (1, 1, 1, ";
+        o.numf(opacity) << ")\n";
+    }
+    o
       << "                float2 inputs:st.connect = <" << mat << "/St.outputs:result>\n"
       << "                token inputs:wrapS = \"clamp\"\n"
       << "                token inputs:wrapT = \"clamp\"\n"
@@ -365,7 +372,12 @@ Status stream_usda(const ExportScene& s, UsdMode mode, const std::string& textur
         std::vector<std::string> schemas;
         if (bind) schemas.push_back("SkelBindingAPI");
         schemas.push_back("MaterialBindingAPI");
-        o << "    def Mesh \"" << names[m] << "\" (\n        prepend apiSchemas = " << quoted_tokens(schemas) << "\n    )\n    {\n";
+        o << "    def Mesh \"" << names[m] << "\" (\n        prepend apiSchemas = " << quoted_tokens(schemas) << "\n";
+        // USD has no blend modes: a layer's non-normal mode goes along as metadata.
+        if (const BlendMode b = s.layers[static_cast<std::size_t>(cm.layer)].blend; b != BlendMode::Normal)
+            o << "        customData = {\n            dictionary dyntex = {\n                string blend = \"" << blend_mode_name(b)
+              << "\"\n            }\n        }\n";  // key path "dyntex:blend"
+        o << "    )\n    {\n";
         o << "        uniform bool doubleSided = 1\n";
         o << "        int[] faceVertexCounts = ";
         o.list(cm.triangles.size(), [&](std::size_t) { o << '3'; }) << "\n";
@@ -443,7 +455,8 @@ Status stream_usda(const ExportScene& s, UsdMode mode, const std::string& textur
     std::vector<bool> done(s.layers.size(), false);
     for (std::size_t m = 0; m < s.meshes.size(); ++m) {
         const int l = s.meshes[m].layer;
-        write_material(o, looks, names[m], texture_stem + "_" + names[m] + ".png", alpha_mode_for(s.layers[l]));
+        write_material(o, looks, names[m], texture_stem + "_" + names[m] + ".png", alpha_mode_for(s.layers[l]),
+                           s.layers[l].opacity);
         done[l] = true;
     }
     o << "    }\n}\n";

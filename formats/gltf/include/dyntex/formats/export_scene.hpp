@@ -32,6 +32,8 @@ struct ExportTexture {
     int x = 0;  ///< px, canvas position of the image's left column
     int y = 0;  ///< px, canvas position of its top row
     std::vector<unsigned char> rgba;  ///< width*height*4
+    float opacity = 1.0f;             ///< the layer's opacity (glTF baseColorFactor alpha, USD texture scale)
+    BlendMode blend = BlendMode::Normal;  ///< carried as metadata only (glTF extras, USD customData)
 };
 
 struct ExportScene {
