@@ -874,3 +874,46 @@ TEST(LayersPsd, PaintingBlendKeeps32BitArtLinear) {
     ASSERT_TRUE(art);
     EXPECT_EQ(art->working_space, "sRGB - Texture");
 }
+
+// A layer style is drawn by Photoshop around the layer's pixels, not stored in them: a layer
+// with an effects block ('lfx2', whose descriptor's masterFXSwitch is on, or absent) gets a note;
+// one whose switch is off, or without the block, does not.
+TEST(LayersPsd, LayerEffectsAreReported) {
+    PsdDocument doc;
+    doc.width = doc.height = 4;
+    auto layer = [](const char* name) {
+        PsdLayer l;
+        l.name = name;
+        l.width = l.height = 4;
+        l.rgba.assign(64, 200);
+        return l;
+    };
+    // The tail of an effects descriptor: the item key "masterFXSwitch" (length, characters),
+    // its type 'bool', its value.
+    auto fx = [](bool on) {
+        std::string d("\0\0\0\0\0\0\0\x10", 8);
+        d += std::string("\0\0\0\x0e", 4) + "masterFXSwitch" + "bool" + std::string(1, on ? '\1' : '\0');
+        return d;
+    };
+    PsdLayer on = layer("styled"), off = layer("switched off"), bare = layer("bare"), old = layer("old style");
+    on.extra_blocks = {{"lfx2", fx(true)}};
+    off.extra_blocks = {{"lfx2", fx(false)}};
+    old.extra_blocks = {{"lrFX", std::string("\0\0\0\0", 4)}};
+    doc.layers = {bare, on, off, old};
+    const fs::path f = scratch() / "effects.psd";
+    ASSERT_TRUE(write_psd(f.string(), doc));
+    auto r = read_psd(f.string(), cc(), {});
+    ASSERT_TRUE(r) << r.error().to_string();
+    ASSERT_EQ(r->layers.size(), 4u);
+    EXPECT_TRUE(any_note(*r, "layer 'styled' has layer effects"));
+    EXPECT_TRUE(any_note(*r, "layer 'old style' has layer effects"));
+    EXPECT_FALSE(any_note(*r, "layer 'switched off' has layer effects"));
+    EXPECT_FALSE(any_note(*r, "layer 'bare' has layer effects"));
+    // A block key that is not four characters is refused before anything is written.
+    PsdDocument badly = doc;
+    badly.layers[0].extra_blocks = {{"fx", "x"}};
+    const Status st = write_psd((scratch() / "bad_key.psd").string(), badly);
+    ASSERT_FALSE(st);
+    EXPECT_NE(st.error().where.find("layer 'bare'"), std::string::npos);
+    EXPECT_FALSE(fs::exists(scratch() / "bad_key.psd"));
+}

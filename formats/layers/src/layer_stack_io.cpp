@@ -415,6 +415,10 @@ Result<LayerStack> read_psd(const std::string& path, const ColourConfig& cc, con
                                       ", in linear light (Photoshop blends the encoded values: screen and add can "
                                       "look brighter, multiply nearly the same)");
             if (Status st = apply_user_mask(l, path, scan, *rec, mask_depth, where, stack.notes); !st) return st.error();
+            if (rec->has_effects)
+                stack.notes.push_back(where + " has layer effects (a layer style: shadows, strokes, glows ...), which "
+                                      "dyntex does not draw; to keep them, rasterise the style into the layer in "
+                                      "Photoshop (Layer > Rasterize > Layer Style)");
             if (rec->has_vector_mask)
                 stack.notes.push_back(where + " has a vector mask, which is not applied (a shape layer's pixels already "
                                       "hold its shape; rasterise a pixel layer's vector mask in Photoshop)");

@@ -140,6 +140,13 @@ Status parse_layer_info(Cursor& c, bool psb, const std::string& path, std::vecto
             if (key == "lsct" || key == "lsdk") r.section = static_cast<int>(c.u32());
             if (key == "vmsk" || key == "vsms") r.has_vector_mask = true;
             if (key == "iOpa") r.fill_opacity = static_cast<int>(c.u8());
+            if (key == "lfx2" || key == "lmfx" || key == "lrFX") {
+                // An effects descriptor says whether the style is on: its 'masterFXSwitch' item, a
+                // boolean (the item's key, its type 'bool', then one byte). Absent: on.
+                const std::string body = c.d.substr(data_start, static_cast<std::size_t>(std::min<std::uint64_t>(n, c.d.size() - data_start)));
+                const std::size_t at = body.find("masterFXSwitchbool");
+                r.has_effects = r.has_effects || at == std::string::npos || at + 18 >= body.size() || body[at + 18] != 0;
+            }
             if (key == "luni") {  // Unicode name: UTF-16BE code units -> UTF-8
                 const std::uint32_t units = c.u32();
                 std::string utf8;

@@ -31,6 +31,9 @@ struct PsdLayerRecord {
     int top = 0, left = 0, bottom = 0, right = 0;
     int opacity = 255;          ///< 0..255
     int fill_opacity = 255;     ///< 0..255, 'iOpa': scales the layer's own pixels (not its effects)
+    /// A layer style ('lfx2', 'lmfx' or the older 'lrFX': shadows, strokes, glows ...) that is
+    /// switched on: Photoshop draws it around the pixels, dyntex does not.
+    bool has_effects = false;
     bool hidden = false;        ///< flags bit 1
     std::string blend;          ///< four-character blend key ("norm", "mul ", "pass", ...)
     int section = 0;            ///< 'lsct' divider type: 0 layer, 1/2 group (open/closed), 3 group end marker

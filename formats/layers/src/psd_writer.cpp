@@ -149,6 +149,8 @@ Status write_psd(const std::string& path, const PsdDocument& doc) {
             return Error{path, where, "pixel buffer holds " + std::to_string(l.rgba.size()) + " bytes, expected width*height*4"};
         if (!(l.opacity >= 0 && l.opacity <= 1)) return Error{path, where, "opacity must be within 0..1"};
         if (l.blend.size() != 4) return Error{path, where, "blend key '" + l.blend + "' is not four characters"};
+        for (const auto& block : l.extra_blocks)
+            if (block.first.size() != 4) return Error{path, where, "block key '" + block.first + "' is not four characters"};
     }
     const std::size_t canvas_bytes = static_cast<std::size_t>(doc.width) * static_cast<std::size_t>(doc.height) * 4;
     if (!doc.composite.empty() && doc.composite.size() != canvas_bytes)
@@ -233,6 +235,15 @@ Status write_psd(const std::string& path, const PsdDocument& doc) {
         for (std::uint16_t ch : u16) out.u16(ch);
         out.pad_to(4, luni_start);
         out.patch32(luni_len, static_cast<std::uint32_t>(out.bytes.size() - luni_start));
+        for (const auto& [key, data] : l.extra_blocks) {
+            out.tag("8BIM");
+            out.tag(key.c_str());
+            const std::size_t len = out.reserve32();
+            const std::size_t start = out.bytes.size();
+            out.raw(data.data(), data.size());
+            out.pad_to(2, start);
+            out.patch32(len, static_cast<std::uint32_t>(out.bytes.size() - start));
+        }
         out.patch32(extra_len, static_cast<std::uint32_t>(out.bytes.size() - extra_start));
     }
     // Channel image data, in record order.

@@ -5,6 +5,7 @@
 // 1..N (bottom to top), named in "oiio:subimagename", placed by spec.x / spec.y.
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "dyntex/core/status.hpp"
@@ -22,6 +23,9 @@ struct PsdLayer {
     double opacity = 1.0;            ///< 0..1, layer opacity
     std::string blend = "norm";      ///< Photoshop's four-character blend key ("norm", "mul ", "scrn", "lddg", ...)
     bool clipped = false;            ///< a clipping mask onto the layer below
+    /// Further additional-layer-information blocks, written as given after 'luni': key (four
+    /// characters) and data (padded to an even length).
+    std::vector<std::pair<std::string, std::string>> extra_blocks;
 };
 
 struct PsdDocument {
