@@ -750,7 +750,7 @@ TEST(LayersPsd, ClippingMasksTakeTheirBasesAlpha) {
 // A copy of psd-tools' mask.psd with its user mask switched off: flags bit 1, the byte after the
 // mask's rectangle (23, 10)-(94, 67) and its default colour. Empty if the rectangle is not found
 // exactly once.
-fs::path mask_switched_off() {
+static fs::path mask_switched_off() {
     std::string d = bytes_of(kPsdDir / "mask.psd");
     const std::string rect = std::string("\0\0\0\x0a\0\0\0\x17\0\0\0\x43\0\0\0\x5e", 16);
     const std::size_t at = d.find(rect);
@@ -786,7 +786,9 @@ TEST(LayersPsd, UserMasksAreApplied) {
         }
     EXPECT_GT(inside_opaque, 500);
     EXPECT_FALSE(any_note(*r, "'Background copy' has a layer mask"));
-    EXPECT_TRUE(any_note(*r, "layer 'Shape 1' has a vector mask, which is not applied"));
+    // 'Shape 1' is a shape layer: its stored pixels are its path's rendering, so its vector mask
+    // needs no word.
+    EXPECT_FALSE(any_note(*r, "vector mask"));
     const ImageRGBA ours = composite_layers(*r);
     ASSERT_EQ(ours.pixels.size(), r->composite.pixels.size());
     double worst = 0;
@@ -875,19 +877,22 @@ TEST(LayersPsd, PaintingBlendKeeps32BitArtLinear) {
     EXPECT_EQ(art->working_space, "sRGB - Texture");
 }
 
+// A square layer at the canvas origin, every channel (alpha too) `value`.
+static PsdLayer flat_layer(const std::string& name, int size, std::uint8_t value) {
+    PsdLayer l;
+    l.name = name;
+    l.width = l.height = size;
+    l.rgba.assign(static_cast<std::size_t>(size) * static_cast<std::size_t>(size) * 4, value);
+    return l;
+}
+
 // A layer style is drawn by Photoshop around the layer's pixels, not stored in them: a layer
 // with an effects block ('lfx2', whose descriptor's masterFXSwitch is on, or absent) gets a note;
 // one whose switch is off, or without the block, does not.
 TEST(LayersPsd, LayerEffectsAreReported) {
     PsdDocument doc;
     doc.width = doc.height = 4;
-    auto layer = [](const char* name) {
-        PsdLayer l;
-        l.name = name;
-        l.width = l.height = 4;
-        l.rgba.assign(64, 200);
-        return l;
-    };
+    auto layer = [](const char* name) { return flat_layer(name, 4, 200); };
     // The tail of an effects descriptor: the item key "masterFXSwitch" (length, characters),
     // its type 'bool', its value.
     auto fx = [](bool on) {
@@ -916,4 +921,22 @@ TEST(LayersPsd, LayerEffectsAreReported) {
     ASSERT_FALSE(st);
     EXPECT_NE(st.error().where.find("layer 'bare'"), std::string::npos);
     EXPECT_FALSE(fs::exists(scratch() / "bad_key.psd"));
+}
+
+// A vector mask ('vmsk') on a pixel layer is not applied, with a note; on a shape or fill layer
+// (one with fill content, e.g. 'SoCo') the stored pixels are already the path's rendering.
+TEST(LayersPsd, VectorMasksOnPixelLayersAreReported) {
+    PsdDocument doc;
+    doc.width = doc.height = 4;
+    PsdLayer pixel = flat_layer("pixel", 4, 180), shape = flat_layer("shape", 4, 180);
+    const std::string path_data(8, '\0');  // the blocks' contents are not read
+    pixel.extra_blocks = {{"vmsk", path_data}};
+    shape.extra_blocks = {{"SoCo", path_data}, {"vmsk", path_data}};
+    doc.layers = {pixel, shape};
+    const fs::path f = scratch() / "vector_masks.psd";
+    ASSERT_TRUE(write_psd(f.string(), doc));
+    auto r = read_psd(f.string(), cc(), {});
+    ASSERT_TRUE(r) << r.error().to_string();
+    EXPECT_TRUE(any_note(*r, "layer 'pixel' has a vector mask, which is not applied"));
+    EXPECT_FALSE(any_note(*r, "layer 'shape' has a vector mask"));
 }

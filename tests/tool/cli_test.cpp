@@ -109,25 +109,31 @@ TEST_F(Cli, DisplayReferredWorkingSpaceIsRefused) {
 }
 
 TEST_F(Cli, LayerReaderNotesReachTheUser) {
-    // mask.psd (psd-tools' suite) has a vector mask, which dyntex does not apply: a user must be
-    // told, by inspect (text and JSON) and by the commands that render from the layers.
-    const std::string psd = std::string(DYNTEX_SHARED_DIR) + "/testdata/psd-tools/mask.psd";
-    CommandResult init = run_tool("init '" + psd + "' -o " + (dir / "mask.shot.json").string(), dir);
+    // adjustments__huesaturation_colorize_rgb.psd (psd-tools' suite) has a Hue/Saturation
+    // adjustment layer, which dyntex skips, so its layers do not add up to its flattened picture:
+    // a user must be told, by init and inspect (text and JSON), and the skip by the commands that
+    // render from the layers too.
+    const std::string psd = std::string(DYNTEX_SHARED_DIR) + "/testdata/psd-tools/adjustments__huesaturation_colorize_rgb.psd";
+    const std::string shot = (dir / "adj.shot.json").string();
+    const std::string skipped = "layer 'Hue/Saturation 1' skipped: it has no pixels (an adjustment";
+    CommandResult init = run_tool("init '" + psd + "' -o " + shot, dir);
     ASSERT_EQ(init.status, 0) << init.output;
-    EXPECT_NE(init.output.find("note: " + psd + ": layer 'Shape 1' has a vector mask, which is not applied"), std::string::npos)
+    EXPECT_NE(init.output.find("note: " + psd + ": " + skipped), std::string::npos) << init.output;
+    EXPECT_NE(init.output.find("note: " + psd + ": the layers do not add up to the file's flattened picture"), std::string::npos)
         << init.output;
-    CommandResult text = run_tool("inspect " + (dir / "mask.shot.json").string(), dir);
+    CommandResult text = run_tool("inspect " + shot, dir);
     ASSERT_EQ(text.status, 0) << text.output;
-    EXPECT_NE(text.output.find("note     layer 'Shape 1' has a vector mask"), std::string::npos) << text.output;
-    CommandResult json = run_tool("inspect --json " + (dir / "mask.shot.json").string() + " 2>/dev/null", dir);
+    EXPECT_NE(text.output.find("note     " + skipped), std::string::npos) << text.output;
+    EXPECT_NE(text.output.find("note     the layers do not add up"), std::string::npos) << text.output;
+    CommandResult json = run_tool("inspect --json " + shot + " 2>/dev/null", dir);
     ASSERT_EQ(json.status, 0) << json.output;
     EXPECT_NE(json.output.find("\"notes\": ["), std::string::npos) << json.output;
-    CommandResult render = run_tool("render --rest --frames 1001 -o " + (dir / "r.####.exr").string() + " " +
-                                        (dir / "mask.shot.json").string(), dir);
+    EXPECT_NE(json.output.find("do not add up"), std::string::npos) << json.output;
+    CommandResult render = run_tool("render --rest --frames 1001 -o " + (dir / "r.####.exr").string() + " " + shot, dir);
     ASSERT_EQ(render.status, 0) << render.output;
-    EXPECT_NE(render.output.find("has a vector mask, which is not applied"), std::string::npos) << render.output;
-    CommandResult quiet = run_tool("-q render --rest --frames 1001 -o " + (dir / "q.####.exr").string() + " " +
-                                       (dir / "mask.shot.json").string(), dir);
+    EXPECT_NE(render.output.find(skipped), std::string::npos) << render.output;
+    EXPECT_EQ(render.output.find("do not add up"), std::string::npos) << "render does not pay for the comparison";
+    CommandResult quiet = run_tool("-q render --rest --frames 1001 -o " + (dir / "q.####.exr").string() + " " + shot, dir);
     ASSERT_EQ(quiet.status, 0) << quiet.output;
     EXPECT_EQ(quiet.output.find("note:"), std::string::npos) << quiet.output;
 }

@@ -419,9 +419,11 @@ Result<LayerStack> read_psd(const std::string& path, const ColourConfig& cc, con
                 stack.notes.push_back(where + " has layer effects (a layer style: shadows, strokes, glows ...), which "
                                       "dyntex does not draw; to keep them, rasterise the style into the layer in "
                                       "Photoshop (Layer > Rasterize > Layer Style)");
-            if (rec->has_vector_mask)
-                stack.notes.push_back(where + " has a vector mask, which is not applied (a shape layer's pixels already "
-                                      "hold its shape; rasterise a pixel layer's vector mask in Photoshop)");
+            // A shape or fill layer's stored pixels are drawn through its path already; a pixel
+            // layer's are not.
+            if (rec->has_vector_mask && !rec->fill_content)
+                stack.notes.push_back(where + " has a vector mask, which is not applied: rasterise it in Photoshop "
+                                      "(Layer > Rasterize > Vector Mask)");
             if (rec->clipped) {
                 // A clipping mask shows only over its base, the nearest unclipped layer below: its
                 // pixels take the base's alpha here, at rest, and build_cards draws it on the base's

@@ -139,6 +139,7 @@ Status parse_layer_info(Cursor& c, bool psb, const std::string& path, std::vecto
             const std::size_t data_start = c.pos;
             if (key == "lsct" || key == "lsdk") r.section = static_cast<int>(c.u32());
             if (key == "vmsk" || key == "vsms") r.has_vector_mask = true;
+            if (key == "SoCo" || key == "GdFl" || key == "PtFl" || key == "vscg") r.fill_content = true;
             if (key == "iOpa") r.fill_opacity = static_cast<int>(c.u8());
             if (key == "lfx2" || key == "lmfx" || key == "lrFX") {
                 // An effects descriptor says whether the style is on: its 'masterFXSwitch' item, a

@@ -39,6 +39,7 @@ struct PsdLayerRecord {
     int section = 0;            ///< 'lsct' divider type: 0 layer, 1/2 group (open/closed), 3 group end marker
     PsdUserMask user_mask;      ///< applied by read_psd (OIIO ignores masks)
     bool has_vector_mask = false;  ///< 'vmsk'/'vsms': a path; a shape layer's pixels already hold it
+    bool fill_content = false;     ///< 'SoCo', 'GdFl', 'PtFl' or 'vscg': a fill or shape layer, stored rendered
     bool clipped = false;       ///< clipping mask onto the layer below
     std::vector<int> compression;  ///< per channel: 0 raw, 1 RLE, 2 ZIP, 3 ZIP with prediction
     std::vector<int> channel_id;   ///< per channel: 0, 1, 2 colour, -1 transparency, -2/-3 masks
