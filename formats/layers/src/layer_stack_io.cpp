@@ -173,29 +173,30 @@ Status check_flattened(LayerStack& stack, const ColourConfig& cc, const std::str
     const ImageRGBA& file_picture = stack.composite;
     const auto npx = static_cast<std::size_t>(stack.canvas_width) * static_cast<std::size_t>(stack.canvas_height);
     if (file_picture.width != stack.canvas_width || file_picture.height != stack.canvas_height || npx == 0) return {};
-    LayerStack enc;
-    enc.canvas_width = stack.canvas_width;
-    enc.canvas_height = stack.canvas_height;
-    enc.layers = stack.layers;
     ImageRGBA ref = file_picture;
-    if (blend_space != stack.working_space) {
-        for (Layer& l : enc.layers)
-            if (Status st = cc.convert(l.image, stack.working_space, blend_space); !st) return st;
+    const bool convert = blend_space != stack.working_space;
+    if (convert)
         if (Status st = cc.convert(ref, stack.working_space, blend_space); !st) return st;
-    }
     // A picture opaque everywhere over layers that are not: Photoshop flattened them onto white,
     // and blended them with it (a screen or add layer over the white is white).
     bool opaque = true;
     for (std::size_t i = 0; i < npx && opaque; ++i) opaque = ref.pixels[i * 4 + 3] >= 0.999f;
-    if (opaque) {
-        Layer white;
-        white.name = "(white)";
-        white.image.width = stack.canvas_width;
-        white.image.height = stack.canvas_height;
-        white.image.pixels.assign(npx * 4, 1.0f);
-        enc.layers.insert(enc.layers.begin(), std::move(white));
+    ImageRGBA ours;
+    ours.width = stack.canvas_width;
+    ours.height = stack.canvas_height;
+    ours.pixels.assign(npx * 4, opaque ? 1.0f : 0.0f);
+    // Layer by layer, so that only one converted copy is held at a time (a painting's layers can
+    // be gigabytes).
+    for (const Layer& l : stack.layers) {
+        if (!l.visible) continue;
+        if (!convert) {
+            composite_layer(ours, l);
+            continue;
+        }
+        Layer enc = l;
+        if (Status st = cc.convert(enc.image, stack.working_space, blend_space); !st) return st;
+        composite_layer(ours, enc);
     }
-    const ImageRGBA ours = composite_layers(enc);
     constexpr float kTolerance = 3.0f / 255;  // the file's 8-bit rounding and blend-space subtleties
     std::size_t differ = 0;
     float worst = 0;

@@ -2,14 +2,9 @@
 
 namespace dyntex {
 
-ImageRGBA composite_layers(const LayerStack& stack) {
-    ImageRGBA out;
-    out.width = stack.canvas_width;
-    out.height = stack.canvas_height;
-    out.pixels.assign(static_cast<std::size_t>(out.width) * out.height * 4, 0.0f);
-    for (const Layer& l : stack.layers) {
-        if (!l.visible) continue;
-        for (int y = 0; y < l.image.height; ++y)
+void composite_layer(ImageRGBA& out, const Layer& l) {
+    if (!l.visible) return;
+    for (int y = 0; y < l.image.height; ++y)
             for (int x = 0; x < l.image.width; ++x) {
                 const int cx = x + l.x, cy = y + l.y;
                 if (cx < 0 || cy < 0 || cx >= out.width || cy >= out.height) continue;
@@ -30,7 +25,14 @@ ImageRGBA composite_layers(const LayerStack& stack) {
                 }
                 d[3] = a + (1 - a) * d[3];
             }
-    }
+}
+
+ImageRGBA composite_layers(const LayerStack& stack) {
+    ImageRGBA out;
+    out.width = stack.canvas_width;
+    out.height = stack.canvas_height;
+    out.pixels.assign(static_cast<std::size_t>(out.width) * static_cast<std::size_t>(out.height) * 4, 0.0f);
+    for (const Layer& l : stack.layers) composite_layer(out, l);
     return out;
 }
 

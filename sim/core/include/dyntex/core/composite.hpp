@@ -12,4 +12,7 @@ namespace dyntex {
 /// + as ab B(cb, cs), alpha as "over"; each layer's opacity scales it.
 ImageRGBA composite_layers(const LayerStack& stack);
 
+/// One layer of it: `l` (if visible) composited onto `canvas` (canvas px, premultiplied).
+void composite_layer(ImageRGBA& canvas, const Layer& l);
+
 }  // namespace dyntex
