@@ -51,6 +51,12 @@ int inspect(const std::string& shot_path, bool as_json, bool skip_layers) {
             layers.push_back({{"name", l.name}, {"group", l.group_path}, {"origin", {l.x, l.y}},
                               {"size", {l.image.width, l.image.height}}, {"visible", l.visible},
                               {"opacity", l.opacity}, {"blend", blend_mode_name(l.blend)}, {"bones", bones_on[i]}});
+            // A clipping mask; without bones of its own it is drawn on its base's cards.
+            if (l.clip_base >= 0 && static_cast<std::size_t>(l.clip_base) < stack->layers.size()) {
+                const std::string& base = stack->layers[static_cast<std::size_t>(l.clip_base)].name;
+                layers.back()["clipped_to"] = base;
+                if (bones_on[i] == 0) layers.back()["moves_with"] = base;
+            }
         }
     }
     out["nodes"] = rig.nodes.size();
@@ -89,7 +95,9 @@ int inspect(const std::string& shot_path, bool as_json, bool skip_layers) {
             std::cout << "  " << l["name"].get<std::string>() << ": " << l["size"][0] << "x" << l["size"][1] << " at ("
                       << l["origin"][0] << ", " << l["origin"][1] << "), " << l["bones"] << " bones"
                       << (l["visible"].get<bool>() ? "" : ", hidden")
-                      << (l["blend"] == "normal" ? "" : ", blend " + l["blend"].get<std::string>()) << "\n";
+                      << (l["blend"] == "normal" ? "" : ", blend " + l["blend"].get<std::string>())
+                      << (l.contains("clipped_to") ? ", clipped to '" + l["clipped_to"].get<std::string>() + "'" : "")
+                      << (l.contains("moves_with") ? ", moves with it" : "") << "\n";
         for (const auto& n : out["notes"]) std::cout << "note     " << n.get<std::string>() << "\n";
     }
     std::cout << "rig      " << rig.nodes.size() << " nodes, " << rig.bones.size() << " bones, " << rig.roots.size() << " roots\n";

@@ -19,6 +19,7 @@
 #include "../rig/rig_test_util.hpp"
 #include "dyntex/formats/colour.hpp"
 #include "dyntex/formats/layer_stack_io.hpp"
+#include "dyntex/formats/psd_writer.hpp"
 #include "dyntex/formats/shot_json.hpp"
 #include "dyntex/rig/regions.hpp"
 
@@ -318,6 +319,41 @@ TEST_F(RigCli, InitMakesAShotInspectLoads) {
     auto shot = load_shot((dir / "g.shot.json").string());
     ASSERT_TRUE(shot) << shot.error().to_string();
     EXPECT_GT(shot->rig.bones.size(), 10u);
+}
+
+// A painting whose shading is a clipping mask: `init` rigs the stem and not the shade (which
+// moves with the stem), and `inspect` says so.
+TEST_F(RigCli, InitRigsAClippingMaskWithItsBase) {
+    PsdDocument doc;
+    doc.width = 64;
+    doc.height = 160;
+    PsdLayer stem;
+    stem.name = "stem";
+    stem.x = 28, stem.y = 10;
+    stem.width = 8, stem.height = 140;
+    stem.rgba.assign(static_cast<std::size_t>(stem.width) * stem.height * 4, 255);
+    PsdLayer shade;
+    shade.name = "shade";
+    shade.width = doc.width, shade.height = doc.height;
+    for (int i = 0; i < doc.width * doc.height; ++i) shade.rgba.insert(shade.rgba.end(), {40, 20, 90, 255});
+    shade.clipped = true;
+    doc.layers = {stem, shade};
+    ASSERT_TRUE(write_psd((dir / "clip.psd").string(), doc));
+    const ToolRun r = run("init clip.psd -o c.shot.json", dir);
+    ASSERT_EQ(r.status, 0) << r.all;
+    EXPECT_NE(r.all.find("layer 'shade': skipped: clipped to 'stem': moves with it"), std::string::npos) << r.all;
+    const ToolRun ins = run("inspect --json c.shot.json", dir);
+    ASSERT_EQ(ins.status, 0) << ins.all;
+    const auto j = nlohmann::json::parse(ins.out);
+    const auto& layers = j.at("layers");
+    ASSERT_EQ(layers.size(), 2u);
+    EXPECT_GT(layers[0].at("bones").get<int>(), 0);
+    EXPECT_FALSE(layers[0].contains("clipped_to"));
+    EXPECT_EQ(layers[1].at("bones"), 0);
+    EXPECT_EQ(layers[1].at("clipped_to"), "stem");
+    EXPECT_EQ(layers[1].at("moves_with"), "stem");
+    const ToolRun text = run("inspect c.shot.json", dir);
+    EXPECT_NE(text.all.find("0 bones, clipped to 'stem', moves with it"), std::string::npos) << text.all;
 }
 
 // Not a painting: a text file named .psd, a truncated PSD, a file of another kind. Exit 1, a
