@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <optional>
 #include <set>
 
 #include "bounded_read.hpp"
@@ -130,36 +131,55 @@ void clip_to(Layer& l, const Layer& base) {
         }
 }
 
-/// A layer (or group) mask on `l` (premultiplied): every channel times the mask's value at the
-/// pixel's canvas position, its default colour outside its rectangle, with Photoshop's density
-/// (m' = 1 - density (1 - m)). A disabled mask changes nothing; feathering is not applied (noted).
-Status apply_user_mask(Layer& l, const std::string& path, const detail::PsdScan& scan, const detail::PsdLayerRecord& rec,
-                       int depth, const std::string& where, std::vector<std::string>& notes) {
+/// A layer's or group's user mask, ready to apply: values over its rectangle (canvas px), its
+/// default colour outside, and its density.
+struct UserMask {
+    int left = 0, top = 0, width = 0, height = 0;
+    std::vector<float> values;  // width * height, 0..1
+    float outside = 1.0f;
+    float density = 1.0f;
+};
+
+/// Record `rec`'s user mask, decoded once; nothing when it has none or it is switched off (a
+/// note then says so). Feathering is not applied (noted).
+Result<std::optional<UserMask>> load_user_mask(const std::string& path, const detail::PsdScan& scan,
+                                               const detail::PsdLayerRecord& rec, int depth, const std::string& where,
+                                               std::vector<std::string>& notes) {
     const detail::PsdUserMask& m = rec.user_mask;
-    if (!m.present) return {};
+    if (!m.present) return std::optional<UserMask>{};
     if (m.disabled) {
         notes.push_back(where + " has a layer mask that is switched off; it is not applied");
-        return {};
+        return std::optional<UserMask>{};
     }
     auto values = detail::decode_psd_user_mask(path, scan, rec, depth);
     if (!values) return values.error();
     if (m.feather_px > 0)
         notes.push_back(where + "'s layer mask is feathered by " + std::to_string(m.feather_px) +
                         " px in Photoshop; it is applied unfeathered");
-    const float density = static_cast<float>(m.density) / 255.0f;
-    const int mw = m.right - m.left, mh = m.bottom - m.top;
-    const float outside = static_cast<float>(m.default_colour) / 255.0f;
+    UserMask u;
+    u.left = m.left;
+    u.top = m.top;
+    u.width = values->empty() ? 0 : m.right - m.left;
+    u.height = values->empty() ? 0 : m.bottom - m.top;
+    u.values = std::move(values.value());
+    u.outside = static_cast<float>(m.default_colour) / 255.0f;
+    u.density = static_cast<float>(m.density) / 255.0f;
+    return std::optional<UserMask>(std::move(u));
+}
+
+/// The mask on `l` (premultiplied): every channel times the mask's value at the pixel's canvas
+/// position, with Photoshop's density (m' = 1 - density (1 - m)).
+void apply_user_mask(Layer& l, const UserMask& m) {
     for (int y = 0; y < l.image.height; ++y)
         for (int x = 0; x < l.image.width; ++x) {
             const int mx = l.x + x - m.left, my = l.y + y - m.top;
-            const bool in = mx >= 0 && my >= 0 && mx < mw && my < mh && !values->empty();
-            const float v = in ? (*values)[static_cast<std::size_t>(my) * static_cast<std::size_t>(mw) + static_cast<std::size_t>(mx)] : outside;
-            const float k = 1.0f - density * (1.0f - v);
+            const bool in = mx >= 0 && my >= 0 && mx < m.width && my < m.height;
+            const float v = in ? m.values[static_cast<std::size_t>(my) * static_cast<std::size_t>(m.width) + static_cast<std::size_t>(mx)] : m.outside;
+            const float k = 1.0f - m.density * (1.0f - v);
             if (k == 1.0f) continue;
             float* q = l.image.at(x, y);
             for (int c = 0; c < 4; ++c) q[c] *= k;
         }
-    return {};
 }
 
 /// The file's own flattened picture against its layers as read (masks, clipping, opacity, blend
@@ -373,19 +393,22 @@ Result<LayerStack> read_psd(const std::string& path, const ColourConfig& cc, con
             if (rec && rec->blend != "pass" && rec->blend != "norm")
                 stack.notes.push_back("group '" + name + "' uses blend mode '" + rec->blend +
                                       "'; its layers are composited by their own modes, as if it passed through");
+            // A group's mask masks each of its layers (as it masks the group's composite).
+            std::optional<UserMask> group_mask;
+            if (rec) {
+                auto gm = load_user_mask(path, scan, *rec, mask_depth, "group '" + name + "'", stack.notes);
+                if (!gm) return gm.error();
+                group_mask = std::move(gm.value());
+            }
             for (std::size_t m : members) {
                 Layer& l = stack.layers[m];
                 l.group_path = l.group_path.empty() ? name : name + "/" + l.group_path;
                 if (rec) {
                     l.visible = l.visible && !rec->hidden;
                     l.opacity *= static_cast<float>(rec->opacity) / 255.0f;
-                    // A group's mask masks each of its layers (as the group's composite would be).
-                    if (Status st = apply_user_mask(l, path, scan, *rec, mask_depth, "group '" + name + "'", stack.notes); !st)
-                        return st.error();
+                    if (group_mask) apply_user_mask(l, *group_mask);
                 }
             }
-            if (rec && rec->user_mask.present && !rec->user_mask.disabled && members.empty())
-                stack.notes.push_back("group '" + name + "' has a layer mask but no layers");
             if (!open_groups.empty())
                 open_groups.back().insert(open_groups.back().end(), members.begin(), members.end());
             continue;
@@ -415,7 +438,9 @@ Result<LayerStack> read_psd(const std::string& path, const ColourConfig& cc, con
                 stack.notes.push_back(where + " blends by " + blend_mode_name(l.blend) +
                                       ", in linear light (Photoshop blends the encoded values: screen and add can "
                                       "look brighter, multiply nearly the same)");
-            if (Status st = apply_user_mask(l, path, scan, *rec, mask_depth, where, stack.notes); !st) return st.error();
+            auto mask = load_user_mask(path, scan, *rec, mask_depth, where, stack.notes);
+            if (!mask) return mask.error();
+            if (mask.value()) apply_user_mask(l, *mask.value());
             if (rec->has_effects)
                 stack.notes.push_back(where + " has layer effects (a layer style: shadows, strokes, glows ...), which "
                                       "dyntex does not draw; to keep them, rasterise the style into the layer in "
