@@ -730,14 +730,17 @@ TEST(LayersPsd, ClippingMasksTakeTheirBasesAlpha) {
     auto r = read_psd(file.string(), cc(), {});
     ASSERT_TRUE(r) << r.error().to_string();
     ASSERT_EQ(r->layers.size(), 3u);
+    // Nothing shows outside the base, so each clipped layer takes the base's box (2, 2)-(6, 6).
     for (std::size_t k = 1; k < 3; ++k) {
-        const ImageRGBA& im = r->layers[k].image;
-        for (int y = 0; y < 8; ++y)
-            for (int x = 0; x < 8; ++x) {
-                const bool in_base = x >= 2 && x < 6 && y >= 2 && y < 6;
-                const float want = !in_base ? 0.0f : (x < 4 ? 1.0f : 51 / 255.0f);
-                EXPECT_NEAR(im.at(x, y)[3], want, 1e-6) << k << " " << x << "," << y;
-                if (want == 0.0f) { EXPECT_EQ(im.at(x, y)[0], 0.0f); }
+        const Layer& l = r->layers[k];
+        EXPECT_EQ(l.x, 2);
+        EXPECT_EQ(l.y, 2);
+        ASSERT_EQ(l.image.width, 4);
+        ASSERT_EQ(l.image.height, 4);
+        for (int y = 0; y < 4; ++y)
+            for (int x = 0; x < 4; ++x) {
+                const float want = x < 2 ? 1.0f : 51 / 255.0f;
+                EXPECT_NEAR(l.image.at(x, y)[3], want, 1e-6) << k << " " << x << "," << y;
             }
     }
     EXPECT_TRUE(any_note(*r, "layer 'shade' is clipped to 'base': it takes the base's alpha and moves with the base"));

@@ -119,16 +119,27 @@ Status profile_to_working(ImageRGBA& img, const ColourConfig& cc, const std::vec
     return {};
 }
 
-/// Photoshop's clipping mask: `l` (premultiplied) shows only where `base` has alpha, scaled by it
-/// (canvas positions; outside the base's image, nothing).
+/// Photoshop's clipping mask: `l` (premultiplied) shows only where `base` has alpha, scaled by it.
+/// Nothing of it shows outside the base, so it takes the base's box: its cards are the base's
+/// (build_cards), and so their texture coordinates stay inside its image (glTF and USD clamp a
+/// texture at its edges, which would smear a tighter image's border over the rest of the base).
 void clip_to(Layer& l, const Layer& base) {
-    for (int y = 0; y < l.image.height; ++y)
-        for (int x = 0; x < l.image.width; ++x) {
-            const int bx = x + l.x - base.x, by = y + l.y - base.y;
-            const float a = (bx >= 0 && by >= 0 && bx < base.image.width && by < base.image.height) ? base.image.at(bx, by)[3] : 0.0f;
-            float* q = &l.image.pixels[(static_cast<std::size_t>(y) * static_cast<std::size_t>(l.image.width) + static_cast<std::size_t>(x)) * 4];
-            for (int c = 0; c < 4; ++c) q[c] *= a;
+    ImageRGBA out;
+    out.width = base.image.width;
+    out.height = base.image.height;
+    out.pixels.assign(static_cast<std::size_t>(out.width) * static_cast<std::size_t>(out.height) * 4, 0.0f);
+    for (int y = 0; y < out.height; ++y)
+        for (int x = 0; x < out.width; ++x) {
+            const int lx = x + base.x - l.x, ly = y + base.y - l.y;
+            if (lx < 0 || ly < 0 || lx >= l.image.width || ly >= l.image.height) continue;
+            const float a = base.image.at(x, y)[3];
+            const float* q = l.image.at(lx, ly);
+            float* d = out.at(x, y);
+            for (int c = 0; c < 4; ++c) d[c] = q[c] * a;
         }
+    l.image = std::move(out);
+    l.x = base.x;
+    l.y = base.y;
 }
 
 /// A layer's or group's user mask, ready to apply: values over its rectangle (canvas px), its
