@@ -943,3 +943,81 @@ TEST(LayersPsd, VectorMasksOnPixelLayersAreReported) {
     EXPECT_TRUE(any_note(*r, "layer 'pixel' has a vector mask, which is not applied"));
     EXPECT_FALSE(any_note(*r, "layer 'shape' has a vector mask"));
 }
+
+// Layer masks written by psd_writer (a rectangle of values, black outside) scale the layer's
+// alpha as read; the file's composite (flatten_layers applies the mask) then adds up. A
+// switched-off mask changes nothing.
+TEST(LayersPsd, WrittenLayerMasksRoundTrip) {
+    PsdDocument doc;
+    doc.width = doc.height = 8;
+    PsdLayer l = flat_layer("masked", 6, 255);
+    l.x = l.y = 1;
+    PsdMask m;
+    m.x = m.y = 2;
+    m.width = m.height = 3;
+    for (int i = 0; i < 9; ++i) m.values.push_back(static_cast<std::uint8_t>(30 * i));
+    l.mask = m;
+    doc.layers = {l};
+    LayerReadOptions o;
+    o.working_space = "sRGB - Texture";
+    o.check_flattened = true;
+    for (bool disabled : {false, true}) {
+        doc.layers[0].mask->disabled = disabled;
+        const fs::path f = scratch() / (disabled ? "mask_off_w.psd" : "mask_w.psd");
+        ASSERT_TRUE(write_psd(f.string(), doc));
+        auto r = read_psd(f.string(), cc(), o);
+        ASSERT_TRUE(r) << r.error().to_string();
+        const Layer& got = r->layers[0];
+        for (int y = 0; y < 6; ++y)
+            for (int x = 0; x < 6; ++x) {
+                const int mx = x + 1 - 2, my = y + 1 - 2;
+                const bool in = mx >= 0 && my >= 0 && mx < 3 && my < 3;
+                const float want = disabled ? 1.0f : in ? static_cast<float>(30 * (my * 3 + mx)) / 255.0f : 0.0f;
+                EXPECT_NEAR(got.image.at(x, y)[3], want, 1e-6) << disabled << " " << x << "," << y;
+            }
+        EXPECT_EQ(any_note(*r, "has a layer mask that is switched off"), disabled);
+        EXPECT_FALSE(any_note(*r, "do not add up"));
+    }
+}
+
+// A group (psd_writer's records with 'lsct' blocks: the end marker, the layers, then the group's
+// record) with a mask and opacity: the mask masks each of its layers, the opacity fades each, and
+// since its two layers overlap a note says that Photoshop fades them as one picture instead.
+TEST(LayersPsd, GroupMasksAndOpacity) {
+    PsdDocument doc;
+    doc.width = doc.height = 8;
+    auto section = [](std::uint32_t type) {
+        std::string d(4, '\0');
+        d[3] = static_cast<char>(type);
+        return type == 3 ? d : d + "8BIMpass";
+    };
+    PsdLayer end;
+    end.name = "</Layer group>";
+    end.extra_blocks = {{"lsct", section(3)}};
+    PsdLayer a = flat_layer("a", 6, 255), b = flat_layer("b", 6, 255);
+    b.x = b.y = 2;
+    PsdLayer group;
+    group.name = "grp";
+    group.blend = "pass";
+    group.opacity = 0.5;
+    group.extra_blocks = {{"lsct", section(1)}};
+    PsdMask m;  // shows the left half of the canvas
+    m.width = 4;
+    m.height = 8;
+    m.values.assign(32, 255);
+    group.mask = m;
+    doc.layers = {end, a, b, group};
+    const fs::path f = scratch() / "group.psd";
+    ASSERT_TRUE(write_psd(f.string(), doc));
+    auto r = read_psd(f.string(), cc(), {});
+    ASSERT_TRUE(r) << r.error().to_string();
+    ASSERT_EQ(r->layers.size(), 2u);
+    for (const Layer& l : r->layers) {
+        EXPECT_EQ(l.group_path, "grp");
+        EXPECT_NEAR(l.opacity, 128.0f / 255.0f, 1e-6) << l.name;
+        for (int y = 0; y < 6; ++y)
+            for (int x = 0; x < 6; ++x)
+                EXPECT_EQ(l.image.at(x, y)[3], l.x + x < 4 ? 1.0f : 0.0f) << l.name << " " << x << "," << y;
+    }
+    EXPECT_TRUE(any_note(*r, "group 'grp' has opacity 50 %: each of its layers is faded by it"));
+}

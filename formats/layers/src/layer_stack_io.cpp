@@ -411,6 +411,22 @@ Result<LayerStack> read_psd(const std::string& path, const ColourConfig& cc, con
                 if (!gm) return gm.error();
                 group_mask = std::move(gm.value());
             }
+            // A group's opacity fades the group's composite; dyntex fades each layer by it, which
+            // differs where they overlap (they show through one another).
+            if (rec && rec->opacity < 255) {
+                bool overlap = false;
+                for (std::size_t p = 0; p < members.size() && !overlap; ++p)
+                    for (std::size_t j = p + 1; j < members.size() && !overlap; ++j) {
+                        const Layer& a = stack.layers[members[p]];
+                        const Layer& b = stack.layers[members[j]];
+                        overlap = a.x < b.x + b.image.width && b.x < a.x + a.image.width && a.y < b.y + b.image.height &&
+                                  b.y < a.y + a.image.height;
+                    }
+                if (overlap)
+                    stack.notes.push_back("group '" + name + "' has opacity " + std::to_string(rec->opacity * 100 / 255) +
+                                          " %: each of its layers is faded by it, so where they overlap the lower ones "
+                                          "show through (Photoshop fades the group as one picture)");
+            }
             for (std::size_t m : members) {
                 Layer& l = stack.layers[m];
                 l.group_path = l.group_path.empty() ? name : name + "/" + l.group_path;

@@ -119,7 +119,14 @@ std::vector<std::uint8_t> flatten_layers(const PsdDocument& doc) {
                 const int cx = l.x + lx;
                 if (cx < 0 || cx >= doc.width) continue;
                 const std::uint8_t* s = &l.rgba[(static_cast<std::size_t>(ly) * static_cast<std::size_t>(l.width) + static_cast<std::size_t>(lx)) * 4];
-                const double a = s[3] / 255.0 * l.opacity;
+                double a = s[3] / 255.0 * l.opacity;
+                if (l.mask && !l.mask->disabled) {
+                    const PsdMask& m = *l.mask;
+                    const int mx = cx - m.x, my = cy - m.y;
+                    const bool in = mx >= 0 && my >= 0 && mx < m.width && my < m.height;
+                    a *= (in ? m.values[static_cast<std::size_t>(my) * static_cast<std::size_t>(m.width) + static_cast<std::size_t>(mx)]
+                             : m.default_colour) / 255.0;
+                }
                 if (a <= 0) continue;
                 double* d = &acc[(static_cast<std::size_t>(cy) * static_cast<std::size_t>(doc.width) + static_cast<std::size_t>(cx)) * 4];
                 // Porter-Duff "over": C = a*c + (1-a)*C_below, A = a + (1-a)*A_below.
@@ -151,6 +158,9 @@ Status write_psd(const std::string& path, const PsdDocument& doc) {
         if (l.blend.size() != 4) return Error{path, where, "blend key '" + l.blend + "' is not four characters"};
         for (const auto& block : l.extra_blocks)
             if (block.first.size() != 4) return Error{path, where, "block key '" + block.first + "' is not four characters"};
+        if (l.mask && (l.mask->width < 0 || l.mask->height < 0 ||
+                       l.mask->values.size() != static_cast<std::size_t>(l.mask->width) * static_cast<std::size_t>(l.mask->height)))
+            return Error{path, where, "mask values must hold width*height bytes"};
     }
     const std::size_t canvas_bytes = static_cast<std::size_t>(doc.width) * static_cast<std::size_t>(doc.height) * 4;
     if (!doc.composite.empty() && doc.composite.size() != canvas_bytes)
@@ -194,6 +204,11 @@ Status write_psd(const std::string& path, const PsdDocument& doc) {
     for (std::size_t li = 0; li < doc.layers.size(); ++li) {
         const PsdLayer& l = doc.layers[li];
         for (int c = 0; c < 4; ++c) packed[li].push_back(pack_channel(l.rgba.data(), l.width, l.height, kChannelOfId[c]));
+        if (l.mask) {  // channel -2: one grey plane, packed like a colour channel
+            std::vector<std::uint8_t> grey;
+            for (std::uint8_t v : l.mask->values) grey.insert(grey.end(), {v, v, v, v});
+            packed[li].push_back(pack_channel(grey.data(), l.mask->width, l.mask->height, 0));
+        }
     }
     // Layer records.
     for (std::size_t li = 0; li < doc.layers.size(); ++li) {
@@ -202,9 +217,10 @@ Status write_psd(const std::string& path, const PsdDocument& doc) {
         out.i32(l.x);
         out.i32(l.y + l.height);
         out.i32(l.x + l.width);
-        out.u16(4);
-        for (int c = 0; c < 4; ++c) {
-            out.u16(static_cast<std::uint16_t>(static_cast<std::int16_t>(kChannelIds[c])));
+        const int nch = l.mask ? 5 : 4;
+        out.u16(static_cast<std::uint16_t>(nch));
+        for (int c = 0; c < nch; ++c) {
+            out.u16(static_cast<std::uint16_t>(static_cast<std::int16_t>(c < 4 ? kChannelIds[c] : -2)));
             const PackedChannel& p = packed[li][static_cast<std::size_t>(c)];
             // 2 bytes compression + row byte counts + data.
             out.u32(static_cast<std::uint32_t>(2 + 2 * p.row_lengths.size() + p.data.size()));
@@ -217,7 +233,21 @@ Status write_psd(const std::string& path, const PsdDocument& doc) {
         out.u8(0);                             // filler
         const std::size_t extra_len = out.reserve32();
         const std::size_t extra_start = out.bytes.size();
-        out.u32(0);  // layer mask data: none
+        if (l.mask) {
+            // Layer mask data, 20 bytes: rectangle (top, left, bottom, right), default colour, flags
+            // (bit 1: disabled), two bytes of padding.
+            const PsdMask& m = *l.mask;
+            out.u32(20);
+            out.i32(m.y);
+            out.i32(m.x);
+            out.i32(m.y + m.height);
+            out.i32(m.x + m.width);
+            out.u8(m.default_colour);
+            out.u8(m.disabled ? 2 : 0);
+            out.u16(0);
+        } else {
+            out.u32(0);  // layer mask data: none
+        }
         out.u32(0);  // blending ranges: none
         // Pascal name (<= 255 bytes), padded so that length byte + name is a multiple of 4.
         const std::size_t pascal_start = out.bytes.size();

@@ -5,12 +5,23 @@
 // 1..N (bottom to top), named in "oiio:subimagename", placed by spec.x / spec.y.
 #include <cstdint>
 #include <string>
+#include <optional>
 #include <utility>
 #include <vector>
 
 #include "dyntex/core/status.hpp"
 
 namespace dyntex {
+
+/// A layer's user mask (Photoshop's layer mask): 8-bit values over its own canvas rectangle,
+/// `default_colour` outside it; the layer's alpha is scaled by it.
+struct PsdMask {
+    int x = 0, y = 0;                ///< px, canvas position of the rectangle's top-left corner
+    int width = 0, height = 0;       ///< px (0 x 0: the default colour everywhere)
+    std::vector<std::uint8_t> values;  ///< width*height, rows top first
+    std::uint8_t default_colour = 0;   ///< 0 (hide) or 255 (show) outside the rectangle
+    bool disabled = false;             ///< switched off (flags bit 1): not applied
+};
 
 struct PsdLayer {
     std::string name;                ///< UTF-8
@@ -23,6 +34,7 @@ struct PsdLayer {
     double opacity = 1.0;            ///< 0..1, layer opacity
     std::string blend = "norm";      ///< Photoshop's four-character blend key ("norm", "mul ", "scrn", "lddg", ...)
     bool clipped = false;            ///< a clipping mask onto the layer below
+    std::optional<PsdMask> mask;     ///< a layer mask (channel -2), applied by flatten_layers too
     /// Further additional-layer-information blocks, written as given after 'luni': key (four
     /// characters) and data (padded to an even length).
     std::vector<std::pair<std::string, std::string>> extra_blocks;
@@ -36,8 +48,9 @@ struct PsdDocument {
 };
 
 /// The visible layers composed bottom to top with Photoshop's "normal" blend (in the stored,
-/// encoded values, as Photoshop does; every layer, whatever its blend key), straight 8-bit RGBA
-/// of canvas size.
+/// encoded values, as Photoshop does; every layer, whatever its blend key), each through its
+/// mask, straight 8-bit RGBA of canvas size. (Group records, written through extra_blocks, are
+/// not composited as groups.)
 std::vector<std::uint8_t> flatten_layers(const PsdDocument& doc);
 
 /// PackBits-compresses one row (the PSD / TIFF run-length scheme).
