@@ -61,6 +61,17 @@ bool unpack_rows(const unsigned char* p, std::size_t n, int code, std::size_t ro
     return false;
 }
 
+/// Channel k of record r: its bytes (after the compression code), where scan_psd found them in
+/// the file. False when they lie past the file's end or cannot be read.
+bool read_channel_bytes(std::ifstream& f, std::uint64_t file_size, const PsdLayerRecord& r, std::size_t k,
+                        std::vector<unsigned char>& bytes) {
+    const std::uint64_t at = r.channel_data[k], n = r.channel_bytes[k];
+    if (at + n > file_size) return false;
+    bytes.resize(static_cast<std::size_t>(n));
+    f.seekg(static_cast<std::streamoff>(at));
+    return static_cast<bool>(f.read(reinterpret_cast<char*>(bytes.data()), static_cast<std::streamsize>(n)));
+}
+
 }  // namespace
 
 bool decode_psd_channel16(const unsigned char* p, std::size_t n, int code, int w, int h, bool psb,
@@ -132,14 +143,8 @@ Result<std::vector<float>> decode_psd_user_mask(const std::string& path, const P
     std::ifstream f(path, std::ios::binary | std::ios::ate);
     if (!f) return Error{path, "", "cannot open the file"};
     const auto file_size = static_cast<std::uint64_t>(f.tellg());
-    const std::uint64_t at = r.channel_data[k], n = r.channel_bytes[k];
     std::vector<unsigned char> bytes;
-    bool ok = at + n <= file_size;
-    if (ok) {
-        bytes.resize(static_cast<std::size_t>(n));
-        f.seekg(static_cast<std::streamoff>(at));
-        ok = static_cast<bool>(f.read(reinterpret_cast<char*>(bytes.data()), static_cast<std::streamsize>(n)));
-    }
+    bool ok = read_channel_bytes(f, file_size, r, k, bytes);
     const bool psb = scan.version == 2;
     const int code = r.compression[k];
     if (ok && depth == 8) {
@@ -204,14 +209,8 @@ Result<std::vector<RawSubimage>> decode_psd_layers(const std::string& path, cons
             const int id = r.channel_id[k];
             const int slot = id == -1 ? 3 : (id >= 0 && id < (grey ? 1 : 3) ? id : -1);
             if (slot < 0) continue;
-            const std::uint64_t at = r.channel_data[k], n = r.channel_bytes[k];
             const bool psb = scan.version == 2;
-            bool ok = at + n <= file_size;
-            if (ok) {
-                bytes.resize(static_cast<std::size_t>(n));
-                f.seekg(static_cast<std::streamoff>(at));
-                ok = static_cast<bool>(f.read(reinterpret_cast<char*>(bytes.data()), static_cast<std::streamsize>(n)));
-            }
+            bool ok = read_channel_bytes(f, file_size, r, k, bytes);
             if (ok && f32) {
                 ok = decode_psd_channel32(bytes.data(), bytes.size(), r.compression[k], w, h, psb, planes[slot]);
             } else if (ok && depth == 8) {
