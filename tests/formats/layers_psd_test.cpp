@@ -1021,3 +1021,34 @@ TEST(LayersPsd, GroupMasksAndOpacity) {
     }
     EXPECT_TRUE(any_note(*r, "group 'grp' has opacity 50 %: each of its layers is faded by it"));
 }
+
+// A damaged mask record (its rectangle grown past what its channel holds, or past Photoshop's
+// limits) is refused with the file and the layer named, not read as garbage.
+TEST(LayersPsd, DamagedLayerMasksAreRefused) {
+    PsdDocument doc;
+    doc.width = doc.height = 8;
+    PsdLayer l = flat_layer("masked", 6, 255);
+    PsdMask m;
+    m.x = m.y = 2;
+    m.width = m.height = 3;
+    m.values.assign(9, 128);
+    l.mask = m;
+    doc.layers = {l};
+    const fs::path f = scratch() / "mask_damaged.psd";
+    ASSERT_TRUE(write_psd(f.string(), doc));
+    const std::string good = bytes_of(f);
+    // The mask data: its length (20), then top, left, bottom, right.
+    const std::string rect = std::string("\0\0\0\x14\0\0\0\x02\0\0\0\x02\0\0\0\x05\0\0\0\x05", 20);
+    const std::size_t at = good.find(rect);
+    ASSERT_NE(at, std::string::npos);
+    for (const std::uint32_t bottom : {40u, 0x40000000u}) {
+        std::string bad = good;
+        for (int k = 0; k < 4; ++k) bad[at + 12 + k] = static_cast<char>((bottom >> (24 - 8 * k)) & 0xff);
+        std::ofstream(f, std::ios::binary | std::ios::trunc) << bad;
+        auto r = read_psd(f.string(), cc(), {});
+        ASSERT_FALSE(r) << bottom;
+        EXPECT_EQ(r.error().file, f.string());
+        EXPECT_NE(r.error().where.find("layer 'masked'"), std::string::npos) << r.error().to_string();
+        EXPECT_NE(r.error().message.find("layer mask"), std::string::npos) << r.error().to_string();
+    }
+}

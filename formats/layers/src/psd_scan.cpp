@@ -184,6 +184,16 @@ Status parse_layer_info(Cursor& c, bool psb, const std::string& path, std::vecto
     // Channel image data, record by record, channel by channel: compression code + data.
     for (std::size_t i = 0; i < records.size(); ++i) {
         auto& r = records[i];
+        // Rectangles past Photoshop's limits (300,000 px a side) are damage; caught here, before a
+        // decoder (OpenImageIO's spins on a mask like that) tries to use them.
+        const auto bad_rect = [](std::int64_t top, std::int64_t left, std::int64_t bottom, std::int64_t right) {
+            return right < left || bottom < top || right - left > 300000 || bottom - top > 300000;
+        };
+        if (bad_rect(r.top, r.left, r.bottom, r.right))
+            return Error{path, "layer '" + r.name + "'", "its bounds are not a rectangle within Photoshop's limits (damaged file?)"};
+        if (r.user_mask.present && bad_rect(r.user_mask.top, r.user_mask.left, r.user_mask.bottom, r.user_mask.right))
+            return Error{path, "layer '" + r.name + "'",
+                         "its layer mask's bounds are not a rectangle within Photoshop's limits (damaged file?)"};
         for (std::size_t k = 0; k < r.compression.size(); ++k) {
             const std::uint64_t n = all_len[i][k];
             if (n < 2) {
