@@ -889,6 +889,23 @@ static PsdLayer flat_layer(const std::string& name, int size, std::uint8_t value
     return l;
 }
 
+// A mask over (x, y)-(x + w, y + h) with these values (black outside).
+static PsdMask mask_of(int x, int y, int w, int h, std::vector<std::uint8_t> values) {
+    PsdMask m;
+    m.x = x, m.y = y, m.width = w, m.height = h;
+    m.values = std::move(values);
+    return m;
+}
+
+// A square canvas holding one layer with that mask.
+static PsdDocument masked_doc(int canvas, PsdLayer layer, PsdMask mask) {
+    PsdDocument d;
+    d.width = d.height = canvas;
+    layer.mask = std::move(mask);
+    d.layers = {std::move(layer)};
+    return d;
+}
+
 // A layer style is drawn by Photoshop around the layer's pixels, not stored in them: a layer
 // with an effects block ('lfx2', whose descriptor's masterFXSwitch is on, or absent) gets a note;
 // one whose switch is off, or without the block, does not.
@@ -1025,15 +1042,7 @@ TEST(LayersPsd, GroupMasksAndOpacity) {
 // A damaged mask record (its rectangle grown past what its channel holds, or past Photoshop's
 // limits) is refused with the file and the layer named, not read as garbage.
 TEST(LayersPsd, DamagedLayerMasksAreRefused) {
-    PsdDocument doc;
-    doc.width = doc.height = 8;
-    PsdLayer l = flat_layer("masked", 6, 255);
-    PsdMask m;
-    m.x = m.y = 2;
-    m.width = m.height = 3;
-    m.values.assign(9, 128);
-    l.mask = m;
-    doc.layers = {l};
+    const PsdDocument doc = masked_doc(8, flat_layer("masked", 6, 255), mask_of(2, 2, 3, 3, std::vector<std::uint8_t>(9, 128)));
     const fs::path f = scratch() / "mask_damaged.psd";
     ASSERT_TRUE(write_psd(f.string(), doc));
     const std::string good = bytes_of(f);
@@ -1051,4 +1060,29 @@ TEST(LayersPsd, DamagedLayerMasksAreRefused) {
         EXPECT_NE(r.error().where.find("layer 'masked'"), std::string::npos) << r.error().to_string();
         EXPECT_NE(r.error().message.find("layer mask"), std::string::npos) << r.error().to_string();
     }
+}
+
+// Mask density (Photoshop's Properties panel) weakens a mask: m' = 1 - density (1 - m); a feather
+// is not applied, with a note. Both written as the mask's parameters (flags bit 4; psd-tools reads
+// the written file's back as user_mask_density 102 and user_mask_feather 2.5).
+TEST(LayersPsd, MaskDensityWeakensTheMaskAndFeatherIsNoted) {
+    std::vector<std::uint8_t> values;
+    for (int i = 0; i < 16; ++i) values.push_back(static_cast<std::uint8_t>(i * 17));
+    PsdMask m = mask_of(0, 0, 4, 4, values);
+    m.density = 102;  // 40 %
+    m.feather_px = 2.5;
+    const PsdDocument doc = masked_doc(4, flat_layer("soft", 4, 255), m);
+    const fs::path f = scratch() / "mask_density.psd";
+    ASSERT_TRUE(write_psd(f.string(), doc));
+    LayerReadOptions o;
+    o.working_space = "sRGB - Texture";
+    o.check_flattened = true;
+    auto r = read_psd(f.string(), cc(), o);
+    ASSERT_TRUE(r) << r.error().to_string();
+    for (int i = 0; i < 16; ++i) {
+        const double want = 1.0 - 102.0 / 255 * (1.0 - i * 17 / 255.0);
+        EXPECT_NEAR(r->layers[0].image.at(i % 4, i / 4)[3], want, 1e-6) << i;
+    }
+    EXPECT_TRUE(any_note(*r, "layer 'soft''s layer mask is feathered by 2.5 px in Photoshop; it is applied unfeathered"));
+    EXPECT_FALSE(any_note(*r, "do not add up"));
 }

@@ -164,9 +164,11 @@ Result<std::optional<UserMask>> load_user_mask(const std::string& path, const de
     }
     auto values = detail::decode_psd_user_mask(path, scan, rec, depth);
     if (!values) return values.error();
-    if (m.feather_px > 0)
-        notes.push_back(where + "'s layer mask is feathered by " + std::to_string(m.feather_px) +
-                        " px in Photoshop; it is applied unfeathered");
+    if (m.feather_px > 0) {
+        char px[32];
+        std::snprintf(px, sizeof px, "%.3g", m.feather_px);
+        notes.push_back(where + "'s layer mask is feathered by " + px + " px in Photoshop; it is applied unfeathered");
+    }
     UserMask u;
     u.left = m.left;
     u.top = m.top;

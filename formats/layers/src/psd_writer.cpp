@@ -1,6 +1,7 @@
 #include "dyntex/formats/psd_writer.hpp"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 
 #include "dyntex/formats/atomic_file.hpp"
@@ -124,8 +125,9 @@ std::vector<std::uint8_t> flatten_layers(const PsdDocument& doc) {
                     const PsdMask& m = *l.mask;
                     const int mx = cx - m.x, my = cy - m.y;
                     const bool in = mx >= 0 && my >= 0 && mx < m.width && my < m.height;
-                    a *= (in ? m.values[static_cast<std::size_t>(my) * static_cast<std::size_t>(m.width) + static_cast<std::size_t>(mx)]
-                             : m.default_colour) / 255.0;
+                    const double v = (in ? m.values[static_cast<std::size_t>(my) * static_cast<std::size_t>(m.width) + static_cast<std::size_t>(mx)]
+                                         : m.default_colour) / 255.0;
+                    a *= 1.0 - m.density / 255.0 * (1.0 - v);  // density 0: no masking
                 }
                 if (a <= 0) continue;
                 double* d = &acc[(static_cast<std::size_t>(cy) * static_cast<std::size_t>(doc.width) + static_cast<std::size_t>(cx)) * 4];
@@ -234,17 +236,27 @@ Status write_psd(const std::string& path, const PsdDocument& doc) {
         const std::size_t extra_len = out.reserve32();
         const std::size_t extra_start = out.bytes.size();
         if (l.mask) {
-            // Layer mask data, 20 bytes: rectangle (top, left, bottom, right), default colour, flags
-            // (bit 1: disabled), two bytes of padding.
+            // Layer mask data: rectangle (top, left, bottom, right), default colour, flags (bit 1:
+            // disabled; bit 4: parameters follow), then either two bytes of padding (20 bytes in
+            // all) or the parameters: a byte of which follow (bit 0 density, bit 1 feather), the
+            // density (1 byte), the feather (a big-endian double), padded to an even length.
             const PsdMask& m = *l.mask;
-            out.u32(20);
+            const bool params = m.density != 255 || m.feather_px != 0;
+            out.u32(params ? 28 : 20);
             out.i32(m.y);
             out.i32(m.x);
             out.i32(m.y + m.height);
             out.i32(m.x + m.width);
             out.u8(m.default_colour);
-            out.u8(m.disabled ? 2 : 0);
-            out.u16(0);
+            out.u8((m.disabled ? 2u : 0u) | (params ? 16u : 0u));
+            if (params) {
+                out.u8(3);
+                out.u8(m.density);
+                const auto bits = std::bit_cast<std::uint64_t>(m.feather_px);
+                for (int k = 7; k >= 0; --k) out.u8(static_cast<unsigned>((bits >> (8 * k)) & 0xffu));
+            } else {
+                out.u16(0);
+            }
         } else {
             out.u32(0);  // layer mask data: none
         }

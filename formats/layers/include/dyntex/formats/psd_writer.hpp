@@ -21,6 +21,8 @@ struct PsdMask {
     std::vector<std::uint8_t> values;  ///< width*height, rows top first
     std::uint8_t default_colour = 0;   ///< 0 (hide) or 255 (show) outside the rectangle
     bool disabled = false;             ///< switched off (flags bit 1): not applied
+    std::uint8_t density = 255;        ///< Photoshop's mask density (255 = the mask as it is)
+    double feather_px = 0;             ///< Photoshop's mask feather (written; dyntex does not apply it)
 };
 
 struct PsdLayer {
