@@ -128,6 +128,28 @@ bool decode_psd_channel32(const unsigned char* p, std::size_t n, int code, int w
     return true;
 }
 
+namespace {
+
+/// A channel's w x h samples of `depth` bits as values: 8- and 16-bit integers scaled to 0..1,
+/// 32-bit floats as they are. False when the data do not decode (or the depth is not one of those).
+bool decode_channel_values(const unsigned char* p, std::size_t n, int code, int w, int h, bool psb, int depth,
+                           std::vector<float>& out) {
+    // Integer samples (of zero's type), decoded by `decode`, over `full` (their largest value).
+    const auto scaled = [&](auto decode, auto zero, float full) {
+        std::vector<decltype(zero)> v;
+        if (!decode(p, n, code, w, h, psb, v)) return false;
+        out.resize(v.size());
+        for (std::size_t i = 0; i < v.size(); ++i) out[i] = static_cast<float>(v[i]) / full;
+        return true;
+    };
+    if (depth == 8) return scaled(decode_psd_channel8, std::uint8_t{0}, 255.0f);
+    if (depth == 16) return scaled(decode_psd_channel16, std::uint16_t{0}, 65535.0f);
+    if (depth == 32) return decode_psd_channel32(p, n, code, w, h, psb, out);
+    return false;
+}
+
+}  // namespace
+
 Result<std::vector<float>> decode_psd_user_mask(const std::string& path, const PsdScan& scan, const PsdLayerRecord& r,
                                                 int depth) {
     const PsdUserMask& m = r.user_mask;
@@ -145,23 +167,8 @@ Result<std::vector<float>> decode_psd_user_mask(const std::string& path, const P
     const auto file_size = static_cast<std::uint64_t>(f.tellg());
     std::vector<unsigned char> bytes;
     bool ok = read_channel_bytes(f, file_size, r, k, bytes);
-    const bool psb = scan.version == 2;
     const int code = r.compression[k];
-    if (ok && depth == 8) {
-        std::vector<std::uint8_t> v;
-        ok = decode_psd_channel8(bytes.data(), bytes.size(), code, w, h, psb, v);
-        out.resize(v.size());
-        for (std::size_t i = 0; i < v.size(); ++i) out[i] = static_cast<float>(v[i]) / 255.0f;
-    } else if (ok && depth == 16) {
-        std::vector<std::uint16_t> v;
-        ok = decode_psd_channel16(bytes.data(), bytes.size(), code, w, h, psb, v);
-        out.resize(v.size());
-        for (std::size_t i = 0; i < v.size(); ++i) out[i] = static_cast<float>(v[i]) / 65535.0f;
-    } else if (ok && depth == 32) {
-        ok = decode_psd_channel32(bytes.data(), bytes.size(), code, w, h, psb, out);
-    } else {
-        ok = false;
-    }
+    ok = ok && decode_channel_values(bytes.data(), bytes.size(), code, w, h, scan.version == 2, depth, out);
     if (!ok)
         return Error{path, where,
                      "its layer mask (channel " + std::to_string(m.channel) + ", " + psd_compression_name(code) +
@@ -180,7 +187,6 @@ Result<std::vector<RawSubimage>> decode_psd_layers(const std::string& path, cons
     std::vector<unsigned char> bytes;
     const bool grey = scan.mode == 1;
     std::vector<RawSubimage> out;
-    std::vector<std::uint8_t> samples8;
     for (const PsdLayerRecord& r : records) {
         RawSubimage s;
         s.name = r.name;
@@ -203,25 +209,14 @@ Result<std::vector<RawSubimage>> decode_psd_layers(const std::string& path, cons
         s.height = h;
         // Colour channels 0..2 (grey: 0) and transparency -1; masks (-2, -3) have rects of their own.
         std::vector<float> planes[4];
-        std::vector<std::uint16_t> samples;
         bool have[4] = {false, false, false, false};
         for (std::size_t k = 0; k < r.channel_id.size(); ++k) {
             const int id = r.channel_id[k];
             const int slot = id == -1 ? 3 : (id >= 0 && id < (grey ? 1 : 3) ? id : -1);
             if (slot < 0) continue;
-            const bool psb = scan.version == 2;
-            bool ok = read_channel_bytes(f, file_size, r, k, bytes);
-            if (ok && f32) {
-                ok = decode_psd_channel32(bytes.data(), bytes.size(), r.compression[k], w, h, psb, planes[slot]);
-            } else if (ok && depth == 8) {
-                ok = decode_psd_channel8(bytes.data(), bytes.size(), r.compression[k], w, h, psb, samples8);
-                planes[slot].resize(samples8.size());
-                for (std::size_t i = 0; i < samples8.size(); ++i) planes[slot][i] = static_cast<float>(samples8[i]) / 255.0f;
-            } else if (ok) {
-                ok = decode_psd_channel16(bytes.data(), bytes.size(), r.compression[k], w, h, psb, samples);
-                planes[slot].resize(samples.size());
-                for (std::size_t i = 0; i < samples.size(); ++i) planes[slot][i] = samples[i] / 65535.0f;
-            }
+            const bool ok = read_channel_bytes(f, file_size, r, k, bytes) &&
+                            decode_channel_values(bytes.data(), bytes.size(), r.compression[k], w, h, scan.version == 2,
+                                                  depth, planes[slot]);
             if (!ok)
                 return Error{path, "layer '" + r.name + "'",
                              "channel " + std::to_string(id) + " (" + psd_compression_name(r.compression[k]) +

@@ -2,8 +2,8 @@
 // A structural pass over a PSD (Adobe Photoshop File Formats Specification): header, section
 // lengths, layer records and compression codes. It tells what OpenImageIO 2.4 does not expose
 // (visibility, opacity, blend mode, group dividers) and catches truncated files, unsupported
-// colour modes and compressions before any decoder runs. No pixels are decoded here (the 16-bit
-// layers' are, from what this finds, in psd_deep.cpp).
+// colour modes and compressions before any decoder runs. No pixels are decoded here (the layers
+// OpenImageIO does not read, and the masks, are decoded from what this finds in psd_deep.cpp).
 #include <cstdint>
 #include <string>
 #include <vector>
