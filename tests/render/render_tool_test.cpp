@@ -2,6 +2,8 @@
 // vectors on bamboo, and an interrupted render resumed with --skip-existing.
 #include <gtest/gtest.h>
 
+#include <optional>
+
 #include <OpenImageIO/imageio.h>
 #include <signal.h>
 #include <spawn.h>
@@ -119,6 +121,36 @@ std::string example_shot_variant(const std::string& name, const fs::path& dir, c
     return path;
 }
 
+// A shot as the tool loads it: the shot file, its colour config and its layer stack.
+struct LoadedShot {
+    ShotData shot;
+    ColourConfig cc;
+    LayerStack stack;
+};
+
+// The shot at `path` and its layers (`linear_blend`: read as if the shot asked for the default
+// linear blend); nothing, after a test failure naming what failed to load.
+std::optional<LoadedShot> load_shot_and_layers(const std::string& path, bool linear_blend = false) {
+    Result<ShotData> shot = load_shot(path);
+    if (!shot) {
+        ADD_FAILURE() << shot.error().to_string();
+        return std::nullopt;
+    }
+    Result<ColourConfig> cc = ColourConfig::load(shot->ocio_config);
+    if (!cc) {
+        ADD_FAILURE() << cc.error().to_string();
+        return std::nullopt;
+    }
+    ShotData for_layers = shot.value();
+    if (linear_blend) for_layers.blend_painting = false;
+    Result<LayerStack> stack = load_layer_stack(for_layers, cc.value());
+    if (!stack) {
+        ADD_FAILURE() << stack.error().to_string();
+        return std::nullopt;
+    }
+    return LoadedShot{std::move(shot.value()), std::move(cc.value()), std::move(stack.value())};
+}
+
 // The stack's layers composited in their sRGB-encoded values (as Photoshop blends), sRGB - Texture.
 ImageRGBA encoded_value_composite(const LayerStack& stack, const ColourConfig& cc) {
     LayerStack encoded = stack;
@@ -143,20 +175,17 @@ TEST(RenderTool, RestReproducesEveryExampleComposite) {
         const std::string shot_path = kExamples + "/" + name + "/" + name + ".shot.json";
         const std::string out = (dir / (std::string(name) + ".####.exr")).string();
         ASSERT_EQ(run_tool("render " + shot_path + " --rest --frames 1001 --float --single-part -o " + out), 0) << name;
-        Result<ShotData> shot = load_shot(shot_path);
-        ASSERT_TRUE(shot) << shot.error().to_string();
-        Result<ColourConfig> cc = ColourConfig::load(shot->ocio_config);
-        ASSERT_TRUE(cc);
-        Result<LayerStack> stack = load_layer_stack(shot.value(), cc.value());
-        ASSERT_TRUE(stack) << stack.error().to_string();
+        const std::optional<LoadedShot> s = load_shot_and_layers(shot_path);
+        ASSERT_TRUE(s);
+        const ShotData& shot = s->shot;
         // The input composite: its layers "over" in linear light, converted to the output space.
-        ImageRGBA ref = composite_layers(stack.value());
-        ASSERT_TRUE(cc->convert(ref, stack->working_space, shot->output_space));
+        ImageRGBA ref = composite_layers(s->stack);
+        ASSERT_TRUE(s->cc.convert(ref, s->stack.working_space, shot.output_space));
         const Plate plate = read_plate(expand_frame_pattern(out, 1001));
         ASSERT_EQ(plate.rgba.pixels.size(), ref.pixels.size());
         std::vector<unsigned char> a, b;
-        ASSERT_TRUE(cc->to_display_rgba8(plate.rgba, shot->output_space, shot->display, shot->view, a));
-        ASSERT_TRUE(cc->to_display_rgba8(ref, shot->output_space, shot->display, shot->view, b));
+        ASSERT_TRUE(s->cc.to_display_rgba8(plate.rgba, shot.output_space, shot.display, shot.view, a));
+        ASSERT_TRUE(s->cc.to_display_rgba8(ref, shot.output_space, shot.display, shot.view, b));
         int worst = 0;
         for (std::size_t i = 0; i < a.size(); ++i) worst = std::max(worst, std::abs(int(a[i]) - int(b[i])));
         EXPECT_LE(worst, 1) << name << ": display code values differ by " << worst;
@@ -174,16 +203,14 @@ TEST(RenderTool, NonLinearOutputSpaceEncodesTheLinearComposite) {
         example_shot_variant("person", dir, [](nlohmann::json& doc) { doc["colour"]["output_space"] = "sRGB - Texture"; });
     const std::string out = (dir / "person.####.exr").string();
     ASSERT_EQ(run_tool("render " + shot_path + " --rest --frames 1001 --float -o " + out), 0);
-    Result<ShotData> shot = load_shot(shot_path);
-    ASSERT_TRUE(shot) << shot.error().to_string();
-    Result<ColourConfig> cc = ColourConfig::load(shot->ocio_config);
-    ASSERT_TRUE(cc);
-    Result<LayerStack> stack = load_layer_stack(shot.value(), cc.value());
-    ASSERT_TRUE(stack) << stack.error().to_string();
-    ImageRGBA ref = composite_layers(stack.value());
-    ASSERT_TRUE(cc->convert(ref, stack->working_space, "sRGB - Texture"));
+    const std::optional<LoadedShot> s = load_shot_and_layers(shot_path);
+    ASSERT_TRUE(s);
+    const LayerStack& stack = s->stack;
+    const ColourConfig& cc = s->cc;
+    ImageRGBA ref = composite_layers(stack);
+    ASSERT_TRUE(cc.convert(ref, stack.working_space, "sRGB - Texture"));
     // The same layers blended in the encoded space (what must NOT come out).
-    const ImageRGBA wrong = encoded_value_composite(stack.value(), cc.value());
+    const ImageRGBA wrong = encoded_value_composite(stack, cc);
     const Plate plate = read_plate(expand_frame_pattern(out, 1001));
     ASSERT_EQ(plate.rgba.pixels.size(), ref.pixels.size());
     double worst = 0, apart = 0;
@@ -201,13 +228,13 @@ TEST(RenderTool, NonLinearOutputSpaceEncodesTheLinearComposite) {
     for (int sub = 1; in->seek_subimage(sub, 0); ++sub, ++parts) {
         const OIIO::ImageSpec& ps = in->spec();
         const std::string name = ps.get_string_attribute("oiio:subimagename");
-        LayerStack one = stack.value();
+        LayerStack one = stack;
         one.layers.clear();
-        for (const Layer& l : stack->layers)
+        for (const Layer& l : stack.layers)
             if (l.name == name) one.layers.push_back(l);
         ASSERT_EQ(one.layers.size(), 1u) << name;
         ImageRGBA lref = composite_layers(one);
-        ASSERT_TRUE(cc->convert(lref, stack->working_space, "sRGB - Texture"));
+        ASSERT_TRUE(cc.convert(lref, stack.working_space, "sRGB - Texture"));
         std::vector<float> px(ps.image_pixels() * 4);
         ASSERT_TRUE(in->read_image(sub, 0, 0, 4, OIIO::TypeDesc::FLOAT, px.data()));
         double lw = 0;
@@ -233,24 +260,21 @@ TEST(RenderTool, PaintingBlendMatchesThePaintingProgramsComposite) {
         example_shot_variant("person", dir, [](nlohmann::json& doc) { doc["colour"]["blend"] = "painting"; });
     const std::string out = (dir / "person.####.exr").string();
     ASSERT_EQ(run_tool("render " + shot_path + " --rest --frames 1001 --float --single-part -o " + out), 0);
-    Result<ShotData> shot = load_shot(shot_path);
-    ASSERT_TRUE(shot) << shot.error().to_string();
-    EXPECT_TRUE(shot->blend_painting);
-    Result<ColourConfig> cc = ColourConfig::load(shot->ocio_config);
-    ASSERT_TRUE(cc);
-    ShotData linear_shot = shot.value();
-    linear_shot.blend_painting = false;
-    Result<LayerStack> stack = load_layer_stack(linear_shot, cc.value());
-    ASSERT_TRUE(stack) << stack.error().to_string();
-    ImageRGBA ref = encoded_value_composite(stack.value(), cc.value());  // blended in the encoded values
-    ASSERT_TRUE(cc->convert(ref, "sRGB - Texture", "ACEScg"));
-    ImageRGBA lin = composite_layers(stack.value());
+    // The layers as the linear default reads them, to blend them both ways here.
+    const std::optional<LoadedShot> s = load_shot_and_layers(shot_path, /*linear_blend=*/true);
+    ASSERT_TRUE(s);
+    EXPECT_TRUE(s->shot.blend_painting);
+    const ShotData& shot = s->shot;
+    const ColourConfig& cc = s->cc;
+    ImageRGBA ref = encoded_value_composite(s->stack, cc);  // blended in the encoded values
+    ASSERT_TRUE(cc.convert(ref, "sRGB - Texture", "ACEScg"));
+    ImageRGBA lin = composite_layers(s->stack);
     const Plate plate = read_plate(expand_frame_pattern(out, 1001));
     ASSERT_EQ(plate.rgba.pixels.size(), ref.pixels.size());
     std::vector<unsigned char> a, b, c;
-    ASSERT_TRUE(cc->to_display_rgba8(plate.rgba, "ACEScg", shot->display, shot->view, a));
-    ASSERT_TRUE(cc->to_display_rgba8(ref, "ACEScg", shot->display, shot->view, b));
-    ASSERT_TRUE(cc->to_display_rgba8(lin, "ACEScg", shot->display, shot->view, c));
+    ASSERT_TRUE(cc.to_display_rgba8(plate.rgba, "ACEScg", shot.display, shot.view, a));
+    ASSERT_TRUE(cc.to_display_rgba8(ref, "ACEScg", shot.display, shot.view, b));
+    ASSERT_TRUE(cc.to_display_rgba8(lin, "ACEScg", shot.display, shot.view, c));
     int worst = 0, apart = 0;
     for (std::size_t i = 0; i < a.size(); ++i) {
         worst = std::max(worst, std::abs(int(a[i]) - int(b[i])));
@@ -462,16 +486,13 @@ TEST(RenderTool, ShotAsksForLayerVectors) {
     const fs::path dir = temp_dir("shot_layer_vectors");
     const std::string shot_path =
         example_shot_variant("grass", dir, [](nlohmann::json& doc) { doc["outputs"]["layer_vectors"] = true; });
-    Result<ShotData> shot = load_shot(shot_path);
-    ASSERT_TRUE(shot) << shot.error().to_string();
-    EXPECT_TRUE(shot->outputs.layer_vectors);
-    const std::string motion = write_sway_motion(shot.value(), dir, 0.1);
+    const std::optional<LoadedShot> loaded = load_shot_and_layers(shot_path);
+    ASSERT_TRUE(loaded);
+    EXPECT_TRUE(loaded->shot.outputs.layer_vectors);
+    const std::string motion = write_sway_motion(loaded->shot, dir, 0.1);
     const std::string out = (dir / "grass.####.exr").string();
     ASSERT_EQ(run_tool("render " + shot_path + " --motion " + motion + " --frames 1001 -o " + out), 0);
-    Result<ColourConfig> cc = ColourConfig::load(shot->ocio_config);
-    ASSERT_TRUE(cc);
-    Result<LayerStack> stack = load_layer_stack(shot.value(), cc.value());
-    ASSERT_TRUE(stack);
+    const LayerStack* stack = &loaded->stack;
     std::vector<std::string> layers;
     for (const Layer& l : stack->layers)
         if (l.visible && l.image.width > 0 && l.image.height > 0) layers.push_back(l.name);
