@@ -30,6 +30,7 @@
 #include <mutex>
 #include <thread>
 
+#include "dyntex/core/composite.hpp"
 #include "dyntex/core/pose.hpp"
 
 namespace dyntex::render {
@@ -247,6 +248,9 @@ struct Box {
 
 // The canvas box an accumulator covers (a still layer's: its EXR part's data window).
 Box box_of(const Accum& a) { return {a.x0, a.y0, a.x0 + a.w, a.y0 + a.h}; }
+Box intersect(const Box& a, const Box& b) {
+    return {std::max(a.x0, b.x0), std::max(a.y0, b.y0), std::min(a.x1, b.x1), std::min(a.y1, b.y1)};
+}
 
 // Counting sort into `bins` bins, keeping the items' order within a bin: each(put) calls
 // put(bin, item) for every bin of every item, in item order (it is called twice). Bin b then
@@ -807,7 +811,8 @@ struct Renderer::Impl {
     struct LayerData {
         int layer = 0;
         std::string name;
-        float opacity = 1;
+        float opacity = 1;  // what it composites with: its opacity inside its faded groups
+        float fade = 1;     // its faded groups' opacities: its layer part is drawn x this
         BlendMode blend = BlendMode::Normal;
         std::vector<CardMesh> meshes;  // its card meshes (a rest quad when none was given)
         std::vector<std::vector<std::uint8_t>> outlines;  // per mesh, per triangle: outline_edges()
@@ -820,6 +825,44 @@ struct Renderer::Impl {
         Accum still;
     };
     std::vector<LayerData> layers;  // visible layers, bottom to top
+    // Faded groups (LayerGroup) over runs of `layers`, by first layer and outer before inner: at
+    // `first` the composite under the group's box is kept, after `last` the group's composite C
+    // replaces it by the share `opacity`: C = C_below + opacity (C - C_below).
+    struct GroupSpan {
+        int first, last;
+        float opacity;
+    };
+    std::vector<GroupSpan> groups;
+    // The backdrops of open groups over one box: colour (4 a px) and, with vectors, the moving
+    // share W (1) and forward, backward sums (2 each), as they were when the group opened.
+    struct Backdrop {
+        Box box;
+        std::vector<float> rgba, w, fwd, bwd;
+    };
+    // Keeps (`open`) or fades back to (`!open`) the backdrop of box b over a frame's buffers: C
+    // rgba (width px a row), W (`w_stride` px a row from row w_y0; nullptr without vectors), F, B.
+    void backdrop(Backdrop& k, bool open, float g, const Box& b, float* C, float* W, int w_y0, float* F, float* B) const {
+        if (open) k.box = b;
+        const int n = b.x1 - b.x0;
+        if (n <= 0 || b.y1 <= b.y0) return;
+        const auto rows = static_cast<std::size_t>(b.y1 - b.y0), m = static_cast<std::size_t>(n);
+        if (open) {
+            k.rgba.resize(rows * m * 4);
+            if (W) { k.w.resize(rows * m); k.fwd.resize(rows * m * 2); k.bwd.resize(rows * m * 2); }
+        }
+        auto keep_or_fade = [&](float* d, float* saved, std::size_t count) {
+            if (open) std::copy_n(d, count, saved);
+            else for (std::size_t c = 0; c < count; ++c) d[c] = saved[c] + g * (d[c] - saved[c]);
+        };
+        for (int y = b.y0; y < b.y1; ++y) {
+            const std::size_t r = static_cast<std::size_t>(y - b.y0), o = static_cast<std::size_t>(y) * width + b.x0;
+            keep_or_fade(C + o * 4, &k.rgba[r * m * 4], m * 4);
+            if (!W) continue;
+            keep_or_fade(W + static_cast<std::size_t>(y - w_y0) * width + b.x0, &k.w[r * m], m);
+            keep_or_fade(F + o * 2, &k.fwd[r * m * 2], m * 2);
+            keep_or_fade(B + o * 2, &k.bwd[r * m * 2], m * 2);
+        }
+    }
 
     // Positions of every mesh of every layer at time t / pose.
     using Positions = std::vector<std::vector<std::vector<glm::dvec2>>>;
@@ -1157,7 +1200,8 @@ Result<Renderer> Renderer::create(const RigData& rig, const LayerStack& stack, c
         Impl::LayerData ld;
         ld.layer = static_cast<int>(l);
         ld.name = layer.name;
-        ld.opacity = layer.opacity;
+        ld.opacity = opacity_in_groups(stack, l);
+        ld.fade = ld.opacity > 0 ? layer.opacity / ld.opacity : 0.0f;
         ld.blend = layer.blend;
         for (const CardMesh* m : by_layer[l]) ld.meshes.push_back(*m);
         if (ld.meshes.empty()) {
@@ -1193,6 +1237,18 @@ Result<Renderer> Renderer::create(const RigData& rig, const LayerStack& stack, c
                         ld.is_static = false;
         impl->layers.push_back(std::move(ld));
     }
+    for (const LayerGroup& g : stack.groups) {
+        int first = -1, last = -1;
+        for (std::size_t l = 0; l < impl->layers.size(); ++l)
+            if (impl->layers[l].layer >= g.first && impl->layers[l].layer <= g.last) {
+                if (first < 0) first = static_cast<int>(l);
+                last = static_cast<int>(l);
+            }
+        if (first >= 0) impl->groups.push_back({first, last, g.opacity});
+    }
+    std::stable_sort(impl->groups.begin(), impl->groups.end(), [](const Impl::GroupSpan& a, const Impl::GroupSpan& b) {
+        return a.first != b.first ? a.first < b.first : a.last > b.last;
+    });
     // Static layers: rasterise once at rest.
     {
         Impl::Positions rest;
@@ -1217,7 +1273,7 @@ namespace {
 // tiles, zero elsewhere (each pixel written once). Vectors zero where the layer has none (a
 // still layer) but the frame has them.
 void accum_layer_image(int layer, const std::string& name, const Accum& acc, const Box& lb, bool src_mv,
-                       bool want_mv, LayerFrame& lf) {
+                       bool want_mv, float scale, LayerFrame& lf) {
     const Accum* src = &acc;
     lf.layer = layer;
     lf.name = name;
@@ -1240,7 +1296,8 @@ void accum_layer_image(int layer, const std::string& name, const Accum& acc, con
             const std::size_t di = static_cast<std::size_t>(y - lb.y0) * lf.image.width + (x - lb.x0);
             const auto m = static_cast<std::size_t>(xe - x);
             if (src->dirty[static_cast<std::size_t>((sy / kTile) * src->tw + tx)]) {
-                std::copy_n(&src->rgba[si * 4], m * 4, &lf.image.pixels[di * 4]);
+                if (scale == 1.0f) std::copy_n(&src->rgba[si * 4], m * 4, &lf.image.pixels[di * 4]);
+                else for (std::size_t c = 0; c < m * 4; ++c) lf.image.pixels[di * 4 + c] = scale * src->rgba[si * 4 + c];
                 if (src_mv) {
                     std::copy_n(&src->fwd[si * 2], m * 2, &lf.forward[di * 2]);
                     std::copy_n(&src->bwd[si * 2], m * 2, &lf.backward[di * 2]);
@@ -1307,7 +1364,8 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
     // canvas (a painted background), it initialises the composite and nothing is zeroed first.
     const bool base_copy = !layers.empty() && layers[0].is_static && layers[0].still.x0 == 0 &&
                            layers[0].still.y0 == 0 && layers[0].still.w == width && layers[0].still.h == height &&
-                           layers[0].still.tiles.size() == layers[0].still.dirty.size();
+                           layers[0].still.tiles.size() == layers[0].still.dirty.size() &&
+                           (groups.empty() || groups[0].first != 0);
     out.layers.resize(opt.layer_images ? layers.size() : 0);
     for (std::size_t l = 0; l < out.layers.size(); ++l) out.layers[l].blend = layers[l].blend;
     if (!blur) {
@@ -1332,12 +1390,29 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
     if (want_mv) moved.assign(static_cast<std::size_t>(moved_tw) * ((height + kTile - 1) / kTile), 0);
     if (pool.size() < layers.size()) pool.resize(layers.size());
     if (blur && sub_pool.size() < layers.size()) sub_pool.resize(layers.size());
+    // Each layer's box over the shutter; a faded group's backdrop is kept over its layers' boxes.
+    std::vector<Box> boxes(layers.size());
+    for (std::size_t l = 0; l < layers.size(); ++l) {
+        for (const auto& p : centre[l]) boxes[l].add(mesh_box(p, width, height));
+        for (const auto& s : subs)
+            for (const auto& p : s[l]) boxes[l].add(mesh_box(p, width, height));
+    }
+    std::vector<Backdrop> backdrops(groups.size());
+    std::vector<std::size_t> open_groups;
+    std::size_t next_group = 0;
     for (std::size_t l = 0; l < layers.size(); ++l) {
         const LayerData& ld = layers[l];
-        Box box;
-        for (const auto& p : centre[l]) box.add(mesh_box(p, width, height));
-        for (const auto& s : subs)
-            for (const auto& p : s[l]) box.add(mesh_box(p, width, height));
+        const Box& box = boxes[l];
+        for (; next_group < groups.size() && groups[next_group].first == static_cast<int>(l); ++next_group) {
+            Box gb;
+            for (int m = groups[next_group].first; m <= groups[next_group].last; ++m) {
+                const LayerData& md = layers[static_cast<std::size_t>(m)];
+                gb.add(md.is_static ? box_of(md.still) : boxes[static_cast<std::size_t>(m)]);
+            }
+            backdrop(backdrops[open_groups.size()], true, 1.0f, gb, out.composite.pixels.data(),
+                     want_mv ? moving.data() : nullptr, 0, out.forward.data(), out.backward.data());
+            open_groups.push_back(next_group);
+        }
         // A still layer composites straight from its cached image; its vectors are zero.
         const Accum* src = &ld.still;
         if (!ld.is_static) {
@@ -1395,10 +1470,16 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
             });
         if (opt.layer_images) {
             const Box lb = ld.is_static ? box_of(ld.still) : box;
-            accum_layer_image(ld.layer, ld.name, *src, lb, src_mv, want_mv, out.layers[l]);
+            accum_layer_image(ld.layer, ld.name, *src, lb, src_mv, want_mv, ld.fade, out.layers[l]);
         }
         if (src_mv)
             for (int tile : src->tiles) moved[static_cast<std::size_t>(tile)] = 1;
+        while (!open_groups.empty() && groups[open_groups.back()].last == static_cast<int>(l)) {
+            Backdrop& k = backdrops[open_groups.size() - 1];
+            backdrop(k, false, groups[open_groups.back()].opacity, k.box, out.composite.pixels.data(),
+                     want_mv ? moving.data() : nullptr, 0, out.forward.data(), out.backward.data());
+            open_groups.pop_back();
+        }
     }
     // V / W: the moving layers' vectors, weighted by their visible share. Still layers (zero
     // vectors) do not dilute them: a leaf's anti-aliased edge over the painted background moves
@@ -1436,7 +1517,7 @@ void Renderer::Impl::render_tiled(const Positions& centre, const std::vector<std
         const LayerData& ld = layers[l];
         if (ld.is_static) {
             if (opt.layer_images)
-                accum_layer_image(ld.layer, ld.name, ld.still, box_of(ld.still), false, want_mv, out.layers[l]);
+                accum_layer_image(ld.layer, ld.name, ld.still, box_of(ld.still), false, want_mv, ld.fade, out.layers[l]);
             continue;
         }
         Binned& bl = binned[l];
@@ -1471,6 +1552,18 @@ void Renderer::Impl::render_tiled(const Positions& centre, const std::vector<std
     float* const comp = out.composite.pixels.data();
     float* const fwd = want_mv ? out.forward.data() : nullptr;
     float* const bwd = want_mv ? out.backward.data() : nullptr;
+    // Faded groups: the box their layers draw in this frame, and per nesting level a backdrop.
+    thread_local std::vector<Box> group_box;
+    thread_local std::vector<Backdrop> backdrops;
+    thread_local std::vector<std::size_t> open_groups;
+    group_box.assign(groups.size(), Box{});
+    for (std::size_t g = 0; g < groups.size(); ++g)
+        for (int l = groups[g].first; l <= groups[g].last; ++l) {
+            const LayerData& ld = layers[static_cast<std::size_t>(l)];
+            group_box[g].add(ld.is_static ? box_of(ld.still) : binned[static_cast<std::size_t>(l)].box);
+        }
+    if (backdrops.size() < groups.size()) backdrops.resize(groups.size());
+    open_groups.resize(groups.size());
     for (int by = 0; by < bh; ++by) {
         const int y0 = by * kBinH, y1 = std::min(height, y0 + kBinH);
         const std::size_t band0 = static_cast<std::size_t>(y0) * width, band_n = static_cast<std::size_t>(y1 - y0) * width;
@@ -1486,10 +1579,10 @@ void Renderer::Impl::render_tiled(const Positions& centre, const std::vector<std
         }
         std::fill(moved.begin(), moved.end(), std::uint8_t{0});
         // Composite and vectors by over_px(), divided by the moving share at the end.
-        for (std::size_t l = 0; l < layers.size(); ++l) {
+        auto draw_layer_band = [&](std::size_t l) {
             const LayerData& ld = layers[l];
             if (ld.is_static) {
-                if (l == 0 && base_copy) continue;
+                if (l == 0 && base_copy) return;
                 const Accum& st = ld.still;
                 const int xa = st.x0, xb = st.x0 + st.w;
                 for (int y = std::max(y0, st.y0); y < std::min(y1, st.y0 + st.h); ++y)
@@ -1501,11 +1594,11 @@ void Renderer::Impl::render_tiled(const Positions& centre, const std::vector<std
                         over_px(L, nullptr, nullptr, comp + o * 4, want_mv ? W + o : nullptr, want_mv ? fwd + o * 2 : nullptr,
                                 want_mv ? bwd + o * 2 : nullptr, ld.blend);
                     }
-                continue;
+                return;
             }
             const Binned& bl = binned[l];
             const Box& box = bl.box;
-            if (box.empty() || y1 <= box.y0 || y0 >= box.y1) continue;
+            if (box.empty() || y1 <= box.y0 || y0 >= box.y1) return;
             setup_band(l, centre[l], want_mv ? &mv[l] : nullptr, bl, by, band);
             band_flags(bl, by, flags);
             for (int bx = box.x0 / kBinW; bx <= (box.x1 - 1) / kBinW; ++bx) {
@@ -1539,7 +1632,8 @@ void Renderer::Impl::render_tiled(const Positions& centre, const std::vector<std
                     for (int y = std::max(tile.y0, box.y0); y < std::min(tile.y1, box.y1); ++y) {
                         const std::size_t i = tile.at(xa, y);
                         const std::size_t d = static_cast<std::size_t>(y - box.y0) * lf.image.width + (xa - box.x0);
-                        std::copy_n(&sums.rgba[i * 4], m * 4, &lf.image.pixels[d * 4]);
+                        if (ld.fade == 1.0f) std::copy_n(&sums.rgba[i * 4], m * 4, &lf.image.pixels[d * 4]);
+                        else for (std::size_t c = 0; c < m * 4; ++c) lf.image.pixels[d * 4 + c] = ld.fade * sums.rgba[i * 4 + c];
                         if (want_mv) {
                             std::copy_n(&sums.fwd[i * 2], m * 2, &lf.forward[d * 2]);
                             std::copy_n(&sums.bwd[i * 2], m * 2, &lf.backward[d * 2]);
@@ -1555,6 +1649,24 @@ void Renderer::Impl::render_tiled(const Positions& centre, const std::vector<std
                     if (with_cov) std::fill_n(&sums.cov[i], m, 0.0f);
                     if (want_mv) { std::fill_n(&sums.fwd[i * 2], m * 2, 0.0f); std::fill_n(&sums.bwd[i * 2], m * 2, 0.0f); }
                 }
+            }
+        };
+        // Layer by layer, keeping the backdrop of each faded group as it opens and fading back to
+        // it after its last layer (Impl::groups).
+        std::size_t next_group = 0;
+        int depth = 0;  // open groups: open_groups[0..depth), their backdrops in backdrops[0..depth)
+        const Box band_rows{0, y0, width, y1};
+        for (std::size_t l = 0; l < layers.size(); ++l) {
+            for (; next_group < groups.size() && groups[next_group].first == static_cast<int>(l); ++next_group) {
+                open_groups[static_cast<std::size_t>(depth)] = next_group;
+                backdrop(backdrops[static_cast<std::size_t>(depth++)], true, 1.0f, intersect(group_box[next_group], band_rows),
+                         comp, W ? band_w.data() : nullptr, y0, fwd, bwd);
+            }
+            draw_layer_band(l);
+            while (depth > 0 && groups[open_groups[static_cast<std::size_t>(depth) - 1]].last == static_cast<int>(l)) {
+                const std::size_t g = open_groups[static_cast<std::size_t>(--depth)];
+                backdrop(backdrops[static_cast<std::size_t>(depth)], false, groups[g].opacity, intersect(group_box[g], band_rows),
+                         comp, W ? band_w.data() : nullptr, y0, fwd, bwd);
             }
         }
         // V / W: the moving layers' vectors, weighted by their visible share. Still layers (zero

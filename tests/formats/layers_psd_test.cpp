@@ -998,26 +998,18 @@ TEST(LayersPsd, WrittenLayerMasksRoundTrip) {
 }
 
 // A group (psd_writer's records with 'lsct' blocks: the end marker, the layers, then the group's
-// record) with a mask and opacity: the mask masks each of its layers, the opacity fades each, and
-// since its two layers overlap a note says that Photoshop fades them as one picture instead.
+// record) with a mask and opacity: the mask masks each of its layers, and the opacity fades the
+// group as one picture (a LayerGroup), as Photoshop does: where the black top layer covers the
+// white one, the composite is black at the group's opacity, with no white showing through.
+// (psd-tools 1.26 composites the written file the same way: (0, 0, 0, 128) there.)
 TEST(LayersPsd, GroupMasksAndOpacity) {
     PsdDocument doc;
     doc.width = doc.height = 8;
-    auto section = [](std::uint32_t type) {
-        std::string d(4, '\0');
-        d[3] = static_cast<char>(type);
-        return type == 3 ? d : d + "8BIMpass";
-    };
-    PsdLayer end;
-    end.name = "</Layer group>";
-    end.extra_blocks = {{"lsct", section(3)}};
+    const PsdLayer end = psd_group_end();
     PsdLayer a = flat_layer("a", 6, 255), b = flat_layer("b", 6, 255);
     b.x = b.y = 2;
-    PsdLayer group;
-    group.name = "grp";
-    group.blend = "pass";
-    group.opacity = 0.5;
-    group.extra_blocks = {{"lsct", section(1)}};
+    for (std::size_t i = 0; i < b.rgba.size(); i += 4) b.rgba[i] = b.rgba[i + 1] = b.rgba[i + 2] = 0;  // opaque black
+    PsdLayer group = psd_group("grp", 0.5);
     PsdMask m;  // shows the left half of the canvas
     m.width = 4;
     m.height = 8;
@@ -1036,7 +1028,23 @@ TEST(LayersPsd, GroupMasksAndOpacity) {
             for (int x = 0; x < 6; ++x)
                 EXPECT_EQ(l.image.at(x, y)[3], l.x + x < 4 ? 1.0f : 0.0f) << l.name << " " << x << "," << y;
     }
-    EXPECT_TRUE(any_note(*r, "group 'grp' has opacity 50 %: each of its layers is faded by it"));
+    ASSERT_EQ(r->groups.size(), 1u);
+    EXPECT_EQ(r->groups[0].name, "grp");
+    EXPECT_EQ(r->groups[0].first, 0);
+    EXPECT_EQ(r->groups[0].last, 1);
+    EXPECT_NEAR(r->groups[0].opacity, 128.0f / 255.0f, 1e-6);
+    const float g = 128.0f / 255.0f;
+    const ImageRGBA c = composite_layers(*r);
+    auto expect_px = [&](int x, int y, float v, float a) {
+        for (int ch = 0; ch < 3; ++ch) EXPECT_NEAR(c.at(x, y)[ch], v, 1e-5) << x << "," << y;
+        EXPECT_NEAR(c.at(x, y)[3], a, 1e-5) << x << "," << y;
+    };
+    expect_px(1, 1, g, g);        // the white layer alone
+    expect_px(3, 3, 0, g);        // the black one over it: black at the group's opacity
+    expect_px(3, 7, 0, g);        // the black one alone
+    expect_px(5, 5, 0, 0);        // outside the group's mask
+    expect_px(1, 7, 0, 0);        // outside both layers
+    EXPECT_FALSE(any_note(*r, "grp"));
 }
 
 // A damaged mask record (its rectangle grown past what its channel holds, or past Photoshop's

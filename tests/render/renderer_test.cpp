@@ -736,3 +736,103 @@ TEST(Renderer, ClippingMasksMoveWithTheirBase) {
     for (std::size_t i = 0; i < apart.alpha[2].size(); ++i) off = std::max(off, apart.alpha[2][i] - apart.alpha[0][i]);
     EXPECT_GT(off, 0.5f);
 }
+
+// A faded group (LayerGroup) fades as one picture: its layers composite among themselves, and
+// the result replaces the backdrop by the group's share, C = C_below + g (C - C_below).
+TEST(Renderer, FadedGroupsFadeAsOnePicture) {
+    TestSceneOptions o;
+    o.amplitude_rad = 0.3;
+    const TestScene base = make_swaying_plant(o);
+    ASSERT_EQ(base.stack.layers.size(), 3u);  // background, culm, leaf
+    const float g = 0.5f;
+    // The group over background and culm; their opacities include its fade, as the PSD reader
+    // gives them. The leaf stays out of it, on top.
+    TestScene grouped = base;
+    grouped.stack.groups.push_back({"ground", 0, 1, g});
+    for (int l : {0, 1}) grouped.stack.layers[static_cast<std::size_t>(l)].opacity = g;
+    // Each layer faded on its own (what dyntex did before): the background shows through the culm.
+    TestScene apart = grouped;
+    apart.stack.groups.clear();
+
+    // At rest: the composite of the layer images, which differs from fading each layer apart.
+    const Renderer rg = make(grouped), ra = make(apart);
+    FrameImage fg, fa;
+    rg.render_pose(Pose::rest(grouped.rig), fg);
+    ra.render_pose(Pose::rest(apart.rig), fa);
+    const ImageRGBA ref = composite_layers(grouped.stack);
+    EXPECT_LT(max_display_diff(fg.composite, ref), 1.0 / 255);
+    EXPECT_GT(max_display_diff(fa.composite, ref), 10.0 / 255);
+    // Closed form where the opaque culm covers the background and no leaf is: C = g culm, with
+    // nothing of the background in it.
+    int checked = 0;
+    const Layer& culm = base.stack.layers[1];
+    const Layer& leaf = base.stack.layers[2];
+    auto alpha_of = [](const Layer& l, int x, int y) {
+        const int lx = x - l.x, ly = y - l.y;
+        if (lx < 0 || ly < 0 || lx >= l.image.width || ly >= l.image.height) return 0.0f;
+        return l.image.at(lx, ly)[3];
+    };
+    for (int y = 1; y + 1 < o.height; ++y)
+        for (int x = 1; x + 1 < o.width; ++x) {
+            // Pixels whose 3x3 neighbourhood is all culm and no leaf (no card edge, no bilinear mix).
+            bool inner = true;
+            for (int dy = -1; dy <= 1 && inner; ++dy)
+                for (int dx = -1; dx <= 1 && inner; ++dx)
+                    inner = alpha_of(culm, x + dx, y + dy) >= 1.0f && alpha_of(leaf, x + dx, y + dy) <= 0.0f;
+            if (!inner) continue;
+            const float* c = culm.image.at(x - culm.x, y - culm.y);
+            for (int ch = 0; ch < 4; ++ch) EXPECT_NEAR(fg.composite.at(x, y)[ch], g * c[ch], 1e-5) << x << "," << y;
+            ++checked;
+        }
+    EXPECT_GT(checked, 20);
+    // Layer parts are each layer alone, faded by its group (its opacity), as before.
+    ASSERT_EQ(fg.layers.size(), 3u);
+    for (std::size_t l = 0; l < 3; ++l) {
+        ASSERT_EQ(fg.layers[l].image.pixels.size(), fa.layers[l].image.pixels.size());
+        for (std::size_t i = 0; i < fg.layers[l].image.pixels.size(); ++i)
+            ASSERT_NEAR(fg.layers[l].image.pixels[i], fa.layers[l].image.pixels[i], 1e-6) << l;
+    }
+
+    // In motion, in the banded frame and in the motion-blur path: a group of one moving layer
+    // (over the others) is that layer faded by the group, composite and vectors; a group of the
+    // whole stack (over nothing) is the unfaded frame times g.
+    for (const bool blur : {false, true})
+        for (const int first : {0, 2}) {
+            TestScene one = base, faded = base;
+            one.stack.groups.push_back({"one", first, 2, g});
+            for (int l = first; l <= 2; ++l) one.stack.layers[static_cast<std::size_t>(l)].opacity = g;
+            faded.stack.layers[2].opacity = g;
+            RenderOptions opt;
+            if (blur) { opt.shutter_angle_deg = 180; opt.blur_samples = 3; }
+            const Renderer r1 = make(one, opt), r2 = make(faded, opt);
+            const double t = 0.3 * base.motion.period;
+            const FrameImage f1 = r1.render(one.motion, t), f2 = r2.render(faded.motion, t);
+            if (first == 2) {
+                EXPECT_LT(rms(f1.composite, f2.composite), 1e-6) << blur;
+                double dv = 0;
+                for (std::size_t i = 0; i < f1.forward.size(); ++i)
+                    dv = std::max(dv, static_cast<double>(std::abs(f1.forward[i] - f2.forward[i]) + std::abs(f1.backward[i] - f2.backward[i])));
+                EXPECT_LT(dv, 1e-4) << blur;
+            } else {
+                // The whole stack in one group over nothing: the unfaded frame times g.
+                TestScene whole = base;
+                const Renderer r3 = make(whole, opt);
+                const FrameImage f3 = r3.render(whole.motion, t);
+                double d = 0;
+                for (std::size_t i = 0; i < f1.composite.pixels.size(); ++i)
+                    d = std::max(d, static_cast<double>(std::abs(f1.composite.pixels[i] - g * f3.composite.pixels[i])));
+                EXPECT_LT(d, 1e-5) << blur;
+                // Vectors: the moving layers' share is scaled by g like all of the frame, so their
+                // mean is the unfaded one, except where that share falls below the floor under
+                // which a pixel has no vector (1e-6: the faint fringe of a transparent texel).
+                double dv = 0;
+                int zeroed = 0;
+                for (std::size_t i = 0; i < f1.forward.size(); ++i) {
+                    if (f1.forward[i] == 0.0f && f3.forward[i] != 0.0f) { ++zeroed; continue; }
+                    dv = std::max(dv, static_cast<double>(std::abs(f1.forward[i] - f3.forward[i])));
+                }
+                EXPECT_LT(dv, 1e-3) << blur;
+                EXPECT_LT(zeroed, static_cast<int>(f1.forward.size() / 1000)) << blur;
+            }
+        }
+}

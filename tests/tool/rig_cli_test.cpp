@@ -356,6 +356,60 @@ TEST_F(RigCli, InitRigsAClippingMaskWithItsBase) {
     EXPECT_NE(text.all.find("0 bones, clipped to 'stem', moves with it"), std::string::npos) << text.all;
 }
 
+// A group at 50 % over two overlapping stems (white, and black over it) fades as one picture:
+// `init` finds the layers adding up to the file's picture made that way (black at 50 % where
+// they overlap, as psd-tools composites the file too), and `inspect` lists the group.
+TEST_F(RigCli, FadedGroupsFadeAsOnePicture) {
+    PsdDocument doc;
+    doc.width = 64;
+    doc.height = 160;
+    const PsdLayer end = psd_group_end();
+    PsdLayer white, black;
+    white.name = "white";
+    white.x = 20, white.y = 10, white.width = 12, white.height = 140;
+    white.rgba.assign(static_cast<std::size_t>(white.width) * white.height * 4, 255);
+    black = white;
+    black.name = "black";
+    black.x = 26;
+    for (std::size_t i = 0; i < black.rgba.size(); i += 4) black.rgba[i] = black.rgba[i + 1] = black.rgba[i + 2] = 0;
+    PsdLayer group = psd_group("grp", 0.5);  // 128/255
+    doc.layers = {end, white, black, group};
+    doc.composite.assign(static_cast<std::size_t>(doc.width) * doc.height * 4, 0);
+    for (int y = 10; y < 150; ++y)
+        for (int x = 20; x < 38; ++x) {
+            std::uint8_t* p = &doc.composite[(static_cast<std::size_t>(y) * doc.width + x) * 4];
+            const std::uint8_t v = x < 26 ? 255 : 0;
+            p[0] = p[1] = p[2] = v;
+            p[3] = 128;
+        }
+    ASSERT_TRUE(write_psd((dir / "faded.psd").string(), doc));
+    const ToolRun r = run("init faded.psd -o f.shot.json", dir);
+    ASSERT_EQ(r.status, 0) << r.all;
+    EXPECT_EQ(r.all.find("do not add up"), std::string::npos) << r.all;
+    const ToolRun ins = run("inspect --json f.shot.json", dir);
+    ASSERT_EQ(ins.status, 0) << ins.all;
+    const auto j = nlohmann::json::parse(ins.out);
+    ASSERT_EQ(j.at("faded_groups").size(), 1u);
+    const auto& g = j.at("faded_groups")[0];
+    EXPECT_EQ(g.at("name"), "grp");
+    EXPECT_NEAR(g.at("opacity").get<double>(), 128.0 / 255.0, 1e-6);
+    EXPECT_EQ(g.at("layers"), nlohmann::json::array({"white", "black"}));
+    const ToolRun text = run("inspect f.shot.json", dir);
+    EXPECT_NE(text.all.find("group 'grp' at 50 % fades as one picture: white black"), std::string::npos) << text.all;
+    // The same layers over a picture made by fading each layer apart (white showing through the
+    // black: grey 85 at alpha 191 where they overlap): they do not add up to that.
+    for (int y = 10; y < 150; ++y)
+        for (int x = 26; x < 32; ++x) {
+            std::uint8_t* p = &doc.composite[(static_cast<std::size_t>(y) * doc.width + x) * 4];
+            p[0] = p[1] = p[2] = 85;
+            p[3] = 191;
+        }
+    ASSERT_TRUE(write_psd((dir / "apart.psd").string(), doc));
+    const ToolRun a = run("init apart.psd -o a.shot.json", dir);
+    ASSERT_EQ(a.status, 0) << a.all;
+    EXPECT_NE(a.all.find("do not add up"), std::string::npos) << a.all;
+}
+
 // Not a painting: a text file named .psd, a truncated PSD, a file of another kind. Exit 1, a
 // message naming the file, nothing written.
 TEST_F(RigCli, InitRefusesWhatIsNotAPaintingAndWritesNothing) {

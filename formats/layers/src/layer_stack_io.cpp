@@ -220,16 +220,18 @@ Status check_flattened(LayerStack& stack, const ColourConfig& cc, const std::str
     ours.pixels.assign(npx * 4, opaque ? 1.0f : 0.0f);
     // Layer by layer, so that only one converted copy is held at a time (a painting's layers can
     // be gigabytes).
-    for (const Layer& l : stack.layers) {
-        if (!l.visible) continue;
-        if (!convert) {
-            composite_layer(ours, l);
-            continue;
+    Layer enc;
+    Status failed;
+    composite_stack(stack, ours, [&](std::size_t i) -> const Layer* {
+        if (!convert || !failed) return nullptr;
+        enc = stack.layers[i];
+        if (Status st = cc.convert(enc.image, stack.working_space, blend_space); !st) {
+            failed = st;
+            enc.visible = false;
         }
-        Layer enc = l;
-        if (Status st = cc.convert(enc.image, stack.working_space, blend_space); !st) return st;
-        composite_layer(ours, enc);
-    }
+        return &enc;
+    });
+    if (!failed) return failed;
     constexpr float kTolerance = 3.0f / 255;  // the file's 8-bit rounding and blend-space subtleties
     std::size_t differ = 0;
     float worst = 0;
@@ -413,21 +415,21 @@ Result<LayerStack> read_psd(const std::string& path, const ColourConfig& cc, con
                 if (!gm) return gm.error();
                 group_mask = std::move(gm.value());
             }
-            // A group's opacity fades the group's composite; dyntex fades each layer by it, which
-            // differs where they overlap (they show through one another).
-            if (rec && rec->opacity < 255) {
-                bool overlap = false;
-                for (std::size_t p = 0; p < members.size() && !overlap; ++p)
-                    for (std::size_t j = p + 1; j < members.size() && !overlap; ++j) {
-                        const Layer& a = stack.layers[members[p]];
-                        const Layer& b = stack.layers[members[j]];
-                        overlap = a.x < b.x + b.image.width && b.x < a.x + a.image.width && a.y < b.y + b.image.height &&
-                                  b.y < a.y + a.image.height;
-                    }
-                if (overlap)
-                    stack.notes.push_back("group '" + name + "' has opacity " + std::to_string(rec->opacity * 100 / 255) +
-                                          " %: each of its layers is faded by it, so where they overlap the lower ones "
-                                          "show through (Photoshop fades the group as one picture)");
+            // A group's opacity fades the group as one picture (LayerGroup): its layers are the
+            // stack's last ones, pushed in order, so they are one run of indices.
+            if (!members.empty()) {
+                const auto [lo, hi] = std::minmax_element(members.begin(), members.end());
+                const int first = static_cast<int>(*lo), last = static_cast<int>(*hi);
+                for (LayerGroup& inner : stack.groups)  // faded groups inside this one, named so far from it down
+                    if (inner.first >= first && inner.last <= last) inner.name = name + "/" + inner.name;
+                if (rec && rec->opacity < 255) {
+                    LayerGroup g;
+                    g.name = name;
+                    g.first = first;
+                    g.last = last;
+                    g.opacity = static_cast<float>(rec->opacity) / 255.0f;
+                    stack.groups.push_back(std::move(g));
+                }
             }
             for (std::size_t m : members) {
                 Layer& l = stack.layers[m];

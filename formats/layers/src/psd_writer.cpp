@@ -108,6 +108,23 @@ std::vector<std::uint8_t> packbits_encode(const std::uint8_t* data, std::size_t 
     return out;
 }
 
+PsdLayer psd_group_end() {
+    PsdLayer l;
+    l.name = "</Layer group>";
+    l.extra_blocks = {{"lsct", std::string("\0\0\0\3", 4)}};
+    return l;
+}
+
+PsdLayer psd_group(const std::string& name, double opacity, const std::string& blend) {
+    PsdLayer l;
+    l.name = name;
+    l.opacity = opacity;
+    l.blend = blend;
+    // Type 1 (open folder), then the signature and the group's blend key again.
+    l.extra_blocks = {{"lsct", std::string("\0\0\0\1", 4) + "8BIM" + blend}};
+    return l;
+}
+
 std::vector<std::uint8_t> flatten_layers(const PsdDocument& doc) {
     const std::size_t n = static_cast<std::size_t>(doc.width) * static_cast<std::size_t>(doc.height);
     std::vector<double> acc(n * 4, 0.0);  // premultiplied, encoded values, 0..1

@@ -1,30 +1,106 @@
 #include "dyntex/core/composite.hpp"
 
+#include <algorithm>
+#include <vector>
+
 namespace dyntex {
 
-void composite_layer(ImageRGBA& out, const Layer& l) {
+namespace {
+
+void composite_with(ImageRGBA& out, const Layer& l, float opacity) {
     if (!l.visible) return;
     for (int y = 0; y < l.image.height; ++y)
-            for (int x = 0; x < l.image.width; ++x) {
-                const int cx = x + l.x, cy = y + l.y;
-                if (cx < 0 || cy < 0 || cx >= out.width || cy >= out.height) continue;
-                const float* s = l.image.at(x, y);
-                float* d = out.at(cx, cy);
-                const float a = s[3] * l.opacity;
-                if (l.blend == BlendMode::Normal) {
-                    for (int c = 0; c < 4; ++c) d[c] = s[c] * l.opacity + (1 - a) * d[c];
-                    continue;
-                }
-                // The general form on straight colours (see the header).
-                if (a <= 0) continue;
-                const double ab = d[3];
-                for (int c = 0; c < 3; ++c) {
-                    const double cs = s[c] / s[3], cb = ab > 0 ? d[c] / ab : 0.0;
-                    const double B = l.blend == BlendMode::Multiply ? cs * cb : l.blend == BlendMode::Screen ? cs + cb - cs * cb : cs + cb;
-                    d[c] = static_cast<float>(cs * a * (1 - ab) + cb * ab * (1 - a) + a * ab * B);
-                }
-                d[3] = a + (1 - a) * d[3];
+        for (int x = 0; x < l.image.width; ++x) {
+            const int cx = x + l.x, cy = y + l.y;
+            if (cx < 0 || cy < 0 || cx >= out.width || cy >= out.height) continue;
+            const float* s = l.image.at(x, y);
+            float* d = out.at(cx, cy);
+            const float a = s[3] * opacity;
+            if (l.blend == BlendMode::Normal) {
+                for (int c = 0; c < 4; ++c) d[c] = s[c] * opacity + (1 - a) * d[c];
+                continue;
             }
+            // The general form on straight colours (see the header).
+            if (a <= 0) continue;
+            const double ab = d[3];
+            for (int c = 0; c < 3; ++c) {
+                const double cs = s[c] / s[3], cb = ab > 0 ? d[c] / ab : 0.0;
+                const double B = l.blend == BlendMode::Multiply ? cs * cb : l.blend == BlendMode::Screen ? cs + cb - cs * cb : cs + cb;
+                d[c] = static_cast<float>(cs * a * (1 - ab) + cb * ab * (1 - a) + a * ab * B);
+            }
+            d[3] = a + (1 - a) * d[3];
+        }
+}
+
+// Canvas box [x0, x1) x [y0, y1) of a group's layers' images.
+struct Box {
+    int x0, y0, x1, y1;
+};
+Box group_box(const LayerStack& s, const LayerGroup& g, int width, int height) {
+    Box b{width, height, 0, 0};
+    for (int i = std::max(0, g.first); i <= std::min(g.last, static_cast<int>(s.layers.size()) - 1); ++i) {
+        const Layer& l = s.layers[static_cast<std::size_t>(i)];
+        if (!l.visible || l.image.width <= 0 || l.image.height <= 0) continue;
+        b.x0 = std::min(b.x0, std::max(0, l.x));
+        b.y0 = std::min(b.y0, std::max(0, l.y));
+        b.x1 = std::max(b.x1, std::min(width, l.x + l.image.width));
+        b.y1 = std::max(b.y1, std::min(height, l.y + l.image.height));
+    }
+    return b;
+}
+
+}  // namespace
+
+void composite_layer(ImageRGBA& out, const Layer& l) { composite_with(out, l, l.opacity); }
+
+float opacity_in_groups(const LayerStack& stack, std::size_t i) {
+    float fade = 1.0f;
+    for (const LayerGroup& g : stack.groups)
+        if (static_cast<int>(i) >= g.first && static_cast<int>(i) <= g.last) fade *= g.opacity;
+    if (!(fade > 0)) return 0.0f;
+    return std::min(1.0f, stack.layers[i].opacity / fade);
+}
+
+void composite_stack(const LayerStack& stack, ImageRGBA& canvas,
+                     const std::function<const Layer*(std::size_t)>& layer_of) {
+    // Open groups, outermost first: the backdrop under each (over its box) when it opened.
+    struct Open {
+        const LayerGroup* group;
+        Box box;
+        std::vector<float> below;
+    };
+    std::vector<Open> open;
+    std::vector<const LayerGroup*> order;  // by first layer, outer (longer) before inner
+    for (const LayerGroup& g : stack.groups) order.push_back(&g);
+    std::stable_sort(order.begin(), order.end(), [](const LayerGroup* a, const LayerGroup* b) {
+        return a->first != b->first ? a->first < b->first : a->last > b->last;
+    });
+    std::size_t next = 0;
+    for (std::size_t i = 0; i < stack.layers.size(); ++i) {
+        for (; next < order.size() && order[next]->first <= static_cast<int>(i); ++next) {
+            if (order[next]->last < static_cast<int>(i)) continue;  // empty or malformed: nothing to fade
+            Open o{order[next], group_box(stack, *order[next], canvas.width, canvas.height), {}};
+            for (int y = o.box.y0; y < o.box.y1; ++y)
+                o.below.insert(o.below.end(), canvas.at(o.box.x0, y), canvas.at(o.box.x0, y) + (o.box.x1 - o.box.x0) * 4);
+            open.push_back(std::move(o));
+        }
+        const Layer& base = stack.layers[i];
+        if (base.visible) {
+            const Layer* l = layer_of ? layer_of(i) : nullptr;
+            composite_with(canvas, l ? *l : base, opacity_in_groups(stack, i));
+        }
+        // Groups whose top layer this is, innermost first: C = C_below + g (C - C_below).
+        while (!open.empty() && open.back().group->last <= static_cast<int>(i)) {
+            const Open& o = open.back();
+            const float g = o.group->opacity;
+            std::size_t k = 0;
+            for (int y = o.box.y0; y < o.box.y1; ++y) {
+                float* d = canvas.at(o.box.x0, y);
+                for (int c = 0; c < (o.box.x1 - o.box.x0) * 4; ++c, ++k) d[c] = o.below[k] + g * (d[c] - o.below[k]);
+            }
+            open.pop_back();
+        }
+    }
 }
 
 ImageRGBA composite_layers(const LayerStack& stack) {
@@ -32,7 +108,7 @@ ImageRGBA composite_layers(const LayerStack& stack) {
     out.width = stack.canvas_width;
     out.height = stack.canvas_height;
     out.pixels.assign(static_cast<std::size_t>(out.width) * static_cast<std::size_t>(out.height) * 4, 0.0f);
-    for (const Layer& l : stack.layers) composite_layer(out, l);
+    composite_stack(stack, out, nullptr);
     return out;
 }
 

@@ -49,10 +49,16 @@ struct PsdDocument {
     std::vector<std::uint8_t> composite;  ///< width*height*4 straight RGBA; empty = flatten_layers(doc)
 };
 
+/// A layer group is written as Photoshop stores it, bottom to top: psd_group_end(), the group's
+/// layers, then psd_group(name) (its record: name, opacity, blend key, mask). Both are empty
+/// layers with a section divider block ('lsct': type 3 the end marker, type 1 an open folder).
+PsdLayer psd_group_end();
+PsdLayer psd_group(const std::string& name, double opacity = 1.0, const std::string& blend = "pass");
+
 /// The visible layers composed bottom to top with Photoshop's "normal" blend (in the stored,
 /// encoded values, as Photoshop does; every layer, whatever its blend key), each through its
-/// mask, straight 8-bit RGBA of canvas size. (Group records, written through extra_blocks, are
-/// not composited as groups.)
+/// mask, straight 8-bit RGBA of canvas size. (Groups are not composited as groups: a test of a
+/// faded group gives PsdDocument::composite itself.)
 std::vector<std::uint8_t> flatten_layers(const PsdDocument& doc);
 
 /// PackBits-compresses one row (the PSD / TIFF run-length scheme).

@@ -40,7 +40,7 @@ struct Layer {
     int x = 0;                ///< px, canvas position of the image's left column (may be < 0)
     int y = 0;                ///< px, canvas position of its top row
     bool visible = true;
-    float opacity = 1.0f;     ///< 0..1
+    float opacity = 1.0f;     ///< 0..1, with the fades of the LayerGroups it is in
     BlendMode blend = BlendMode::Normal;
     /// Stack index of the layer this one is clipped to (a PSD clipping mask: its image already
     /// holds the base's alpha at rest), or -1. Such a layer has no skeleton of its own by default:
@@ -49,12 +49,26 @@ struct Layer {
     ImageRGBA image;          ///< premultiplied linear float RGBA
 };
 
+/// A group of layers faded as one picture (a PSD layer group with opacity below 100 %): its
+/// layers composite among themselves, and the result replaces what was below by the share
+/// `opacity`, C = C_below + opacity (C_group - C_below), where C_group is the composite of
+/// C_below and the group's layers (Photoshop's pass-through group; with normal layers, the
+/// same as fading the group's own composite and laying it "over"). Its layers' `opacity`
+/// includes the fade, for whoever draws a layer on its own (EXR layer parts, glTF, USD).
+struct LayerGroup {
+    std::string name;     ///< "Group/Subgroup"
+    int first = 0;        ///< stack index of its bottom layer
+    int last = -1;        ///< stack index of its top layer (its layers are first..last)
+    float opacity = 1.0f; ///< 0..1, the group's own
+};
+
 /// Layers bottom (index 0, drawn first) to top, on a canvas of canvas_width x canvas_height.
 struct LayerStack {
     int canvas_width = 0;
     int canvas_height = 0;
     std::string working_space;  ///< OCIO colour space the pixels are in
     std::vector<Layer> layers;
+    std::vector<LayerGroup> groups;  ///< faded groups, nested or apart (never partly overlapping)
     ImageRGBA composite;        ///< the file's own flattened picture if it has one (may be empty)
     std::vector<std::string> notes;  ///< what the reader skipped or approximated, and why (for the user)
 };
