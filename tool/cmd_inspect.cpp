@@ -59,13 +59,14 @@ int inspect(const std::string& shot_path, bool as_json, bool skip_layers) {
                 if (bones_on[i] == 0) layers.back()["moves_with"] = base;
             }
         }
-        // Groups with opacity, which fade as one picture (LayerGroup).
-        auto& faded = out["faded_groups"] = nlohmann::ordered_json::array();
+        // Groups that composite as one picture (LayerGroup): faded, or isolated with a mode.
+        auto& lgroups = out["layer_groups"] = nlohmann::ordered_json::array();
         for (const LayerGroup& g : stack->groups) {
             auto names = nlohmann::ordered_json::array();
             for (int i = g.first; i <= g.last && i < static_cast<int>(stack->layers.size()); ++i)
                 names.push_back(stack->layers[static_cast<std::size_t>(i)].name);
-            faded.push_back({{"name", g.name}, {"opacity", g.opacity}, {"layers", names}});
+            lgroups.push_back({{"name", g.name}, {"opacity", g.opacity},
+                               {"blend", g.isolated ? blend_mode_name(g.blend) : "pass through"}, {"layers", names}});
         }
     }
     out["nodes"] = rig.nodes.size();
@@ -107,9 +108,9 @@ int inspect(const std::string& shot_path, bool as_json, bool skip_layers) {
                       << (l["blend"] == "normal" ? "" : ", blend " + l["blend"].get<std::string>())
                       << (l.contains("clipped_to") ? ", clipped to '" + l["clipped_to"].get<std::string>() + "'" : "")
                       << (l.contains("moves_with") ? ", moves with it" : "") << "\n";
-        for (const auto& g : out["faded_groups"]) {
-            std::cout << "  group '" << g["name"].get<std::string>() << "' at " << std::lround(g["opacity"].get<double>() * 100)
-                      << " % fades as one picture:";
+        for (const auto& g : out["layer_groups"]) {
+            std::cout << "  group '" << g["name"].get<std::string>() << "' (" << g["blend"].get<std::string>() << ", "
+                      << std::lround(g["opacity"].get<double>() * 100) << " %) composites as one picture:";
             for (const auto& n : g["layers"]) std::cout << " " << n.get<std::string>();
             std::cout << "\n";
         }

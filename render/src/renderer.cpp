@@ -825,12 +825,17 @@ struct Renderer::Impl {
         Accum still;
     };
     std::vector<LayerData> layers;  // visible layers, bottom to top
-    // Faded groups (LayerGroup) over runs of `layers`, by first layer and outer before inner: at
-    // `first` the composite under the group's box is kept, after `last` the group's composite C
-    // replaces it by the share `opacity`: C = C_below + opacity (C - C_below).
+    // Groups that composite as one picture (LayerGroup) over runs of `layers`, by first layer and
+    // outer before inner: at `first` the composite under the group's box is kept (and, for an
+    // isolated group, cleared); after `last` the group's composite C replaces it by the share
+    // `opacity`, C = C_below + opacity (C - C_below), or (isolated) is faded by `opacity` and
+    // combined with it by `blend`, vectors as a moving layer's: W = g W_G + (1 - g a_G) W_below,
+    // V = g V_G + (1 - g a_G) V_below.
     struct GroupSpan {
         int first, last;
         float opacity;
+        bool isolated;
+        BlendMode blend;
     };
     std::vector<GroupSpan> groups;
     // The backdrops of open groups over one box: colour (4 a px) and, with vectors, the moving
@@ -839,9 +844,12 @@ struct Renderer::Impl {
         Box box;
         std::vector<float> rgba, w, fwd, bwd;
     };
-    // Keeps (`open`) or fades back to (`!open`) the backdrop of box b over a frame's buffers: C
-    // rgba (width px a row), W (`w_stride` px a row from row w_y0; nullptr without vectors), F, B.
-    void backdrop(Backdrop& k, bool open, float g, const Box& b, float* C, float* W, int w_y0, float* F, float* B) const {
+    // Keeps (`open`) or merges back (`!open`) the backdrop of group gs over box b of a frame's
+    // buffers: C rgba (width px a row), W (width px a row from row w_y0; nullptr without vectors),
+    // F, B (2 floats a px).
+    void backdrop(Backdrop& k, bool open, const GroupSpan& gs, const Box& b, float* C, float* W, int w_y0, float* F,
+                  float* B) const {
+        const float g = gs.opacity;
         if (open) k.box = b;
         const int n = b.x1 - b.x0;
         if (n <= 0 || b.y1 <= b.y0) return;
@@ -851,16 +859,38 @@ struct Renderer::Impl {
             if (W) { k.w.resize(rows * m); k.fwd.resize(rows * m * 2); k.bwd.resize(rows * m * 2); }
         }
         auto keep_or_fade = [&](float* d, float* saved, std::size_t count) {
-            if (open) std::copy_n(d, count, saved);
-            else for (std::size_t c = 0; c < count; ++c) d[c] = saved[c] + g * (d[c] - saved[c]);
+            if (open) {
+                std::copy_n(d, count, saved);
+                if (gs.isolated) std::fill_n(d, count, 0.0f);  // its layers composite onto transparency
+            } else {
+                for (std::size_t c = 0; c < count; ++c) d[c] = saved[c] + g * (d[c] - saved[c]);
+            }
         };
         for (int y = b.y0; y < b.y1; ++y) {
             const std::size_t r = static_cast<std::size_t>(y - b.y0), o = static_cast<std::size_t>(y) * width + b.x0;
-            keep_or_fade(C + o * 4, &k.rgba[r * m * 4], m * 4);
-            if (!W) continue;
-            keep_or_fade(W + static_cast<std::size_t>(y - w_y0) * width + b.x0, &k.w[r * m], m);
-            keep_or_fade(F + o * 2, &k.fwd[r * m * 2], m * 2);
-            keep_or_fade(B + o * 2, &k.bwd[r * m * 2], m * 2);
+            float* const w = W ? W + static_cast<std::size_t>(y - w_y0) * width + b.x0 : nullptr;
+            if (open || !gs.isolated) {
+                keep_or_fade(C + o * 4, &k.rgba[r * m * 4], m * 4);
+                if (!W) continue;
+                keep_or_fade(w, &k.w[r * m], m);
+                keep_or_fade(F + o * 2, &k.fwd[r * m * 2], m * 2);
+                keep_or_fade(B + o * 2, &k.bwd[r * m * 2], m * 2);
+                continue;
+            }
+            for (std::size_t x = 0; x < m; ++x) {
+                float* c = C + (o + x) * 4;
+                float L[4];
+                for (int ch = 0; ch < 4; ++ch) L[ch] = g * c[ch];
+                std::copy_n(&k.rgba[(r * m + x) * 4], 4, c);
+                over_px(L, nullptr, nullptr, c, nullptr, nullptr, nullptr, gs.blend);
+                if (!W) continue;
+                const float keep = 1.0f - L[3];
+                w[x] = g * w[x] + keep * k.w[r * m + x];
+                for (int ch = 0; ch < 2; ++ch) {
+                    F[(o + x) * 2 + ch] = g * F[(o + x) * 2 + ch] + keep * k.fwd[(r * m + x) * 2 + ch];
+                    B[(o + x) * 2 + ch] = g * B[(o + x) * 2 + ch] + keep * k.bwd[(r * m + x) * 2 + ch];
+                }
+            }
         }
     }
 
@@ -1244,7 +1274,7 @@ Result<Renderer> Renderer::create(const RigData& rig, const LayerStack& stack, c
                 if (first < 0) first = static_cast<int>(l);
                 last = static_cast<int>(l);
             }
-        if (first >= 0) impl->groups.push_back({first, last, g.opacity});
+        if (first >= 0) impl->groups.push_back({first, last, g.opacity, g.isolated, g.blend});
     }
     std::stable_sort(impl->groups.begin(), impl->groups.end(), [](const Impl::GroupSpan& a, const Impl::GroupSpan& b) {
         return a.first != b.first ? a.first < b.first : a.last > b.last;
@@ -1409,7 +1439,7 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
                 const LayerData& md = layers[static_cast<std::size_t>(m)];
                 gb.add(md.is_static ? box_of(md.still) : boxes[static_cast<std::size_t>(m)]);
             }
-            backdrop(backdrops[open_groups.size()], true, 1.0f, gb, out.composite.pixels.data(),
+            backdrop(backdrops[open_groups.size()], true, groups[next_group], gb, out.composite.pixels.data(),
                      want_mv ? moving.data() : nullptr, 0, out.forward.data(), out.backward.data());
             open_groups.push_back(next_group);
         }
@@ -1476,7 +1506,7 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
             for (int tile : src->tiles) moved[static_cast<std::size_t>(tile)] = 1;
         while (!open_groups.empty() && groups[open_groups.back()].last == static_cast<int>(l)) {
             Backdrop& k = backdrops[open_groups.size() - 1];
-            backdrop(k, false, groups[open_groups.back()].opacity, k.box, out.composite.pixels.data(),
+            backdrop(k, false, groups[open_groups.back()], k.box, out.composite.pixels.data(),
                      want_mv ? moving.data() : nullptr, 0, out.forward.data(), out.backward.data());
             open_groups.pop_back();
         }
@@ -1659,13 +1689,13 @@ void Renderer::Impl::render_tiled(const Positions& centre, const std::vector<std
         for (std::size_t l = 0; l < layers.size(); ++l) {
             for (; next_group < groups.size() && groups[next_group].first == static_cast<int>(l); ++next_group) {
                 open_groups[static_cast<std::size_t>(depth)] = next_group;
-                backdrop(backdrops[static_cast<std::size_t>(depth++)], true, 1.0f, intersect(group_box[next_group], band_rows),
+                backdrop(backdrops[static_cast<std::size_t>(depth++)], true, groups[next_group], intersect(group_box[next_group], band_rows),
                          comp, W ? band_w.data() : nullptr, y0, fwd, bwd);
             }
             draw_layer_band(l);
             while (depth > 0 && groups[open_groups[static_cast<std::size_t>(depth) - 1]].last == static_cast<int>(l)) {
                 const std::size_t g = open_groups[static_cast<std::size_t>(--depth)];
-                backdrop(backdrops[static_cast<std::size_t>(depth)], false, groups[g].opacity, intersect(group_box[g], band_rows),
+                backdrop(backdrops[static_cast<std::size_t>(depth)], false, groups[g], intersect(group_box[g], band_rows),
                          comp, W ? band_w.data() : nullptr, y0, fwd, bwd);
             }
         }

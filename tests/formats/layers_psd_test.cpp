@@ -1047,6 +1047,57 @@ TEST(LayersPsd, GroupMasksAndOpacity) {
     EXPECT_FALSE(any_note(*r, "grp"));
 }
 
+// A group with a blend mode (here Multiply) is isolated: its layers composite onto
+// transparency, and the result multiplies what is below, as one picture. With the art's encoding
+// as the working space (Photoshop's blend), the 50 % grey layer in it times the white-and-red
+// background: (128, 128, 128) over white, (128, 0, 0) over red. psd-tools 1.26 composites the
+// written file the same way. A normal, opaque group of normal layers is not kept (it is the same
+// as passing through); a group mode dyntex does not draw gets a note.
+TEST(LayersPsd, IsolatedGroupsKeepTheirBlendMode) {
+    PsdDocument doc;
+    doc.width = doc.height = 8;
+    PsdLayer bg = flat_layer("bg", 8, 255);
+    for (int y = 4; y < 8; ++y)
+        for (int x = 0; x < 8; ++x) bg.rgba[(static_cast<std::size_t>(y) * 8 + x) * 4 + 1] = bg.rgba[(static_cast<std::size_t>(y) * 8 + x) * 4 + 2] = 0;
+    PsdLayer grey = flat_layer("grey", 4, 128);
+    grey.x = 2;
+    grey.y = 2;
+    for (std::size_t i = 3; i < grey.rgba.size(); i += 4) grey.rgba[i] = 255;
+    doc.layers = {bg, psd_group_end(), grey, psd_group("shade", 1.0, "mul ")};
+    const fs::path f = scratch() / "group_multiply.psd";
+    ASSERT_TRUE(write_psd(f.string(), doc));
+    LayerReadOptions o;
+    o.working_space = "sRGB - Texture";
+    auto r = read_psd(f.string(), cc(), o);
+    ASSERT_TRUE(r) << r.error().to_string();
+    ASSERT_EQ(r->layers.size(), 2u);
+    EXPECT_EQ(r->layers[1].blend, BlendMode::Normal);
+    ASSERT_EQ(r->groups.size(), 1u);
+    EXPECT_EQ(r->groups[0].name, "shade");
+    EXPECT_TRUE(r->groups[0].isolated);
+    EXPECT_EQ(r->groups[0].blend, BlendMode::Multiply);
+    EXPECT_EQ(r->groups[0].first, 1);
+    EXPECT_EQ(r->groups[0].last, 1);
+    const ImageRGBA c = composite_layers(*r);
+    const float grey_v = 128.0f / 255.0f;
+    for (int ch = 0; ch < 3; ++ch) {
+        EXPECT_NEAR(c.at(3, 3)[ch], grey_v, 1e-5) << ch;             // over white
+        EXPECT_NEAR(c.at(3, 5)[ch], ch == 0 ? grey_v : 0.0f, 1e-5) << ch;  // over red
+        EXPECT_NEAR(c.at(0, 6)[ch], ch == 0 ? 1.0f : 0.0f, 1e-5) << ch;    // the red alone
+    }
+    // Other group modes: a normal group of normal layers is not kept; an unknown mode is noted.
+    for (const char* key : {"norm", "over"}) {
+        doc.layers[3] = psd_group("shade", 1.0, key);
+        const fs::path g = scratch() / "group_mode.psd";
+        ASSERT_TRUE(write_psd(g.string(), doc));
+        auto q = read_psd(g.string(), cc(), o);
+        ASSERT_TRUE(q) << q.error().to_string();
+        EXPECT_TRUE(q->groups.empty()) << key;
+        EXPECT_EQ(any_note(*q, "group 'shade' uses blend mode 'over'; it is drawn with normal blending"),
+                  std::string(key) == "over") << key;
+    }
+}
+
 // A damaged mask record (its rectangle grown past what its channel holds, or past Photoshop's
 // limits) is refused with the file and the layer named, not read as garbage.
 TEST(LayersPsd, DamagedLayerMasksAreRefused) {

@@ -737,6 +737,34 @@ TEST(Renderer, ClippingMasksMoveWithTheirBase) {
     EXPECT_GT(off, 0.5f);
 }
 
+// Two scenes' frames at 0.3 of the loop, in the banded frame or (blur) the motion-blur path.
+static std::pair<FrameImage, FrameImage> frames_of(const TestScene& a, const TestScene& b, bool blur) {
+    RenderOptions opt;
+    if (blur) { opt.shutter_angle_deg = 180; opt.blur_samples = 3; }
+    const Renderer ra = make(a, opt), rb = make(b, opt);
+    return {ra.render(a.motion, 0.3 * a.motion.period), rb.render(b.motion, 0.3 * b.motion.period)};
+}
+
+// Canvas pixels whose 3x3 neighbourhood is all opaque paint of `in` and none of `out` (no card
+// edge, no bilinear mix): where a rest render equals a closed form of the two layers' texels.
+static std::vector<std::array<int, 2>> inside_of_and_clear_of(const Layer& in, const Layer& out, int W, int H) {
+    auto alpha_of = [](const Layer& l, int x, int y) {
+        const int lx = x - l.x, ly = y - l.y;
+        if (lx < 0 || ly < 0 || lx >= l.image.width || ly >= l.image.height) return 0.0f;
+        return l.image.at(lx, ly)[3];
+    };
+    std::vector<std::array<int, 2>> px;
+    for (int y = 1; y + 1 < H; ++y)
+        for (int x = 1; x + 1 < W; ++x) {
+            bool inner = true;
+            for (int dy = -1; dy <= 1 && inner; ++dy)
+                for (int dx = -1; dx <= 1 && inner; ++dx)
+                    inner = alpha_of(in, x + dx, y + dy) >= 1.0f && alpha_of(out, x + dx, y + dy) <= 0.0f;
+            if (inner) px.push_back({x, y});
+        }
+    return px;
+}
+
 // A faded group (LayerGroup) fades as one picture: its layers composite among themselves, and
 // the result replaces the backdrop by the group's share, C = C_below + g (C - C_below).
 TEST(Renderer, FadedGroupsFadeAsOnePicture) {
@@ -764,27 +792,13 @@ TEST(Renderer, FadedGroupsFadeAsOnePicture) {
     EXPECT_GT(max_display_diff(fa.composite, ref), 10.0 / 255);
     // Closed form where the opaque culm covers the background and no leaf is: C = g culm, with
     // nothing of the background in it.
-    int checked = 0;
     const Layer& culm = base.stack.layers[1];
-    const Layer& leaf = base.stack.layers[2];
-    auto alpha_of = [](const Layer& l, int x, int y) {
-        const int lx = x - l.x, ly = y - l.y;
-        if (lx < 0 || ly < 0 || lx >= l.image.width || ly >= l.image.height) return 0.0f;
-        return l.image.at(lx, ly)[3];
-    };
-    for (int y = 1; y + 1 < o.height; ++y)
-        for (int x = 1; x + 1 < o.width; ++x) {
-            // Pixels whose 3x3 neighbourhood is all culm and no leaf (no card edge, no bilinear mix).
-            bool inner = true;
-            for (int dy = -1; dy <= 1 && inner; ++dy)
-                for (int dx = -1; dx <= 1 && inner; ++dx)
-                    inner = alpha_of(culm, x + dx, y + dy) >= 1.0f && alpha_of(leaf, x + dx, y + dy) <= 0.0f;
-            if (!inner) continue;
-            const float* c = culm.image.at(x - culm.x, y - culm.y);
-            for (int ch = 0; ch < 4; ++ch) EXPECT_NEAR(fg.composite.at(x, y)[ch], g * c[ch], 1e-5) << x << "," << y;
-            ++checked;
-        }
-    EXPECT_GT(checked, 20);
+    const auto inner = inside_of_and_clear_of(culm, base.stack.layers[2], o.width, o.height);
+    EXPECT_GT(inner.size(), 20u);
+    for (const auto& [x, y] : inner) {
+        const float* c = culm.image.at(x - culm.x, y - culm.y);
+        for (int ch = 0; ch < 4; ++ch) EXPECT_NEAR(fg.composite.at(x, y)[ch], g * c[ch], 1e-5) << x << "," << y;
+    }
     // Layer parts are each layer alone, faded by its group (its opacity), as before.
     ASSERT_EQ(fg.layers.size(), 3u);
     for (std::size_t l = 0; l < 3; ++l) {
@@ -802,11 +816,7 @@ TEST(Renderer, FadedGroupsFadeAsOnePicture) {
             one.stack.groups.push_back({"one", first, 2, g});
             for (int l = first; l <= 2; ++l) one.stack.layers[static_cast<std::size_t>(l)].opacity = g;
             faded.stack.layers[2].opacity = g;
-            RenderOptions opt;
-            if (blur) { opt.shutter_angle_deg = 180; opt.blur_samples = 3; }
-            const Renderer r1 = make(one, opt), r2 = make(faded, opt);
-            const double t = 0.3 * base.motion.period;
-            const FrameImage f1 = r1.render(one.motion, t), f2 = r2.render(faded.motion, t);
+            const auto [f1, f2] = frames_of(one, faded, blur);
             if (first == 2) {
                 EXPECT_LT(rms(f1.composite, f2.composite), 1e-6) << blur;
                 double dv = 0;
@@ -815,9 +825,7 @@ TEST(Renderer, FadedGroupsFadeAsOnePicture) {
                 EXPECT_LT(dv, 1e-4) << blur;
             } else {
                 // The whole stack in one group over nothing: the unfaded frame times g.
-                TestScene whole = base;
-                const Renderer r3 = make(whole, opt);
-                const FrameImage f3 = r3.render(whole.motion, t);
+                const FrameImage f3 = frames_of(base, base, blur).first;
                 double d = 0;
                 for (std::size_t i = 0; i < f1.composite.pixels.size(); ++i)
                     d = std::max(d, static_cast<double>(std::abs(f1.composite.pixels[i] - g * f3.composite.pixels[i])));
@@ -834,5 +842,57 @@ TEST(Renderer, FadedGroupsFadeAsOnePicture) {
                 EXPECT_LT(dv, 1e-3) << blur;
                 EXPECT_LT(zeroed, static_cast<int>(f1.forward.size() / 1000)) << blur;
             }
+        }
+}
+
+// An isolated group (a PSD group with a blend mode other than pass through) composites its
+// layers onto transparency, then combines the result with what is below by its own mode.
+TEST(Renderer, IsolatedGroupsBlendAsOnePicture) {
+    TestSceneOptions o;
+    o.amplitude_rad = 0.3;
+    const TestScene base = make_swaying_plant(o);
+    ASSERT_EQ(base.stack.layers.size(), 3u);  // background, culm, leaf
+    // Culm and leaf, normal layers, in a multiply group: where the opaque culm is, the
+    // background times the culm.
+    TestScene grouped = base;
+    grouped.stack.groups.push_back({"shadow", 1, 2, 1.0f, true, BlendMode::Multiply});
+    const Renderer rg = make(grouped);
+    FrameImage f;
+    rg.render_pose(Pose::rest(grouped.rig), f);
+    const ImageRGBA ref = composite_layers(grouped.stack);
+    EXPECT_LT(max_display_diff(f.composite, ref), 1.0 / 255);
+    const Layer& bg = base.stack.layers[0];
+    const Layer& culm = base.stack.layers[1];
+    const auto inner = inside_of_and_clear_of(culm, base.stack.layers[2], o.width, o.height);
+    EXPECT_GT(inner.size(), 20u);
+    for (const auto& [x, y] : inner) {
+        const float* c = culm.image.at(x - culm.x, y - culm.y);
+        const float* b = bg.image.at(x - bg.x, y - bg.y);
+        for (int ch = 0; ch < 3; ++ch) EXPECT_NEAR(f.composite.at(x, y)[ch], c[ch] * b[ch], 1e-5) << x << "," << y;
+    }
+    // Without isolation the culm would be drawn normally, over the background.
+    TestScene plain = base;
+    const Renderer rp = make(plain);
+    FrameImage fp;
+    rp.render_pose(Pose::rest(plain.rig), fp);
+    EXPECT_GT(max_display_diff(fp.composite, f.composite), 10.0 / 255);
+
+    // In motion (banded frame and motion-blur path): an isolated group of one moving layer, with
+    // a mode and an opacity, is that layer with that mode and opacity, composite and vectors.
+    for (const bool blur : {false, true})
+        for (const BlendMode mode : {BlendMode::Normal, BlendMode::Screen}) {
+            TestScene one = base, layer = base;
+            one.stack.groups.push_back({"one", 2, 2, 0.6f, true, mode});
+            one.stack.layers[2].opacity = 0.6f;
+            layer.stack.layers[2].opacity = 0.6f;
+            layer.stack.layers[2].blend = mode;
+            const auto [f1, f2] = frames_of(one, layer, blur);
+            double d = 0, dv = 0;
+            for (std::size_t i = 0; i < f1.composite.pixels.size(); ++i)
+                d = std::max(d, static_cast<double>(std::abs(f1.composite.pixels[i] - f2.composite.pixels[i])));
+            for (std::size_t i = 0; i < f1.forward.size(); ++i)
+                dv = std::max(dv, static_cast<double>(std::abs(f1.forward[i] - f2.forward[i]) + std::abs(f1.backward[i] - f2.backward[i])));
+            EXPECT_LT(d, 1e-5) << blur << " " << blend_mode_name(mode);
+            EXPECT_LT(dv, 1e-4) << blur << " " << blend_mode_name(mode);
         }
 }

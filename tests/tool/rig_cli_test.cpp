@@ -389,13 +389,14 @@ TEST_F(RigCli, FadedGroupsFadeAsOnePicture) {
     const ToolRun ins = run("inspect --json f.shot.json", dir);
     ASSERT_EQ(ins.status, 0) << ins.all;
     const auto j = nlohmann::json::parse(ins.out);
-    ASSERT_EQ(j.at("faded_groups").size(), 1u);
-    const auto& g = j.at("faded_groups")[0];
+    ASSERT_EQ(j.at("layer_groups").size(), 1u);
+    const auto& g = j.at("layer_groups")[0];
     EXPECT_EQ(g.at("name"), "grp");
     EXPECT_NEAR(g.at("opacity").get<double>(), 128.0 / 255.0, 1e-6);
+    EXPECT_EQ(g.at("blend"), "pass through");
     EXPECT_EQ(g.at("layers"), nlohmann::json::array({"white", "black"}));
     const ToolRun text = run("inspect f.shot.json", dir);
-    EXPECT_NE(text.all.find("group 'grp' at 50 % fades as one picture: white black"), std::string::npos) << text.all;
+    EXPECT_NE(text.all.find("group 'grp' (pass through, 50 %) composites as one picture: white black"), std::string::npos) << text.all;
     // The same layers over a picture made by fading each layer apart (white showing through the
     // black: grey 85 at alpha 191 where they overlap): they do not add up to that.
     for (int y = 10; y < 150; ++y)

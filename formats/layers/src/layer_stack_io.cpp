@@ -195,6 +195,15 @@ void apply_user_mask(Layer& l, const UserMask& m) {
         }
 }
 
+/// The BlendMode of Photoshop's four-character blend key, if dyntex draws it.
+std::optional<BlendMode> blend_of_key(const std::string& key) {
+    if (key == "norm") return BlendMode::Normal;
+    if (key == "mul ") return BlendMode::Multiply;
+    if (key == "scrn") return BlendMode::Screen;
+    if (key == "lddg") return BlendMode::Add;
+    return std::nullopt;
+}
+
 /// The file's own flattened picture against its layers as read (masks, clipping, opacity, blend
 /// modes), both composited where Photoshop blends (`blend_space`: the art's encoding, or linear
 /// light for 32-bit files): where they differ, something of the painting is not in the layers
@@ -403,11 +412,12 @@ Result<LayerStack> read_psd(const std::string& path, const ColourConfig& cc, con
             }
             std::vector<std::size_t> members = std::move(open_groups.back());
             open_groups.pop_back();
-            // A group composites its layers on their own first only when it is not "pass through";
-            // dyntex composites every layer into the frame directly.
-            if (rec && rec->blend != "pass" && rec->blend != "norm")
-                stack.notes.push_back("group '" + name + "' uses blend mode '" + rec->blend +
-                                      "'; its layers are composited by their own modes, as if it passed through");
+            // A group that is not "pass through" composites its layers on their own first, then
+            // combines the result with what is below by its mode.
+            const bool isolated = rec && rec->blend != "pass";
+            const std::optional<BlendMode> group_blend = isolated ? blend_of_key(rec->blend) : BlendMode::Normal;
+            if (!group_blend)
+                stack.notes.push_back("group '" + name + "' uses blend mode '" + rec->blend + "'; it is drawn with normal blending");
             // A group's mask masks each of its layers (as it masks the group's composite).
             std::optional<UserMask> group_mask;
             if (rec) {
@@ -415,19 +425,30 @@ Result<LayerStack> read_psd(const std::string& path, const ColourConfig& cc, con
                 if (!gm) return gm.error();
                 group_mask = std::move(gm.value());
             }
-            // A group's opacity fades the group as one picture (LayerGroup): its layers are the
-            // stack's last ones, pushed in order, so they are one run of indices.
+            // A faded or isolated group composites as one picture (LayerGroup): its layers are the
+            // stack's last ones, pushed in order, so they are one run of indices. An isolated group
+            // that is normal and opaque and holds only normal layers and groups is the same as
+            // its layers passing through ("over" is associative), so it is not kept.
             if (!members.empty()) {
                 const auto [lo, hi] = std::minmax_element(members.begin(), members.end());
                 const int first = static_cast<int>(*lo), last = static_cast<int>(*hi);
-                for (LayerGroup& inner : stack.groups)  // faded groups inside this one, named so far from it down
-                    if (inner.first >= first && inner.last <= last) inner.name = name + "/" + inner.name;
-                if (rec && rec->opacity < 255) {
+                bool plain_inside = true;
+                for (LayerGroup& inner : stack.groups)  // groups inside this one, named so far from it down
+                    if (inner.first >= first && inner.last <= last) {
+                        inner.name = name + "/" + inner.name;
+                        plain_inside = plain_inside && inner.blend == BlendMode::Normal;
+                    }
+                for (std::size_t m : members) plain_inside = plain_inside && stack.layers[m].blend == BlendMode::Normal;
+                const bool faded = rec && rec->opacity < 255;
+                const BlendMode mode = group_blend.value_or(BlendMode::Normal);
+                if (faded || (isolated && (mode != BlendMode::Normal || !plain_inside))) {
                     LayerGroup g;
                     g.name = name;
                     g.first = first;
                     g.last = last;
                     g.opacity = static_cast<float>(rec->opacity) / 255.0f;
+                    g.isolated = isolated;
+                    g.blend = mode;
                     stack.groups.push_back(std::move(g));
                 }
             }
@@ -460,11 +481,9 @@ Result<LayerStack> read_psd(const std::string& path, const ColourConfig& cc, con
             // Fill opacity scales the layer's own pixels; dyntex draws no layer effects, so the two multiply.
             l.opacity = static_cast<float>(rec->opacity) / 255.0f * (static_cast<float>(rec->fill_opacity) / 255.0f);
             // Photoshop's keys for the modes the renderer has (BlendMode); others are drawn normally.
-            if (rec->blend == "mul ") l.blend = BlendMode::Multiply;
-            else if (rec->blend == "scrn") l.blend = BlendMode::Screen;
-            else if (rec->blend == "lddg") l.blend = BlendMode::Add;
-            else if (rec->blend != "norm")
-                stack.notes.push_back(where + " uses blend mode '" + rec->blend + "'; it is drawn with normal blending");
+            const std::optional<BlendMode> mode = blend_of_key(rec->blend);
+            l.blend = mode.value_or(BlendMode::Normal);
+            if (!mode) stack.notes.push_back(where + " uses blend mode '" + rec->blend + "'; it is drawn with normal blending");
             if (l.blend != BlendMode::Normal)
                 stack.notes.push_back(where + " blends by " + blend_mode_name(l.blend) +
                                       ", in linear light (Photoshop blends the encoded values: screen and add can "

@@ -7,28 +7,31 @@ namespace dyntex {
 
 namespace {
 
+// Premultiplied source pixel s, faded by `opacity`, onto d by `mode`.
+inline void blend_px(const float* s, float opacity, BlendMode mode, float* d) {
+    const float a = s[3] * opacity;
+    if (mode == BlendMode::Normal) {
+        for (int c = 0; c < 4; ++c) d[c] = s[c] * opacity + (1 - a) * d[c];
+        return;
+    }
+    // The general form on straight colours (see the header).
+    if (a <= 0) return;
+    const double ab = d[3];
+    for (int c = 0; c < 3; ++c) {
+        const double cs = s[c] / s[3], cb = ab > 0 ? d[c] / ab : 0.0;
+        const double B = mode == BlendMode::Multiply ? cs * cb : mode == BlendMode::Screen ? cs + cb - cs * cb : cs + cb;
+        d[c] = static_cast<float>(cs * a * (1 - ab) + cb * ab * (1 - a) + a * ab * B);
+    }
+    d[3] = a + (1 - a) * d[3];
+}
+
 void composite_with(ImageRGBA& out, const Layer& l, float opacity) {
     if (!l.visible) return;
     for (int y = 0; y < l.image.height; ++y)
         for (int x = 0; x < l.image.width; ++x) {
             const int cx = x + l.x, cy = y + l.y;
             if (cx < 0 || cy < 0 || cx >= out.width || cy >= out.height) continue;
-            const float* s = l.image.at(x, y);
-            float* d = out.at(cx, cy);
-            const float a = s[3] * opacity;
-            if (l.blend == BlendMode::Normal) {
-                for (int c = 0; c < 4; ++c) d[c] = s[c] * opacity + (1 - a) * d[c];
-                continue;
-            }
-            // The general form on straight colours (see the header).
-            if (a <= 0) continue;
-            const double ab = d[3];
-            for (int c = 0; c < 3; ++c) {
-                const double cs = s[c] / s[3], cb = ab > 0 ? d[c] / ab : 0.0;
-                const double B = l.blend == BlendMode::Multiply ? cs * cb : l.blend == BlendMode::Screen ? cs + cb - cs * cb : cs + cb;
-                d[c] = static_cast<float>(cs * a * (1 - ab) + cb * ab * (1 - a) + a * ab * B);
-            }
-            d[3] = a + (1 - a) * d[3];
+            blend_px(l.image.at(x, y), opacity, l.blend, out.at(cx, cy));
         }
 }
 
@@ -80,8 +83,11 @@ void composite_stack(const LayerStack& stack, ImageRGBA& canvas,
         for (; next < order.size() && order[next]->first <= static_cast<int>(i); ++next) {
             if (order[next]->last < static_cast<int>(i)) continue;  // empty or malformed: nothing to fade
             Open o{order[next], group_box(stack, *order[next], canvas.width, canvas.height), {}};
-            for (int y = o.box.y0; y < o.box.y1; ++y)
-                o.below.insert(o.below.end(), canvas.at(o.box.x0, y), canvas.at(o.box.x0, y) + (o.box.x1 - o.box.x0) * 4);
+            for (int y = o.box.y0; y < o.box.y1; ++y) {
+                float* row = canvas.at(o.box.x0, y);
+                o.below.insert(o.below.end(), row, row + (o.box.x1 - o.box.x0) * 4);
+                if (o.group->isolated) std::fill_n(row, (o.box.x1 - o.box.x0) * 4, 0.0f);  // onto transparency
+            }
             open.push_back(std::move(o));
         }
         const Layer& base = stack.layers[i];
@@ -89,14 +95,24 @@ void composite_stack(const LayerStack& stack, ImageRGBA& canvas,
             const Layer* l = layer_of ? layer_of(i) : nullptr;
             composite_with(canvas, l ? *l : base, opacity_in_groups(stack, i));
         }
-        // Groups whose top layer this is, innermost first: C = C_below + g (C - C_below).
+        // Groups whose top layer this is, innermost first: pass through C = C_below + g (C - C_below);
+        // isolated, the group's composite G (the canvas now) faded by g onto C_below by its mode.
         while (!open.empty() && open.back().group->last <= static_cast<int>(i)) {
             const Open& o = open.back();
             const float g = o.group->opacity;
             std::size_t k = 0;
             for (int y = o.box.y0; y < o.box.y1; ++y) {
                 float* d = canvas.at(o.box.x0, y);
-                for (int c = 0; c < (o.box.x1 - o.box.x0) * 4; ++c, ++k) d[c] = o.below[k] + g * (d[c] - o.below[k]);
+                if (!o.group->isolated) {
+                    for (int c = 0; c < (o.box.x1 - o.box.x0) * 4; ++c, ++k) d[c] = o.below[k] + g * (d[c] - o.below[k]);
+                    continue;
+                }
+                for (int x = o.box.x0; x < o.box.x1; ++x, d += 4, k += 4) {
+                    float G[4];
+                    std::copy_n(d, 4, G);
+                    std::copy_n(&o.below[k], 4, d);
+                    blend_px(G, g, o.group->blend, d);
+                }
             }
             open.pop_back();
         }

@@ -12,9 +12,10 @@ namespace dyntex {
 /// The visible layers composited back to front, canvas-sized premultiplied RGBA in the stack's
 /// pixel space: "over" for normal layers, and for the other blend modes the W3C general form on
 /// straight colours (Compositing and Blending Level 1, 5.x): co = cs as (1 - ab) + cb ab (1 - as)
-/// + as ab B(cb, cs), alpha as "over"; each layer's opacity scales it. A faded group (LayerGroup)
-/// fades as one picture: its layers composite with opacity_in_groups(), and at its top layer
-/// C = C_below + opacity (C - C_below) over its layers' box.
+/// + as ab B(cb, cs), alpha as "over"; each layer's opacity scales it. A LayerGroup composites
+/// as one picture: its layers with opacity_in_groups(), and at its top layer, over its layers'
+/// box, C = C_below + opacity (C - C_below) (pass through) or its composite G faded onto C_below
+/// by its blend mode (isolated; G composited from transparency).
 ImageRGBA composite_layers(const LayerStack& stack);
 
 /// The same into `canvas` (canvas-sized, holding what lies below the stack), with layer i drawn

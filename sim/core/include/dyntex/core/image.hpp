@@ -49,17 +49,22 @@ struct Layer {
     ImageRGBA image;          ///< premultiplied linear float RGBA
 };
 
-/// A group of layers faded as one picture (a PSD layer group with opacity below 100 %): its
-/// layers composite among themselves, and the result replaces what was below by the share
-/// `opacity`, C = C_below + opacity (C_group - C_below), where C_group is the composite of
-/// C_below and the group's layers (Photoshop's pass-through group; with normal layers, the
-/// same as fading the group's own composite and laying it "over"). Its layers' `opacity`
-/// includes the fade, for whoever draws a layer on its own (EXR layer parts, glTF, USD).
+/// A group of layers that composites as one picture (a PSD layer group with opacity below
+/// 100 %, or an isolated one: a blend mode other than pass through).
+/// - Pass through: its layers composite onto what is below (C_below), and the result replaces
+///   C_below by the share `opacity`: C = C_below + opacity (C - C_below). With normal layers that
+///   is the group's own composite, faded, laid "over".
+/// - Isolated: its layers composite onto transparency into G; then G, faded by `opacity`,
+///   combines with C_below by `blend` as a layer would.
+/// Its layers' `opacity` includes the fade, for whoever draws a layer on its own (EXR layer
+/// parts, glTF, USD).
 struct LayerGroup {
     std::string name;     ///< "Group/Subgroup"
     int first = 0;        ///< stack index of its bottom layer
     int last = -1;        ///< stack index of its top layer (its layers are first..last)
     float opacity = 1.0f; ///< 0..1, the group's own
+    bool isolated = false;
+    BlendMode blend = BlendMode::Normal;  ///< how an isolated group combines with what is below
 };
 
 /// Layers bottom (index 0, drawn first) to top, on a canvas of canvas_width x canvas_height.
