@@ -2,7 +2,7 @@
 # Installs whatever dyntex needs that is missing; safe to run again (idempotent).
 #   scripts/install-deps.sh          build dependencies (Debian 12 packages)
 #   scripts/install-deps.sh --tests  also the reference tools the tests check outputs with:
-#                                    Khronos glTF-Validator (npm) and Pixar's usd-core (PyPI, venv)
+#                                    Khronos glTF-Validator (npm), Pixar's usd-core and Pillow (PyPI, venv)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -48,10 +48,10 @@ if [[ "${1:-}" == "--tests" ]]; then
     cp tests/interop/package.json .tools/package.json
     (cd .tools && npm install --no-audit --no-fund --silent >/dev/null)
   fi
-  # Pixar's USD for Python, and pytest, in a venv of our own.
-  if [[ ! -x .tools/venv/bin/python ]] || ! .tools/venv/bin/python -c "import pxr.Usd, pytest, numpy" 2>/dev/null; then
-    echo "install-deps: installing usd-core, pytest, numpy (PyPI) into .tools/venv"
+  # Pixar's USD for Python, pytest, and Pillow (an independent GIF/PNG decoder), in a venv of our own.
+  if [[ ! -x .tools/venv/bin/python ]] || ! .tools/venv/bin/python -c "import pxr.Usd, pytest, numpy, PIL" 2>/dev/null; then
+    echo "install-deps: installing usd-core, pytest, numpy, pillow (PyPI) into .tools/venv"
     python3 -m venv .tools/venv
-    .tools/venv/bin/pip install -q --disable-pip-version-check -r tests/interop/requirements.txt
+    .tools/venv/bin/python -m pip install -q --disable-pip-version-check -r tests/interop/requirements.txt
   fi
 fi

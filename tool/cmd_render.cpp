@@ -1,6 +1,7 @@
 // dyntex render SHOT --motion X.motion.json [--frames 1001-1240|1001-1240x2|1001,1005]
 //   [-o plates/shot.####.exr] [--rest] [--half|--float] [--compression zip|piz|dwaa|none]
 //   [--single-part] [--no-motion-vectors] [--layer-vectors] [--shutter DEG] [--skip-existing] [--preview]
+//   [--preview-gif]
 //   [--ocio-config PATH]
 // Renders the shot's card meshes under the motion into colour-managed multi-part EXR plates.
 #include <atomic>
@@ -86,6 +87,9 @@ int run_render(const RenderArgs& a, const GlobalOptions& g) {
 }
 
 }  // namespace
+
+// px: the preview GIF's largest width (a quick look that a browser or chat plays at once).
+constexpr int kPreviewGifWidth = 640;
 
 Status render_stage(const ShotScene& scene, const Motion& motion, const RenderRequest& a, const GlobalOptions& g) {
     const ShotData& shot = scene.shot;
@@ -186,7 +190,18 @@ Status render_stage(const ShotScene& scene, const Motion& motion, const RenderRe
     if (todo.size() < frames.size())
         info(g, "render: " + std::to_string(frames.size() - todo.size()) + " complete plates kept (--skip-existing)");
 
-    const bool preview = a.preview || shot.outputs.preview;
+    const bool preview_gif = a.preview_gif || shot.outputs.preview_gif;
+    const bool preview = a.preview || shot.outputs.preview || preview_gif;
+    // preview/<plate file name>.png beside the plates.
+    auto preview_png = [&](int frame) {
+        const fs::path p(expand_frame_pattern(pattern, frame));
+        return (p.parent_path() / "preview" / (p.stem().string() + ".png")).string();
+    };
+    auto display_rgba8 = [&](const ImageRGBA& composite, int frame, std::vector<unsigned char>& rgba8) -> Status {
+        if (Status s = cc->to_display_rgba8(composite, shot.output_space, shot.display, shot.view, rgba8); !s)
+            return Error{shot.shot_file, "frame " + std::to_string(frame), s.error().message};
+        return {};
+    };
     Progress progress(g, "render", static_cast<long>(todo.size()));
     std::atomic<long> done{0};
     std::mutex progress_mutex;
@@ -235,11 +250,8 @@ Status render_stage(const ShotScene& scene, const Motion& motion, const RenderRe
             if (Status s = write_plate(path, view, o); !s) return s;
             if (preview) {
                 std::vector<unsigned char> rgba8;
-                if (Status s = cc->to_display_rgba8(*composite, shot.output_space, shot.display, shot.view, rgba8); !s)
-                    return Error{shot.shot_file, "frame " + std::to_string(frame), s.error().message};
-                const fs::path p(path);
-                const std::string png = (p.parent_path() / "preview" / (p.stem().string() + ".png")).string();
-                if (Status s = write_preview_png(png, f.width, f.height, rgba8); !s) return s;
+                if (Status s = display_rgba8(*composite, frame, rgba8); !s) return s;
+                if (Status s = write_preview_png(preview_png(frame), f.width, f.height, rgba8); !s) return s;
             }
             std::lock_guard<std::mutex> lock(progress_mutex);
             progress.step(++done);
@@ -249,6 +261,29 @@ Status render_stage(const ShotScene& scene, const Motion& motion, const RenderRe
     progress.finish();
     if (!st) return st;
     info(g, "render: wrote " + std::to_string(todo.size()) + " plates to " + pattern);
+    if (!preview) return {};
+    // A plate kept by --skip-existing gets the preview it lacks, from the plate itself.
+    std::vector<std::string> pngs;
+    for (int frame : frames) {
+        pngs.push_back(preview_png(frame));
+        if (fs::exists(pngs.back())) continue;
+        auto plate = read_plate_composite(expand_frame_pattern(pattern, frame));
+        if (!plate) return plate.error();
+        std::vector<unsigned char> rgba8;
+        if (Status s = display_rgba8(*plate, frame, rgba8); !s) return s;
+        if (Status s = write_preview_png(pngs.back(), plate->width, plate->height, rgba8); !s) return s;
+    }
+    if (preview_gif) {
+        // preview/<plate name>.gif: the plate pattern's file name without its frame number.
+        std::string name = fs::path(pattern).stem().string();
+        const auto hash = name.find('#'), pct = name.find('%');
+        name = name.substr(0, std::min(hash, pct));
+        while (!name.empty() && (name.back() == '.' || name.back() == '_' || name.back() == '-')) name.pop_back();
+        if (name.empty()) name = shot.name;
+        const std::string gif = (fs::path(pattern).parent_path() / "preview" / (name + ".gif")).string();
+        if (Status s = write_preview_gif(gif, pngs, fps, kPreviewGifWidth); !s) return s;
+        info(g, "render: wrote " + gif + " (" + std::to_string(pngs.size()) + " frames)");
+    }
     return {};
 }
 
@@ -276,6 +311,8 @@ void add_render_command(CLI::App& app, GlobalOptions& g) {
     cmd->add_option("--shutter", a->request.shutter, "motion blur shutter angle in degrees (0 = none)")->check(CLI::Range(0.0, 360.0));
     cmd->add_flag("--skip-existing", a->request.skip_existing, "keep plates that are already complete, valid and of this render's layout (parts, channels, half/float)");
     cmd->add_flag("--preview", a->request.preview, "also write display-referred PNGs (preview/ beside the plates)");
+    cmd->add_flag("--preview-gif", a->request.preview_gif,
+                  "also the previews as one looping animated GIF, preview/<plate name>.gif (implies --preview)");
     cmd->add_option("--ocio-config", a->ocio_config, "OpenColorIO config (default: the shot's, $OCIO, then dyntex's own)");
     cmd->callback([a, &g] { exit_status() = run_render(*a, g); });
 }

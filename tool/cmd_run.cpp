@@ -21,7 +21,7 @@ namespace fs = std::filesystem;
 
 struct RunArgs {
     std::string shot, output_dir, frames, ocio_config;
-    bool no_plates = false, no_gltf = false, no_usd = false, preview = false, skip_existing = false;
+    bool no_plates = false, no_gltf = false, no_usd = false, preview = false, preview_gif = false, skip_existing = false;
 };
 
 // Times a stage into the profile that --stats prints.
@@ -88,6 +88,7 @@ int run_shot(const RunArgs& a, const GlobalOptions& g) {
         req.pattern = output(shot.outputs.plates);
         req.frames = a.frames;
         req.preview = a.preview || shot.outputs.preview;
+        req.preview_gif = a.preview_gif || shot.outputs.preview_gif;
         req.skip_existing = a.skip_existing;
         if (Status s = profile.stage("plates", [&] { return render_stage(scene, baked.motion, req, g); }); !s)
             return report(s.error());
@@ -132,6 +133,7 @@ void add_run_command(CLI::App& app, GlobalOptions& g) {
     cmd->add_flag("--no-gltf", a->no_gltf, "skip the glTF export");
     cmd->add_flag("--no-usd", a->no_usd, "skip the USD export");
     cmd->add_flag("--preview", a->preview, "also write display-referred PNG previews of the plates");
+    cmd->add_flag("--preview-gif", a->preview_gif, "also the previews as one looping animated GIF (preview/<plate name>.gif)");
     cmd->add_flag("--skip-existing", a->skip_existing, "keep plates that are already complete and valid");
     cmd->callback([a, &g] { exit_status() = run_shot(*a, g); });
 }

@@ -43,6 +43,7 @@ struct RenderRequest {
     double shutter = -1;          ///< degrees; < 0 = the shot's
     bool skip_existing = false;
     bool preview = false;
+    bool preview_gif = false;     ///< the previews as one animated GIF too (implies preview)
 };
 
 /// Renders `motion` into the shot's EXR plates (and PNG previews when asked).

@@ -330,3 +330,42 @@ TEST(ExrPlate, FramePatterns) {
     EXPECT_EQ(plate_part_names({"leaf 1", "composite", "leaf_1", "9x"}, false),
               (std::vector<std::string>{"composite", "leaf_1", "composite_2", "leaf_1_2", "layer_9x"}));
 }
+
+// The preview GIF: previews of another size than the first, or a missing one, are refused with
+// the frame named and nothing left behind; a good sequence gives one subimage a preview, scaled
+// to the width asked. (Its pixels are checked by Pillow in tests/interop/test_preview_gif.py:
+// OpenImageIO 2.4 decodes the delta frames after the first wrongly.)
+TEST(ExrPlate, PreviewGifFramesAndErrors) {
+    const fs::path dir = temp_dir("gif");
+    auto png = [&](const std::string& name, int w, int h, unsigned char v) {
+        std::vector<unsigned char> px(static_cast<std::size_t>(w) * h * 4, 255);
+        for (std::size_t i = 0; i < px.size(); i += 4) px[i] = v;
+        const std::string p = (dir / name).string();
+        EXPECT_TRUE(write_preview_png(p, w, h, px));
+        return p;
+    };
+    const std::string a = png("a.png", 200, 100, 10), b = png("b.png", 200, 100, 250), c = png("c.png", 100, 100, 10);
+    const std::string gif = (dir / "loop.gif").string();
+    ASSERT_TRUE(write_preview_gif(gif, {a, b, a}, 24.0, 80));
+    auto in = OIIO::ImageInput::open(gif);
+    ASSERT_TRUE(in);
+    int n = 0;
+    while (in->seek_subimage(n, 0)) ++n;
+    EXPECT_EQ(n, 3);
+    ASSERT_TRUE(in->seek_subimage(0, 0));
+    EXPECT_EQ(in->spec().width, 80);
+    EXPECT_EQ(in->spec().height, 40);
+    std::vector<unsigned char> first(80 * 40 * 4);
+    ASSERT_TRUE(in->read_image(0, 0, 0, 4, OIIO::TypeDesc::UINT8, first.data()));
+    EXPECT_NEAR(first[(20 * 80 + 40) * 4], 10, 4);  // the first frame's red, through the palette
+    in->close();
+    for (const auto& frames : {std::vector<std::string>{a, c}, std::vector<std::string>{a, (dir / "none.png").string()}}) {
+        fs::remove(gif);
+        const Status s = write_preview_gif(gif, frames, 24.0, 80);
+        ASSERT_FALSE(s);
+        EXPECT_EQ(s.error().file, gif);
+        EXPECT_NE(s.error().where.find("frame 1"), std::string::npos) << s.error().to_string();
+        EXPECT_FALSE(fs::exists(gif));
+        for (const auto& e : fs::directory_iterator(dir)) EXPECT_EQ(e.path().string().find(".tmp-"), std::string::npos) << e.path();
+    }
+}

@@ -15,6 +15,8 @@
 #include <OpenEXR/ImfStringAttribute.h>
 #include <OpenEXR/ImfTimeCode.h>
 
+#include <OpenImageIO/imagebuf.h>
+#include <OpenImageIO/imagebufalgo.h>
 #include <OpenImageIO/imageio.h>
 
 #include <algorithm>
@@ -280,6 +282,80 @@ Status write_preview_png(const std::string& path, int width, int height, const s
         return Error{path, "", "cannot write the preview: " + why};
     }
     return commit_temporary(tmp, path);
+}
+
+Status write_preview_gif(const std::string& path, const std::vector<std::string>& pngs, double fps, int max_width) {
+    if (pngs.empty()) return Error{path, "", "no preview frames to animate"};
+    if (!(fps > 0) || max_width < 1) return Error{path, "", "the frame rate and width must be positive"};
+    if (Status s = make_parent_dirs(path); !s) return s;
+    const std::string tmp = temporary_path_for(path);
+    auto out = OIIO::ImageOutput::create(tmp);
+    if (!out) return Error{path, "", "cannot create a GIF writer: " + OIIO::geterror()};
+    auto fail = [&](const std::string& where, const std::string& why) -> Status {
+        out->close();
+        std::remove(tmp.c_str());
+        return Error{path, where, why};
+    };
+    int w = 0, h = 0, src_w = 0, src_h = 0;
+    for (std::size_t i = 0; i < pngs.size(); ++i) {
+        OIIO::ImageBuf src(pngs[i]);
+        if (!src.read(0, 0, true, OIIO::TypeDesc::UINT8) || src.nchannels() != 4)
+            return fail("frame " + std::to_string(i) + " (" + pngs[i] + ")", "cannot read the preview PNG: " + src.geterror());
+        if (i == 0) {
+            src_w = src.spec().width, src_h = src.spec().height;
+            w = std::min(max_width, src_w);
+            h = std::max(1, static_cast<int>(std::lround(static_cast<double>(src_h) * w / src_w)));
+        } else if (src.spec().width != src_w || src.spec().height != src_h) {
+            return fail("frame " + std::to_string(i) + " (" + pngs[i] + ")", "its size differs from the first preview's");
+        }
+        // Straight RGBA over black, then filtered down (one thread: the same bytes every run).
+        OIIO::ImageBuf flat;
+        if (!OIIO::ImageBufAlgo::premult(flat, src, {}, 1))
+            return fail("frame " + std::to_string(i), "cannot flatten the preview: " + flat.geterror());
+        OIIO::ImageBuf small;
+        if (w != src_w || h != src_h) {
+            if (!OIIO::ImageBufAlgo::resize(small, flat, "", 0, OIIO::ROI(0, w, 0, h, 0, 1, 0, 4), 1))
+                return fail("frame " + std::to_string(i), "cannot scale the preview: " + small.geterror());
+        } else {
+            small.copy(flat);
+        }
+        std::vector<unsigned char> rgb(static_cast<std::size_t>(w) * h * 3);
+        small.get_pixels(OIIO::ROI(0, w, 0, h, 0, 1, 0, 3), OIIO::TypeDesc::UINT8, rgb.data());
+        OIIO::ImageSpec spec(w, h, 3, OIIO::TypeDesc::UINT8);
+        spec.attribute("FramesPerSecond", static_cast<float>(fps));
+        const bool opened = out->open(tmp, spec, i == 0 ? OIIO::ImageOutput::Create : OIIO::ImageOutput::AppendSubimage);
+        if (!opened || !out->write_image(OIIO::TypeDesc::UINT8, rgb.data()))
+            return fail("frame " + std::to_string(i), "cannot write the GIF: " + out->geterror());
+    }
+    if (!out->close()) {
+        const std::string why = out->geterror();
+        std::remove(tmp.c_str());
+        return Error{path, "", "cannot write the GIF: " + why};
+    }
+    return commit_temporary(tmp, path);
+}
+
+Result<ImageRGBA> read_plate_composite(const std::string& path) {
+    auto in = OIIO::ImageInput::open(path);
+    if (!in) return Error{path, "", "cannot open the plate: " + OIIO::geterror()};
+    const OIIO::ImageSpec& spec = in->spec();
+    int idx[4] = {-1, -1, -1, -1};
+    const char* names[4] = {"R", "G", "B", "A"};
+    for (int c = 0; c < spec.nchannels; ++c)
+        for (int k = 0; k < 4; ++k)
+            if (spec.channelnames[static_cast<std::size_t>(c)] == names[k]) idx[k] = c;
+    for (int k = 0; k < 4; ++k)
+        if (idx[k] < 0) return Error{path, "composite part", std::string("has no ") + names[k] + " channel"};
+    std::vector<float> all(static_cast<std::size_t>(spec.width) * spec.height * spec.nchannels);
+    if (!in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, all.data()))
+        return Error{path, "composite part", "cannot read its pixels: " + in->geterror()};
+    ImageRGBA im;
+    im.width = spec.width;
+    im.height = spec.height;
+    im.pixels.resize(static_cast<std::size_t>(im.width) * im.height * 4);
+    for (std::size_t p = 0; p < static_cast<std::size_t>(im.width) * im.height; ++p)
+        for (int k = 0; k < 4; ++k) im.pixels[p * 4 + static_cast<std::size_t>(k)] = all[p * static_cast<std::size_t>(spec.nchannels) + static_cast<std::size_t>(idx[k])];
+    return im;
 }
 
 std::string expand_frame_pattern(const std::string& pattern, int frame) {

@@ -477,6 +477,7 @@ Result<ShotData> load_shot(const std::string& path) {
         o.layer_vectors = j.value("layer_vectors", o.layer_vectors);
         o.shutter_angle = j.value("shutter_angle", o.shutter_angle);
         o.preview = j.value("preview", o.preview);
+        o.preview_gif = j.value("preview_gif", o.preview_gif);
     }
     return shot;
 }

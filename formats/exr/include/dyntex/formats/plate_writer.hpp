@@ -104,6 +104,16 @@ Status check_plate(const std::string& path, const PlateExpectation& expected);
 /// atomically: the --preview quick look.
 Status write_preview_png(const std::string& path, int width, int height, const std::vector<unsigned char>& rgba8);
 
+/// The previews `pngs` (in order; each as write_preview_png wrote it) as one looping animated
+/// GIF at `fps` (GIF counts in 1/100 s: 24 fps plays at 25), scaled down to at most `max_width`
+/// px wide, over black where they are transparent (GIF has no partial alpha), written
+/// atomically. OpenImageIO's GIF writer makes the palette (256 colours, dithered).
+Status write_preview_gif(const std::string& path, const std::vector<std::string>& pngs, double fps, int max_width);
+
+/// A plate's composite (its first part's R, G, B, A), premultiplied, in the plate's space: what a
+/// kept plate's preview is made from.
+Result<ImageRGBA> read_plate_composite(const std::string& path);
+
 /// Expands a frame pattern: "####" (run of #, zero-padded to its length) or printf "%04d" / "%d".
 /// A pattern with neither gets ".####" inserted before its extension.
 std::string expand_frame_pattern(const std::string& pattern, int frame);

@@ -69,6 +69,7 @@ struct ShotData {
         bool layer_vectors = false; ///< also each layer part's own motion vectors
         double shutter_angle = 0;   ///< degrees; 0 = no motion blur
         bool preview = false;
+        bool preview_gif = false;   ///< also an animated GIF of the previews, for checking the loop by eye
     } outputs;
 };
 
