@@ -55,6 +55,7 @@ struct Reader {
     bool ok = true;
     bool bytes(void* p, std::size_t n) {
         if (!ok || pos + n > buf.size()) return ok = false;
+        if (n == 0) return true;  // an empty vector's data() may be null, which memcpy may not take
         std::memcpy(p, buf.data() + pos, n);
         pos += n;
         return true;
