@@ -12,6 +12,7 @@
 #include <cstdlib>
 
 #include "../../formats/layers/src/psd_deep.hpp"
+#include "../../formats/layers/src/psd_path.hpp"
 #include "../../formats/layers/src/psd_scan.hpp"
 #include "dyntex/formats/layer_stack_io.hpp"
 #include "dyntex/formats/psd_writer.hpp"
@@ -44,6 +45,15 @@ void read_in_process(const std::string& path) {
             EXPECT_EQ(layers.error().file, path);
         }
         for (const PsdLayerRecord& r : records) {
+            if (r.has_vector_mask) {
+                auto vm = parse_psd_vector_mask(r.vector_mask);
+                // Whatever damage leaves of the path, its coverage is a picture in 0..1.
+                if (vm) {
+                    for (float v : psd_vector_mask_coverage(vm.value(), scan->width, scan->height, r.left, r.top,
+                                                            std::min(r.right - r.left, 256), std::min(r.bottom - r.top, 256)))
+                        ASSERT_TRUE(v >= 0.0f && v <= 1.0f) << path;
+                }
+            }
             if (!r.user_mask.present) continue;
             auto m = decode_psd_user_mask(path, *scan, r, depth);
             if (!m) {

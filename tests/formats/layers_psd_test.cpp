@@ -945,11 +945,13 @@ TEST(LayersPsd, LayerEffectsAreReported) {
 
 // A vector mask ('vmsk') on a pixel layer is not applied, with a note; on a shape or fill layer
 // (one with fill content, e.g. 'SoCo') the stored pixels are already the path's rendering.
-TEST(LayersPsd, VectorMasksOnPixelLayersAreReported) {
+// A pixel layer's vector mask is applied (psd_path_test.cpp); one dyntex cannot read is reported
+// and leaves the pixels whole. A shape layer's is never read: its pixels hold it.
+TEST(LayersPsd, UnreadableVectorMasksAreReported) {
     PsdDocument doc;
     doc.width = doc.height = 4;
     PsdLayer pixel = flat_layer("pixel", 4, 180), shape = flat_layer("shape", 4, 180);
-    const std::string path_data(8, '\0');  // the blocks' contents are not read
+    const std::string path_data(8, '\0');  // version 0: not a vector mask dyntex reads
     pixel.extra_blocks = {{"vmsk", path_data}};
     shape.extra_blocks = {{"SoCo", path_data}, {"vmsk", path_data}};
     doc.layers = {pixel, shape};
@@ -957,8 +959,10 @@ TEST(LayersPsd, VectorMasksOnPixelLayersAreReported) {
     ASSERT_TRUE(write_psd(f.string(), doc));
     auto r = read_psd(f.string(), cc(), {});
     ASSERT_TRUE(r) << r.error().to_string();
-    EXPECT_TRUE(any_note(*r, "layer 'pixel' has a vector mask, which is not applied"));
-    EXPECT_FALSE(any_note(*r, "layer 'shape' has a vector mask"));
+    EXPECT_TRUE(any_note(*r, "layer 'pixel' has a vector mask dyntex cannot read (version 0, where 3 is expected); it is not applied"));
+    EXPECT_FALSE(any_note(*r, "layer 'shape'"));
+    for (int y = 0; y < 4; ++y)
+        for (int x = 0; x < 4; ++x) EXPECT_NEAR(r->layers[0].image.at(x, y)[3], 180.0f / 255.0f, 1e-6f);
 }
 
 // Layer masks written by psd_writer (a rectangle of values, black outside) scale the layer's
@@ -1035,9 +1039,9 @@ TEST(LayersPsd, GroupMasksAndOpacity) {
     EXPECT_NEAR(r->groups[0].opacity, 128.0f / 255.0f, 1e-6);
     const float g = 128.0f / 255.0f;
     const ImageRGBA c = composite_layers(*r);
-    auto expect_px = [&](int x, int y, float v, float a) {
+    auto expect_px = [&](int x, int y, float v, float alpha) {
         for (int ch = 0; ch < 3; ++ch) EXPECT_NEAR(c.at(x, y)[ch], v, 1e-5) << x << "," << y;
-        EXPECT_NEAR(c.at(x, y)[3], a, 1e-5) << x << "," << y;
+        EXPECT_NEAR(c.at(x, y)[3], alpha, 1e-5) << x << "," << y;
     };
     expect_px(1, 1, g, g);        // the white layer alone
     expect_px(3, 3, 0, g);        // the black one over it: black at the group's opacity

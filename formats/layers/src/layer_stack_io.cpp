@@ -7,12 +7,14 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <limits>
 #include <optional>
 #include <set>
 
 #include "bounded_read.hpp"
 #include "dyntex/core/composite.hpp"
 #include "psd_deep.hpp"
+#include "psd_path.hpp"
 #include "dyntex/formats/shot_json.hpp"
 #include "psd_scan.hpp"
 
@@ -178,6 +180,45 @@ Result<std::optional<UserMask>> load_user_mask(const std::string& path, const de
     u.outside = static_cast<float>(m.default_colour) / 255.0f;
     u.density = static_cast<float>(m.density) / 255.0f;
     return std::optional<UserMask>(std::move(u));
+}
+
+/// Record `rec`'s vector mask as a mask over the canvas box [x0, x0 + w) x [y0, y0 + h), as
+/// Photoshop composites it (the path's coverage, its density); nothing when Photoshop's stored
+/// pixels already hold it or it is off (a note then says so):
+/// - a shape or fill layer's pixels are drawn through the path already;
+/// - a "real" user mask (channel -3, present when a vector mask is too) holds the user mask and
+///   the vector mask combined, as psd-tools reads it, and a mask flagged as rendered from other
+///   data is Photoshop's own rasterisation of the path: both are applied as the layer mask.
+std::optional<UserMask> load_vector_mask(const detail::PsdScan& scan,
+                                        const detail::PsdLayerRecord& rec, const std::string& where, int x0, int y0,
+                                        int w, int h, std::vector<std::string>& notes) {
+    if (!rec.has_vector_mask || rec.fill_content) return std::nullopt;
+    const detail::PsdUserMask& um = rec.user_mask;
+    if (um.present && !um.disabled && (um.channel == -3 || um.rendered)) return std::nullopt;
+    // A path dyntex cannot read leaves the layer's pixels as they are (they are whole): a note.
+    auto vm = detail::parse_psd_vector_mask(rec.vector_mask);
+    if (!vm) {
+        notes.push_back(where + " has a vector mask dyntex cannot read (" + vm.error().message + "); it is not applied");
+        return std::nullopt;
+    }
+    if (vm->disabled) {
+        notes.push_back(where + " has a vector mask that is switched off; it is not applied");
+        return std::nullopt;
+    }
+    if (um.vector_feather_px > 0) {
+        char px[32];
+        std::snprintf(px, sizeof px, "%.3g", um.vector_feather_px);
+        notes.push_back(where + "'s vector mask is feathered by " + px + " px in Photoshop; it is applied unfeathered");
+    }
+    UserMask u;
+    u.left = x0;
+    u.top = y0;
+    u.width = std::max(0, w);
+    u.height = std::max(0, h);
+    u.values = detail::psd_vector_mask_coverage(vm.value(), scan.width, scan.height, x0, y0, u.width, u.height);
+    u.outside = 1.0f;  // never looked up: the box is the masked pixels' own
+    u.density = static_cast<float>(um.vector_density) / 255.0f;
+    return u;
 }
 
 /// The mask on `l` (premultiplied): every channel times the mask's value at the pixel's canvas
@@ -425,6 +466,17 @@ Result<LayerStack> read_psd(const std::string& path, const ColourConfig& cc, con
                 if (!gm) return gm.error();
                 group_mask = std::move(gm.value());
             }
+            // A group's vector mask, over the box of its layers.
+            std::optional<UserMask> group_vmask;
+            if (rec && rec->has_vector_mask && !members.empty()) {
+                int bx0 = std::numeric_limits<int>::max(), by0 = bx0, bx1 = std::numeric_limits<int>::min(), by1 = bx1;
+                for (std::size_t m : members) {
+                    const Layer& l = stack.layers[m];
+                    bx0 = std::min(bx0, l.x), by0 = std::min(by0, l.y);
+                    bx1 = std::max(bx1, l.x + l.image.width), by1 = std::max(by1, l.y + l.image.height);
+                }
+                group_vmask = load_vector_mask(scan, *rec, "group '" + name + "'", bx0, by0, bx1 - bx0, by1 - by0, stack.notes);
+            }
             // A faded or isolated group composites as one picture (LayerGroup): its layers are the
             // stack's last ones, pushed in order, so they are one run of indices. An isolated group
             // that is normal and opaque and holds only normal layers and groups is the same as
@@ -459,6 +511,7 @@ Result<LayerStack> read_psd(const std::string& path, const ColourConfig& cc, con
                     l.visible = l.visible && !rec->hidden;
                     l.opacity *= static_cast<float>(rec->opacity) / 255.0f;
                     if (group_mask) apply_user_mask(l, *group_mask);
+                    if (group_vmask) apply_user_mask(l, *group_vmask);
                 }
             }
             if (!open_groups.empty())
@@ -495,11 +548,10 @@ Result<LayerStack> read_psd(const std::string& path, const ColourConfig& cc, con
                 stack.notes.push_back(where + " has layer effects (a layer style: shadows, strokes, glows ...), which "
                                       "dyntex does not draw; to keep them, rasterise the style into the layer in "
                                       "Photoshop (Layer > Rasterize > Layer Style)");
-            // A shape or fill layer's stored pixels are drawn through its path already; a pixel
-            // layer's are not.
-            if (rec->has_vector_mask && !rec->fill_content)
-                stack.notes.push_back(where + " has a vector mask, which is not applied: rasterise it in Photoshop "
-                                      "(Layer > Rasterize > Vector Mask)");
+            // A pixel layer's vector mask: its path's coverage (a shape or fill layer's stored
+            // pixels are drawn through it already).
+            if (auto vm = load_vector_mask(scan, *rec, where, l.x, l.y, l.image.width, l.image.height, stack.notes))
+                apply_user_mask(l, *vm);
             if (rec->clipped) {
                 // A clipping mask shows only over its base, the nearest unclipped layer below: its
                 // pixels take the base's alpha here, at rest, and build_cards draws it on the base's

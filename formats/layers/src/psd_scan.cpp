@@ -109,6 +109,7 @@ Status parse_layer_info(Cursor& c, bool psb, const std::string& path, std::vecto
             m.default_colour = static_cast<int>(c.u8());
             const std::uint32_t flags = c.u8();
             m.disabled = (flags & 2u) != 0;
+            m.rendered = (flags & 8u) != 0;
             if (mask_len >= 36 && std::find(r.channel_id.begin(), r.channel_id.end(), -3) != r.channel_id.end()) {
                 m.channel = -3;
                 m.disabled = (c.u8() & 2u) != 0;
@@ -121,6 +122,8 @@ Status parse_layer_info(Cursor& c, bool psb, const std::string& path, std::vecto
                 const std::uint32_t params = c.u8();
                 if (params & 1u) m.density = static_cast<int>(c.u8());
                 if (params & 2u) m.feather_px = std::bit_cast<double>(c.be(8));
+                if (params & 4u) m.vector_density = static_cast<int>(c.u8());
+                if (params & 8u) m.vector_feather_px = std::bit_cast<double>(c.be(8));
             }
             if (std::find(r.channel_id.begin(), r.channel_id.end(), m.channel) == r.channel_id.end()) m.present = false;
         }
@@ -138,7 +141,10 @@ Status parse_layer_info(Cursor& c, bool psb, const std::string& path, std::vecto
             const std::uint64_t n = len(psb && has_8byte_length(key));
             const std::size_t data_start = c.pos;
             if (key == "lsct" || key == "lsdk") r.section = static_cast<int>(c.u32());
-            if (key == "vmsk" || key == "vsms") r.has_vector_mask = true;
+            if (key == "vmsk" || key == "vsms") {
+                r.has_vector_mask = true;
+                r.vector_mask = c.d.substr(data_start, static_cast<std::size_t>(std::min<std::uint64_t>(n, c.d.size() - data_start)));
+            }
             if (key == "SoCo" || key == "GdFl" || key == "PtFl" || key == "vscg") r.fill_content = true;
             if (key == "iOpa") r.fill_opacity = static_cast<int>(c.u8());
             if (key == "lfx2" || key == "lmfx" || key == "lrFX") {

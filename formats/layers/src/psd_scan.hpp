@@ -23,6 +23,11 @@ struct PsdUserMask {
     bool disabled = false;       ///< flags bit 1: the mask is switched off
     int density = 255;           ///< 0..255; parameters applied (flags bit 4)
     double feather_px = 0;       ///< not applied by dyntex (a note says so)
+    /// flags bit 3: the mask "came from rendering other data" (Photoshop's own rasterisation of
+    /// the vector mask), so the vector mask is not drawn over it again
+    bool rendered = false;
+    int vector_density = 255;        ///< the vector mask's density (parameters bit 2)
+    double vector_feather_px = 0;    ///< the vector mask's feather (bit 3), not applied (a note says so)
 };
 
 struct PsdLayerRecord {
@@ -39,6 +44,7 @@ struct PsdLayerRecord {
     int section = 0;            ///< 'lsct' divider type: 0 layer, 1/2 group (open/closed), 3 group end marker
     PsdUserMask user_mask;      ///< applied by read_psd (OIIO ignores masks)
     bool has_vector_mask = false;  ///< 'vmsk'/'vsms': a path; a shape layer's pixels already hold it
+    std::string vector_mask;       ///< that block's data (parse_psd_vector_mask() reads it)
     bool fill_content = false;     ///< 'SoCo', 'GdFl', 'PtFl' or 'vscg': a fill or shape layer, stored rendered
     bool clipped = false;       ///< clipping mask onto the layer below
     std::vector<int> compression;  ///< per channel: 0 raw, 1 RLE, 2 ZIP, 3 ZIP with prediction
