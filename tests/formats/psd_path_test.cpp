@@ -291,3 +291,35 @@ TEST(PsdPath, PixelLayersVectorMaskScalesItsAlpha) {
     for (int y = 0; y < off.layers[0].image.height; ++y)
         for (int x = 0; x < off.layers[0].image.width; ++x) ASSERT_EQ(off.layers[0].image.at(x, y)[3], 1.0f);
 }
+
+// A group's vector mask masks each of its layers (so it moves with them), over the layers' box.
+TEST(PsdPath, GroupsVectorMaskMasksEachOfItsLayers) {
+    const fs::path dir = fs::path(DYNTEX_BINARY_DIR) / "psd_path_test";
+    fs::create_directories(dir);
+    const int W = 24;
+    PsdVectorMask vm;
+    vm.paths = {rect(3.5, 2.25, 20.75, 9.5, W, W)};
+    PsdDocument doc;
+    doc.width = doc.height = W;
+    doc.layers.push_back(psd_group_end());
+    for (int k = 0; k < 2; ++k) {
+        PsdLayer l;
+        l.name = k == 0 ? "left" : "right";
+        l.x = k == 0 ? 0 : 12, l.y = 0, l.width = 12, l.height = W;
+        for (int i = 0; i < l.width * l.height; ++i) l.rgba.insert(l.rgba.end(), {90, 160, 60, 255});
+        doc.layers.push_back(l);
+    }
+    PsdLayer g = psd_group("grove");
+    g.extra_blocks.push_back({"vmsk", vmsk_block(vm)});
+    doc.layers.push_back(g);
+    const std::string path = (dir / "group_vector_mask.psd").string();
+    ASSERT_TRUE(write_psd(path, doc).is_ok());
+    auto r = read_psd(path, test::bundled_colour_config(), {});
+    ASSERT_TRUE(r.is_ok()) << r.error().to_string();
+    ASSERT_EQ(r->layers.size(), 2u);
+    for (const Layer& l : r->layers)
+        for (int y = 0; y < l.image.height; ++y)
+            for (int x = 0; x < l.image.width; ++x)
+                ASSERT_NEAR(l.image.at(x, y)[3], overlap(l.x + x, l.y + y, 3.5, 2.25, 20.75, 9.5), 1e-6)
+                    << l.name << " " << x << "," << y;
+}
