@@ -1,7 +1,7 @@
 // dyntex render SHOT --motion X.motion.json [--frames 1001-1240|1001-1240x2|1001,1005]
 //   [-o plates/shot.####.exr] [--rest] [--half|--float] [--compression zip|piz|dwaa|none]
 //   [--single-part] [--no-motion-vectors] [--layer-vectors] [--shutter DEG] [--skip-existing] [--preview]
-//   [--preview-gif]
+//   [--preview-gif] [--scale F]
 //   [--ocio-config PATH]
 // Renders the shot's card meshes under the motion into colour-managed multi-part EXR plates.
 #include <atomic>
@@ -157,6 +157,8 @@ Status render_stage(const ShotScene& scene, const Motion& motion, const RenderRe
     ro.layer_images = !po.single_part;
     ro.motion_vectors = po.motion_vectors;
     ro.shutter_angle_deg = a.shutter >= 0 ? a.shutter : shot.outputs.shutter_angle;
+    ro.scale = a.scale;
+    po.scale = a.scale;
     Result<render::Renderer> renderer = render::Renderer::create(shot.rig, stack, cards, ro);
     if (!renderer) {
         Error e = renderer.error();
@@ -168,8 +170,8 @@ Status render_stage(const ShotScene& scene, const Motion& motion, const RenderRe
     for (const Layer& l : stack.layers)
         if (l.visible && l.image.width > 0 && l.image.height > 0) layer_names.push_back(l.name);
     PlateExpectation expect;
-    expect.width = stack.canvas_width;
-    expect.height = stack.canvas_height;
+    expect.width = renderer->width();  // the canvas, or a proxy's size
+    expect.height = renderer->height();
     expect.part_names = plate_part_names(layer_names, po.single_part);
     expect.motion_vectors = po.motion_vectors;
     expect.layer_vectors = po.layer_vectors;
@@ -313,6 +315,9 @@ void add_render_command(CLI::App& app, GlobalOptions& g) {
     cmd->add_flag("--preview", a->request.preview, "also write display-referred PNGs (preview/ beside the plates)");
     cmd->add_flag("--preview-gif", a->request.preview_gif,
                   "also the previews as one looping animated GIF, preview/<plate name>.gif (implies --preview)");
+    cmd->add_option("--scale", a->request.scale,
+                    "output px per canvas px, for a proxy render (0.5: half size; vectors in the plate's px)")
+        ->check(CLI::Range(0.01, 4.0));
     cmd->add_option("--ocio-config", a->ocio_config, "OpenColorIO config (default: the shot's, $OCIO, then dyntex's own)");
     cmd->callback([a, &g] { exit_status() = run_render(*a, g); });
 }

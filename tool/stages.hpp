@@ -44,6 +44,7 @@ struct RenderRequest {
     bool skip_existing = false;
     bool preview = false;
     bool preview_gif = false;     ///< the previews as one animated GIF too (implies preview)
+    double scale = 1.0;           ///< output px per canvas px (a proxy render: 0.5)
 };
 
 /// Renders `motion` into the shot's EXR plates (and PNG previews when asked).

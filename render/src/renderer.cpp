@@ -807,7 +807,8 @@ void skin_vertices(const CardMesh& mesh, const std::vector<glm::dmat3>& bone_mat
 struct Renderer::Impl {
     RigData rig;
     RenderOptions opt;
-    int width = 0, height = 0;
+    int width = 0, height = 0;  // px of the frame (the canvas times opt.scale)
+    double sx = 1, sy = 1;      // frame px per canvas px, per axis
     struct LayerData {
         int layer = 0;
         std::string name;
@@ -902,7 +903,11 @@ struct Renderer::Impl {
         for (std::size_t l = 0; l < layers.size(); ++l) {
             if (layers[l].is_static && !include_static) { out[l].clear(); continue; }
             out[l].resize(layers[l].meshes.size());
-            for (std::size_t k = 0; k < layers[l].meshes.size(); ++k) skin_vertices(layers[l].meshes[k], m, out[l][k]);
+            for (std::size_t k = 0; k < layers[l].meshes.size(); ++k) {
+                skin_vertices(layers[l].meshes[k], m, out[l][k]);
+                if (sx != 1 || sy != 1)  // onto the frame (a proxy render)
+                    for (glm::dvec2& p : out[l][k]) p = {p.x * sx, p.y * sy};
+            }
         }
     }
     Pose pose_at(const Motion& motion, double t) const {
@@ -1191,12 +1196,16 @@ Result<Renderer> Renderer::create(const RigData& rig, const LayerStack& stack, c
         return Error{"", "render options", "the shutter angle must be within 0..360 degrees"};
     if (rig.bone_order.size() != rig.bones.size() || rig.root_of_node.size() != rig.nodes.size())
         return Error{"", "rig", "the rig's topology is not built (build_topology)"};
+    if (!(options.scale > 0 && options.scale <= 4))
+        return Error{"", "render options", "the scale must be above 0 and at most 4"};
     auto impl = std::make_unique<Impl>();
     impl->rig = rig;
     impl->opt = options;
     impl->opt.blur_samples = std::max(1, options.blur_samples);
-    impl->width = stack.canvas_width;
-    impl->height = stack.canvas_height;
+    impl->width = std::max(1, static_cast<int>(std::lround(stack.canvas_width * options.scale)));
+    impl->height = std::max(1, static_cast<int>(std::lround(stack.canvas_height * options.scale)));
+    impl->sx = static_cast<double>(impl->width) / stack.canvas_width;
+    impl->sy = static_cast<double>(impl->height) / stack.canvas_height;
 
     std::vector<std::vector<const CardMesh*>> by_layer(stack.layers.size());
     for (std::size_t m = 0; m < cards.meshes.size(); ++m) {

@@ -602,3 +602,33 @@ TEST(RenderTool, PlateBytesDoNotDependOnTheThreadCount) {
     }
     fs::remove_all(dir);
 }
+
+// render --scale 0.5: proxy plates at half the canvas (as oiiotool reads them), saying so in the
+// header; --skip-existing does not take them for the full-size render's plates.
+TEST(RenderTool, ProxyPlatesAreHalfSizeAndNotKeptForFullSize) {
+    const fs::path dir = temp_dir("proxy");
+    const std::string shot_path = kExamples + "/grass/grass.shot.json";
+    Result<ShotData> shot = load_shot(shot_path);
+    ASSERT_TRUE(shot) << shot.error().to_string();
+    const std::string motion = write_sway_motion(shot.value(), dir, 0.03);
+    const std::string out = (dir / "grass.####.exr").string();
+    const std::string frames = " --frames " + std::to_string(shot->start_frame) + "-" + std::to_string(shot->start_frame + 1);
+    ASSERT_EQ(run_tool("render " + shot_path + " --motion " + motion + frames + " -o " + out + " --scale 0.5"), 0);
+    const std::string plate = expand_frame_pattern(out, shot->start_frame);
+    const std::string info = (dir / "info.txt").string();
+    ASSERT_EQ(std::system(("oiiotool --info -v " + plate + " > " + info + " 2>&1").c_str()), 0);
+    std::ifstream in(info);
+    const std::string text((std::istreambuf_iterator<char>(in)), {});
+    EXPECT_NE(text.find("640 x  360"), std::string::npos) << text;
+    EXPECT_NE(text.find("dyntex:scale: 0.5"), std::string::npos) << text;
+    const Plate p = read_plate(plate);
+    EXPECT_EQ(p.rgba.width, 640);
+    EXPECT_EQ(p.fwd.size(), 640u * 360u * 2u);
+    const auto proxy_time = fs::last_write_time(plate);
+    // The full-size render renders the frames again, and its plates are full size.
+    ASSERT_EQ(run_tool("render " + shot_path + " --motion " + motion + frames + " -o " + out + " --skip-existing"), 0);
+    EXPECT_NE(fs::last_write_time(plate), proxy_time);
+    EXPECT_EQ(read_plate(plate).rgba.width, 1280);
+    EXPECT_NE(run_tool("render " + shot_path + " --motion " + motion + frames + " -o " + out + " --scale 0"), 0);
+    fs::remove_all(dir);
+}

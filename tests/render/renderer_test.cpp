@@ -896,3 +896,56 @@ TEST(Renderer, IsolatedGroupsBlendAsOnePicture) {
             EXPECT_LT(dv, 1e-4) << blur << " " << blend_mode_name(mode);
         }
 }
+
+// A proxy render (RenderOptions::scale) is the full frame seen at a smaller size: at 0.5, the
+// rest frame of a layer on even pixel bounds is exactly the 2 x 2 box mean of the full one (the
+// mip pyramid's next level), and vectors are in the proxy's px, half the full frame's.
+TEST(Renderer, ProxyScaleIsTheBoxFilteredFullFrame) {
+    GridScene g = grid_scene(200, 200, 80, 4, 0.0, false);
+    RenderOptions full_opt, half_opt;
+    full_opt.fps = half_opt.fps = 24;
+    half_opt.scale = 0.5;
+    auto full = Renderer::create(g.rig, g.stack, g.cards, full_opt);
+    auto half = Renderer::create(g.rig, g.stack, g.cards, half_opt);
+    ASSERT_TRUE(full && half);
+    EXPECT_EQ(half->width(), 100);
+    EXPECT_EQ(half->height(), 100);
+    FrameImage ff, hf;
+    full->render_pose(Pose::rest(g.rig), ff);
+    half->render_pose(Pose::rest(g.rig), hf);
+    ASSERT_EQ(hf.composite.width, 100);
+    double worst = 0;
+    for (int y = 0; y < 100; ++y)
+        for (int x = 0; x < 100; ++x)
+            for (int c = 0; c < 4; ++c) {
+                const double box = 0.25 * (ff.composite.at(2 * x, 2 * y)[c] + ff.composite.at(2 * x + 1, 2 * y)[c] +
+                                           ff.composite.at(2 * x, 2 * y + 1)[c] + ff.composite.at(2 * x + 1, 2 * y + 1)[c]);
+                worst = std::max(worst, std::abs(hf.composite.at(x, y)[c] - box));
+            }
+    EXPECT_LT(worst, 1e-5);
+    // The layer's own image and box are in the proxy's px too.
+    ASSERT_EQ(hf.layers.size(), 1u);
+    EXPECT_EQ(hf.layers[0].x, 30);
+    EXPECT_EQ(hf.layers[0].image.width, 40);
+
+    const Motion m = root_x_motion({20, 0});
+    const double t = 0.1;
+    auto xt = [](double tt) { return 20 * std::cos(2 * std::numbers::pi * tt); };
+    const FrameImage moving = half->render(m, t);
+    EXPECT_NEAR(moving.forward[(50 * 100 + 50) * 2], 0.5 * (xt(t + 1 / 24.0) - xt(t)), 1e-4);
+    EXPECT_NEAR(moving.backward[(50 * 100 + 50) * 2], 0.5 * (xt(t - 1 / 24.0) - xt(t)), 1e-4);
+
+    // Any size rounds to whole px; a scale outside (0, 4] is refused.
+    RenderOptions odd;
+    odd.scale = 0.333;
+    auto third = Renderer::create(g.rig, g.stack, g.cards, odd);
+    ASSERT_TRUE(third);
+    EXPECT_EQ(third->width(), 67);
+    for (const double bad : {0.0, -1.0, 4.5, std::nan("")}) {
+        RenderOptions o;
+        o.scale = bad;
+        auto r = Renderer::create(g.rig, g.stack, g.cards, o);
+        ASSERT_FALSE(r) << bad;
+        EXPECT_NE(r.error().message.find("scale"), std::string::npos);
+    }
+}

@@ -74,6 +74,7 @@ Imf::Header base_header(int width, int height, const PlateOptions& o) {
     h.insert("dyntex:frame", Imf::IntAttribute(o.frame));
     h.insert("oiio:ColorSpace", Imf::StringAttribute(o.colour_space));
     h.insert("software", Imf::StringAttribute(o.software));
+    if (o.scale != 1.0) h.insert("dyntex:scale", Imf::FloatAttribute(static_cast<float>(o.scale)));
     return h;
 }
 

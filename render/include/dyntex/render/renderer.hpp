@@ -57,9 +57,15 @@ struct RenderOptions {
     bool motion_vectors = true;     ///< forward and backward vectors
     double shutter_angle_deg = 0;   ///< degrees; 0 = no motion blur
     int blur_samples = 8;           ///< sub-frame samples when the shutter is open
+    /// Output px per canvas px (a proxy render: 0.5 gives a half-size frame), 0 < scale <= 4.
+    /// The frame is lround(canvas x scale) px a side; the deformed meshes are mapped onto it (each
+    /// axis by its own exact factor, output size / canvas size), so textures are filtered as any
+    /// minification is and motion vectors come out in the frame's own px.
+    double scale = 1.0;
 };
 
-/// One layer of a rendered frame, over its bounding box (the EXR part's data window).
+/// One layer of a rendered frame, over its bounding box (the EXR part's data window). Positions
+/// and sizes here and in FrameImage are in the frame's px: canvas px times RenderOptions::scale.
 struct LayerFrame {
     int layer = 0;        ///< index into LayerStack::layers
     std::string name;
@@ -71,7 +77,7 @@ struct LayerFrame {
 };
 
 struct FrameImage {
-    int width = 0;        ///< px, canvas
+    int width = 0;        ///< px, canvas (times RenderOptions::scale)
     int height = 0;
     ImageRGBA composite;  ///< full canvas, premultiplied scene-linear
     std::vector<float> forward, backward;  ///< full canvas, 2 floats (dx, dy) per pixel, px/frame

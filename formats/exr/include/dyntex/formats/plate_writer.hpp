@@ -52,6 +52,8 @@ struct PlateOptions {
     std::string colour_space = "ACEScg";   ///< OCIO name of the output space
     std::optional<std::array<float, 8>> chromaticities;  ///< red, green, blue, white (x, y)
     std::string software = "dyntex";
+    /// Plate px per canvas px; a proxy (not 1) says so in the "dyntex:scale" float attribute.
+    double scale = 1.0;
 };
 
 /// One layer's picture over its box of the canvas.
