@@ -93,8 +93,8 @@ TEST(LayersPsd, EveryRealFileLoadsOrIsRefusedClearly) {
         // (Its layers: an empty one, and a gradient fill whose 16-bit record holds no pixels, only
         // its mask: nothing painted.)
         {"colormodes__4x4_16bit_rgb.psd", "no layer with pixels"},
-        // (A 32-bit file whose one layer, a shape, is empty.)
-        {"transparentbg.psd", "no layer with pixels"},
+        // (transparentbg.psd, a 32-bit file whose one layer is a shape without stored pixels,
+        // loads: it is drawn from its colour and path, PsdPath.ShapeLayerWithoutPixels...)
         {"colormodes__4x4_8bit_cmyk.psd", "CMYK"},
         {"colormodes__4x4_8bit_lab.psd", "Lab"},
     };

@@ -323,3 +323,38 @@ TEST(PsdPath, GroupsVectorMaskMasksEachOfItsLayers) {
                 ASSERT_NEAR(l.image.at(x, y)[3], overlap(l.x + x, l.y + y, 3.5, 2.25, 20.75, 9.5), 1e-6)
                     << l.name << " " << x << "," << y;
 }
+
+// A 32-bit file's shape layer has no stored pixels (transparentbg.psd): it is drawn from its
+// solid colour (black) through its vector mask, and matches the file's flattened picture, which
+// holds that one layer, to within Photoshop's own anti-aliasing at the edge.
+TEST(PsdPath, ShapeLayerWithoutPixelsIsDrawnFromItsColourAndPath) {
+    const std::string path = (fs::path(DYNTEX_SHARED_DIR) / "testdata" / "psd-tools" / "transparentbg.psd").string();
+    auto r = read_psd(path, test::bundled_colour_config(), {});
+    ASSERT_TRUE(r.is_ok()) << r.error().to_string();
+    ASSERT_EQ(r->layers.size(), 1u);
+    const Layer& l = r->layers[0];
+    EXPECT_EQ(l.name, "Shape 1");
+    bool noted = false;
+    for (const std::string& n : r->notes) noted = noted || n.find("drawn from its solid colour through its vector mask") != std::string::npos;
+    EXPECT_TRUE(noted);
+    const ImageRGBA& flat = r->composite;
+    double err = 0, worst = 0;
+    for (int y = 0; y < flat.height; ++y)
+        for (int x = 0; x < flat.width; ++x) {
+            const int lx = x - l.x, ly = y - l.y;
+            const bool in = lx >= 0 && ly >= 0 && lx < l.image.width && ly < l.image.height;
+            const float a = in ? l.image.at(lx, ly)[3] : 0.0f;
+            if (in) {
+                for (int c = 0; c < 3; ++c) ASSERT_EQ(l.image.at(lx, ly)[c], 0.0f);  // black
+            }
+            // The flattened picture is the shape over white (OpenImageIO reads it opaque), in
+            // linear light (a 32-bit file): its alpha there is 1 - R.
+            const double d = std::abs(a - (1.0 - flat.at(x, y)[0]));
+            err += d;
+            worst = std::max(worst, d);
+        }
+    std::printf("transparentbg.psd: mean |alpha - Photoshop's flattened alpha| %.5f, worst %.3f\n",
+                err / (flat.width * flat.height), worst);
+    EXPECT_LT(err / (flat.width * flat.height), 0.001);
+    EXPECT_LT(worst, 0.2);  // psd-tools' exact coverage differs from it by 0.19 too
+}

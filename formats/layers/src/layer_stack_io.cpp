@@ -221,6 +221,42 @@ std::optional<UserMask> load_vector_mask(const detail::PsdScan& scan,
     return u;
 }
 
+/// A solid colour fill's pixels (rec.solid_rgb), as integer art in 0..1 (straight RGBA): its colour
+/// over the box its vector mask covers (the path's coverage as alpha), or over the canvas when it
+/// has none (or one that is switched off); nothing when that covers no pixel.
+std::optional<detail::RawSubimage> solid_fill_pixels(const detail::PsdScan& scan, const detail::PsdLayerRecord& rec,
+                                                     const std::string& where, std::vector<std::string>& notes) {
+    const int W = scan.width, H = scan.height;
+    if (W <= 0 || H <= 0) return std::nullopt;
+    std::vector<float> cov(static_cast<std::size_t>(W) * static_cast<std::size_t>(H), 1.0f);
+    if (rec.has_vector_mask) {
+        auto vm = detail::parse_psd_vector_mask(rec.vector_mask);
+        if (!vm) {
+            notes.push_back(where + " has a vector mask dyntex cannot read (" + vm.error().message + ")");
+            return std::nullopt;
+        }
+        if (!vm->disabled) cov = detail::psd_vector_mask_coverage(vm.value(), W, H, 0, 0, W, H);
+    }
+    int x0 = W, y0 = H, x1 = 0, y1 = 0;
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x)
+            if (cov[static_cast<std::size_t>(y) * W + x] > 0) x0 = std::min(x0, x), x1 = std::max(x1, x + 1), y0 = std::min(y0, y), y1 = std::max(y1, y + 1);
+    if (x1 <= x0 || y1 <= y0) return std::nullopt;
+    detail::RawSubimage s;
+    s.name = rec.name;
+    s.x = x0, s.y = y0, s.width = x1 - x0, s.height = y1 - y0;
+    s.full_width = W, s.full_height = H;
+    s.channels = {"R", "G", "B", "A"};
+    s.f32.resize(static_cast<std::size_t>(s.width) * static_cast<std::size_t>(s.height) * 4);
+    for (int y = y0; y < y1; ++y)
+        for (int x = x0; x < x1; ++x) {
+            float* p = &s.f32[(static_cast<std::size_t>(y - y0) * static_cast<std::size_t>(s.width) + static_cast<std::size_t>(x - x0)) * 4];
+            for (int c = 0; c < 3; ++c) p[c] = static_cast<float>(rec.fill_rgb[c] / 255.0);
+            p[3] = cov[static_cast<std::size_t>(y) * W + x];
+        }
+    return s;
+}
+
 /// The mask on `l` (premultiplied): every channel times the mask's value at the pixel's canvas
 /// position, with Photoshop's density (m' = 1 - density (1 - m)).
 void apply_user_mask(Layer& l, const UserMask& m) {
@@ -519,15 +555,24 @@ Result<LayerStack> read_psd(const std::string& path, const ColourConfig& cc, con
             continue;
         }
         const std::string where = "layer '" + name + "'";
-        if (empty) {
+        // A solid colour shape or fill layer saved without pixels (a 32-bit file's shape layers)
+        // is drawn from its colour, through its vector mask.
+        std::optional<RawSubimage> drawn;
+        if (empty && rec && rec->fill_content && rec->solid_rgb) {
+            drawn = solid_fill_pixels(scan, *rec, where, stack.notes);
+            if (drawn) stack.notes.push_back(where + " has no stored pixels: drawn from its solid colour" +
+                                             (rec->has_vector_mask ? " through its vector mask" : ""));
+        }
+        if (empty && !drawn) {
             stack.notes.push_back(where + " skipped: it has no pixels (an adjustment, fill or empty layer)");
             continue;
         }
-        auto img = convert(s, where);
+        const RawSubimage& src = drawn ? *drawn : s;
+        auto img = convert(src, where);
         if (!img) return img.error();
         Layer l;
         l.name = name;
-        l.x = s.x, l.y = s.y;
+        l.x = src.x, l.y = src.y;
         l.image = std::move(img.value());
         if (rec) {
             l.visible = !rec->hidden;

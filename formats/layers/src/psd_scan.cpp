@@ -1,6 +1,7 @@
 #include "psd_scan.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <bit>
 #include <cstdint>
 #include <fstream>
@@ -146,6 +147,22 @@ Status parse_layer_info(Cursor& c, bool psb, const std::string& path, std::vecto
                 r.vector_mask = c.d.substr(data_start, static_cast<std::size_t>(std::min<std::uint64_t>(n, c.d.size() - data_start)));
             }
             if (key == "SoCo" || key == "GdFl" || key == "PtFl" || key == "vscg") r.fill_content = true;
+            if (key == "SoCo") {
+                // Its descriptor's colour: items 'Rd  ', 'Grn ', 'Bl  ' of an 'RGBC' object, each
+                // the key, the type 'doub' and a big-endian double.
+                const std::string body = c.d.substr(data_start, static_cast<std::size_t>(std::min<std::uint64_t>(n, c.d.size() - data_start)));
+                const char* const items[3] = {"Rd  doub", "Grn doub", "Bl  doub"};
+                r.solid_rgb = body.find("RGBC") != std::string::npos;
+                for (int k = 0; k < 3 && r.solid_rgb; ++k) {
+                    const std::size_t at = body.find(items[k]);
+                    if (at == std::string::npos || at + 16 > body.size()) { r.solid_rgb = false; break; }
+                    std::uint64_t bits = 0;
+                    for (std::size_t b = at + 8; b < at + 16; ++b) bits = (bits << 8) | static_cast<unsigned char>(body[b]);
+                    const double v = std::bit_cast<double>(bits);
+                    r.solid_rgb = std::isfinite(v);
+                    r.fill_rgb[k] = std::clamp(v, 0.0, 255.0);
+                }
+            }
             if (key == "iOpa") r.fill_opacity = static_cast<int>(c.u8());
             if (key == "lfx2" || key == "lmfx" || key == "lrFX") {
                 // An effects descriptor says whether the style is on: its 'masterFXSwitch' item, a

@@ -46,6 +46,10 @@ struct PsdLayerRecord {
     bool has_vector_mask = false;  ///< 'vmsk'/'vsms': a path; a shape layer's pixels already hold it
     std::string vector_mask;       ///< that block's data (parse_psd_vector_mask() reads it)
     bool fill_content = false;     ///< 'SoCo', 'GdFl', 'PtFl' or 'vscg': a fill or shape layer, stored rendered
+    /// A solid colour fill's ('SoCo') colour when its descriptor gives RGB ('RGBC': 0..255, in
+    /// the document's encoding): a shape or fill layer saved without pixels is drawn from it.
+    bool solid_rgb = false;
+    double fill_rgb[3] = {0, 0, 0};
     bool clipped = false;       ///< clipping mask onto the layer below
     std::vector<int> compression;  ///< per channel: 0 raw, 1 RLE, 2 ZIP, 3 ZIP with prediction
     std::vector<int> channel_id;   ///< per channel: 0, 1, 2 colour, -1 transparency, -2/-3 masks
