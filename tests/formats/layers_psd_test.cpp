@@ -850,7 +850,8 @@ TEST(LayersPsd, LayersThatDoNotAddUpToTheFlattenedPictureAreReported) {
     EXPECT_TRUE(any_note(*u, "the layers do not add up to the file's flattened picture"));
     auto adj = load("adjustments__huesaturation_colorize_rgb.psd", o);
     ASSERT_TRUE(adj) << adj.error().to_string();
-    EXPECT_TRUE(any_note(*adj, "the layers do not add up to the file's flattened picture: 100.0 % of the canvas"));
+    // (99.3 %: where the colour change falls within the range of an edge, it is taken for the edge.)
+    EXPECT_TRUE(any_note(*adj, "the layers do not add up to the file's flattened picture: 99.3 % of the canvas"));
     // Without the option nothing is compared.
     auto quiet = load("adjustments__huesaturation_colorize_rgb.psd", {});
     ASSERT_TRUE(quiet);

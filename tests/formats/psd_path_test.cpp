@@ -358,3 +358,63 @@ TEST(PsdPath, ShapeLayerWithoutPixelsIsDrawnFromItsColourAndPath) {
     EXPECT_LT(err / (flat.width * flat.height), 0.001);
     EXPECT_LT(worst, 0.2);  // psd-tools' exact coverage differs from it by 0.19 too
 }
+
+// "Does the painting add up?" with a vector mask: Photoshop anti-aliases a path its own way
+// (here: the flattened picture from 4 x 4 samples a pixel, dyntex's coverage is exact), and
+// differences confined to the edge are no reason for a note; a missing layer still is.
+TEST(PsdPath, EdgeAntiAliasingAloneDoesNotMakeThePaintingDiffer) {
+    const fs::path dir = fs::path(DYNTEX_BINARY_DIR) / "psd_path_test";
+    fs::create_directories(dir);
+    const int W = 48;
+    PsdVectorMask vm;
+    PsdSubpath t;
+    t.knots = {corner(4.2, 3.7, W, W), corner(44.9, 15.3, W, W), corner(19.4, 45.1, W, W)};
+    vm.paths = {t};
+    // The triangle's coverage by 4 x 4 samples a pixel.
+    const auto inside = [](double x, double y) {
+        const auto side = [&](double ax, double ay, double bx, double by) { return (bx - ax) * (y - ay) - (by - ay) * (x - ax); };
+        const double s1 = side(4.2, 3.7, 44.9, 15.3), s2 = side(44.9, 15.3, 19.4, 45.1), s3 = side(19.4, 45.1, 4.2, 3.7);
+        return (s1 >= 0 && s2 >= 0 && s3 >= 0) || (s1 <= 0 && s2 <= 0 && s3 <= 0);
+    };
+    PsdDocument doc;
+    doc.width = doc.height = W;
+    PsdLayer bg;
+    bg.name = "paper";
+    bg.width = bg.height = W;
+    for (int i = 0; i < W * W; ++i) bg.rgba.insert(bg.rgba.end(), {235, 228, 210, 255});
+    PsdLayer leaf;
+    leaf.name = "leaf";
+    leaf.width = leaf.height = W;
+    for (int i = 0; i < W * W; ++i) leaf.rgba.insert(leaf.rgba.end(), {40, 110, 30, 255});
+    leaf.extra_blocks.push_back({"vmsk", vmsk_block(vm)});
+    doc.layers = {bg, leaf};
+    doc.composite.resize(static_cast<std::size_t>(W * W * 4));
+    for (int y = 0; y < W; ++y)
+        for (int x = 0; x < W; ++x) {
+            int n = 0;
+            for (int sy = 0; sy < 4; ++sy)
+                for (int sx = 0; sx < 4; ++sx) n += inside(x + (sx + 0.5) / 4, y + (sy + 0.5) / 4);
+            const double a = n / 16.0;
+            const std::uint8_t px[4] = {static_cast<std::uint8_t>(std::lround(235 + a * (40 - 235))),
+                                        static_cast<std::uint8_t>(std::lround(228 + a * (110 - 228))),
+                                        static_cast<std::uint8_t>(std::lround(210 + a * (30 - 210))), 255};
+            std::copy(px, px + 4, &doc.composite[static_cast<std::size_t>((y * W + x) * 4)]);
+        }
+    LayerReadOptions opt;
+    opt.working_space = "sRGB - Texture";  // blend where Photoshop does, in the art's encoding
+    opt.check_flattened = true;
+    const auto differs = [&](const PsdDocument& d, const std::string& name) {
+        const std::string path = (dir / name).string();
+        EXPECT_TRUE(write_psd(path, d).is_ok());
+        auto r = read_psd(path, test::bundled_colour_config(), opt);
+        EXPECT_TRUE(r.is_ok()) << r.error().to_string();
+        for (const std::string& n : r->notes)
+            if (n.find("do not add up") != std::string::npos) return true;
+        return false;
+    };
+    EXPECT_FALSE(differs(doc, "aa_only.psd"));
+    // Without its vector mask the leaf covers the whole paper: that is reported.
+    PsdDocument unmasked = doc;
+    unmasked.layers[1].extra_blocks.clear();
+    EXPECT_TRUE(differs(unmasked, "aa_unmasked.psd"));
+}
