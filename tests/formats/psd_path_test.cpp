@@ -41,6 +41,21 @@ double overlap(int i, int j, double x0, double y0, double x1, double y1) {
 }
 double sum(const std::vector<float>& v) { return std::accumulate(v.begin(), v.end(), 0.0); }
 
+// This test's scratch folder for written PSDs.
+fs::path scratch_dir() {
+    const fs::path dir = fs::path(DYNTEX_BINARY_DIR) / "psd_path_test";
+    fs::create_directories(dir);
+    return dir;
+}
+// A vector mask of one triangle through canvas px (ax, ay), (bx, by), (cx, cy) of a W x W canvas.
+PsdVectorMask triangle(double ax, double ay, double bx, double by, double cx, double cy, int W) {
+    PsdVectorMask vm;
+    PsdSubpath t;
+    t.knots = {corner(ax, ay, W, W), corner(bx, by, W, W), corner(cx, cy, W, W)};
+    vm.paths = {t};
+    return vm;
+}
+
 // The 'vmsk' block of a mask: version 3, flags, a fill rule record, then per subpath its length
 // record (knot count, operation) and knots, 8.24 fixed point, y first.
 std::string vmsk_block(const PsdVectorMask& m) {
@@ -240,13 +255,9 @@ TEST(PsdPath, ShapeLayersPathsMatchPhotoshopsOwnPixels) {
 // A pixel layer's vector mask, through read_psd: its alpha is the path's coverage (times a user
 // mask's, when it has one too); switched off, it is not applied and a note says so.
 TEST(PsdPath, PixelLayersVectorMaskScalesItsAlpha) {
-    const fs::path dir = fs::path(DYNTEX_BINARY_DIR) / "psd_path_test";
-    fs::create_directories(dir);
+    const fs::path dir = scratch_dir();
     const int W = 32;
-    PsdVectorMask vm;
-    PsdSubpath t;
-    t.knots = {corner(3.2, 2.7, W, W), corner(29.9, 11.3, W, W), corner(14.4, 30.1, W, W)};
-    vm.paths = {t};
+    const PsdVectorMask vm = triangle(3.2, 2.7, 29.9, 11.3, 14.4, 30.1, W);
     const std::vector<float> cov = psd_vector_mask_coverage(vm, W, W, 0, 0, W, W);
     const auto make = [&](const std::string& name, bool disabled, bool user_mask) {
         PsdDocument doc;
@@ -294,8 +305,7 @@ TEST(PsdPath, PixelLayersVectorMaskScalesItsAlpha) {
 
 // A group's vector mask masks each of its layers (so it moves with them), over the layers' box.
 TEST(PsdPath, GroupsVectorMaskMasksEachOfItsLayers) {
-    const fs::path dir = fs::path(DYNTEX_BINARY_DIR) / "psd_path_test";
-    fs::create_directories(dir);
+    const fs::path dir = scratch_dir();
     const int W = 24;
     PsdVectorMask vm;
     vm.paths = {rect(3.5, 2.25, 20.75, 9.5, W, W)};
@@ -363,13 +373,9 @@ TEST(PsdPath, ShapeLayerWithoutPixelsIsDrawnFromItsColourAndPath) {
 // (here: the flattened picture from 4 x 4 samples a pixel, dyntex's coverage is exact), and
 // differences confined to the edge are no reason for a note; a missing layer still is.
 TEST(PsdPath, EdgeAntiAliasingAloneDoesNotMakeThePaintingDiffer) {
-    const fs::path dir = fs::path(DYNTEX_BINARY_DIR) / "psd_path_test";
-    fs::create_directories(dir);
+    const fs::path dir = scratch_dir();
     const int W = 48;
-    PsdVectorMask vm;
-    PsdSubpath t;
-    t.knots = {corner(4.2, 3.7, W, W), corner(44.9, 15.3, W, W), corner(19.4, 45.1, W, W)};
-    vm.paths = {t};
+    const PsdVectorMask vm = triangle(4.2, 3.7, 44.9, 15.3, 19.4, 45.1, W);
     // The triangle's coverage by 4 x 4 samples a pixel.
     const auto inside = [](double x, double y) {
         const auto side = [&](double ax, double ay, double bx, double by) { return (bx - ax) * (y - ay) - (by - ay) * (x - ax); };
