@@ -206,41 +206,58 @@ std::vector<float> psd_vector_mask_coverage(const PsdVectorMask& mask, int doc_w
                                             int h) {
     const std::size_t n = static_cast<std::size_t>(std::max(0, w)) * static_cast<std::size_t>(std::max(0, h));
     if (n == 0) return {};
-    // Components: a subpath and the ones after it marked -1 are one even-odd fill.
-    std::vector<std::vector<const PsdSubpath*>> comps;
+    // Components: a subpath and the ones after it marked -1 are one even-odd fill; as polygons in
+    // px of the box, and the box of them all (a flattened curve stays inside its control points).
+    struct Comp { int op; std::vector<std::vector<Pt>> polys; };
+    std::vector<Comp> comps;
+    double lo_x = 1e300, lo_y = 1e300, hi_x = -1e300, hi_y = -1e300;
     for (const PsdSubpath& sp : mask.paths) {
-        if (sp.operation == -1 && !comps.empty()) comps.back().push_back(&sp);
-        else comps.push_back({&sp});
+        if (sp.operation != -1 || comps.empty()) comps.push_back({sp.operation == -1 ? 1 : sp.operation, {}});
+        comps.back().polys.push_back(polygon(sp, doc_w, doc_h, x0, y0));
+        for (const Pt& q : comps.back().polys.back())
+            if (std::isfinite(q.x) && std::isfinite(q.y))
+                lo_x = std::min(lo_x, q.x), hi_x = std::max(hi_x, q.x), lo_y = std::min(lo_y, q.y), hi_y = std::max(hi_y, q.y);
     }
-    std::vector<float> m(n, mask.fill_all && comps.empty() ? 1.0f : 0.0f);
-    bool first = true;
-    for (const auto& comp : comps) {
-        Accumulator acc(w, h);
-        for (const PsdSubpath* sp : comp) {
-            const std::vector<Pt> poly = polygon(*sp, doc_w, doc_h, x0, y0);
-            for (std::size_t i = 0; i + 1 < poly.size(); ++i) acc.edge(poly[i], poly[i + 1]);
-            if (poly.size() > 1) acc.edge(poly.back(), poly.front());
+    // Outside that box every component covers nothing: the masks' combination of zeros, one value.
+    const auto combine = [](int op, bool first, float a, float b) {
+        if (first && (op == 2 || op == 3)) a = 1 - a;  // a first subtract or intersect acts on a full plane (psd-tools too)
+        switch (op) {
+            case 0: return a + b - 2 * a * b;     // exclude
+            case 1: return a + b - a * b;         // combine
+            case 2: return std::max(0.0f, a - b); // subtract
+            default: return a * b;                // intersect
+        }
+    };
+    const float start = mask.fill_all && comps.empty() ? 1.0f : 0.0f;
+    float outside = start;
+    for (std::size_t k = 0; k < comps.size(); ++k) outside = combine(comps[k].op, k == 0, outside, 0.0f);
+    const auto finish = [&](float v) {
+        v = std::clamp(v, 0.0f, 1.0f);
+        return mask.invert ? 1 - v : v;
+    };
+    std::vector<float> m(n, finish(outside));
+    // Only the part of the box the paths reach is rasterised.
+    const int bx0 = std::max(0, static_cast<int>(std::floor(std::max(lo_x, -1.0))));
+    const int by0 = std::max(0, static_cast<int>(std::floor(std::max(lo_y, -1.0))));
+    const int bx1 = std::min(w, static_cast<int>(std::ceil(std::min(hi_x, w + 1.0))));
+    const int by1 = std::min(h, static_cast<int>(std::ceil(std::min(hi_y, h + 1.0))));
+    if (bx1 <= bx0 || by1 <= by0) return m;
+    const int bw = bx1 - bx0, bh = by1 - by0;
+    std::vector<float> sub(static_cast<std::size_t>(bw) * static_cast<std::size_t>(bh), start);
+    for (std::size_t k = 0; k < comps.size(); ++k) {
+        Accumulator acc(bw, bh);
+        for (const std::vector<Pt>& poly : comps[k].polys) {
+            const auto at = [&](std::size_t i) { return Pt{poly[i].x - bx0, poly[i].y - by0}; };
+            for (std::size_t i = 0; i + 1 < poly.size(); ++i) acc.edge(at(i), at(i + 1));
+            if (poly.size() > 1) acc.edge(at(poly.size() - 1), at(0));
         }
         const std::vector<float> p = acc.coverage();
-        const int op = comp.front()->operation == -1 ? 1 : comp.front()->operation;
-        // The first component's subtract or intersect acts on a full plane (psd-tools: the same).
-        if (first && (op == 2 || op == 3))
-            for (float& v : m) v = 1 - v;
-        for (std::size_t i = 0; i < n; ++i) {
-            const float a = m[i], b = p[i];
-            switch (op) {
-                case 0: m[i] = a + b - 2 * a * b; break;     // exclude
-                case 1: m[i] = a + b - a * b; break;         // combine
-                case 2: m[i] = std::max(0.0f, a - b); break; // subtract
-                default: m[i] = a * b; break;                // intersect
-            }
-        }
-        first = false;
+        for (std::size_t i = 0; i < sub.size(); ++i) sub[i] = combine(comps[k].op, k == 0, sub[i], p[i]);
     }
-    for (float& v : m) {
-        v = std::clamp(v, 0.0f, 1.0f);
-        if (mask.invert) v = 1 - v;
-    }
+    for (int y = 0; y < bh; ++y)
+        for (int x = 0; x < bw; ++x)
+            m[static_cast<std::size_t>(y + by0) * static_cast<std::size_t>(w) + static_cast<std::size_t>(x + bx0)] =
+                finish(sub[static_cast<std::size_t>(y) * static_cast<std::size_t>(bw) + static_cast<std::size_t>(x)]);
     return m;
 }
 
