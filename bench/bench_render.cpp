@@ -84,11 +84,12 @@ int main(int argc, char** argv) {
     for (const auto& m : cards->meshes) triangles += m.triangles.size();
 
     // (1) One core, one frame: median CPU time of 15 frames, composite only and with layers + vectors.
-    auto one_frame = [&](bool full, const CardSet& set) {
+    auto one_frame = [&](bool full, const CardSet& set, double scale = 1.0) {
         render::RenderOptions ro;
         ro.fps = shot->fps;
         ro.layer_images = full;
         ro.motion_vectors = full;
+        ro.scale = scale;
         auto r = render::Renderer::create(shot->rig, stack.value(), set, ro);
         if (!r) die(r.error());
         render::FrameImage f;
@@ -141,6 +142,8 @@ int main(int argc, char** argv) {
     std::size_t coarse_triangles = 0;
     for (const auto& m : coarse_cards->meshes) coarse_triangles += m.triangles.size();
     const double ms_coarse = one_frame(false, coarse_cards.value());
+    // A half-size proxy (render --scale 0.5) of the same frames, as an animator checks a loop.
+    const double ms_half = one_frame(false, cards.value(), 0.5), ms_half_full = one_frame(true, cards.value(), 0.5);
 
     // (2) Full render with writing (as `dyntex render` does it) vs OIIO alone writing the same
     // plates. Each plate is removed once written, in both runs, to bound disk use.
@@ -246,6 +249,7 @@ int main(int argc, char** argv) {
         {"one_core_deform_rasterise_ms", {{"composite_only", ms_composite}, {"with_layers_and_motion_vectors", ms_full}, {"target_ms", 10},
                                           {"composite_only_grid16", ms_coarse}, {"grid16_triangles", coarse_triangles},
                                           {"background_copy_floor", ms_copy}}},
+        {"one_core_half_scale_proxy_ms", {{"composite_only", ms_half}, {"with_layers_and_motion_vectors", ms_half_full}}},
         {"full_render", {{"frames", frames}, {"threads", threads}, {"compression", "zip"}, {"parts", specs.size()},
                          {"dyntex_render_and_write_s", dyntex_s}, {"oiio_write_only_s", oiio_s},
                          {"ratio", dyntex_s / oiio_s}, {"target_ratio", 1.5}}},

@@ -232,7 +232,9 @@ TEST_F(RigCli, RigWarnsOfPartsCrossingInOneLayer) {
     const ToolRun two = run("rig two.shot.json --json", dir);
     ASSERT_EQ(two.status, 0) << two.all;
     EXPECT_EQ(two.all.find("tear apart"), std::string::npos) << two.all;
-    for (const auto& l : nlohmann::json::parse(two.out).at("layers")) EXPECT_EQ(l.at("crossing_pixels"), 0) << l.dump();
+    // (Held in a variable: a range-for over a member of a temporary reads it after it is freed.)
+    const nlohmann::json report = nlohmann::json::parse(two.out);
+    for (const auto& l : report.at("layers")) EXPECT_EQ(l.at("crossing_pixels"), 0) << l.dump();
 }
 
 // `dyntex rig SHOT --regions-png DIR`: one picture per rigged layer, read back with OpenImageIO:
