@@ -748,6 +748,18 @@ inline void over_px(const float* L, const float* f, const float* b, float* C, fl
             for (int c = 0; c < 3; ++c) C[c] = L[c] + C[c];
             C[3] = L[3] + k * C[3];
             break;
+        default: {
+            // The general form (image.hpp) on the unpremultiplied colours.
+            const float ab = C[3];
+            if (L[3] <= 0) break;
+            for (int c = 0; c < 3; ++c) {
+                const double cs = L[c] / L[3], cb = ab > 0 ? C[c] / ab : 0.0;
+                C[c] = static_cast<float>(L[c] * (1.0 - ab) + C[c] * static_cast<double>(k) +
+                                          static_cast<double>(L[3]) * ab * blend_separable(mode, cb, cs));
+            }
+            C[3] = L[3] + k * C[3];
+            break;
+        }
     }
     if (!W) return;
     if (!f) {

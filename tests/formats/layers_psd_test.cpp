@@ -681,12 +681,19 @@ TEST(LayersPsd, ThirtyTwoBitChannelCodings) {
     EXPECT_EQ(got, want);
 }
 
-// Photoshop's blend keys: multiply, screen and linear dodge become the renderer's modes (with a
-// note that they blend in linear light); others (overlay here) are drawn normally, with a note.
+// Photoshop's blend keys become the renderer's modes (with a note that they blend in the working
+// space); others (vivid light, hue here) are drawn normally, with a note.
 TEST(LayersPsd, BlendModesArrivePerLayer) {
+    const std::pair<const char*, BlendMode> keys[] = {
+        {"norm", BlendMode::Normal},      {"mul ", BlendMode::Multiply},   {"scrn", BlendMode::Screen},
+        {"lddg", BlendMode::Add},         {"dark", BlendMode::Darken},     {"lite", BlendMode::Lighten},
+        {"over", BlendMode::Overlay},     {"sLit", BlendMode::SoftLight},  {"hLit", BlendMode::HardLight},
+        {"div ", BlendMode::ColorDodge},  {"idiv", BlendMode::ColorBurn},  {"lbrn", BlendMode::LinearBurn},
+        {"diff", BlendMode::Difference},  {"smud", BlendMode::Exclusion},  {"fsub", BlendMode::Subtract},
+        {"vLit", BlendMode::Normal},      {"hue ", BlendMode::Normal}};
     PsdDocument doc;
     doc.width = doc.height = 8;
-    for (const char* key : {"norm", "mul ", "scrn", "lddg", "over"}) {
+    for (const auto& [key, mode] : keys) {
         PsdLayer l;
         l.name = std::string("k_") + key;
         l.width = l.height = 4;
@@ -698,12 +705,83 @@ TEST(LayersPsd, BlendModesArrivePerLayer) {
     ASSERT_TRUE(write_psd(file.string(), doc));
     auto r = read_psd(file.string(), cc(), {});
     ASSERT_TRUE(r) << r.error().to_string();
-    ASSERT_EQ(r->layers.size(), 5u);
-    const BlendMode want[] = {BlendMode::Normal, BlendMode::Multiply, BlendMode::Screen, BlendMode::Add, BlendMode::Normal};
-    for (std::size_t i = 0; i < 5; ++i) EXPECT_EQ(r->layers[i].blend, want[i]) << r->layers[i].name;
+    ASSERT_EQ(r->layers.size(), std::size(keys));
+    for (std::size_t i = 0; i < std::size(keys); ++i) EXPECT_EQ(r->layers[i].blend, keys[i].second) << r->layers[i].name;
     EXPECT_TRUE(any_note(*r, "layer 'k_mul ' blends by multiply, in linear light"));
-    EXPECT_TRUE(any_note(*r, "layer 'k_over' uses blend mode 'over'; it is drawn with normal blending"));
+    EXPECT_TRUE(any_note(*r, "layer 'k_sLit' blends by soft-light, in linear light"));
+    EXPECT_TRUE(any_note(*r, "layer 'k_vLit' uses blend mode 'vLit'; it is drawn with normal blending"));
+    EXPECT_TRUE(any_note(*r, "layer 'k_hue ' uses blend mode 'hue '; it is drawn with normal blending"));
     EXPECT_FALSE(any_note(*r, "layer 'k_norm'"));
+}
+
+// Blended where Photoshop blends (the art's encoding: colour.blend "painting"), every separable
+// mode adds up to the flattened picture Photoshop would store: an opaque layer over a gradient
+// is B(cb, cs) of the encoded values, W3C's formulas (the closed forms here; psd-tools 1.26's
+// composite of this file agrees within 1/255).
+TEST(LayersPsd, SeparableBlendModesAddUpInThePaintingsEncoding) {
+    const int W = 16;
+    for (const auto& [key, mode] : std::vector<std::pair<std::string, BlendMode>>{
+             {"dark", BlendMode::Darken}, {"lite", BlendMode::Lighten}, {"over", BlendMode::Overlay},
+             {"sLit", BlendMode::SoftLight}, {"hLit", BlendMode::HardLight}, {"div ", BlendMode::ColorDodge},
+             {"idiv", BlendMode::ColorBurn}, {"lbrn", BlendMode::LinearBurn}, {"diff", BlendMode::Difference},
+             {"smud", BlendMode::Exclusion}, {"fsub", BlendMode::Subtract}}) {
+        SCOPED_TRACE(key);
+        PsdDocument doc;
+        doc.width = doc.height = W;
+        PsdLayer base, top;
+        base.name = "base";
+        top.name = "top";
+        base.width = base.height = top.width = top.height = W;
+        top.blend = key;
+        for (int y = 0; y < W; ++y)
+            for (int x = 0; x < W; ++x) {
+                // The backdrop ramps across, the layer down: every pair of levels in 16 steps.
+                const auto b = static_cast<std::uint8_t>(x * 17), t = static_cast<std::uint8_t>(y * 17);
+                base.rgba.insert(base.rgba.end(), {b, static_cast<std::uint8_t>(255 - b), 128, 255});
+                top.rgba.insert(top.rgba.end(), {t, t, static_cast<std::uint8_t>(255 - t), 255});
+            }
+        doc.layers = {base, top};
+        doc.composite.resize(static_cast<std::size_t>(W * W * 4));
+        for (int i = 0; i < W * W; ++i) {
+            for (int c = 0; c < 3; ++c) {
+                const double cb = base.rgba[static_cast<std::size_t>(i * 4 + c)] / 255.0, cs = top.rgba[static_cast<std::size_t>(i * 4 + c)] / 255.0;
+                double B = 0;
+                switch (mode) {  // W3C Compositing and Blending Level 1, 10.1, written out again
+                    case BlendMode::Darken: B = std::min(cb, cs); break;
+                    case BlendMode::Lighten: B = std::max(cb, cs); break;
+                    case BlendMode::Overlay: B = cb <= 0.5 ? cs * 2 * cb : 1 - (1 - cs) * (1 - (2 * cb - 1)); break;
+                    case BlendMode::HardLight: B = cs <= 0.5 ? cb * 2 * cs : 1 - (1 - cb) * (1 - (2 * cs - 1)); break;
+                    case BlendMode::SoftLight:
+                        B = cs <= 0.5 ? cb - (1 - 2 * cs) * cb * (1 - cb)
+                                      : cb + (2 * cs - 1) * ((cb <= 0.25 ? ((16 * cb - 12) * cb + 4) * cb : std::sqrt(cb)) - cb);
+                        break;
+                    case BlendMode::ColorDodge: B = cb == 0 ? 0 : cs == 1 ? 1 : std::min(1.0, cb / (1 - cs)); break;
+                    case BlendMode::ColorBurn: B = cb == 1 ? 1 : cs == 0 ? 0 : 1 - std::min(1.0, (1 - cb) / cs); break;
+                    case BlendMode::LinearBurn: B = std::max(0.0, cb + cs - 1); break;
+                    case BlendMode::Difference: B = std::abs(cb - cs); break;
+                    case BlendMode::Exclusion: B = cb + cs - 2 * cb * cs; break;
+                    default: B = std::max(0.0, cb - cs); break;
+                }
+                doc.composite[static_cast<std::size_t>(i * 4 + c)] = static_cast<std::uint8_t>(std::lround(255 * B));
+            }
+            doc.composite[static_cast<std::size_t>(i * 4 + 3)] = 255;
+        }
+        const fs::path file = scratch() / ("blend_" + std::to_string(static_cast<int>(mode)) + ".psd");
+        ASSERT_TRUE(write_psd(file.string(), doc));
+        LayerReadOptions o;
+        o.working_space = "sRGB - Texture";
+        o.check_flattened = true;
+        auto r = read_psd(file.string(), cc(), o);
+        ASSERT_TRUE(r) << r.error().to_string();
+        EXPECT_EQ(r->layers[1].blend, mode);
+        EXPECT_FALSE(any_note(*r, "do not add up"));
+        // And exactly: the composite of the layers as read against the picture.
+        const ImageRGBA ours = composite_layers(*r);
+        for (int i = 0; i < W * W; ++i)
+            for (int c = 0; c < 3; ++c)
+                ASSERT_NEAR(ours.pixels[static_cast<std::size_t>(i * 4 + c)], doc.composite[static_cast<std::size_t>(i * 4 + c)] / 255.0, 0.5 / 255 + 1e-6)
+                    << "pixel " << i << " channel " << c;
+    }
 }
 
 // A clipping mask (Photoshop's "Create Clipping Mask") shows only where its base, the nearest
@@ -1091,16 +1169,24 @@ TEST(LayersPsd, IsolatedGroupsKeepTheirBlendMode) {
         EXPECT_NEAR(c.at(0, 6)[ch], ch == 0 ? 1.0f : 0.0f, 1e-5) << ch;    // the red alone
     }
     // Other group modes: a normal group of normal layers is not kept; an unknown mode is noted.
-    for (const char* key : {"norm", "over"}) {
+    for (const char* key : {"norm", "vLit"}) {
         doc.layers[3] = psd_group("shade", 1.0, key);
         const fs::path g = scratch() / "group_mode.psd";
         ASSERT_TRUE(write_psd(g.string(), doc));
         auto q = read_psd(g.string(), cc(), o);
         ASSERT_TRUE(q) << q.error().to_string();
         EXPECT_TRUE(q->groups.empty()) << key;
-        EXPECT_EQ(any_note(*q, "group 'shade' uses blend mode 'over'; it is drawn with normal blending"),
-                  std::string(key) == "over") << key;
+        EXPECT_EQ(any_note(*q, "group 'shade' uses blend mode 'vLit'; it is drawn with normal blending"),
+                  std::string(key) == "vLit") << key;
     }
+    // An overlay group is kept, with its mode.
+    doc.layers[3] = psd_group("shade", 1.0, "over");
+    const fs::path ov = scratch() / "group_overlay.psd";
+    ASSERT_TRUE(write_psd(ov.string(), doc));
+    auto q = read_psd(ov.string(), cc(), o);
+    ASSERT_TRUE(q) << q.error().to_string();
+    ASSERT_EQ(q->groups.size(), 1u);
+    EXPECT_EQ(q->groups[0].blend, BlendMode::Overlay);
 }
 
 // A damaged mask record (its rectangle grown past what its channel holds, or past Photoshop's

@@ -165,13 +165,28 @@ TEST(Renderer, RestReproducesTheLayerCompositeExactly) {
 // Blend modes on flat colours, against the closed forms (premultiplied, W3C separable): a paper
 // (0.8, 0.6, 0.4) under an ink L = (0.25, 0.125, 0.5) at alpha 0.5. Multiply L(1 - a_C) +
 // C(1 - a_L) + LC = (0.6, 0.375, 0.4); screen L + C - LC = (0.85, 0.65, 0.7); add L + C =
-// (1.05, 0.725, 0.9); normal L + (1 - a_L) C = (0.65, 0.425, 0.7). Alpha composites as over (1).
+// (1.05, 0.725, 0.9); normal L + (1 - a_L) C = (0.65, 0.425, 0.7); the other separable modes by
+// hand below. Alpha composites as over (1).
 // composite_layers (the rest reference, by the general straight-colour form) agrees everywhere.
 TEST(Renderer, BlendModesFollowTheirClosedForms) {
     const std::pair<BlendMode, std::array<float, 3>> cases[] = {{BlendMode::Normal, {0.65f, 0.425f, 0.7f}},
                                                                 {BlendMode::Multiply, {0.6f, 0.375f, 0.4f}},
                                                                 {BlendMode::Screen, {0.85f, 0.65f, 0.7f}},
-                                                                {BlendMode::Add, {1.05f, 0.725f, 0.9f}}};
+                                                                {BlendMode::Add, {1.05f, 0.725f, 0.9f}},
+                                                                // Over an opaque paper C = 0.5 cb + 0.5 B(cb, cs),
+                                                                // cs = L / 0.5 = (0.5, 0.25, 1):
+                                                                {BlendMode::Darken, {0.65f, 0.425f, 0.4f}},
+                                                                {BlendMode::Lighten, {0.8f, 0.6f, 0.7f}},
+                                                                {BlendMode::Overlay, {0.8f, 0.5f, 0.6f}},
+                                                                {BlendMode::HardLight, {0.8f, 0.45f, 0.7f}},
+                                                                // B = 0.8, 0.6 - 0.5 0.6 0.4, sqrt(0.4)
+                                                                {BlendMode::SoftLight, {0.8f, 0.54f, 0.516228f}},
+                                                                {BlendMode::ColorDodge, {0.9f, 0.7f, 0.7f}},
+                                                                {BlendMode::ColorBurn, {0.7f, 0.3f, 0.4f}},
+                                                                {BlendMode::LinearBurn, {0.55f, 0.3f, 0.4f}},
+                                                                {BlendMode::Difference, {0.55f, 0.475f, 0.5f}},
+                                                                {BlendMode::Exclusion, {0.65f, 0.575f, 0.5f}},
+                                                                {BlendMode::Subtract, {0.55f, 0.475f, 0.2f}}};
     for (const auto& [mode, want] : cases) {
         LayerStack st;
         st.canvas_width = st.canvas_height = 16;

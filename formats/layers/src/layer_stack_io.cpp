@@ -272,12 +272,31 @@ void apply_user_mask(Layer& l, const UserMask& m) {
         }
 }
 
+/// Every blend mode's name, for a message: "normal, multiply, ...".
+std::string blend_mode_list() {
+    std::string out;
+    for (int m = 0; m <= static_cast<int>(BlendMode::Subtract); ++m)
+        out += (m ? ", " : "") + std::string(blend_mode_name(static_cast<BlendMode>(m)));
+    return out;
+}
+
 /// The BlendMode of Photoshop's four-character blend key, if dyntex draws it.
 std::optional<BlendMode> blend_of_key(const std::string& key) {
     if (key == "norm") return BlendMode::Normal;
     if (key == "mul ") return BlendMode::Multiply;
     if (key == "scrn") return BlendMode::Screen;
     if (key == "lddg") return BlendMode::Add;
+    if (key == "dark") return BlendMode::Darken;
+    if (key == "lite") return BlendMode::Lighten;
+    if (key == "over") return BlendMode::Overlay;
+    if (key == "sLit") return BlendMode::SoftLight;
+    if (key == "hLit") return BlendMode::HardLight;
+    if (key == "div ") return BlendMode::ColorDodge;
+    if (key == "idiv") return BlendMode::ColorBurn;
+    if (key == "lbrn") return BlendMode::LinearBurn;
+    if (key == "diff") return BlendMode::Difference;
+    if (key == "smud") return BlendMode::Exclusion;
+    if (key == "fsub") return BlendMode::Subtract;
     return std::nullopt;
 }
 
@@ -697,8 +716,8 @@ Result<LayerStack> read_layer_manifest(const std::string& path, const ColourConf
         l.visible = e.value("visible", true);
         l.opacity = e.value("opacity", 1.0f);
         const std::string blend = e.value("blend", std::string("normal"));
-        l.blend = blend == "multiply" ? BlendMode::Multiply : blend == "screen" ? BlendMode::Screen
-                : blend == "add"      ? BlendMode::Add      : BlendMode::Normal;
+        if (!blend_mode_from_name(blend, l.blend))
+            return Error{path, ptr + "/blend", "'" + blend + "' is not a blend mode dyntex draws (" + blend_mode_list() + ")"};
         l.group_path = e.value("group", std::string());
         stack.layers.push_back(std::move(l));
     }

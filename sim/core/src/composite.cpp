@@ -19,7 +19,7 @@ inline void blend_px(const float* s, float opacity, BlendMode mode, float* d) {
     const double ab = d[3];
     for (int c = 0; c < 3; ++c) {
         const double cs = s[c] / s[3], cb = ab > 0 ? d[c] / ab : 0.0;
-        const double B = mode == BlendMode::Multiply ? cs * cb : mode == BlendMode::Screen ? cs + cb - cs * cb : cs + cb;
+        const double B = blend_separable(mode, cb, cs);
         d[c] = static_cast<float>(cs * a * (1 - ab) + cb * ab * (1 - a) + a * ab * B);
     }
     d[3] = a + (1 - a) * d[3];

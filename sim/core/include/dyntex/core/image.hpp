@@ -1,5 +1,6 @@
 #pragma once
 // Plain pixel buffers: what the readers hand to the rig and render rooms. No I/O here.
+#include <cmath>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -17,21 +18,88 @@ struct ImageRGBA {
     float alpha(int x, int y) const { return at(x, y)[3]; }
 };
 
-/// How a layer combines with what is below it (W3C Compositing and Blending Level 1 separable
-/// modes, premultiplied, in the linear working space; alpha always composites as "over"):
-/// normal C = L + (1 - a_L) C; multiply C = L (1 - a_C) + C (1 - a_L) + L C; screen
-/// C = L + C - L C; add (Photoshop's Linear Dodge) C = L + C, unclamped in scene-linear light.
-enum class BlendMode { Normal, Multiply, Screen, Add };
+/// How a layer combines with what is below it: the W3C Compositing and Blending Level 1
+/// separable modes (Photoshop's of the same names), premultiplied, in the working space; alpha
+/// always composites as "over". With source (layer) colour cs and backdrop cb unpremultiplied,
+/// alphas a_s and a_b, premultiplied Cs, Cb:
+///   C = Cs (1 - a_b) + Cb (1 - a_s) + a_s a_b B(cb, cs)
+/// with B from blend_separable(); normal is C = Cs + (1 - a_s) Cb, and add (Photoshop's Linear
+/// Dodge) C = Cs + Cb, unclamped in scene-linear light.
+enum class BlendMode {
+    Normal, Multiply, Screen, Add,
+    Darken, Lighten, Overlay, SoftLight, HardLight, ColorDodge, ColorBurn, LinearBurn, Difference, Exclusion,
+    Subtract,
+};
 
-/// "normal", "multiply", "screen", "add".
+/// "normal", "multiply", "screen", "add", "darken", "lighten", "overlay", "soft-light",
+/// "hard-light", "color-dodge", "color-burn", "linear-burn", "difference", "exclusion",
+/// "subtract" (CSS mix-blend-mode's names where it has the mode).
 inline const char* blend_mode_name(BlendMode m) {
     switch (m) {
         case BlendMode::Multiply: return "multiply";
         case BlendMode::Screen: return "screen";
         case BlendMode::Add: return "add";
+        case BlendMode::Darken: return "darken";
+        case BlendMode::Lighten: return "lighten";
+        case BlendMode::Overlay: return "overlay";
+        case BlendMode::SoftLight: return "soft-light";
+        case BlendMode::HardLight: return "hard-light";
+        case BlendMode::ColorDodge: return "color-dodge";
+        case BlendMode::ColorBurn: return "color-burn";
+        case BlendMode::LinearBurn: return "linear-burn";
+        case BlendMode::Difference: return "difference";
+        case BlendMode::Exclusion: return "exclusion";
+        case BlendMode::Subtract: return "subtract";
         case BlendMode::Normal: break;
     }
     return "normal";
+}
+
+/// The mode of a blend_mode_name(); false for any other name.
+inline bool blend_mode_from_name(const std::string& name, BlendMode& out) {
+    for (int m = 0; m <= static_cast<int>(BlendMode::Subtract); ++m)
+        if (name == blend_mode_name(static_cast<BlendMode>(m))) {
+            out = static_cast<BlendMode>(m);
+            return true;
+        }
+    return false;
+}
+
+/// B(cb, cs) of a separable mode (W3C Compositing and Blending Level 1, section 10.1; linear
+/// burn cb + cs - 1 and subtract cb - cs, floored at 0, as Photoshop's): cb the backdrop's and cs
+/// the layer's unpremultiplied colour channel. Normal gives cs, add cb + cs.
+inline double blend_separable(BlendMode m, double cb, double cs) {
+    const auto hard_light = [](double b, double s) {
+        return s <= 0.5 ? b * 2 * s : b + (2 * s - 1) - b * (2 * s - 1);  // multiply / screen by 2s (- 1)
+    };
+    switch (m) {
+        case BlendMode::Normal: return cs;
+        case BlendMode::Multiply: return cb * cs;
+        case BlendMode::Screen: return cb + cs - cb * cs;
+        case BlendMode::Add: return cb + cs;
+        case BlendMode::Darken: return cb < cs ? cb : cs;
+        case BlendMode::Lighten: return cb > cs ? cb : cs;
+        case BlendMode::Overlay: return hard_light(cs, cb);
+        case BlendMode::HardLight: return hard_light(cb, cs);
+        case BlendMode::SoftLight: {
+            if (cs <= 0.5) return cb - (1 - 2 * cs) * cb * (1 - cb);
+            const double d = cb <= 0.25 ? ((16 * cb - 12) * cb + 4) * cb : std::sqrt(cb);
+            return cb + (2 * cs - 1) * (d - cb);
+        }
+        case BlendMode::ColorDodge:
+            if (cb <= 0) return 0;
+            if (cs >= 1) return 1;
+            return cb / (1 - cs) < 1 ? cb / (1 - cs) : 1;
+        case BlendMode::ColorBurn:
+            if (cb >= 1) return 1;
+            if (cs <= 0) return 0;
+            return 1 - ((1 - cb) / cs < 1 ? (1 - cb) / cs : 1);
+        case BlendMode::LinearBurn: return cb + cs - 1 > 0 ? cb + cs - 1 : 0;
+        case BlendMode::Difference: return cb > cs ? cb - cs : cs - cb;
+        case BlendMode::Exclusion: return cb + cs - 2 * cb * cs;
+        case BlendMode::Subtract: return cb - cs > 0 ? cb - cs : 0;
+    }
+    return cs;
 }
 
 struct Layer {
