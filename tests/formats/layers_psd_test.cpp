@@ -682,7 +682,7 @@ TEST(LayersPsd, ThirtyTwoBitChannelCodings) {
 }
 
 // Photoshop's blend keys become the renderer's modes (with a note that they blend in the working
-// space); others (vivid light, hue here) are drawn normally, with a note.
+// space); others (darker colour, hue here) are drawn normally, with a note.
 TEST(LayersPsd, BlendModesArrivePerLayer) {
     const std::pair<const char*, BlendMode> keys[] = {
         {"norm", BlendMode::Normal},      {"mul ", BlendMode::Multiply},   {"scrn", BlendMode::Screen},
@@ -690,7 +690,9 @@ TEST(LayersPsd, BlendModesArrivePerLayer) {
         {"over", BlendMode::Overlay},     {"sLit", BlendMode::SoftLight},  {"hLit", BlendMode::HardLight},
         {"div ", BlendMode::ColorDodge},  {"idiv", BlendMode::ColorBurn},  {"lbrn", BlendMode::LinearBurn},
         {"diff", BlendMode::Difference},  {"smud", BlendMode::Exclusion},  {"fsub", BlendMode::Subtract},
-        {"vLit", BlendMode::Normal},      {"hue ", BlendMode::Normal}};
+        {"vLit", BlendMode::VividLight},  {"lLit", BlendMode::LinearLight}, {"pLit", BlendMode::PinLight},
+        {"hMix", BlendMode::HardMix},     {"fdiv", BlendMode::Divide},     {"dkCl", BlendMode::Normal},
+        {"hue ", BlendMode::Normal}};
     PsdDocument doc;
     doc.width = doc.height = 8;
     for (const auto& [key, mode] : keys) {
@@ -709,7 +711,7 @@ TEST(LayersPsd, BlendModesArrivePerLayer) {
     for (std::size_t i = 0; i < std::size(keys); ++i) EXPECT_EQ(r->layers[i].blend, keys[i].second) << r->layers[i].name;
     EXPECT_TRUE(any_note(*r, "layer 'k_mul ' blends by multiply, in linear light"));
     EXPECT_TRUE(any_note(*r, "layer 'k_sLit' blends by soft-light, in linear light"));
-    EXPECT_TRUE(any_note(*r, "layer 'k_vLit' uses blend mode 'vLit'; it is drawn with normal blending"));
+    EXPECT_TRUE(any_note(*r, "layer 'k_dkCl' uses blend mode 'dkCl'; it is drawn with normal blending"));
     EXPECT_TRUE(any_note(*r, "layer 'k_hue ' uses blend mode 'hue '; it is drawn with normal blending"));
     EXPECT_FALSE(any_note(*r, "layer 'k_norm'"));
 }
@@ -724,7 +726,9 @@ TEST(LayersPsd, SeparableBlendModesAddUpInThePaintingsEncoding) {
              {"dark", BlendMode::Darken}, {"lite", BlendMode::Lighten}, {"over", BlendMode::Overlay},
              {"sLit", BlendMode::SoftLight}, {"hLit", BlendMode::HardLight}, {"div ", BlendMode::ColorDodge},
              {"idiv", BlendMode::ColorBurn}, {"lbrn", BlendMode::LinearBurn}, {"diff", BlendMode::Difference},
-             {"smud", BlendMode::Exclusion}, {"fsub", BlendMode::Subtract}}) {
+             {"smud", BlendMode::Exclusion}, {"fsub", BlendMode::Subtract}, {"vLit", BlendMode::VividLight},
+             {"lLit", BlendMode::LinearLight}, {"pLit", BlendMode::PinLight}, {"hMix", BlendMode::HardMix},
+             {"fdiv", BlendMode::Divide}}) {
         SCOPED_TRACE(key);
         PsdDocument doc;
         doc.width = doc.height = W;
@@ -735,8 +739,9 @@ TEST(LayersPsd, SeparableBlendModesAddUpInThePaintingsEncoding) {
         top.blend = key;
         for (int y = 0; y < W; ++y)
             for (int x = 0; x < W; ++x) {
-                // The backdrop ramps across, the layer down: every pair of levels in 16 steps.
-                const auto b = static_cast<std::uint8_t>(x * 17), t = static_cast<std::uint8_t>(y * 17);
+                // The backdrop ramps across, the layer down: pairs of levels in 16 steps, none summing
+                // to exactly 255 (hard mix's tie, which float arithmetic cannot promise to keep).
+                const auto b = static_cast<std::uint8_t>(x * 17), t = static_cast<std::uint8_t>(std::min(255, y * 17 + 5));
                 base.rgba.insert(base.rgba.end(), {b, static_cast<std::uint8_t>(255 - b), 128, 255});
                 top.rgba.insert(top.rgba.end(), {t, t, static_cast<std::uint8_t>(255 - t), 255});
             }
@@ -760,7 +765,15 @@ TEST(LayersPsd, SeparableBlendModesAddUpInThePaintingsEncoding) {
                     case BlendMode::LinearBurn: B = std::max(0.0, cb + cs - 1); break;
                     case BlendMode::Difference: B = std::abs(cb - cs); break;
                     case BlendMode::Exclusion: B = cb + cs - 2 * cb * cs; break;
-                    default: B = std::max(0.0, cb - cs); break;
+                    case BlendMode::Subtract: B = std::max(0.0, cb - cs); break;
+                    // Photoshop's own, as psd-tools pins them against its renders:
+                    case BlendMode::VividLight:
+                        B = cs == 0 ? 0 : cs == 1 ? 1 : cs <= 0.5 ? 1 - std::min(1.0, (1 - cb) / (2 * cs)) : std::min(1.0, cb / (2 * (1 - cs)));
+                        break;
+                    case BlendMode::LinearLight: B = std::clamp(cb + 2 * cs - 1, 0.0, 1.0); break;
+                    case BlendMode::PinLight: B = cs > 0.5 ? std::max(cb, 2 * cs - 1) : std::min(cb, 2 * cs); break;
+                    case BlendMode::HardMix: B = cb + cs > 1 || (cb + cs == 1 && cb > 0.5) ? 1 : 0; break;
+                    default: B = cs == 0 ? (cb > 0 ? 1 : 0) : std::min(1.0, cb / cs); break;  // divide
                 }
                 doc.composite[static_cast<std::size_t>(i * 4 + c)] = static_cast<std::uint8_t>(std::lround(255 * B));
             }
@@ -1169,15 +1182,15 @@ TEST(LayersPsd, IsolatedGroupsKeepTheirBlendMode) {
         EXPECT_NEAR(c.at(0, 6)[ch], ch == 0 ? 1.0f : 0.0f, 1e-5) << ch;    // the red alone
     }
     // Other group modes: a normal group of normal layers is not kept; an unknown mode is noted.
-    for (const char* key : {"norm", "vLit"}) {
+    for (const char* key : {"norm", "hue "}) {
         doc.layers[3] = psd_group("shade", 1.0, key);
         const fs::path g = scratch() / "group_mode.psd";
         ASSERT_TRUE(write_psd(g.string(), doc));
         auto q = read_psd(g.string(), cc(), o);
         ASSERT_TRUE(q) << q.error().to_string();
         EXPECT_TRUE(q->groups.empty()) << key;
-        EXPECT_EQ(any_note(*q, "group 'shade' uses blend mode 'vLit'; it is drawn with normal blending"),
-                  std::string(key) == "vLit") << key;
+        EXPECT_EQ(any_note(*q, "group 'shade' uses blend mode 'hue '; it is drawn with normal blending"),
+                  std::string(key) == "hue ") << key;
     }
     // An overlay group is kept, with its mode.
     doc.layers[3] = psd_group("shade", 1.0, "over");

@@ -186,7 +186,13 @@ TEST(Renderer, BlendModesFollowTheirClosedForms) {
                                                                 {BlendMode::LinearBurn, {0.55f, 0.3f, 0.4f}},
                                                                 {BlendMode::Difference, {0.55f, 0.475f, 0.5f}},
                                                                 {BlendMode::Exclusion, {0.65f, 0.575f, 0.5f}},
-                                                                {BlendMode::Subtract, {0.55f, 0.475f, 0.2f}}};
+                                                                {BlendMode::Subtract, {0.55f, 0.475f, 0.2f}},
+                                                                // B = 1 - 0.2, 1 - 0.4 / 0.5, 1 (cs = 1)
+                                                                {BlendMode::VividLight, {0.8f, 0.4f, 0.7f}},
+                                                                {BlendMode::LinearLight, {0.8f, 0.35f, 0.7f}},
+                                                                {BlendMode::PinLight, {0.8f, 0.55f, 0.7f}},
+                                                                {BlendMode::HardMix, {0.9f, 0.3f, 0.7f}},
+                                                                {BlendMode::Divide, {0.9f, 0.8f, 0.4f}}};
     for (const auto& [mode, want] : cases) {
         LayerStack st;
         st.canvas_width = st.canvas_height = 16;

@@ -275,7 +275,7 @@ void apply_user_mask(Layer& l, const UserMask& m) {
 /// Every blend mode's name, for a message: "normal, multiply, ...".
 std::string blend_mode_list() {
     std::string out;
-    for (int m = 0; m <= static_cast<int>(BlendMode::Subtract); ++m)
+    for (int m = 0; m < kBlendModeCount; ++m)
         out += (m ? ", " : "") + std::string(blend_mode_name(static_cast<BlendMode>(m)));
     return out;
 }
@@ -297,6 +297,11 @@ std::optional<BlendMode> blend_of_key(const std::string& key) {
     if (key == "diff") return BlendMode::Difference;
     if (key == "smud") return BlendMode::Exclusion;
     if (key == "fsub") return BlendMode::Subtract;
+    if (key == "vLit") return BlendMode::VividLight;
+    if (key == "lLit") return BlendMode::LinearLight;
+    if (key == "pLit") return BlendMode::PinLight;
+    if (key == "hMix") return BlendMode::HardMix;
+    if (key == "fdiv") return BlendMode::Divide;
     return std::nullopt;
 }
 

@@ -28,12 +28,15 @@ struct ImageRGBA {
 enum class BlendMode {
     Normal, Multiply, Screen, Add,
     Darken, Lighten, Overlay, SoftLight, HardLight, ColorDodge, ColorBurn, LinearBurn, Difference, Exclusion,
-    Subtract,
+    Subtract, VividLight, LinearLight, PinLight, HardMix, Divide,
 };
+/// How many modes BlendMode has (the last one's value + 1).
+constexpr int kBlendModeCount = static_cast<int>(BlendMode::Divide) + 1;
 
 /// "normal", "multiply", "screen", "add", "darken", "lighten", "overlay", "soft-light",
 /// "hard-light", "color-dodge", "color-burn", "linear-burn", "difference", "exclusion",
-/// "subtract" (CSS mix-blend-mode's names where it has the mode).
+/// "subtract", "vivid-light", "linear-light", "pin-light", "hard-mix", "divide" (CSS
+/// mix-blend-mode's names where it has the mode).
 inline const char* blend_mode_name(BlendMode m) {
     switch (m) {
         case BlendMode::Multiply: return "multiply";
@@ -50,6 +53,11 @@ inline const char* blend_mode_name(BlendMode m) {
         case BlendMode::Difference: return "difference";
         case BlendMode::Exclusion: return "exclusion";
         case BlendMode::Subtract: return "subtract";
+        case BlendMode::VividLight: return "vivid-light";
+        case BlendMode::LinearLight: return "linear-light";
+        case BlendMode::PinLight: return "pin-light";
+        case BlendMode::HardMix: return "hard-mix";
+        case BlendMode::Divide: return "divide";
         case BlendMode::Normal: break;
     }
     return "normal";
@@ -57,7 +65,7 @@ inline const char* blend_mode_name(BlendMode m) {
 
 /// The mode of a blend_mode_name(); false for any other name.
 inline bool blend_mode_from_name(const std::string& name, BlendMode& out) {
-    for (int m = 0; m <= static_cast<int>(BlendMode::Subtract); ++m)
+    for (int m = 0; m < kBlendModeCount; ++m)
         if (name == blend_mode_name(static_cast<BlendMode>(m))) {
             out = static_cast<BlendMode>(m);
             return true;
@@ -65,9 +73,13 @@ inline bool blend_mode_from_name(const std::string& name, BlendMode& out) {
     return false;
 }
 
-/// B(cb, cs) of a separable mode (W3C Compositing and Blending Level 1, section 10.1; linear
-/// burn cb + cs - 1 and subtract cb - cs, floored at 0, as Photoshop's): cb the backdrop's and cs
-/// the layer's unpremultiplied colour channel. Normal gives cs, add cb + cs.
+/// B(cb, cs) of a separable mode (W3C Compositing and Blending Level 1, section 10.1; the
+/// Photoshop-only ones as psd-tools pins them against Photoshop's renders: linear burn
+/// cb + cs - 1 and subtract cb - cs floored at 0, vivid light a burn by 2 cs or a dodge by
+/// 2 cs - 1 without the backdrop's special cases, linear light cb + 2 cs - 1 within 0..1, pin
+/// light min(cb, 2 cs) or max(cb, 2 cs - 1), hard mix 1 where cb + cs > 1 (or = 1 with cb > 0.5),
+/// divide cb / cs up to 1): cb the backdrop's and cs the layer's unpremultiplied colour channel.
+/// Normal gives cs, add cb + cs.
 inline double blend_separable(BlendMode m, double cb, double cs) {
     const auto hard_light = [](double b, double s) {
         return s <= 0.5 ? b * 2 * s : b + (2 * s - 1) - b * (2 * s - 1);  // multiply / screen by 2s (- 1)
@@ -98,6 +110,22 @@ inline double blend_separable(BlendMode m, double cb, double cs) {
         case BlendMode::Difference: return cb > cs ? cb - cs : cs - cb;
         case BlendMode::Exclusion: return cb + cs - 2 * cb * cs;
         case BlendMode::Subtract: return cb - cs > 0 ? cb - cs : 0;
+        case BlendMode::VividLight:
+            if (cs <= 0) return 0;
+            if (cs >= 1) return 1;
+            if (cs <= 0.5) return 1 - ((1 - cb) / (2 * cs) < 1 ? (1 - cb) / (2 * cs) : 1);
+            return cb / (2 * (1 - cs)) < 1 ? cb / (2 * (1 - cs)) : 1;
+        case BlendMode::LinearLight: {
+            const double v = cb + 2 * cs - 1;
+            return v < 0 ? 0 : v > 1 ? 1 : v;
+        }
+        case BlendMode::PinLight:
+            if (cs > 0.5) return cb > 2 * cs - 1 ? cb : 2 * cs - 1;
+            return cb < 2 * cs ? cb : 2 * cs;
+        case BlendMode::HardMix: return (cb + cs > 1 || (cb + cs == 1 && cb > 0.5)) ? 1 : 0;
+        case BlendMode::Divide:
+            if (cs <= 0) return cb > 0 ? 1 : 0;
+            return cb / cs < 1 ? cb / cs : 1;
     }
     return cs;
 }
