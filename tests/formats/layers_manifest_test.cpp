@@ -121,7 +121,7 @@ TEST(LayersManifest, SchemaAndFileErrorsNamePlace) {
     r = read_layer_manifest(m.string(), cc(), {});
     ASSERT_TRUE(r.is_ok()) << r.error().to_string();
     EXPECT_EQ(r->layers[0].blend, BlendMode::SoftLight);
-    write_text(m, R"({"canvas": [4, 4], "layers": [{"name": "a", "file": "a.png", "blend": "hue"}]})");
+    write_text(m, R"({"canvas": [4, 4], "layers": [{"name": "a", "file": "a.png", "blend": "dissolve"}]})");
     r = read_layer_manifest(m.string(), cc(), {});
     ASSERT_FALSE(r.is_ok());
     EXPECT_NE(r.error().where.find("/layers/0/blend"), std::string::npos) << r.error().to_string();

@@ -682,7 +682,7 @@ TEST(LayersPsd, ThirtyTwoBitChannelCodings) {
 }
 
 // Photoshop's blend keys become the renderer's modes (with a note that they blend in the working
-// space); others (darker colour, hue here) are drawn normally, with a note.
+// space); dissolve is drawn normally, with a note.
 TEST(LayersPsd, BlendModesArrivePerLayer) {
     const std::pair<const char*, BlendMode> keys[] = {
         {"norm", BlendMode::Normal},      {"mul ", BlendMode::Multiply},   {"scrn", BlendMode::Screen},
@@ -691,8 +691,9 @@ TEST(LayersPsd, BlendModesArrivePerLayer) {
         {"div ", BlendMode::ColorDodge},  {"idiv", BlendMode::ColorBurn},  {"lbrn", BlendMode::LinearBurn},
         {"diff", BlendMode::Difference},  {"smud", BlendMode::Exclusion},  {"fsub", BlendMode::Subtract},
         {"vLit", BlendMode::VividLight},  {"lLit", BlendMode::LinearLight}, {"pLit", BlendMode::PinLight},
-        {"hMix", BlendMode::HardMix},     {"fdiv", BlendMode::Divide},     {"dkCl", BlendMode::Normal},
-        {"hue ", BlendMode::Normal}};
+        {"hMix", BlendMode::HardMix},     {"fdiv", BlendMode::Divide},     {"hue ", BlendMode::Hue},
+        {"sat ", BlendMode::Saturation},  {"colr", BlendMode::Color},      {"lum ", BlendMode::Luminosity},
+        {"dkCl", BlendMode::DarkerColor}, {"lgCl", BlendMode::LighterColor}, {"diss", BlendMode::Normal}};
     PsdDocument doc;
     doc.width = doc.height = 8;
     for (const auto& [key, mode] : keys) {
@@ -711,16 +712,43 @@ TEST(LayersPsd, BlendModesArrivePerLayer) {
     for (std::size_t i = 0; i < std::size(keys); ++i) EXPECT_EQ(r->layers[i].blend, keys[i].second) << r->layers[i].name;
     EXPECT_TRUE(any_note(*r, "layer 'k_mul ' blends by multiply, in linear light"));
     EXPECT_TRUE(any_note(*r, "layer 'k_sLit' blends by soft-light, in linear light"));
-    EXPECT_TRUE(any_note(*r, "layer 'k_dkCl' uses blend mode 'dkCl'; it is drawn with normal blending"));
-    EXPECT_TRUE(any_note(*r, "layer 'k_hue ' uses blend mode 'hue '; it is drawn with normal blending"));
+    EXPECT_TRUE(any_note(*r, "layer 'k_diss' uses blend mode 'diss'; it is drawn with normal blending"));
     EXPECT_FALSE(any_note(*r, "layer 'k_norm'"));
 }
 
-// Blended where Photoshop blends (the art's encoding: colour.blend "painting"), every separable
-// mode adds up to the flattened picture Photoshop would store: an opaque layer over a gradient
+// W3C Compositing and Blending Level 1, 10.2, written out again for the test: Lum, SetLum with
+// ClipColor, SetSat; darker and lighter colour pick an operand by Lum.
+static void w3c_nonseparable(BlendMode m, const double* cb, const double* cs, double* out) {
+    const auto lum = [](const double* c) { return 0.3 * c[0] + 0.59 * c[1] + 0.11 * c[2]; };
+    const auto set_lum = [&](const double* c, double l, double* o) {
+        for (int k = 0; k < 3; ++k) o[k] = c[k] + (l - lum(c));
+        const double L = lum(o), n = std::min({o[0], o[1], o[2]}), x = std::max({o[0], o[1], o[2]});
+        for (int k = 0; k < 3; ++k) {
+            if (n < 0) o[k] = L + (o[k] - L) * L / (L - n);
+        }
+        for (int k = 0; k < 3; ++k) {
+            if (x > 1) o[k] = L + (o[k] - L) * (1 - L) / (x - L);
+        }
+    };
+    const auto sat = [](const double* c) { return std::max({c[0], c[1], c[2]}) - std::min({c[0], c[1], c[2]}); };
+    const auto set_sat = [](const double* c, double sv, double* o) {
+        const int hi = static_cast<int>(std::max_element(c, c + 3) - c), lo = static_cast<int>(std::min_element(c, c + 3) - c);
+        o[0] = o[1] = o[2] = 0;
+        if (c[hi] > c[lo]) o[3 - hi - lo] = (c[3 - hi - lo] - c[lo]) * sv / (c[hi] - c[lo]), o[hi] = sv;
+    };
+    double t[3];
+    if (m == BlendMode::Hue) set_sat(cs, sat(cb), t), set_lum(t, lum(cb), out);
+    else if (m == BlendMode::Saturation) set_sat(cb, sat(cs), t), set_lum(t, lum(cb), out);
+    else if (m == BlendMode::Color) set_lum(cs, lum(cb), out);
+    else if (m == BlendMode::Luminosity) set_lum(cb, lum(cs), out);
+    else std::copy_n((m == BlendMode::DarkerColor ? lum(cs) < lum(cb) : lum(cs) > lum(cb)) ? cs : cb, 3, out);
+}
+
+// Blended where Photoshop blends (the art's encoding: colour.blend "painting"), every
+// mode dyntex draws adds up to the flattened picture Photoshop would store: an opaque layer over a gradient
 // is B(cb, cs) of the encoded values, W3C's formulas (the closed forms here; psd-tools 1.26's
 // composite of this file agrees within 1/255).
-TEST(LayersPsd, SeparableBlendModesAddUpInThePaintingsEncoding) {
+TEST(LayersPsd, BlendModesAddUpInThePaintingsEncoding) {
     const int W = 16;
     for (const auto& [key, mode] : std::vector<std::pair<std::string, BlendMode>>{
              {"dark", BlendMode::Darken}, {"lite", BlendMode::Lighten}, {"over", BlendMode::Overlay},
@@ -728,7 +756,9 @@ TEST(LayersPsd, SeparableBlendModesAddUpInThePaintingsEncoding) {
              {"idiv", BlendMode::ColorBurn}, {"lbrn", BlendMode::LinearBurn}, {"diff", BlendMode::Difference},
              {"smud", BlendMode::Exclusion}, {"fsub", BlendMode::Subtract}, {"vLit", BlendMode::VividLight},
              {"lLit", BlendMode::LinearLight}, {"pLit", BlendMode::PinLight}, {"hMix", BlendMode::HardMix},
-             {"fdiv", BlendMode::Divide}}) {
+             {"fdiv", BlendMode::Divide}, {"hue ", BlendMode::Hue}, {"sat ", BlendMode::Saturation},
+             {"colr", BlendMode::Color}, {"lum ", BlendMode::Luminosity}, {"dkCl", BlendMode::DarkerColor},
+             {"lgCl", BlendMode::LighterColor}}) {
         SCOPED_TRACE(key);
         PsdDocument doc;
         doc.width = doc.height = W;
@@ -773,11 +803,19 @@ TEST(LayersPsd, SeparableBlendModesAddUpInThePaintingsEncoding) {
                     case BlendMode::LinearLight: B = std::clamp(cb + 2 * cs - 1, 0.0, 1.0); break;
                     case BlendMode::PinLight: B = cs > 0.5 ? std::max(cb, 2 * cs - 1) : std::min(cb, 2 * cs); break;
                     case BlendMode::HardMix: B = cb + cs > 1 || (cb + cs == 1 && cb > 0.5) ? 1 : 0; break;
-                    default: B = cs == 0 ? (cb > 0 ? 1 : 0) : std::min(1.0, cb / cs); break;  // divide
+                    case BlendMode::Divide: B = cs == 0 ? (cb > 0 ? 1 : 0) : std::min(1.0, cb / cs); break;
+                    default: break;  // non-separable: below
                 }
                 doc.composite[static_cast<std::size_t>(i * 4 + c)] = static_cast<std::uint8_t>(std::lround(255 * B));
             }
             doc.composite[static_cast<std::size_t>(i * 4 + 3)] = 255;
+            if (blend_is_nonseparable(mode)) {
+                double cb[3], cs[3], B[3];
+                for (int c = 0; c < 3; ++c)
+                    cb[c] = base.rgba[static_cast<std::size_t>(i * 4 + c)] / 255.0, cs[c] = top.rgba[static_cast<std::size_t>(i * 4 + c)] / 255.0;
+                w3c_nonseparable(mode, cb, cs, B);
+                for (int c = 0; c < 3; ++c) doc.composite[static_cast<std::size_t>(i * 4 + c)] = static_cast<std::uint8_t>(std::lround(255 * B[c]));
+            }
         }
         const fs::path file = scratch() / ("blend_" + std::to_string(static_cast<int>(mode)) + ".psd");
         ASSERT_TRUE(write_psd(file.string(), doc));
@@ -1182,15 +1220,15 @@ TEST(LayersPsd, IsolatedGroupsKeepTheirBlendMode) {
         EXPECT_NEAR(c.at(0, 6)[ch], ch == 0 ? 1.0f : 0.0f, 1e-5) << ch;    // the red alone
     }
     // Other group modes: a normal group of normal layers is not kept; an unknown mode is noted.
-    for (const char* key : {"norm", "hue "}) {
+    for (const char* key : {"norm", "diss"}) {
         doc.layers[3] = psd_group("shade", 1.0, key);
         const fs::path g = scratch() / "group_mode.psd";
         ASSERT_TRUE(write_psd(g.string(), doc));
         auto q = read_psd(g.string(), cc(), o);
         ASSERT_TRUE(q) << q.error().to_string();
         EXPECT_TRUE(q->groups.empty()) << key;
-        EXPECT_EQ(any_note(*q, "group 'shade' uses blend mode 'hue '; it is drawn with normal blending"),
-                  std::string(key) == "hue ") << key;
+        EXPECT_EQ(any_note(*q, "group 'shade' uses blend mode 'diss'; it is drawn with normal blending"),
+                  std::string(key) == "diss") << key;
     }
     // An overlay group is kept, with its mode.
     doc.layers[3] = psd_group("shade", 1.0, "over");

@@ -192,7 +192,19 @@ TEST(Renderer, BlendModesFollowTheirClosedForms) {
                                                                 {BlendMode::LinearLight, {0.8f, 0.35f, 0.7f}},
                                                                 {BlendMode::PinLight, {0.8f, 0.55f, 0.7f}},
                                                                 {BlendMode::HardMix, {0.9f, 0.3f, 0.7f}},
-                                                                {BlendMode::Divide, {0.9f, 0.8f, 0.4f}}};
+                                                                {BlendMode::Divide, {0.9f, 0.8f, 0.4f}},
+                                                                // Non-separable: Lum(cb) = 0.638, Lum(cs) = 0.4075,
+                                                                // Sat(cb) = 0.4, Sat(cs) = 0.75. Hue: SetSat(cs, 0.4) =
+                                                                // (0.1333, 0, 0.4), SetLum to 0.638 = (0.6873, 0.554, 0.954)
+                                                                {BlendMode::Hue, {0.743667f, 0.577f, 0.677f}},
+                                                                // SetSat(cb, 0.75) = (0.75, 0.375, 0), + 0.19175
+                                                                {BlendMode::Saturation, {0.870875f, 0.583375f, 0.295875f}},
+                                                                // cs + 0.2305 = (0.7305, 0.4805, 1.2305), clipped
+                                                                // towards Lum by (1 - 0.638) / (1.2305 - 0.638)
+                                                                {BlendMode::Color, {0.747257f, 0.570886f, 0.7f}},
+                                                                {BlendMode::Luminosity, {0.68475f, 0.48475f, 0.28475f}},  // cb - 0.2305
+                                                                {BlendMode::DarkerColor, {0.65f, 0.425f, 0.7f}},   // B = cs
+                                                                {BlendMode::LighterColor, {0.8f, 0.6f, 0.4f}}};  // B = cb
     for (const auto& [mode, want] : cases) {
         LayerStack st;
         st.canvas_width = st.canvas_height = 16;

@@ -302,6 +302,12 @@ std::optional<BlendMode> blend_of_key(const std::string& key) {
     if (key == "pLit") return BlendMode::PinLight;
     if (key == "hMix") return BlendMode::HardMix;
     if (key == "fdiv") return BlendMode::Divide;
+    if (key == "hue ") return BlendMode::Hue;
+    if (key == "sat ") return BlendMode::Saturation;
+    if (key == "colr") return BlendMode::Color;
+    if (key == "lum ") return BlendMode::Luminosity;
+    if (key == "dkCl") return BlendMode::DarkerColor;
+    if (key == "lgCl") return BlendMode::LighterColor;
     return std::nullopt;
 }
 

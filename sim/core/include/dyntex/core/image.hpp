@@ -1,5 +1,6 @@
 #pragma once
 // Plain pixel buffers: what the readers hand to the rig and render rooms. No I/O here.
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <string>
@@ -29,14 +30,19 @@ enum class BlendMode {
     Normal, Multiply, Screen, Add,
     Darken, Lighten, Overlay, SoftLight, HardLight, ColorDodge, ColorBurn, LinearBurn, Difference, Exclusion,
     Subtract, VividLight, LinearLight, PinLight, HardMix, Divide,
+    // Non-separable: B of a channel needs all three (blend_nonseparable()).
+    Hue, Saturation, Color, Luminosity, DarkerColor, LighterColor,
 };
 /// How many modes BlendMode has (the last one's value + 1).
-constexpr int kBlendModeCount = static_cast<int>(BlendMode::Divide) + 1;
+constexpr int kBlendModeCount = static_cast<int>(BlendMode::LighterColor) + 1;
+/// Hue, saturation, color, luminosity, darker and lighter colour.
+constexpr bool blend_is_nonseparable(BlendMode m) { return static_cast<int>(m) >= static_cast<int>(BlendMode::Hue); }
 
 /// "normal", "multiply", "screen", "add", "darken", "lighten", "overlay", "soft-light",
 /// "hard-light", "color-dodge", "color-burn", "linear-burn", "difference", "exclusion",
-/// "subtract", "vivid-light", "linear-light", "pin-light", "hard-mix", "divide" (CSS
-/// mix-blend-mode's names where it has the mode).
+/// "subtract", "vivid-light", "linear-light", "pin-light", "hard-mix", "divide", "hue",
+/// "saturation", "color", "luminosity", "darker-color", "lighter-color" (CSS mix-blend-mode's
+/// names where it has the mode).
 inline const char* blend_mode_name(BlendMode m) {
     switch (m) {
         case BlendMode::Multiply: return "multiply";
@@ -58,6 +64,12 @@ inline const char* blend_mode_name(BlendMode m) {
         case BlendMode::PinLight: return "pin-light";
         case BlendMode::HardMix: return "hard-mix";
         case BlendMode::Divide: return "divide";
+        case BlendMode::Hue: return "hue";
+        case BlendMode::Saturation: return "saturation";
+        case BlendMode::Color: return "color";
+        case BlendMode::Luminosity: return "luminosity";
+        case BlendMode::DarkerColor: return "darker-color";
+        case BlendMode::LighterColor: return "lighter-color";
         case BlendMode::Normal: break;
     }
     return "normal";
@@ -126,8 +138,65 @@ inline double blend_separable(BlendMode m, double cb, double cs) {
         case BlendMode::Divide:
             if (cs <= 0) return cb > 0 ? 1 : 0;
             return cb / cs < 1 ? cb / cs : 1;
+        default: break;  // the non-separable modes: blend_nonseparable()
     }
     return cs;
+}
+
+/// B(cb, cs) of all three channels, for any mode: the non-separable ones by W3C Compositing and
+/// Blending Level 1, section 10.2 (Lum with its weights 0.3, 0.59, 0.11, SetLum, ClipColor,
+/// SetSat; darker and lighter colour pick the operand of lower or higher Lum, as Photoshop and
+/// psd-tools do), the others channel by channel (blend_separable()).
+inline void blend_rgb(BlendMode m, const double cb[3], const double cs[3], double out[3]) {
+    if (!blend_is_nonseparable(m)) {
+        for (int c = 0; c < 3; ++c) out[c] = blend_separable(m, cb[c], cs[c]);
+        return;
+    }
+    const auto lum = [](const double* c) { return 0.3 * c[0] + 0.59 * c[1] + 0.11 * c[2]; };
+    const auto clip_color = [&](double* c) {
+        const double l = lum(c);
+        const double n = std::min({c[0], c[1], c[2]}), x = std::max({c[0], c[1], c[2]});
+        if (n < 0 && l - n > 0)
+            for (int k = 0; k < 3; ++k) c[k] = l + (c[k] - l) * l / (l - n);
+        if (x > 1 && x - l > 0)
+            for (int k = 0; k < 3; ++k) c[k] = l + (c[k] - l) * (1 - l) / (x - l);
+    };
+    const auto set_lum = [&](const double* c, double l, double* o) {
+        const double d = l - lum(c);
+        for (int k = 0; k < 3; ++k) o[k] = c[k] + d;
+        clip_color(o);
+    };
+    const auto sat = [](const double* c) { return std::max({c[0], c[1], c[2]}) - std::min({c[0], c[1], c[2]}); };
+    // SetSat: the largest channel becomes s, the smallest 0, the middle one in proportion.
+    const auto set_sat = [](const double* c, double s, double* o) {
+        int hi = 0, lo = 0;
+        for (int k = 1; k < 3; ++k) {
+            if (c[k] > c[hi]) hi = k;
+            if (c[k] < c[lo]) lo = k;
+        }
+        if (c[hi] <= c[lo]) { o[0] = o[1] = o[2] = 0; return; }
+        const int mid = 3 - hi - lo;
+        o[mid] = (c[mid] - c[lo]) * s / (c[hi] - c[lo]);
+        o[hi] = s;
+        o[lo] = 0;
+    };
+    double t[3];
+    switch (m) {
+        case BlendMode::Hue: set_sat(cs, sat(cb), t); set_lum(t, lum(cb), out); return;
+        case BlendMode::Saturation: set_sat(cb, sat(cs), t); set_lum(t, lum(cb), out); return;
+        case BlendMode::Color: set_lum(cs, lum(cb), out); return;
+        case BlendMode::Luminosity: set_lum(cb, lum(cs), out); return;
+        case BlendMode::DarkerColor: {
+            const double* p = lum(cs) < lum(cb) ? cs : cb;
+            for (int k = 0; k < 3; ++k) out[k] = p[k];
+            return;
+        }
+        default: {
+            const double* p = lum(cs) > lum(cb) ? cs : cb;
+            for (int k = 0; k < 3; ++k) out[k] = p[k];
+            return;
+        }
+    }
 }
 
 struct Layer {
