@@ -826,6 +826,7 @@ TEST(LayersPsd, BlendModesAddUpInThePaintingsEncoding) {
         ASSERT_TRUE(r) << r.error().to_string();
         EXPECT_EQ(r->layers[1].blend, mode);
         EXPECT_FALSE(any_note(*r, "do not add up"));
+        EXPECT_FALSE(any_note(*r, "in linear light"));  // blended as Photoshop does: nothing to say
         // And exactly: the composite of the layers as read against the picture.
         const ImageRGBA ours = composite_layers(*r);
         for (int i = 0; i < W * W; ++i)

@@ -627,10 +627,12 @@ Result<LayerStack> read_psd(const std::string& path, const ColourConfig& cc, con
             const std::optional<BlendMode> mode = blend_of_key(rec->blend);
             l.blend = mode.value_or(BlendMode::Normal);
             if (!mode) stack.notes.push_back(where + " uses blend mode '" + rec->blend + "'; it is drawn with normal blending");
-            if (l.blend != BlendMode::Normal)
+            // Photoshop blends the encoded values of 8- and 16-bit art, and 32-bit art linearly.
+            if (l.blend != BlendMode::Normal && !comp.float_data && cc.is_scene_linear(working))
                 stack.notes.push_back(where + " blends by " + blend_mode_name(l.blend) +
-                                      ", in linear light (Photoshop blends the encoded values: screen and add can "
-                                      "look brighter, multiply nearly the same)");
+                                      ", in linear light (Photoshop blends the encoded values: screen, add and the "
+                                      "contrast and colour modes can look different, multiply nearly the same; "
+                                      "colour.blend \"painting\" in the shot blends as Photoshop does)");
             auto mask = load_user_mask(path, scan, *rec, mask_depth, where, stack.notes);
             if (!mask) return mask.error();
             if (mask.value()) apply_user_mask(l, *mask.value());
