@@ -60,14 +60,7 @@ int inspect(const std::string& shot_path, bool as_json, bool skip_layers) {
             }
         }
         // Groups that composite as one picture (LayerGroup): faded, or isolated with a mode.
-        auto& lgroups = out["layer_groups"] = nlohmann::ordered_json::array();
-        for (const LayerGroup& g : stack->groups) {
-            auto names = nlohmann::ordered_json::array();
-            for (int i = g.first; i <= g.last && i < static_cast<int>(stack->layers.size()); ++i)
-                names.push_back(stack->layers[static_cast<std::size_t>(i)].name);
-            lgroups.push_back({{"name", g.name}, {"opacity", g.opacity},
-                               {"blend", g.isolated ? blend_mode_name(g.blend) : "pass through"}, {"layers", names}});
-        }
+        out["layer_groups"] = layer_groups_json(*stack);
     }
     out["nodes"] = rig.nodes.size();
     out["bones"] = rig.bones.size();

@@ -159,6 +159,7 @@ Status render_stage(const ShotScene& scene, const Motion& motion, const RenderRe
     ro.shutter_angle_deg = a.shutter >= 0 ? a.shutter : shot.outputs.shutter_angle;
     ro.scale = a.scale;
     po.scale = a.scale;
+    if (!stack.groups.empty()) po.layer_groups_json = layer_groups_json(stack).dump();
     Result<render::Renderer> renderer = render::Renderer::create(shot.rig, stack, cards, ro);
     if (!renderer) {
         Error e = renderer.error();
@@ -246,7 +247,7 @@ Status render_stage(const ShotScene& scene, const Motion& motion, const RenderRe
                 for (std::size_t l = 0; l < f.layers.size(); ++l) {
                     const render::LayerFrame& lf = f.layers[l];
                     view.layers.push_back({lf.name, lf.x, lf.y, layer_images[l], &lf.forward, &lf.backward,
-                                           blend_mode_name(lf.blend)});
+                                           blend_mode_name(lf.blend), stack.layers[static_cast<std::size_t>(lf.layer)].group_path});
                 }
             const std::string path = expand_frame_pattern(pattern, frame);
             if (Status s = write_plate(path, view, o); !s) return s;

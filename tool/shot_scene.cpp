@@ -45,4 +45,16 @@ Result<ShotScene> load_shot_scene(const std::string& shot_path, const std::strin
     return scene;
 }
 
+nlohmann::ordered_json layer_groups_json(const LayerStack& stack) {
+    auto out = nlohmann::ordered_json::array();
+    for (const LayerGroup& g : stack.groups) {
+        auto names = nlohmann::ordered_json::array();
+        for (int i = g.first; i <= g.last && i < static_cast<int>(stack.layers.size()); ++i)
+            names.push_back(stack.layers[static_cast<std::size_t>(i)].name);
+        out.push_back({{"name", g.name}, {"opacity", g.opacity},
+                       {"blend", g.isolated ? blend_mode_name(g.blend) : "pass through"}, {"layers", names}});
+    }
+    return out;
+}
+
 }  // namespace dyntex::tool

@@ -3,6 +3,8 @@
 // (premultiplied, in the working space) and its card meshes.
 #include <string>
 
+#include <nlohmann/json.hpp>
+
 #include "dyntex/core/card_mesh.hpp"
 #include "dyntex/core/image.hpp"
 #include "dyntex/core/shot.hpp"
@@ -25,5 +27,10 @@ Status check_rig_layers(const ShotData& shot, const LayerStack& stack);
 /// $OCIO, else dyntex's own), checks that the working and output spaces exist in it, reads the
 /// layer stack, checks that every layer the rig names is in it, and builds the card meshes.
 Result<ShotScene> load_shot_scene(const std::string& shot_path, const std::string& ocio_override = "");
+
+/// The layer groups that composite as one picture (LayerGroup: faded, or isolated with a mode),
+/// as `inspect --json` lists them and the plates' composite part carries them
+/// ("dyntex:layerGroups"): [{name, opacity, blend ("pass through" or the mode), layers}].
+nlohmann::ordered_json layer_groups_json(const LayerStack& stack);
 
 }  // namespace dyntex::tool

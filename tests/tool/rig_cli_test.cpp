@@ -399,6 +399,19 @@ TEST_F(RigCli, FadedGroupsFadeAsOnePicture) {
     EXPECT_EQ(g.at("layers"), nlohmann::json::array({"white", "black"}));
     const ToolRun text = run("inspect f.shot.json", dir);
     EXPECT_NE(text.all.find("group 'grp' (pass through, 50 %) composites as one picture: white black"), std::string::npos) << text.all;
+    // The plates say so too, for a compositor's script: each layer part its group, the composite
+    // part the groups that composite as one picture (as OpenEXR's exrheader lists them).
+    ASSERT_EQ(run("render f.shot.json --rest --frames 1001 -o p.####.exr", dir).status, 0);
+    std::string hdr;
+    {
+        FILE* pipe = popen(("exrheader '" + (dir / "p.1001.exr").string() + "' 2>&1").c_str(), "r");
+        ASSERT_NE(pipe, nullptr);
+        std::array<char, 4096> buf{};
+        while (std::size_t n = std::fread(buf.data(), 1, buf.size(), pipe)) hdr.append(buf.data(), n);
+        ASSERT_EQ(pclose(pipe), 0) << hdr;
+    }
+    EXPECT_NE(hdr.find("dyntex:group (type string): \"grp\""), std::string::npos) << hdr;
+    EXPECT_NE(hdr.find(R"(dyntex:layerGroups (type string): "[{"name":"grp",)"), std::string::npos) << hdr;
     // The same layers over a picture made by fading each layer apart (white showing through the
     // black: grey 85 at alpha 191 where they overlap): they do not add up to that.
     for (int y = 10; y < 150; ++y)

@@ -147,6 +147,7 @@ Status write_plate(const std::string& path, const PlateFrameView& frame, const P
     std::vector<Imf::Header> headers;
     headers.push_back(base_header(W, H, o));
     for (const char* c : kRGBA) headers[0].channels().insert(c, Imf::Channel(colour_type));
+    if (!o.layer_groups_json.empty()) headers[0].insert("dyntex:layerGroups", Imf::StringAttribute(o.layer_groups_json));
     if (mv)
         for (const char* c : kVectors) headers[0].channels().insert(c, Imf::Channel(Imf::FLOAT));
     struct PartData { const ImageRGBA* im; Imath::Box2i dw; };
@@ -172,6 +173,7 @@ Status write_plate(const std::string& path, const PlateFrameView& frame, const P
             }
             // A part that is not "over" says how the composite took it, for the compositor's merge.
             if (!lv.blend.empty() && lv.blend != "normal") h.insert("dyntex:blend", Imf::StringAttribute(lv.blend));
+            if (!lv.group.empty()) h.insert("dyntex:group", Imf::StringAttribute(lv.group));
             headers.push_back(h);
             data.push_back({im, h.dataWindow()});
         }

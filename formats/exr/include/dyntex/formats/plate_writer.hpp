@@ -54,6 +54,10 @@ struct PlateOptions {
     std::string software = "dyntex";
     /// Plate px per canvas px; a proxy (not 1) says so in the "dyntex:scale" float attribute.
     double scale = 1.0;
+    /// The groups that composite as one picture, as JSON (written as the composite part's
+    /// "dyntex:layerGroups" string attribute when not empty), so a compositor's script can
+    /// rebuild the composite from the parts.
+    std::string layer_groups_json;
 };
 
 /// One layer's picture over its box of the canvas.
@@ -69,6 +73,8 @@ struct PlateLayerView {
     /// How the composite took the layer ("multiply", "screen", "add"; "" or "normal": over). Any
     /// other than over is written as the part's "dyntex:blend" string attribute.
     std::string blend;
+    /// The layer's PSD group path ("trees/leaves"; "" at the top), written as "dyntex:group".
+    std::string group;
 };
 
 /// What one plate holds. Vectors: 2 floats (dx, dy) per canvas pixel in IMAGE axes (y down),
