@@ -748,19 +748,9 @@ inline void over_px(const float* L, const float* f, const float* b, float* C, fl
             for (int c = 0; c < 3; ++c) C[c] = L[c] + C[c];
             C[3] = L[3] + k * C[3];
             break;
-        default: {
-            // The general form (image.hpp) on the unpremultiplied colours.
-            const float ab = C[3];
-            if (L[3] <= 0) break;
-            double cs[3], cb[3], Bm[3];
-            for (int c = 0; c < 3; ++c) cs[c] = L[c] / L[3], cb[c] = ab > 0 ? C[c] / ab : 0.0;
-            blend_rgb(mode, cb, cs, Bm);
-            for (int c = 0; c < 3; ++c)
-                C[c] = static_cast<float>(L[c] * (1.0 - ab) + C[c] * static_cast<double>(k) +
-                                          static_cast<double>(L[3]) * ab * Bm[c]);
-            C[3] = L[3] + k * C[3];
+        default:  // the general form (image.hpp) on the unpremultiplied colours
+            blend_general(mode, L, C);
             break;
-        }
     }
     if (!W) return;
     if (!f) {

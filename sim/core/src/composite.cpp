@@ -15,13 +15,8 @@ inline void blend_px(const float* s, float opacity, BlendMode mode, float* d) {
         return;
     }
     // The general form on straight colours (see the header).
-    if (a <= 0) return;
-    const double ab = d[3];
-    double cs[3], cb[3], B[3];
-    for (int c = 0; c < 3; ++c) cs[c] = s[c] / s[3], cb[c] = ab > 0 ? d[c] / ab : 0.0;
-    blend_rgb(mode, cb, cs, B);
-    for (int c = 0; c < 3; ++c) d[c] = static_cast<float>(cs[c] * a * (1 - ab) + cb[c] * ab * (1 - a) + a * ab * B[c]);
-    d[3] = a + (1 - a) * d[3];
+    const float faded[4] = {s[0] * opacity, s[1] * opacity, s[2] * opacity, a};
+    blend_general(mode, faded, d);
 }
 
 void composite_with(ImageRGBA& out, const Layer& l, float opacity) {

@@ -199,6 +199,20 @@ inline void blend_rgb(BlendMode m, const double cb[3], const double cs[3], doubl
     }
 }
 
+/// Premultiplied layer colour L (alpha L[3] > 0, already faded by any opacity) onto the
+/// premultiplied backdrop C by the general form above, C = Cs (1 - a_b) + Cb (1 - a_s) +
+/// a_s a_b B(cb, cs), alpha as "over". Any mode; the renderer's "over", multiply, screen and add
+/// take shorter forms of the same.
+inline void blend_general(BlendMode m, const float* L, float* C) {
+    if (!(L[3] > 0)) return;
+    const double as = L[3], ab = C[3];
+    double cs[3], cb[3], B[3];
+    for (int c = 0; c < 3; ++c) cs[c] = L[c] / as, cb[c] = ab > 0 ? C[c] / ab : 0.0;
+    blend_rgb(m, cb, cs, B);
+    for (int c = 0; c < 3; ++c) C[c] = static_cast<float>(L[c] * (1 - ab) + C[c] * (1 - as) + as * ab * B[c]);
+    C[3] = static_cast<float>(as + (1 - as) * ab);
+}
+
 struct Layer {
     std::string name;
     std::string group_path;   ///< "Group/Subgroup" of the PSD layer groups it sits in, "" at top
