@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <fstream>
 #include <iterator>
+#include <string_view>
 
 namespace dyntex::detail {
 
@@ -141,24 +142,25 @@ Status parse_layer_info(Cursor& c, bool psb, const std::string& path, std::vecto
             const std::string key = c.chars(4);
             const std::uint64_t n = len(psb && has_8byte_length(key));
             const std::size_t data_start = c.pos;
+            // The block's data, as far as the file holds it.
+            const std::string_view block(c.d.data() + data_start,
+                                         static_cast<std::size_t>(std::min<std::uint64_t>(n, c.d.size() - data_start)));
             if (key == "lsct" || key == "lsdk") r.section = static_cast<int>(c.u32());
             if (key == "vmsk" || key == "vsms") {
                 r.has_vector_mask = true;
-                r.vector_mask = c.d.substr(data_start, static_cast<std::size_t>(std::min<std::uint64_t>(n, c.d.size() - data_start)));
+                r.vector_mask = std::string(block);
             }
             if (key == "SoCo" || key == "GdFl" || key == "PtFl" || key == "vscg") r.fill_content = true;
             if (key == "SoCo") {
                 // Its descriptor's colour: items 'Rd  ', 'Grn ', 'Bl  ' of an 'RGBC' object, each
                 // the key, the type 'doub' and a big-endian double.
-                const std::string body = c.d.substr(data_start, static_cast<std::size_t>(std::min<std::uint64_t>(n, c.d.size() - data_start)));
                 const char* const items[3] = {"Rd  doub", "Grn doub", "Bl  doub"};
-                r.solid_rgb = body.find("RGBC") != std::string::npos;
+                r.solid_rgb = block.find("RGBC") != std::string_view::npos;
                 for (int k = 0; k < 3 && r.solid_rgb; ++k) {
-                    const std::size_t at = body.find(items[k]);
-                    if (at == std::string::npos || at + 16 > body.size()) { r.solid_rgb = false; break; }
-                    std::uint64_t bits = 0;
-                    for (std::size_t b = at + 8; b < at + 16; ++b) bits = (bits << 8) | static_cast<unsigned char>(body[b]);
-                    const double v = std::bit_cast<double>(bits);
+                    const std::size_t at = block.find(items[k]);
+                    if (at == std::string_view::npos || at + 16 > block.size()) { r.solid_rgb = false; break; }
+                    Cursor value{c.d, data_start + at + 8};
+                    const double v = std::bit_cast<double>(value.be(8));
                     r.solid_rgb = std::isfinite(v);
                     r.fill_rgb[k] = std::clamp(v, 0.0, 255.0);
                 }
@@ -167,9 +169,8 @@ Status parse_layer_info(Cursor& c, bool psb, const std::string& path, std::vecto
             if (key == "lfx2" || key == "lmfx" || key == "lrFX") {
                 // An effects descriptor says whether the style is on: its 'masterFXSwitch' item, a
                 // boolean (the item's key, its type 'bool', then one byte). Absent: on.
-                const std::string body = c.d.substr(data_start, static_cast<std::size_t>(std::min<std::uint64_t>(n, c.d.size() - data_start)));
-                const std::size_t at = body.find("masterFXSwitchbool");
-                r.has_effects = r.has_effects || at == std::string::npos || at + 18 >= body.size() || body[at + 18] != 0;
+                const std::size_t at = block.find("masterFXSwitchbool");
+                r.has_effects = r.has_effects || at == std::string_view::npos || at + 18 >= block.size() || block[at + 18] != 0;
             }
             if (key == "luni") {  // Unicode name: UTF-16BE code units -> UTF-8
                 const std::uint32_t units = c.u32();
