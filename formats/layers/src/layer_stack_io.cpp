@@ -153,6 +153,24 @@ struct UserMask {
     float density = 1.0f;
 };
 
+/// "<mask> is feathered by N px in Photoshop; it is applied unfeathered", when it is.
+void feather_note(const std::string& mask, double feather_px, std::vector<std::string>& notes) {
+    if (!(feather_px > 0)) return;
+    char px[32];
+    std::snprintf(px, sizeof px, "%.3g", feather_px);
+    notes.push_back(mask + " is feathered by " + px + " px in Photoshop; it is applied unfeathered");
+}
+
+/// Record `rec`'s vector mask, parsed; nothing (and a note) when dyntex cannot read it, which
+/// leaves the layer's pixels whole.
+std::optional<detail::PsdVectorMask> read_vector_mask(const detail::PsdLayerRecord& rec, const std::string& where,
+                                                      std::vector<std::string>& notes) {
+    auto vm = detail::parse_psd_vector_mask(rec.vector_mask);
+    if (vm) return std::move(vm.value());
+    notes.push_back(where + " has a vector mask dyntex cannot read (" + vm.error().message + "); it is not applied");
+    return std::nullopt;
+}
+
 /// Record `rec`'s user mask, decoded once; nothing when it has none or it is switched off (a
 /// note then says so). Feathering is not applied (noted).
 Result<std::optional<UserMask>> load_user_mask(const std::string& path, const detail::PsdScan& scan,
@@ -166,11 +184,7 @@ Result<std::optional<UserMask>> load_user_mask(const std::string& path, const de
     }
     auto values = detail::decode_psd_user_mask(path, scan, rec, depth);
     if (!values) return values.error();
-    if (m.feather_px > 0) {
-        char px[32];
-        std::snprintf(px, sizeof px, "%.3g", m.feather_px);
-        notes.push_back(where + "'s layer mask is feathered by " + px + " px in Photoshop; it is applied unfeathered");
-    }
+    feather_note(where + "'s layer mask", m.feather_px, notes);
     UserMask u;
     u.left = m.left;
     u.top = m.top;
@@ -195,27 +209,19 @@ std::optional<UserMask> load_vector_mask(const detail::PsdScan& scan,
     if (!rec.has_vector_mask || rec.fill_content) return std::nullopt;
     const detail::PsdUserMask& um = rec.user_mask;
     if (um.present && !um.disabled && (um.channel == -3 || um.rendered)) return std::nullopt;
-    // A path dyntex cannot read leaves the layer's pixels as they are (they are whole): a note.
-    auto vm = detail::parse_psd_vector_mask(rec.vector_mask);
-    if (!vm) {
-        notes.push_back(where + " has a vector mask dyntex cannot read (" + vm.error().message + "); it is not applied");
-        return std::nullopt;
-    }
+    const std::optional<detail::PsdVectorMask> vm = read_vector_mask(rec, where, notes);
+    if (!vm) return std::nullopt;
     if (vm->disabled) {
         notes.push_back(where + " has a vector mask that is switched off; it is not applied");
         return std::nullopt;
     }
-    if (um.vector_feather_px > 0) {
-        char px[32];
-        std::snprintf(px, sizeof px, "%.3g", um.vector_feather_px);
-        notes.push_back(where + "'s vector mask is feathered by " + px + " px in Photoshop; it is applied unfeathered");
-    }
+    feather_note(where + "'s vector mask", um.vector_feather_px, notes);
     UserMask u;
     u.left = x0;
     u.top = y0;
     u.width = std::max(0, w);
     u.height = std::max(0, h);
-    u.values = detail::psd_vector_mask_coverage(vm.value(), scan.width, scan.height, x0, y0, u.width, u.height);
+    u.values = detail::psd_vector_mask_coverage(*vm, scan.width, scan.height, x0, y0, u.width, u.height);
     u.outside = 1.0f;  // never looked up: the box is the masked pixels' own
     u.density = static_cast<float>(um.vector_density) / 255.0f;
     return u;
@@ -230,12 +236,9 @@ std::optional<detail::RawSubimage> solid_fill_pixels(const detail::PsdScan& scan
     if (W <= 0 || H <= 0) return std::nullopt;
     std::vector<float> cov(static_cast<std::size_t>(W) * static_cast<std::size_t>(H), 1.0f);
     if (rec.has_vector_mask) {
-        auto vm = detail::parse_psd_vector_mask(rec.vector_mask);
-        if (!vm) {
-            notes.push_back(where + " has a vector mask dyntex cannot read (" + vm.error().message + ")");
-            return std::nullopt;
-        }
-        if (!vm->disabled) cov = detail::psd_vector_mask_coverage(vm.value(), W, H, 0, 0, W, H);
+        const std::optional<detail::PsdVectorMask> vm = read_vector_mask(rec, where, notes);
+        if (!vm) return std::nullopt;
+        if (!vm->disabled) cov = detail::psd_vector_mask_coverage(*vm, W, H, 0, 0, W, H);
     }
     int x0 = W, y0 = H, x1 = 0, y1 = 0;
     for (int y = 0; y < H; ++y)
