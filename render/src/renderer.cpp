@@ -1311,11 +1311,17 @@ Result<Renderer> Renderer::create(const RigData& rig, const LayerStack& stack, c
 }
 
 namespace {
+// n floats of a layer's image, times its groups' fade k (a plain copy when there is none).
+inline void copy_faded(const float* src, std::size_t n, float k, float* dst) {
+    if (k == 1.0f) std::copy_n(src, n, dst);
+    else for (std::size_t c = 0; c < n; ++c) dst[c] = k * src[c];
+}
+
 // The layer over its box lb (the EXR part's data window), from its accumulator: its drawn
 // tiles, zero elsewhere (each pixel written once). Vectors zero where the layer has none (a
 // still layer) but the frame has them.
 void accum_layer_image(int layer, const std::string& name, const Accum& acc, const Box& lb, bool src_mv,
-                       bool want_mv, float scale, LayerFrame& lf) {
+                       bool want_mv, float fade, LayerFrame& lf) {
     const Accum* src = &acc;
     lf.layer = layer;
     lf.name = name;
@@ -1338,8 +1344,7 @@ void accum_layer_image(int layer, const std::string& name, const Accum& acc, con
             const std::size_t di = static_cast<std::size_t>(y - lb.y0) * lf.image.width + (x - lb.x0);
             const auto m = static_cast<std::size_t>(xe - x);
             if (src->dirty[static_cast<std::size_t>((sy / kTile) * src->tw + tx)]) {
-                if (scale == 1.0f) std::copy_n(&src->rgba[si * 4], m * 4, &lf.image.pixels[di * 4]);
-                else for (std::size_t c = 0; c < m * 4; ++c) lf.image.pixels[di * 4 + c] = scale * src->rgba[si * 4 + c];
+                copy_faded(&src->rgba[si * 4], m * 4, fade, &lf.image.pixels[di * 4]);
                 if (src_mv) {
                     std::copy_n(&src->fwd[si * 2], m * 2, &lf.forward[di * 2]);
                     std::copy_n(&src->bwd[si * 2], m * 2, &lf.backward[di * 2]);
@@ -1674,8 +1679,7 @@ void Renderer::Impl::render_tiled(const Positions& centre, const std::vector<std
                     for (int y = std::max(tile.y0, box.y0); y < std::min(tile.y1, box.y1); ++y) {
                         const std::size_t i = tile.at(xa, y);
                         const std::size_t d = static_cast<std::size_t>(y - box.y0) * lf.image.width + (xa - box.x0);
-                        if (ld.fade == 1.0f) std::copy_n(&sums.rgba[i * 4], m * 4, &lf.image.pixels[d * 4]);
-                        else for (std::size_t c = 0; c < m * 4; ++c) lf.image.pixels[d * 4 + c] = ld.fade * sums.rgba[i * 4 + c];
+                        copy_faded(&sums.rgba[i * 4], m * 4, ld.fade, &lf.image.pixels[d * 4]);
                         if (want_mv) {
                             std::copy_n(&sums.fwd[i * 2], m * 2, &lf.forward[d * 2]);
                             std::copy_n(&sums.bwd[i * 2], m * 2, &lf.backward[d * 2]);
