@@ -44,6 +44,17 @@ fs::path temp_dir(const std::string& name) {
     return d;
 }
 
+// A reference tool's listing (stdout and stderr) and its exit status in `status`.
+std::string tool_output(const std::string& cmd, int& status) {
+    std::string out;
+    FILE* f = ::popen((cmd + " 2>&1").c_str(), "r");
+    if (!f) { status = -1; return out; }
+    char buf[4096];
+    for (std::size_t k; (k = std::fread(buf, 1, sizeof buf, f)) > 0;) out.append(buf, k);
+    status = ::pclose(f);
+    return out;
+}
+
 int run_tool(const std::string& args) {
     const std::string cmd = std::string(DYNTEX_TOOL) + " -q " + args + " 2>&1";
     const int rc = std::system(cmd.c_str());
@@ -400,12 +411,9 @@ TEST(RenderTool, LayerPartsCarryTheirOwnVectors) {
     const std::string p0 = expand_frame_pattern(out, first + 50), p1 = expand_frame_pattern(out, first + 51);
     // The reference tools list every layer part's vector channels.
     for (const std::string& tool : {"exrheader " + p0, "oiiotool -a --info -v " + p0}) {
-        std::string listing;
-        FILE* f = ::popen((tool + " 2>&1").c_str(), "r");
-        ASSERT_NE(f, nullptr);
-        char buf[4096];
-        for (std::size_t k; (k = std::fread(buf, 1, sizeof buf, f)) > 0;) listing.append(buf, k);
-        EXPECT_EQ(::pclose(f), 0) << tool << "\n" << listing;
+        int status = -1;
+        const std::string listing = tool_output(tool, status);
+        EXPECT_EQ(status, 0) << tool << "\n" << listing;
         for (const char* part : kBambooLayers)
             for (const char* c : {"forward.u", "forward.v", "backward.u", "backward.v"})
                 EXPECT_NE(listing.find(std::string(part) + "." + c), std::string::npos) << tool << ": " << part << "." << c;
@@ -615,10 +623,9 @@ TEST(RenderTool, ProxyPlatesAreHalfSizeAndNotKeptForFullSize) {
     const std::string frames = " --frames " + std::to_string(shot->start_frame) + "-" + std::to_string(shot->start_frame + 1);
     ASSERT_EQ(run_tool("render " + shot_path + " --motion " + motion + frames + " -o " + out + " --scale 0.5"), 0);
     const std::string plate = expand_frame_pattern(out, shot->start_frame);
-    const std::string info = (dir / "info.txt").string();
-    ASSERT_EQ(std::system(("oiiotool --info -v " + plate + " > " + info + " 2>&1").c_str()), 0);
-    std::ifstream in(info);
-    const std::string text((std::istreambuf_iterator<char>(in)), {});
+    int status = -1;
+    const std::string text = tool_output("oiiotool --info -v " + plate, status);
+    ASSERT_EQ(status, 0) << text;
     EXPECT_NE(text.find("640 x  360"), std::string::npos) << text;
     EXPECT_NE(text.find("dyntex:scale: 0.5"), std::string::npos) << text;
     const Plate p = read_plate(plate);

@@ -36,16 +36,23 @@ struct ToolRun {
     std::string all;  // stdout then stderr
 };
 
+/// A shell command's stdout, and its exit status in `status` (-1 when it did not exit).
+std::string command_output(const std::string& cmd, int& status) {
+    std::string out;
+    FILE* pipe = popen(cmd.c_str(), "r");
+    std::array<char, 4096> buf{};
+    while (std::size_t n = std::fread(buf.data(), 1, buf.size(), pipe)) out.append(buf.data(), n);
+    const int raw = pclose(pipe);
+    status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
+    return out;
+}
+
 /// Runs the tool in `cwd`; stdout and stderr are kept apart (the JSON report is stdout alone).
 ToolRun run(const std::string& args, const fs::path& cwd) {
     const fs::path err = cwd / ".stderr";
     const std::string cmd = "cd '" + cwd.string() + "' && '" + std::string(DYNTEX_TOOL) + "' " + args + " 2>'" + err.string() + "'";
     ToolRun r;
-    FILE* pipe = popen(cmd.c_str(), "r");
-    std::array<char, 4096> buf{};
-    while (std::size_t n = std::fread(buf.data(), 1, buf.size(), pipe)) r.out.append(buf.data(), n);
-    const int raw = pclose(pipe);
-    r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
+    r.out = command_output(cmd, r.status);
     std::ifstream e(err);
     r.all = r.out + std::string(std::istreambuf_iterator<char>(e), {});
     fs::remove(err);
@@ -402,14 +409,9 @@ TEST_F(RigCli, FadedGroupsFadeAsOnePicture) {
     // The plates say so too, for a compositor's script: each layer part its group, the composite
     // part the groups that composite as one picture (as OpenEXR's exrheader lists them).
     ASSERT_EQ(run("render f.shot.json --rest --frames 1001 -o p.####.exr", dir).status, 0);
-    std::string hdr;
-    {
-        FILE* pipe = popen(("exrheader '" + (dir / "p.1001.exr").string() + "' 2>&1").c_str(), "r");
-        ASSERT_NE(pipe, nullptr);
-        std::array<char, 4096> buf{};
-        while (std::size_t n = std::fread(buf.data(), 1, buf.size(), pipe)) hdr.append(buf.data(), n);
-        ASSERT_EQ(pclose(pipe), 0) << hdr;
-    }
+    int hdr_status = -1;
+    const std::string hdr = command_output("exrheader '" + (dir / "p.1001.exr").string() + "' 2>&1", hdr_status);
+    ASSERT_EQ(hdr_status, 0) << hdr;
     EXPECT_NE(hdr.find("dyntex:group (type string): \"grp\""), std::string::npos) << hdr;
     EXPECT_NE(hdr.find(R"(dyntex:layerGroups (type string): "[{"name":"grp",)"), std::string::npos) << hdr;
     // The same layers over a picture made by fading each layer apart (white showing through the
