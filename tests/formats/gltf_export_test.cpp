@@ -8,6 +8,7 @@
 
 #include <cstdlib>
 #include <filesystem>
+#include <map>
 
 #include "dyntex/formats/gltf_writer.hpp"
 #include "dyntex/formats/usd_writer.hpp"
@@ -176,6 +177,13 @@ TEST(GltfWriter, GlbAndGltfStructure) {
         EXPECT_EQ(model.materials[1].extras.Get("dyntex:blend").Get<std::string>(), "screen");
         EXPECT_FALSE(model.materials[0].extras.Has("dyntex:blend"));
         EXPECT_EQ(model.materials[0].pbrMetallicRoughness.baseColorFactor[3], 1.0);
+        // Each mesh node names its layer's PSD groups in extras (the nodes stay scene roots).
+        std::map<std::string, std::string> group;
+        for (const auto& n : model.nodes)
+            if (n.mesh >= 0) group[n.name] = n.extras.Has("dyntex:group") ? n.extras.Get("dyntex:group").Get<std::string>() : "-";
+        EXPECT_EQ(group["plant"], "Foliage/Front \"row\" \u00e9");
+        EXPECT_EQ(group["walker"], "Rig");
+        EXPECT_EQ(group["background"], "-");
     }
     // No temporaries left.
     for (const auto& e : fs::directory_iterator(dir)) EXPECT_NE(e.path().filename().string()[0], '.') << e.path();
@@ -206,6 +214,37 @@ TEST(GltfWriter, BadInputNamesLayerAndWritesNothing) {
     EXPECT_TRUE(fs::is_empty(dir));
     EXPECT_EQ(write_gltf(export_fixture::small_scene(), (dir / "x.obj").string()).error().exit_code, 2);
     fs::remove_all(dir);
+}
+
+// USD group scopes: one identifier per group wherever it appears, unique against the meshes and
+// the root's own prims; groups written whole, in the order of their first mesh.
+TEST(ExportGroups, ScopesAreUniqueIdentifiersAndGroupsComeTogether) {
+    ExportScene s;
+    for (const char* g : {"", "Trees/Left", "Trees", "Rig", "Trees/Left", "", "Trees/Left side"}) {
+        ExportTexture t;
+        t.name = "leaf";
+        t.group_path = g;
+        s.layers.push_back(t);
+        CardMesh m;
+        m.layer = static_cast<int>(s.layers.size()) - 1;
+        s.meshes.push_back(m);
+    }
+    s.layers[2].name = "Trees";  // a mesh named like a group at the same level
+    const std::vector<std::string> names = mesh_names(s);
+    const auto scopes = group_scopes(s, names);
+    using V = std::vector<std::string>;
+    EXPECT_EQ(names[2], "Trees");
+    EXPECT_EQ(scopes[0], V{});
+    EXPECT_EQ(scopes[1], (V{"Trees_1", "Left"}));
+    EXPECT_EQ(scopes[2], V{"Trees_1"});
+    EXPECT_EQ(scopes[3], V{"Rig_1"});
+    EXPECT_EQ(scopes[4], scopes[1]);
+    EXPECT_EQ(scopes[6], (V{"Trees_1", "Left_side"}));
+    // Trees (first at mesh 1) holds meshes 1, 2, 4 and 6; Left (1, 4) comes before mesh 2 in it.
+    EXPECT_EQ(grouped_mesh_order(scopes), (std::vector<std::size_t>{0, 1, 4, 2, 6, 3, 5}));
+    // Contiguous groups, as in a PSD: mesh order unchanged.
+    const std::vector<V> psd{{}, {"A"}, {"A", "B"}, {"A", "B"}, {"A"}, {}, {"C"}};
+    EXPECT_EQ(grouped_mesh_order(psd), (std::vector<std::size_t>{0, 1, 2, 3, 4, 5, 6}));
 }
 
 // Writes the synthetic exports the interop tests check with the reference tools.

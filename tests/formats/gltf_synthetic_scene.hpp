@@ -98,7 +98,9 @@ inline ExportScene small_scene() {
     s.layers.push_back(synthetic_texture("plant", 150, 150, 160, 300, true));
     s.layers.back().opacity = 0.75f;               // exported as baseColorFactor / texture scale
     s.layers.back().blend = BlendMode::Screen;     // and as metadata
+    s.layers.back().group_path = "Foliage/Front \"row\" \u00e9";  // USD scopes, glTF extras; escaped, sanitised
     s.layers.push_back(synthetic_texture("walker", 430, 220, 100, 210, false));
+    s.layers.back().group_path = "Rig";  // a group named like the skeleton prim gets another identifier
     s.layers[0].width = 32; s.layers[0].height = 24;  // stretched over the canvas by its card
     s.meshes.push_back(strips_along_bones(r, 1, s.layers[1], 12));
     s.meshes.push_back(strips_along_bones(r, 2, s.layers[2], 16));

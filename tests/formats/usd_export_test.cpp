@@ -133,7 +133,7 @@ void check_pointcache(const ExportScene& s, int& open_ended) {
         ASSERT_NE(tr, std::string::npos);
         EXPECT_EQ(std::stod(block.substr(tr + 35)), layer_z);
         EXPECT_NE(block.find("uniform token[] xformOpOrder = [\"xformOp:translate\"]"), std::string::npos);
-        // One line per key: "            <frame>: [(x,y,z),...],"
+        // One line per key: "<indent><frame>: [(x,y,z),...]," (deeper in a layer group's scope)
         std::vector<std::string> lines;
         std::istringstream in(block.substr(ts));
         std::string line;
@@ -142,7 +142,7 @@ void check_pointcache(const ExportScene& s, int& open_ended) {
         ASSERT_EQ(lines.size(), static_cast<std::size_t>(nf + 1)) << "every frame of one loop and the closing one";
         for (int k = 0; k <= nf; ++k) {
             const std::string key = std::to_string(s.start_frame + k) + ": [";
-            ASSERT_EQ(lines[k].find(key), 12u) << lines[k].substr(0, 40);
+            ASSERT_EQ(lines[k].find(key), lines[k].find_first_not_of(' ')) << lines[k].substr(0, 40);
             const std::vector<glm::dvec3> p = parse_points(lines[k]);
             const std::vector<glm::dvec3> ref = deformed_points(s, s.meshes[m], key_time(s, k));
             ASSERT_EQ(p.size(), ref.size());

@@ -197,6 +197,27 @@ def test_usd_carries_layer_opacity_and_blend_mode(synthetic, key):
             assert not scale or scale.Get() is None, name
 
 
+@pytest.mark.parametrize("key", ["usda", "pointcache", "usdz"])
+def test_usd_nests_meshes_in_their_layer_groups(synthetic, key):
+    """The plant layer sits in the PSD groups 'Foliage/Front "row" é', the walker in 'Rig': usd-core
+    finds their meshes under Scopes named by valid identifiers (the walker's group not clashing with
+    the skeleton prim), each Scope carrying the group's own name, the background at the root."""
+    pxr = _pxr()
+    stage = pxr.Usd.Stage.Open(str(synthetic[key]))
+    root = stage.GetDefaultPrim().GetPath()
+    meshes = {p.GetName(): p for p in stage.Traverse() if p.IsA(pxr.UsdGeom.Mesh)}
+    assert meshes["plant"].GetPath() == root.AppendPath("Foliage/Front__row____/plant"), meshes["plant"].GetPath()
+    assert meshes["walker"].GetPath() == root.AppendPath("Rig_1/walker"), meshes["walker"].GetPath()
+    assert meshes["background"].GetParent().GetPath() == root
+    groups = {str(p.GetPath().MakeRelativePath(root)): p.GetCustomDataByKey("dyntex:group")
+              for p in stage.Traverse() if p.GetTypeName() == "Scope" and p.GetName() != "Looks"}
+    assert groups == {"Foliage": "Foliage", "Foliage/Front__row____": 'Foliage/Front "row" \u00e9', "Rig_1": "Rig"}, groups
+    if key != "pointcache":  # the skinned meshes still find their skeleton through the scopes
+        for name in ("plant", "walker"):
+            binding = pxr.UsdSkel.BindingAPI(meshes[name])
+            assert binding.GetInheritedSkeleton(), name
+
+
 # ---------------------------------------------------------------- USDZ packages
 
 def _check_usdz_layout(path):

@@ -14,6 +14,7 @@
 #include <sys/wait.h>
 
 #include <OpenImageIO/imageio.h>
+#include <tiny_gltf.h>
 #include <nlohmann/json.hpp>
 
 #include "../rig/rig_test_util.hpp"
@@ -414,6 +415,24 @@ TEST_F(RigCli, FadedGroupsFadeAsOnePicture) {
     ASSERT_EQ(hdr_status, 0) << hdr;
     EXPECT_NE(hdr.find("dyntex:group (type string): \"grp\""), std::string::npos) << hdr;
     EXPECT_NE(hdr.find(R"(dyntex:layerGroups (type string): "[{"name":"grp",)"), std::string::npos) << hdr;
+    // And the exports: in USD the group's layers sit in a Scope of its name, in glTF each mesh
+    // node names its group (tinygltf reads it back).
+    ASSERT_EQ(run("export f.shot.json --rest -o f.usda", dir).status, 0);
+    std::ifstream usda(dir / "f.usda");
+    const std::string usd((std::istreambuf_iterator<char>(usda)), {});
+    const std::size_t scope = usd.find("def Scope \"grp\"");
+    ASSERT_NE(scope, std::string::npos) << usd.substr(0, 2000);
+    EXPECT_LT(scope, usd.find("def Mesh \"white\""));
+    EXPECT_LT(usd.find("def Mesh \"white\""), usd.find("def Mesh \"black\""));
+    ASSERT_EQ(run("export f.shot.json --rest -o f.glb", dir).status, 0);
+    tinygltf::Model model;
+    tinygltf::TinyGLTF loader;
+    std::string err, warn;
+    ASSERT_TRUE(loader.LoadBinaryFromFile(&model, &err, &warn, (dir / "f.glb").string())) << err;
+    int grouped = 0;
+    for (const auto& n : model.nodes)
+        if (n.mesh >= 0 && n.extras.Has("dyntex:group")) grouped += n.extras.Get("dyntex:group").Get<std::string>() == "grp";
+    EXPECT_EQ(grouped, 2);
     // The same layers over a picture made by fading each layer apart (white showing through the
     // black: grey 85 at alpha 191 where they overlap): they do not add up to that.
     for (int y = 10; y < 150; ++y)

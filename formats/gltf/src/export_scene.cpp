@@ -30,6 +30,7 @@ Result<ExportScene> export_scene_from_shot(const ShotData& shot, const ColourCon
         t.name = l.name;
         t.opacity = l.opacity;
         t.blend = l.blend;
+        t.group_path = l.group_path;
         t.width = l.image.width;
         t.height = l.image.height;
         t.x = l.x;
@@ -177,6 +178,48 @@ std::vector<std::string> mesh_names(const ExportScene& s) {
     std::vector<std::string> taken{"Skel", "Anim", "Looks", "Rig"}, out;
     for (const CardMesh& m : s.meshes) out.push_back(sanitise_identifier(s.layers[m.layer].name, taken));
     return out;
+}
+
+std::vector<std::vector<std::string>> group_scopes(const ExportScene& s, const std::vector<std::string>& mesh_names) {
+    std::vector<std::string> taken{"Skel", "Anim", "Looks", "Rig"};
+    taken.insert(taken.end(), mesh_names.begin(), mesh_names.end());
+    std::map<std::string, std::string> id_of;  // group path prefix ("Trees/Left") -> identifier
+    std::vector<std::vector<std::string>> out;
+    for (const CardMesh& m : s.meshes) {
+        std::vector<std::string> ids;
+        const std::string& path = s.layers[static_cast<std::size_t>(m.layer)].group_path;
+        for (std::size_t a = 0; a < path.size();) {
+            std::size_t b = path.find('/', a);
+            if (b == std::string::npos) b = path.size();
+            const std::string prefix = path.substr(0, b);
+            auto it = id_of.find(prefix);
+            if (it == id_of.end()) it = id_of.emplace(prefix, sanitise_identifier(path.substr(a, b - a), taken)).first;
+            ids.push_back(it->second);
+            a = b + 1;
+        }
+        out.push_back(std::move(ids));
+    }
+    return out;
+}
+
+std::vector<std::size_t> grouped_mesh_order(const std::vector<std::vector<std::string>>& scopes) {
+    // Mesh m's key: for each of its groups (outermost first) the index of that group's first mesh,
+    // then m. Sorting by key keeps every group contiguous: nothing outside a group shares its first
+    // mesh's index at that level.
+    std::map<std::vector<std::string>, std::size_t> first;  // group prefix -> its first mesh
+    std::vector<std::vector<std::size_t>> key(scopes.size());
+    for (std::size_t m = 0; m < scopes.size(); ++m) {
+        std::vector<std::string> prefix;
+        for (const std::string& id : scopes[m]) {
+            prefix.push_back(id);
+            key[m].push_back(first.emplace(prefix, m).first->second);
+        }
+        key[m].push_back(m);
+    }
+    std::vector<std::size_t> order(scopes.size());
+    for (std::size_t m = 0; m < order.size(); ++m) order[m] = m;
+    std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return key[a] < key[b]; });
+    return order;
 }
 
 ExportSkeleton build_export_skeleton(const ExportScene& s) {

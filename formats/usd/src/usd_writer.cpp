@@ -242,6 +242,22 @@ void put_fixed_points(Out& o, const std::vector<std::int32_t>& xy, std::string_v
     o << ']';
 }
 
+// A USD string literal of any UTF-8 text: quotes, backslashes and control characters escaped.
+std::string usd_string(const std::string& v) {
+    std::string out = "\"";
+    for (const char c : v) {
+        const auto u = static_cast<unsigned char>(c);
+        if (c == '"' || c == '\\') out += '\\', out += c;
+        else if (c == '\n') out += "\\n";
+        else if (u < 0x20 || u == 0x7f) {
+            char hex[5];
+            std::snprintf(hex, sizeof hex, "\\x%02x", u);
+            out += hex;
+        } else out += c;
+    }
+    return out + '"';
+}
+
 std::string quoted_tokens(const std::vector<std::string>& v) {
     std::string out = "[";
     for (std::size_t i = 0; i < v.size(); ++i) out += (i ? ", \"" : "\"") + v[i] + "\"";
@@ -357,7 +373,32 @@ Status stream_usda(const ExportScene& s, UsdMode mode, const std::string& textur
                                      : fixed_affines(s, s.motion.evaluate(key_time(s, k), s.rig.bones.size(), s.rig.nodes.size())));
 
     const std::string looks = root + "/Looks";
-    for (std::size_t m = 0; m < s.meshes.size(); ++m) {
+    // Layer groups as Scopes around their meshes (a Scope has no transform: UsdSkel ignores the
+    // transforms above a skinned mesh, so a group is only there to organise); the PSD's own name
+    // of the group in its customData, key path "dyntex:group". i0..i3: the indents of a mesh.
+    const std::vector<std::vector<std::string>> scopes = group_scopes(s, names);
+    std::size_t depth = 0;  // group scopes the writer is inside: scopes[last][0 .. depth)
+    std::size_t last = 0;
+    std::string i0, i1, i2, i3;
+    auto indent = [&] {
+        i0 = std::string(4 * (depth + 1), ' '), i1 = i0 + "    ", i2 = i1 + "    ", i3 = i2 + "    ";
+    };
+    indent();
+    for (const std::size_t m : grouped_mesh_order(scopes)) {
+        const std::vector<std::string>& want = scopes[m];
+        std::size_t common = 0;
+        while (common < depth && common < want.size() && scopes[last][common] == want[common]) ++common;
+        for (; depth > common; indent()) o << std::string(4 * depth--, ' ') << "}\n\n";
+        const std::string& path = s.layers[static_cast<std::size_t>(s.meshes[m].layer)].group_path;
+        for (; depth < want.size(); indent()) {
+            std::size_t end = 0;  // the group's own path: the first depth + 1 names of `path`
+            for (std::size_t k = 0; k <= depth; ++k) end = path.find('/', end + (k ? 1 : 0));
+            o << i0 << "def Scope \"" << want[depth] << "\" (\n" << i1 << "customData = {\n" << i2 << "dictionary dyntex = {\n"
+              << i3 << "string group = " << usd_string(path.substr(0, end)) << "\n" << i2 << "}\n" << i1 << "}\n"
+              << i0 << ")\n" << i0 << "{\n";
+            ++depth;
+        }
+        last = m;
         const CardMesh& cm = s.meshes[m];
         const SkinWeights sw = export_weights(s, sk, cm);
         const bool bind = skel && sw.skinned;
@@ -372,21 +413,21 @@ Status stream_usda(const ExportScene& s, UsdMode mode, const std::string& textur
         std::vector<std::string> schemas;
         if (bind) schemas.push_back("SkelBindingAPI");
         schemas.push_back("MaterialBindingAPI");
-        o << "    def Mesh \"" << names[m] << "\" (\n        prepend apiSchemas = " << quoted_tokens(schemas) << "\n";
+        o << i0 << "def Mesh \"" << names[m] << "\" (\n" << i1 << "prepend apiSchemas = " << quoted_tokens(schemas) << "\n";
         // USD has no blend modes: a layer's non-normal mode goes along as metadata.
         if (const BlendMode b = s.layers[static_cast<std::size_t>(cm.layer)].blend; b != BlendMode::Normal)
-            o << "        customData = {\n            dictionary dyntex = {\n                string blend = \"" << blend_mode_name(b)
-              << "\"\n            }\n        }\n";  // key path "dyntex:blend"
-        o << "    )\n    {\n";
-        o << "        uniform bool doubleSided = 1\n";
-        o << "        int[] faceVertexCounts = ";
+            o << i1 << "customData = {\n" << i2 << "dictionary dyntex = {\n" << i3 << "string blend = \"" << blend_mode_name(b)
+              << "\"\n" << i2 << "}\n" << i1 << "}\n";  // key path "dyntex:blend"
+        o << i0 << ")\n" << i0 << "{\n";
+        o << i1 << "uniform bool doubleSided = 1\n";
+        o << i1 << "int[] faceVertexCounts = ";
         o.list(cm.triangles.size(), [&](std::size_t) { o << '3'; }) << "\n";
-        o << "        int[] faceVertexIndices = ";
+        o << i1 << "int[] faceVertexIndices = ";
         o.list(cm.triangles.size() * 3, [&](std::size_t i) { o.integer(cm.triangles[i / 3][i % 3]); }) << "\n";
-        o << "        rel material:binding = <" << looks << "/" << names[m] << ">\n";
+        o << i1 << "rel material:binding = <" << looks << "/" << names[m] << ">\n";
         if (planar && layer_z != 0) {
-            o << "        double3 xformOp:translate = (0, 0, ";
-            o.num(layer_z) << ")\n        uniform token[] xformOpOrder = [\"xformOp:translate\"]\n";
+            o << i1 << "double3 xformOp:translate = (0, 0, ";
+            o.num(layer_z) << ")\n" << i1 << "uniform token[] xformOpOrder = [\"xformOp:translate\"]\n";
         }
         auto point_list = [&](const std::vector<glm::dvec3>& p) { o.list(p.size(), [&](std::size_t v) { o.vec3f(p[v]); }); };
         if (!skel && animated && sw.skinned) {
@@ -401,19 +442,19 @@ Status stream_usda(const ExportScene& s, UsdMode mode, const std::string& textur
                              "a point is not finite or beyond +-21 km: the pointcache's fixed-point range"};
             };
             if (!deform_fixed(flat, nullptr, rest_map, xy)) return out_of_range(-1);
-            o << "        point3f[] points = ";
+            o << i1 << "point3f[] points = ";
             put_fixed_points(o, xy, z, lo, hi);
-            o << "\n        point3f[] points.timeSamples = {\n";
+            o << "\n" << i1 << "point3f[] points.timeSamples = {\n";
             for (int k = 0; k <= nf; ++k) {
                 if (k == nf && s.motion.periodic) xy = first;
                 else if (!deform_fixed(flat, frame_maps[static_cast<std::size_t>(k)].data(), rest_map, xy)) return out_of_range(k);
                 if (k == 0) first = xy;
-                o << "            ";
+                o << i2;
                 o.integer(s.start_frame + k) << ": ";
                 put_fixed_points(o, xy, z, lo, hi);
                 o << ",\n";
             }
-            o << "        }\n        float3[] extent = [(";
+            o << i1 << "}\n" << i1 << "float3[] extent = [(";
             char* p = o.reserve(128);
             p = put_fixed(p, lo[0]); *p++ = ','; p = put_fixed(p, lo[1]); *p++ = ','; std::memcpy(p, z.data(), z.size()); p += z.size();
             *p++ = ')'; *p++ = ','; *p++ = ' '; *p++ = '(';
@@ -424,32 +465,33 @@ Status stream_usda(const ExportScene& s, UsdMode mode, const std::string& textur
             // Extent: rest bounds (skinned meshes: UsdSkel computes its own while animating).
             glm::dvec3 lo(1e300), hi(-1e300);
             for (const auto& q : rest) { lo = glm::min(lo, q); hi = glm::max(hi, q); }
-            o << "        point3f[] points = ";
+            o << i1 << "point3f[] points = ";
             point_list(rest);
-            o << "\n        float3[] extent = [";
+            o << "\n" << i1 << "float3[] extent = [";
             o.vec3f(lo) << ", ";
             o.vec3f(hi) << "]\n";
         }
         // UsdUVTexture's st origin is the image's bottom-left: v_usd = 1 - v.
-        o << "        texCoord2f[] primvars:st = ";
+        o << i1 << "texCoord2f[] primvars:st = ";
         o.list(nv, [&](std::size_t v) {
             o << '('; o.numf(cm.vertices[v].uv.x) << ", "; o.numf(1.0 - cm.vertices[v].uv.y) << ')';
-        }) << " (\n            interpolation = \"vertex\"\n        )\n";
+        }) << " (\n" << i2 << "interpolation = \"vertex\"\n" << i1 << ")\n";
         if (bind) {
-            o << "        matrix4d primvars:skel:geomBindTransform = ";
+            o << i1 << "matrix4d primvars:skel:geomBindTransform = ";
             o.matrix(glm::dmat4(1.0)) << "\n";
-            o << "        int[] primvars:skel:jointIndices = ";
+            o << i1 << "int[] primvars:skel:jointIndices = ";
             o.list(nv * 4, [&](std::size_t i) { o.integer(sw.joints[i / 4][i % 4]); })
-                << " (\n            elementSize = 4\n            interpolation = \"vertex\"\n        )\n";
-            o << "        float[] primvars:skel:jointWeights = ";
+                << " (\n" << i2 << "elementSize = 4\n" << i2 << "interpolation = \"vertex\"\n" << i1 << ")\n";
+            o << i1 << "float[] primvars:skel:jointWeights = ";
             o.list(nv * 4, [&](std::size_t i) { o.numf(sw.weights[i / 4][i % 4]); })
-                << " (\n            elementSize = 4\n            interpolation = \"vertex\"\n        )\n";
-            if (animated) o << "        rel skel:animationSource = <" << anim_path << ">\n";
-            o << "        rel skel:skeleton = <" << skel_path << ">\n";
+                << " (\n" << i2 << "elementSize = 4\n" << i2 << "interpolation = \"vertex\"\n" << i1 << ")\n";
+            if (animated) o << i1 << "rel skel:animationSource = <" << anim_path << ">\n";
+            o << i1 << "rel skel:skeleton = <" << skel_path << ">\n";
         }
-        o << "        uniform token subdivisionScheme = \"none\"\n    }\n\n";
+        o << i1 << "uniform token subdivisionScheme = \"none\"\n" << i0 << "}\n\n";
         o.maybe_flush();
     }
+    for (; depth > 0; --depth) o << std::string(4 * depth, ' ') << "}\n\n";
 
     o << "    def Scope \"Looks\"\n    {\n";
     std::vector<bool> done(s.layers.size(), false);

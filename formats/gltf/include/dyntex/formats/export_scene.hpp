@@ -34,6 +34,7 @@ struct ExportTexture {
     std::vector<unsigned char> rgba;  ///< width*height*4
     float opacity = 1.0f;             ///< the layer's opacity (glTF baseColorFactor alpha, USD texture scale)
     BlendMode blend = BlendMode::Normal;  ///< carried as metadata only (glTF extras, USD customData)
+    std::string group_path;  ///< "Group/Subgroup" of the PSD layer groups it sits in, "" at top
 };
 
 struct ExportScene {
@@ -133,6 +134,17 @@ std::string sanitise_identifier(const std::string& name, std::vector<std::string
 
 /// Layer names of the scene's card meshes as unique identifiers, in mesh order.
 std::vector<std::string> mesh_names(const ExportScene& s);
+
+/// Where each mesh goes in a hierarchy of its layer's groups (USD scopes): per mesh, one
+/// identifier per group of its layer's group_path, outermost first ("Trees/Left" -> {"Trees",
+/// "Left"}; empty at top). A group has one identifier wherever it appears, unique against every
+/// mesh name and the root's own children (Rig, Anim, Looks), so no two siblings share a name.
+std::vector<std::vector<std::string>> group_scopes(const ExportScene& s, const std::vector<std::string>& mesh_names);
+
+/// The order to write the meshes in so that each group's meshes and subgroups come together
+/// (a group is written once), with meshes and groups at one level in the order of their first
+/// mesh: mesh order itself when every group's layers are contiguous, as in a PSD.
+std::vector<std::size_t> grouped_mesh_order(const std::vector<std::vector<std::string>>& scopes);
 
 /// Writes JSON {"times": [...], "meshes": [{"name", "layer", "points": [[x,y,z]...] per time}]}
 /// of deformed_points at the given key indices: what tests compare the exports against.
