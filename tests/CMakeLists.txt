@@ -10,7 +10,7 @@ dyntex_test(test_walk    walk    dyntex_walk dyntex_formats_json)
 dyntex_test(test_rig     rig     dyntex_rig)
 dyntex_test(test_render  render  dyntex_render dyntex_rig ${_formats})
 dyntex_test(test_formats formats dyntex_render dyntex_rig ${_formats})
-dyntex_test(test_tool    tool    dyntex_rig ${_formats})
+dyntex_test(test_tool    tool    dyntex_rig dyntex_plant ${_formats})
 # Checks by the formats' reference tools (glTF-Validator, usd-core, exrheader, oiiotool) live in
 # tests/interop/ as scripts; they are registered here when present.
 file(GLOB _interop CONFIGURE_DEPENDS interop/test_*.py)

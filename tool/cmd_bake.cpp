@@ -34,6 +34,25 @@ Result<RigData> rig_with_widths(const ShotData& s, const GlobalOptions& g) {
     return rig;
 }
 
+/// A note per group whose branches sway beyond the linear beam's range (they fold instead of
+/// bending), and the same in the motion file's info ("over_sway").
+void sway_notes(const GlobalOptions& g, const RigData& rig, const std::vector<OverSway>& over, nlohmann::json& facts) {
+    auto& list = facts["over_sway"] = nlohmann::json::array();
+    for (const OverSway& o : over) {
+        const std::string group = rig.groups[static_cast<std::size_t>(o.group)].name;
+        const std::string bone = rig.bones[static_cast<std::size_t>(o.first_bone)].name;
+        list.push_back({{"group", group}, {"branches", o.branches}, {"of", o.group_branches}, {"worst_first_bone", bone},
+                        {"worst_length_px", o.length_px}, {"worst_tip_sway", o.peak}});
+        char line[256];
+        std::snprintf(line, sizeof line,
+                      "%d of its %d branches sway beyond the linear beam's range (tip deflection up to %.2f of the "
+                      "branch's length, the model holds to %.2f; worst: the %.0f px branch from bone '",
+                      o.branches, o.group_branches, o.peak, kLinearSwayLimit, o.length_px);
+        info(g, "note: group '" + group + "': " + line + bone + "'), so they fold instead of bending: lower the group's A0, "
+                "or make a longer branch its representative (A0 is that branch's sway; shorter ones sway less)");
+    }
+}
+
 Result<BakeOutcome> bake_plant_stage(const ShotData& s, const BakeRequest& a, const GlobalOptions& g) {
     PlantOptions opt;
     opt.solver = s.solver;
@@ -71,6 +90,7 @@ Result<BakeOutcome> bake_plant_stage(const ShotData& s, const BakeRequest& a, co
         info(g, "bake: " + std::to_string(rep.bones) + " bones, " + std::to_string(rep.branches) + " branches, " +
                     std::to_string(rep.seconds) + " s (wind " + std::to_string(rep.wind_seconds) + " s)");
     info(g, "bake: max error " + std::to_string(rep.max_error_px) + " px (bound " + std::to_string(opt.error_px) + " px)");
+    sway_notes(g, *rig, rep.over_sway, facts);
     return out;
 }
 

@@ -22,6 +22,7 @@
 #include "dyntex/formats/layer_stack_io.hpp"
 #include "dyntex/formats/psd_writer.hpp"
 #include "dyntex/formats/shot_json.hpp"
+#include "dyntex/plant/branches.hpp"
 #include "dyntex/rig/regions.hpp"
 
 namespace fs = std::filesystem;
@@ -329,6 +330,47 @@ TEST_F(RigCli, InitMakesAShotInspectLoads) {
     auto shot = load_shot((dir / "g.shot.json").string());
     ASSERT_TRUE(shot) << shot.error().to_string();
     EXPECT_GT(shot->rig.bones.size(), 10u);
+}
+
+// The shortest path, painting -> init -> bake, on the bundled bamboo: the automatic rig puts
+// every layer's branches (long and short) in one group, and its default representative (the
+// longest branch) keeps every branch within the linear beam's range, so the bake meets its error
+// bound and says nothing about swaying. The same rig with a short representative named in a
+// group sways its long branches past that range, which the bake notes (and the motion file's
+// info lists). Before, the median branch was the default and 1888 of 2802 bones swung by more
+// than a radian; the Fourier bound was missed by 30x.
+TEST_F(RigCli, InitThenBakeSwaysWithinTheLinearRange) {
+    const std::string psd = (kExamples / "bamboo" / "bamboo.psd").string();
+    ASSERT_EQ(run("init '" + psd + "' -o b.shot.json", dir).status, 0);
+    const ToolRun bake = run("bake b.shot.json -o b.motion.json", dir);
+    ASSERT_EQ(bake.status, 0) << bake.all;
+    EXPECT_EQ(bake.all.find("sway beyond"), std::string::npos) << bake.all;
+    auto motion = nlohmann::json::parse(std::ifstream(dir / "b.motion.json"));
+    EXPECT_LE(motion.at("error_px").get<double>(), 0.05) << bake.all;
+    EXPECT_TRUE(motion.at("info").at("over_sway").empty());
+    // A short representative: the first branch under 30 px (a leaf's side spur) for its group.
+    auto rig = nlohmann::json::parse(std::ifstream(dir / "b.rig.json"));
+    auto shot = load_shot((dir / "b.shot.json").string());
+    ASSERT_TRUE(shot) << shot.error().to_string();
+    RigData r = shot->rig;
+    ASSERT_TRUE(build_topology(r).empty());
+    const auto branches = extract_branches(r);
+    int group = -1, bone = -1;
+    for (const Branch& b : branches)
+        if (b.length_px < 30 && b.bones.size() >= 1) { group = b.group, bone = b.bones.front(); break; }
+    ASSERT_GE(bone, 0);
+    const std::string gname = r.groups[static_cast<std::size_t>(group)].name;
+    for (auto& g : rig.at("groups"))
+        if (g.at("name") == gname) g["representative"] = r.bones[static_cast<std::size_t>(bone)].name;
+    std::ofstream(dir / "b.rig.json") << rig.dump();
+    const ToolRun short_rep = run("bake b.shot.json -o s.motion.json", dir);
+    ASSERT_EQ(short_rep.status, 0) << short_rep.all;
+    EXPECT_NE(short_rep.all.find("note: group '" + gname + "': "), std::string::npos) << short_rep.all;
+    EXPECT_NE(short_rep.all.find("sway beyond the linear beam's range"), std::string::npos) << short_rep.all;
+    motion = nlohmann::json::parse(std::ifstream(dir / "s.motion.json"));
+    ASSERT_FALSE(motion.at("info").at("over_sway").empty());
+    EXPECT_EQ(motion.at("info").at("over_sway")[0].at("group"), gname);
+    EXPECT_GT(motion.at("info").at("over_sway")[0].at("worst_tip_sway").get<double>(), 0.5);
 }
 
 // A painting whose shading is a clipping mask: `init` rigs the stem and not the shade (which

@@ -113,7 +113,17 @@ struct BranchState {
     std::vector<double> theta_base;   // rad at the N samples
     std::vector<double> qdd;          // [r*NF + j] fine grid (superposition), m/s^2
     std::vector<double> ax, ay, alpha;  // base accelerations on the fine grid
+    double peak_sway = 0;             // max_t |v(L, t)| / L
 };
+
+// The linear beam's largest tip deflection over the loop as a share of the branch's length
+// (both m): past ~0.5 the small-deflection model (method.md 3.1) no longer describes the branch.
+double peak_sway(const std::vector<double>& tip, const std::vector<double>& bone_len) {
+    double L = 0, peak = 0;
+    for (double l : bone_len) L += l;
+    for (double v : tip) peak = std::max(peak, std::abs(v));
+    return L > 0 ? peak / L : 0.0;
+}
 
 std::vector<int> bone_to_branch(const RigData& rig, const std::vector<Branch>& branches) {
     std::vector<int> out(rig.bones.size(), -1);
@@ -196,14 +206,15 @@ std::vector<GroupConstants> group_constants(const RigData& rig, const std::vecto
         if (pg.representative_bone && *pg.representative_bone >= 0 &&
             *pg.representative_bone < static_cast<int>(rig.bones.size()))
             rep = branch_of[*pg.representative_bone];
-        if (rep < 0) {  // median-length branch of the group (lower median: deterministic)
-            std::vector<std::pair<double, int>> mine;
+        // Default: the group's longest branch (the first of equal ones). With one EI/(rho A) per
+        // group a branch's static sway grows as L^3 (tip q L^4 / 8 EI over L), so A0 on the
+        // longest bounds every branch's; on a shorter one (the median, before) a group of mixed
+        // lengths, as an automatic rig makes, swayed its long branches many times their length.
+        if (rep < 0)
             for (std::size_t i = 0; i < branches.size(); ++i)
-                if (branches[i].group == static_cast<int>(g)) mine.push_back({branches[i].length_px, static_cast<int>(i)});
-            if (mine.empty()) continue;
-            std::sort(mine.begin(), mine.end());
-            rep = mine[(mine.size() - 1) / 2].second;
-        }
+                if (branches[i].group == static_cast<int>(g) && (rep < 0 || branches[i].length_px > branches[rep].length_px))
+                    rep = static_cast<int>(i);
+        if (rep < 0) continue;
         GroupConstants& gc = out[g];
         gc.representative_branch = rep;
         const double l = branches[rep].length_px / pixels_per_metre;
@@ -457,11 +468,13 @@ Result<PlantLoop> solve_plant_loop(const RigData& rig_in, const std::vector<doub
                 fft.inverse_pair(&sig[i * H], two ? &sig[(i + 1) * H] : nullptr, &tsig[i * N], two ? &tsig[(i + 1) * N] : nullptr);
             }
             const double* th = child ? &tsig[static_cast<std::size_t>(m.nb) * N] : nullptr;
+            std::vector<double> tip(N, 0.0);  // v(L, t) = sum_j dv_j(t), v(0) = 0 at the clamp
             for (int j = 0; j < m.nb; ++j) {
                 double* out = &spectral_angles[static_cast<std::size_t>(br.bones[j]) * N];
                 const double* dv = &tsig[static_cast<std::size_t>(j) * N];
-                for (std::size_t t = 0; t < N; ++t) out[t] = (th ? th[t] : 0.0) + std::atan(dv[t] / m.len[j]);
+                for (std::size_t t = 0; t < N; ++t) out[t] = (th ? th[t] : 0.0) + std::atan(dv[t] / m.len[j]), tip[t] += dv[t];
             }
+            s.peak_sway = peak_sway(tip, m.len);
         } else {
             // (b) Superposition (eq. 5) on the fine grid, force band-limited between samples.
             const double K = kSuperpositionRefine;
@@ -519,7 +532,9 @@ Result<PlantLoop> solve_plant_loop(const RigData& rig_in, const std::vector<doub
     // Length-preserving pose: bone j's world angle = base rotation + atan((v_{j+1} - v_j) / l_j).
     PlantLoop loop;
     loop.n_times = n_times;
+    loop.peak_sway.assign(branches.size(), 0.0);
     if (!super) {
+        for (std::size_t i = 0; i < branches.size(); ++i) loop.peak_sway[i] = states[i].peak_sway;
         loop.bone_angle = std::move(spectral_angles);
         return loop;
     }
@@ -529,7 +544,7 @@ Result<PlantLoop> solve_plant_loop(const RigData& rig_in, const std::vector<doub
         const BranchModel& m = models[bi];
         const BranchState& s = states[bi];
         const auto ns = static_cast<std::size_t>(m.nb + 1);
-        std::vector<double> v(ns);
+        std::vector<double> v(ns), tip(N);
         for (std::size_t t = 0; t < N; ++t) {
             for (std::size_t i = 0; i < ns; ++i) {
                 double sum = 0;
@@ -539,7 +554,9 @@ Result<PlantLoop> solve_plant_loop(const RigData& rig_in, const std::vector<doub
             for (int j = 0; j < m.nb; ++j)
                 loop.bone_angle[static_cast<std::size_t>(br.bones[j]) * N + t] =
                     s.theta_base[t] + std::atan((v[j + 1] - v[j]) / m.len[j]);
+            tip[t] = v[ns - 1];
         }
+        loop.peak_sway[static_cast<std::size_t>(bi)] = peak_sway(tip, m.len);
     });
     return loop;
 }
@@ -710,6 +727,29 @@ Motion compress_plant_loop(const RigData& rig_in, const PlantLoop& loop, double 
     return motion;
 }
 
+std::vector<OverSway> over_sway(const RigData& rig, const std::vector<Branch>& branches,
+                                const std::vector<double>& peak_sway) {
+    std::vector<OverSway> out;
+    for (std::size_t g = 0; g < rig.groups.size(); ++g) {
+        OverSway o;
+        o.group = static_cast<int>(g);
+        for (std::size_t i = 0; i < branches.size() && i < peak_sway.size(); ++i) {
+            if (branches[i].group != o.group) continue;
+            ++o.group_branches;
+            if (!(peak_sway[i] <= kLinearSwayLimit)) {  // NaN counts as over
+                ++o.branches;
+                if (o.first_bone < 0 || !(peak_sway[i] <= o.peak)) {
+                    o.peak = peak_sway[i];
+                    o.first_bone = branches[i].bones.front();
+                    o.length_px = branches[i].length_px;
+                }
+            }
+        }
+        if (o.branches > 0) out.push_back(o);
+    }
+    return out;
+}
+
 Result<Motion> bake_plant_from_drag(const RigData& rig, const std::vector<double>& drag_per_cd, int n_times,
                                     double period_s, double fps, double pixels_per_metre, double reference_speed,
                                     double air_density, const PlantOptions& opt, PlantReport* report) {
@@ -720,6 +760,7 @@ Result<Motion> bake_plant_from_drag(const RigData& rig, const std::vector<double
         solve_plant_loop(rig, drag_per_cd, n_times, period_s, pixels_per_metre, reference_speed, air_density, opt);
     if (!loop) return loop.error();
     Motion m = compress_plant_loop(rig, loop.value(), period_s, fps, opt, report);
+    if (report) report->over_sway = over_sway(rig, extract_branches(rig), loop->peak_sway);
     if (report) report->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     return m;
 }

@@ -15,7 +15,7 @@ struct PlantGroup {
     double tau0_s = 2.0;    ///< s, 1/e decay time of its free-vibration envelope
     double A0 = 0.05;       ///< tip amplitude as a fraction of the representative branch's length
                             ///< under the reference wind (the shot's mean wind speed)
-    std::optional<int> representative_bone;  ///< a bone of the representative branch; default median-length branch
+    std::optional<int> representative_bone;  ///< a bone of the representative branch; default: the longest branch
     int modes = 4;          ///< modes per branch
     bool thickness_from_image = false;  ///< scale stiffness by measured width^2 (off = paper)
 };

@@ -28,6 +28,25 @@ struct PlantOptions {
     MotionChannels channels = MotionChannels::Parent;
 };
 
+/// Tip deflection (share of the branch's length) beyond which the linear, small-deflection beam
+/// (method.md 3.1) no longer describes a branch: its length-preserving pose folds instead of
+/// bending (the tip turns by atan(v/l) per bone, and a child inherits every fold above it).
+constexpr double kLinearSwayLimit = 0.5;
+
+/// A group with branches that sway beyond kLinearSwayLimit, and the worst of them.
+struct OverSway {
+    int group = -1;           ///< index into RigData::groups
+    int branches = 0;         ///< how many of its branches
+    int group_branches = 0;   ///< of how many
+    int first_bone = -1;      ///< the worst branch's first bone
+    double length_px = 0;     ///< its length
+    double peak = 0;          ///< its max_t |v(L, t)| / L
+};
+
+/// The groups whose branches sway beyond kLinearSwayLimit (PlantLoop::peak_sway per branch).
+std::vector<OverSway> over_sway(const RigData& rig, const std::vector<Branch>& branches,
+                                const std::vector<double>& peak_sway);
+
 struct PlantReport {
     int branches = 0;
     int bones = 0;
@@ -39,6 +58,7 @@ struct PlantReport {
     double seconds = 0;           ///< s, wall time of the bake
     int time_samples = 0;         ///< samples per period used
     double wind_seconds = 0;      ///< s, of which sampling the wind and drag
+    std::vector<OverSway> over_sway;  ///< groups swaying beyond the linear beam's range
 };
 
 /// Shared physical constants of a group (eqs 10-12), from its kinematic parameters on its
@@ -74,6 +94,9 @@ int auto_time_samples(const WindParams& wind, double period_s, double fps);
 struct PlantLoop {
     int n_times = 0;
     std::vector<double> bone_angle;  ///< [b * n_times + j]
+    /// Per branch (extract_branches order): the linear beam's largest tip deflection over the
+    /// loop as a share of its length, max_t |v(L, t)| / L (before the length-preserving pose).
+    std::vector<double> peak_sway;
 };
 
 /// Solves the periodic steady state of the whole rig for a given drag (eq. 4 without C_d,
