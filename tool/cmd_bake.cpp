@@ -34,6 +34,13 @@ Result<RigData> rig_with_widths(const ShotData& s, const GlobalOptions& g) {
     return rig;
 }
 
+/// "0.0367 px", "1e-12 px": three significant digits, whatever the size.
+std::string px(double v) {
+    char b[32];
+    std::snprintf(b, sizeof b, "%.3g px", v);
+    return b;
+}
+
 /// A note per group whose branches sway beyond the linear beam's range (they fold instead of
 /// bending), and the same in the motion file's info ("over_sway").
 void sway_notes(const GlobalOptions& g, const RigData& rig, const std::vector<OverSway>& over, nlohmann::json& facts) {
@@ -89,7 +96,14 @@ Result<BakeOutcome> bake_plant_stage(const ShotData& s, const BakeRequest& a, co
     if (g.stats)
         info(g, "bake: " + std::to_string(rep.bones) + " bones, " + std::to_string(rep.branches) + " branches, " +
                     std::to_string(rep.seconds) + " s (wind " + std::to_string(rep.wind_seconds) + " s)");
-    info(g, "bake: max error " + std::to_string(rep.max_error_px) + " px (bound " + std::to_string(opt.error_px) + " px)");
+    info(g, "bake: max error " + px(rep.max_error_px) + " (bound " + px(opt.error_px) + ")");
+    // The compression keeps every harmonic below the sampling limit before it gives up: what is
+    // left is the loop's own content at that limit (or float rounding of a bound below it).
+    if (!(rep.max_error_px <= opt.error_px))
+        info(g, "note: the baked motion misses its error bound (" + px(rep.max_error_px) + " > " + px(opt.error_px) +
+                    ") with every harmonic kept: the loop moves faster than its " +
+                    std::to_string(rep.time_samples) + " samples a period resolve" +
+                    (rep.over_sway.empty() ? std::string(" (or the bound is below float precision)") : ", as branches that fold do"));
     sway_notes(g, *rig, rep.over_sway, facts);
     return out;
 }

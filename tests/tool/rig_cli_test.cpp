@@ -371,6 +371,11 @@ TEST_F(RigCli, InitThenBakeSwaysWithinTheLinearRange) {
     ASSERT_FALSE(motion.at("info").at("over_sway").empty());
     EXPECT_EQ(motion.at("info").at("over_sway")[0].at("group"), gname);
     EXPECT_GT(motion.at("info").at("over_sway")[0].at("worst_tip_sway").get<double>(), 0.5);
+    // A bound the compression cannot meet is said, not only printed beside the error.
+    EXPECT_EQ(bake.all.find("misses its error bound"), std::string::npos) << bake.all;
+    const ToolRun tight = run("bake b.shot.json --error-px 1e-12 -o t.motion.json", dir);
+    ASSERT_EQ(tight.status, 0) << tight.all;
+    EXPECT_NE(tight.all.find("note: the baked motion misses its error bound"), std::string::npos) << tight.all;
 }
 
 // A painting whose shading is a clipping mask: `init` rigs the stem and not the shade (which
