@@ -342,7 +342,7 @@ Result<Motion> simulate_walk_impl(const RigData& rig, const WalkParams& walk, do
     if (!(fps > 0)) return Error{"", "/loop/fps", "must be positive"};
     if (walk.path.size() < 2) return Error{"", "/walk/path", "a walk needs a path of at least 2 points"};
     if (!(walk.speed > 0.2 && walk.speed < 3.0))
-        return Error{"", "/walk/speed", "walking speed " + fmt(walk.speed) + " m/s is outside 0.2..3 m/s"};
+        return Error{"", "/walk/speed", "walking speed " + fmt(walk.speed) + " m/s: a walk must be faster than 0.2 m/s and slower than 3 m/s (a run)"};
     if (rig.bone_order.size() != rig.bones.size() || rig.root_of_node.size() != rig.nodes.size())
         return Error{"", "rig", "rig topology not built"};
     auto body_r = find_body(rig, walk, ppm);
