@@ -1427,16 +1427,16 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
     thread_local std::vector<float> moving;
     if (want_mv) moving.assign(npx, 0.0f);
 
-    // With motion blur, moving layers go through per-thread canvas-sized accumulators (one per
-    // layer and one per blur sample), kept between frames so that only the tiles drawn last time
-    // are cleared (without blur: render_tiled()).
-    thread_local std::vector<Accum> pool, sub_pool;
+    // With motion blur, moving layers go through two per-thread canvas-sized accumulators (the
+    // layer's, and one for each blur sample's render), shared by every layer in turn and kept
+    // between frames: a reset clears only the tiles its last user drew, so sharing costs no more
+    // clearing than one per layer would, and a thread holds two canvases, not two per moving
+    // layer (1080p bamboo: ~0.1 instead of ~1 GB a thread). Without blur: render_tiled().
+    thread_local Accum acc, sub;
     // Canvas tiles (kTile px, as the moving layers' accumulators) where a moving layer drew.
     const int moved_tw = (width + kTile - 1) / kTile;
     thread_local std::vector<std::uint8_t> moved;
     if (want_mv) moved.assign(static_cast<std::size_t>(moved_tw) * ((height + kTile - 1) / kTile), 0);
-    if (pool.size() < layers.size()) pool.resize(layers.size());
-    if (blur && sub_pool.size() < layers.size()) sub_pool.resize(layers.size());
     // Each layer's box over the shutter; a faded group's backdrop is kept over its layers' boxes.
     std::vector<Box> boxes(layers.size());
     for (std::size_t l = 0; l < layers.size(); ++l) {
@@ -1463,7 +1463,6 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
         // A still layer composites straight from its cached image; its vectors are zero.
         const Accum* src = &ld.still;
         if (!ld.is_static) {
-            Accum& acc = pool[l];
             acc.reset(0, 0, width, height, want_mv);
             if (!box.empty()) {
                 draw_layer(l, centre[l], want_mv ? &mv[l] : nullptr, acc);
@@ -1473,7 +1472,6 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
                     for (int tile : acc.tiles)
                         acc.for_tile_rows(tile, [&](std::size_t i, int n) { std::fill_n(&acc.rgba[i * 4], n * 4, 0.0f); });
                     const float w = 1.0f / static_cast<float>(subs.size());
-                    Accum& sub = sub_pool[l];
                     for (const auto& sp : subs) {
                         sub.reset(0, 0, width, height, false);
                         draw_layer(l, sp[l], nullptr, sub);
