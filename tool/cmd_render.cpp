@@ -7,6 +7,7 @@
 #include <atomic>
 #include <cmath>
 #include <filesystem>
+#include <optional>
 #include <mutex>
 #include <sstream>
 
@@ -101,15 +102,20 @@ Status render_stage(const ShotScene& scene, const Motion& motion, const RenderRe
     // working space and each plate is encoded as it is written (encode_plates). The same when the
     // layers are in an encoded space themselves (colour.blend "painting"): the plates are converted
     // from it, unpremultiplied around its curve.
-    LayerStack stack = scene.stack;
-    const bool encode_plates = shot.output_space != stack.working_space &&
-                               (!cc->is_scene_linear(shot.output_space) || !cc->is_scene_linear(stack.working_space));
-    if (shot.output_space != stack.working_space && !encode_plates) {
-        for (Layer& l : stack.layers)
-            if (Status s = cc->convert(l.image, stack.working_space, shot.output_space); !s)
+    // The layers in the output space are a copy only when they need converting (the shot's own
+    // stack stays as loaded for `run`'s exports); the renderer keeps its own textures, so the
+    // copy's pixels go once it is made (at 4K a copy of the bamboo's layers is ~0.6 GB).
+    const bool encode_plates = shot.output_space != scene.stack.working_space &&
+                               (!cc->is_scene_linear(shot.output_space) || !cc->is_scene_linear(scene.stack.working_space));
+    std::optional<LayerStack> in_output;
+    if (shot.output_space != scene.stack.working_space && !encode_plates) {
+        in_output = scene.stack;
+        for (Layer& l : in_output->layers)
+            if (Status s = cc->convert(l.image, in_output->working_space, shot.output_space); !s)
                 return Error{shot.shot_file, "layer '" + l.name + "'", s.error().message};
-        stack.working_space = shot.output_space;
+        in_output->working_space = shot.output_space;
     }
+    const LayerStack& stack = in_output ? *in_output : scene.stack;
     const CardSet& cards = scene.cards;
     // Frames: default one loop from the shot's start frame.
     const double fps = shot.fps;
@@ -166,6 +172,8 @@ Status render_stage(const ShotScene& scene, const Motion& motion, const RenderRe
         if (e.file.empty()) e.file = shot.shot_file;
         return e;
     }
+    if (in_output)
+        for (Layer& l : in_output->layers) l.image.pixels = std::vector<float>{};  // sizes and names stay
 
     std::vector<std::string> layer_names;
     for (const Layer& l : stack.layers)

@@ -1305,6 +1305,7 @@ Result<Renderer> Renderer::create(const RigData& rig, const LayerStack& stack, c
                 impl->draw_layer(l, rest[l], nullptr, ld.still);
                 finalise(ld.still, ld.opacity);
             }
+            ld.tex = Texture{};  // frames composite it from `still` and never sample it again
         }
     }
     return Renderer(std::move(impl));
