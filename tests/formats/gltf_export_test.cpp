@@ -177,6 +177,9 @@ TEST(GltfWriter, GlbAndGltfStructure) {
         EXPECT_EQ(model.materials[1].extras.Get("dyntex:blend").Get<std::string>(), "screen");
         EXPECT_FALSE(model.materials[0].extras.Has("dyntex:blend"));
         EXPECT_EQ(model.materials[0].pbrMetallicRoughness.baseColorFactor[3], 1.0);
+        // Painted cards are unlit (KHR_materials_unlit, declared as used).
+        for (const auto& mat : model.materials) EXPECT_EQ(mat.extensions.count("KHR_materials_unlit"), 1u) << mat.name;
+        EXPECT_EQ(model.extensionsUsed, std::vector<std::string>{"KHR_materials_unlit"});
         // Each mesh node names its layer's PSD groups in extras (the nodes stay scene roots).
         std::map<std::string, std::string> group;
         for (const auto& n : model.nodes)

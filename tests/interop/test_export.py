@@ -197,6 +197,23 @@ def test_usd_carries_layer_opacity_and_blend_mode(synthetic, key):
             assert not scale or scale.Get() is None, name
 
 
+@pytest.mark.parametrize("key", ["usda", "pointcache"])
+def test_usd_cards_are_unlit(synthetic, key):
+    """Each card's UsdPreviewSurface takes the painting as its emission and has no diffuse part,
+    so it looks as painted under any lights (the glTF's KHR_materials_unlit)."""
+    pxr = _pxr()
+    stage = pxr.Usd.Stage.Open(str(synthetic[key]))
+    meshes = [p for p in stage.Traverse() if p.IsA(pxr.UsdGeom.Mesh)]
+    assert meshes
+    for prim in meshes:
+        material = pxr.UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()[0]
+        surface = pxr.UsdShade.Shader(material.GetPrim().GetChild("Surface"))
+        assert surface.GetIdAttr().Get() == "UsdPreviewSurface"
+        source = surface.GetInput("emissiveColor").GetConnectedSource()
+        assert source and source[0].GetPrim().GetName() == "Texture" and source[1] == "rgb", prim.GetName()
+        assert tuple(surface.GetInput("diffuseColor").Get()) == (0, 0, 0), prim.GetName()
+
+
 @pytest.mark.parametrize("key", ["usda", "pointcache", "usdz"])
 def test_usd_nests_meshes_in_their_layer_groups(synthetic, key):
     """The plant layer sits in the PSD groups 'Foliage/Front "row" é', the walker in 'Rig': usd-core

@@ -66,6 +66,9 @@ Result<Built> build_model(const ExportScene& s, bool glb, const std::string& ste
     tinygltf::Model& model = out.model;
     model.asset.version = "2.0";
     model.asset.generator = "dyntex";
+    // Cards show the painting as painted, whatever the viewer's lights (KHR_materials_unlit; a
+    // viewer without it falls back to the rough, non-metallic base colour below).
+    model.extensionsUsed.push_back("KHR_materials_unlit");
     model.buffers.resize(1);
     std::vector<unsigned char>& data = model.buffers[0].data;
     BufferBuilder bb{model, data};
@@ -143,6 +146,7 @@ Result<Built> build_model(const ExportScene& s, bool glb, const std::string& ste
             mat.pbrMetallicRoughness.baseColorTexture.index = static_cast<int>(model.textures.size()) - 1;
             mat.pbrMetallicRoughness.metallicFactor = 0.0;
             mat.pbrMetallicRoughness.roughnessFactor = 1.0;
+            mat.extensions["KHR_materials_unlit"] = tinygltf::Value(tinygltf::Value::Object{});
             mat.doubleSided = true;
             mat.alphaMode = alpha_mode_for(tex);
             if (mat.alphaMode == "MASK") mat.alphaCutoff = 0.5;

@@ -271,7 +271,10 @@ void write_material(Out& o, const std::string& looks, const std::string& name, c
       << "            token outputs:surface.connect = <" << mat << "/Surface.outputs:surface>\n\n"
       << "            def Shader \"Surface\"\n            {\n"
       << "                uniform token info:id = \"UsdPreviewSurface\"\n"
-      << "                color3f inputs:diffuseColor.connect = <" << mat << "/Texture.outputs:rgb>\n"
+      // Unlit, as the painting is: the texture is the emission and nothing is diffuse, so the
+      // card looks as painted whatever lights the scene has (the glTF's KHR_materials_unlit).
+      << "                color3f inputs:diffuseColor = (0, 0, 0)\n"
+      << "                color3f inputs:emissiveColor.connect = <" << mat << "/Texture.outputs:rgb>\n"
       << "                float inputs:metallic = 0\n";
     if (alpha_mode != "OPAQUE") o << "                float inputs:opacity.connect = <" << mat << "/Texture.outputs:a>\n";
     if (alpha_mode == "MASK") o << "                float inputs:opacityThreshold = 0.5\n";
