@@ -6,12 +6,15 @@
 // Renders the shot's card meshes under the motion into colour-managed multi-part EXR plates.
 #include <atomic>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
-#include <optional>
 #include <mutex>
+#include <optional>
 #include <sstream>
+#include <thread>
 
 #include "command.hpp"
+#include "system_memory.hpp"
 #include "dyntex/formats/atomic_file.hpp"
 #include "dyntex/formats/colour.hpp"
 #include "dyntex/formats/layer_stack_io.hpp"
@@ -213,6 +216,33 @@ Status render_stage(const ShotScene& scene, const Motion& motion, const RenderRe
             return Error{shot.shot_file, "frame " + std::to_string(frame), s.error().message};
         return {};
     };
+    // Frames in flight each hold their buffers (frame_bytes), the encoded copies when the plates
+    // are encoded, and the writer's half-float and vector planes (~24 bytes a pixel), plus a
+    // quarter for the allocator: as many as fit in what the process may still take render at
+    // once (the plates' bytes do not depend on how many).
+    const int wanted = g.threads > 0 ? g.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+    const std::size_t npx = static_cast<std::size_t>(renderer->width()) * static_cast<std::size_t>(renderer->height());
+    const std::size_t per_frame = (renderer->frame_bytes() * (encode_plates ? 2 : 1) + npx * 24) / 4 * 5;
+    std::optional<std::uint64_t> budget = available_memory_bytes();
+    if (a.memory_limit > 0) {
+        const std::uint64_t used = resident_bytes().value_or(0);
+        budget = a.memory_limit > used ? a.memory_limit - used : 0;
+    }
+    const int at_once = budget ? render::frames_at_once(std::min<int>(wanted, static_cast<int>(std::max<std::size_t>(1, todo.size()))),
+                                                        per_frame, static_cast<std::size_t>(*budget))
+                               : wanted;
+    auto gb = [](double bytes) {
+        char b[32];
+        std::snprintf(b, sizeof b, "%.2f GB", bytes / 1e9);
+        return std::string(b);
+    };
+    if (at_once < std::min<long>(wanted, static_cast<long>(todo.size())))
+        info(g, "render: " + std::to_string(at_once) + (at_once == 1 ? " frame" : " frames") + " at a time, not " +
+                    std::to_string(wanted) + ": each holds ~" + gb(static_cast<double>(per_frame)) + " and " +
+                    gb(static_cast<double>(*budget)) + " is left" + (a.memory_limit > 0 ? " under --memory-limit" : ""));
+    else if (g.stats)
+        info(g, "render: " + std::to_string(at_once) + " at a time, ~" + gb(static_cast<double>(per_frame)) + " each" +
+                    (budget ? ", " + gb(static_cast<double>(*budget)) + " left" : std::string()));
     Progress progress(g, "render", static_cast<long>(todo.size()));
     std::atomic<long> done{0};
     std::mutex progress_mutex;
@@ -268,7 +298,7 @@ Status render_stage(const ShotScene& scene, const Motion& motion, const RenderRe
             progress.step(++done);
             return {};
         },
-        g.threads);
+        at_once);
     progress.finish();
     if (!st) return st;
     info(g, "render: wrote " + std::to_string(todo.size()) + " plates to " + pattern);
@@ -327,6 +357,10 @@ void add_render_command(CLI::App& app, GlobalOptions& g) {
     cmd->add_option("--scale", a->request.scale,
                     "output px per canvas px, for a proxy render (0.5: half size; vectors in the plate's px)")
         ->check(CLI::Range(0.01, 4.0));
+    cmd->add_option("--memory-limit", a->request.memory_limit,
+                    "the most memory this render may use, e.g. 8GB or 1500MB (default: what the system has available); "
+                    "fewer frames render at once when -j of them would not fit")
+        ->transform(CLI::AsSizeValue(true));
     cmd->add_option("--ocio-config", a->ocio_config, "OpenColorIO config (default: the shot's, $OCIO, then dyntex's own)");
     cmd->callback([a, &g] { exit_status() = run_render(*a, g); });
 }

@@ -1,6 +1,7 @@
 #pragma once
 // The stages `dyntex run` chains. Each is implemented beside the subcommand that exposes it alone
 // (cmd_bake.cpp, cmd_render.cpp, cmd_export.cpp), so `run` and the single commands share one path.
+#include <cstdint>
 #include <string>
 
 #include <nlohmann/json.hpp>
@@ -45,6 +46,7 @@ struct RenderRequest {
     bool preview = false;
     bool preview_gif = false;     ///< the previews as one animated GIF too (implies preview)
     double scale = 1.0;           ///< output px per canvas px (a proxy render: 0.5)
+    std::uint64_t memory_limit = 0;  ///< bytes the whole process may use (0 = what the system has available)
 };
 
 /// Renders `motion` into the shot's EXR plates (and PNG previews when asked).

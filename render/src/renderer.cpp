@@ -827,6 +827,7 @@ struct Renderer::Impl {
         // rasterised once, at create(), and copied into every frame.
         bool is_static = false;
         Accum still;
+        Box rest_box;  // frame px its cards cover at rest (for frame_bytes())
     };
     std::vector<LayerData> layers;  // visible layers, bottom to top
     // Groups that composite as one picture (LayerGroup) over runs of `layers`, by first layer and
@@ -1185,6 +1186,30 @@ Renderer::Renderer(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 Renderer::Renderer(Renderer&&) noexcept = default;
 Renderer& Renderer::operator=(Renderer&&) noexcept = default;
 Renderer::~Renderer() = default;
+std::size_t Renderer::frame_bytes() const {
+    const Impl& im = *impl_;
+    const auto npx = static_cast<std::size_t>(im.width) * static_cast<std::size_t>(im.height);
+    const bool mv = im.opt.motion_vectors;
+    // Composite RGBA and its forward, backward vectors (4 floats each).
+    std::size_t bytes = npx * 16 + (mv ? npx * 16 : 0);
+    if (im.opt.layer_images)
+        for (const Impl::LayerData& ld : im.layers) {
+            // A part covers the layer's box that frame: a moving layer's rest box, grown by an
+            // eighth of the frame on each side for its sway (clipped to the frame).
+            Box b = ld.is_static ? box_of(ld.still) : ld.rest_box;
+            if (!ld.is_static && !b.empty()) {
+                const int gx = im.width / 8, gy = im.height / 8;
+                b = intersect({b.x0 - gx, b.y0 - gy, b.x1 + gx, b.y1 + gy}, {0, 0, im.width, im.height});
+            }
+            if (!b.empty())
+                bytes += static_cast<std::size_t>(b.x1 - b.x0) * static_cast<std::size_t>(b.y1 - b.y0) * (mv ? 32 : 16);
+        }
+    // Motion blur's two canvas accumulators (the layer's with vectors, a sample's without) and
+    // the moving share.
+    if (im.opt.shutter_angle_deg > 0 && im.opt.blur_samples > 1) bytes += npx * ((mv ? 9 : 5) + 5 + (mv ? 1 : 0)) * 4;
+    return bytes;
+}
+
 int Renderer::width() const { return impl_->width; }
 int Renderer::height() const { return impl_->height; }
 const RenderOptions& Renderer::options() const { return impl_->opt; }
@@ -1297,9 +1322,10 @@ Result<Renderer> Renderer::create(const RigData& rig, const LayerStack& stack, c
         impl->positions_at(Pose::rest(rig), rest, true);
         for (std::size_t l = 0; l < impl->layers.size(); ++l) {
             Impl::LayerData& ld = impl->layers[l];
-            if (!ld.is_static) continue;
             Box box;
             for (const auto& p : rest[l]) box.add(mesh_box(p, impl->width, impl->height));
+            ld.rest_box = box;
+            if (!ld.is_static) continue;
             ld.still.reset(box.x0, box.y0, box.x1 - box.x0, box.y1 - box.y0, false);
             if (!box.empty()) {
                 impl->draw_layer(l, rest[l], nullptr, ld.still);
@@ -1741,6 +1767,12 @@ void Renderer::render_into(const Motion& motion, double t, FrameImage& out) cons
 }
 
 void Renderer::render_pose(const Pose& pose, FrameImage& out) const { impl_->render(nullptr, &pose, 0.0, out); }
+
+int frames_at_once(int wanted, std::size_t frame_bytes, std::size_t budget) {
+    wanted = std::max(1, wanted);
+    if (frame_bytes == 0) return wanted;
+    return static_cast<int>(std::clamp<std::size_t>(budget / frame_bytes, 1, static_cast<std::size_t>(wanted)));
+}
 
 Status render_frames(const Renderer& renderer, const Motion& motion, long count,
                      const std::function<double(long)>& time_of,

@@ -602,12 +602,23 @@ TEST(RenderTool, PlateBytesDoNotDependOnTheThreadCount) {
         std::ifstream in(p, std::ios::binary);
         return std::string(std::istreambuf_iterator<char>(in), {});
     };
+    // -j 2 under a memory limit too small for two frames at once renders one at a time, says
+    // so, and writes the same bytes.
+    int status = -1;
+    const std::string limited = tool_output(std::string(DYNTEX_TOOL) + " -j 2 render " + shot_path + " --motion " + motion +
+                                                " --frames " + frames + " --memory-limit 1MB -o " + (dir / "m" / "g.####.exr").string(),
+                                            status);
+    ASSERT_EQ(status, 0) << limited;
+    EXPECT_NE(limited.find("render: 1 frame at a time, not 2: each holds ~"), std::string::npos) << limited;
+    EXPECT_NE(limited.find("under --memory-limit"), std::string::npos) << limited;
     for (int f = shot->start_frame; f <= shot->start_frame + 2; ++f) {
         const std::string name = expand_frame_pattern("g.####.exr", f);
-        const std::string a = bytes(dir / "1" / name), b = bytes(dir / "2" / name);
+        const std::string a = bytes(dir / "1" / name), b = bytes(dir / "2" / name), m = bytes(dir / "m" / name);
         EXPECT_FALSE(a.empty());
         EXPECT_TRUE(a == b) << name;
+        EXPECT_TRUE(a == m) << name;
     }
+    EXPECT_EQ(run_tool("render " + shot_path + " --motion " + motion + " --memory-limit lots"), 2);
     fs::remove_all(dir);
 }
 

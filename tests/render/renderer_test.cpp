@@ -982,3 +982,35 @@ TEST(Renderer, ProxyScaleIsTheBoxFilteredFullFrame) {
         EXPECT_NE(r.error().message.find("scale"), std::string::npos);
     }
 }
+
+// frame_bytes() (what a frame in flight holds, for how many may render at once) is not below
+// the buffers a rendered frame really has, at any time of the loop, and not far above them.
+TEST(Renderer, FrameBytesBoundsTheFramesBuffers) {
+    const TestScene sc = make_swaying_plant({});
+    for (const bool layers : {false, true})
+        for (const bool mv : {false, true}) {
+            RenderOptions opt;
+            opt.layer_images = layers;
+            opt.motion_vectors = mv;
+            const Renderer r = make(sc, opt);
+            const std::size_t estimate = r.frame_bytes();
+            std::size_t worst = 0;
+            for (int k = 0; k < 8; ++k) {
+                const FrameImage f = r.render(sc.motion, k * sc.motion.period / 8);
+                std::size_t bytes = (f.composite.pixels.size() + f.forward.size() + f.backward.size()) * sizeof(float);
+                for (const LayerFrame& l : f.layers)
+                    bytes += (l.image.pixels.size() + l.forward.size() + l.backward.size()) * sizeof(float);
+                worst = std::max(worst, bytes);
+            }
+            EXPECT_GE(estimate, worst) << "layers " << layers << " vectors " << mv;
+            EXPECT_LE(estimate, 3 * worst) << "layers " << layers << " vectors " << mv;
+        }
+}
+
+TEST(Renderer, FramesAtOnceFitTheBudget) {
+    EXPECT_EQ(frames_at_once(8, 100, 350), 3);
+    EXPECT_EQ(frames_at_once(8, 100, 10), 1);  // never fewer than one
+    EXPECT_EQ(frames_at_once(2, 100, 1000000), 2);  // never more than asked
+    EXPECT_EQ(frames_at_once(0, 100, 1000), 1);
+    EXPECT_EQ(frames_at_once(4, 0, 0), 4);  // nothing to hold: no cap
+}

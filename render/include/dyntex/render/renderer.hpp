@@ -103,6 +103,10 @@ public:
     /// The frame of one explicit pose (motion vectors zero, no blur); Pose::rest for --rest.
     void render_pose(const Pose& pose, FrameImage& out) const;
 
+    /// Bytes one frame in flight holds (its FrameImage, and with motion blur the worker's
+    /// accumulators): an estimate from the frame size and the layers' boxes at rest grown for
+    /// their sway, for deciding how many frames may render at once.
+    [[nodiscard]] std::size_t frame_bytes() const;
     [[nodiscard]] int width() const;
     [[nodiscard]] int height() const;
     [[nodiscard]] const RenderOptions& options() const;
@@ -116,6 +120,10 @@ private:
     explicit Renderer(std::unique_ptr<Impl> impl);
     std::unique_ptr<Impl> impl_;
 };
+
+/// How many frames may render at once: `wanted` (>= 1), fewer when that many frames of
+/// `frame_bytes` each would not fit in `budget` bytes, never fewer than one.
+int frames_at_once(int wanted, std::size_t frame_bytes, std::size_t budget);
 
 /// Renders frames 0..count-1 on `threads` workers (0 = hardware concurrency), each frame
 /// computed by one worker alone so the results do not depend on the thread count. `time_of`
