@@ -8,6 +8,8 @@
 #include "dyntex/formats/colour.hpp"
 #include "dyntex/formats/layer_stack_io.hpp"
 #include "dyntex/formats/shot_json.hpp"
+#include "dyntex/plant/branches.hpp"
+#include "dyntex/plant/plant.hpp"
 #include "shot_scene.hpp"
 
 namespace dyntex::tool {
@@ -66,11 +68,21 @@ int inspect(const std::string& shot_path, bool as_json, bool skip_layers) {
     out["bones"] = rig.bones.size();
     out["roots"] = rig.roots.size();
     auto& groups = out["groups"] = nlohmann::ordered_json::array();
+    // Each group's representative branch, the one f0, tau0 and A0 describe (method.md 3.2).
+    const std::vector<Branch> branches = extract_branches(rig);
+    const std::vector<GroupConstants> constants =
+        group_constants(rig, branches, shot->pixels_per_metre, reference_wind_speed(shot->wind), shot->wind.air_density);
     for (std::size_t g = 0; g < rig.groups.size(); ++g) {
         const PlantGroup& pg = rig.groups[g];
         long count = 0;
         for (const Bone& b : rig.bones) count += b.group == static_cast<int>(g);
         groups.push_back({{"name", pg.name}, {"bones", count}, {"f0_hz", pg.f0_hz}, {"tau0_s", pg.tau0_s}, {"A0", pg.A0}, {"modes", pg.modes}});
+        const int rep = shot->dynamics == Dynamics::Plant && g < constants.size() ? constants[g].representative_branch : -1;
+        if (rep >= 0)
+            groups.back()["representative"] = {
+                {"first_bone", rig.bones[static_cast<std::size_t>(branches[static_cast<std::size_t>(rep)].bones.front())].name},
+                {"length_px", branches[static_cast<std::size_t>(rep)].length_px},
+                {"chosen", pg.representative_bone ? "by the rig" : "the longest branch"}};
     }
     out["loop"] = {{"period_s", shot->period}, {"fps", shot->fps}, {"start_frame", shot->start_frame},
                    {"frames", static_cast<long>(std::llround(shot->period * shot->fps))}};
@@ -110,9 +122,16 @@ int inspect(const std::string& shot_path, bool as_json, bool skip_layers) {
         for (const auto& n : out["notes"]) std::cout << "note     " << n.get<std::string>() << "\n";
     }
     std::cout << "rig      " << rig.nodes.size() << " nodes, " << rig.bones.size() << " bones, " << rig.roots.size() << " roots\n";
-    for (const auto& g : out["groups"])
+    for (const auto& g : out["groups"]) {
         std::cout << "  group " << g["name"].get<std::string>() << ": " << g["bones"] << " bones, f0 " << g["f0_hz"]
-                  << " Hz, tau0 " << g["tau0_s"] << " s, A0 " << g["A0"] << "\n";
+                  << " Hz, tau0 " << g["tau0_s"] << " s, A0 " << g["A0"];
+        if (g.contains("representative")) {
+            const auto& r = g["representative"];
+            std::cout << " on its " << std::lround(r["length_px"].get<double>()) << " px branch from bone '"
+                      << r["first_bone"].get<std::string>() << "' (" << r["chosen"].get<std::string>() << ")";
+        }
+        std::cout << "\n";
+    }
     std::cout << "loop     " << shot->period << " s at " << shot->fps << " fps from frame " << shot->start_frame << " ("
               << out["loop"]["frames"] << " frames)\n"
               << "outputs  " << o.directory << "\n";

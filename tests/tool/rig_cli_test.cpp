@@ -362,7 +362,24 @@ TEST_F(RigCli, InitThenBakeSwaysWithinTheLinearRange) {
     const std::string gname = r.groups[static_cast<std::size_t>(group)].name;
     for (auto& g : rig.at("groups"))
         if (g.at("name") == gname) g["representative"] = r.bones[static_cast<std::size_t>(bone)].name;
+    // inspect names each group's representative: the longest branch unless the rig names one.
+    auto reps = [&] {
+        std::map<std::string, nlohmann::json> out;
+        const auto doc = nlohmann::json::parse(run("inspect --json b.shot.json", dir).out);  // kept: the loop reads into it
+        for (const auto& gj : doc.at("groups")) out[gj.at("name").get<std::string>()] = gj.at("representative");
+        return out;
+    };
+    const auto before = reps();
+    double longest = 0;
+    for (const Branch& b : branches)
+        if (b.group == group) longest = std::max(longest, b.length_px);
+    EXPECT_EQ(before.at(gname).at("chosen"), "the longest branch");
+    EXPECT_DOUBLE_EQ(before.at(gname).at("length_px").get<double>(), longest);
     std::ofstream(dir / "b.rig.json") << rig.dump();
+    const auto after = reps();
+    EXPECT_EQ(after.at(gname).at("chosen"), "by the rig");
+    EXPECT_EQ(after.at(gname).at("first_bone"), r.bones[static_cast<std::size_t>(bone)].name);
+    EXPECT_LT(after.at(gname).at("length_px").get<double>(), 30);
     const ToolRun short_rep = run("bake b.shot.json -o s.motion.json", dir);
     ASSERT_EQ(short_rep.status, 0) << short_rep.all;
     EXPECT_NE(short_rep.all.find("note: group '" + gname + "': "), std::string::npos) << short_rep.all;
