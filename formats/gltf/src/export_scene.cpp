@@ -174,14 +174,19 @@ std::string sanitise_identifier(const std::string& name, std::vector<std::string
     return out;
 }
 
+namespace {
+// The root prim's own children in the USD (and names the glTF keeps clear of too).
+const std::vector<std::string> kRootChildren{"Skel", "Anim", "Looks", "Rig"};
+}  // namespace
+
 std::vector<std::string> mesh_names(const ExportScene& s) {
-    std::vector<std::string> taken{"Skel", "Anim", "Looks", "Rig"}, out;
+    std::vector<std::string> taken = kRootChildren, out;
     for (const CardMesh& m : s.meshes) out.push_back(sanitise_identifier(s.layers[m.layer].name, taken));
     return out;
 }
 
 std::vector<std::vector<std::string>> group_scopes(const ExportScene& s, const std::vector<std::string>& mesh_names) {
-    std::vector<std::string> taken{"Skel", "Anim", "Looks", "Rig"};
+    std::vector<std::string> taken = kRootChildren;
     taken.insert(taken.end(), mesh_names.begin(), mesh_names.end());
     std::map<std::string, std::string> id_of;  // group path prefix ("Trees/Left") -> identifier
     std::vector<std::vector<std::string>> out;
