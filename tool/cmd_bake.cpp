@@ -97,6 +97,13 @@ Result<BakeOutcome> bake_plant_stage(const ShotData& s, const BakeRequest& a, co
         info(g, "bake: " + std::to_string(rep.bones) + " bones, " + std::to_string(rep.branches) + " branches, " +
                     std::to_string(rep.seconds) + " s (wind " + std::to_string(rep.wind_seconds) + " s)");
     info(g, "bake: max error " + px(rep.max_error_px) + " (bound " + px(opt.error_px) + ")");
+    facts["max_tip_sway"] = rep.max_tip_sway;
+    if (g.stats && rep.max_tip_sway_group >= 0) {
+        char line[96];
+        std::snprintf(line, sizeof line, "bake: largest tip sway %.3f of a branch's length (the linear range: %.2f), group '",
+                      rep.max_tip_sway, kLinearSwayLimit);
+        info(g, line + rig->groups[static_cast<std::size_t>(rep.max_tip_sway_group)].name + "'");
+    }
     // The compression keeps every harmonic below the sampling limit before it gives up: what is
     // left is the loop's own content at that limit (or float rounding of a bound below it).
     if (!(rep.max_error_px <= opt.error_px))

@@ -760,7 +760,13 @@ Result<Motion> bake_plant_from_drag(const RigData& rig, const std::vector<double
         solve_plant_loop(rig, drag_per_cd, n_times, period_s, pixels_per_metre, reference_speed, air_density, opt);
     if (!loop) return loop.error();
     Motion m = compress_plant_loop(rig, loop.value(), period_s, fps, opt, report);
-    if (report) report->over_sway = over_sway(rig, extract_branches(rig), loop->peak_sway);
+    if (report) {
+        const std::vector<Branch> branches = extract_branches(rig);
+        report->over_sway = over_sway(rig, branches, loop->peak_sway);
+        for (std::size_t i = 0; i < branches.size() && i < loop->peak_sway.size(); ++i)
+            if (loop->peak_sway[i] > report->max_tip_sway)
+                report->max_tip_sway = loop->peak_sway[i], report->max_tip_sway_group = branches[i].group;
+    }
     if (report) report->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     return m;
 }

@@ -59,6 +59,8 @@ struct PlantReport {
     int time_samples = 0;         ///< samples per period used
     double wind_seconds = 0;      ///< s, of which sampling the wind and drag
     std::vector<OverSway> over_sway;  ///< groups swaying beyond the linear beam's range
+    double max_tip_sway = 0;          ///< the largest max_t |v(L, t)| / L of any branch
+    int max_tip_sway_group = -1;      ///< its group
 };
 
 /// Shared physical constants of a group (eqs 10-12), from its kinematic parameters on its
