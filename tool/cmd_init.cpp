@@ -11,6 +11,8 @@
 #include "dyntex/formats/colour.hpp"
 #include "dyntex/formats/layer_stack_io.hpp"
 #include "dyntex/formats/shot_json.hpp"
+#include "dyntex/plant/branches.hpp"
+#include "dyntex/plant/plant.hpp"
 #include "dyntex/rig/auto_skeleton.hpp"
 #include "dyntex/rig/regions.hpp"
 
@@ -57,6 +59,14 @@ int run_init(const InitArgs& a, const GlobalOptions& g) {
     auto cards = build_cards(*rig, *stack, RegionOptions{}, &reg);
     if (!cards) { Error e = cards.error(); e.file = a.input; return report(e); }
     crossing_notes(g, reg);
+    // Each group names its representative (the longest branch, the default) in the rig file, so
+    // the artist sees which branch f0, tau0 and A0 describe and can pick another.
+    {
+        const std::vector<Branch> branches = extract_branches(*rig);
+        for (std::size_t gi = 0; gi < rig->groups.size(); ++gi)
+            if (const int rb = representative_branch(*rig, branches, static_cast<int>(gi)); rb >= 0)
+                rig->groups[gi].representative_bone = branches[static_cast<std::size_t>(rb)].bones.front();
+    }
     for (const auto& r : reg)
         if (r.bones > 0)
         {

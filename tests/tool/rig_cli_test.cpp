@@ -362,7 +362,9 @@ TEST_F(RigCli, InitThenBakeSwaysWithinTheLinearRange) {
     const std::string gname = r.groups[static_cast<std::size_t>(group)].name;
     for (auto& g : rig.at("groups"))
         if (g.at("name") == gname) g["representative"] = r.bones[static_cast<std::size_t>(bone)].name;
-    // inspect names each group's representative: the longest branch unless the rig names one.
+    // init names each group's representative in the rig file, the longest branch (the default),
+    // and inspect shows it; then a short one named instead.
+    for (const auto& gj : rig.at("groups")) EXPECT_TRUE(gj.contains("representative")) << gj.dump();
     auto reps = [&] {
         std::map<std::string, nlohmann::json> out;
         const auto doc = nlohmann::json::parse(run("inspect --json b.shot.json", dir).out);  // kept: the loop reads into it
@@ -373,7 +375,7 @@ TEST_F(RigCli, InitThenBakeSwaysWithinTheLinearRange) {
     double longest = 0;
     for (const Branch& b : branches)
         if (b.group == group) longest = std::max(longest, b.length_px);
-    EXPECT_EQ(before.at(gname).at("chosen"), "the longest branch");
+    EXPECT_EQ(before.at(gname).at("chosen"), "by the rig");
     EXPECT_DOUBLE_EQ(before.at(gname).at("length_px").get<double>(), longest);
     std::ofstream(dir / "b.rig.json") << rig.dump();
     const auto after = reps();
@@ -388,6 +390,13 @@ TEST_F(RigCli, InitThenBakeSwaysWithinTheLinearRange) {
     ASSERT_FALSE(motion.at("info").at("over_sway").empty());
     EXPECT_EQ(motion.at("info").at("over_sway")[0].at("group"), gname);
     EXPECT_GT(motion.at("info").at("over_sway")[0].at("worst_tip_sway").get<double>(), 0.5);
+    // No representative named: the default, the longest, which inspect says.
+    for (auto& gj : rig.at("groups"))
+        if (gj.at("name") == gname) gj.erase("representative");
+    std::ofstream(dir / "b.rig.json") << rig.dump();
+    const auto unnamed = reps();
+    EXPECT_EQ(unnamed.at(gname).at("chosen"), "the longest branch");
+    EXPECT_DOUBLE_EQ(unnamed.at(gname).at("length_px").get<double>(), longest);
     // A bound the compression cannot meet is said, not only printed beside the error.
     EXPECT_EQ(bake.all.find("misses its error bound"), std::string::npos) << bake.all;
     const ToolRun tight = run("bake b.shot.json --error-px 1e-12 -o t.motion.json", dir);

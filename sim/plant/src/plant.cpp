@@ -196,24 +196,27 @@ int auto_time_samples(const WindParams& wind, double period_s, double fps) {
     return next_smooth(std::max({frames, 4 * kmax + 4, 16}));
 }
 
+int representative_branch(const RigData& rig, const std::vector<Branch>& branches, int group) {
+    const PlantGroup& pg = rig.groups[static_cast<std::size_t>(group)];
+    if (pg.representative_bone && *pg.representative_bone >= 0 && *pg.representative_bone < static_cast<int>(rig.bones.size()))
+        if (const int b = bone_to_branch(rig, branches)[static_cast<std::size_t>(*pg.representative_bone)]; b >= 0) return b;
+    // Default: the group's longest branch (the first of equal ones). With one EI/(rho A) per
+    // group a branch's static sway grows as L^3 (tip q L^4 / 8 EI over L), so A0 on the longest
+    // bounds every branch's; on a shorter one (the median, before) a group of mixed lengths, as
+    // an automatic rig makes, swayed its long branches many times their length.
+    int rep = -1;
+    for (std::size_t i = 0; i < branches.size(); ++i)
+        if (branches[i].group == group && (rep < 0 || branches[i].length_px > branches[static_cast<std::size_t>(rep)].length_px))
+            rep = static_cast<int>(i);
+    return rep;
+}
+
 std::vector<GroupConstants> group_constants(const RigData& rig, const std::vector<Branch>& branches,
                                             double pixels_per_metre, double reference_speed, double air_density) {
     std::vector<GroupConstants> out(rig.groups.size());
-    const std::vector<int> branch_of = bone_to_branch(rig, branches);
     for (std::size_t g = 0; g < rig.groups.size(); ++g) {
         const PlantGroup& pg = rig.groups[g];
-        int rep = -1;
-        if (pg.representative_bone && *pg.representative_bone >= 0 &&
-            *pg.representative_bone < static_cast<int>(rig.bones.size()))
-            rep = branch_of[*pg.representative_bone];
-        // Default: the group's longest branch (the first of equal ones). With one EI/(rho A) per
-        // group a branch's static sway grows as L^3 (tip q L^4 / 8 EI over L), so A0 on the
-        // longest bounds every branch's; on a shorter one (the median, before) a group of mixed
-        // lengths, as an automatic rig makes, swayed its long branches many times their length.
-        if (rep < 0)
-            for (std::size_t i = 0; i < branches.size(); ++i)
-                if (branches[i].group == static_cast<int>(g) && (rep < 0 || branches[i].length_px > branches[rep].length_px))
-                    rep = static_cast<int>(i);
+        const int rep = representative_branch(rig, branches, static_cast<int>(g));
         if (rep < 0) continue;
         GroupConstants& gc = out[g];
         gc.representative_branch = rep;

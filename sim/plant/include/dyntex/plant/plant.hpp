@@ -74,6 +74,10 @@ struct GroupConstants {
     double representative_length_m = 0;  ///< m
 };
 
+/// The branch (index into `branches`) whose f0, tau0 and A0 a group's are: the one holding the
+/// group's representative_bone, else the group's longest branch; -1 when the group has none.
+int representative_branch(const RigData& rig, const std::vector<Branch>& branches, int group);
+
 /// reference_speed: m/s (the wind whose drag gives A0); air_density: kg/m^3.
 std::vector<GroupConstants> group_constants(const RigData& rig, const std::vector<Branch>& branches,
                                             double pixels_per_metre, double reference_speed, double air_density);
