@@ -70,14 +70,12 @@ int inspect(const std::string& shot_path, bool as_json, bool skip_layers) {
     auto& groups = out["groups"] = nlohmann::ordered_json::array();
     // Each group's representative branch, the one f0, tau0 and A0 describe (method.md 3.2).
     const std::vector<Branch> branches = extract_branches(rig);
-    const std::vector<GroupConstants> constants =
-        group_constants(rig, branches, shot->pixels_per_metre, reference_wind_speed(shot->wind), shot->wind.air_density);
     for (std::size_t g = 0; g < rig.groups.size(); ++g) {
         const PlantGroup& pg = rig.groups[g];
         long count = 0;
         for (const Bone& b : rig.bones) count += b.group == static_cast<int>(g);
         groups.push_back({{"name", pg.name}, {"bones", count}, {"f0_hz", pg.f0_hz}, {"tau0_s", pg.tau0_s}, {"A0", pg.A0}, {"modes", pg.modes}});
-        const int rep = shot->dynamics == Dynamics::Plant && g < constants.size() ? constants[g].representative_branch : -1;
+        const int rep = shot->dynamics == Dynamics::Plant ? representative_branch(rig, branches, static_cast<int>(g)) : -1;
         if (rep >= 0)
             groups.back()["representative"] = {
                 {"first_bone", rig.bones[static_cast<std::size_t>(branches[static_cast<std::size_t>(rep)].bones.front())].name},
