@@ -406,7 +406,9 @@ fs::path wide_gamut_copy() {
         ++patched;
     }
     EXPECT_EQ(patched, 3);
-    const fs::path out = scratch() / "semi_transparent_adobe_primaries.psd";
+    // One file per test: ctest runs the tests that use it in parallel processes.
+    const fs::path out = scratch() / ("semi_transparent_adobe_primaries_" +
+                                      std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()) + ".psd");
     write_bytes(out, d);
     return out;
 }
