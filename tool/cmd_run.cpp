@@ -1,6 +1,7 @@
 // dyntex run SHOT: the whole job from one shot file, as a list of named, timed stages —
 // load (shot, colour, layers, card meshes) -> bake -> motion file -> EXR plates -> glTF -> USD.
 #include <chrono>
+#include <cstdint>
 #include <filesystem>
 #include <functional>
 #include <iomanip>
@@ -22,6 +23,7 @@ namespace fs = std::filesystem;
 struct RunArgs {
     std::string shot, output_dir, frames, ocio_config;
     bool no_plates = false, no_gltf = false, no_usd = false, preview = false, preview_gif = false, skip_existing = false;
+    std::uint64_t memory_limit = 0;  ///< bytes for the render (0 = what the system has available)
 };
 
 // Times a stage into the profile that --stats prints.
@@ -90,6 +92,7 @@ int run_shot(const RunArgs& a, const GlobalOptions& g) {
         req.preview = a.preview || shot.outputs.preview;
         req.preview_gif = a.preview_gif || shot.outputs.preview_gif;
         req.skip_existing = a.skip_existing;
+        req.memory_limit = a.memory_limit;
         if (Status s = profile.stage("plates", [&] { return render_stage(scene, baked.motion, req, g); }); !s)
             return report(s.error());
     }
@@ -135,6 +138,8 @@ void add_run_command(CLI::App& app, GlobalOptions& g) {
     cmd->add_flag("--preview", a->preview, "also write display-referred PNG previews of the plates");
     cmd->add_flag("--preview-gif", a->preview_gif, "also the previews as one looping animated GIF (preview/<plate name>.gif)");
     cmd->add_flag("--skip-existing", a->skip_existing, "keep plates that are already complete and valid");
+    cmd->add_option("--memory-limit", a->memory_limit, "the most memory the render may use, e.g. 8GB (as render's)")
+        ->transform(CLI::AsSizeValue(true));
     cmd->callback([a, &g] { exit_status() = run_shot(*a, g); });
 }
 

@@ -153,3 +153,18 @@ TEST_F(Cli, ExportsLeaveHiddenLayersOut) {
         EXPECT_EQ(text.find("Shape_2"), std::string::npos) << out;
     }
 }
+
+// `run` passes --memory-limit to its render: under a limit too small for two frames at once,
+// -j 2 renders them one at a time and says so; the plates and the motion file are written.
+TEST_F(Cli, RunRendersWithinItsMemoryLimit) {
+    const std::string shot = std::string(DYNTEX_SOURCE_DIR) + "/pipeline_examples/grass/grass.shot.json";
+    const CommandResult r = run_tool("-j 2 run " + shot + " --output-dir out --frames 1001-1002 --no-gltf --no-usd --memory-limit 1MB", dir);
+    ASSERT_EQ(r.status, 0) << r.output;
+    EXPECT_NE(r.output.find("render: 1 frame at a time, not 2"), std::string::npos) << r.output;
+    EXPECT_TRUE(fs::exists(dir / "out" / "grass.motion.json")) << r.output;
+    int plates = 0;
+    for (const auto& e : fs::recursive_directory_iterator(dir / "out"))
+        plates += e.path().extension() == ".exr";
+    EXPECT_EQ(plates, 2) << r.output;
+    EXPECT_EQ(run_tool("run " + shot + " --memory-limit plenty", dir).status, 2);
+}
