@@ -139,9 +139,12 @@ Status write_plate(const std::string& path, const PlateFrameView& frame, const P
         }
         return v;
     };
-    // Per part (0: the composite): its vector planes, or none (empty).
-    std::vector<Planes> vec(1 + frame.layers.size());
-    if (mv) vec[0] = vector_planes(*frame.forward, *frame.backward, npx);
+    // Per part (0: the composite): where its vectors come from (interleaved forward, backward
+    // pairs, or nullptr for zeros) and over how many pixels; no vectors when n == 0. The planes
+    // are made part by part as it is written, so a frame holds one part's, not every part's.
+    struct VectorSource { const std::vector<float>* fwd = nullptr; const std::vector<float>* bwd = nullptr; std::size_t n = 0; };
+    std::vector<VectorSource> vec(1 + frame.layers.size());
+    if (mv) vec[0] = {frame.forward, frame.backward, npx};
     static const ImageRGBA kEmpty{1, 1, {0, 0, 0, 0}};
 
     std::vector<Imf::Header> headers;
@@ -166,9 +169,7 @@ Status write_plate(const std::string& path, const PlateFrameView& frame, const P
                 const std::size_t m = static_cast<std::size_t>(im->width) * im->height;
                 const bool given = !empty && lv.forward && lv.backward && lv.forward->size() == m * 2 &&
                                    lv.backward->size() == m * 2;
-                if (given) vec[l + 1] = vector_planes(*lv.forward, *lv.backward, m);
-                else
-                    for (auto& c : vec[l + 1]) c.assign(m, 0.0f);
+                vec[l + 1] = given ? VectorSource{lv.forward, lv.backward, m} : VectorSource{nullptr, nullptr, m};
                 for (const char* c : kVectors) h.channels().insert(parts[l + 1] + "." + c, Imf::Channel(Imf::FLOAT));
             }
             // A part that is not "over" says how the composite took it, for the compositor's merge.
@@ -204,10 +205,15 @@ Status write_plate(const std::string& path, const PlateFrameView& frame, const P
                 for (int c = 0; c < 4; ++c)
                     fb.insert(prefix + kRGBA[c], Imf::Slice::Make(Imf::FLOAT, d.im->pixels.data() + c, d.dw, xs, ys));
             }
-            if (!vec[p][0].empty())
+            Planes planes;
+            if (vec[p].n > 0) {
+                if (vec[p].fwd) planes = vector_planes(*vec[p].fwd, *vec[p].bwd, vec[p].n);
+                else
+                    for (auto& c : planes) c.assign(vec[p].n, 0.0f);
                 for (int c = 0; c < 4; ++c)
-                    fb.insert(prefix + kVectors[c], Imf::Slice::Make(Imf::FLOAT, vec[p][c].data(), d.dw, sizeof(float),
+                    fb.insert(prefix + kVectors[c], Imf::Slice::Make(Imf::FLOAT, planes[c].data(), d.dw, sizeof(float),
                                                                      sizeof(float) * static_cast<std::size_t>(d.im->width)));
+            }
             part.setFrameBuffer(fb);
             part.writePixels(d.dw.max.y - d.dw.min.y + 1);
         }
