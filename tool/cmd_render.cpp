@@ -86,7 +86,7 @@ int run_render(const RenderArgs& a, const GlobalOptions& g) {
     }
     RenderRequest request = a.request;
     request.rest = a.rest;
-    if (Status s = render_stage(scene.value(), motion, request, g); !s) return report(s.error());
+    if (Status s = render_stage(scene.value(), motion, request, g, true); !s) return report(s.error());
     return 0;
 }
 
@@ -95,7 +95,7 @@ int run_render(const RenderArgs& a, const GlobalOptions& g) {
 // px: the preview GIF's largest width (a quick look that a browser or chat plays at once).
 constexpr int kPreviewGifWidth = 640;
 
-Status render_stage(const ShotScene& scene, const Motion& motion, const RenderRequest& a, const GlobalOptions& g) {
+Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest& a, const GlobalOptions& g, bool release_layers) {
     const ShotData& shot = scene.shot;
     const ColourConfig* cc = &scene.colour;
     // Rendering is linear (bilinear sampling, coverage sums, "over"), so in a scene-linear output
@@ -106,8 +106,7 @@ Status render_stage(const ShotScene& scene, const Motion& motion, const RenderRe
     // layers are in an encoded space themselves (colour.blend "painting"): the plates are converted
     // from it, unpremultiplied around its curve.
     // The layers in the output space are a copy only when they need converting (the shot's own
-    // stack stays as loaded for `run`'s exports); the renderer keeps its own textures, so the
-    // copy's pixels go once it is made (at 4K a copy of the bamboo's layers is ~0.6 GB).
+    // stack stays as loaded, for `run`'s exports).
     const bool encode_plates = shot.output_space != scene.stack.working_space &&
                                (!cc->is_scene_linear(shot.output_space) || !cc->is_scene_linear(scene.stack.working_space));
     std::optional<LayerStack> in_output;
@@ -175,8 +174,14 @@ Status render_stage(const ShotScene& scene, const Motion& motion, const RenderRe
         if (e.file.empty()) e.file = shot.shot_file;
         return e;
     }
+    // The renderer holds its own textures: drop the copies nothing reads again (sizes and names
+    // stay; at 4K the bamboo's layers are ~0.6 GB a copy).
     if (in_output)
-        for (Layer& l : in_output->layers) l.image.pixels = std::vector<float>{};  // sizes and names stay
+        for (Layer& l : in_output->layers) l.image.pixels = std::vector<float>{};
+    if (release_layers) {
+        for (Layer& l : scene.stack.layers) l.image.pixels = std::vector<float>{};
+        scene.stack.composite = ImageRGBA{};
+    }
 
     std::vector<std::string> layer_names;
     for (const Layer& l : stack.layers)

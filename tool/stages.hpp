@@ -49,8 +49,12 @@ struct RenderRequest {
     std::uint64_t memory_limit = 0;  ///< bytes the whole process may use (0 = what the system has available)
 };
 
-/// Renders `motion` into the shot's EXR plates (and PNG previews when asked).
-Status render_stage(const ShotScene& scene, const Motion& motion, const RenderRequest& req, const GlobalOptions& g);
+/// Renders `motion` into the shot's EXR plates (and PNG previews when asked). With
+/// `release_layers` the scene's layer pixels (and the file's flattened picture) are freed once
+/// the renderer holds its own textures: for a caller that needs them no more (`render`; `run`
+/// still exports them).
+Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest& req, const GlobalOptions& g,
+                    bool release_layers = false);
 
 struct ExportRequest {
     std::string output;           ///< .glb, .gltf, .usda or .usdz
