@@ -52,7 +52,7 @@ nlohmann::ordered_json layer_groups_json(const LayerStack& stack) {
         for (int i = g.first; i <= g.last && i < static_cast<int>(stack.layers.size()); ++i)
             names.push_back(stack.layers[static_cast<std::size_t>(i)].name);
         out.push_back({{"name", g.name}, {"opacity", g.opacity},
-                       {"blend", g.isolated ? blend_mode_name(g.blend) : "pass through"}, {"layers", names}});
+                       {"blend", group_blend_name(g)}, {"layers", names}});
     }
     return out;
 }

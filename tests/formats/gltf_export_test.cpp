@@ -187,6 +187,16 @@ TEST(GltfWriter, GlbAndGltfStructure) {
         EXPECT_EQ(group["plant"], "Foliage/Front \"row\" \u00e9");
         EXPECT_EQ(group["walker"], "Rig");
         EXPECT_EQ(group["background"], "-");
+        // The groups that composite as one picture, as the plates' dyntex:layerGroups.
+        ASSERT_TRUE(model.scenes[0].extras.Has("dyntex:layerGroups"));
+        const tinygltf::Value& lg = model.scenes[0].extras.Get("dyntex:layerGroups");
+        ASSERT_EQ(lg.ArrayLen(), 2u);
+        EXPECT_EQ(lg.Get(0).Get("name").Get<std::string>(), "Foliage");
+        EXPECT_EQ(lg.Get(0).Get("opacity").GetNumberAsDouble(), 0.5);
+        EXPECT_EQ(lg.Get(0).Get("blend").Get<std::string>(), "pass through");
+        ASSERT_EQ(lg.Get(0).Get("layers").ArrayLen(), 1u);
+        EXPECT_EQ(lg.Get(0).Get("layers").Get(0).Get<std::string>(), "plant");
+        EXPECT_EQ(lg.Get(1).Get("blend").Get<std::string>(), "multiply");
     }
     // No temporaries left.
     for (const auto& e : fs::directory_iterator(dir)) EXPECT_NE(e.path().filename().string()[0], '.') << e.path();

@@ -101,6 +101,9 @@ inline ExportScene small_scene() {
     s.layers.back().group_path = "Foliage/Front \"row\" \u00e9";  // USD scopes, glTF extras; escaped, sanitised
     s.layers.push_back(synthetic_texture("walker", 430, 220, 100, 210, false));
     s.layers.back().group_path = "Rig";  // a group named like the skeleton prim gets another identifier
+    // How the plates composite two of the groups: Foliage faded as one picture, Rig multiplied as one.
+    s.groups.push_back({"Foliage", 1, 1, 0.5f, false, BlendMode::Normal});
+    s.groups.push_back({"Rig", 2, 2, 1.0f, true, BlendMode::Multiply});
     s.layers[0].width = 32; s.layers[0].height = 24;  // stretched over the canvas by its card
     s.meshes.push_back(strips_along_bones(r, 1, s.layers[1], 12));
     s.meshes.push_back(strips_along_bones(r, 2, s.layers[2], 16));

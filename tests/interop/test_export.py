@@ -218,7 +218,8 @@ def test_usd_cards_are_unlit(synthetic, key):
 def test_usd_nests_meshes_in_their_layer_groups(synthetic, key):
     """The plant layer sits in the PSD groups 'Foliage/Front "row" é', the walker in 'Rig': usd-core
     finds their meshes under Scopes named by valid identifiers (the walker's group not clashing with
-    the skeleton prim), each Scope carrying the group's own name, the background at the root."""
+    the skeleton prim), each Scope carrying the group's own name (and, for a group the plates
+    composite as one picture, its opacity and blend), the background at the root."""
     pxr = _pxr()
     stage = pxr.Usd.Stage.Open(str(synthetic[key]))
     root = stage.GetDefaultPrim().GetPath()
@@ -229,6 +230,13 @@ def test_usd_nests_meshes_in_their_layer_groups(synthetic, key):
     groups = {str(p.GetPath().MakeRelativePath(root)): p.GetCustomDataByKey("dyntex:group")
               for p in stage.Traverse() if p.GetTypeName() == "Scope" and p.GetName() != "Looks"}
     assert groups == {"Foliage": "Foliage", "Foliage/Front__row____": 'Foliage/Front "row" \u00e9', "Rig_1": "Rig"}, groups
+    # How the plates composite a group as one picture: Foliage faded to 0.5, Rig multiplied.
+    scope = {p.GetName(): p for p in stage.Traverse() if p.GetTypeName() == "Scope"}
+    assert scope["Foliage"].GetCustomDataByKey("dyntex:opacity") == 0.5
+    assert scope["Foliage"].GetCustomDataByKey("dyntex:blend") == "pass through"
+    assert scope["Rig_1"].GetCustomDataByKey("dyntex:blend") == "multiply"
+    assert scope["Rig_1"].GetCustomDataByKey("dyntex:opacity") == 1.0
+    assert scope["Front__row____"].GetCustomDataByKey("dyntex:blend") is None
     if key != "pointcache":  # the skinned meshes still find their skeleton through the scopes
         for name in ("plant", "walker"):
             binding = pxr.UsdSkel.BindingAPI(meshes[name])

@@ -497,6 +497,10 @@ TEST_F(RigCli, FadedGroupsFadeAsOnePicture) {
     ASSERT_NE(scope, std::string::npos) << usd.substr(0, 2000);
     EXPECT_LT(scope, usd.find("def Mesh \"white\""));
     EXPECT_LT(usd.find("def Mesh \"white\""), usd.find("def Mesh \"black\""));
+    // ...saying how the plates composite it: faded as one picture.
+    const std::string scope_head = usd.substr(scope, usd.find('{', usd.find("customData", scope) + 11) - scope + 200);
+    EXPECT_NE(scope_head.find("string blend = \"pass through\""), std::string::npos) << scope_head;
+    EXPECT_NE(scope_head.find("float opacity = 0.50196"), std::string::npos) << scope_head;
     ASSERT_EQ(run("export f.shot.json --rest -o f.glb", dir).status, 0);
     tinygltf::Model model;
     tinygltf::TinyGLTF loader;
@@ -506,6 +510,8 @@ TEST_F(RigCli, FadedGroupsFadeAsOnePicture) {
     for (const auto& n : model.nodes)
         if (n.mesh >= 0 && n.extras.Has("dyntex:group")) grouped += n.extras.Get("dyntex:group").Get<std::string>() == "grp";
     EXPECT_EQ(grouped, 2);
+    ASSERT_TRUE(model.scenes[0].extras.Has("dyntex:layerGroups"));
+    EXPECT_EQ(model.scenes[0].extras.Get("dyntex:layerGroups").Get(0).Get("name").Get<std::string>(), "grp");
     // The same layers over a picture made by fading each layer apart (white showing through the
     // black: grey 85 at alpha 191 where they overlap): they do not add up to that.
     for (int y = 10; y < 150; ++y)

@@ -42,6 +42,7 @@ Result<ExportScene> export_scene_from_shot(const ShotData& shot, const ColourCon
         }
         s.layers.push_back(std::move(t));
     }
+    s.groups = stack.groups;
     s.pixels_per_metre = shot.pixels_per_metre;
     s.fps = shot.fps;
     s.period = shot.period;

@@ -288,6 +288,24 @@ Result<Built> build_model(const ExportScene& s, bool glb, const std::string& ste
     scene.name = s.name;
     for (std::size_t m = 0; m < nm; ++m) scene.nodes.push_back(static_cast<int>(m));
     scene.nodes.push_back(rig_node);
+    // The groups that composite as one picture, as the plates' dyntex:layerGroups lists them.
+    if (!s.groups.empty()) {
+        tinygltf::Value::Array groups;
+        for (const LayerGroup& g : s.groups) {
+            tinygltf::Value::Array members;
+            for (int l = g.first; l <= g.last && l < static_cast<int>(s.layers.size()); ++l)
+                if (l >= 0) members.emplace_back(s.layers[static_cast<std::size_t>(l)].name);
+            tinygltf::Value::Object o;
+            o["name"] = tinygltf::Value(g.name);
+            o["opacity"] = tinygltf::Value(static_cast<double>(g.opacity));
+            o["blend"] = tinygltf::Value(std::string(group_blend_name(g)));
+            o["layers"] = tinygltf::Value(members);
+            groups.emplace_back(o);
+        }
+        tinygltf::Value::Object extras;
+        extras["dyntex:layerGroups"] = tinygltf::Value(groups);
+        scene.extras = tinygltf::Value(extras);
+    }
     model.scenes.push_back(scene);
     model.defaultScene = 0;
     return out;

@@ -396,9 +396,16 @@ Status stream_usda(const ExportScene& s, UsdMode mode, const std::string& textur
         for (; depth < want.size(); indent()) {
             std::size_t end = 0;  // the group's own path: the first depth + 1 names of `path`
             for (std::size_t k = 0; k <= depth; ++k) end = path.find('/', end + (k ? 1 : 0));
-            o << i0 << "def Scope \"" << want[depth] << "\" (\n" << i1 << "customData = {\n" << i2 << "dictionary dyntex = {\n"
-              << i3 << "string group = " << usd_string(path.substr(0, end)) << "\n" << i2 << "}\n" << i1 << "}\n"
-              << i0 << ")\n" << i0 << "{\n";
+            const std::string group = path.substr(0, end);
+            o << i0 << "def Scope \"" << want[depth] << "\" (\n" << i1 << "customData = {\n" << i2 << "dictionary dyntex = {\n";
+            // A group that composites as one picture says how (its cards already carry its fade).
+            for (const LayerGroup& g : s.groups)
+                if (g.name == group) {
+                    o << i3 << "string blend = \"" << group_blend_name(g) << "\"\n"
+                      << i3 << "float opacity = ";
+                    o.numf(g.opacity) << "\n";
+                }
+            o << i3 << "string group = " << usd_string(group) << "\n" << i2 << "}\n" << i1 << "}\n" << i0 << ")\n" << i0 << "{\n";
             ++depth;
         }
         last = m;

@@ -42,6 +42,10 @@ struct ExportScene {
     RigData rig;                        ///< with build_topology() done
     std::vector<CardMesh> meshes;       ///< CardMesh::layer indexes `layers`
     std::vector<ExportTexture> layers;  ///< per LayerStack layer, bottom to top
+    /// The groups that composite as one picture (LayerStack::groups: faded, or isolated with a
+    /// mode; first/last index `layers`). Each card already carries its groups' fades; these say
+    /// how the plates' composite took the group (glTF scene extras, USD scope customData).
+    std::vector<LayerGroup> groups;
     Motion motion;
     double pixels_per_metre = 500;      ///< px/m
     double fps = 24;                    ///< frames per second

@@ -246,6 +246,10 @@ struct LayerGroup {
     BlendMode blend = BlendMode::Normal;  ///< how an isolated group combines with what is below
 };
 
+/// How a group combines with what is below, by name: "pass through", or its blend mode's
+/// name when it is isolated (what inspect, the plates and the exports say).
+inline const char* group_blend_name(const LayerGroup& g) { return g.isolated ? blend_mode_name(g.blend) : "pass through"; }
+
 /// Layers bottom (index 0, drawn first) to top, on a canvas of canvas_width x canvas_height.
 struct LayerStack {
     int canvas_width = 0;
