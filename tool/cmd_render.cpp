@@ -11,7 +11,6 @@
 #include <mutex>
 #include <optional>
 #include <sstream>
-#include <thread>
 
 #include "command.hpp"
 #include "system_memory.hpp"
@@ -225,7 +224,7 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     // are encoded, and the writer's half-float and vector planes (~24 bytes a pixel), plus a
     // quarter for the allocator: as many as fit in what the process may still take render at
     // once (the plates' bytes do not depend on how many).
-    const int wanted = g.threads > 0 ? g.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+    const int wanted = render::worker_count(g.threads, static_cast<long>(todo.size()));  // -j, or fewer frames
     const std::size_t npx = static_cast<std::size_t>(renderer->width()) * static_cast<std::size_t>(renderer->height());
     const std::size_t per_frame = (renderer->frame_bytes() * (encode_plates ? 2 : 1) + npx * 24) / 4 * 5;
     std::optional<std::uint64_t> budget = available_memory_bytes();
@@ -233,15 +232,13 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
         const std::uint64_t used = resident_bytes().value_or(0);
         budget = a.memory_limit > used ? a.memory_limit - used : 0;
     }
-    const int at_once = budget ? render::frames_at_once(std::min<int>(wanted, static_cast<int>(std::max<std::size_t>(1, todo.size()))),
-                                                        per_frame, static_cast<std::size_t>(*budget))
-                               : wanted;
+    const int at_once = budget ? render::frames_at_once(wanted, per_frame, static_cast<std::size_t>(*budget)) : wanted;
     auto gb = [](double bytes) {
         char b[32];
         std::snprintf(b, sizeof b, "%.2f GB", bytes / 1e9);
         return std::string(b);
     };
-    if (at_once < std::min<long>(wanted, static_cast<long>(todo.size())))
+    if (at_once < wanted)
         info(g, "render: " + std::to_string(at_once) + (at_once == 1 ? " frame" : " frames") + " at a time, not " +
                     std::to_string(wanted) + ": each holds ~" + gb(static_cast<double>(per_frame)) + " and " +
                     gb(static_cast<double>(*budget)) + " is left" + (a.memory_limit > 0 ? " under --memory-limit" : ""));

@@ -1768,6 +1768,11 @@ void Renderer::render_into(const Motion& motion, double t, FrameImage& out) cons
 
 void Renderer::render_pose(const Pose& pose, FrameImage& out) const { impl_->render(nullptr, &pose, 0.0, out); }
 
+int worker_count(int threads, long count) {
+    const int n = threads > 0 ? threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+    return static_cast<int>(std::clamp<long>(count, 1, n));
+}
+
 int frames_at_once(int wanted, std::size_t frame_bytes, std::size_t budget) {
     wanted = std::max(1, wanted);
     if (frame_bytes == 0) return wanted;
@@ -1778,8 +1783,7 @@ Status render_frames(const Renderer& renderer, const Motion& motion, long count,
                      const std::function<double(long)>& time_of,
                      const std::function<Status(long, const FrameImage&)>& sink, int threads) {
     if (count <= 0) return {};
-    int n = threads > 0 ? threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-    n = static_cast<int>(std::min<long>(n, count));
+    const int n = worker_count(threads, count);
     std::atomic<long> next{0};
     std::atomic<bool> stop{false};
     std::mutex m;

@@ -121,6 +121,10 @@ private:
     std::unique_ptr<Impl> impl_;
 };
 
+/// Workers for `count` frames on `threads` (0 = hardware concurrency): never more than the
+/// frames, at least one (what render_frames runs).
+int worker_count(int threads, long count);
+
 /// How many frames may render at once: `wanted` (>= 1), fewer when that many frames of
 /// `frame_bytes` each would not fit in `budget` bytes, never fewer than one.
 int frames_at_once(int wanted, std::size_t frame_bytes, std::size_t budget);
