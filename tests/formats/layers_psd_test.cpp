@@ -683,19 +683,23 @@ TEST(LayersPsd, ThirtyTwoBitChannelCodings) {
     EXPECT_EQ(got, want);
 }
 
+// Photoshop's blend keys (the PSD format's own list, written out independently of the reader's)
+// and the mode dyntex draws each with; dissolve is drawn as normal.
+const std::pair<const char*, BlendMode> kPhotoshopBlendKeys[] = {
+    {"norm", BlendMode::Normal},      {"mul ", BlendMode::Multiply},   {"scrn", BlendMode::Screen},
+    {"lddg", BlendMode::Add},         {"dark", BlendMode::Darken},     {"lite", BlendMode::Lighten},
+    {"over", BlendMode::Overlay},     {"sLit", BlendMode::SoftLight},  {"hLit", BlendMode::HardLight},
+    {"div ", BlendMode::ColorDodge},  {"idiv", BlendMode::ColorBurn},  {"lbrn", BlendMode::LinearBurn},
+    {"diff", BlendMode::Difference},  {"smud", BlendMode::Exclusion},  {"fsub", BlendMode::Subtract},
+    {"vLit", BlendMode::VividLight},  {"lLit", BlendMode::LinearLight}, {"pLit", BlendMode::PinLight},
+    {"hMix", BlendMode::HardMix},     {"fdiv", BlendMode::Divide},     {"hue ", BlendMode::Hue},
+    {"sat ", BlendMode::Saturation},  {"colr", BlendMode::Color},      {"lum ", BlendMode::Luminosity},
+    {"dkCl", BlendMode::DarkerColor}, {"lgCl", BlendMode::LighterColor}, {"diss", BlendMode::Normal}};
+
 // Photoshop's blend keys become the renderer's modes (with a note that they blend in the working
 // space); dissolve is drawn normally, with a note.
 TEST(LayersPsd, BlendModesArrivePerLayer) {
-    const std::pair<const char*, BlendMode> keys[] = {
-        {"norm", BlendMode::Normal},      {"mul ", BlendMode::Multiply},   {"scrn", BlendMode::Screen},
-        {"lddg", BlendMode::Add},         {"dark", BlendMode::Darken},     {"lite", BlendMode::Lighten},
-        {"over", BlendMode::Overlay},     {"sLit", BlendMode::SoftLight},  {"hLit", BlendMode::HardLight},
-        {"div ", BlendMode::ColorDodge},  {"idiv", BlendMode::ColorBurn},  {"lbrn", BlendMode::LinearBurn},
-        {"diff", BlendMode::Difference},  {"smud", BlendMode::Exclusion},  {"fsub", BlendMode::Subtract},
-        {"vLit", BlendMode::VividLight},  {"lLit", BlendMode::LinearLight}, {"pLit", BlendMode::PinLight},
-        {"hMix", BlendMode::HardMix},     {"fdiv", BlendMode::Divide},     {"hue ", BlendMode::Hue},
-        {"sat ", BlendMode::Saturation},  {"colr", BlendMode::Color},      {"lum ", BlendMode::Luminosity},
-        {"dkCl", BlendMode::DarkerColor}, {"lgCl", BlendMode::LighterColor}, {"diss", BlendMode::Normal}};
+    const auto& keys = kPhotoshopBlendKeys;
     PsdDocument doc;
     doc.width = doc.height = 8;
     for (const auto& [key, mode] : keys) {
@@ -752,15 +756,11 @@ static void w3c_nonseparable(BlendMode m, const double* cb, const double* cs, do
 // composite of this file agrees within 1/255).
 TEST(LayersPsd, BlendModesAddUpInThePaintingsEncoding) {
     const int W = 16;
-    for (const auto& [key, mode] : std::vector<std::pair<std::string, BlendMode>>{
-             {"dark", BlendMode::Darken}, {"lite", BlendMode::Lighten}, {"over", BlendMode::Overlay},
-             {"sLit", BlendMode::SoftLight}, {"hLit", BlendMode::HardLight}, {"div ", BlendMode::ColorDodge},
-             {"idiv", BlendMode::ColorBurn}, {"lbrn", BlendMode::LinearBurn}, {"diff", BlendMode::Difference},
-             {"smud", BlendMode::Exclusion}, {"fsub", BlendMode::Subtract}, {"vLit", BlendMode::VividLight},
-             {"lLit", BlendMode::LinearLight}, {"pLit", BlendMode::PinLight}, {"hMix", BlendMode::HardMix},
-             {"fdiv", BlendMode::Divide}, {"hue ", BlendMode::Hue}, {"sat ", BlendMode::Saturation},
-             {"colr", BlendMode::Color}, {"lum ", BlendMode::Luminosity}, {"dkCl", BlendMode::DarkerColor},
-             {"lgCl", BlendMode::LighterColor}}) {
+    for (const auto& [key, mode] : kPhotoshopBlendKeys) {
+        // Every mode but normal (dissolve too), multiply, screen and add, which have their own
+        // closed-form tests in the renderer's.
+        if (mode == BlendMode::Normal || mode == BlendMode::Multiply || mode == BlendMode::Screen || mode == BlendMode::Add)
+            continue;
         SCOPED_TRACE(key);
         PsdDocument doc;
         doc.width = doc.height = W;
