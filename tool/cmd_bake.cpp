@@ -99,7 +99,7 @@ Result<BakeOutcome> bake_plant_stage(const ShotData& s, const BakeRequest& a, co
     info(g, "bake: max error " + px(rep.max_error_px) + " (bound " + px(opt.error_px) + ")");
     facts["max_tip_sway"] = rep.max_tip_sway;
     if (g.stats && rep.max_tip_sway_group >= 0) {
-        char line[96];
+        char line[160];
         std::snprintf(line, sizeof line, "bake: largest tip sway %.3f of a branch's length (the linear range: %.2f), group '",
                       rep.max_tip_sway, kLinearSwayLimit);
         info(g, line + rig->groups[static_cast<std::size_t>(rep.max_tip_sway_group)].name + "'");
