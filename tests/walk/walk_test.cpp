@@ -250,6 +250,36 @@ TEST(WalkStairs, EveryFootLandsOnATread) {
     expect_no_sliding(rig, r);
 }
 
+// The walk uses the path it is given: with the default step length the last footprint's toe
+// ends at the path's end (not up to a step short of it), the step changes from Alexander's by at
+// most half a step over the walk, and the speed is kept. A step length the shot sets is kept.
+TEST(WalkPath, LastFootprintEndsAtThePathsEnd) {
+    const RigData rig = person();
+    auto dist = [&](const char* a, const char* b) { return glm::length(rig.nodes[node(rig, a)].pos - rig.nodes[node(rig, b)].pos) / kPpm; };
+    const double foot = dist("ankle_l", "toe_l");  // m
+    // Alexander's step takes the hip's height: thigh + shank + the ankle's height.
+    const double leg = dist("hip", "knee_l") + dist("knee_l", "ankle_l") + 0.039 * 1.7;
+    for (const double metres : {3.1, 5.3, 6.0, 7.7})
+        for (const double speed : {0.9, 1.3, 2.5}) {
+            WalkParams w = straight(metres);
+            w.speed = speed;
+            const WalkRun r = run(rig, w);
+            ASSERT_GE(r.rep.footsteps.size(), 3u) << metres << " m at " << speed << " m/s";
+            EXPECT_NEAR(r.rep.footsteps.back().distance_m + foot, metres, 1e-6) << metres << " m at " << speed << " m/s";
+            double Ld = 0, cd = 0;
+            default_step(leg, speed, Ld, cd);
+            const double n = static_cast<double>(r.rep.footsteps.size()) - 1;  // steps after the first footprint
+            EXPECT_LE(std::abs(r.rep.step_length_m / Ld - 1), 0.5 / (n + 0.5) + 1e-9) << metres << " m at " << speed << " m/s";
+            EXPECT_NEAR(r.rep.step_length_m * r.rep.cadence_hz, speed, 1e-9);
+        }
+    WalkParams w = straight(6.0);
+    w.step_length_m = 0.6;
+    const WalkRun r = run(rig, w);
+    EXPECT_EQ(r.rep.step_length_m, 0.6);
+    EXPECT_LT(r.rep.footsteps.back().distance_m + foot, 6.0);
+    EXPECT_GT(r.rep.footsteps.back().distance_m + foot, 6.0 - 0.6);
+}
+
 TEST(WalkErrors, ImpossiblePathsAreReported) {
     const RigData rig = person();
     WalkParams w = straight();

@@ -376,18 +376,33 @@ Result<Motion> simulate_walk_impl(const RigData& rig, const WalkParams& walk, do
 
     // Gait parameters (method.md 4 (a)).
     Plan plan;
+    const double reach = 0.985 * B.leg_m;  // m: legs are never straightened fully
+    const double total = path.length();
     double L = walk.step_length_m, cad = walk.cadence_hz;
     {
         double Ld = 0, cd = 0;
         default_step(B.leg_m + B.ankle_h_px / ppm, walk.speed, Ld, cd);
-        if (L <= 0) L = Ld;
+        if (L <= 0) {
+            L = Ld;
+            // The drawn path is where the person walks: footprints k = 0..N lie at L/2 + k L
+            // (below), and the last one should end at the path's end (toe at `total`), not up to
+            // a step short of it. So the default step is stretched or shrunk to the nearest whole
+            // number of steps, by at most half a step over the walk. A step length the shot sets
+            // is kept as given; a looping gait cycle keeps its natural step (the path only has to
+            // be long enough).
+            const double usable = total - B.foot_m;
+            if (!walk.cycle && usable > 2.5 * Ld) {
+                double n = std::max(2.0, std::round(usable / Ld - 0.5));
+                while (usable / (n + 0.5) / 2 > 0.62 * reach) n += 1;  // never past the leg's reach
+                L = usable / (n + 0.5);
+            }
+        }
         if (cad <= 0) cad = walk.speed / L;
     }
     plan.L = L;
     plan.T = 1.0 / cad;
     plan.Ts = plan.T * (1.0 + walk.double_support);
     plan.w = walk.step_width_m;
-    const double reach = 0.985 * B.leg_m;  // m: legs are never straightened fully
     if (L / 2 > 0.62 * reach)
         return Error{"", "/walk/step_length", "step length " + fmt(L) + " m is longer than the leg allows (at most " +
                                                   fmt(2 * 0.62 * reach) + " m for a leg of " + fmt(B.leg_m) + " m)"};
@@ -396,11 +411,10 @@ Result<Motion> simulate_walk_impl(const RigData& rig, const WalkParams& walk, do
 
     // Footprints along the path: left first, alternate; on stairs each foot is moved onto a tread.
     const double heel = 0.06;  // m behind the ankle
-    const double total = path.length();
     std::vector<double> sig;
     {
         double s = L / 2;
-        while (s + B.foot_m <= total) {
+        while (s + B.foot_m <= total + 1e-9) {  // (a fitted last step ends at `total` up to rounding)
             double sp = s;
             if (walk.profile.kind == GroundProfile::Kind::Steps) {
                 for (std::size_t j = 0; j < walk.profile.points.size(); ++j) {
