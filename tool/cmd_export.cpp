@@ -10,7 +10,6 @@
 #include "dyntex/formats/export_scene.hpp"
 #include "dyntex/formats/gltf_writer.hpp"
 #include "dyntex/formats/layer_stack_io.hpp"
-#include "dyntex/formats/motion_json.hpp"
 #include "dyntex/formats/shot_json.hpp"
 #include "dyntex/formats/usd_writer.hpp"
 #include "dyntex/rig/regions.hpp"
@@ -40,7 +39,7 @@ int run_export(const ExportArgs& a, const GlobalOptions& g) {
     layer_notes(g, scene->shot.layers_path, scene->stack.notes);
     std::optional<Motion> motion;
     if (!a.motion.empty()) {
-        auto m = read_motion(a.motion);
+        auto m = load_motion_for(a.motion, scene->shot.rig);
         if (!m) return report(m.error());
         motion = std::move(*m);
     }

@@ -6,8 +6,8 @@
 
 #include "command.hpp"
 #include "dyntex/core/pose.hpp"
-#include "dyntex/formats/motion_json.hpp"
 #include "dyntex/formats/shot_json.hpp"
+#include "shot_scene.hpp"
 
 namespace dyntex::tool {
 
@@ -41,16 +41,9 @@ int run_pose(const PoseArgs& a) {
     Motion motion;
     if (!a.rest) {
         if (a.motion.empty()) return report(Error{"", "--motion", "give --motion X.motion.json (or --rest)", 2});
-        Result<Motion> m = read_motion(a.motion);
+        Result<Motion> m = load_motion_for(a.motion, rig);
         if (!m) return report(m.error());
         motion = std::move(m.value());
-        for (std::size_t i = 0; i < motion.channels.size(); ++i) {
-            const Channel& c = motion.channels[i];
-            const std::size_t limit = c.kind == ChannelKind::BoneAngle ? rig.bones.size() : rig.nodes.size();
-            if (static_cast<std::size_t>(c.index) >= limit)
-                return report(Error{a.motion, "/channels/" + std::to_string(i) + "/index",
-                                    "refers to a bone or node the shot's rig does not have"});
-        }
     }
     nlohmann::json out;
     out["times"] = times;

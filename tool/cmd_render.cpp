@@ -17,7 +17,6 @@
 #include "dyntex/formats/atomic_file.hpp"
 #include "dyntex/formats/colour.hpp"
 #include "dyntex/formats/layer_stack_io.hpp"
-#include "dyntex/formats/motion_json.hpp"
 #include "dyntex/formats/plate_writer.hpp"
 #include "dyntex/formats/shot_json.hpp"
 #include "dyntex/render/renderer.hpp"
@@ -79,7 +78,7 @@ int run_render(const RenderArgs& a, const GlobalOptions& g) {
     } else {
         if (a.motion.empty())
             return report(Error{"", "--motion", "a motion file is needed (dyntex bake writes one), or --rest", 2});
-        Result<Motion> m = read_motion(a.motion);
+        Result<Motion> m = load_motion_for(a.motion, scene->shot.rig);
         if (!m) return report(m.error());
         motion = std::move(m.value());
     }

@@ -1,6 +1,7 @@
 #include "shot_scene.hpp"
 
 #include "dyntex/formats/layer_stack_io.hpp"
+#include "dyntex/formats/motion_json.hpp"
 #include "dyntex/formats/shot_json.hpp"
 #include "dyntex/rig/regions.hpp"
 
@@ -13,6 +14,17 @@ Status check_rig_layers(const ShotData& s, const LayerStack& stack) {
             return Error{s.rig_path.empty() ? s.shot_file : s.rig_path, "layer '" + s.rig.layer_names[i] + "'",
                          "the rig's bones name a layer that " + s.layers_path + " does not have"};
     return {};
+}
+
+Result<Motion> load_motion_for(const std::string& motion_path, const RigData& rig) {
+    Result<Motion> m = read_motion(motion_path);
+    if (!m) return m.error();
+    if (Status fits = motion_fits_rig(m.value(), rig); !fits) {
+        Error e = fits.error();
+        e.file = motion_path;
+        return e;
+    }
+    return m;
 }
 
 Result<ShotScene> load_shot_scene(const std::string& shot_path, const std::string& ocio_override) {

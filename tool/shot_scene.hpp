@@ -7,6 +7,7 @@
 
 #include "dyntex/core/card_mesh.hpp"
 #include "dyntex/core/image.hpp"
+#include "dyntex/core/motion.hpp"
 #include "dyntex/core/shot.hpp"
 #include "dyntex/core/status.hpp"
 #include "dyntex/formats/colour.hpp"
@@ -27,6 +28,10 @@ Status check_rig_layers(const ShotData& shot, const LayerStack& stack);
 /// $OCIO, else dyntex's own), checks that the working and output spaces exist in it, reads the
 /// layer stack, checks that every layer the rig names is in it, and builds the card meshes.
 Result<ShotScene> load_shot_scene(const std::string& shot_path, const std::string& ocio_override = "");
+
+/// Reads a motion file (read_motion) and checks that it drives this rig (motion_fits_rig): a
+/// motion baked for another shot, or before the rig changed, is an error naming the motion file.
+Result<Motion> load_motion_for(const std::string& motion_path, const RigData& rig);
 
 /// The layer groups that composite as one picture (LayerGroup: faded, or isolated with a mode),
 /// as `inspect --json` lists them and the plates' composite part carries them

@@ -100,3 +100,40 @@ TEST(Motion, LocalAnglesAccumulateParentsFirstInAnyOrder) {
     const Pose q = cyc.evaluate(0.0, 2, 3);
     EXPECT_TRUE(std::isfinite(q.bone_angle[0]) && std::isfinite(q.bone_angle[1]));
 }
+
+// A motion drives only the rig it was made for: the topology its file records must be the rig's,
+// and every channel must name one of the rig's bones or nodes. Each refusal points at the part of
+// the motion file that does not fit.
+TEST(Motion, FitsOnlyTheRigItWasMadeFor) {
+    const RigData rig = chain();
+    Motion m;
+    m.rig_node_count = static_cast<int>(rig.nodes.size());
+    for (const Bone& b : rig.bones) m.rig_bones.push_back({b.from, b.to});
+    m.channels.push_back(Channel{ChannelKind::BoneAngle, 1});
+    m.channels.push_back(Channel{ChannelKind::RootX, 0});
+    EXPECT_TRUE(motion_fits_rig(m, rig).is_ok());
+
+    Motion fewer = m;
+    fewer.rig_node_count += 1;
+    ASSERT_FALSE(motion_fits_rig(fewer, rig).is_ok());
+    EXPECT_EQ(motion_fits_rig(fewer, rig).error().where, "/node_count");
+    EXPECT_NE(motion_fits_rig(fewer, rig).error().message.find("bake the motion again"), std::string::npos);
+
+    Motion rewired = m;
+    rewired.rig_bones[1] = {0, 2};  // b1 joins 1 and 2
+    ASSERT_FALSE(motion_fits_rig(rewired, rig).is_ok());
+    EXPECT_EQ(motion_fits_rig(rewired, rig).error().where, "/bones/1");
+
+    // Without a recorded rig (a motion made in memory) the channels are still checked.
+    Motion unknown = m;
+    unknown.rig_node_count = -1;
+    unknown.rig_bones.clear();
+    EXPECT_TRUE(motion_fits_rig(unknown, rig).is_ok());
+    unknown.channels.push_back(Channel{ChannelKind::BoneAngle, static_cast<int>(rig.bones.size())});
+    ASSERT_FALSE(motion_fits_rig(unknown, rig).is_ok());
+    EXPECT_EQ(motion_fits_rig(unknown, rig).error().where, "/channels/2/index");
+    unknown.channels.back() = Channel{ChannelKind::RootY, static_cast<int>(rig.nodes.size())};
+    EXPECT_EQ(motion_fits_rig(unknown, rig).error().where, "/channels/2/index");
+    unknown.channels.back() = Channel{ChannelKind::BoneLocalAngle, 1, -1};
+    EXPECT_EQ(motion_fits_rig(unknown, rig).error().where, "/channels/2/parent");
+}

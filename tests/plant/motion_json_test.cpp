@@ -40,6 +40,11 @@ TEST(MotionJson, RoundTripEvaluatesTheSame) {
     EXPECT_EQ(r->channels[0].mean, a.mean);  // round-trip precision: bit-exact
     EXPECT_EQ(r->channels[0].harmonics, a.harmonics);
     EXPECT_EQ(r->channels[1].samples, s.samples);
+    // It records the rig it was written for, and so fits that rig.
+    EXPECT_EQ(r->rig_node_count, static_cast<int>(rig.nodes.size()));
+    ASSERT_EQ(r->rig_bones.size(), rig.bones.size());
+    EXPECT_EQ(r->rig_bones[2][1], rig.bones[2].to);
+    EXPECT_TRUE(motion_fits_rig(r.value(), rig).is_ok());
     for (double t : {0.0, 1.3, 8.0})
         EXPECT_EQ(r->evaluate(t, 3, 4).bone_angle, m.evaluate(t, 3, 4).bone_angle);
     // the same motion gives the same bytes
@@ -58,6 +63,15 @@ TEST(MotionJson, BadFileNamesFileAndPointer) {
     ASSERT_FALSE(r.is_ok());
     EXPECT_EQ(r.error().file, path);
     EXPECT_NE(r.error().where.find("period"), std::string::npos) << r.error().to_string();
+    // The rig it was made for is node_count and bones together: one without the other is refused.
+    {
+        std::ofstream f(path);
+        f << R"({"schema": "dyntex.motion", "version": 1, "source": "plant", "period": 4, "fps": 24,
+                 "periodic": true, "bones": [[0, 1]], "channels": []})";
+    }
+    auto half = read_motion(path);
+    ASSERT_FALSE(half.is_ok());
+    EXPECT_NE(half.error().to_string().find("node_count"), std::string::npos) << half.error().to_string();
     std::filesystem::remove(path);
 }
 

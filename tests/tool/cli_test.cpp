@@ -168,3 +168,28 @@ TEST_F(Cli, RunRendersWithinItsMemoryLimit) {
     EXPECT_EQ(plates, 2) << r.output;
     EXPECT_EQ(run_tool("run " + shot + " --memory-limit plenty", dir).status, 2);
 }
+
+// A motion file baked for another shot (here a walk of 12 bones on the grass's 50) is refused by
+// every tool that applies one, naming the motion file and what does not fit, and nothing is
+// written; the grass's own motion renders.
+TEST_F(Cli, MotionOfAnotherRigIsRefused) {
+    const std::string ex = std::string(DYNTEX_SOURCE_DIR) + "/pipeline_examples/";
+    const std::string grass = ex + "grass/grass.shot.json";
+    ASSERT_EQ(run_tool("-q bake " + ex + "person/person_walk.shot.json -o walk.motion.json", dir).status, 0);
+    ASSERT_EQ(run_tool("-q bake " + grass + " -o grass.motion.json", dir).status, 0);
+    const auto before = listing();
+    for (const std::string cmd : {"render " + grass + " --motion walk.motion.json --frames 1001 -o p.####.exr",
+                                  "export " + grass + " --motion walk.motion.json -o g.glb",
+                                  "pose " + grass + " --motion walk.motion.json"}) {
+        const CommandResult r = run_tool("-q " + cmd, dir);
+        EXPECT_EQ(r.status, 1) << cmd << ": " << r.output;
+        EXPECT_NE(r.output.find("walk.motion.json: /node_count: the motion was made for a rig of 13 nodes and 12 bones; "
+                                "the shot's rig has 61 nodes and 50 bones"),
+                  std::string::npos)
+            << r.output;
+        EXPECT_EQ(listing(), before) << cmd << " left files behind";
+    }
+    const CommandResult ok = run_tool("-q render " + grass + " --motion grass.motion.json --frames 1001 -o p.####.exr", dir);
+    EXPECT_EQ(ok.status, 0) << ok.output;
+    EXPECT_TRUE(fs::exists(dir / "p.1001.exr"));
+}

@@ -275,6 +275,12 @@ Result<Motion> read_motion(const std::string& path) {
     m.period = j.at("period").get<double>();
     m.fps = j.at("fps").get<double>();
     m.periodic = j.at("periodic").get<bool>();
+    // The rig it was baked for (motion_fits_rig() compares it with a shot's; the schema wants
+    // both or neither).
+    if (j.contains("node_count")) {
+        m.rig_node_count = j.at("node_count").get<int>();
+        for (const auto& b : j.at("bones")) m.rig_bones.push_back({b[0].get<int>(), b[1].get<int>()});
+    }
     const auto& chs = j.at("channels");
     for (std::size_t i = 0; i < chs.size(); ++i) {
         const auto& cj = chs[i];

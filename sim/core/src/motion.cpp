@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <string>
 
 namespace dyntex {
 
@@ -88,6 +89,37 @@ Pose Motion::evaluate(double t, std::size_t bone_count, std::size_t node_count) 
         }
     }
     return p;
+}
+
+Status motion_fits_rig(const Motion& m, const RigData& rig) {
+    const auto n = [](std::size_t v) { return std::to_string(v); };
+    const std::string again = ": bake the motion again from this shot (dyntex bake)";
+    if (m.rig_node_count >= 0 &&
+        (static_cast<std::size_t>(m.rig_node_count) != rig.nodes.size() || m.rig_bones.size() != rig.bones.size()))
+        return Error{"", "/node_count", "the motion was made for a rig of " + n(static_cast<std::size_t>(m.rig_node_count)) +
+                                            " nodes and " + n(m.rig_bones.size()) + " bones; the shot's rig has " +
+                                            n(rig.nodes.size()) + " nodes and " + n(rig.bones.size()) + " bones" + again};
+    if (m.rig_node_count >= 0)
+        for (std::size_t b = 0; b < rig.bones.size(); ++b)
+            if (m.rig_bones[b][0] != rig.bones[b].from || m.rig_bones[b][1] != rig.bones[b].to)
+                return Error{"", "/bones/" + n(b),
+                             "the motion's bone " + n(b) + " joins nodes " + n(static_cast<std::size_t>(m.rig_bones[b][0])) +
+                                 " and " + n(static_cast<std::size_t>(m.rig_bones[b][1])) + ", the shot's bone '" +
+                                 rig.bones[b].name + "' joins " + n(static_cast<std::size_t>(rig.bones[b].from)) + " and " +
+                                 n(static_cast<std::size_t>(rig.bones[b].to)) + again};
+    for (std::size_t i = 0; i < m.channels.size(); ++i) {
+        const Channel& c = m.channels[i];
+        const bool bone = c.kind == ChannelKind::BoneAngle || c.kind == ChannelKind::BoneLocalAngle;
+        const std::size_t limit = bone ? rig.bones.size() : rig.nodes.size();
+        const bool bad_parent = c.kind == ChannelKind::BoneLocalAngle &&
+                                (c.parent < 0 || static_cast<std::size_t>(c.parent) >= rig.bones.size());
+        if (c.index < 0 || static_cast<std::size_t>(c.index) >= limit || bad_parent)
+            return Error{"", "/channels/" + n(i) + (bad_parent ? "/parent" : "/index"),
+                         std::string("channel ") + n(i) + " drives " + (bone ? "bone " : "node ") +
+                             std::to_string(bad_parent ? c.parent : c.index) + ", which the shot's rig (" +
+                             n(rig.bones.size()) + " bones, " + n(rig.nodes.size()) + " nodes) does not have" + again};
+    }
+    return {};
 }
 
 }  // namespace dyntex

@@ -5,7 +5,11 @@
 #include <string>
 #include <vector>
 
+#include <array>
+
 #include "dyntex/core/pose.hpp"
+#include "dyntex/core/rig.hpp"
+#include "dyntex/core/status.hpp"
 
 namespace dyntex {
 
@@ -48,12 +52,22 @@ struct Motion {
     double fps = 24.0;      ///< frames per second the motion was made for
     bool periodic = true;   ///< evaluate(t) wraps t into [0, period)
     std::vector<Channel> channels;
+    /// The rig the motion was made for, as a motion file records it (node count -1 and no bones
+    /// when not known, e.g. a motion made in memory): a motion only fits a rig of that topology.
+    int rig_node_count = -1;
+    std::vector<std::array<int, 2>> rig_bones;  ///< each bone's (from, to) nodes, in bone order
 
     /// Pose at time t (s). Channels not present stay at rest. Pose::bone_angle holds WORLD angles:
     /// a BoneLocalAngle channel's value is added to its parent bone's world angle (resolved
     /// parents first, whatever the channel order; a cycle of parents is cut where it closes).
     Pose evaluate(double t, std::size_t bone_count, std::size_t node_count) const;
 };
+
+/// Whether `m` can drive `rig`: the rig it records (rig_node_count, rig_bones) is this rig's
+/// topology, and every channel's bone or node is one of the rig's. Otherwise an Error whose
+/// `where` is a JSON pointer into the motion file (the caller names the file): a motion baked
+/// for another rig, or for this one before its skeleton changed, would move the wrong bones.
+Status motion_fits_rig(const Motion& m, const RigData& rig);
 
 /// Value of one channel at t (s), honouring Motion::periodic for sampled channels.
 double evaluate_channel(const Channel& c, double t, double period, bool periodic);
