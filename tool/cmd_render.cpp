@@ -19,6 +19,7 @@
 #include "dyntex/formats/layer_stack_io.hpp"
 #include "dyntex/formats/plate_writer.hpp"
 #include "dyntex/formats/shot_json.hpp"
+#include "dyntex/render/render_key.hpp"
 #include "dyntex/render/renderer.hpp"
 #include "dyntex/rig/regions.hpp"
 #include "shot_scene.hpp"
@@ -166,6 +167,9 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     ro.scale = a.scale;
     po.scale = a.scale;
     if (!stack.groups.empty()) po.layer_groups_json = layer_groups_json(stack).dump();
+    // What these plates are made of, for --skip-existing (before the layers' pixels are freed).
+    po.render_key = plate_render_key(render::input_key(shot.rig, stack, cards, ro), render::motion_key(motion),
+                                     shot.start_frame, whole_loop ? loop_frames : 0, po);
     Result<render::Renderer> renderer = render::Renderer::create(shot.rig, stack, cards, ro);
     if (!renderer) {
         Error e = renderer.error();
@@ -191,21 +195,30 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     expect.motion_vectors = po.motion_vectors;
     expect.layer_vectors = po.layer_vectors;
     expect.half = po.half;
+    expect.render_key = po.render_key;
 
     std::vector<int> todo;
-    int stale = 0;
+    int stale = 0, other_render = 0;
     for (int f : frames) {
         // An interrupted render's temporaries (hidden, beside the plates) are cleared.
         stale += remove_stale_temporaries(expand_frame_pattern(pattern, f));
         if (a.skip_existing) {
             const std::string path = expand_frame_pattern(pattern, f);
-            if (fs::exists(path) && check_plate(path, expect)) continue;
+            if (fs::exists(path)) {
+                const Status kept = check_plate(path, expect);
+                if (kept) continue;
+                other_render += kept.error().where == "dyntex:renderKey";
+            }
         }
         todo.push_back(f);
     }
     if (stale > 0) info(g, "render: removed " + std::to_string(stale) + " temporary files an interrupted render left");
     if (todo.size() < frames.size())
         info(g, "render: " + std::to_string(frames.size() - todo.size()) + " complete plates kept (--skip-existing)");
+    if (other_render > 0)
+        info(g, "render: " + std::to_string(other_render) + (other_render == 1 ? " plate was" : " plates were") +
+                    " made from other inputs or options (motion, layers, rig, shutter, ...) and " +
+                    (other_render == 1 ? "is" : "are") + " rendered again");
 
     const bool preview_gif = a.preview_gif || shot.outputs.preview_gif;
     const bool preview = a.preview || shot.outputs.preview || preview_gif;
@@ -302,7 +315,7 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
         at_once);
     progress.finish();
     if (!st) return st;
-    info(g, "render: wrote " + std::to_string(todo.size()) + " plates to " + pattern);
+    info(g, "render: wrote " + std::to_string(todo.size()) + (todo.size() == 1 ? " plate to " : " plates to ") + pattern);
     if (!preview) return {};
     // A plate kept by --skip-existing gets the preview it lacks, from the plate itself.
     std::vector<std::string> pngs;

@@ -290,6 +290,21 @@ TEST(ExrPlate, CheckFindsCompleteAndDamagedPlates) {
         EXPECT_FALSE(check_plate(cut, ex)) << frac;
     }
     EXPECT_FALSE(check_plate((dir / "missing.exr").string(), ex));
+    // A plate records the render that made it; asked for another render's key, it is refused
+    // as such (where: the attribute), and a plate without a key is never this render's.
+    PlateOptions keyed;
+    keyed.render_key = "0123456789abcdef";
+    const std::string kp = (dir / "keyed.exr").string();
+    ASSERT_TRUE(write_plate(kp, view_of(r.frame), keyed));
+    PlateExpectation want = ex;
+    want.render_key = keyed.render_key;
+    EXPECT_TRUE(check_plate(kp, want));
+    EXPECT_TRUE(check_plate(kp, ex));  // no key asked for
+    want.render_key = "fedcba9876543210";
+    ASSERT_FALSE(check_plate(kp, want));
+    EXPECT_EQ(check_plate(kp, want).error().where, "dyntex:renderKey");
+    ASSERT_FALSE(check_plate(path, want));
+    EXPECT_EQ(check_plate(path, want).error().where, "dyntex:renderKey");
     fs::remove_all(dir);
 }
 

@@ -650,3 +650,37 @@ TEST(RenderTool, ProxyPlatesAreHalfSizeAndNotKeptForFullSize) {
     EXPECT_NE(run_tool("render " + shot_path + " --motion " + motion + frames + " -o " + out + " --scale 0"), 0);
     fs::remove_all(dir);
 }
+
+// --skip-existing keeps only this render's plates: after the motion changes (a re-bake), a
+// resumed render makes every plate again, with the new motion, and says so; run once more with
+// the same motion, it keeps them all.
+TEST(RenderTool, SkipExistingRendersAnotherMotionsPlatesAgain) {
+    const fs::path dir = temp_dir("rekey");
+    const std::string shot_path = kExamples + "/grass/grass.shot.json";
+    Result<ShotData> shot = load_shot(shot_path);
+    ASSERT_TRUE(shot) << shot.error().to_string();
+    const fs::path a = dir / "a", b = dir / "b";
+    fs::create_directories(a);
+    fs::create_directories(b);
+    const std::string old_motion = write_sway_motion(shot.value(), a, 0.05);
+    const std::string new_motion = write_sway_motion(shot.value(), b, 0.08);
+    const std::string frames = " --frames " + std::to_string(shot->start_frame) + "-" + std::to_string(shot->start_frame + 1);
+    const std::string out = (dir / "p.####.exr").string(), fresh = (dir / "fresh" / "p.####.exr").string();
+    ASSERT_EQ(run_tool("render " + shot_path + " --motion " + old_motion + frames + " -o " + out), 0);
+    ASSERT_EQ(run_tool("render " + shot_path + " --motion " + new_motion + frames + " -o " + fresh), 0);
+    int status = 0;
+    const std::string said = tool_output(std::string(DYNTEX_TOOL) + " render " + shot_path + " --motion " + new_motion +
+                                             frames + " -o " + out + " --skip-existing", status);
+    ASSERT_EQ(status, 0) << said;
+    EXPECT_NE(said.find("2 plates were made from other inputs or options"), std::string::npos) << said;
+    for (int f = shot->start_frame; f <= shot->start_frame + 1; ++f) {
+        const Plate got = read_plate(expand_frame_pattern(out, f)), want = read_plate(expand_frame_pattern(fresh, f));
+        EXPECT_EQ(got.rgba.pixels, want.rgba.pixels) << "frame " << f << " kept the old motion's picture";
+    }
+    const std::string again = tool_output(std::string(DYNTEX_TOOL) + " render " + shot_path + " --motion " + new_motion +
+                                              frames + " -o " + out + " --skip-existing", status);
+    ASSERT_EQ(status, 0) << again;
+    EXPECT_NE(again.find("2 complete plates kept"), std::string::npos) << again;
+    EXPECT_EQ(again.find("other inputs"), std::string::npos) << again;
+    fs::remove_all(dir);
+}

@@ -15,6 +15,7 @@
 #include <OpenEXR/ImfStringAttribute.h>
 #include <OpenEXR/ImfTimeCode.h>
 
+#include <OpenImageIO/hash.h>
 #include <OpenImageIO/imagebuf.h>
 #include <OpenImageIO/imagebufalgo.h>
 #include <OpenImageIO/imageio.h>
@@ -151,6 +152,7 @@ Status write_plate(const std::string& path, const PlateFrameView& frame, const P
     headers.push_back(base_header(W, H, o));
     for (const char* c : kRGBA) headers[0].channels().insert(c, Imf::Channel(colour_type));
     if (!o.layer_groups_json.empty()) headers[0].insert("dyntex:layerGroups", Imf::StringAttribute(o.layer_groups_json));
+    if (!o.render_key.empty()) headers[0].insert("dyntex:renderKey", Imf::StringAttribute(o.render_key));
     if (mv)
         for (const char* c : kVectors) headers[0].channels().insert(c, Imf::Channel(Imf::FLOAT));
     struct PartData { const ImageRGBA* im; Imath::Box2i dw; };
@@ -224,12 +226,46 @@ Status write_plate(const std::string& path, const PlateFrameView& frame, const P
     return commit_temporary(tmp, path);
 }
 
+std::string plate_render_key(std::uint64_t input_key, std::uint64_t motion_key, int start_frame, long wrap_frames,
+                             const PlateOptions& o) {
+    // One buffer of every field, length-prefixed strings, hashed once.
+    std::string b;
+    auto add = [&b](const auto& v) { b.append(reinterpret_cast<const char*>(&v), sizeof v); };
+    auto add_text = [&](const std::string& t) { add(t.size()); b += t; };
+    add(input_key);
+    add(motion_key);
+    add(start_frame);
+    add(wrap_frames);
+    add(o.half);
+    add(o.compression);
+    add(o.single_part);
+    add(o.motion_vectors);
+    add(o.layer_vectors);
+    add(o.fps);
+    add_text(o.colour_space);
+    add(o.chromaticities.has_value());
+    if (o.chromaticities) add(*o.chromaticities);
+    add_text(o.software);
+    add(o.scale);
+    add_text(o.layer_groups_json);
+    char hex[17];
+    std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(OIIO::xxhash::XXH64(b.data(), b.size(), 0)));
+    return hex;
+}
+
 Status check_plate(const std::string& path, const PlateExpectation& ex) {
     try {
         Imf::MultiPartInputFile in(path.c_str(), 0);
         const int n = in.parts();
         if (n != static_cast<int>(ex.part_names.size()))
             return Error{path, "", "has " + std::to_string(n) + " parts, expected " + std::to_string(ex.part_names.size())};
+        if (!ex.render_key.empty()) {
+            const auto* key = in.header(0).findTypedAttribute<Imf::StringAttribute>("dyntex:renderKey");
+            if (key == nullptr || key->value() != ex.render_key)
+                return Error{path, "dyntex:renderKey",
+                             "was made by a render of other inputs or options (" + (key ? key->value() : std::string("no key")) +
+                                 ", this render's is " + ex.render_key + ")"};
+        }
         for (int p = 0; p < n; ++p) {
             const Imf::Header& h = in.header(p);
             const std::string want = ex.part_names[p];

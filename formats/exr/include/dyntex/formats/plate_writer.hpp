@@ -14,7 +14,8 @@
 // Colour channels are half (or float on request); motion vectors are always float (data).
 // Header (every part): chromaticities and "oiio:ColorSpace" of the output space,
 // framesPerSecond (a rational: 24/1, 24000/1001 for 23.976), timeCode (SMPTE, from the frame
-// number at the rounded frame rate), "dyntex:frame" (int), "software", compression.
+// number at the rounded frame rate), "dyntex:frame" (int), "software", compression; the
+// composite part also "dyntex:renderKey" (what made it: plate_render_key).
 //
 // Motion vectors (the convention Nuke's VectorBlur/Kronos use with "forward"/"backward"
 // channel sets, Nuke's image y axis pointing UP): in pixels per frame,
@@ -26,6 +27,7 @@
 //
 // Every plate is written to a temporary name beside the target and renamed when complete.
 #include <array>
+#include <cstdint>
 #include <optional>
 #include <string>
 #include <vector>
@@ -58,7 +60,19 @@ struct PlateOptions {
     /// "dyntex:layerGroups" string attribute when not empty), so a compositor's script can
     /// rebuild the composite from the parts.
     std::string layer_groups_json;
+    /// What made the plate (plate_render_key), written as the composite part's
+    /// "dyntex:renderKey" string attribute when not empty: --skip-existing keeps a plate only
+    /// when it is this render's.
+    std::string render_key;
 };
+
+/// 16 hex digits identifying a render's plates: XXH64 over the renderer's inputs
+/// (render::input_key), the motion (render::motion_key), how frame numbers map to times (the
+/// start frame; `wrap_frames` > 0 when frames wrap into one loop of that many), and every
+/// PlateOptions field that changes a plate's bytes but the frame number (`software` carries
+/// dyntex's version, so a new build renders again).
+std::string plate_render_key(std::uint64_t input_key, std::uint64_t motion_key, int start_frame, long wrap_frames,
+                             const PlateOptions& options);
 
 /// One layer's picture over its box of the canvas.
 struct PlateLayerView {
@@ -100,6 +114,9 @@ struct PlateExpectation {
     bool layer_vectors = false;            ///< the layer parts have vector channels too
     std::optional<bool> half;              ///< colour channels half (true) or float (false); unset: either
     bool read_pixels = true;               ///< decode every part (catches damaged chunks)
+    /// Not empty: the plate's "dyntex:renderKey" must be this (else the error's `where` is
+    /// "dyntex:renderKey": a plate of another render, not a damaged one).
+    std::string render_key;
 };
 
 /// "Is this plate complete and valid" (for --skip-existing): it opens as OpenEXR, has the

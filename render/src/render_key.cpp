@@ -1,0 +1,112 @@
+#include "dyntex/render/render_key.hpp"
+
+#include <string>
+#include <type_traits>
+#include <vector>
+
+#include <OpenImageIO/hash.h>
+
+namespace dyntex::render {
+
+namespace {
+
+// Chained XXH64: each piece is hashed with the key so far as its seed. Scalars are added by
+// value and strings and arrays with their length first, so no two different inputs run together.
+class Key {
+public:
+    void bytes(const void* p, std::size_t n) { h_ = OIIO::xxhash::XXH64(p, n, h_); }
+    template <class T>
+    void value(const T& v) {
+        static_assert(std::is_trivially_copyable_v<T>);
+        bytes(&v, sizeof v);
+    }
+    void text(const std::string& s) {
+        value(s.size());
+        bytes(s.data(), s.size());
+    }
+    template <class T>
+    void array(const std::vector<T>& v) {
+        static_assert(std::is_trivially_copyable_v<T>);
+        value(v.size());
+        bytes(v.data(), v.size() * sizeof(T));
+    }
+    [[nodiscard]] std::uint64_t get() const { return h_; }
+
+private:
+    std::uint64_t h_ = 0x64796e746578ull;  // "dyntex"
+};
+
+}  // namespace
+
+std::uint64_t input_key(const RigData& rig, const LayerStack& stack, const CardSet& cards, const RenderOptions& o) {
+    Key k;
+    k.value(o.fps);
+    k.value(o.layer_images);
+    k.value(o.motion_vectors);
+    k.value(o.shutter_angle_deg);
+    k.value(o.blur_samples);
+    k.value(o.scale);
+    k.value(stack.canvas_width);
+    k.value(stack.canvas_height);
+    k.text(stack.working_space);
+    k.value(stack.layers.size());
+    for (const Layer& l : stack.layers) {
+        k.value(l.visible);
+        if (!l.visible) continue;
+        k.text(l.name);
+        k.text(l.group_path);
+        k.value(l.x);
+        k.value(l.y);
+        k.value(l.opacity);
+        k.value(l.blend);
+        k.value(l.clip_base);
+        k.value(l.image.width);
+        k.value(l.image.height);
+        k.array(l.image.pixels);
+    }
+    k.value(stack.groups.size());
+    for (const LayerGroup& g : stack.groups) {
+        k.value(g.first);
+        k.value(g.last);
+        k.value(g.opacity);
+        k.value(g.isolated);
+        k.value(g.blend);
+    }
+    k.value(cards.meshes.size());
+    for (const CardMesh& m : cards.meshes) {
+        k.value(m.layer);
+        k.array(m.vertices);
+        k.array(m.triangles);
+    }
+    k.value(rig.nodes.size());
+    for (const Node& n : rig.nodes) {
+        k.value(n.pos);
+        k.value(n.fixed);
+    }
+    k.value(rig.bones.size());
+    for (const Bone& b : rig.bones) {
+        k.value(b.from);
+        k.value(b.to);
+    }
+    return k.get();
+}
+
+std::uint64_t motion_key(const Motion& m) {
+    Key k;
+    k.value(m.period);
+    k.value(m.periodic);
+    k.value(m.channels.size());
+    for (const Channel& c : m.channels) {
+        k.value(c.kind);
+        k.value(c.index);
+        k.value(c.parent);
+        k.value(c.mean);
+        k.array(c.harmonics);
+        k.value(c.t0);
+        k.value(c.dt);
+        k.array(c.samples);
+    }
+    return k.get();
+}
+
+}  // namespace dyntex::render

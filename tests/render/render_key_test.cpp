@@ -1,0 +1,111 @@
+// The render key (render_key.hpp, plate_render_key): equal for the same inputs, different when
+// anything that reaches a plate's bytes changes, so --skip-existing never keeps another render's
+// plate; and blind to what does not (the frame number, a channel's name).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <set>
+
+#include "dyntex/formats/plate_writer.hpp"
+#include "dyntex/render/render_key.hpp"
+#include "dyntex/render/test_scene.hpp"
+
+using namespace dyntex;
+using namespace dyntex::render;
+
+TEST(RenderKey, ChangesWithEveryInputThatReachesAFrame) {
+    const TestScene sc = make_swaying_plant({});
+    const RenderOptions opt;
+    const std::uint64_t base = input_key(sc.rig, sc.stack, sc.cards, opt);
+    EXPECT_EQ(input_key(sc.rig, sc.stack, sc.cards, opt), base);
+    const TestScene again = make_swaying_plant({});
+    EXPECT_EQ(input_key(again.rig, again.stack, again.cards, opt), base);
+
+    std::set<std::uint64_t> seen{base};
+    auto differs = [&](const RigData& rig, const LayerStack& stack, const CardSet& cards, const RenderOptions& o,
+                       const char* what) {
+        const std::uint64_t k = input_key(rig, stack, cards, o);
+        EXPECT_TRUE(seen.insert(k).second) << what << " did not change the key";
+    };
+    {
+        LayerStack s = sc.stack;  // one float of one pixel, by one ulp
+        float& v = s.layers[1].image.pixels[1234];
+        v = std::nextafter(v, 2.0f);
+        differs(sc.rig, s, sc.cards, opt, "a pixel");
+    }
+    {
+        LayerStack s = sc.stack;
+        s.layers[1].opacity = 0.5f;
+        differs(sc.rig, s, sc.cards, opt, "a layer's opacity");
+    }
+    {
+        LayerStack s = sc.stack;
+        s.layers[1].blend = BlendMode::Screen;
+        differs(sc.rig, s, sc.cards, opt, "a layer's blend mode");
+    }
+    {
+        LayerStack s = sc.stack;
+        s.layers[1].x += 1;
+        differs(sc.rig, s, sc.cards, opt, "a layer's position");
+    }
+    {
+        CardSet c = sc.cards;
+        c.meshes[0].vertices[3].rest.x += 1e-9;
+        differs(sc.rig, sc.stack, c, opt, "a card vertex");
+    }
+    {
+        CardSet c = sc.cards;
+        c.meshes[0].vertices[3].weights[0] = 0.5f;
+        differs(sc.rig, sc.stack, c, opt, "a skinning weight");
+    }
+    {
+        RigData r = sc.rig;
+        r.nodes[2].pos.y -= 1;
+        differs(r, sc.stack, sc.cards, opt, "a rest node");
+    }
+    for (int i = 0; i < 3; ++i) {
+        RenderOptions o = opt;
+        if (i == 0) o.shutter_angle_deg = 180;
+        if (i == 1) o.scale = 0.5;
+        if (i == 2) o.fps = 25;
+        differs(sc.rig, sc.stack, sc.cards, o, "an option");
+    }
+
+    const std::uint64_t m = motion_key(sc.motion);
+    Motion named = sc.motion;
+    named.fps = 30;  // evaluates the same at every t
+    EXPECT_EQ(motion_key(named), m);
+    Motion other = sc.motion;
+    other.channels[0].harmonics[0] *= 1.0 + 1e-12;
+    EXPECT_NE(motion_key(other), m);
+    other = sc.motion;
+    other.period *= 2;
+    EXPECT_NE(motion_key(other), m);
+}
+
+TEST(RenderKey, PlateKeyFollowsThePlateOptionsButNotTheFrame) {
+    const PlateOptions po;
+    const std::string base = plate_render_key(1, 2, 1001, 240, po);
+    EXPECT_EQ(base.size(), 16u);
+    PlateOptions frame = po;
+    frame.frame = 1077;
+    EXPECT_EQ(plate_render_key(1, 2, 1001, 240, frame), base);
+    std::set<std::string> seen{base};
+    auto differs = [&](const std::string& k, const char* what) { EXPECT_TRUE(seen.insert(k).second) << what; };
+    differs(plate_render_key(9, 2, 1001, 240, po), "the inputs");
+    differs(plate_render_key(1, 9, 1001, 240, po), "the motion");
+    differs(plate_render_key(1, 2, 1, 240, po), "the start frame");
+    differs(plate_render_key(1, 2, 1001, 0, po), "wrapping");
+    PlateOptions o = po;
+    o.half = false;
+    differs(plate_render_key(1, 2, 1001, 240, o), "float");
+    o = po;
+    o.compression = PlateCompression::Dwaa;
+    differs(plate_render_key(1, 2, 1001, 240, o), "compression");
+    o = po;
+    o.colour_space = "Linear Rec.709 (sRGB)";
+    differs(plate_render_key(1, 2, 1001, 240, o), "output space");
+    o = po;
+    o.software = "dyntex 9.9";
+    differs(plate_render_key(1, 2, 1001, 240, o), "version");
+}
