@@ -41,6 +41,7 @@ int run_export(const ExportArgs& a, const GlobalOptions& g) {
     if (!a.motion.empty()) {
         auto m = load_motion_for(a.motion, scene->shot.rig);
         if (!m) return report(m.error());
+        if (const std::string note = motion_loop_note(*m, scene->shot, a.motion); !note.empty()) info(g, "note: " + note);
         motion = std::move(*m);
     }
     ExportRequest req;

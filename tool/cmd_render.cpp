@@ -81,6 +81,7 @@ int run_render(const RenderArgs& a, const GlobalOptions& g) {
             return report(Error{"", "--motion", "a motion file is needed (dyntex bake writes one), or --rest", 2});
         Result<Motion> m = load_motion_for(a.motion, scene->shot.rig);
         if (!m) return report(m.error());
+        if (const std::string note = motion_loop_note(m.value(), scene->shot, a.motion); !note.empty()) info(g, "note: " + note);
         motion = std::move(m.value());
     }
     RenderRequest request = a.request;

@@ -1,5 +1,8 @@
 #include "shot_scene.hpp"
 
+#include <cmath>
+#include <cstdio>
+
 #include "dyntex/formats/layer_stack_io.hpp"
 #include "dyntex/formats/motion_json.hpp"
 #include "dyntex/formats/shot_json.hpp"
@@ -25,6 +28,14 @@ Result<Motion> load_motion_for(const std::string& motion_path, const RigData& ri
         return e;
     }
     return m;
+}
+
+std::string motion_loop_note(const Motion& motion, const ShotData& shot, const std::string& motion_path) {
+    // A walk's period is its duration (or its gait cycle's), not the shot's loop.
+    if (motion.source != "plant" || std::abs(motion.period - shot.period) <= 1e-9 * shot.period) return {};
+    char b[64];
+    std::snprintf(b, sizeof b, "%.6g s, the shot's %.6g s", motion.period, shot.period);
+    return motion_path + ": the motion loops in " + b + ": it follows the motion; bake again for the shot's loop";
 }
 
 Result<ShotScene> load_shot_scene(const std::string& shot_path, const std::string& ocio_override) {

@@ -33,6 +33,10 @@ Result<ShotScene> load_shot_scene(const std::string& shot_path, const std::strin
 /// motion baked for another shot, or before the rig changed, is an error naming the motion file.
 Result<Motion> load_motion_for(const std::string& motion_path, const RigData& rig);
 
+/// A note when a plant motion's loop is not the shot's (the shot's loop was edited after the
+/// bake): the plates and exports follow the motion's; empty when they agree.
+std::string motion_loop_note(const Motion& motion, const ShotData& shot, const std::string& motion_path);
+
 /// The layer groups that composite as one picture (LayerGroup: faded, or isolated with a mode),
 /// as `inspect --json` lists them and the plates' composite part carries them
 /// ("dyntex:layerGroups"): [{name, opacity, blend ("pass through" or the mode), layers}].

@@ -684,3 +684,26 @@ TEST(RenderTool, SkipExistingRendersAnotherMotionsPlatesAgain) {
     EXPECT_EQ(again.find("other inputs"), std::string::npos) << again;
     fs::remove_all(dir);
 }
+
+// A shot whose loop was edited after the bake: render says the plates follow the motion's loop
+// (one loop of the motion's frames), and renders them; a motion of the shot's loop says nothing.
+TEST(RenderTool, AMotionOfAnotherLoopIsNoted) {
+    const fs::path dir = temp_dir("loopnote");
+    const std::string shot_path = example_shot_variant("grass", dir, [](nlohmann::json& d) { d["loop"]["period"] = 4; });
+    Result<ShotData> shot = load_shot(shot_path);
+    ASSERT_TRUE(shot) << shot.error().to_string();
+    ShotData longer = shot.value();
+    longer.period = 5;
+    const std::string motion = write_sway_motion(longer, dir, 0.05);
+    int status = 0;
+    const std::string said = tool_output(std::string(DYNTEX_TOOL) + " render " + shot_path + " --motion " + motion +
+                                             " --frames 1001 -o " + (dir / "p.####.exr").string(), status);
+    ASSERT_EQ(status, 0) << said;
+    EXPECT_NE(said.find("the motion loops in 5 s, the shot's 4 s: it follows the motion"), std::string::npos) << said;
+    const std::string fits = write_sway_motion(shot.value(), dir, 0.05);
+    const std::string quiet = tool_output(std::string(DYNTEX_TOOL) + " render " + shot_path + " --motion " + fits +
+                                              " --frames 1001 -o " + (dir / "q.####.exr").string(), status);
+    ASSERT_EQ(status, 0) << quiet;
+    EXPECT_EQ(quiet.find("loops in"), std::string::npos) << quiet;
+    fs::remove_all(dir);
+}
