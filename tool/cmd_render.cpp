@@ -4,7 +4,9 @@
 //   [--preview-gif] [--scale F]
 //   [--ocio-config PATH]
 // Renders the shot's card meshes under the motion into colour-managed multi-part EXR plates.
+#include <algorithm>
 #include <atomic>
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -68,6 +70,12 @@ Result<std::vector<int>> parse_frames(const std::string& spec) {
 }
 
 int run_render(const RenderArgs& a, const GlobalOptions& g) {
+    // Plates are OpenEXR: a pattern ending otherwise would name EXR files .png or .tif.
+    if (const std::string& p = a.request.pattern; !p.empty()) {
+        std::string ext = fs::path(p).extension().string();
+        std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+        if (ext != ".exr") return report(Error{"", "-o " + p, "plates are OpenEXR files: end the pattern in .exr", 2});
+    }
     Result<ShotScene> scene = load_shot_scene(a.shot, a.ocio_config);
     if (!scene) return report(scene.error());
     layer_notes(g, scene->shot.layers_path, scene->stack.notes);

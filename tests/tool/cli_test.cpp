@@ -63,6 +63,10 @@ TEST_F(Cli, BadUsageExitsTwo) {
     EXPECT_EQ(run_tool("no-such-subcommand", dir).status, 2);
     EXPECT_EQ(run_tool("inspect", dir).status, 2);  // missing the shot
     EXPECT_EQ(run_tool("inspect a.shot.json --no-such-flag", dir).status, 2);
+    // Plates are OpenEXR whatever the pattern says; a .png pattern is a usage error, before any work.
+    const CommandResult png = run_tool("render a.shot.json --rest -o p.####.png", dir);
+    EXPECT_EQ(png.status, 2);
+    EXPECT_NE(png.output.find("-o p.####.png: plates are OpenEXR files: end the pattern in .exr"), std::string::npos) << png.output;
 }
 
 TEST_F(Cli, BadShotsExitOneNameFilePointerReasonAndCreateNothing) {
@@ -73,6 +77,9 @@ TEST_F(Cli, BadShotsExitOneNameFilePointerReasonAndCreateNothing) {
         {"misspelt", R"({"layers": {"psd": "art.psd"}, )" + rig + R"(, "loop": {"perod": 4}})", "/loop/perod", "did you mean 'period'"},
         {"wrongtype", R"({"layers": {"psd": "art.psd"}, )" + rig + R"(, "loop": {"period": "4"}})", "/loop/period", "string"},
         {"missinglayers", R"({"layers": {"psd": "gone.psd"}, )" + rig + R"(})", "/layers/psd", "file not found"},
+        {"pngplates", R"({"layers": {"psd": "art.psd"}, )" + rig + R"(, "outputs": {"plates": "p.####.png"}})", "/outputs/plates",
+         "not of the form this field takes: plate pattern under directory; {name}, #### or %04d (default plates/{name}.####.exr); plates are OpenEXR"},
+        {"objgltf", R"({"layers": {"psd": "art.psd"}, )" + rig + R"(, "outputs": {"gltf": "scene.obj"}})", "/outputs/gltf", ".glb or .gltf"},
     };
     const auto before = listing();
     for (const Case& c : cases) {

@@ -150,6 +150,22 @@ std::string type_name(const json& v) {
     return v.type_name();
 }
 
+// The schema node that describes the value at `pointer` (through properties, items and local
+// $refs), or null.
+const json* schema_node_at(const json& root, const std::string& pointer) {
+    const json* node = resolve_ref(root, root);
+    std::stringstream ss(pointer);
+    std::string part;
+    std::getline(ss, part, '/');  // before the first '/'
+    while (std::getline(ss, part, '/')) {
+        if (node->contains("properties") && (*node)["properties"].contains(part)) node = &(*node)["properties"][part];
+        else if (node->contains("items") && (*node)["items"].is_object()) node = &(*node)["items"];
+        else return nullptr;
+        node = resolve_ref(root, *node);
+    }
+    return node;
+}
+
 }  // namespace
 
 Status validate_against_schema(const json& doc, const std::string& schema_name, const std::string& file) {
@@ -175,6 +191,10 @@ Status validate_against_schema(const json& doc, const std::string& schema_name, 
     }
     const std::string pointer = context_to_pointer(best.context);
     std::string msg = best.description;
+    // valijson says only that a regex failed: say what the field is for instead.
+    if (msg.find("'pattern'") != std::string::npos)
+        if (const json* node = schema_node_at((*schema)->doc, pointer); node && node->contains("description"))
+            msg = "not of the form this field takes: " + (*node)["description"].get<std::string>();
     try {
         const json& bad = doc.at(json::json_pointer(pointer));
         msg += " (found " + type_name(bad) + " " + describe_value(bad) + ")";
