@@ -178,7 +178,7 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     if (!stack.groups.empty()) po.layer_groups_json = layer_groups_json(stack).dump();
     // What these plates are made of, for --skip-existing (before the layers' pixels are freed).
     po.render_key = plate_render_key(render::input_key(shot.rig, stack, cards, ro), render::motion_key(motion),
-                                     shot.start_frame, whole_loop ? loop_frames : 0, po);
+                                     shot.start_frame, whole_loop ? loop_frames : 0, cc->cache_id(), po);
     Result<render::Renderer> renderer = render::Renderer::create(shot.rig, stack, cards, ro);
     if (!renderer) {
         Error e = renderer.error();

@@ -85,27 +85,28 @@ TEST(RenderKey, ChangesWithEveryInputThatReachesAFrame) {
 
 TEST(RenderKey, PlateKeyFollowsThePlateOptionsButNotTheFrame) {
     const PlateOptions po;
-    const std::string base = plate_render_key(1, 2, 1001, 240, po);
+    const std::string base = plate_render_key(1, 2, 1001, 240, "cfg", po);
     EXPECT_EQ(base.size(), 16u);
     PlateOptions frame = po;
     frame.frame = 1077;
-    EXPECT_EQ(plate_render_key(1, 2, 1001, 240, frame), base);
+    EXPECT_EQ(plate_render_key(1, 2, 1001, 240, "cfg", frame), base);
     std::set<std::string> seen{base};
     auto differs = [&](const std::string& k, const char* what) { EXPECT_TRUE(seen.insert(k).second) << what; };
-    differs(plate_render_key(9, 2, 1001, 240, po), "the inputs");
-    differs(plate_render_key(1, 9, 1001, 240, po), "the motion");
-    differs(plate_render_key(1, 2, 1, 240, po), "the start frame");
-    differs(plate_render_key(1, 2, 1001, 0, po), "wrapping");
+    differs(plate_render_key(9, 2, 1001, 240, "cfg", po), "the inputs");
+    differs(plate_render_key(1, 9, 1001, 240, "cfg", po), "the motion");
+    differs(plate_render_key(1, 2, 1, 240, "cfg", po), "the start frame");
+    differs(plate_render_key(1, 2, 1001, 0, "cfg", po), "wrapping");
+    differs(plate_render_key(1, 2, 1001, 240, "cfg2", po), "the colour config");
     PlateOptions o = po;
     o.half = false;
-    differs(plate_render_key(1, 2, 1001, 240, o), "float");
+    differs(plate_render_key(1, 2, 1001, 240, "cfg", o), "float");
     o = po;
     o.compression = PlateCompression::Dwaa;
-    differs(plate_render_key(1, 2, 1001, 240, o), "compression");
+    differs(plate_render_key(1, 2, 1001, 240, "cfg", o), "compression");
     o = po;
     o.colour_space = "Linear Rec.709 (sRGB)";
-    differs(plate_render_key(1, 2, 1001, 240, o), "output space");
+    differs(plate_render_key(1, 2, 1001, 240, "cfg", o), "output space");
     o = po;
     o.software = "dyntex 9.9";
-    differs(plate_render_key(1, 2, 1001, 240, o), "version");
+    differs(plate_render_key(1, 2, 1001, 240, "cfg", o), "version");
 }

@@ -103,6 +103,8 @@ Result<ColourConfig> ColourConfig::load(const std::string& explicit_path) {
     }
 }
 
+std::string ColourConfig::cache_id() const { return impl_ ? impl_->config->getCacheID() : std::string(); }
+
 const std::string& ColourConfig::path() const {
     static const std::string empty;
     return impl_ ? impl_->path : empty;

@@ -227,7 +227,7 @@ Status write_plate(const std::string& path, const PlateFrameView& frame, const P
 }
 
 std::string plate_render_key(std::uint64_t input_key, std::uint64_t motion_key, int start_frame, long wrap_frames,
-                             const PlateOptions& o) {
+                             const std::string& colour_config_id, const PlateOptions& o) {
     // One buffer of every field, length-prefixed strings, hashed once.
     std::string b;
     auto add = [&b](const auto& v) { b.append(reinterpret_cast<const char*>(&v), sizeof v); };
@@ -236,6 +236,7 @@ std::string plate_render_key(std::uint64_t input_key, std::uint64_t motion_key, 
     add(motion_key);
     add(start_frame);
     add(wrap_frames);
+    add_text(colour_config_id);
     add(o.half);
     add(o.compression);
     add(o.single_part);

@@ -20,6 +20,9 @@ public:
 
     /// The config file in use.
     const std::string& path() const;
+    /// OpenColorIO's cache id of the config: changes whenever what the config does changes
+    /// (its contents, the files and environment it reads), for keys of what a render made.
+    std::string cache_id() const;
     /// True if `name` is a colour space, alias or role of the config.
     bool has_space(const std::string& name) const;
     /// True if the config declares `name` scene-linear (OCIO encoding "scene-linear") or data,

@@ -68,11 +68,12 @@ struct PlateOptions {
 
 /// 16 hex digits identifying a render's plates: XXH64 over the renderer's inputs
 /// (render::input_key), the motion (render::motion_key), how frame numbers map to times (the
-/// start frame; `wrap_frames` > 0 when frames wrap into one loop of that many), and every
+/// start frame; `wrap_frames` > 0 when frames wrap into one loop of that many), the OCIO
+/// config (ColourConfig::cache_id: it converts the frames into the output space), and every
 /// PlateOptions field that changes a plate's bytes but the frame number (`software` carries
 /// dyntex's version, so a new build renders again).
 std::string plate_render_key(std::uint64_t input_key, std::uint64_t motion_key, int start_frame, long wrap_frames,
-                             const PlateOptions& options);
+                             const std::string& colour_config_id, const PlateOptions& options);
 
 /// One layer's picture over its box of the canvas.
 struct PlateLayerView {
