@@ -126,6 +126,13 @@ TEST(LayersManifest, SchemaAndFileErrorsNamePlace) {
     ASSERT_FALSE(r.is_ok());
     EXPECT_NE(r.error().where.find("/layers/0/blend"), std::string::npos) << r.error().to_string();
 
+    // Rigs and plates name layers by name: two layers of one name are refused at the second.
+    write_text(m, R"({"canvas": [4, 4], "layers": [{"name": "a", "file": "a.png"}, {"name": "a", "file": "a.png"}]})");
+    r = read_layer_manifest(m.string(), cc(), {});
+    ASSERT_FALSE(r.is_ok());
+    EXPECT_EQ(r.error().where, "/layers/1/name");
+    EXPECT_NE(r.error().message.find("'a' is also the name of /layers/0"), std::string::npos) << r.error().to_string();
+
     write_text(d / "junk.png", "not an image");
     write_text(m, R"({"canvas": [4, 4], "layers": [{"name": "j", "file": "junk.png"}]})");
     r = read_layer_manifest(m.string(), cc(), {});

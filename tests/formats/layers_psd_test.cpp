@@ -1290,3 +1290,26 @@ TEST(LayersPsd, MaskDensityWeakensTheMaskAndFeatherIsNoted) {
     EXPECT_TRUE(any_note(*r, "layer 'soft''s layer mask is feathered by 2.5 px in Photoshop; it is applied unfeathered"));
     EXPECT_FALSE(any_note(*r, "do not add up"));
 }
+
+// Photoshop lets layers share a name (often one per group: "tree_a/leaves", "tree_b/leaves");
+// rigs and plates name layers by name, so the bottom one keeps it and each further one becomes
+// "<name> #2", "#3", ..., skipping a name another layer already has, with a note.
+TEST(LayersPsd, LayersSharingANameGetTheirOwn) {
+    PsdDocument doc;
+    doc.width = doc.height = 8;
+    doc.layers = {flat_layer("bg", 8, 255),
+                  psd_group_end(), flat_layer("leaves", 4, 90), psd_group("tree_a"),
+                  psd_group_end(), flat_layer("leaves", 4, 120), psd_group("tree_b"),
+                  flat_layer("leaves #2", 4, 150),
+                  flat_layer("leaves", 4, 180)};
+    const fs::path f = scratch() / "shared_names.psd";
+    ASSERT_TRUE(write_psd(f.string(), doc));
+    auto r = read_psd(f.string(), cc(), {});
+    ASSERT_TRUE(r) << r.error().to_string();
+    std::vector<std::string> names;
+    for (const Layer& l : r->layers) names.push_back(l.name);
+    EXPECT_EQ(names, (std::vector<std::string>{"bg", "leaves", "leaves #3", "leaves #2", "leaves #4"}));
+    EXPECT_EQ(r->layers[2].group_path, "tree_b");
+    EXPECT_TRUE(any_note(*r, "layer 'leaves' in group 'tree_b' shares its name with a layer below it: it is called 'leaves #3' here"));
+    EXPECT_TRUE(any_note(*r, "layer 'leaves' shares its name with a layer below it: it is called 'leaves #4' here"));
+}

@@ -579,3 +579,34 @@ TEST_F(RigCli, InitOnThirdPartyPsdsWorksOrRefusesClearly) {
     EXPECT_GT(made, 0);
     EXPECT_GT(refused, 0);
 }
+
+// Two stems in two groups, both layers named "stem" (as Photoshop allows): `init` rigs each on
+// its own layer (the upper called "stem #2"), so both move, and `inspect` shows their bones.
+TEST_F(RigCli, InitRigsLayersThatShareAName) {
+    PsdDocument doc;
+    doc.width = 96;
+    doc.height = 160;
+    PsdLayer a;
+    a.name = "stem";
+    a.x = 20, a.y = 10, a.width = 8, a.height = 140;
+    a.rgba.assign(static_cast<std::size_t>(a.width) * a.height * 4, 255);
+    PsdLayer b = a;
+    b.x = 64;
+    doc.layers = {psd_group_end(), a, psd_group("left"), psd_group_end(), b, psd_group("right")};
+    ASSERT_TRUE(write_psd((dir / "twins.psd").string(), doc));
+    const ToolRun r = run("init twins.psd -o t.shot.json", dir);
+    ASSERT_EQ(r.status, 0) << r.all;
+    EXPECT_NE(r.all.find("layer 'stem' in group 'right' shares its name with a layer below it: it is called 'stem #2' here"),
+              std::string::npos)
+        << r.all;
+    const ToolRun ins = run("inspect --json t.shot.json", dir);
+    ASSERT_EQ(ins.status, 0) << ins.all;
+    const auto j = nlohmann::json::parse(ins.out);
+    const auto& layers = j.at("layers");
+    ASSERT_EQ(layers.size(), 2u);
+    EXPECT_EQ(layers[0].at("name"), "stem");
+    EXPECT_EQ(layers[1].at("name"), "stem #2");
+    EXPECT_GT(layers[0].at("bones").get<int>(), 0);
+    EXPECT_GT(layers[1].at("bones").get<int>(), 0);
+    EXPECT_EQ(layers[0].at("bones"), layers[1].at("bones"));
+}

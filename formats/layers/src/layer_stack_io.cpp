@@ -669,10 +669,27 @@ Result<LayerStack> read_psd(const std::string& path, const ColourConfig& cc, con
         stack.layers.push_back(std::move(l));
     }
     if (!open_groups.empty()) stack.notes.push_back("a layer group is never closed; its layers are kept at the top level");
-    std::set<std::string> seen;
-    for (const auto& l : stack.layers)
-        if (!seen.insert(l.name).second)
-            stack.notes.push_back("more than one layer is named '" + l.name + "': a rig naming it gets the first");
+    // Rigs and plates name layers by name, and Photoshop lets two layers share one (often in
+    // different groups: "tree_a/leaves", "tree_b/leaves"). The bottom one keeps it; each further
+    // one, bottom to top, becomes "<name> #2", "#3", ... (a name no other layer has), so every
+    // layer can be rigged and gets its own part.
+    {
+        std::set<std::string> taken;
+        for (const auto& l : stack.layers) taken.insert(l.name);
+        std::set<std::string> seen;
+        for (auto& l : stack.layers) {
+            if (seen.insert(l.name).second) continue;
+            const std::string base = l.name;
+            std::string name;
+            for (int k = 2; name.empty() || taken.count(name); ++k) name = base + " #" + std::to_string(k);
+            stack.notes.push_back("layer '" + base + "'" + (l.group_path.empty() ? "" : " in group '" + l.group_path + "'") +
+                                  " shares its name with a layer below it: it is called '" + name +
+                                  "' here (rename it in the painting to choose its name)");
+            l.name = name;
+            taken.insert(name);
+            seen.insert(name);
+        }
+    }
     if (stack.layers.empty())
         return Error{path, "", "no layer with pixels (every layer is empty, an adjustment or a fill)"};
     if (opt.check_flattened && scan.has_real_merged_data)
@@ -702,6 +719,10 @@ Result<LayerStack> read_layer_manifest(const std::string& path, const ColourConf
         const std::string ptr = "/layers/" + std::to_string(i);
         Layer l;
         l.name = e["name"].get<std::string>();
+        for (std::size_t k = 0; k < i; ++k)
+            if (layers[k]["name"].get<std::string>() == l.name)
+                return Error{path, ptr + "/name", "'" + l.name + "' is also the name of /layers/" + std::to_string(k) +
+                                                     ": rigs and plates name layers by it, so each needs its own"};
         const std::string file = (dir / e["file"].get<std::string>()).lexically_normal().string();
         std::error_code ec;
         if (!fs::is_regular_file(file, ec)) return Error{path, ptr + "/file", "file not found: " + file};
