@@ -26,6 +26,10 @@ struct InitArgs {
     std::string input, output;
     double bone_length = 24;
     double wind_speed = 2;  ///< m/s
+    double height_m = 2;    ///< m the canvas's height shows (sets the scale)
+    double period = 10;     ///< s, the loop
+    double fps = 24;
+    int start_frame = 1001;
 };
 
 std::string ends_stripped(std::string s, const std::string& suffix) {
@@ -92,8 +96,9 @@ int run_init(const InitArgs& a, const GlobalOptions& g) {
     shot["name"] = stem;
     shot["layers"] = {{psd ? "psd" : "manifest", layers_rel}};
     shot["background"] = {{"transparent", true}};
-    // Without a known scale, call the picture about 2 m tall.
-    nlohmann::ordered_json scale{{"pixels_per_metre", std::max(1.0, stack->canvas_height / 2.0)}};
+    // The scale from how tall the picture is (--height-m; without it, about 2 m): the sway is
+    // relative (A0), so only the wind's correlation length and gust sizes notice it.
+    nlohmann::ordered_json scale{{"pixels_per_metre", std::max(1e-3, stack->canvas_height / a.height_m)}};
     if (ground >= 0) scale["ground_y"] = ground;
     shot["scale"] = scale;
     shot["rig"] = rig_path.filename().string();
@@ -101,7 +106,7 @@ int run_init(const InitArgs& a, const GlobalOptions& g) {
     shot["wind"] = {{"type", "stochastic"}, {"mean_speed", a.wind_speed}, {"direction", 0}, {"turbulence", 0.3},
                     {"spectrum", {{"type", "kaimal"}, {"cutoff_hz", 0.2}, {"max_hz", 6}}},
                     {"correlation_length", 2}, {"direction_spread", 15}, {"seed", 1}, {"air_density", 1.2}};
-    shot["loop"] = {{"period", 10}, {"fps", 24}, {"start_frame", 1001}};
+    shot["loop"] = {{"period", a.period}, {"fps", a.fps}, {"start_frame", a.start_frame}};
     const Status valid = validate_against_schema(nlohmann::json::parse(shot.dump()), "shot", shot_path.string());
     if (!valid) return report(valid.error());
 
@@ -126,6 +131,11 @@ void add_init_command(CLI::App& app, GlobalOptions& g) {
     cmd->add_option("-o,--output", a->output, "X.shot.json to write (the rig goes beside it as X.rig.json)")->required();
     cmd->add_option("--bone-length", a->bone_length, "px, target bone length")->check(CLI::PositiveNumber);
     cmd->add_option("--wind", a->wind_speed, "m/s, mean wind speed")->check(CLI::NonNegativeNumber);
+    cmd->add_option("--height-m", a->height_m, "m, how tall the picture is in the scene (sets the scale; default 2)")
+        ->check(CLI::PositiveNumber);
+    cmd->add_option("--period", a->period, "s, the loop's length (default 10)")->check(CLI::PositiveNumber);
+    cmd->add_option("--fps", a->fps, "frames per second (default 24)")->check(CLI::PositiveNumber);
+    cmd->add_option("--start-frame", a->start_frame, "the first plate's frame number (default 1001)");
     cmd->callback([a, &g] { exit_status() = run_init(*a, g); });
 }
 

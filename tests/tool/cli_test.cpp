@@ -76,6 +76,8 @@ TEST_F(Cli, BadShotsExitOneNameFilePointerReasonAndCreateNothing) {
     const std::vector<Case> cases = {
         {"misspelt", R"({"layers": {"psd": "art.psd"}, )" + rig + R"(, "loop": {"perod": 4}})", "/loop/perod", "did you mean 'period'"},
         {"wrongtype", R"({"layers": {"psd": "art.psd"}, )" + rig + R"(, "loop": {"period": "4"}})", "/loop/period", "string"},
+        {"zerofps", R"({"layers": {"psd": "art.psd"}, )" + rig + R"(, "loop": {"fps": 0}})", "/loop/fps",
+         "Expected number greater than 0 (found integer 0)"},
         {"missinglayers", R"({"layers": {"psd": "gone.psd"}, )" + rig + R"(})", "/layers/psd", "file not found"},
         {"pngplates", R"({"layers": {"psd": "art.psd"}, )" + rig + R"(, "outputs": {"plates": "p.####.png"}})", "/outputs/plates",
          "not of the form this field takes: plate pattern under directory; {name}, #### or %04d (default plates/{name}.####.exr); plates are OpenEXR"},

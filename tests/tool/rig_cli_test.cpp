@@ -330,6 +330,21 @@ TEST_F(RigCli, InitMakesAShotInspectLoads) {
     auto shot = load_shot((dir / "g.shot.json").string());
     ASSERT_TRUE(shot) << shot.error().to_string();
     EXPECT_GT(shot->rig.bones.size(), 10u);
+    // Defaults: the picture about 2 m tall, a 10 s loop at 24 fps from 1001.
+    EXPECT_DOUBLE_EQ(shot->pixels_per_metre, 720.0 / 2);
+    EXPECT_EQ(shot->period, 10);
+    EXPECT_EQ(shot->fps, 24);
+    EXPECT_EQ(shot->start_frame, 1001);
+    // What a show sets: the scale from the picture's height, the loop, the frame rate, the start.
+    ASSERT_EQ(run("init '" + psd + "' -o h.shot.json --height-m 1.5 --period 6 --fps 25 --start-frame 101", dir).status, 0);
+    auto show = load_shot((dir / "h.shot.json").string());
+    ASSERT_TRUE(show) << show.error().to_string();
+    EXPECT_DOUBLE_EQ(show->pixels_per_metre, 720.0 / 1.5);
+    EXPECT_EQ(show->period, 6);
+    EXPECT_EQ(show->fps, 25);
+    EXPECT_EQ(show->start_frame, 101);
+    EXPECT_EQ(run("init '" + psd + "' -o z.shot.json --fps 0", dir).status, 2);
+    EXPECT_FALSE(fs::exists(dir / "z.shot.json"));
 }
 
 // The shortest path, painting -> init -> bake, on the bundled bamboo: the automatic rig puts

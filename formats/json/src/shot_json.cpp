@@ -6,6 +6,7 @@
 #include <fstream>
 #include <map>
 #include <mutex>
+#include <regex>
 #include <sstream>
 
 #include <valijson/adapters/nlohmann_json_adapter.hpp>
@@ -190,7 +191,9 @@ Status validate_against_schema(const json& doc, const std::string& schema_name, 
         }
     }
     const std::string pointer = context_to_pointer(best.context);
-    std::string msg = best.description;
+    // valijson prints its bounds with six decimals ("greater than 0.200000"): trim the zeros.
+    std::string msg = std::regex_replace(best.description, std::regex(R"((\d)\.(\d*?)0+\b)"), "$1.$2");
+    msg = std::regex_replace(msg, std::regex(R"((\d)\.(\s|\)|$))"), "$1$2");
     // valijson says only that a regex failed: say what the field is for instead.
     if (msg.find("'pattern'") != std::string::npos)
         if (const json* node = schema_node_at((*schema)->doc, pointer); node && node->contains("description"))
