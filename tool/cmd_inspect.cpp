@@ -1,5 +1,6 @@
 // dyntex inspect SHOT: what a shot will do, without doing it — layers, bones, groups, outputs.
 #include <cmath>
+#include <cstdio>
 #include <iostream>
 
 #include <nlohmann/json.hpp>
@@ -7,6 +8,7 @@
 #include "command.hpp"
 #include "dyntex/formats/colour.hpp"
 #include "dyntex/formats/layer_stack_io.hpp"
+#include "dyntex/formats/motion_json.hpp"
 #include "dyntex/formats/shot_json.hpp"
 #include "dyntex/plant/branches.hpp"
 #include "dyntex/plant/plant.hpp"
@@ -25,7 +27,7 @@ const char* dynamics_name(Dynamics d) {
     return "?";
 }
 
-int inspect(const std::string& shot_path, bool as_json, bool skip_layers) {
+int inspect(const std::string& shot_path, const std::string& motion_path, bool as_json, bool skip_layers) {
     auto shot = load_shot(shot_path);
     if (!shot) return report(shot.error());
     const RigData& rig = shot->rig;
@@ -94,6 +96,25 @@ int inspect(const std::string& shot_path, bool as_json, bool skip_layers) {
                       {"half", o.half}, {"layer_parts", o.layer_parts}, {"motion_vectors", o.motion_vectors},
                       {"layer_vectors", o.layer_vectors}};
 
+    // With --motion: what the motion file is, and whether it drives this shot (as render,
+    // export and pose will check; one that does not is the command's error).
+    if (!motion_path.empty()) {
+        Result<Motion> m = read_motion(motion_path);
+        if (!m) return report(m.error());
+        if (Status fits = motion_fits_rig(m.value(), rig); !fits) {
+            Error e = fits.error();
+            e.file = motion_path;
+            return report(e);
+        }
+        Result<nlohmann::json> doc = read_json_file(motion_path);  // its bake figures
+        auto& mo = out["motion"] = {{"file", motion_path}, {"source", m->source}, {"period_s", m->period},
+                                    {"periodic", m->periodic}, {"channels", m->channels.size()},
+                                    {"frames", static_cast<long>(std::max(1LL, std::llround(m->period * shot->fps)))}};
+        if (doc && doc->contains("error_px") && m->source == "plant") mo["error_px"] = (*doc)["error_px"];  // (a walk is exact)
+        if (doc && doc->contains("info") && (*doc)["info"].contains("max_tip_sway")) mo["max_tip_sway"] = (*doc)["info"]["max_tip_sway"];
+        if (const std::string note = motion_loop_note(m.value(), *shot, motion_path); !note.empty()) mo["note"] = note;
+    }
+
     if (as_json) {
         std::cout << out.dump(2) << "\n";
         return 0;
@@ -135,6 +156,21 @@ int inspect(const std::string& shot_path, bool as_json, bool skip_layers) {
               << "outputs  " << o.directory << "\n";
     for (const char* k : {"plates", "motion", "gltf", "usd"})
         if (!out["outputs"][k].get<std::string>().empty()) std::cout << "  " << k << ": " << out["outputs"][k].get<std::string>() << "\n";
+    if (out.contains("motion")) {
+        const auto& mo = out["motion"];
+        auto g3 = [](const nlohmann::ordered_json& v) {
+            char b[32];
+            std::snprintf(b, sizeof b, "%.3g", v.get<double>());
+            return std::string(b);
+        };
+        std::cout << "motion   " << mo["file"].get<std::string>() << ": " << mo["source"].get<std::string>() << ", "
+                  << (mo["periodic"].get<bool>() ? "a loop of " : "") << g3(mo["period_s"]) << " s (" << mo["frames"]
+                  << " frames at the shot's rate), " << mo["channels"] << " channels, fits the shot's rig";
+        if (mo.contains("error_px")) std::cout << ", within " << g3(mo["error_px"]) << " px of its solution";
+        if (mo.contains("max_tip_sway")) std::cout << ", largest tip sway " << g3(mo["max_tip_sway"]) << " of a branch's length";
+        std::cout << "\n";
+        if (mo.contains("note")) std::cout << "note     " << mo["note"].get<std::string>() << "\n";
+    }
     return 0;
 }
 
@@ -142,14 +178,15 @@ int inspect(const std::string& shot_path, bool as_json, bool skip_layers) {
 
 void add_inspect_command(CLI::App& app, GlobalOptions& g) {
     auto* cmd = app.add_subcommand("inspect", "print what a shot holds: layers, bones, groups, loop and outputs");
-    static std::string shot;
+    static std::string shot, motion;
     static bool as_json = false, no_layers = false;
     cmd->add_option("shot", shot, "a *.shot.json")->required();
+    cmd->add_option("--motion", motion, "also what this motion file is and whether it fits the shot (an error if not)");
     cmd->add_flag("--json", as_json, "print JSON");
     cmd->add_flag("--no-layers", no_layers, "do not read the layer stack (faster)");
     cmd->callback([&g] {
         (void)g;
-        exit_status() = inspect(shot, as_json, no_layers);
+        exit_status() = inspect(shot, motion, as_json, no_layers);
     });
 }
 

@@ -7,6 +7,8 @@
 #include <fstream>
 #include <sys/wait.h>
 
+#include <nlohmann/json.hpp>
+
 namespace fs = std::filesystem;
 
 namespace {
@@ -189,7 +191,8 @@ TEST_F(Cli, MotionOfAnotherRigIsRefused) {
     const auto before = listing();
     for (const std::string cmd : {"render " + grass + " --motion walk.motion.json --frames 1001 -o p.####.exr",
                                   "export " + grass + " --motion walk.motion.json -o g.glb",
-                                  "pose " + grass + " --motion walk.motion.json"}) {
+                                  "pose " + grass + " --motion walk.motion.json",
+                                  "inspect --no-layers " + grass + " --motion walk.motion.json"}) {
         const CommandResult r = run_tool("-q " + cmd, dir);
         EXPECT_EQ(r.status, 1) << cmd << ": " << r.output;
         EXPECT_NE(r.output.find("walk.motion.json: /node_count: the motion was made for a rig of 13 nodes and 12 bones; "
@@ -198,6 +201,16 @@ TEST_F(Cli, MotionOfAnotherRigIsRefused) {
             << r.output;
         EXPECT_EQ(listing(), before) << cmd << " left files behind";
     }
+    // inspect says what a fitting motion is: its source, loop and bake figures.
+    const CommandResult ins = run_tool("inspect --no-layers --json " + grass + " --motion grass.motion.json", dir);
+    ASSERT_EQ(ins.status, 0) << ins.output;
+    const auto j = nlohmann::json::parse(ins.output);
+    EXPECT_EQ(j.at("motion").at("source"), "plant");
+    EXPECT_EQ(j.at("motion").at("frames"), 240);
+    EXPECT_EQ(j.at("motion").at("channels"), 50);
+    EXPECT_LE(j.at("motion").at("error_px").get<double>(), 0.05);
+    EXPECT_GT(j.at("motion").at("max_tip_sway").get<double>(), 0.0);
+    EXPECT_FALSE(j.at("motion").contains("note"));
     const CommandResult ok = run_tool("-q render " + grass + " --motion grass.motion.json --frames 1001 -o p.####.exr", dir);
     EXPECT_EQ(ok.status, 0) << ok.output;
     EXPECT_TRUE(fs::exists(dir / "p.1001.exr"));
