@@ -8,7 +8,6 @@
 #include "command.hpp"
 #include "dyntex/formats/colour.hpp"
 #include "dyntex/formats/layer_stack_io.hpp"
-#include "dyntex/formats/motion_json.hpp"
 #include "dyntex/formats/shot_json.hpp"
 #include "dyntex/plant/branches.hpp"
 #include "dyntex/plant/plant.hpp"
@@ -99,13 +98,8 @@ int inspect(const std::string& shot_path, const std::string& motion_path, bool a
     // With --motion: what the motion file is, and whether it drives this shot (as render,
     // export and pose will check; one that does not is the command's error).
     if (!motion_path.empty()) {
-        Result<Motion> m = read_motion(motion_path);
+        Result<Motion> m = load_motion_for(motion_path, rig);
         if (!m) return report(m.error());
-        if (Status fits = motion_fits_rig(m.value(), rig); !fits) {
-            Error e = fits.error();
-            e.file = motion_path;
-            return report(e);
-        }
         Result<nlohmann::json> doc = read_json_file(motion_path);  // its bake figures
         auto& mo = out["motion"] = {{"file", motion_path}, {"source", m->source}, {"period_s", m->period},
                                     {"periodic", m->periodic}, {"channels", m->channels.size()},
