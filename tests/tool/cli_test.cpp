@@ -215,3 +215,15 @@ TEST_F(Cli, MotionOfAnotherRigIsRefused) {
     EXPECT_EQ(ok.status, 0) << ok.output;
     EXPECT_TRUE(fs::exists(dir / "p.1001.exr"));
 }
+
+// `run --skip-existing` bakes again, to the same motion, so the plates of the last run are its
+// own and are kept: the render key does not change between processes for the same inputs.
+TEST_F(Cli, RunAgainKeepsItsOwnPlates) {
+    const std::string shot = std::string(DYNTEX_SOURCE_DIR) + "/pipeline_examples/grass/grass.shot.json";
+    const std::string args = "run " + shot + " --output-dir out --frames 1001-1002 --no-gltf --no-usd";
+    ASSERT_EQ(run_tool(args, dir).status, 0);
+    const CommandResult again = run_tool(args + " --skip-existing", dir);
+    ASSERT_EQ(again.status, 0) << again.output;
+    EXPECT_NE(again.output.find("render: 2 complete plates kept (--skip-existing)"), std::string::npos) << again.output;
+    EXPECT_EQ(again.output.find("other inputs"), std::string::npos) << again.output;
+}
