@@ -174,10 +174,27 @@ int run_bake(const BakeArgs& a, const GlobalOptions& g) {
 }  // namespace
 
 Result<BakeOutcome> bake_stage(const ShotData& s, const BakeRequest& request, const GlobalOptions& g) {
-    switch (s.dynamics) {
-        case Dynamics::Plant: return bake_plant_stage(s, request, g);
-        case Dynamics::Walk: return bake_walk_stage(s, g);
-        case Dynamics::Rest: break;
+    if (s.dynamics != Dynamics::Rest) {
+        Result<BakeOutcome> r = s.dynamics == Dynamics::Plant ? bake_plant_stage(s, request, g) : bake_walk_stage(s, g);
+        // A solve pushed out of any physical range (a scale or wind off by many orders) overflows;
+        // say so rather than write a motion of NaNs that no reader takes.
+        if (r) {
+            if (const int c = first_non_finite_channel(r->motion); c >= 0) {
+                const Channel& ch = r->motion.channels[static_cast<std::size_t>(c)];
+                const bool bone = ch.kind == ChannelKind::BoneAngle || ch.kind == ChannelKind::BoneLocalAngle;
+                std::string what = "channel " + std::to_string(c);
+                if (bone && ch.index >= 0 && static_cast<std::size_t>(ch.index) < s.rig.bones.size()) {
+                    const Bone& b = s.rig.bones[static_cast<std::size_t>(ch.index)];
+                    what = "bone '" + b.name + "'";
+                    if (b.group >= 0 && static_cast<std::size_t>(b.group) < s.rig.groups.size())
+                        what += " (group '" + s.rig.groups[static_cast<std::size_t>(b.group)].name + "')";
+                }
+                return Error{s.shot_file, s.dynamics == Dynamics::Plant ? "/wind" : "/walk",
+                             "the simulation of " + what + " gave values that are not finite numbers: the shot's " +
+                                 "scale (/scale/pixels_per_metre), wind or the rig's groups are far outside any physical range"};
+            }
+        }
+        return r;
     }
     BakeOutcome out;
     out.motion.source = "rest";

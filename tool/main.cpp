@@ -1,7 +1,9 @@
 // dyntex: a layered still and a skeleton in, a physically simulated seamless loop out.
 #include <unistd.h>
 
+#include <exception>
 #include <iostream>
+#include <new>
 
 #include "command.hpp"
 
@@ -96,6 +98,14 @@ int main(int argc, char** argv) {
     } catch (const CLI::ParseError& e) {
         app.exit(e);
         return 2;  // bad command-line usage
+    } catch (const std::bad_alloc&) {
+        // The inputs ask for more than this machine has (outputs are only ever renamed into
+        // place when complete, so nothing half-written is left).
+        std::cerr << "dyntex: out of memory: the inputs ask for more than this machine has\n";
+        return 1;
+    } catch (const std::exception& e) {
+        std::cerr << "dyntex: internal error: " << e.what() << "\n";
+        return 1;
     }
     return exit_status();
 }

@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include <cmath>
 #include <cstdlib>
 
 #include "dyntex/core/pose.hpp"
@@ -162,4 +163,27 @@ TEST(MotionJson, AnIndependentReaderFromTheSchemaAgrees) {
     }
     EXPECT_LT(worst, 1e-9);
     std::filesystem::remove_all(dir);
+}
+
+// JSON has no NaN: the writer refuses a motion holding one (naming the channel) and writes
+// nothing, rather than a file its reader rejects.
+TEST(MotionJson, NonFiniteValuesAreRefused) {
+    const RigData rig = test::single_branch(3, 90, 1, 2, 0.05);
+    Motion m;
+    Channel ok, bad;
+    ok.harmonics = {{1e-3, 0}};
+    bad.index = 1;
+    bad.harmonics = {{std::nan(""), 0}};
+    m.channels = {ok, bad};
+    EXPECT_EQ(first_non_finite_channel(m), 1);
+    const std::string path = std::string(DYNTEX_BINARY_DIR) + "/plant_nan.motion.json";
+    std::filesystem::remove(path);
+    const Status st = write_motion(path, m, rig, {});
+    ASSERT_FALSE(st);
+    EXPECT_EQ(st.error().where, "/channels/1");
+    EXPECT_FALSE(std::filesystem::exists(path));
+    m.channels[1].harmonics[0] = {0, 0};
+    m.channels[0].samples = {0.0, HUGE_VAL};
+    m.channels[0].dt = 0.1;
+    EXPECT_EQ(first_non_finite_channel(m), 0);
 }

@@ -227,3 +227,29 @@ TEST_F(Cli, RunAgainKeepsItsOwnPlates) {
     EXPECT_NE(again.output.find("render: 2 complete plates kept (--skip-existing)"), std::string::npos) << again.output;
     EXPECT_EQ(again.output.find("other inputs"), std::string::npos) << again.output;
 }
+
+// A solve pushed out of any physical range (here a group's f0 of 1e300 Hz) overflows: bake says
+// so, naming the bone and its group, and writes no motion (JSON has no NaN: no reader could take
+// it). Before, it wrote nulls and reported "max error 0 px".
+TEST_F(Cli, BakeRefusesASolveThatOverflows) {
+    const std::string ex = std::string(DYNTEX_SOURCE_DIR) + "/pipeline_examples/grass/";
+    nlohmann::json rig = nlohmann::json::parse(std::ifstream(ex + "grass.rig.json"));
+    rig["groups"][0]["f0"] = 1e300;
+    std::ofstream(dir / "wild.rig.json") << rig.dump();
+    nlohmann::json shot = nlohmann::json::parse(std::ifstream(ex + "grass.shot.json"));
+    shot["layers"]["psd"] = ex + shot["layers"]["psd"].get<std::string>();
+    shot["rig"] = "wild.rig.json";
+    std::ofstream(dir / "wild.shot.json") << shot.dump();
+    const CommandResult r = run_tool("bake wild.shot.json -o wild.motion.json", dir);
+    EXPECT_EQ(r.status, 1) << r.output;
+    EXPECT_NE(r.output.find("wild.shot.json: /wind: the simulation of bone '"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("gave values that are not finite numbers"), std::string::npos) << r.output;
+    EXPECT_FALSE(fs::exists(dir / "wild.motion.json"));
+    // A wind past any hurricane is the schema's error, at its place.
+    shot["rig"] = ex + "grass.rig.json";
+    shot["wind"]["mean_speed"] = 1e300;
+    std::ofstream(dir / "gale.shot.json") << shot.dump();
+    const CommandResult gale = run_tool("bake gale.shot.json -o gale.motion.json", dir);
+    EXPECT_EQ(gale.status, 1) << gale.output;
+    EXPECT_NE(gale.output.find("/wind/mean_speed"), std::string::npos) << gale.output;
+}

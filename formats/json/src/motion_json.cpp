@@ -235,6 +235,9 @@ std::string motion_to_string(const Motion& m, const RigData& rig, const nlohmann
 }
 
 Status write_motion(const std::string& path, const Motion& m, const RigData& rig, const nlohmann::json& extra_info) {
+    // JSON has no NaN or infinity: such a file could not be read back.
+    if (const int c = first_non_finite_channel(m); c >= 0)
+        return Error{path, "/channels/" + std::to_string(c), "holds a value that is not a finite number; nothing written"};
     const std::string bin = pack_motion_channels(m);
     if (bin.empty()) return write_file_atomic(path, motion_to_string(m, rig, extra_info));
     // Packed: the sidecar first, then the JSON that names it (a reader never sees a JSON whose

@@ -91,6 +91,17 @@ Pose Motion::evaluate(double t, std::size_t bone_count, std::size_t node_count) 
     return p;
 }
 
+int first_non_finite_channel(const Motion& m) {
+    for (std::size_t i = 0; i < m.channels.size(); ++i) {
+        const Channel& c = m.channels[i];
+        bool ok = std::isfinite(c.mean) && std::isfinite(c.t0) && std::isfinite(c.dt);
+        for (const auto& h : c.harmonics) ok = ok && std::isfinite(h.real()) && std::isfinite(h.imag());
+        for (double v : c.samples) ok = ok && std::isfinite(v);
+        if (!ok) return static_cast<int>(i);
+    }
+    return -1;
+}
+
 Status motion_fits_rig(const Motion& m, const RigData& rig) {
     const auto n = [](std::size_t v) { return std::to_string(v); };
     const std::string again = ": bake the motion again from this shot (dyntex bake)";

@@ -378,6 +378,10 @@ Result<Motion> simulate_walk_impl(const RigData& rig, const WalkParams& walk, do
     Plan plan;
     const double reach = 0.985 * B.leg_m;  // m: legs are never straightened fully
     const double total = path.length();
+    // A walk is sampled at the frame rate: one of more than an hour is a mistyped path or scale.
+    if (!(total / walk.speed <= 3600))
+        return Error{"", "/walk/path", "the path is " + fmt(total) + " m on the ground, a walk of " + fmt(total / walk.speed) +
+                                           " s at " + fmt(walk.speed) + " m/s; dyntex walks at most an hour (check the path and /scale)"};
     double L = walk.step_length_m, cad = walk.cadence_hz;
     {
         double Ld = 0, cd = 0;

@@ -63,6 +63,10 @@ struct Motion {
     Pose evaluate(double t, std::size_t bone_count, std::size_t node_count) const;
 };
 
+/// The index of the first channel holding a value that is not a finite number (a solve driven
+/// out of any physical range overflows), or -1 when every value is finite.
+int first_non_finite_channel(const Motion& m);
+
 /// Whether `m` can drive `rig`: the rig it records (rig_node_count, rig_bones) is this rig's
 /// topology, and every channel's bone or node is one of the rig's. Otherwise an Error whose
 /// `where` is a JSON pointer into the motion file (the caller names the file): a motion baked
