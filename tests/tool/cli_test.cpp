@@ -80,6 +80,7 @@ TEST_F(Cli, BadShotsExitOneNameFilePointerReasonAndCreateNothing) {
         {"wrongtype", R"({"layers": {"psd": "art.psd"}, )" + rig + R"(, "loop": {"period": "4"}})", "/loop/period", "string"},
         {"zerofps", R"({"layers": {"psd": "art.psd"}, )" + rig + R"(, "loop": {"fps": 0}})", "/loop/fps",
          "Expected number greater than 0 (found integer 0)"},
+        {"hugefps", R"({"layers": {"psd": "art.psd"}, )" + rig + R"(, "loop": {"fps": 1e11}})", "/loop/fps", "1000"},
         {"missinglayers", R"({"layers": {"psd": "gone.psd"}, )" + rig + R"(})", "/layers/psd", "file not found"},
         {"pngplates", R"({"layers": {"psd": "art.psd"}, )" + rig + R"(, "outputs": {"plates": "p.####.png"}})", "/outputs/plates",
          "not of the form this field takes: plate pattern under directory; {name}, #### or %04d (default plates/{name}.####.exr); plates are OpenEXR"},

@@ -296,6 +296,14 @@ TEST(WalkErrors, ImpossiblePathsAreReported) {
     EXPECT_NE(r2.error().message.find("turns too sharply"), std::string::npos) << r2.error().message;
     EXPECT_EQ(r2.error().where.rfind("/walk/path/", 0), 0u);
 
+    // A path of 3,300 km (a mistyped coordinate) is refused before anything is sampled.
+    WalkParams far = straight();
+    far.path.back().x = 1e9;
+    auto r4 = simulate_walk(rig, far, kPpm, 24);
+    ASSERT_FALSE(r4.is_ok());
+    EXPECT_EQ(r4.error().where, "/walk/path");
+    EXPECT_NE(r4.error().message.find("at most an hour"), std::string::npos) << r4.error().message;
+
     RigData bad = person();
     bad.bones[6].name = "leg";
     auto r3 = simulate_walk(bad, straight(), kPpm, 24);
