@@ -64,6 +64,15 @@ TEST(MotionJson, BadFileNamesFileAndPointer) {
     ASSERT_FALSE(r.is_ok());
     EXPECT_EQ(r.error().file, path);
     EXPECT_NE(r.error().where.find("period"), std::string::npos) << r.error().to_string();
+    // A loop of 1e308 s (no render could make its frames) is refused at its place.
+    {
+        std::ofstream f(path);
+        f << R"({"schema": "dyntex.motion", "version": 1, "source": "plant", "period": 1e308, "fps": 24,
+                 "periodic": true, "channels": []})";
+    }
+    auto huge = read_motion(path);
+    ASSERT_FALSE(huge.is_ok());
+    EXPECT_EQ(huge.error().where, "/period");
     // The rig it was made for is node_count and bones together: one without the other is refused.
     {
         std::ofstream f(path);
