@@ -103,6 +103,25 @@ TEST_F(Cli, BadShotsExitOneNameFilePointerReasonAndCreateNothing) {
     (void)before;
 }
 
+// A layer colour space the config lacks is the shot's error, at its pointer (it was put on the
+// painting's file, as if the PSD were at fault).
+TEST_F(Cli, UnknownLayerColourSpaceIsTheShotsError) {
+    const std::string ex = std::string(DYNTEX_SOURCE_DIR) + "/pipeline_examples/grass/";
+    nlohmann::json shot = nlohmann::json::parse(std::ifstream(ex + "grass.shot.json"));
+    shot["layers"]["psd"] = ex + shot["layers"]["psd"].get<std::string>();
+    shot["rig"] = ex + shot["rig"].get<std::string>();
+    shot["layer_colorspace"] = "Display P3";
+    std::ofstream(dir / "p3.shot.json") << shot.dump();
+    for (const char* cmd : {"render p3.shot.json --rest --frames 1001 -o p.####.exr", "export p3.shot.json --rest -o p.glb",
+                            "inspect p3.shot.json"}) {
+        const CommandResult r = run_tool(cmd, dir);
+        EXPECT_EQ(r.status, 1) << r.output;
+        EXPECT_NE(r.output.find("p3.shot.json: /layer_colorspace: colour space 'Display P3' is not in the OCIO config"),
+                  std::string::npos)
+            << r.output;
+    }
+}
+
 TEST_F(Cli, DisplayReferredWorkingSpaceIsRefused) {
     // Blending and filtering happen in the working space; an encoded one would change the picture.
     std::ofstream(dir / "art.psd") << "x";

@@ -813,6 +813,10 @@ Result<LayerStack> load_layer_stack(const ShotData& shot, const ColourConfig& cc
         return Error{shot.shot_file, "/colour/working_space",
                      "colour space '" + shot.working_space + "' is not scene-linear (its OCIO encoding is '" + enc +
                          "'): layers are blended and filtered in the working space, so it must be linear light"};
+    // The shot names the art's space: an unknown one is the shot's error, not the painting's.
+    if (shot.layer_colorspace_set && !cc.has_space(shot.layer_colorspace))
+        return Error{shot.shot_file, "/layer_colorspace",
+                     "colour space '" + shot.layer_colorspace + "' is not in the OCIO config " + cc.path()};
     LayerReadOptions opt;
     opt.colorspace = shot.layer_colorspace;
     opt.embedded_profile = !shot.layer_colorspace_set;
