@@ -11,11 +11,25 @@
 namespace dyntex::tool {
 
 Status check_rig_layers(const ShotData& s, const LayerStack& stack) {
+    const std::string rig_file = s.rig_path.empty() ? s.shot_file : s.rig_path;
     const std::vector<int> found = match_layers(s.rig, stack);
     for (std::size_t i = 0; i < found.size(); ++i)
         if (found[i] < 0)
-            return Error{s.rig_path.empty() ? s.shot_file : s.rig_path, "layer '" + s.rig.layer_names[i] + "'",
+            return Error{rig_file, "layer '" + s.rig.layer_names[i] + "'",
                          "the rig's bones name a layer that " + s.layers_path + " does not have"};
+    // A node may sit off the canvas (a branch entering the frame), but not by more than the
+    // canvas's own size: that is a typo or another picture's rig, and its regions would span it.
+    const double W = stack.canvas_width, H = stack.canvas_height;
+    for (std::size_t n = 0; n < s.rig.nodes.size(); ++n) {
+        const glm::dvec2 p = s.rig.nodes[n].pos;
+        if (!(p.x >= -W && p.x <= 2 * W && p.y >= -H && p.y <= 2 * H)) {
+            char at[96];
+            std::snprintf(at, sizeof at, "(%.6g, %.6g)", p.x, p.y);
+            return Error{rig_file, std::string(s.rig_path.empty() ? "/rig" : "") + "/nodes/" + std::to_string(n) + "/pos",
+                         "node '" + s.rig.nodes[n].name + "' at " + at + " is further off the " + std::to_string(stack.canvas_width) +
+                             "x" + std::to_string(stack.canvas_height) + " canvas than its own size"};
+        }
+    }
     return {};
 }
 

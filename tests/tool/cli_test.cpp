@@ -273,3 +273,31 @@ TEST_F(Cli, BakeRefusesASolveThatOverflows) {
     EXPECT_EQ(gale.status, 1) << gale.output;
     EXPECT_NE(gale.output.find("/wind/mean_speed"), std::string::npos) << gale.output;
 }
+
+// A rig node far off the canvas (a typo, or another picture's rig) is refused at its pointer:
+// by the schema beyond a million px (1e308 made region building allocate without end), and by
+// render, export and inspect beyond the canvas's own size.
+TEST_F(Cli, RigNodesFarOffTheCanvasAreRefused) {
+    const std::string ex = std::string(DYNTEX_SOURCE_DIR) + "/pipeline_examples/grass/";
+    nlohmann::json shot = nlohmann::json::parse(std::ifstream(ex + "grass.shot.json"));
+    shot["layers"]["psd"] = ex + shot["layers"]["psd"].get<std::string>();
+    shot["rig"] = "far.rig.json";
+    std::ofstream(dir / "far.shot.json") << shot.dump();
+    nlohmann::json rig = nlohmann::json::parse(std::ifstream(ex + "grass.rig.json"));
+    rig["nodes"][3]["pos"][0] = 1280 * 3;  // the canvas is 1280 x 720
+    std::ofstream(dir / "far.rig.json") << rig.dump();
+    for (const char* cmd : {"render far.shot.json --rest --frames 1001 -o p.####.exr", "export far.shot.json --rest -o p.glb",
+                            "inspect far.shot.json"}) {
+        const CommandResult r = run_tool(cmd, dir);
+        EXPECT_EQ(r.status, 1) << cmd << ": " << r.output;
+        EXPECT_NE(r.output.find("far.rig.json: /nodes/3/pos: node '"), std::string::npos) << r.output;
+        EXPECT_NE(r.output.find("is further off the 1280x720 canvas than its own size"), std::string::npos) << r.output;
+    }
+    rig["nodes"][3]["pos"][0] = 1e308;
+    std::ofstream(dir / "far.rig.json") << rig.dump();
+    const CommandResult r = run_tool("bake far.shot.json -o m.motion.json", dir);
+    EXPECT_EQ(r.status, 1) << r.output;
+    EXPECT_NE(r.output.find("far.rig.json: /nodes/3/pos/0"), std::string::npos) << r.output;
+    EXPECT_FALSE(fs::exists(dir / "p.1001.exr"));
+    EXPECT_FALSE(fs::exists(dir / "m.motion.json"));
+}
