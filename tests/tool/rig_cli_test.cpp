@@ -344,6 +344,7 @@ TEST_F(RigCli, InitMakesAShotInspectLoads) {
     EXPECT_EQ(show->fps, 25);
     EXPECT_EQ(show->start_frame, 101);
     EXPECT_EQ(run("init '" + psd + "' -o z.shot.json --fps 0", dir).status, 2);
+    EXPECT_EQ(run("init '" + psd + "' -o z.shot.json --height-m 1e-9", dir).status, 2);
     EXPECT_FALSE(fs::exists(dir / "z.shot.json"));
 }
 
