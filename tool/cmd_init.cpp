@@ -99,11 +99,14 @@ int run_init(const InitArgs& a, const GlobalOptions& g) {
     // The scale from how tall the picture is (--height-m; without it, about 2 m): the sway is
     // relative (A0), so only the wind's correlation length and gust sizes notice it.
     const double ppm = stack->canvas_height / a.height_m;
-    if (!(ppm >= 0.01 && ppm <= 1e6))  // the shot schema's range
-        return report(Error{"", "--height-m " + std::to_string(a.height_m),
-                            "gives " + std::to_string(ppm) + " px/m for a picture " + std::to_string(stack->canvas_height) +
-                                " px tall; the scale must be 0.01 to a million px/m",
-                            2});
+    if (!(ppm >= 0.01 && ppm <= 1e6)) {  // the shot schema's range
+        char why[160];
+        std::snprintf(why, sizeof why, "gives %.3g px/m for a picture %d px tall; the scale must be 0.01 to a million px/m", ppm,
+                      stack->canvas_height);
+        char opt[48];
+        std::snprintf(opt, sizeof opt, "--height-m %g", a.height_m);
+        return report(Error{"", opt, why, 2});
+    }
     nlohmann::ordered_json scale{{"pixels_per_metre", ppm}};
     if (ground >= 0) scale["ground_y"] = ground;
     shot["scale"] = scale;
