@@ -39,6 +39,8 @@ struct RenderArgs {
     RenderRequest request;
 };
 
+constexpr long long kMaxFrames = 1000000;
+
 // "1001-1240", "1001-1240x2", "1001,1005,1010-1020" -> frame numbers.
 Result<std::vector<int>> parse_frames(const std::string& spec) {
     std::vector<int> out;
@@ -49,7 +51,11 @@ Result<std::vector<int>> parse_frames(const std::string& spec) {
         try {
             std::size_t pos = 0;
             const int a = std::stoi(item, &pos);
-            if (pos == item.size()) { out.push_back(a); continue; }
+            if (pos == item.size()) {
+                if (static_cast<long long>(out.size()) >= kMaxFrames) return bad("more than " + std::to_string(kMaxFrames) + " frames");
+                out.push_back(a);
+                continue;
+            }
             if (item[pos] != '-') return bad("cannot read '" + item + "'");
             std::size_t pos2 = 0;
             const std::string rest = item.substr(pos + 1);
@@ -60,7 +66,11 @@ Result<std::vector<int>> parse_frames(const std::string& spec) {
                 step = std::stoi(rest.substr(pos2 + 1));
             }
             if (b < a || step <= 0) return bad("'" + item + "' is an empty range");
-            for (int f = a; f <= b; f += step) out.push_back(f);
+            // (long long: a range up to INT_MAX must not overflow; a render of over a million
+            // frames is a typo, not a shot.)
+            if ((static_cast<long long>(b) - a) / step + 1 + static_cast<long long>(out.size()) > kMaxFrames)
+                return bad("more than " + std::to_string(kMaxFrames) + " frames");
+            for (long long f = a; f <= b; f += step) out.push_back(static_cast<int>(f));
         } catch (const std::exception&) {
             return bad("cannot read '" + item + "' (use 1001-1240, 1001-1240x2 or 1001,1005)");
         }

@@ -582,6 +582,8 @@ TEST(RenderTool, KilledRenderLeavesNoPartialPlateAndResumes) {
 TEST(RenderTool, BadArgumentsAreUsageErrors) {
     const std::string shot_path = kExamples + "/grass/grass.shot.json";
     EXPECT_EQ(run_tool("render " + shot_path + " --rest --frames 10-5"), 2);
+    EXPECT_EQ(run_tool("render " + shot_path + " --rest --frames 1-2147483647"), 2);  // a typo, not a shot
+    EXPECT_EQ(run_tool("render " + shot_path + " --rest --frames 99999999999"), 2);
     EXPECT_EQ(run_tool("render " + shot_path + " --rest --compression lzw"), 2);
     EXPECT_EQ(run_tool("render " + shot_path), 2);  // no motion and not --rest
     EXPECT_EQ(run_tool("render /nonexistent.shot.json --rest"), 1);
