@@ -1,4 +1,5 @@
 #pragma once
+#include <chrono>
 // What every dyntex subcommand shares: global options, progress, error reporting.
 #include <CLI/CLI.hpp>
 #include <cstdio>
@@ -34,6 +35,9 @@ private:
     std::string label_;
     long total_, last_printed_ = -1;
     bool finished_ = false;
+    std::chrono::steady_clock::time_point start_ = std::chrono::steady_clock::now();
+    /// ", 1 min 20 s left" from the pace so far (empty before the first step or when done).
+    [[nodiscard]] std::string time_left(long done) const;
 };
 
 /// Info line to stderr unless --quiet.

@@ -1,6 +1,8 @@
 // dyntex: a layered still and a skeleton in, a physically simulated seamless loop out.
 #include <unistd.h>
 
+#include <cmath>
+#include <cstdio>
 #include <exception>
 #include <iostream>
 #include <new>
@@ -41,19 +43,31 @@ void crossing_notes(const GlobalOptions& g, const std::vector<LayerRegionReport>
 Progress::Progress(const GlobalOptions& g, std::string label, long total)
     : quiet_(g.quiet), tty_(isatty(2) != 0), label_(std::move(label)), total_(total) {}
 
+std::string Progress::time_left(long done) const {
+    if (done <= 0 || done >= total_) return {};
+    const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+    const long left = std::lround(elapsed / static_cast<double>(done) * static_cast<double>(total_ - done));
+    char b[48];
+    if (left < 1) return ", under 1 s left";
+    if (left >= 60) std::snprintf(b, sizeof b, ", %ld min %02ld s left", left / 60, left % 60);
+    else std::snprintf(b, sizeof b, ", %ld s left", left);
+    return b;
+}
+
 void Progress::step(long done) {
     if (quiet_ || total_ <= 0) return;
     if (tty_) {
         const int width = 30;
         const long filled = done * width / total_;
-        std::fprintf(stderr, "\r%s [%s%s] %ld/%ld", label_.c_str(), std::string(static_cast<std::size_t>(filled), '#').c_str(),
-                     std::string(static_cast<std::size_t>(width - filled), '.').c_str(), done, total_);
+        // (padded: a shorter "left" must cover the longer one before it)
+        std::fprintf(stderr, "\r%s [%s%s] %ld/%ld%-22s", label_.c_str(), std::string(static_cast<std::size_t>(filled), '#').c_str(),
+                     std::string(static_cast<std::size_t>(width - filled), '.').c_str(), done, total_, time_left(done).c_str());
         std::fflush(stderr);
     } else {
         // Plain lines, at most about ten per task, for logs.
         const long bucket = done * 10 / total_;
         if (bucket != last_printed_) {
-            std::fprintf(stderr, "%s %ld/%ld\n", label_.c_str(), done, total_);
+            std::fprintf(stderr, "%s %ld/%ld%s\n", label_.c_str(), done, total_, time_left(done).c_str());
             last_printed_ = bucket;
         }
     }
