@@ -32,6 +32,15 @@ namespace {
 
 const fs::path kExamples = fs::path(DYNTEX_SOURCE_DIR) / "pipeline_examples";
 
+/// An opaque white w x h layer at (x, y): a stem the automatic rig skeletonises.
+PsdLayer white_layer(const std::string& name, int x, int y, int w, int h) {
+    PsdLayer l;
+    l.name = name;
+    l.x = x, l.y = y, l.width = w, l.height = h;
+    l.rgba.assign(static_cast<std::size_t>(w) * static_cast<std::size_t>(h) * 4, 255);
+    return l;
+}
+
 struct ToolRun {
     int status = -1;
     std::string out;  // stdout only
@@ -426,11 +435,7 @@ TEST_F(RigCli, InitRigsAClippingMaskWithItsBase) {
     PsdDocument doc;
     doc.width = 64;
     doc.height = 160;
-    PsdLayer stem;
-    stem.name = "stem";
-    stem.x = 28, stem.y = 10;
-    stem.width = 8, stem.height = 140;
-    stem.rgba.assign(static_cast<std::size_t>(stem.width) * stem.height * 4, 255);
+    const PsdLayer stem = white_layer("stem", 28, 10, 8, 140);
     PsdLayer shade;
     shade.name = "shade";
     shade.width = doc.width, shade.height = doc.height;
@@ -463,11 +468,8 @@ TEST_F(RigCli, FadedGroupsFadeAsOnePicture) {
     doc.width = 64;
     doc.height = 160;
     const PsdLayer end = psd_group_end();
-    PsdLayer white, black;
-    white.name = "white";
-    white.x = 20, white.y = 10, white.width = 12, white.height = 140;
-    white.rgba.assign(static_cast<std::size_t>(white.width) * white.height * 4, 255);
-    black = white;
+    const PsdLayer white = white_layer("white", 20, 10, 12, 140);
+    PsdLayer black = white;
     black.name = "black";
     black.x = 26;
     for (std::size_t i = 0; i < black.rgba.size(); i += 4) black.rgba[i] = black.rgba[i + 1] = black.rgba[i + 2] = 0;
@@ -602,12 +604,7 @@ TEST_F(RigCli, InitRigsLayersThatShareAName) {
     PsdDocument doc;
     doc.width = 96;
     doc.height = 160;
-    PsdLayer a;
-    a.name = "stem";
-    a.x = 20, a.y = 10, a.width = 8, a.height = 140;
-    a.rgba.assign(static_cast<std::size_t>(a.width) * a.height * 4, 255);
-    PsdLayer b = a;
-    b.x = 64;
+    const PsdLayer a = white_layer("stem", 20, 10, 8, 140), b = white_layer("stem", 64, 10, 8, 140);
     doc.layers = {psd_group_end(), a, psd_group("left"), psd_group_end(), b, psd_group("right")};
     ASSERT_TRUE(write_psd((dir / "twins.psd").string(), doc));
     const ToolRun r = run("init twins.psd -o t.shot.json", dir);
