@@ -48,7 +48,7 @@ int inspect(const std::string& shot_path, const std::string& motion_path, bool a
         std::vector<int> bones_on(stack->layers.size(), 0);
         for (const Bone& b : rig.bones)
             if (b.layer >= 0 && b.layer < static_cast<int>(rig_layer.size()) && rig_layer[b.layer] >= 0) ++bones_on[rig_layer[b.layer]];
-        if (Status st = check_rig_layers(*shot, *stack); !st) return report(st.error());
+        if (Status st = check_rig_fits_layers(*shot, *stack); !st) return report(st.error());
         auto& layers = out["layers"] = nlohmann::ordered_json::array();
         for (std::size_t i = 0; i < stack->layers.size(); ++i) {
             const Layer& l = stack->layers[i];

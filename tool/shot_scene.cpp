@@ -10,7 +10,7 @@
 
 namespace dyntex::tool {
 
-Status check_rig_layers(const ShotData& s, const LayerStack& stack) {
+Status check_rig_fits_layers(const ShotData& s, const LayerStack& stack) {
     const std::string rig_file = s.rig_path.empty() ? s.shot_file : s.rig_path;
     const std::vector<int> found = match_layers(s.rig, stack);
     for (std::size_t i = 0; i < found.size(); ++i)
@@ -70,7 +70,7 @@ Result<ShotScene> load_shot_scene(const std::string& shot_path, const std::strin
     if (!stack) return stack.error();
     scene.stack = std::move(stack.value());
 
-    if (Status st = check_rig_layers(s, scene.stack); !st) return st.error();
+    if (Status st = check_rig_fits_layers(s, scene.stack); !st) return st.error();
 
     Result<CardSet> cards = build_cards(s.rig, scene.stack, RegionOptions{});
     if (!cards) {

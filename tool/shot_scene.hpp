@@ -24,7 +24,7 @@ struct ShotScene {
 /// The rig fits the layers: every layer its bones name is in the stack (the error names the rig
 /// file and layer), and every node lies within the canvas's size of the canvas (the error names
 /// the node's JSON pointer).
-Status check_rig_layers(const ShotData& shot, const LayerStack& stack);
+Status check_rig_fits_layers(const ShotData& shot, const LayerStack& stack);
 
 /// Loads the shot, its OCIO config (`ocio_override`, else the shot's colour.ocio_config, else
 /// $OCIO, else dyntex's own), checks that the working and output spaces exist in it, reads the
