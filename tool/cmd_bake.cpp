@@ -95,7 +95,7 @@ Result<BakeOutcome> bake_plant_stage(const ShotData& s, const BakeRequest& a, co
     facts["harmonics_kept"] = rep.harmonics_kept;
     if (g.stats)
         info(g, "bake: " + std::to_string(rep.bones) + " bones, " + std::to_string(rep.branches) + " branches, " +
-                    std::to_string(rep.seconds) + " s (wind " + std::to_string(rep.wind_seconds) + " s)");
+                    sig(rep.seconds) + " s (wind " + sig(rep.wind_seconds) + " s)");
     info(g, "bake: max error " + px(rep.max_error_px) + " (bound " + px(opt.error_px) + ")");
     facts["max_tip_sway"] = rep.max_tip_sway;
     if (g.stats && rep.max_tip_sway_group >= 0) {
@@ -144,9 +144,9 @@ Result<BakeOutcome> bake_walk_stage(const ShotData& s, const GlobalOptions& g) {
     auto& grf = facts["grf"] = nlohmann::json::array();
     for (const GrfSample& gs : rep.grf)
         grf.push_back({{"t", gs.t}, {"left_n", vec(gs.left_n)}, {"right_n", vec(gs.right_n)}, {"com_m", vec(gs.com_m)}});
-    info(g, "bake: walk of " + std::to_string(rep.seconds) + " s, " + std::to_string(rep.footsteps.size()) +
-                " footsteps, worst COM miss " + std::to_string(rep.max_com_error_m * 1000) + " mm in at most " +
-                std::to_string(rep.max_iterations) + " iterations");
+    info(g, "bake: walk of " + sig(rep.seconds) + " s, " +
+                count(static_cast<long>(rep.footsteps.size()), "footstep", "footsteps") + ", worst COM miss " +
+                sig(rep.max_com_error_m * 1000) + " mm in at most " + count(rep.max_iterations, "iteration", "iterations"));
     return out;
 }
 
@@ -166,7 +166,7 @@ int run_bake(const BakeArgs& a, const GlobalOptions& g) {
     if (Status st = write_motion(out, baked->motion, s.rig, baked->facts); !st) return report(st.error());
     std::string ratio;
     if (auto doc = read_json_file(out); doc && doc->contains("compression_ratio") && (*doc)["compression_ratio"].is_number())
-        ratio = ", " + std::to_string((*doc)["compression_ratio"].get<double>()) + "x smaller than per-frame node positions";
+        ratio = ", " + sig((*doc)["compression_ratio"].get<double>()) + "x smaller than per-frame node positions";
     info(g, "wrote " + out + ratio);
     return 0;
 }

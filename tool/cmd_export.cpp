@@ -81,7 +81,7 @@ Status export_stage(const ExportScene& s, const ExportRequest& req, const Global
 }
 
 void add_export_command(CLI::App& app, GlobalOptions& g) {
-    auto* cmd = app.add_subcommand("export", "Export the rig, card meshes and loop to glTF (.glb/.gltf) or USD (.usda/.usdz)");
+    auto* cmd = app.add_subcommand("export", "export the rig, card meshes and loop to glTF (.glb/.gltf) or USD (.usda/.usdz)");
     auto a = std::make_shared<ExportArgs>();
     cmd->add_option("shot", a->shot, "the shot file")->required();
     cmd->add_option("--motion", a->motion, "baked motion (dyntex bake)")->check(CLI::ExistingFile);

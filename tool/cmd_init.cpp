@@ -135,7 +135,7 @@ int run_init(const InitArgs& a, const GlobalOptions& g) {
 
 void add_init_command(CLI::App& app, GlobalOptions& g) {
     auto a = std::make_shared<InitArgs>();
-    auto* cmd = app.add_subcommand("init", "Make a shot (layers, automatic rig, plant defaults, gentle wind) from a painting");
+    auto* cmd = app.add_subcommand("init", "make a shot (layers, automatic rig, plant defaults, gentle wind) from a painting");
     cmd->add_option("painting", a->input, "PAINTING.psd or layers manifest .json")->required();
     cmd->add_option("-o,--output", a->output, "X.shot.json to write (the rig goes beside it as X.rig.json)")->required();
     cmd->add_option("--bone-length", a->bone_length, "px, target bone length")->check(CLI::PositiveNumber);

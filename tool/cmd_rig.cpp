@@ -98,7 +98,7 @@ int run_rig(const RigArgs& a, const GlobalOptions& g) {
 
 void add_rig_command(CLI::App& app, GlobalOptions& g) {
     auto a = std::make_shared<RigArgs>();
-    auto* cmd = app.add_subcommand("rig", "Build the image regions of a shot's rig (or a rig from its layers with --auto) and report them");
+    auto* cmd = app.add_subcommand("rig", "build the image regions of a shot's rig (or a rig from its layers with --auto) and report them");
     cmd->add_option("shot", a->shot, "X.shot.json")->required();
     cmd->add_flag("--auto", a->automatic, "build the skeleton from the layers by thinning");
     cmd->add_option("-o,--output", a->output, "write the rig to this X.rig.json");

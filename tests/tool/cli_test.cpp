@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <regex>
 #include <sys/wait.h>
 
 #include <nlohmann/json.hpp>
@@ -300,4 +301,18 @@ TEST_F(Cli, RigNodesFarOffTheCanvasAreRefused) {
     EXPECT_NE(r.output.find("far.rig.json: /nodes/3/pos/0"), std::string::npos) << r.output;
     EXPECT_FALSE(fs::exists(dir / "p.1001.exr"));
     EXPECT_FALSE(fs::exists(dir / "m.motion.json"));
+}
+
+// Bake's lines carry figures a person reads: "12.2x smaller", "walk of 2.08 s", "1 iteration",
+// not std::to_string's six decimals ("12.194300x", "0.000000 mm", "1 iterations").
+TEST_F(Cli, BakeLinesShowReadableFigures) {
+    const std::string ex = std::string(DYNTEX_SOURCE_DIR) + "/pipeline_examples/";
+    for (const char* shot : {"grass/grass.shot.json", "person/person_walk.shot.json"}) {
+        const CommandResult r = run_tool("--stats bake " + ex + shot + " -o m.motion.json", dir);
+        ASSERT_EQ(r.status, 0) << r.output;
+        EXPECT_FALSE(std::regex_search(r.output, std::regex(R"([0-9]\.[0-9]{6}[ x])"))) << r.output;
+        EXPECT_EQ(r.output.find(" 1 iterations"), std::string::npos) << r.output;
+    }
+    const CommandResult grass = run_tool("bake " + ex + "grass/grass.shot.json -o m.motion.json", dir);
+    EXPECT_NE(grass.output.find("x smaller than per-frame node positions"), std::string::npos) << grass.output;
 }
