@@ -3,6 +3,7 @@
 #include <signal.h>
 #include <unistd.h>
 
+#include <cctype>
 #include <cerrno>
 #include <cstdlib>
 
@@ -10,15 +11,39 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <string_view>
 
 namespace fs = std::filesystem;
 
 namespace dyntex {
 
+namespace {
+
+// This machine's name as it goes into a temporary's name: letters, digits, '.' and '_' kept,
+// anything else (a '-' too, which separates the name's fields) made '_'. Plates on shared
+// storage are written by many machines; their process ids say nothing here.
+const std::string& host_tag() {
+    static const std::string tag = [] {
+        char buf[256] = {};
+        if (gethostname(buf, sizeof buf - 1) != 0 || buf[0] == 0) return std::string("localhost");
+        std::string t(buf);
+        for (char& c : t)
+            if (!std::isalnum(static_cast<unsigned char>(c)) && c != '.' && c != '_') c = '_';
+        return t;
+    }();
+    return tag;
+}
+
+bool all_digits(std::string_view s) {
+    return !s.empty() && s.find_first_not_of("0123456789") == std::string_view::npos;
+}
+
+}  // namespace
+
 std::string temporary_path_for(const std::string& final_path) {
     static std::atomic<unsigned> counter{0};
     const fs::path p(final_path);
-    const std::string name = "." + p.stem().string() + ".tmp-" + std::to_string(getpid()) + "-" +
+    const std::string name = "." + p.stem().string() + ".tmp-" + host_tag() + "-" + std::to_string(getpid()) + "-" +
                              std::to_string(counter++) + p.extension().string();
     return (p.parent_path() / name).string();
 }
@@ -34,13 +59,18 @@ int remove_stale_temporaries(const std::string& final_path) {
         if (name.size() <= prefix.size() + ext.size() || name.compare(0, prefix.size(), prefix) != 0 ||
             name.compare(name.size() - ext.size(), ext.size(), ext) != 0)
             continue;
-        // "<pid>-<n>" between the prefix and the extension.
-        const std::string mid = name.substr(prefix.size(), name.size() - prefix.size() - ext.size());
-        const std::size_t dash = mid.find('-');
-        if (dash == 0 || dash == std::string::npos ||
-            mid.find_first_not_of("0123456789-") != std::string::npos)
-            continue;
-        const long pid = std::strtol(mid.substr(0, dash).c_str(), nullptr, 10);
+        // "<host>-<pid>-<n>" between the prefix and the extension ("<pid>-<n>" before the host
+        // was in it). Only this machine's can be judged: another's pid means nothing here, and
+        // its writer may be running (two farm machines rendering into one folder).
+        const std::string_view mid(name.data() + prefix.size(), name.size() - prefix.size() - ext.size());
+        const std::size_t last = mid.rfind('-');
+        if (last == std::string_view::npos || !all_digits(mid.substr(last + 1))) continue;
+        const std::string_view rest = mid.substr(0, last);
+        const std::size_t pid_at = rest.rfind('-');
+        const std::string_view pid_s = pid_at == std::string_view::npos ? rest : rest.substr(pid_at + 1);
+        const std::string_view host = pid_at == std::string_view::npos ? std::string_view() : rest.substr(0, pid_at);
+        if (!all_digits(pid_s) || (pid_at != std::string_view::npos && host != host_tag())) continue;
+        const long pid = std::strtol(std::string(pid_s).c_str(), nullptr, 10);
         if (pid <= 0 || pid == getpid()) continue;
         if (::kill(static_cast<pid_t>(pid), 0) == 0 || errno != ESRCH) continue;  // alive (or not ours to judge)
         std::error_code rm;

@@ -8,8 +8,9 @@
 
 namespace dyntex {
 
-/// A temporary path beside `final_path` ("<dir>/.<name>.tmp-<pid>-<n>"), unique per call, with
-/// the same extension so that writers that pick a format by extension still work.
+/// A temporary path beside `final_path` ("<dir>/.<name>.tmp-<host>-<pid>-<n><ext>"), unique per
+/// call and across machines writing into one shared folder, with the same extension so that
+/// writers that pick a format by extension still work.
 std::string temporary_path_for(const std::string& final_path);
 
 /// Renames `tmp` to `final_path`, creating the parent folder first; removes `tmp` on failure.
@@ -19,7 +20,8 @@ Status commit_temporary(const std::string& tmp, const std::string& final_path);
 Status write_file_atomic(const std::string& final_path, std::string_view bytes);
 
 /// Removes the temporaries of `final_path` that an interrupted writer left behind: the files
-/// temporary_path_for() names beside it whose process is gone (a live writer's are kept).
+/// temporary_path_for() names beside it whose process on this machine is gone (a live writer's,
+/// and every other machine's, are kept).
 /// Returns how many it removed.
 int remove_stale_temporaries(const std::string& final_path);
 

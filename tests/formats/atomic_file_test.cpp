@@ -1,0 +1,71 @@
+// Temporaries beside their final names (formats/json atomic_file): unique across the machines
+// that write into one shared folder, and only a dead writer's on this machine are cleaned up.
+#include <gtest/gtest.h>
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "dyntex/formats/atomic_file.hpp"
+
+namespace fs = std::filesystem;
+using namespace dyntex;
+
+namespace {
+
+// A process id that is surely gone: a child that has exited and been reaped.
+pid_t dead_pid() {
+    const pid_t pid = fork();
+    if (pid == 0) _exit(0);
+    int status = 0;
+    waitpid(pid, &status, 0);
+    return pid;
+}
+
+}  // namespace
+
+TEST(AtomicFile, TemporaryNamesCarryTheMachineAndKeepTheExtension) {
+    const std::string a = temporary_path_for("/plates/shot.1001.exr");
+    const std::string b = temporary_path_for("/plates/shot.1001.exr");
+    EXPECT_NE(a, b);
+    const fs::path p(a);
+    EXPECT_EQ(p.parent_path(), "/plates");
+    EXPECT_EQ(p.extension(), ".exr");
+    const std::string name = p.filename().string();
+    ASSERT_EQ(name.rfind(".shot.1001.tmp-", 0), 0u) << name;
+    // "<host>-<pid>-<n>": the host is this machine's name, made safe for the field.
+    char host[256] = {};
+    ASSERT_EQ(gethostname(host, sizeof host - 1), 0);
+    std::string tag(host);
+    for (char& c : tag)
+        if (!std::isalnum(static_cast<unsigned char>(c)) && c != '.' && c != '_') c = '_';
+    EXPECT_NE(name.find(".tmp-" + tag + "-" + std::to_string(getpid()) + "-"), std::string::npos) << name;
+}
+
+TEST(AtomicFile, OnlyThisMachinesDeadWritersTemporariesAreRemoved) {
+    const fs::path dir = fs::temp_directory_path() / "dyntex_atomic_file_stale";
+    fs::remove_all(dir);
+    fs::create_directories(dir);
+    const std::string final_path = (dir / "shot.1001.exr").string();
+    // This machine's field, as temporary_path_for() writes it.
+    const std::string mine = fs::path(temporary_path_for(final_path)).filename().string();
+    const std::string prefix = ".shot.1001.tmp-";
+    const std::string host = mine.substr(prefix.size(), mine.find('-' + std::to_string(getpid()) + '-') - prefix.size());
+    const std::string dead = std::to_string(dead_pid()), alive = std::to_string(getppid());
+    const std::vector<std::pair<std::string, bool>> files = {
+        {prefix + host + "-" + dead + "-0.exr", true},             // this machine, writer gone
+        {prefix + dead + "-3.exr", true},                          // the name before the host was in it
+        {prefix + host + "-" + alive + "-0.exr", false},           // this machine, writer running
+        {prefix + "render_node_7-" + dead + "-0.exr", false},      // another machine: its pid says nothing here
+        {prefix + "render_node_7.farm-" + alive + "-1.exr", false},
+        {prefix + host + "-" + dead + "-0.png", false},            // another file's
+        {prefix + "junk.exr", false},
+        {"shot.1001.exr", false},
+    };
+    for (const auto& [name, _] : files) std::ofstream(dir / name) << "x";
+    EXPECT_EQ(remove_stale_temporaries(final_path), 2);
+    for (const auto& [name, removed] : files) EXPECT_EQ(fs::exists(dir / name), !removed) << name;
+    fs::remove_all(dir);
+}
