@@ -50,13 +50,12 @@ void sway_notes(const GlobalOptions& g, const RigData& rig, const std::vector<Ov
         const std::string bone = rig.bones[static_cast<std::size_t>(o.first_bone)].name;
         list.push_back({{"group", group}, {"branches", o.branches}, {"of", o.group_branches}, {"worst_first_bone", bone},
                         {"worst_length_px", o.length_px}, {"worst_tip_sway", o.peak}});
-        char line[256];
-        std::snprintf(line, sizeof line,
-                      "%d of its %d branches sway beyond the linear beam's range (tip deflection up to %.2f of the "
-                      "branch's length, the model holds to %.2f; worst: the %.0f px branch from bone '",
-                      o.branches, o.group_branches, o.peak, kLinearSwayLimit, o.length_px);
-        info(g, "note: group '" + group + "': " + line + bone + "'), so they fold instead of bending: lower the group's A0, "
-                "or make a longer branch its representative (A0 is that branch's sway; shorter ones sway less)");
+        info(g, "note: group '" + group + "': " + std::to_string(o.branches) + " of its " + std::to_string(o.group_branches) +
+                    " branches sway beyond the linear beam's range (tip deflection up to " + sig(o.peak) +
+                    " of the branch's length, the model holds to " + sig(kLinearSwayLimit) + "; worst: the " +
+                    std::to_string(std::lround(o.length_px)) + " px branch from bone '" + bone +
+                    "'), so they fold instead of bending: lower the group's A0, or make a longer branch its "
+                    "representative (A0 is that branch's sway; shorter ones sway less)");
     }
 }
 

@@ -249,23 +249,33 @@ TEST_F(Cli, RunAgainKeepsItsOwnPlates) {
     EXPECT_EQ(again.output.find("other inputs"), std::string::npos) << again.output;
 }
 
-// A solve pushed out of any physical range (here a group's f0 of 1e300 Hz) overflows: bake says
-// so, naming the bone and its group, and writes no motion (JSON has no NaN: no reader could take
-// it). Before, it wrote nulls and reported "max error 0 px".
-TEST_F(Cli, BakeRefusesASolveThatOverflows) {
+// Group parameters out of any physical range (f0 of 1e300 Hz, tau0 of 1e300 s: the solve
+// overflowed to NaN, and bake wrote nulls with "max error 0 px") are the rig schema's errors at
+// their pointer; A0 of 1e300 wrote a motion of 1e300 px. bake writes no motion. (bake_stage
+// and write_motion still refuse a non-finite solve, naming the bone: MotionJson.NonFiniteValuesAreRefused.)
+TEST_F(Cli, GroupParametersOutsideAnyPhysicalRangeAreRefused) {
     const std::string ex = std::string(DYNTEX_SOURCE_DIR) + "/pipeline_examples/grass/";
-    nlohmann::json rig = nlohmann::json::parse(std::ifstream(ex + "grass.rig.json"));
-    rig["groups"][0]["f0"] = 1e300;
-    std::ofstream(dir / "wild.rig.json") << rig.dump();
     nlohmann::json shot = nlohmann::json::parse(std::ifstream(ex + "grass.shot.json"));
     shot["layers"]["psd"] = ex + shot["layers"]["psd"].get<std::string>();
     shot["rig"] = "wild.rig.json";
     std::ofstream(dir / "wild.shot.json") << shot.dump();
-    const CommandResult r = run_tool("bake wild.shot.json -o wild.motion.json", dir);
-    EXPECT_EQ(r.status, 1) << r.output;
-    EXPECT_NE(r.output.find("wild.shot.json: /wind: the simulation of bone '"), std::string::npos) << r.output;
-    EXPECT_NE(r.output.find("gave values that are not finite numbers"), std::string::npos) << r.output;
-    EXPECT_FALSE(fs::exists(dir / "wild.motion.json"));
+    for (const auto& [key, value] : std::vector<std::pair<std::string, double>>{
+             {"f0", 1e300}, {"f0", 1e-300}, {"tau0", 1e300}, {"A0", 1e300}}) {
+        nlohmann::json rig = nlohmann::json::parse(std::ifstream(ex + "grass.rig.json"));
+        rig["groups"][0][key] = value;
+        std::ofstream(dir / "wild.rig.json") << rig.dump();
+        const CommandResult r = run_tool("bake wild.shot.json -o wild.motion.json", dir);
+        EXPECT_EQ(r.status, 1) << key << " " << r.output;
+        EXPECT_NE(r.output.find("wild.rig.json: /groups/0/" + key + ": Expected number"), std::string::npos) << r.output;
+        EXPECT_FALSE(fs::exists(dir / "wild.motion.json")) << key;
+    }
+    // At the bounds' far ends the solve stays finite.
+    nlohmann::json rig = nlohmann::json::parse(std::ifstream(ex + "grass.rig.json"));
+    for (auto& group : rig["groups"]) { group["f0"] = 1000; group["tau0"] = 10000; group["A0"] = 10; }
+    std::ofstream(dir / "wild.rig.json") << rig.dump();
+    const CommandResult far = run_tool("bake wild.shot.json -o wild.motion.json", dir);
+    EXPECT_EQ(far.status, 0) << far.output;
+    EXPECT_NE(far.output.find("sway beyond the linear beam's range"), std::string::npos) << far.output;
     // A wind past any hurricane is the schema's error, at its place.
     shot["rig"] = ex + "grass.rig.json";
     shot["wind"]["mean_speed"] = 1e300;
