@@ -51,8 +51,8 @@ void sway_notes(const GlobalOptions& g, const RigData& rig, const std::vector<Ov
         list.push_back({{"group", group}, {"branches", o.branches}, {"of", o.group_branches}, {"worst_first_bone", bone},
                         {"worst_length_px", o.length_px}, {"worst_tip_sway", o.peak}});
         info(g, "note: group '" + group + "': " + std::to_string(o.branches) + " of its " + std::to_string(o.group_branches) +
-                    " branches sway beyond the linear beam's range (tip deflection up to " + sig(o.peak) +
-                    " of the branch's length, the model holds to " + sig(kLinearSwayLimit) + "; worst: the " +
+                    " branches sway beyond the linear beam's range (tip deflection up to " + figure(o.peak) +
+                    " of the branch's length, the model holds to " + figure(kLinearSwayLimit) + "; worst: the " +
                     std::to_string(std::lround(o.length_px)) + " px branch from bone '" + bone +
                     "'), so they fold instead of bending: lower the group's A0, or make a longer branch its "
                     "representative (A0 is that branch's sway; shorter ones sway less)");
@@ -94,7 +94,7 @@ Result<BakeOutcome> bake_plant_stage(const ShotData& s, const BakeRequest& a, co
     facts["harmonics_kept"] = rep.harmonics_kept;
     if (g.stats)
         info(g, "bake: " + std::to_string(rep.bones) + " bones, " + std::to_string(rep.branches) + " branches, " +
-                    sig(rep.seconds) + " s (wind " + sig(rep.wind_seconds) + " s)");
+                    figure(rep.seconds) + " s (wind " + figure(rep.wind_seconds) + " s)");
     info(g, "bake: max error " + px(rep.max_error_px) + " (bound " + px(opt.error_px) + ")");
     facts["max_tip_sway"] = rep.max_tip_sway;
     if (g.stats && rep.max_tip_sway_group >= 0) {
@@ -143,9 +143,9 @@ Result<BakeOutcome> bake_walk_stage(const ShotData& s, const GlobalOptions& g) {
     auto& grf = facts["grf"] = nlohmann::json::array();
     for (const GrfSample& gs : rep.grf)
         grf.push_back({{"t", gs.t}, {"left_n", vec(gs.left_n)}, {"right_n", vec(gs.right_n)}, {"com_m", vec(gs.com_m)}});
-    info(g, "bake: walk of " + sig(rep.seconds) + " s, " +
+    info(g, "bake: walk of " + figure(rep.seconds) + " s, " +
                 count(static_cast<long>(rep.footsteps.size()), "footstep", "footsteps") + ", worst COM miss " +
-                sig(rep.max_com_error_m * 1000) + " mm in at most " + count(rep.max_iterations, "iteration", "iterations"));
+                figure(rep.max_com_error_m * 1000) + " mm in at most " + count(rep.max_iterations, "iteration", "iterations"));
     return out;
 }
 
@@ -165,7 +165,7 @@ int run_bake(const BakeArgs& a, const GlobalOptions& g) {
     if (Status st = write_motion(out, baked->motion, s.rig, baked->facts); !st) return report(st.error());
     std::string ratio;
     if (auto doc = read_json_file(out); doc && doc->contains("compression_ratio") && (*doc)["compression_ratio"].is_number())
-        ratio = ", " + sig((*doc)["compression_ratio"].get<double>()) + "x smaller than per-frame node positions";
+        ratio = ", " + figure((*doc)["compression_ratio"].get<double>()) + "x smaller than per-frame node positions";
     info(g, "wrote " + out + ratio);
     return 0;
 }
@@ -190,7 +190,10 @@ Result<BakeOutcome> bake_stage(const ShotData& s, const BakeRequest& request, co
                 }
                 return Error{s.shot_file, s.dynamics == Dynamics::Plant ? "/wind" : "/walk",
                              "the simulation of " + what + " gave values that are not finite numbers: the shot's " +
-                                 "scale (/scale/pixels_per_metre), wind or the rig's groups are far outside any physical range"};
+                                 (s.dynamics == Dynamics::Plant
+                                      ? "scale (/scale/pixels_per_metre), wind or the rig's groups are"
+                                      : "scale (/scale/pixels_per_metre) or walk is") +
+                                 " far outside any physical range"};
             }
         }
         return r;

@@ -40,9 +40,6 @@ private:
     [[nodiscard]] std::string time_left(long done) const;
 };
 
-/// A figure for an info line: `digits` significant digits, "%g" style ("12.2", "0.0517",
-/// "1e-12"), not std::to_string's six decimals ("12.194300", "0.000000").
-std::string sig(double v, int digits = 3);
 /// "1 iteration", "5 iterations": the count and the noun in the matching number.
 std::string count(long n, const std::string& one, const std::string& many);
 

@@ -21,12 +21,6 @@ int report(const Error& e) {
     return e.exit_code;
 }
 
-std::string sig(double v, int digits) {
-    char b[40];
-    std::snprintf(b, sizeof b, "%.*g", digits, v);
-    return b;
-}
-
 std::string count(long n, const std::string& one, const std::string& many) {
     return std::to_string(n) + " " + (n == 1 ? one : many);
 }

@@ -90,6 +90,22 @@ TEST_F(ShotFile, OutOfRangeValueNamesPointer) {
     auto shot = dyntex::load_shot(write(j));
     ASSERT_FALSE(shot);
     EXPECT_EQ(shot.error().where, "/rig/groups/0/f0");
+    // Values far past any physical range overflowed the solve to NaN, hung or ran out of memory
+    // (a mistyped exponent); the schemas bound them, and the error is at the value's place.
+    const std::vector<std::pair<std::string, double>> wild = {
+        {"/rig/groups/0/f0", 1e300}, {"/rig/groups/0/f0", 1e-300}, {"/rig/groups/0/tau0", 1e300},
+        {"/rig/groups/0/A0", 1e300}, {"/wind/turbulence", 1e300}, {"/wind/spectrum/max_hz", 1e15},
+        {"/solver/error_px", 1e300}, {"/walk/clearance", 1e300}, {"/walk/mass", 1e300},
+        {"/walk/mass", 1e-300}, {"/walk/step_width", 1e15}};
+    for (const auto& [pointer, value] : wild) {
+        json k = good();
+        if (pointer.rfind("/walk/", 0) == 0) k["walk"] = {{"path", {{0, 0}, {100, 0}}}};
+        k[json::json_pointer(pointer)] = value;
+        auto wrong = dyntex::load_shot(write(k));
+        ASSERT_FALSE(wrong) << pointer;
+        EXPECT_EQ(wrong.error().where, pointer);
+        EXPECT_NE(wrong.error().message.find("Expected number"), std::string::npos) << wrong.error().message;
+    }
 }
 
 TEST_F(ShotFile, MissingLayerFileNamesPointer) {

@@ -296,6 +296,23 @@ TEST(WalkErrors, ImpossiblePathsAreReported) {
     EXPECT_NE(r2.error().message.find("turns too sharply"), std::string::npos) << r2.error().message;
     EXPECT_EQ(r2.error().where.rfind("/walk/path/", 0), 0u);
 
+    // A step of 1e-15 m (a typo) asked for ~1e15 footprints and ran out of memory; 1e-300 hung.
+    // Under a tenth of the leg is refused, the figures printed as figures, not as 0.00.
+    for (const double tiny : {1e-15, 1e-300, 0.05}) {
+        WalkParams shuffle = straight();
+        shuffle.step_length_m = tiny;
+        auto rs = simulate_walk(rig, shuffle, kPpm, 24);
+        ASSERT_FALSE(rs.is_ok()) << tiny;
+        EXPECT_EQ(rs.error().where, "/walk/step_length");
+        EXPECT_NE(rs.error().message.find("step length " + figure(tiny) + " m is too short to walk"), std::string::npos)
+            << rs.error().message;
+    }
+    WalkParams huge = straight();
+    huge.step_length_m = 1e300;
+    auto rh = simulate_walk(rig, huge, kPpm, 24);
+    ASSERT_FALSE(rh.is_ok());
+    EXPECT_NE(rh.error().message.find("step length 1e+300 m is longer than the leg"), std::string::npos) << rh.error().message;
+
     // A path of 3,300 km (a mistyped coordinate) is refused before anything is sampled.
     WalkParams far = straight();
     far.path.back().x = 1e9;

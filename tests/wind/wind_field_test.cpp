@@ -371,6 +371,14 @@ TEST(WindField, RejectsInvalidParameters) {
     p = stochastic();
     p.max_frequency_hz = 0.05;  // below 1/T
     EXPECT_EQ(err(p), "/wind/spectrum/max_hz");
+    EXPECT_NE(WindField::make(p, 10, 300).error().message.find("max_hz 0.05 Hz is below the loop's lowest frequency 1/T = 0.1 Hz"),
+              std::string::npos)
+        << WindField::make(p, 10, 300).error().message;
+    // max_hz x T past int's range wrapped the harmonic count negative: "1e15 Hz is below 0.1 Hz".
+    p.max_frequency_hz = 1e15;
+    EXPECT_EQ(err(p), "/wind/spectrum/max_hz");
+    EXPECT_NE(WindField::make(p, 10, 300).error().message.find("asks for 1e+16 harmonics"), std::string::npos)
+        << WindField::make(p, 10, 300).error().message;
     p = WindParams{};
     p.kind = WindKind::Harmonic;
     p.harmonics = {{0, 1, 0, 0}};

@@ -30,7 +30,10 @@ constexpr std::array<double, 3> kAx{-0.150075, -0.074649, -0.015421};  // sin(2 
 constexpr std::array<double, 3> kAy{1.142327, 0.019357, 0.476288};     // sin(k pi u)
 constexpr std::array<double, 3> kAz{0.055828, -0.000799, 0.021937};    // sin(k pi u)
 
+// A figure in a message: `prec` decimals, or significant digits where decimals would print a
+// huge value digit by digit or a tiny one as 0 (a mistyped 1e300 or 1e-9).
 std::string fmt(double v, int prec = 2) {
+    if (std::abs(v) >= 1e6 || (v != 0 && std::abs(v) < std::pow(10.0, -prec))) return figure(v);
     std::ostringstream o;
     o.setf(std::ios::fixed);
     o.precision(prec);
@@ -407,6 +410,11 @@ Result<Motion> simulate_walk_impl(const RigData& rig, const WalkParams& walk, do
     plan.T = 1.0 / cad;
     plan.Ts = plan.T * (1.0 + walk.double_support);
     plan.w = walk.step_width_m;
+    // A step under a tenth of the leg is a shuffle the gait model does not describe (and a
+    // mistyped 1e-15 m asked for ~1e15 footprints).
+    if (L < 0.1 * B.leg_m)
+        return Error{"", "/walk/step_length", "step length " + fmt(L) + " m is too short to walk (at least " +
+                                                  fmt(0.1 * B.leg_m) + " m, a tenth of the leg of " + fmt(B.leg_m) + " m)"};
     if (L / 2 > 0.62 * reach)
         return Error{"", "/walk/step_length", "step length " + fmt(L) + " m is longer than the leg allows (at most " +
                                                   fmt(2 * 0.62 * reach) + " m for a leg of " + fmt(B.leg_m) + " m)"};

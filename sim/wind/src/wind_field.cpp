@@ -209,7 +209,13 @@ Result<WindField> WindField::make(const WindParams& p, double period_s, double p
     // Temporal spectrum at the loop's harmonics f_k = k / T up to max_hz:
     //   Kaimal-like: S(f) = 1 for f <= f_c, (f / f_c)^(-5/3) above; band: S = 1 in [low, high].
     // Harmonic k carries variance sigma^2 S_k / sum S (so the total is exactly sigma^2).
-    const int K = static_cast<int>(std::floor(p.max_frequency_hz * period_s * (1 + 1e-12)));
+    // (Counted in double first: max_hz x T beyond int's range wrapped to a negative count. The
+    // schema's bounds, 1000 Hz and an hour, give at most 3.6 million.)
+    const double harmonics = std::floor(p.max_frequency_hz * period_s * (1 + 1e-12));
+    if (!(harmonics <= 4e6))
+        return bad("/wind/spectrum/max_hz", "max_hz " + figure(p.max_frequency_hz) + " Hz over a loop of " + figure(period_s) +
+                                                " s asks for " + figure(harmonics) + " harmonics; at most 4 million");
+    const int K = static_cast<int>(harmonics);
     std::vector<double> S(static_cast<std::size_t>(std::max(K, 0)) + 1, 0.0);
     double sum_s = 0;
     for (int k = 1; k <= K; ++k) {
@@ -224,11 +230,11 @@ Result<WindField> WindField::make(const WindParams& p, double period_s, double p
     }
     if ((sigma_u > 0 || sigma_v > 0) && sum_s <= 0) {
         if (K < 1)
-            return bad("/wind/spectrum/max_hz", "max_hz " + std::to_string(p.max_frequency_hz) +
+            return bad("/wind/spectrum/max_hz", "max_hz " + figure(p.max_frequency_hz) +
                                                     " Hz is below the loop's lowest frequency 1/T = " +
-                                                    std::to_string(1 / period_s) + " Hz: no harmonic can carry the gusts");
+                                                    figure(1 / period_s) + " Hz: no harmonic can carry the gusts");
         return bad("/wind/spectrum", "the band contains no harmonic of the loop frequency 1/T = " +
-                                         std::to_string(1 / period_s) + " Hz (below max_hz)");
+                                         figure(1 / period_s) + " Hz (below max_hz)");
     }
 
     Normal normal(p.seed);

@@ -2,6 +2,7 @@
 // Errors by value: what failed, where (file, JSON pointer, layer, frame) and why.
 // Exceptions never cross a library boundary; every public function that can fail on
 // bad input returns Status or Result<T>.
+#include <cstdio>
 #include <optional>
 #include <string>
 #include <utility>
@@ -24,6 +25,14 @@ struct Error {
         return out;
     }
 };
+
+/// A figure for a message: `digits` significant digits, "%g" style ("0.1", "12.2", "1e+15"),
+/// whatever its size (std::to_string and fixed formats print 1e300 as 301 digits, 1e-9 as 0).
+inline std::string figure(double v, int digits = 3) {
+    char b[40];
+    std::snprintf(b, sizeof b, "%.*g", digits, v);
+    return b;
+}
 
 class [[nodiscard]] Status {
 public:
