@@ -19,22 +19,12 @@ struct PoseArgs {
 };
 
 int run_pose(const PoseArgs& a) {
-    std::vector<double> times;
-    {
-        std::istringstream in(a.times);
-        std::string item;
-        while (std::getline(in, item, ',')) {
-            if (item.find_first_not_of(" \t") == std::string::npos) continue;
-            try {
-                std::size_t used = 0;
-                times.push_back(std::stod(item, &used));
-                if (item.find_first_not_of(" \t", used) != std::string::npos) throw std::invalid_argument(item);
-            } catch (const std::exception&) {
-                return report(Error{"", "--times", "'" + item + "' is not a time in seconds", 2});
-            }
-        }
+    std::vector<double> times{0.0};
+    if (!a.times.empty()) {
+        Result<std::vector<double>> ts = parse_times(a.times, "--times");
+        if (!ts) return report(ts.error());
+        times = std::move(ts.value());
     }
-    if (times.empty()) times.push_back(0.0);
     Result<ShotData> shot = load_shot(a.shot);
     if (!shot) return report(shot.error());
     const RigData& rig = shot->rig;

@@ -5,7 +5,6 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
-#include <type_traits>
 #include <vector>
 
 #include "command.hpp"
@@ -18,28 +17,6 @@ namespace {
 
 Error usage(const std::string& option, const std::string& message) { return Error{"", option, message, 2}; }
 
-std::vector<std::string> split(const std::string& s, char sep) {
-    std::vector<std::string> out;
-    std::string item;
-    std::istringstream in(s);
-    while (std::getline(in, item, sep))
-        if (item.find_first_not_of(" \t") != std::string::npos) out.push_back(item);
-    return out;
-}
-
-/// Whole string as a number (no trailing junk): double via stod, long via stol.
-template <class T>
-bool parse_number(const std::string& s, T& v) {
-    try {
-        std::size_t used = 0;
-        if constexpr (std::is_same_v<T, double>) v = std::stod(s, &used);
-        else v = std::stol(s, &used);
-        return s.find_first_not_of(" \t", used) == std::string::npos;
-    } catch (const std::exception&) {
-        return false;
-    }
-}
-
 Result<std::vector<glm::dvec2>> parse_points(const std::string& text) {
     std::vector<glm::dvec2> pts;
     for (const auto& item : split(text, ';')) {
@@ -51,17 +28,6 @@ Result<std::vector<glm::dvec2>> parse_points(const std::string& text) {
     }
     if (pts.empty()) return usage("--points", "give at least one point, e.g. --points \"960,540;100,900\"");
     return pts;
-}
-
-Result<std::vector<double>> parse_times(const std::string& text) {
-    std::vector<double> ts;
-    for (const auto& item : split(text, ',')) {
-        double t;
-        if (!parse_number(item, t)) return usage("--times", "'" + item + "' is not a time in seconds");
-        ts.push_back(t);
-    }
-    if (ts.empty()) return usage("--times", "give at least one time");
-    return ts;
 }
 
 /// Frames "f1,f2,a-b" (ranges inclusive) to times t = (f - start_frame) / fps.
@@ -106,7 +72,7 @@ void add_wind_command(CLI::App& app, GlobalOptions& g) {
             return void(exit_status() = report(usage("", "give --times or --frames")));
         auto shot = load_shot(args->shot);
         if (!shot) return void(exit_status() = report(shot.error()));
-        auto ts = args->times.empty() ? parse_frames(args->frames, *shot) : parse_times(args->times);
+        auto ts = args->times.empty() ? parse_frames(args->frames, *shot) : parse_times(args->times, "--times");
         if (!ts) return void(exit_status() = report(ts.error()));
         auto wind = WindField::make(shot->wind, shot->period, shot->pixels_per_metre);
         if (!wind) {

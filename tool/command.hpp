@@ -4,6 +4,7 @@
 #include <CLI/CLI.hpp>
 #include <cstdio>
 #include <string>
+#include <vector>
 
 #include "dyntex/core/status.hpp"
 #include "dyntex/rig/regions.hpp"
@@ -39,6 +40,15 @@ private:
     /// ", 1 min 20 s left" from the pace so far (empty before the first step or when done).
     [[nodiscard]] std::string time_left(long done) const;
 };
+
+/// The non-blank items of `s` between `sep`s.
+std::vector<std::string> split(const std::string& s, char sep);
+/// The whole string as a number, no trailing junk; a double must be finite ("nan" and "inf"
+/// are refused: they give null positions and winds).
+bool parse_number(const std::string& s, double& v);
+bool parse_number(const std::string& s, long& v);
+/// "t1,t2,..." in seconds, or a usage error (exit 2) at `option`.
+Result<std::vector<double>> parse_times(const std::string& text, const std::string& option);
 
 /// "1 iteration", "5 iterations": the count and the noun in the matching number.
 std::string count(long n, const std::string& one, const std::string& many);

@@ -6,6 +6,9 @@
 #include <exception>
 #include <iostream>
 #include <new>
+#include <sstream>
+#include <string>
+#include <vector>
 
 #include "command.hpp"
 
@@ -19,6 +22,46 @@ int& exit_status() {
 int report(const Error& e) {
     std::cerr << "dyntex: " << e.to_string() << "\n";
     return e.exit_code;
+}
+
+std::vector<std::string> split(const std::string& s, char sep) {
+    std::vector<std::string> out;
+    std::string item;
+    std::istringstream in(s);
+    while (std::getline(in, item, sep))
+        if (item.find_first_not_of(" \t") != std::string::npos) out.push_back(item);
+    return out;
+}
+
+bool parse_number(const std::string& s, double& v) {
+    try {
+        std::size_t used = 0;
+        v = std::stod(s, &used);
+        return std::isfinite(v) && s.find_first_not_of(" \t", used) == std::string::npos;
+    } catch (const std::exception&) {
+        return false;
+    }
+}
+
+bool parse_number(const std::string& s, long& v) {
+    try {
+        std::size_t used = 0;
+        v = std::stol(s, &used);
+        return s.find_first_not_of(" \t", used) == std::string::npos;
+    } catch (const std::exception&) {
+        return false;
+    }
+}
+
+Result<std::vector<double>> parse_times(const std::string& text, const std::string& option) {
+    std::vector<double> ts;
+    for (const auto& item : split(text, ',')) {
+        double t;
+        if (!parse_number(item, t)) return Error{"", option, "'" + item + "' is not a time in seconds", 2};
+        ts.push_back(t);
+    }
+    if (ts.empty()) return Error{"", option, "give at least one time", 2};
+    return ts;
 }
 
 std::string count(long n, const std::string& one, const std::string& many) {

@@ -66,6 +66,12 @@ TEST_F(Cli, BadUsageExitsTwo) {
     EXPECT_EQ(run_tool("no-such-subcommand", dir).status, 2);
     EXPECT_EQ(run_tool("inspect", dir).status, 2);  // missing the shot
     EXPECT_EQ(run_tool("inspect a.shot.json --no-such-flag", dir).status, 2);
+    // NaN and infinity are not times (pose printed null positions with exit 0).
+    for (const char* t : {"nan", "0,inf", ","}) {
+        const CommandResult pose = run_tool(std::string("pose a.shot.json --rest --times ") + t, dir);
+        EXPECT_EQ(pose.status, 2) << t;
+        EXPECT_NE(pose.output.find("--times: "), std::string::npos) << pose.output;
+    }
     // Plates are OpenEXR whatever the pattern says; a .png pattern is a usage error, before any work.
     const CommandResult png = run_tool("render a.shot.json --rest -o p.####.png", dir);
     EXPECT_EQ(png.status, 2);
@@ -210,7 +216,7 @@ TEST_F(Cli, MotionOfAnotherRigIsRefused) {
     ASSERT_EQ(run_tool("-q bake " + ex + "person/person_walk.shot.json -o walk.motion.json", dir).status, 0);
     ASSERT_EQ(run_tool("-q bake " + grass + " -o grass.motion.json", dir).status, 0);
     const auto before = listing();
-    for (const std::string cmd : {"render " + grass + " --motion walk.motion.json --frames 1001 -o p.####.exr",
+    for (const std::string& cmd : {"render " + grass + " --motion walk.motion.json --frames 1001 -o p.####.exr",
                                   "export " + grass + " --motion walk.motion.json -o g.glb",
                                   "pose " + grass + " --motion walk.motion.json",
                                   "inspect --no-layers " + grass + " --motion walk.motion.json"}) {

@@ -101,6 +101,10 @@ TEST_F(WindCommand, BadInputFailsWithUsageOrInputStatus) {
     EXPECT_EQ(run_tool(shot + " --points \"1,2\" --frames 1010-1001").status, 2);
     EXPECT_EQ(run_tool(shot + " --points \"1,2\"").status, 2);
     EXPECT_EQ(run_tool((dir_ / "missing.shot.json").string() + " --points \"1,2\" --times 0").status, 1);
+    // NaN and infinity are not places or times: they printed null winds with exit 0.
+    EXPECT_EQ(run_tool(shot + " --points \"nan,2\" --times 0").status, 2);
+    EXPECT_EQ(run_tool(shot + " --points \"1,inf\" --times 0").status, 2);
+    EXPECT_EQ(run_tool(shot + " --points \"1,2\" --times 0,nan").status, 2);
     // A band with no harmonic of 1/T in it: the wind cannot be made.
     const std::string bad = write_shot(R"({"spectrum": {"type": "band", "low_hz": 0.3, "high_hz": 0.4}})");
     EXPECT_EQ(run_tool(bad + " --points \"1,2\" --times 0").status, 1);
