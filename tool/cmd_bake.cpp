@@ -215,7 +215,7 @@ void add_bake_command(CLI::App& app, GlobalOptions& g) {
         ->check(CLI::IsMember({"spectral", "superposition"}));
     cmd->add_flag("--no-base-inertia", a->request.no_base_inertia, "leave out the parent's base acceleration on child branches");
     cmd->add_option("--error-px", a->request.error_px, "px: Fourier compression bound (default: the shot's, 0.05)")
-        ->check(CLI::PositiveNumber);
+        ->check(number_in(0, 1000, true));
     cmd->callback([a, &g] { exit_status() = run_bake(*a, g); });
 }
 

@@ -138,12 +138,12 @@ void add_init_command(CLI::App& app, GlobalOptions& g) {
     auto* cmd = app.add_subcommand("init", "make a shot (layers, automatic rig, plant defaults, gentle wind) from a painting");
     cmd->add_option("painting", a->input, "PAINTING.psd or layers manifest .json")->required();
     cmd->add_option("-o,--output", a->output, "X.shot.json to write (the rig goes beside it as X.rig.json)")->required();
-    cmd->add_option("--bone-length", a->bone_length, "px, target bone length")->check(CLI::PositiveNumber);
-    cmd->add_option("--wind", a->wind_speed, "m/s, mean wind speed")->check(CLI::NonNegativeNumber);
+    cmd->add_option("--bone-length", a->bone_length, "px, target bone length")->check(number_in(0, 10000, true));
+    cmd->add_option("--wind", a->wind_speed, "m/s, mean wind speed")->check(number_in(0, 100));
     cmd->add_option("--height-m", a->height_m, "m, how tall the picture is in the scene (sets the scale; default 2)")
-        ->check(CLI::PositiveNumber);
-    cmd->add_option("--period", a->period, "s, the loop's length (default 10)")->check(CLI::PositiveNumber);
-    cmd->add_option("--fps", a->fps, "frames per second (default 24)")->check(CLI::PositiveNumber);
+        ->check(number_in(0, 1e6, true));
+    cmd->add_option("--period", a->period, "s, the loop's length (default 10)")->check(number_in(0, 3600, true));
+    cmd->add_option("--fps", a->fps, "frames per second (default 24)")->check(number_in(0, 1000, true));
     cmd->add_option("--start-frame", a->start_frame, "the first plate's frame number (default 1001)");
     cmd->callback([a, &g] { exit_status() = run_init(*a, g); });
 }

@@ -382,14 +382,14 @@ void add_render_command(CLI::App& app, GlobalOptions& g) {
                   "also write each layer part's own motion vectors (<layer>.forward.u ...), to vector-blur a part on its own")
         ->excludes(single)
         ->excludes(no_mv);
-    cmd->add_option("--shutter", a->request.shutter, "motion blur shutter angle in degrees (0 = none)")->check(CLI::Range(0.0, 360.0));
+    cmd->add_option("--shutter", a->request.shutter, "motion blur shutter angle in degrees (0 = none)")->check(number_in(0, 360));
     cmd->add_flag("--skip-existing", a->request.skip_existing, "keep plates that are already complete, valid and of this render's layout (parts, channels, half/float)");
     cmd->add_flag("--preview", a->request.preview, "also write display-referred PNGs (preview/ beside the plates)");
     cmd->add_flag("--preview-gif", a->request.preview_gif,
                   "also the previews as one looping animated GIF, preview/<plate name>.gif (implies --preview)");
     cmd->add_option("--scale", a->request.scale,
                     "output px per canvas px, for a proxy render (0.5: half size; vectors in the plate's px)")
-        ->check(CLI::Range(0.01, 4.0));
+        ->check(number_in(0.01, 4));
     cmd->add_option("--memory-limit", a->request.memory_limit,
                     "the most memory this render may use, e.g. 8GB or 1500MB (default: what the system has available); "
                     "fewer frames render at once when -j of them would not fit")

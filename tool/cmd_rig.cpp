@@ -105,8 +105,8 @@ void add_rig_command(CLI::App& app, GlobalOptions& g) {
     cmd->add_option("--regions-png", a->regions_png,
                     "write each rigged layer's regions as DIR/<layer>.regions.png (a colour per bone; nearest-fill pixels darker; the layer name as an identifier)");
     cmd->add_flag("--json", a->json, "print the report as JSON");
-    cmd->add_option("--bone-length", a->bone_length, "px, target bone length for --auto")->check(CLI::PositiveNumber);
-    cmd->add_option("--spur", a->spur, "px, prune end branches shorter than this (--auto)")->check(CLI::NonNegativeNumber);
+    cmd->add_option("--bone-length", a->bone_length, "px, target bone length for --auto")->check(number_in(0, 10000, true));
+    cmd->add_option("--spur", a->spur, "px, prune end branches shorter than this (--auto)")->check(number_in(0, 10000));
     cmd->callback([a, &g] { exit_status() = run_rig(*a, g); });
 }
 

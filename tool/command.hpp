@@ -47,6 +47,9 @@ std::vector<std::string> split(const std::string& s, char sep);
 /// are refused: they give null positions and winds).
 bool parse_number(const std::string& s, double& v);
 bool parse_number(const std::string& s, long& v);
+/// A command-line number check: finite (CLI11's ranges let "nan" through) and in [lo, hi], or
+/// (lo, hi] with `above_lo`; the message says so in figures ("above 0 and at most 3600").
+CLI::Validator number_in(double lo, double hi, bool above_lo = false);
 /// "t1,t2,..." in seconds, or a usage error (exit 2) at `option`.
 Result<std::vector<double>> parse_times(const std::string& text, const std::string& option);
 

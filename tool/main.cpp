@@ -53,6 +53,19 @@ bool parse_number(const std::string& s, long& v) {
     }
 }
 
+CLI::Validator number_in(double lo, double hi, bool above_lo) {
+    const std::string range =
+        (above_lo ? "above " : "from ") + figure(lo, 10) + (above_lo ? " and at most " : " to ") + figure(hi, 10);
+    return CLI::Validator(
+        [=](std::string& text) -> std::string {
+            double v = 0;
+            if (!parse_number(text, v) || (above_lo ? !(v > lo) : !(v >= lo)) || !(v <= hi))
+                return "'" + text + "' is not a number " + range;
+            return {};
+        },
+        "NUMBER " + range);
+}
+
 Result<std::vector<double>> parse_times(const std::string& text, const std::string& option) {
     std::vector<double> ts;
     for (const auto& item : split(text, ',')) {

@@ -66,6 +66,13 @@ TEST_F(Cli, BadUsageExitsTwo) {
     EXPECT_EQ(run_tool("no-such-subcommand", dir).status, 2);
     EXPECT_EQ(run_tool("inspect", dir).status, 2);  // missing the shot
     EXPECT_EQ(run_tool("inspect a.shot.json --no-such-flag", dir).status, 2);
+    // NaN passed CLI11's range checks (a blur of NaN degrees rendered as none).
+    for (const char* opt : {"render a.shot.json --rest --shutter nan", "render a.shot.json --rest --scale nan",
+                            "bake a.shot.json --error-px nan", "rig a.shot.json --auto -o r.rig.json --spur nan"}) {
+        const CommandResult r = run_tool(opt, dir);
+        EXPECT_EQ(r.status, 2) << opt << ": " << r.output;
+        EXPECT_NE(r.output.find("'nan' is not a number"), std::string::npos) << r.output;
+    }
     // NaN and infinity are not times (pose printed null positions with exit 0).
     for (const char* t : {"nan", "0,inf", ","}) {
         const CommandResult pose = run_tool(std::string("pose a.shot.json --rest --times ") + t, dir);

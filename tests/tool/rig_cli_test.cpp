@@ -354,6 +354,13 @@ TEST_F(RigCli, InitMakesAShotInspectLoads) {
     EXPECT_EQ(show->start_frame, 101);
     EXPECT_EQ(run("init '" + psd + "' -o z.shot.json --fps 0", dir).status, 2);
     EXPECT_EQ(run("init '" + psd + "' -o z.shot.json --height-m 1e-9", dir).status, 2);
+    // NaN slipped past CLI11's range checks into the shot (a schema error on the written file);
+    // values past the schema's bounds are the option's usage error too.
+    for (const char* opt : {"--wind nan", "--period nan", "--fps inf", "--bone-length nan", "--period 1e300", "--wind 101"}) {
+        const auto bad = run("init '" + psd + "' -o z.shot.json " + opt, dir);
+        EXPECT_EQ(bad.status, 2) << opt << ": " << bad.all;
+        EXPECT_NE(bad.all.find("is not a number"), std::string::npos) << bad.all;
+    }
     EXPECT_FALSE(fs::exists(dir / "z.shot.json"));
 }
 
