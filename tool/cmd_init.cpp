@@ -144,7 +144,8 @@ void add_init_command(CLI::App& app, GlobalOptions& g) {
         ->check(number_in(0, 1e6, true));
     cmd->add_option("--period", a->period, "s, the loop's length (default 10)")->check(number_in(0, 3600, true));
     cmd->add_option("--fps", a->fps, "frames per second (default 24)")->check(number_in(0, 1000, true));
-    cmd->add_option("--start-frame", a->start_frame, "the first plate's frame number (default 1001)");
+    cmd->add_option("--start-frame", a->start_frame, "the first plate's frame number (default 1001)")
+        ->check(CLI::Range(-1000000, 100000000));
     cmd->callback([a, &g] { exit_status() = run_init(*a, g); });
 }
 

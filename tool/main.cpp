@@ -150,7 +150,8 @@ int main(int argc, char** argv) {
     app.require_subcommand(1);
     GlobalOptions g;
     app.add_flag("-q,--quiet", g.quiet, "no progress or information lines");
-    app.add_option("-j,--threads", g.threads, "worker threads (0 = all cores); results do not depend on it");
+    app.add_option("-j,--threads", g.threads, "worker threads (0 = all cores); results do not depend on it")
+        ->check(CLI::Range(0, 4096));
     app.add_flag("--stats", g.stats, "print the time of each stage");
     add_run_command(app, g);
     add_inspect_command(app, g);

@@ -96,7 +96,8 @@ TEST_F(ShotFile, OutOfRangeValueNamesPointer) {
         {"/rig/groups/0/f0", 1e300}, {"/rig/groups/0/f0", 1e-300}, {"/rig/groups/0/tau0", 1e300},
         {"/rig/groups/0/A0", 1e300}, {"/wind/turbulence", 1e300}, {"/wind/spectrum/max_hz", 1e15},
         {"/solver/error_px", 1e300}, {"/walk/clearance", 1e300}, {"/walk/mass", 1e300},
-        {"/walk/mass", 1e-300}, {"/walk/step_width", 1e15}};
+        {"/walk/mass", 1e-300}, {"/walk/step_width", 1e15},
+        {"/loop/start_frame", 2147483640}};  // its loop's frame numbers wrapped past INT_MAX to negative
     for (const auto& [pointer, value] : wild) {
         json k = good();
         if (pointer.rfind("/walk/", 0) == 0) k["walk"] = {{"path", {{0, 0}, {100, 0}}}};
