@@ -9,6 +9,7 @@
 #include <OpenEXR/ImfMultiPartInputFile.h>
 #include <OpenEXR/ImfRationalAttribute.h>
 #include <OpenEXR/ImfStandardAttributes.h>
+#include <OpenEXR/ImfIntAttribute.h>
 #include <OpenEXR/ImfStringAttribute.h>
 #include <OpenImageIO/imageio.h>
 
@@ -134,6 +135,48 @@ TEST(ExrPlate, MultiPartLayoutHeaderAndPixels) {
         moving += std::abs(fu[i]) + std::abs(fv[i]);
     }
     EXPECT_GT(moving, 1.0);
+    fs::remove_all(dir);
+}
+
+// Time code on a 24-hour clock: a negative frame counts back from midnight; 48-60 fps count frame
+// pairs (ST 12-1); above 60 fps the plate has no time code and is still written. (Imf::TimeCode
+// threw on a frame field over 29: 48, 50, 60 and 120 fps renders ended in "internal error".)
+TEST(ExrPlate, TimeCodeWrapsTheDayAndStopsAbove60Fps) {
+    const Rendered r = render_scene();
+    const fs::path dir = temp_dir("timecode");
+    auto header_of = [&](int frame, double fps) {
+        const std::string path = (dir / ("tc." + std::to_string(frame) + ".exr")).string();
+        PlateOptions o;
+        o.frame = frame;
+        o.fps = fps;
+        EXPECT_TRUE(write_plate(path, view_of(r.frame), o)) << frame << " at " << fps;
+        Imf::MultiPartInputFile in(path.c_str());
+        return in.header(0);
+    };
+    const Imf::Header back = header_of(-1, 24);
+    ASSERT_TRUE(Imf::hasTimeCode(back));
+    EXPECT_EQ(Imf::timeCode(back).hours(), 23);
+    EXPECT_EQ(Imf::timeCode(back).minutes(), 59);
+    EXPECT_EQ(Imf::timeCode(back).seconds(), 59);
+    EXPECT_EQ(Imf::timeCode(back).frame(), 23);
+    // Above 30 fps the frame field counts pairs, the field phase marks the second of a pair.
+    const Imf::Header sixty = header_of(1059, 60);  // 17 s + 39 frames: pair 19, second half
+    ASSERT_TRUE(Imf::hasTimeCode(sixty));
+    EXPECT_EQ(Imf::timeCode(sixty).seconds(), 17);
+    EXPECT_EQ(Imf::timeCode(sixty).frame(), 19);
+    EXPECT_TRUE(Imf::timeCode(sixty).fieldPhase());
+    const Imf::Header fifty = header_of(1038, 50);  // 20 s + 38 frames: pair 19, first half
+    EXPECT_EQ(Imf::timeCode(fifty).seconds(), 20);
+    EXPECT_EQ(Imf::timeCode(fifty).frame(), 19);
+    EXPECT_FALSE(Imf::timeCode(fifty).fieldPhase());
+    const Imf::Header thirty = header_of(1029, 30);  // 34 s + 9 frames
+    EXPECT_EQ(Imf::timeCode(thirty).frame(), 9);
+    EXPECT_FALSE(Imf::timeCode(thirty).fieldPhase());
+    const Imf::Header fast = header_of(1070, 120);
+    EXPECT_FALSE(Imf::hasTimeCode(fast));
+    ASSERT_TRUE(Imf::hasFramesPerSecond(fast));
+    EXPECT_EQ(Imf::framesPerSecond(fast).n, 120);
+    EXPECT_EQ(fast.typedAttribute<Imf::IntAttribute>("dyntex:frame").value(), 1070);
     fs::remove_all(dir);
 }
 
@@ -341,6 +384,10 @@ TEST(ExrPlate, FramePatterns) {
     EXPECT_EQ(expand_frame_pattern("plates/shot.######.exr", 1001), "plates/shot.001001.exr");
     EXPECT_EQ(expand_frame_pattern("plates/shot.%04d.exr", 7), "plates/shot.0007.exr");
     EXPECT_EQ(expand_frame_pattern("plates/shot.%d.exr", 7), "plates/shot.7.exr");
+    // A negative frame keeps its sign in front, as printf does, in both spellings.
+    EXPECT_EQ(expand_frame_pattern("plates/shot.####.exr", -1), "plates/shot.-001.exr");
+    EXPECT_EQ(expand_frame_pattern("plates/shot.%04d.exr", -1), "plates/shot.-001.exr");
+    EXPECT_EQ(expand_frame_pattern("plates/shot.####.exr", -12345), "plates/shot.-12345.exr");
     EXPECT_EQ(expand_frame_pattern("plates/shot.exr", 12), "plates/shot.0012.exr");
     EXPECT_EQ(plate_part_names({"leaf 1", "composite", "leaf_1", "9x"}, false),
               (std::vector<std::string>{"composite", "leaf_1", "composite_2", "leaf_1_2", "layer_9x"}));

@@ -66,12 +66,23 @@ Imf::Header base_header(int width, int height, const PlateOptions& o) {
                                                       Imath::V2f(c[4], c[5]), Imath::V2f(c[6], c[7])));
     }
     Imf::addFramesPerSecond(h, Imf::guessExactFps(o.fps));
-    // SMPTE time code of the frame number at the (rounded) frame rate.
+    // SMPTE time code (ST 12-1) of the frame number at the (rounded) frame rate, on a 24-hour
+    // clock: a negative frame counts back from midnight (-1 is 23:59:59 and the last frame), as a
+    // day's time code wraps. Its frame field counts to 29: above 30 fps (48, 50, 60) it counts
+    // frame pairs and the field phase flag marks the second of a pair. Above 60 fps there is no
+    // time code; the plate still has framesPerSecond and dyntex:frame. (Imf::TimeCode threw on a
+    // frame field over 29: a 48 or 60 fps render failed in every second's second half.)
     const int rate = std::max(1, static_cast<int>(std::lround(o.fps)));
-    const long n = std::max(0, o.frame);
-    const long secs = n / rate;
-    Imf::addTimeCode(h, Imf::TimeCode(static_cast<int>((secs / 3600) % 24), static_cast<int>((secs / 60) % 60),
-                                      static_cast<int>(secs % 60), static_cast<int>(n % rate)));
+    if (rate <= 60) {
+        const long long day = 86400LL * rate;
+        const long long n = ((static_cast<long long>(o.frame) % day) + day) % day;
+        const long long secs = n / rate;
+        const int in_second = static_cast<int>(n % rate);
+        Imf::TimeCode tc(static_cast<int>(secs / 3600), static_cast<int>((secs / 60) % 60), static_cast<int>(secs % 60),
+                         rate > 30 ? in_second / 2 : in_second);
+        if (rate > 30) tc.setFieldPhase(in_second % 2 == 1);
+        Imf::addTimeCode(h, tc);
+    }
     h.insert("dyntex:frame", Imf::IntAttribute(o.frame));
     h.insert("oiio:ColorSpace", Imf::StringAttribute(o.colour_space));
     h.insert("software", Imf::StringAttribute(o.software));
@@ -409,9 +420,10 @@ std::string expand_frame_pattern(const std::string& pattern, int frame) {
     if (hash != std::string::npos) {
         std::size_t end = hash;
         while (end < pattern.size() && pattern[end] == '#') ++end;
-        std::string num = std::to_string(frame);
-        const std::size_t width = end - hash;
-        if (num.size() < width) num = std::string(width - num.size(), '0') + num;
+        // As printf's %0Nd, so the two spellings name the same files: a negative frame keeps its
+        // sign in front ("-001" for ####; zeros before it gave "00-1").
+        char num[32];
+        std::snprintf(num, sizeof num, "%0*d", static_cast<int>(std::min<std::size_t>(end - hash, 16)), frame);
         return pattern.substr(0, hash) + num + pattern.substr(end);
     }
     const auto pct = pattern.find('%');
