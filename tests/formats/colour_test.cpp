@@ -95,6 +95,13 @@ TEST(Colour, Ap1Chromaticities) {
     ASSERT_TRUE(r.is_ok());
     EXPECT_NEAR(r.value()[0], 0.64, 1e-5);
     EXPECT_NEAR(r.value()[6], 0.3127, 1e-5);
+    // XYZ as OpenEXR spells it (the derivation through AP0 gave (0.995, 0.0076) ... white
+    // (0.343, 0.341)); data has none (a raw plate was labelled AP0).
+    auto xyz = cc.chromaticities("cie_xyz_d65");
+    ASSERT_TRUE(xyz.is_ok());
+    const float e[8] = {1, 0, 0, 1, 0, 0, 1.0f / 3, 1.0f / 3};
+    for (int i = 0; i < 8; ++i) EXPECT_FLOAT_EQ(xyz.value()[i], e[i]) << i;
+    EXPECT_FALSE(cc.chromaticities("raw").is_ok());
 }
 
 TEST(Colour, RoundTripSrgbAcescgSrgb) {

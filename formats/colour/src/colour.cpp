@@ -48,6 +48,9 @@ struct Chroma {
 constexpr std::array<float, 8> kAP1 = {0.713f, 0.293f, 0.165f, 0.830f, 0.128f, 0.044f, 0.32168f, 0.33767f};
 constexpr std::array<float, 8> kAP0 = {0.7347f, 0.2653f, 0.0f, 1.0f, 0.0001f, -0.077f, 0.32168f, 0.33767f};
 constexpr std::array<float, 8> kRec709 = {0.64f, 0.33f, 0.30f, 0.60f, 0.15f, 0.06f, 0.3127f, 0.3290f};
+// CIE XYZ as OpenEXR spells it (ImfChromaticities.h): X, Y, Z at (1, 0), (0, 1), (0, 0), and
+// the white of equal X, Y, Z at (1/3, 1/3).
+constexpr std::array<float, 8> kXYZ = {1.0f, 0.0f, 0.0f, 1.0f, 0.0f, 0.0f, 1.0f / 3, 1.0f / 3};
 constexpr Chroma kKnown[] = {
     {"ACEScg", kAP1},
     {"ACES2065-1", kAP0},
@@ -57,6 +60,7 @@ constexpr Chroma kKnown[] = {
     {"Utility - Linear - sRGB", kRec709},
     {"Utility - sRGB - Texture", kRec709},
     {"lin_srgb", kRec709},
+    {"CIE XYZ-D65", kXYZ},
 };
 
 bool is_linear_or_data(const OCIO::ConstColorSpaceRcPtr& cs) {
@@ -285,6 +289,9 @@ Result<std::array<float, 8>> ColourConfig::chromaticities(const std::string& spa
     auto cs = find_space(impl_.get(), space);
     if (!cs) return cs.error();
     const std::string canonical = cs.value()->getName();
+    // Data (raw) has no primaries: its values are whatever they were (OCIO leaves data alone).
+    if (cs.value()->isData())
+        return colour_error(path(), "colour space '" + space + "' is data: it has no chromaticities");
     for (const auto& k : kKnown)
         if (canonical == k.name) return k.xy;
     for (std::size_t i = 0; i < cs.value()->getNumAliases(); ++i)
