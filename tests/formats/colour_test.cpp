@@ -7,6 +7,8 @@
 #include <filesystem>
 #include <fstream>
 
+#include <OpenColorIO/OpenColorABI.h>
+
 #include "dyntex/formats/colour.hpp"
 
 using namespace dyntex;
@@ -186,6 +188,14 @@ TEST(Colour, LookupOrderExplicitThenEnvThenBundled) {
     auto br = ColourConfig::load(broken);
     ASSERT_FALSE(br.is_ok());
     EXPECT_EQ(br.error().file, broken);
+    // A built-in config name: loaded where OpenColorIO has them (2.2 on), else said so.
+    auto builtin = ColourConfig::load("ocio://cg-config-v1.0.0_aces-v1.3_ocio-v2.1");
+#if OCIO_VERSION_HEX < 0x02020000
+    ASSERT_FALSE(builtin.is_ok());
+    EXPECT_NE(builtin.error().message.find("has no built-in configs"), std::string::npos) << builtin.error().message;
+#else
+    EXPECT_TRUE(builtin.is_ok()) << builtin.error().to_string();
+#endif
 }
 
 TEST(Colour, MissingSpaceNamesSpaceAndConfig) {

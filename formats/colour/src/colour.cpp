@@ -91,7 +91,16 @@ Result<ColourConfig> ColourConfig::load(const std::string& explicit_path) {
         }
     }
     std::error_code ec;
-    if (!std::filesystem::is_regular_file(path, ec))
+    // OpenColorIO's built-in configs ("ocio://cg-config-...") came with 2.2: CreateFromFile
+    // takes them there; an older library is told of rather than "not found".
+    const bool builtin = path.rfind("ocio://", 0) == 0;
+#if OCIO_VERSION_HEX < 0x02020000
+    if (builtin)
+        return colour_error(path, std::string("OpenColorIO ") + OCIO::GetVersion() +
+                                      " has no built-in configs (ocio://, from OpenColorIO 2.2): give the config's "
+                                      ".ocio file (from " + origin + ")");
+#endif
+    if (!builtin && !std::filesystem::is_regular_file(path, ec))
         return colour_error(path, "OCIO config not found (from " + origin + ")");
     try {
         auto cfg = OCIO::Config::CreateFromFile(path.c_str());

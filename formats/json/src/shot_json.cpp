@@ -475,8 +475,15 @@ Result<ShotData> load_shot(const std::string& path) {
     if (doc.contains("colour")) {
         const json& c = doc["colour"];
         if (c.contains("ocio_config")) {
-            shot.ocio_config = resolve(c["ocio_config"].get<std::string>());
-            if (Status s = require_file(path, "/colour/ocio_config", shot.ocio_config); !s) return s.error();
+            // "ocio://..." names one of OpenColorIO's built-in configs, not a file (ColourConfig
+            // says when the library has none).
+            const std::string cfg = c["ocio_config"].get<std::string>();
+            if (cfg.rfind("ocio://", 0) == 0) {
+                shot.ocio_config = cfg;
+            } else {
+                shot.ocio_config = resolve(cfg);
+                if (Status s = require_file(path, "/colour/ocio_config", shot.ocio_config); !s) return s.error();
+            }
         }
         shot.working_space = c.value("working_space", shot.working_space);
         shot.output_space = c.value("output_space", shot.output_space);
