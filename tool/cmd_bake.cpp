@@ -93,7 +93,7 @@ Result<BakeOutcome> bake_plant_stage(const ShotData& s, const BakeRequest& a, co
     facts["time_samples"] = rep.time_samples;
     facts["harmonics_kept"] = rep.harmonics_kept;
     if (g.stats)
-        info(g, "bake: " + std::to_string(rep.bones) + " bones, " + std::to_string(rep.branches) + " branches, " +
+        info(g, "bake: " + count(rep.bones, "bone", "bones") + ", " + count(rep.branches, "branch", "branches") + ", " +
                     figure(rep.seconds) + " s (wind " + figure(rep.wind_seconds) + " s)");
     info(g, "bake: max error " + px(rep.max_error_px) + " (bound " + px(opt.error_px) + ")");
     facts["max_tip_sway"] = rep.max_tip_sway;

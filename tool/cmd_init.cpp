@@ -76,8 +76,8 @@ int run_init(const InitArgs& a, const GlobalOptions& g) {
         {
             char cov[32];
             std::snprintf(cov, sizeof cov, "%.2f%%", 100.0 * r.coverage);
-            info(g, "layer '" + r.layer + "': " + std::to_string(r.bones) + " bones, " + std::to_string(r.branches) +
-                        " branches, coverage " + cov);
+            info(g, "layer '" + r.layer + "': " + count(r.bones, "bone", "bones") + ", " +
+                        count(r.branches, "branch", "branches") + ", coverage " + cov);
         }
 
     // Ground: the lowest rig root (strokes rooted on the ground line).
