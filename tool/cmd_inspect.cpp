@@ -11,6 +11,7 @@
 #include "dyntex/formats/shot_json.hpp"
 #include "dyntex/plant/branches.hpp"
 #include "dyntex/plant/plant.hpp"
+#include "dyntex/walk/walk.hpp"
 #include "shot_scene.hpp"
 
 namespace dyntex::tool {
@@ -85,6 +86,25 @@ int inspect(const std::string& shot_path, const std::string& motion_path, bool a
     }
     out["loop"] = {{"period_s", shot->period}, {"fps", shot->fps}, {"start_frame", shot->start_frame},
                    {"frames", static_cast<long>(std::llround(shot->period * shot->fps))}};
+    // A walk's length follows its path and speed, not the loop: plan it (the walk simulation
+    // runs in milliseconds) so the shot says how many plates it makes. A walk that cannot be
+    // made is the shot's error here as it would be in bake.
+    if (shot->dynamics == Dynamics::Walk) {
+        WalkReport rep;
+        Result<Motion> walk = simulate_walk(rig, shot->walk, shot->pixels_per_metre, shot->fps, &rep);
+        if (!walk) {
+            Error e = walk.error();
+            if (e.file.empty()) e.file = shot->shot_file;
+            return report(e);
+        }
+        out["walk"] = {{"seconds", walk->period},
+                       {"frames", std::max(1L, std::lround(walk->period * shot->fps))},
+                       {"loops", walk->periodic},
+                       {"footsteps", rep.footsteps.size()},
+                       {"step_length_m", rep.step_length_m},
+                       {"cadence_hz", rep.cadence_hz},
+                       {"speed_m_s", shot->walk.speed}};
+    }
     out["colour"] = {{"ocio_config", shot->ocio_config.empty() ? "($OCIO or bundled)" : shot->ocio_config},
                      {"working_space", shot->working_space}, {"output_space", shot->output_space},
                      {"blend", shot->blend_painting ? "painting" : "linear"}};
@@ -145,9 +165,21 @@ int inspect(const std::string& shot_path, const std::string& motion_path, bool a
         }
         std::cout << "\n";
     }
-    std::cout << "loop     " << shot->period << " s at " << shot->fps << " fps from frame " << shot->start_frame << " ("
-              << out["loop"]["frames"] << " frames)\n"
-              << "outputs  " << o.directory << "\n";
+    if (out.contains("walk")) {
+        const auto& w = out["walk"];
+        const std::string step = figure(w["step_length_m"].get<double>()) + " m at " + figure(w["speed_m_s"].get<double>()) + " m/s";
+        std::cout << "walk     " << figure(w["seconds"].get<double>()) << " s at " << shot->fps << " fps from frame "
+                  << shot->start_frame << " (" << w["frames"] << " frames): "
+                  << (w["loops"].get<bool>()
+                          ? "one gait cycle, two steps of " + step + " walked on the spot, that loops"
+                          : count(w["footsteps"].get<long>(), "footstep", "footsteps") + " of " + step +
+                                " (its path and speed set its length, not the loop's period)")
+                  << "\n";
+    } else {
+        std::cout << "loop     " << shot->period << " s at " << shot->fps << " fps from frame " << shot->start_frame << " ("
+                  << out["loop"]["frames"] << " frames)\n";
+    }
+    std::cout << "outputs  " << o.directory << "\n";
     for (const char* k : {"plates", "motion", "gltf", "usd"})
         if (!out["outputs"][k].get<std::string>().empty()) std::cout << "  " << k << ": " << out["outputs"][k].get<std::string>() << "\n";
     if (out.contains("motion")) {

@@ -340,3 +340,35 @@ TEST_F(Cli, BakeLinesShowReadableFigures) {
     const CommandResult grass = run_tool("bake " + ex + "grass/grass.shot.json -o m.motion.json", dir);
     EXPECT_NE(grass.output.find("x smaller than per-frame node positions"), std::string::npos) << grass.output;
 }
+
+// A walk's length follows its path and speed, not loop.period: inspect plans the walk and says
+// how long it is and how many plates it makes, the same as the bake (it printed the 10 s loop).
+// A looping cycle on too short a path says how long a path it needs.
+TEST_F(Cli, InspectSaysHowLongAWalkIs) {
+    const std::string ex = std::string(DYNTEX_SOURCE_DIR) + "/pipeline_examples/person/";
+    const CommandResult js = run_tool("inspect --json " + ex + "person_walk.shot.json", dir);
+    ASSERT_EQ(js.status, 0) << js.output;
+    const auto doc = nlohmann::json::parse(js.output.substr(js.output.find('{')));
+    ASSERT_TRUE(doc.contains("walk")) << js.output;
+    ASSERT_EQ(run_tool("-q bake " + ex + "person_walk.shot.json -o w.motion.json", dir).status, 0);
+    const auto motion = nlohmann::json::parse(std::ifstream(dir / "w.motion.json"));
+    EXPECT_DOUBLE_EQ(doc["walk"]["seconds"].get<double>(), motion["period"].get<double>());
+    EXPECT_EQ(doc["walk"]["frames"].get<long>(), std::lround(motion["period"].get<double>() * 24));
+    EXPECT_EQ(doc["walk"]["footsteps"].get<std::size_t>(), motion["info"]["footsteps"].size());
+    const CommandResult text = run_tool("inspect " + ex + "person_walk.shot.json", dir);
+    char secs[128];
+    std::snprintf(secs, sizeof secs, "walk     %.3g s at 24 fps from frame 1001 (%ld frames)", motion["period"].get<double>(),
+                  std::lround(motion["period"].get<double>() * 24));
+    EXPECT_NE(text.output.find(secs), std::string::npos) << secs << "\n" << text.output;
+    EXPECT_EQ(text.output.find("loop     10 s"), std::string::npos) << text.output;
+
+    nlohmann::json shot = nlohmann::json::parse(std::ifstream(ex + "person_walk.shot.json"));
+    shot["layers"]["psd"] = ex + shot["layers"]["psd"].get<std::string>();
+    shot["rig"] = ex + shot["rig"].get<std::string>();
+    shot["walk"] = {{"path", {{100, 671}, {1200, 671}}}, {"speed", 1.3}, {"cycle", true}};
+    std::ofstream(dir / "short.shot.json") << shot.dump();
+    const CommandResult cyc = run_tool("inspect short.shot.json", dir);
+    EXPECT_EQ(cyc.status, 1) << cyc.output;
+    EXPECT_NE(cyc.output.find("short.shot.json: /walk/path: the path gives 4 steps"), std::string::npos) << cyc.output;
+    EXPECT_NE(cyc.output.find("at least 5 steps"), std::string::npos) << cyc.output;
+}

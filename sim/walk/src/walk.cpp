@@ -909,7 +909,11 @@ Result<Motion> simulate_walk_impl(const RigData& rig, const WalkParams& walk, do
             return Error{"", "/walk/cycle", "a looping gait cycle needs a straight, level path"};
         const int ca = static_cast<int>(std::round((N / 2 / 2) * 2 * plan.T / dts));
         const int per = static_cast<int>(std::round(2 * plan.T / dts));
-        if (ca + per >= ns) return Error{"", "/walk/path", "the path is too short for a gait cycle"};
+        if (ca + per >= ns)
+            return Error{"", "/walk/path",
+                         "the path gives " + std::to_string(N) + " steps of " + fmt(plan.L) +
+                             " m, too few for a gait cycle: the cycle is cut from the middle of the walk, after its "
+                             "first steps, so draw a path of at least 5 steps (about " + fmt(5.5 * plan.L) + " m)"};
         const double cdt = 2 * plan.T / per;  // exact so that the loop closes
         m.period = 2 * plan.T;
         m.periodic = true;
