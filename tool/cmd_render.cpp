@@ -350,8 +350,7 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     if (preview_gif) {
         // preview/<plate name>.gif: the plate pattern's file name without its frame number.
         std::string name = fs::path(pattern).stem().string();
-        const auto hash = name.find('#'), pct = name.find('%');
-        name = name.substr(0, std::min(hash, pct));
+        if (std::size_t t0 = 0, t1 = 0; find_frame_token(name, t0, t1)) name = name.substr(0, t0);
         while (!name.empty() && (name.back() == '.' || name.back() == '_' || name.back() == '-')) name.pop_back();
         if (name.empty()) name = shot.name;
         const std::string gif = (fs::path(pattern).parent_path() / "preview" / (name + ".gif")).string();

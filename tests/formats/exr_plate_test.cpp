@@ -388,6 +388,17 @@ TEST(ExrPlate, FramePatterns) {
     EXPECT_EQ(expand_frame_pattern("plates/shot.####.exr", -1), "plates/shot.-001.exr");
     EXPECT_EQ(expand_frame_pattern("plates/shot.%04d.exr", -1), "plates/shot.-001.exr");
     EXPECT_EQ(expand_frame_pattern("plates/shot.####.exr", -12345), "plates/shot.-12345.exr");
+    // The frame token is the last one: a '#' or '%d' earlier is the name's ("p #1001.####.exr"
+    // was written for "p #.####.exr").
+    EXPECT_EQ(expand_frame_pattern("plates/p #.####.exr", 7), "plates/p #.0007.exr");
+    EXPECT_EQ(expand_frame_pattern("take#2/p.####.exr", 7), "take#2/p.0007.exr");
+    EXPECT_EQ(expand_frame_pattern("take%3d/p.%04d.exr", 7), "take%3d/p.0007.exr");
+    EXPECT_EQ(expand_frame_pattern("plates/p.%4d.exr", 7), "plates/p.   7.exr");
+    std::size_t t0 = 0, t1 = 0;
+    ASSERT_TRUE(find_frame_token("a#/b ##.###.exr", t0, t1));
+    EXPECT_EQ(t0, 8u);
+    EXPECT_EQ(t1, 11u);
+    EXPECT_FALSE(find_frame_token("plates/shot.exr", t0, t1));
     EXPECT_EQ(expand_frame_pattern("plates/shot.exr", 12), "plates/shot.0012.exr");
     EXPECT_EQ(plate_part_names({"leaf 1", "composite", "leaf_1", "9x"}, false),
               (std::vector<std::string>{"composite", "leaf_1", "composite_2", "leaf_1_2", "layer_9x"}));

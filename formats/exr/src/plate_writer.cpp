@@ -21,6 +21,7 @@
 #include <OpenImageIO/imageio.h>
 
 #include <algorithm>
+#include <cstdlib>
 #include <array>
 #include <cmath>
 #include <cstdio>
@@ -415,27 +416,36 @@ Result<ImageRGBA> read_plate_composite(const std::string& path) {
     return im;
 }
 
-std::string expand_frame_pattern(const std::string& pattern, int frame) {
-    const auto hash = pattern.find('#');
-    if (hash != std::string::npos) {
-        std::size_t end = hash;
-        while (end < pattern.size() && pattern[end] == '#') ++end;
-        // As printf's %0Nd, so the two spellings name the same files: a negative frame keeps its
-        // sign in front ("-001" for ####; zeros before it gave "00-1").
-        char num[32];
-        std::snprintf(num, sizeof num, "%0*d", static_cast<int>(std::min<std::size_t>(end - hash, 16)), frame);
-        return pattern.substr(0, hash) + num + pattern.substr(end);
-    }
-    const auto pct = pattern.find('%');
-    if (pct != std::string::npos) {
-        std::size_t end = pct + 1;
-        while (end < pattern.size() && pattern[end] >= '0' && pattern[end] <= '9') ++end;
-        if (end < pattern.size() && pattern[end] == 'd') {
-            const std::string spec = pattern.substr(pct, end - pct + 1);
-            char buf[64];
-            std::snprintf(buf, sizeof buf, spec.c_str(), frame);
-            return pattern.substr(0, pct) + buf + pattern.substr(end + 1);
+bool find_frame_token(const std::string& pattern, std::size_t& start, std::size_t& end) {
+    // The last token in the pattern: '#' or '%' elsewhere (a folder "take#2", a name "p #3.####")
+    // are the name's own characters.
+    bool found = false;
+    for (std::size_t i = 0; i < pattern.size(); ++i) {
+        if (pattern[i] == '#') {
+            std::size_t e = i;
+            while (e < pattern.size() && pattern[e] == '#') ++e;
+            start = i, end = e, found = true;
+            i = e - 1;
+        } else if (pattern[i] == '%') {
+            std::size_t e = i + 1;
+            while (e < pattern.size() && pattern[e] >= '0' && pattern[e] <= '9') ++e;
+            if (e < pattern.size() && pattern[e] == 'd') start = i, end = e + 1, found = true;
         }
+    }
+    return found;
+}
+
+std::string expand_frame_pattern(const std::string& pattern, int frame) {
+    std::size_t a = 0, b = 0;
+    if (find_frame_token(pattern, a, b)) {
+        // '#' x N as printf's %0Nd, so the two spellings name the same files: a negative frame
+        // keeps its sign in front ("-001" for ####; zeros before it gave "00-1").
+        int width = pattern[a] == '#' ? static_cast<int>(b - a) : 0;
+        if (pattern[a] == '%' && b - a > 2) width = std::atoi(pattern.substr(a + 1, b - a - 2).c_str());
+        const bool zeros = pattern[a] == '#' || (b - a > 2 && pattern[a + 1] == '0');
+        char num[48];
+        std::snprintf(num, sizeof num, zeros ? "%0*d" : "%*d", std::min(width, 16), frame);
+        return pattern.substr(0, a) + num + pattern.substr(b);
     }
     const auto dot = pattern.rfind('.');
     const auto slash = pattern.rfind('/');

@@ -140,8 +140,11 @@ Status write_preview_gif(const std::string& path, const std::vector<std::string>
 /// kept plate's preview is made from.
 Result<ImageRGBA> read_plate_composite(const std::string& path);
 
-/// Expands a frame pattern: "####" (run of #, zero-padded to its length) or printf "%04d" / "%d".
-/// A pattern with neither gets ".####" inserted before its extension.
+/// Expands a frame pattern: "####" (run of #, zero-padded to its length) or printf "%04d" / "%d";
+/// the last such token is the frame's (see find_frame_token). A pattern with neither gets ".####"
+/// inserted before its extension.
 std::string expand_frame_pattern(const std::string& pattern, int frame);
+/// The frame token of a pattern, [start, end): its last run of '#' or "%<digits>d". False if none.
+bool find_frame_token(const std::string& pattern, std::size_t& start, std::size_t& end);
 
 }  // namespace dyntex
