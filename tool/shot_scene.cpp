@@ -14,9 +14,19 @@ Status check_rig_fits_layers(const ShotData& s, const LayerStack& stack) {
     const std::string rig_file = s.rig_path.empty() ? s.shot_file : s.rig_path;
     const std::vector<int> found = match_layers(s.rig, stack);
     for (std::size_t i = 0; i < found.size(); ++i)
-        if (found[i] < 0)
-            return Error{rig_file, "layer '" + s.rig.layer_names[i] + "'",
-                         "the rig's bones name a layer that " + s.layers_path + " does not have"};
+        if (found[i] < 0) {
+            // A layer renamed in the painting, or a typo in the rig: name the one meant.
+            std::vector<std::string> names;
+            for (const Layer& l : stack.layers) names.push_back(l.name);
+            const std::string near = closest_match(s.rig.layer_names[i], names);
+            std::string msg = "the rig's bones name a layer that " + s.layers_path + " does not have";
+            if (!near.empty()) msg += " (did you mean '" + near + "'?)";
+            else {
+                msg += "; its layers:";
+                for (std::size_t k = 0; k < names.size(); ++k) msg += (k ? ", '" : " '") + names[k] + "'";
+            }
+            return Error{rig_file, "layer '" + s.rig.layer_names[i] + "'", msg};
+        }
     // A node may sit off the canvas (a branch entering the frame), but not by more than the
     // canvas's own size: that is a typo or another picture's rig, and its regions would span it.
     const double W = stack.canvas_width, H = stack.canvas_height;

@@ -372,3 +372,28 @@ TEST_F(Cli, InspectSaysHowLongAWalkIs) {
     EXPECT_NE(cyc.output.find("short.shot.json: /walk/path: the path gives 4 steps"), std::string::npos) << cyc.output;
     EXPECT_NE(cyc.output.find("at least 5 steps"), std::string::npos) << cyc.output;
 }
+
+// A rig whose bones name a layer the painting lacks (renamed in Photoshop, or a typo) is refused
+// by the commands that draw it, naming the layer meant, or listing the painting's layers.
+TEST_F(Cli, ARigLayerThePaintingLacksIsNamed) {
+    const std::string ex = std::string(DYNTEX_SOURCE_DIR) + "/pipeline_examples/grass/";
+    nlohmann::json shot = nlohmann::json::parse(std::ifstream(ex + "grass.shot.json"));
+    shot["layers"]["psd"] = ex + shot["layers"]["psd"].get<std::string>();
+    shot["rig"] = "typo.rig.json";
+    std::ofstream(dir / "typo.shot.json") << shot.dump();
+    for (const auto& [name, says] : std::vector<std::pair<std::string, std::string>>{
+             {"grass_bak", "(did you mean 'grass_back'?)"}, {"trees", "its layers: 'background', 'grass_back', 'grass_front'"}}) {
+        nlohmann::json rig = nlohmann::json::parse(std::ifstream(ex + "grass.rig.json"));
+        for (auto& b : rig["bones"])
+            if (b.value("layer", "") == "grass_back") b["layer"] = name;
+        std::ofstream(dir / "typo.rig.json") << rig.dump();
+        for (const char* cmd : {"inspect typo.shot.json", "render typo.shot.json --rest --frames 1001 -o p.####.exr"}) {
+            const CommandResult r = run_tool(cmd, dir);
+            EXPECT_EQ(r.status, 1) << cmd << ": " << r.output;
+            EXPECT_NE(r.output.find("typo.rig.json: layer '" + name + "': the rig's bones name a layer that"), std::string::npos)
+                << r.output;
+            EXPECT_NE(r.output.find(says), std::string::npos) << r.output;
+        }
+        EXPECT_FALSE(fs::exists(dir / "p.1001.exr"));
+    }
+}

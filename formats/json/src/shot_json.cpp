@@ -74,13 +74,9 @@ std::optional<Error> find_unknown_key(const json& schema_root, const json& schem
             if (props.contains(key)) {
                 if (auto e = find_unknown_key(schema_root, props[key], value, pointer + "/" + pointer_escape(key), file)) return e;
             } else if (closed) {
-                std::string best;
-                std::size_t best_d = 3;
-                for (const auto& [known, unused] : props.items()) {
-                    (void)unused;
-                    const std::size_t d = edit_distance(key, known);
-                    if (d < best_d) { best_d = d; best = known; }
-                }
+                std::vector<std::string> known_keys;
+                for (const auto& [known, unused] : props.items()) { (void)unused; known_keys.push_back(known); }
+                const std::string best = closest_match(key, known_keys);
                 std::string msg = "unknown key '" + key + "'";
                 if (!best.empty()) msg += " (did you mean '" + best + "'?)";
                 else {
@@ -385,6 +381,14 @@ Status parse_wind(const json& w, WindParams& out) {
 }
 
 }  // namespace
+
+std::string closest_match(const std::string& word, const std::vector<std::string>& choices, std::size_t max_distance) {
+    std::string best;
+    std::size_t best_d = max_distance + 1;
+    for (const std::string& c : choices)
+        if (const std::size_t d = edit_distance(word, c); d < best_d) { best_d = d; best = c; }
+    return best;
+}
 
 std::string expand_output_name(const std::string& pattern, const ShotData& shot) {
     std::string out = pattern;

@@ -34,4 +34,8 @@ Result<nlohmann::json> read_json_file(const std::string& path);
 /// Expands "{name}" in an output pattern from the shot.
 std::string expand_output_name(const std::string& pattern, const ShotData& shot);
 
+/// The choice nearest `word` by edit distance if it is within `max_distance` edits (for "did you
+/// mean"), else "".
+std::string closest_match(const std::string& word, const std::vector<std::string>& choices, std::size_t max_distance = 2);
+
 }  // namespace dyntex
