@@ -30,6 +30,16 @@ CommandResult run_tool(const std::string& args, const fs::path& cwd) {
     return r;
 }
 
+// pipeline_examples/<example>/<file> as JSON, its painting and rig paths made absolute so that a
+// changed copy can be written into a test's folder.
+nlohmann::json example_shot(const std::string& example, const std::string& file) {
+    const std::string ex = std::string(DYNTEX_SOURCE_DIR) + "/pipeline_examples/" + example + "/";
+    nlohmann::json shot = nlohmann::json::parse(std::ifstream(ex + file));
+    shot["layers"]["psd"] = ex + shot["layers"]["psd"].get<std::string>();
+    shot["rig"] = ex + shot["rig"].get<std::string>();
+    return shot;
+}
+
 class Cli : public ::testing::Test {
 protected:
     fs::path dir;
@@ -122,9 +132,7 @@ TEST_F(Cli, BadShotsExitOneNameFilePointerReasonAndCreateNothing) {
 // painting's file, as if the PSD were at fault).
 TEST_F(Cli, UnknownLayerColourSpaceIsTheShotsError) {
     const std::string ex = std::string(DYNTEX_SOURCE_DIR) + "/pipeline_examples/grass/";
-    nlohmann::json shot = nlohmann::json::parse(std::ifstream(ex + "grass.shot.json"));
-    shot["layers"]["psd"] = ex + shot["layers"]["psd"].get<std::string>();
-    shot["rig"] = ex + shot["rig"].get<std::string>();
+    nlohmann::json shot = example_shot("grass", "grass.shot.json");
     shot["layer_colorspace"] = "Display P3";
     std::ofstream(dir / "p3.shot.json") << shot.dump();
     for (const char* cmd : {"render p3.shot.json --rest --frames 1001 -o p.####.exr", "export p3.shot.json --rest -o p.glb",
@@ -269,8 +277,7 @@ TEST_F(Cli, RunAgainKeepsItsOwnPlates) {
 // and write_motion still refuse a non-finite solve, naming the bone: MotionJson.NonFiniteValuesAreRefused.)
 TEST_F(Cli, GroupParametersOutsideAnyPhysicalRangeAreRefused) {
     const std::string ex = std::string(DYNTEX_SOURCE_DIR) + "/pipeline_examples/grass/";
-    nlohmann::json shot = nlohmann::json::parse(std::ifstream(ex + "grass.shot.json"));
-    shot["layers"]["psd"] = ex + shot["layers"]["psd"].get<std::string>();
+    nlohmann::json shot = example_shot("grass", "grass.shot.json");
     shot["rig"] = "wild.rig.json";
     std::ofstream(dir / "wild.shot.json") << shot.dump();
     for (const auto& [key, value] : std::vector<std::pair<std::string, double>>{
@@ -304,8 +311,7 @@ TEST_F(Cli, GroupParametersOutsideAnyPhysicalRangeAreRefused) {
 // render, export and inspect beyond the canvas's own size.
 TEST_F(Cli, RigNodesFarOffTheCanvasAreRefused) {
     const std::string ex = std::string(DYNTEX_SOURCE_DIR) + "/pipeline_examples/grass/";
-    nlohmann::json shot = nlohmann::json::parse(std::ifstream(ex + "grass.shot.json"));
-    shot["layers"]["psd"] = ex + shot["layers"]["psd"].get<std::string>();
+    nlohmann::json shot = example_shot("grass", "grass.shot.json");
     shot["rig"] = "far.rig.json";
     std::ofstream(dir / "far.shot.json") << shot.dump();
     nlohmann::json rig = nlohmann::json::parse(std::ifstream(ex + "grass.rig.json"));
@@ -362,9 +368,7 @@ TEST_F(Cli, InspectSaysHowLongAWalkIs) {
     EXPECT_NE(text.output.find(secs), std::string::npos) << secs << "\n" << text.output;
     EXPECT_EQ(text.output.find("loop     10 s"), std::string::npos) << text.output;
 
-    nlohmann::json shot = nlohmann::json::parse(std::ifstream(ex + "person_walk.shot.json"));
-    shot["layers"]["psd"] = ex + shot["layers"]["psd"].get<std::string>();
-    shot["rig"] = ex + shot["rig"].get<std::string>();
+    nlohmann::json shot = example_shot("person", "person_walk.shot.json");
     shot["walk"] = {{"path", {{100, 671}, {1200, 671}}}, {"speed", 1.3}, {"cycle", true}};
     std::ofstream(dir / "short.shot.json") << shot.dump();
     const CommandResult cyc = run_tool("inspect short.shot.json", dir);
@@ -377,8 +381,7 @@ TEST_F(Cli, InspectSaysHowLongAWalkIs) {
 // by the commands that draw it, naming the layer meant, or listing the painting's layers.
 TEST_F(Cli, ARigLayerThePaintingLacksIsNamed) {
     const std::string ex = std::string(DYNTEX_SOURCE_DIR) + "/pipeline_examples/grass/";
-    nlohmann::json shot = nlohmann::json::parse(std::ifstream(ex + "grass.shot.json"));
-    shot["layers"]["psd"] = ex + shot["layers"]["psd"].get<std::string>();
+    nlohmann::json shot = example_shot("grass", "grass.shot.json");
     shot["rig"] = "typo.rig.json";
     std::ofstream(dir / "typo.shot.json") << shot.dump();
     for (const auto& [name, says] : std::vector<std::pair<std::string, std::string>>{
