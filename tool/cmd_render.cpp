@@ -148,13 +148,25 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
         if (!f) return f.error();
         frames = std::move(f.value());
     }
-    // Whole loops wrap by integer frame arithmetic, so frame first + N renders exactly frame first.
-    const bool whole_loop = motion.periodic && std::abs(motion.period * fps - static_cast<double>(loop_frames)) < 1e-6;
+    // A loop wraps by integer frame arithmetic, so frame first + N renders exactly frame first.
+    // A period that is not a whole number of frames (10.01 s at 24 fps) is played in N =
+    // round(period x fps) frames of period / N each, as the glTF and USD exports key it: the
+    // plates still close, the motion runs 0.1 % faster or slower. (Frame k was at k / fps, so
+    // the loop jumped at its wrap.)
+    const bool periodic = motion.periodic;
+    const bool whole_loop = periodic && std::abs(motion.period * fps - static_cast<double>(loop_frames)) < 1e-6;
     auto time_of_frame = [&](int frame) {
         long k = frame - shot.start_frame;
-        if (whole_loop) k = ((k % loop_frames) + loop_frames) % loop_frames;
-        return static_cast<double>(k) / fps;
+        if (periodic) k = ((k % loop_frames) + loop_frames) % loop_frames;
+        return whole_loop || !periodic ? static_cast<double>(k) / fps
+                                       : static_cast<double>(k) * motion.period / static_cast<double>(loop_frames);
     };
+    if (periodic && !whole_loop)
+        info(g, "note: the loop of " + figure(motion.period, 6) + " s is " + figure(motion.period * fps, 6) + " frames at " +
+                    figure(fps, 6) + " fps: it is played in " + std::to_string(loop_frames) + " frames of 1/" +
+                    figure(static_cast<double>(loop_frames) / motion.period, 6) + " s, so that it closes" +
+                    (motion.source == "walk" ? std::string(" (a gait cycle's length follows its cadence)")
+                                             : std::string(" (a loop.period of a whole number of frames keeps its pace)")));
 
     std::string pattern = a.pattern;
     if (pattern.empty())
@@ -179,7 +191,8 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     po.software = std::string("dyntex ") + DYNTEX_VERSION;
 
     render::RenderOptions ro;
-    ro.fps = fps;
+    // The motion's time per plate: vectors (px per plate) and the shutter follow it.
+    ro.fps = periodic && !whole_loop ? static_cast<double>(loop_frames) / motion.period : fps;
     ro.layer_images = !po.single_part;
     ro.motion_vectors = po.motion_vectors;
     ro.shutter_angle_deg = a.shutter >= 0 ? a.shutter : shot.outputs.shutter_angle;
@@ -188,7 +201,7 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     if (!stack.groups.empty()) po.layer_groups_json = layer_groups_json(stack).dump();
     // What these plates are made of, for --skip-existing (before the layers' pixels are freed).
     po.render_key = plate_render_key(render::input_key(shot.rig, stack, cards, ro), render::motion_key(motion),
-                                     shot.start_frame, whole_loop ? loop_frames : 0, cc->cache_id(), po);
+                                     shot.start_frame, periodic ? loop_frames : 0, cc->cache_id(), po);
     Result<render::Renderer> renderer = render::Renderer::create(shot.rig, stack, cards, ro);
     if (!renderer) {
         Error e = renderer.error();

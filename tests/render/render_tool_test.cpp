@@ -709,3 +709,27 @@ TEST(RenderTool, AMotionOfAnotherLoopIsNoted) {
     EXPECT_EQ(quiet.find("loops in"), std::string::npos) << quiet;
     fs::remove_all(dir);
 }
+
+// A loop that is not a whole number of frames (4.01 s at 24 fps: 96.24) is played in 96 frames
+// of 4.01/96 s each, as the exports key it, so frame first + 96 equals frame first (it was at
+// k / fps, and the loop jumped at its wrap); the render says so.
+TEST(RenderTool, ALoopOfAFractionalFrameCountStillCloses) {
+    const fs::path dir = temp_dir("fractional");
+    const std::string shot_path = example_shot_variant("grass", dir, [](nlohmann::json& d) { d["loop"]["period"] = 4.01; });
+    Result<ShotData> shot = load_shot(shot_path);
+    ASSERT_TRUE(shot) << shot.error().to_string();
+    const std::string motion = write_sway_motion(shot.value(), dir, 0.05);
+    const std::string out = (dir / "p.####.exr").string();
+    int status = 0;
+    const std::string said = tool_output(std::string(DYNTEX_TOOL) + " render " + shot_path + " --motion " + motion +
+                                             " --frames 1001,1097,1002 -o " + out, status);
+    ASSERT_EQ(status, 0) << said;
+    EXPECT_NE(said.find("note: the loop of 4.01 s is 96.24 frames at 24 fps: it is played in 96 frames"), std::string::npos)
+        << said;
+    const Plate first = read_plate(expand_frame_pattern(out, 1001)), again = read_plate(expand_frame_pattern(out, 1097));
+    const Plate next = read_plate(expand_frame_pattern(out, 1002));
+    EXPECT_EQ(first.rgba.pixels, again.rgba.pixels);
+    EXPECT_EQ(first.fwd, again.fwd);
+    EXPECT_NE(first.rgba.pixels, next.rgba.pixels);  // and the loop does move
+    fs::remove_all(dir);
+}
