@@ -254,6 +254,11 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
 
     const bool preview_gif = a.preview_gif || shot.outputs.preview_gif;
     const bool preview = a.preview || shot.outputs.preview || preview_gif;
+    // The previews' display and view are checked before any frame is rendered: the shot's error.
+    if (preview)
+        if (Status st = cc->check_display_view(shot.display, shot.view); !st)
+            return Error{shot.shot_file, st.error().where,
+                         st.error().message + " (" + cc->path() + "; set colour.display and colour.view)"};
     // preview/<plate file name>.png beside the plates.
     auto preview_png = [&](int frame) {
         const fs::path p(expand_frame_pattern(pattern, frame));

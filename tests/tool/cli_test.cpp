@@ -400,3 +400,20 @@ TEST_F(Cli, ARigLayerThePaintingLacksIsNamed) {
         EXPECT_FALSE(fs::exists(dir / "p.1001.exr"));
     }
 }
+
+// A preview display or view the OCIO config lacks is the shot's error at its pointer, listing
+// what the config has, before any plate is rendered (it failed at frame 1001 with OCIO's
+// "Display color space name is unspecified", after writing that plate).
+TEST_F(Cli, APreviewDisplayOrViewTheConfigLacksIsTheShotsError) {
+    for (const auto& [key, value, says] : std::vector<std::array<std::string, 3>>{
+             {"display", "P3", "/colour/display: display 'P3' is not in the OCIO config (displays: 'sRGB')"},
+             {"view", "Filmic", "/colour/view: view 'Filmic' is not a view of display 'sRGB' in the OCIO config (views: 'Standard', 'Raw')"}}) {
+        nlohmann::json shot = example_shot("grass", "grass.shot.json");
+        shot["colour"][key] = value;
+        std::ofstream(dir / "dv.shot.json") << shot.dump();
+        const CommandResult r = run_tool("render dv.shot.json --rest --frames 1001 --preview -o p.####.exr", dir);
+        EXPECT_EQ(r.status, 1) << r.output;
+        EXPECT_NE(r.output.find("dv.shot.json: " + says), std::string::npos) << r.output;
+        EXPECT_FALSE(fs::exists(dir / "p.1001.exr"));
+    }
+}

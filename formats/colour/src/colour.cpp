@@ -362,10 +362,32 @@ Status to_rgba8(const OCIO::ConstCPUProcessorRcPtr& p, const ImageRGBA& img, con
 
 }  // namespace
 
+Status ColourConfig::check_display_view(const std::string& display, const std::string& view) const {
+    auto quoted = [](int n, auto&& name) {
+        std::string out;
+        for (int i = 0; i < n; ++i) out += std::string(i ? ", '" : "'") + name(i) + "'";
+        return out;
+    };
+    const OCIO::ConstConfigRcPtr& cfg = impl_->config;
+    bool found = false;
+    for (int i = 0; i < cfg->getNumDisplays() && !found; ++i) found = display == cfg->getDisplay(i);
+    if (!found)
+        return Error{path(), "/colour/display",
+                     "display '" + display + "' is not in the OCIO config (displays: " +
+                         quoted(cfg->getNumDisplays(), [&](int i) { return cfg->getDisplay(i); }) + ")"};
+    const char* d = display.c_str();
+    for (int i = 0; i < cfg->getNumViews(d); ++i)
+        if (view == cfg->getView(d, i)) return {};
+    return Error{path(), "/colour/view",
+                 "view '" + view + "' is not a view of display '" + display + "' in the OCIO config (views: " +
+                     quoted(cfg->getNumViews(d), [&](int i) { return cfg->getView(d, i); }) + ")"};
+}
+
 Status ColourConfig::to_display_rgba8(const ImageRGBA& img, const std::string& from, const std::string& display,
                                       const std::string& view, std::vector<unsigned char>& out) const {
     auto a = find_space(impl_.get(), from);
     if (!a) return a.error();
+    if (Status st = check_display_view(display, view); !st) return st;
     OCIO::ConstCPUProcessorRcPtr p;
     try {
         p = impl_->config->getProcessor(a.value()->getName(), display.c_str(), view.c_str(),

@@ -50,6 +50,9 @@ public:
     Result<double> icc_distance(const std::vector<unsigned char>& icc, const std::string& space) const;
     /// EXR chromaticities of a space: red xy, green xy, blue xy, white xy.
     Result<std::array<float, 8>> chromaticities(const std::string& space) const;
+    /// Whether `display` is one of the config's displays and `view` one of its views; the error
+    /// lists what there is (its `where` is "/colour/display" or "/colour/view").
+    Status check_display_view(const std::string& display, const std::string& view) const;
     /// Display-referred 8-bit straight RGBA (for preview PNGs and glTF/USD textures) through display/view.
     Status to_display_rgba8(const ImageRGBA& img, const std::string& from, const std::string& display,
                             const std::string& view, std::vector<unsigned char>& out) const;
