@@ -62,6 +62,13 @@ std::string motion_loop_note(const Motion& motion, const ShotData& shot, const s
     return motion_path + ": the motion loops in " + b + ": it follows the motion; bake again for the shot's loop";
 }
 
+Status check_shot_spaces(const ShotData& s, const ColourConfig& cc) {
+    for (const auto& [space, pointer] : {std::pair{s.working_space, "/colour/working_space"}, std::pair{s.output_space, "/colour/output_space"}})
+        if (!cc.has_space(space))
+            return Error{s.shot_file, pointer, "colour space '" + space + "' is not in the OCIO config " + cc.path()};
+    return {};
+}
+
 Result<ShotScene> load_shot_scene(const std::string& shot_path, const std::string& ocio_override) {
     Result<ShotData> shot = load_shot(shot_path);
     if (!shot) return shot.error();
@@ -72,9 +79,7 @@ Result<ShotScene> load_shot_scene(const std::string& shot_path, const std::strin
     Result<ColourConfig> cc = ColourConfig::load(!ocio_override.empty() ? ocio_override : s.ocio_config);
     if (!cc) return cc.error();
     scene.colour = cc.value();
-    for (const auto& [space, pointer] : {std::pair{s.working_space, "/colour/working_space"}, std::pair{s.output_space, "/colour/output_space"}})
-        if (!scene.colour.has_space(space))
-            return Error{s.shot_file, pointer, "colour space '" + space + "' is not in the OCIO config " + scene.colour.path()};
+    if (Status st = check_shot_spaces(s, scene.colour); !st) return st.error();
 
     Result<LayerStack> stack = load_layer_stack(s, scene.colour);
     if (!stack) return stack.error();

@@ -26,6 +26,10 @@ struct ShotScene {
 /// the node's JSON pointer).
 Status check_rig_fits_layers(const ShotData& shot, const LayerStack& stack);
 
+/// The shot's working and output colour spaces are in the config (the shot's error at
+/// /colour/working_space or /colour/output_space, not the painting's).
+Status check_shot_spaces(const ShotData& shot, const ColourConfig& cc);
+
 /// Loads the shot, its OCIO config (`ocio_override`, else the shot's colour.ocio_config, else
 /// $OCIO, else dyntex's own), checks that the working and output spaces exist in it, reads the
 /// layer stack, checks that every layer the rig names is in it, and builds the card meshes.

@@ -130,18 +130,21 @@ TEST_F(Cli, BadShotsExitOneNameFilePointerReasonAndCreateNothing) {
 
 // A layer colour space the config lacks is the shot's error, at its pointer (it was put on the
 // painting's file, as if the PSD were at fault).
+// The same for the working and output spaces (inspect blamed the painting for an unknown working
+// space, and passed an unknown output space).
 TEST_F(Cli, UnknownLayerColourSpaceIsTheShotsError) {
-    const std::string ex = std::string(DYNTEX_SOURCE_DIR) + "/pipeline_examples/grass/";
-    nlohmann::json shot = example_shot("grass", "grass.shot.json");
-    shot["layer_colorspace"] = "Display P3";
-    std::ofstream(dir / "p3.shot.json") << shot.dump();
-    for (const char* cmd : {"render p3.shot.json --rest --frames 1001 -o p.####.exr", "export p3.shot.json --rest -o p.glb",
-                            "inspect p3.shot.json"}) {
-        const CommandResult r = run_tool(cmd, dir);
-        EXPECT_EQ(r.status, 1) << r.output;
-        EXPECT_NE(r.output.find("p3.shot.json: /layer_colorspace: colour space 'Display P3' is not in the OCIO config"),
-                  std::string::npos)
-            << r.output;
+    for (const char* pointer : {"/layer_colorspace", "/colour/working_space", "/colour/output_space"}) {
+        nlohmann::json shot = example_shot("grass", "grass.shot.json");
+        shot[nlohmann::json::json_pointer(pointer)] = "Display P3";
+        std::ofstream(dir / "p3.shot.json") << shot.dump();
+        for (const char* cmd : {"render p3.shot.json --rest --frames 1001 -o p.####.exr", "export p3.shot.json --rest -o p.glb",
+                                "inspect p3.shot.json"}) {
+            const CommandResult r = run_tool(cmd, dir);
+            EXPECT_EQ(r.status, 1) << r.output;
+            EXPECT_NE(r.output.find(std::string("p3.shot.json: ") + pointer + ": colour space 'Display P3' is not in the OCIO config"),
+                      std::string::npos)
+                << cmd << ": " << r.output;
+        }
     }
 }
 
