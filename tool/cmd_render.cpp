@@ -257,8 +257,7 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     // The previews' display and view are checked before any frame is rendered: the shot's error.
     if (preview)
         if (Status st = cc->check_display_view(shot.display, shot.view); !st)
-            return Error{shot.shot_file, st.error().where,
-                         st.error().message + " (" + cc->path() + "; set colour.display and colour.view)"};
+            return Error{shot.shot_file, st.error().where, st.error().message};
     // preview/<plate file name>.png beside the plates.
     auto preview_png = [&](int frame) {
         const fs::path p(expand_frame_pattern(pattern, frame));

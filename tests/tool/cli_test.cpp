@@ -409,14 +409,22 @@ TEST_F(Cli, ARigLayerThePaintingLacksIsNamed) {
 // "Display color space name is unspecified", after writing that plate).
 TEST_F(Cli, APreviewDisplayOrViewTheConfigLacksIsTheShotsError) {
     for (const auto& [key, value, says] : std::vector<std::array<std::string, 3>>{
-             {"display", "P3", "/colour/display: display 'P3' is not in the OCIO config (displays: 'sRGB')"},
-             {"view", "Filmic", "/colour/view: view 'Filmic' is not a view of display 'sRGB' in the OCIO config (views: 'Standard', 'Raw')"}}) {
+             {"display", "P3", "/colour/display: display 'P3' is not in the OCIO config "},
+             {"view", "Filmic", "/colour/view: view 'Filmic' is not a view of display 'sRGB' in the OCIO config "}}) {
         nlohmann::json shot = example_shot("grass", "grass.shot.json");
         shot["colour"][key] = value;
         std::ofstream(dir / "dv.shot.json") << shot.dump();
         const CommandResult r = run_tool("render dv.shot.json --rest --frames 1001 --preview -o p.####.exr", dir);
         EXPECT_EQ(r.status, 1) << r.output;
         EXPECT_NE(r.output.find("dv.shot.json: " + says), std::string::npos) << r.output;
+        EXPECT_NE(r.output.find(key == "display" ? "config.ocio (displays: 'sRGB')" : "config.ocio (views: 'Standard', 'Raw')"),
+                  std::string::npos)
+            << r.output;
         EXPECT_FALSE(fs::exists(dir / "p.1001.exr"));
+        // run says so before it bakes.
+        const CommandResult ran = run_tool("run dv.shot.json --preview --output-dir out", dir);
+        EXPECT_EQ(ran.status, 1) << ran.output;
+        EXPECT_NE(ran.output.find("dv.shot.json: " + says), std::string::npos) << ran.output;
+        EXPECT_FALSE(fs::exists(dir / "out")) << ran.output;
     }
 }

@@ -373,13 +373,13 @@ Status ColourConfig::check_display_view(const std::string& display, const std::s
     for (int i = 0; i < cfg->getNumDisplays() && !found; ++i) found = display == cfg->getDisplay(i);
     if (!found)
         return Error{path(), "/colour/display",
-                     "display '" + display + "' is not in the OCIO config (displays: " +
+                     "display '" + display + "' is not in the OCIO config " + path() + " (displays: " +
                          quoted(cfg->getNumDisplays(), [&](int i) { return cfg->getDisplay(i); }) + ")"};
     const char* d = display.c_str();
     for (int i = 0; i < cfg->getNumViews(d); ++i)
         if (view == cfg->getView(d, i)) return {};
     return Error{path(), "/colour/view",
-                 "view '" + view + "' is not a view of display '" + display + "' in the OCIO config (views: " +
+                 "view '" + view + "' is not a view of display '" + display + "' in the OCIO config " + path() + " (views: " +
                      quoted(cfg->getNumViews(d), [&](int i) { return cfg->getView(d, i); }) + ")"};
 }
 
