@@ -21,10 +21,10 @@
 #include <OpenImageIO/imageio.h>
 
 #include <algorithm>
-#include <cstdlib>
 #include <array>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <exception>
 #include <set>
 
