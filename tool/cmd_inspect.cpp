@@ -145,7 +145,7 @@ int inspect(const std::string& shot_path, const std::string& motion_path, bool a
                   << out["working_space"].get<std::string>() << "\n";
         for (const auto& l : out["layers"])
             std::cout << "  " << l["name"].get<std::string>() << ": " << l["size"][0] << "x" << l["size"][1] << " at ("
-                      << l["origin"][0] << ", " << l["origin"][1] << "), " << l["bones"] << " bones"
+                      << l["origin"][0] << ", " << l["origin"][1] << "), " << count(l["bones"].get<long>(), "bone", "bones")
                       << (l["visible"].get<bool>() ? "" : ", hidden")
                       << (l["blend"] == "normal" ? "" : ", blend " + l["blend"].get<std::string>())
                       << (l.contains("clipped_to") ? ", clipped to '" + l["clipped_to"].get<std::string>() + "'" : "")
@@ -158,9 +158,11 @@ int inspect(const std::string& shot_path, const std::string& motion_path, bool a
         }
         for (const auto& n : out["notes"]) std::cout << "note     " << n.get<std::string>() << "\n";
     }
-    std::cout << "rig      " << rig.nodes.size() << " nodes, " << rig.bones.size() << " bones, " << rig.roots.size() << " roots\n";
+    std::cout << "rig      " << count(static_cast<long>(rig.nodes.size()), "node", "nodes") << ", "
+              << count(static_cast<long>(rig.bones.size()), "bone", "bones") << ", "
+              << count(static_cast<long>(rig.roots.size()), "root", "roots") << "\n";
     for (const auto& g : out["groups"]) {
-        std::cout << "  group " << g["name"].get<std::string>() << ": " << g["bones"] << " bones, f0 " << g["f0_hz"]
+        std::cout << "  group " << g["name"].get<std::string>() << ": " << count(g["bones"].get<long>(), "bone", "bones") << ", f0 " << g["f0_hz"]
                   << " Hz, tau0 " << g["tau0_s"] << " s, A0 " << g["A0"];
         if (g.contains("representative")) {
             const auto& r = g["representative"];
