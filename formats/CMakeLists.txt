@@ -1,9 +1,9 @@
 # formats/: every reader and writer. One library per family of formats.
-dyntex_library(dyntex_formats_json   json   dyntex_core nlohmann_json::nlohmann_json valijson)
+find_package(ZLIB REQUIRED)  # crc32 of a motion's sidecar (json) and the .usdz package (usd); 16-bit PSD layers (layers)
+dyntex_library(dyntex_formats_json   json   dyntex_core nlohmann_json::nlohmann_json valijson ZLIB::ZLIB)
 target_compile_definitions(dyntex_formats_json PUBLIC DYNTEX_SCHEMA_DIR="${PROJECT_SOURCE_DIR}/schemas")
 dyntex_library(dyntex_formats_colour colour dyntex_core OpenColorIO::OpenColorIO)
 target_compile_definitions(dyntex_formats_colour PUBLIC DYNTEX_DATA_DIR="${PROJECT_SOURCE_DIR}/formats/colour/data")
-find_package(ZLIB REQUIRED)  # inflating 16-bit PSD layers (layers), crc32 for the .usdz package (usd)
 dyntex_library(dyntex_formats_layers layers dyntex_core dyntex_formats_json dyntex_formats_colour OpenImageIO::OpenImageIO ZLIB::ZLIB)
 dyntex_library(dyntex_formats_exr    exr    dyntex_core dyntex_formats_json dyntex_formats_colour OpenImageIO::OpenImageIO OpenEXR::OpenEXR)
 dyntex_library(dyntex_formats_gltf   gltf   dyntex_core dyntex_formats_json dyntex_formats_colour TinyGLTF::TinyGLTF OpenImageIO::OpenImageIO)

@@ -134,6 +134,21 @@ TEST(MotionJson, PackedSidecarRoundTripsExactly) {
     exact.step = 0;
     exact.mean = 0.1;
     EXPECT_TRUE(pack_motion_channels(Motion{"plant", 10, 24, true, {exact}}).empty());
+    // A sidecar of another bake, as long as this one's (here one harmonic changed), is refused
+    // by its checksum: it decoded to another motion without a word.
+    {
+        Motion other = m;
+        other.channels[1].harmonics = {{6 * w.step, 0}};
+        const std::string other_bin = pack_motion_channels(other);
+        ASSERT_EQ(other_bin.size(), pack_motion_channels(m).size());
+        std::ofstream(path + ".bin", std::ios::binary | std::ios::trunc) << other_bin;
+        auto stale = read_motion(path);
+        ASSERT_FALSE(stale.is_ok());
+        EXPECT_EQ(stale.error().file, path + ".bin");
+        EXPECT_EQ(stale.error().where, "crc32");
+        EXPECT_NE(stale.error().message.find("the .json and .bin come from different bakes"), std::string::npos)
+            << stale.error().message;
+    }
     std::filesystem::remove(path);
     std::filesystem::remove(path + ".bin");
 }

@@ -3,9 +3,12 @@
 #include <bit>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+
+#include <zlib.h>
 
 #include "dyntex/formats/atomic_file.hpp"
 #include "dyntex/formats/shot_json.hpp"
@@ -34,6 +37,12 @@ ojson ordered(const nlohmann::json& j) { return ojson::parse(j.dump()); }
 }  // namespace
 
 namespace {
+
+// CRC-32 (zlib's) of a sidecar's bytes, recorded in the motion file's "packed".
+std::uint32_t sidecar_crc32(const std::string& bytes) {
+    return static_cast<std::uint32_t>(
+        crc32(0L, reinterpret_cast<const Bytef*>(bytes.data()), static_cast<uInt>(bytes.size())));
+}
 
 // Little-endian fixed-width fields and an MSB-first bit stream (layout: motion.schema.json "packed").
 struct ByteWriter {
@@ -248,7 +257,8 @@ Status write_motion(const std::string& path, const Motion& m, const RigData& rig
     const double positions = static_cast<double>(frames) * static_cast<double>(rig.nodes.size()) * 2.0 * 4.0;
     ojson doc = motion_doc(m, rig, extra_info, false);
     doc["packed"] = ojson{{"file", std::filesystem::path(bin_path).filename().string()},
-                          {"encoding", "dyntex.fourier-exp-golomb"}, {"version", 1}, {"bytes", bin.size()}};
+                          {"encoding", "dyntex.fourier-exp-golomb"}, {"version", 1}, {"bytes", bin.size()},
+                          {"crc32", sidecar_crc32(bin)}};
     std::string text;
     std::size_t json_bytes = 0;
     for (int i = 0; i < 4; ++i) {
@@ -326,6 +336,16 @@ Result<Motion> read_motion(const std::string& path) {
         if (pk.contains("bytes") && pk.at("bytes").get<std::size_t>() != bytes.size())
             return Error{bin, "size", "has " + std::to_string(bytes.size()) + " bytes, the motion file says " +
                                           std::to_string(pk.at("bytes").get<std::size_t>())};
+        // The sidecar of another bake (one file of the pair copied over, the other not) is as
+        // long as this one's more often than not: its checksum tells them apart.
+        if (pk.contains("crc32") && pk.at("crc32").get<std::uint32_t>() != sidecar_crc32(bytes)) {
+            char got[16], want[16];
+            std::snprintf(got, sizeof got, "%08x", sidecar_crc32(bytes));
+            std::snprintf(want, sizeof want, "%08x", pk.at("crc32").get<std::uint32_t>());
+            return Error{bin, "crc32", std::string("its checksum ") + got + " is not the " + want +
+                                           " the motion file records: the .json and .bin come from different bakes "
+                                           "(keep the two files of one bake together, or bake again)"};
+        }
         Result<std::vector<Channel>> chs_packed = unpack_motion_channels(bytes, bin);
         if (!chs_packed) return chs_packed.error();
         const std::size_t nbones = j.contains("bones") ? j["bones"].size() : SIZE_MAX;
