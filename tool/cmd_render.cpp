@@ -370,6 +370,14 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
         if (std::size_t t0 = 0, t1 = 0; find_frame_token(name, t0, t1)) name = name.substr(0, t0);
         while (!name.empty() && (name.back() == '.' || name.back() == '_' || name.back() == '-')) name.pop_back();
         if (name.empty()) name = shot.name;
+        // Part of the loop (a farm chunk, a test range) is named by its range, so that chunks do
+        // not overwrite one another's GIF or the whole loop's.
+        bool whole = static_cast<long>(frames.size()) == loop_frames;
+        for (std::size_t i = 0; whole && i < frames.size(); ++i) whole = frames[i] == shot.start_frame + static_cast<int>(i);
+        if (!whole) {
+            const auto [lo, hi] = std::minmax_element(frames.begin(), frames.end());
+            name += "." + std::to_string(*lo) + "-" + std::to_string(*hi);
+        }
         const std::string gif = (fs::path(pattern).parent_path() / "preview" / (name + ".gif")).string();
         if (Status s = write_preview_gif(gif, pngs, fps, kPreviewGifWidth); !s) return s;
         info(g, "render: wrote " + gif + " (" + std::to_string(pngs.size()) + " frames)");

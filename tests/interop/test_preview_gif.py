@@ -54,7 +54,7 @@ def _expected(png, size):
 
 
 def test_one_frame_per_plate_in_order_and_looping(renders):
-    gif = renders / "t1" / "preview" / "grass.gif"
+    gif = renders / "t1" / "preview" / "grass.1001-1012.gif"
     info, frames = _frames(gif)
     assert len(frames) == len(FRAMES)
     assert frames[0].shape == (360, 640, 3)  # the 1280 x 720 canvas, halved
@@ -73,8 +73,8 @@ def test_one_frame_per_plate_in_order_and_looping(renders):
 
 
 def test_same_bytes_whatever_the_thread_count(renders):
-    a = (renders / "t1" / "preview" / "grass.gif").read_bytes()
-    b = (renders / "t2" / "preview" / "grass.gif").read_bytes()
+    a = (renders / "t1" / "preview" / "grass.1001-1012.gif").read_bytes()
+    b = (renders / "t2" / "preview" / "grass.1001-1012.gif").read_bytes()
     assert a == b
 
 
@@ -89,5 +89,5 @@ def test_kept_plates_get_their_preview_back(renders):
     after = np.asarray(Image.open(png).convert("RGBA"), dtype=np.int16)
     # From the half-float plate instead of the float frame: at most a code value apart.
     assert np.abs(after - before).max() <= 1
-    _, frames = _frames(d / "preview" / "grass.gif")
+    _, frames = _frames(d / "preview" / "grass.1001-1012.gif")
     assert len(frames) == len(FRAMES)

@@ -733,3 +733,22 @@ TEST(RenderTool, ALoopOfAFractionalFrameCountStillCloses) {
     EXPECT_NE(first.rgba.pixels, next.rgba.pixels);  // and the loop does move
     fs::remove_all(dir);
 }
+
+// The preview GIF of the whole loop is <plate name>.gif; one of part of it (a farm chunk) is named
+// by its range, so chunks neither overwrite one another's nor the loop's (the last chunk won).
+TEST(RenderTool, APreviewGifOfPartOfTheLoopIsNamedByItsRange) {
+    const fs::path dir = temp_dir("gifrange");
+    const std::string shot_path = example_shot_variant("grass", dir, [](nlohmann::json& d) { d["loop"]["period"] = 0.25; });
+    const std::string out = (dir / "p" / "grass.####.exr").string();
+    const std::string base = "render " + shot_path + " --rest --single-part --preview-gif -o " + out;
+    ASSERT_EQ(run_tool(base), 0);  // the whole loop: 6 frames from 1001
+    const fs::path whole = dir / "p" / "preview" / "grass.gif";
+    ASSERT_TRUE(fs::exists(whole));
+    const auto written = fs::last_write_time(whole);
+    ASSERT_EQ(run_tool(base + " --frames 1001-1003"), 0);
+    ASSERT_EQ(run_tool(base + " --frames 1004-1005"), 0);
+    EXPECT_TRUE(fs::exists(dir / "p" / "preview" / "grass.1001-1003.gif"));
+    EXPECT_TRUE(fs::exists(dir / "p" / "preview" / "grass.1004-1005.gif"));
+    EXPECT_EQ(fs::last_write_time(whole), written);
+    fs::remove_all(dir);
+}
