@@ -12,6 +12,7 @@
 #include "dyntex/formats/layer_stack_io.hpp"
 #include "dyntex/formats/shot_json.hpp"
 #include "dyntex/formats/usd_writer.hpp"
+#include "dyntex/formats/atomic_file.hpp"
 #include "dyntex/rig/regions.hpp"
 #include "shot_scene.hpp"
 #include "stages.hpp"
@@ -25,7 +26,7 @@ struct ExportArgs {
 };
 
 Status check_export_extension(const std::string& output) {
-    const std::string ext = std::filesystem::path(output).extension().string();
+    const std::string ext = lower_extension(output);
     if (ext != ".glb" && ext != ".gltf" && ext != ".usda" && ext != ".usdz")
         return Error{output, "", "output must end in .glb, .gltf, .usda or .usdz", 2};
     return {};
@@ -64,7 +65,7 @@ Status export_stage(const ShotScene& scene, const Motion* motion, const ExportRe
 
 Status export_stage(const ExportScene& s, const ExportRequest& req, const GlobalOptions& g) {
     if (Status st = check_export_extension(req.output); !st) return st;
-    const std::string ext = std::filesystem::path(req.output).extension().string();
+    const std::string ext = lower_extension(req.output);
     const bool usd = ext == ".usda" || ext == ".usdz";
     Status st = usd ? write_usda(s, req.output, req.usd_mode == "pointcache" ? UsdMode::PointCache : UsdMode::Skel)
                     : write_gltf(s, req.output);

@@ -39,8 +39,7 @@ std::string ends_stripped(std::string s, const std::string& suffix) {
 
 int run_init(const InitArgs& a, const GlobalOptions& g) {
     if (a.output.empty()) return report(Error{"", "", "-o X.shot.json is required", 2});
-    std::string ext = fs::path(a.input).extension().string();
-    for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    const std::string ext = lower_extension(a.input);
     const bool psd = ext == ".psd" || ext == ".psb";
     if (!psd && ext != ".json")
         return report(Error{a.input, "", "not a painting: expected a .psd or a layers manifest (.json)", 1});

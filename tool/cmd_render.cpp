@@ -82,9 +82,7 @@ Result<std::vector<int>> parse_frames(const std::string& spec) {
 int run_render(const RenderArgs& a, const GlobalOptions& g) {
     // Plates are OpenEXR: a pattern ending otherwise would name EXR files .png or .tif.
     if (const std::string& p = a.request.pattern; !p.empty()) {
-        std::string ext = fs::path(p).extension().string();
-        std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-        if (ext != ".exr") return report(Error{"", "-o " + p, "plates are OpenEXR files: end the pattern in .exr", 2});
+        if (lower_extension(p) != ".exr") return report(Error{"", "-o " + p, "plates are OpenEXR files: end the pattern in .exr", 2});
     }
     Result<ShotScene> scene = load_shot_scene(a.shot, a.ocio_config);
     if (!scene) return report(scene.error());

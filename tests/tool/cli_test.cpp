@@ -428,3 +428,19 @@ TEST_F(Cli, APreviewDisplayOrViewTheConfigLacksIsTheShotsError) {
         EXPECT_FALSE(fs::exists(dir / "out")) << ran.output;
     }
 }
+
+// Output kinds go by the extension whatever its case (export refused X.GLB, which the glTF writer
+// and USD both take); an unknown one is still a usage error.
+TEST_F(Cli, ExportExtensionsInAnyCase) {
+    const std::string shot = std::string(DYNTEX_SOURCE_DIR) + "/pipeline_examples/grass/grass.shot.json";
+    for (const char* out : {"X.GLB", "Y.USDA"}) {
+        const CommandResult r = run_tool("-q export " + shot + " --rest -o " + out, dir);
+        EXPECT_EQ(r.status, 0) << out << ": " << r.output;
+        EXPECT_TRUE(fs::exists(dir / out)) << out;
+    }
+    std::ifstream glb(dir / "X.GLB", std::ios::binary);
+    char magic[4] = {};
+    glb.read(magic, 4);
+    EXPECT_EQ(std::string(magic, 4), "glTF");  // binary glTF, as for .glb
+    EXPECT_EQ(run_tool("-q export " + shot + " --rest -o Z.FBX", dir).status, 2);
+}

@@ -316,9 +316,9 @@ Result<Built> build_model(const ExportScene& s, bool glb, const std::string& ste
 Status write_gltf(const ExportScene& scene, const std::string& path) {
     if (Status st = validate_scene(scene); !st) return st;
     const fs::path p(path);
-    const std::string ext = p.extension().string();
-    const bool glb = ext == ".glb" || ext == ".GLB";
-    if (!glb && ext != ".gltf" && ext != ".GLTF") return Error{path, "", "glTF output must end in .gltf or .glb", 2};
+    const std::string ext = lower_extension(path);
+    const bool glb = ext == ".glb";
+    if (!glb && ext != ".gltf") return Error{path, "", "glTF output must end in .gltf or .glb", 2};
     const std::string stem = p.stem().string();
     Result<Built> built = build_model(scene, glb, stem);
     if (!built) return Error{path, built.error().where, built.error().message};

@@ -79,6 +79,12 @@ int remove_stale_temporaries(const std::string& final_path) {
     return removed;
 }
 
+std::string lower_extension(const std::string& path) {
+    std::string ext = fs::path(path).extension().string();
+    for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    return ext;
+}
+
 Status make_parent_dirs(const std::string& path) {
     const fs::path parent = fs::path(path).parent_path();
     if (parent.empty()) return {};

@@ -550,8 +550,8 @@ Status write_text_atomic(const std::string& path, const std::function<Status(con
 Status write_usda(const ExportScene& scene, const std::string& path, UsdMode mode) {
     if (Status st = validate_scene(scene); !st) return st;
     const fs::path p(path);
-    const bool usdz = p.extension() == ".usdz";
-    if (p.extension() != ".usda" && !usdz) return Error{path, "", "USD output must end in .usda or .usdz", 2};
+    const bool usdz = lower_extension(path) == ".usdz";
+    if (lower_extension(path) != ".usda" && !usdz) return Error{path, "", "USD output must end in .usda or .usdz", 2};
     const std::string stem = p.stem().string();
     const std::vector<std::string> names = mesh_names(scene);
     std::vector<std::pair<std::string, std::vector<unsigned char>>> textures;  // file name, PNG bytes

@@ -25,6 +25,10 @@ Status write_file_atomic(const std::string& final_path, std::string_view bytes);
 /// Returns how many it removed.
 int remove_stale_temporaries(const std::string& final_path);
 
+/// A path's extension in lower case (".GLB" -> ".glb"): output kinds are chosen by it, whatever
+/// the case a user typed.
+std::string lower_extension(const std::string& path);
+
 /// Creates the folder (and parents) of a file path.
 Status make_parent_dirs(const std::string& path);
 
