@@ -30,9 +30,9 @@ Result<std::vector<glm::dvec2>> parse_points(const std::string& text) {
     return pts;
 }
 
-/// Frames "f1,f2,a-b" (ranges inclusive) to times t = (f - start_frame) / fps.
-Result<std::vector<double>> parse_frames(const std::string& text, const ShotData& shot) {
-    std::vector<double> ts;
+/// Frames "f1,f2,a-b" (ranges inclusive), in order.
+Result<std::vector<long>> parse_frames(const std::string& text) {
+    std::vector<long> fs;
     for (const auto& item : split(text, ',')) {
         const std::size_t dash = item.find('-', 1);  // a leading '-' is a sign
         long a, b;
@@ -43,10 +43,10 @@ Result<std::vector<double>> parse_frames(const std::string& text, const ShotData
             return usage("--frames", "'" + item + "' is not a frame range 'first-last'");
         }
         if (b - a > 10000000) return usage("--frames", "range '" + item + "' is too long");
-        for (long f = a; f <= b; ++f) ts.push_back(static_cast<double>(f - shot.start_frame) / shot.fps);
+        for (long f = a; f <= b; ++f) fs.push_back(f);
     }
-    if (ts.empty()) return usage("--frames", "give at least one frame");
-    return ts;
+    if (fs.empty()) return usage("--frames", "give at least one frame");
+    return fs;
 }
 
 }  // namespace
@@ -63,7 +63,7 @@ void add_wind_command(CLI::App& app, GlobalOptions& g) {
     auto* times = cmd->add_option("--times", args->times, "times in seconds: t1,t2,...");
     auto* frames = cmd->add_option("--frames", args->frames, "frames f1,f2,... or first-last (t = (f - start_frame) / fps)");
     times->excludes(frames);
-    cmd->add_flag("--csv", args->csv, "CSV (t,x,y,u,v) instead of JSON");
+    cmd->add_flag("--csv", args->csv, "CSV (t,x,y,u,v; with --frames frame,t,x,y,u,v) instead of JSON");
     cmd->callback([args, &g] {
         (void)g;
         auto pts = parse_points(args->points);
@@ -72,7 +72,17 @@ void add_wind_command(CLI::App& app, GlobalOptions& g) {
             return void(exit_status() = report(usage("", "give --times or --frames")));
         auto shot = load_shot(args->shot);
         if (!shot) return void(exit_status() = report(shot.error()));
-        auto ts = args->times.empty() ? parse_frames(args->frames, *shot) : parse_times(args->times, "--times");
+        // With --frames, each row also says its frame: t = (f - start_frame) / fps.
+        std::vector<long> frame_numbers;
+        Result<std::vector<double>> ts = std::vector<double>{};
+        if (args->times.empty()) {
+            Result<std::vector<long>> f = parse_frames(args->frames);
+            if (!f) return void(exit_status() = report(f.error()));
+            frame_numbers = std::move(f.value());
+            for (long n : frame_numbers) ts->push_back(static_cast<double>(n - shot->start_frame) / shot->fps);
+        } else {
+            ts = parse_times(args->times, "--times");
+        }
         if (!ts) return void(exit_status() = report(ts.error()));
         auto wind = WindField::make(shot->wind, shot->period, shot->pixels_per_metre);
         if (!wind) {
@@ -81,15 +91,18 @@ void add_wind_command(CLI::App& app, GlobalOptions& g) {
             return void(exit_status() = report(e));
         }
         if (args->csv) {
-            std::printf("t,x,y,u,v\n");
-            for (double t : *ts)
+            std::printf(frame_numbers.empty() ? "t,x,y,u,v\n" : "frame,t,x,y,u,v\n");
+            for (std::size_t k = 0; k < ts->size(); ++k)
                 for (const auto& p : *pts) {
+                    const double t = (*ts)[k];
                     const glm::dvec2 u = wind->velocity(p, t);
+                    if (!frame_numbers.empty()) std::printf("%ld,", frame_numbers[k]);
                     std::printf("%.17g,%.17g,%.17g,%.17g,%.17g\n", t, p.x, p.y, u.x, u.y);
                 }
             return;
         }
         nlohmann::ordered_json j;  // keys in the documented order
+        if (!frame_numbers.empty()) j["frames"] = frame_numbers;
         j["times"] = *ts;
         j["points"] = nlohmann::ordered_json::array();
         for (const auto& p : *pts) j["points"].push_back({p.x, p.y});

@@ -66,6 +66,8 @@ TEST_F(WindCommand, PrintsTheHarmonicWindAtPointsAndFrames) {
     const ToolRun r = run_tool(shot + " --points \"10,20;300,-40\" --frames 1001-1010");
     ASSERT_EQ(r.status, 0) << r.out;
     const auto j = nlohmann::json::parse(r.out);
+    ASSERT_EQ(j["frames"].size(), 10u);
+    EXPECT_EQ(j["frames"][3].get<long>(), 1004);
     ASSERT_EQ(j["times"].size(), 10u);
     ASSERT_EQ(j["points"].size(), 2u);
     EXPECT_EQ(j["points"][1][0].get<double>(), 300);
@@ -93,6 +95,16 @@ TEST_F(WindCommand, CsvAndTimesAndPeriodicity) {
     EXPECT_NEAR(u0, u1, 1e-12);
     EXPECT_NEAR(v0, v1, 1e-12);
     EXPECT_GT(u0, 0);
+    // With --frames each row says its frame: t = (f - 1001) / 24.
+    const ToolRun f = run_tool(shot + " --points \"100,200\" --frames 1001-1002 --csv");
+    ASSERT_EQ(f.status, 0) << f.out;
+    long f0 = 0, f1 = 0;
+    ASSERT_EQ(std::sscanf(f.out.c_str(), "frame,t,x,y,u,v\n%ld,%lf,%lf,%lf,%lf,%lf\n%ld,%lf", &f0, &t0, &x0, &y0, &u0, &v0, &f1,
+                          &t1), 8)
+        << f.out;
+    EXPECT_EQ(f0, 1001);
+    EXPECT_EQ(f1, 1002);
+    EXPECT_DOUBLE_EQ(t1, 1.0 / 24);
 }
 
 TEST_F(WindCommand, BadInputFailsWithUsageOrInputStatus) {
