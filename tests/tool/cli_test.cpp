@@ -30,13 +30,20 @@ CommandResult run_tool(const std::string& args, const fs::path& cwd) {
     return r;
 }
 
-// pipeline_examples/<example>/<file> as JSON, its painting and rig paths made absolute so that a
-// changed copy can be written into a test's folder.
+// Where pipeline_examples/<example>/<file> is, and the file as JSON (a rig to change and write).
+std::string example_path(const std::string& example, const std::string& file) {
+    return std::string(DYNTEX_SOURCE_DIR) + "/pipeline_examples/" + example + "/" + file;
+}
+nlohmann::json example_json(const std::string& example, const std::string& file) {
+    return nlohmann::json::parse(std::ifstream(example_path(example, file)));
+}
+
+// An example shot as JSON, its painting and rig paths made absolute so that a changed copy can be
+// written into a test's folder.
 nlohmann::json example_shot(const std::string& example, const std::string& file) {
-    const std::string ex = std::string(DYNTEX_SOURCE_DIR) + "/pipeline_examples/" + example + "/";
-    nlohmann::json shot = nlohmann::json::parse(std::ifstream(ex + file));
-    shot["layers"]["psd"] = ex + shot["layers"]["psd"].get<std::string>();
-    shot["rig"] = ex + shot["rig"].get<std::string>();
+    nlohmann::json shot = example_json(example, file);
+    shot["layers"]["psd"] = example_path(example, shot["layers"]["psd"].get<std::string>());
+    shot["rig"] = example_path(example, shot["rig"].get<std::string>());
     return shot;
 }
 
@@ -279,13 +286,12 @@ TEST_F(Cli, RunAgainKeepsItsOwnPlates) {
 // their pointer; A0 of 1e300 wrote a motion of 1e300 px. bake writes no motion. (bake_stage
 // and write_motion still refuse a non-finite solve, naming the bone: MotionJson.NonFiniteValuesAreRefused.)
 TEST_F(Cli, GroupParametersOutsideAnyPhysicalRangeAreRefused) {
-    const std::string ex = std::string(DYNTEX_SOURCE_DIR) + "/pipeline_examples/grass/";
     nlohmann::json shot = example_shot("grass", "grass.shot.json");
     shot["rig"] = "wild.rig.json";
     std::ofstream(dir / "wild.shot.json") << shot.dump();
     for (const auto& [key, value] : std::vector<std::pair<std::string, double>>{
              {"f0", 1e300}, {"f0", 1e-300}, {"tau0", 1e300}, {"A0", 1e300}}) {
-        nlohmann::json rig = nlohmann::json::parse(std::ifstream(ex + "grass.rig.json"));
+        nlohmann::json rig = example_json("grass", "grass.rig.json");
         rig["groups"][0][key] = value;
         std::ofstream(dir / "wild.rig.json") << rig.dump();
         const CommandResult r = run_tool("bake wild.shot.json -o wild.motion.json", dir);
@@ -294,14 +300,14 @@ TEST_F(Cli, GroupParametersOutsideAnyPhysicalRangeAreRefused) {
         EXPECT_FALSE(fs::exists(dir / "wild.motion.json")) << key;
     }
     // At the bounds' far ends the solve stays finite.
-    nlohmann::json rig = nlohmann::json::parse(std::ifstream(ex + "grass.rig.json"));
+    nlohmann::json rig = example_json("grass", "grass.rig.json");
     for (auto& group : rig["groups"]) { group["f0"] = 1000; group["tau0"] = 10000; group["A0"] = 10; }
     std::ofstream(dir / "wild.rig.json") << rig.dump();
     const CommandResult far = run_tool("bake wild.shot.json -o wild.motion.json", dir);
     EXPECT_EQ(far.status, 0) << far.output;
     EXPECT_NE(far.output.find("sway beyond the linear beam's range"), std::string::npos) << far.output;
     // A wind past any hurricane is the schema's error, at its place.
-    shot["rig"] = ex + "grass.rig.json";
+    shot["rig"] = example_path("grass", "grass.rig.json");
     shot["wind"]["mean_speed"] = 1e300;
     std::ofstream(dir / "gale.shot.json") << shot.dump();
     const CommandResult gale = run_tool("bake gale.shot.json -o gale.motion.json", dir);
@@ -313,11 +319,10 @@ TEST_F(Cli, GroupParametersOutsideAnyPhysicalRangeAreRefused) {
 // by the schema beyond a million px (1e308 made region building allocate without end), and by
 // render, export and inspect beyond the canvas's own size.
 TEST_F(Cli, RigNodesFarOffTheCanvasAreRefused) {
-    const std::string ex = std::string(DYNTEX_SOURCE_DIR) + "/pipeline_examples/grass/";
     nlohmann::json shot = example_shot("grass", "grass.shot.json");
     shot["rig"] = "far.rig.json";
     std::ofstream(dir / "far.shot.json") << shot.dump();
-    nlohmann::json rig = nlohmann::json::parse(std::ifstream(ex + "grass.rig.json"));
+    nlohmann::json rig = example_json("grass", "grass.rig.json");
     rig["nodes"][3]["pos"][0] = 1280 * 3;  // the canvas is 1280 x 720
     std::ofstream(dir / "far.rig.json") << rig.dump();
     for (const char* cmd : {"render far.shot.json --rest --frames 1001 -o p.####.exr", "export far.shot.json --rest -o p.glb",
@@ -383,13 +388,12 @@ TEST_F(Cli, InspectSaysHowLongAWalkIs) {
 // A rig whose bones name a layer the painting lacks (renamed in Photoshop, or a typo) is refused
 // by the commands that draw it, naming the layer meant, or listing the painting's layers.
 TEST_F(Cli, ARigLayerThePaintingLacksIsNamed) {
-    const std::string ex = std::string(DYNTEX_SOURCE_DIR) + "/pipeline_examples/grass/";
     nlohmann::json shot = example_shot("grass", "grass.shot.json");
     shot["rig"] = "typo.rig.json";
     std::ofstream(dir / "typo.shot.json") << shot.dump();
     for (const auto& [name, says] : std::vector<std::pair<std::string, std::string>>{
              {"grass_bak", "(did you mean 'grass_back'?)"}, {"trees", "its layers: 'background', 'grass_back', 'grass_front'"}}) {
-        nlohmann::json rig = nlohmann::json::parse(std::ifstream(ex + "grass.rig.json"));
+        nlohmann::json rig = example_json("grass", "grass.rig.json");
         for (auto& b : rig["bones"])
             if (b.value("layer", "") == "grass_back") b["layer"] = name;
         std::ofstream(dir / "typo.rig.json") << rig.dump();
