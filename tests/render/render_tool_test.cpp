@@ -55,6 +55,11 @@ std::string tool_output(const std::string& cmd, int& status) {
     return out;
 }
 
+// What `dyntex render SHOT --motion MOTION <args>` says (stdout and stderr), and its status.
+std::string render_output(const std::string& shot, const std::string& motion, const std::string& args, int& status) {
+    return tool_output(std::string(DYNTEX_TOOL) + " render " + shot + " --motion " + motion + " " + args, status);
+}
+
 int run_tool(const std::string& args) {
     const std::string cmd = std::string(DYNTEX_TOOL) + " -q " + args + " 2>&1";
     const int rc = std::system(cmd.c_str());
@@ -671,16 +676,14 @@ TEST(RenderTool, SkipExistingRendersAnotherMotionsPlatesAgain) {
     ASSERT_EQ(run_tool("render " + shot_path + " --motion " + old_motion + frames + " -o " + out), 0);
     ASSERT_EQ(run_tool("render " + shot_path + " --motion " + new_motion + frames + " -o " + fresh), 0);
     int status = 0;
-    const std::string said = tool_output(std::string(DYNTEX_TOOL) + " render " + shot_path + " --motion " + new_motion +
-                                             frames + " -o " + out + " --skip-existing", status);
+    const std::string said = render_output(shot_path, new_motion, frames + " -o " + out + " --skip-existing", status);
     ASSERT_EQ(status, 0) << said;
     EXPECT_NE(said.find("2 plates were made from other inputs or options"), std::string::npos) << said;
     for (int f = shot->start_frame; f <= shot->start_frame + 1; ++f) {
         const Plate got = read_plate(expand_frame_pattern(out, f)), want = read_plate(expand_frame_pattern(fresh, f));
         EXPECT_EQ(got.rgba.pixels, want.rgba.pixels) << "frame " << f << " kept the old motion's picture";
     }
-    const std::string again = tool_output(std::string(DYNTEX_TOOL) + " render " + shot_path + " --motion " + new_motion +
-                                              frames + " -o " + out + " --skip-existing", status);
+    const std::string again = render_output(shot_path, new_motion, frames + " -o " + out + " --skip-existing", status);
     ASSERT_EQ(status, 0) << again;
     EXPECT_NE(again.find("2 complete plates kept"), std::string::npos) << again;
     EXPECT_EQ(again.find("other inputs"), std::string::npos) << again;
@@ -698,13 +701,11 @@ TEST(RenderTool, AMotionOfAnotherLoopIsNoted) {
     longer.period = 5;
     const std::string motion = write_sway_motion(longer, dir, 0.05);
     int status = 0;
-    const std::string said = tool_output(std::string(DYNTEX_TOOL) + " render " + shot_path + " --motion " + motion +
-                                             " --frames 1001 -o " + (dir / "p.####.exr").string(), status);
+    const std::string said = render_output(shot_path, motion, "--frames 1001 -o " + (dir / "p.####.exr").string(), status);
     ASSERT_EQ(status, 0) << said;
     EXPECT_NE(said.find("the motion loops in 5 s, the shot's 4 s: it follows the motion"), std::string::npos) << said;
     const std::string fits = write_sway_motion(shot.value(), dir, 0.05);
-    const std::string quiet = tool_output(std::string(DYNTEX_TOOL) + " render " + shot_path + " --motion " + fits +
-                                              " --frames 1001 -o " + (dir / "q.####.exr").string(), status);
+    const std::string quiet = render_output(shot_path, fits, "--frames 1001 -o " + (dir / "q.####.exr").string(), status);
     ASSERT_EQ(status, 0) << quiet;
     EXPECT_EQ(quiet.find("loops in"), std::string::npos) << quiet;
     fs::remove_all(dir);
@@ -721,8 +722,7 @@ TEST(RenderTool, ALoopOfAFractionalFrameCountStillCloses) {
     const std::string motion = write_sway_motion(shot.value(), dir, 0.05);
     const std::string out = (dir / "p.####.exr").string();
     int status = 0;
-    const std::string said = tool_output(std::string(DYNTEX_TOOL) + " render " + shot_path + " --motion " + motion +
-                                             " --frames 1001,1097,1002 -o " + out, status);
+    const std::string said = render_output(shot_path, motion, "--frames 1001,1097,1002 -o " + out, status);
     ASSERT_EQ(status, 0) << said;
     EXPECT_NE(said.find("note: the loop of 4.01 s is 96.24 frames at 24 fps: it is played in 96 frames"), std::string::npos)
         << said;
