@@ -35,11 +35,7 @@ Result<RigData> rig_with_widths(const ShotData& s, const GlobalOptions& g) {
 }
 
 /// "0.0367 px", "1e-12 px": three significant digits, whatever the size.
-std::string px(double v) {
-    char b[32];
-    std::snprintf(b, sizeof b, "%.3g px", v);
-    return b;
-}
+std::string px(double v) { return figure(v) + " px"; }
 
 /// A note per group whose branches sway beyond the linear beam's range (they fold instead of
 /// bending), and the same in the motion file's info ("over_sway").

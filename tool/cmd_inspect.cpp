@@ -190,11 +190,7 @@ int inspect(const std::string& shot_path, const std::string& motion_path, bool a
         if (!out["outputs"][k].get<std::string>().empty()) std::cout << "  " << k << ": " << out["outputs"][k].get<std::string>() << "\n";
     if (out.contains("motion")) {
         const auto& mo = out["motion"];
-        auto g3 = [](const nlohmann::ordered_json& v) {
-            char b[32];
-            std::snprintf(b, sizeof b, "%.3g", v.get<double>());
-            return std::string(b);
-        };
+        auto g3 = [](const nlohmann::ordered_json& v) { return figure(v.get<double>()); };
         std::cout << "motion   " << mo["file"].get<std::string>() << ": " << mo["source"].get<std::string>() << ", "
                   << (mo["periodic"].get<bool>() ? "a loop of " : "") << g3(mo["period_s"]) << " s (" << mo["frames"]
                   << " frames at the shot's rate), " << mo["channels"] << " channels, fits the shot's rig";

@@ -246,7 +246,7 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     if (todo.size() < frames.size())
         info(g, "render: " + std::to_string(frames.size() - todo.size()) + " complete plates kept (--skip-existing)");
     if (other_render > 0)
-        info(g, "render: " + std::to_string(other_render) + (other_render == 1 ? " plate was" : " plates were") +
+        info(g, "render: " + count(other_render, "plate was", "plates were") +
                     " made from other inputs or options (motion, layers, rig, shutter, ...) and " +
                     (other_render == 1 ? "is" : "are") + " rendered again");
 
@@ -285,7 +285,7 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
         return std::string(b);
     };
     if (at_once < wanted)
-        info(g, "render: " + std::to_string(at_once) + (at_once == 1 ? " frame" : " frames") + " at a time, not " +
+        info(g, "render: " + count(at_once, "frame", "frames") + " at a time, not " +
                     std::to_string(wanted) + ": each holds ~" + gb(static_cast<double>(per_frame)) + " and " +
                     gb(static_cast<double>(*budget)) + " is left" + (a.memory_limit > 0 ? " under --memory-limit" : ""));
     else if (g.stats)
@@ -349,7 +349,7 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
         at_once);
     progress.finish();
     if (!st) return st;
-    info(g, "render: wrote " + std::to_string(todo.size()) + (todo.size() == 1 ? " plate to " : " plates to ") + pattern);
+    info(g, "render: wrote " + count(static_cast<long>(todo.size()), "plate", "plates") + " to " + pattern);
     if (!preview) return {};
     // A plate kept by --skip-existing gets the preview it lacks, from the plate itself.
     std::vector<std::string> pngs;

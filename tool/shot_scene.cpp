@@ -33,8 +33,7 @@ Status check_rig_fits_layers(const ShotData& s, const LayerStack& stack) {
     for (std::size_t n = 0; n < s.rig.nodes.size(); ++n) {
         const glm::dvec2 p = s.rig.nodes[n].pos;
         if (!(p.x >= -W && p.x <= 2 * W && p.y >= -H && p.y <= 2 * H)) {
-            char at[96];
-            std::snprintf(at, sizeof at, "(%.6g, %.6g)", p.x, p.y);
+            const std::string at = "(" + figure(p.x, 6) + ", " + figure(p.y, 6) + ")";
             return Error{rig_file, std::string(s.rig_path.empty() ? "/rig" : "") + "/nodes/" + std::to_string(n) + "/pos",
                          "node '" + s.rig.nodes[n].name + "' at " + at + " is further off the " + std::to_string(stack.canvas_width) +
                              "x" + std::to_string(stack.canvas_height) + " canvas than its own size"};
@@ -57,9 +56,8 @@ Result<Motion> load_motion_for(const std::string& motion_path, const RigData& ri
 std::string motion_loop_note(const Motion& motion, const ShotData& shot, const std::string& motion_path) {
     // A walk's period is its duration (or its gait cycle's), not the shot's loop.
     if (motion.source != "plant" || std::abs(motion.period - shot.period) <= 1e-9 * shot.period) return {};
-    char b[64];
-    std::snprintf(b, sizeof b, "%.6g s, the shot's %.6g s", motion.period, shot.period);
-    return motion_path + ": the motion loops in " + b + ": it follows the motion; bake again for the shot's loop";
+    return motion_path + ": the motion loops in " + figure(motion.period, 6) + " s, the shot's " + figure(shot.period, 6) +
+           " s: it follows the motion; bake again for the shot's loop";
 }
 
 Status check_shot_spaces(const ShotData& s, const ColourConfig& cc) {
