@@ -254,7 +254,7 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     const bool preview = a.preview || shot.outputs.preview || preview_gif;
     // The previews' display and view are checked before any frame is rendered: the shot's error.
     if (preview)
-        if (Status st = cc->check_display_view(shot.display, shot.view); !st)
+        if (Status st = cc->check_display_view(shot.display, shot.view, shot.output_space); !st)
             return Error{shot.shot_file, st.error().where, st.error().message};
     // preview/<plate file name>.png beside the plates.
     auto preview_png = [&](int frame) {

@@ -68,7 +68,7 @@ int run_shot(const RunArgs& a, const GlobalOptions& g) {
     ShotData& shot = scene.shot;
     // Previews' display and view before the bake, so a typo costs nothing (render checks again).
     if (!a.no_plates && (a.preview || a.preview_gif || shot.outputs.preview || shot.outputs.preview_gif))
-        if (Status st = scene.colour.check_display_view(shot.display, shot.view); !st)
+        if (Status st = scene.colour.check_display_view(shot.display, shot.view, shot.output_space); !st)
             return report(Error{shot.shot_file, st.error().where, st.error().message});
     if (!a.output_dir.empty()) shot.outputs.directory = fs::absolute(a.output_dir).lexically_normal().string();
     const fs::path dir(shot.outputs.directory);

@@ -433,6 +433,45 @@ TEST_F(Cli, APreviewDisplayOrViewTheConfigLacksIsTheShotsError) {
     }
 }
 
+// A view the config has but OCIO cannot apply (its LUT file is missing) was found at the first
+// preview, after the first plate was written; it is the shot's error before any frame now.
+TEST_F(Cli, APreviewViewOcioCannotApplyIsTheShotsError) {
+    std::ifstream in(std::string(DYNTEX_SOURCE_DIR) + "/formats/colour/data/config.ocio");
+    std::string cfg((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    auto swap_in = [&](const std::string& from, const std::string& to) {
+        const std::size_t at = cfg.find(from);
+        ASSERT_NE(at, std::string::npos) << from;
+        cfg.replace(at, from.size(), to);
+    };
+    swap_in("search_path: \"\"", "search_path: luts");
+    swap_in("    - !<View> {name: Raw, colorspace: Raw}\n",
+            "    - !<View> {name: Raw, colorspace: Raw}\n    - !<View> {name: Graded, colorspace: Graded}\n");
+    swap_in("active_views: [Standard, Raw]", "active_views: [Standard, Raw, Graded]");
+    cfg += "\n  - !<ColorSpace>\n    name: Graded\n    isdata: false\n"
+           "    from_scene_reference: !<FileTransform> {src: missing_grade.cube, interpolation: linear}\n";
+    std::ofstream(dir / "graded.ocio") << cfg;
+    nlohmann::json shot = example_shot("grass", "grass.shot.json");
+    shot["colour"]["view"] = "Graded";
+    shot["colour"]["ocio_config"] = (dir / "graded.ocio").string();
+    std::ofstream(dir / "graded.shot.json") << shot.dump();
+    const CommandResult r = run_tool("render graded.shot.json --rest --frames 1001-1002 --preview -o p.####.exr", dir);
+    EXPECT_EQ(r.status, 1) << r.output;
+    EXPECT_NE(r.output.find("graded.shot.json: /colour/view: display 'sRGB' / view 'Graded' of the OCIO config "),
+              std::string::npos)
+        << r.output;
+    EXPECT_NE(r.output.find("cannot be applied to 'ACEScg': "), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("missing_grade.cube"), std::string::npos) << r.output;
+    EXPECT_FALSE(fs::exists(dir / "p.1001.exr"));
+    // Without previews the view is not used, and the plates render.
+    EXPECT_EQ(run_tool("-q render graded.shot.json --rest --frames 1001 -o p.####.exr", dir).status, 0);
+    EXPECT_TRUE(fs::exists(dir / "p.1001.exr"));
+    // run says so before it bakes.
+    const CommandResult ran = run_tool("run graded.shot.json --preview --output-dir out", dir);
+    EXPECT_EQ(ran.status, 1) << ran.output;
+    EXPECT_NE(ran.output.find("graded.shot.json: /colour/view: "), std::string::npos) << ran.output;
+    EXPECT_FALSE(fs::exists(dir / "out")) << ran.output;
+}
+
 // Output kinds go by the extension whatever its case (export refused X.GLB, which the glTF writer
 // and USD both take); an unknown one is still a usage error.
 TEST_F(Cli, ExportExtensionsInAnyCase) {

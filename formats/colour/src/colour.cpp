@@ -362,7 +362,24 @@ Status to_rgba8(const OCIO::ConstCPUProcessorRcPtr& p, const ImageRGBA& img, con
 
 }  // namespace
 
-Status ColourConfig::check_display_view(const std::string& display, const std::string& view) const {
+namespace {
+// The CPU processor from colour space `from` to display/view (OCIO caches it per config).
+Result<OCIO::ConstCPUProcessorRcPtr> display_processor(const ColourConfig::Impl* impl, const std::string& from,
+                                                       const std::string& display, const std::string& view) {
+    auto a = find_space(impl, from);
+    if (!a) return a.error();
+    try {
+        return impl->config->getProcessor(a.value()->getName(), display.c_str(), view.c_str(), OCIO::TRANSFORM_DIR_FORWARD)
+            ->getDefaultCPUProcessor();
+    } catch (const std::exception& e) {
+        return Error{impl->path, "/colour/view",
+                     "display '" + display + "' / view '" + view + "' of the OCIO config " + impl->path +
+                         " cannot be applied to '" + from + "': " + e.what()};
+    }
+}
+}  // namespace
+
+Status ColourConfig::check_display_view(const std::string& display, const std::string& view, const std::string& from) const {
     auto quoted = [](int n, auto&& name) {
         std::string out;
         for (int i = 0; i < n; ++i) out += std::string(i ? ", '" : "'") + name(i) + "'";
@@ -376,31 +393,24 @@ Status ColourConfig::check_display_view(const std::string& display, const std::s
                      "display '" + display + "' is not in the OCIO config " + path() + " (displays: " +
                          quoted(cfg->getNumDisplays(), [&](int i) { return cfg->getDisplay(i); }) + ")"};
     const char* d = display.c_str();
-    for (int i = 0; i < cfg->getNumViews(d); ++i)
-        if (view == cfg->getView(d, i)) return {};
-    return Error{path(), "/colour/view",
-                 "view '" + view + "' is not a view of display '" + display + "' in the OCIO config " + path() + " (views: " +
-                     quoted(cfg->getNumViews(d), [&](int i) { return cfg->getView(d, i); }) + ")"};
+    bool has_view = false;
+    for (int i = 0; i < cfg->getNumViews(d) && !has_view; ++i) has_view = view == cfg->getView(d, i);
+    if (!has_view)
+        return Error{path(), "/colour/view",
+                     "view '" + view + "' is not a view of display '" + display + "' in the OCIO config " + path() +
+                         " (views: " + quoted(cfg->getNumViews(d), [&](int i) { return cfg->getView(d, i); }) + ")"};
+    if (from.empty()) return {};
+    auto p = display_processor(impl_.get(), from, display, view);
+    if (!p) return p.error();
+    return {};
 }
 
 Status ColourConfig::to_display_rgba8(const ImageRGBA& img, const std::string& from, const std::string& display,
                                       const std::string& view, std::vector<unsigned char>& out) const {
-    auto a = find_space(impl_.get(), from);
-    if (!a) return a.error();
     if (Status st = check_display_view(display, view); !st) return st;
-    OCIO::ConstCPUProcessorRcPtr p;
-    try {
-        p = impl_->config->getProcessor(a.value()->getName(), display.c_str(), view.c_str(),
-                                        OCIO::TRANSFORM_DIR_FORWARD)
-                ->getDefaultCPUProcessor();
-    } catch (const std::exception& e) {
-        std::string displays;
-        for (int i = 0; i < impl_->config->getNumDisplays(); ++i)
-            displays += std::string(i ? ", '" : "'") + impl_->config->getDisplay(i) + "'";
-        return colour_error(path(), "display '" + display + "' / view '" + view +
-                                        "' is not usable in this OCIO config (displays: " + displays + "): " + e.what());
-    }
-    return to_rgba8(p, img, path(), out);
+    auto p = display_processor(impl_.get(), from, display, view);
+    if (!p) return p.error();
+    return to_rgba8(p.value(), img, path(), out);
 }
 
 Status ColourConfig::to_srgb_texture_rgba8(const ImageRGBA& img, const std::string& from,

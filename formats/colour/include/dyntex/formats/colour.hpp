@@ -51,8 +51,10 @@ public:
     /// EXR chromaticities of a space: red xy, green xy, blue xy, white xy.
     Result<std::array<float, 8>> chromaticities(const std::string& space) const;
     /// Whether `display` is one of the config's displays and `view` one of its views; the error
-    /// lists what there is (its `where` is "/colour/display" or "/colour/view").
-    Status check_display_view(const std::string& display, const std::string& view) const;
+    /// lists what there is (its `where` is "/colour/display" or "/colour/view"). With `from` (a
+    /// colour space), also that OCIO can make the transform from it to the view: a view whose
+    /// LUT file is missing or broken fails here, at "/colour/view", not at the first preview.
+    Status check_display_view(const std::string& display, const std::string& view, const std::string& from = {}) const;
     /// Display-referred 8-bit straight RGBA (for preview PNGs and glTF/USD textures) through display/view.
     Status to_display_rgba8(const ImageRGBA& img, const std::string& from, const std::string& display,
                             const std::string& view, std::vector<unsigned char>& out) const;
