@@ -39,45 +39,8 @@ struct RenderArgs {
     RenderRequest request;
 };
 
-constexpr long long kMaxFrames = 1000000;
-
-// "1001-1240", "1001-1240x2", "1001,1005,1010-1020" -> frame numbers.
-Result<std::vector<int>> parse_frames(const std::string& spec) {
-    std::vector<int> out;
-    std::stringstream ss(spec);
-    std::string item;
-    auto bad = [&](const std::string& why) { return Error{"", "--frames " + spec, why, 2}; };
-    while (std::getline(ss, item, ',')) {
-        try {
-            std::size_t pos = 0;
-            const int a = std::stoi(item, &pos);
-            if (pos == item.size()) {
-                if (static_cast<long long>(out.size()) >= kMaxFrames) return bad("more than " + std::to_string(kMaxFrames) + " frames");
-                out.push_back(a);
-                continue;
-            }
-            if (item[pos] != '-') return bad("cannot read '" + item + "'");
-            std::size_t pos2 = 0;
-            const std::string rest = item.substr(pos + 1);
-            const int b = std::stoi(rest, &pos2);
-            int step = 1;
-            if (pos2 < rest.size()) {
-                if (rest[pos2] != 'x') return bad("cannot read '" + item + "'");
-                step = std::stoi(rest.substr(pos2 + 1));
-            }
-            if (b < a || step <= 0) return bad("'" + item + "' is an empty range");
-            // (long long: a range up to INT_MAX must not overflow; a render of over a million
-            // frames is a typo, not a shot.)
-            if ((static_cast<long long>(b) - a) / step + 1 + static_cast<long long>(out.size()) > kMaxFrames)
-                return bad("more than " + std::to_string(kMaxFrames) + " frames");
-            for (long long f = a; f <= b; f += step) out.push_back(static_cast<int>(f));
-        } catch (const std::exception&) {
-            return bad("cannot read '" + item + "' (use 1001-1240, 1001-1240x2 or 1001,1005)");
-        }
-    }
-    if (out.empty()) return bad("no frames");
-    return out;
-}
+// More frames than this in one render is a typo, not a shot.
+constexpr long kMaxFrames = 1000000;
 
 int run_render(const RenderArgs& a, const GlobalOptions& g) {
     // Plates are OpenEXR: a pattern ending otherwise would name EXR files .png or .tif.
@@ -142,9 +105,9 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     if (a.frames.empty()) {
         for (long i = 0; i < loop_frames; ++i) frames.push_back(shot.start_frame + static_cast<int>(i));
     } else {
-        Result<std::vector<int>> f = parse_frames(a.frames);
+        Result<std::vector<long>> f = parse_frame_list(a.frames, "--frames", kMaxFrames);
         if (!f) return f.error();
-        frames = std::move(f.value());
+        frames.assign(f->begin(), f->end());  // each an int (parse_frame_list)
     }
     // A loop wraps by integer frame arithmetic, so frame first + N renders exactly frame first.
     // A period that is not a whole number of frames (10.01 s at 24 fps) is played in N =

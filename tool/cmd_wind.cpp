@@ -30,25 +30,6 @@ Result<std::vector<glm::dvec2>> parse_points(const std::string& text) {
     return pts;
 }
 
-/// Frames "f1,f2,a-b" (ranges inclusive), in order.
-Result<std::vector<long>> parse_frames(const std::string& text) {
-    std::vector<long> fs;
-    for (const auto& item : split(text, ',')) {
-        const std::size_t dash = item.find('-', 1);  // a leading '-' is a sign
-        long a, b;
-        if (dash == std::string::npos) {
-            if (!parse_number(item, a)) return usage("--frames", "'" + item + "' is not a frame number");
-            b = a;
-        } else if (!parse_number(item.substr(0, dash), a) || !parse_number(item.substr(dash + 1), b) || b < a) {
-            return usage("--frames", "'" + item + "' is not a frame range 'first-last'");
-        }
-        if (b - a > 10000000) return usage("--frames", "range '" + item + "' is too long");
-        for (long f = a; f <= b; ++f) fs.push_back(f);
-    }
-    if (fs.empty()) return usage("--frames", "give at least one frame");
-    return fs;
-}
-
 }  // namespace
 
 void add_wind_command(CLI::App& app, GlobalOptions& g) {
@@ -61,7 +42,7 @@ void add_wind_command(CLI::App& app, GlobalOptions& g) {
     cmd->add_option("shot", args->shot, "the *.shot.json")->required();
     cmd->add_option("--points", args->points, "points in pixels: \"x1,y1;x2,y2;...\"")->required();
     auto* times = cmd->add_option("--times", args->times, "times in seconds: t1,t2,...");
-    auto* frames = cmd->add_option("--frames", args->frames, "frames f1,f2,... or first-last (t = (f - start_frame) / fps)");
+    auto* frames = cmd->add_option("--frames", args->frames, "frames f1,f2,..., first-last or first-lastxstep (t = (f - start_frame) / fps)");
     times->excludes(frames);
     cmd->add_flag("--csv", args->csv, "CSV (t,x,y,u,v; with --frames frame,t,x,y,u,v) instead of JSON");
     cmd->callback([args, &g] {
@@ -76,7 +57,7 @@ void add_wind_command(CLI::App& app, GlobalOptions& g) {
         std::vector<long> frame_numbers;
         Result<std::vector<double>> ts = std::vector<double>{};
         if (args->times.empty()) {
-            Result<std::vector<long>> f = parse_frames(args->frames);
+            Result<std::vector<long>> f = parse_frame_list(args->frames, "--frames", 10000000);
             if (!f) return void(exit_status() = report(f.error()));
             frame_numbers = std::move(f.value());
             for (long n : frame_numbers) ts->push_back(static_cast<double>(n - shot->start_frame) / shot->fps);

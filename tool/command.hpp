@@ -52,6 +52,11 @@ bool parse_number(const std::string& s, long& v);
 CLI::Validator number_in(double lo, double hi, bool above_lo = false);
 /// "t1,t2,..." in seconds, or a usage error (exit 2) at `option`.
 Result<std::vector<double>> parse_times(const std::string& text, const std::string& option);
+/// Frame numbers "1001-1240", "1001-1240x2" (every second), "1001,1005,1010-1020" (ranges
+/// inclusive; a leading '-' is a sign: "-10--1"), in the order given, each once (a frame named
+/// twice is rendered once); at most `max_frames` of them, each an int. A usage error (exit 2) at
+/// `option` otherwise.
+Result<std::vector<long>> parse_frame_list(const std::string& text, const std::string& option, long max_frames);
 
 /// "1 iteration", "5 iterations": the count and the noun in the matching number.
 std::string count(long n, const std::string& one, const std::string& many);

@@ -5,9 +5,11 @@
 #include <cstdio>
 #include <exception>
 #include <iostream>
+#include <limits>
 #include <new>
 #include <sstream>
 #include <string>
+#include <unordered_set>
 #include <vector>
 
 #include "command.hpp"
@@ -75,6 +77,38 @@ Result<std::vector<double>> parse_times(const std::string& text, const std::stri
     }
     if (ts.empty()) return Error{"", option, "give at least one time", 2};
     return ts;
+}
+
+Result<std::vector<long>> parse_frame_list(const std::string& text, const std::string& option, long max_frames) {
+    auto bad = [&](const std::string& why) { return Error{"", option + " " + text, why, 2}; };
+    auto frame = [](const std::string& s, long& f) {
+        return parse_number(s, f) && f >= std::numeric_limits<int>::min() && f <= std::numeric_limits<int>::max();
+    };
+    std::vector<long> out;
+    std::unordered_set<long> seen;
+    for (const std::string& item : split(text, ',')) {
+        const std::size_t dash = item.find('-', 1);
+        long a = 0, b = 0, step = 1;
+        if (dash == std::string::npos) {
+            if (!frame(item, a)) return bad("'" + item + "' is not a frame number (use 1001-1240, 1001-1240x2 or 1001,1005)");
+            b = a;
+        } else {
+            const std::string last = item.substr(dash + 1);
+            const std::size_t x = last.find('x');
+            if (!frame(item.substr(0, dash), a) || !frame(last.substr(0, x), b) ||
+                (x != std::string::npos && !parse_number(last.substr(x + 1), step)))
+                return bad("cannot read '" + item + "' (use 1001-1240, 1001-1240x2 or 1001,1005)");
+            if (step <= 0) return bad("'" + item + "' steps by " + std::to_string(step) + ": a step is at least 1");
+            if (b < a) return bad("'" + item + "' is an empty range");
+        }
+        // (A range up to INT_MAX must not overflow; over max_frames is a typo, not a shot.)
+        if ((b - a) / step + 1 > max_frames - static_cast<long>(out.size()))
+            return bad("more than " + std::to_string(max_frames) + " frames");
+        for (long f = a; f <= b; f += step)
+            if (seen.insert(f).second) out.push_back(f);
+    }
+    if (out.empty()) return bad("give at least one frame");
+    return out;
 }
 
 std::string count(long n, const std::string& one, const std::string& many) {

@@ -584,11 +584,30 @@ TEST(RenderTool, KilledRenderLeavesNoPartialPlateAndResumes) {
     fs::remove_all(dir);
 }
 
+// A frame named twice ("1002,1001-1002": a re-render of 1002 typed into the list) is rendered
+// once: it was rendered twice, two workers writing one plate.
+TEST(RenderTool, AFrameNamedTwiceIsRenderedOnce) {
+    const fs::path dir = temp_dir("twice");
+    const std::string out = (dir / "p.####.exr").string();
+    int status = 0;
+    const std::string said = tool_output(std::string(DYNTEX_TOOL) + " -j 2 render " + kExamples +
+                                             "/grass/grass.shot.json --rest --single-part --frames 1002,1001-1002 -o " + out,
+                                         status);
+    ASSERT_EQ(status, 0) << said;
+    EXPECT_NE(said.find("render: wrote 2 plates"), std::string::npos) << said;
+    EXPECT_NE(said.find("render 2/2\n"), std::string::npos) << said;
+    EXPECT_TRUE(fs::exists(expand_frame_pattern(out, 1001)));
+    EXPECT_TRUE(fs::exists(expand_frame_pattern(out, 1002)));
+    fs::remove_all(dir);
+}
+
 TEST(RenderTool, BadArgumentsAreUsageErrors) {
     const std::string shot_path = kExamples + "/grass/grass.shot.json";
     EXPECT_EQ(run_tool("render " + shot_path + " --rest --frames 10-5"), 2);
     EXPECT_EQ(run_tool("render " + shot_path + " --rest --frames 1-2147483647"), 2);  // a typo, not a shot
     EXPECT_EQ(run_tool("render " + shot_path + " --rest --frames 99999999999"), 2);
+    EXPECT_EQ(run_tool("render " + shot_path + " --rest --frames 1001-1009x0"), 2);
+    EXPECT_EQ(run_tool("render " + shot_path + " --rest --frames 1001x2"), 2);
     EXPECT_EQ(run_tool("render " + shot_path + " --rest --compression lzw"), 2);
     EXPECT_EQ(run_tool("render " + shot_path), 2);  // no motion and not --rest
     EXPECT_EQ(run_tool("render /nonexistent.shot.json --rest"), 1);

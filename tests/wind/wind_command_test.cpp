@@ -105,12 +105,20 @@ TEST_F(WindCommand, CsvAndTimesAndPeriodicity) {
     EXPECT_EQ(f0, 1001);
     EXPECT_EQ(f1, 1002);
     EXPECT_DOUBLE_EQ(t1, 1.0 / 24);
+    // Steps, lists and a frame named twice (once), as render takes them.
+    const ToolRun l = run_tool(shot + " --points \"100,200\" --frames 1001-1009x4,1005,999");
+    ASSERT_EQ(l.status, 0) << l.out;
+    const auto j = nlohmann::json::parse(l.out);
+    EXPECT_EQ(j["frames"], nlohmann::json::parse("[1001, 1005, 1009, 999]"));
+    ASSERT_EQ(j["times"].size(), 4u);
+    EXPECT_DOUBLE_EQ(j["times"][3].get<double>(), -2.0 / 24);
 }
 
 TEST_F(WindCommand, BadInputFailsWithUsageOrInputStatus) {
     const std::string shot = write_shot(R"({"type": "stochastic"})");
     EXPECT_EQ(run_tool(shot + " --points \"1,2,3\" --times 0").status, 2);
     EXPECT_EQ(run_tool(shot + " --points \"1,2\" --frames 1010-1001").status, 2);
+    EXPECT_EQ(run_tool(shot + " --points \"1,2\" --frames 1001-1010x0").status, 2);
     EXPECT_EQ(run_tool(shot + " --points \"1,2\"").status, 2);
     EXPECT_EQ(run_tool((dir_ / "missing.shot.json").string() + " --points \"1,2\" --times 0").status, 1);
     // NaN and infinity are not places or times: they printed null winds with exit 0.
