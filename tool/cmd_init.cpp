@@ -125,8 +125,8 @@ int run_init(const InitArgs& a, const GlobalOptions& g) {
         fs::remove(rig_path, ec);  // nothing half-written
         return report(st.error());
     }
-    info(g, "wrote " + shot_path.string() + " and " + rig_path.string() + " (" + std::to_string(rig->bones.size()) +
-                " bones); next: dyntex run " + a.output);
+    info(g, "wrote " + shot_path.string() + " and " + rig_path.string() + " (" +
+                    count(static_cast<long>(rig->bones.size()), "bone", "bones") + "); next: dyntex run " + a.output);
     return 0;
 }
 

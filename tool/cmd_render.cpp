@@ -124,7 +124,7 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     };
     if (periodic && !whole_loop)
         info(g, "note: the loop of " + figure(motion.period, 6) + " s is " + figure(motion.period * fps, 6) + " frames at " +
-                    figure(fps, 6) + " fps: it is played in " + std::to_string(loop_frames) + " frames of 1/" +
+                    figure(fps, 6) + " fps: it is played in " + count(loop_frames, "frame", "frames") + " of 1/" +
                     figure(static_cast<double>(loop_frames) / motion.period, 6) + " s, so that it closes" +
                     (motion.source == "walk" ? std::string(" (a gait cycle's length follows its cadence)")
                                              : std::string(" (a loop.period of a whole number of frames keeps its pace)")));
@@ -341,7 +341,7 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
         }
         const std::string gif = (fs::path(pattern).parent_path() / "preview" / (name + ".gif")).string();
         if (Status s = write_preview_gif(gif, pngs, fps, kPreviewGifWidth); !s) return s;
-        info(g, "render: wrote " + gif + " (" + std::to_string(pngs.size()) + " frames)");
+        info(g, "render: wrote " + gif + " (" + count(static_cast<long>(pngs.size()), "frame", "frames") + ")");
     }
     return {};
 }

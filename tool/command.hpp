@@ -58,9 +58,6 @@ Result<std::vector<double>> parse_times(const std::string& text, const std::stri
 /// `option` otherwise.
 Result<std::vector<long>> parse_frame_list(const std::string& text, const std::string& option, long max_frames);
 
-/// "1 iteration", "5 iterations": the count and the noun in the matching number.
-std::string count(long n, const std::string& one, const std::string& many);
-
 /// Info line to stderr unless --quiet.
 void info(const GlobalOptions& g, const std::string& line);
 /// What the layer reader skipped or approximated in `file` (LayerStack::notes), one info line

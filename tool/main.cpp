@@ -111,10 +111,6 @@ Result<std::vector<long>> parse_frame_list(const std::string& text, const std::s
     return out;
 }
 
-std::string count(long n, const std::string& one, const std::string& many) {
-    return std::to_string(n) + " " + (n == 1 ? one : many);
-}
-
 void info(const GlobalOptions& g, const std::string& line) {
     if (!g.quiet) std::cerr << line << "\n";
 }

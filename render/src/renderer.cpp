@@ -1241,7 +1241,7 @@ Result<Renderer> Renderer::create(const RigData& rig, const LayerStack& stack, c
         const std::string where = "card mesh " + std::to_string(m);
         if (mesh.layer < 0 || mesh.layer >= static_cast<int>(stack.layers.size()))
             return Error{"", where, "refers to layer " + std::to_string(mesh.layer) + ", but the stack has " +
-                                        std::to_string(stack.layers.size()) + " layers"};
+                                        count(static_cast<long>(stack.layers.size()), "layer", "layers")};
         for (std::size_t t = 0; t < mesh.triangles.size(); ++t)
             for (int c : mesh.triangles[t])
                 if (c < 0 || c >= static_cast<int>(mesh.vertices.size()))

@@ -459,6 +459,17 @@ TEST_F(RigCli, InitRigsAClippingMaskWithItsBase) {
     const auto& layers = j.at("layers");
     ASSERT_EQ(layers.size(), 2u);
     EXPECT_GT(layers[0].at("bones").get<int>(), 0);
+    EXPECT_NE(r.all.find("c.rig.json (" + std::to_string(layers[0].at("bones").get<int>()) + " bones)"), std::string::npos)
+        << r.all;
+    // A short blade is one bone, and the closing line says so in the singular (it said "(1 bones)").
+    PsdDocument blade_doc;
+    blade_doc.width = 64;
+    blade_doc.height = 48;
+    blade_doc.layers = {white_layer("blade", 28, 10, 10, 30)};
+    ASSERT_TRUE(write_psd((dir / "blade.psd").string(), blade_doc));
+    const ToolRun one = run("init blade.psd -o b.shot.json", dir);
+    ASSERT_EQ(one.status, 0) << one.all;
+    EXPECT_NE(one.all.find("b.rig.json (1 bone); next: dyntex run b.shot.json"), std::string::npos) << one.all;
     EXPECT_FALSE(layers[0].contains("clipped_to"));
     EXPECT_EQ(layers[1].at("bones"), 0);
     EXPECT_EQ(layers[1].at("clipped_to"), "stem");

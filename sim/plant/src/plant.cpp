@@ -265,7 +265,7 @@ Result<std::vector<double>> branch_stiffness(const RigData& rig, const std::vect
             return Error{"", where,
                          "group '" + pg.name + "' asks for thickness from the image but the rig has no measured bone "
                          "widths (" + std::to_string(rig.bone_width_px.size()) + " for " +
-                             std::to_string(rig.bones.size()) + " bones): measure them from the layer stack "
+                             count(static_cast<long>(rig.bones.size()), "bone", "bones") + "): measure them from the layer stack "
                              "(measure_bone_widths) or turn the option off"};
         const double w = mean_width(br), w_rep = mean_width(branches[static_cast<std::size_t>(gc.representative_branch)]);
         if (!(w > 0) || !(w_rep > 0)) {

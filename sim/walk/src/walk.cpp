@@ -911,7 +911,7 @@ Result<Motion> simulate_walk_impl(const RigData& rig, const WalkParams& walk, do
         const int per = static_cast<int>(std::round(2 * plan.T / dts));
         if (ca + per >= ns)
             return Error{"", "/walk/path",
-                         "the path gives " + std::to_string(N) + " steps of " + fmt(plan.L) +
+                         "the path gives " + count(N, "step", "steps") + " of " + fmt(plan.L) +
                              " m, too few for a gait cycle: the cycle is cut from the middle of the walk, after its "
                              "first steps, so draw a path of at least 5 steps (about " + fmt(5.5 * plan.L) + " m)"};
         const double cdt = 2 * plan.T / per;  // exact so that the loop closes

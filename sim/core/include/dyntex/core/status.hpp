@@ -34,6 +34,11 @@ inline std::string figure(double v, int digits = 3) {
     return b;
 }
 
+/// A count for a message with its noun in the matching number: "1 bone", "5 bones".
+inline std::string count(long n, const std::string& one, const std::string& many) {
+    return std::to_string(n) + " " + (n == 1 ? one : many);
+}
+
 class [[nodiscard]] Status {
 public:
     Status() = default;
