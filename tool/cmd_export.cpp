@@ -60,6 +60,7 @@ Status export_stage(const ShotScene& scene, const Motion* motion, const ExportRe
     if (Status st = check_export_extension(req.output); !st) return st;
     Result<ExportScene> built = export_scene_from_shot(scene.shot, scene.colour, scene.stack, scene.cards, motion, req.rest);
     if (!built) return built.error();
+    layer_notes(g, scene.shot.layers_path, built->notes);
     return export_stage(built.value(), req, g);
 }
 

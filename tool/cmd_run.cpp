@@ -107,6 +107,7 @@ int run_shot(const RunArgs& a, const GlobalOptions& g) {
                 auto e = export_scene_from_shot(shot, scene.colour, scene.stack, scene.cards, &baked.motion, false);
                 if (!e) return e.error();
                 exported = std::move(e.value());
+                layer_notes(g, shot.layers_path, exported.notes);
                 return {};
             });
             !s)

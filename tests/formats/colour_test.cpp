@@ -151,11 +151,31 @@ TEST(Colour, Every8BitValueSurvivesTheLoadAndTextureConversions) {
         for (float c : {v / 255.0f, (255 - v) / 255.0f, 0.5f, 1.0f}) img.pixels.push_back(c);
     ASSERT_TRUE(cc.convert(img, "sRGB - Texture", "ACEScg").is_ok());
     std::vector<unsigned char> bytes;
-    ASSERT_TRUE(cc.to_srgb_texture_rgba8(img, "ACEScg", bytes).is_ok());
+    ColourConfig::Clipped clipped;
+    ASSERT_TRUE(cc.to_srgb_texture_rgba8(img, "ACEScg", bytes, &clipped).is_ok());
     for (int v = 0; v < 256; ++v) {
         EXPECT_EQ(bytes[v * 4 + 0], v);
         EXPECT_EQ(bytes[v * 4 + 1], 255 - v);
     }
+    EXPECT_EQ(clipped.painted, 256);
+    EXPECT_EQ(clipped.clipped, 0);  // an 8-bit painting fits its texture
+}
+
+// What the texture clips: linear 2.0 encodes to 1.055 x 2^(1/2.4) - 0.055 = 1.3532; a transparent
+// pixel does not count, whatever its colour.
+TEST(Colour, TextureClippingIsCounted) {
+    auto cc = bundled();
+    ImageRGBA img;
+    img.width = 3, img.height = 1;
+    img.pixels = {2.0f, 0.5f, 0.1f, 1.0f, 0.25f, 0.25f, 0.25f, 0.5f, 9.0f, 9.0f, 9.0f, 0.0f};  // premultiplied
+    std::vector<unsigned char> bytes;
+    ColourConfig::Clipped clipped;
+    ASSERT_TRUE(cc.to_srgb_texture_rgba8(img, "lin_rec709", bytes, &clipped).is_ok());
+    EXPECT_EQ(clipped.painted, 2);
+    EXPECT_EQ(clipped.clipped, 1);
+    EXPECT_NEAR(clipped.hi, 1.055 * std::pow(2.0, 1 / 2.4) - 0.055, 1e-4);
+    EXPECT_EQ(clipped.lo, 0.0f);
+    EXPECT_EQ(bytes[0], 255);
 }
 
 TEST(Colour, LookupOrderExplicitThenEnvThenBundled) {

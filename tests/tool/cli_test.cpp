@@ -472,6 +472,34 @@ TEST_F(Cli, APreviewViewOcioCannotApplyIsTheShotsError) {
     EXPECT_FALSE(fs::exists(dir / "out")) << ran.output;
 }
 
+// glTF and USD textures are 8-bit sRGB: a scene-linear EXR layer brighter than white (a sky at
+// 4x white) is clipped there, while the plates keep it. export and run say so; an ordinary
+// painting (every 8-bit value survives the round trip) gets no such note.
+TEST_F(Cli, ExportSaysWhatItsTexturesClip) {
+    ASSERT_EQ(std::system(("cd '" + dir.string() +
+                           "' && oiiotool --create 64x48 4 --fill:color=2,1,0.5,0.5 0,0,64,48 -d half -o sky.exr && "
+                           "oiiotool --create 64x48 4 --fill:color=0.8,0.2,0.1,1 20,10,30,40 -d uint8 -o stem.png")
+                              .c_str()),
+              0);
+    std::ofstream(dir / "layers.json") << R"({"schema": "dyntex.layers", "version": 1, "canvas": [64, 48], "layers": [
+        {"name": "sky", "file": "sky.exr"}, {"name": "stem", "file": "stem.png"}]})";
+    ASSERT_EQ(run_tool("-q init layers.json -o h.shot.json", dir).status, 0);
+    const CommandResult r = run_tool("export h.shot.json --rest -o h.glb", dir);
+    ASSERT_EQ(r.status, 0) << r.output;
+    EXPECT_NE(r.output.find("layers.json: layer 'sky': 100 % of its painted pixels are brighter than white or outside the "
+                            "sRGB gamut (encoded 0 to "),
+              std::string::npos)
+        << r.output;
+    EXPECT_NE(r.output.find("its glTF and USD textures clip them, the EXR plates keep them"), std::string::npos) << r.output;
+    EXPECT_EQ(r.output.find("layer 'stem'"), std::string::npos) << r.output;
+    const CommandResult ran = run_tool("run h.shot.json --no-plates --output-dir out", dir);
+    ASSERT_EQ(ran.status, 0) << ran.output;
+    EXPECT_NE(ran.output.find("layer 'sky': 100 % of its painted pixels"), std::string::npos) << ran.output;
+    const CommandResult plain = run_tool("export " + example_path("bamboo", "bamboo.shot.json") + " --rest -o b.glb", dir);
+    ASSERT_EQ(plain.status, 0) << plain.output;
+    EXPECT_EQ(plain.output.find("sRGB gamut"), std::string::npos) << plain.output;
+}
+
 // Output kinds go by the extension whatever its case (export refused X.GLB, which the glTF writer
 // and USD both take); an unknown one is still a usage error.
 TEST_F(Cli, ExportExtensionsInAnyCase) {

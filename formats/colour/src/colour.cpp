@@ -337,7 +337,7 @@ Result<std::array<float, 8>> ColourConfig::chromaticities(const std::string& spa
 namespace {
 
 Status to_rgba8(const OCIO::ConstCPUProcessorRcPtr& p, const ImageRGBA& img, const std::string& cfg_path,
-                std::vector<unsigned char>& out) {
+                std::vector<unsigned char>& out, ColourConfig::Clipped* clipped = nullptr) {
     std::vector<float> px = img.pixels;
     const std::size_t n = px.size() / 4;
     for (std::size_t i = 0; i < n; ++i) {  // straight colour for the encoding
@@ -357,6 +357,19 @@ Status to_rgba8(const OCIO::ConstCPUProcessorRcPtr& p, const ImageRGBA& img, con
     }
     out.resize(n * 4);
     for (std::size_t i = 0; i < n * 4; ++i) out[i] = to_u8(px[i]);
+    if (clipped) {
+        constexpr float kHalfCode = 0.5f / 255;
+        *clipped = {};
+        for (std::size_t i = 0; i < n; ++i) {
+            const float* q = &px[i * 4];
+            if (!(img.pixels[i * 4 + 3] > 0.0f)) continue;
+            ++clipped->painted;
+            const float lo = std::min({q[0], q[1], q[2]}), hi = std::max({q[0], q[1], q[2]});
+            clipped->lo = std::min(clipped->lo, lo);
+            clipped->hi = std::max(clipped->hi, hi);
+            if (lo < -kHalfCode || hi > 1 + kHalfCode) ++clipped->clipped;
+        }
+    }
     return {};
 }
 
@@ -414,7 +427,7 @@ Status ColourConfig::to_display_rgba8(const ImageRGBA& img, const std::string& f
 }
 
 Status ColourConfig::to_srgb_texture_rgba8(const ImageRGBA& img, const std::string& from,
-                                           std::vector<unsigned char>& out) const {
+                                           std::vector<unsigned char>& out, Clipped* clipped) const {
     std::string target;
     for (const char* name : {"sRGB - Texture", "srgb_texture", "Utility - sRGB - Texture", "texture_paint"})
         if (has_space(name)) {
@@ -426,7 +439,7 @@ Status ColourConfig::to_srgb_texture_rgba8(const ImageRGBA& img, const std::stri
                                     "or role texture_paint)");
     auto p = cpu_processor(impl_.get(), from, target);
     if (!p) return p.error();
-    return to_rgba8(p.value(), img, path(), out);
+    return to_rgba8(p.value(), img, path(), out, clipped);
 }
 
 }  // namespace dyntex

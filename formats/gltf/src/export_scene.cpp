@@ -35,11 +35,21 @@ Result<ExportScene> export_scene_from_shot(const ShotData& shot, const ColourCon
         t.height = l.image.height;
         t.x = l.x;
         t.y = l.y;
-        if (Status st = colour.to_srgb_texture_rgba8(l.image, stack.working_space, t.rgba); !st) {
+        ColourConfig::Clipped clipped;
+        if (Status st = colour.to_srgb_texture_rgba8(l.image, stack.working_space, t.rgba, &clipped); !st) {
             Error e = st.error();
             if (e.file.empty()) e.file = shot.layers_path;
             return e;
         }
+        // Scene-linear art brighter than white (an EXR sky) or beyond the sRGB gamut: glTF and
+        // USD get 8-bit sRGB textures, so say what they clip (more than 0.1 % of the paint).
+        if (l.visible && clipped.clipped * 1000 > clipped.painted)
+            s.notes.push_back("layer '" + l.name + "': " +
+                              figure(100.0 * static_cast<double>(clipped.clipped) / static_cast<double>(clipped.painted)) +
+                              " % of its painted pixels are brighter than white or outside the sRGB gamut (encoded " +
+                              figure(clipped.lo) + " to " + figure(clipped.hi) +
+                              ", where an 8-bit sRGB texture holds 0 to 1): its glTF and USD textures clip them, the "
+                              "EXR plates keep them");
         s.layers.push_back(std::move(t));
     }
     s.groups = stack.groups;

@@ -58,9 +58,17 @@ public:
     /// Display-referred 8-bit straight RGBA (for preview PNGs and glTF/USD textures) through display/view.
     Status to_display_rgba8(const ImageRGBA& img, const std::string& from, const std::string& display,
                             const std::string& view, std::vector<unsigned char>& out) const;
+    /// What an 8-bit encoding clipped: of the pixels with any alpha, how many had an encoded
+    /// colour channel outside 0..1 (beyond half a code value), and the lowest and highest value.
+    struct Clipped {
+        long painted = 0, clipped = 0;
+        float lo = 0, hi = 1;
+    };
     /// sRGB-encoded 8-bit straight RGBA of a working-space image (for textures): the inverse of the
-    /// load conversion.
-    Status to_srgb_texture_rgba8(const ImageRGBA& img, const std::string& from, std::vector<unsigned char>& out) const;
+    /// load conversion. With `clipped`: what did not fit (scene-linear values above white, colours
+    /// outside the sRGB gamut).
+    Status to_srgb_texture_rgba8(const ImageRGBA& img, const std::string& from, std::vector<unsigned char>& out,
+                                 Clipped* clipped = nullptr) const;
 
     struct Impl;
 

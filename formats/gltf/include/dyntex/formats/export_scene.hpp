@@ -56,6 +56,9 @@ struct ExportScene {
     glm::dvec2 origin_px{0, 0};         ///< px mapped to export (0, 0)
     double layer_spacing_m = 0.001;     ///< m, +Z step between consecutive layers (draw order)
     bool rest_only = false;             ///< rig without animation
+    /// What the exports lose against the plates, one line each (a layer whose colours its 8-bit
+    /// sRGB texture clips), for the tool to print as notes.
+    std::vector<std::string> notes;
 };
 
 class ColourConfig;
