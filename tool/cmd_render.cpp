@@ -340,8 +340,14 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
             name += "." + std::to_string(*lo) + "-" + std::to_string(*hi);
         }
         const std::string gif = (fs::path(pattern).parent_path() / "preview" / (name + ".gif")).string();
-        if (Status s = write_preview_gif(gif, pngs, fps, kPreviewGifWidth); !s) return s;
-        info(g, "render: wrote " + gif + " (" + count(static_cast<long>(pngs.size()), "frame", "frames") + ")");
+        GifTiming timing;
+        if (Status s = write_preview_gif(gif, pngs, fps, kPreviewGifWidth, &timing); !s) return s;
+        info(g, "render: wrote " + gif + " (" + count(timing.frames, "frame", "frames") +
+                    (timing.every > 1 ? ": one in " + std::to_string(timing.every) + " of " + figure(fps, 6) +
+                                            " fps, shown at " + figure(100.0 / timing.delay_cs) +
+                                            " a second, near the fastest a GIF plays"
+                                      : std::string()) +
+                    ")");
     }
     return {};
 }

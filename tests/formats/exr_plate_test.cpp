@@ -1,6 +1,7 @@
 // Plate writer: part layout, header attributes, pixels read back by OpenEXR and OpenImageIO,
 // the reference tools (exrheader, oiiotool) and the completeness check.
 #include <gtest/gtest.h>
+#include <iterator>
 
 #include <OpenEXR/ImfChannelList.h>
 #include <OpenEXR/ImfChromaticitiesAttribute.h>
@@ -402,6 +403,40 @@ TEST(ExrPlate, FramePatterns) {
     EXPECT_EQ(expand_frame_pattern("plates/shot.exr", 12), "plates/shot.0012.exr");
     EXPECT_EQ(plate_part_names({"leaf 1", "composite", "leaf_1", "9x"}, false),
               (std::vector<std::string>{"composite", "leaf_1", "composite_2", "leaf_1_2", "layer_9x"}));
+}
+
+// GIF counts in 1/100 s and browsers show a frame under 2/100 s for 1/10 s; OpenImageIO wrote
+// 60 fps as 1/100 s and 120 fps and above with no delay and no loop at all. The timing keeps one
+// frame in k, the fewest lasting 2/100 s, each shown round(100 k / fps) 1/100 s.
+TEST(ExrPlate, PreviewGifTimingKeepsFastSequencesPlayable) {
+    struct Case { double fps; int every, delay; };
+    for (const Case& c : {Case{24, 1, 4}, Case{25, 1, 4}, Case{30, 1, 3}, Case{50, 1, 2}, Case{60, 2, 3}, Case{120, 3, 3},
+                          Case{240, 5, 2}, Case{1, 1, 100}, Case{0.001, 1, 65535}}) {
+        const GifTiming t = preview_gif_timing(c.fps);
+        EXPECT_EQ(t.every, c.every) << c.fps;
+        EXPECT_EQ(t.delay_cs, c.delay) << c.fps;
+    }
+    // Ten previews at 240 fps: frames 0 and 5, each with a delay of 2, and the loop extension.
+    const fs::path dir = temp_dir("gif240");
+    std::vector<std::string> pngs;
+    for (int i = 0; i < 10; ++i) {
+        std::vector<unsigned char> px(16 * 8 * 4, 255);
+        for (std::size_t k = 0; k < px.size(); k += 4) px[k] = static_cast<unsigned char>(i * 25);
+        pngs.push_back((dir / ("p" + std::to_string(i) + ".png")).string());
+        ASSERT_TRUE(write_preview_png(pngs.back(), 16, 8, px));
+    }
+    const std::string gif = (dir / "fast.gif").string();
+    GifTiming t;
+    ASSERT_TRUE(write_preview_gif(gif, pngs, 240.0, 80, &t));
+    EXPECT_EQ(t.frames, 2);
+    std::ifstream f(gif, std::ios::binary);
+    const std::string bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+    EXPECT_NE(bytes.find("NETSCAPE2.0"), std::string::npos);  // loops
+    std::vector<int> delays;  // graphic control extensions: 21 f9 04, flags, delay (little-endian)
+    for (std::size_t at = bytes.find("\x21\xf9\x04"); at != std::string::npos; at = bytes.find("\x21\xf9\x04", at + 1))
+        delays.push_back(static_cast<unsigned char>(bytes[at + 4]) | static_cast<unsigned char>(bytes[at + 5]) << 8);
+    EXPECT_EQ(delays, (std::vector<int>{2, 2}));
+    fs::remove_all(dir);
 }
 
 // The preview GIF: previews of another size than the first, or a missing one, are refused with

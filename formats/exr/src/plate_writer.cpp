@@ -342,9 +342,24 @@ Status write_preview_png(const std::string& path, int width, int height, const s
     return commit_temporary(tmp, path);
 }
 
-Status write_preview_gif(const std::string& path, const std::vector<std::string>& pngs, double fps, int max_width) {
+GifTiming preview_gif_timing(double fps) {
+    GifTiming t;
+    if (!(fps > 0)) return t;
+    t.every = std::max(1, static_cast<int>(std::ceil(2.0 * fps / 100.0 - 1e-9)));  // 100 k / fps >= 2
+    t.delay_cs = static_cast<int>(std::min(65535.0, std::max(2.0, std::round(100.0 * t.every / fps))));
+    return t;
+}
+
+Status write_preview_gif(const std::string& path, const std::vector<std::string>& pngs, double fps, int max_width,
+                         GifTiming* timing) {
     if (pngs.empty()) return Error{path, "", "no preview frames to animate"};
     if (!(fps > 0) || max_width < 1) return Error{path, "", "the frame rate and width must be positive"};
+    GifTiming plan = preview_gif_timing(fps);
+    plan.frames = (static_cast<long>(pngs.size()) + plan.every - 1) / plan.every;
+    if (timing) *timing = plan;
+    // OpenImageIO 2.4 writes a delay of int(100 / FramesPerSecond) 1/100 s (no delay, and no loop,
+    // when that is 0): a rate of 100 / (d + 0.5) gives exactly d.
+    const auto gif_fps = static_cast<float>(100.0 / (plan.delay_cs + 0.5));
     if (Status s = make_parent_dirs(path); !s) return s;
     const std::string tmp = temporary_path_for(path);
     auto out = OIIO::ImageOutput::create(tmp);
@@ -355,7 +370,7 @@ Status write_preview_gif(const std::string& path, const std::vector<std::string>
         return Error{path, where, why};
     };
     int w = 0, h = 0, src_w = 0, src_h = 0;
-    for (std::size_t i = 0; i < pngs.size(); ++i) {
+    for (std::size_t i = 0; i < pngs.size(); i += static_cast<std::size_t>(plan.every)) {
         OIIO::ImageBuf src(pngs[i]);
         if (!src.read(0, 0, true, OIIO::TypeDesc::UINT8) || src.nchannels() != 4)
             return fail("frame " + std::to_string(i) + " (" + pngs[i] + ")", "cannot read the preview PNG: " + src.geterror());
@@ -380,7 +395,7 @@ Status write_preview_gif(const std::string& path, const std::vector<std::string>
         std::vector<unsigned char> rgb(static_cast<std::size_t>(w) * h * 3);
         small.get_pixels(OIIO::ROI(0, w, 0, h, 0, 1, 0, 3), OIIO::TypeDesc::UINT8, rgb.data());
         OIIO::ImageSpec spec(w, h, 3, OIIO::TypeDesc::UINT8);
-        spec.attribute("FramesPerSecond", static_cast<float>(fps));
+        spec.attribute("FramesPerSecond", gif_fps);
         const bool opened = out->open(tmp, spec, i == 0 ? OIIO::ImageOutput::Create : OIIO::ImageOutput::AppendSubimage);
         if (!opened || !out->write_image(OIIO::TypeDesc::UINT8, rgb.data()))
             return fail("frame " + std::to_string(i), "cannot write the GIF: " + out->geterror());

@@ -130,11 +130,24 @@ Status check_plate(const std::string& path, const PlateExpectation& expected);
 /// atomically: the --preview quick look.
 Status write_preview_png(const std::string& path, int width, int height, const std::vector<unsigned char>& rgba8);
 
+/// How a preview GIF plays a sequence: every `every`-th frame, each shown `delay_cs` 1/100 s.
+struct GifTiming {
+    int every = 1;
+    int delay_cs = 4;
+    long frames = 0;  ///< frames in the GIF
+};
+/// GIF counts in 1/100 s, and browsers show a frame of under 2/100 s for 1/10 s (a delay of 0
+/// makes a GIF that does not even loop): up to 50 fps every frame is kept, each shown
+/// round(100 / fps) 1/100 s (24 fps plays at 25, 1 fps at 1); faster sequences keep one frame
+/// in k, the fewest that last at least 2/100 s (60 fps: one in 2, at 33 a second; 240 fps: one
+/// in 5, at 50). The delay field holds at most 65535.
+GifTiming preview_gif_timing(double fps);
 /// The previews `pngs` (in order; each as write_preview_png wrote it) as one looping animated
-/// GIF at `fps` (GIF counts in 1/100 s: 24 fps plays at 25), scaled down to at most `max_width`
-/// px wide, over black where they are transparent (GIF has no partial alpha), written
+/// GIF at `fps` (preview_gif_timing(); with `timing`, what it chose), scaled down to at most
+/// `max_width` px wide, over black where they are transparent (GIF has no partial alpha), written
 /// atomically. OpenImageIO's GIF writer makes the palette (256 colours, dithered).
-Status write_preview_gif(const std::string& path, const std::vector<std::string>& pngs, double fps, int max_width);
+Status write_preview_gif(const std::string& path, const std::vector<std::string>& pngs, double fps, int max_width,
+                         GifTiming* timing = nullptr);
 
 /// A plate's composite (its first part's R, G, B, A), premultiplied, in the plate's space: what a
 /// kept plate's preview is made from.
