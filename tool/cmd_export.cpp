@@ -38,6 +38,7 @@ int run_export(const ExportArgs& a, const GlobalOptions& g) {
     auto scene = load_shot_scene(a.shot);
     if (!scene) return report(scene.error());
     layer_notes(g, scene->shot.layers_path, scene->stack.notes);
+    layer_notes(g, rig_file(scene->shot), scene->rig_notes);
     std::optional<Motion> motion;
     if (!a.motion.empty()) {
         auto m = load_motion_for(a.motion, scene->shot.rig);

@@ -50,6 +50,7 @@ int run_render(const RenderArgs& a, const GlobalOptions& g) {
     Result<ShotScene> scene = load_shot_scene(a.shot, a.ocio_config);
     if (!scene) return report(scene.error());
     layer_notes(g, scene->shot.layers_path, scene->stack.notes);
+    layer_notes(g, rig_file(scene->shot), scene->rig_notes);
     Motion motion;
     if (a.rest) {
         motion.source = "rest";

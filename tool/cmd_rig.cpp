@@ -13,6 +13,7 @@
 #include "dyntex/formats/shot_json.hpp"
 #include "dyntex/rig/auto_skeleton.hpp"
 #include "dyntex/rig/regions.hpp"
+#include "shot_scene.hpp"
 
 namespace dyntex::tool {
 
@@ -32,6 +33,8 @@ int run_rig(const RigArgs& a, const GlobalOptions& g) {
     auto stack = load_layer_stack(*shot, *cc);
     if (!stack) return report(stack.error());
     layer_notes(g, shot->layers_path, stack->notes);
+    if (!a.automatic)
+        if (std::string note = rig_canvas_note(*shot, *stack); !note.empty()) layer_notes(g, rig_file(*shot), {note});
     RigData rig = shot->rig;
     std::vector<AutoSkeletonLayerReport> auto_rep;
     if (a.automatic) {

@@ -61,6 +61,7 @@ int run_shot(const RunArgs& a, const GlobalOptions& g) {
             if (!loaded) return loaded.error();
             scene = std::move(loaded.value());
             layer_notes(g, scene.shot.layers_path, scene.stack.notes);
+            layer_notes(g, rig_file(scene.shot), scene.rig_notes);
             return {};
         });
         !s)

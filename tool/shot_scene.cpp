@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <limits>
 
 #include "dyntex/formats/layer_stack_io.hpp"
 #include "dyntex/formats/motion_json.hpp"
@@ -10,8 +11,29 @@
 
 namespace dyntex::tool {
 
+std::string rig_file(const ShotData& s) { return s.rig_path.empty() ? s.shot_file : s.rig_path; }
+
+std::string rig_canvas_note(const ShotData& s, const LayerStack& stack) {
+    const auto& nodes = s.rig.nodes;
+    const double W = stack.canvas_width, H = stack.canvas_height;
+    long off = 0;
+    glm::dvec2 lo(std::numeric_limits<double>::infinity()), hi(-std::numeric_limits<double>::infinity());
+    for (const Node& n : nodes) {
+        off += !(n.pos.x >= 0 && n.pos.x <= W && n.pos.y >= 0 && n.pos.y <= H);
+        lo = glm::min(lo, n.pos);
+        hi = glm::max(hi, n.pos);
+    }
+    if (nodes.size() < 2 || off * 4 <= static_cast<long>(nodes.size())) return {};
+    return count(off, "node", "nodes") + " of the rig's " + std::to_string(nodes.size()) + " lie off the " +
+           std::to_string(stack.canvas_width) + "x" + std::to_string(stack.canvas_height) + " canvas (the rig spans " +
+           figure(lo.x, 5) + " to " + figure(hi.x, 5) + " x " + figure(lo.y, 5) + " to " + figure(hi.y, 5) +
+           " px): a rig is drawn in its painting's pixels, so this may be the rig of a painting of another size (was the "
+           "painting resized?), and its bones move the wrong parts or none. Scale the rig, or make one with "
+           "`dyntex rig --auto`";
+}
+
 Status check_rig_fits_layers(const ShotData& s, const LayerStack& stack) {
-    const std::string rig_file = s.rig_path.empty() ? s.shot_file : s.rig_path;
+    const std::string rig_file = tool::rig_file(s);
     const std::vector<int> found = match_layers(s.rig, stack);
     for (std::size_t i = 0; i < found.size(); ++i)
         if (found[i] < 0) {
@@ -84,6 +106,7 @@ Result<ShotScene> load_shot_scene(const std::string& shot_path, const std::strin
     scene.stack = std::move(stack.value());
 
     if (Status st = check_rig_fits_layers(s, scene.stack); !st) return st.error();
+    if (std::string note = rig_canvas_note(s, scene.stack); !note.empty()) scene.rig_notes.push_back(note);
 
     Result<CardSet> cards = build_cards(s.rig, scene.stack, RegionOptions{});
     if (!cards) {

@@ -19,7 +19,17 @@ struct ShotScene {
     ColourConfig colour;
     LayerStack stack;
     CardSet cards;
+    std::vector<std::string> rig_notes;  ///< rig_canvas_note(), for the rig file (rig_file())
 };
+
+/// The file the shot's rig came from: its rig file, or the shot when the rig is inline.
+std::string rig_file(const ShotData& shot);
+
+/// A note when more than a quarter of the rig's nodes lie off the canvas: a rig is drawn in its
+/// painting's pixels, so that is most likely the rig of a painting of another size (the painting
+/// was resized), whose bones move the wrong parts or none. A few nodes off the canvas are a
+/// branch entering the frame. Empty when the rig fits.
+std::string rig_canvas_note(const ShotData& shot, const LayerStack& stack);
 
 /// The rig fits the layers: every layer its bones name is in the stack (the error names the rig
 /// file and layer), and every node lies within the canvas's size of the canvas (the error names
