@@ -54,7 +54,11 @@ int inspect(const std::string& shot_path, const std::string& motion_path, bool a
         for (const Bone& b : rig.bones)
             if (b.layer >= 0 && b.layer < static_cast<int>(rig_layer.size()) && rig_layer[b.layer] >= 0) ++bones_on[rig_layer[b.layer]];
         if (Status st = check_rig_fits_layers(*shot, *stack); !st) return report(st.error());
-        if (std::string note = rig_canvas_note(*shot, *stack); !note.empty()) out["notes"].push_back(rig_file(*shot) + ": " + note);
+        // Whether the rig follows the painting (its regions' share of the paint), as render says.
+        std::vector<LayerRegionReport> regions;
+        if (compute_regions(shot->rig, *stack, RegionOptions{}, &regions))
+            if (std::string note = rig_fit_note(*shot, *stack, regions); !note.empty())
+                out["notes"].push_back(rig_file(*shot) + ": " + note);
         auto& layers = out["layers"] = nlohmann::ordered_json::array();
         for (std::size_t i = 0; i < stack->layers.size(); ++i) {
             const Layer& l = stack->layers[i];

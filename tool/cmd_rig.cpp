@@ -33,8 +33,6 @@ int run_rig(const RigArgs& a, const GlobalOptions& g) {
     auto stack = load_layer_stack(*shot, *cc);
     if (!stack) return report(stack.error());
     layer_notes(g, shot->layers_path, stack->notes);
-    if (!a.automatic)
-        if (std::string note = rig_canvas_note(*shot, *stack); !note.empty()) layer_notes(g, rig_file(*shot), {note});
     RigData rig = shot->rig;
     std::vector<AutoSkeletonLayerReport> auto_rep;
     if (a.automatic) {
@@ -76,7 +74,8 @@ int run_rig(const RigArgs& a, const GlobalOptions& g) {
         for (std::size_t i = 0; i < rep.size(); ++i) {
             nlohmann::ordered_json l{{"layer", rep[i].layer}, {"bones", rep[i].bones}, {"branches", rep[i].branches},
                                      {"opaque_pixels", rep[i].opaque_pixels}, {"covered_pixels", rep[i].covered_pixels},
-                                     {"coverage", rep[i].coverage}, {"crossing_pixels", rep[i].crossing_pixels},
+                                     {"coverage", rep[i].coverage}, {"region_pixels", rep[i].region_pixels},
+                                     {"crossing_pixels", rep[i].crossing_pixels},
                                      {"seconds", rep[i].seconds}};
             if (i < auto_rep.size() && !auto_rep[i].rigged) l["skipped_because"] = auto_rep[i].skipped_because;
             out["layers"].push_back(l);
@@ -84,16 +83,23 @@ int run_rig(const RigArgs& a, const GlobalOptions& g) {
         if (!a.output.empty()) out["rig"] = a.output;
         std::cout << out.dump(2) << "\n";
     } else {
-        std::printf("%-24s %6s %8s %9s %9s %9s\n", "layer", "bones", "branches", "coverage", "crossing", "time_ms");
+        // regions: the share of the paint inside its bones' regions (the rest took the nearest bone).
+        std::printf("%-24s %6s %8s %9s %9s %9s %9s\n", "layer", "bones", "branches", "coverage", "regions", "crossing", "time_ms");
         for (std::size_t i = 0; i < rep.size(); ++i) {
-            std::printf("%-24s %6d %8d %8.2f%% %8.2f%% %9.2f", rep[i].layer.c_str(), rep[i].bones, rep[i].branches,
-                        100.0 * rep[i].coverage, 100.0 * rep[i].crossing_share(), 1e3 * rep[i].seconds);
+            char in_regions[16] = "        -";  // a layer without bones has no regions
+            if (rep[i].bones > 0 && rep[i].opaque_pixels > 0)
+                std::snprintf(in_regions, sizeof in_regions, "%8.2f%%",
+                              100.0 * static_cast<double>(rep[i].region_pixels) / static_cast<double>(rep[i].opaque_pixels));
+            std::printf("%-24s %6d %8d %8.2f%% %s %8.2f%% %9.2f", rep[i].layer.c_str(), rep[i].bones, rep[i].branches,
+                        100.0 * rep[i].coverage, in_regions, 100.0 * rep[i].crossing_share(), 1e3 * rep[i].seconds);
             if (i < auto_rep.size() && !auto_rep[i].rigged) std::printf("   (not rigged: %s)", auto_rep[i].skipped_because.c_str());
             std::printf("\n");
         }
         if (!a.output.empty()) info(g, "wrote " + a.output);
     }
     crossing_notes(g, rep);
+    if (!a.automatic)
+        if (std::string note = rig_fit_note(*shot, *stack, rep); !note.empty()) layer_notes(g, rig_file(*shot), {note});
     return 0;
 }
 

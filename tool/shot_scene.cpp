@@ -13,22 +13,31 @@ namespace dyntex::tool {
 
 std::string rig_file(const ShotData& s) { return s.rig_path.empty() ? s.shot_file : s.rig_path; }
 
-std::string rig_canvas_note(const ShotData& s, const LayerStack& stack) {
-    const auto& nodes = s.rig.nodes;
+std::string rig_fit_note(const ShotData& s, const LayerStack& stack, const std::vector<LayerRegionReport>& regions) {
+    long paint = 0, along = 0;
+    std::vector<std::string> astray;
+    for (const LayerRegionReport& r : regions) {
+        if (r.bones == 0 || r.opaque_pixels == 0) continue;
+        paint += r.opaque_pixels;
+        along += r.region_pixels;
+        if (r.region_pixels * 4 < r.opaque_pixels) astray.push_back(r.layer);
+    }
+    if (paint == 0 || along * 4 >= paint) return {};
+    std::string names;
+    for (std::size_t i = 0; i < astray.size() && i < 3; ++i) names += (i ? ", '" : "'") + astray[i] + "'";
+    if (astray.size() > 3) names += " and " + std::to_string(astray.size() - 3) + " more";
     const double W = stack.canvas_width, H = stack.canvas_height;
     long off = 0;
-    glm::dvec2 lo(std::numeric_limits<double>::infinity()), hi(-std::numeric_limits<double>::infinity());
-    for (const Node& n : nodes) {
-        off += !(n.pos.x >= 0 && n.pos.x <= W && n.pos.y >= 0 && n.pos.y <= H);
-        lo = glm::min(lo, n.pos);
-        hi = glm::max(hi, n.pos);
-    }
-    if (nodes.size() < 2 || off * 4 <= static_cast<long>(nodes.size())) return {};
-    return count(off, "node", "nodes") + " of the rig's " + std::to_string(nodes.size()) + " lie off the " +
-           std::to_string(stack.canvas_width) + "x" + std::to_string(stack.canvas_height) + " canvas (the rig spans " +
-           figure(lo.x, 5) + " to " + figure(hi.x, 5) + " x " + figure(lo.y, 5) + " to " + figure(hi.y, 5) +
-           " px): a rig is drawn in its painting's pixels, so this may be the rig of a painting of another size (was the "
-           "painting resized?), and its bones move the wrong parts or none. Scale the rig, or make one with "
+    for (const Node& n : s.rig.nodes) off += !(n.pos.x >= 0 && n.pos.x <= W && n.pos.y >= 0 && n.pos.y <= H);
+    return "the rig does not follow the painting: only " + figure(100.0 * static_cast<double>(along) / static_cast<double>(paint), 2) +
+           " % of its layers' paint lies along their bones (in their regions; a rig drawn on its painting has most of "
+           "it there), so each pixel moves with the nearest bone, not one under it (" +
+           (astray.size() == 1 ? "layer " : "layers ") + names + ")" +
+           (off > 0 ? "; " + std::to_string(off) + " of its " + count(static_cast<long>(s.rig.nodes.size()), "node", "nodes") +
+                          " lie off the " + std::to_string(stack.canvas_width) + "x" + std::to_string(stack.canvas_height) +
+                          " canvas"
+                    : std::string()) +
+           ". Was the painting resized, or its layers moved, after rigging? Fit the rig to it again, or make one with "
            "`dyntex rig --auto`";
 }
 
@@ -106,15 +115,16 @@ Result<ShotScene> load_shot_scene(const std::string& shot_path, const std::strin
     scene.stack = std::move(stack.value());
 
     if (Status st = check_rig_fits_layers(s, scene.stack); !st) return st.error();
-    if (std::string note = rig_canvas_note(s, scene.stack); !note.empty()) scene.rig_notes.push_back(note);
 
-    Result<CardSet> cards = build_cards(s.rig, scene.stack, RegionOptions{});
+    std::vector<LayerRegionReport> regions;
+    Result<CardSet> cards = build_cards(s.rig, scene.stack, RegionOptions{}, &regions);
     if (!cards) {
         Error e = cards.error();
         if (e.file.empty()) e.file = s.shot_file;
         return e;
     }
     scene.cards = std::move(cards.value());
+    if (std::string note = rig_fit_note(s, scene.stack, regions); !note.empty()) scene.rig_notes.push_back(note);
     return scene;
 }
 

@@ -11,6 +11,7 @@
 #include "dyntex/core/shot.hpp"
 #include "dyntex/core/status.hpp"
 #include "dyntex/formats/colour.hpp"
+#include "dyntex/rig/regions.hpp"
 
 namespace dyntex::tool {
 
@@ -19,17 +20,18 @@ struct ShotScene {
     ColourConfig colour;
     LayerStack stack;
     CardSet cards;
-    std::vector<std::string> rig_notes;  ///< rig_canvas_note(), for the rig file (rig_file())
+    std::vector<std::string> rig_notes;  ///< rig_fit_note(), for the rig file (rig_file())
 };
 
 /// The file the shot's rig came from: its rig file, or the shot when the rig is inline.
 std::string rig_file(const ShotData& shot);
 
-/// A note when more than a quarter of the rig's nodes lie off the canvas: a rig is drawn in its
-/// painting's pixels, so that is most likely the rig of a painting of another size (the painting
-/// was resized), whose bones move the wrong parts or none. A few nodes off the canvas are a
-/// branch entering the frame. Empty when the rig fits.
-std::string rig_canvas_note(const ShotData& shot, const LayerStack& stack);
+/// A note when the rig does not follow the painting: of the paint of the rigged layers, under a
+/// quarter lies in their bones' regions (method.md 5: a1..a6 or rects; a rig drawn on its painting
+/// has 80-100 % there, the rest goes to the nearest bone), as when the painting was resized or
+/// its layers moved after rigging: every pixel then moves with a bone that is not under it. Says
+/// how many nodes lie off the canvas too. `regions`: compute_regions' report. Empty when it fits.
+std::string rig_fit_note(const ShotData& shot, const LayerStack& stack, const std::vector<LayerRegionReport>& regions);
 
 /// The rig fits the layers: every layer its bones name is in the stack (the error names the rig
 /// file and layer), and every node lies within the canvas's size of the canvas (the error names

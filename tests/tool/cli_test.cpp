@@ -500,29 +500,42 @@ TEST_F(Cli, ExportSaysWhatItsTexturesClip) {
     EXPECT_EQ(plain.output.find("sRGB gamut"), std::string::npos) << plain.output;
 }
 
-// A rig is drawn in its painting's pixels: one for a painting of another size (the painting was
-// resized, here the rig scaled by 1.9) put most nodes off the canvas without a word, and its bones
-// moved the wrong paint. inspect, rig and render now say so; the example's own rig gets no note.
+// A rig is drawn in its painting's pixels: one for a painting of another size (here the rig
+// scaled by 1.9, as if the painting had been shrunk, and by 0.5, as if enlarged) went through
+// without a word (every pixel takes its nearest bone, so coverage stays 100 %) and its bones
+// moved paint that is not under them. Little of the paint then lies in the bones' regions:
+// inspect, rig and render say so; the example's own rig gets no note.
 TEST_F(Cli, ARigOfAnotherSizeOfPaintingIsNoted) {
-    nlohmann::json rig = example_json("grass", "grass.rig.json");
-    for (auto& n : rig["nodes"]) n["pos"] = {n["pos"][0].get<double>() * 1.9, n["pos"][1].get<double>() * 1.9};
-    std::ofstream(dir / "big.rig.json") << rig.dump();
-    nlohmann::json shot = example_shot("grass", "grass.shot.json");
-    shot["rig"] = "big.rig.json";
-    std::ofstream(dir / "big.shot.json") << shot.dump();
-    const CommandResult ins = run_tool("inspect big.shot.json", dir);
-    ASSERT_EQ(ins.status, 0) << ins.output;
-    const std::size_t at = ins.output.find("note     ");
-    ASSERT_NE(at, std::string::npos) << ins.output;
-    EXPECT_NE(ins.output.find(" of the rig's " + std::to_string(rig["nodes"].size()) + " lie off the ", at), std::string::npos)
-        << ins.output;
-    EXPECT_NE(ins.output.find("was the painting resized?"), std::string::npos) << ins.output;
-    const CommandResult r = run_tool("render big.shot.json --rest --frames 1001 --single-part -o p.####.exr", dir);
-    ASSERT_EQ(r.status, 0) << r.output;
-    EXPECT_NE(r.output.find("note: " + (dir / "big.rig.json").string() + ": "), std::string::npos) << r.output;
-    const CommandResult own = run_tool("inspect " + example_path("grass", "grass.shot.json"), dir);
-    ASSERT_EQ(own.status, 0) << own.output;
-    EXPECT_EQ(own.output.find("lie off the"), std::string::npos) << own.output;
+    for (const double k : {1.9, 0.5}) {
+        nlohmann::json rig = example_json("grass", "grass.rig.json");
+        for (auto& n : rig["nodes"]) n["pos"] = {n["pos"][0].get<double>() * k, n["pos"][1].get<double>() * k};
+        std::ofstream(dir / "other.rig.json") << rig.dump();
+        nlohmann::json shot = example_shot("grass", "grass.shot.json");
+        shot["rig"] = "other.rig.json";
+        std::ofstream(dir / "other.shot.json") << shot.dump();
+        const CommandResult ins = run_tool("inspect other.shot.json", dir);
+        ASSERT_EQ(ins.status, 0) << ins.output;
+        EXPECT_NE(ins.output.find("note     " + (dir / "other.rig.json").string() +
+                                  ": the rig does not follow the painting: only "),
+                  std::string::npos)
+            << k << ": " << ins.output;
+        EXPECT_NE(ins.output.find("(layers 'grass_back', 'grass_front')"), std::string::npos) << ins.output;
+        // Shrunk, most nodes are off the canvas too; enlarged, none is.
+        EXPECT_EQ(ins.output.find(" of its " + std::to_string(rig["nodes"].size()) + " nodes lie off the ") != std::string::npos,
+                  k > 1)
+            << k << ": " << ins.output;
+        const CommandResult r = run_tool("render other.shot.json --rest --frames 1001 --single-part -o p.####.exr", dir);
+        ASSERT_EQ(r.status, 0) << r.output;
+        EXPECT_NE(r.output.find("note: " + (dir / "other.rig.json").string() + ": the rig does not follow"), std::string::npos)
+            << r.output;
+        const CommandResult rg = run_tool("rig other.shot.json", dir);
+        EXPECT_NE(rg.output.find("the rig does not follow the painting"), std::string::npos) << rg.output;
+    }
+    for (const char* ex : {"grass", "bamboo", "person"}) {
+        const CommandResult own = run_tool("inspect " + example_path(ex, std::string(ex) + ".shot.json"), dir);
+        ASSERT_EQ(own.status, 0) << own.output;
+        EXPECT_EQ(own.output.find("does not follow"), std::string::npos) << own.output;
+    }
 }
 
 // Output kinds go by the extension whatever its case (export refused X.GLB, which the glTF writer

@@ -187,7 +187,7 @@ TEST_F(RigCli, RigReportsEveryLayer) {
     const std::string shot = (kExamples / "bamboo" / "bamboo.shot.json").string();
     const ToolRun text = run("rig '" + shot + "'", dir);
     ASSERT_EQ(text.status, 0) << text.all;
-    for (const char* col : {"layer", "bones", "branches", "coverage", "time_ms"}) EXPECT_NE(text.out.find(col), std::string::npos) << col;
+    for (const char* col : {"layer", "bones", "branches", "coverage", "regions", "time_ms"}) EXPECT_NE(text.out.find(col), std::string::npos) << col;
     for (const char* layer : {"background", "culm", "branch", "leaf"}) EXPECT_NE(text.out.find(layer), std::string::npos) << layer;
 
     const ToolRun js = run("rig '" + shot + "' --json", dir);
