@@ -129,6 +129,20 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
                     figure(static_cast<double>(loop_frames) / motion.period, 6) + " s, so that it closes" +
                     (motion.source == "walk" ? std::string(" (a gait cycle's length follows its cadence)")
                                              : std::string(" (a loop.period of a whole number of frames keeps its pace)")));
+    // A walk does not loop: frames before it or after it hold its first or last pose.
+    if (!periodic && motion.period > 0) {
+        const long last = static_cast<long>(std::floor(motion.period * fps + 1e-9));
+        long before = 0, after = 0;
+        for (int f : frames) {
+            before += f < shot.start_frame;
+            after += f - shot.start_frame > last;
+        }
+        if (before + after > 0)
+            info(g, "note: " + count(before + after, "frame lies", "frames lie") + " outside the " + motion.source + " (frames " +
+                        std::to_string(shot.start_frame) + " to " + std::to_string(shot.start_frame + last) + ", " +
+                        figure(motion.period, 6) + " s): " + (before + after == 1 ? "it holds" : "they hold") + " its " +
+                        (after == 0 ? "first" : before == 0 ? "last" : "first or last") + " pose");
+    }
 
     std::string pattern = a.pattern;
     if (pattern.empty())

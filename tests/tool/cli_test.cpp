@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <array>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -375,6 +376,22 @@ TEST_F(Cli, InspectSaysHowLongAWalkIs) {
                   std::lround(motion["period"].get<double>() * 24));
     EXPECT_NE(text.output.find(secs), std::string::npos) << secs << "\n" << text.output;
     EXPECT_EQ(text.output.find("loop     10 s"), std::string::npos) << text.output;
+    // A walk does not loop: plates asked for outside it hold its first or last pose, and say so.
+    const long last = 1001 + static_cast<long>(std::floor(motion["period"].get<double>() * 24));
+    const CommandResult out = run_tool("render " + ex + "person_walk.shot.json --motion w.motion.json --single-part --frames 1000,1001," +
+                                           std::to_string(last) + ",5000 -o p.####.exr",
+                                       dir);
+    ASSERT_EQ(out.status, 0) << out.output;
+    EXPECT_NE(out.output.find("note: 2 frames lie outside the walk (frames 1001 to " + std::to_string(last) +
+                              ", "),
+              std::string::npos)
+        << out.output;
+    EXPECT_NE(out.output.find(" s): they hold its first or last pose"), std::string::npos) << out.output;
+    const CommandResult after = run_tool("render " + ex + "person_walk.shot.json --motion w.motion.json --single-part --frames 5000 -o p.####.exr", dir);
+    EXPECT_NE(after.output.find("note: 1 frame lies outside the walk"), std::string::npos) << after.output;
+    EXPECT_NE(after.output.find("it holds its last pose"), std::string::npos) << after.output;
+    const CommandResult inside = run_tool("render " + ex + "person_walk.shot.json --motion w.motion.json --single-part --frames 1001-1003 -o p.####.exr", dir);
+    EXPECT_EQ(inside.output.find("outside the walk"), std::string::npos) << inside.output;
 
     nlohmann::json shot = example_shot("person", "person_walk.shot.json");
     shot["walk"] = {{"path", {{100, 671}, {1200, 671}}}, {"speed", 1.3}, {"cycle", true}};
