@@ -190,8 +190,14 @@ TEST(ExrPlate, APartThatIsNotOverSaysItsBlendMode) {
     ASSERT_GE(v.layers.size(), 2u);
     v.layers[1].blend = "multiply";
     v.layers[0].blend = "normal";
+    v.layers[1].name = "leaf 1 \u00e9";  // no identifier: the part is "leaf_1___" and says the name
     ASSERT_TRUE(write_plate(path, v, {}));
     Imf::MultiPartInputFile in(path.c_str());
+    EXPECT_EQ(in.header(2).name(), "leaf_1___");
+    const auto* own = in.header(2).findTypedAttribute<Imf::StringAttribute>("dyntex:layer");
+    ASSERT_NE(own, nullptr);
+    EXPECT_EQ(own->value(), "leaf 1 \u00e9");
+    EXPECT_EQ(in.header(1).findTypedAttribute<Imf::StringAttribute>("dyntex:layer"), nullptr);  // its own name
     const auto* a = in.header(2).findTypedAttribute<Imf::StringAttribute>("dyntex:blend");
     ASSERT_NE(a, nullptr);
     EXPECT_EQ(a->value(), "multiply");

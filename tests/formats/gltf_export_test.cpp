@@ -186,7 +186,13 @@ TEST(GltfWriter, GlbAndGltfStructure) {
             if (n.mesh >= 0) group[n.name] = n.extras.Has("dyntex:group") ? n.extras.Get("dyntex:group").Get<std::string>() : "-";
         EXPECT_EQ(group["plant"], "Foliage/Front \"row\" \u00e9");
         EXPECT_EQ(group["walker"], "Rig");
-        EXPECT_EQ(group["background"], "-");
+        EXPECT_EQ(group["back_ground___"], "-");
+        // A node whose name is not its layer's own (an identifier of it) says the layer's name.
+        for (const auto& n : model.nodes)
+            if (n.mesh >= 0) {
+                EXPECT_EQ(n.extras.Has("dyntex:layer"), n.name == "back_ground___") << n.name;
+                if (n.name == "back_ground___") EXPECT_EQ(n.extras.Get("dyntex:layer").Get<std::string>(), "back ground \u00e9");
+            }
         // The groups that composite as one picture, as the plates' dyntex:layerGroups.
         ASSERT_TRUE(model.scenes[0].extras.Has("dyntex:layerGroups"));
         const tinygltf::Value& lg = model.scenes[0].extras.Get("dyntex:layerGroups");

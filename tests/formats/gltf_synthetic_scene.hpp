@@ -93,7 +93,9 @@ inline ExportScene small_scene() {
     bone("body", 5, 6, 2); bone("neck", 6, 7, 2);
     r.groups.push_back(PlantGroup{});
     if (std::string e = build_topology(r); !e.empty()) throw std::runtime_error(e);
-    s.layers.push_back(synthetic_texture("background", 0, 0, 32, 24, false));
+    // A layer name that is no identifier: meshes, prims and parts are named "back_ground___" and say
+    // the name itself as dyntex:layer.
+    s.layers.push_back(synthetic_texture("back ground \u00e9", 0, 0, 32, 24, false));
     for (std::size_t i = 0; i < s.layers.back().rgba.size(); ++i) s.layers.back().rgba[i] = (i % 4 == 3) ? 255 : 200;
     s.layers.push_back(synthetic_texture("plant", 150, 150, 160, 300, true));
     s.layers.back().opacity = 0.75f;               // exported as baseColorFactor / texture scale

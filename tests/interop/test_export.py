@@ -226,7 +226,10 @@ def test_usd_nests_meshes_in_their_layer_groups(synthetic, key):
     meshes = {p.GetName(): p for p in stage.Traverse() if p.IsA(pxr.UsdGeom.Mesh)}
     assert meshes["plant"].GetPath() == root.AppendPath("Foliage/Front__row____/plant"), meshes["plant"].GetPath()
     assert meshes["walker"].GetPath() == root.AppendPath("Rig_1/walker"), meshes["walker"].GetPath()
-    assert meshes["background"].GetParent().GetPath() == root
+    assert meshes["back_ground___"].GetParent().GetPath() == root
+    # A mesh named otherwise than its layer (an identifier of "back ground é") says the layer's name.
+    assert {n: p.GetCustomDataByKey("dyntex:layer") for n, p in meshes.items()} == {
+        "back_ground___": "back ground \u00e9", "plant": None, "walker": None}
     groups = {str(p.GetPath().MakeRelativePath(root)): p.GetCustomDataByKey("dyntex:group")
               for p in stage.Traverse() if p.GetTypeName() == "Scope" and p.GetName() != "Looks"}
     assert groups == {"Foliage": "Foliage", "Foliage/Front__row____": 'Foliage/Front "row" \u00e9', "Rig_1": "Rig"}, groups

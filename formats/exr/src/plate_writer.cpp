@@ -189,6 +189,9 @@ Status write_plate(const std::string& path, const PlateFrameView& frame, const P
             // A part that is not "over" says how the composite took it, for the compositor's merge.
             if (!lv.blend.empty() && lv.blend != "normal") h.insert("dyntex:blend", Imf::StringAttribute(lv.blend));
             if (!lv.group.empty()) h.insert("dyntex:group", Imf::StringAttribute(lv.group));
+            // The part is named after the layer made an identifier; the layer's own name, when that
+            // changed it ("leaf 1", UTF-8), for a script that maps parts back to layers.
+            if (lv.name != parts[l + 1]) h.insert("dyntex:layer", Imf::StringAttribute(lv.name));
             headers.push_back(h);
             data.push_back({im, h.dataWindow()});
         }

@@ -221,11 +221,12 @@ Result<Built> build_model(const ExportScene& s, bool glb, const std::string& ste
         if (sw.skinned) model.nodes[m].skin = skin;
         // The layer's PSD groups as metadata: a skinned mesh's node must stay a scene root (parent
         // transforms do not move it, and glTF-Validator warns), so there are no group nodes.
-        if (const std::string& g = s.layers[static_cast<std::size_t>(cm.layer)].group_path; !g.empty()) {
-            tinygltf::Value::Object extras;
+        // The layer's own name where the node's (an identifier) differs, as the plates' parts say.
+        tinygltf::Value::Object extras;
+        if (const std::string& g = s.layers[static_cast<std::size_t>(cm.layer)].group_path; !g.empty())
             extras["dyntex:group"] = tinygltf::Value(g);
-            model.nodes[m].extras = tinygltf::Value(extras);
-        }
+        if (tex.name != names[m]) extras["dyntex:layer"] = tinygltf::Value(tex.name);
+        if (!extras.empty()) model.nodes[m].extras = tinygltf::Value(extras);
     }
 
     // One animation over the motion: keys 0..N at t = k period / N; for a loop key N is a copy of key 0.

@@ -424,10 +424,16 @@ Status stream_usda(const ExportScene& s, UsdMode mode, const std::string& textur
         if (bind) schemas.push_back("SkelBindingAPI");
         schemas.push_back("MaterialBindingAPI");
         o << i0 << "def Mesh \"" << names[m] << "\" (\n" << i1 << "prepend apiSchemas = " << quoted_tokens(schemas) << "\n";
-        // USD has no blend modes: a layer's non-normal mode goes along as metadata.
-        if (const BlendMode b = s.layers[static_cast<std::size_t>(cm.layer)].blend; b != BlendMode::Normal)
-            o << i1 << "customData = {\n" << i2 << "dictionary dyntex = {\n" << i3 << "string blend = \"" << blend_mode_name(b)
-              << "\"\n" << i2 << "}\n" << i1 << "}\n";  // key path "dyntex:blend"
+        // USD has no blend modes: a layer's non-normal mode goes along as metadata (key path
+        // "dyntex:blend"), and the layer's own name where the prim's (an identifier) differs
+        // ("dyntex:layer"), as the plates' parts say.
+        const ExportTexture& layer = s.layers[static_cast<std::size_t>(cm.layer)];
+        if (layer.blend != BlendMode::Normal || layer.name != names[m]) {
+            o << i1 << "customData = {\n" << i2 << "dictionary dyntex = {\n";
+            if (layer.blend != BlendMode::Normal) o << i3 << "string blend = \"" << blend_mode_name(layer.blend) << "\"\n";
+            if (layer.name != names[m]) o << i3 << "string layer = " << usd_string(layer.name) << "\n";
+            o << i2 << "}\n" << i1 << "}\n";
+        }
         o << i0 << ")\n" << i0 << "{\n";
         o << i1 << "uniform bool doubleSided = 1\n";
         o << i1 << "int[] faceVertexCounts = ";
