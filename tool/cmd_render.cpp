@@ -12,7 +12,6 @@
 #include <filesystem>
 #include <mutex>
 #include <optional>
-#include <sstream>
 
 #include "command.hpp"
 #include "system_memory.hpp"

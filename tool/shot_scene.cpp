@@ -2,7 +2,6 @@
 
 #include <cmath>
 #include <cstdio>
-#include <limits>
 
 #include "dyntex/formats/layer_stack_io.hpp"
 #include "dyntex/formats/motion_json.hpp"
