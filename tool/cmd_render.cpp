@@ -161,6 +161,10 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     po.motion_vectors = !a.no_motion_vectors && shot.outputs.motion_vectors && !a.rest;
     po.layer_vectors = po.motion_vectors && !po.single_part && (a.layer_vectors || shot.outputs.layer_vectors);
     po.fps = fps;
+    po.drop_frame = a.drop_frame || shot.outputs.drop_frame;
+    if (po.drop_frame && !drop_frame_rate(fps))
+        return Error{"", "--drop-frame", "drop-frame time code exists at 29.97 and 59.94 fps, and the loop runs at " +
+                                              figure(fps, 6) + " fps", 2};
     po.colour_space = shot.output_space;
     if (Result<std::array<float, 8>> ch = cc->chromaticities(shot.output_space)) po.chromaticities = ch.value();
     po.software = std::string("dyntex ") + DYNTEX_VERSION;
@@ -390,6 +394,8 @@ void add_render_command(CLI::App& app, GlobalOptions& g) {
     cmd->add_option("--shutter", a->request.shutter, "motion blur shutter angle in degrees (0 = none)")->check(number_in(0, 360));
     cmd->add_flag("--skip-existing", a->request.skip_existing, "keep plates that are already complete, valid and of this render's layout (parts, channels, half/float)");
     cmd->add_flag("--preview", a->request.preview, "also write display-referred PNGs (preview/ beside the plates)");
+    cmd->add_flag("--drop-frame", a->request.drop_frame,
+                  "SMPTE drop-frame time code in the plates (29.97 and 59.94 fps; or the shot's outputs.drop_frame)");
     cmd->add_flag("--preview-gif", a->request.preview_gif,
                   "also the previews as one looping animated GIF, preview/<plate name>.gif (implies --preview)");
     cmd->add_option("--scale", a->request.scale,

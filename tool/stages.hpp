@@ -45,6 +45,7 @@ struct RenderRequest {
     bool skip_existing = false;
     bool preview = false;
     bool preview_gif = false;     ///< the previews as one animated GIF too (implies preview)
+    bool drop_frame = false;      ///< drop-frame time code (or the shot's outputs.drop_frame)
     double scale = 1.0;           ///< output px per canvas px (a proxy render: 0.5)
     std::uint64_t memory_limit = 0;  ///< bytes the whole process may use (0 = what the system has available)
 };

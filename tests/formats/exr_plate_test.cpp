@@ -145,11 +145,12 @@ TEST(ExrPlate, MultiPartLayoutHeaderAndPixels) {
 TEST(ExrPlate, TimeCodeWrapsTheDayAndStopsAbove60Fps) {
     const Rendered r = render_scene();
     const fs::path dir = temp_dir("timecode");
-    auto header_of = [&](int frame, double fps) {
+    auto header_of = [&](int frame, double fps, bool drop = false) {
         const std::string path = (dir / ("tc." + std::to_string(frame) + ".exr")).string();
         PlateOptions o;
         o.frame = frame;
         o.fps = fps;
+        o.drop_frame = drop;
         EXPECT_TRUE(write_plate(path, view_of(r.frame), o)) << frame << " at " << fps;
         Imf::MultiPartInputFile in(path.c_str());
         return in.header(0);
@@ -173,6 +174,32 @@ TEST(ExrPlate, TimeCodeWrapsTheDayAndStopsAbove60Fps) {
     const Imf::Header thirty = header_of(1029, 30);  // 34 s + 9 frames
     EXPECT_EQ(Imf::timeCode(thirty).frame(), 9);
     EXPECT_FALSE(Imf::timeCode(thirty).fieldPhase());
+    // Drop-frame at 29.97: labels :00 and :01 of each minute but every tenth are skipped, so
+    // frame 1800 (one minute of 1800 labels) is 00:01:00;02, frame 17982 (ten minutes of
+    // 10 x 1800 - 9 x 2 frames) is 00:10:00;00 again, and frame -1 is 23:59:59;29. The same
+    // frames non-drop read 00:01:00:00 and 00:09:59:12.
+    struct Df { int frame; double fps; int h, m, s, f; bool phase; };
+    for (const Df& c : {Df{1799, 30000.0 / 1001, 0, 0, 59, 29, false}, Df{1800, 29.97, 0, 1, 0, 2, false},
+                        Df{3598, 29.97, 0, 2, 0, 2, false}, Df{17982, 29.97, 0, 10, 0, 0, false},
+                        Df{17983, 29.97, 0, 10, 0, 1, false}, Df{-1, 29.97, 23, 59, 59, 29, false},
+                        // 59.94: 4 labels a minute (pairs :00 and :01); frame 3600 is label 3604, pair 2.
+                        Df{3600, 60000.0 / 1001, 0, 1, 0, 2, false}, Df{3601, 59.94, 0, 1, 0, 2, true}}) {
+        const Imf::Header h = header_of(c.frame, c.fps, true);
+        ASSERT_TRUE(Imf::hasTimeCode(h)) << c.frame;
+        const Imf::TimeCode tc = Imf::timeCode(h);
+        EXPECT_TRUE(tc.dropFrame()) << c.frame;
+        EXPECT_EQ(tc.hours(), c.h) << c.frame;
+        EXPECT_EQ(tc.minutes(), c.m) << c.frame;
+        EXPECT_EQ(tc.seconds(), c.s) << c.frame;
+        EXPECT_EQ(tc.frame(), c.f) << c.frame << " at " << c.fps;
+        EXPECT_EQ(tc.fieldPhase(), c.phase) << c.frame;
+    }
+    const Imf::TimeCode ndf = Imf::timeCode(header_of(17982, 29.97));
+    EXPECT_FALSE(ndf.dropFrame());
+    EXPECT_EQ(ndf.minutes(), 9);
+    EXPECT_EQ(ndf.seconds(), 59);
+    EXPECT_EQ(ndf.frame(), 12);
+    EXPECT_FALSE(Imf::timeCode(header_of(1800, 24, true)).dropFrame());  // only at 29.97 and 59.94
     const Imf::Header fast = header_of(1070, 120);
     EXPECT_FALSE(Imf::hasTimeCode(fast));
     ASSERT_TRUE(Imf::hasFramesPerSecond(fast));

@@ -20,15 +20,19 @@ struct CommandResult {
     std::string output;  // stdout and stderr together
 };
 
-CommandResult run_tool(const std::string& args, const fs::path& cwd) {
-    const std::string cmd = "cd '" + cwd.string() + "' && '" + std::string(DYNTEX_TOOL) + "' " + args + " 2>&1";
+// What a shell command prints (stdout and stderr together) and its exit status.
+CommandResult run_shell(const std::string& cmd) {
     CommandResult r;
-    FILE* pipe = popen(cmd.c_str(), "r");
+    FILE* pipe = popen((cmd + " 2>&1").c_str(), "r");
     std::array<char, 4096> buf{};
     while (std::size_t n = std::fread(buf.data(), 1, buf.size(), pipe)) r.output.append(buf.data(), n);
     const int raw = pclose(pipe);
     r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
     return r;
+}
+
+CommandResult run_tool(const std::string& args, const fs::path& cwd) {
+    return run_shell("cd '" + cwd.string() + "' && '" + std::string(DYNTEX_TOOL) + "' " + args);
 }
 
 // Where pipeline_examples/<example>/<file> is, and the file as JSON (a rig to change and write).
@@ -553,6 +557,37 @@ TEST_F(Cli, ARigOfAnotherSizeOfPaintingIsNoted) {
         ASSERT_EQ(own.status, 0) << own.output;
         EXPECT_EQ(own.output.find("does not follow"), std::string::npos) << own.output;
     }
+}
+
+// Drop-frame time code for NTSC deliveries: the shot's outputs.drop_frame or render --drop-frame,
+// at 29.97 or 59.94 fps only (elsewhere the shot's error at its pointer, or a usage error); a
+// plate made non-drop is not kept by --skip-existing for a drop-frame render.
+TEST_F(Cli, DropFrameTimeCodeAt2997) {
+    nlohmann::json shot = example_shot("grass", "grass.shot.json");
+    shot["outputs"]["drop_frame"] = true;
+    std::ofstream(dir / "df24.shot.json") << shot.dump();
+    const CommandResult bad = run_tool("render df24.shot.json --rest --frames 1800 -o p.####.exr", dir);
+    EXPECT_EQ(bad.status, 1) << bad.output;
+    EXPECT_NE(bad.output.find("df24.shot.json: /outputs/drop_frame: drop-frame time code exists at 29.97 and 59.94 fps"),
+              std::string::npos)
+        << bad.output;
+    shot["loop"]["fps"] = 29.97;
+    shot["loop"]["period"] = 1001.0 / 30000 * 300;  // a whole 300 frames
+    shot["outputs"].erase("drop_frame");
+    std::ofstream(dir / "ntsc.shot.json") << shot.dump();
+    EXPECT_EQ(run_tool("render " + example_path("grass", "grass.shot.json") + " --rest --frames 1 --drop-frame -o q.####.exr", dir).status, 2);
+    ASSERT_EQ(run_tool("-q render ntsc.shot.json --rest --single-part --frames 1800 -o p.####.exr", dir).status, 0);
+    // OpenEXR's own exrheader reads the time code.
+    auto exrheader = [&](const std::string& file) { return run_shell("exrheader '" + (dir / file).string() + "'").output; };
+    const std::string ndf = exrheader("p.1800.exr");
+    EXPECT_NE(ndf.find("time 00:01:00:00"), std::string::npos) << ndf;
+    EXPECT_NE(ndf.find("drop frame 0"), std::string::npos) << ndf;
+    const CommandResult again = run_tool("render ntsc.shot.json --rest --single-part --frames 1800 --drop-frame --skip-existing -o p.####.exr", dir);
+    ASSERT_EQ(again.status, 0) << again.output;
+    EXPECT_NE(again.output.find("1 plate was made from other inputs or options"), std::string::npos) << again.output;
+    const std::string df = exrheader("p.1800.exr");
+    EXPECT_NE(df.find("time 00:01:00:02"), std::string::npos) << df;
+    EXPECT_NE(df.find("drop frame 1"), std::string::npos) << df;
 }
 
 // Output kinds go by the extension whatever its case (export refused X.GLB, which the glTF writer

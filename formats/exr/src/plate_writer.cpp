@@ -28,6 +28,7 @@
 #include <exception>
 #include <set>
 
+#include "dyntex/core/shot.hpp"
 #include "dyntex/formats/atomic_file.hpp"
 
 namespace dyntex {
@@ -73,15 +74,28 @@ Imf::Header base_header(int width, int height, const PlateOptions& o) {
     // frame pairs and the field phase flag marks the second of a pair. Above 60 fps there is no
     // time code; the plate still has framesPerSecond and dyntex:frame. (Imf::TimeCode threw on a
     // frame field over 29: a 48 or 60 fps render failed in every second's second half.)
+    //
+    // Drop-frame (29.97 and 59.94 fps, with drop_frame): the labels count at 30 or 60 a second and
+    // skip the first 2 (4 at 59.94) of every minute but each tenth, so that the label keeps to the
+    // clock: frame n of the day gets label n + 9 k D + D ((m - D) / (M - D)) for m > D, where
+    // D = 2 (4), M = 60 x rate labels a minute, 10-minute blocks of B = 10 M - 9 D frames,
+    // k = n / B, m = n % B (else n + 9 k D). A day then holds 144 B frames.
     const int rate = std::max(1, static_cast<int>(std::lround(o.fps)));
+    const bool drop = o.drop_frame && drop_frame_rate(o.fps);
     if (rate <= 60) {
-        const long long day = 86400LL * rate;
-        const long long n = ((static_cast<long long>(o.frame) % day) + day) % day;
+        const long long D = rate / 15, M = 60LL * rate, B = 10 * M - 9 * D;
+        const long long day = drop ? 144 * B : 86400LL * rate;
+        long long n = ((static_cast<long long>(o.frame) % day) + day) % day;
+        if (drop) {
+            const long long k = n / B, m = n % B;
+            n += 9 * k * D + (m > D ? D * ((m - D) / (M - D)) : 0);
+        }
         const long long secs = n / rate;
         const int in_second = static_cast<int>(n % rate);
         Imf::TimeCode tc(static_cast<int>(secs / 3600), static_cast<int>((secs / 60) % 60), static_cast<int>(secs % 60),
                          rate > 30 ? in_second / 2 : in_second);
         if (rate > 30) tc.setFieldPhase(in_second % 2 == 1);
+        tc.setDropFrame(drop);
         Imf::addTimeCode(h, tc);
     }
     h.insert("dyntex:frame", Imf::IntAttribute(o.frame));
@@ -264,6 +278,7 @@ std::string plate_render_key(std::uint64_t input_key, std::uint64_t motion_key, 
     add_text(o.software);
     add(o.scale);
     add_text(o.layer_groups_json);
+    add(o.drop_frame);
     char hex[17];
     std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(OIIO::xxhash::XXH64(b.data(), b.size(), 0)));
     return hex;

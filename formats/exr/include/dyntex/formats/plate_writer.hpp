@@ -64,6 +64,8 @@ struct PlateOptions {
     /// "dyntex:renderKey" string attribute when not empty: --skip-existing keeps a plate only
     /// when it is this render's.
     std::string render_key;
+    /// SMPTE drop-frame time code (at 29.97 and 59.94 fps; other rates are counted non-drop).
+    bool drop_frame = false;
 };
 
 /// 16 hex digits identifying a render's plates: XXH64 over the renderer's inputs

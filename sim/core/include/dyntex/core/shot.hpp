@@ -1,6 +1,7 @@
 #pragma once
 // ShotData: one job, as the shot file describes it (schemas/shot.schema.json). Paths are
 // absolute (the loader resolves them against the shot file's folder).
+#include <cmath>
 #include <optional>
 #include <string>
 #include <vector>
@@ -70,7 +71,14 @@ struct ShotData {
         double shutter_angle = 0;   ///< degrees; 0 = no motion blur
         bool preview = false;
         bool preview_gif = false;   ///< also an animated GIF of the previews, for checking the loop by eye
+        bool drop_frame = false;    ///< SMPTE drop-frame time code (29.97 and 59.94 fps only)
     } outputs;
 };
+
+/// Whether `fps` is one of the rates SMPTE drop-frame time code is made for: 30000/1001 (29.97)
+/// and 60000/1001 (59.94).
+inline bool drop_frame_rate(double fps) {
+    return std::abs(fps - 30000.0 / 1001) < 1e-3 || std::abs(fps - 60000.0 / 1001) < 1e-3;
+}
 
 }  // namespace dyntex
