@@ -122,7 +122,7 @@ int inspect(const std::string& shot_path, const std::string& motion_path, bool a
                       {"motion", expand_output_name(o.motion, *shot)}, {"gltf", expand_output_name(o.gltf, *shot)},
                       {"usd", expand_output_name(o.usd, *shot)}, {"compression", o.compression},
                       {"half", o.half}, {"layer_parts", o.layer_parts}, {"motion_vectors", o.motion_vectors},
-                      {"layer_vectors", o.layer_vectors}};
+                      {"layer_vectors", o.layer_vectors}, {"drop_frame", o.drop_frame}};
 
     // With --motion: what the motion file is, and whether it drives this shot (as render,
     // export and pose will check; one that does not is the command's error).

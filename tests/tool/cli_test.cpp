@@ -582,6 +582,11 @@ TEST_F(Cli, DropFrameTimeCodeAt2997) {
     const std::string ndf = exrheader("p.1800.exr");
     EXPECT_NE(ndf.find("time 00:01:00:00"), std::string::npos) << ndf;
     EXPECT_NE(ndf.find("drop frame 0"), std::string::npos) << ndf;
+    shot["outputs"]["drop_frame"] = true;
+    std::ofstream(dir / "ntsc_df.shot.json") << shot.dump();
+    const CommandResult ins = run_tool("inspect --json ntsc_df.shot.json", dir);
+    ASSERT_EQ(ins.status, 0) << ins.output;
+    EXPECT_EQ(nlohmann::json::parse(ins.output.substr(ins.output.find('{')))["outputs"]["drop_frame"], true) << ins.output;
     const CommandResult again = run_tool("render ntsc.shot.json --rest --single-part --frames 1800 --drop-frame --skip-existing -o p.####.exr", dir);
     ASSERT_EQ(again.status, 0) << again.output;
     EXPECT_NE(again.output.find("1 plate was made from other inputs or options"), std::string::npos) << again.output;
