@@ -162,9 +162,8 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     po.layer_vectors = po.motion_vectors && !po.single_part && (a.layer_vectors || shot.outputs.layer_vectors);
     po.fps = fps;
     po.drop_frame = a.drop_frame || shot.outputs.drop_frame;
-    if (po.drop_frame && !drop_frame_rate(fps))
-        return Error{"", "--drop-frame", "drop-frame time code exists at 29.97 and 59.94 fps, and the loop runs at " +
-                                              figure(fps, 6) + " fps", 2};
+    if (po.drop_frame)
+        if (Status st = drop_frame_usable(fps); !st) return st;
     po.colour_space = shot.output_space;
     if (Result<std::array<float, 8>> ch = cc->chromaticities(shot.output_space)) po.chromaticities = ch.value();
     po.software = std::string("dyntex ") + DYNTEX_VERSION;

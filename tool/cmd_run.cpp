@@ -23,6 +23,7 @@ namespace fs = std::filesystem;
 struct RunArgs {
     std::string shot, output_dir, frames, ocio_config;
     bool no_plates = false, no_gltf = false, no_usd = false, preview = false, preview_gif = false, skip_existing = false;
+    bool drop_frame = false;  ///< as render's --drop-frame
     std::uint64_t memory_limit = 0;  ///< bytes for the render (0 = what the system has available)
 };
 
@@ -67,6 +68,9 @@ int run_shot(const RunArgs& a, const GlobalOptions& g) {
         !s)
         return report(s.error());
     ShotData& shot = scene.shot;
+    // A drop-frame time code at a rate that has none, before the bake (render checks again).
+    if (a.drop_frame && !a.no_plates)
+        if (Status st = drop_frame_usable(shot.fps); !st) return report(st.error());
     // Previews' display and view before the bake, so a typo costs nothing (render checks again).
     if (!a.no_plates && (a.preview || a.preview_gif || shot.outputs.preview || shot.outputs.preview_gif))
         if (Status st = scene.colour.check_display_view(shot.display, shot.view, shot.output_space); !st)
@@ -98,6 +102,7 @@ int run_shot(const RunArgs& a, const GlobalOptions& g) {
         req.preview_gif = a.preview_gif || shot.outputs.preview_gif;
         req.skip_existing = a.skip_existing;
         req.memory_limit = a.memory_limit;
+        req.drop_frame = a.drop_frame;
         if (Status s = profile.stage("plates", [&] { return render_stage(scene, baked.motion, req, g); }); !s)
             return report(s.error());
     }
@@ -142,6 +147,7 @@ void add_run_command(CLI::App& app, GlobalOptions& g) {
     cmd->add_flag("--no-gltf", a->no_gltf, "skip the glTF export");
     cmd->add_flag("--no-usd", a->no_usd, "skip the USD export");
     cmd->add_flag("--preview", a->preview, "also write display-referred PNG previews of the plates");
+    cmd->add_flag("--drop-frame", a->drop_frame, "SMPTE drop-frame time code in the plates (29.97 and 59.94 fps; as render's)");
     cmd->add_flag("--preview-gif", a->preview_gif, "also the previews as one looping animated GIF (preview/<plate name>.gif)");
     cmd->add_flag("--skip-existing", a->skip_existing, "keep plates that are already complete and valid");
     cmd->add_option("--memory-limit", a->memory_limit, "the most memory the render may use, e.g. 8GB (as render's)")

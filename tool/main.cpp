@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "command.hpp"
+#include "dyntex/core/shot.hpp"
 
 namespace dyntex::tool {
 
@@ -77,6 +78,11 @@ Result<std::vector<double>> parse_times(const std::string& text, const std::stri
     }
     if (ts.empty()) return Error{"", option, "give at least one time", 2};
     return ts;
+}
+
+Status drop_frame_usable(double fps) {
+    if (drop_frame_rate(fps)) return {};
+    return Error{"", "--drop-frame", "drop-frame time code exists at 29.97 and 59.94 fps, and the loop runs at " + figure(fps, 6) + " fps", 2};
 }
 
 Result<std::vector<long>> parse_frame_list(const std::string& text, const std::string& option, long max_frames) {

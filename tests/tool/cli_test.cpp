@@ -576,6 +576,9 @@ TEST_F(Cli, DropFrameTimeCodeAt2997) {
     shot["outputs"].erase("drop_frame");
     std::ofstream(dir / "ntsc.shot.json") << shot.dump();
     EXPECT_EQ(run_tool("render " + example_path("grass", "grass.shot.json") + " --rest --frames 1 --drop-frame -o q.####.exr", dir).status, 2);
+    // run says so before it bakes, and writes nothing.
+    EXPECT_EQ(run_tool("run " + example_path("grass", "grass.shot.json") + " --drop-frame --output-dir out", dir).status, 2);
+    EXPECT_FALSE(fs::exists(dir / "out"));
     ASSERT_EQ(run_tool("-q render ntsc.shot.json --rest --single-part --frames 1800 -o p.####.exr", dir).status, 0);
     // OpenEXR's own exrheader reads the time code.
     auto exrheader = [&](const std::string& file) { return run_shell("exrheader '" + (dir / file).string() + "'").output; };
