@@ -191,7 +191,9 @@ TEST(GltfWriter, GlbAndGltfStructure) {
         for (const auto& n : model.nodes)
             if (n.mesh >= 0) {
                 EXPECT_EQ(n.extras.Has("dyntex:layer"), n.name == "back_ground___") << n.name;
-                if (n.name == "back_ground___") EXPECT_EQ(n.extras.Get("dyntex:layer").Get<std::string>(), "back ground \u00e9");
+                if (n.name == "back_ground___") {
+                    EXPECT_EQ(n.extras.Get("dyntex:layer").Get<std::string>(), "back ground \u00e9");
+                }
             }
         // The groups that composite as one picture, as the plates' dyntex:layerGroups.
         ASSERT_TRUE(model.scenes[0].extras.Has("dyntex:layerGroups"));
