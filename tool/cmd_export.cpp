@@ -37,8 +37,7 @@ int run_export(const ExportArgs& a, const GlobalOptions& g) {
     if (Status st = check_export_extension(a.output); !st) return report(st.error());
     auto scene = load_shot_scene(a.shot);
     if (!scene) return report(scene.error());
-    layer_notes(g, scene->shot.layers_path, scene->stack.notes);
-    layer_notes(g, rig_file(scene->shot), scene->rig_notes);
+    scene_notes(g, *scene);
     std::optional<Motion> motion;
     if (!a.motion.empty()) {
         auto m = load_motion_for(a.motion, scene->shot.rig);

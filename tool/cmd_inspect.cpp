@@ -42,8 +42,7 @@ int inspect(const std::string& shot_path, const std::string& motion_path, bool a
         if (!cc) return report(cc.error());
         if (Status st = check_shot_spaces(*shot, *cc); !st) return report(st.error());
         if (shot->outputs.preview || shot->outputs.preview_gif)
-            if (Status st = cc->check_display_view(shot->display, shot->view, shot->output_space); !st)
-                return report(Error{shot->shot_file, st.error().where, st.error().message});
+            if (Status st = check_shot_previews(*shot, *cc); !st) return report(st.error());
         auto stack = load_layer_stack(*shot, *cc, /*check_flattened=*/true);
         if (!stack) return report(stack.error());
         out["canvas"] = {stack->canvas_width, stack->canvas_height};

@@ -48,8 +48,7 @@ int run_render(const RenderArgs& a, const GlobalOptions& g) {
     }
     Result<ShotScene> scene = load_shot_scene(a.shot, a.ocio_config);
     if (!scene) return report(scene.error());
-    layer_notes(g, scene->shot.layers_path, scene->stack.notes);
-    layer_notes(g, rig_file(scene->shot), scene->rig_notes);
+    scene_notes(g, *scene);
     Motion motion;
     if (a.rest) {
         motion.source = "rest";
@@ -234,8 +233,7 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     const bool preview = a.preview || shot.outputs.preview || preview_gif;
     // The previews' display and view are checked before any frame is rendered: the shot's error.
     if (preview)
-        if (Status st = cc->check_display_view(shot.display, shot.view, shot.output_space); !st)
-            return Error{shot.shot_file, st.error().where, st.error().message};
+        if (Status st = check_shot_previews(shot, *cc); !st) return st;
     // preview/<plate file name>.png beside the plates.
     auto preview_png = [&](int frame) {
         const fs::path p(expand_frame_pattern(pattern, frame));

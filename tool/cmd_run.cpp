@@ -61,8 +61,7 @@ int run_shot(const RunArgs& a, const GlobalOptions& g) {
             auto loaded = load_shot_scene(a.shot, a.ocio_config);
             if (!loaded) return loaded.error();
             scene = std::move(loaded.value());
-            layer_notes(g, scene.shot.layers_path, scene.stack.notes);
-            layer_notes(g, rig_file(scene.shot), scene.rig_notes);
+            scene_notes(g, scene);
             return {};
         });
         !s)
@@ -73,8 +72,7 @@ int run_shot(const RunArgs& a, const GlobalOptions& g) {
         if (Status st = drop_frame_usable(shot.fps); !st) return report(st.error());
     // Previews' display and view before the bake, so a typo costs nothing (render checks again).
     if (!a.no_plates && (a.preview || a.preview_gif || shot.outputs.preview || shot.outputs.preview_gif))
-        if (Status st = scene.colour.check_display_view(shot.display, shot.view, shot.output_space); !st)
-            return report(Error{shot.shot_file, st.error().where, st.error().message});
+        if (Status st = check_shot_previews(shot, scene.colour); !st) return report(st.error());
     if (!a.output_dir.empty()) shot.outputs.directory = fs::absolute(a.output_dir).lexically_normal().string();
     const fs::path dir(shot.outputs.directory);
     auto output = [&](const std::string& pattern) { return (dir / expand_output_name(pattern, shot)).string(); };

@@ -50,7 +50,7 @@ bool parse_number(const std::string& s, long& v);
 /// A command-line number check: finite (CLI11's ranges let "nan" through) and in [lo, hi], or
 /// (lo, hi] with `above_lo`; the message says so in figures ("above 0 and at most 3600").
 CLI::Validator number_in(double lo, double hi, bool above_lo = false);
-/// --drop-frame at a loop of `fps`: a usage error unless it is 29.97 or 59.94 (drop_frame_rate).
+/// --drop-frame at a loop of `fps`: a usage error unless it is 29.97 or 59.94 (drop_frame_refusal).
 Status drop_frame_usable(double fps);
 /// "t1,t2,..." in seconds, or a usage error (exit 2) at `option`.
 Result<std::vector<double>> parse_times(const std::string& text, const std::string& option);

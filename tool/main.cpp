@@ -81,12 +81,13 @@ Result<std::vector<double>> parse_times(const std::string& text, const std::stri
 }
 
 Status drop_frame_usable(double fps) {
-    if (drop_frame_rate(fps)) return {};
-    return Error{"", "--drop-frame", "drop-frame time code exists at 29.97 and 59.94 fps, and the loop runs at " + figure(fps, 6) + " fps", 2};
+    if (const std::string why = drop_frame_refusal(fps); !why.empty()) return Error{"", "--drop-frame", why, 2};
+    return {};
 }
 
 Result<std::vector<long>> parse_frame_list(const std::string& text, const std::string& option, long max_frames) {
     auto bad = [&](const std::string& why) { return Error{"", option + " " + text, why, 2}; };
+    const std::string forms = " (use 1001-1240, 1001-1240x2 or 1001,1005)";
     auto frame = [](const std::string& s, long& f) {
         return parse_number(s, f) && f >= std::numeric_limits<int>::min() && f <= std::numeric_limits<int>::max();
     };
@@ -96,14 +97,14 @@ Result<std::vector<long>> parse_frame_list(const std::string& text, const std::s
         const std::size_t dash = item.find('-', 1);
         long a = 0, b = 0, step = 1;
         if (dash == std::string::npos) {
-            if (!frame(item, a)) return bad("'" + item + "' is not a frame number (use 1001-1240, 1001-1240x2 or 1001,1005)");
+            if (!frame(item, a)) return bad("'" + item + "' is not a frame number" + forms);
             b = a;
         } else {
             const std::string last = item.substr(dash + 1);
             const std::size_t x = last.find('x');
             if (!frame(item.substr(0, dash), a) || !frame(last.substr(0, x), b) ||
                 (x != std::string::npos && !parse_number(last.substr(x + 1), step)))
-                return bad("cannot read '" + item + "' (use 1001-1240, 1001-1240x2 or 1001,1005)");
+                return bad("cannot read '" + item + "'" + forms);
             if (step <= 0) return bad("'" + item + "' steps by " + std::to_string(step) + ": a step is at least 1");
             if (b < a) return bad("'" + item + "' is an empty range");
         }

@@ -7,10 +7,16 @@
 #include "dyntex/formats/motion_json.hpp"
 #include "dyntex/formats/shot_json.hpp"
 #include "dyntex/rig/regions.hpp"
+#include "command.hpp"
 
 namespace dyntex::tool {
 
 std::string rig_file(const ShotData& s) { return s.rig_path.empty() ? s.shot_file : s.rig_path; }
+
+void scene_notes(const GlobalOptions& g, const ShotScene& scene) {
+    layer_notes(g, scene.shot.layers_path, scene.stack.notes);
+    layer_notes(g, rig_file(scene.shot), scene.rig_notes);
+}
 
 std::string rig_fit_note(const ShotData& s, const LayerStack& stack, const std::vector<LayerRegionReport>& regions) {
     long paint = 0, along = 0;
@@ -94,6 +100,12 @@ Status check_shot_spaces(const ShotData& s, const ColourConfig& cc) {
     for (const auto& [space, pointer] : {std::pair{s.working_space, "/colour/working_space"}, std::pair{s.output_space, "/colour/output_space"}})
         if (!cc.has_space(space))
             return Error{s.shot_file, pointer, "colour space '" + space + "' is not in the OCIO config " + cc.path()};
+    return {};
+}
+
+Status check_shot_previews(const ShotData& s, const ColourConfig& cc) {
+    if (Status st = cc.check_display_view(s.display, s.view, s.output_space); !st)
+        return Error{s.shot_file, st.error().where, st.error().message};
     return {};
 }
 

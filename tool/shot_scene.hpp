@@ -23,6 +23,11 @@ struct ShotScene {
     std::vector<std::string> rig_notes;  ///< rig_fit_note(), for the rig file (rig_file())
 };
 
+struct GlobalOptions;
+/// The notes a loaded scene has for its reader: what the layer reader skipped or approximated
+/// (on the layers file) and whether the rig follows the painting (on the rig file).
+void scene_notes(const GlobalOptions& g, const ShotScene& scene);
+
 /// The file the shot's rig came from: its rig file, or the shot when the rig is inline.
 std::string rig_file(const ShotData& shot);
 
@@ -41,6 +46,10 @@ Status check_rig_fits_layers(const ShotData& shot, const LayerStack& stack);
 /// The shot's working and output colour spaces are in the config (the shot's error at
 /// /colour/working_space or /colour/output_space, not the painting's).
 Status check_shot_spaces(const ShotData& shot, const ColourConfig& cc);
+
+/// The previews' display and view are in the config and OCIO can apply them to the output space
+/// (ColourConfig::check_display_view): the shot's error at /colour/display or /colour/view.
+Status check_shot_previews(const ShotData& shot, const ColourConfig& cc);
 
 /// Loads the shot, its OCIO config (`ocio_override`, else the shot's colour.ocio_config, else
 /// $OCIO, else dyntex's own), checks that the working and output spaces exist in it, reads the

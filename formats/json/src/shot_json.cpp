@@ -513,10 +513,8 @@ Result<ShotData> load_shot(const std::string& path) {
         o.preview = j.value("preview", o.preview);
         o.preview_gif = j.value("preview_gif", o.preview_gif);
         o.drop_frame = j.value("drop_frame", o.drop_frame);
-        if (o.drop_frame && !drop_frame_rate(shot.fps))
-            return Error{path, "/outputs/drop_frame",
-                         "drop-frame time code exists at 29.97 and 59.94 fps (30000/1001, 60000/1001), and the loop runs at " +
-                             figure(shot.fps, 6) + " fps"};
+        if (const std::string why = drop_frame_refusal(shot.fps); o.drop_frame && !why.empty())
+            return Error{path, "/outputs/drop_frame", why};
     }
     return shot;
 }

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "dyntex/core/rig.hpp"
+#include "dyntex/core/status.hpp"
 #include "dyntex/core/walk_params.hpp"
 #include "dyntex/core/wind_params.hpp"
 
@@ -79,6 +80,13 @@ struct ShotData {
 /// and 60000/1001 (59.94).
 inline bool drop_frame_rate(double fps) {
     return std::abs(fps - 30000.0 / 1001) < 1e-3 || std::abs(fps - 60000.0 / 1001) < 1e-3;
+}
+/// Why a loop of `fps` cannot have drop-frame time code (the shot's and the command line's
+/// message), or "" when it can.
+inline std::string drop_frame_refusal(double fps) {
+    if (drop_frame_rate(fps)) return {};
+    return "drop-frame time code exists at 29.97 and 59.94 fps (30000/1001, 60000/1001), and the loop runs at " +
+           figure(fps, 6) + " fps";
 }
 
 }  // namespace dyntex
