@@ -61,6 +61,14 @@ protected:
         fs::create_directories(dir);
     }
     void TearDown() override { fs::remove_all(dir); }
+    // <stem>.shot.json in dir: the grass example with `rig` (a changed copy of its rig) as its
+    // rig, written beside it as <stem>.rig.json.
+    void write_grass_with_rig(const std::string& stem, const nlohmann::json& rig) const {
+        nlohmann::json shot = example_shot("grass", "grass.shot.json");
+        shot["rig"] = stem + ".rig.json";
+        std::ofstream(dir / (stem + ".shot.json")) << shot.dump();
+        std::ofstream(dir / (stem + ".rig.json")) << rig.dump();
+    }
     // Every file below dir, to show that a failed command created nothing.
     std::vector<std::string> listing() const {
         std::vector<std::string> out;
@@ -291,14 +299,11 @@ TEST_F(Cli, RunAgainKeepsItsOwnPlates) {
 // their pointer; A0 of 1e300 wrote a motion of 1e300 px. bake writes no motion. (bake_stage
 // and write_motion still refuse a non-finite solve, naming the bone: MotionJson.NonFiniteValuesAreRefused.)
 TEST_F(Cli, GroupParametersOutsideAnyPhysicalRangeAreRefused) {
-    nlohmann::json shot = example_shot("grass", "grass.shot.json");
-    shot["rig"] = "wild.rig.json";
-    std::ofstream(dir / "wild.shot.json") << shot.dump();
     for (const auto& [key, value] : std::vector<std::pair<std::string, double>>{
              {"f0", 1e300}, {"f0", 1e-300}, {"tau0", 1e300}, {"A0", 1e300}}) {
         nlohmann::json rig = example_json("grass", "grass.rig.json");
         rig["groups"][0][key] = value;
-        std::ofstream(dir / "wild.rig.json") << rig.dump();
+        write_grass_with_rig("wild", rig);
         const CommandResult r = run_tool("bake wild.shot.json -o wild.motion.json", dir);
         EXPECT_EQ(r.status, 1) << key << " " << r.output;
         EXPECT_NE(r.output.find("wild.rig.json: /groups/0/" + key + ": Expected number"), std::string::npos) << r.output;
@@ -307,12 +312,12 @@ TEST_F(Cli, GroupParametersOutsideAnyPhysicalRangeAreRefused) {
     // At the bounds' far ends the solve stays finite.
     nlohmann::json rig = example_json("grass", "grass.rig.json");
     for (auto& group : rig["groups"]) { group["f0"] = 1000; group["tau0"] = 10000; group["A0"] = 10; }
-    std::ofstream(dir / "wild.rig.json") << rig.dump();
+    write_grass_with_rig("wild", rig);
     const CommandResult far = run_tool("bake wild.shot.json -o wild.motion.json", dir);
     EXPECT_EQ(far.status, 0) << far.output;
     EXPECT_NE(far.output.find("sway beyond the linear beam's range"), std::string::npos) << far.output;
     // A wind past any hurricane is the schema's error, at its place.
-    shot["rig"] = example_path("grass", "grass.rig.json");
+    nlohmann::json shot = example_shot("grass", "grass.shot.json");
     shot["wind"]["mean_speed"] = 1e300;
     std::ofstream(dir / "gale.shot.json") << shot.dump();
     const CommandResult gale = run_tool("bake gale.shot.json -o gale.motion.json", dir);
@@ -324,12 +329,9 @@ TEST_F(Cli, GroupParametersOutsideAnyPhysicalRangeAreRefused) {
 // by the schema beyond a million px (1e308 made region building allocate without end), and by
 // render, export and inspect beyond the canvas's own size.
 TEST_F(Cli, RigNodesFarOffTheCanvasAreRefused) {
-    nlohmann::json shot = example_shot("grass", "grass.shot.json");
-    shot["rig"] = "far.rig.json";
-    std::ofstream(dir / "far.shot.json") << shot.dump();
     nlohmann::json rig = example_json("grass", "grass.rig.json");
     rig["nodes"][3]["pos"][0] = 1280 * 3;  // the canvas is 1280 x 720
-    std::ofstream(dir / "far.rig.json") << rig.dump();
+    write_grass_with_rig("far", rig);
     for (const char* cmd : {"render far.shot.json --rest --frames 1001 -o p.####.exr", "export far.shot.json --rest -o p.glb",
                             "inspect far.shot.json"}) {
         const CommandResult r = run_tool(cmd, dir);
@@ -338,7 +340,7 @@ TEST_F(Cli, RigNodesFarOffTheCanvasAreRefused) {
         EXPECT_NE(r.output.find("is further off the 1280x720 canvas than its own size"), std::string::npos) << r.output;
     }
     rig["nodes"][3]["pos"][0] = 1e308;
-    std::ofstream(dir / "far.rig.json") << rig.dump();
+    write_grass_with_rig("far", rig);
     const CommandResult r = run_tool("bake far.shot.json -o m.motion.json", dir);
     EXPECT_EQ(r.status, 1) << r.output;
     EXPECT_NE(r.output.find("far.rig.json: /nodes/3/pos/0"), std::string::npos) << r.output;
@@ -409,15 +411,12 @@ TEST_F(Cli, InspectSaysHowLongAWalkIs) {
 // A rig whose bones name a layer the painting lacks (renamed in Photoshop, or a typo) is refused
 // by the commands that draw it, naming the layer meant, or listing the painting's layers.
 TEST_F(Cli, ARigLayerThePaintingLacksIsNamed) {
-    nlohmann::json shot = example_shot("grass", "grass.shot.json");
-    shot["rig"] = "typo.rig.json";
-    std::ofstream(dir / "typo.shot.json") << shot.dump();
     for (const auto& [name, says] : std::vector<std::pair<std::string, std::string>>{
              {"grass_bak", "(did you mean 'grass_back'?)"}, {"trees", "its layers: 'background', 'grass_back', 'grass_front'"}}) {
         nlohmann::json rig = example_json("grass", "grass.rig.json");
         for (auto& b : rig["bones"])
             if (b.value("layer", "") == "grass_back") b["layer"] = name;
-        std::ofstream(dir / "typo.rig.json") << rig.dump();
+        write_grass_with_rig("typo", rig);
         for (const char* cmd : {"inspect typo.shot.json", "render typo.shot.json --rest --frames 1001 -o p.####.exr"}) {
             const CommandResult r = run_tool(cmd, dir);
             EXPECT_EQ(r.status, 1) << cmd << ": " << r.output;
@@ -530,10 +529,7 @@ TEST_F(Cli, ARigOfAnotherSizeOfPaintingIsNoted) {
     for (const double k : {1.9, 0.5}) {
         nlohmann::json rig = example_json("grass", "grass.rig.json");
         for (auto& n : rig["nodes"]) n["pos"] = {n["pos"][0].get<double>() * k, n["pos"][1].get<double>() * k};
-        std::ofstream(dir / "other.rig.json") << rig.dump();
-        nlohmann::json shot = example_shot("grass", "grass.shot.json");
-        shot["rig"] = "other.rig.json";
-        std::ofstream(dir / "other.shot.json") << shot.dump();
+        write_grass_with_rig("other", rig);
         const CommandResult ins = run_tool("inspect other.shot.json", dir);
         ASSERT_EQ(ins.status, 0) << ins.output;
         EXPECT_NE(ins.output.find("note     " + (dir / "other.rig.json").string() +
