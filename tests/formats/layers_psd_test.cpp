@@ -995,6 +995,28 @@ TEST(LayersPsd, LayersThatDoNotAddUpToTheFlattenedPictureAreReported) {
     EXPECT_FALSE(any_note(*blank, "do not add up"));
 }
 
+// Not every program flattens onto white: psd-tools' third-party cactus_top.psd has an opaque
+// flattened picture that is black where its one visible layer is transparent (its first
+// column). Its layers add up to that picture on black, so there is no note.
+TEST(LayersPsd, APictureFlattenedOntoBlackAddsUp) {
+    LayerReadOptions o;
+    o.check_flattened = true;
+    auto r = load("third-party-psds__cactus_top.psd", o);
+    ASSERT_TRUE(r) << r.error().to_string();
+    ASSERT_EQ(r->composite.width, 16);
+    const Layer* visible = nullptr;
+    for (const Layer& l : r->layers)
+        if (l.visible) visible = &l;
+    ASSERT_NE(visible, nullptr);
+    EXPECT_EQ(visible->name, "Layer 1");
+    for (int y = 0; y < 16; ++y) {
+        EXPECT_EQ(visible->image.at(0, y)[3], 0.0f) << y;
+        EXPECT_EQ(r->composite.at(0, y)[3], 1.0f) << y;
+        for (int c = 0; c < 3; ++c) EXPECT_EQ(r->composite.at(0, y)[c], 0.0f) << y;
+    }
+    EXPECT_FALSE(any_note(*r, "do not add up"));
+}
+
 // colour.blend "painting" asks for the layers in the art's encoded space, but a 32-bit file is
 // linear light (Photoshop blends it linearly): with float_working_space set it stays linear, the
 // same pixels as an ordinary read, while 8-bit art does go to the encoded space.

@@ -320,7 +320,8 @@ std::optional<BlendMode> blend_of_key(const std::string& key) {
 /// (layer effects, adjustment layers, vector masks on pixel layers, unsupported blend modes), so
 /// the rest plate will not look like the painting. A note says how much differs and where.
 /// Photoshop flattens a document without transparency onto white, so the layers are too when
-/// the picture is opaque everywhere.
+/// the picture is opaque everywhere; other painting programs flatten onto black, which is tried
+/// when white does not match.
 Status check_flattened(LayerStack& stack, const ColourConfig& cc, const std::string& blend_space) {
     const ImageRGBA& file_picture = stack.composite;
     const auto npx = static_cast<std::size_t>(stack.canvas_width) * static_cast<std::size_t>(stack.canvas_height);
@@ -333,61 +334,83 @@ Status check_flattened(LayerStack& stack, const ColourConfig& cc, const std::str
     // and blended them with it (a screen or add layer over the white is white).
     bool opaque = true;
     for (std::size_t i = 0; i < npx && opaque; ++i) opaque = ref.pixels[i * 4 + 3] >= 0.999f;
-    ImageRGBA ours;
-    ours.width = stack.canvas_width;
-    ours.height = stack.canvas_height;
-    ours.pixels.assign(npx * 4, opaque ? 1.0f : 0.0f);
-    // Layer by layer, so that only one converted copy is held at a time (a painting's layers can
-    // be gigabytes).
-    Layer enc;
-    Status failed;
-    composite_stack(stack, ours, [&](std::size_t i) -> const Layer* {
-        if (!convert || !failed) return nullptr;
-        enc = stack.layers[i];
-        if (Status st = cc.convert(enc.image, stack.working_space, blend_space); !st) {
-            failed = st;
-            enc.visible = false;
-        }
-        return &enc;
-    });
-    if (!failed) return failed;
-    constexpr float kTolerance = 3.0f / 255;  // the file's 8-bit rounding and blend-space subtleties
-    std::size_t differ = 0;
-    float worst = 0;
-    int wx = 0, wy = 0, x0 = stack.canvas_width, y0 = stack.canvas_height, x1 = -1, y1 = -1;
-    const int W = stack.canvas_width, H = stack.canvas_height;
-    for (int y = 0; y < H; ++y)
-        for (int x = 0; x < W; ++x) {
-            const float* a = ours.at(x, y);
-            const float* b = ref.at(x, y);
-            float d = 0;
-            for (int c = 0; c < 4; ++c) {
-                const float dc = std::abs(a[c] - b[c]);
-                if (dc <= kTolerance || dc <= d) continue;
-                // An anti-aliased edge (vector masks, shapes): Photoshop's coverage of a pixel the
-                // edge crosses is its own, not ours. Where the difference is within the range of
-                // our picture around the pixel (3 x 3), it is that edge, not something missing.
-                float lo = a[c], hi = a[c];
-                for (int ny = std::max(0, y - 1); ny <= std::min(H - 1, y + 1); ++ny)
-                    for (int nx = std::max(0, x - 1); nx <= std::min(W - 1, x + 1); ++nx) {
-                        const float v = ours.at(nx, ny)[c];
-                        lo = std::min(lo, v), hi = std::max(hi, v);
-                    }
-                if (b[c] >= lo - kTolerance && b[c] <= hi + kTolerance && hi - lo > 0.25f) continue;
-                d = dc;
+    // The layers composited onto a backdrop of colour `matte` (alpha 1) or, without one, onto
+    // transparency. Layer by layer, so that only one converted copy is held at a time (a
+    // painting's layers can be gigabytes).
+    auto composite = [&](std::optional<float> matte, ImageRGBA& ours) -> Status {
+        ours.width = stack.canvas_width;
+        ours.height = stack.canvas_height;
+        ours.pixels.assign(npx * 4, matte ? *matte : 0.0f);
+        if (matte)
+            for (std::size_t i = 0; i < npx; ++i) ours.pixels[i * 4 + 3] = 1.0f;
+        Layer enc;
+        Status failed;
+        composite_stack(stack, ours, [&](std::size_t i) -> const Layer* {
+            if (!convert || !failed) return nullptr;
+            enc = stack.layers[i];
+            if (Status st = cc.convert(enc.image, stack.working_space, blend_space); !st) {
+                failed = st;
+                enc.visible = false;
             }
-            if (d <= kTolerance) continue;
-            ++differ;
-            if (d > worst) worst = d, wx = x, wy = y;
-            x0 = std::min(x0, x), y0 = std::min(y0, y), x1 = std::max(x1, x), y1 = std::max(y1, y);
-        }
-    if (differ * 1000 <= npx) return {};  // a few stray pixels: not worth a word
+            return &enc;
+        });
+        return failed;
+    };
+    constexpr float kTolerance = 3.0f / 255;  // the file's 8-bit rounding and blend-space subtleties
+    struct Differences {
+        std::size_t count = 0;
+        float worst = 0;
+        int wx = 0, wy = 0, x0 = 0, y0 = 0, x1 = -1, y1 = -1;
+    };
+    const int W = stack.canvas_width, H = stack.canvas_height;
+    auto differences = [&](const ImageRGBA& ours) {
+        Differences r;
+        r.x0 = W, r.y0 = H;
+        for (int y = 0; y < H; ++y)
+            for (int x = 0; x < W; ++x) {
+                const float* a = ours.at(x, y);
+                const float* b = ref.at(x, y);
+                float d = 0;
+                for (int c = 0; c < 4; ++c) {
+                    const float dc = std::abs(a[c] - b[c]);
+                    if (dc <= kTolerance || dc <= d) continue;
+                    // An anti-aliased edge (vector masks, shapes): Photoshop's coverage of a pixel
+                    // the edge crosses is its own, not ours. Where the difference is within the
+                    // range of our picture around the pixel (3 x 3), it is that edge, not
+                    // something missing.
+                    float lo = a[c], hi = a[c];
+                    for (int ny = std::max(0, y - 1); ny <= std::min(H - 1, y + 1); ++ny)
+                        for (int nx = std::max(0, x - 1); nx <= std::min(W - 1, x + 1); ++nx) {
+                            const float v = ours.at(nx, ny)[c];
+                            lo = std::min(lo, v), hi = std::max(hi, v);
+                        }
+                    if (b[c] >= lo - kTolerance && b[c] <= hi + kTolerance && hi - lo > 0.25f) continue;
+                    d = dc;
+                }
+                if (d <= kTolerance) continue;
+                ++r.count;
+                if (d > r.worst) r.worst = d, r.wx = x, r.wy = y;
+                r.x0 = std::min(r.x0, x), r.y0 = std::min(r.y0, y), r.x1 = std::max(r.x1, x), r.y1 = std::max(r.y1, y);
+            }
+        return r;
+    };
+    // A few stray pixels are not worth a word.
+    auto matches = [&](const Differences& d) { return d.count * 1000 <= npx; };
+    ImageRGBA ours;
+    if (Status st = composite(opaque ? std::optional<float>(1.0f) : std::nullopt, ours); !st) return st;
+    Differences diff = differences(ours);
+    if (!matches(diff) && opaque) {
+        if (Status st = composite(0.0f, ours); !st) return st;
+        if (Differences on_black = differences(ours); on_black.count < diff.count) diff = on_black;
+    }
+    if (matches(diff)) return {};
     char share[32];
-    std::snprintf(share, sizeof share, "%.1f", 100.0 * static_cast<double>(differ) / static_cast<double>(npx));
+    std::snprintf(share, sizeof share, "%.1f", 100.0 * static_cast<double>(diff.count) / static_cast<double>(npx));
     stack.notes.push_back("the layers do not add up to the file's flattened picture: " + std::string(share) +
-                          " % of the canvas differs, by up to " + std::to_string(static_cast<int>(std::lround(worst * 255))) +
-                          "/255 (at " + std::to_string(wx) + "," + std::to_string(wy) + "; within " + std::to_string(x0) + "," +
-                          std::to_string(y0) + "-" + std::to_string(x1 + 1) + "," + std::to_string(y1 + 1) +
+                          " % of the canvas differs, by up to " + std::to_string(static_cast<int>(std::lround(diff.worst * 255))) +
+                          "/255 (at " + std::to_string(diff.wx) + "," + std::to_string(diff.wy) + "; within " +
+                          std::to_string(diff.x0) + "," + std::to_string(diff.y0) + "-" + std::to_string(diff.x1 + 1) + "," +
+                          std::to_string(diff.y1 + 1) +
                           "), so the rest plate will not look like the painting. Likely: layer effects, adjustment "
                           "layers, vector masks or blend modes dyntex does not draw (rasterise or merge them in Photoshop), "
                           "or a file saved without Maximize Compatibility");
