@@ -68,6 +68,9 @@ Status export_stage(const ExportScene& s, const ExportRequest& req, const Global
     if (Status st = check_export_extension(req.output); !st) return st;
     const std::string ext = lower_extension(req.output);
     const bool usd = ext == ".usda" || ext == ".usdz";
+    // An interrupted export's temporaries (hidden, beside the output) are cleared.
+    if (const int stale = remove_stale_temporaries(req.output); stale > 0)
+        info(g, "export: removed " + count(stale, "temporary an interrupted export left", "temporaries an interrupted export left"));
     Status st = usd ? write_usda(s, req.output, req.usd_mode == "pointcache" ? UsdMode::PointCache : UsdMode::Skel)
                     : write_gltf(s, req.output);
     if (!st) return st;

@@ -69,3 +69,40 @@ TEST(AtomicFile, OnlyThisMachinesDeadWritersTemporariesAreRemoved) {
     for (const auto& [name, removed] : files) EXPECT_EQ(fs::exists(dir / name), !removed) << name;
     fs::remove_all(dir);
 }
+
+// A set of files (a .usda or .gltf and its textures) appears under its final names only on
+// commit(), in the order given; dropped uncommitted, it leaves nothing. The folder of a writer
+// that died is a stale temporary like a file.
+TEST(AtomicFile, AFileSetAppearsWholeOrNotAtAll) {
+    const fs::path dir = fs::temp_directory_path() / "dyntex_atomic_file_set";
+    fs::remove_all(dir);
+    const std::string target = (dir / "out" / "cards.usda").string();
+    {
+        Result<TemporaryFileSet> set = TemporaryFileSet::beside(target);
+        ASSERT_TRUE(set) << set.error().to_string();
+        ASSERT_TRUE(set->write("cards_leaf.png", "png"));
+        EXPECT_FALSE(fs::exists(dir / "out" / "cards_leaf.png"));
+    }
+    ASSERT_TRUE(fs::is_directory(dir / "out"));
+    EXPECT_TRUE(fs::is_empty(dir / "out"));
+    {
+        Result<TemporaryFileSet> set = TemporaryFileSet::beside(target);
+        ASSERT_TRUE(set);
+        ASSERT_TRUE(set->write("cards_leaf.png", "png"));
+        ASSERT_TRUE(set->write("cards.usda", "#usda 1.0"));
+        ASSERT_TRUE(set->commit({"cards_leaf.png", "cards.usda"}));
+    }
+    std::vector<std::string> names;
+    for (const auto& e : fs::directory_iterator(dir / "out")) names.push_back(e.path().filename().string());
+    std::sort(names.begin(), names.end());
+    EXPECT_EQ(names, (std::vector<std::string>{"cards.usda", "cards_leaf.png"}));
+    // A dead writer's folder (this machine, its pid gone) is removed with its files.
+    const std::string mine = fs::path(temporary_path_for(target)).filename().string();
+    const std::string dead_name = mine.substr(0, mine.find('-' + std::to_string(getpid()) + '-')) + "-" +
+                                  std::to_string(dead_pid()) + "-0.usda";
+    fs::create_directories(dir / "out" / dead_name);
+    std::ofstream(dir / "out" / dead_name / "cards_leaf.png") << "x";
+    EXPECT_EQ(remove_stale_temporaries(target), 1);
+    EXPECT_FALSE(fs::exists(dir / "out" / dead_name));
+    fs::remove_all(dir);
+}

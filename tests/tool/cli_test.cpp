@@ -594,6 +594,33 @@ TEST_F(Cli, DropFrameTimeCodeAt2997) {
     EXPECT_NE(df.find("drop frame 1"), std::string::npos) << df;
 }
 
+// An export that cannot finish (here: no file may grow past 40 KB, and a grass texture is 69 KB)
+// fails naming the file and leaves none of its files: the textures it did write are not left
+// beside a .usda or .gltf that was never written.
+TEST_F(Cli, AnExportThatCannotFinishLeavesNoFiles) {
+    const std::string shot = example_path("grass", "grass.shot.json");
+    for (const char* out : {"g.usda", "g.gltf"}) {
+        const CommandResult r = run_shell("cd '" + dir.string() + "' && trap '' XFSZ && ulimit -f 80 && '" +
+                                          std::string(DYNTEX_TOOL) + "' -q export '" + shot + "' --rest -o out/" + out);
+        EXPECT_EQ(r.status, 1) << out << ": " << r.output;
+        EXPECT_NE(r.output.find("out/g_grass_back.png: write failed: File too large"), std::string::npos) << r.output;
+        EXPECT_TRUE(fs::is_directory(dir / "out"));
+        EXPECT_EQ(listing(), std::vector<std::string>{(dir / "out").string()}) << out;
+    }
+    // Without the limit, the same export writes them all, and clears what an export killed
+    // half way left (its private folder, named after a process that is gone).
+    const std::string dead_pid = run_shell("sh -c 'echo $$'").output;
+    const fs::path left = dir / "out" / (".g.tmp-" + dead_pid.substr(0, dead_pid.find('\n')) + "-0.usda");
+    fs::create_directories(left);
+    std::ofstream(left / "g_grass_back.png") << "half";
+    const CommandResult ok = run_tool("export '" + shot + "' --rest -o out/g.usda", dir);
+    ASSERT_EQ(ok.status, 0) << ok.output;
+    EXPECT_NE(ok.output.find("export: removed 1 temporary an interrupted export left"), std::string::npos) << ok.output;
+    EXPECT_FALSE(fs::exists(left));
+    EXPECT_TRUE(fs::exists(dir / "out" / "g.usda"));
+    EXPECT_TRUE(fs::exists(dir / "out" / "g_grass_back.png"));
+}
+
 // Output kinds go by the extension whatever its case (export refused X.GLB, which the glTF writer
 // and USD both take); an unknown one is still a usage error.
 TEST_F(Cli, ExportExtensionsInAnyCase) {

@@ -331,31 +331,21 @@ Status write_gltf(const ExportScene& scene, const std::string& path) {
             return Error{path, "", "tinygltf could not serialise the model"};
         return write_file_atomic(path, os.str());
     }
-    // .gltf + .bin + PNGs: written into a private temporary folder beside the target, then
-    // renamed into place (the .gltf last, so a reader never sees it before its resources).
-    if (Status st = make_parent_dirs(path); !st) return st;
-    const fs::path tmpdir = fs::path(temporary_path_for(path) + ".d");
-    std::error_code ec;
-    fs::create_directories(tmpdir, ec);
-    if (ec) return Error{tmpdir.string(), "", "cannot create temporary folder: " + ec.message()};
-    auto fail = [&](Error e) -> Status { fs::remove_all(tmpdir, ec); return e; };
-    const fs::path tmp_gltf = tmpdir / p.filename();
-    if (!writer.WriteGltfSceneToFile(&built->model, tmp_gltf.string(), false, false, true, false))
-        return fail(Error{path, "", "tinygltf could not write the model"});
+    // .gltf + .bin + PNGs: one set of files, renamed into place together (the .gltf last, so a
+    // reader never sees it before its resources).
+    Result<TemporaryFileSet> set = TemporaryFileSet::beside(path);
+    if (!set) return set.error();
+    if (!writer.WriteGltfSceneToFile(&built->model, set->path_of(p.filename().string()), false, false, true, false))
+        return Error{path, "", "tinygltf could not write the model"};
     for (std::size_t i = 0; i < built->pngs.size(); ++i) {
-        const std::string& b = built->png_names[i];
         const std::vector<unsigned char>& png = built->pngs[i];
-        if (Status st = write_file_atomic((tmpdir / b).string(), std::string_view(reinterpret_cast<const char*>(png.data()), png.size())); !st)
-            return fail(st.error());
+        if (Status st = set->write(built->png_names[i], std::string_view(reinterpret_cast<const char*>(png.data()), png.size())); !st)
+            return st;
     }
     std::vector<std::string> files = built->png_names;
     files.push_back(stem + ".bin");
     files.push_back(p.filename().string());
-    const fs::path dir = p.parent_path();
-    for (const std::string& f : files)
-        if (Status st = commit_temporary((tmpdir / f).string(), (dir / f).string()); !st) return fail(st.error());
-    fs::remove_all(tmpdir, ec);
-    return {};
+    return set->commit(files);
 }
 
 }  // namespace dyntex

@@ -6,6 +6,7 @@
 #include <cctype>
 #include <cerrno>
 #include <cstdlib>
+#include <cstring>
 
 #include <atomic>
 #include <cstdio>
@@ -74,7 +75,7 @@ int remove_stale_temporaries(const std::string& final_path) {
         if (pid <= 0 || pid == getpid()) continue;
         if (::kill(static_cast<pid_t>(pid), 0) == 0 || errno != ESRCH) continue;  // alive (or not ours to judge)
         std::error_code rm;
-        if (fs::remove(it->path(), rm)) ++removed;
+        if (fs::remove_all(it->path(), rm) > 0 && !rm) ++removed;
     }
     return removed;
 }
@@ -123,6 +124,50 @@ Status write_file_atomic(const std::string& final_path, std::string_view bytes) 
         }
     }
     return commit_temporary(tmp, final_path);
+}
+
+Result<TemporaryFileSet> TemporaryFileSet::beside(const std::string& final_path) {
+    if (Status s = make_parent_dirs(final_path); !s) return s.error();
+    std::string dir = temporary_path_for(final_path);
+    std::error_code ec;
+    fs::create_directory(dir, ec);
+    if (ec) return Error{final_path, "", "cannot create the temporary folder " + dir + ": " + ec.message()};
+    return TemporaryFileSet(std::move(dir), fs::path(final_path).parent_path().string());
+}
+
+TemporaryFileSet::TemporaryFileSet(TemporaryFileSet&& o) noexcept
+    : dir_(std::move(o.dir_)), target_dir_(std::move(o.target_dir_)) {
+    o.dir_.clear();
+}
+
+TemporaryFileSet::~TemporaryFileSet() {
+    if (dir_.empty()) return;
+    std::error_code ec;
+    fs::remove_all(dir_, ec);
+}
+
+std::string TemporaryFileSet::path_of(const std::string& name) const { return (fs::path(dir_) / name).string(); }
+
+Status TemporaryFileSet::write(const std::string& name, std::string_view bytes) const {
+    const std::string p = path_of(name);
+    const std::string final_path = (fs::path(target_dir_) / name).string();
+    std::FILE* f = std::fopen(p.c_str(), "wb");
+    if (!f) return Error{final_path, "", "cannot create " + p + ": " + std::strerror(errno)};
+    const bool wrote = std::fwrite(bytes.data(), 1, bytes.size(), f) == bytes.size();
+    const int write_errno = errno;
+    if (std::fclose(f) != 0 || !wrote)
+        return Error{final_path, "", std::string("write failed: ") + std::strerror(wrote ? errno : write_errno)};
+    return {};
+}
+
+Status TemporaryFileSet::commit(const std::vector<std::string>& names) {
+    for (const std::string& n : names) {
+        std::error_code ec;
+        const fs::path to = fs::path(target_dir_) / n;
+        fs::rename(path_of(n), to, ec);
+        if (ec) return Error{to.string(), "", "cannot rename the finished temporary file into place: " + ec.message()};
+    }
+    return {};
 }
 
 }  // namespace dyntex

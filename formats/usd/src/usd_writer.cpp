@@ -532,10 +532,8 @@ std::string usda_text(const ExportScene& s, UsdMode mode, const std::string& tex
 
 namespace {
 
-/// Streams the text into a new file (buffered by stdio), then renames it over `path`.
-Status write_text_atomic(const std::string& path, const std::function<Status(const TextSink&)>& produce) {
-    if (Status st = make_parent_dirs(path); !st) return st;
-    const std::string tmp = temporary_path_for(path);
+/// Streams the text into file `tmp` (buffered by stdio); errors name `path`, the file it becomes.
+Status write_text(const std::string& tmp, const std::string& path, const std::function<Status(const TextSink&)>& produce) {
     std::FILE* f = std::fopen(tmp.c_str(), "wb");
     if (!f) return Error{path, "", std::string("cannot create ") + tmp + ": " + std::strerror(errno)};
     Status st = produce([&](std::string_view piece) -> Status {
@@ -544,11 +542,7 @@ Status write_text_atomic(const std::string& path, const std::function<Status(con
         return {};
     });
     if (std::fclose(f) != 0 && st) st = Error{path, "", std::string("write failed: ") + std::strerror(errno)};
-    if (!st) {
-        std::remove(tmp.c_str());
-        return st;
-    }
-    return commit_temporary(tmp, path);
+    return st;
 }
 
 }  // namespace
@@ -568,9 +562,20 @@ Status write_usda(const ExportScene& scene, const std::string& path, UsdMode mod
     }
     auto bytes = [](const std::vector<unsigned char>& b) { return std::string_view(reinterpret_cast<const char*>(b.data()), b.size()); };
     if (!usdz) {
-        for (const auto& [file, png] : textures)
-            if (Status st = write_file_atomic((p.parent_path() / file).string(), bytes(png)); !st) return st;
-        return write_text_atomic(path, [&](const TextSink& sink) { return stream_usda(scene, mode, stem, sink); });
+        // The .usda and its PNGs: one set of files, renamed into place together (the .usda last).
+        Result<TemporaryFileSet> set = TemporaryFileSet::beside(path);
+        if (!set) return set.error();
+        std::vector<std::string> files;
+        for (const auto& [file, png] : textures) {
+            if (Status st = set->write(file, bytes(png)); !st) return st;
+            files.push_back(file);
+        }
+        const std::string name = p.filename().string();
+        if (Status st = write_text(set->path_of(name), path, [&](const TextSink& sink) { return stream_usda(scene, mode, stem, sink); });
+            !st)
+            return st;
+        files.push_back(name);
+        return set->commit(files);
     }
     // USDZ: the root layer first, then its textures at the same relative paths.
     if (Status st = make_parent_dirs(path); !st) return st;
