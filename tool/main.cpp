@@ -1,4 +1,6 @@
 // dyntex: a layered still and a skeleton in, a physically simulated seamless loop out.
+#include <pthread.h>
+#include <signal.h>
 #include <unistd.h>
 
 #include <cmath>
@@ -9,11 +11,13 @@
 #include <new>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <unordered_set>
 #include <vector>
 
 #include "command.hpp"
 #include "dyntex/core/shot.hpp"
+#include "dyntex/formats/atomic_file.hpp"
 
 namespace dyntex::tool {
 
@@ -180,8 +184,39 @@ Progress::~Progress() { finish(); }
 
 }  // namespace dyntex::tool
 
+namespace {
+
+// Ctrl-C, a closed terminal or a farm's SIGTERM: the command's unfinished outputs (the hidden
+// temporaries it is writing) are removed, and it exits with 128 + the signal, as a shell reports
+// a process the signal stopped. The signals are blocked here, before any thread starts (threads
+// inherit the mask), and taken by one thread with sigwait(), where ordinary code may run, as it
+// may not in a signal handler. A render's finished plates stay; `--skip-existing` resumes.
+void remove_unfinished_outputs_on_interrupt() {
+    sigset_t set;
+    sigemptyset(&set);
+    for (int sig : {SIGINT, SIGTERM, SIGHUP}) sigaddset(&set, sig);
+    if (pthread_sigmask(SIG_BLOCK, &set, nullptr) != 0) return;
+    try {
+        std::thread([set] {
+            int sig = 0;
+            if (sigwait(&set, &sig) != 0) sig = SIGTERM;
+            const int n = dyntex::remove_live_temporaries();
+            const char* name = sig == SIGINT ? "SIGINT" : sig == SIGHUP ? "SIGHUP" : "SIGTERM";
+            const std::string msg = std::string("\ndyntex: stopped by ") + name + "; removed " +
+                                    dyntex::count(n, "unfinished output", "unfinished outputs") + "\n";
+            [[maybe_unused]] const ssize_t w = ::write(STDERR_FILENO, msg.data(), msg.size());
+            std::_Exit(128 + sig);
+        }).detach();
+    } catch (const std::exception&) {
+        pthread_sigmask(SIG_UNBLOCK, &set, nullptr);  // no thread: the signals' default action
+    }
+}
+
+}  // namespace
+
 int main(int argc, char** argv) {
     using namespace dyntex::tool;
+    remove_unfinished_outputs_on_interrupt();
     CLI::App app{"dyntex: turns a layered still and a skeleton into a physically simulated, seamlessly looping animation"};
     app.set_version_flag("--version", std::string("dyntex ") + DYNTEX_VERSION);
     app.require_subcommand(1);

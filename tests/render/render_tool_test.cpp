@@ -5,6 +5,7 @@
 #include <optional>
 
 #include <OpenImageIO/imageio.h>
+#include <fcntl.h>
 #include <signal.h>
 #include <spawn.h>
 #include <sys/wait.h>
@@ -582,6 +583,63 @@ TEST(RenderTool, KilledRenderLeavesNoPartialPlateAndResumes) {
         }
     }
     fs::remove_all(dir);
+}
+
+// Ctrl-C (SIGINT) or a farm's SIGTERM stops a render: it removes the plates it was still writing
+// (hidden temporaries) and exits 128 + the signal, saying so; the finished plates are whole.
+TEST(RenderTool, AnInterruptedRenderRemovesItsUnfinishedPlates) {
+    const std::string shot_path = kExamples + "/grass/grass.shot.json";
+    Result<ShotData> shot = load_shot(shot_path);
+    ASSERT_TRUE(shot) << shot.error().to_string();
+    for (const int sig : {SIGINT, SIGTERM}) {
+        const fs::path dir = temp_dir("interrupt" + std::to_string(sig));
+        const std::string motion = write_sway_motion(shot.value(), dir, 0.03);
+        const std::string out = (dir / "plates" / "grass.%04d.exr").string();
+        const std::string log = (dir / "stderr.txt").string();
+        std::vector<std::string> args = {DYNTEX_TOOL, "-q", "-j", "2", "render", shot_path, "--motion", motion,
+                                         "--frames", "1001-1100", "-o", out};
+        std::vector<char*> argv;
+        for (auto& a : args) argv.push_back(a.data());
+        argv.push_back(nullptr);
+        posix_spawn_file_actions_t fa;
+        posix_spawn_file_actions_init(&fa);
+        posix_spawn_file_actions_addopen(&fa, 2, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+        pid_t pid = 0;
+        ASSERT_EQ(posix_spawn(&pid, DYNTEX_TOOL, &fa, nullptr, argv.data(), environ), 0);
+        posix_spawn_file_actions_destroy(&fa);
+        // Stop it once some plates are done and another is being written.
+        auto count = [&](bool hidden) {
+            int k = 0;
+            if (fs::exists(dir / "plates"))
+                for (const auto& e : fs::directory_iterator(dir / "plates"))
+                    k += (e.path().filename().string().find(".tmp-") != std::string::npos) == hidden;
+            return k;
+        };
+        const auto t0 = std::chrono::steady_clock::now();
+        while ((count(false) < 2 || count(true) == 0) && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(120))
+            std::this_thread::sleep_for(std::chrono::milliseconds(2));
+        ASSERT_GT(count(true), 0) << "no plate was being written";
+        ::kill(pid, sig);
+        int status = 0;
+        ::waitpid(pid, &status, 0);
+        ASSERT_TRUE(WIFEXITED(status)) << "the render died of the signal instead of stopping";
+        EXPECT_EQ(WEXITSTATUS(status), 128 + sig);
+        const int plates = count(false);
+        EXPECT_LT(plates, 100) << "the render finished before it could be stopped";
+        EXPECT_EQ(count(true), 0) << "an unfinished plate was left";
+        std::ifstream in(log);
+        const std::string err((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+        EXPECT_NE(err.find(std::string("dyntex: stopped by ") + (sig == SIGINT ? "SIGINT" : "SIGTERM") + "; removed "),
+                  std::string::npos)
+            << err;
+        PlateExpectation ex;
+        ex.width = 1280;
+        ex.height = 720;
+        ex.part_names = plate_part_names({"background", "grass_back", "grass_front"}, false);
+        for (const auto& e : fs::directory_iterator(dir / "plates"))
+            EXPECT_TRUE(check_plate(e.path().string(), ex)) << e.path() << " is not a whole plate";
+        fs::remove_all(dir);
+    }
 }
 
 // A frame named twice ("1002,1001-1002": a re-render of 1002 typed into the list) is rendered

@@ -12,6 +12,8 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <mutex>
+#include <set>
 #include <string_view>
 
 namespace fs = std::filesystem;
@@ -35,6 +37,22 @@ const std::string& host_tag() {
     return tag;
 }
 
+// Every temporary this process has named and not yet renamed into place, for
+// remove_live_temporaries() (a path already removed or renamed is a no-op there).
+struct LiveTemporaries {
+    std::mutex mutex;
+    std::set<std::string> paths;
+};
+LiveTemporaries& live() {
+    static LiveTemporaries l;
+    return l;
+}
+void forget(const std::string& path) {
+    LiveTemporaries& l = live();
+    const std::lock_guard<std::mutex> lock(l.mutex);
+    l.paths.erase(path);
+}
+
 bool all_digits(std::string_view s) {
     return !s.empty() && s.find_first_not_of("0123456789") == std::string_view::npos;
 }
@@ -46,7 +64,24 @@ std::string temporary_path_for(const std::string& final_path) {
     const fs::path p(final_path);
     const std::string name = "." + p.stem().string() + ".tmp-" + host_tag() + "-" + std::to_string(getpid()) + "-" +
                              std::to_string(counter++) + p.extension().string();
-    return (p.parent_path() / name).string();
+    std::string tmp = (p.parent_path() / name).string();
+    LiveTemporaries& l = live();
+    const std::lock_guard<std::mutex> lock(l.mutex);
+    l.paths.insert(tmp);
+    return tmp;
+}
+
+int remove_live_temporaries() {
+    LiveTemporaries& l = live();
+    // Kept locked: the process is exiting, and a worker must not name a new temporary after this.
+    l.mutex.lock();
+    int removed = 0;
+    for (const std::string& p : l.paths) {
+        std::error_code ec;
+        if (fs::remove_all(p, ec) > 0 && !ec) ++removed;
+    }
+    l.paths.clear();
+    return removed;
 }
 
 int remove_stale_temporaries(const std::string& final_path) {
@@ -102,10 +137,9 @@ Status commit_temporary(const std::string& tmp, const std::string& final_path) {
     }
     std::error_code ec;
     fs::rename(tmp, final_path, ec);
-    if (ec) {
-        std::remove(tmp.c_str());
-        return Error{final_path, "", "cannot rename the finished temporary file into place: " + ec.message()};
-    }
+    if (ec) std::remove(tmp.c_str());
+    forget(tmp);
+    if (ec) return Error{final_path, "", "cannot rename the finished temporary file into place: " + ec.message()};
     return {};
 }
 
@@ -144,6 +178,7 @@ TemporaryFileSet::~TemporaryFileSet() {
     if (dir_.empty()) return;
     std::error_code ec;
     fs::remove_all(dir_, ec);
+    forget(dir_);
 }
 
 std::string TemporaryFileSet::path_of(const std::string& name) const { return (fs::path(dir_) / name).string(); }

@@ -246,6 +246,11 @@ Result<RawImageFile> read_image_file_bounded(const std::string& path, double tim
         return Error{path, "", std::string("cannot start the reader process: ") + std::strerror(errno)};
     }
     if (pid == 0) {
+        // The reader stops on Ctrl-C like the command (whose threads block the signals: see
+        // remove_unfinished_outputs_on_interrupt in tool/main.cpp).
+        sigset_t none;
+        sigemptyset(&none);
+        sigprocmask(SIG_SETMASK, &none, nullptr);
         ::close(fds[0]);
         child_main(fds[1], path, first_only, how);
     }

@@ -51,6 +51,12 @@ private:
 /// Returns how many it removed.
 int remove_stale_temporaries(const std::string& final_path);
 
+/// Removes every temporary this process has named and not renamed into place (its unfinished
+/// outputs), as a command that is interrupted (Ctrl-C, a farm's SIGTERM) does before it exits.
+/// Returns how many there were. For a process about to exit: no temporary can be named after it
+/// (temporary_path_for() waits for ever).
+int remove_live_temporaries();
+
 /// A path's extension in lower case (".GLB" -> ".glb"): output kinds are chosen by it, whatever
 /// the case a user typed.
 std::string lower_extension(const std::string& path);
