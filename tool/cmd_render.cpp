@@ -145,6 +145,7 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     std::string pattern = a.pattern;
     if (pattern.empty())
         pattern = (fs::path(shot.outputs.directory) / expand_output_name(shot.outputs.plates, shot)).string();
+    pattern = with_frame_token(pattern);  // messages name the files written
 
     PlateOptions po;
     po.half = a.full_float ? false : (a.half ? true : shot.outputs.half);

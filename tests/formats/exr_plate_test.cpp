@@ -434,6 +434,10 @@ TEST(ExrPlate, FramePatterns) {
     EXPECT_EQ(t1, 11u);
     EXPECT_FALSE(find_frame_token("plates/shot.exr", t0, t1));
     EXPECT_EQ(expand_frame_pattern("plates/shot.exr", 12), "plates/shot.0012.exr");
+    // The files such a pattern names, as a render's messages give them.
+    EXPECT_EQ(with_frame_token("plates/shot.exr"), "plates/shot.####.exr");
+    EXPECT_EQ(with_frame_token("plates.v2/shot"), "plates.v2/shot.####");
+    EXPECT_EQ(with_frame_token("plates/shot.%04d.exr"), "plates/shot.%04d.exr");
     EXPECT_EQ(plate_part_names({"leaf 1", "composite", "leaf_1", "9x"}, false),
               (std::vector<std::string>{"composite", "leaf_1", "composite_2", "leaf_1_2", "layer_9x"}));
 }

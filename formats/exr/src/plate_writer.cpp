@@ -468,7 +468,17 @@ bool find_frame_token(const std::string& pattern, std::size_t& start, std::size_
     return found;
 }
 
-std::string expand_frame_pattern(const std::string& pattern, int frame) {
+std::string with_frame_token(const std::string& pattern) {
+    std::size_t a = 0, b = 0;
+    if (find_frame_token(pattern, a, b)) return pattern;
+    const auto dot = pattern.rfind('.');
+    const auto slash = pattern.rfind('/');
+    if (dot == std::string::npos || (slash != std::string::npos && dot < slash)) return pattern + ".####";
+    return pattern.substr(0, dot) + ".####" + pattern.substr(dot);
+}
+
+std::string expand_frame_pattern(const std::string& given, int frame) {
+    const std::string pattern = with_frame_token(given);
     std::size_t a = 0, b = 0;
     if (find_frame_token(pattern, a, b)) {
         // '#' x N as printf's %0Nd, so the two spellings name the same files: a negative frame
@@ -480,11 +490,7 @@ std::string expand_frame_pattern(const std::string& pattern, int frame) {
         std::snprintf(num, sizeof num, zeros ? "%0*d" : "%*d", std::min(width, 16), frame);
         return pattern.substr(0, a) + num + pattern.substr(b);
     }
-    const auto dot = pattern.rfind('.');
-    const auto slash = pattern.rfind('/');
-    if (dot == std::string::npos || (slash != std::string::npos && dot < slash))
-        return expand_frame_pattern(pattern + ".####", frame);
-    return expand_frame_pattern(pattern.substr(0, dot) + ".####" + pattern.substr(dot), frame);
+    return pattern;  // not reached: with_frame_token() gave it a token
 }
 
 }  // namespace dyntex

@@ -156,9 +156,12 @@ Status write_preview_gif(const std::string& path, const std::vector<std::string>
 Result<ImageRGBA> read_plate_composite(const std::string& path);
 
 /// Expands a frame pattern: "####" (run of #, zero-padded to its length) or printf "%04d" / "%d";
-/// the last such token is the frame's (see find_frame_token). A pattern with neither gets ".####"
-/// inserted before its extension.
+/// the last such token is the frame's (see find_frame_token). A pattern with neither is taken as
+/// with_frame_token() gives it.
 std::string expand_frame_pattern(const std::string& pattern, int frame);
+/// The pattern itself if it has a frame token, else with ".####" inserted before its extension
+/// ("plates/shot.exr" -> "plates/shot.####.exr"): the files a render writes, to name in messages.
+std::string with_frame_token(const std::string& pattern);
 /// The frame token of a pattern, [start, end): its last run of '#' or "%<digits>d". False if none.
 bool find_frame_token(const std::string& pattern, std::size_t& start, std::size_t& end);
 
