@@ -121,7 +121,7 @@ int inspect(const std::string& shot_path, const std::string& motion_path, bool a
                       {"motion", expand_output_name(o.motion, *shot)}, {"gltf", expand_output_name(o.gltf, *shot)},
                       {"usd", expand_output_name(o.usd, *shot)}, {"compression", o.compression},
                       {"half", o.half}, {"layer_parts", o.layer_parts}, {"motion_vectors", o.motion_vectors},
-                      {"layer_vectors", o.layer_vectors}, {"drop_frame", o.drop_frame}};
+                      {"layer_vectors", o.layer_vectors}, {"drop_frame", o.drop_frame}, {"overscan", o.overscan}};
 
     // With --motion: what the motion file is, and whether it drives this shot (as render,
     // export and pose will check; one that does not is the command's error).
@@ -192,6 +192,7 @@ int inspect(const std::string& shot_path, const std::string& motion_path, bool a
     std::cout << "outputs  " << o.directory << "\n";
     for (const char* k : {"plates", "motion", "gltf", "usd"})
         if (!out["outputs"][k].get<std::string>().empty()) std::cout << "  " << k << ": " << out["outputs"][k].get<std::string>() << "\n";
+    if (o.overscan > 0) std::cout << "  overscan: " << o.overscan << " px beyond each canvas edge\n";
     if (out.contains("motion")) {
         const auto& mo = out["motion"];
         auto g3 = [](const nlohmann::ordered_json& v) { return figure(v.get<double>()); };

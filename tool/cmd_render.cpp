@@ -1,7 +1,7 @@
 // dyntex render SHOT --motion X.motion.json [--frames 1001-1240|1001-1240x2|1001,1005]
 //   [-o plates/shot.####.exr] [--rest] [--half|--float] [--compression zip|piz|dwaa|none]
 //   [--single-part] [--no-motion-vectors] [--layer-vectors] [--shutter DEG] [--skip-existing] [--preview]
-//   [--preview-gif] [--scale F]
+//   [--preview-gif] [--scale F] [--overscan PX]
 //   [--ocio-config PATH]
 // Renders the shot's card meshes under the motion into colour-managed multi-part EXR plates.
 #include <algorithm>
@@ -175,6 +175,7 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     ro.motion_vectors = po.motion_vectors;
     ro.shutter_angle_deg = a.shutter >= 0 ? a.shutter : shot.outputs.shutter_angle;
     ro.scale = a.scale;
+    ro.overscan = a.overscan >= 0 ? a.overscan : shot.outputs.overscan;
     po.scale = a.scale;
     if (!stack.groups.empty()) po.layer_groups_json = layer_groups_json(stack).dump();
     // What these plates are made of, for --skip-existing (before the layers' pixels are freed).
@@ -199,8 +200,9 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     for (const Layer& l : stack.layers)
         if (l.visible && l.image.width > 0 && l.image.height > 0) layer_names.push_back(l.name);
     PlateExpectation expect;
-    expect.width = renderer->width();  // the canvas, or a proxy's size
-    expect.height = renderer->height();
+    expect.overscan = renderer->overscan();
+    expect.width = renderer->width() - 2 * expect.overscan;  // the canvas, or a proxy's size
+    expect.height = renderer->height() - 2 * expect.overscan;
     expect.part_names = plate_part_names(layer_names, po.single_part);
     expect.motion_vectors = po.motion_vectors;
     expect.layer_vectors = po.layer_vectors;
@@ -305,6 +307,7 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
                 }
             }
             PlateFrameView view;
+            view.overscan = f.overscan;
             view.composite = composite;
             view.forward = &f.forward;
             view.backward = &f.backward;
@@ -317,9 +320,15 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
             const std::string path = expand_frame_pattern(pattern, frame);
             if (Status s = write_plate(path, view, o); !s) return s;
             if (preview) {
+                // The canvas: a preview leaves out the overscan, as a viewer of the plate's
+                // display window does.
+                const ImageRGBA canvas = f.overscan > 0 ? crop(*composite, f.overscan, f.overscan, f.width - 2 * f.overscan,
+                                                               f.height - 2 * f.overscan)
+                                                        : ImageRGBA{};
+                const ImageRGBA& shown = f.overscan > 0 ? canvas : *composite;
                 std::vector<unsigned char> rgba8;
-                if (Status s = display_rgba8(*composite, frame, rgba8); !s) return s;
-                if (Status s = write_preview_png(preview_png(frame), f.width, f.height, rgba8); !s) return s;
+                if (Status s = display_rgba8(shown, frame, rgba8); !s) return s;
+                if (Status s = write_preview_png(preview_png(frame), shown.width, shown.height, rgba8); !s) return s;
             }
             std::lock_guard<std::mutex> lock(progress_mutex);
             progress.step(++done);
@@ -396,6 +405,9 @@ void add_render_command(CLI::App& app, GlobalOptions& g) {
                   "SMPTE drop-frame time code in the plates (29.97 and 59.94 fps; or the shot's outputs.drop_frame)");
     cmd->add_flag("--preview-gif", a->request.preview_gif,
                   "also the previews as one looping animated GIF, preview/<plate name>.gif (implies --preview)");
+    cmd->add_option("--overscan", a->request.overscan,
+                    "canvas px drawn beyond each canvas edge (data windows past the display window; or the shot's outputs.overscan)")
+        ->check(CLI::Range(0, 4096));
     cmd->add_option("--scale", a->request.scale,
                     "output px per canvas px, for a proxy render (0.5: half size; vectors in the plate's px)")
         ->check(number_in(0.01, 4));

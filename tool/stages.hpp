@@ -47,6 +47,7 @@ struct RenderRequest {
     bool preview_gif = false;     ///< the previews as one animated GIF too (implies preview)
     bool drop_frame = false;      ///< drop-frame time code (or the shot's outputs.drop_frame)
     double scale = 1.0;           ///< output px per canvas px (a proxy render: 0.5)
+    int overscan = -1;            ///< canvas px drawn beyond each canvas edge; < 0 = the shot's outputs.overscan
     std::uint64_t memory_limit = 0;  ///< bytes the whole process may use (0 = what the system has available)
 };
 

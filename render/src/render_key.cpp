@@ -46,6 +46,7 @@ std::uint64_t input_key(const RigData& rig, const LayerStack& stack, const CardS
     k.value(o.shutter_angle_deg);
     k.value(o.blur_samples);
     k.value(o.scale);
+    k.value(o.overscan);
     k.value(stack.canvas_width);
     k.value(stack.canvas_height);
     k.text(stack.working_space);

@@ -812,6 +812,7 @@ struct Renderer::Impl {
     RenderOptions opt;
     int width = 0, height = 0;  // px of the frame (the canvas times opt.scale)
     double sx = 1, sy = 1;      // frame px per canvas px, per axis
+    int overscan = 0;           // frame px beyond each canvas edge: canvas (0, 0) is frame (overscan, overscan)
     struct LayerData {
         int layer = 0;
         std::string name;
@@ -909,8 +910,10 @@ struct Renderer::Impl {
             out[l].resize(layers[l].meshes.size());
             for (std::size_t k = 0; k < layers[l].meshes.size(); ++k) {
                 skin_vertices(layers[l].meshes[k], m, out[l][k]);
-                if (sx != 1 || sy != 1)  // onto the frame (a proxy render)
-                    for (glm::dvec2& p : out[l][k]) p = {p.x * sx, p.y * sy};
+                if (sx != 1 || sy != 1 || overscan != 0) {  // onto the frame (a proxy render, overscan)
+                    const auto o = static_cast<double>(overscan);
+                    for (glm::dvec2& p : out[l][k]) p = {p.x * sx + o, p.y * sy + o};
+                }
             }
         }
     }
@@ -1212,6 +1215,7 @@ std::size_t Renderer::frame_bytes() const {
 
 int Renderer::width() const { return impl_->width; }
 int Renderer::height() const { return impl_->height; }
+int Renderer::overscan() const { return impl_->overscan; }
 const RenderOptions& Renderer::options() const { return impl_->opt; }
 
 Result<Renderer> Renderer::create(const RigData& rig, const LayerStack& stack, const CardSet& cards,
@@ -1226,14 +1230,21 @@ Result<Renderer> Renderer::create(const RigData& rig, const LayerStack& stack, c
         return Error{"", "rig", "the rig's topology is not built (build_topology)"};
     if (!(options.scale > 0 && options.scale <= 4))
         return Error{"", "render options", "the scale must be above 0 and at most 4"};
+    if (options.overscan < 0 || options.overscan > 4096)
+        return Error{"", "render options", "the overscan must be 0 to 4096 px"};
     auto impl = std::make_unique<Impl>();
     impl->rig = rig;
     impl->opt = options;
     impl->opt.blur_samples = std::max(1, options.blur_samples);
-    impl->width = std::max(1, static_cast<int>(std::lround(stack.canvas_width * options.scale)));
-    impl->height = std::max(1, static_cast<int>(std::lround(stack.canvas_height * options.scale)));
-    impl->sx = static_cast<double>(impl->width) / stack.canvas_width;
-    impl->sy = static_cast<double>(impl->height) / stack.canvas_height;
+    // The canvas's part of the frame, then the overscan around it (a whole number of frame px,
+    // so the canvas is drawn exactly as without it).
+    const int cw = std::max(1, static_cast<int>(std::lround(stack.canvas_width * options.scale)));
+    const int ch = std::max(1, static_cast<int>(std::lround(stack.canvas_height * options.scale)));
+    impl->sx = static_cast<double>(cw) / stack.canvas_width;
+    impl->sy = static_cast<double>(ch) / stack.canvas_height;
+    impl->overscan = static_cast<int>(std::lround(options.overscan * options.scale));
+    impl->width = cw + 2 * impl->overscan;
+    impl->height = ch + 2 * impl->overscan;
 
     std::vector<std::vector<const CardMesh*>> by_layer(stack.layers.size());
     for (std::size_t m = 0; m < cards.meshes.size(); ++m) {
@@ -1431,6 +1442,7 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
 
     out.width = width;
     out.height = height;
+    out.overscan = overscan;
     const auto npx = static_cast<std::size_t>(width) * height;
     out.composite.width = width;
     out.composite.height = height;

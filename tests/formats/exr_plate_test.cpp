@@ -338,6 +338,83 @@ TEST(ExrPlate, ReferenceToolsListPartsAndMotionChannels) {
     fs::remove_all(dir);
 }
 
+// A plate with overscan: the display window is the canvas and the data windows reach past it
+// (the composite's by the overscan on every side, as exrheader and oiiotool read them); pixels
+// land where the renderer drew them, the layer parts' too. check_plate wants this render's
+// overscan, and a kept plate's preview is made of its display window.
+TEST(ExrPlate, OverscanGrowsTheDataWindowsPastTheDisplayWindow) {
+    render::TestSceneOptions so;
+    so.width = 96;
+    so.height = 64;
+    so.stems = 2;
+    so.leaf_stems = 1;
+    const render::TestScene scene = render::make_swaying_plant(so);
+    render::RenderOptions ro;
+    ro.overscan = 8;
+    auto ren = render::Renderer::create(scene.rig, scene.stack, scene.cards, ro);
+    ASSERT_TRUE(ren);
+    const render::FrameImage f = ren->render(scene.motion, 0.3);
+    ASSERT_EQ(f.composite.width, 96 + 16);
+    const fs::path dir = temp_dir("overscan");
+    const std::string path = (dir / "p.1001.exr").string();
+    PlateOptions o;
+    o.half = false;
+    PlateFrameView v = view_of(f);
+    v.overscan = f.overscan;
+    ASSERT_TRUE(write_plate(path, v, o));
+
+    const std::string eh = run("exrheader '" + path + "'");
+    EXPECT_NE(eh.find("dataWindow (type box2i): (-8 -8) - (103 71)"), std::string::npos) << eh;
+    EXPECT_NE(eh.find("displayWindow (type box2i): (0 0) - (95 63)"), std::string::npos) << eh;
+    const std::string oi = run("oiiotool --info -v '" + path + "'");
+    EXPECT_NE(oi.find("pixel data origin: x=-8, y=-8"), std::string::npos) << oi;
+    EXPECT_NE(oi.find("full/display size: 96 x 64"), std::string::npos) << oi;
+
+    Imf::MultiPartInputFile in(path.c_str());
+    for (int p = 0; p < in.parts(); ++p) {
+        const Imf::Header& h = in.header(p);
+        const Imath::Box2i d = h.dataWindow();
+        const int w = d.max.x - d.min.x + 1, rows = d.max.y - d.min.y + 1;
+        const std::string prefix = p == 0 ? "" : h.name() + ".";
+        const ImageRGBA& im = p == 0 ? f.composite : f.layers[static_cast<std::size_t>(p - 1)].image;
+        const int x0 = p == 0 ? 0 : f.layers[static_cast<std::size_t>(p - 1)].x;
+        const int y0 = p == 0 ? 0 : f.layers[static_cast<std::size_t>(p - 1)].y;
+        ASSERT_EQ(w, im.width) << p;
+        EXPECT_EQ(d.min.x, x0 - 8) << p;
+        EXPECT_EQ(d.min.y, y0 - 8) << p;
+        std::vector<float> a(static_cast<std::size_t>(w) * rows);
+        Imf::FrameBuffer fb;
+        fb.insert(prefix + "A", Imf::Slice::Make(Imf::FLOAT, a.data(), d, sizeof(float), sizeof(float) * w));
+        Imf::InputPart part(in, p);
+        part.setFrameBuffer(fb);
+        part.readPixels(d.min.y, d.max.y);
+        for (int y = 0; y < rows; ++y)
+            for (int x = 0; x < w; ++x)
+                ASSERT_EQ(a[static_cast<std::size_t>(y) * w + x], im.at(x, y)[3]) << p << " " << x << "," << y;
+    }
+
+    PlateExpectation ex;
+    ex.width = 96;
+    ex.height = 64;
+    ex.overscan = 8;
+    ex.part_names = plate_part_names({"background", "culm", "leaf"}, false);
+    const Status ok = check_plate(path, ex);
+    EXPECT_TRUE(ok) << ok.error().to_string();
+    ex.overscan = 0;
+    const Status other = check_plate(path, ex);
+    ASSERT_FALSE(other);
+    EXPECT_NE(other.error().message.find("overscan"), std::string::npos) << other.error().to_string();
+
+    Result<ImageRGBA> shown = read_plate_composite(path);
+    ASSERT_TRUE(shown) << shown.error().to_string();
+    ASSERT_EQ(shown->width, 96);
+    ASSERT_EQ(shown->height, 64);
+    for (int y = 0; y < 64; ++y)
+        for (int x = 0; x < 96; ++x)
+            for (int c = 0; c < 4; ++c) ASSERT_EQ(shown->at(x, y)[c], f.composite.at(x + 8, y + 8)[c]) << x << "," << y;
+    fs::remove_all(dir);
+}
+
 TEST(ExrPlate, CheckFindsCompleteAndDamagedPlates) {
     const Rendered r = render_scene();
     const fs::path dir = temp_dir("check");

@@ -585,6 +585,38 @@ TEST(RenderTool, KilledRenderLeavesNoPartialPlateAndResumes) {
     fs::remove_all(dir);
 }
 
+// --overscan (or the shot's outputs.overscan): plates whose data windows reach past the canvas,
+// as exrheader reads them; the preview is the canvas; a plate of another overscan is rendered
+// again under --skip-existing.
+TEST(RenderTool, OverscanPlatesReachPastTheCanvas) {
+    const fs::path dir = temp_dir("overscan");
+    const std::string shot_path = kExamples + "/grass/grass.shot.json";
+    Result<ShotData> shot = load_shot(shot_path);
+    ASSERT_TRUE(shot) << shot.error().to_string();
+    const std::string motion = write_sway_motion(shot.value(), dir, 0.03);
+    const std::string out = (dir / "g.####.exr").string(), plate = (dir / "g.1001.exr").string();
+    int status = 0;
+    std::string said = render_output(shot_path, motion, "--frames 1001 --overscan 32 --preview -o " + out, status);
+    ASSERT_EQ(status, 0) << said;
+    const std::string eh = tool_output("exrheader '" + plate + "'", status);
+    EXPECT_NE(eh.find("dataWindow (type box2i): (-32 -32) - (1311 751)"), std::string::npos) << eh;
+    EXPECT_NE(eh.find("displayWindow (type box2i): (0 0) - (1279 719)"), std::string::npos) << eh;
+    auto png = OIIO::ImageInput::open((dir / "preview" / "g.1001.png").string());
+    ASSERT_TRUE(png);
+    EXPECT_EQ(png->spec().width, 1280);
+    EXPECT_EQ(png->spec().height, 720);
+    png->close();
+    said = render_output(shot_path, motion, "--frames 1001 --overscan 32 --skip-existing -o " + out, status);
+    EXPECT_NE(said.find("1 complete plates kept"), std::string::npos) << said;
+    said = render_output(shot_path, motion, "--frames 1001 --skip-existing -o " + out, status);
+    EXPECT_NE(said.find("rendered again"), std::string::npos) << said;
+    EXPECT_NE(tool_output("exrheader '" + plate + "'", status).find("dataWindow (type box2i): (0 0) - (1279 719)"),
+              std::string::npos);
+    said = render_output(shot_path, motion, "--frames 1001 --overscan -4 -o " + out, status);
+    EXPECT_EQ(WEXITSTATUS(status), 2) << said;
+    fs::remove_all(dir);
+}
+
 // Ctrl-C (SIGINT) or a farm's SIGTERM stops a render: it removes the plates it was still writing
 // (hidden temporaries) and exits 128 + the signal, saying so; the finished plates are whole.
 TEST(RenderTool, AnInterruptedRenderRemovesItsUnfinishedPlates) {

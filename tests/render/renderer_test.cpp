@@ -983,6 +983,64 @@ TEST(Renderer, ProxyScaleIsTheBoxFilteredFullFrame) {
     }
 }
 
+// Overscan draws what lies past the canvas edge and leaves the canvas as it was: the swaying
+// plant on a canvas cut 40 px short at the bottom, with 40 px of overscan, is the plant on its
+// whole canvas, moved 40 px right and down (composite and vectors, in the banded and the motion
+// blur paths, at full and half size); the cut-off stem bottoms are in the overscan rows.
+TEST(Renderer, OverscanDrawsPastTheCanvasAndLeavesItAsItWas) {
+    const TestScene whole = make_swaying_plant({});
+    TestScene cut = whole;
+    cut.stack.canvas_height = whole.stack.canvas_height - 40;
+    for (const double scale : {1.0, 0.5})
+        for (const double shutter : {0.0, 180.0}) {
+            RenderOptions plain, over;
+            plain.fps = over.fps = 24;
+            plain.scale = over.scale = scale;
+            plain.shutter_angle_deg = over.shutter_angle_deg = shutter;
+            over.overscan = 40;
+            auto a = Renderer::create(whole.rig, whole.stack, whole.cards, plain);
+            auto b = Renderer::create(cut.rig, cut.stack, cut.cards, over);
+            ASSERT_TRUE(a && b);
+            const int o = static_cast<int>(std::lround(40 * scale));
+            EXPECT_EQ(b->overscan(), o);
+            EXPECT_EQ(b->width(), a->width() + 2 * o);
+            EXPECT_EQ(b->height(), a->height() - o + 2 * o);
+            const FrameImage fa = a->render(whole.motion, 0.3), fb = b->render(cut.motion, 0.3);
+            EXPECT_EQ(fb.overscan, o);
+            double worst = 0, worst_v = 0, outside = 0, below = 0;
+            for (int y = 0; y < fb.height; ++y)
+                for (int x = 0; x < fb.width; ++x) {
+                    const int ax = x - o, ay = y - o;
+                    const float* cb = fb.composite.at(x, y);
+                    const std::size_t ib = (static_cast<std::size_t>(y) * fb.width + x) * 2;
+                    if (ax < 0 || ay < 0 || ax >= fa.width || ay >= fa.height) {
+                        outside = std::max(outside, static_cast<double>(cb[3]));
+                        continue;
+                    }
+                    const float* ca = fa.composite.at(ax, ay);
+                    const std::size_t ia = (static_cast<std::size_t>(ay) * fa.width + ax) * 2;
+                    for (int c = 0; c < 4; ++c) worst = std::max(worst, static_cast<double>(std::abs(ca[c] - cb[c])));
+                    for (int c = 0; c < 2; ++c)
+                        worst_v = std::max({worst_v, static_cast<double>(std::abs(fa.forward[ia + c] - fb.forward[ib + c])),
+                                            static_cast<double>(std::abs(fa.backward[ia + c] - fb.backward[ib + c]))});
+                    if (y >= fb.height - o) below = std::max(below, static_cast<double>(cb[3]));
+                }
+            EXPECT_LT(worst, 1e-5) << scale << " " << shutter;
+            EXPECT_LT(worst_v, 1e-4) << scale << " " << shutter;
+            EXPECT_EQ(outside, 0.0) << "nothing is painted past the whole canvas";
+            EXPECT_GT(below, 0.9) << "the background and stems past the cut canvas are in the overscan";
+            // A layer's box counts from the frame's top-left pixel, the overscan's.
+            ASSERT_EQ(fa.layers.size(), fb.layers.size());
+            for (std::size_t l = 0; l < fa.layers.size(); ++l)
+                if (fa.layers[l].image.width > 0 && fa.layers[l].x > 0) EXPECT_EQ(fb.layers[l].x, fa.layers[l].x + o) << l;
+        }
+    RenderOptions bad;
+    bad.overscan = -1;
+    auto r = Renderer::create(whole.rig, whole.stack, whole.cards, bad);
+    ASSERT_FALSE(r);
+    EXPECT_NE(r.error().message.find("overscan"), std::string::npos);
+}
+
 // frame_bytes() (what a frame in flight holds, for how many may render at once) is not below
 // the buffers a rendered frame really has, at any time of the loop, and not far above them.
 TEST(Renderer, FrameBytesBoundsTheFramesBuffers) {

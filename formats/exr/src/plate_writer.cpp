@@ -143,8 +143,11 @@ Status write_plate(const std::string& path, const PlateFrameView& frame, const P
     if (frame.composite == nullptr || frame.composite->width <= 0 || frame.composite->height <= 0)
         return Error{path, where, "nothing to write: the composite is empty"};
     const ImageRGBA& comp = *frame.composite;
-    const int W = comp.width, H = comp.height;
-    const auto npx = static_cast<std::size_t>(W) * H;
+    const int ov = frame.overscan;
+    if (ov < 0 || comp.width <= 2 * ov || comp.height <= 2 * ov)
+        return Error{path, where, "the overscan (" + std::to_string(ov) + " px) leaves no picture inside it"};
+    const int W = comp.width - 2 * ov, H = comp.height - 2 * ov;  // the display window
+    const auto npx = static_cast<std::size_t>(comp.width) * comp.height;
     const bool mv = o.motion_vectors && frame.forward && frame.backward && frame.forward->size() == npx * 2 &&
                     frame.backward->size() == npx * 2;
     const Imf::PixelType colour_type = o.half ? Imf::HALF : Imf::FLOAT;
@@ -182,13 +185,14 @@ Status write_plate(const std::string& path, const PlateFrameView& frame, const P
     if (mv)
         for (const char* c : kVectors) headers[0].channels().insert(c, Imf::Channel(Imf::FLOAT));
     struct PartData { const ImageRGBA* im; Imath::Box2i dw; };
-    std::vector<PartData> data{{&comp, Imath::Box2i({0, 0}, {W - 1, H - 1})}};
+    std::vector<PartData> data{{&comp, Imath::Box2i({-ov, -ov}, {W + ov - 1, H + ov - 1})}};
+    headers[0].dataWindow() = data[0].dw;
     if (!o.single_part)
         for (std::size_t l = 0; l < frame.layers.size(); ++l) {
             const PlateLayerView& lv = frame.layers[l];
             const bool empty = lv.image == nullptr || lv.image->width <= 0 || lv.image->height <= 0;
             const ImageRGBA* im = empty ? &kEmpty : lv.image;
-            const int x0 = empty ? 0 : lv.x, y0 = empty ? 0 : lv.y;
+            const int x0 = empty ? 0 : lv.x - ov, y0 = empty ? 0 : lv.y - ov;
             Imf::Header h = base_header(W, H, o);
             h.dataWindow() = Imath::Box2i({x0, y0}, {x0 + im->width - 1, y0 + im->height - 1});
             for (const char* c : kRGBA) h.channels().insert(parts[l + 1] + "." + c, Imf::Channel(colour_type));
@@ -306,6 +310,12 @@ Status check_plate(const std::string& path, const PlateExpectation& ex) {
             const Imath::Box2i dw = h.displayWindow();
             if (dw.min.x != 0 || dw.min.y != 0 || dw.max.x != ex.width - 1 || dw.max.y != ex.height - 1)
                 return Error{path, where, "display window is not " + std::to_string(ex.width) + "x" + std::to_string(ex.height)};
+            const Imath::Box2i data = h.dataWindow();
+            const int ov = ex.overscan;
+            if (p == 0 && (data.min.x != -ov || data.min.y != -ov || data.max.x != ex.width + ov - 1 ||
+                           data.max.y != ex.height + ov - 1))
+                return Error{path, where, "data window is not the display window grown by " + std::to_string(ov) +
+                                              " px a side (this render's overscan)"};
             const std::string prefix = p == 0 ? "" : want + ".";
             std::vector<std::string> channels;
             for (const char* c : kRGBA) channels.push_back(prefix + c);
@@ -440,12 +450,21 @@ Result<ImageRGBA> read_plate_composite(const std::string& path) {
     std::vector<float> all(static_cast<std::size_t>(spec.width) * spec.height * spec.nchannels);
     if (!in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, all.data()))
         return Error{path, "composite part", "cannot read its pixels: " + in->geterror()};
+    // The display window (the canvas: a plate with overscan holds more); zero where the data
+    // window does not reach.
     ImageRGBA im;
-    im.width = spec.width;
-    im.height = spec.height;
-    im.pixels.resize(static_cast<std::size_t>(im.width) * im.height * 4);
-    for (std::size_t p = 0; p < static_cast<std::size_t>(im.width) * im.height; ++p)
-        for (int k = 0; k < 4; ++k) im.pixels[p * 4 + static_cast<std::size_t>(k)] = all[p * static_cast<std::size_t>(spec.nchannels) + static_cast<std::size_t>(idx[k])];
+    im.width = spec.full_width;
+    im.height = spec.full_height;
+    im.pixels.assign(static_cast<std::size_t>(im.width) * im.height * 4, 0.0f);
+    const auto nch = static_cast<std::size_t>(spec.nchannels);
+    for (int y = 0; y < im.height; ++y)
+        for (int x = 0; x < im.width; ++x) {
+            const int dx = x + spec.full_x - spec.x, dy = y + spec.full_y - spec.y;
+            if (dx < 0 || dy < 0 || dx >= spec.width || dy >= spec.height) continue;
+            const std::size_t src = (static_cast<std::size_t>(dy) * spec.width + dx) * nch;
+            for (int k = 0; k < 4; ++k)
+                im.pixels[(static_cast<std::size_t>(y) * im.width + x) * 4 + static_cast<std::size_t>(k)] = all[src + static_cast<std::size_t>(idx[k])];
+        }
     return im;
 }
 

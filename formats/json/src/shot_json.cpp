@@ -513,6 +513,7 @@ Result<ShotData> load_shot(const std::string& path) {
         o.preview = j.value("preview", o.preview);
         o.preview_gif = j.value("preview_gif", o.preview_gif);
         o.drop_frame = j.value("drop_frame", o.drop_frame);
+        o.overscan = j.value("overscan", o.overscan);
         if (const std::string why = drop_frame_refusal(shot.fps); o.drop_frame && !why.empty())
             return Error{path, "/outputs/drop_frame", why};
     }

@@ -62,10 +62,17 @@ struct RenderOptions {
     /// axis by its own exact factor, output size / canvas size), so textures are filtered as any
     /// minification is and motion vectors come out in the frame's own px.
     double scale = 1.0;
+    /// Canvas px drawn beyond each edge of the canvas (0..4096): the frame grows by
+    /// lround(overscan x scale) frame px a side, and paint and motion past the canvas edge (a
+    /// layer larger than the canvas, a branch swaying out of it) land there, for a compositor's
+    /// reframing, shake or distortion. The canvas itself is drawn as without overscan.
+    int overscan = 0;
 };
 
 /// One layer of a rendered frame, over its bounding box (the EXR part's data window). Positions
-/// and sizes here and in FrameImage are in the frame's px: canvas px times RenderOptions::scale.
+/// and sizes here and in FrameImage are in the frame's px: canvas px times RenderOptions::scale,
+/// from the frame's top-left pixel (with overscan, FrameImage::overscan px left of and above the
+/// canvas's).
 struct LayerFrame {
     int layer = 0;        ///< index into LayerStack::layers
     std::string name;
@@ -77,8 +84,9 @@ struct LayerFrame {
 };
 
 struct FrameImage {
-    int width = 0;        ///< px, canvas (times RenderOptions::scale)
+    int width = 0;        ///< px, canvas (times RenderOptions::scale), plus the overscan on both sides
     int height = 0;
+    int overscan = 0;     ///< px beyond each canvas edge: the canvas is [overscan, width - overscan)
     ImageRGBA composite;  ///< full canvas, premultiplied scene-linear
     std::vector<float> forward, backward;  ///< full canvas, 2 floats (dx, dy) per pixel, px/frame
     std::vector<LayerFrame> layers;        ///< visible layers, bottom to top (if layer_images)
@@ -107,8 +115,9 @@ public:
     /// accumulators): an estimate from the frame size and the layers' boxes at rest grown for
     /// their sway, for deciding how many frames may render at once.
     [[nodiscard]] std::size_t frame_bytes() const;
-    [[nodiscard]] int width() const;
+    [[nodiscard]] int width() const;     ///< the frame's, with the overscan
     [[nodiscard]] int height() const;
+    [[nodiscard]] int overscan() const;  ///< frame px beyond each canvas edge
     [[nodiscard]] const RenderOptions& options() const;
 
     Renderer(Renderer&&) noexcept;

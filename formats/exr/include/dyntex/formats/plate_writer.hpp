@@ -97,7 +97,12 @@ struct PlateLayerView {
 /// What one plate holds. Vectors: 2 floats (dx, dy) per canvas pixel in IMAGE axes (y down),
 /// px/frame; the writer converts them to the forward.v/backward.v convention above.
 struct PlateFrameView {
-    const ImageRGBA* composite = nullptr;  ///< full canvas
+    /// Pixels of the composite beyond each canvas edge: the display window is the canvas,
+    /// [0, width - 2 overscan) x [0, height - 2 overscan), and the data windows reach past it
+    /// (the composite's starts at -overscan). Layer views' x, y count from the composite's
+    /// top-left pixel, as render::LayerFrame's do.
+    int overscan = 0;
+    const ImageRGBA* composite = nullptr;  ///< full canvas, with the overscan
     const std::vector<float>* forward = nullptr;   ///< may be null or empty
     const std::vector<float>* backward = nullptr;
     std::vector<PlateLayerView> layers;
@@ -112,6 +117,7 @@ Status write_plate(const std::string& path, const PlateFrameView& frame, const P
 /// What a complete plate of a render must have.
 struct PlateExpectation {
     int width = 0, height = 0;             ///< display window
+    int overscan = 0;                      ///< the composite's data window reaches this far past it
     std::vector<std::string> part_names;   ///< as plate_part_names gives them
     bool motion_vectors = true;
     bool layer_vectors = false;            ///< the layer parts have vector channels too
@@ -151,8 +157,8 @@ GifTiming preview_gif_timing(double fps);
 Status write_preview_gif(const std::string& path, const std::vector<std::string>& pngs, double fps, int max_width,
                          GifTiming* timing = nullptr);
 
-/// A plate's composite (its first part's R, G, B, A), premultiplied, in the plate's space: what a
-/// kept plate's preview is made from.
+/// A plate's composite (its first part's R, G, B, A) over its display window, premultiplied, in
+/// the plate's space: what a kept plate's preview is made from.
 Result<ImageRGBA> read_plate_composite(const std::string& path);
 
 /// Expands a frame pattern: "####" (run of #, zero-padded to its length) or printf "%04d" / "%d";

@@ -19,6 +19,13 @@ struct ImageRGBA {
     float alpha(int x, int y) const { return at(x, y)[3]; }
 };
 
+/// The w x h pixels of `im` from (x, y) (inside it).
+inline ImageRGBA crop(const ImageRGBA& im, int x, int y, int w, int h) {
+    ImageRGBA out{w, h, std::vector<float>(static_cast<std::size_t>(w) * static_cast<std::size_t>(h) * 4)};
+    for (int r = 0; r < h; ++r) std::copy_n(im.at(x, y + r), static_cast<std::size_t>(w) * 4, out.at(0, r));
+    return out;
+}
+
 /// How a layer combines with what is below it: the W3C Compositing and Blending Level 1
 /// separable modes (Photoshop's of the same names), premultiplied, in the working space; alpha
 /// always composites as "over". With source (layer) colour cs and backdrop cb unpremultiplied,
