@@ -60,6 +60,12 @@ TEST_F(ShotFile, GoodShotLoads) {
     EXPECT_EQ(shot->wind.harmonics[0].k, 2);
     EXPECT_DOUBLE_EQ(shot->period, 4);
     EXPECT_EQ(shot->start_frame, 1);
+    EXPECT_EQ(shot->outputs.overscan, 0);
+    json j = good();
+    j["outputs"] = {{"overscan", 48}};
+    auto wider = dyntex::load_shot(write(j, "o.shot.json"));
+    ASSERT_TRUE(wider) << wider.error().to_string();
+    EXPECT_EQ(wider->outputs.overscan, 48);
 }
 
 TEST_F(ShotFile, MisspeltKeyNamesPointerAndSuggestion) {
@@ -96,7 +102,7 @@ TEST_F(ShotFile, OutOfRangeValueNamesPointer) {
         {"/rig/groups/0/f0", 1e300}, {"/rig/groups/0/f0", 1e-300}, {"/rig/groups/0/tau0", 1e300},
         {"/rig/groups/0/A0", 1e300}, {"/wind/turbulence", 1e300}, {"/wind/spectrum/max_hz", 1e15},
         {"/solver/error_px", 1e300}, {"/walk/clearance", 1e300}, {"/walk/mass", 1e300},
-        {"/walk/mass", 1e-300}, {"/walk/step_width", 1e15},
+        {"/walk/mass", 1e-300}, {"/walk/step_width", 1e15}, {"/outputs/overscan", -8}, {"/outputs/overscan", 1e6},
         {"/loop/start_frame", 2147483640}};  // its loop's frame numbers wrapped past INT_MAX to negative
     for (const auto& [pointer, value] : wild) {
         json k = good();
