@@ -249,14 +249,20 @@ Status write_motion(const std::string& path, const Motion& m, const RigData& rig
         return Error{path, "/channels/" + std::to_string(c), "holds a value that is not a finite number; nothing written"};
     const std::string bin = pack_motion_channels(m);
     if (bin.empty()) return write_file_atomic(path, motion_to_string(m, rig, extra_info));
-    // Packed: the sidecar first, then the JSON that names it (a reader never sees a JSON whose
-    // sidecar is missing). The ratio counts the JSON's own bytes too, so settle its length.
+    // Packed: the sidecar and the JSON that names it are one set of files, renamed into place
+    // together, the sidecar first (a reader never sees a JSON whose sidecar is missing, and a
+    // failed write leaves neither). The ratio counts the JSON's own bytes too, so settle its
+    // length.
     const std::string bin_path = sidecar_path(path);
-    if (Status st = write_file_atomic(bin_path, bin); !st) return st;
+    Result<TemporaryFileSet> set = TemporaryFileSet::beside(path);
+    if (!set) return set.error();
+    const std::string bin_name = std::filesystem::path(bin_path).filename().string();
+    const std::string json_name = std::filesystem::path(path).filename().string();
+    if (Status st = set->write(bin_name, bin); !st) return st;
     const long frames = std::max(1L, std::lround(m.period * m.fps));
     const double positions = static_cast<double>(frames) * static_cast<double>(rig.nodes.size()) * 2.0 * 4.0;
     ojson doc = motion_doc(m, rig, extra_info, false);
-    doc["packed"] = ojson{{"file", std::filesystem::path(bin_path).filename().string()},
+    doc["packed"] = ojson{{"file", bin_name},
                           {"encoding", "dyntex.fourier-exp-golomb"}, {"version", 1}, {"bytes", bin.size()},
                           {"crc32", sidecar_crc32(bin)}};
     std::string text;
@@ -275,7 +281,8 @@ Status write_motion(const std::string& path, const Motion& m, const RigData& rig
         if (text.size() == json_bytes) break;
         json_bytes = text.size();
     }
-    return write_file_atomic(path, text);
+    if (Status st = set->write(json_name, text); !st) return st;
+    return set->commit({bin_name, json_name});
 }
 
 Result<Motion> read_motion(const std::string& path) {
