@@ -25,6 +25,7 @@
 
 #if defined(__SSE2__)
 #include <emmintrin.h>
+#include <xmmintrin.h>
 #endif
 #include <limits>
 #include <mutex>
@@ -1688,6 +1689,29 @@ void Renderer::Impl::render_tiled(const Positions& centre, const std::vector<std
             for (int bx = box.x0 / kBinW; bx <= (box.x1 - 1) / kBinW; ++bx) {
                 const Tile tile{bx * kBinW, y0, std::min(width, bx * kBinW + kBinW), y1};
                 const Box u = draw_bin(l, band, flags, bx, tile, with_cov, want_mv, sums);
+#if defined(__SSE2__)
+                // Composite only, "over": finalise_px() and over_px() with one pixel as one vector
+                // (the same operations per channel, so the same bytes).
+                if (!with_cov && ld.blend == BlendMode::Normal) {
+                    const __m128 zero = _mm_setzero_ps();
+                    for (int y = u.y0; y < u.y1; ++y) {
+                        const float* L = &sums.rgba[tile.at(u.x0, y) * 4];
+                        float* C = comp + (static_cast<std::size_t>(y) * width + u.x0) * 4;
+                        for (int x = 0; x < u.x1 - u.x0; ++x, L += 4, C += 4) {
+                            __m128 l4 = _mm_loadu_ps(L);
+                            if (_mm_movemask_ps(_mm_cmpeq_ps(l4, zero)) == 0xF) continue;
+                            float a = L[3];
+                            const float k = (a > 1.0f ? 1.0f / a : 1.0f) * ld.opacity;
+                            if (k != 1.0f) {
+                                l4 = _mm_mul_ps(l4, _mm_set1_ps(k));
+                                if (_mm_movemask_ps(_mm_cmpeq_ps(l4, zero)) == 0xF) continue;
+                                a = _mm_cvtss_f32(_mm_shuffle_ps(l4, l4, _MM_SHUFFLE(3, 3, 3, 3)));
+                            }
+                            _mm_storeu_ps(C, _mm_add_ps(l4, _mm_mul_ps(_mm_set1_ps(1.0f - a), _mm_loadu_ps(C))));
+                        }
+                    }
+                } else
+#endif
                 for (int y = u.y0; y < u.y1; ++y)
                     for (int x = u.x0; x < u.x1; ++x) {
                         const std::size_t i = tile.at(x, y), o = static_cast<std::size_t>(y) * width + x;
