@@ -11,7 +11,6 @@
 #include <atomic>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <mutex>
 #include <set>
 #include <string_view>
@@ -51,6 +50,18 @@ void forget(const std::string& path) {
     LiveTemporaries& l = live();
     const std::lock_guard<std::mutex> lock(l.mutex);
     l.paths.erase(path);
+}
+
+// Writes the bytes into file `path`; an error names `final_path` (what the file becomes) and the
+// system's reason.
+Status write_bytes(const std::string& path, const std::string& final_path, std::string_view bytes) {
+    std::FILE* f = std::fopen(path.c_str(), "wb");
+    if (!f) return Error{final_path, "", "cannot create " + path + ": " + std::strerror(errno)};
+    const bool wrote = std::fwrite(bytes.data(), 1, bytes.size(), f) == bytes.size();
+    const int write_errno = errno;
+    if (std::fclose(f) != 0 || !wrote)
+        return Error{final_path, "", std::string("write failed: ") + std::strerror(wrote ? errno : write_errno)};
+    return {};
 }
 
 bool all_digits(std::string_view s) {
@@ -146,16 +157,10 @@ Status commit_temporary(const std::string& tmp, const std::string& final_path) {
 Status write_file_atomic(const std::string& final_path, std::string_view bytes) {
     if (Status s = make_parent_dirs(final_path); !s) return s;
     const std::string tmp = temporary_path_for(final_path);
-    {
-        std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-        if (!out) return Error{final_path, "", "cannot open for writing"};
-        out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-        out.flush();
-        if (!out) {
-            out.close();
-            std::remove(tmp.c_str());
-            return Error{final_path, "", "write failed (disk full?)"};
-        }
+    if (Status st = write_bytes(tmp, final_path, bytes); !st) {
+        std::remove(tmp.c_str());
+        forget(tmp);
+        return st;
     }
     return commit_temporary(tmp, final_path);
 }
@@ -184,15 +189,7 @@ TemporaryFileSet::~TemporaryFileSet() {
 std::string TemporaryFileSet::path_of(const std::string& name) const { return (fs::path(dir_) / name).string(); }
 
 Status TemporaryFileSet::write(const std::string& name, std::string_view bytes) const {
-    const std::string p = path_of(name);
-    const std::string final_path = (fs::path(target_dir_) / name).string();
-    std::FILE* f = std::fopen(p.c_str(), "wb");
-    if (!f) return Error{final_path, "", "cannot create " + p + ": " + std::strerror(errno)};
-    const bool wrote = std::fwrite(bytes.data(), 1, bytes.size(), f) == bytes.size();
-    const int write_errno = errno;
-    if (std::fclose(f) != 0 || !wrote)
-        return Error{final_path, "", std::string("write failed: ") + std::strerror(wrote ? errno : write_errno)};
-    return {};
+    return write_bytes(path_of(name), (fs::path(target_dir_) / name).string(), bytes);
 }
 
 Status TemporaryFileSet::commit(const std::vector<std::string>& names) {
