@@ -45,7 +45,7 @@ TEST(AtomicFile, TemporaryNamesCarryTheMachineAndKeepTheExtension) {
 }
 
 TEST(AtomicFile, OnlyThisMachinesDeadWritersTemporariesAreRemoved) {
-    const fs::path dir = fs::temp_directory_path() / "dyntex_atomic_file_stale";
+    const fs::path dir = fs::temp_directory_path() / ("dyntex_atomic_file_stale_" + std::to_string(getpid()));
     fs::remove_all(dir);
     fs::create_directories(dir);
     const std::string final_path = (dir / "shot.1001.exr").string();
@@ -74,7 +74,7 @@ TEST(AtomicFile, OnlyThisMachinesDeadWritersTemporariesAreRemoved) {
 // commit(), in the order given; dropped uncommitted, it leaves nothing. The folder of a writer
 // that died is a stale temporary like a file.
 TEST(AtomicFile, AFileSetAppearsWholeOrNotAtAll) {
-    const fs::path dir = fs::temp_directory_path() / "dyntex_atomic_file_set";
+    const fs::path dir = fs::temp_directory_path() / ("dyntex_atomic_file_set_" + std::to_string(getpid()));
     fs::remove_all(dir);
     const std::string target = (dir / "out" / "cards.usda").string();
     {

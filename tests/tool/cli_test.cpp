@@ -1,5 +1,6 @@
 // The dyntex command line as a user meets it: exit codes, messages, nothing half-written.
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <array>
 #include <cmath>
@@ -56,7 +57,9 @@ class Cli : public ::testing::Test {
 protected:
     fs::path dir;
     void SetUp() override {
-        dir = fs::temp_directory_path() / (std::string("dyntex_cli_") + ::testing::UnitTest::GetInstance()->current_test_info()->name());
+        // The pid too: two checkouts' test runs on one machine must not share a folder.
+        dir = fs::temp_directory_path() / (std::string("dyntex_cli_") + ::testing::UnitTest::GetInstance()->current_test_info()->name() +
+                                           "_" + std::to_string(::getpid()));
         fs::remove_all(dir);
         fs::create_directories(dir);
     }

@@ -3,6 +3,7 @@
 // hold its body parts; `dyntex rig` reports per layer, `dyntex init` makes a shot that loads, and
 // refuses what is not a painting without writing anything.
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <array>
 #include <cstdio>
@@ -73,8 +74,9 @@ ToolRun run(const std::string& args, const fs::path& cwd) {
 /// A fresh scratch folder per test (named after it), removed afterwards.
 class RigCli : public ::testing::Test {
 protected:
-    const fs::path dir = fs::temp_directory_path() /
-                         ("dyntex_rigcli_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
+    // The pid too: two checkouts' test runs on one machine must not share a folder.
+    const fs::path dir = fs::temp_directory_path() / ("dyntex_rigcli_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()) +
+                                                      "_" + std::to_string(::getpid()));
     void SetUp() override { fs::remove_all(dir), fs::create_directories(dir); }
     void TearDown() override { fs::remove_all(dir); }
     /// Files below dir (to show that a refused command wrote nothing).
@@ -565,7 +567,7 @@ TEST_F(RigCli, FadedGroupsFadeAsOnePicture) {
 // Not a painting: a text file named .psd, a truncated PSD, a file of another kind. Exit 1, a
 // message naming the file, nothing written.
 TEST_F(RigCli, InitRefusesWhatIsNotAPaintingAndWritesNothing) {
-    const fs::path src = fs::temp_directory_path() / "dyntex_rigcli_inputs";
+    const fs::path src = fs::temp_directory_path() / ("dyntex_rigcli_inputs_" + std::to_string(::getpid()));
     fs::create_directories(src);
     { std::ofstream(src / "notes.psd") << "this is not a photoshop file\n"; }
     {
