@@ -224,7 +224,8 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
         }
         todo.push_back(f);
     }
-    if (stale > 0) info(g, "render: removed " + std::to_string(stale) + " temporary files an interrupted render left");
+    if (stale > 0)
+        info(g, "render: removed " + count(stale, "temporary file", "temporary files") + " an interrupted render left");
     if (todo.size() < frames.size())
         info(g, "render: " + std::to_string(frames.size() - todo.size()) + " complete plates kept (--skip-existing)");
     if (other_render > 0)
