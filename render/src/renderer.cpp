@@ -811,7 +811,7 @@ void skin_vertices(const CardMesh& mesh, const std::vector<glm::dmat3>& bone_mat
 struct Renderer::Impl {
     RigData rig;
     RenderOptions opt;
-    int width = 0, height = 0;  // px of the frame (the canvas times opt.scale)
+    int width = 0, height = 0;  // px of the frame (the canvas times opt.scale, plus the overscan on both sides)
     double sx = 1, sy = 1;      // frame px per canvas px, per axis
     int overscan = 0;           // frame px beyond each canvas edge: canvas (0, 0) is frame (overscan, overscan)
     struct LayerData {
