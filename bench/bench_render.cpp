@@ -4,7 +4,9 @@
 // Prints JSON. Usage: bench_render [frames=240] [threads=2]; bench_render profile N [full] renders
 // N composite-only frames (or, with `full`, with layer images and vectors) to profile the frame
 // loop, and prints their median CPU time and a hash of the last frame's bytes (a speed change
-// must not change it).
+// must not change it); bench_render codecs writes one bamboo plate (layer parts and vectors)
+// with each EXR codec and prints its size, median write time (wall: taskset -c 0 for one core)
+// and worst colour error.
 #include <OpenImageIO/imageio.h>
 
 #include <algorithm>
@@ -117,6 +119,53 @@ int main(int argc, char** argv) {
         add(f.backward);
         for (const auto& l : f.layers) add(l.image.pixels);
         std::cout << ms << " ms CPU per frame (median), last frame hash " << std::hex << h << std::dec << "\n";
+        return 0;
+    }
+    // `bench_render codecs`: what each --compression costs and gives on one bamboo plate.
+    if (argc > 1 && std::string(argv[1]) == "codecs") {
+        render::RenderOptions ro;
+        ro.fps = shot->fps;
+        auto r = render::Renderer::create(shot->rig, stack.value(), cards.value(), ro);
+        if (!r) die(r.error());
+        const render::FrameImage f = r->render(motion, 1.0);
+        PlateFrameView v;
+        v.composite = &f.composite;
+        v.forward = &f.forward;
+        v.backward = &f.backward;
+        for (const auto& l : f.layers) v.layers.push_back({l.name, l.x, l.y, &l.image});
+        const fs::path dir = fs::temp_directory_path() / ("dyntex_bench_codecs_" + std::to_string(::getpid()));
+        fs::create_directories(dir);
+        nlohmann::ordered_json rows = nlohmann::ordered_json::array();
+        for (const std::string& name : plate_compression_names()) {
+            PlateOptions o;
+            o.fps = shot->fps;
+            o.compression = parse_plate_compression(name).value();
+            const std::string p = (dir / (name + ".exr")).string();
+            // Wall time (run it under taskset -c 0 for one core): OpenEXR compresses in its own
+            // threads once OpenImageIO has opened an EXR, which this thread's CPU time misses.
+            std::vector<double> t;
+            for (int k = 0; k < 5; ++k) {
+                const auto t0 = Clock::now();
+                if (Status st = write_plate(p, v, o); !st) die(st.error());
+                t.push_back(secs(t0, Clock::now()) * 1e3);
+            }
+            std::sort(t.begin(), t.end());
+            const double ms = t[t.size() / 2];
+            // The composite's worst colour error against the float frame (half rounding for the
+            // lossless codecs).
+            auto in = OIIO::ImageInput::open(p);
+            if (!in) die(Error{p, "", "cannot read it back"});
+            std::vector<float> px(f.composite.pixels.size());
+            in->read_image(0, 0, 0, 4, OIIO::TypeDesc::FLOAT, px.data());
+            double worst = 0;
+            for (std::size_t i = 0; i < px.size(); ++i) worst = std::max(worst, double(std::abs(px[i] - f.composite.pixels[i])));
+            rows.push_back({{"compression", name}, {"bytes", fs::file_size(p)}, {"write_ms", ms},
+                            {"worst_composite_error", worst}});
+        }
+        fs::remove_all(dir);
+        std::cout << nlohmann::ordered_json{{"bench", "render codecs"}, {"shot", "bamboo"}, {"canvas", {f.width, f.height}},
+                                            {"parts", 1 + f.layers.size()}, {"plates", rows}}.dump(2)
+                  << "\n";
         return 0;
     }
     const double ms_composite = one_frame(false, cards.value());

@@ -1,5 +1,6 @@
 // dyntex render SHOT --motion X.motion.json [--frames 1001-1240|1001-1240x2|1001,1005]
-//   [-o plates/shot.####.exr] [--rest] [--half|--float] [--compression zip|piz|dwaa|none]
+//   [-o plates/shot.####.exr] [--rest] [--half|--float] [--compression zip|zips|piz|rle|dwaa|dwab|b44|b44a|pxr24|none]
+//   [--dwa-level L]
 //   [--single-part] [--no-motion-vectors] [--layer-vectors] [--shutter DEG] [--skip-existing] [--preview]
 //   [--preview-gif] [--scale F] [--overscan PX]
 //   [--ocio-config PATH]
@@ -157,6 +158,10 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
         return e;
     }
     po.compression = comp.value();
+    // The level is a DWA codec's: asked for with another codec it would do nothing, so say so.
+    if (a.dwa_level > 0 && !is_dwa(po.compression))
+        return Error{"", "--dwa-level", "applies to the dwaa and dwab compressions, not " + to_string(po.compression), 2};
+    po.dwa_level = a.dwa_level > 0 ? static_cast<float>(a.dwa_level) : static_cast<float>(shot.outputs.dwa_level);
     po.single_part = a.single_part || !shot.outputs.layer_parts;
     po.motion_vectors = !a.no_motion_vectors && shot.outputs.motion_vectors && !a.rest;
     po.layer_vectors = po.motion_vectors && !po.single_part && (a.layer_vectors || shot.outputs.layer_vectors);
@@ -390,8 +395,14 @@ void add_render_command(CLI::App& app, GlobalOptions& g) {
     auto* half = cmd->add_flag("--half", a->request.half, "half-float colour channels (default)");
     auto* flt = cmd->add_flag("--float", a->request.full_float, "32-bit float colour channels");
     half->excludes(flt);
-    cmd->add_option("--compression", a->request.compression, "zip (default), piz, dwaa or none")
-        ->check(CLI::IsMember({"zip", "piz", "dwaa", "none"}));
+    cmd->add_option("--compression", a->request.compression,
+                    "EXR codec: zip (default), zips (one row a block), piz, rle, none (lossless); dwaa, dwab (at "
+                    "--dwa-level), b44, b44a (half channels), pxr24 (lossy)")
+        ->check(CLI::IsMember(plate_compression_names()));
+    cmd->add_option("--dwa-level", a->request.dwa_level,
+                    "quantisation level of dwaa and dwab (default: the shot's outputs.dwa_level, else 45; higher is "
+                    "smaller and lossier)")
+        ->check(number_in(0.01, 1000));
     auto* single = cmd->add_flag("--single-part", a->request.single_part, "the composite only, no per-layer parts");
     auto* no_mv = cmd->add_flag("--no-motion-vectors", a->request.no_motion_vectors,
                                 "leave out forward/backward motion vector channels");

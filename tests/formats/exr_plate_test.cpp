@@ -6,6 +6,8 @@
 #include <OpenEXR/ImfChannelList.h>
 #include <OpenEXR/ImfChromaticitiesAttribute.h>
 #include <OpenEXR/ImfFrameBuffer.h>
+#include <OpenEXR/ImfFloatAttribute.h>
+#include <OpenEXR/ImfInputFile.h>
 #include <OpenEXR/ImfInputPart.h>
 #include <OpenEXR/ImfMultiPartInputFile.h>
 #include <OpenEXR/ImfRationalAttribute.h>
@@ -289,35 +291,89 @@ TEST(ExrPlate, LayerVectorsInEachLayerPart) {
     fs::remove_all(dir);
 }
 
+// Every codec writes a plate OpenImageIO reads back under its name: the colour within half
+// rounding for the lossless ones and within each lossy codec's bound, the float vectors exact but
+// under pxr24 (24-bit floats); a DWA level is written as dwaCompressionLevel and trades size for
+// error.
 TEST(ExrPlate, HalfSinglePartAndCompressions) {
     const Rendered r = render_scene();
     const fs::path dir = temp_dir("modes");
-    for (const char* name : {"zip", "piz", "dwaa", "none"}) {
+    ASSERT_EQ(plate_compression_names().size(), 10u);
+    ASSERT_EQ(plate_compression_names()[0], "zip");
+    std::vector<float> zip_px;  // zip's colour read back: what every half channel holds losslessly
+    for (const std::string& name : plate_compression_names()) {
         Result<PlateCompression> c = parse_plate_compression(name);
-        ASSERT_TRUE(c);
+        ASSERT_TRUE(c) << name;
+        EXPECT_EQ(to_string(c.value()), name);
         PlateOptions o;
         o.compression = c.value();
-        o.single_part = std::string(name) == "piz";
-        const std::string path = (dir / (std::string(name) + ".exr")).string();
+        o.single_part = name == "piz";
+        const std::string path = (dir / (name + ".exr")).string();
         ASSERT_TRUE(write_plate(path, view_of(r.frame), o)) << name;
         auto in = OIIO::ImageInput::open(path);
         ASSERT_TRUE(in) << name;
         const OIIO::ImageSpec& spec = in->spec();
-        EXPECT_EQ(spec.get_string_attribute("compression"), name);
+        EXPECT_EQ(spec.get_string_attribute("compression").substr(0, name.size()), name);
         EXPECT_EQ(spec.channelformat(0), OIIO::TypeDesc::HALF) << name;
+        const char* const vector_names[4] = {"forward.u", "forward.v", "backward.u", "backward.v"};
         EXPECT_EQ(spec.channelformat(spec.channelindex("forward.u")), OIIO::TypeDesc::FLOAT) << name;
         int parts = 1;
         while (in->seek_subimage(parts, 0)) ++parts;
         EXPECT_EQ(parts, o.single_part ? 1 : 4) << name;
-        // Half rounding only (the lossless codecs), dwaa within its lossy bound.
         in->seek_subimage(0, 0);
-        std::vector<float> px(static_cast<std::size_t>(r.frame.width) * r.frame.height * 4);
+        const auto npx = static_cast<std::size_t>(r.frame.width) * r.frame.height;
+        std::vector<float> px(npx * 4), vec(npx * 4), one(npx);
         ASSERT_TRUE(in->read_image(0, 0, 0, 4, OIIO::TypeDesc::FLOAT, px.data()));
-        double worst = 0;
+        for (int k = 0; k < 4; ++k) {
+            const int ch = spec.channelindex(vector_names[k]);
+            ASSERT_GE(ch, 0) << name;
+            ASSERT_TRUE(in->read_image(0, 0, ch, ch + 1, OIIO::TypeDesc::FLOAT, one.data()));
+            for (std::size_t i = 0; i < npx; ++i) vec[i * 4 + static_cast<std::size_t>(k)] = one[i];
+        }
+        double worst = 0, worst_vec = 0;
         for (std::size_t i = 0; i < px.size(); ++i) worst = std::max(worst, double(std::abs(px[i] - r.frame.composite.pixels[i])));
-        EXPECT_LT(worst, std::string(name) == "dwaa" ? 0.05 : 2e-3) << name;
+        for (std::size_t i = 0; i < npx; ++i) {
+            const float want[4] = {r.frame.forward[i * 2], -r.frame.forward[i * 2 + 1], r.frame.backward[i * 2],
+                                   -r.frame.backward[i * 2 + 1]};
+            for (int k = 0; k < 4; ++k) worst_vec = std::max(worst_vec, double(std::abs(vec[i * 4 + k] - want[k])));
+        }
+        const bool dwa = name == "dwaa" || name == "dwab", b44 = name == "b44" || name == "b44a";
+        if (name == "zip") zip_px = px;
+        // DWA quantises R, G, B only: alpha is kept as it is.
+        if (dwa) {
+            for (std::size_t i = 0; i < npx; ++i) ASSERT_EQ(px[i * 4 + 3], zip_px[i * 4 + 3]) << name << " alpha at " << i;
+        }
+        EXPECT_LT(worst, dwa || b44 ? 0.05 : 2e-3) << name;
+        EXPECT_LE(worst_vec, name == "pxr24" ? 1e-3 : 0.0) << name;
+        EXPECT_EQ(spec.find_attribute("dwaCompressionLevel") != nullptr || spec.find_attribute("openexr:dwaCompressionLevel") != nullptr, dwa) << name;
     }
     EXPECT_FALSE(parse_plate_compression("lzw"));
+    EXPECT_NE(parse_plate_compression("lzw").error().message.find("zip, zips, piz"), std::string::npos);
+    // A higher DWA level: a smaller file, a larger error; the level is in the header.
+    std::uintmax_t bytes[2];
+    double err[2];
+    const float levels[2] = {5.0f, 400.0f};
+    for (int k = 0; k < 2; ++k) {
+        PlateOptions o;
+        o.compression = PlateCompression::Dwaa;
+        o.dwa_level = levels[k];
+        o.single_part = true;
+        const std::string path = (dir / ("dwa" + std::to_string(k) + ".exr")).string();
+        ASSERT_TRUE(write_plate(path, view_of(r.frame), o));
+        bytes[k] = fs::file_size(path);
+        Imf::InputFile f(path.c_str());
+        const auto* level = f.header().findTypedAttribute<Imf::FloatAttribute>("dwaCompressionLevel");
+        ASSERT_NE(level, nullptr);
+        EXPECT_EQ(level->value(), levels[k]);
+        auto in = OIIO::ImageInput::open(path);
+        ASSERT_TRUE(in);
+        std::vector<float> px(static_cast<std::size_t>(r.frame.width) * r.frame.height * 4);
+        ASSERT_TRUE(in->read_image(0, 0, 0, 4, OIIO::TypeDesc::FLOAT, px.data()));
+        err[k] = 0;
+        for (std::size_t i = 0; i < px.size(); ++i) err[k] += std::abs(px[i] - r.frame.composite.pixels[i]);
+    }
+    EXPECT_LT(bytes[1], bytes[0]);
+    EXPECT_GT(err[1], err[0]);
     fs::remove_all(dir);
 }
 

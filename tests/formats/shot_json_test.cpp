@@ -62,11 +62,14 @@ TEST_F(ShotFile, GoodShotLoads) {
     EXPECT_DOUBLE_EQ(shot->period, 4);
     EXPECT_EQ(shot->start_frame, 1);
     EXPECT_EQ(shot->outputs.overscan, 0);
+    EXPECT_EQ(shot->outputs.dwa_level, 45);  // OpenEXR's default level
     json j = good();
-    j["outputs"] = {{"overscan", 48}};
+    j["outputs"] = {{"overscan", 48}, {"compression", "dwab"}, {"dwa_level", 90}};
     auto wider = dyntex::load_shot(write(j, "o.shot.json"));
     ASSERT_TRUE(wider) << wider.error().to_string();
     EXPECT_EQ(wider->outputs.overscan, 48);
+    EXPECT_EQ(wider->outputs.compression, "dwab");
+    EXPECT_EQ(wider->outputs.dwa_level, 90);
 }
 
 TEST_F(ShotFile, MisspeltKeyNamesPointerAndSuggestion) {
@@ -104,6 +107,7 @@ TEST_F(ShotFile, OutOfRangeValueNamesPointer) {
         {"/rig/groups/0/A0", 1e300}, {"/wind/turbulence", 1e300}, {"/wind/spectrum/max_hz", 1e15},
         {"/solver/error_px", 1e300}, {"/walk/clearance", 1e300}, {"/walk/mass", 1e300},
         {"/walk/mass", 1e-300}, {"/walk/step_width", 1e15}, {"/outputs/overscan", -8}, {"/outputs/overscan", 1e6},
+        {"/outputs/dwa_level", 0}, {"/outputs/dwa_level", 1e9},
         {"/loop/start_frame", 2147483640}};  // its loop's frame numbers wrapped past INT_MAX to negative
     for (const auto& [pointer, value] : wild) {
         json k = good();

@@ -103,6 +103,12 @@ TEST(RenderKey, PlateKeyFollowsThePlateOptionsButNotTheFrame) {
     o = po;
     o.compression = PlateCompression::Dwaa;
     differs(plate_render_key(1, 2, 1001, 240, "cfg", o), "compression");
+    // The DWA level changes a DWA plate's bytes, and no other codec's.
+    o.dwa_level = 200;
+    differs(plate_render_key(1, 2, 1001, 240, "cfg", o), "the DWA level");
+    o = po;
+    o.dwa_level = 200;
+    EXPECT_EQ(plate_render_key(1, 2, 1001, 240, "cfg", o), base) << "zip does not read the DWA level";
     o = po;
     o.colour_space = "Linear Rec.709 (sRGB)";
     differs(plate_render_key(1, 2, 1001, 240, "cfg", o), "output space");

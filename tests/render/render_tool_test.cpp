@@ -125,6 +125,27 @@ std::string write_sway_motion(const ShotData& shot, const fs::path& dir, double 
     return path;
 }
 
+// The bundled grass with a small sway written into a fresh temporary folder: what most render
+// CLI tests start from. `shot` is empty (and the test has failed) when the shot does not load.
+struct GrassSway {
+    fs::path dir;
+    std::string shot_path = kExamples + "/grass/grass.shot.json";
+    std::optional<ShotData> shot;
+    std::string motion;
+};
+GrassSway grass_sway(const std::string& name) {
+    GrassSway g;
+    g.dir = temp_dir(name);
+    Result<ShotData> shot = load_shot(g.shot_path);
+    if (!shot) {
+        ADD_FAILURE() << shot.error().to_string();
+        return g;
+    }
+    g.shot = shot.value();
+    g.motion = write_sway_motion(*g.shot, g.dir, 0.03);
+    return g;
+}
+
 // A copy of bundled example `name`'s shot in dir (its layers and rig still the example's), changed
 // by edit; returns its path.
 std::string example_shot_variant(const std::string& name, const fs::path& dir, const std::function<void(nlohmann::json&)>& edit) {
@@ -589,11 +610,10 @@ TEST(RenderTool, KilledRenderLeavesNoPartialPlateAndResumes) {
 // as exrheader reads them; the preview is the canvas; a plate of another overscan is rendered
 // again under --skip-existing.
 TEST(RenderTool, OverscanPlatesReachPastTheCanvas) {
-    const fs::path dir = temp_dir("overscan");
-    const std::string shot_path = kExamples + "/grass/grass.shot.json";
-    Result<ShotData> shot = load_shot(shot_path);
-    ASSERT_TRUE(shot) << shot.error().to_string();
-    const std::string motion = write_sway_motion(shot.value(), dir, 0.03);
+    const GrassSway g = grass_sway("overscan");
+    ASSERT_TRUE(g.shot);
+    const fs::path& dir = g.dir;
+    const std::string &shot_path = g.shot_path, &motion = g.motion;
     const std::string out = (dir / "g.####.exr").string(), plate = (dir / "g.1001.exr").string();
     int status = 0;
     std::string said = render_output(shot_path, motion, "--frames 1001 --overscan 32 --preview -o " + out, status);
@@ -614,6 +634,37 @@ TEST(RenderTool, OverscanPlatesReachPastTheCanvas) {
               std::string::npos);
     said = render_output(shot_path, motion, "--frames 1001 --overscan -4 -o " + out, status);
     EXPECT_EQ(WEXITSTATUS(status), 2) << said;
+    fs::remove_all(dir);
+}
+
+// --compression takes every OpenEXR codec, and --dwa-level sets a DWA codec's level: exrheader
+// reads both back. A level with a codec that has none is a usage error naming the option; a plate
+// of another level is rendered again under --skip-existing.
+TEST(RenderTool, CompressionAndDwaLevelReachThePlateHeader) {
+    const GrassSway g = grass_sway("dwa");
+    ASSERT_TRUE(g.shot);
+    const fs::path& dir = g.dir;
+    const std::string &shot_path = g.shot_path, &motion = g.motion;
+    const std::string out = (dir / "g.####.exr").string(), plate = (dir / "g.1001.exr").string();
+    int status = 0;
+    std::string said = render_output(shot_path, motion, "--frames 1001 --compression dwab --dwa-level 120 -o " + out, status);
+    ASSERT_EQ(status, 0) << said;
+    std::string eh = tool_output("exrheader '" + plate + "'", status);
+    EXPECT_NE(eh.find("dwaCompressionLevel (type float): 120"), std::string::npos) << eh;
+    EXPECT_NE(eh.find("dwa, medium scanline blocks"), std::string::npos) << eh;  // exrheader's name of DWAB
+    said = render_output(shot_path, motion, "--frames 1001 --compression dwab --dwa-level 120 --skip-existing -o " + out, status);
+    EXPECT_NE(said.find("1 complete plates kept"), std::string::npos) << said;
+    said = render_output(shot_path, motion, "--frames 1001 --compression dwab --skip-existing -o " + out, status);
+    EXPECT_NE(said.find("rendered again"), std::string::npos) << said;
+    EXPECT_NE(tool_output("exrheader '" + plate + "'", status).find("dwaCompressionLevel (type float): 45"), std::string::npos);
+    said = render_output(shot_path, motion, "--frames 1001 --compression zips -o " + out, status);
+    ASSERT_EQ(status, 0) << said;
+    eh = tool_output("exrheader '" + plate + "'", status);
+    EXPECT_NE(eh.find("zip, individual scanlines"), std::string::npos) << eh;
+    EXPECT_EQ(eh.find("dwaCompressionLevel"), std::string::npos) << eh;
+    said = render_output(shot_path, motion, "--frames 1001 --dwa-level 80 -o " + out, status);
+    EXPECT_EQ(WEXITSTATUS(status), 2) << said;
+    EXPECT_NE(said.find("--dwa-level: applies to the dwaa and dwab compressions, not zip"), std::string::npos) << said;
     fs::remove_all(dir);
 }
 
@@ -699,6 +750,7 @@ TEST(RenderTool, BadArgumentsAreUsageErrors) {
     EXPECT_EQ(run_tool("render " + shot_path + " --rest --frames 1001-1009x0"), 2);
     EXPECT_EQ(run_tool("render " + shot_path + " --rest --frames 1001x2"), 2);
     EXPECT_EQ(run_tool("render " + shot_path + " --rest --compression lzw"), 2);
+    EXPECT_EQ(run_tool("render " + shot_path + " --rest --dwa-level 0"), 2);
     EXPECT_EQ(run_tool("render " + shot_path), 2);  // no motion and not --rest
     EXPECT_EQ(run_tool("render /nonexistent.shot.json --rest"), 1);
 }
@@ -741,15 +793,14 @@ TEST(RenderTool, PlateBytesDoNotDependOnTheThreadCount) {
 // render --scale 0.5: proxy plates at half the canvas (as oiiotool reads them), saying so in the
 // header; --skip-existing does not take them for the full-size render's plates.
 TEST(RenderTool, ProxyPlatesAreHalfSizeAndNotKeptForFullSize) {
-    const fs::path dir = temp_dir("proxy");
-    const std::string shot_path = kExamples + "/grass/grass.shot.json";
-    Result<ShotData> shot = load_shot(shot_path);
-    ASSERT_TRUE(shot) << shot.error().to_string();
-    const std::string motion = write_sway_motion(shot.value(), dir, 0.03);
+    const GrassSway g = grass_sway("proxy");
+    ASSERT_TRUE(g.shot);
+    const fs::path& dir = g.dir;
+    const std::string &shot_path = g.shot_path, &motion = g.motion;
     const std::string out = (dir / "grass.####.exr").string();
-    const std::string frames = " --frames " + std::to_string(shot->start_frame) + "-" + std::to_string(shot->start_frame + 1);
+    const std::string frames = " --frames " + std::to_string(g.shot->start_frame) + "-" + std::to_string(g.shot->start_frame + 1);
     ASSERT_EQ(run_tool("render " + shot_path + " --motion " + motion + frames + " -o " + out + " --scale 0.5"), 0);
-    const std::string plate = expand_frame_pattern(out, shot->start_frame);
+    const std::string plate = expand_frame_pattern(out, g.shot->start_frame);
     int status = -1;
     const std::string text = tool_output("oiiotool --info -v " + plate, status);
     ASSERT_EQ(status, 0) << text;

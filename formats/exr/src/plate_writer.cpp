@@ -6,6 +6,7 @@
 #include <OpenEXR/ImfFramesPerSecond.h>
 #include <OpenEXR/ImfHeader.h>
 #include <OpenEXR/ImfInputPart.h>
+#include <OpenEXR/ImfFloatAttribute.h>
 #include <OpenEXR/ImfIntAttribute.h>
 #include <OpenEXR/ImfMultiPartInputFile.h>
 #include <OpenEXR/ImfMultiPartOutputFile.h>
@@ -27,6 +28,7 @@
 #include <cstdlib>
 #include <exception>
 #include <set>
+#include <utility>
 
 #include "dyntex/core/shot.hpp"
 #include "dyntex/formats/atomic_file.hpp"
@@ -45,9 +47,23 @@ Imf::Compression exr_compression(PlateCompression c) {
         case PlateCompression::Piz: return Imf::PIZ_COMPRESSION;
         case PlateCompression::Dwaa: return Imf::DWAA_COMPRESSION;
         case PlateCompression::None: return Imf::NO_COMPRESSION;
+        case PlateCompression::Zips: return Imf::ZIPS_COMPRESSION;
+        case PlateCompression::Rle: return Imf::RLE_COMPRESSION;
+        case PlateCompression::Dwab: return Imf::DWAB_COMPRESSION;
+        case PlateCompression::B44: return Imf::B44_COMPRESSION;
+        case PlateCompression::B44a: return Imf::B44A_COMPRESSION;
+        case PlateCompression::Pxr24: return Imf::PXR24_COMPRESSION;
     }
     return Imf::ZIP_COMPRESSION;
 }
+
+// Each codec with its name, in the order users see them.
+constexpr std::pair<PlateCompression, const char*> kCompressions[] = {
+    {PlateCompression::Zip, "zip"},   {PlateCompression::Zips, "zips"}, {PlateCompression::Piz, "piz"},
+    {PlateCompression::Rle, "rle"},   {PlateCompression::Dwaa, "dwaa"}, {PlateCompression::Dwab, "dwab"},
+    {PlateCompression::B44, "b44"},   {PlateCompression::B44a, "b44a"}, {PlateCompression::Pxr24, "pxr24"},
+    {PlateCompression::None, "none"},
+};
 
 std::string sanitise(const std::string& name) {
     std::string s;
@@ -62,6 +78,12 @@ std::string sanitise(const std::string& name) {
 Imf::Header base_header(int width, int height, const PlateOptions& o) {
     Imf::Header h(width, height);
     h.compression() = exr_compression(o.compression);
+    if (is_dwa(o.compression)) {
+        // The level the codec uses (OpenEXR 3.1 takes it from the header object) and the
+        // standard attribute that tells readers what it was.
+        h.dwaCompressionLevel() = o.dwa_level;
+        h.insert("dwaCompressionLevel", Imf::FloatAttribute(o.dwa_level));
+    }
     if (o.chromaticities) {
         const auto& c = *o.chromaticities;
         Imf::addChromaticities(h, Imf::Chromaticities(Imath::V2f(c[0], c[1]), Imath::V2f(c[2], c[3]),
@@ -107,23 +129,30 @@ Imf::Header base_header(int width, int height, const PlateOptions& o) {
 
 }  // namespace
 
+const std::vector<std::string>& plate_compression_names() {
+    static const std::vector<std::string> names = [] {
+        std::vector<std::string> v;
+        for (const auto& [c, name] : kCompressions) v.emplace_back(name);
+        return v;
+    }();
+    return names;
+}
+
 Result<PlateCompression> parse_plate_compression(const std::string& name) {
-    if (name == "zip") return PlateCompression::Zip;
-    if (name == "piz") return PlateCompression::Piz;
-    if (name == "dwaa") return PlateCompression::Dwaa;
-    if (name == "none") return PlateCompression::None;
-    return Error{"", "compression", "unknown EXR compression '" + name + "' (zip, piz, dwaa or none)"};
+    for (const auto& [c, n] : kCompressions)
+        if (name == n) return c;
+    std::string list;
+    for (const std::string& n : plate_compression_names()) list += (list.empty() ? "" : ", ") + n;
+    return Error{"", "compression", "unknown EXR compression '" + name + "' (" + list + ")"};
 }
 
 std::string to_string(PlateCompression c) {
-    switch (c) {
-        case PlateCompression::Zip: return "zip";
-        case PlateCompression::Piz: return "piz";
-        case PlateCompression::Dwaa: return "dwaa";
-        case PlateCompression::None: return "none";
-    }
+    for (const auto& [k, n] : kCompressions)
+        if (k == c) return n;
     return "zip";
 }
+
+bool is_dwa(PlateCompression c) { return c == PlateCompression::Dwaa || c == PlateCompression::Dwab; }
 
 std::vector<std::string> plate_part_names(const std::vector<std::string>& layer_names, bool single_part) {
     std::vector<std::string> out{kCompositePart};
@@ -272,6 +301,7 @@ std::string plate_render_key(std::uint64_t input_key, std::uint64_t motion_key, 
     add_text(colour_config_id);
     add(o.half);
     add(o.compression);
+    if (is_dwa(o.compression)) add(o.dwa_level);  // only a DWA codec reads it
     add(o.single_part);
     add(o.motion_vectors);
     add(o.layer_vectors);

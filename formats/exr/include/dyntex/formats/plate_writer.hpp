@@ -37,15 +37,28 @@
 
 namespace dyntex {
 
-enum class PlateCompression { Zip, Piz, Dwaa, None };
+/// OpenEXR's codecs (new ones are added at the end: the render key hashes the value).
+/// Lossless: zip (16 rows a block, the default), zips (one row a block: what Nuke reads fastest
+/// for scanline access), piz, rle, none. Lossy: dwaa (32 rows), dwab (256 rows), at
+/// PlateOptions::dwa_level; b44, b44a (half channels only: float ones, the vectors, are kept
+/// uncompressed); pxr24 (float rounded to 24 bits, half lossless).
+enum class PlateCompression { Zip, Piz, Dwaa, None, Zips, Rle, Dwab, B44, B44a, Pxr24 };
 
-/// "zip" | "piz" | "dwaa" | "none".
+/// The names parse_plate_compression() takes, in the order they are listed to users.
+const std::vector<std::string>& plate_compression_names();
+/// "zip" | "zips" | "piz" | "rle" | "dwaa" | "dwab" | "b44" | "b44a" | "pxr24" | "none".
 Result<PlateCompression> parse_plate_compression(const std::string& name);
 std::string to_string(PlateCompression c);
+/// dwaa or dwab: the codecs PlateOptions::dwa_level applies to.
+bool is_dwa(PlateCompression c);
+/// OpenEXR's default DWA level (its "dwaCompressionLevel"): higher is smaller and lossier.
+constexpr float kDefaultDwaLevel = 45.0f;
 
 struct PlateOptions {
     bool half = true;                      ///< colour channels as half; false = float
     PlateCompression compression = PlateCompression::Zip;
+    /// DWA quantisation level (with dwaa or dwab; written as "dwaCompressionLevel"), > 0.
+    float dwa_level = kDefaultDwaLevel;
     bool single_part = false;              ///< composite only
     bool motion_vectors = true;            ///< write forward/backward channels when given
     bool layer_vectors = false;            ///< also in each layer part (with motion_vectors, when given)

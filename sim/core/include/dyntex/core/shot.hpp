@@ -66,6 +66,7 @@ struct ShotData {
         std::string usd = "{name}.usda";
         bool half = true;
         std::string compression = "zip";
+        double dwa_level = 45;      ///< the dwaa/dwab quantisation level (unused by other codecs)
         bool layer_parts = true;
         bool motion_vectors = true;
         bool layer_vectors = false; ///< also each layer part's own motion vectors
