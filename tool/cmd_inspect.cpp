@@ -124,6 +124,7 @@ int inspect(const std::string& shot_path, const std::string& motion_path, bool a
                       {"layer_vectors", o.layer_vectors}, {"drop_frame", o.drop_frame}, {"overscan", o.overscan}};
     const bool dwa = o.compression == "dwaa" || o.compression == "dwab";
     if (dwa) out["outputs"]["dwa_level"] = o.dwa_level;
+    out["outputs"]["aces_container"] = o.aces_container;
 
     // With --motion: what the motion file is, and whether it drives this shot (as render,
     // export and pose will check; one that does not is the command's error).
@@ -194,7 +195,9 @@ int inspect(const std::string& shot_path, const std::string& motion_path, bool a
     std::cout << "outputs  " << o.directory << "\n";
     for (const char* k : {"plates", "motion", "gltf", "usd"})
         if (!out["outputs"][k].get<std::string>().empty()) std::cout << "  " << k << ": " << out["outputs"][k].get<std::string>() << "\n";
-    std::cout << "  compression: " << o.compression << (dwa ? " at level " + figure(o.dwa_level) : std::string()) << "\n";
+    if (o.aces_container)
+        std::cout << "  plates: ACES containers (SMPTE ST 2065-4): ACES2065-1 half RGBA, uncompressed, the composite only\n";
+    else std::cout << "  compression: " << o.compression << (dwa ? " at level " + figure(o.dwa_level) : std::string()) << "\n";
     if (o.overscan > 0) std::cout << "  overscan: " << o.overscan << " px beyond each canvas edge\n";
     if (out.contains("motion")) {
         const auto& mo = out["motion"];

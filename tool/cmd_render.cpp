@@ -1,6 +1,6 @@
 // dyntex render SHOT --motion X.motion.json [--frames 1001-1240|1001-1240x2|1001,1005]
 //   [-o plates/shot.####.exr] [--rest] [--half|--float] [--compression zip|zips|piz|rle|dwaa|dwab|b44|b44a|pxr24|none]
-//   [--dwa-level L]
+//   [--dwa-level L] [--aces-container]
 //   [--single-part] [--no-motion-vectors] [--layer-vectors] [--shutter DEG] [--skip-existing] [--preview]
 //   [--preview-gif] [--scale F] [--overscan PX]
 //   [--ocio-config PATH]
@@ -77,6 +77,28 @@ constexpr int kPreviewGifWidth = 640;
 Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest& a, const GlobalOptions& g, bool release_layers) {
     const ShotData& shot = scene.shot;
     const ColourConfig* cc = &scene.colour;
+    // An ACES container (SMPTE ST 2065-4) holds ACES2065-1 half RGB(A), uncompressed, and no
+    // other channels: it sets the space, the codec and the layout, so asking for another on the
+    // command line is a usage error. (The shot's own half/compression/parts are overridden.)
+    const bool aces = a.aces_container || shot.outputs.aces_container;
+    std::string out_space = shot.output_space;
+    if (aces) {
+        std::string clash;
+        if (a.full_float) clash = "--float";
+        else if (!a.compression.empty() && a.compression != "none") clash = "--compression " + a.compression;
+        else if (a.dwa_level > 0) clash = "--dwa-level";
+        else if (a.layer_vectors) clash = "--layer-vectors";
+        if (!clash.empty())
+            return Error{"", "--aces-container",
+                         "an ACES container (SMPTE ST 2065-4) is half RGBA, uncompressed, the composite only: not with " + clash,
+                         2};
+        out_space = cc->space_name("aces_interchange");
+        if (out_space.empty())
+            return Error{cc->path(), "aces_interchange",
+                         "an ACES container holds ACES2065-1, and this OCIO config has no aces_interchange role naming it"};
+        info(g, "render: ACES containers (SMPTE ST 2065-4): " + out_space +
+                    ", R, G, B, A half, uncompressed, the composite only, no motion vectors");
+    }
     // Rendering is linear (bilinear sampling, coverage sums, "over"), so in a scene-linear output
     // space converting the layers once here equals converting every plate. In a display-referred
     // one (e.g. "sRGB - Texture" plates) the renderer would then blend encoded values (a soft edge
@@ -86,15 +108,15 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     // from it, unpremultiplied around its curve.
     // The layers in the output space are a copy only when they need converting (the shot's own
     // stack stays as loaded, for `run`'s exports).
-    const bool encode_plates = shot.output_space != scene.stack.working_space &&
-                               (!cc->is_scene_linear(shot.output_space) || !cc->is_scene_linear(scene.stack.working_space));
+    const bool encode_plates = out_space != scene.stack.working_space &&
+                               (!cc->is_scene_linear(out_space) || !cc->is_scene_linear(scene.stack.working_space));
     std::optional<LayerStack> in_output;
-    if (shot.output_space != scene.stack.working_space && !encode_plates) {
+    if (out_space != scene.stack.working_space && !encode_plates) {
         in_output = scene.stack;
         for (Layer& l : in_output->layers)
-            if (Status s = cc->convert(l.image, in_output->working_space, shot.output_space); !s)
+            if (Status s = cc->convert(l.image, in_output->working_space, out_space); !s)
                 return Error{shot.shot_file, "layer '" + l.name + "'", s.error().message};
-        in_output->working_space = shot.output_space;
+        in_output->working_space = out_space;
     }
     const LayerStack& stack = in_output ? *in_output : scene.stack;
     const CardSet& cards = scene.cards;
@@ -149,8 +171,9 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     pattern = with_frame_token(pattern);  // messages name the files written
 
     PlateOptions po;
-    po.half = a.full_float ? false : (a.half ? true : shot.outputs.half);
-    Result<PlateCompression> comp = parse_plate_compression(a.compression.empty() ? shot.outputs.compression : a.compression);
+    po.half = aces || (a.full_float ? false : (a.half ? true : shot.outputs.half));
+    Result<PlateCompression> comp =
+        parse_plate_compression(aces ? "none" : a.compression.empty() ? shot.outputs.compression : a.compression);
     if (!comp) {
         Error e = comp.error();
         e.exit_code = a.compression.empty() ? 1 : 2;
@@ -162,15 +185,16 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     if (a.dwa_level > 0 && !is_dwa(po.compression))
         return Error{"", "--dwa-level", "applies to the dwaa and dwab compressions, not " + to_string(po.compression), 2};
     po.dwa_level = a.dwa_level > 0 ? static_cast<float>(a.dwa_level) : static_cast<float>(shot.outputs.dwa_level);
-    po.single_part = a.single_part || !shot.outputs.layer_parts;
-    po.motion_vectors = !a.no_motion_vectors && shot.outputs.motion_vectors && !a.rest;
+    po.single_part = aces || a.single_part || !shot.outputs.layer_parts;
+    po.motion_vectors = !aces && !a.no_motion_vectors && shot.outputs.motion_vectors && !a.rest;
+    po.aces_container = aces;
     po.layer_vectors = po.motion_vectors && !po.single_part && (a.layer_vectors || shot.outputs.layer_vectors);
     po.fps = fps;
     po.drop_frame = a.drop_frame || shot.outputs.drop_frame;
     if (po.drop_frame)
         if (Status st = drop_frame_usable(fps); !st) return st;
-    po.colour_space = shot.output_space;
-    if (Result<std::array<float, 8>> ch = cc->chromaticities(shot.output_space)) po.chromaticities = ch.value();
+    po.colour_space = out_space;
+    if (Result<std::array<float, 8>> ch = cc->chromaticities(out_space)) po.chromaticities = ch.value();
     po.software = std::string("dyntex ") + DYNTEX_VERSION;
 
     render::RenderOptions ro;
@@ -212,6 +236,7 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     expect.motion_vectors = po.motion_vectors;
     expect.layer_vectors = po.layer_vectors;
     expect.half = po.half;
+    expect.aces_container = po.aces_container;
     expect.render_key = po.render_key;
 
     std::vector<int> todo;
@@ -249,7 +274,7 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
         return (p.parent_path() / "preview" / (p.stem().string() + ".png")).string();
     };
     auto display_rgba8 = [&](const ImageRGBA& composite, int frame, std::vector<unsigned char>& rgba8) -> Status {
-        if (Status s = cc->to_display_rgba8(composite, shot.output_space, shot.display, shot.view, rgba8); !s)
+        if (Status s = cc->to_display_rgba8(composite, out_space, shot.display, shot.view, rgba8); !s)
             return Error{shot.shot_file, "frame " + std::to_string(frame), s.error().message};
         return {};
     };
@@ -297,7 +322,7 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
             if (encode_plates) {
                 auto encode = [&](const ImageRGBA& from, ImageRGBA& to, const std::string& what) -> Status {
                     to = from;
-                    if (Status s = cc->convert(to, stack.working_space, shot.output_space); !s)
+                    if (Status s = cc->convert(to, stack.working_space, out_space); !s)
                         return Error{shot.shot_file, "frame " + std::to_string(frame) + ", " + what, s.error().message};
                     return {};
                 };
@@ -399,6 +424,10 @@ void add_render_command(CLI::App& app, GlobalOptions& g) {
                     "EXR codec: zip (default), zips (one row a block), piz, rle, none (lossless); dwaa, dwab (at "
                     "--dwa-level), b44, b44a (half channels), pxr24 (lossy)")
         ->check(CLI::IsMember(plate_compression_names()));
+    cmd->add_flag("--aces-container", a->request.aces_container,
+                  "ACES image containers (SMPTE ST 2065-4) for archive and ACES deliveries: ACES2065-1 (the OCIO "
+                  "aces_interchange role), R, G, B, A half, uncompressed, the composite only (or the shot's "
+                  "outputs.aces_container)");
     cmd->add_option("--dwa-level", a->request.dwa_level,
                     "quantisation level of dwaa and dwab (default: the shot's outputs.dwa_level, else 45; higher is "
                     "smaller and lossier)")

@@ -39,6 +39,7 @@ struct RenderRequest {
     bool half = false, full_float = false;  ///< override the shot's outputs.half
     std::string compression;      ///< "" = the shot's
     double dwa_level = -1;        ///< dwaa/dwab level; <= 0 = the shot's outputs.dwa_level
+    bool aces_container = false;  ///< ACES containers (SMPTE ST 2065-4), or the shot's outputs.aces_container
     bool single_part = false;
     bool no_motion_vectors = false;
     bool layer_vectors = false;   ///< each layer part's own vectors too (or the shot's outputs.layer_vectors)

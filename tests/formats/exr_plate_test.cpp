@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <iterator>
 
+#include <OpenEXR/ImfAcesFile.h>
 #include <OpenEXR/ImfChannelList.h>
 #include <OpenEXR/ImfChromaticitiesAttribute.h>
 #include <OpenEXR/ImfFrameBuffer.h>
@@ -543,6 +544,89 @@ TEST(ExrPlate, SrgbRedLandsInAcescg) {
     EXPECT_NEAR(px[0], 0.6131, 1e-3);
     EXPECT_NEAR(px[1], 0.0702, 1e-3);
     EXPECT_NEAR(px[2], 0.0206, 1e-3);
+    fs::remove_all(dir);
+}
+
+// An ACES container (SMPTE ST 2065-4): version field 2 with no flags (one scanline part, short
+// names), acesImageContainerFlag 1, uncompressed, exactly R, G, B, A half, ACES (AP0)
+// chromaticities with the ACES neutral; OpenEXR's AcesInputFile reads back the composite, sRGB red
+// at ACES2065-1's (0.4397, 0.0898, 0.0175); check_plate tells it from an ordinary plate.
+TEST(ExrPlate, AcesContainerIsSt2065_4) {
+    Result<ColourConfig> cc = ColourConfig::load("");
+    ASSERT_TRUE(cc) << cc.error().to_string();
+    EXPECT_EQ(cc->space_name("aces_interchange"), "ACES2065-1");
+    ImageRGBA red{6, 6, {}};
+    for (int i = 0; i < 36; ++i) red.pixels.insert(red.pixels.end(), {1.0f, 0.0f, 0.0f, 1.0f});
+    ASSERT_TRUE(cc->convert(red, "sRGB - Texture", "ACES2065-1"));
+    for (int c = 0; c < 4; ++c) red.pixels[static_cast<std::size_t>(7 * 4 + c)] = 0.0f;  // (1, 1): transparent
+    const fs::path dir = temp_dir("aces");
+    const std::string path = (dir / "aces.exr").string();
+    PlateFrameView v;
+    v.composite = &red;
+    v.overscan = 1;
+    PlateOptions o;
+    o.aces_container = true;
+    o.colour_space = "ACES2065-1";
+    o.half = false;                         // not read: a container is half
+    o.compression = PlateCompression::Zip;  // nor this
+    ASSERT_TRUE(write_plate(path, v, o));
+    {
+        std::ifstream f(path, std::ios::binary);
+        std::int32_t head[2] = {0, 0};
+        f.read(reinterpret_cast<char*>(head), sizeof head);
+        EXPECT_EQ(head[0], 20000630);  // OpenEXR's magic number
+        EXPECT_EQ(head[1], 2);         // version 2, no tiled, long-name, deep or multi-part flag
+    }
+    Imf::MultiPartInputFile mp(path.c_str());
+    EXPECT_EQ(mp.parts(), 1);
+    const Imf::Header& h = mp.header(0);
+    const auto* flag = h.findTypedAttribute<Imf::IntAttribute>("acesImageContainerFlag");
+    ASSERT_NE(flag, nullptr);
+    EXPECT_EQ(flag->value(), 1);
+    EXPECT_EQ(h.compression(), Imf::NO_COMPRESSION);
+    EXPECT_EQ(h.lineOrder(), Imf::INCREASING_Y);
+    EXPECT_EQ(h.displayWindow(), Imath::Box2i({0, 0}, {3, 3}));
+    EXPECT_EQ(h.dataWindow(), Imath::Box2i({-1, -1}, {4, 4}));
+    std::vector<std::string> channels;
+    for (auto it = h.channels().begin(); it != h.channels().end(); ++it) {
+        channels.emplace_back(it.name());
+        EXPECT_EQ(it.channel().type, Imf::HALF) << it.name();
+    }
+    EXPECT_EQ(channels, (std::vector<std::string>{"A", "B", "G", "R"}));
+    ASSERT_TRUE(Imf::hasChromaticities(h));
+    const Imf::Chromaticities& ch = Imf::chromaticities(h);
+    const float ap0[8] = {0.7347f, 0.2653f, 0.0f, 1.0f, 0.0001f, -0.077f, 0.32168f, 0.33767f};
+    const float got[8] = {ch.red.x, ch.red.y, ch.green.x, ch.green.y, ch.blue.x, ch.blue.y, ch.white.x, ch.white.y};
+    for (int i = 0; i < 8; ++i) EXPECT_NEAR(got[i], ap0[i], 1e-5) << i;
+    Imf::AcesInputFile in(path);
+    std::vector<Imf::Rgba> px(36);
+    in.setFrameBuffer(px.data() + 1 + 6, 1, 6);
+    in.readPixels(-1, 4);
+    EXPECT_NEAR(float(px[0].r), 0.4397, 1e-3);
+    EXPECT_NEAR(float(px[0].g), 0.0898, 1e-3);
+    EXPECT_NEAR(float(px[0].b), 0.0175, 1e-3);
+    EXPECT_EQ(float(px[0].a), 1.0f);
+    for (std::size_t i = 0; i < 36; ++i) {
+        EXPECT_EQ(float(px[i].r), float(Imath::half(red.pixels[i * 4]))) << i;
+        EXPECT_EQ(float(px[i].a), red.pixels[i * 4 + 3]) << i;
+    }
+    PlateExpectation ex;
+    ex.width = 4;
+    ex.height = 4;
+    ex.overscan = 1;
+    ex.part_names = {"composite"};
+    ex.motion_vectors = false;
+    ex.half = true;
+    ex.aces_container = true;
+    EXPECT_TRUE(check_plate(path, ex));
+    // An ordinary plate of the same picture is not a container.
+    const std::string plain = (dir / "plain.exr").string();
+    o.aces_container = false;
+    o.half = true;
+    ASSERT_TRUE(write_plate(plain, v, o));
+    const Status not_aces = check_plate(plain, ex);
+    ASSERT_FALSE(not_aces);
+    EXPECT_NE(not_aces.error().message.find("not an ACES container"), std::string::npos) << not_aces.error().to_string();
     fs::remove_all(dir);
 }
 

@@ -64,12 +64,14 @@ TEST_F(ShotFile, GoodShotLoads) {
     EXPECT_EQ(shot->outputs.overscan, 0);
     EXPECT_EQ(shot->outputs.dwa_level, 45);  // OpenEXR's default level
     json j = good();
-    j["outputs"] = {{"overscan", 48}, {"compression", "dwab"}, {"dwa_level", 90}};
+    j["outputs"] = {{"overscan", 48}, {"compression", "dwab"}, {"dwa_level", 90}, {"aces_container", true}};
     auto wider = dyntex::load_shot(write(j, "o.shot.json"));
     ASSERT_TRUE(wider) << wider.error().to_string();
     EXPECT_EQ(wider->outputs.overscan, 48);
     EXPECT_EQ(wider->outputs.compression, "dwab");
     EXPECT_EQ(wider->outputs.dwa_level, 90);
+    EXPECT_TRUE(wider->outputs.aces_container);
+    EXPECT_FALSE(shot->outputs.aces_container);
 }
 
 TEST_F(ShotFile, MisspeltKeyNamesPointerAndSuggestion) {

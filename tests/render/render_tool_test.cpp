@@ -668,6 +668,37 @@ TEST(RenderTool, CompressionAndDwaLevelReachThePlateHeader) {
     fs::remove_all(dir);
 }
 
+// --aces-container (or the shot's outputs.aces_container): ACES containers in ACES2065-1 as
+// exrheader reads them (flag, no compression, RGBA half only), whatever the shot's output space;
+// --skip-existing keeps them and renders an ordinary plate again; any option the container
+// cannot hold is a usage error naming it.
+TEST(RenderTool, AcesContainerPlates) {
+    const GrassSway g = grass_sway("aces");
+    ASSERT_TRUE(g.shot);
+    const std::string out = (g.dir / "g.####.exr").string(), plate = (g.dir / "g.1001.exr").string();
+    int status = 0;
+    std::string said = render_output(g.shot_path, g.motion, "--frames 1001 --single-part -o " + out, status);
+    ASSERT_EQ(status, 0) << said;
+    said = render_output(g.shot_path, g.motion, "--frames 1001 --aces-container --skip-existing -o " + out, status);
+    ASSERT_EQ(status, 0) << said;
+    EXPECT_NE(said.find("rendered again"), std::string::npos) << said;
+    EXPECT_NE(said.find("ACES containers (SMPTE ST 2065-4): ACES2065-1"), std::string::npos) << said;
+    const std::string eh = tool_output("exrheader '" + plate + "'", status);
+    for (const char* want : {"file format version: 2, flags 0x0", "acesImageContainerFlag (type int): 1",
+                             "compression (type compression): none", "white (0.32168 0.33767)",
+                             "oiio:ColorSpace (type string): \"ACES2065-1\"", "R, 16-bit floating-point"})
+        EXPECT_NE(eh.find(want), std::string::npos) << want << "\n" << eh;
+    EXPECT_EQ(eh.find("forward.u"), std::string::npos) << eh;
+    said = render_output(g.shot_path, g.motion, "--frames 1001 --aces-container --skip-existing -o " + out, status);
+    EXPECT_NE(said.find("1 complete plates kept"), std::string::npos) << said;
+    for (const char* clash : {"--float", "--compression piz", "--layer-vectors", "--compression dwaa --dwa-level 60"}) {
+        said = render_output(g.shot_path, g.motion, std::string("--frames 1001 --aces-container ") + clash + " -o " + out, status);
+        EXPECT_EQ(WEXITSTATUS(status), 2) << clash << ": " << said;
+        EXPECT_NE(said.find("--aces-container: an ACES container"), std::string::npos) << said;
+    }
+    fs::remove_all(g.dir);
+}
+
 // Ctrl-C (SIGINT) or a farm's SIGTERM stops a render: it removes the plates it was still writing
 // (hidden temporaries) and exits 128 + the signal, saying so; the finished plates are whole.
 TEST(RenderTool, AnInterruptedRenderRemovesItsUnfinishedPlates) {

@@ -128,6 +128,12 @@ bool ColourConfig::has_space(const std::string& name) const {
     return impl_->config->getColorSpace(name.c_str()) != nullptr;  // names, aliases and roles
 }
 
+std::string ColourConfig::space_name(const std::string& name) const {
+    if (!impl_ || name.empty()) return {};
+    const OCIO::ConstColorSpaceRcPtr cs = impl_->config->getColorSpace(name.c_str());
+    return cs ? std::string(cs->getName()) : std::string();
+}
+
 namespace {
 
 Result<OCIO::ConstColorSpaceRcPtr> find_space(const ColourConfig::Impl* impl, const std::string& name) {

@@ -1,5 +1,6 @@
 #include "dyntex/formats/plate_writer.hpp"
 
+#include <OpenEXR/ImfAcesFile.h>
 #include <OpenEXR/ImfChannelList.h>
 #include <OpenEXR/ImfChromaticities.h>
 #include <OpenEXR/ImfFrameBuffer.h>
@@ -167,6 +168,40 @@ std::vector<std::string> plate_part_names(const std::vector<std::string>& layer_
     return out;
 }
 
+namespace {
+
+// SMPTE ST 2065-4 through OpenEXR's own ACES writer, which refuses what the container does not
+// allow and sets the ACES chromaticities and adoptedNeutral. OpenEXR 3.1 has no
+// acesImageContainerFlag of its own: it is added here (ST 2065-4 8.2: an int, 1). Single part,
+// so the file's version field stays 2 (no multi-part or long-name flags).
+Status write_aces_container(const std::string& path, const std::string& where, const ImageRGBA& comp, int ov,
+                            const PlateOptions& o) {
+    const int W = comp.width - 2 * ov, H = comp.height - 2 * ov;
+    Imf::Header h = base_header(W, H, o);
+    h.compression() = Imf::NO_COMPRESSION;
+    h.dataWindow() = Imath::Box2i({-ov, -ov}, {W + ov - 1, H + ov - 1});
+    h.insert("acesImageContainerFlag", Imf::IntAttribute(1));
+    if (!o.render_key.empty()) h.insert("dyntex:renderKey", Imf::StringAttribute(o.render_key));
+    std::vector<Imf::Rgba> px(static_cast<std::size_t>(comp.width) * comp.height);
+    for (std::size_t i = 0; i < px.size(); ++i)
+        px[i] = Imf::Rgba(comp.pixels[i * 4], comp.pixels[i * 4 + 1], comp.pixels[i * 4 + 2], comp.pixels[i * 4 + 3]);
+    if (Status s = make_parent_dirs(path); !s) return s;
+    const std::string tmp = temporary_path_for(path);
+    try {
+        Imf::AcesOutputFile file(tmp, h, Imf::WRITE_RGBA, 0);
+        // The frame buffer's origin is pixel (0, 0) of the data window's coordinates.
+        const auto w = static_cast<std::ptrdiff_t>(comp.width);
+        file.setFrameBuffer(px.data() + ov + ov * w, 1, static_cast<std::size_t>(w));
+        file.writePixels(comp.height);
+    } catch (const std::exception& e) {
+        std::remove(tmp.c_str());
+        return Error{path, where, std::string("cannot write the ACES container: ") + e.what()};
+    }
+    return commit_temporary(tmp, path);
+}
+
+}  // namespace
+
 Status write_plate(const std::string& path, const PlateFrameView& frame, const PlateOptions& o) {
     const std::string where = "frame " + std::to_string(o.frame);
     if (frame.composite == nullptr || frame.composite->width <= 0 || frame.composite->height <= 0)
@@ -175,6 +210,7 @@ Status write_plate(const std::string& path, const PlateFrameView& frame, const P
     const int ov = frame.overscan;
     if (ov < 0 || comp.width <= 2 * ov || comp.height <= 2 * ov)
         return Error{path, where, "the overscan (" + std::to_string(ov) + " px) leaves no picture inside it"};
+    if (o.aces_container) return write_aces_container(path, where, comp, ov, o);
     const int W = comp.width - 2 * ov, H = comp.height - 2 * ov;  // the display window
     const auto npx = static_cast<std::size_t>(comp.width) * comp.height;
     const bool mv = o.motion_vectors && frame.forward && frame.backward && frame.forward->size() == npx * 2 &&
@@ -313,6 +349,7 @@ std::string plate_render_key(std::uint64_t input_key, std::uint64_t motion_key, 
     add(o.scale);
     add_text(o.layer_groups_json);
     add(o.drop_frame);
+    add(o.aces_container);
     char hex[17];
     std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(OIIO::xxhash::XXH64(b.data(), b.size(), 0)));
     return hex;
@@ -363,6 +400,11 @@ Status check_plate(const std::string& path, const PlateExpectation& ex) {
                     if (h.channels().findChannel(channels[c])->type != (*ex.half ? Imf::HALF : Imf::FLOAT))
                         return Error{path, where, "colour channel " + channels[c] + " is " + (*ex.half ? "32-bit float" : "half") +
                                                       ", this render writes " + (*ex.half ? "half" : "32-bit float")};
+            if (ex.aces_container) {
+                const auto* flag = h.findTypedAttribute<Imf::IntAttribute>("acesImageContainerFlag");
+                if (flag == nullptr || flag->value() != 1 || h.compression() != Imf::NO_COMPRESSION)
+                    return Error{path, where, "is not an ACES container (acesImageContainerFlag 1, uncompressed)"};
+            }
             if (!in.partComplete(p)) return Error{path, where, "is incomplete (missing chunks)"};
             if (ex.read_pixels) {
                 Imf::InputPart part(in, p);

@@ -515,6 +515,7 @@ Result<ShotData> load_shot(const std::string& path) {
         o.preview_gif = j.value("preview_gif", o.preview_gif);
         o.drop_frame = j.value("drop_frame", o.drop_frame);
         o.overscan = j.value("overscan", o.overscan);
+        o.aces_container = j.value("aces_container", o.aces_container);
         if (const std::string why = drop_frame_refusal(shot.fps); o.drop_frame && !why.empty())
             return Error{path, "/outputs/drop_frame", why};
     }

@@ -25,6 +25,9 @@ public:
     std::string cache_id() const;
     /// True if `name` is a colour space, alias or role of the config.
     bool has_space(const std::string& name) const;
+    /// The colour space `name` (a space, alias or role) stands for, by its own name ("" if none):
+    /// the role aces_interchange is "ACES2065-1" in most configs.
+    std::string space_name(const std::string& name) const;
     /// True if the config declares `name` scene-linear (OCIO encoding "scene-linear") or data,
     /// i.e. premultiplied values may be blended and filtered in it. False for display-referred
     /// encodings (sdr-video, log, ...), for spaces that declare no encoding, and unknown names.

@@ -79,6 +79,11 @@ struct PlateOptions {
     std::string render_key;
     /// SMPTE drop-frame time code (at 29.97 and 59.94 fps; other rates are counted non-drop).
     bool drop_frame = false;
+    /// An ACES image container (SMPTE ST 2065-4), written by OpenEXR's AcesOutputFile: one
+    /// scanline part of R, G, B, A half, uncompressed, ACES (AP0) chromaticities and
+    /// acesImageContainerFlag 1. The composite must be in ACES2065-1; `half`, `compression`,
+    /// `single_part`, the vectors and the chromaticities are then not read.
+    bool aces_container = false;
 };
 
 /// 16 hex digits identifying a render's plates: XXH64 over the renderer's inputs
@@ -135,6 +140,7 @@ struct PlateExpectation {
     bool motion_vectors = true;
     bool layer_vectors = false;            ///< the layer parts have vector channels too
     std::optional<bool> half;              ///< colour channels half (true) or float (false); unset: either
+    bool aces_container = false;           ///< an ACES container: acesImageContainerFlag 1, uncompressed
     bool read_pixels = true;               ///< decode every part (catches damaged chunks)
     /// Not empty: the plate's "dyntex:renderKey" must be this (else the error's `where` is
     /// "dyntex:renderKey": a plate of another render, not a damaged one).
