@@ -1,7 +1,7 @@
 // dyntex render SHOT --motion X.motion.json [--frames 1001-1240|1001-1240x2|1001,1005]
 //   [-o plates/shot.####.exr] [--rest] [--half|--float] [--compression zip|zips|piz|rle|dwaa|dwab|b44|b44a|pxr24|none]
 //   [--dwa-level L] [--aces-container]
-//   [--single-part] [--no-motion-vectors] [--layer-vectors] [--shutter DEG] [--skip-existing] [--preview]
+//   [--single-part] [--no-motion-vectors] [--layer-vectors] [--shutter DEG] [--skip-existing] [--dry-run] [--preview]
 //   [--preview-gif] [--scale F] [--overscan PX]
 //   [--ocio-config PATH]
 // Renders the shot's card meshes under the motion into colour-managed multi-part EXR plates.
@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <iostream>
 #include <mutex>
 #include <optional>
 
@@ -241,18 +242,44 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
 
     std::vector<int> todo;
     int stale = 0, other_render = 0;
+    // With --dry-run, why each frame would be rendered: no plate, one of another render, or a
+    // damaged one (with the first such plate's problem).
+    std::vector<int> missing, of_other, damaged;
+    std::string first_damage;
     for (int f : frames) {
         // An interrupted render's temporaries (hidden, beside the plates) are cleared.
-        stale += remove_stale_temporaries(expand_frame_pattern(pattern, f));
-        if (a.skip_existing) {
-            const std::string path = expand_frame_pattern(pattern, f);
+        if (!a.dry_run) stale += remove_stale_temporaries(expand_frame_pattern(pattern, f));
+        const std::string path = expand_frame_pattern(pattern, f);
+        if (a.skip_existing || a.dry_run) {
             if (fs::exists(path)) {
                 const Status kept = check_plate(path, expect);
-                if (kept) continue;
-                other_render += kept.error().where == "dyntex:renderKey";
+                if (kept && a.skip_existing) continue;
+                const bool other = !kept && kept.error().where == "dyntex:renderKey";
+                other_render += other;
+                if (kept || other) of_other.push_back(f);  // without --skip-existing a good plate is rendered again too
+                else {
+                    damaged.push_back(f);
+                    if (first_damage.empty()) first_damage = kept.error().to_string();
+                }
+            } else {
+                missing.push_back(f);
             }
         }
         todo.push_back(f);
+    }
+    if (a.dry_run) {
+        // The frames as a --frames list on stdout (for a farm to hand back), the reasons on stderr.
+        auto why = [&](const std::vector<int>& fs_, const std::string& what) {
+            if (!fs_.empty()) info(g, "render --dry-run: " + count(static_cast<long>(fs_.size()), "frame", "frames") + " " + what + ": " +
+                                          frame_list_text(fs_));
+        };
+        why(missing, "without a plate");
+        why(damaged, "with a damaged or incomplete plate (" + first_damage + ")");
+        why(of_other, a.skip_existing ? "with a plate of other inputs or options" : "with a plate (rendered again without --skip-existing)");
+        info(g, "render --dry-run: would render " + count(static_cast<long>(todo.size()), "frame", "frames") + " of " +
+                    std::to_string(frames.size()) + "; nothing written");
+        if (!todo.empty()) std::cout << frame_list_text(todo) << "\n";
+        return {};
     }
     if (stale > 0)
         info(g, "render: removed " + count(stale, "temporary file", "temporary files") + " an interrupted render left");
@@ -441,6 +468,9 @@ void add_render_command(CLI::App& app, GlobalOptions& g) {
         ->excludes(no_mv);
     cmd->add_option("--shutter", a->request.shutter, "motion blur shutter angle in degrees (0 = none)")->check(number_in(0, 360));
     cmd->add_flag("--skip-existing", a->request.skip_existing, "keep plates that are already complete, valid and of this render's layout (parts, channels, half/float)");
+    cmd->add_flag("--dry-run", a->request.dry_run,
+                  "write nothing: print the frames this render would render as a --frames list (with --skip-existing, "
+                  "those whose plate is missing, damaged or of other inputs), and why on stderr");
     cmd->add_flag("--preview", a->request.preview, "also write display-referred PNGs (preview/ beside the plates)");
     cmd->add_flag("--drop-frame", a->request.drop_frame,
                   "SMPTE drop-frame time code in the plates (29.97 and 59.94 fps; or the shot's outputs.drop_frame)");

@@ -25,6 +25,7 @@ struct RunArgs {
     bool no_plates = false, no_gltf = false, no_usd = false, preview = false, preview_gif = false, skip_existing = false;
     bool drop_frame = false;  ///< as render's --drop-frame
     int overscan = -1;        ///< as render's --overscan (< 0: the shot's)
+    bool aces_container = false;  ///< as render's --aces-container
     std::uint64_t memory_limit = 0;  ///< bytes for the render (0 = what the system has available)
 };
 
@@ -103,6 +104,7 @@ int run_shot(const RunArgs& a, const GlobalOptions& g) {
         req.memory_limit = a.memory_limit;
         req.drop_frame = a.drop_frame;
         req.overscan = a.overscan;
+        req.aces_container = a.aces_container;
         if (Status s = profile.stage("plates", [&] { return render_stage(scene, baked.motion, req, g); }); !s)
             return report(s.error());
     }
@@ -150,6 +152,8 @@ void add_run_command(CLI::App& app, GlobalOptions& g) {
     cmd->add_flag("--drop-frame", a->drop_frame, "SMPTE drop-frame time code in the plates (29.97 and 59.94 fps; as render's)");
     cmd->add_option("--overscan", a->overscan, "canvas px the plates reach beyond each canvas edge (as render's)")
         ->check(CLI::Range(0, 4096));
+    cmd->add_flag("--aces-container", a->aces_container,
+                  "plates as ACES image containers (SMPTE ST 2065-4; as render's, or the shot's outputs.aces_container)");
     cmd->add_flag("--preview-gif", a->preview_gif, "also the previews as one looping animated GIF (preview/<plate name>.gif)");
     cmd->add_flag("--skip-existing", a->skip_existing, "keep plates that are already complete and valid");
     cmd->add_option("--memory-limit", a->memory_limit, "the most memory the render may use, e.g. 8GB (as render's)")

@@ -59,6 +59,9 @@ Result<std::vector<double>> parse_times(const std::string& text, const std::stri
 /// twice is rendered once); at most `max_frames` of them, each an int. A usage error (exit 2) at
 /// `option` otherwise.
 Result<std::vector<long>> parse_frame_list(const std::string& text, const std::string& option, long max_frames);
+/// Frames as parse_frame_list reads them back, in their order: runs of one step as "a-b" (step 1)
+/// or "a-bxN", others one by one ("1001-1010,1020,1030-1050x2"; "" for none).
+std::string frame_list_text(const std::vector<int>& frames);
 
 /// Info line to stderr unless --quiet.
 void info(const GlobalOptions& g, const std::string& line);

@@ -122,6 +122,30 @@ Result<std::vector<long>> parse_frame_list(const std::string& text, const std::s
     return out;
 }
 
+std::string frame_list_text(const std::vector<int>& f) {
+    std::string out;
+    for (std::size_t i = 0; i < f.size();) {
+        // The longest run from i with one positive step; two frames a step apart only for step 1.
+        // A run of a larger step stops before a frame that begins a run of consecutive ones
+        // ("1003,1006,1009-1010", not "1003-1009x3,1010").
+        auto diff = [&](std::size_t k) { return static_cast<long>(f[k + 1]) - f[k]; };
+        std::size_t j = i;
+        const long step = i + 1 < f.size() ? diff(i) : 0;
+        if (step > 0)
+            while (j + 1 < f.size() && diff(j) == step && !(step > 1 && j + 2 < f.size() && diff(j + 1) == 1)) ++j;
+        const std::size_t n = j - i + 1;
+        if (!out.empty()) out += ',';
+        if (step > 0 && (n >= 3 || (n == 2 && step == 1))) {
+            out += std::to_string(f[i]) + "-" + std::to_string(f[j]) + (step > 1 ? "x" + std::to_string(step) : "");
+            i = j + 1;
+        } else {
+            out += std::to_string(f[i]);
+            ++i;
+        }
+    }
+    return out;
+}
+
 void info(const GlobalOptions& g, const std::string& line) {
     if (!g.quiet) std::cerr << line << "\n";
 }

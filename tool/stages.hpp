@@ -45,6 +45,7 @@ struct RenderRequest {
     bool layer_vectors = false;   ///< each layer part's own vectors too (or the shot's outputs.layer_vectors)
     double shutter = -1;          ///< degrees; < 0 = the shot's
     bool skip_existing = false;
+    bool dry_run = false;         ///< say which frames would be rendered, and why; write nothing
     bool preview = false;
     bool preview_gif = false;     ///< the previews as one animated GIF too (implies preview)
     bool drop_frame = false;      ///< drop-frame time code (or the shot's outputs.drop_frame)

@@ -699,6 +699,55 @@ TEST(RenderTool, AcesContainerPlates) {
     fs::remove_all(g.dir);
 }
 
+// --dry-run writes nothing (not even the clearing of a dead render's temporaries) and prints the
+// frames it would render as a --frames list: with --skip-existing, those whose plate is missing,
+// damaged or of another render. Handed back to --frames, the list completes the sequence, after
+// which a dry run finds nothing to do.
+TEST(RenderTool, DryRunListsTheFramesToRenderAsAFramesList) {
+    const GrassSway g = grass_sway("dryrun");
+    ASSERT_TRUE(g.shot);
+    const std::string out = (g.dir / "p" / "g.####.exr").string();
+    const std::string base = std::string(DYNTEX_TOOL) + " -q render " + g.shot_path + " --motion " + g.motion +
+                             " --single-part -o " + out + " ";
+    int status = 0;
+    // Nothing there yet: every frame asked for, as its list reads.
+    EXPECT_EQ(tool_output(base + "--frames 1001-1010,1020-1030x5,1040 --dry-run", status), "1001-1010,1020-1030x5,1040\n");
+    EXPECT_FALSE(fs::exists(g.dir / "p"));
+    ASSERT_EQ(tool_output(base + "--frames 1001-1008", status), "");
+    ASSERT_EQ(status, 0);
+    fs::remove(expand_frame_pattern(out, 1003));
+    const std::string damaged = expand_frame_pattern(out, 1006);
+    fs::resize_file(damaged, fs::file_size(damaged) / 2);
+    // What a render killed half way leaves: a hidden temporary named after a process that is gone.
+    std::string dead = tool_output("sh -c 'echo $$'", status);
+    dead = dead.substr(0, dead.find('\n'));
+    const fs::path stale = g.dir / "p" / (".g.1003.tmp-" + dead + "-0.exr");
+    { std::ofstream(stale) << "half a plate"; }
+    auto listing = [&] {
+        std::vector<std::string> names;
+        for (const auto& e : fs::directory_iterator(g.dir / "p")) names.push_back(e.path().filename().string());
+        std::sort(names.begin(), names.end());
+        return names;
+    };
+    const auto before = listing();
+    const std::string todo = tool_output(base + "--frames 1001-1010 --skip-existing --dry-run", status);
+    ASSERT_EQ(status, 0);
+    EXPECT_EQ(todo, "1003,1006,1009-1010\n");
+    EXPECT_EQ(listing(), before) << "a dry run writes and removes nothing";
+    // The reasons, on stderr.
+    const std::string said = render_output(g.shot_path, g.motion, "--single-part -o " + out + " --frames 1001-1010 --skip-existing --dry-run", status);
+    EXPECT_NE(said.find("3 frames without a plate: 1003,1009-1010"), std::string::npos) << said;
+    EXPECT_NE(said.find("1 frame with a damaged or incomplete plate"), std::string::npos) << said;
+    EXPECT_NE(said.find("would render 4 frames of 10; nothing written"), std::string::npos) << said;
+    // Handed back, the list completes the sequence (and the real render clears the temporary).
+    ASSERT_EQ(tool_output(base + "--skip-existing --frames " + todo.substr(0, todo.size() - 1), status), "");
+    ASSERT_EQ(status, 0);
+    EXPECT_FALSE(fs::exists(stale)) << stale;
+    EXPECT_EQ(tool_output(base + "--frames 1001-1010 --skip-existing --dry-run", status), "");
+    EXPECT_EQ(status, 0);
+    fs::remove_all(g.dir);
+}
+
 // Ctrl-C (SIGINT) or a farm's SIGTERM stops a render: it removes the plates it was still writing
 // (hidden temporaries) and exits 128 + the signal, saying so; the finished plates are whole.
 TEST(RenderTool, AnInterruptedRenderRemovesItsUnfinishedPlates) {
