@@ -696,6 +696,20 @@ TEST(RenderTool, AcesContainerPlates) {
         EXPECT_EQ(WEXITSTATUS(status), 2) << clash << ": " << said;
         EXPECT_NE(said.find("--aces-container: an ACES container"), std::string::npos) << said;
     }
+    // A config without the aces_interchange role cannot say which space is ACES2065-1: the error
+    // names the config and the role, and no plate is written.
+    std::ifstream in(std::string(DYNTEX_SOURCE_DIR) + "/formats/colour/data/config.ocio");
+    std::string text((std::istreambuf_iterator<char>(in)), {});
+    const std::size_t role = text.find("  aces_interchange: ACES2065-1\n");
+    ASSERT_NE(role, std::string::npos);
+    text.erase(role, std::string("  aces_interchange: ACES2065-1\n").size());
+    const fs::path cfg = g.dir / "no_aces_role.ocio";
+    std::ofstream(cfg) << text;
+    said = render_output(g.shot_path, g.motion,
+                         "--frames 1002 --aces-container --ocio-config " + cfg.string() + " -o " + out, status);
+    EXPECT_EQ(WEXITSTATUS(status), 1) << said;
+    EXPECT_NE(said.find(cfg.string() + ": aces_interchange: an ACES container holds ACES2065-1"), std::string::npos) << said;
+    EXPECT_FALSE(fs::exists(g.dir / "g.1002.exr"));
     fs::remove_all(g.dir);
 }
 
