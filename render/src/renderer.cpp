@@ -1182,7 +1182,7 @@ struct Renderer::Impl {
     }
 
     void render_tiled(const Positions& centre, const std::vector<std::vector<std::vector<float>>>& mv, bool want_mv,
-                      bool base_copy, FrameImage& out) const;
+                      FrameImage& out) const;
     void render(const Motion* motion, const Pose* pose, double t, FrameImage& out) const;
 };
 
@@ -1447,18 +1447,18 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
     const auto npx = static_cast<std::size_t>(width) * height;
     out.composite.width = width;
     out.composite.height = height;
+    out.layers.resize(opt.layer_images ? layers.size() : 0);
+    for (std::size_t l = 0; l < out.layers.size(); ++l) out.layers[l].blend = layers[l].blend;
+    if (!blur) {
+        render_tiled(centre, mv, want_mv, out);
+        return;
+    }
     // "Over" onto nothing is a copy: when the bottom layer is a still one drawn over the whole
-    // canvas (a painted background), it initialises the composite and nothing is zeroed first.
+    // frame (a painted background), it initialises the composite and nothing is zeroed first.
     const bool base_copy = !layers.empty() && layers[0].is_static && layers[0].still.x0 == 0 &&
                            layers[0].still.y0 == 0 && layers[0].still.w == width && layers[0].still.h == height &&
                            layers[0].still.tiles.size() == layers[0].still.dirty.size() &&
                            (groups.empty() || groups[0].first != 0);
-    out.layers.resize(opt.layer_images ? layers.size() : 0);
-    for (std::size_t l = 0; l < out.layers.size(); ++l) out.layers[l].blend = layers[l].blend;
-    if (!blur) {
-        render_tiled(centre, mv, want_mv, base_copy, out);
-        return;
-    }
     if (base_copy) out.composite.pixels.resize(npx * 4);
     else out.composite.pixels.assign(npx * 4, 0.0f);
     if (want_mv) { out.forward.assign(npx * 2, 0.0f); out.backward.assign(npx * 2, 0.0f); }
@@ -1587,7 +1587,7 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
 // operations in the same order as the general path in render() (the moving layers' triangles in
 // mesh order, then finalise, then "over"), so both give the same bytes.
 void Renderer::Impl::render_tiled(const Positions& centre, const std::vector<std::vector<std::vector<float>>>& mv,
-                                  bool want_mv, bool base_copy, FrameImage& out) const {
+                                  bool want_mv, FrameImage& out) const {
     const auto npx = static_cast<std::size_t>(width) * height;
     out.composite.pixels.resize(npx * 4);  // every pixel is written below
     if (want_mv) { out.forward.resize(npx * 2); out.backward.resize(npx * 2); }
@@ -1595,6 +1595,9 @@ void Renderer::Impl::render_tiled(const Positions& centre, const std::vector<std
     // Composite only (no vectors, no layer images): no weights; a touched pixel whose colour
     // sums are zero composites to nothing, so colour zero decides alone.
     const bool with_cov = want_mv || opt.layer_images;
+    // The bottom layer, when it is a still one outside any group: copied, not composited (below).
+    const Accum* const base =
+        !layers.empty() && layers[0].is_static && (groups.empty() || groups[0].first != 0) ? &layers[0].still : nullptr;
 
     thread_local std::vector<Binned> binned;
     if (binned.size() < layers.size()) binned.resize(layers.size());
@@ -1653,10 +1656,21 @@ void Renderer::Impl::render_tiled(const Positions& centre, const std::vector<std
         const int y0 = by * kBinH, y1 = std::min(height, y0 + kBinH);
         const std::size_t band0 = static_cast<std::size_t>(y0) * width, band_n = static_cast<std::size_t>(y1 - y0) * width;
         float* const W = want_mv ? band_w.data() - band0 : nullptr;  // W[o] for frame pixel o of the band
-        // "Over" onto nothing is a copy: a still bottom layer over the whole canvas (a painted
-        // background) initialises the composite.
-        if (base_copy) std::copy_n(&layers[0].still.rgba[band0 * 4], band_n * 4, comp + band0 * 4);
-        else std::fill_n(comp + band0 * 4, band_n * 4, 0.0f);
+        // "Over" onto nothing is a copy: a still bottom layer (a painted background) initialises
+        // the composite over its box, zero around it (the overscan, a background smaller than
+        // the frame).
+        if (base) {
+            if (base->x0 == 0 && base->w == width && base->y0 <= y0 && base->y0 + base->h >= y1) {
+                std::copy_n(&base->rgba[(band0 - static_cast<std::size_t>(base->y0) * width) * 4], band_n * 4, comp + band0 * 4);
+            } else {
+                std::fill_n(comp + band0 * 4, band_n * 4, 0.0f);
+                for (int y = std::max(y0, base->y0); y < std::min(y1, base->y0 + base->h); ++y)
+                    std::copy_n(&base->rgba[static_cast<std::size_t>(y - base->y0) * base->w * 4], static_cast<std::size_t>(base->w) * 4,
+                                comp + (static_cast<std::size_t>(y) * width + base->x0) * 4);
+            }
+        } else {
+            std::fill_n(comp + band0 * 4, band_n * 4, 0.0f);
+        }
         if (want_mv) {
             std::fill_n(band_w.data(), band_n, 0.0f);
             std::fill_n(fwd + band0 * 2, band_n * 2, 0.0f);
@@ -1667,7 +1681,7 @@ void Renderer::Impl::render_tiled(const Positions& centre, const std::vector<std
         auto draw_layer_band = [&](std::size_t l) {
             const LayerData& ld = layers[l];
             if (ld.is_static) {
-                if (l == 0 && base_copy) return;
+                if (l == 0 && base) return;
                 const Accum& st = ld.still;
                 const int xa = st.x0, xb = st.x0 + st.w;
                 for (int y = std::max(y0, st.y0); y < std::min(y1, st.y0 + st.h); ++y)

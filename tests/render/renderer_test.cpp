@@ -987,6 +987,37 @@ TEST(Renderer, ProxyScaleIsTheBoxFilteredFullFrame) {
 // plant on a canvas cut 40 px short at the bottom, with 40 px of overscan, is the plant on its
 // whole canvas, moved 40 px right and down (composite and vectors, in the banded and the motion
 // blur paths, at full and half size); the cut-off stem bottoms are in the overscan rows.
+// The bottom still layer (the painted background) is copied into the frame, not composited,
+// with or without overscan (then only over its box, zero around it): the same bytes as "over"
+// onto nothing, which a pass-through group of opacity 1 around it forces.
+TEST(Renderer, ABackgroundCopiedIntoTheFrameEqualsItComposited) {
+    const TestScene scene = make_swaying_plant({});
+    ASSERT_TRUE(scene.stack.groups.empty());
+    TestScene grouped = scene;
+    LayerGroup g;
+    g.name = "back";
+    g.first = g.last = 0;
+    grouped.stack.groups.push_back(g);
+    for (const int overscan : {0, 40})
+        for (const bool full : {false, true}) {
+            RenderOptions o;
+            o.fps = 24;
+            o.overscan = overscan;
+            o.layer_images = o.motion_vectors = full;
+            auto a = Renderer::create(scene.rig, scene.stack, scene.cards, o);
+            auto b = Renderer::create(grouped.rig, grouped.stack, grouped.cards, o);
+            ASSERT_TRUE(a && b);
+            const FrameImage fa = a->render(scene.motion, 0.3), fb = b->render(grouped.motion, 0.3);
+            ASSERT_EQ(fa.composite.pixels.size(), fb.composite.pixels.size());
+            EXPECT_EQ(std::memcmp(fa.composite.pixels.data(), fb.composite.pixels.data(), fa.composite.pixels.size() * 4), 0)
+                << overscan << " " << full;
+            EXPECT_EQ(fa.forward, fb.forward) << overscan << " " << full;
+            double painted = 0;
+            for (std::size_t i = 3; i < fa.composite.pixels.size(); i += 4) painted += fa.composite.pixels[i];
+            EXPECT_GT(painted, 0.5 * fa.width * fa.height) << "the background is in the frame";
+        }
+}
+
 TEST(Renderer, OverscanDrawsPastTheCanvasAndLeavesItAsItWas) {
     const TestScene whole = make_swaying_plant({});
     TestScene cut = whole;
