@@ -10,7 +10,7 @@ PACKAGES=(
   build-essential cmake ninja-build pkg-config
   libopenimageio-dev openimageio-tools      # image I/O, PSD layers; oiiotool for tests
   libopencolorio-dev                        # colour management
-  libopenexr-dev openexr libimath-dev       # EXR plates; exrheader for tests
+  libopenexr-dev openexr libimath-dev       # EXR plates; exrheader and exr2aces for tests
   libtinygltf-dev libglm-dev                # glTF writer; vector maths
   libgtest-dev libgmock-dev                 # tests
   nlohmann-json3-dev libvalijson-dev        # JSON and JSON Schema validation

@@ -689,6 +689,28 @@ TEST(RenderTool, AcesContainerPlates) {
                              "oiio:ColorSpace (type string): \"ACES2065-1\"", "R, 16-bit floating-point"})
         EXPECT_NE(eh.find(want), std::string::npos) << want << "\n" << eh;
     EXPECT_EQ(eh.find("forward.u"), std::string::npos) << eh;
+    // OpenEXR's own exr2aces, from an ordinary ACEScg plate of the frame (its chromaticities),
+    // gives the container's pixels within half rounding: the AP1 -> AP0 conversion agrees.
+    const std::string acescg = (g.dir / "cg.1001.exr").string(), converted = (g.dir / "converted.exr").string();
+    said = render_output(g.shot_path, g.motion, "--frames 1001 --single-part --no-motion-vectors -o " + (g.dir / "cg.####.exr").string(), status);
+    ASSERT_EQ(status, 0) << said;
+    said = tool_output("exr2aces '" + acescg + "' '" + converted + "'", status);
+    ASSERT_EQ(status, 0) << said;
+    auto pixels = [](const std::string& path) {
+        std::vector<float> px;
+        auto in = OIIO::ImageInput::open(path);
+        if (!in) return px;
+        px.resize(static_cast<std::size_t>(in->spec().width) * in->spec().height * 4);
+        if (!in->read_image(0, 0, 0, 4, OIIO::TypeDesc::FLOAT, px.data())) px.clear();
+        return px;
+    };
+    const std::vector<float> ours = pixels(plate), theirs = pixels(converted);
+    ASSERT_EQ(ours.size(), theirs.size());
+    ASSERT_FALSE(ours.empty());
+    double worst = 0;
+    for (std::size_t i = 0; i < ours.size(); ++i)
+        worst = std::max(worst, std::abs(ours[i] - theirs[i]) / std::max(1.0, double(std::abs(theirs[i]))));
+    EXPECT_LT(worst, 2e-3) << "against exr2aces";
     said = render_output(g.shot_path, g.motion, "--frames 1001 --aces-container --skip-existing -o " + out, status);
     EXPECT_NE(said.find("1 complete plates kept"), std::string::npos) << said;
     for (const char* clash : {"--float", "--compression piz", "--layer-vectors", "--compression dwaa --dwa-level 60"}) {
