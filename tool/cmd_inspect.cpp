@@ -125,6 +125,7 @@ int inspect(const std::string& shot_path, const std::string& motion_path, bool a
     const bool dwa = o.compression == "dwaa" || o.compression == "dwab";
     if (dwa) out["outputs"]["dwa_level"] = o.dwa_level;
     out["outputs"]["aces_container"] = o.aces_container;
+    if (!o.metadata.empty()) out["outputs"]["metadata"] = o.metadata;
 
     // With --motion: what the motion file is, and whether it drives this shot (as render,
     // export and pose will check; one that does not is the command's error).
@@ -198,6 +199,7 @@ int inspect(const std::string& shot_path, const std::string& motion_path, bool a
     if (o.aces_container)
         std::cout << "  plates: ACES containers (SMPTE ST 2065-4): ACES2065-1 half RGBA, uncompressed, the composite only\n";
     else std::cout << "  compression: " << o.compression << (dwa ? " at level " + figure(o.dwa_level) : std::string()) << "\n";
+    for (const auto& [name, value] : o.metadata) std::cout << "  plate attribute " << name << ": " << value << "\n";
     if (o.overscan > 0) std::cout << "  overscan: " << o.overscan << " px beyond each canvas edge\n";
     if (out.contains("motion")) {
         const auto& mo = out["motion"];

@@ -1,6 +1,6 @@
 // dyntex render SHOT --motion X.motion.json [--frames 1001-1240|1001-1240x2|1001,1005]
 //   [-o plates/shot.####.exr] [--rest] [--half|--float] [--compression zip|zips|piz|rle|dwaa|dwab|b44|b44a|pxr24|none]
-//   [--dwa-level L] [--aces-container]
+//   [--dwa-level L] [--aces-container] [--metadata NAME=VALUE ...]
 //   [--single-part] [--no-motion-vectors] [--layer-vectors] [--shutter DEG] [--skip-existing] [--dry-run] [--preview]
 //   [--preview-gif] [--scale F] [--overscan PX]
 //   [--ocio-config PATH]
@@ -197,6 +197,19 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     po.colour_space = out_space;
     if (Result<std::array<float, 8>> ch = cc->chromaticities(out_space)) po.chromaticities = ch.value();
     po.software = std::string("dyntex ") + DYNTEX_VERSION;
+    // The pipeline's own attributes: the shot's, then --metadata NAME=VALUE over them.
+    for (const auto& [name, value] : shot.outputs.metadata) {
+        if (const std::string why = plate_attribute_problem(name); !why.empty())
+            return Error{shot.shot_file, "/outputs/metadata/" + name, why};
+        po.metadata[name] = value;
+    }
+    for (const std::string& item : a.metadata) {
+        const std::size_t eq = item.find('=');
+        const std::string name = item.substr(0, eq);
+        if (eq == std::string::npos) return Error{"", "--metadata " + item, "give NAME=VALUE", 2};
+        if (const std::string why = plate_attribute_problem(name); !why.empty()) return Error{"", "--metadata " + item, why, 2};
+        po.metadata[name] = item.substr(eq + 1);
+    }
 
     render::RenderOptions ro;
     // The motion's time per plate: vectors (px per plate) and the shutter follow it.
@@ -455,6 +468,11 @@ void add_render_command(CLI::App& app, GlobalOptions& g) {
                   "ACES image containers (SMPTE ST 2065-4) for archive and ACES deliveries: ACES2065-1 (the OCIO "
                   "aces_interchange role), R, G, B, A half, uncompressed, the composite only (or the shot's "
                   "outputs.aces_container)");
+    cmd->add_option("--metadata", a->request.metadata,
+                    "NAME=VALUE: a string attribute in every plate header (repeatable; over the shot's outputs.metadata), "
+                    "e.g. --metadata studio:shot=sq010_sh020")
+        ->allow_extra_args(false)  // one NAME=VALUE an occurrence, never the shot after it
+        ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
     cmd->add_option("--dwa-level", a->request.dwa_level,
                     "quantisation level of dwaa and dwab (default: the shot's outputs.dwa_level, else 45; higher is "
                     "smaller and lossier)")

@@ -40,6 +40,7 @@ struct RenderRequest {
     std::string compression;      ///< "" = the shot's
     double dwa_level = -1;        ///< dwaa/dwab level; <= 0 = the shot's outputs.dwa_level
     bool aces_container = false;  ///< ACES containers (SMPTE ST 2065-4), or the shot's outputs.aces_container
+    std::vector<std::string> metadata;  ///< "NAME=VALUE" plate attributes, over the shot's outputs.metadata
     bool single_part = false;
     bool no_motion_vectors = false;
     bool layer_vectors = false;   ///< each layer part's own vectors too (or the shot's outputs.layer_vectors)

@@ -630,6 +630,39 @@ TEST(ExrPlate, AcesContainerIsSt2065_4) {
     fs::remove_all(dir);
 }
 
+// PlateOptions::metadata: one string attribute per entry in every part's header; a name the
+// writer sets itself, or one an EXR header cannot hold short, is refused before anything is written.
+TEST(ExrPlate, MetadataInEveryPart) {
+    const Rendered r = render_scene();
+    const fs::path dir = temp_dir("metadata");
+    const std::string path = (dir / "m.exr").string();
+    PlateOptions o;
+    o.metadata = {{"studio:shot", "sq010_sh020"}, {"owner", "Studio"}};
+    ASSERT_TRUE(write_plate(path, view_of(r.frame), o));
+    Imf::MultiPartInputFile in(path.c_str());
+    ASSERT_GT(in.parts(), 1);
+    for (int p = 0; p < in.parts(); ++p) {
+        const auto* shot = in.header(p).findTypedAttribute<Imf::StringAttribute>("studio:shot");
+        const auto* owner = in.header(p).findTypedAttribute<Imf::StringAttribute>("owner");
+        ASSERT_TRUE(shot && owner) << p;
+        EXPECT_EQ(shot->value(), "sq010_sh020");
+        EXPECT_EQ(owner->value(), "Studio");
+    }
+    for (const char* bad : {"chromaticities", "dyntex:frame", "oiio:ColorSpace", "", "with space", "0lead",
+                            "a_name_longer_than_thirty_one_chars"}) {
+        EXPECT_NE(plate_attribute_problem(bad), "") << bad;
+        PlateOptions b;
+        b.metadata = {{bad, "x"}};
+        const std::string q = (dir / "bad.exr").string();
+        const Status st = write_plate(q, view_of(r.frame), b);
+        ASSERT_FALSE(st) << bad;
+        EXPECT_NE(st.error().where.find(bad), std::string::npos) << st.error().to_string();
+        EXPECT_FALSE(fs::exists(q)) << bad;
+    }
+    EXPECT_EQ(plate_attribute_problem("studio:shot.v2"), "");
+    fs::remove_all(dir);
+}
+
 TEST(ExrPlate, FramePatterns) {
     EXPECT_EQ(expand_frame_pattern("plates/shot.####.exr", 1001), "plates/shot.1001.exr");
     EXPECT_EQ(expand_frame_pattern("plates/shot.######.exr", 1001), "plates/shot.001001.exr");

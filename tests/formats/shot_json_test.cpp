@@ -1,6 +1,8 @@
 // Shot and rig loading: a good shot fills ShotData; a bad one names the file, the JSON pointer and
 // the problem (issue 2, "Done when").
 #include <gtest/gtest.h>
+
+#include <map>
 #include <unistd.h>
 
 #include <filesystem>
@@ -64,13 +66,27 @@ TEST_F(ShotFile, GoodShotLoads) {
     EXPECT_EQ(shot->outputs.overscan, 0);
     EXPECT_EQ(shot->outputs.dwa_level, 45);  // OpenEXR's default level
     json j = good();
-    j["outputs"] = {{"overscan", 48}, {"compression", "dwab"}, {"dwa_level", 90}, {"aces_container", true}};
+    j["outputs"] = {{"overscan", 48}, {"compression", "dwab"}, {"dwa_level", 90}, {"aces_container", true},
+                    {"metadata", {{"studio:shot", "sq010"}}}};
     auto wider = dyntex::load_shot(write(j, "o.shot.json"));
     ASSERT_TRUE(wider) << wider.error().to_string();
     EXPECT_EQ(wider->outputs.overscan, 48);
     EXPECT_EQ(wider->outputs.compression, "dwab");
     EXPECT_EQ(wider->outputs.dwa_level, 90);
     EXPECT_TRUE(wider->outputs.aces_container);
+    EXPECT_EQ(wider->outputs.metadata, (std::map<std::string, std::string>{{"studio:shot", "sq010"}}));
+    // A name an EXR header cannot hold short (or a value not a string) is the schema's error there.
+    for (const json& bad : {json{{"has space", "x"}}, json{{"a_name_longer_than_thirty_one_chars", "x"}}, json{{"n", 3}}}) {
+        json k = good();
+        k["outputs"] = {{"metadata", bad}};
+        auto wrong = dyntex::load_shot(write(k, "m.shot.json"));
+        ASSERT_FALSE(wrong) << bad.dump();
+        EXPECT_EQ(wrong.error().where.rfind("/outputs/metadata", 0), 0u) << wrong.error().to_string();
+        if (bad.begin().value().is_string())
+            EXPECT_NE(wrong.error().message.find("the name '" + bad.begin().key() + "' is not one this field takes"),
+                      std::string::npos)
+                << wrong.error().message;
+    }
     EXPECT_FALSE(shot->outputs.aces_container);
 }
 

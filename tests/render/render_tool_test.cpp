@@ -784,6 +784,50 @@ TEST(RenderTool, DryRunListsTheFramesToRenderAsAFramesList) {
     fs::remove_all(g.dir);
 }
 
+// outputs.metadata and --metadata NAME=VALUE put the pipeline's string attributes in every part
+// of every plate (the command line's over the shot's), as exrheader reads them; they are part of
+// the render key; a name dyntex writes itself is the shot's error at its pointer, or a usage error.
+TEST(RenderTool, MetadataReachesEveryPartOfThePlates) {
+    const fs::path dir = temp_dir("metadata");
+    const std::string shot_path = example_shot_variant("grass", dir, [](nlohmann::json& doc) {
+        doc["outputs"]["metadata"] = {{"studio:shot", "sq010_sh020"}, {"owner", "Studio"}};
+    });
+    const std::string out = (dir / "g.####.exr").string(), plate = (dir / "g.1001.exr").string();
+    int status = 0;
+    std::string said = tool_output(std::string(DYNTEX_TOOL) + " render --metadata studio:version=v003 --metadata owner=Me " +
+                                       shot_path + " --rest --frames 1001 -o " + out,
+                                   status);
+    ASSERT_EQ(status, 0) << said;
+    const std::string eh = tool_output("exrheader '" + plate + "'", status);
+    const std::size_t parts = [&] {
+        std::size_t n = 0;
+        for (std::size_t at = 0; (at = eh.find("\n part ", at)) != std::string::npos; ++at) ++n;  // " part 3:"
+        return std::max<std::size_t>(n, 1);
+    }();
+    EXPECT_GT(parts, 1u) << eh;
+    for (const char* want : {"studio:shot (type string): \"sq010_sh020\"", "studio:version (type string): \"v003\"",
+                             "owner (type string): \"Me\""}) {
+        std::size_t n = 0;
+        for (std::size_t at = 0; (at = eh.find(want, at)) != std::string::npos; ++at) ++n;
+        EXPECT_EQ(n, parts) << want << "\n" << eh;
+    }
+    said = tool_output(std::string(DYNTEX_TOOL) + " render " + shot_path + " --rest --frames 1001 --skip-existing -o " + out, status);
+    EXPECT_NE(said.find("rendered again"), std::string::npos) << "other metadata, another render: " << said;
+    for (const char* bad : {"--metadata software=me", "--metadata dyntex:frame=1", "--metadata novalue", "--metadata 9lives=x"}) {
+        said = tool_output(std::string(DYNTEX_TOOL) + " render " + shot_path + " --rest --frames 1001 -o " + out + " " + bad, status);
+        EXPECT_EQ(WEXITSTATUS(status), 2) << bad << ": " << said;
+        EXPECT_NE(said.find(bad), std::string::npos) << said;
+    }
+    const std::string reserved = example_shot_variant("grass", dir, [](nlohmann::json& doc) {
+        doc["outputs"]["metadata"] = {{"timeCode", "00:00:00:00"}};
+    });
+    said = tool_output(std::string(DYNTEX_TOOL) + " render " + reserved + " --rest --frames 1001 -o " + out, status);
+    EXPECT_EQ(WEXITSTATUS(status), 1) << said;
+    EXPECT_NE(said.find(reserved + ": /outputs/metadata/timeCode: is an attribute dyntex or OpenEXR writes itself"), std::string::npos)
+        << said;
+    fs::remove_all(dir);
+}
+
 // Ctrl-C (SIGINT) or a farm's SIGTERM stops a render: it removes the plates it was still writing
 // (hidden temporaries) and exits 128 + the signal, saying so; the finished plates are whole.
 TEST(RenderTool, AnInterruptedRenderRemovesItsUnfinishedPlates) {

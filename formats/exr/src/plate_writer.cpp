@@ -125,6 +125,7 @@ Imf::Header base_header(int width, int height, const PlateOptions& o) {
     h.insert("oiio:ColorSpace", Imf::StringAttribute(o.colour_space));
     h.insert("software", Imf::StringAttribute(o.software));
     if (o.scale != 1.0) h.insert("dyntex:scale", Imf::FloatAttribute(static_cast<float>(o.scale)));
+    for (const auto& [name, value] : o.metadata) h.insert(name, Imf::StringAttribute(value));
     return h;
 }
 
@@ -204,6 +205,8 @@ Status write_aces_container(const std::string& path, const std::string& where, c
 
 Status write_plate(const std::string& path, const PlateFrameView& frame, const PlateOptions& o) {
     const std::string where = "frame " + std::to_string(o.frame);
+    for (const auto& [name, value] : o.metadata)
+        if (const std::string why = plate_attribute_problem(name); !why.empty()) return Error{path, "metadata '" + name + "'", why};
     if (frame.composite == nullptr || frame.composite->width <= 0 || frame.composite->height <= 0)
         return Error{path, where, "nothing to write: the composite is empty"};
     const ImageRGBA& comp = *frame.composite;
@@ -324,6 +327,22 @@ Status write_plate(const std::string& path, const PlateFrameView& frame, const P
     return commit_temporary(tmp, path);
 }
 
+std::string plate_attribute_problem(const std::string& name) {
+    static const std::set<std::string> taken = {
+        "acesImageContainerFlag", "adoptedNeutral", "channels", "chromaticities", "chunkCount", "compression",
+        "dataWindow", "displayWindow", "dwaCompressionLevel", "framesPerSecond", "lineOrder", "name",
+        "oiio:ColorSpace", "pixelAspectRatio", "screenWindowCenter", "screenWindowWidth", "software", "tiles",
+        "timeCode", "type", "version"};
+    const bool shape = !name.empty() && name.size() <= 31 && !(name[0] >= '0' && name[0] <= '9') &&
+                       std::all_of(name.begin(), name.end(), [](char c) {
+                           return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_' ||
+                                  c == ':' || c == '.';
+                       });
+    if (!shape) return "an attribute name is 1 to 31 letters, digits, '_', ':' or '.', not starting with a digit";
+    if (taken.count(name) || name.rfind("dyntex:", 0) == 0) return "is an attribute dyntex or OpenEXR writes itself";
+    return {};
+}
+
 std::string plate_render_key(std::uint64_t input_key, std::uint64_t motion_key, int start_frame, long wrap_frames,
                              const std::string& colour_config_id, const PlateOptions& o) {
     // One buffer of every field, length-prefixed strings, hashed once.
@@ -350,6 +369,8 @@ std::string plate_render_key(std::uint64_t input_key, std::uint64_t motion_key, 
     add_text(o.layer_groups_json);
     add(o.drop_frame);
     add(o.aces_container);
+    add(o.metadata.size());
+    for (const auto& [k, v] : o.metadata) { add_text(k); add_text(v); }
     char hex[17];
     std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(OIIO::xxhash::XXH64(b.data(), b.size(), 0)));
     return hex;

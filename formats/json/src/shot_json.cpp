@@ -194,6 +194,11 @@ Status validate_against_schema(const json& doc, const std::string& schema_name, 
     if (msg.find("'pattern'") != std::string::npos)
         if (const json* node = schema_node_at((*schema)->doc, pointer); node && node->contains("description"))
             msg = "not of the form this field takes: " + (*node)["description"].get<std::string>();
+    // ... or that a key matched no pattern of an object of free names (outputs.metadata).
+    std::smatch key;
+    if (std::regex_search(msg, key, std::regex(R"(could not be validated using .* constraints: '(.*)'\.$)")))
+        if (const json* node = schema_node_at((*schema)->doc, pointer); node && node->contains("description"))
+            msg = "the name '" + key[1].str() + "' is not one this field takes: " + (*node)["description"].get<std::string>();
     try {
         const json& bad = doc.at(json::json_pointer(pointer));
         msg += " (found " + type_name(bad) + " " + describe_value(bad) + ")";
@@ -516,6 +521,8 @@ Result<ShotData> load_shot(const std::string& path) {
         o.drop_frame = j.value("drop_frame", o.drop_frame);
         o.overscan = j.value("overscan", o.overscan);
         o.aces_container = j.value("aces_container", o.aces_container);
+        if (j.contains("metadata"))
+            for (const auto& [k, v] : j["metadata"].items()) o.metadata[k] = v.get<std::string>();
         if (const std::string why = drop_frame_refusal(shot.fps); o.drop_frame && !why.empty())
             return Error{path, "/outputs/drop_frame", why};
     }

@@ -28,6 +28,7 @@
 // Every plate is written to a temporary name beside the target and renamed when complete.
 #include <array>
 #include <cstdint>
+#include <map>
 #include <optional>
 #include <string>
 #include <vector>
@@ -84,7 +85,16 @@ struct PlateOptions {
     /// acesImageContainerFlag 1. The composite must be in ACES2065-1; `half`, `compression`,
     /// `single_part`, the vectors and the chromaticities are then not read.
     bool aces_container = false;
+    /// Extra string attributes in every part's header (the pipeline's: shot, version, owner);
+    /// none may be one the writer sets itself (plate_attribute_problem()).
+    std::map<std::string, std::string> metadata;
 };
+
+/// Why `name` cannot be an extra plate attribute ("" if it can): one dyntex or OpenEXR writes
+/// itself (channels, chromaticities, timeCode, software, oiio:ColorSpace, dyntex:..., ...), or
+/// not 1 to 31 characters of letters, digits, '_', ':' and '.' (not starting with a digit: short
+/// names keep the file's version field 2, as an ACES container needs).
+std::string plate_attribute_problem(const std::string& name);
 
 /// 16 hex digits identifying a render's plates: XXH64 over the renderer's inputs
 /// (render::input_key), the motion (render::motion_key), how frame numbers map to times (the

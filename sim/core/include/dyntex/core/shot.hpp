@@ -3,6 +3,7 @@
 // absolute (the loader resolves them against the shot file's folder).
 #include <cmath>
 #include <optional>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -76,6 +77,7 @@ struct ShotData {
         bool drop_frame = false;    ///< SMPTE drop-frame time code (29.97 and 59.94 fps only)
         int overscan = 0;           ///< canvas px the plates reach beyond each canvas edge (0..4096)
         bool aces_container = false;  ///< plates as ACES containers (SMPTE ST 2065-4): ACES2065-1 half RGBA
+        std::map<std::string, std::string> metadata;  ///< extra string attributes in every plate header
     } outputs;
 };
 
