@@ -82,10 +82,11 @@ TEST_F(ShotFile, GoodShotLoads) {
         auto wrong = dyntex::load_shot(write(k, "m.shot.json"));
         ASSERT_FALSE(wrong) << bad.dump();
         EXPECT_EQ(wrong.error().where.rfind("/outputs/metadata", 0), 0u) << wrong.error().to_string();
-        if (bad.begin().value().is_string())
+        if (bad.begin().value().is_string()) {
             EXPECT_NE(wrong.error().message.find("the name '" + bad.begin().key() + "' is not one this field takes"),
                       std::string::npos)
                 << wrong.error().message;
+        }
     }
     EXPECT_FALSE(shot->outputs.aces_container);
 }
