@@ -26,6 +26,7 @@ struct RunArgs {
     bool drop_frame = false;  ///< as render's --drop-frame
     int overscan = -1;        ///< as render's --overscan (< 0: the shot's)
     bool aces_container = false;  ///< as render's --aces-container
+    std::vector<std::string> metadata;  ///< as render's --metadata NAME=VALUE
     std::uint64_t memory_limit = 0;  ///< bytes for the render (0 = what the system has available)
 };
 
@@ -105,6 +106,7 @@ int run_shot(const RunArgs& a, const GlobalOptions& g) {
         req.drop_frame = a.drop_frame;
         req.overscan = a.overscan;
         req.aces_container = a.aces_container;
+        req.metadata = a.metadata;
         if (Status s = profile.stage("plates", [&] { return render_stage(scene, baked.motion, req, g); }); !s)
             return report(s.error());
     }
@@ -152,6 +154,9 @@ void add_run_command(CLI::App& app, GlobalOptions& g) {
     cmd->add_flag("--drop-frame", a->drop_frame, "SMPTE drop-frame time code in the plates (29.97 and 59.94 fps; as render's)");
     cmd->add_option("--overscan", a->overscan, "canvas px the plates reach beyond each canvas edge (as render's)")
         ->check(CLI::Range(0, 4096));
+    cmd->add_option("--metadata", a->metadata, "NAME=VALUE: a string attribute in every plate header (as render's)")
+        ->allow_extra_args(false)
+        ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
     cmd->add_flag("--aces-container", a->aces_container,
                   "plates as ACES image containers (SMPTE ST 2065-4; as render's, or the shot's outputs.aces_container)");
     cmd->add_flag("--preview-gif", a->preview_gif, "also the previews as one looping animated GIF (preview/<plate name>.gif)");

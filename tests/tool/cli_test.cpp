@@ -295,6 +295,12 @@ TEST_F(Cli, RunAgainKeepsItsOwnPlates) {
     ASSERT_EQ(again.status, 0) << again.output;
     EXPECT_NE(again.output.find("render: 2 complete plates kept (--skip-existing)"), std::string::npos) << again.output;
     EXPECT_EQ(again.output.find("other inputs"), std::string::npos) << again.output;
+    // run --metadata, as render's: other header attributes make other plates.
+    const CommandResult stamped = run_tool(args + " --skip-existing --metadata studio:shot=sq010", dir);
+    ASSERT_EQ(stamped.status, 0) << stamped.output;
+    EXPECT_NE(stamped.output.find("2 plates were made from other inputs or options"), std::string::npos) << stamped.output;
+    const CommandResult header = run_shell("exrheader '" + (dir / "out" / "plates" / "grass.1001.exr").string() + "'");
+    EXPECT_NE(header.output.find("studio:shot (type string): \"sq010\""), std::string::npos) << header.output;
 }
 
 // Group parameters out of any physical range (f0 of 1e300 Hz, tau0 of 1e300 s: the solve
