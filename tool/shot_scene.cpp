@@ -120,6 +120,10 @@ Result<ShotScene> load_shot_scene(const std::string& shot_path, const std::strin
     if (!cc) return cc.error();
     scene.colour = cc.value();
     if (Status st = check_shot_spaces(s, scene.colour); !st) return st.error();
+    // A role or alias ("scene_linear", "lin_ap1") by the space it names: the plates' headers then
+    // name a space, which means the same in another config, where a role may not.
+    scene.shot.working_space = scene.colour.space_name(s.working_space);
+    scene.shot.output_space = scene.colour.space_name(s.output_space);
 
     Result<LayerStack> stack = load_layer_stack(s, scene.colour);
     if (!stack) return stack.error();

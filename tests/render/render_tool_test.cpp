@@ -828,6 +828,23 @@ TEST(RenderTool, MetadataReachesEveryPartOfThePlates) {
     fs::remove_all(dir);
 }
 
+// A shot may name its spaces by role ("scene_linear", "aces_interchange"): the plates name the
+// space the role stands for in this config, which means the same in any other.
+TEST(RenderTool, RolesAreWrittenAsTheSpacesTheyName) {
+    const fs::path dir = temp_dir("roles");
+    const std::string shot_path = example_shot_variant("grass", dir, [](nlohmann::json& doc) {
+        doc["colour"]["working_space"] = "scene_linear";
+        doc["colour"]["output_space"] = "aces_interchange";
+    });
+    const std::string out = (dir / "g.####.exr").string();
+    ASSERT_EQ(run_tool("render " + shot_path + " --rest --frames 1001 --single-part -o " + out), 0);
+    int status = 0;
+    const std::string eh = tool_output("exrheader '" + expand_frame_pattern(out, 1001) + "'", status);
+    EXPECT_NE(eh.find("oiio:ColorSpace (type string): \"ACES2065-1\""), std::string::npos) << eh;
+    EXPECT_NE(eh.find("red   (0.7347 0.2653)"), std::string::npos) << eh;
+    fs::remove_all(dir);
+}
+
 // Ctrl-C (SIGINT) or a farm's SIGTERM stops a render: it removes the plates it was still writing
 // (hidden temporaries) and exits 128 + the signal, saying so; the finished plates are whole.
 TEST(RenderTool, AnInterruptedRenderRemovesItsUnfinishedPlates) {
