@@ -568,7 +568,7 @@ TEST(ExrPlate, AcesContainerIsSt2065_4) {
     o.aces_container = true;
     o.colour_space = "ACES2065-1";
     o.half = false;                         // not read: a container is half
-    o.compression = PlateCompression::Zip;  // nor this
+    o.compression = PlateCompression::Dwaa;  // nor this (nor its level)
     ASSERT_TRUE(write_plate(path, v, o));
     {
         std::ifstream f(path, std::ios::binary);
@@ -584,6 +584,7 @@ TEST(ExrPlate, AcesContainerIsSt2065_4) {
     ASSERT_NE(flag, nullptr);
     EXPECT_EQ(flag->value(), 1);
     EXPECT_EQ(h.compression(), Imf::NO_COMPRESSION);
+    EXPECT_EQ(h.findTypedAttribute<Imf::FloatAttribute>("dwaCompressionLevel"), nullptr);
     EXPECT_EQ(h.lineOrder(), Imf::INCREASING_Y);
     EXPECT_EQ(h.displayWindow(), Imath::Box2i({0, 0}, {3, 3}));
     EXPECT_EQ(h.dataWindow(), Imath::Box2i({-1, -1}, {4, 4}));

@@ -6,8 +6,8 @@
 #include <OpenEXR/ImfFrameBuffer.h>
 #include <OpenEXR/ImfFramesPerSecond.h>
 #include <OpenEXR/ImfHeader.h>
-#include <OpenEXR/ImfInputPart.h>
 #include <OpenEXR/ImfFloatAttribute.h>
+#include <OpenEXR/ImfInputPart.h>
 #include <OpenEXR/ImfIntAttribute.h>
 #include <OpenEXR/ImfMultiPartInputFile.h>
 #include <OpenEXR/ImfMultiPartOutputFile.h>
@@ -180,6 +180,7 @@ Status write_aces_container(const std::string& path, const std::string& where, c
     const int W = comp.width - 2 * ov, H = comp.height - 2 * ov;
     Imf::Header h = base_header(W, H, o);
     h.compression() = Imf::NO_COMPRESSION;
+    h.erase("dwaCompressionLevel");  // base_header's, for a DWA codec the container does not use
     h.dataWindow() = Imath::Box2i({-ov, -ov}, {W + ov - 1, H + ov - 1});
     h.insert("acesImageContainerFlag", Imf::IntAttribute(1));
     if (!o.render_key.empty()) h.insert("dyntex:renderKey", Imf::StringAttribute(o.render_key));
