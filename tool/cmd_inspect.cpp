@@ -197,7 +197,7 @@ int inspect(const std::string& shot_path, const std::string& motion_path, bool a
     for (const char* k : {"plates", "motion", "gltf", "usd"})
         if (!out["outputs"][k].get<std::string>().empty()) std::cout << "  " << k << ": " << out["outputs"][k].get<std::string>() << "\n";
     if (o.aces_container)
-        std::cout << "  plates: ACES containers (SMPTE ST 2065-4): ACES2065-1 half RGBA, uncompressed, the composite only\n";
+        std::cout << "  plate format: ACES containers (SMPTE ST 2065-4): ACES2065-1 half RGBA, uncompressed, the composite only\n";
     else std::cout << "  compression: " << o.compression << (dwa ? " at level " + figure(o.dwa_level) : std::string()) << "\n";
     for (const auto& [name, value] : o.metadata) std::cout << "  plate attribute " << name << ": " << value << "\n";
     if (o.overscan > 0) std::cout << "  overscan: " << o.overscan << " px beyond each canvas edge\n";
