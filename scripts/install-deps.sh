@@ -17,6 +17,7 @@ PACKAGES=(
   libcli11-dev                              # command line
   libkissfft-dev                            # FFT (BSD; FFTW is GPL)
   zlib1g-dev                                # crc32 for the .usdz package writer
+  fonts-dejavu-core                         # the previews' burn-in text (DejaVu Sans)
 )
 TEST_PACKAGES=(nodejs npm python3 python3-venv)
 

@@ -2,7 +2,7 @@
 //   [-o plates/shot.####.exr] [--rest] [--half|--float] [--compression zip|zips|piz|rle|dwaa|dwab|b44|b44a|pxr24|none]
 //   [--dwa-level L] [--aces-container] [--metadata NAME=VALUE ...]
 //   [--single-part] [--no-motion-vectors] [--layer-vectors] [--shutter DEG] [--skip-existing] [--dry-run] [--preview]
-//   [--preview-gif] [--scale F] [--overscan PX]
+//   [--preview-gif] [--burn-in] [--scale F] [--overscan PX]
 //   [--ocio-config PATH]
 // Renders the shot's card meshes under the motion into colour-managed multi-part EXR plates.
 #include <algorithm>
@@ -304,10 +304,16 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
                     (other_render == 1 ? "is" : "are") + " rendered again");
 
     const bool preview_gif = a.preview_gif || shot.outputs.preview_gif;
-    const bool preview = a.preview || shot.outputs.preview || preview_gif;
+    const bool burn_in = a.burn_in || shot.outputs.preview_burn_in;
+    const bool preview = a.preview || shot.outputs.preview || preview_gif || burn_in;
     // The previews' display and view are checked before any frame is rendered: the shot's error.
     if (preview)
         if (Status st = check_shot_previews(shot, *cc); !st) return st;
+    // So is the burn-in's font: a missing one fails here, not after the first plate.
+    if (burn_in) {
+        std::vector<unsigned char> probe(64 * 32 * 4, 0);
+        if (Status st = burn_in_text(probe, 64, 32, "1001"); !st) return st;
+    }
     // preview/<plate file name>.png beside the plates.
     auto preview_png = [&](int frame) {
         const fs::path p(expand_frame_pattern(pattern, frame));
@@ -316,6 +322,9 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     auto display_rgba8 = [&](const ImageRGBA& composite, int frame, std::vector<unsigned char>& rgba8) -> Status {
         if (Status s = cc->to_display_rgba8(composite, out_space, shot.display, shot.view, rgba8); !s)
             return Error{shot.shot_file, "frame " + std::to_string(frame), s.error().message};
+        if (burn_in)
+            if (Status s = burn_in_text(rgba8, composite.width, composite.height, shot.name + "  " + std::to_string(frame)); !s)
+                return Error{"", "frame " + std::to_string(frame), s.error().message};
         return {};
     };
     // Frames in flight each hold their buffers (frame_bytes), the encoded copies when the plates
@@ -494,6 +503,9 @@ void add_render_command(CLI::App& app, GlobalOptions& g) {
                   "SMPTE drop-frame time code in the plates (29.97 and 59.94 fps; or the shot's outputs.drop_frame)");
     cmd->add_flag("--preview-gif", a->request.preview_gif,
                   "also the previews as one looping animated GIF, preview/<plate name>.gif (implies --preview)");
+    cmd->add_flag("--burn-in", a->request.burn_in,
+                  "the shot's name and frame number in a corner of every preview, never in the plates (implies "
+                  "--preview; or the shot's outputs.preview_burn_in)");
     cmd->add_option("--overscan", a->request.overscan,
                     "canvas px drawn beyond each canvas edge (data windows past the display window; or the shot's outputs.overscan)")
         ->check(CLI::Range(0, 4096));

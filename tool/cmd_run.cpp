@@ -26,6 +26,7 @@ struct RunArgs {
     bool drop_frame = false;  ///< as render's --drop-frame
     int overscan = -1;        ///< as render's --overscan (< 0: the shot's)
     bool aces_container = false;  ///< as render's --aces-container
+    bool burn_in = false;         ///< as render's --burn-in
     std::vector<std::string> metadata;  ///< as render's --metadata NAME=VALUE
     std::uint64_t memory_limit = 0;  ///< bytes for the render (0 = what the system has available)
 };
@@ -101,6 +102,7 @@ int run_shot(const RunArgs& a, const GlobalOptions& g) {
         req.frames = a.frames;
         req.preview = a.preview || shot.outputs.preview;
         req.preview_gif = a.preview_gif || shot.outputs.preview_gif;
+        req.burn_in = a.burn_in;
         req.skip_existing = a.skip_existing;
         req.memory_limit = a.memory_limit;
         req.drop_frame = a.drop_frame;
@@ -157,6 +159,7 @@ void add_run_command(CLI::App& app, GlobalOptions& g) {
     cmd->add_option("--metadata", a->metadata, "NAME=VALUE: a string attribute in every plate header (as render's)")
         ->allow_extra_args(false)
         ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
+    cmd->add_flag("--burn-in", a->burn_in, "the shot's name and frame number on the previews (as render's)");
     cmd->add_flag("--aces-container", a->aces_container,
                   "plates as ACES image containers (SMPTE ST 2065-4; as render's, or the shot's outputs.aces_container)");
     cmd->add_flag("--preview-gif", a->preview_gif, "also the previews as one looping animated GIF (preview/<plate name>.gif)");

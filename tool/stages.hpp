@@ -49,6 +49,7 @@ struct RenderRequest {
     bool dry_run = false;         ///< say which frames would be rendered, and why; write nothing
     bool preview = false;
     bool preview_gif = false;     ///< the previews as one animated GIF too (implies preview)
+    bool burn_in = false;         ///< the shot's name and frame number on the previews (implies preview)
     bool drop_frame = false;      ///< drop-frame time code (or the shot's outputs.drop_frame)
     double scale = 1.0;           ///< output px per canvas px (a proxy render: 0.5)
     int overscan = -1;            ///< canvas px drawn beyond each canvas edge; < 0 = the shot's outputs.overscan

@@ -845,6 +845,58 @@ TEST(RenderTool, RolesAreWrittenAsTheSpacesTheyName) {
     fs::remove_all(dir);
 }
 
+// --burn-in draws the shot's name and frame number into the previews' bottom-left corner and
+// nowhere else: the plates are the same bytes, the previews differ from plain ones only in that
+// corner, and two frames of the same (rest) picture differ there by their numbers.
+TEST(RenderTool, BurnInMarksThePreviewsOnly) {
+    const fs::path dir = temp_dir("burnin");
+    const std::string shot_path = kExamples + "/grass/grass.shot.json";
+    for (const char* side : {"plain", "burnt"})
+        ASSERT_EQ(run_tool("render " + shot_path + " --rest --frames 1001-1002 --single-part " +
+                           (std::string(side) == "burnt" ? "--burn-in" : "--preview") + " -o " +
+                           (dir / side / "g.####.exr").string()),
+                  0)
+            << side;
+    auto bytes = [](const fs::path& p) {
+        std::ifstream in(p, std::ios::binary);
+        return std::string(std::istreambuf_iterator<char>(in), {});
+    };
+    EXPECT_EQ(bytes(dir / "plain" / "g.1001.exr"), bytes(dir / "burnt" / "g.1001.exr")) << "the plates carry no burn-in";
+    auto pixels = [](const fs::path& p, int& w, int& h) {
+        std::vector<unsigned char> px;
+        auto in = OIIO::ImageInput::open(p.string());
+        if (!in) return px;
+        w = in->spec().width;
+        h = in->spec().height;
+        px.resize(static_cast<std::size_t>(w) * h * 4);
+        if (!in->read_image(0, 0, 0, 4, OIIO::TypeDesc::UINT8, px.data())) px.clear();
+        return px;
+    };
+    int w = 0, h = 0;
+    const auto plain = pixels(dir / "plain" / "preview" / "g.1001.png", w, h);
+    const auto burnt = pixels(dir / "burnt" / "preview" / "g.1001.png", w, h);
+    const auto burnt2 = pixels(dir / "burnt" / "preview" / "g.1002.png", w, h);
+    ASSERT_FALSE(plain.empty());
+    ASSERT_EQ(plain.size(), burnt.size());
+    ASSERT_EQ(burnt.size(), burnt2.size());
+    const int size = std::max(12, h / 28);
+    long outside = 0, inside = 0, white = 0, numbers = 0;
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+            const std::size_t i = (static_cast<std::size_t>(y) * w + x) * 4;
+            const bool corner = x < w / 2 && y >= h - 2 * size;
+            const bool differs = !std::equal(&plain[i], &plain[i] + 4, &burnt[i]);
+            (corner ? inside : outside) += differs;
+            white += corner && burnt[i] == 255 && burnt[i + 1] == 255 && burnt[i + 2] == 255;
+            numbers += !std::equal(&burnt[i], &burnt[i] + 4, &burnt2[i]);
+        }
+    EXPECT_EQ(outside, 0) << "nothing drawn outside the corner";
+    EXPECT_GT(inside, 100) << "the text is drawn";
+    EXPECT_GT(white, 50) << "in white";
+    EXPECT_GT(numbers, 10) << "1001 and 1002 read differently";
+    fs::remove_all(dir);
+}
+
 // Ctrl-C (SIGINT) or a farm's SIGTERM stops a render: it removes the plates it was still writing
 // (hidden temporaries) and exits 128 + the signal, saying so; the finished plates are whole.
 TEST(RenderTool, AnInterruptedRenderRemovesItsUnfinishedPlates) {

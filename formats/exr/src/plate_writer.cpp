@@ -464,6 +464,25 @@ Status write_preview_png(const std::string& path, int width, int height, const s
     return commit_temporary(tmp, path);
 }
 
+Status burn_in_text(std::vector<unsigned char>& rgba8, int width, int height, const std::string& text) {
+    if (rgba8.size() != static_cast<std::size_t>(width) * height * 4 || text.empty()) return {};
+    OIIO::ImageBuf buf(OIIO::ImageSpec(width, height, 4, OIIO::TypeDesc::UINT8), rgba8.data());  // draws in place
+    const int size = std::max(12, height / 28);
+    const float white[4] = {1, 1, 1, 1}, black[4] = {0, 0, 0, 1};
+    const int x = size / 2, y = height - size / 2, r = std::max(1, size / 16);
+    // A black outline (the text drawn r px off in eight directions), then the text in white: it
+    // reads over sky and over foliage alike.
+    bool ok = true;
+    for (int dy = -r; dy <= r; dy += r)
+        for (int dx = -r; dx <= r; dx += r)
+            if (dx != 0 || dy != 0) ok = ok && OIIO::ImageBufAlgo::render_text(buf, x + dx, y + dy, text, size, "DejaVuSans", black);
+    ok = ok && OIIO::ImageBufAlgo::render_text(buf, x, y, text, size, "DejaVuSans", white);
+    if (!ok)
+        return Error{"", "burn-in", "cannot draw the burn-in text: " + buf.geterror() +
+                                        " (it is drawn in DejaVu Sans: Debian's fonts-dejavu-core)"};
+    return {};
+}
+
 GifTiming preview_gif_timing(double fps) {
     GifTiming t;
     if (!(fps > 0)) return t;

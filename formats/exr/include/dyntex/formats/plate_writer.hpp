@@ -167,6 +167,12 @@ Status check_plate(const std::string& path, const PlateExpectation& expected);
 /// atomically: the --preview quick look.
 Status write_preview_png(const std::string& path, int width, int height, const std::vector<unsigned char>& rgba8);
 
+/// Draws `text` (one line, e.g. "bamboo 1001") into the bottom-left corner of a preview's 8-bit
+/// straight RGBA, white outlined in black, at a height of max(12, height / 28) px, in DejaVu Sans
+/// (OpenImageIO's render_text; Debian's fonts-dejavu-core): the burn-in a reviewer reads the
+/// frame from. The plates never carry it. Errors: no such font.
+Status burn_in_text(std::vector<unsigned char>& rgba8, int width, int height, const std::string& text);
+
 /// How a preview GIF plays a sequence: every `every`-th frame, each shown `delay_cs` 1/100 s.
 struct GifTiming {
     int every = 1;

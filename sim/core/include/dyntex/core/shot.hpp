@@ -74,6 +74,7 @@ struct ShotData {
         double shutter_angle = 0;   ///< degrees; 0 = no motion blur
         bool preview = false;
         bool preview_gif = false;   ///< also an animated GIF of the previews, for checking the loop by eye
+        bool preview_burn_in = false;  ///< the shot's name and frame number on the previews
         bool drop_frame = false;    ///< SMPTE drop-frame time code (29.97 and 59.94 fps only)
         int overscan = 0;           ///< canvas px the plates reach beyond each canvas edge (0..4096)
         bool aces_container = false;  ///< plates as ACES containers (SMPTE ST 2065-4): ACES2065-1 half RGBA
