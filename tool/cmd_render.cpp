@@ -309,6 +309,8 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     // The previews' display and view are checked before any frame is rendered: the shot's error.
     if (preview)
         if (Status st = check_shot_previews(shot, *cc); !st) return st;
+    // What makes a preview: its plate, the display and view, the burn-in (kept in each PNG).
+    const std::string preview_key = po.render_key + " " + shot.display + " / " + shot.view + (burn_in ? " burn-in " + shot.name : "");
     // So is the burn-in's font: a missing one fails here, not after the first plate.
     if (burn_in) {
         std::vector<unsigned char> probe(64 * 32 * 4, 0);
@@ -408,7 +410,8 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
                 const ImageRGBA& shown = f.overscan > 0 ? canvas : *composite;
                 std::vector<unsigned char> rgba8;
                 if (Status s = display_rgba8(shown, frame, rgba8); !s) return s;
-                if (Status s = write_preview_png(preview_png(frame), shown.width, shown.height, rgba8); !s) return s;
+                if (Status s = write_preview_png(preview_png(frame), shown.width, shown.height, rgba8, preview_key); !s)
+                    return s;
             }
             std::lock_guard<std::mutex> lock(progress_mutex);
             progress.step(++done);
@@ -419,16 +422,17 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     if (!st) return st;
     info(g, "render: wrote " + count(static_cast<long>(todo.size()), "plate", "plates") + " to " + pattern);
     if (!preview) return {};
-    // A plate kept by --skip-existing gets the preview it lacks, from the plate itself.
+    // A plate kept by --skip-existing gets the preview it lacks, or one another display, view or
+    // burn-in made, from the plate itself.
     std::vector<std::string> pngs;
     for (int frame : frames) {
         pngs.push_back(preview_png(frame));
-        if (fs::exists(pngs.back())) continue;
+        if (fs::exists(pngs.back()) && preview_png_key(pngs.back()) == preview_key) continue;
         auto plate = read_plate_composite(expand_frame_pattern(pattern, frame));
         if (!plate) return plate.error();
         std::vector<unsigned char> rgba8;
         if (Status s = display_rgba8(*plate, frame, rgba8); !s) return s;
-        if (Status s = write_preview_png(pngs.back(), plate->width, plate->height, rgba8); !s) return s;
+        if (Status s = write_preview_png(pngs.back(), plate->width, plate->height, rgba8, preview_key); !s) return s;
     }
     if (preview_gif) {
         // preview/<plate name>.gif: the plate pattern's file name without its frame number.

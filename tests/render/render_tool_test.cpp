@@ -894,6 +894,20 @@ TEST(RenderTool, BurnInMarksThePreviewsOnly) {
     EXPECT_GT(inside, 100) << "the text is drawn";
     EXPECT_GT(white, 50) << "in white";
     EXPECT_GT(numbers, 10) << "1001 and 1002 read differently";
+    // --skip-existing keeps the plates and makes again the previews another burn-in (or display,
+    // view) made, from the plates; previews that are this render's it leaves alone.
+    const fs::path kept_png = dir / "plain" / "preview" / "g.1001.png";
+    EXPECT_EQ(preview_png_key(kept_png.string()).find("burn-in"), std::string::npos);
+    const std::string again = "render " + shot_path + " --rest --frames 1001-1002 --single-part --burn-in --skip-existing -o " +
+                              (dir / "plain" / "g.####.exr").string();
+    ASSERT_EQ(run_tool(again), 0);
+    EXPECT_NE(preview_png_key(kept_png.string()).find("burn-in"), std::string::npos);
+    const auto remade = pixels(kept_png, w, h);
+    ASSERT_EQ(remade.size(), plain.size());
+    EXPECT_NE(remade, plain) << "the kept plate's preview now has the burn-in";
+    const auto stamp = fs::last_write_time(kept_png);
+    ASSERT_EQ(run_tool(again), 0);
+    EXPECT_EQ(fs::last_write_time(kept_png), stamp) << "a preview of this render is not written again";
     fs::remove_all(dir);
 }
 

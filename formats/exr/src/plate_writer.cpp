@@ -448,20 +448,31 @@ Status check_plate(const std::string& path, const PlateExpectation& ex) {
     return {};
 }
 
-Status write_preview_png(const std::string& path, int width, int height, const std::vector<unsigned char>& rgba8) {
+Status write_preview_png(const std::string& path, int width, int height, const std::vector<unsigned char>& rgba8,
+                         const std::string& key) {
     if (rgba8.size() != static_cast<std::size_t>(width) * height * 4)
         return Error{path, "", "preview pixels do not match the picture size"};
     if (Status s = make_parent_dirs(path); !s) return s;
     const std::string tmp = temporary_path_for(path);
     auto out = OIIO::ImageOutput::create(tmp);
     if (!out) return Error{path, "", "cannot create a PNG writer: " + OIIO::geterror()};
-    const OIIO::ImageSpec spec(width, height, 4, OIIO::TypeDesc::UINT8);
+    OIIO::ImageSpec spec(width, height, 4, OIIO::TypeDesc::UINT8);
+    if (!key.empty()) spec.attribute("dyntex:previewKey", key);  // a PNG text chunk
     if (!out->open(tmp, spec) || !out->write_image(OIIO::TypeDesc::UINT8, rgba8.data()) || !out->close()) {
         const std::string why = out->geterror();
         std::remove(tmp.c_str());
         return Error{path, "", "cannot write the preview: " + why};
     }
     return commit_temporary(tmp, path);
+}
+
+std::string preview_png_key(const std::string& path) {
+    auto in = OIIO::ImageInput::open(path);
+    if (!in) {
+        (void)OIIO::geterror();  // a missing or broken preview: none, made again
+        return {};
+    }
+    return in->spec().get_string_attribute("dyntex:previewKey");
 }
 
 Status burn_in_text(std::vector<unsigned char>& rgba8, int width, int height, const std::string& text) {

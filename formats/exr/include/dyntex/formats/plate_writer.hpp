@@ -164,8 +164,13 @@ struct PlateExpectation {
 Status check_plate(const std::string& path, const PlateExpectation& expected);
 
 /// Writes display-referred 8-bit straight RGBA (ColourConfig::to_display_rgba8) as a PNG,
-/// atomically: the --preview quick look.
-Status write_preview_png(const std::string& path, int width, int height, const std::vector<unsigned char>& rgba8);
+/// atomically: the --preview quick look. A non-empty `key` (what made it: the plate's render key,
+/// the display, view and burn-in) is kept in the PNG as its "dyntex:previewKey" text.
+Status write_preview_png(const std::string& path, int width, int height, const std::vector<unsigned char>& rgba8,
+                         const std::string& key = {});
+/// The "dyntex:previewKey" a preview PNG was written with ("" when it has none or cannot be
+/// read): a kept plate's preview is made again when it is not this render's.
+std::string preview_png_key(const std::string& path);
 
 /// Draws `text` (one line, e.g. "bamboo 1001") into the bottom-left corner of a preview's 8-bit
 /// straight RGBA, white outlined in black, at a height of max(12, height / 28) px, in DejaVu Sans
