@@ -8,6 +8,7 @@
 #include "command.hpp"
 #include "dyntex/formats/colour.hpp"
 #include "dyntex/formats/layer_stack_io.hpp"
+#include "dyntex/formats/plate_writer.hpp"
 #include "dyntex/formats/shot_json.hpp"
 #include "dyntex/plant/branches.hpp"
 #include "dyntex/plant/plant.hpp"
@@ -122,7 +123,8 @@ int inspect(const std::string& shot_path, const std::string& motion_path, bool a
                       {"usd", expand_output_name(o.usd, *shot)}, {"compression", o.compression},
                       {"half", o.half}, {"layer_parts", o.layer_parts}, {"motion_vectors", o.motion_vectors},
                       {"layer_vectors", o.layer_vectors}, {"drop_frame", o.drop_frame}, {"overscan", o.overscan}};
-    const bool dwa = o.compression == "dwaa" || o.compression == "dwab";
+    const Result<PlateCompression> codec = parse_plate_compression(o.compression);
+    const bool dwa = codec && is_dwa(codec.value());
     if (dwa) out["outputs"]["dwa_level"] = o.dwa_level;
     out["outputs"]["aces_container"] = o.aces_container;
     if (!o.metadata.empty()) out["outputs"]["metadata"] = o.metadata;

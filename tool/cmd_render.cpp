@@ -14,6 +14,7 @@
 #include <iostream>
 #include <mutex>
 #include <optional>
+#include <set>
 
 #include "command.hpp"
 #include "system_memory.hpp"
@@ -261,8 +262,8 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     std::string first_damage;
     for (int f : frames) {
         // An interrupted render's temporaries (hidden, beside the plates) are cleared.
-        if (!a.dry_run) stale += remove_stale_temporaries(expand_frame_pattern(pattern, f));
         const std::string path = expand_frame_pattern(pattern, f);
+        if (!a.dry_run) stale += remove_stale_temporaries(path);
         if (a.skip_existing || a.dry_run) {
             if (fs::exists(path)) {
                 const Status kept = check_plate(path, expect);
@@ -424,10 +425,12 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     if (!preview) return {};
     // A plate kept by --skip-existing gets the preview it lacks, or one another display, view or
     // burn-in made, from the plate itself.
+    // (The frames rendered above wrote theirs with this key: their PNGs are not opened again.)
+    const std::set<int> rendered(todo.begin(), todo.end());
     std::vector<std::string> pngs;
     for (int frame : frames) {
         pngs.push_back(preview_png(frame));
-        if (fs::exists(pngs.back()) && preview_png_key(pngs.back()) == preview_key) continue;
+        if (rendered.count(frame) || (fs::exists(pngs.back()) && preview_png_key(pngs.back()) == preview_key)) continue;
         auto plate = read_plate_composite(expand_frame_pattern(pattern, frame));
         if (!plate) return plate.error();
         std::vector<unsigned char> rgba8;
