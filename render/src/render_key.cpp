@@ -47,6 +47,11 @@ std::uint64_t input_key(const RigData& rig, const LayerStack& stack, const CardS
     k.value(o.blur_samples);
     k.value(o.scale);
     k.value(o.overscan);
+    // Only with ID mattes, so the keys of renders without them stay what they were.
+    if (o.id_matte_ranks > 0) {
+        k.value(o.id_matte_ranks);
+        for (float id : o.layer_ids) k.value(id);
+    }
     k.value(stack.canvas_width);
     k.value(stack.canvas_height);
     k.text(stack.working_space);

@@ -1,4 +1,5 @@
 #include "dyntex/render/renderer.hpp"
+#include "dyntex/render/id_matte.hpp"
 
 // How a frame is made (the conventions are in renderer.hpp):
 // - create(): checks the meshes; per layer the mip pyramid (build_mips), each triangle's outline
@@ -1184,6 +1185,8 @@ struct Renderer::Impl {
     void render_tiled(const Positions& centre, const std::vector<std::vector<std::vector<float>>>& mv, bool want_mv,
                       FrameImage& out) const;
     void render(const Motion* motion, const Pose* pose, double t, FrameImage& out) const;
+    // The ID mattes of a rendered frame (with opt.id_matte_ranks), from its layer images.
+    void id_pass(FrameImage& out) const;
 };
 
 Renderer::Renderer(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -1211,6 +1214,7 @@ std::size_t Renderer::frame_bytes() const {
     // Motion blur's two canvas accumulators (the layer's with vectors, a sample's without) and
     // the moving share.
     if (im.opt.shutter_angle_deg > 0 && im.opt.blur_samples > 1) bytes += npx * ((mv ? 9 : 5) + 5 + (mv ? 1 : 0)) * 4;
+    bytes += npx * static_cast<std::size_t>(im.opt.id_matte_ranks) * 8;  // the ID mattes' (id, share) pairs
     return bytes;
 }
 
@@ -1233,10 +1237,16 @@ Result<Renderer> Renderer::create(const RigData& rig, const LayerStack& stack, c
         return Error{"", "render options", "the scale must be above 0 and at most 4"};
     if (options.overscan < 0 || options.overscan > 4096)
         return Error{"", "render options", "the overscan must be 0 to 4096 px"};
+    if (options.id_matte_ranks < 0 || options.id_matte_ranks > 16)
+        return Error{"", "render options", "ID mattes take 0 to 16 ranks"};
+    if (options.id_matte_ranks > 0 && options.layer_ids.size() != stack.layers.size())
+        return Error{"", "render options", "ID mattes need one id a layer (" + std::to_string(options.layer_ids.size()) +
+                                               " for " + std::to_string(stack.layers.size()) + ")"};
     auto impl = std::make_unique<Impl>();
     impl->rig = rig;
     impl->opt = options;
     impl->opt.blur_samples = std::max(1, options.blur_samples);
+    if (options.id_matte_ranks > 0) impl->opt.layer_images = true;  // the shares come from them
     // The canvas's part of the frame, then the overscan around it (a whole number of frame px,
     // so the canvas is drawn exactly as without it).
     const int cw = std::max(1, static_cast<int>(std::lround(stack.canvas_width * options.scale)));
@@ -1814,9 +1824,26 @@ FrameImage Renderer::render(const Motion& motion, double t) const {
 
 void Renderer::render_into(const Motion& motion, double t, FrameImage& out) const {
     impl_->render(&motion, nullptr, t, out);
+    impl_->id_pass(out);
 }
 
-void Renderer::render_pose(const Pose& pose, FrameImage& out) const { impl_->render(nullptr, &pose, 0.0, out); }
+void Renderer::render_pose(const Pose& pose, FrameImage& out) const {
+    impl_->render(nullptr, &pose, 0.0, out);
+    impl_->id_pass(out);
+}
+
+void Renderer::Impl::id_pass(FrameImage& out) const {
+    if (opt.id_matte_ranks <= 0) {
+        out.id_matte.clear();
+        return;
+    }
+    std::vector<IdMatteLayer> ids(out.layers.size());
+    for (std::size_t l = 0; l < ids.size(); ++l)
+        ids[l] = {&out.layers[l], opt.layer_ids[static_cast<std::size_t>(out.layers[l].layer)], layers[l].fade};
+    std::vector<IdMatteGroup> gs;
+    for (const GroupSpan& g : groups) gs.push_back({g.first, g.last, g.opacity});
+    id_mattes(out.width, out.height, ids, gs, opt.id_matte_ranks, out.id_matte);
+}
 
 int worker_count(int threads, long count) {
     const int n = threads > 0 ? threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));

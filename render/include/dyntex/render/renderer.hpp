@@ -67,6 +67,12 @@ struct RenderOptions {
     /// layer larger than the canvas, a branch swaying out of it) land there, for a compositor's
     /// reframing, shake or distortion. The canvas itself is drawn as without overscan.
     int overscan = 0;
+    /// ID mattes (id_matte.hpp): this many (id, share) ranks a pixel in FrameImage::id_matte,
+    /// 0..16 (0: none; Cryptomatte suggests 6). The layer images are then made too.
+    int id_matte_ranks = 0;
+    /// With id mattes: each stack layer's id (LayerStack::layers order; formats' cryptomatte_id()
+    /// of its name); layers sharing an id make one matte.
+    std::vector<float> layer_ids;
 };
 
 /// One layer of a rendered frame, over its bounding box (the EXR part's data window). Positions
@@ -89,7 +95,10 @@ struct FrameImage {
     int overscan = 0;     ///< px beyond each canvas edge: the canvas is [overscan, width - overscan)
     ImageRGBA composite;  ///< full canvas, premultiplied scene-linear
     std::vector<float> forward, backward;  ///< full canvas, 2 floats (dx, dy) per pixel, px/frame
-    std::vector<LayerFrame> layers;        ///< visible layers, bottom to top (if layer_images)
+    std::vector<LayerFrame> layers;        ///< visible layers, bottom to top (if layer_images or id mattes)
+    /// With RenderOptions::id_matte_ranks R: 2 R floats a pixel, (id, share) by share, highest
+    /// first (id_mattes()).
+    std::vector<float> id_matte;
 };
 
 /// Skinned vertex positions (px) of one mesh: p' = sum_i w_i M_i (p, 1) (linear-blend
