@@ -7,6 +7,7 @@
 #include <OpenEXR/ImfChannelList.h>
 #include <OpenEXR/ImfChromaticitiesAttribute.h>
 #include <OpenEXR/ImfFrameBuffer.h>
+#include <OpenEXR/ImfIDManifest.h>
 #include <OpenEXR/ImfFloatAttribute.h>
 #include <OpenEXR/ImfInputFile.h>
 #include <OpenEXR/ImfInputPart.h>
@@ -19,6 +20,8 @@
 
 #include <array>
 #include <cstdio>
+#include <cstring>
+#include <nlohmann/json.hpp>
 #include <filesystem>
 #include <fstream>
 
@@ -764,4 +767,113 @@ TEST(ExrPlate, PreviewGifFramesAndErrors) {
         EXPECT_FALSE(fs::exists(gif));
         for (const auto& e : fs::directory_iterator(dir)) EXPECT_EQ(e.path().string().find(".tmp-"), std::string::npos) << e.path();
     }
+}
+
+// Cryptomatte's ids are MurmurHash3_x86_32 of the name with the exponent clamped (specification
+// 1.2): the specification's own manifest example gives the bits of three names.
+TEST(Cryptomatte, IdsAreTheSpecificationsExamples) {
+    EXPECT_EQ(cryptomatte_hex(cryptomatte_id("bunny")), "13851a76");
+    EXPECT_EQ(cryptomatte_hex(cryptomatte_id("default")), "42c9679f");
+    EXPECT_EQ(cryptomatte_hex(cryptomatte_id("bunny_porcelain_mat")), "b24b26d4");
+    EXPECT_EQ(cryptomatte_manifest({"default", "bunny"}), "{\"bunny\":\"13851a76\",\"default\":\"42c9679f\"}");
+    // A hash whose exponent bits are all 0 or all 1 (a denormal, an infinity or a NaN) keeps its
+    // sign and mantissa with the exponent clamped to 1 or 254: every id is a normal float.
+    int clamped_low = 0, clamped_high = 0;
+    for (int k = 0; k < 4000 && (clamped_low < 2 || clamped_high < 2); ++k) {
+        const std::string name = "layer " + std::to_string(k);
+        const std::uint32_t h = Imf::IDManifest::MurmurHash32(name);
+        const float id = cryptomatte_id(name);
+        ASSERT_TRUE(std::isnormal(id)) << name;
+        std::uint32_t b = 0;
+        std::memcpy(&b, &id, 4);
+        const std::uint32_t e = (h >> 23) & 0xffu;
+        EXPECT_EQ(b & 0x807fffffu, h & 0x807fffffu) << name;
+        EXPECT_EQ((b >> 23) & 0xffu, e == 0 ? 1u : e == 255 ? 254u : e) << name;
+        clamped_low += e == 0;
+        clamped_high += e == 255;
+    }
+    EXPECT_GE(clamped_low, 1);
+    EXPECT_GE(clamped_high, 1);
+    EXPECT_EQ(cryptomatte_channels("CryptoLayer", 3),
+              (std::vector<std::string>{"CryptoLayer00.R", "CryptoLayer00.G", "CryptoLayer00.B", "CryptoLayer00.A",
+                                        "CryptoLayer01.R", "CryptoLayer01.G", "CryptoLayer01.B", "CryptoLayer01.A"}));
+    EXPECT_EQ(cryptomatte_key("CryptoLayer").size(), 7u);
+}
+
+// The ID mattes go into the composite part as 32-bit float channels, the (id, share) pairs bit
+// for bit (an odd last rank's missing pair zero), with the type's metadata and manifest; a
+// check for a layout without them (or with other ranks) refuses the plate.
+TEST(ExrPlate, CryptomatteChannelsAndManifest) {
+    Rendered r = render_scene();
+    const fs::path dir = temp_dir("cryptomatte");
+    const std::string path = (dir / "c.exr").string();
+    const auto npx = static_cast<std::size_t>(r.frame.width) * r.frame.height;
+    // Three ranks of made-up pairs: every value must come back exactly.
+    std::vector<float> ids(npx * 6);
+    for (std::size_t i = 0; i < ids.size(); ++i) ids[i] = (i % 2 == 0) ? cryptomatte_id("n" + std::to_string(i % 7)) : 1.0f / (1 + i % 13);
+    PlateFrameView v = view_of(r.frame);
+    v.id_matte = &ids;
+    PlateOptions o;
+    o.cryptomatte_ranks = 3;
+    o.cryptomatte_names = {"n0", "n1", "n2", "n3", "n4", "n5", "n6"};
+    ASSERT_TRUE(write_plate(path, v, o));
+    Imf::MultiPartInputFile in(path.c_str());
+    const Imf::Header& h = in.header(0);
+    const std::string key = "cryptomatte/" + cryptomatte_key(kCryptomatteType) + "/";
+    for (const auto& [attr, want] : std::vector<std::pair<std::string, std::string>>{
+             {"name", "CryptoLayer"}, {"hash", "MurmurHash3_32"}, {"conversion", "uint32_to_float32"}}) {
+        const auto* a = h.findTypedAttribute<Imf::StringAttribute>(key + attr);
+        ASSERT_TRUE(a) << key + attr;
+        EXPECT_EQ(a->value(), want);
+    }
+    const auto* manifest = h.findTypedAttribute<Imf::StringAttribute>(key + "manifest");
+    ASSERT_TRUE(manifest);
+    const nlohmann::json m = nlohmann::json::parse(manifest->value());
+    EXPECT_EQ(m.size(), 7u);
+    EXPECT_EQ(m["n3"], cryptomatte_hex(cryptomatte_id("n3")));
+    const std::vector<std::string> chans = cryptomatte_channels(kCryptomatteType, 3);
+    Imf::InputPart part(in, 0);
+    Imf::FrameBuffer fb;
+    const Imath::Box2i dw = h.dataWindow();
+    std::vector<float> back(npx * chans.size());
+    for (std::size_t c = 0; c < chans.size(); ++c) {
+        const Imf::Channel* ch = h.channels().findChannel(chans[c]);
+        ASSERT_TRUE(ch) << chans[c];
+        EXPECT_EQ(ch->type, Imf::FLOAT) << chans[c];
+        fb.insert(chans[c], Imf::Slice::Make(Imf::FLOAT, back.data() + c * npx, dw, sizeof(float),
+                                             sizeof(float) * static_cast<std::size_t>(r.frame.width)));
+    }
+    part.setFrameBuffer(fb);
+    part.readPixels(dw.min.y, dw.max.y);
+    for (std::size_t i = 0; i < npx; ++i)
+        for (std::size_t c = 0; c < chans.size(); ++c) {
+            const float want = c < 6 ? ids[i * 6 + c] : 0.0f;
+            ASSERT_EQ(std::memcmp(&back[c * npx + i], &want, 4), 0) << chans[c] << " px " << i;
+        }
+    // OpenImageIO lists the channels and the metadata.
+    const std::string info = run("oiiotool --info -v '" + path + "'");
+    EXPECT_NE(info.find("CryptoLayer00.R"), std::string::npos) << info;
+    EXPECT_NE(info.find("cryptomatte/"), std::string::npos) << info;
+    // A plate check expects exactly the ranks it is told of.
+    PlateExpectation ex;
+    ex.width = r.frame.width;
+    ex.height = r.frame.height;
+    std::vector<std::string> names;
+    for (const auto& l : r.frame.layers) names.push_back(l.name);
+    ex.part_names = plate_part_names(names, false);
+    ex.cryptomatte_ranks = 3;
+    EXPECT_TRUE(check_plate(path, ex));
+    ex.cryptomatte_ranks = 0;
+    EXPECT_FALSE(check_plate(path, ex));
+    ex.cryptomatte_ranks = 6;
+    EXPECT_FALSE(check_plate(path, ex));
+    // Pairs that do not match the frame, or ID mattes in an ACES container, are refused.
+    std::vector<float> short_ids(npx * 2);
+    v.id_matte = &short_ids;
+    EXPECT_FALSE(write_plate((dir / "bad.exr").string(), v, o));
+    v.id_matte = &ids;
+    o.aces_container = true;
+    EXPECT_FALSE(write_plate((dir / "bad.exr").string(), v, o));
+    EXPECT_FALSE(fs::exists(dir / "bad.exr"));
+    fs::remove_all(dir);
 }

@@ -214,12 +214,18 @@ Status write_plate(const std::string& path, const PlateFrameView& frame, const P
     const int ov = frame.overscan;
     if (ov < 0 || comp.width <= 2 * ov || comp.height <= 2 * ov)
         return Error{path, where, "the overscan (" + std::to_string(ov) + " px) leaves no picture inside it"};
-    if (o.aces_container) return write_aces_container(path, where, comp, ov, o);
+    if (o.aces_container) {
+        if (o.cryptomatte_ranks > 0) return Error{path, where, "an ACES container holds R, G, B, A only: no ID mattes"};
+        return write_aces_container(path, where, comp, ov, o);
+    }
     const int W = comp.width - 2 * ov, H = comp.height - 2 * ov;  // the display window
     const auto npx = static_cast<std::size_t>(comp.width) * comp.height;
     const bool mv = o.motion_vectors && frame.forward && frame.backward && frame.forward->size() == npx * 2 &&
                     frame.backward->size() == npx * 2;
     const Imf::PixelType colour_type = o.half ? Imf::HALF : Imf::FLOAT;
+    const std::size_t id_stride = static_cast<std::size_t>(std::max(0, o.cryptomatte_ranks)) * 2;
+    if (o.cryptomatte_ranks > 0 && (frame.id_matte == nullptr || frame.id_matte->size() != npx * id_stride))
+        return Error{path, where, "the ID mattes do not match the frame (" + std::to_string(o.cryptomatte_ranks) + " ranks asked for)"};
 
     std::vector<std::string> names;
     for (const auto& l : frame.layers) names.push_back(l.name);
@@ -253,6 +259,15 @@ Status write_plate(const std::string& path, const PlateFrameView& frame, const P
     if (!o.render_key.empty()) headers[0].insert("dyntex:renderKey", Imf::StringAttribute(o.render_key));
     if (mv)
         for (const char* c : kVectors) headers[0].channels().insert(c, Imf::Channel(Imf::FLOAT));
+    const std::vector<std::string> id_channels = cryptomatte_channels(o.cryptomatte_type, o.cryptomatte_ranks);
+    if (o.cryptomatte_ranks > 0) {
+        for (const std::string& c : id_channels) headers[0].channels().insert(c, Imf::Channel(Imf::FLOAT));
+        const std::string k = "cryptomatte/" + cryptomatte_key(o.cryptomatte_type) + "/";
+        headers[0].insert(k + "name", Imf::StringAttribute(o.cryptomatte_type));
+        headers[0].insert(k + "hash", Imf::StringAttribute("MurmurHash3_32"));
+        headers[0].insert(k + "conversion", Imf::StringAttribute("uint32_to_float32"));
+        headers[0].insert(k + "manifest", Imf::StringAttribute(cryptomatte_manifest(o.cryptomatte_names)));
+    }
     struct PartData { const ImageRGBA* im; Imath::Box2i dw; };
     std::vector<PartData> data{{&comp, Imath::Box2i({-ov, -ov}, {W + ov - 1, H + ov - 1})}};
     headers[0].dataWindow() = data[0].dw;
@@ -318,6 +333,21 @@ Status write_plate(const std::string& path, const PlateFrameView& frame, const P
                     fb.insert(prefix + kVectors[c], Imf::Slice::Make(Imf::FLOAT, planes[c].data(), d.dw, sizeof(float),
                                                                      sizeof(float) * static_cast<std::size_t>(d.im->width)));
             }
+            // The ID mattes, in the composite part: (id, share) pairs strided in place; the
+            // channels of an odd last rank's missing pair read zeros.
+            std::vector<float> id_zeros;
+            if (p == 0 && o.cryptomatte_ranks > 0) {
+                const std::size_t xs = id_stride * sizeof(float), ys = xs * static_cast<std::size_t>(d.im->width);
+                for (std::size_t c = 0; c < id_channels.size(); ++c) {
+                    if (c < id_stride) {
+                        fb.insert(id_channels[c], Imf::Slice::Make(Imf::FLOAT, frame.id_matte->data() + c, d.dw, xs, ys));
+                    } else {
+                        if (id_zeros.empty()) id_zeros.assign(npx, 0.0f);
+                        fb.insert(id_channels[c], Imf::Slice::Make(Imf::FLOAT, id_zeros.data(), d.dw, sizeof(float),
+                                                                   sizeof(float) * static_cast<std::size_t>(d.im->width)));
+                    }
+                }
+            }
             part.setFrameBuffer(fb);
             part.writePixels(d.dw.max.y - d.dw.min.y + 1);
         }
@@ -372,6 +402,11 @@ std::string plate_render_key(std::uint64_t input_key, std::uint64_t motion_key, 
     add(o.aces_container);
     add(o.metadata.size());
     for (const auto& [k, v] : o.metadata) { add_text(k); add_text(v); }
+    if (o.cryptomatte_ranks > 0) {  // only then, so the keys of plates without them stay as they were
+        add(o.cryptomatte_ranks);
+        add_text(o.cryptomatte_type);
+        for (const std::string& n : o.cryptomatte_names) add_text(n);
+    }
     char hex[17];
     std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(OIIO::xxhash::XXH64(b.data(), b.size(), 0)));
     return hex;
@@ -410,6 +445,8 @@ Status check_plate(const std::string& path, const PlateExpectation& ex) {
             for (const char* c : kRGBA) channels.push_back(prefix + c);
             if (ex.motion_vectors && (p == 0 || ex.layer_vectors))
                 for (const char* c : kVectors) channels.push_back(prefix + c);
+            if (p == 0)
+                for (const std::string& c : cryptomatte_channels(ex.cryptomatte_type, ex.cryptomatte_ranks)) channels.push_back(c);
             for (const auto& c : channels)
                 if (h.channels().findChannel(c) == nullptr) return Error{path, where, "has no channel " + c};
             // Exactly these channels: a plate made with other options (vectors on or off, layer

@@ -12,6 +12,8 @@
 //          compositor can vector-blur a layer part on its own after grading it.
 // Single-part: the composite part alone.
 // Colour channels are half (or float on request); motion vectors are always float (data).
+// ID mattes (PlateOptions::cryptomatte_ranks): Cryptomatte's float channels <type>00.R ... and
+// its cryptomatte/<key>/... metadata in the composite part (cryptomatte.hpp).
 // Header (every part): chromaticities and "oiio:ColorSpace" of the output space,
 // framesPerSecond (a rational: 24/1, 24000/1001 for 23.976), timeCode (SMPTE, from the frame
 // number at the rounded frame rate), "dyntex:frame" (int), "software", compression; the
@@ -35,6 +37,7 @@
 
 #include "dyntex/core/image.hpp"
 #include "dyntex/core/status.hpp"
+#include "dyntex/formats/cryptomatte.hpp"
 
 namespace dyntex {
 
@@ -88,6 +91,13 @@ struct PlateOptions {
     /// Extra string attributes in every part's header (the pipeline's: shot, version, owner);
     /// none may be one the writer sets itself (plate_attribute_problem()).
     std::map<std::string, std::string> metadata;
+    /// Cryptomatte ID mattes (cryptomatte.hpp) in the composite part, from
+    /// PlateFrameView::id_matte: this many ranks (0: none), under the type name
+    /// `cryptomatte_type`, with `cryptomatte_names` (the names whose ids the pixels hold) as the
+    /// manifest. Not in an ACES container.
+    int cryptomatte_ranks = 0;
+    std::string cryptomatte_type = kCryptomatteType;
+    std::vector<std::string> cryptomatte_names;
 };
 
 /// Why `name` cannot be an extra plate attribute ("" if it can): one dyntex or OpenEXR writes
@@ -134,6 +144,9 @@ struct PlateFrameView {
     const std::vector<float>* forward = nullptr;   ///< may be null or empty
     const std::vector<float>* backward = nullptr;
     std::vector<PlateLayerView> layers;
+    /// With PlateOptions::cryptomatte_ranks R: 2 R floats (id, share) a pixel of the composite,
+    /// as render::FrameImage::id_matte holds them.
+    const std::vector<float>* id_matte = nullptr;
 };
 
 /// Part names a plate will have for these layer names (composite first), after sanitising.
@@ -151,6 +164,8 @@ struct PlateExpectation {
     bool layer_vectors = false;            ///< the layer parts have vector channels too
     std::optional<bool> half;              ///< colour channels half (true) or float (false); unset: either
     bool aces_container = false;           ///< an ACES container: acesImageContainerFlag 1, uncompressed
+    int cryptomatte_ranks = 0;             ///< the composite part has this many ranks of ID mattes
+    std::string cryptomatte_type = kCryptomatteType;
     bool read_pixels = true;               ///< decode every part (catches damaged chunks)
     /// Not empty: the plate's "dyntex:renderKey" must be this (else the error's `where` is
     /// "dyntex:renderKey": a plate of another render, not a damaged one).
