@@ -127,6 +127,7 @@ int inspect(const std::string& shot_path, const std::string& motion_path, bool a
     const bool dwa = codec && is_dwa(codec.value());
     if (dwa) out["outputs"]["dwa_level"] = o.dwa_level;
     out["outputs"]["aces_container"] = o.aces_container;
+    out["outputs"]["cryptomatte"] = o.cryptomatte;
     if (!o.metadata.empty()) out["outputs"]["metadata"] = o.metadata;
 
     // With --motion: what the motion file is, and whether it drives this shot (as render,
@@ -202,6 +203,8 @@ int inspect(const std::string& shot_path, const std::string& motion_path, bool a
         std::cout << "  plate format: ACES containers (SMPTE ST 2065-4): ACES2065-1 half RGBA, uncompressed, the composite only\n";
     else std::cout << "  compression: " << o.compression << (dwa ? " at level " + figure(o.dwa_level) : std::string()) << "\n";
     for (const auto& [name, value] : o.metadata) std::cout << "  plate attribute " << name << ": " << value << "\n";
+    if (o.cryptomatte > 0 && !o.aces_container)
+        std::cout << "  ID mattes: Cryptomatte " << kCryptomatteType << ", " << o.cryptomatte << " ranks a pixel\n";
     if (o.overscan > 0) std::cout << "  overscan: " << o.overscan << " px beyond each canvas edge\n";
     if (out.contains("motion")) {
         const auto& mo = out["motion"];

@@ -1,6 +1,6 @@
 // dyntex render SHOT --motion X.motion.json [--frames 1001-1240|1001-1240x2|1001,1005]
 //   [-o plates/shot.####.exr] [--rest] [--half|--float] [--compression zip|zips|piz|rle|dwaa|dwab|b44|b44a|pxr24|none]
-//   [--dwa-level L] [--aces-container] [--metadata NAME=VALUE ...]
+//   [--dwa-level L] [--aces-container] [--metadata NAME=VALUE ...] [--cryptomatte] [--cryptomatte-ranks N]
 //   [--single-part] [--no-motion-vectors] [--layer-vectors] [--shutter DEG] [--skip-existing] [--dry-run] [--preview]
 //   [--preview-gif] [--burn-in] [--scale F] [--overscan PX]
 //   [--ocio-config PATH]
@@ -90,6 +90,7 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
         else if (!a.compression.empty() && a.compression != "none") clash = "--compression " + a.compression;
         else if (a.dwa_level > 0) clash = "--dwa-level";
         else if (a.layer_vectors) clash = "--layer-vectors";
+        else if (a.cryptomatte || a.cryptomatte_ranks > 0) clash = "--cryptomatte";
         if (!clash.empty())
             return Error{"", "--aces-container",
                          "an ACES container (SMPTE ST 2065-4) is half RGBA, uncompressed, the composite only: not with " + clash,
@@ -212,6 +213,23 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
         po.metadata[name] = item.substr(eq + 1);
     }
 
+    // Cryptomatte: each layer's matte under "<group path>/<layer name>" (a group's layers share
+    // the prefix a Cryptomatte node's "<group path>/*" picks), in the composite part.
+    po.cryptomatte_ranks = aces ? 0
+                           : a.cryptomatte_ranks > 0 ? a.cryptomatte_ranks
+                           : shot.outputs.cryptomatte > 0 ? shot.outputs.cryptomatte
+                           : a.cryptomatte ? kDefaultCryptomatteRanks : 0;
+    std::vector<float> layer_ids;
+    if (po.cryptomatte_ranks > 0) {
+        std::set<std::string> shown;
+        for (const Layer& l : stack.layers) {
+            const std::string name = l.group_path.empty() ? l.name : l.group_path + "/" + l.name;
+            layer_ids.push_back(cryptomatte_id(name));
+            if (l.visible && l.image.width > 0 && l.image.height > 0) shown.insert(name);
+        }
+        po.cryptomatte_names.assign(shown.begin(), shown.end());
+    }
+
     render::RenderOptions ro;
     // The motion's time per plate: vectors (px per plate) and the shutter follow it.
     ro.fps = periodic && !whole_loop ? static_cast<double>(loop_frames) / motion.period : fps;
@@ -220,6 +238,8 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     ro.shutter_angle_deg = a.shutter >= 0 ? a.shutter : shot.outputs.shutter_angle;
     ro.scale = a.scale;
     ro.overscan = a.overscan >= 0 ? a.overscan : shot.outputs.overscan;
+    ro.id_matte_ranks = po.cryptomatte_ranks;
+    ro.layer_ids = std::move(layer_ids);
     po.scale = a.scale;
     if (!stack.groups.empty()) po.layer_groups_json = layer_groups_json(stack).dump();
     // What these plates are made of, for --skip-existing (before the layers' pixels are freed).
@@ -252,6 +272,7 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     expect.layer_vectors = po.layer_vectors;
     expect.half = po.half;
     expect.aces_container = po.aces_container;
+    expect.cryptomatte_ranks = po.cryptomatte_ranks;
     expect.render_key = po.render_key;
 
     std::vector<int> todo;
@@ -394,6 +415,7 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
             view.composite = composite;
             view.forward = &f.forward;
             view.backward = &f.backward;
+            view.id_matte = &f.id_matte;
             if (!po.single_part)
                 for (std::size_t l = 0; l < f.layers.size(); ++l) {
                     const render::LayerFrame& lf = f.layers[l];
@@ -493,6 +515,12 @@ void add_render_command(CLI::App& app, GlobalOptions& g) {
                     "quantisation level of dwaa and dwab (default: the shot's outputs.dwa_level, else 45; higher is "
                     "smaller and lossier)")
         ->check(number_in(0.01, 1000));
+    cmd->add_flag("--cryptomatte", a->request.cryptomatte,
+                  "Cryptomatte ID mattes of the layers in the composite part, 6 ranks a pixel (or the shot's "
+                  "outputs.cryptomatte): each layer's matte named <group path>/<layer name>");
+    cmd->add_option("--cryptomatte-ranks", a->request.cryptomatte_ranks,
+                    "Cryptomatte ranks a pixel, 1 to 16 (implies --cryptomatte)")
+        ->check(CLI::Range(1, 16));
     auto* single = cmd->add_flag("--single-part", a->request.single_part, "the composite only, no per-layer parts");
     auto* no_mv = cmd->add_flag("--no-motion-vectors", a->request.no_motion_vectors,
                                 "leave out forward/backward motion vector channels");

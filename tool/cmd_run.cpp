@@ -27,6 +27,7 @@ struct RunArgs {
     int overscan = -1;        ///< as render's --overscan (< 0: the shot's)
     bool aces_container = false;  ///< as render's --aces-container
     bool burn_in = false;         ///< as render's --burn-in
+    bool cryptomatte = false;     ///< as render's --cryptomatte
     std::vector<std::string> metadata;  ///< as render's --metadata NAME=VALUE
     std::uint64_t memory_limit = 0;  ///< bytes for the render (0 = what the system has available)
 };
@@ -109,6 +110,7 @@ int run_shot(const RunArgs& a, const GlobalOptions& g) {
         req.overscan = a.overscan;
         req.aces_container = a.aces_container;
         req.metadata = a.metadata;
+        req.cryptomatte = a.cryptomatte;
         if (Status s = profile.stage("plates", [&] { return render_stage(scene, baked.motion, req, g); }); !s)
             return report(s.error());
     }
@@ -159,6 +161,7 @@ void add_run_command(CLI::App& app, GlobalOptions& g) {
     cmd->add_option("--metadata", a->metadata, "NAME=VALUE: a string attribute in every plate header (as render's)")
         ->allow_extra_args(false)
         ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
+    cmd->add_flag("--cryptomatte", a->cryptomatte, "Cryptomatte ID mattes of the layers in the plates (as render's)");
     cmd->add_flag("--burn-in", a->burn_in, "the shot's name and frame number on the previews (as render's)");
     cmd->add_flag("--aces-container", a->aces_container,
                   "plates as ACES image containers (SMPTE ST 2065-4; as render's, or the shot's outputs.aces_container)");

@@ -41,6 +41,8 @@ struct RenderRequest {
     double dwa_level = -1;        ///< dwaa/dwab level; <= 0 = the shot's outputs.dwa_level
     bool aces_container = false;  ///< ACES containers (SMPTE ST 2065-4), or the shot's outputs.aces_container
     std::vector<std::string> metadata;  ///< "NAME=VALUE" plate attributes, over the shot's outputs.metadata
+    bool cryptomatte = false;     ///< Cryptomatte ID mattes (the shot's ranks, else 6)
+    int cryptomatte_ranks = 0;    ///< > 0: this many ranks (implies cryptomatte)
     bool single_part = false;
     bool no_motion_vectors = false;
     bool layer_vectors = false;   ///< each layer part's own vectors too (or the shot's outputs.layer_vectors)

@@ -89,6 +89,23 @@ TEST_F(ShotFile, GoodShotLoads) {
         }
     }
     EXPECT_FALSE(shot->outputs.aces_container);
+    // Cryptomatte: true is the specification's 6 ranks, a number that many; 17 ranks or text are
+    // the schema's error at the field.
+    EXPECT_EQ(shot->outputs.cryptomatte, 0);
+    for (const auto& [given, ranks] : std::vector<std::pair<json, int>>{{true, 6}, {false, 0}, {4, 4}}) {
+        json k = good();
+        k["outputs"] = {{"cryptomatte", given}};
+        auto c = dyntex::load_shot(write(k, "c.shot.json"));
+        ASSERT_TRUE(c) << c.error().to_string();
+        EXPECT_EQ(c->outputs.cryptomatte, ranks) << given.dump();
+    }
+    for (const json& bad : {json(17), json("yes"), json(-1)}) {
+        json k = good();
+        k["outputs"] = {{"cryptomatte", bad}};
+        auto wrong = dyntex::load_shot(write(k, "c.shot.json"));
+        ASSERT_FALSE(wrong) << bad.dump();
+        EXPECT_EQ(wrong.error().where, "/outputs/cryptomatte") << wrong.error().to_string();
+    }
 }
 
 TEST_F(ShotFile, MisspeltKeyNamesPointerAndSuggestion) {

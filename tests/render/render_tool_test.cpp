@@ -15,6 +15,7 @@
 #include <chrono>
 #include <cmath>
 #include <complex>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -25,6 +26,7 @@
 #include "dyntex/formats/colour.hpp"
 #include "dyntex/formats/layer_stack_io.hpp"
 #include "dyntex/formats/motion_json.hpp"
+#include "dyntex/formats/cryptomatte.hpp"
 #include "dyntex/formats/plate_writer.hpp"
 #include "dyntex/formats/shot_json.hpp"
 #include "dyntex/render/test_scene.hpp"
@@ -826,6 +828,88 @@ TEST(RenderTool, MetadataReachesEveryPartOfThePlates) {
     EXPECT_NE(said.find(reserved + ": /outputs/metadata/timeCode: is an attribute dyntex or OpenEXR writes itself"), std::string::npos)
         << said;
     fs::remove_all(dir);
+}
+
+// Cryptomatte ID mattes in the plates, read back as a compositor's Cryptomatte node decodes them
+// (the id from the manifest's hex, the matte = the shares of that id over the ranks): each
+// layer's matte is its own layer part's alpha under the parts above it, and they add up to the
+// composite's alpha.
+TEST(RenderTool, CryptomatteMattesAreTheLayersShares) {
+    const GrassSway g = grass_sway("cryptomatte");
+    ASSERT_TRUE(g.shot);
+    const std::string out = (g.dir / "g.####.exr").string(), plate = (g.dir / "g.1001.exr").string();
+    int status = 0;
+    std::string said = render_output(g.shot_path, g.motion, "--frames 1001 --cryptomatte --layer-vectors -o " + out, status);
+    ASSERT_EQ(status, 0) << said;
+    auto in = OIIO::ImageInput::open(plate);
+    ASSERT_TRUE(in);
+    const OIIO::ImageSpec s = in->spec();
+    const std::string key = "cryptomatte/" + cryptomatte_key(kCryptomatteType) + "/";
+    EXPECT_EQ(s.get_string_attribute(key + "name"), "CryptoLayer");
+    const nlohmann::json manifest = nlohmann::json::parse(s.get_string_attribute(key + "manifest", "{}"));
+    const std::vector<std::string> layers = {"background", "grass_back", "grass_front"};  // bottom to top
+    ASSERT_EQ(manifest.size(), layers.size()) << manifest.dump();
+    std::vector<std::uint32_t> id_bits;
+    for (const std::string& l : layers) {
+        ASSERT_TRUE(manifest.contains(l)) << manifest.dump();
+        id_bits.push_back(static_cast<std::uint32_t>(std::stoul(manifest[l].get<std::string>(), nullptr, 16)));
+    }
+    std::vector<float> all(static_cast<std::size_t>(s.width) * s.height * s.nchannels);
+    ASSERT_TRUE(in->read_image(0, 0, 0, s.nchannels, OIIO::TypeDesc::FLOAT, all.data()));
+    std::vector<int> ch;  // id, share of ranks 0..5
+    for (int set = 0; set < 3; ++set)
+        for (const char* c : {"R", "G", "B", "A"}) {
+            ch.push_back(s.channelindex("CryptoLayer0" + std::to_string(set) + "." + c));
+            ASSERT_GE(ch.back(), 0) << set << c;
+            EXPECT_EQ(s.channelformat(ch.back()), OIIO::TypeDesc::FLOAT);
+        }
+    std::vector<LayerPart> parts;
+    for (const std::string& l : layers) parts.push_back(read_layer_part(plate, l));
+    const int A = s.channelindex("A");
+    double worst_sum = 0, worst_matte = 0;
+    std::size_t edge = 0;
+    for (int y = 0; y < s.height; ++y)
+        for (int x = 0; x < s.width; ++x) {
+            const std::size_t i = static_cast<std::size_t>(y) * s.width + x;
+            const float* px = &all[i * s.nchannels];
+            float sum = 0;
+            std::vector<float> matte(layers.size(), 0.0f);
+            for (int r = 0; r < 6; ++r) {
+                const float id = px[ch[static_cast<std::size_t>(2 * r)]], share = px[ch[static_cast<std::size_t>(2 * r + 1)]];
+                sum += share;
+                std::uint32_t b = 0;
+                std::memcpy(&b, &id, 4);
+                for (std::size_t l = 0; l < layers.size(); ++l)
+                    if (share > 0 && b == id_bits[l]) matte[l] += share;
+            }
+            worst_sum = std::max(worst_sum, static_cast<double>(std::abs(sum - px[A])));
+            float above = 1.0f;  // what the parts above let through
+            for (std::size_t l = layers.size(); l-- > 0;) {
+                const float a = parts[l].rgba.empty() ? 0.0f : parts[l].rgba[i * 4 + 3];
+                worst_matte = std::max(worst_matte, static_cast<double>(std::abs(matte[l] - a * above)));
+                edge += l == 2 && a > 0.02f && a < 0.98f;
+                above *= 1.0f - a;
+            }
+        }
+    EXPECT_LT(worst_sum, 2e-3);    // the composite's alpha is half
+    EXPECT_LT(worst_matte, 2e-3);  // so are the parts'
+    EXPECT_GT(edge, 100u) << "the grass blades' anti-aliased edges are tested";
+    const std::string eh = tool_output("exrheader '" + plate + "'", status);
+    EXPECT_NE(eh.find("CryptoLayer02.A, 32-bit floating-point"), std::string::npos) << eh;
+    // Without ID mattes the plate is another render's; fewer ranks, fewer channel sets.
+    said = render_output(g.shot_path, g.motion, "--frames 1001 --layer-vectors --skip-existing -o " + out, status);
+    EXPECT_EQ(status, 0) << said;
+    EXPECT_NE(said.find("rendered again"), std::string::npos) << said;
+    said = render_output(g.shot_path, g.motion, "--frames 1001 --cryptomatte-ranks 2 -o " + out, status);
+    ASSERT_EQ(status, 0) << said;
+    const std::string two = tool_output("exrheader '" + plate + "'", status);
+    EXPECT_NE(two.find("CryptoLayer00.A"), std::string::npos) << two;
+    EXPECT_EQ(two.find("CryptoLayer01.R"), std::string::npos) << two;
+    // An ACES container holds R, G, B, A only.
+    said = render_output(g.shot_path, g.motion, "--frames 1001 --cryptomatte --aces-container -o " + out, status);
+    EXPECT_EQ(WEXITSTATUS(status), 2) << said;
+    EXPECT_NE(said.find("--cryptomatte"), std::string::npos) << said;
+    fs::remove_all(g.dir);
 }
 
 // A shot may name its spaces by role ("scene_linear", "aces_interchange"): the plates name the

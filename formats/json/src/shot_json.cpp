@@ -522,6 +522,9 @@ Result<ShotData> load_shot(const std::string& path) {
         o.drop_frame = j.value("drop_frame", o.drop_frame);
         o.overscan = j.value("overscan", o.overscan);
         o.aces_container = j.value("aces_container", o.aces_container);
+        if (j.contains("cryptomatte"))
+            o.cryptomatte = j["cryptomatte"].is_boolean() ? (j["cryptomatte"].get<bool>() ? kDefaultCryptomatteRanks : 0)
+                                                          : j["cryptomatte"].get<int>();
         if (j.contains("metadata"))
             for (const auto& [k, v] : j["metadata"].items()) o.metadata[k] = v.get<std::string>();
         if (const std::string why = drop_frame_refusal(shot.fps); o.drop_frame && !why.empty())

@@ -79,8 +79,12 @@ struct ShotData {
         int overscan = 0;           ///< canvas px the plates reach beyond each canvas edge (0..4096)
         bool aces_container = false;  ///< plates as ACES containers (SMPTE ST 2065-4): ACES2065-1 half RGBA
         std::map<std::string, std::string> metadata;  ///< extra string attributes in every plate header
+        int cryptomatte = 0;        ///< Cryptomatte ID mattes of the layers: ranks a pixel (0: none; true = 6)
     } outputs;
 };
+
+/// Cryptomatte's suggested ranks a pixel (specification 1.2): outputs.cryptomatte true, render --cryptomatte.
+constexpr int kDefaultCryptomatteRanks = 6;
 
 /// Whether `fps` is one of the rates SMPTE drop-frame time code is made for: 30000/1001 (29.97)
 /// and 60000/1001 (59.94).
