@@ -52,6 +52,8 @@ struct RenderRequest {
     bool preview = false;
     bool preview_gif = false;     ///< the previews as one animated GIF too (implies preview)
     bool burn_in = false;         ///< the shot's name and frame number on the previews (implies preview)
+    std::string display, view;    ///< the previews' OCIO display and view over the shot's ("": the shot's;
+                                  ///< a display alone takes its default view)
     bool drop_frame = false;      ///< drop-frame time code (or the shot's outputs.drop_frame)
     double scale = 1.0;           ///< output px per canvas px (a proxy render: 0.5)
     int overscan = -1;            ///< canvas px drawn beyond each canvas edge; < 0 = the shot's outputs.overscan

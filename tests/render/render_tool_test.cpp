@@ -932,6 +932,56 @@ TEST(RenderTool, RolesAreWrittenAsTheSpacesTheyName) {
 // --burn-in draws the shot's name and frame number into the previews' bottom-left corner and
 // nowhere else: the plates are the same bytes, the previews differ from plain ones only in that
 // corner, and two frames of the same (rest) picture differ there by their numbers.
+// --view (and --display) switch the previews' OCIO view for one render: the bundled config's
+// Raw view writes the plate's own values, 8-bit; a kept plate's Standard preview is made again;
+// a view the display lacks is a usage error naming it and listing the views.
+TEST(RenderTool, ViewOverridesTheShotsForThePreviews) {
+    const fs::path dir = temp_dir("view");
+    const std::string shot_path = kExamples + "/grass/grass.shot.json", out = (dir / "g.####.exr").string();
+    const fs::path png = dir / "preview" / "g.1001.png";
+    ASSERT_EQ(run_tool("render " + shot_path + " --rest --frames 1001 --single-part --preview -o " + out), 0);
+    auto pixels = [](const fs::path& p) {
+        std::vector<unsigned char> px;
+        auto in = OIIO::ImageInput::open(p.string());
+        if (!in) return px;
+        px.resize(static_cast<std::size_t>(in->spec().width) * in->spec().height * 4);
+        if (!in->read_image(0, 0, 0, 4, OIIO::TypeDesc::UINT8, px.data())) px.clear();
+        return px;
+    };
+    const auto standard = pixels(png);
+    ASSERT_FALSE(standard.empty());
+    ASSERT_EQ(run_tool("render " + shot_path + " --rest --frames 1001 --single-part --skip-existing --view Raw -o " + out +
+                       " --preview"),
+              0);
+    EXPECT_EQ(preview_png_key(png.string()).find(" / Raw") != std::string::npos, true) << preview_png_key(png.string());
+    const auto raw = pixels(png);
+    ASSERT_EQ(raw.size(), standard.size());
+    const Plate plate = read_plate((dir / "g.1001.exr").string());
+    ASSERT_EQ(plate.rgba.pixels.size(), raw.size());
+    long opaque = 0, differ = 0;
+    double worst = 0;
+    for (std::size_t i = 0; i < raw.size(); i += 4) {
+        if (plate.rgba.pixels[i + 3] < 1.0f) continue;
+        ++opaque;
+        for (int c = 0; c < 3; ++c) {
+            const double want = std::round(std::clamp(static_cast<double>(plate.rgba.pixels[i + c]), 0.0, 1.0) * 255);
+            worst = std::max(worst, std::abs(raw[i + c] - want));
+            differ += raw[i + c] != standard[i + c];
+        }
+    }
+    EXPECT_GT(opaque, 1000);
+    EXPECT_LE(worst, 1.0) << "Raw: the plate's ACEScg values, 8-bit";
+    EXPECT_GT(differ, opaque / 2) << "the Standard view encodes them for the sRGB display";
+    int status = 0;
+    const std::string said = tool_output(std::string(DYNTEX_TOOL) + " render " + shot_path +
+                                             " --rest --frames 1001 --preview --view Nope -o " + out,
+                                         status);
+    EXPECT_EQ(WEXITSTATUS(status), 2) << said;
+    EXPECT_NE(said.find("--view Nope"), std::string::npos) << said;
+    EXPECT_NE(said.find("'Raw'"), std::string::npos) << "the views it has: " << said;
+    fs::remove_all(dir);
+}
+
 TEST(RenderTool, BurnInMarksThePreviewsOnly) {
     const fs::path dir = temp_dir("burnin");
     const std::string shot_path = kExamples + "/grass/grass.shot.json";

@@ -398,6 +398,13 @@ Result<OCIO::ConstCPUProcessorRcPtr> display_processor(const ColourConfig::Impl*
 }
 }  // namespace
 
+std::string ColourConfig::default_view(const std::string& display) const {
+    const OCIO::ConstConfigRcPtr& cfg = impl_->config;
+    for (int i = 0; i < cfg->getNumDisplays(); ++i)
+        if (display == cfg->getDisplay(i)) return cfg->getDefaultView(display.c_str());
+    return {};
+}
+
 Status ColourConfig::check_display_view(const std::string& display, const std::string& view, const std::string& from) const {
     auto quoted = [](int n, auto&& name) {
         std::string out;

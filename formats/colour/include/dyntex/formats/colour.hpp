@@ -58,6 +58,8 @@ public:
     /// colour space), also that OCIO can make the transform from it to the view: a view whose
     /// LUT file is missing or broken fails here, at "/colour/view", not at the first preview.
     Status check_display_view(const std::string& display, const std::string& view, const std::string& from = {}) const;
+    /// The config's default view of `display` ("" when the display is not in the config).
+    std::string default_view(const std::string& display) const;
     /// Display-referred 8-bit straight RGBA (for preview PNGs and glTF/USD textures) through display/view.
     Status to_display_rgba8(const ImageRGBA& img, const std::string& from, const std::string& display,
                             const std::string& view, std::vector<unsigned char>& out) const;
