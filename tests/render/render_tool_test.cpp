@@ -909,6 +909,30 @@ TEST(RenderTool, CryptomatteMattesAreTheLayersShares) {
     said = render_output(g.shot_path, g.motion, "--frames 1001 --cryptomatte --aces-container -o " + out, status);
     EXPECT_EQ(WEXITSTATUS(status), 2) << said;
     EXPECT_NE(said.find("--cryptomatte"), std::string::npos) << said;
+    // Layers in a group are named by its path, for a Cryptomatte node's "meadow/*" (the grass's
+    // layer manifest with both grass layers in a group "meadow").
+    const std::string src = kExamples + "/grass/layers/manifest.json";
+    nlohmann::json layers_doc = nlohmann::json::parse(std::ifstream(src));
+    for (auto& l : layers_doc["layers"]) {
+        l["file"] = kExamples + "/grass/layers/" + l["file"].get<std::string>();
+        if (l["name"] != "background") l["group"] = "meadow";
+    }
+    std::ofstream(g.dir / "layers.json") << layers_doc.dump();
+    const std::string grouped = example_shot_variant("grass", g.dir, [&](nlohmann::json& doc) {
+        doc["layers"] = {{"manifest", (g.dir / "layers.json").string()}};
+        doc["outputs"]["cryptomatte"] = true;
+    });
+    said = tool_output(std::string(DYNTEX_TOOL) + " render " + grouped + " --rest --frames 1001 --single-part -o " + out, status);
+    ASSERT_EQ(status, 0) << said;
+    auto in2 = OIIO::ImageInput::open(plate);
+    ASSERT_TRUE(in2);
+    const nlohmann::json m2 = nlohmann::json::parse(in2->spec().get_string_attribute(key + "manifest", "{}"));
+    std::vector<std::string> names;
+    for (const auto& [n, hex] : m2.items()) {
+        names.push_back(n);
+        EXPECT_EQ(hex, cryptomatte_hex(cryptomatte_id(n)));
+    }
+    EXPECT_EQ(names, (std::vector<std::string>{"background", "meadow/grass_back", "meadow/grass_front"})) << m2.dump();
     fs::remove_all(g.dir);
 }
 
