@@ -2,7 +2,7 @@
 //   [-o plates/shot.####.exr] [--rest] [--half|--float] [--compression zip|zips|piz|rle|dwaa|dwab|b44|b44a|pxr24|none]
 //   [--dwa-level L] [--aces-container] [--metadata NAME=VALUE ...] [--cryptomatte] [--cryptomatte-ranks N]
 //   [--single-part] [--no-motion-vectors] [--layer-vectors] [--shutter DEG] [--skip-existing] [--dry-run] [--preview]
-//   [--preview-gif] [--burn-in] [--display D] [--view V] [--scale F] [--overscan PX]
+//   [--preview-gif] [--burn-in] [--display D] [--view V] [--look L] [--scale F] [--overscan PX]
 //   [--ocio-config PATH]
 // Renders the shot's card meshes under the motion into colour-managed multi-part EXR plates.
 #include <algorithm>
@@ -72,6 +72,21 @@ int run_render(const RenderArgs& a, const GlobalOptions& g) {
 }
 
 }  // namespace
+
+Result<PreviewLook> preview_look(const ShotData& shot, const ColourConfig& cc, const RenderRequest& a, const std::string& from) {
+    PreviewLook pl;
+    pl.display = a.display.empty() ? shot.display : a.display;
+    pl.view = a.view.empty() ? (a.display.empty() ? shot.view : cc.default_view(pl.display)) : a.view;
+    pl.look = a.look.empty() ? shot.look : a.look;
+    if (a.display.empty() && a.view.empty() && a.look.empty()) {
+        if (Status st = check_shot_previews(shot, cc); !st) return st.error();
+    } else if (Status st = cc.check_display_view(pl.display, pl.view, from, pl.look); !st) {
+        const std::string& w = st.error().where;
+        return Error{"", w == "/colour/look" ? "--look " + pl.look : w == "/colour/view" ? "--view " + pl.view : "--display " + pl.display,
+                     st.error().message, 2};
+    }
+    return pl;
+}
 
 // px: the preview GIF's largest width (a quick look that a browser or chat plays at once).
 constexpr int kPreviewGifWidth = 640;
@@ -328,19 +343,17 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     const bool preview_gif = a.preview_gif || shot.outputs.preview_gif;
     const bool burn_in = a.burn_in || shot.outputs.preview_burn_in;
     const bool preview = a.preview || shot.outputs.preview || preview_gif || burn_in;
-    // The previews' display and view (the shot's, or --display/--view over them for this render)
-    // are checked before any frame is rendered: the shot's error, or a usage error.
-    const std::string display = a.display.empty() ? shot.display : a.display;
-    const std::string display_view = a.view.empty() ? (a.display.empty() ? shot.view : cc->default_view(display)) : a.view;
+    // The previews' display, view and looks are checked before any frame is rendered.
+    PreviewLook pl;
     if (preview) {
-        if (a.display.empty() && a.view.empty()) {
-            if (Status st = check_shot_previews(shot, *cc); !st) return st;
-        } else if (Status st = cc->check_display_view(display, display_view, out_space); !st) {
-            return Error{"", !a.view.empty() ? "--view " + display_view : "--display " + display, st.error().message, 2};
-        }
+        Result<PreviewLook> p = preview_look(shot, *cc, a, out_space);
+        if (!p) return p.error();
+        pl = p.value();
     }
-    // What makes a preview: its plate, the display and view, the burn-in (kept in each PNG).
-    const std::string preview_key = po.render_key + " " + display + " / " + display_view + (burn_in ? " burn-in " + shot.name : "");
+    const std::string &display = pl.display, &display_view = pl.view, &look = pl.look;
+    // What makes a preview: its plate, the display, view and look, the burn-in (kept in each PNG).
+    const std::string preview_key = po.render_key + " " + display + " / " + display_view + (look.empty() ? "" : " look " + look) +
+                                    (burn_in ? " burn-in " + shot.name : "");
     // So is the burn-in's font: a missing one fails here, not after the first plate.
     if (burn_in) {
         std::vector<unsigned char> probe(64 * 32 * 4, 0);
@@ -352,7 +365,7 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
         return (p.parent_path() / "preview" / (p.stem().string() + ".png")).string();
     };
     auto display_rgba8 = [&](const ImageRGBA& composite, int frame, std::vector<unsigned char>& rgba8) -> Status {
-        if (Status s = cc->to_display_rgba8(composite, out_space, display, display_view, rgba8); !s)
+        if (Status s = cc->to_display_rgba8(composite, out_space, display, display_view, rgba8, look); !s)
             return Error{shot.shot_file, "frame " + std::to_string(frame), s.error().message};
         if (burn_in)
             if (Status s = burn_in_text(rgba8, composite.width, composite.height, shot.name + "  " + std::to_string(frame)); !s)
@@ -549,6 +562,8 @@ void add_render_command(CLI::App& app, GlobalOptions& g) {
     cmd->add_option("--display", a->request.display,
                     "the previews' OCIO display, over the shot's colour.display (with its default view unless --view)");
     cmd->add_option("--view", a->request.view, "the previews' OCIO view, over the shot's colour.view");
+    cmd->add_option("--look", a->request.look,
+                    "the previews' OCIO looks (\"show_lut\", \"a, -b\"), in place of the view's own, over the shot's colour.look");
     cmd->add_flag("--burn-in", a->request.burn_in,
                   "the shot's name and frame number in a corner of every preview, never in the plates (implies "
                   "--preview; or the shot's outputs.preview_burn_in)");

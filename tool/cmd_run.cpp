@@ -28,7 +28,7 @@ struct RunArgs {
     bool aces_container = false;  ///< as render's --aces-container
     bool burn_in = false;         ///< as render's --burn-in
     bool cryptomatte = false;     ///< as render's --cryptomatte
-    std::string display, view;    ///< as render's --display, --view
+    std::string display, view, look;  ///< as render's --display, --view, --look
     std::vector<std::string> metadata;  ///< as render's --metadata NAME=VALUE
     std::uint64_t memory_limit = 0;  ///< bytes for the render (0 = what the system has available)
 };
@@ -78,14 +78,11 @@ int run_shot(const RunArgs& a, const GlobalOptions& g) {
         if (Status st = drop_frame_usable(shot.fps); !st) return report(st.error());
     // Previews' display and view before the bake, so a typo costs nothing (render checks again).
     if (!a.no_plates && (a.preview || a.preview_gif || shot.outputs.preview || shot.outputs.preview_gif)) {
-        if (a.display.empty() && a.view.empty()) {
-            if (Status st = check_shot_previews(shot, scene.colour); !st) return report(st.error());
-        } else {
-            const std::string d = a.display.empty() ? shot.display : a.display;
-            const std::string v = a.view.empty() ? (a.display.empty() ? shot.view : scene.colour.default_view(d)) : a.view;
-            if (Status st = scene.colour.check_display_view(d, v); !st)
-                return report(Error{"", !a.view.empty() ? "--view " + v : "--display " + d, st.error().message, 2});
-        }
+        RenderRequest asked;
+        asked.display = a.display;
+        asked.view = a.view;
+        asked.look = a.look;
+        if (auto pl = preview_look(shot, scene.colour, asked, {}); !pl) return report(pl.error());
     }
     if (!a.output_dir.empty()) shot.outputs.directory = fs::absolute(a.output_dir).lexically_normal().string();
     const fs::path dir(shot.outputs.directory);
@@ -122,6 +119,7 @@ int run_shot(const RunArgs& a, const GlobalOptions& g) {
         req.cryptomatte = a.cryptomatte;
         req.display = a.display;
         req.view = a.view;
+        req.look = a.look;
         if (Status s = profile.stage("plates", [&] { return render_stage(scene, baked.motion, req, g); }); !s)
             return report(s.error());
     }
@@ -174,6 +172,7 @@ void add_run_command(CLI::App& app, GlobalOptions& g) {
         ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
     cmd->add_option("--display", a->display, "the previews' OCIO display (as render's)");
     cmd->add_option("--view", a->view, "the previews' OCIO view (as render's)");
+    cmd->add_option("--look", a->look, "the previews' OCIO looks (as render's)");
     cmd->add_flag("--cryptomatte", a->cryptomatte, "Cryptomatte ID mattes of the layers in the plates (as render's)");
     cmd->add_flag("--burn-in", a->burn_in, "the shot's name and frame number on the previews (as render's)");
     cmd->add_flag("--aces-container", a->aces_container,

@@ -104,7 +104,7 @@ Status check_shot_spaces(const ShotData& s, const ColourConfig& cc) {
 }
 
 Status check_shot_previews(const ShotData& s, const ColourConfig& cc) {
-    if (Status st = cc.check_display_view(s.display, s.view, s.output_space); !st)
+    if (Status st = cc.check_display_view(s.display, s.view, s.output_space, s.look); !st)
         return Error{s.shot_file, st.error().where, st.error().message};
     return {};
 }

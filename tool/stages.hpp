@@ -54,11 +54,21 @@ struct RenderRequest {
     bool burn_in = false;         ///< the shot's name and frame number on the previews (implies preview)
     std::string display, view;    ///< the previews' OCIO display and view over the shot's ("": the shot's;
                                   ///< a display alone takes its default view)
+    std::string look;             ///< the previews' OCIO looks over the shot's colour.look ("": the shot's)
     bool drop_frame = false;      ///< drop-frame time code (or the shot's outputs.drop_frame)
     double scale = 1.0;           ///< output px per canvas px (a proxy render: 0.5)
     int overscan = -1;            ///< canvas px drawn beyond each canvas edge; < 0 = the shot's outputs.overscan
     std::uint64_t memory_limit = 0;  ///< bytes the whole process may use (0 = what the system has available)
 };
+
+/// What the previews are seen through: the OCIO display, view and looks.
+struct PreviewLook {
+    std::string display, view, look;
+};
+/// The shot's, or the request's --display, --view, --look over them (a display alone takes its
+/// default view), checked (with `from`, that OCIO can make the transform from that space): the
+/// shot's error at /colour/..., or a usage error naming the option.
+Result<PreviewLook> preview_look(const ShotData& shot, const ColourConfig& cc, const RenderRequest& req, const std::string& from);
 
 /// Renders `motion` into the shot's EXR plates (and PNG previews when asked). With
 /// `release_layers` the scene's layer pixels (and the file's flattened picture) are freed once

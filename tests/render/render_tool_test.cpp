@@ -959,7 +959,7 @@ TEST(RenderTool, RolesAreWrittenAsTheSpacesTheyName) {
 // --view (and --display) switch the previews' OCIO view for one render: the bundled config's
 // Raw view writes the plate's own values, 8-bit; a kept plate's Standard preview is made again;
 // a view the display lacks is a usage error naming it and listing the views.
-TEST(RenderTool, ViewOverridesTheShotsForThePreviews) {
+TEST(RenderTool, PreviewsTakeAnotherViewOrLook) {
     const fs::path dir = temp_dir("view");
     const std::string shot_path = kExamples + "/grass/grass.shot.json", out = (dir / "g.####.exr").string();
     const fs::path png = dir / "preview" / "g.1001.png";
@@ -997,12 +997,51 @@ TEST(RenderTool, ViewOverridesTheShotsForThePreviews) {
     EXPECT_LE(worst, 1.0) << "Raw: the plate's ACEScg values, 8-bit";
     EXPECT_GT(differ, opaque / 2) << "the Standard view encodes them for the sRGB display";
     int status = 0;
-    const std::string said = tool_output(std::string(DYNTEX_TOOL) + " render " + shot_path +
-                                             " --rest --frames 1001 --preview --view Nope -o " + out,
-                                         status);
+    std::string said = tool_output(std::string(DYNTEX_TOOL) + " render " + shot_path +
+                                       " --rest --frames 1001 --preview --view Nope -o " + out,
+                                   status);
     EXPECT_EQ(WEXITSTATUS(status), 2) << said;
     EXPECT_NE(said.find("--view Nope"), std::string::npos) << said;
     EXPECT_NE(said.find("'Raw'"), std::string::npos) << "the views it has: " << said;
+
+    // An OCIO look (a show LUT): the bundled config with a look "half" (a CDL slope of 0.5 in
+    // ACEScg), through the Raw view, makes the previews half the plate's values, from the command
+    // line or the shot's colour.look; a look the config lacks is a usage error listing its looks.
+    const fs::path config = dir / "looks.ocio";
+    {
+        std::ifstream in(std::string(DYNTEX_SOURCE_DIR) + "/formats/colour/data/config.ocio");
+        std::ofstream o(config);
+        o << in.rdbuf() << "\nlooks:\n  - !<Look>\n    name: half\n    process_space: ACEScg\n"
+          << "    transform: !<CDLTransform> {slope: [0.5, 0.5, 0.5]}\n";
+    }
+    const std::string looked = example_shot_variant("grass", dir, [](nlohmann::json& doc) { doc["colour"]["look"] = "half"; });
+    for (const std::string& how : {" --look half " + shot_path, " " + looked}) {
+        ASSERT_EQ(run_tool("render --ocio-config " + config.string() + " --rest --frames 1001 --single-part --skip-existing --preview " +
+                           "--view Raw -o " + out + how),
+                  0)
+            << how;
+        const auto halved = pixels(png);
+        ASSERT_EQ(halved.size(), raw.size());
+        double off = 0;
+        for (std::size_t i = 0; i < raw.size(); i += 4) {
+            if (plate.rgba.pixels[i + 3] < 1.0f) continue;
+            for (int c = 0; c < 3; ++c)
+                off = std::max(off, std::abs(halved[i + c] - std::round(std::clamp(0.5 * plate.rgba.pixels[i + c], 0.0, 1.0) * 255)));
+        }
+        EXPECT_LE(off, 1.0) << how;
+    }
+    said = tool_output(std::string(DYNTEX_TOOL) + " render --ocio-config " + config.string() + " " + shot_path +
+                           " --rest --frames 1001 --preview --look nope -o " + out,
+                       status);
+    EXPECT_EQ(WEXITSTATUS(status), 2) << said;
+    EXPECT_NE(said.find("--look nope"), std::string::npos) << said;
+    EXPECT_NE(said.find("'half'"), std::string::npos) << "the looks it has: " << said;
+    const std::string bad = example_shot_variant("grass", dir, [](nlohmann::json& doc) { doc["colour"]["look"] = "nope"; });
+    said = tool_output(std::string(DYNTEX_TOOL) + " render --ocio-config " + config.string() + " " + bad +
+                           " --rest --frames 1001 --preview -o " + out,
+                       status);
+    EXPECT_EQ(WEXITSTATUS(status), 1) << said;
+    EXPECT_NE(said.find(bad + ": /colour/look: look 'nope' is not in the OCIO config"), std::string::npos) << said;
     fs::remove_all(dir);
 }
 

@@ -383,18 +383,47 @@ Status to_rgba8(const OCIO::ConstCPUProcessorRcPtr& p, const ImageRGBA& img, con
 
 namespace {
 // The CPU processor from colour space `from` to display/view (OCIO caches it per config).
+// With `looks`, they replace the view's own (OCIO's LegacyViewingPipeline looks override).
 Result<OCIO::ConstCPUProcessorRcPtr> display_processor(const ColourConfig::Impl* impl, const std::string& from,
-                                                       const std::string& display, const std::string& view) {
+                                                       const std::string& display, const std::string& view,
+                                                       const std::string& looks = {}) {
     auto a = find_space(impl, from);
     if (!a) return a.error();
     try {
-        return impl->config->getProcessor(a.value()->getName(), display.c_str(), view.c_str(), OCIO::TRANSFORM_DIR_FORWARD)
-            ->getDefaultCPUProcessor();
+        if (looks.empty())
+            return impl->config->getProcessor(a.value()->getName(), display.c_str(), view.c_str(), OCIO::TRANSFORM_DIR_FORWARD)
+                ->getDefaultCPUProcessor();
+        auto dvt = OCIO::DisplayViewTransform::Create();
+        dvt->setSrc(a.value()->getName());
+        dvt->setDisplay(display.c_str());
+        dvt->setView(view.c_str());
+        auto pipeline = OCIO::LegacyViewingPipeline::Create();
+        pipeline->setDisplayViewTransform(dvt);
+        pipeline->setLooksOverrideEnabled(true);
+        pipeline->setLooksOverride(looks.c_str());
+        return pipeline->getProcessor(impl->config)->getDefaultCPUProcessor();
     } catch (const std::exception& e) {
-        return Error{impl->path, "/colour/view",
-                     "display '" + display + "' / view '" + view + "' of the OCIO config " + impl->path +
-                         " cannot be applied to '" + from + "': " + e.what()};
+        return Error{impl->path, looks.empty() ? "/colour/view" : "/colour/look",
+                     "display '" + display + "' / view '" + view + "'" + (looks.empty() ? "" : " with look '" + looks + "'") +
+                         " of the OCIO config " + impl->path + " cannot be applied to '" + from + "': " + e.what()};
     }
+}
+
+// The look names of an OCIO look list ("a, +b:-c" gives a, b, c).
+std::vector<std::string> look_names(const std::string& looks) {
+    std::vector<std::string> out;
+    std::string cur;
+    auto flush = [&] {
+        const auto b = cur.find_first_not_of(" \t+-"), e = cur.find_last_not_of(" \t");
+        if (b != std::string::npos && e != std::string::npos && e >= b) out.push_back(cur.substr(b, e - b + 1));
+        cur.clear();
+    };
+    for (char ch : looks) {
+        if (ch == ',' || ch == ':') flush();
+        else cur += ch;
+    }
+    flush();
+    return out;
 }
 }  // namespace
 
@@ -405,7 +434,8 @@ std::string ColourConfig::default_view(const std::string& display) const {
     return {};
 }
 
-Status ColourConfig::check_display_view(const std::string& display, const std::string& view, const std::string& from) const {
+Status ColourConfig::check_display_view(const std::string& display, const std::string& view, const std::string& from,
+                                        const std::string& looks) const {
     auto quoted = [](int n, auto&& name) {
         std::string out;
         for (int i = 0; i < n; ++i) out += std::string(i ? ", '" : "'") + name(i) + "'";
@@ -425,16 +455,24 @@ Status ColourConfig::check_display_view(const std::string& display, const std::s
         return Error{path(), "/colour/view",
                      "view '" + view + "' is not a view of display '" + display + "' in the OCIO config " + path() +
                          " (views: " + quoted(cfg->getNumViews(d), [&](int i) { return cfg->getView(d, i); }) + ")"};
+    for (const std::string& look : look_names(looks))
+        if (!cfg->getLook(look.c_str()))
+            return Error{path(), "/colour/look",
+                         "look '" + look + "' is not in the OCIO config " + path() + " (looks: " +
+                             (cfg->getNumLooks() == 0 ? std::string("none")
+                                                      : quoted(cfg->getNumLooks(), [&](int i) { return cfg->getLookNameByIndex(i); })) +
+                             ")"};
     if (from.empty()) return {};
-    auto p = display_processor(impl_.get(), from, display, view);
+    auto p = display_processor(impl_.get(), from, display, view, looks);
     if (!p) return p.error();
     return {};
 }
 
 Status ColourConfig::to_display_rgba8(const ImageRGBA& img, const std::string& from, const std::string& display,
-                                      const std::string& view, std::vector<unsigned char>& out) const {
-    if (Status st = check_display_view(display, view); !st) return st;
-    auto p = display_processor(impl_.get(), from, display, view);
+                                      const std::string& view, std::vector<unsigned char>& out,
+                                      const std::string& looks) const {
+    if (Status st = check_display_view(display, view, {}, looks); !st) return st;
+    auto p = display_processor(impl_.get(), from, display, view, looks);
     if (!p) return p.error();
     return to_rgba8(p.value(), img, path(), out);
 }

@@ -499,6 +499,7 @@ Result<ShotData> load_shot(const std::string& path) {
         shot.blend_painting = c.value("blend", std::string("linear")) == "painting";
         shot.display = c.value("display", shot.display);
         shot.view = c.value("view", shot.view);
+        shot.look = c.value("look", shot.look);
     }
     auto& o = shot.outputs;
     o.directory = (fs::current_path() / "out" / shot.name).lexically_normal().string();

@@ -57,12 +57,17 @@ public:
     /// lists what there is (its `where` is "/colour/display" or "/colour/view"). With `from` (a
     /// colour space), also that OCIO can make the transform from it to the view: a view whose
     /// LUT file is missing or broken fails here, at "/colour/view", not at the first preview.
-    Status check_display_view(const std::string& display, const std::string& view, const std::string& from = {}) const;
+    /// With `looks` (OCIO's look list: names split by ',' or ':', each optionally '+' forward or
+    /// '-' inverse), also that every look is the config's (else at "/colour/look").
+    Status check_display_view(const std::string& display, const std::string& view, const std::string& from = {},
+                              const std::string& looks = {}) const;
     /// The config's default view of `display` ("" when the display is not in the config).
     std::string default_view(const std::string& display) const;
     /// Display-referred 8-bit straight RGBA (for preview PNGs and glTF/USD textures) through display/view.
+    /// Non-empty `looks` replace the view's own looks (OCIO's looks override, as a viewer's
+    /// per-shot look does): each applied in its process space before the view.
     Status to_display_rgba8(const ImageRGBA& img, const std::string& from, const std::string& display,
-                            const std::string& view, std::vector<unsigned char>& out) const;
+                            const std::string& view, std::vector<unsigned char>& out, const std::string& looks = {}) const;
     /// What an 8-bit encoding clipped: of the pixels with any alpha, how many had an encoded
     /// colour channel outside 0..1 (beyond half a code value), and the lowest and highest value.
     struct Clipped {

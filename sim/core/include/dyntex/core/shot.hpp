@@ -58,6 +58,7 @@ struct ShotData {
     bool blend_painting = false;
     std::string display = "sRGB";
     std::string view = "Standard";
+    std::string look;               ///< OCIO looks for previews, replacing the view's own ("": the view's)
 
     struct Outputs {
         std::string directory;      ///< absolute; default <shot dir>/out/<name>
