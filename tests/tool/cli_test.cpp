@@ -12,6 +12,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "dyntex/formats/plate_writer.hpp"
+
 namespace fs = std::filesystem;
 
 namespace {
@@ -301,6 +303,16 @@ TEST_F(Cli, RunAgainKeepsItsOwnPlates) {
     EXPECT_NE(stamped.output.find("2 plates were made from other inputs or options"), std::string::npos) << stamped.output;
     const CommandResult header = run_shell("exrheader '" + (dir / "out" / "plates" / "grass.1001.exr").string() + "'");
     EXPECT_NE(header.output.find("studio:shot (type string): \"sq010\""), std::string::npos) << header.output;
+    // run --cryptomatte and --view, as render's; a view the display lacks stops run before it bakes.
+    const CommandResult ids = run_tool(args + " --skip-existing --metadata studio:shot=sq010 --cryptomatte --preview --view Raw", dir);
+    ASSERT_EQ(ids.status, 0) << ids.output;
+    const CommandResult with_ids = run_shell("exrheader '" + (dir / "out" / "plates" / "grass.1001.exr").string() + "'");
+    EXPECT_NE(with_ids.output.find("CryptoLayer00.R, 32-bit floating-point"), std::string::npos) << with_ids.output;
+    EXPECT_NE(dyntex::preview_png_key((dir / "out" / "plates" / "preview" / "grass.1001.png").string()).find("sRGB / Raw"), std::string::npos);
+    const CommandResult bad_view = run_tool(args + " --preview --view Nope", dir);
+    EXPECT_EQ(bad_view.status, 2) << bad_view.output;
+    EXPECT_NE(bad_view.output.find("--view Nope"), std::string::npos) << bad_view.output;
+    EXPECT_EQ(bad_view.output.find("bake:"), std::string::npos) << bad_view.output;
 }
 
 // Group parameters out of any physical range (f0 of 1e300 Hz, tau0 of 1e300 s: the solve
