@@ -693,7 +693,7 @@ TEST(ExrPlate, FramePatterns) {
     EXPECT_EQ(with_frame_token("plates.v2/shot"), "plates.v2/shot.####");
     EXPECT_EQ(with_frame_token("plates/shot.%04d.exr"), "plates/shot.%04d.exr");
     EXPECT_EQ(plate_part_names({"leaf 1", "composite", "leaf_1", "9x"}, false),
-              (std::vector<std::string>{"composite", "leaf_1", "composite_2", "leaf_1_2", "layer_9x"}));
+              (std::vector<std::string>{"composite", "leaf_1", "composite_1", "leaf_1_1", "_9x"}));
 }
 
 // GIF counts in 1/100 s and browsers show a frame under 2/100 s for 1/10 s; OpenImageIO wrote

@@ -31,6 +31,7 @@
 #include <set>
 #include <utility>
 
+#include "dyntex/core/identifier.hpp"
 #include "dyntex/core/shot.hpp"
 #include "dyntex/formats/atomic_file.hpp"
 
@@ -65,16 +66,6 @@ constexpr std::pair<PlateCompression, const char*> kCompressions[] = {
     {PlateCompression::B44, "b44"},   {PlateCompression::B44a, "b44a"}, {PlateCompression::Pxr24, "pxr24"},
     {PlateCompression::None, "none"},
 };
-
-std::string sanitise(const std::string& name) {
-    std::string s;
-    for (char ch : name) {
-        const bool ok = (ch >= 'a' && ch <= 'z') || (ch >= 'A' && ch <= 'Z') || (ch >= '0' && ch <= '9') || ch == '_';
-        s += ok ? ch : '_';
-    }
-    if (s.empty() || (s[0] >= '0' && s[0] <= '9')) s = "layer_" + s;
-    return s;
-}
 
 Imf::Header base_header(int width, int height, const PlateOptions& o) {
     Imf::Header h(width, height);
@@ -159,13 +150,9 @@ bool is_dwa(PlateCompression c) { return c == PlateCompression::Dwaa || c == Pla
 std::vector<std::string> plate_part_names(const std::vector<std::string>& layer_names, bool single_part) {
     std::vector<std::string> out{kCompositePart};
     if (single_part) return out;
-    std::set<std::string> used{kCompositePart};
-    for (const std::string& n : layer_names) {
-        std::string s = sanitise(n), base = s;
-        for (int k = 2; used.count(s); ++k) s = base + "_" + std::to_string(k);
-        used.insert(s);
-        out.push_back(s);
-    }
+    // The glTF nodes' and USD prims' rule (core/identifier.hpp), "composite" taken by part 0.
+    std::vector<std::string> taken{kCompositePart};
+    for (const std::string& n : layer_names) out.push_back(sanitise_identifier(n, taken));
     return out;
 }
 

@@ -175,16 +175,6 @@ Pose pose_at(const ExportScene& s, double t) {
 
 }  // namespace
 
-std::string sanitise_identifier(const std::string& name, std::vector<std::string>& taken) {
-    std::string id;
-    for (char c : name) id += (std::isalnum(static_cast<unsigned char>(c)) || c == '_') ? c : '_';
-    if (id.empty() || std::isdigit(static_cast<unsigned char>(id[0]))) id = "_" + id;
-    std::string out = id;
-    for (int n = 1; std::find(taken.begin(), taken.end(), out) != taken.end(); ++n) out = id + "_" + std::to_string(n);
-    taken.push_back(out);
-    return out;
-}
-
 namespace {
 // The root prim's own children in the USD (and names the glTF keeps clear of too).
 const std::vector<std::string> kRootChildren{"Skel", "Anim", "Looks", "Rig"};

@@ -4,7 +4,8 @@
 // Layout (multi-part, the default):
 //   part 0 "composite": R G B A (+ forward.u forward.v backward.u backward.v), data window =
 //          display window = the canvas. A reader that ignores parts sees this picture.
-//   part 1.. one per layer, named after the layer (sanitised to [A-Za-z0-9_], made unique),
+//   part 1.. one per layer, named after the layer (sanitise_identifier(): as the glTF nodes and
+//          USD prims are; "composite" is taken),
 //          channels "<name>.R" "<name>.G" "<name>.B" "<name>.A" (so the names stay unique if
 //          the parts are flattened into one), data window = the layer's drawn box; with
 //          layer vectors (PlateOptions::layer_vectors) also "<name>.forward.u" "<name>.forward.v"

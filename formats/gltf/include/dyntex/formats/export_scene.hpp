@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "dyntex/core/identifier.hpp"
 #include "dyntex/core/card_mesh.hpp"
 #include "dyntex/core/image.hpp"
 #include "dyntex/core/motion.hpp"
@@ -135,9 +136,6 @@ std::string alpha_mode_for(const ExportTexture& tex);
 
 /// PNG bytes of a texture (no gAMA/cHRM/iCCP chunks: the validator warns on them).
 Result<std::vector<unsigned char>> encode_png(const ExportTexture& tex);
-
-/// Valid identifier ([A-Za-z_][A-Za-z0-9_]*) from any name; unique against `taken` (appended).
-std::string sanitise_identifier(const std::string& name, std::vector<std::string>& taken);
 
 /// Layer names of the scene's card meshes as unique identifiers, in mesh order.
 std::vector<std::string> mesh_names(const ExportScene& s);
