@@ -211,6 +211,15 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     po.drop_frame = a.drop_frame || shot.outputs.drop_frame;
     if (po.drop_frame)
         if (Status st = drop_frame_usable(fps); !st) return st;
+    // The edit's time code: the start frame's label, each later frame one more.
+    if (const std::string& tc = a.timecode.empty() ? shot.outputs.timecode : a.timecode; !tc.empty()) {
+        Result<long long> n = parse_timecode(tc, fps, po.drop_frame);
+        if (!n) {
+            if (a.timecode.empty()) return Error{shot.shot_file, "/outputs/timecode", n.error().message};
+            return Error{"", "--timecode " + tc, n.error().message, 2};
+        }
+        po.timecode_offset = n.value() - shot.start_frame;
+    }
     po.colour_space = out_space;
     if (Result<std::array<float, 8>> ch = cc->chromaticities(out_space)) po.chromaticities = ch.value();
     po.software = std::string("dyntex ") + DYNTEX_VERSION;
@@ -555,6 +564,9 @@ void add_render_command(CLI::App& app, GlobalOptions& g) {
                   "write nothing: print the frames this render would render as a --frames list (with --skip-existing, "
                   "those whose plate is missing, damaged or of other inputs), and why on stderr");
     cmd->add_flag("--preview", a->request.preview, "also write display-referred PNGs (preview/ beside the plates)");
+    cmd->add_option("--timecode", a->request.timecode,
+                    "the start frame's SMPTE time code in the plates, e.g. 01:00:00:00 (the edit's; HH:MM:SS;FF "
+                    "drop-frame), each later frame one more (or the shot's outputs.timecode; default: the frame number's)");
     cmd->add_flag("--drop-frame", a->request.drop_frame,
                   "SMPTE drop-frame time code in the plates (29.97 and 59.94 fps; or the shot's outputs.drop_frame)");
     cmd->add_flag("--preview-gif", a->request.preview_gif,

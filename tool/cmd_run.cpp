@@ -24,6 +24,7 @@ struct RunArgs {
     std::string shot, output_dir, frames, ocio_config;
     bool no_plates = false, no_gltf = false, no_usd = false, preview = false, preview_gif = false, skip_existing = false;
     bool drop_frame = false;  ///< as render's --drop-frame
+    std::string timecode;     ///< as render's --timecode
     int overscan = -1;        ///< as render's --overscan (< 0: the shot's)
     bool aces_container = false;  ///< as render's --aces-container
     bool burn_in = false;         ///< as render's --burn-in
@@ -113,6 +114,7 @@ int run_shot(const RunArgs& a, const GlobalOptions& g) {
         req.skip_existing = a.skip_existing;
         req.memory_limit = a.memory_limit;
         req.drop_frame = a.drop_frame;
+        req.timecode = a.timecode;
         req.overscan = a.overscan;
         req.aces_container = a.aces_container;
         req.metadata = a.metadata;
@@ -165,6 +167,7 @@ void add_run_command(CLI::App& app, GlobalOptions& g) {
     cmd->add_flag("--no-usd", a->no_usd, "skip the USD export");
     cmd->add_flag("--preview", a->preview, "also write display-referred PNG previews of the plates");
     cmd->add_flag("--drop-frame", a->drop_frame, "SMPTE drop-frame time code in the plates (29.97 and 59.94 fps; as render's)");
+    cmd->add_option("--timecode", a->timecode, "the start frame's SMPTE time code in the plates (as render's)");
     cmd->add_option("--overscan", a->overscan, "canvas px the plates reach beyond each canvas edge (as render's)")
         ->check(CLI::Range(0, 4096));
     cmd->add_option("--metadata", a->metadata, "NAME=VALUE: a string attribute in every plate header (as render's)")

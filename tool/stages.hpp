@@ -56,6 +56,7 @@ struct RenderRequest {
                                   ///< a display alone takes its default view)
     std::string look;             ///< the previews' OCIO looks over the shot's colour.look ("": the shot's)
     bool drop_frame = false;      ///< drop-frame time code (or the shot's outputs.drop_frame)
+    std::string timecode;         ///< the start frame's time code, over the shot's outputs.timecode
     double scale = 1.0;           ///< output px per canvas px (a proxy render: 0.5)
     int overscan = -1;            ///< canvas px drawn beyond each canvas edge; < 0 = the shot's outputs.overscan
     std::uint64_t memory_limit = 0;  ///< bytes the whole process may use (0 = what the system has available)

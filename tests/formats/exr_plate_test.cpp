@@ -24,6 +24,7 @@
 #include <nlohmann/json.hpp>
 #include <filesystem>
 #include <fstream>
+#include <tuple>
 
 #include "dyntex/formats/colour.hpp"
 #include "dyntex/formats/plate_writer.hpp"
@@ -875,5 +876,52 @@ TEST(ExrPlate, CryptomatteChannelsAndManifest) {
     o.aces_container = true;
     EXPECT_FALSE(write_plate((dir / "bad.exr").string(), v, o));
     EXPECT_FALSE(fs::exists(dir / "bad.exr"));
+    fs::remove_all(dir);
+}
+
+// parse_timecode() is the inverse of the plates' own time code: the label OpenEXR reads back
+// from a plate of day frame n parses to n (above 30 fps, to the first of n's pair), at every rate
+// and both countings, across the minute and ten-minute boundaries drop-frame counting turns on.
+TEST(ExrPlate, ParsedTimeCodesAreTheFramesThePlatesLabel) {
+    const Rendered r = render_scene();
+    const fs::path dir = temp_dir("parse_tc");
+    const std::string path = (dir / "tc.exr").string();
+    struct Rate { double fps; bool drop; };
+    for (const Rate& rate : {Rate{24, false}, Rate{25, false}, Rate{30, false}, Rate{30000.0 / 1001, true},
+                             Rate{30000.0 / 1001, false}, Rate{50, false}, Rate{60000.0 / 1001, true}})
+        for (long long n : {0LL, 1LL, 1799LL, 1800LL, 1801LL, 3597LL, 17981LL, 17982LL, 107892LL, 2589407LL, 5178815LL}) {
+            PlateOptions o;
+            o.fps = rate.fps;
+            o.drop_frame = rate.drop;
+            o.frame = 0;
+            o.timecode_offset = n;
+            ASSERT_TRUE(write_plate(path, view_of(r.frame), o));
+            Imf::MultiPartInputFile in(path.c_str());
+            ASSERT_TRUE(Imf::hasTimeCode(in.header(0)));
+            const Imf::TimeCode tc = Imf::timeCode(in.header(0));
+            char label[16];
+            std::snprintf(label, sizeof label, "%02d:%02d:%02d%c%02d", tc.hours(), tc.minutes(), tc.seconds(),
+                          tc.dropFrame() ? ';' : ':', tc.frame());
+            const Result<long long> back = parse_timecode(label, rate.fps, rate.drop);
+            ASSERT_TRUE(back) << label << " at " << rate.fps << ": " << back.error().to_string();
+            const bool pairs = std::lround(rate.fps) > 30;
+            const long long day = rate.drop ? 144LL * (10 * 60 * std::lround(rate.fps) - 9 * (std::lround(rate.fps) / 15))
+                                            : 86400LL * std::lround(rate.fps);
+            const long long want = (n % day) - (pairs ? (n % day) % 2 : 0);
+            EXPECT_EQ(back.value(), want) << label << " at " << rate.fps << (rate.drop ? " drop" : "");
+        }
+    // The labels themselves: README's 29.97 drop-frame example, an hour at 24, and refusals.
+    EXPECT_EQ(parse_timecode("00:01:00;02", 30000.0 / 1001, true).value(), 1800);
+    EXPECT_EQ(parse_timecode("01:00:00:00", 24, false).value(), 86400);
+    for (const auto& [label, fps, drop] : std::vector<std::tuple<std::string, double, bool>>{
+             {"00:01:00;00", 30000.0 / 1001, true},   // a label drop-frame counting skips
+             {"00:00:00;05", 24, false},              // ';' without drop-frame
+             {"00:00:00:24", 24, false}, {"24:00:00:00", 24, false}, {"00:60:00:00", 24, false},
+             {"1:00:00:00", 24, false}, {"01:00:00:00 ", 24, false}, {"00:00:00:00", 120, false}}) {
+        const Result<long long> bad = parse_timecode(label, fps, drop);
+        EXPECT_FALSE(bad) << label << " at " << fps;
+        if (!bad) continue;
+        EXPECT_NE(bad.error().where.find(label), std::string::npos) << bad.error().to_string();
+    }
     fs::remove_all(dir);
 }

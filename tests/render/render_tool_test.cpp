@@ -936,6 +936,40 @@ TEST(RenderTool, CryptomatteMattesAreTheLayersShares) {
     fs::remove_all(g.dir);
 }
 
+// --timecode (or outputs.timecode) puts the edit's time code on the plates: the start frame's
+// label, each later frame one more, as OpenEXR's exrheader reads it; another time code is another
+// render; a label out of range is the shot's error at its pointer or a usage error.
+TEST(RenderTool, TimecodePutsTheEditsTimeCodeOnThePlates) {
+    const fs::path dir = temp_dir("timecode");
+    const std::string shot_path = kExamples + "/grass/grass.shot.json", out = (dir / "g.####.exr").string();
+    ASSERT_EQ(run_tool("render " + shot_path + " --rest --frames 1001-1002 --single-part --timecode 01:00:00:00 -o " + out), 0);
+    int status = 0;
+    auto time_of = [&](const std::string& frame) {
+        const std::string eh = tool_output("exrheader '" + (dir / ("g." + frame + ".exr")).string() + "'", status);
+        const std::size_t at = eh.find("    time ");
+        return at == std::string::npos ? eh : eh.substr(at + 9, 11);
+    };
+    EXPECT_EQ(time_of("1001"), "01:00:00:00");
+    EXPECT_EQ(time_of("1002"), "01:00:00:01");
+    const std::string shot_tc =
+        example_shot_variant("grass", dir, [](nlohmann::json& doc) { doc["outputs"]["timecode"] = "00:59:59:23"; });
+    std::string said = tool_output(std::string(DYNTEX_TOOL) + " render " + shot_tc +
+                                       " --rest --frames 1001-1002 --single-part --skip-existing -o " + out,
+                                   status);
+    ASSERT_EQ(status, 0) << said;
+    EXPECT_NE(said.find("rendered again"), std::string::npos) << said;
+    EXPECT_EQ(time_of("1001"), "00:59:59:23");
+    EXPECT_EQ(time_of("1002"), "01:00:00:00");
+    const std::string bad = example_shot_variant("grass", dir, [](nlohmann::json& doc) { doc["outputs"]["timecode"] = "00:00:61:00"; });
+    said = tool_output(std::string(DYNTEX_TOOL) + " render " + bad + " --rest --frames 1001 -o " + out, status);
+    EXPECT_EQ(WEXITSTATUS(status), 1) << said;
+    EXPECT_NE(said.find(bad + ": /outputs/timecode: hours 0-23, minutes and seconds 0-59"), std::string::npos) << said;
+    said = tool_output(std::string(DYNTEX_TOOL) + " render " + shot_path + " --rest --frames 1001 --timecode 10:00 -o " + out, status);
+    EXPECT_EQ(WEXITSTATUS(status), 2) << said;
+    EXPECT_NE(said.find("--timecode 10:00"), std::string::npos) << said;
+    fs::remove_all(dir);
+}
+
 // A shot may name its spaces by role ("scene_linear", "aces_interchange"): the plates name the
 // space the role stands for in this config, which means the same in any other.
 TEST(RenderTool, RolesAreWrittenAsTheSpacesTheyName) {

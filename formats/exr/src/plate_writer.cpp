@@ -99,7 +99,7 @@ Imf::Header base_header(int width, int height, const PlateOptions& o) {
     if (rate <= 60) {
         const long long D = rate / 15, M = 60LL * rate, B = 10 * M - 9 * D;
         const long long day = drop ? 144 * B : 86400LL * rate;
-        long long n = ((static_cast<long long>(o.frame) % day) + day) % day;
+        long long n = ((static_cast<long long>(o.frame) + o.timecode_offset) % day + day) % day;
         if (drop) {
             const long long k = n / B, m = n % B;
             n += 9 * k * D + (m > D ? D * ((m - D) / (M - D)) : 0);
@@ -345,6 +345,32 @@ Status write_plate(const std::string& path, const PlateFrameView& frame, const P
     return commit_temporary(tmp, path);
 }
 
+Result<long long> parse_timecode(const std::string& label, double fps, bool drop_frame) {
+    const int rate = std::max(1, static_cast<int>(std::lround(fps)));
+    const std::string where = "time code " + label;
+    if (rate > 60) return Error{"", where, "there is no SMPTE time code above 60 fps (this loop runs at " + figure(fps, 6) + ")"};
+    int hh = 0, mm = 0, ss = 0, ff = 0;
+    char sep = 0;
+    int used = 0;
+    if (std::sscanf(label.c_str(), "%2d:%2d:%2d%c%2d%n", &hh, &mm, &ss, &sep, &ff, &used) != 5 ||
+        used != static_cast<int>(label.size()) || (sep != ':' && sep != ';') || label.size() != 11)
+        return Error{"", where, "a time code is HH:MM:SS:FF (HH:MM:SS;FF drop-frame)"};
+    const bool drop = drop_frame && drop_frame_rate(fps);
+    if (sep == ';' && !drop) return Error{"", where, "';' marks drop-frame time code, which this render does not count"};
+    const int labels = rate > 30 ? rate / 2 : rate;  // frame field values a second
+    if (hh > 23 || mm > 59 || ss > 59 || ff >= labels)
+        return Error{"", where, "hours 0-23, minutes and seconds 0-59, frames 0-" + std::to_string(labels - 1) + " at " + figure(fps, 6) + " fps"};
+    // Drop-frame: the first D labels of each minute but every tenth are skipped (base_header()).
+    const long long D = rate / 15;
+    if (drop && ss == 0 && mm % 10 != 0 && (rate > 30 ? 2 * ff : ff) < D)
+        return Error{"", where, "drop-frame time code skips this label (frames 0-" + std::to_string((rate > 30 ? D / 2 : D) - 1) +
+                                    " of each minute not a multiple of ten)"};
+    const long long minutes = hh * 60LL + mm;
+    long long n = (minutes * 60 + ss) * rate + (rate > 30 ? 2 * ff : ff);
+    if (drop) n -= D * (minutes - minutes / 10);
+    return n;
+}
+
 std::string plate_attribute_problem(const std::string& name) {
     static const std::set<std::string> taken = {
         "acesImageContainerFlag", "adoptedNeutral", "channels", "chromaticities", "chunkCount", "compression",
@@ -387,6 +413,7 @@ std::string plate_render_key(std::uint64_t input_key, std::uint64_t motion_key, 
     add_text(o.layer_groups_json);
     add(o.drop_frame);
     add(o.aces_container);
+    if (o.timecode_offset != 0) add(o.timecode_offset);  // only then: plates without one keep their keys
     add(o.metadata.size());
     for (const auto& [k, v] : o.metadata) { add_text(k); add_text(v); }
     if (o.cryptomatte_ranks > 0) {  // only then, so the keys of plates without them stay as they were

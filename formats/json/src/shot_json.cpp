@@ -521,6 +521,7 @@ Result<ShotData> load_shot(const std::string& path) {
         o.preview_gif = j.value("preview_gif", o.preview_gif);
         o.preview_burn_in = j.value("preview_burn_in", o.preview_burn_in);
         o.drop_frame = j.value("drop_frame", o.drop_frame);
+        o.timecode = j.value("timecode", o.timecode);
         o.overscan = j.value("overscan", o.overscan);
         o.aces_container = j.value("aces_container", o.aces_container);
         if (j.contains("cryptomatte"))

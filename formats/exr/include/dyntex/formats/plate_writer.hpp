@@ -84,6 +84,10 @@ struct PlateOptions {
     std::string render_key;
     /// SMPTE drop-frame time code (at 29.97 and 59.94 fps; other rates are counted non-drop).
     bool drop_frame = false;
+    /// Frames added to the frame number for its time code: the time code of frame f counts
+    /// f + timecode_offset frames of the day (parse_timecode() of the start frame's label, minus
+    /// the start frame, puts an edit's time code on the plates).
+    long long timecode_offset = 0;
     /// An ACES image container (SMPTE ST 2065-4), written by OpenEXR's AcesOutputFile: one
     /// scanline part of R, G, B, A half, uncompressed, ACES (AP0) chromaticities and
     /// acesImageContainerFlag 1. The composite must be in ACES2065-1; `half`, `compression`,
@@ -100,6 +104,13 @@ struct PlateOptions {
     std::string cryptomatte_type = kCryptomatteType;
     std::vector<std::string> cryptomatte_names;
 };
+
+/// The frame of the day a SMPTE time code label names at `fps` ("HH:MM:SS:FF"; with
+/// `drop_frame` at 29.97 or 59.94, "HH:MM:SS;FF" or ':' and the labels drop-frame counting skips
+/// are refused; above 30 fps FF counts frame pairs and names the first of its pair), as the
+/// plates' timeCode counts them. Errors: a malformed label, a field out of range, a rate above
+/// 60 fps (no time code).
+Result<long long> parse_timecode(const std::string& label, double fps, bool drop_frame);
 
 /// Why `name` cannot be an extra plate attribute ("" if it can): one dyntex or OpenEXR writes
 /// itself (channels, chromaticities, timeCode, software, oiio:ColorSpace, dyntex:..., ...), or

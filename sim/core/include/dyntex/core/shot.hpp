@@ -77,6 +77,7 @@ struct ShotData {
         bool preview_gif = false;   ///< also an animated GIF of the previews, for checking the loop by eye
         bool preview_burn_in = false;  ///< the shot's name and frame number on the previews
         bool drop_frame = false;    ///< SMPTE drop-frame time code (29.97 and 59.94 fps only)
+        std::string timecode;       ///< the start frame's time code ("01:00:00:00"; "": the frame number's)
         int overscan = 0;           ///< canvas px the plates reach beyond each canvas edge (0..4096)
         bool aces_container = false;  ///< plates as ACES containers (SMPTE ST 2065-4): ACES2065-1 half RGBA
         std::map<std::string, std::string> metadata;  ///< extra string attributes in every plate header
