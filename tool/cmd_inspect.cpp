@@ -116,7 +116,9 @@ int inspect(const std::string& shot_path, const std::string& motion_path, bool a
     }
     out["colour"] = {{"ocio_config", shot->ocio_config.empty() ? "($OCIO or bundled)" : shot->ocio_config},
                      {"working_space", shot->working_space}, {"output_space", shot->output_space},
-                     {"blend", shot->blend_painting ? "painting" : "linear"}};
+                     {"blend", shot->blend_painting ? "painting" : "linear"},
+                     {"display", shot->display}, {"view", shot->view}};
+    if (!shot->look.empty()) out["colour"]["look"] = shot->look;
     const auto& o = shot->outputs;
     out["outputs"] = {{"directory", o.directory}, {"plates", expand_output_name(o.plates, *shot)},
                       {"motion", expand_output_name(o.motion, *shot)}, {"gltf", expand_output_name(o.gltf, *shot)},
@@ -128,6 +130,7 @@ int inspect(const std::string& shot_path, const std::string& motion_path, bool a
     if (dwa) out["outputs"]["dwa_level"] = o.dwa_level;
     out["outputs"]["aces_container"] = o.aces_container;
     out["outputs"]["cryptomatte"] = o.cryptomatte;
+    if (!o.timecode.empty()) out["outputs"]["timecode"] = o.timecode;
     if (!o.metadata.empty()) out["outputs"]["metadata"] = o.metadata;
 
     // With --motion: what the motion file is, and whether it drives this shot (as render,
@@ -205,6 +208,8 @@ int inspect(const std::string& shot_path, const std::string& motion_path, bool a
     for (const auto& [name, value] : o.metadata) std::cout << "  plate attribute " << name << ": " << value << "\n";
     if (o.cryptomatte > 0 && !o.aces_container)
         std::cout << "  ID mattes: Cryptomatte " << kCryptomatteType << ", " << o.cryptomatte << " ranks a pixel\n";
+    if (!o.timecode.empty())
+        std::cout << "  time code: " << o.timecode << " at frame " << shot->start_frame << (o.drop_frame ? " (drop-frame)" : "") << "\n";
     if (o.overscan > 0) std::cout << "  overscan: " << o.overscan << " px beyond each canvas edge\n";
     if (out.contains("motion")) {
         const auto& mo = out["motion"];
