@@ -590,6 +590,17 @@ void add_render_command(CLI::App& app, GlobalOptions& g) {
                     "fewer frames render at once when -j of them would not fit")
         ->transform(CLI::AsSizeValue(true));
     cmd->add_option("--ocio-config", a->ocio_config, "OpenColorIO config (default: the shot's, $OCIO, then dyntex's own)");
+    // Some 30 options: --help lists them by what they are about.
+    const std::vector<std::pair<const char*, std::vector<const char*>>> groups = {
+        {"Frames", {"--motion", "--rest", "--frames", "--output", "--skip-existing", "--dry-run", "--memory-limit"}},
+        {"Plates", {"--half", "--float", "--compression", "--dwa-level", "--aces-container", "--single-part",
+                    "--no-motion-vectors", "--layer-vectors", "--cryptomatte", "--cryptomatte-ranks", "--metadata",
+                    "--timecode", "--drop-frame", "--shutter", "--overscan", "--scale"}},
+        {"Previews", {"--preview", "--preview-gif", "--burn-in", "--display", "--view", "--look"}},
+        {"Colour", {"--ocio-config"}},
+    };
+    for (const auto& [group, names] : groups)
+        for (const char* name : names) cmd->get_option(name)->group(group);
     cmd->callback([a, &g] { exit_status() = run_render(*a, g); });
 }
 
