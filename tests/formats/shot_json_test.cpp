@@ -99,6 +99,24 @@ TEST_F(ShotFile, GoodShotLoads) {
         ASSERT_TRUE(c) << c.error().to_string();
         EXPECT_EQ(c->outputs.cryptomatte, ranks) << given.dump();
     }
+    // {name} in outputs.directory too; any other {token} is refused where it is, not written
+    // into every file name.
+    {
+        json k = good();
+        k["outputs"] = {{"directory", "renders/{name}"}, {"plates", "p/{name}_bg.####.exr"}};
+        auto named = dyntex::load_shot(write(k, "n.shot.json"));
+        ASSERT_TRUE(named) << named.error().to_string();
+        EXPECT_EQ(std::filesystem::path(named->outputs.directory).filename().string(), named->name);
+        for (const auto& [key, value] : std::vector<std::pair<std::string, std::string>>{
+                 {"plates", "p/{nmae}.####.exr"}, {"directory", "out/{shot}"}, {"motion", "{name.motion.json"}}) {
+            json t = good();
+            t["outputs"] = {{key, value}};
+            auto wrong = dyntex::load_shot(write(t, "t.shot.json"));
+            ASSERT_FALSE(wrong) << value;
+            EXPECT_EQ(wrong.error().where, "/outputs/" + key) << wrong.error().to_string();
+            EXPECT_NE(wrong.error().message.find("not a token output names take"), std::string::npos) << wrong.error().message;
+        }
+    }
     for (const json& bad : {json(17), json("yes"), json(-1)}) {
         json k = good();
         k["outputs"] = {{"cryptomatte", bad}};

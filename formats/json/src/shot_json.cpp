@@ -505,11 +505,25 @@ Result<ShotData> load_shot(const std::string& path) {
     o.directory = (fs::current_path() / "out" / shot.name).lexically_normal().string();
     if (doc.contains("outputs")) {
         const json& j = doc["outputs"];
-        if (j.contains("directory")) o.directory = resolve(j["directory"].get<std::string>());
+        if (j.contains("directory")) o.directory = resolve(expand_output_name(j["directory"].get<std::string>(), shot));
         o.plates = j.value("plates", o.plates);
         o.motion = j.value("motion", o.motion);
         o.gltf = j.value("gltf", o.gltf);
         o.usd = j.value("usd", o.usd);
+        // {name} is the one token an output name takes: a misspelt one ({nmae}) would otherwise
+        // become part of every file name.
+        for (const char* key : {"directory", "plates", "motion", "gltf", "usd"}) {
+            if (!j.contains(key)) continue;
+            const std::string v = j[key].get<std::string>();
+            for (std::size_t a = v.find('{'); a != std::string::npos; a = v.find('{', a + 1)) {
+                const std::size_t b = v.find('}', a);
+                const std::string token = v.substr(a, b == std::string::npos ? std::string::npos : b - a + 1);
+                if (token != "{name}")
+                    return Error{path, std::string("/outputs/") + key,
+                                 "'" + token + "' is not a token output names take (only {name}, the shot's name)" +
+                                     (closest_match(token, {"{name}"}, 2).empty() ? "" : "; did you mean {name}?")};
+            }
+        }
         o.half = j.value("half", o.half);
         o.compression = j.value("compression", o.compression);
         o.dwa_level = j.value("dwa_level", o.dwa_level);

@@ -61,7 +61,7 @@ struct ShotData {
     std::string look;               ///< OCIO looks for previews, replacing the view's own ("": the view's)
 
     struct Outputs {
-        std::string directory;      ///< absolute; default <shot dir>/out/<name>
+        std::string directory;      ///< absolute; default <current folder>/out/<name>
         std::string plates = "plates/{name}.####.exr";
         std::string motion = "{name}.motion.json";
         std::string gltf = "{name}.glb";
