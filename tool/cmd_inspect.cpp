@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include "command.hpp"
+#include "dyntex/formats/atomic_file.hpp"
 #include "dyntex/formats/colour.hpp"
 #include "dyntex/formats/layer_stack_io.hpp"
 #include "dyntex/formats/plate_writer.hpp"
@@ -26,6 +27,64 @@ const char* dynamics_name(Dynamics d) {
         case Dynamics::Rest: return "rest";
     }
     return "?";
+}
+
+// A plate: what it says about itself (parts, channels, time code, ID mattes, what made it), for
+// checking a delivery without reading exrheader's every attribute.
+int inspect_plate(const std::string& path, bool as_json) {
+    Result<PlateInfo> r = read_plate_info(path);
+    if (!r) return report(r.error());
+    const PlateInfo& p = r.value();
+    auto box = [](const std::array<int, 4>& b) { return nlohmann::ordered_json::array({b[0], b[1], b[2], b[3]}); };
+    nlohmann::ordered_json out;
+    out["plate"] = path;
+    if (p.frame) out["frame"] = *p.frame;
+    out["display_window"] = box(p.display_window);
+    out["fps"] = p.fps;
+    if (!p.timecode.empty()) out["timecode"] = p.timecode;
+    out["colour_space"] = p.colour_space;
+    out["compression"] = p.compression;
+    out["aces_container"] = p.aces_container;
+    out["software"] = p.software;
+    if (!p.render_key.empty()) out["render_key"] = p.render_key;
+    out["parts"] = nlohmann::ordered_json::array();
+    for (const PlateInfo::Part& part : p.parts) {
+        nlohmann::ordered_json j = {{"name", part.name}, {"data_window", box(part.data_window)}, {"channels", part.channels}};
+        if (!part.layer.empty()) j["layer"] = part.layer;
+        if (!part.group.empty()) j["group"] = part.group;
+        if (!part.blend.empty()) j["blend"] = part.blend;
+        out["parts"].push_back(j);
+    }
+    out["id_mattes"] = nlohmann::ordered_json::array();
+    for (const PlateInfo::IdMattes& m : p.id_mattes)
+        out["id_mattes"].push_back({{"type", m.type}, {"ranks", m.ranks}, {"names", m.names}});
+    if (as_json) {
+        std::cout << out.dump(2) << "\n";
+        return 0;
+    }
+    const int w = p.display_window[2] - p.display_window[0] + 1, h = p.display_window[3] - p.display_window[1] + 1;
+    std::cout << "plate    " << path << (p.frame ? ": frame " + std::to_string(*p.frame) : std::string()) << ", " << w << " x " << h
+              << " px, " << (p.colour_space.empty() ? std::string("no colour space") : p.colour_space) << ", " << p.compression
+              << (p.aces_container ? ", an ACES container (SMPTE ST 2065-4)" : "") << "\n";
+    if (p.fps > 0) std::cout << "time     " << figure(p.fps, 6) << " fps" << (p.timecode.empty() ? "" : ", time code " + p.timecode) << "\n";
+    std::cout << "parts    " << p.parts.size() << "\n";
+    for (const PlateInfo::Part& part : p.parts) {
+        std::cout << "  " << (part.name.empty() ? std::string("(single part)") : part.name) << ": " << part.channels.size()
+                  << " channels, data window (" << part.data_window[0] << ", " << part.data_window[1] << ") - ("
+                  << part.data_window[2] << ", " << part.data_window[3] << ")";
+        if (!part.layer.empty()) std::cout << ", layer '" << part.layer << "'";
+        if (!part.group.empty()) std::cout << ", group " << part.group;
+        if (!part.blend.empty()) std::cout << ", " << part.blend;
+        std::cout << "\n";
+    }
+    for (const PlateInfo::IdMattes& m : p.id_mattes) {
+        std::string names;
+        for (const std::string& n : m.names) names += (names.empty() ? "" : ", ") + n;
+        std::cout << "ID mattes Cryptomatte " << m.type << ", " << m.ranks << " ranks: " << names << "\n";
+    }
+    if (!p.software.empty() || !p.render_key.empty())
+        std::cout << "made by  " << p.software << (p.render_key.empty() ? "" : ", render key " + p.render_key) << "\n";
+    return 0;
 }
 
 int inspect(const std::string& shot_path, const std::string& motion_path, bool as_json, bool skip_layers) {
@@ -228,16 +287,16 @@ int inspect(const std::string& shot_path, const std::string& motion_path, bool a
 }  // namespace
 
 void add_inspect_command(CLI::App& app, GlobalOptions& g) {
-    auto* cmd = app.add_subcommand("inspect", "print what a shot holds: layers, bones, groups, loop and outputs");
+    auto* cmd = app.add_subcommand("inspect", "print what a shot holds (layers, bones, groups, loop, outputs), or what a plate (*.exr) holds");
     static std::string shot, motion;
     static bool as_json = false, no_layers = false;
-    cmd->add_option("shot", shot, "a *.shot.json")->required();
+    cmd->add_option("shot", shot, "a *.shot.json, or a plate *.exr")->required();
     cmd->add_option("--motion", motion, "also what this motion file is and whether it fits the shot (an error if not)");
     cmd->add_flag("--json", as_json, "print JSON");
     cmd->add_flag("--no-layers", no_layers, "do not read the layer stack (faster)");
     cmd->callback([&g] {
         (void)g;
-        exit_status() = inspect(shot, motion, as_json, no_layers);
+        exit_status() = lower_extension(shot) == ".exr" ? inspect_plate(shot, as_json) : inspect(shot, motion, as_json, no_layers);
     });
 }
 

@@ -896,6 +896,9 @@ TEST(RenderTool, CryptomatteMattesAreTheLayersShares) {
     EXPECT_GT(edge, 100u) << "the grass blades' anti-aliased edges are tested";
     const std::string eh = tool_output("exrheader '" + plate + "'", status);
     EXPECT_NE(eh.find("CryptoLayer02.A, 32-bit floating-point"), std::string::npos) << eh;
+    const std::string shown = tool_output(std::string(DYNTEX_TOOL) + " inspect '" + plate + "'", status);
+    EXPECT_NE(shown.find("ID mattes Cryptomatte CryptoLayer, 6 ranks: background, grass_back, grass_front"), std::string::npos)
+        << shown;
     // Without ID mattes the plate is another render's; fewer ranks, fewer channel sets.
     said = render_output(g.shot_path, g.motion, "--frames 1001 --layer-vectors --skip-existing -o " + out, status);
     EXPECT_EQ(status, 0) << said;
@@ -960,6 +963,23 @@ TEST(RenderTool, TimecodePutsTheEditsTimeCodeOnThePlates) {
     EXPECT_NE(said.find("rendered again"), std::string::npos) << said;
     EXPECT_EQ(time_of("1001"), "00:59:59:23");
     EXPECT_EQ(time_of("1002"), "01:00:00:00");
+    // inspect PLATE.exr says the same, with what else the plate holds.
+    said = tool_output(std::string(DYNTEX_TOOL) + " inspect --json '" + (dir / "g.1002.exr").string() + "'", status);
+    ASSERT_EQ(status, 0) << said;
+    const nlohmann::json info = nlohmann::json::parse(said);
+    EXPECT_EQ(info["timecode"], "01:00:00:00");
+    EXPECT_EQ(info["frame"], 1002);
+    EXPECT_EQ(info["fps"], 24.0);
+    EXPECT_EQ(info["compression"], "zip");
+    EXPECT_EQ(info["colour_space"], "ACEScg");
+    ASSERT_EQ(info["parts"].size(), 1u);
+    EXPECT_EQ(info["parts"][0]["name"], "composite");
+    EXPECT_EQ(info["parts"][0]["channels"][0], "A (half)");
+    EXPECT_EQ(info["display_window"], nlohmann::json::array({0, 0, 1279, 719}));
+    std::ofstream(dir / "not.exr") << "not an image";
+    said = tool_output(std::string(DYNTEX_TOOL) + " inspect '" + (dir / "not.exr").string() + "'", status);
+    EXPECT_EQ(WEXITSTATUS(status), 1) << said;
+    EXPECT_NE(said.find((dir / "not.exr").string() + ": cannot read it as OpenEXR"), std::string::npos) << said;
     const std::string bad = example_shot_variant("grass", dir, [](nlohmann::json& doc) { doc["outputs"]["timecode"] = "00:00:61:00"; });
     said = tool_output(std::string(DYNTEX_TOOL) + " render " + bad + " --rest --frames 1001 -o " + out, status);
     EXPECT_EQ(WEXITSTATUS(status), 1) << said;

@@ -31,6 +31,8 @@
 #include <set>
 #include <utility>
 
+#include <nlohmann/json.hpp>
+
 #include "dyntex/core/identifier.hpp"
 #include "dyntex/core/shot.hpp"
 #include "dyntex/formats/atomic_file.hpp"
@@ -424,6 +426,72 @@ std::string plate_render_key(std::uint64_t input_key, std::uint64_t motion_key, 
     char hex[17];
     std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(OIIO::xxhash::XXH64(b.data(), b.size(), 0)));
     return hex;
+}
+
+Result<PlateInfo> read_plate_info(const std::string& path) {
+    PlateInfo info;
+    try {
+        Imf::MultiPartInputFile in(path.c_str(), 0);
+        auto string_attr = [](const Imf::Header& h, const char* name) {
+            const auto* a = h.findTypedAttribute<Imf::StringAttribute>(name);
+            return a ? a->value() : std::string();
+        };
+        for (int p = 0; p < in.parts(); ++p) {
+            const Imf::Header& h = in.header(p);
+            PlateInfo::Part part;
+            part.name = h.hasName() ? h.name() : "";
+            for (auto it = h.channels().begin(); it != h.channels().end(); ++it)
+                part.channels.push_back(std::string(it.name()) + (it.channel().type == Imf::HALF    ? " (half)"
+                                                                  : it.channel().type == Imf::FLOAT ? " (float)"
+                                                                                                    : " (uint)"));
+            const Imath::Box2i dw = h.dataWindow();
+            part.data_window = {dw.min.x, dw.min.y, dw.max.x, dw.max.y};
+            part.layer = string_attr(h, "dyntex:layer");
+            part.group = string_attr(h, "dyntex:group");
+            part.blend = string_attr(h, "dyntex:blend");
+            info.parts.push_back(std::move(part));
+        }
+        const Imf::Header& h = in.header(0);
+        const Imath::Box2i disp = h.displayWindow();
+        info.display_window = {disp.min.x, disp.min.y, disp.max.x, disp.max.y};
+        for (const auto& [c, n] : kCompressions)
+            if (exr_compression(c) == h.compression()) info.compression = n;
+        info.colour_space = string_attr(h, "oiio:ColorSpace");
+        info.software = string_attr(h, "software");
+        info.render_key = string_attr(h, "dyntex:renderKey");
+        if (const auto* f = h.findTypedAttribute<Imf::IntAttribute>("dyntex:frame")) info.frame = f->value();
+        if (Imf::hasFramesPerSecond(h)) {
+            const Imf::Rational r = Imf::framesPerSecond(h);
+            info.fps = r.d ? static_cast<double>(r.n) / r.d : 0;
+        }
+        if (Imf::hasTimeCode(h)) {
+            const Imf::TimeCode tc = Imf::timeCode(h);
+            char label[16];
+            std::snprintf(label, sizeof label, "%02d:%02d:%02d%c%02d", tc.hours(), tc.minutes(), tc.seconds(),
+                          tc.dropFrame() ? ';' : ':', tc.frame());
+            info.timecode = label;
+        }
+        const auto* flag = h.findTypedAttribute<Imf::IntAttribute>("acesImageContainerFlag");
+        info.aces_container = flag && flag->value() == 1;
+        // Cryptomatte: every cryptomatte/<key>/name, its channel sets and its manifest's names.
+        for (auto it = h.begin(); it != h.end(); ++it) {
+            const std::string n = it.name();
+            if (n.rfind("cryptomatte/", 0) != 0 || n.size() < 5 || n.compare(n.size() - 5, 5, "/name") != 0) continue;
+            const auto* type = dynamic_cast<const Imf::StringAttribute*>(&it.attribute());
+            if (!type) continue;
+            PlateInfo::IdMattes m;
+            m.type = type->value();
+            for (int set = 0; h.channels().findChannel(cryptomatte_channels(m.type, 2 * set + 2)[4 * set]); ++set) m.ranks += 2;
+            const std::string manifest = string_attr(h, (n.substr(0, n.size() - 4) + "manifest").c_str());
+            const nlohmann::json j = nlohmann::json::parse(manifest, nullptr, false);
+            if (j.is_object())
+                for (const auto& [name, hex] : j.items()) m.names.push_back(name);
+            info.id_mattes.push_back(std::move(m));
+        }
+    } catch (const std::exception& e) {
+        return Error{path, "", std::string("cannot read it as OpenEXR: ") + e.what()};
+    }
+    return info;
 }
 
 Status check_plate(const std::string& path, const PlateExpectation& ex) {

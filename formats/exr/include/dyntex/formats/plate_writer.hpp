@@ -184,6 +184,32 @@ struct PlateExpectation {
     std::string render_key;
 };
 
+/// What a plate says about itself (inspect PLATE.exr): read from its headers, no pixels.
+struct PlateInfo {
+    struct Part {
+        std::string name;                   ///< "" in a single-part file
+        std::vector<std::string> channels;  ///< OpenEXR's order (sorted), each "name (half|float|uint)"
+        std::array<int, 4> data_window{};   ///< x min, y min, x max, y max (inclusive)
+        std::string layer, group, blend;    ///< dyntex:layer, dyntex:group, dyntex:blend ("" if absent)
+    };
+    std::vector<Part> parts;
+    std::array<int, 4> display_window{};
+    std::string compression, colour_space, software, render_key, timecode;  ///< timecode "HH:MM:SS:FF" ("" if none)
+    std::optional<int> frame;               ///< dyntex:frame
+    double fps = 0;                         ///< framesPerSecond (0 if absent)
+    bool aces_container = false;
+    /// Cryptomatte types in the first part: the type name, its ranks (channel sets x 2) and the
+    /// manifest's names.
+    struct IdMattes {
+        std::string type;
+        int ranks = 0;
+        std::vector<std::string> names;
+    };
+    std::vector<IdMattes> id_mattes;
+};
+/// Errors: not an OpenEXR file, or one OpenEXR cannot open.
+Result<PlateInfo> read_plate_info(const std::string& path);
+
 /// "Is this plate complete and valid" (for --skip-existing): it opens as OpenEXR, has the
 /// expected parts, size and exactly the expected channels (of the expected colour type, when
 /// given), every part's chunks are present and (with read_pixels) decode. An error says what is
