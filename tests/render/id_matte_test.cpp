@@ -127,7 +127,9 @@ TEST(IdMatte, RenderedSharesAddUpToTheFramesAlpha) {
                     } else {
                         ASSERT_EQ(m[2 * k], 0.0f) << c.name;
                     }
-                    if (k > 0) ASSERT_LE(m[2 * k + 1], m[2 * k - 1]) << c.name << " px " << i;
+                    if (k > 0) {
+                        ASSERT_LE(m[2 * k + 1], m[2 * k - 1]) << c.name << " px " << i;
+                    }
                 }
                 const float A = f.composite.pixels[i * 4 + 3];
                 worst = std::max(worst, static_cast<double>(std::abs(sum - A)));

@@ -1063,7 +1063,9 @@ TEST(Renderer, OverscanDrawsPastTheCanvasAndLeavesItAsItWas) {
             // A layer's box counts from the frame's top-left pixel, the overscan's.
             ASSERT_EQ(fa.layers.size(), fb.layers.size());
             for (std::size_t l = 0; l < fa.layers.size(); ++l)
-                if (fa.layers[l].image.width > 0 && fa.layers[l].x > 0) EXPECT_EQ(fb.layers[l].x, fa.layers[l].x + o) << l;
+                if (fa.layers[l].image.width > 0 && fa.layers[l].x > 0) {
+                    EXPECT_EQ(fb.layers[l].x, fa.layers[l].x + o) << l;
+                }
         }
     RenderOptions bad;
     bad.overscan = -1;
