@@ -21,17 +21,11 @@ namespace {
 namespace fs = std::filesystem;
 
 struct RunArgs {
-    std::string shot, output_dir, frames, ocio_config;
-    bool no_plates = false, no_gltf = false, no_usd = false, preview = false, preview_gif = false, skip_existing = false;
-    bool drop_frame = false;  ///< as render's --drop-frame
-    std::string timecode;     ///< as render's --timecode
-    int overscan = -1;        ///< as render's --overscan (< 0: the shot's)
-    bool aces_container = false;  ///< as render's --aces-container
-    bool burn_in = false;         ///< as render's --burn-in
-    bool cryptomatte = false;     ///< as render's --cryptomatte
-    std::string display, view, look;  ///< as render's --display, --view, --look
-    std::vector<std::string> metadata;  ///< as render's --metadata NAME=VALUE
-    std::uint64_t memory_limit = 0;  ///< bytes for the render (0 = what the system has available)
+    std::string shot, output_dir, ocio_config;
+    bool no_plates = false, no_gltf = false, no_usd = false;
+    /// The plates' options, as render's (--frames, --preview, --cryptomatte, ...): handed to
+    /// render_stage() with the plate pattern filled in. Its preview flags add to the shot's there.
+    RenderRequest plates;
 };
 
 // Times a stage into the profile that --stats prints.
@@ -75,16 +69,11 @@ int run_shot(const RunArgs& a, const GlobalOptions& g) {
         return report(s.error());
     ShotData& shot = scene.shot;
     // A drop-frame time code at a rate that has none, before the bake (render checks again).
-    if (a.drop_frame && !a.no_plates)
+    if (a.plates.drop_frame && !a.no_plates)
         if (Status st = drop_frame_usable(shot.fps); !st) return report(st.error());
     // Previews' display and view before the bake, so a typo costs nothing (render checks again).
-    if (!a.no_plates && (a.preview || a.preview_gif || shot.outputs.preview || shot.outputs.preview_gif)) {
-        RenderRequest asked;
-        asked.display = a.display;
-        asked.view = a.view;
-        asked.look = a.look;
-        if (auto pl = preview_look(shot, scene.colour, asked, {}); !pl) return report(pl.error());
-    }
+    if (!a.no_plates && (a.plates.preview || a.plates.preview_gif || shot.outputs.preview || shot.outputs.preview_gif))
+        if (auto pl = preview_look(shot, scene.colour, a.plates, {}); !pl) return report(pl.error());
     if (!a.output_dir.empty()) shot.outputs.directory = fs::absolute(a.output_dir).lexically_normal().string();
     const fs::path dir(shot.outputs.directory);
     auto output = [&](const std::string& pattern) { return (dir / expand_output_name(pattern, shot)).string(); };
@@ -105,23 +94,8 @@ int run_shot(const RunArgs& a, const GlobalOptions& g) {
     info(g, "wrote " + motion_path);
 
     if (!a.no_plates && !shot.outputs.plates.empty()) {
-        RenderRequest req;
+        RenderRequest req = a.plates;
         req.pattern = output(shot.outputs.plates);
-        req.frames = a.frames;
-        req.preview = a.preview || shot.outputs.preview;
-        req.preview_gif = a.preview_gif || shot.outputs.preview_gif;
-        req.burn_in = a.burn_in;
-        req.skip_existing = a.skip_existing;
-        req.memory_limit = a.memory_limit;
-        req.drop_frame = a.drop_frame;
-        req.timecode = a.timecode;
-        req.overscan = a.overscan;
-        req.aces_container = a.aces_container;
-        req.metadata = a.metadata;
-        req.cryptomatte = a.cryptomatte;
-        req.display = a.display;
-        req.view = a.view;
-        req.look = a.look;
         if (Status s = profile.stage("plates", [&] { return render_stage(scene, baked.motion, req, g); }); !s)
             return report(s.error());
     }
@@ -160,29 +134,29 @@ void add_run_command(CLI::App& app, GlobalOptions& g) {
     auto a = std::make_shared<RunArgs>();
     cmd->add_option("shot", a->shot, "the shot file (*.shot.json)")->required();
     cmd->add_option("--output-dir", a->output_dir, "folder for every output (default: the shot's outputs.directory)");
-    cmd->add_option("--frames", a->frames, "plates to render: 1001-1240, 1001-1240x2 or 1001,1005 (default: one loop)");
+    cmd->add_option("--frames", a->plates.frames, "plates to render: 1001-1240, 1001-1240x2 or 1001,1005 (default: one loop)");
     cmd->add_option("--ocio-config", a->ocio_config, "OpenColorIO config (default: the shot's, $OCIO, then dyntex's own)");
     cmd->add_flag("--no-plates", a->no_plates, "skip the EXR plates");
     cmd->add_flag("--no-gltf", a->no_gltf, "skip the glTF export");
     cmd->add_flag("--no-usd", a->no_usd, "skip the USD export");
-    cmd->add_flag("--preview", a->preview, "also write display-referred PNG previews of the plates");
-    cmd->add_flag("--drop-frame", a->drop_frame, "SMPTE drop-frame time code in the plates (29.97 and 59.94 fps; as render's)");
-    cmd->add_option("--timecode", a->timecode, "the start frame's SMPTE time code in the plates (as render's)");
-    cmd->add_option("--overscan", a->overscan, "canvas px the plates reach beyond each canvas edge (as render's)")
+    cmd->add_flag("--preview", a->plates.preview, "also write display-referred PNG previews of the plates");
+    cmd->add_flag("--drop-frame", a->plates.drop_frame, "SMPTE drop-frame time code in the plates (29.97 and 59.94 fps; as render's)");
+    cmd->add_option("--timecode", a->plates.timecode, "the start frame's SMPTE time code in the plates (as render's)");
+    cmd->add_option("--overscan", a->plates.overscan, "canvas px the plates reach beyond each canvas edge (as render's)")
         ->check(CLI::Range(0, 4096));
-    cmd->add_option("--metadata", a->metadata, "NAME=VALUE: a string attribute in every plate header (as render's)")
+    cmd->add_option("--metadata", a->plates.metadata, "NAME=VALUE: a string attribute in every plate header (as render's)")
         ->allow_extra_args(false)
         ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
-    cmd->add_option("--display", a->display, "the previews' OCIO display (as render's)");
-    cmd->add_option("--view", a->view, "the previews' OCIO view (as render's)");
-    cmd->add_option("--look", a->look, "the previews' OCIO looks (as render's)");
-    cmd->add_flag("--cryptomatte", a->cryptomatte, "Cryptomatte ID mattes of the layers in the plates (as render's)");
-    cmd->add_flag("--burn-in", a->burn_in, "the shot's name and frame number on the previews (as render's)");
-    cmd->add_flag("--aces-container", a->aces_container,
+    cmd->add_option("--display", a->plates.display, "the previews' OCIO display (as render's)");
+    cmd->add_option("--view", a->plates.view, "the previews' OCIO view (as render's)");
+    cmd->add_option("--look", a->plates.look, "the previews' OCIO looks (as render's)");
+    cmd->add_flag("--cryptomatte", a->plates.cryptomatte, "Cryptomatte ID mattes of the layers in the plates (as render's)");
+    cmd->add_flag("--burn-in", a->plates.burn_in, "the shot's name and frame number on the previews (as render's)");
+    cmd->add_flag("--aces-container", a->plates.aces_container,
                   "plates as ACES image containers (SMPTE ST 2065-4; as render's, or the shot's outputs.aces_container)");
-    cmd->add_flag("--preview-gif", a->preview_gif, "also the previews as one looping animated GIF (preview/<plate name>.gif)");
-    cmd->add_flag("--skip-existing", a->skip_existing, "keep plates that are already complete and valid");
-    cmd->add_option("--memory-limit", a->memory_limit, "the most memory the render may use, e.g. 8GB (as render's)")
+    cmd->add_flag("--preview-gif", a->plates.preview_gif, "also the previews as one looping animated GIF (preview/<plate name>.gif)");
+    cmd->add_flag("--skip-existing", a->plates.skip_existing, "keep plates that are already complete and valid");
+    cmd->add_option("--memory-limit", a->plates.memory_limit, "the most memory the render may use, e.g. 8GB (as render's)")
         ->transform(CLI::AsSizeValue(true));
     cmd->callback([a, &g] { exit_status() = run_shot(*a, g); });
 }

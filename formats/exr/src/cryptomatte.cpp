@@ -20,19 +20,21 @@ float cryptomatte_id(const std::string& name) {
     return f;
 }
 
+namespace {
+std::string hex8(std::uint32_t v) {
+    char hex[9];
+    std::snprintf(hex, sizeof hex, "%08x", static_cast<unsigned>(v));
+    return hex;
+}
+}  // namespace
+
 std::string cryptomatte_hex(float id) {
     std::uint32_t bits = 0;
     std::memcpy(&bits, &id, 4);
-    char hex[9];
-    std::snprintf(hex, sizeof hex, "%08x", static_cast<unsigned>(bits));
-    return hex;
+    return hex8(bits);
 }
 
-std::string cryptomatte_key(const std::string& type) {
-    char hex[9];
-    std::snprintf(hex, sizeof hex, "%08x", static_cast<unsigned>(Imf::IDManifest::MurmurHash32(type)));
-    return std::string(hex, 7);
-}
+std::string cryptomatte_key(const std::string& type) { return hex8(Imf::IDManifest::MurmurHash32(type)).substr(0, 7); }
 
 std::vector<std::string> cryptomatte_channels(const std::string& type, int ranks) {
     std::vector<std::string> out;
