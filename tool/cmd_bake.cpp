@@ -151,7 +151,7 @@ struct BakeArgs {
 };
 
 int run_bake(const BakeArgs& a, const GlobalOptions& g) {
-    Result<ShotData> shot = load_shot(a.shot);
+    Result<ShotData> shot = load_shot_with_set(g, a.shot);
     if (!shot) return report(shot.error());
     const ShotData& s = shot.value();
     std::string out = a.out;
@@ -192,6 +192,8 @@ Result<BakeOutcome> bake_stage(const ShotData& s, const BakeRequest& request, co
                                  " far outside any physical range"};
             }
         }
+        // What the command line changed in the shot for this bake, for whoever reads the motion.
+        if (r && !s.overrides.empty()) r->facts["set"] = s.overrides;
         return r;
     }
     BakeOutcome out;
@@ -199,11 +201,13 @@ Result<BakeOutcome> bake_stage(const ShotData& s, const BakeRequest& request, co
     out.motion.period = s.period;
     out.motion.fps = s.fps;
     out.facts = {{"shot", s.name}, {"error_px", 0.0}};
+    if (!s.overrides.empty()) out.facts["set"] = s.overrides;
     return out;
 }
 
 void add_bake_command(CLI::App& app, GlobalOptions& g) {
     auto* cmd = app.add_subcommand("bake", "bake the shot's dynamics into a looping motion file (*.motion.json)");
+    add_set_option(cmd, g);
     auto a = std::make_shared<BakeArgs>();
     cmd->add_option("shot", a->shot, "the shot file (*.shot.json)")->required();
     cmd->add_option("-o,--output", a->out, "motion file to write (default: the shot's outputs.motion)");

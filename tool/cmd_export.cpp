@@ -35,7 +35,7 @@ Status check_export_extension(const std::string& output) {
 int run_export(const ExportArgs& a, const GlobalOptions& g) {
     if (a.motion.empty() && !a.rest) return report(Error{"", "--motion", "a motion file is needed (or --rest)", 2});
     if (Status st = check_export_extension(a.output); !st) return report(st.error());
-    auto scene = load_shot_scene(a.shot);
+    auto scene = load_shot_scene(g, a.shot);
     if (!scene) return report(scene.error());
     scene_notes(g, *scene);
     std::optional<Motion> motion;
@@ -87,6 +87,7 @@ Status export_stage(const ExportScene& s, const ExportRequest& req, const Global
 
 void add_export_command(CLI::App& app, GlobalOptions& g) {
     auto* cmd = app.add_subcommand("export", "export the rig, card meshes and loop to glTF (.glb/.gltf) or USD (.usda/.usdz)");
+    add_set_option(cmd, g);
     auto a = std::make_shared<ExportArgs>();
     cmd->add_option("shot", a->shot, "the shot file")->required();
     cmd->add_option("--motion", a->motion, "baked motion (dyntex bake)")->check(CLI::ExistingFile);

@@ -87,13 +87,15 @@ int inspect_plate(const std::string& path, bool as_json) {
     return 0;
 }
 
-int inspect(const std::string& shot_path, const std::string& motion_path, bool as_json, bool skip_layers) {
-    auto shot = load_shot(shot_path);
+int inspect(const GlobalOptions& opts, const std::string& shot_path, const std::string& motion_path, bool as_json,
+            bool skip_layers) {
+    auto shot = load_shot_with_set(opts, shot_path);
     if (!shot) return report(shot.error());
     const RigData& rig = shot->rig;
 
     nlohmann::ordered_json out;
     out["shot"] = shot->shot_file;
+    if (!shot->overrides.empty()) out["set"] = shot->overrides;
     out["name"] = shot->name;
     out["dynamics"] = dynamics_name(shot->dynamics);
     out["layers_file"] = shot->layers_path;
@@ -210,8 +212,9 @@ int inspect(const std::string& shot_path, const std::string& motion_path, bool a
         std::cout << out.dump(2) << "\n";
         return 0;
     }
-    std::cout << "shot     " << shot->name << " (" << shot->shot_file << ")\n"
-              << "dynamics " << dynamics_name(shot->dynamics) << "\n"
+    std::cout << "shot     " << shot->name << " (" << shot->shot_file << ")\n";
+    for (const std::string& s : shot->overrides) std::cout << "  set " << s << "\n";
+    std::cout << "dynamics " << dynamics_name(shot->dynamics) << "\n"
               << "layers   " << shot->layers_path << "\n";
     if (out.contains("layers")) {
         std::cout << "canvas   " << out["canvas"][0] << " x " << out["canvas"][1] << " px, working space "
@@ -294,9 +297,15 @@ void add_inspect_command(CLI::App& app, GlobalOptions& g) {
     cmd->add_option("--motion", motion, "also what this motion file is and whether it fits the shot (an error if not)");
     cmd->add_flag("--json", as_json, "print JSON");
     cmd->add_flag("--no-layers", no_layers, "do not read the layer stack (faster)");
+    add_set_option(cmd, g);
     cmd->callback([&g] {
-        (void)g;
-        exit_status() = lower_extension(shot) == ".exr" ? inspect_plate(shot, as_json) : inspect(shot, motion, as_json, no_layers);
+        if (lower_extension(shot) != ".exr") {
+            exit_status() = inspect(g, shot, motion, as_json, no_layers);
+        } else if (!g.set.empty()) {
+            exit_status() = report(Error{"", "--set", "changes a shot file's values; a plate has none to change", 2});
+        } else {
+            exit_status() = inspect_plate(shot, as_json);
+        }
     });
 }
 

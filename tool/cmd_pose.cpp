@@ -18,14 +18,14 @@ struct PoseArgs {
     bool rest = false;
 };
 
-int run_pose(const PoseArgs& a) {
+int run_pose(const PoseArgs& a, const GlobalOptions& g) {
     std::vector<double> times{0.0};
     if (!a.times.empty()) {
         Result<std::vector<double>> ts = parse_times(a.times, "--times");
         if (!ts) return report(ts.error());
         times = std::move(ts.value());
     }
-    Result<ShotData> shot = load_shot(a.shot);
+    Result<ShotData> shot = load_shot_with_set(g, a.shot);
     if (!shot) return report(shot.error());
     const RigData& rig = shot->rig;
     Motion motion;
@@ -56,13 +56,13 @@ int run_pose(const PoseArgs& a) {
 
 void add_pose_command(CLI::App& app, GlobalOptions& g) {
     auto* cmd = app.add_subcommand("pose", "print the rig's node positions (px) at given times of a motion file, as JSON");
+    add_set_option(cmd, g);
     auto a = std::make_shared<PoseArgs>();
     cmd->add_option("shot", a->shot, "the shot file (*.shot.json)")->required();
     cmd->add_option("--motion", a->motion, "motion file (*.motion.json) from dyntex bake");
     cmd->add_option("--times", a->times, "comma-separated times in seconds, e.g. 0,0.5,10");
     cmd->add_flag("--rest", a->rest, "the rest pose instead of the motion");
-    (void)g;
-    cmd->callback([a] { exit_status() = run_pose(*a); });
+    cmd->callback([a, &g] { exit_status() = run_pose(*a, g); });
 }
 
 }  // namespace dyntex::tool

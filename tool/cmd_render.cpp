@@ -49,7 +49,7 @@ int run_render(const RenderArgs& a, const GlobalOptions& g) {
     if (const std::string& p = a.request.pattern; !p.empty()) {
         if (lower_extension(p) != ".exr") return report(Error{"", "-o " + p, "plates are OpenEXR files: end the pattern in .exr", 2});
     }
-    Result<ShotScene> scene = load_shot_scene(a.shot, a.ocio_config);
+    Result<ShotScene> scene = load_shot_scene(g, a.shot, a.ocio_config);
     if (!scene) return report(scene.error());
     scene_notes(g, *scene);
     Motion motion;
@@ -519,6 +519,7 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
 
 void add_render_command(CLI::App& app, GlobalOptions& g) {
     auto* cmd = app.add_subcommand("render", "render the shot under a motion into multi-part OpenEXR plates");
+    add_set_option(cmd, g);
     auto a = std::make_shared<RenderArgs>();
     cmd->add_option("shot", a->shot, "the shot file (*.shot.json)")->required();
     cmd->add_option("--motion", a->motion, "motion file (*.motion.json) from dyntex bake");
@@ -592,6 +593,7 @@ void add_render_command(CLI::App& app, GlobalOptions& g) {
     cmd->add_option("--ocio-config", a->ocio_config, "OpenColorIO config (default: the shot's, $OCIO, then dyntex's own)");
     // Some 30 options: --help lists them by what they are about.
     const std::vector<std::pair<const char*, std::vector<const char*>>> groups = {
+        {"Shot", {"--set"}},
         {"Frames", {"--motion", "--rest", "--frames", "--output", "--skip-existing", "--dry-run", "--memory-limit"}},
         {"Plates", {"--half", "--float", "--compression", "--dwa-level", "--aces-container", "--single-part",
                     "--no-motion-vectors", "--layer-vectors", "--cryptomatte", "--cryptomatte-ranks", "--metadata",

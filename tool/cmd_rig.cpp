@@ -26,7 +26,7 @@ struct RigArgs {
 };
 
 int run_rig(const RigArgs& a, const GlobalOptions& g) {
-    auto shot = load_shot(a.shot);
+    auto shot = load_shot_with_set(g, a.shot);
     if (!shot) return report(shot.error());
     auto cc = ColourConfig::load(shot->ocio_config);
     if (!cc) return report(cc.error());
@@ -108,6 +108,7 @@ int run_rig(const RigArgs& a, const GlobalOptions& g) {
 void add_rig_command(CLI::App& app, GlobalOptions& g) {
     auto a = std::make_shared<RigArgs>();
     auto* cmd = app.add_subcommand("rig", "build the image regions of a shot's rig (or a rig from its layers with --auto) and report them");
+    add_set_option(cmd, g);
     cmd->add_option("shot", a->shot, "X.shot.json")->required();
     cmd->add_flag("--auto", a->automatic, "build the skeleton from the layers by thinning");
     cmd->add_option("-o,--output", a->output, "write the rig to this X.rig.json");

@@ -59,7 +59,7 @@ int run_shot(const RunArgs& a, const GlobalOptions& g) {
     Profile profile(g);
     ShotScene scene;
     if (Status s = profile.stage("load", [&]() -> Status {
-            auto loaded = load_shot_scene(a.shot, a.ocio_config);
+            auto loaded = load_shot_scene(g, a.shot, a.ocio_config);
             if (!loaded) return loaded.error();
             scene = std::move(loaded.value());
             scene_notes(g, scene);
@@ -131,6 +131,7 @@ int run_shot(const RunArgs& a, const GlobalOptions& g) {
 
 void add_run_command(CLI::App& app, GlobalOptions& g) {
     auto* cmd = app.add_subcommand("run", "the whole job from one shot file: bake, motion file, EXR plates, glTF and USD");
+    add_set_option(cmd, g);
     auto a = std::make_shared<RunArgs>();
     cmd->add_option("shot", a->shot, "the shot file (*.shot.json)")->required();
     cmd->add_option("--output-dir", a->output_dir, "folder for every output (default: the shot's outputs.directory)");

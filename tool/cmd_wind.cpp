@@ -39,6 +39,7 @@ void add_wind_command(CLI::App& app, GlobalOptions& g) {
     };
     auto args = std::make_shared<Args>();
     auto* cmd = app.add_subcommand("wind", "print the shot's wind velocity (m/s, image axes, y down) at points and times");
+    add_set_option(cmd, g);
     cmd->add_option("shot", args->shot, "the *.shot.json")->required();
     cmd->add_option("--points", args->points, "points in pixels: \"x1,y1;x2,y2;...\"")->required();
     auto* times = cmd->add_option("--times", args->times, "times in seconds: t1,t2,...");
@@ -46,12 +47,11 @@ void add_wind_command(CLI::App& app, GlobalOptions& g) {
     times->excludes(frames);
     cmd->add_flag("--csv", args->csv, "CSV (t,x,y,u,v; with --frames frame,t,x,y,u,v) instead of JSON");
     cmd->callback([args, &g] {
-        (void)g;
         auto pts = parse_points(args->points);
         if (!pts) return void(exit_status() = report(pts.error()));
         if (args->times.empty() && args->frames.empty())
             return void(exit_status() = report(usage("", "give --times or --frames")));
-        auto shot = load_shot(args->shot);
+        auto shot = load_shot_with_set(g, args->shot);
         if (!shot) return void(exit_status() = report(shot.error()));
         // With --frames, each row also says its frame: t = (f - start_frame) / fps.
         std::vector<long> frame_numbers;

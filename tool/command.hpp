@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "dyntex/core/shot.hpp"
 #include "dyntex/core/status.hpp"
 #include "dyntex/rig/regions.hpp"
 
@@ -15,6 +16,8 @@ struct GlobalOptions {
     bool quiet = false;
     int threads = 0;  ///< 0 = all cores
     bool stats = false;
+    /// --set POINTER=VALUE: changes to the shot file, in the order given (ShotOverride).
+    std::vector<std::string> set;
 };
 
 /// Set by a subcommand's callback: the process exit status.
@@ -62,6 +65,11 @@ Result<std::vector<long>> parse_frame_list(const std::string& text, const std::s
 /// Frames as parse_frame_list reads them back, in their order: runs of one step as "a-b" (step 1)
 /// or "a-bxN", others one by one ("1001-1010,1020,1030-1050x2"; "" for none).
 std::string frame_list_text(const std::vector<int>& frames);
+
+/// Adds `--set POINTER=VALUE` (repeatable) to a subcommand that reads a shot, into g.set.
+void add_set_option(CLI::App* cmd, GlobalOptions& g);
+/// The shot at `path` with the command line's --set changes (load_shot with g.set).
+Result<ShotData> load_shot_with_set(const GlobalOptions& g, const std::string& path);
 
 /// Info line to stderr unless --quiet.
 void info(const GlobalOptions& g, const std::string& line);

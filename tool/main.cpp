@@ -18,6 +18,7 @@
 #include "command.hpp"
 #include "dyntex/core/shot.hpp"
 #include "dyntex/formats/atomic_file.hpp"
+#include "dyntex/formats/shot_json.hpp"
 
 namespace dyntex::tool {
 
@@ -163,6 +164,30 @@ void crossing_notes(const GlobalOptions& g, const std::vector<LayerRegionReport>
                     " of its paint; each crossing goes to one of them and the other has no paint there, so they "
                     "tear apart when they move: put overlapping parts on separate layers");
     }
+}
+
+void add_set_option(CLI::App* cmd, GlobalOptions& g) {
+    cmd->add_option("--set", g.set,
+                    "POINTER=VALUE: a value of the shot file changed for this command only (repeatable, in order), "
+                    "e.g. --set /wind/seed=2 --set /name=bamboo_s2; VALUE is JSON, or else text")
+        ->allow_extra_args(false)  // one POINTER=VALUE an occurrence, never the shot after it
+        ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll)
+        ->check(CLI::Validator(
+            [](std::string& text) -> std::string {
+                Result<ShotOverride> o = parse_shot_override(text);
+                return o ? std::string() : o.error().message;
+            },
+            "POINTER=VALUE"));
+}
+
+Result<ShotData> load_shot_with_set(const GlobalOptions& g, const std::string& path) {
+    std::vector<ShotOverride> set;
+    for (const std::string& text : g.set) {
+        Result<ShotOverride> o = parse_shot_override(text);
+        if (!o) return o.error();
+        set.push_back(std::move(o.value()));
+    }
+    return load_shot(path, set);
 }
 
 Progress::Progress(const GlobalOptions& g, std::string label, long total)

@@ -109,8 +109,8 @@ Status check_shot_previews(const ShotData& s, const ColourConfig& cc) {
     return {};
 }
 
-Result<ShotScene> load_shot_scene(const std::string& shot_path, const std::string& ocio_override) {
-    Result<ShotData> shot = load_shot(shot_path);
+Result<ShotScene> load_shot_scene(const GlobalOptions& g, const std::string& shot_path, const std::string& ocio_override) {
+    Result<ShotData> shot = load_shot_with_set(g, shot_path);
     if (!shot) return shot.error();
     ShotScene scene;
     scene.shot = std::move(shot.value());

@@ -15,6 +15,8 @@
 
 namespace dyntex::tool {
 
+struct GlobalOptions;
+
 struct ShotScene {
     ShotData shot;
     ColourConfig colour;
@@ -54,7 +56,8 @@ Status check_shot_previews(const ShotData& shot, const ColourConfig& cc);
 /// Loads the shot, its OCIO config (`ocio_override`, else the shot's colour.ocio_config, else
 /// $OCIO, else dyntex's own), checks that the working and output spaces exist in it, reads the
 /// layer stack, checks that every layer the rig names is in it, and builds the card meshes.
-Result<ShotScene> load_shot_scene(const std::string& shot_path, const std::string& ocio_override = "");
+/// The shot is read with the command line's --set changes (g.set).
+Result<ShotScene> load_shot_scene(const GlobalOptions& g, const std::string& shot_path, const std::string& ocio_override = "");
 
 /// Reads a motion file (read_motion) and checks that it drives this rig (motion_fits_rig): a
 /// motion baked for another shot, or before the rig changed, is an error naming the motion file.

@@ -223,3 +223,146 @@ TEST_F(ShotFile, RigFileRoundTrips) {
     EXPECT_EQ(rig->bone_order, shot->rig.bone_order);
     EXPECT_EQ(rig->groups[0].representative_bone, shot->rig.groups[0].representative_bone);
 }
+
+// --set POINTER=VALUE (the tool's shot overrides): the value means what it would mean in the file.
+TEST_F(ShotFile, SetChangesAValueAsTheFileWould) {
+    std::ofstream(dir / "other.psd") << "not read by the loader";
+    std::vector<dyntex::ShotOverride> set;
+    for (const char* t : {"/wind/mean_speed=3.5", "/name=sh020", "/loop/fps=24", "/outputs/overscan=16",
+                          "/layers/psd=other.psd", "/wind/harmonics/0/amplitude=0.25"}) {
+        auto o = dyntex::parse_shot_override(t);
+        ASSERT_TRUE(o) << o.error().to_string();
+        set.push_back(*o);
+    }
+    EXPECT_EQ(set[1].value, json("sh020"));  // not JSON: the text itself
+    EXPECT_EQ(set[0].value, json(3.5));
+    auto shot = dyntex::load_shot(write(good()), set);
+    ASSERT_TRUE(shot) << shot.error().to_string();
+
+    json edited = good();
+    edited["wind"]["mean_speed"] = 3.5;
+    edited["name"] = "sh020";
+    edited["loop"]["fps"] = 24;
+    edited["outputs"] = {{"overscan", 16}};
+    edited["layers"]["psd"] = "other.psd";
+    edited["wind"]["harmonics"][0]["amplitude"] = 0.25;
+    auto file = dyntex::load_shot(write(edited, "edited.shot.json"));
+    ASSERT_TRUE(file) << file.error().to_string();
+    EXPECT_EQ(shot->name, "sh020");
+    EXPECT_EQ(shot->name, file->name);
+    EXPECT_EQ(shot->wind.mean_speed, file->wind.mean_speed);
+    EXPECT_EQ(shot->wind.mean_speed, 3.5);
+    ASSERT_EQ(shot->wind.harmonics.size(), 1u);
+    EXPECT_EQ(shot->wind.harmonics[0].amplitude, 0.25);
+    EXPECT_EQ(shot->fps, 24);
+    EXPECT_EQ(shot->outputs.overscan, 16);
+    EXPECT_EQ(shot->outputs.overscan, file->outputs.overscan);
+    EXPECT_EQ(shot->layers_path, (dir / "other.psd").lexically_normal().string());  // beside the shot, as in the file
+    EXPECT_EQ(shot->outputs.directory, file->outputs.directory);
+    EXPECT_EQ(shot->overrides, (std::vector<std::string>{"/wind/mean_speed=3.5", "/name=sh020", "/loop/fps=24",
+                                                          "/outputs/overscan=16", "/layers/psd=other.psd",
+                                                          "/wind/harmonics/0/amplitude=0.25"}));
+    EXPECT_TRUE(file->overrides.empty());
+    // In order: the last of two wins.
+    auto twice = dyntex::load_shot(write(good()), {*dyntex::parse_shot_override("/loop/fps=30"),
+                                                   *dyntex::parse_shot_override("/loop/fps=50")});
+    ASSERT_TRUE(twice) << twice.error().to_string();
+    EXPECT_EQ(twice->fps, 50);
+}
+
+TEST_F(ShotFile, SetProblemsNameTheSetAndAreUsageErrors) {
+    const std::string path = write(good());
+    auto load = [&](const std::string& t) {
+        auto o = dyntex::parse_shot_override(t);
+        EXPECT_TRUE(o) << t;
+        return dyntex::load_shot(path, {*o});
+    };
+    // A value the schema refuses.
+    auto r = load("/loop/fps=-3");
+    ASSERT_FALSE(r);
+    EXPECT_EQ(r.error().file, path);
+    EXPECT_EQ(r.error().where, "/loop/fps");
+    EXPECT_NE(r.error().message.find("(as set by --set /loop/fps=-3)"), std::string::npos) << r.error().message;
+    EXPECT_EQ(r.error().exit_code, 2);
+    // A misspelt key: the object the --set added, with the schema's suggestion.
+    r = load("/wnid/seed=2");
+    ASSERT_FALSE(r);
+    EXPECT_EQ(r.error().where, "/wnid");
+    EXPECT_NE(r.error().message.find("did you mean 'wind'"), std::string::npos) << r.error().message;
+    EXPECT_NE(r.error().message.find("--set /wnid/seed=2"), std::string::npos) << r.error().message;
+    EXPECT_EQ(r.error().exit_code, 2);
+    // Inside a string: nothing to set.
+    r = load("/name/x=1");
+    ASSERT_FALSE(r);
+    EXPECT_EQ(r.error().where, "/name");
+    EXPECT_NE(r.error().message.find("string"), std::string::npos) << r.error().message;
+    EXPECT_EQ(r.error().exit_code, 2);
+    // An array's item by name.
+    r = load("/rig/bones/first/name=z");
+    ASSERT_FALSE(r);
+    EXPECT_EQ(r.error().where, "/rig/bones");
+    EXPECT_NE(r.error().message.find("index"), std::string::npos) << r.error().message;
+    EXPECT_EQ(r.error().exit_code, 2);
+
+    // Malformed: a usage error naming the option.
+    for (const char* bad : {"wind/seed=2", "/wind/seed", "/a~2=1", "=3"}) {
+        auto o = dyntex::parse_shot_override(bad, "--set");
+        ASSERT_FALSE(o) << bad;
+        EXPECT_EQ(o.error().where, "--set");
+        EXPECT_EQ(o.error().exit_code, 2);
+        EXPECT_NE(o.error().message.find(bad), std::string::npos) << o.error().message;
+    }
+
+    // A problem elsewhere in the file stays the file's.
+    json j = good();
+    j["loop"]["fps"] = -1;
+    auto elsewhere = dyntex::load_shot(write(j, "bad.shot.json"), {*dyntex::parse_shot_override("/name=ok")});
+    ASSERT_FALSE(elsewhere);
+    EXPECT_EQ(elsewhere.error().where, "/loop/fps");
+    EXPECT_EQ(elsewhere.error().message.find("--set"), std::string::npos) << elsewhere.error().message;
+    EXPECT_EQ(elsewhere.error().exit_code, 1);
+}
+
+// Under /rig, a shot's rig file: the values of that file change (it stays as it is on disk); an
+// array's item may be named by its "name".
+TEST_F(ShotFile, SetReachesTheRigFileAndNamedItems) {
+    json j = good();
+    std::ofstream(dir / "t.rig.json") << j["rig"].dump(2);
+    const std::string rig_path = (dir / "t.rig.json").string();
+    j["rig"] = "t.rig.json";
+    const std::string path = write(j);
+    auto set = [](std::initializer_list<const char*> texts) {
+        std::vector<dyntex::ShotOverride> out;
+        for (const char* t : texts) out.push_back(*dyntex::parse_shot_override(t));
+        return out;
+    };
+    auto shot = dyntex::load_shot(path, set({"/rig/groups/g/A0=0.125", "/rig/groups/0/f0=2.5", "/wind/mean_speed=4"}));
+    ASSERT_TRUE(shot) << shot.error().to_string();
+    ASSERT_EQ(shot->rig.groups.size(), 1u);
+    EXPECT_EQ(shot->rig.groups[0].A0, 0.125);
+    EXPECT_EQ(shot->rig.groups[0].f0_hz, 2.5);
+    EXPECT_EQ(shot->wind.mean_speed, 4);
+    auto on_disk = dyntex::load_rig(rig_path);
+    ASSERT_TRUE(on_disk) << on_disk.error().to_string();
+    EXPECT_EQ(on_disk->groups[0].A0, 0.05);
+
+    // The rig file's problem, at its own pointer, blamed on the --set.
+    auto bad = dyntex::load_shot(path, set({"/rig/groups/g/A0=-1"}));
+    ASSERT_FALSE(bad);
+    EXPECT_EQ(bad.error().file, rig_path);
+    EXPECT_EQ(bad.error().where, "/groups/0/A0");
+    EXPECT_NE(bad.error().message.find("(as set by --set /rig/groups/g/A0=-1)"), std::string::npos) << bad.error().message;
+    EXPECT_EQ(bad.error().exit_code, 2);
+    // A name no item has: the names there are.
+    bad = dyntex::load_shot(path, set({"/rig/groups/leaves/A0=0.1"}));
+    ASSERT_FALSE(bad);
+    EXPECT_EQ(bad.error().file, rig_path);
+    EXPECT_EQ(bad.error().where, "/groups");
+    EXPECT_NE(bad.error().message.find("by name: g"), std::string::npos) << bad.error().message;
+    EXPECT_EQ(bad.error().exit_code, 2);
+
+    // An inline rig is the shot's own: named items there too.
+    auto inline_rig = dyntex::load_shot(write(good(), "inline.shot.json"), set({"/rig/groups/g/tau0=3", "/rig/bones/b/layer=stem"}));
+    ASSERT_TRUE(inline_rig) << inline_rig.error().to_string();
+    EXPECT_EQ(inline_rig->rig.groups[0].tau0_s, 3);
+}

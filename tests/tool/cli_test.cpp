@@ -383,6 +383,80 @@ TEST_F(Cli, BakeLinesShowReadableFigures) {
     EXPECT_NE(grass.output.find("x smaller than per-frame node positions"), std::string::npos) << grass.output;
 }
 
+// --set POINTER=VALUE changes the shot for one command, as an edited copy of the file would (a
+// wedge of wind seeds without a shot file each), and the motion says what the command line set.
+TEST_F(Cli, SetChangesTheShotForOneCommand) {
+    const std::string grass = example_path("grass", "grass.shot.json");
+    auto read = [&](const std::string& name) {
+        std::ifstream in(dir / name, std::ios::binary);
+        return std::string(std::istreambuf_iterator<char>(in), {});
+    };
+    CommandResult r = run_tool("-q bake " + grass + " --set /wind/seed=2 -o set.motion.json", dir);
+    ASSERT_EQ(r.status, 0) << r.output;
+    nlohmann::json shot = example_shot("grass", "grass.shot.json");
+    shot["wind"]["seed"] = 2;
+    std::ofstream(dir / "seed2.shot.json") << shot.dump(2);
+    r = run_tool("-q bake seed2.shot.json -o file.motion.json", dir);
+    ASSERT_EQ(r.status, 0) << r.output;
+    r = run_tool("-q bake " + grass + " -o seed1.motion.json", dir);
+    ASSERT_EQ(r.status, 0) << r.output;
+    // The same motion, byte for byte, as the edited file's; another than seed 1's.
+    EXPECT_EQ(read("set.motion.json.bin"), read("file.motion.json.bin"));
+    EXPECT_NE(read("set.motion.json.bin"), read("seed1.motion.json.bin"));
+    nlohmann::json a = nlohmann::json::parse(read("set.motion.json")), b = nlohmann::json::parse(read("file.motion.json"));
+    EXPECT_EQ(a["info"]["set"], nlohmann::json::array({"/wind/seed=2"}));
+    EXPECT_FALSE(b["info"].contains("set"));
+    // The rest alike but the sidecar's name and the JSON's own size in the compression figures.
+    for (nlohmann::json* m : {&a, &b}) {
+        (*m)["info"].erase("set");
+        (*m)["packed"].erase("file");
+        m->erase("compression");
+        m->erase("compression_ratio");
+    }
+    EXPECT_EQ(a, b);
+
+    // Under /rig: the shot's rig file, its group by name. The beams are linear, so half the group's
+    // amplitude is half the sway, and the same motion as an edited copy of the rig file gives.
+    r = run_tool("-q bake " + grass + " --set /rig/groups/blade/A0=0.04 -o half.motion.json", dir);
+    ASSERT_EQ(r.status, 0) << r.output;
+    nlohmann::json rig = example_json("grass", "grass.rig.json");
+    ASSERT_EQ(rig["groups"][0]["name"], "blade");
+    ASSERT_EQ(rig["groups"][0]["A0"], 0.08);
+    rig["groups"][0]["A0"] = 0.04;
+    std::ofstream(dir / "half.rig.json") << rig.dump(1);
+    shot = example_shot("grass", "grass.shot.json");
+    shot["rig"] = "half.rig.json";
+    std::ofstream(dir / "half.shot.json") << shot.dump(2);
+    r = run_tool("-q bake half.shot.json -o half_file.motion.json", dir);
+    ASSERT_EQ(r.status, 0) << r.output;
+    EXPECT_EQ(read("half.motion.json.bin"), read("half_file.motion.json.bin"));
+    const double full = nlohmann::json::parse(read("seed1.motion.json"))["info"]["max_tip_sway"].get<double>();
+    const double half = nlohmann::json::parse(read("half.motion.json"))["info"]["max_tip_sway"].get<double>();
+    EXPECT_NEAR(half / full, 0.5, 1e-6) << half << " vs " << full;
+
+    // inspect shows the changed shot: the name is in every output name.
+    r = run_tool("inspect --no-layers --json " + grass + " --set /name=grass_s2 --set /loop/period=5", dir);
+    ASSERT_EQ(r.status, 0) << r.output;
+    const nlohmann::json info = nlohmann::json::parse(r.output);
+    EXPECT_EQ(info["name"], "grass_s2");
+    EXPECT_EQ(info["outputs"]["plates"], "plates/grass_s2.####.exr");
+    EXPECT_EQ(info["loop"]["frames"], 120);
+    EXPECT_EQ(info["set"], nlohmann::json::array({"/name=grass_s2", "/loop/period=5"}));
+
+    // A value the shot cannot take is the command line's error, naming the --set; nothing written.
+    const auto before = listing();
+    r = run_tool("bake " + grass + " --set /wind/mean_speed=-1 -o bad.motion.json", dir);
+    EXPECT_EQ(r.status, 2) << r.output;
+    EXPECT_NE(r.output.find("/wind/mean_speed"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("(as set by --set /wind/mean_speed=-1)"), std::string::npos) << r.output;
+    r = run_tool("bake " + grass + " --set wind.seed=2 -o bad.motion.json", dir);
+    EXPECT_EQ(r.status, 2) << r.output;
+    EXPECT_NE(r.output.find("not a JSON pointer"), std::string::npos) << r.output;
+    EXPECT_EQ(listing(), before);
+    // Only where a shot file is read.
+    EXPECT_EQ(run_tool("init x.psd -o x.shot.json --set /name=x", dir).status, 2);
+}
+
 // A walk's length follows its path and speed, not loop.period: inspect plans the walk and says
 // how long it is and how many plates it makes, the same as the bake (it printed the 10 s loop).
 // A looping cycle on too short a path says how long a path it needs.

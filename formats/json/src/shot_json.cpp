@@ -343,12 +343,6 @@ json rig_to_json(const RigData& rig) {
 
 Status write_rig(const std::string& path, const RigData& rig) { return write_file_atomic(path, rig_to_json(rig).dump(1) + "\n"); }
 
-Result<RigData> load_rig(const std::string& path) {
-    auto doc = read_json_file(path);
-    if (!doc) return doc.error();
-    if (Status s = validate_against_schema(*doc, "rig", path); !s) return s.error();
-    return rig_from_json(*doc, path, "");
-}
 
 namespace {
 
@@ -401,14 +395,185 @@ std::string expand_output_name(const std::string& pattern, const ShotData& shot)
     return out;
 }
 
-Result<ShotData> load_shot(const std::string& path) {
-    auto doc_r = read_json_file(path);
-    if (!doc_r) return doc_r.error();
-    const json& doc = *doc_r;
+Result<ShotOverride> parse_shot_override(const std::string& text, const std::string& option) {
+    const std::size_t eq = text.find('=');
+    const std::string form = "takes POINTER=VALUE, a JSON pointer into the shot and its new value (/wind/seed=2)";
+    if (eq == std::string::npos) return Error{"", option, "'" + text + "' has no '=': " + form, 2};
+    ShotOverride o;
+    o.text = text;
+    o.pointer = text.substr(0, eq);
+    if (o.pointer.empty() || o.pointer[0] != '/')
+        return Error{"", option, "'" + text + "': '" + o.pointer + "' is not a JSON pointer (it starts with '/'): " + form, 2};
+    try {
+        (void)json::json_pointer(o.pointer);
+    } catch (const json::exception&) {
+        return Error{"", option, "'" + text + "': '" + o.pointer + "' is not a JSON pointer ('~' is written ~0, '/' in a name ~1)", 2};
+    }
+    const std::string value = text.substr(eq + 1);
+    // JSON when it parses as JSON, else the text itself: /name=sh020 and /name="sh020" are alike.
+    o.value = json::parse(value, nullptr, false);
+    if (o.value.is_discarded()) o.value = value;
+    return o;
+}
+
+namespace {
+
+// One --set as it applies to one file: its pointer in that file (under /rig for a rig file the
+// shot names, without the /rig), array items named by index.
+struct FileSet {
+    std::string pointer;
+    const ShotOverride* set;
+};
+
+// Splits an RFC 6901 pointer into its unescaped tokens, and back.
+std::vector<std::string> pointer_tokens(const std::string& pointer) {
+    std::vector<std::string> out;
+    for (json::json_pointer p(pointer); !p.empty(); p = p.parent_pointer()) out.insert(out.begin(), p.back());
+    return out;
+}
+std::string pointer_of(const std::vector<std::string>& tokens) {
+    std::string out;
+    for (const std::string& t : tokens) out += "/" + pointer_escape(t);
+    return out;
+}
+
+// Applies one --set to a document: the value at `pointer`, replaced or added with any objects on
+// its way. An array's item may be named by its "name" (/rig/groups/leaf/A0), as `inspect` lists
+// them; `applied` is the pointer with such names as indices.
+Status apply_set(json& doc, const std::string& pointer, const ShotOverride& o, const std::string& file, std::string& applied) {
+    std::vector<std::string> tokens = pointer_tokens(pointer);
+    const json* node = &doc;
+    std::vector<std::string> on_way;  // the tokens walked so far
+    for (std::string& t : tokens) {
+        const std::string here = on_way.empty() ? "/" : pointer_of(on_way);
+        if (node->is_array()) {
+            const bool index = t == "-" || (!t.empty() && t.find_first_not_of("0123456789") == std::string::npos &&
+                                            (t.size() == 1 || t[0] != '0'));
+            if (!index) {
+                std::vector<std::string> names;
+                std::size_t found = node->size();
+                for (std::size_t i = 0; i < node->size(); ++i)
+                    if (const json& item = (*node)[i]; item.is_object() && item.contains("name") && item["name"].is_string()) {
+                        names.push_back(item["name"].get<std::string>());
+                        if (names.back() == t && found == node->size()) found = i;
+                    }
+                if (found == node->size()) {
+                    const std::string near = closest_match(t, names);
+                    std::string list;
+                    for (std::size_t i = 0; i < names.size() && i < 12; ++i) list += (i ? ", " : "") + names[i];
+                    if (names.size() > 12) list += ", ...";
+                    return Error{file, here,
+                                 "is an array, and --set " + o.text + " names an item '" + t + "' it does not have" +
+                                     (near.empty() ? "" : " (did you mean '" + near + "'?)") + " (" +
+                                     (names.empty() ? "its items are named by index, from 0"
+                                                    : "items are named by index, from 0, or by name: " + list) +
+                                     ")",
+                                 2};
+                }
+                t = std::to_string(found);
+            }
+        } else if (!node->is_object()) {
+            return Error{file, here,
+                         std::string(node->is_number_integer() ? "is an " : "is a ") + type_name(*node) + ", so --set " +
+                             o.text + " cannot set a value inside it",
+                         2};
+        }
+        on_way.push_back(t);
+        if (&t == &tokens.back()) break;
+        const json::json_pointer next(pointer_of(on_way));
+        if (!doc.contains(next)) break;  // objects from here on are added
+        node = &doc.at(next);
+    }
+    applied = pointer_of(tokens);
+    try {
+        doc[json::json_pointer(applied)] = o.value;
+    } catch (const json::exception& e) {
+        return Error{file, pointer_of(on_way), "--set " + o.text + " cannot be applied: " + e.what(), 2};
+    }
+    return {};
+}
+
+// True when pointer `at` is `p` or lies under it.
+bool at_or_under(const std::string& at, const std::string& p) {
+    return at == p || (at.size() > p.size() && at.compare(0, p.size(), p) == 0 && at[p.size()] == '/');
+}
+
+// A problem with a value the command line set (or with an object it added on the way to one: a
+// misspelt key) is the command line's: a usage error naming the last --set of it. `original` is
+// the file's document before the sets.
+Error blame_set(Error e, const std::vector<FileSet>& sets, const json& original, const std::string& file) {
+    if (e.file != file) return e;
+    auto added = [&](const std::string& where) {
+        try {
+            return !original.contains(json::json_pointer(where));
+        } catch (const json::exception&) {
+            return false;
+        }
+    };
+    for (auto s = sets.rbegin(); s != sets.rend(); ++s)
+        if (at_or_under(e.where, s->pointer) || (at_or_under(s->pointer, e.where) && added(e.where))) {
+            e.message += " (as set by --set " + s->set->text + ")";
+            e.exit_code = 2;
+            break;
+        }
+    return e;
+}
+
+// load_rig() with the --set values under the shot's /rig applied to the rig file.
+Result<RigData> load_rig_set(const std::string& path, const std::vector<const ShotOverride*>& sets) {
+    auto doc = read_json_file(path);
+    if (!doc) return doc.error();
+    const json original = sets.empty() ? json() : *doc;
+    std::vector<FileSet> applied;
+    for (const ShotOverride* o : sets) {
+        FileSet f{{}, o};
+        if (Status st = apply_set(*doc, o->pointer.substr(4), *o, path, f.pointer); !st) return st.error();
+        applied.push_back(f);
+    }
+    if (Status st = validate_against_schema(*doc, "rig", path); !st) return blame_set(st.error(), applied, original, path);
+    Result<RigData> rig = rig_from_json(*doc, path, "");
+    if (!rig) return blame_set(rig.error(), applied, original, path);
+    return rig;
+}
+
+Result<ShotData> load_shot_doc(const std::string& path, json& doc, const std::vector<ShotOverride>& overrides,
+                               const std::vector<const ShotOverride*>& rig_sets);
+
+}  // namespace
+
+Result<RigData> load_rig(const std::string& path) { return load_rig_set(path, {}); }
+
+Result<ShotData> load_shot(const std::string& path, const std::vector<ShotOverride>& overrides) {
+    auto doc = read_json_file(path);
+    if (!doc) return doc.error();
+    const json original = overrides.empty() ? json() : *doc;
+    // In order; those under /rig while the shot names a rig file change that file's values.
+    std::vector<FileSet> applied;
+    std::vector<const ShotOverride*> rig_sets;
+    for (const ShotOverride& o : overrides) {
+        if (at_or_under(o.pointer, "/rig") && o.pointer != "/rig" && doc->contains("rig") && (*doc)["rig"].is_string()) {
+            rig_sets.push_back(&o);
+            continue;
+        }
+        FileSet f{{}, &o};
+        if (Status st = apply_set(*doc, o.pointer, o, path, f.pointer); !st) return st.error();
+        applied.push_back(f);
+    }
+    Result<ShotData> shot = load_shot_doc(path, *doc, overrides, rig_sets);
+    if (!shot) return blame_set(shot.error(), applied, original, path);
+    return shot;
+}
+
+namespace {
+
+Result<ShotData> load_shot_doc(const std::string& path, json& doc_in, const std::vector<ShotOverride>& overrides,
+                               const std::vector<const ShotOverride*>& rig_sets) {
+    const json& doc = doc_in;
     if (Status s = validate_against_schema(doc, "shot", path); !s) return s.error();
 
     ShotData shot;
     shot.shot_file = path;
+    for (const ShotOverride& o : overrides) shot.overrides.push_back(o.text);
     const fs::path dir = fs::absolute(fs::path(path)).parent_path();
     auto resolve = [&](const std::string& p) { return (dir / p).lexically_normal().string(); };
     std::string stem = fs::path(path).filename().string();
@@ -442,7 +607,7 @@ Result<ShotData> load_shot(const std::string& path) {
     if (doc["rig"].is_string()) {
         shot.rig_path = resolve(doc["rig"].get<std::string>());
         if (Status s = require_file(path, "/rig", shot.rig_path); !s) return s.error();
-        auto rig = load_rig(shot.rig_path);
+        auto rig = load_rig_set(shot.rig_path, rig_sets);
         if (!rig) return rig.error();
         shot.rig = std::move(*rig);
     } else {
@@ -548,5 +713,7 @@ Result<ShotData> load_shot(const std::string& path) {
     }
     return shot;
 }
+
+}  // namespace
 
 }  // namespace dyntex

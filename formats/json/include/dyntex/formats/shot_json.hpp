@@ -10,9 +10,26 @@
 
 namespace dyntex {
 
-/// Loads a *.shot.json: validates it, resolves its paths against its folder, loads its rig
-/// (inline or a *.rig.json it names) and checks that the files it names exist.
-Result<ShotData> load_shot(const std::string& path);
+/// One value of a shot file changed from the command line (`--set /wind/seed=2`), for wedges
+/// and farm variants without a copy of the shot: the JSON value at `pointer` (RFC 6901) is
+/// replaced, or added with any objects on its way, before the shot is validated, so it means
+/// what it would mean in the file (a path is relative to the shot's folder). Under /rig, when
+/// the shot names a rig file, it changes that file's values (/rig/groups/0/A0). An array's item
+/// may also be named by its "name" (/rig/groups/leaf/A0).
+struct ShotOverride {
+    std::string pointer;   ///< "/wind/seed"
+    nlohmann::json value;  ///< the text after '=' as JSON ("2", "true", "[1, 2]"), else that text as a string
+    std::string text;      ///< "/wind/seed=2", as given
+};
+
+/// Reads "POINTER=VALUE"; a usage error (exit 2) at `option` when it is not one.
+Result<ShotOverride> parse_shot_override(const std::string& text, const std::string& option = "--set");
+
+/// Loads a *.shot.json: applies `overrides` in order, validates it, resolves its paths against
+/// its folder, loads its rig (inline or a *.rig.json it names) and checks that the files it
+/// names exist. An error at or under an overridden value says which --set made it, and is a
+/// usage error (exit 2).
+Result<ShotData> load_shot(const std::string& path, const std::vector<ShotOverride>& overrides = {});
 
 /// Loads and validates a *.rig.json on its own.
 Result<RigData> load_rig(const std::string& path);

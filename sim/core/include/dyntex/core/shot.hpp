@@ -26,6 +26,8 @@ struct Background {
 
 struct ShotData {
     std::string shot_file;         ///< the file this came from
+    /// The command line's changes to it (`--set /wind/seed=2`), as given, in order.
+    std::vector<std::string> overrides;
     std::string name;
     LayerSource layer_source = LayerSource::Psd;
     std::string layers_path;
