@@ -168,8 +168,9 @@ void crossing_notes(const GlobalOptions& g, const std::vector<LayerRegionReport>
 
 void add_set_option(CLI::App* cmd, GlobalOptions& g) {
     cmd->add_option("--set", g.set,
-                    "POINTER=VALUE: a value of the shot file changed for this command only (repeatable, in order), "
-                    "e.g. --set /wind/seed=2 --set /name=bamboo_s2; VALUE is JSON, or else text")
+                    "POINTER=VALUE: a value of the shot file (under /rig, of the rig file it names) changed for this "
+                    "command only (repeatable, in order), e.g. --set /wind/seed=2 --set /rig/groups/leaf/A0=0.05; "
+                    "VALUE is JSON, or else text")
         ->allow_extra_args(false)  // one POINTER=VALUE an occurrence, never the shot after it
         ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll)
         ->check(CLI::Validator(
