@@ -83,6 +83,7 @@ void crossing_notes(const GlobalOptions& g, const std::vector<LayerRegionReport>
 // One function per subcommand file (tool/cmd_<name>.cpp).
 void add_run_command(CLI::App& app, GlobalOptions& g);
 void add_inspect_command(CLI::App& app, GlobalOptions& g);
+void add_check_command(CLI::App& app, GlobalOptions& g);
 void add_rig_command(CLI::App& app, GlobalOptions& g);
 void add_init_command(CLI::App& app, GlobalOptions& g);
 void add_bake_command(CLI::App& app, GlobalOptions& g);

@@ -277,6 +277,7 @@ int main(int argc, char** argv) {
     app.add_flag("--stats", g.stats, "print the time of each stage");
     add_run_command(app, g);
     add_inspect_command(app, g);
+    add_check_command(app, g);
     add_init_command(app, g);
     add_rig_command(app, g);
     add_bake_command(app, g);

@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <regex>
 #include <sys/wait.h>
 
@@ -455,6 +456,59 @@ TEST_F(Cli, SetChangesTheShotForOneCommand) {
     EXPECT_EQ(listing(), before);
     // Only where a shot file is read.
     EXPECT_EQ(run_tool("init x.psd -o x.shot.json --set /name=x", dir).status, 2);
+}
+
+// dyntex check: a sequence's missing, damaged, renamed and foreign plates, each named by frame.
+TEST_F(Cli, CheckFindsWhatASequenceLacks) {
+    const std::string grass = example_path("grass", "grass.shot.json");
+    ASSERT_EQ(run_tool("-q bake " + grass + " -o m.motion.json", dir).status, 0);
+    CommandResult r = run_tool("-q render " + grass + " --motion m.motion.json --frames 1001-1005 -o C/g.####.exr", dir);
+    ASSERT_EQ(r.status, 0) << r.output;
+    r = run_tool("check 'C/g.####.exr'", dir);
+    EXPECT_EQ(r.status, 0) << r.output;
+    EXPECT_NE(r.output.find("5 frames (1001-1005), 5 present"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("all 5 plates present, complete and readable, of one render and one layout"), std::string::npos) << r.output;
+
+    fs::remove(dir / "C/g.1002.exr");
+    fs::resize_file(dir / "C/g.1003.exr", fs::file_size(dir / "C/g.1003.exr") / 2);  // a copy cut short
+    fs::copy_file(dir / "C/g.1001.exr", dir / "C/g.1004.exr", fs::copy_options::overwrite_existing);
+    // A plate of another bake (another render) and one of another codec.
+    ASSERT_EQ(run_tool("-q bake " + grass + " --set /wind/seed=2 -o m2.motion.json", dir).status, 0);
+    ASSERT_EQ(run_tool("-q render " + grass + " --motion m2.motion.json --frames 1005 -o C/g.####.exr", dir).status, 0);
+    ASSERT_EQ(run_tool("-q render " + grass + " --motion m.motion.json --frames 1006 --compression piz -o C/g.####.exr", dir).status, 0);
+    r = run_tool("check 'C/g.####.exr' --json", dir);
+    EXPECT_EQ(r.status, 1) << r.output;
+    const nlohmann::json j = nlohmann::json::parse(r.output.substr(0, r.output.rfind('}') + 1));
+    EXPECT_EQ(j["frames"], "1001-1006");
+    EXPECT_EQ(j["present"], 5);
+    EXPECT_EQ(j["reference"]["frame"], 1001);
+    std::map<int, std::string> problems;
+    for (const auto& p : j["problems"]) problems[p["frame"].get<int>()] = p["problem"].get<std::string>();
+    ASSERT_EQ(problems.size(), 5u) << r.output;
+    EXPECT_EQ(problems[1002], "missing");
+    EXPECT_EQ(problems[1003].rfind("damaged: ", 0), 0u) << problems[1003];
+    // OpenImageIO, reading every part's pixels, agrees on which plate is damaged.
+    EXPECT_NE(run_shell("oiiotool -a '" + (dir / "C/g.1003.exr").string() + "' --printstats").status, 0);
+    EXPECT_EQ(run_shell("oiiotool -a '" + (dir / "C/g.1001.exr").string() + "' --printstats").status, 0);
+    EXPECT_NE(problems[1004].find("says it is frame 1001"), std::string::npos) << problems[1004];
+    EXPECT_NE(problems[1005].find("made by another render"), std::string::npos) << problems[1005];
+    EXPECT_NE(problems[1006].find("compression piz, not zip"), std::string::npos) << problems[1006];
+    // The frames a delivery must hold: those past the last on disk are missing too.
+    r = run_tool("check 'C/g.####.exr' --frames 1001,1006-1008 --headers-only", dir);
+    EXPECT_EQ(r.status, 1) << r.output;
+    EXPECT_NE(r.output.find("frame 1007: missing"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("frame 1008: missing"), std::string::npos) << r.output;
+
+    // Every second frame rendered is a sequence at that step, not one with gaps.
+    ASSERT_EQ(run_tool("-q render " + grass + " --motion m.motion.json --frames 1001-1005x2 -o D/g.%04d.exr", dir).status, 0);
+    r = run_tool("check D/g.%04d.exr", dir);
+    EXPECT_EQ(r.status, 0) << r.output;
+    EXPECT_NE(r.output.find("3 frames (1001-1005x2)"), std::string::npos) << r.output;
+
+    EXPECT_EQ(run_tool("check C/g.exr", dir).status, 2);
+    r = run_tool("check 'E/none.####.exr'", dir);
+    EXPECT_EQ(r.status, 1) << r.output;
+    EXPECT_NE(r.output.find("no plates match"), std::string::npos) << r.output;
 }
 
 // A walk's length follows its path and speed, not loop.period: inspect plans the walk and says

@@ -494,6 +494,24 @@ Result<PlateInfo> read_plate_info(const std::string& path) {
     return info;
 }
 
+namespace {
+
+// Decodes `channels` of part p over its data window (as float): throws where a chunk is damaged.
+void read_part_pixels(Imf::MultiPartInputFile& in, int p, const std::vector<std::string>& channels) {
+    Imf::InputPart part(in, p);
+    const Imath::Box2i d = in.header(p).dataWindow();
+    const std::size_t w = static_cast<std::size_t>(d.max.x - d.min.x + 1);
+    const std::size_t rows = static_cast<std::size_t>(d.max.y - d.min.y + 1);
+    std::vector<float> buf(w * rows * channels.size());
+    Imf::FrameBuffer fb;
+    for (std::size_t c = 0; c < channels.size(); ++c)
+        fb.insert(channels[c], Imf::Slice::Make(Imf::FLOAT, buf.data() + c * w * rows, d, sizeof(float), sizeof(float) * w));
+    part.setFrameBuffer(fb);
+    part.readPixels(d.min.y, d.max.y);
+}
+
+}  // namespace
+
 Status check_plate(const std::string& path, const PlateExpectation& ex) {
     try {
         Imf::MultiPartInputFile in(path.c_str(), 0);
@@ -547,19 +565,25 @@ Status check_plate(const std::string& path, const PlateExpectation& ex) {
                     return Error{path, where, "is not an ACES container (acesImageContainerFlag 1, uncompressed)"};
             }
             if (!in.partComplete(p)) return Error{path, where, "is incomplete (missing chunks)"};
-            if (ex.read_pixels) {
-                Imf::InputPart part(in, p);
-                const Imath::Box2i d = h.dataWindow();
-                const std::size_t w = static_cast<std::size_t>(d.max.x - d.min.x + 1);
-                const std::size_t rows = static_cast<std::size_t>(d.max.y - d.min.y + 1);
-                std::vector<float> buf(w * rows * channels.size());
-                Imf::FrameBuffer fb;
-                for (std::size_t c = 0; c < channels.size(); ++c)
-                    fb.insert(channels[c], Imf::Slice::Make(Imf::FLOAT, buf.data() + c * w * rows, d, sizeof(float),
-                                                            sizeof(float) * w));
-                part.setFrameBuffer(fb);
-                part.readPixels(d.min.y, d.max.y);
-            }
+            if (ex.read_pixels) read_part_pixels(in, p, channels);
+        }
+    } catch (const std::exception& e) {
+        return Error{path, "", std::string("not a complete, readable OpenEXR plate: ") + e.what()};
+    }
+    return {};
+}
+
+Status decode_plate(const std::string& path, bool read_pixels) {
+    try {
+        Imf::MultiPartInputFile in(path.c_str(), 0);
+        for (int p = 0; p < in.parts(); ++p) {
+            const Imf::Header& h = in.header(p);
+            const std::string where = h.hasName() ? "part '" + h.name() + "'" : "";
+            if (!in.partComplete(p)) return Error{path, where, "is incomplete (missing chunks)"};
+            if (!read_pixels) continue;
+            std::vector<std::string> channels;
+            for (auto it = h.channels().begin(); it != h.channels().end(); ++it) channels.emplace_back(it.name());
+            read_part_pixels(in, p, channels);
         }
     } catch (const std::exception& e) {
         return Error{path, "", std::string("not a complete, readable OpenEXR plate: ") + e.what()};

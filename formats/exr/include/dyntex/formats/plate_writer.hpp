@@ -215,6 +215,9 @@ Result<PlateInfo> read_plate_info(const std::string& path);
 /// given), every part's chunks are present and (with read_pixels) decode. An error says what is
 /// wrong.
 Status check_plate(const std::string& path, const PlateExpectation& expected);
+/// Every part of a plate has all its chunks and (with read_pixels) every channel of it decodes,
+/// whatever its layout.
+Status decode_plate(const std::string& path, bool read_pixels = true);
 
 /// Writes display-referred 8-bit straight RGBA (ColourConfig::to_display_rgba8) as a PNG,
 /// atomically: the --preview quick look. A non-empty `key` (what made it: the plate's render key,
