@@ -343,7 +343,6 @@ json rig_to_json(const RigData& rig) {
 
 Status write_rig(const std::string& path, const RigData& rig) { return write_file_atomic(path, rig_to_json(rig).dump(1) + "\n"); }
 
-
 namespace {
 
 Status require_file(const std::string& shot_file, const std::string& pointer, const std::string& path) {
