@@ -493,6 +493,8 @@ TEST_F(Cli, CheckFindsWhatASequenceLacks) {
     EXPECT_NE(problems[1004].find("says it is frame 1001"), std::string::npos) << problems[1004];
     EXPECT_NE(problems[1005].find("made by another render"), std::string::npos) << problems[1005];
     EXPECT_NE(problems[1006].find("compression piz, not zip"), std::string::npos) << problems[1006];
+    // Plates are read in parallel; the report is the same for any thread count.
+    EXPECT_EQ(run_tool("-j 1 check 'C/g.####.exr' --json", dir).output, run_tool("-j 3 check 'C/g.####.exr' --json", dir).output);
     // The frames a delivery must hold: those past the last on disk are missing too.
     r = run_tool("check 'C/g.####.exr' --frames 1001,1006-1008 --headers-only", dir);
     EXPECT_EQ(r.status, 1) << r.output;

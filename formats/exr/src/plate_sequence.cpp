@@ -1,8 +1,10 @@
 #include "dyntex/formats/plate_sequence.hpp"
 
 #include <algorithm>
+#include <atomic>
 #include <filesystem>
 #include <numeric>
+#include <thread>
 
 namespace fs = std::filesystem;
 
@@ -82,7 +84,7 @@ std::string layout_difference(const PlateInfo& p, const PlateInfo& ref) {
 }  // namespace
 
 PlateSequenceReport check_plate_sequence(const std::string& pattern, const std::optional<std::vector<int>>& frames,
-                                         bool read_pixels) {
+                                         bool read_pixels, int threads) {
     PlateSequenceReport r;
     r.pattern = with_frame_token(pattern);
     if (frames) {
@@ -97,30 +99,60 @@ PlateSequenceReport check_plate_sequence(const std::string& pattern, const std::
         if (!found.empty())
             for (long long f = found.front(); f <= found.back(); f += step) r.frames.push_back(static_cast<int>(f));
     }
-    for (const int f : r.frames) {
+    // Each plate on its own (in parallel: decoding is most of the time), then compared in frame
+    // order, so the report is the same for any thread count.
+    struct Read {
+        bool exists = false;
+        std::optional<PlateInfo> info;
+        std::string damage;
+    };
+    std::vector<Read> reads(r.frames.size());
+    std::atomic<std::size_t> next{0};
+    auto work = [&] {
+        for (std::size_t i; (i = next++) < reads.size();) {
+            const std::string path = expand_frame_pattern(r.pattern, r.frames[i]);
+            Read& rd = reads[i];
+            std::error_code ec;
+            if (!(rd.exists = fs::exists(path, ec))) continue;
+            Result<PlateInfo> info = read_plate_info(path);
+            if (!info) {
+                rd.damage = info.error().message;
+                continue;
+            }
+            if (Status s = decode_plate(path, read_pixels); !s) {
+                rd.damage = (s.error().where.empty() ? "" : s.error().where + " ") + s.error().message;
+                continue;
+            }
+            rd.info = std::move(info.value());
+        }
+    };
+    {
+        std::vector<std::thread> pool;
+        const std::size_t n = std::min<std::size_t>(static_cast<std::size_t>(std::max(1, threads)), reads.size());
+        for (std::size_t t = 1; t < n; ++t) pool.emplace_back(work);
+        work();
+        for (std::thread& t : pool) t.join();
+    }
+    for (std::size_t i = 0; i < r.frames.size(); ++i) {
+        const int f = r.frames[i];
         const std::string path = expand_frame_pattern(r.pattern, f);
         auto problem = [&](const std::string& what) { r.problems.push_back({f, path, what}); };
-        std::error_code ec;
-        if (!fs::exists(path, ec)) {
+        if (!reads[i].exists) {
             problem("missing");
             continue;
         }
         ++r.present;
-        Result<PlateInfo> info = read_plate_info(path);
-        if (!info) {
-            problem("damaged: " + info.error().message);
+        if (!reads[i].info) {
+            problem("damaged: " + reads[i].damage);
             continue;
         }
-        if (Status s = decode_plate(path, read_pixels); !s) {
-            problem("damaged: " + (s.error().where.empty() ? "" : s.error().where + " ") + s.error().message);
-            continue;
-        }
+        std::optional<PlateInfo>& info = reads[i].info;
         if (info->frame && *info->frame != f) {
             problem("says it is frame " + std::to_string(*info->frame) + " (dyntex:frame): renamed from another frame's plate?");
             continue;
         }
         if (!r.reference) {
-            r.reference = std::move(info.value());
+            r.reference = std::move(*info);
             r.reference_frame = f;
             continue;
         }

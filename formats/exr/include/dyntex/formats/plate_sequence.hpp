@@ -36,8 +36,9 @@ struct PlateSequenceReport {
 /// also when a chunk does not decode); when its dyntex:frame is not its file's frame; when its size, parts,
 /// channels, composite data window, codec, colour space, frame rate or ID mattes differ from the
 /// reference plate's; or when another render made it (its dyntex:renderKey differs: plates of an
-/// old bake or of other options mixed into the sequence).
+/// old bake or of other options mixed into the sequence). `threads` plates are read at once; the
+/// report does not depend on it.
 PlateSequenceReport check_plate_sequence(const std::string& pattern, const std::optional<std::vector<int>>& frames,
-                                         bool read_pixels = true);
+                                         bool read_pixels = true, int threads = 1);
 
 }  // namespace dyntex
