@@ -2,12 +2,13 @@
 // For a delivery or a farm's output, before it goes to comp: no shot is needed.
 //   dyntex check plates/bamboo.####.exr [--frames 1001-1240] [--headers-only] [--json]
 #include <iostream>
-#include <thread>
+#include <limits>
 
 #include <nlohmann/json.hpp>
 
 #include "command.hpp"
 #include "dyntex/formats/plate_sequence.hpp"
+#include "dyntex/render/renderer.hpp"
 
 namespace dyntex::tool {
 
@@ -28,7 +29,8 @@ int run_check(const CheckArgs& a, const GlobalOptions& g) {
     std::size_t start = 0, end = 0;
     if (!find_frame_token(a.pattern, start, end))
         return report(Error{"", "plates", "'" + a.pattern + "' has no frame token (#### or %04d): give the sequence's pattern", 2});
-    const int threads = g.threads > 0 ? g.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+    // -j as render resolves it; check_plate_sequence() takes no more threads than plates.
+    const int threads = render::worker_count(g.threads, std::numeric_limits<long>::max());
     const PlateSequenceReport r = check_plate_sequence(a.pattern, frames, !a.headers_only, threads);
     if (r.frames.empty()) return report(Error{r.pattern, "", "no plates match this pattern"});
 

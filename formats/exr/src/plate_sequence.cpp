@@ -102,6 +102,7 @@ PlateSequenceReport check_plate_sequence(const std::string& pattern, const std::
     // Each plate on its own (in parallel: decoding is most of the time), then compared in frame
     // order, so the report is the same for any thread count.
     struct Read {
+        std::string path;
         bool exists = false;
         std::optional<PlateInfo> info;
         std::string damage;
@@ -110,17 +111,13 @@ PlateSequenceReport check_plate_sequence(const std::string& pattern, const std::
     std::atomic<std::size_t> next{0};
     auto work = [&] {
         for (std::size_t i; (i = next++) < reads.size();) {
-            const std::string path = expand_frame_pattern(r.pattern, r.frames[i]);
             Read& rd = reads[i];
+            rd.path = expand_frame_pattern(r.pattern, r.frames[i]);
             std::error_code ec;
-            if (!(rd.exists = fs::exists(path, ec))) continue;
-            Result<PlateInfo> info = read_plate_info(path);
+            if (!(rd.exists = fs::exists(rd.path, ec))) continue;
+            Result<PlateInfo> info = read_plate_info(rd.path, read_pixels ? PlateRead::Pixels : PlateRead::Chunks);
             if (!info) {
-                rd.damage = info.error().message;
-                continue;
-            }
-            if (Status s = decode_plate(path, read_pixels); !s) {
-                rd.damage = (s.error().where.empty() ? "" : s.error().where + " ") + s.error().message;
+                rd.damage = (info.error().where.empty() ? "" : info.error().where + " ") + info.error().message;
                 continue;
             }
             rd.info = std::move(info.value());
@@ -135,8 +132,7 @@ PlateSequenceReport check_plate_sequence(const std::string& pattern, const std::
     }
     for (std::size_t i = 0; i < r.frames.size(); ++i) {
         const int f = r.frames[i];
-        const std::string path = expand_frame_pattern(r.pattern, f);
-        auto problem = [&](const std::string& what) { r.problems.push_back({f, path, what}); };
+        auto problem = [&](const std::string& what) { r.problems.push_back({f, reads[i].path, what}); };
         if (!reads[i].exists) {
             problem("missing");
             continue;

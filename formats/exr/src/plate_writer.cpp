@@ -428,7 +428,25 @@ std::string plate_render_key(std::uint64_t input_key, std::uint64_t motion_key, 
     return hex;
 }
 
-Result<PlateInfo> read_plate_info(const std::string& path) {
+namespace {
+
+// Decodes `channels` of part p over its data window (as float): throws where a chunk is damaged.
+void read_part_pixels(Imf::MultiPartInputFile& in, int p, const std::vector<std::string>& channels) {
+    Imf::InputPart part(in, p);
+    const Imath::Box2i d = in.header(p).dataWindow();
+    const std::size_t w = static_cast<std::size_t>(d.max.x - d.min.x + 1);
+    const std::size_t rows = static_cast<std::size_t>(d.max.y - d.min.y + 1);
+    std::vector<float> buf(w * rows * channels.size());
+    Imf::FrameBuffer fb;
+    for (std::size_t c = 0; c < channels.size(); ++c)
+        fb.insert(channels[c], Imf::Slice::Make(Imf::FLOAT, buf.data() + c * w * rows, d, sizeof(float), sizeof(float) * w));
+    part.setFrameBuffer(fb);
+    part.readPixels(d.min.y, d.max.y);
+}
+
+}  // namespace
+
+Result<PlateInfo> read_plate_info(const std::string& path, PlateRead depth) {
     PlateInfo info;
     try {
         Imf::MultiPartInputFile in(path.c_str(), 0);
@@ -488,29 +506,27 @@ Result<PlateInfo> read_plate_info(const std::string& path) {
                 for (const auto& [name, hex] : j.items()) m.names.push_back(name);
             info.id_mattes.push_back(std::move(m));
         }
+        // With the file open: every part's chunks there, and (PlateRead::Pixels) decoding.
+        if (depth != PlateRead::Headers) {
+            try {
+                for (int p = 0; p < in.parts(); ++p) {
+                    const Imf::Header& ph = in.header(p);
+                    if (!in.partComplete(p))
+                        return Error{path, ph.hasName() ? "part '" + ph.name() + "'" : "", "is incomplete (missing chunks)"};
+                    if (depth != PlateRead::Pixels) continue;
+                    std::vector<std::string> channels;
+                    for (auto it = ph.channels().begin(); it != ph.channels().end(); ++it) channels.emplace_back(it.name());
+                    read_part_pixels(in, p, channels);
+                }
+            } catch (const std::exception& e) {
+                return Error{path, "", std::string("not a complete, readable OpenEXR plate: ") + e.what()};
+            }
+        }
     } catch (const std::exception& e) {
         return Error{path, "", std::string("cannot read it as OpenEXR: ") + e.what()};
     }
     return info;
 }
-
-namespace {
-
-// Decodes `channels` of part p over its data window (as float): throws where a chunk is damaged.
-void read_part_pixels(Imf::MultiPartInputFile& in, int p, const std::vector<std::string>& channels) {
-    Imf::InputPart part(in, p);
-    const Imath::Box2i d = in.header(p).dataWindow();
-    const std::size_t w = static_cast<std::size_t>(d.max.x - d.min.x + 1);
-    const std::size_t rows = static_cast<std::size_t>(d.max.y - d.min.y + 1);
-    std::vector<float> buf(w * rows * channels.size());
-    Imf::FrameBuffer fb;
-    for (std::size_t c = 0; c < channels.size(); ++c)
-        fb.insert(channels[c], Imf::Slice::Make(Imf::FLOAT, buf.data() + c * w * rows, d, sizeof(float), sizeof(float) * w));
-    part.setFrameBuffer(fb);
-    part.readPixels(d.min.y, d.max.y);
-}
-
-}  // namespace
 
 Status check_plate(const std::string& path, const PlateExpectation& ex) {
     try {
@@ -566,24 +582,6 @@ Status check_plate(const std::string& path, const PlateExpectation& ex) {
             }
             if (!in.partComplete(p)) return Error{path, where, "is incomplete (missing chunks)"};
             if (ex.read_pixels) read_part_pixels(in, p, channels);
-        }
-    } catch (const std::exception& e) {
-        return Error{path, "", std::string("not a complete, readable OpenEXR plate: ") + e.what()};
-    }
-    return {};
-}
-
-Status decode_plate(const std::string& path, bool read_pixels) {
-    try {
-        Imf::MultiPartInputFile in(path.c_str(), 0);
-        for (int p = 0; p < in.parts(); ++p) {
-            const Imf::Header& h = in.header(p);
-            const std::string where = h.hasName() ? "part '" + h.name() + "'" : "";
-            if (!in.partComplete(p)) return Error{path, where, "is incomplete (missing chunks)"};
-            if (!read_pixels) continue;
-            std::vector<std::string> channels;
-            for (auto it = h.channels().begin(); it != h.channels().end(); ++it) channels.emplace_back(it.name());
-            read_part_pixels(in, p, channels);
         }
     } catch (const std::exception& e) {
         return Error{path, "", std::string("not a complete, readable OpenEXR plate: ") + e.what()};

@@ -207,17 +207,18 @@ struct PlateInfo {
     };
     std::vector<IdMattes> id_mattes;
 };
-/// Errors: not an OpenEXR file, or one OpenEXR cannot open.
-Result<PlateInfo> read_plate_info(const std::string& path);
+/// How far read_plate_info() reads: the headers; also that every part has all its chunks; also
+/// that every channel of every part decodes (whatever the plate's layout).
+enum class PlateRead { Headers, Chunks, Pixels };
+/// Errors: not an OpenEXR file, or one OpenEXR cannot open; with `depth`, a part that lacks
+/// chunks (where: the part) or does not decode.
+Result<PlateInfo> read_plate_info(const std::string& path, PlateRead depth = PlateRead::Headers);
 
 /// "Is this plate complete and valid" (for --skip-existing): it opens as OpenEXR, has the
 /// expected parts, size and exactly the expected channels (of the expected colour type, when
 /// given), every part's chunks are present and (with read_pixels) decode. An error says what is
 /// wrong.
 Status check_plate(const std::string& path, const PlateExpectation& expected);
-/// Every part of a plate has all its chunks and (with read_pixels) every channel of it decodes,
-/// whatever its layout.
-Status decode_plate(const std::string& path, bool read_pixels = true);
 
 /// Writes display-referred 8-bit straight RGBA (ColourConfig::to_display_rgba8) as a PNG,
 /// atomically: the --preview quick look. A non-empty `key` (what made it: the plate's render key,
