@@ -21,13 +21,17 @@ struct Share {
 
 }  // namespace
 
-void id_mattes(int width, int height, const std::vector<IdMatteLayer>& layers, const std::vector<IdMatteGroup>& groups,
-               int ranks, std::vector<float>& out) {
-    const auto npx = static_cast<std::size_t>(std::max(0, width)) * static_cast<std::size_t>(std::max(0, height));
-    const auto stride = static_cast<std::size_t>(std::max(0, ranks)) * 2;
-    out.assign(npx * stride, 0.0f);
+void IdShareSums::reset(const std::vector<Box>& b) {
+    boxes = b;
+    sums.resize(boxes.size());
+    for (std::size_t l = 0; l < boxes.size(); ++l)
+        sums[l].assign(static_cast<std::size_t>(std::max(0, boxes[l].w)) * static_cast<std::size_t>(std::max(0, boxes[l].h)), 0.0f);
+}
+
+void add_id_shares(int width, int height, const std::vector<IdMatteLayer>& layers, const std::vector<IdMatteGroup>& groups,
+                   float weight, IdShareSums& acc) {
     const int L = static_cast<int>(layers.size());
-    if (ranks <= 0 || L == 0) return;
+    if (L == 0) return;
     // Walking the layers top to bottom, a group opens at its top layer (outer ones first) and
     // closes after its bottom one (inner ones first).
     std::vector<std::vector<const IdMatteGroup*>> opens(static_cast<std::size_t>(L)), closes(static_cast<std::size_t>(L));
@@ -44,8 +48,6 @@ void id_mattes(int width, int height, const std::vector<IdMatteLayer>& layers, c
         float T, P, g;
     };
     std::vector<Open> open(groups.size() + 1);
-    std::vector<Share> shares;
-    shares.reserve(static_cast<std::size_t>(L));
     std::vector<int> rows;  // the layers (top first) whose box holds this row, or every layer with groups
     for (int y = 0; y < height; ++y) {
         rows.clear();
@@ -56,7 +58,6 @@ void id_mattes(int width, int height, const std::vector<IdMatteLayer>& layers, c
         for (int x = 0; x < width; ++x) {
             float T = 1.0f;
             std::size_t depth = 0;
-            shares.clear();
             for (int l : rows) {
                 const IdMatteLayer& layer = layers[static_cast<std::size_t>(l)];
                 for (const IdMatteGroup* g : opens[static_cast<std::size_t>(l)]) {
@@ -72,10 +73,9 @@ void id_mattes(int width, int height, const std::vector<IdMatteLayer>& layers, c
                     const float a = layer.fade > 0.0f ? std::min(1.0f, a_part / layer.fade) : 0.0f;
                     const float c = a * T;
                     if (c > 0.0f) {
-                        const std::uint32_t bits = bits_of(layer.id);
-                        auto same = std::find_if(shares.begin(), shares.end(), [&](const Share& s) { return s.bits == bits; });
-                        if (same != shares.end()) same->c += c;
-                        else shares.push_back({layer.id, c, bits});
+                        const IdShareSums::Box& b = acc.boxes[static_cast<std::size_t>(l)];
+                        acc.sums[static_cast<std::size_t>(l)][static_cast<std::size_t>(y - b.y) * static_cast<std::size_t>(b.w) +
+                                                              static_cast<std::size_t>(x - b.x)] += weight * c;
                     }
                     T *= 1.0f - a;
                     if (depth > 0) open[depth - 1].P *= 1.0f - a;
@@ -86,6 +86,40 @@ void id_mattes(int width, int height, const std::vector<IdMatteLayer>& layers, c
                     T = o.T * keep;
                     if (depth > 0) open[depth - 1].P *= keep;
                 }
+            }
+        }
+    }
+}
+
+void rank_id_shares(int width, int height, const std::vector<IdMatteLayer>& layers, const IdShareSums& acc, int ranks,
+                    std::vector<float>& out) {
+    const auto npx = static_cast<std::size_t>(std::max(0, width)) * static_cast<std::size_t>(std::max(0, height));
+    const auto stride = static_cast<std::size_t>(std::max(0, ranks)) * 2;
+    out.assign(npx * stride, 0.0f);
+    const int L = static_cast<int>(layers.size());
+    if (ranks <= 0 || L == 0) return;
+    std::vector<Share> shares;
+    shares.reserve(static_cast<std::size_t>(L));
+    std::vector<int> rows;  // the layers (top first) whose sums' box holds this row
+    for (int y = 0; y < height; ++y) {
+        rows.clear();
+        for (int l = L - 1; l >= 0; --l) {
+            const IdShareSums::Box& b = acc.boxes[static_cast<std::size_t>(l)];
+            if (y >= b.y && y < b.y + b.h && b.w > 0) rows.push_back(l);
+        }
+        for (int x = 0; x < width; ++x) {
+            shares.clear();
+            for (int l : rows) {
+                const IdShareSums::Box& b = acc.boxes[static_cast<std::size_t>(l)];
+                if (x < b.x || x >= b.x + b.w) continue;
+                const float c = acc.sums[static_cast<std::size_t>(l)][static_cast<std::size_t>(y - b.y) * static_cast<std::size_t>(b.w) +
+                                                                      static_cast<std::size_t>(x - b.x)];
+                if (!(c > 0.0f)) continue;
+                const float id = layers[static_cast<std::size_t>(l)].id;
+                const std::uint32_t bits = bits_of(id);
+                auto same = std::find_if(shares.begin(), shares.end(), [&](const Share& s) { return s.bits == bits; });
+                if (same != shares.end()) same->c += c;
+                else shares.push_back({id, c, bits});
             }
             if (shares.empty()) continue;
             std::sort(shares.begin(), shares.end(),
@@ -98,6 +132,22 @@ void id_mattes(int width, int height, const std::vector<IdMatteLayer>& layers, c
             }
         }
     }
+}
+
+void id_mattes(int width, int height, const std::vector<IdMatteLayer>& layers, const std::vector<IdMatteGroup>& groups,
+               int ranks, std::vector<float>& out) {
+    if (ranks <= 0 || layers.empty()) {
+        out.assign(static_cast<std::size_t>(std::max(0, width)) * static_cast<std::size_t>(std::max(0, height)) *
+                       static_cast<std::size_t>(std::max(0, ranks)) * 2,
+                   0.0f);
+        return;
+    }
+    IdShareSums acc;
+    std::vector<IdShareSums::Box> boxes;
+    for (const IdMatteLayer& l : layers) boxes.push_back({l.frame->x, l.frame->y, l.frame->image.width, l.frame->image.height});
+    acc.reset(boxes);
+    add_id_shares(width, height, layers, groups, 1.0f, acc);
+    rank_id_shares(width, height, layers, acc, ranks, out);
 }
 
 }  // namespace dyntex::render

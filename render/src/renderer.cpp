@@ -10,8 +10,8 @@
 //   the band's triangles are set up (setup_band -> setup_triangle) and drawn tile by tile into
 //   small sums (draw_bin -> raster, or raster_pair for two triangles sharing an edge, e.g. a card
 //   cell's halves), which are finalised and composited ("over") into the frame;
-//   a still layer composites from its accumulator. With motion blur: canvas accumulators per layer
-//   and sub-frame (the rest of render()).
+//   a still layer composites from its accumulator. With motion blur: render_blurred(), the mean of
+//   sharp frames (render_tiled()) at the shutter's samples.
 // - TriangleRaster::pixel() is the one place where coverage is decided: exact integer edge functions, the
 //   top-left rule at pixel centres, and 16 samples only where a band's outline flags say an
 //   outline edge may pass.
@@ -1184,8 +1184,16 @@ struct Renderer::Impl {
 
     void render_tiled(const Positions& centre, const std::vector<std::vector<std::vector<float>>>& mv, bool want_mv,
                       FrameImage& out) const;
+    // A motion-blurred frame: the mean of whole frames at the sub-frame samples `subs`.
+    void render_blurred(const Positions& centre, const std::vector<Positions>& subs,
+                        const std::vector<std::vector<std::vector<float>>>& mv, bool want_mv, FrameImage& out) const;
     void render(const Motion* motion, const Pose* pose, double t, FrameImage& out) const;
-    // The ID mattes of a rendered frame (with opt.id_matte_ranks), from its layer images.
+    // out's size, its composite's, and one LayerFrame a layer (with its blend) when they are made.
+    void start_frame(FrameImage& out) const;
+    // The IdMatteLayer list and groups of a frame's layer images (id_mattes()).
+    std::vector<IdMatteLayer> id_layers(const FrameImage& f) const;
+    std::vector<IdMatteGroup> id_groups() const;
+    // The ID mattes of a sharp frame (with opt.id_matte_ranks), from its layer images.
     void id_pass(FrameImage& out) const;
 };
 
@@ -1199,6 +1207,7 @@ std::size_t Renderer::frame_bytes() const {
     const bool mv = im.opt.motion_vectors;
     // Composite RGBA and its forward, backward vectors (4 floats each).
     std::size_t bytes = npx * 16 + (mv ? npx * 16 : 0);
+    std::size_t part_px = 0, part_bytes = 0;  // the layer parts' pixels and bytes
     if (im.opt.layer_images)
         for (const Impl::LayerData& ld : im.layers) {
             // A part covers the layer's box that frame: a moving layer's rest box, grown by an
@@ -1208,12 +1217,18 @@ std::size_t Renderer::frame_bytes() const {
                 const int gx = im.width / 8, gy = im.height / 8;
                 b = intersect({b.x0 - gx, b.y0 - gy, b.x1 + gx, b.y1 + gy}, {0, 0, im.width, im.height});
             }
-            if (!b.empty())
-                bytes += static_cast<std::size_t>(b.x1 - b.x0) * static_cast<std::size_t>(b.y1 - b.y0) * (mv ? 32 : 16);
+            if (b.empty()) continue;
+            const std::size_t n = static_cast<std::size_t>(b.x1 - b.x0) * static_cast<std::size_t>(b.y1 - b.y0);
+            part_px += n;
+            part_bytes += n * (mv ? 32 : 16);
         }
-    // Motion blur's two canvas accumulators (the layer's with vectors, a sample's without) and
-    // the moving share.
-    if (im.opt.shutter_angle_deg > 0 && im.opt.blur_samples > 1) bytes += npx * ((mv ? 9 : 5) + 5 + (mv ? 1 : 0)) * 4;
+    bytes += part_bytes;
+    // Motion blur (render_blurred()): one sharp frame at a time, with its layer parts, beside the
+    // sums, and each layer's summed ID shares.
+    if (im.opt.shutter_angle_deg > 0 && im.opt.blur_samples > 1) {
+        bytes += npx * 16 + (mv ? npx * 16 : 0) + part_bytes;
+        if (im.opt.id_matte_ranks > 0) bytes += part_px * 4;
+    }
     bytes += npx * static_cast<std::size_t>(im.opt.id_matte_ranks) * 8;  // the ID mattes' (id, share) pairs
     return bytes;
 }
@@ -1451,151 +1466,116 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
         }
     }
 
+    if (blur) {
+        render_blurred(centre, subs, mv, want_mv, out);
+        return;
+    }
+    start_frame(out);
+    render_tiled(centre, mv, want_mv, out);
+    id_pass(out);
+}
+
+void Renderer::Impl::start_frame(FrameImage& out) const {
     out.width = width;
     out.height = height;
     out.overscan = overscan;
-    const auto npx = static_cast<std::size_t>(width) * height;
     out.composite.width = width;
     out.composite.height = height;
     out.layers.resize(opt.layer_images ? layers.size() : 0);
     for (std::size_t l = 0; l < out.layers.size(); ++l) out.layers[l].blend = layers[l].blend;
-    if (!blur) {
-        render_tiled(centre, mv, want_mv, out);
-        return;
-    }
-    // "Over" onto nothing is a copy: when the bottom layer is a still one drawn over the whole
-    // frame (a painted background), it initialises the composite and nothing is zeroed first.
-    const bool base_copy = !layers.empty() && layers[0].is_static && layers[0].still.x0 == 0 &&
-                           layers[0].still.y0 == 0 && layers[0].still.w == width && layers[0].still.h == height &&
-                           layers[0].still.tiles.size() == layers[0].still.dirty.size() &&
-                           (groups.empty() || groups[0].first != 0);
-    if (base_copy) out.composite.pixels.resize(npx * 4);
-    else out.composite.pixels.assign(npx * 4, 0.0f);
-    if (want_mv) { out.forward.assign(npx * 2, 0.0f); out.backward.assign(npx * 2, 0.0f); }
-    else { out.forward.clear(); out.backward.clear(); }
-    // Visible share of the moving layers in each pixel (their alpha through "over").
-    thread_local std::vector<float> moving;
-    if (want_mv) moving.assign(npx, 0.0f);
+}
 
-    // With motion blur, moving layers go through two per-thread canvas-sized accumulators (the
-    // layer's, and one for each blur sample's render), shared by every layer in turn and kept
-    // between frames: a reset clears only the tiles its last user drew, so sharing costs no more
-    // clearing than one per layer would, and a thread holds two canvases, not two per moving
-    // layer (1080p bamboo: ~0.1 instead of ~1 GB a thread). Without blur: render_tiled().
-    thread_local Accum acc, sub;
-    // Canvas tiles (kTile px, as the moving layers' accumulators) where a moving layer drew.
-    const int moved_tw = (width + kTile - 1) / kTile;
-    thread_local std::vector<std::uint8_t> moved;
-    if (want_mv) moved.assign(static_cast<std::size_t>(moved_tw) * ((height + kTile - 1) / kTile), 0);
-    // Each layer's box over the shutter; a faded group's backdrop is kept over its layers' boxes.
+// Motion blur: the frame is the mean of the whole frames at the shutter's sub-frame samples,
+// each made as a sharp one (render_tiled()), so a layer hidden under another that moves with it
+// stays hidden through the blur (blurring each layer and compositing the means would let it show
+// through the blurred edge of the one above). A layer part is the mean of its samples' parts over
+// the union of their boxes, and the ID mattes the mean of their shares, so they still sum to the
+// composite's alpha. The vectors are those of the sharp frame at t (the shutter's centre), as a
+// retime or a vector blur in comp wants them.
+void Renderer::Impl::render_blurred(const Positions& centre, const std::vector<Positions>& subs,
+                                    const std::vector<std::vector<std::vector<float>>>& mv, bool want_mv,
+                                    FrameImage& out) const {
+    start_frame(out);
+    const auto npx = static_cast<std::size_t>(width) * height;
+    out.composite.pixels.assign(npx * 4, 0.0f);
+    // Each layer part's box: the union of the boxes it has at the samples (and at t, whose frame
+    // gives the vectors), as render_tiled() boxes a frame's layer.
     std::vector<Box> boxes(layers.size());
     for (std::size_t l = 0; l < layers.size(); ++l) {
-        for (const auto& p : centre[l]) boxes[l].add(mesh_box(p, width, height));
-        for (const auto& s : subs)
-            for (const auto& p : s[l]) boxes[l].add(mesh_box(p, width, height));
+        if (layers[l].is_static) { boxes[l] = box_of(layers[l].still); continue; }
+        auto add = [&](const Positions& p) { for (const auto& m : p[l]) boxes[l].add(mesh_box(m, width, height)); };
+        for (const Positions& sp : subs) add(sp);
+        if (want_mv) add(centre);
     }
-    std::vector<Backdrop> backdrops(groups.size());
-    std::vector<std::size_t> open_groups;
-    std::size_t next_group = 0;
-    for (std::size_t l = 0; l < layers.size(); ++l) {
-        const LayerData& ld = layers[l];
-        const Box& box = boxes[l];
-        for (; next_group < groups.size() && groups[next_group].first == static_cast<int>(l); ++next_group) {
-            Box gb;
-            for (int m = groups[next_group].first; m <= groups[next_group].last; ++m) {
-                const LayerData& md = layers[static_cast<std::size_t>(m)];
-                gb.add(md.is_static ? box_of(md.still) : boxes[static_cast<std::size_t>(m)]);
-            }
-            backdrop(backdrops[open_groups.size()], true, groups[next_group], gb, out.composite.pixels.data(),
-                     want_mv ? moving.data() : nullptr, 0, out.forward.data(), out.backward.data());
-            open_groups.push_back(next_group);
-        }
-        // A still layer composites straight from its cached image; its vectors are zero.
-        const Accum* src = &ld.still;
-        if (!ld.is_static) {
-            acc.reset(0, 0, width, height, want_mv);
-            if (!box.empty()) {
-                draw_layer(l, centre[l], want_mv ? &mv[l] : nullptr, acc);
-                finalise(acc, ld.opacity);
-                if (blur) {
-                    // Colour = mean of the sub-frame renders; vectors stay those of the frame time.
-                    for (int tile : acc.tiles)
-                        acc.for_tile_rows(tile, [&](std::size_t i, int n) { std::fill_n(&acc.rgba[i * 4], n * 4, 0.0f); });
-                    const float w = 1.0f / static_cast<float>(subs.size());
-                    for (const auto& sp : subs) {
-                        sub.reset(0, 0, width, height, false);
-                        draw_layer(l, sp[l], nullptr, sub);
-                        finalise(sub, ld.opacity);
-                        for (int tile : sub.tiles) {
-                            const int tx = tile % sub.tw, ty = tile / sub.tw;
-                            acc.mark(tx * kTile, std::min(width, tx * kTile + kTile), ty * kTile,
-                                     std::min(height, ty * kTile + kTile));
-                            sub.for_tile_rows(tile, [&](std::size_t i, int n) {
-                                for (std::size_t k = i * 4; k < (i + static_cast<std::size_t>(n)) * 4; ++k)
-                                    acc.rgba[k] += w * sub.rgba[k];
-                            });
-                        }
-                    }
-                }
-            }
-            src = &acc;
-        }
-        // Composite (over_px; a still layer has zero vectors: V = (1 - a_L) V).
-        const bool src_mv = want_mv && !ld.is_static;
-        const bool copy = base_copy && l == 0;
-        if (copy) std::copy(src->rgba.begin(), src->rgba.end(), out.composite.pixels.begin());
-        for (int tile : copy ? std::vector<int>{} : src->tiles)
-            src->for_tile_rows(tile, [&](std::size_t i0, int n) {
-                const int y = static_cast<int>(i0 / static_cast<std::size_t>(src->w));
-                const int x = static_cast<int>(i0 % static_cast<std::size_t>(src->w));
-                const std::size_t o0 = static_cast<std::size_t>(y + src->y0) * width + (x + src->x0);
-                if (copy) {
-                    std::copy_n(&src->rgba[i0 * 4], n * 4, &out.composite.pixels[o0 * 4]);
-                    return;
-                }
-                for (int d = 0; d < n; ++d) {
-                    const std::size_t i = i0 + static_cast<std::size_t>(d), o = o0 + static_cast<std::size_t>(d);
-                    const float* L = &src->rgba[i * 4];
-                    // Nothing drawn here: "over" would leave colour and vectors exactly as they are.
-                    if (L[0] == 0.0f && L[1] == 0.0f && L[2] == 0.0f && L[3] == 0.0f) continue;
-                    over_px(L, src_mv ? &src->fwd[i * 2] : nullptr, src_mv ? &src->bwd[i * 2] : nullptr,
-                            &out.composite.pixels[o * 4], want_mv ? &moving[o] : nullptr,
-                            want_mv ? &out.forward[o * 2] : nullptr, want_mv ? &out.backward[o * 2] : nullptr, ld.blend);
-                }
-            });
-        if (opt.layer_images) {
-            const Box lb = ld.is_static ? box_of(ld.still) : box;
-            accum_layer_image(ld.layer, ld.name, *src, lb, src_mv, want_mv, ld.fade, out.layers[l]);
-        }
-        if (src_mv)
-            for (int tile : src->tiles) moved[static_cast<std::size_t>(tile)] = 1;
-        while (!open_groups.empty() && groups[open_groups.back()].last == static_cast<int>(l)) {
-            Backdrop& k = backdrops[open_groups.size() - 1];
-            backdrop(k, false, groups[open_groups.back()], k.box, out.composite.pixels.data(),
-                     want_mv ? moving.data() : nullptr, 0, out.forward.data(), out.backward.data());
-            open_groups.pop_back();
-        }
+    for (std::size_t l = 0; l < out.layers.size(); ++l) {
+        LayerFrame& lf = out.layers[l];
+        lf.layer = layers[l].layer;
+        lf.name = layers[l].name;
+        const Box& b = boxes[l];
+        lf.x = b.empty() ? 0 : b.x0;
+        lf.y = b.empty() ? 0 : b.y0;
+        lf.image.width = b.empty() ? 0 : b.x1 - b.x0;
+        lf.image.height = b.empty() ? 0 : b.y1 - b.y0;
+        const auto n = static_cast<std::size_t>(lf.image.width) * lf.image.height;
+        lf.image.pixels.assign(n * 4, 0.0f);
+        if (want_mv) { lf.forward.assign(n * 2, 0.0f); lf.backward.assign(n * 2, 0.0f); }
+        else { lf.forward.clear(); lf.backward.clear(); }
     }
-    // V / W: the moving layers' vectors, weighted by their visible share. Still layers (zero
-    // vectors) do not dilute them: a leaf's anti-aliased edge over the painted background moves
-    // with the leaf, which is what a warp along the vectors needs there.
-    // Only where a moving layer drew: elsewhere V and W are (signed) zeros, which V x 0 keeps.
-    if (want_mv)
-        for (std::size_t tile = 0; tile < moved.size(); ++tile) {
-            if (!moved[tile]) continue;
-            const int tx = static_cast<int>(tile) % moved_tw, ty = static_cast<int>(tile) / moved_tw;
-            for (int y = ty * kTile; y < std::min(height, ty * kTile + kTile); ++y)
-                for (int x = tx * kTile; x < std::min(width, tx * kTile + kTile); ++x) {
-                    const std::size_t o = static_cast<std::size_t>(y) * width + x;
-                    divide_by_share(moving[o], &out.forward[o * 2], &out.backward[o * 2]);
-                }
+    const bool ids = opt.id_matte_ranks > 0;
+    IdShareSums shares;
+    if (ids) {
+        std::vector<IdShareSums::Box> ib;
+        for (const LayerFrame& lf : out.layers) ib.push_back({lf.x, lf.y, lf.image.width, lf.image.height});
+        shares.reset(ib);
+    }
+    const std::vector<IdMatteGroup> groups_of_ids = ids ? id_groups() : std::vector<IdMatteGroup>{};
+    // f's layer part l added into the part over its union box: dst += w * src (vectors: copied).
+    auto add_part = [&](const LayerFrame& src, LayerFrame& dst, float w, bool vectors) {
+        for (int y = 0; y < src.image.height; ++y) {
+            const std::size_t si = static_cast<std::size_t>(y) * src.image.width;
+            const std::size_t di = static_cast<std::size_t>(y + src.y - dst.y) * dst.image.width + (src.x - dst.x);
+            const auto n = static_cast<std::size_t>(src.image.width);
+            if (vectors) {
+                std::copy_n(&src.forward[si * 2], n * 2, &dst.forward[di * 2]);
+                std::copy_n(&src.backward[si * 2], n * 2, &dst.backward[di * 2]);
+                continue;
+            }
+            const float* a = &src.image.pixels[si * 4];
+            float* d = &dst.image.pixels[di * 4];
+            for (std::size_t k = 0; k < n * 4; ++k) d[k] += w * a[k];
         }
+    };
+    thread_local FrameImage sample;
+    const float w = 1.0f / static_cast<float>(subs.size());
+    for (const Positions& sp : subs) {
+        start_frame(sample);
+        render_tiled(sp, mv, false, sample);
+        const float* c = sample.composite.pixels.data();
+        float* d = out.composite.pixels.data();
+        for (std::size_t k = 0; k < npx * 4; ++k) d[k] += w * c[k];
+        for (std::size_t l = 0; l < out.layers.size(); ++l) add_part(sample.layers[l], out.layers[l], w, false);
+        if (ids) add_id_shares(width, height, id_layers(sample), groups_of_ids, w, shares);
+    }
+    if (want_mv) {
+        start_frame(sample);
+        render_tiled(centre, mv, true, sample);
+        out.forward.swap(sample.forward);
+        out.backward.swap(sample.backward);
+        for (std::size_t l = 0; l < out.layers.size(); ++l)
+            if (!sample.layers[l].forward.empty()) add_part(sample.layers[l], out.layers[l], 0.0f, true);
+    } else {
+        out.forward.clear();
+        out.backward.clear();
+    }
+    if (ids) rank_id_shares(width, height, id_layers(out), shares, opt.id_matte_ranks, out.id_matte);
+    else out.id_matte.clear();
 }
 
 // A frame without motion blur, band by band (kBinH rows, in cache while every layer draws into
 // it, bottom to top; a moving layer tile by tile of kBinW px). Per pixel these are the same
-// operations in the same order as the general path in render() (the moving layers' triangles in
-// mesh order, then finalise, then "over"), so both give the same bytes.
+// operations in the same order as a canvas accumulator's (draw_layer(): the layer's triangles in
+// mesh order, then finalise, then "over"), as a still layer is drawn at create(), so a layer
+// gives the same bytes moving or still at the same place.
 void Renderer::Impl::render_tiled(const Positions& centre, const std::vector<std::vector<std::vector<float>>>& mv,
                                   bool want_mv, FrameImage& out) const {
     const auto npx = static_cast<std::size_t>(width) * height;
@@ -1822,14 +1802,21 @@ FrameImage Renderer::render(const Motion& motion, double t) const {
     return f;
 }
 
-void Renderer::render_into(const Motion& motion, double t, FrameImage& out) const {
-    impl_->render(&motion, nullptr, t, out);
-    impl_->id_pass(out);
+void Renderer::render_into(const Motion& motion, double t, FrameImage& out) const { impl_->render(&motion, nullptr, t, out); }
+
+void Renderer::render_pose(const Pose& pose, FrameImage& out) const { impl_->render(nullptr, &pose, 0.0, out); }
+
+std::vector<IdMatteLayer> Renderer::Impl::id_layers(const FrameImage& f) const {
+    std::vector<IdMatteLayer> ids(f.layers.size());
+    for (std::size_t l = 0; l < ids.size(); ++l)
+        ids[l] = {&f.layers[l], opt.layer_ids[static_cast<std::size_t>(f.layers[l].layer)], layers[l].fade};
+    return ids;
 }
 
-void Renderer::render_pose(const Pose& pose, FrameImage& out) const {
-    impl_->render(nullptr, &pose, 0.0, out);
-    impl_->id_pass(out);
+std::vector<IdMatteGroup> Renderer::Impl::id_groups() const {
+    std::vector<IdMatteGroup> gs;
+    for (const GroupSpan& g : groups) gs.push_back({g.first, g.last, g.opacity});
+    return gs;
 }
 
 void Renderer::Impl::id_pass(FrameImage& out) const {
@@ -1837,12 +1824,7 @@ void Renderer::Impl::id_pass(FrameImage& out) const {
         out.id_matte.clear();
         return;
     }
-    std::vector<IdMatteLayer> ids(out.layers.size());
-    for (std::size_t l = 0; l < ids.size(); ++l)
-        ids[l] = {&out.layers[l], opt.layer_ids[static_cast<std::size_t>(out.layers[l].layer)], layers[l].fade};
-    std::vector<IdMatteGroup> gs;
-    for (const GroupSpan& g : groups) gs.push_back({g.first, g.last, g.opacity});
-    id_mattes(out.width, out.height, ids, gs, opt.id_matte_ranks, out.id_matte);
+    id_mattes(out.width, out.height, id_layers(out), id_groups(), opt.id_matte_ranks, out.id_matte);
 }
 
 int worker_count(int threads, long count) {

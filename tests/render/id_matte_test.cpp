@@ -135,9 +135,9 @@ TEST(IdMatte, RenderedSharesAddUpToTheFramesAlpha) {
                 worst = std::max(worst, static_cast<double>(std::abs(sum - A)));
                 partial += A > 0.01f && A < 0.99f;
             }
-            // The mean over the shutter of each layer's alpha is not the mean of their "over":
-            // with blur the sum follows the blurred alpha closely, not exactly.
-            EXPECT_LT(worst, blur ? 0.08 : 2e-5) << c.name << (blur ? " (blur)" : "");
+            // With blur the shares are the means of the samples' shares, as the composite is
+            // the mean of the samples' composites: they sum to its alpha too.
+            EXPECT_LT(worst, 2e-5) << c.name << (blur ? " (blur)" : "");
             EXPECT_GT(partial, 100u) << c.name << ": anti-aliased and transparent pixels are tested";
         }
 }

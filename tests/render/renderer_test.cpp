@@ -235,7 +235,7 @@ TEST(Renderer, BlendModesFollowTheirClosedForms) {
         for (std::size_t i = 0; i < ref.pixels.size(); ++i) EXPECT_NEAR(f.composite.pixels[i], ref.pixels[i], 1e-6) << i;
         ASSERT_EQ(f.layers.size(), 2u);
         EXPECT_EQ(f.layers[1].blend, mode);
-        // The motion-blur path (sub-frame accumulators) composites by the same modes.
+        // A motion-blurred frame (the mean of sharp frames at the shutter's samples) composites by the same modes.
         RenderOptions blur = ro;
         blur.shutter_angle_deg = 180;
         blur.blur_samples = 4;
@@ -402,6 +402,92 @@ TEST(Renderer, MotionBlurSpreadsAMovingEdgeOverTheShutter) {
     }
     const double smear = 40 * 2 * std::numbers::pi / 24 * 0.5;
     EXPECT_NEAR(ramp, 2 * smear, 3.0);  // two edges
+}
+
+TEST(Renderer, MotionBlurCompositesEachSampleNotEachLayersMean) {
+    // Two layers of one card shape on one bone: a red card exactly over a blue one, moving
+    // together. In a sharp frame the blue card shows only at the anti-aliased edges, where the
+    // red lets (1 - c) of the blue's c through. The blurred frame is the mean of the sharp frames
+    // at the shutter's samples, so the blue shows no more than there. Blurring each layer first
+    // and compositing the means would let the blue show through the red's blurred edge:
+    // (1 - a) a of it, a quarter where the red's mean alpha a is one half.
+    GridScene g = grid_scene(200, 100, 60, 2, 0.0, false);
+    Layer top = g.stack.layers[0];
+    top.name = "top";
+    for (std::size_t i = 0; i < top.image.pixels.size(); i += 4) {
+        g.stack.layers[0].image.pixels[i + 0] = 0.0f;  // the bottom card: blue
+        g.stack.layers[0].image.pixels[i + 1] = 0.0f;
+        g.stack.layers[0].image.pixels[i + 2] = 1.0f;
+        top.image.pixels[i + 0] = 1.0f;  // the top card: red
+        top.image.pixels[i + 1] = 0.0f;
+        top.image.pixels[i + 2] = 0.0f;
+    }
+    g.stack.layers.push_back(top);
+    g.rig.layer_names.push_back("top");
+    CardMesh m = g.cards.meshes[0];
+    m.layer = 1;
+    g.cards.meshes.push_back(m);
+    RenderOptions opt;
+    opt.fps = 24;
+    opt.shutter_angle_deg = 180;
+    opt.blur_samples = 8;
+    opt.layer_images = true;
+    opt.motion_vectors = true;
+    auto r = Renderer::create(g.rig, g.stack, g.cards, opt);
+    ASSERT_TRUE(r) << r.error().to_string();
+    const Motion m1 = root_x_motion({0, -40});  // 10.5 px a frame at t = 0
+    const FrameImage f = r->render(m1, 0.0);
+
+    // The sharp frames at the 8 sample times (t + (s + 0.5) / 8 of the shutter, centred on t).
+    RenderOptions sharp_opt = opt;
+    sharp_opt.shutter_angle_deg = 0;
+    auto sharp = Renderer::create(g.rig, g.stack, g.cards, sharp_opt);
+    ASSERT_TRUE(sharp);
+    std::vector<double> mean(f.composite.pixels.size(), 0.0);
+    std::vector<double> top_mean(static_cast<std::size_t>(f.width) * f.height * 4, 0.0);
+    float sharp_blue = 0.0f;
+    const double shutter = 0.5 / 24;
+    for (int s = 0; s < 8; ++s) {
+        const FrameImage fs = sharp->render(m1, (s + 0.5) / 8 * shutter - 0.5 * shutter);
+        for (std::size_t i = 0; i < mean.size(); ++i) mean[i] += fs.composite.pixels[i] / 8.0;
+        for (std::size_t i = 0; i < mean.size(); i += 4) sharp_blue = std::max(sharp_blue, fs.composite.pixels[i + 2]);
+        const LayerFrame& lt = fs.layers[1];
+        for (int y = 0; y < lt.image.height; ++y)
+            for (int x = 0; x < lt.image.width; ++x)
+                for (int c = 0; c < 4; ++c)
+                    top_mean[(static_cast<std::size_t>(y + lt.y) * f.width + (x + lt.x)) * 4 + c] += lt.image.at(x, y)[c] / 8.0;
+    }
+    int ramp = 0;
+    float worst_blue = 0.0f;
+    for (int y = 0; y < f.height; ++y)
+        for (int x = 0; x < f.width; ++x) {
+            const float* p = f.composite.at(x, y);
+            worst_blue = std::max(worst_blue, p[2]);
+            if (y == 50 && p[3] > 0.02f && p[3] < 0.98f) ++ramp;
+        }
+    EXPECT_GT(ramp, 8);  // the edges are blurred
+    EXPECT_LE(worst_blue, sharp_blue + 1e-6f);
+    EXPECT_LT(worst_blue, 0.1f);
+
+    // The blurred frame is the mean of the sharp ones; a layer part the mean of the sharp parts
+    // (over the union of their boxes).
+    double worst = 0, worst_part = 0;
+    for (std::size_t i = 0; i < mean.size(); ++i) worst = std::max(worst, std::abs(mean[i] - f.composite.pixels[i]));
+    const LayerFrame& bt = f.layers[1];
+    for (int y = 0; y < f.height; ++y)
+        for (int x = 0; x < f.width; ++x)
+            for (int c = 0; c < 4; ++c) {
+                const bool in = x >= bt.x && y >= bt.y && x < bt.x + bt.image.width && y < bt.y + bt.image.height;
+                const double v = in ? bt.image.at(x - bt.x, y - bt.y)[c] : 0.0;
+                worst_part = std::max(worst_part, std::abs(v - top_mean[(static_cast<std::size_t>(y) * f.width + x) * 4 + c]));
+            }
+    EXPECT_LT(worst, 1e-6);
+    EXPECT_LT(worst_part, 1e-6);
+    // The vectors are the sharp frame's at t.
+    const FrameImage ft = sharp->render(m1, 0.0);
+    ASSERT_EQ(ft.forward.size(), f.forward.size());
+    EXPECT_EQ(std::memcmp(ft.forward.data(), f.forward.data(), f.forward.size() * sizeof(float)), 0);
+    EXPECT_EQ(std::memcmp(ft.backward.data(), f.backward.data(), f.backward.size() * sizeof(float)), 0);
 }
 
 TEST(Renderer, FramesDoNotDependOnTheThreadCount) {

@@ -13,8 +13,9 @@
 // transmittance above the group), and below it the transmittance is T * (1 - g (1 - P)), P =
 // prod over its members of (1 - a_k). Layer parts are drawn times their groups' fades, so a
 // member's own alpha is its part's divided by its fade.
-// With motion blur the layer images are means over the shutter, and so are the shares computed
-// from them: the sum then follows the blurred alpha closely, not exactly.
+// With motion blur the shares are the means over the shutter of each sample's shares
+// (add_id_shares() once a sample, weighted, then rank_id_shares()), as the blurred composite is
+// the mean of each sample's composite: they still sum to its alpha.
 #include <vector>
 
 #include "dyntex/render/renderer.hpp"
@@ -36,8 +37,28 @@ struct IdMatteGroup {
 /// Per pixel of a width x height frame, `ranks` (id, share) pairs, 2 x ranks floats a pixel,
 /// highest share first (equal shares: the lower id bits first, so the bytes are the same on every
 /// run); pairs past the ids that show hold (0, 0). Groups are nested or apart, never partly
-/// overlapping.
+/// overlapping. The same as add_id_shares() with weight 1 into fresh sums, then rank_id_shares().
 void id_mattes(int width, int height, const std::vector<IdMatteLayer>& layers, const std::vector<IdMatteGroup>& groups,
                int ranks, std::vector<float>& out);
+
+/// Each layer's share of every pixel of a box (in the IdMatteLayer list's order), summed over
+/// add_id_shares() calls: a motion-blurred frame's mean over its samples.
+struct IdShareSums {
+    struct Box { int x = 0, y = 0, w = 0, h = 0; };
+    std::vector<Box> boxes;                ///< per layer: the frame px its sums cover
+    std::vector<std::vector<float>> sums;  ///< per layer, w x h
+    /// Zero sums over these boxes (per layer: x, y, width, height in frame px).
+    void reset(const std::vector<Box>& b);
+};
+
+/// Adds weight x each layer's share of each pixel (id_mattes()) to `sums`, whose box for layer i
+/// must hold the box of layers[i].frame.
+void add_id_shares(int width, int height, const std::vector<IdMatteLayer>& layers, const std::vector<IdMatteGroup>& groups,
+                   float weight, IdShareSums& sums);
+
+/// The ranked (id, share) pairs of id_mattes() from summed shares, the layers' ids merged per
+/// pixel top layer first.
+void rank_id_shares(int width, int height, const std::vector<IdMatteLayer>& layers, const IdShareSums& sums, int ranks,
+                    std::vector<float>& out);
 
 }  // namespace dyntex::render
