@@ -1,7 +1,7 @@
 // dyntex render SHOT --motion X.motion.json [--frames 1001-1240|1001-1240x2|1001,1005]
 //   [-o plates/shot.####.exr] [--rest] [--half|--float] [--compression zip|zips|piz|rle|dwaa|dwab|b44|b44a|pxr24|none]
 //   [--dwa-level L] [--aces-container] [--metadata NAME=VALUE ...] [--cryptomatte] [--cryptomatte-ranks N]
-//   [--single-part] [--no-motion-vectors] [--layer-vectors] [--shutter DEG] [--skip-existing] [--dry-run] [--preview]
+//   [--single-part] [--no-motion-vectors] [--layer-vectors] [--shutter DEG [--shutter-samples N]] [--skip-existing] [--dry-run] [--preview]
 //   [--preview-gif] [--burn-in] [--display D] [--view V] [--look L] [--scale F] [--overscan PX]
 //   [--ocio-config PATH]
 // Renders the shot's card meshes under the motion into colour-managed multi-part EXR plates.
@@ -260,6 +260,11 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     ro.layer_images = !po.single_part;
     ro.motion_vectors = po.motion_vectors;
     ro.shutter_angle_deg = a.shutter >= 0 ? a.shutter : shot.outputs.shutter_angle;
+    // The samples are the blur's: asked for without a shutter they would do nothing, so say so.
+    // A sharp render keeps the default count (its render key does not change with the shot's).
+    if (a.shutter_samples > 0 && !(ro.shutter_angle_deg > 0))
+        return Error{"", "--shutter-samples", "applies to a motion-blurred render: give --shutter (or the shot's outputs.shutter_angle) above 0", 2};
+    if (ro.shutter_angle_deg > 0) ro.blur_samples = a.shutter_samples > 0 ? a.shutter_samples : shot.outputs.shutter_samples;
     ro.scale = a.scale;
     ro.overscan = a.overscan >= 0 ? a.overscan : shot.outputs.overscan;
     ro.id_matte_ranks = po.cryptomatte_ranks;
@@ -560,6 +565,10 @@ void add_render_command(CLI::App& app, GlobalOptions& g) {
         ->excludes(single)
         ->excludes(no_mv);
     cmd->add_option("--shutter", a->request.shutter, "motion blur shutter angle in degrees (0 = none)")->check(number_in(0, 360));
+    cmd->add_option("--shutter-samples", a->request.shutter_samples,
+                    "with --shutter: how many sharp frames over the shutter a blurred plate is the mean of (or the shot's "
+                    "outputs.shutter_samples; default 8; more for fast motion)")
+        ->check(CLI::Range(2, 256));
     cmd->add_flag("--skip-existing", a->request.skip_existing, "keep plates that are already complete, valid and of this render's layout (parts, channels, half/float)");
     cmd->add_flag("--dry-run", a->request.dry_run,
                   "write nothing: print the frames this render would render as a --frames list (with --skip-existing, "
@@ -597,7 +606,7 @@ void add_render_command(CLI::App& app, GlobalOptions& g) {
         {"Frames", {"--motion", "--rest", "--frames", "--output", "--skip-existing", "--dry-run", "--memory-limit"}},
         {"Plates", {"--half", "--float", "--compression", "--dwa-level", "--aces-container", "--single-part",
                     "--no-motion-vectors", "--layer-vectors", "--cryptomatte", "--cryptomatte-ranks", "--metadata",
-                    "--timecode", "--drop-frame", "--shutter", "--overscan", "--scale"}},
+                    "--timecode", "--drop-frame", "--shutter", "--shutter-samples", "--overscan", "--scale"}},
         {"Previews", {"--preview", "--preview-gif", "--burn-in", "--display", "--view", "--look"}},
         {"Colour", {"--ocio-config"}},
     };

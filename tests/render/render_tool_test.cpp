@@ -670,6 +670,58 @@ TEST(RenderTool, CompressionAndDwaLevelReachThePlateHeader) {
     fs::remove_all(dir);
 }
 
+// --shutter-samples N (or the shot's outputs.shutter_samples): a blurred plate is the mean of N
+// sharp frames over the shutter, so another N is another picture and another render key; the
+// shot's value and the option's give the same plate, byte for byte; asked for without a shutter,
+// or below 2, it is a usage error.
+TEST(RenderTool, ShutterSamplesAreTheBlursSharpFrames) {
+    const GrassSway g = grass_sway("shutter_samples");
+    ASSERT_TRUE(g.shot);
+    const fs::path& dir = g.dir;
+    auto bytes = [](const fs::path& p) {
+        std::ifstream f(p, std::ios::binary);
+        return std::string(std::istreambuf_iterator<char>(f), {});
+    };
+    int status = 0;
+    auto render = [&](const std::string& name, const std::string& args) {
+        const std::string said =
+            render_output(g.shot_path, g.motion, "--frames 1001 " + args + " -o " + (dir / (name + ".####.exr")).string(), status);
+        EXPECT_EQ(status, 0) << args << ": " << said;
+        return dir / (name + ".1001.exr");
+    };
+    const fs::path sharp = render("sharp", ""), b8 = render("b8", "--shutter 180"), b8x = render("b8x", "--shutter 180 --shutter-samples 8");
+    const fs::path b2 = render("b2", "--shutter 180 --shutter-samples 2");
+    const fs::path b2s = render("b2s", "--shutter 180 --set /outputs/shutter_samples=2");
+    EXPECT_EQ(bytes(b8), bytes(b8x));  // 8 is the default
+    EXPECT_EQ(bytes(b2), bytes(b2s));  // the shot's value is the option's
+    const Plate ps = read_plate(sharp.string()), p8 = read_plate(b8.string()), p2 = read_plate(b2.string());
+    ASSERT_EQ(p8.rgba.pixels.size(), ps.rgba.pixels.size());
+    ASSERT_EQ(p2.rgba.pixels.size(), ps.rgba.pixels.size());
+    double d_sharp = 0, d_samples = 0;
+    for (std::size_t i = 0; i < ps.rgba.pixels.size(); ++i) {
+        d_sharp = std::max(d_sharp, static_cast<double>(std::abs(p8.rgba.pixels[i] - ps.rgba.pixels[i])));
+        d_samples = std::max(d_samples, static_cast<double>(std::abs(p8.rgba.pixels[i] - p2.rgba.pixels[i])));
+    }
+    EXPECT_GT(d_sharp, 0.01);    // the blur shows
+    EXPECT_GT(d_samples, 1e-3);  // 2 samples are not 8
+    // Another count is another render: --skip-existing renders the 2-sample plate again for 8.
+    std::string said = render_output(g.shot_path, g.motion, "--frames 1001 --shutter 180 --skip-existing -o " + (dir / "b2.####.exr").string(), status);
+    EXPECT_EQ(status, 0) << said;
+    EXPECT_NE(said.find("rendered again"), std::string::npos) << said;
+    EXPECT_EQ(bytes(b2), bytes(b8));
+    // Usage errors: samples without a shutter; fewer than 2 (option and shot).
+    said = render_output(g.shot_path, g.motion, "--frames 1001 --shutter-samples 4 -o " + (dir / "x.####.exr").string(), status);
+    EXPECT_EQ(WEXITSTATUS(status), 2) << said;
+    EXPECT_NE(said.find("--shutter-samples: applies to a motion-blurred render"), std::string::npos) << said;
+    said = render_output(g.shot_path, g.motion, "--frames 1001 --shutter 90 --shutter-samples 1 -o " + (dir / "x.####.exr").string(), status);
+    EXPECT_EQ(WEXITSTATUS(status), 2) << said;
+    said = render_output(g.shot_path, g.motion, "--frames 1001 --shutter 90 --set /outputs/shutter_samples=1 -o " + (dir / "x.####.exr").string(), status);
+    EXPECT_EQ(WEXITSTATUS(status), 2) << said;
+    EXPECT_NE(said.find("/outputs/shutter_samples"), std::string::npos) << said;
+    EXPECT_FALSE(fs::exists(dir / "x.1001.exr"));
+    fs::remove_all(dir);
+}
+
 // --aces-container (or the shot's outputs.aces_container): ACES containers in ACES2065-1 as
 // exrheader reads them (flag, no compression, RGBA half only), whatever the shot's output space;
 // --skip-existing keeps them and renders an ordinary plate again; any option the container

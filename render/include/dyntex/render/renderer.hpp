@@ -29,8 +29,9 @@
 //   the leaf's vector; a pixel where no moving layer shows has zero vectors. (The EXR writer
 //   turns these into Nuke's y-up forward.v/backward.v.)
 // - Motion blur: the shutter is centred on the frame time; the image is the mean of
-//   `blur_samples` renders at t + (s + 0.5) / S * shutter - shutter / 2, shutter =
-//   angle / 360 / fps.
+//   `blur_samples` whole renders (each composited) at t + (s + 0.5) / S * shutter - shutter / 2,
+//   shutter = angle / 360 / fps; so is each layer image and each ID share. The vectors are the
+//   sharp frame's at t.
 // - Hidden layers (visible = false) are not drawn. Layer opacity scales the layer image. A layer's
 //   blend mode (BlendMode: normal, multiply, screen, add) combines its colour with the composite
 //   below; alpha and vectors composite as "over" whatever the mode.
