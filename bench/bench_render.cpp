@@ -14,6 +14,7 @@
 #include <chrono>
 #include <complex>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <iostream>
 #include <thread>
@@ -181,6 +182,67 @@ int main(int argc, char** argv) {
         if (dst[7] != 7.0f) std::cerr << "bench_render: copy check failed\n";
         return ms;
     }();
+    // The second floor: every painted pixel of the moving layers drawn once, as a swayed frame
+    // draws it, by the renderer's fastest path (a bilinear read of the float layer, four texels
+    // as four 4-float vectors, at a sub-texel offset, summed into a 64 x 16 tile in cache), band
+    // by band and layer by layer, with no triangle set-up, coverage test, mip level, composite or
+    // overlap: a lower bound on the texel work of any CPU renderer of these layers. A frame
+    // draws ~1.7 times as many texels (anti-aliased edges, triangles sharing an edge, cards
+    // overlapping at joints). Median of 15.
+    long floor_draws = 0;
+    const double ms_draw_floor = [&] {
+        std::vector<std::uint8_t> moving(stack->layers.size(), 0);
+        for (const CardMesh& m : cards->meshes)
+            for (const CardVertex& v : m.vertices)
+                for (float w : v.weights)
+                    if (w != 0) moving[static_cast<std::size_t>(m.layer)] = 1;
+        // Runs of painted texels (any channel non-zero) on the layers' rows, by band, then layer.
+        struct Run { const ImageRGBA* im; int x0, x1, y, cx, cy; };  // texels [x0, x1) of row y; canvas (cx, cy)
+        std::vector<Run> runs;
+        constexpr int kBand = 16;
+        for (int band = 0; band * kBand < stack->canvas_height; ++band)
+            for (std::size_t l = 0; l < stack->layers.size(); ++l) {
+                const Layer& L = stack->layers[l];
+                if (!moving[l] || !L.visible) continue;
+                const ImageRGBA& im = L.image;
+                for (int y = std::max(0, band * kBand - L.y); y < std::min(im.height - 1, band * kBand + kBand - L.y); ++y)
+                    for (int x = 0; x < im.width - 1;) {
+                        auto painted = [&](int i) { const float* q = im.at(i, y); return q[0] != 0 || q[1] != 0 || q[2] != 0 || q[3] != 0; };
+                        if (!painted(x)) { ++x; continue; }
+                        int e = x;
+                        while (e < im.width - 1 && painted(e)) ++e;
+                        runs.push_back({&im, x, e, y, L.x + x, L.y + y});
+                        floor_draws += e - x;
+                        x = e;
+                    }
+            }
+        std::vector<float> tile(64 * kBand * 4, 0.0f);
+        using v4 = float __attribute__((vector_size(16)));
+        const float a = 0.37f, b = 0.21f;  // the sub-texel offset of every read
+        const float w00 = (1 - a) * (1 - b), w10 = a * (1 - b), w01 = (1 - a) * b, w11 = a * b;
+        const double ms = median_cpu_ms(15, [&](int) {
+            for (const Run& r : runs) {
+                const std::size_t stride = static_cast<std::size_t>(r.im->width) * 4;
+                const float* p = r.im->at(r.x0, r.y);
+                float* o = &tile[((r.cy % kBand) * 64) * 4];
+                for (int x = r.x0, c = r.cx; x < r.x1; ++x, ++c, p += 4) {
+                    v4 q00, q10, q01, q11, acc;
+                    std::memcpy(&q00, p, 16);
+                    std::memcpy(&q10, p + 4, 16);
+                    std::memcpy(&q01, p + stride, 16);
+                    std::memcpy(&q11, p + stride + 4, 16);
+                    float* d = o + (c & 63) * 4;
+                    std::memcpy(&acc, d, 16);
+                    acc += w00 * q00 + w10 * q10 + w01 * q01 + w11 * q11;
+                    std::memcpy(d, &acc, 16);
+                }
+            }
+        });
+        float sum = 0;
+        for (float v : tile) sum += v;
+        if (!(sum >= 0)) std::cerr << "bench_render: draw floor check failed\n";
+        return ms;
+    }();
     const double ms_full = one_frame(true, cards.value());
     // The same with 16 px cards (a third of the triangles, covering more transparent pixels): about
     // the same time, so the drawn pixels cost more than the mesh density.
@@ -297,7 +359,8 @@ int main(int argc, char** argv) {
         {"triangles", triangles},
         {"one_core_deform_rasterise_ms", {{"composite_only", ms_composite}, {"with_layers_and_motion_vectors", ms_full}, {"target_ms", 10},
                                           {"composite_only_grid16", ms_coarse}, {"grid16_triangles", coarse_triangles},
-                                          {"background_copy_floor", ms_copy}}},
+                                          {"background_copy_floor", ms_copy}, {"painted_texel_draws", floor_draws},
+                                          {"texel_draw_floor", ms_draw_floor}, {"frame_floor", ms_copy + ms_draw_floor}}},
         {"one_core_half_scale_proxy_ms", {{"composite_only", ms_half}, {"with_layers_and_motion_vectors", ms_half_full}}},
         {"full_render", {{"frames", frames}, {"threads", threads}, {"compression", "zip"}, {"parts", specs.size()},
                          {"dyntex_render_and_write_s", dyntex_s}, {"oiio_write_only_s", oiio_s},
