@@ -1,7 +1,7 @@
 // dyntex render SHOT --motion X.motion.json [--frames 1001-1240|1001-1240x2|1001,1005]
 //   [-o plates/shot.####.exr] [--rest] [--half|--float] [--compression zip|zips|piz|rle|dwaa|dwab|b44|b44a|pxr24|none]
 //   [--dwa-level L] [--aces-container] [--metadata NAME=VALUE ...] [--cryptomatte] [--cryptomatte-ranks N]
-//   [--single-part] [--no-motion-vectors] [--layer-vectors] [--shutter DEG [--shutter-samples N]] [--skip-existing] [--dry-run] [--preview]
+//   [--single-part] [--no-motion-vectors] [--layer-vectors] [--shutter DEG [--shutter-samples N] [--shutter-offset O]] [--skip-existing] [--dry-run] [--preview]
 //   [--preview-gif] [--burn-in] [--display D] [--view V] [--look L] [--scale F] [--overscan PX]
 //   [--ocio-config PATH]
 // Renders the shot's card meshes under the motion into colour-managed multi-part EXR plates.
@@ -264,7 +264,12 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     // A sharp render keeps the default count (its render key does not change with the shot's).
     if (a.shutter_samples > 0 && !(ro.shutter_angle_deg > 0))
         return Error{"", "--shutter-samples", "applies to a motion-blurred render: give --shutter (or the shot's outputs.shutter_angle) above 0", 2};
-    if (ro.shutter_angle_deg > 0) ro.blur_samples = a.shutter_samples > 0 ? a.shutter_samples : shot.outputs.shutter_samples;
+    if (a.shutter_offset >= -1 && !(ro.shutter_angle_deg > 0))
+        return Error{"", "--shutter-offset", "applies to a motion-blurred render: give --shutter (or the shot's outputs.shutter_angle) above 0", 2};
+    if (ro.shutter_angle_deg > 0) {
+        ro.blur_samples = a.shutter_samples > 0 ? a.shutter_samples : shot.outputs.shutter_samples;
+        ro.shutter_offset = a.shutter_offset >= -1 ? a.shutter_offset : shot.outputs.shutter_offset;
+    }
     ro.scale = a.scale;
     ro.overscan = a.overscan >= 0 ? a.overscan : shot.outputs.overscan;
     ro.id_matte_ranks = po.cryptomatte_ranks;
@@ -569,6 +574,10 @@ void add_render_command(CLI::App& app, GlobalOptions& g) {
                     "with --shutter: how many sharp frames over the shutter a blurred plate is the mean of (or the shot's "
                     "outputs.shutter_samples; default 8; more for fast motion)")
         ->check(CLI::Range(2, 256));
+    cmd->add_option("--shutter-offset", a->request.shutter_offset,
+                    "with --shutter: where the shutter lies about each frame's time, -1 to 1: 0 centred (default), 1 opens "
+                    "at it, -1 closes at it (or the shot's outputs.shutter_offset)")
+        ->check(number_in(-1, 1));
     cmd->add_flag("--skip-existing", a->request.skip_existing, "keep plates that are already complete, valid and of this render's layout (parts, channels, half/float)");
     cmd->add_flag("--dry-run", a->request.dry_run,
                   "write nothing: print the frames this render would render as a --frames list (with --skip-existing, "
@@ -606,7 +615,7 @@ void add_render_command(CLI::App& app, GlobalOptions& g) {
         {"Frames", {"--motion", "--rest", "--frames", "--output", "--skip-existing", "--dry-run", "--memory-limit"}},
         {"Plates", {"--half", "--float", "--compression", "--dwa-level", "--aces-container", "--single-part",
                     "--no-motion-vectors", "--layer-vectors", "--cryptomatte", "--cryptomatte-ranks", "--metadata",
-                    "--timecode", "--drop-frame", "--shutter", "--shutter-samples", "--overscan", "--scale"}},
+                    "--timecode", "--drop-frame", "--shutter", "--shutter-samples", "--shutter-offset", "--overscan", "--scale"}},
         {"Previews", {"--preview", "--preview-gif", "--burn-in", "--display", "--view", "--look"}},
         {"Colour", {"--ocio-config"}},
     };

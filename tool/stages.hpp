@@ -48,6 +48,7 @@ struct RenderRequest {
     bool layer_vectors = false;   ///< each layer part's own vectors too (or the shot's outputs.layer_vectors)
     double shutter = -1;          ///< degrees; < 0 = the shot's
     int shutter_samples = 0;      ///< sharp frames a blurred plate is the mean of; 0 = the shot's
+    double shutter_offset = -2;   ///< -1..1 about the frame time; < -1 = the shot's
     bool skip_existing = false;
     bool dry_run = false;         ///< say which frames would be rendered, and why; write nothing
     bool preview = false;

@@ -47,6 +47,13 @@ std::uint64_t input_key(const RigData& rig, const LayerStack& stack, const CardS
     k.value(o.blur_samples);
     k.value(o.scale);
     k.value(o.overscan);
+    // Only with a shutter, so the keys of sharp renders stay what they were: the offset, and the
+    // blur's method (2: the mean of whole frames, each composited, since 2026-12-22; before, the
+    // composite of each layer's mean made other pixels, so its plates are rendered again).
+    if (o.shutter_angle_deg > 0) {
+        k.value(o.shutter_offset);
+        k.value(2);
+    }
     // Only with ID mattes, so the keys of renders without them stay what they were.
     if (o.id_matte_ranks > 0) {
         k.value(o.id_matte_ranks);

@@ -1246,6 +1246,8 @@ Result<Renderer> Renderer::create(const RigData& rig, const LayerStack& stack, c
     if (!(options.fps > 0)) return Error{"", "render options", "fps must be positive"};
     if (options.shutter_angle_deg < 0 || options.shutter_angle_deg > 360)
         return Error{"", "render options", "the shutter angle must be within 0..360 degrees"};
+    if (!(options.shutter_offset >= -1 && options.shutter_offset <= 1))
+        return Error{"", "render options", "the shutter offset must be within -1..1"};
     if (rig.bone_order.size() != rig.bones.size() || rig.root_of_node.size() != rig.nodes.size())
         return Error{"", "rig", "the rig's topology is not built (build_topology)"};
     if (!(options.scale > 0 && options.scale <= 4))
@@ -1431,12 +1433,12 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
     const bool blur = motion != nullptr && opt.shutter_angle_deg > 0 && opt.blur_samples > 1;
     const double frame_dt = 1.0 / opt.fps;
 
-    // Sub-frame times over the shutter, centred on t.
+    // Sub-frame times over the shutter, centred on t (and moved by the offset's half shutters).
     std::vector<double> times;
     if (blur) {
         const double shutter = opt.shutter_angle_deg / 360.0 * frame_dt;
         for (int s = 0; s < opt.blur_samples; ++s)
-            times.push_back(t + (s + 0.5) / opt.blur_samples * shutter - 0.5 * shutter);
+            times.push_back(t + (s + 0.5) / opt.blur_samples * shutter - 0.5 * shutter + 0.5 * opt.shutter_offset * shutter);
     }
     Positions centre;
     positions_at(pose ? *pose : pose_at(*motion, t), centre);

@@ -63,6 +63,20 @@ TEST(RenderKey, ChangesWithEveryInputThatReachesAFrame) {
         r.nodes[2].pos.y -= 1;
         differs(r, sc.stack, sc.cards, opt, "a rest node");
     }
+    {
+        // The shutter's offset and sample count are the blur's: another makes another blurred
+        // render, and none changes a sharp one's key.
+        RenderOptions blur = opt, offset = opt, samples = opt;
+        blur.shutter_angle_deg = offset.shutter_angle_deg = samples.shutter_angle_deg = 180;
+        offset.shutter_offset = 1;
+        samples.blur_samples = 16;
+        const std::uint64_t b = input_key(sc.rig, sc.stack, sc.cards, blur);
+        EXPECT_NE(input_key(sc.rig, sc.stack, sc.cards, offset), b);
+        EXPECT_NE(input_key(sc.rig, sc.stack, sc.cards, samples), b);
+        RenderOptions sharp_offset = opt;
+        sharp_offset.shutter_offset = 1;
+        EXPECT_EQ(input_key(sc.rig, sc.stack, sc.cards, sharp_offset), input_key(sc.rig, sc.stack, sc.cards, opt));
+    }
     for (int i = 0; i < 3; ++i) {
         RenderOptions o = opt;
         if (i == 0) o.shutter_angle_deg = 180;

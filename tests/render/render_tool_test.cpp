@@ -673,8 +673,8 @@ TEST(RenderTool, CompressionAndDwaLevelReachThePlateHeader) {
 // --shutter-samples N (or the shot's outputs.shutter_samples): a blurred plate is the mean of N
 // sharp frames over the shutter, so another N is another picture and another render key; the
 // shot's value and the option's give the same plate, byte for byte; asked for without a shutter,
-// or below 2, it is a usage error.
-TEST(RenderTool, ShutterSamplesAreTheBlursSharpFrames) {
+// or below 2, it is a usage error. The same for --shutter-offset (outputs.shutter_offset).
+TEST(RenderTool, ShutterSamplesAndOffsetPlaceTheBlursSharpFrames) {
     const GrassSway g = grass_sway("shutter_samples");
     ASSERT_TRUE(g.shot);
     const fs::path& dir = g.dir;
@@ -709,6 +709,19 @@ TEST(RenderTool, ShutterSamplesAreTheBlursSharpFrames) {
     EXPECT_EQ(status, 0) << said;
     EXPECT_NE(said.find("rendered again"), std::string::npos) << said;
     EXPECT_EQ(bytes(b2), bytes(b8));
+    // --shutter-offset 1 (the shutter opens at the frame time) is another picture and another
+    // render; the shot's outputs.shutter_offset is the option.
+    const fs::path o1 = render("o1", "--shutter 180 --shutter-offset 1"), o1s = render("o1s", "--shutter 180 --set /outputs/shutter_offset=1");
+    EXPECT_EQ(bytes(o1), bytes(o1s));
+    EXPECT_NE(bytes(o1), bytes(b8));
+    said = render_output(g.shot_path, g.motion, "--frames 1001 --shutter 180 --skip-existing -o " + (dir / "o1.####.exr").string(), status);
+    EXPECT_NE(said.find("rendered again"), std::string::npos) << said;
+    EXPECT_EQ(bytes(o1), bytes(b8));
+    said = render_output(g.shot_path, g.motion, "--frames 1001 --shutter-offset 1 -o " + (dir / "x.####.exr").string(), status);
+    EXPECT_EQ(WEXITSTATUS(status), 2) << said;
+    EXPECT_NE(said.find("--shutter-offset: applies to a motion-blurred render"), std::string::npos) << said;
+    said = render_output(g.shot_path, g.motion, "--frames 1001 --shutter 90 --shutter-offset 1.5 -o " + (dir / "x.####.exr").string(), status);
+    EXPECT_EQ(WEXITSTATUS(status), 2) << said;
     // Usage errors: samples without a shutter; fewer than 2 (option and shot).
     said = render_output(g.shot_path, g.motion, "--frames 1001 --shutter-samples 4 -o " + (dir / "x.####.exr").string(), status);
     EXPECT_EQ(WEXITSTATUS(status), 2) << said;

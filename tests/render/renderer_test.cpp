@@ -404,6 +404,49 @@ TEST(Renderer, MotionBlurSpreadsAMovingEdgeOverTheShutter) {
     EXPECT_NEAR(ramp, 2 * smear, 3.0);  // two edges
 }
 
+TEST(Renderer, ShutterOffsetPlacesTheShutterAboutTheFrameTime) {
+    // A card translating rigidly, x(t) = 40 sin(2 pi t / 1 s) px: a blurred frame's alpha
+    // centroid along a row is the sharp one's moved by the mean displacement over the samples,
+    // t_s = t + (s + 0.5) / S * shutter - shutter / 2 + offset * shutter / 2. At t = 0 the card
+    // moves 10.5 px a frame, so a 180 degree shutter that opens at t (offset 1) centres the blur
+    // 2.6 px ahead, one that closes at t (offset -1) 2.6 px behind, a centred one on the card.
+    GridScene g = grid_scene(200, 100, 60, 2, 0.0, false);
+    const Motion m = root_x_motion({0, -40});  // Re(-40i e^{iwt}) = 40 sin(wt)
+    auto centroid = [](const FrameImage& f) {
+        double sa = 0, sx = 0;
+        for (int x = 0; x < f.width; ++x) {
+            const double a = f.composite.at(x, 50)[3];
+            sa += a;
+            sx += a * (x + 0.5);
+        }
+        return sx / sa;
+    };
+    RenderOptions sharp_opt;
+    sharp_opt.fps = 24;
+    auto sharp = Renderer::create(g.rig, g.stack, g.cards, sharp_opt);
+    ASSERT_TRUE(sharp);
+    const double c0 = centroid(sharp->render(m, 0.0));
+    const double shutter = 0.5 / 24;
+    for (const double offset : {-1.0, 0.0, 0.5, 1.0}) {
+        RenderOptions opt = sharp_opt;
+        opt.shutter_angle_deg = 180;
+        opt.blur_samples = 16;
+        opt.shutter_offset = offset;
+        auto r = Renderer::create(g.rig, g.stack, g.cards, opt);
+        ASSERT_TRUE(r) << r.error().to_string();
+        double mean_dx = 0;
+        for (int s = 0; s < 16; ++s)
+            mean_dx += 40 * std::sin(2 * std::numbers::pi * ((s + 0.5) / 16 * shutter - 0.5 * shutter + 0.5 * offset * shutter)) / 16;
+        EXPECT_NEAR(centroid(r->render(m, 0.0)) - c0, mean_dx, 0.05) << offset;
+        if (offset == 1.0) {
+            EXPECT_NEAR(mean_dx, 40 * 2 * std::numbers::pi * shutter / 2, 0.02);  // 2.62 px
+        }
+    }
+    RenderOptions bad = sharp_opt;
+    bad.shutter_offset = 1.5;
+    EXPECT_FALSE(Renderer::create(g.rig, g.stack, g.cards, bad));
+}
+
 TEST(Renderer, MotionBlurCompositesEachSampleNotEachLayersMean) {
     // Two layers of one card shape on one bone: a red card exactly over a blue one, moving
     // together. In a sharp frame the blue card shows only at the anti-aliased edges, where the

@@ -696,6 +696,7 @@ Result<ShotData> load_shot_doc(const std::string& path, json& doc_in, const std:
         o.layer_vectors = j.value("layer_vectors", o.layer_vectors);
         o.shutter_angle = j.value("shutter_angle", o.shutter_angle);
         o.shutter_samples = j.value("shutter_samples", o.shutter_samples);
+        o.shutter_offset = j.value("shutter_offset", o.shutter_offset);
         o.preview = j.value("preview", o.preview);
         o.preview_gif = j.value("preview_gif", o.preview_gif);
         o.preview_burn_in = j.value("preview_burn_in", o.preview_burn_in);

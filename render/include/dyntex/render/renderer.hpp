@@ -28,10 +28,10 @@
 //   never move and do not dilute it, so an anti-aliased leaf edge over the background carries
 //   the leaf's vector; a pixel where no moving layer shows has zero vectors. (The EXR writer
 //   turns these into Nuke's y-up forward.v/backward.v.)
-// - Motion blur: the shutter is centred on the frame time; the image is the mean of
-//   `blur_samples` whole renders (each composited) at t + (s + 0.5) / S * shutter - shutter / 2,
-//   shutter = angle / 360 / fps; so is each layer image and each ID share. The vectors are the
-//   sharp frame's at t.
+// - Motion blur: the image is the mean of `blur_samples` whole renders (each composited) at
+//   t + (s + 0.5) / S * shutter - shutter / 2 + offset * shutter / 2, shutter = angle / 360 / fps
+//   (offset 0: centred on the frame time t); so is each layer image and each ID share. The
+//   vectors are the sharp frame's at t.
 // - Hidden layers (visible = false) are not drawn. Layer opacity scales the layer image. A layer's
 //   blend mode (BlendMode: normal, multiply, screen, add) combines its colour with the composite
 //   below; alpha and vectors composite as "over" whatever the mode.
@@ -58,6 +58,9 @@ struct RenderOptions {
     bool motion_vectors = true;     ///< forward and backward vectors
     double shutter_angle_deg = 0;   ///< degrees; 0 = no motion blur
     int blur_samples = 8;           ///< sub-frame samples when the shutter is open
+    /// Where the shutter lies about the frame time t, -1 to 1 (Houdini's shutter offset): 0
+    /// centred on t, 1 opens at t, -1 closes at t.
+    double shutter_offset = 0;
     /// Output px per canvas px (a proxy render: 0.5 gives a half-size frame), 0 < scale <= 4.
     /// The frame is lround(canvas x scale) px a side; the deformed meshes are mapped onto it (each
     /// axis by its own exact factor, output size / canvas size), so textures are filtered as any

@@ -76,6 +76,7 @@ struct ShotData {
         bool layer_vectors = false; ///< also each layer part's own motion vectors
         double shutter_angle = 0;   ///< degrees; 0 = no motion blur
         int shutter_samples = 8;    ///< with a shutter: the sharp frames a plate is the mean of
+        double shutter_offset = 0;  ///< with a shutter: -1 closes at the frame time, 0 centred, 1 opens at it
         bool preview = false;
         bool preview_gif = false;   ///< also an animated GIF of the previews, for checking the loop by eye
         bool preview_burn_in = false;  ///< the shot's name and frame number on the previews
