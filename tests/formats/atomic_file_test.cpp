@@ -96,6 +96,44 @@ TEST(AtomicFile, AFileSetAppearsWholeOrNotAtAll) {
     for (const auto& e : fs::directory_iterator(dir / "out")) names.push_back(e.path().filename().string());
     std::sort(names.begin(), names.end());
     EXPECT_EQ(names, (std::vector<std::string>{"cards.usda", "cards_leaf.png"}));
+    // A commit that fails part way (here the third file's target is a folder) puts back what the
+    // renames before it replaced, or removes what they added: the old set stays whole.
+    auto text = [](const fs::path& p) {
+        std::ifstream f(p);
+        return std::string(std::istreambuf_iterator<char>(f), {});
+    };
+    fs::create_directories(dir / "out" / "cards_bark.png" / "in_the_way");
+    {
+        Result<TemporaryFileSet> set = TemporaryFileSet::beside(target);
+        ASSERT_TRUE(set);
+        ASSERT_TRUE(set->write("cards_leaf.png", "png 2"));
+        ASSERT_TRUE(set->write("cards_stem.png", "new"));
+        ASSERT_TRUE(set->write("cards_bark.png", "new"));
+        ASSERT_TRUE(set->write("cards.usda", "#usda 1.0 second"));
+        const Status st = set->commit({"cards_leaf.png", "cards_stem.png", "cards_bark.png", "cards.usda"});
+        ASSERT_FALSE(st);
+        EXPECT_NE(st.error().to_string().find("cards_bark.png"), std::string::npos) << st.error().to_string();
+        EXPECT_NE(st.error().to_string().find("are back as they were"), std::string::npos) << st.error().to_string();
+    }
+    EXPECT_EQ(text(dir / "out" / "cards_leaf.png"), "png");
+    EXPECT_EQ(text(dir / "out" / "cards.usda"), "#usda 1.0");
+    EXPECT_FALSE(fs::exists(dir / "out" / "cards_stem.png"));
+    fs::remove_all(dir / "out" / "cards_bark.png");
+    names.clear();
+    for (const auto& e : fs::directory_iterator(dir / "out")) names.push_back(e.path().filename().string());
+    std::sort(names.begin(), names.end());
+    EXPECT_EQ(names, (std::vector<std::string>{"cards.usda", "cards_leaf.png"}));  // and no temporaries
+    // A commit over the old set replaces it, and the old files go with the private folder.
+    {
+        Result<TemporaryFileSet> set = TemporaryFileSet::beside(target);
+        ASSERT_TRUE(set);
+        ASSERT_TRUE(set->write("cards_leaf.png", "png 3"));
+        ASSERT_TRUE(set->write("cards.usda", "#usda 1.0 third"));
+        ASSERT_TRUE(set->commit({"cards_leaf.png", "cards.usda"}));
+    }
+    EXPECT_EQ(text(dir / "out" / "cards_leaf.png"), "png 3");
+    EXPECT_EQ(text(dir / "out" / "cards.usda"), "#usda 1.0 third");
+    EXPECT_EQ(std::distance(fs::directory_iterator(dir / "out"), fs::directory_iterator{}), 2);
     // A dead writer's folder (this machine, its pid gone) is removed with its files.
     const std::string mine = fs::path(temporary_path_for(target)).filename().string();
     const std::string dead_name = mine.substr(0, mine.find('-' + std::to_string(getpid()) + '-')) + "-" +

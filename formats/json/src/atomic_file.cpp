@@ -193,11 +193,45 @@ Status TemporaryFileSet::write(const std::string& name, std::string_view bytes) 
 }
 
 Status TemporaryFileSet::commit(const std::vector<std::string>& names) {
-    for (const std::string& n : names) {
+    // A file of the set already under its final name is first moved into the private folder (the
+    // same file system, so a rename), and back if a later rename fails: a commit that fails (a
+    // target that is a folder, a file system that refuses) leaves the earlier set whole, not part
+    // old and part new. (A crash between two renames still leaves them mixed; the motion's
+    // CRC-32 then refuses the sidecar it does not match.) After a commit the old files go with
+    // the folder.
+    struct Done {
+        fs::path to, kept;  // kept: the file it replaced, in dir_ ("" when there was none)
+    };
+    std::vector<Done> done;
+    auto undo = [&] {
+        for (auto it = done.rbegin(); it != done.rend(); ++it) {
+            std::error_code ec;
+            if (it->kept.empty()) fs::remove(it->to, ec);
+            else fs::rename(it->kept, it->to, ec);
+        }
+    };
+    for (std::size_t i = 0; i < names.size(); ++i) {
+        const fs::path to = fs::path(target_dir_) / names[i];
         std::error_code ec;
-        const fs::path to = fs::path(target_dir_) / n;
-        fs::rename(path_of(n), to, ec);
-        if (ec) return Error{to.string(), "", "cannot rename the finished temporary file into place: " + ec.message()};
+        Done d{to, {}};
+        const fs::file_status st = fs::symlink_status(to, ec);
+        if (fs::is_regular_file(st) || fs::is_symlink(st)) {
+            d.kept = fs::path(dir_) / (".dyntex-replaced-" + std::to_string(i));
+            fs::rename(to, d.kept, ec);
+            if (ec) {
+                undo();
+                return Error{to.string(), "", "cannot move the file it replaces aside: " + ec.message() + " (nothing was replaced)"};
+            }
+        }
+        fs::rename(path_of(names[i]), to, ec);
+        if (ec) {
+            std::error_code back;
+            if (!d.kept.empty()) fs::rename(d.kept, to, back);
+            undo();
+            return Error{to.string(), "", "cannot rename the finished temporary file into place: " + ec.message() +
+                                              (done.empty() ? "" : " (the files renamed before it are back as they were)")};
+        }
+        done.push_back(std::move(d));
     }
     return {};
 }
