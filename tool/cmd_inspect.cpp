@@ -42,6 +42,9 @@ int inspect_plate(const std::string& path, bool as_json) {
     out["display_window"] = box(p.display_window);
     out["fps"] = p.fps;
     if (!p.timecode.empty()) out["timecode"] = p.timecode;
+    if (p.shutter)
+        out["motion_blur"] = {{"shutter_angle", p.shutter->angle}, {"shutter_offset", p.shutter->offset},
+                              {"shutter_samples", p.shutter->samples}, {"exposure_s", p.exp_time}};
     out["colour_space"] = p.colour_space;
     out["compression"] = p.compression;
     out["aces_container"] = p.aces_container;
@@ -67,6 +70,13 @@ int inspect_plate(const std::string& path, bool as_json) {
               << " px, " << (p.colour_space.empty() ? std::string("no colour space") : p.colour_space) << ", " << p.compression
               << (p.aces_container ? ", an ACES container (SMPTE ST 2065-4)" : "") << "\n";
     if (p.fps > 0) std::cout << "time     " << figure(p.fps, 6) << " fps" << (p.timecode.empty() ? "" : ", time code " + p.timecode) << "\n";
+    if (p.shutter) {
+        const double o = p.shutter->offset;
+        std::cout << "blur     " << figure(p.shutter->angle, 6) << " degree shutter ("
+                  << (o == 0 ? std::string("centred on the frame") : o == 1 ? std::string("opening on the frame")
+                      : o == -1 ? std::string("closing on the frame") : "offset " + figure(o, 3))
+                  << "), " << p.shutter->samples << " samples" << (p.exp_time > 0 ? ", exposure " + figure(p.exp_time, 4) + " s" : "") << "\n";
+    }
     std::cout << "parts    " << p.parts.size() << "\n";
     for (const PlateInfo::Part& part : p.parts) {
         std::cout << "  " << (part.name.empty() ? std::string("(single part)") : part.name) << ": " << part.channels.size()

@@ -704,6 +704,31 @@ TEST(RenderTool, ShutterSamplesAndOffsetPlaceTheBlursSharpFrames) {
     }
     EXPECT_GT(d_sharp, 0.01);    // the blur shows
     EXPECT_GT(d_samples, 1e-3);  // 2 samples are not 8
+    // The plates say how they were blurred, in every part, as OpenEXR's and OIIO's tools read
+    // them: the exposure (OpenEXR's standard expTime, 180 / 360 / 24 s) and the shutter; a sharp
+    // plate has neither.
+    std::string eh = tool_output("exrheader '" + b2.string() + "'", status);
+    ASSERT_EQ(status, 0) << eh;
+    auto count_of = [](const std::string& text, const std::string& what) {
+        std::size_t n = 0;
+        for (std::size_t k = 0; (k = text.find(what, k)) != std::string::npos; k += what.size()) ++n;
+        return n;
+    };
+    const std::size_t n_parts = count_of(eh, "dyntex:frame (type int)");
+    EXPECT_GE(n_parts, 2u) << eh;
+    EXPECT_EQ(count_of(eh, "expTime (type float): 0.0208333"), n_parts) << eh;
+    EXPECT_EQ(count_of(eh, "dyntex:shutterAngle (type float): 180"), n_parts) << eh;
+    EXPECT_EQ(count_of(eh, "dyntex:shutterSamples (type int): 2"), n_parts) << eh;
+    EXPECT_EQ(count_of(eh, "dyntex:shutterOffset (type float): 0"), n_parts) << eh;
+    const std::string oi = tool_output("oiiotool --info -v '" + b2.string() + "'", status);
+    EXPECT_NE(oi.find("ExposureTime: 0.0208333"), std::string::npos) << oi;
+    EXPECT_EQ(tool_output("exrheader '" + sharp.string() + "'", status).find("expTime"), std::string::npos);
+    const std::string ins = tool_output(std::string(DYNTEX_TOOL) + " inspect --json '" + b2.string() + "'", status);
+    const nlohmann::json ij = nlohmann::json::parse(ins);
+    EXPECT_EQ(ij["motion_blur"]["shutter_angle"], 180.0) << ins;
+    EXPECT_EQ(ij["motion_blur"]["shutter_samples"], 2) << ins;
+    EXPECT_EQ(ij["motion_blur"]["shutter_offset"], 0.0) << ins;
+    EXPECT_NEAR(ij["motion_blur"]["exposure_s"].get<double>(), 1.0 / 48, 1e-6) << ins;
     // Another count is another render: --skip-existing renders the 2-sample plate again for 8.
     std::string said = render_output(g.shot_path, g.motion, "--frames 1001 --shutter 180 --skip-existing -o " + (dir / "b2.####.exr").string(), status);
     EXPECT_EQ(status, 0) << said;

@@ -118,6 +118,12 @@ Imf::Header base_header(int width, int height, const PlateOptions& o) {
     h.insert("oiio:ColorSpace", Imf::StringAttribute(o.colour_space));
     h.insert("software", Imf::StringAttribute(o.software));
     if (o.scale != 1.0) h.insert("dyntex:scale", Imf::FloatAttribute(static_cast<float>(o.scale)));
+    if (o.shutter_angle > 0) {
+        Imf::addExpTime(h, static_cast<float>(o.shutter_angle / 360.0 / o.fps));
+        h.insert("dyntex:shutterAngle", Imf::FloatAttribute(static_cast<float>(o.shutter_angle)));
+        h.insert("dyntex:shutterOffset", Imf::FloatAttribute(static_cast<float>(o.shutter_offset)));
+        h.insert("dyntex:shutterSamples", Imf::IntAttribute(o.shutter_samples));
+    }
     for (const auto& [name, value] : o.metadata) h.insert(name, Imf::StringAttribute(value));
     return h;
 }
@@ -376,7 +382,7 @@ Result<long long> parse_timecode(const std::string& label, double fps, bool drop
 std::string plate_attribute_problem(const std::string& name) {
     static const std::set<std::string> taken = {
         "acesImageContainerFlag", "adoptedNeutral", "channels", "chromaticities", "chunkCount", "compression",
-        "dataWindow", "displayWindow", "dwaCompressionLevel", "framesPerSecond", "lineOrder", "name",
+        "dataWindow", "displayWindow", "dwaCompressionLevel", "expTime", "framesPerSecond", "lineOrder", "name",
         "oiio:ColorSpace", "pixelAspectRatio", "screenWindowCenter", "screenWindowWidth", "software", "tiles",
         "timeCode", "type", "version"};
     const bool shape = !name.empty() && name.size() <= 31 && !(name[0] >= '0' && name[0] <= '9') &&
@@ -488,6 +494,14 @@ Result<PlateInfo> read_plate_info(const std::string& path, PlateRead depth) {
             std::snprintf(label, sizeof label, "%02d:%02d:%02d%c%02d", tc.hours(), tc.minutes(), tc.seconds(),
                           tc.dropFrame() ? ';' : ':', tc.frame());
             info.timecode = label;
+        }
+        if (Imf::hasExpTime(h)) info.exp_time = Imf::expTime(h);
+        if (const auto* angle = h.findTypedAttribute<Imf::FloatAttribute>("dyntex:shutterAngle")) {
+            PlateInfo::Shutter sh;
+            sh.angle = angle->value();
+            if (const auto* off = h.findTypedAttribute<Imf::FloatAttribute>("dyntex:shutterOffset")) sh.offset = off->value();
+            if (const auto* n = h.findTypedAttribute<Imf::IntAttribute>("dyntex:shutterSamples")) sh.samples = n->value();
+            info.shutter = sh;
         }
         const auto* flag = h.findTypedAttribute<Imf::IntAttribute>("acesImageContainerFlag");
         info.aces_container = flag && flag->value() == 1;
