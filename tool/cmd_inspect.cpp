@@ -20,6 +20,15 @@ namespace dyntex::tool {
 
 namespace {
 
+// "180 degree shutter (centred on the frame), 8 samples": a blur as a plate or a shot has it.
+std::string shutter_phrase(double angle, double offset, int samples) {
+    const std::string where = offset == 0    ? "centred on the frame"
+                              : offset == 1  ? "opening on the frame"
+                              : offset == -1 ? "closing on the frame"
+                                             : "offset " + figure(offset, 3);
+    return figure(angle, 6) + " degree shutter (" + where + "), " + std::to_string(samples) + " samples";
+}
+
 const char* dynamics_name(Dynamics d) {
     switch (d) {
         case Dynamics::Plant: return "plant";
@@ -70,13 +79,9 @@ int inspect_plate(const std::string& path, bool as_json) {
               << " px, " << (p.colour_space.empty() ? std::string("no colour space") : p.colour_space) << ", " << p.compression
               << (p.aces_container ? ", an ACES container (SMPTE ST 2065-4)" : "") << "\n";
     if (p.fps > 0) std::cout << "time     " << figure(p.fps, 6) << " fps" << (p.timecode.empty() ? "" : ", time code " + p.timecode) << "\n";
-    if (p.shutter) {
-        const double o = p.shutter->offset;
-        std::cout << "blur     " << figure(p.shutter->angle, 6) << " degree shutter ("
-                  << (o == 0 ? std::string("centred on the frame") : o == 1 ? std::string("opening on the frame")
-                      : o == -1 ? std::string("closing on the frame") : "offset " + figure(o, 3))
-                  << "), " << p.shutter->samples << " samples" << (p.exp_time > 0 ? ", exposure " + figure(p.exp_time, 4) + " s" : "") << "\n";
-    }
+    if (p.shutter)
+        std::cout << "blur     " << shutter_phrase(p.shutter->angle, p.shutter->offset, p.shutter->samples)
+                  << (p.exp_time > 0 ? ", exposure " + figure(p.exp_time, 4) + " s" : "") << "\n";
     std::cout << "parts    " << p.parts.size() << "\n";
     for (const PlateInfo::Part& part : p.parts) {
         std::cout << "  " << (part.name.empty() ? std::string("(single part)") : part.name) << ": " << part.channels.size()
@@ -195,7 +200,12 @@ int inspect(const GlobalOptions& opts, const std::string& shot_path, const std::
                       {"motion", expand_output_name(o.motion, *shot)}, {"gltf", expand_output_name(o.gltf, *shot)},
                       {"usd", expand_output_name(o.usd, *shot)}, {"compression", o.compression},
                       {"half", o.half}, {"layer_parts", o.layer_parts}, {"motion_vectors", o.motion_vectors},
-                      {"layer_vectors", o.layer_vectors}, {"drop_frame", o.drop_frame}, {"overscan", o.overscan}};
+                      {"layer_vectors", o.layer_vectors}, {"drop_frame", o.drop_frame}, {"overscan", o.overscan},
+                      {"shutter_angle", o.shutter_angle}};
+    if (o.shutter_angle > 0) {
+        out["outputs"]["shutter_offset"] = o.shutter_offset;
+        out["outputs"]["shutter_samples"] = o.shutter_samples;
+    }
     const Result<PlateCompression> codec = parse_plate_compression(o.compression);
     const bool dwa = codec && is_dwa(codec.value());
     if (dwa) out["outputs"]["dwa_level"] = o.dwa_level;
@@ -283,6 +293,8 @@ int inspect(const GlobalOptions& opts, const std::string& shot_path, const std::
     if (!o.timecode.empty())
         std::cout << "  time code: " << o.timecode << " at frame " << shot->start_frame << (o.drop_frame ? " (drop-frame)" : "") << "\n";
     if (o.overscan > 0) std::cout << "  overscan: " << o.overscan << " px beyond each canvas edge\n";
+    if (o.shutter_angle > 0)
+        std::cout << "  motion blur: " << shutter_phrase(o.shutter_angle, o.shutter_offset, o.shutter_samples) << "\n";
     if (out.contains("motion")) {
         const auto& mo = out["motion"];
         auto g3 = [](const nlohmann::ordered_json& v) { return figure(v.get<double>()); };

@@ -729,6 +729,11 @@ TEST(RenderTool, ShutterSamplesAndOffsetPlaceTheBlursSharpFrames) {
     EXPECT_EQ(ij["motion_blur"]["shutter_samples"], 2) << ins;
     EXPECT_EQ(ij["motion_blur"]["shutter_offset"], 0.0) << ins;
     EXPECT_NEAR(ij["motion_blur"]["exposure_s"].get<double>(), 1.0 / 48, 1e-6) << ins;
+    // inspect SHOT says how the shot blurs.
+    const std::string shot_says = tool_output(std::string(DYNTEX_TOOL) + " inspect '" + g.shot_path +
+                                                  "' --set /outputs/shutter_angle=90 --set /outputs/shutter_samples=4",
+                                              status);
+    EXPECT_NE(shot_says.find("motion blur: 90 degree shutter (centred on the frame), 4 samples"), std::string::npos) << shot_says;
     // Another count is another render: --skip-existing renders the 2-sample plate again for 8.
     std::string said = render_output(g.shot_path, g.motion, "--frames 1001 --shutter 180 --skip-existing -o " + (dir / "b2.####.exr").string(), status);
     EXPECT_EQ(status, 0) << said;
