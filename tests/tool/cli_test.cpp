@@ -495,6 +495,11 @@ TEST_F(Cli, CheckFindsWhatASequenceLacks) {
     EXPECT_NE(problems[1006].find("compression piz, not zip"), std::string::npos) << problems[1006];
     // Plates are read in parallel; the report is the same for any thread count.
     EXPECT_EQ(run_tool("-j 1 check 'C/g.####.exr' --json", dir).output, run_tool("-j 3 check 'C/g.####.exr' --json", dir).output);
+    // A blurred plate among sharp ones says so (it is another render too).
+    ASSERT_EQ(run_tool("-q render " + grass + " --motion m.motion.json --frames 1004 --shutter 90 -o C/g.####.exr", dir).status, 0);
+    r = run_tool("check 'C/g.####.exr' --frames 1001,1004", dir);
+    EXPECT_EQ(r.status, 1) << r.output;
+    EXPECT_NE(r.output.find("frame 1004: its layout is not frame 1001's: blurred by a 90 degree shutter (offset 0, 8 samples), not sharp"), std::string::npos) << r.output;
     // The frames a delivery must hold: those past the last on disk are missing too.
     r = run_tool("check 'C/g.####.exr' --frames 1001,1006-1008 --headers-only", dir);
     EXPECT_EQ(r.status, 1) << r.output;

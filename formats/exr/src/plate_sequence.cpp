@@ -4,6 +4,7 @@
 #include <atomic>
 #include <filesystem>
 #include <numeric>
+#include <sstream>
 #include <thread>
 
 namespace fs = std::filesystem;
@@ -73,6 +74,15 @@ std::string layout_difference(const PlateInfo& p, const PlateInfo& ref) {
     if (p.colour_space != ref.colour_space) return "colour space '" + p.colour_space + "', not '" + ref.colour_space + "'";
     if (p.fps != ref.fps) return "frame rate " + std::to_string(p.fps) + ", not " + std::to_string(ref.fps);
     if (p.aces_container != ref.aces_container) return p.aces_container ? "an ACES container" : "not an ACES container";
+    // Motion blur: a sharp plate among blurred ones (or another shutter) cuts visibly in comp.
+    auto blur = [](const PlateInfo& q) {
+        if (!q.shutter) return std::string("sharp");
+        std::ostringstream s;
+        s << "blurred by a " << q.shutter->angle << " degree shutter (offset " << q.shutter->offset << ", " << q.shutter->samples
+          << " samples)";
+        return s.str();
+    };
+    if (blur(p) != blur(ref)) return blur(p) + ", not " + blur(ref);
     if (p.id_mattes.size() != ref.id_mattes.size()) return std::to_string(p.id_mattes.size()) + " Cryptomatte types, not " + std::to_string(ref.id_mattes.size());
     for (std::size_t i = 0; i < p.id_mattes.size(); ++i)
         if (p.id_mattes[i].type != ref.id_mattes[i].type || p.id_mattes[i].ranks != ref.id_mattes[i].ranks)

@@ -34,7 +34,7 @@ struct PlateSequenceReport {
 /// disk, at the step they keep, so a frame missing between them is found). A plate is a problem
 /// when it is missing; when OpenEXR cannot read it or a part lacks chunks (with `read_pixels`,
 /// also when a chunk does not decode); when its dyntex:frame is not its file's frame; when its size, parts,
-/// channels, composite data window, codec, colour space, frame rate or ID mattes differ from the
+/// channels, composite data window, codec, colour space, frame rate, motion blur or ID mattes differ from the
 /// reference plate's; or when another render made it (its dyntex:renderKey differs: plates of an
 /// old bake or of other options mixed into the sequence). `threads` plates are read at once; the
 /// report does not depend on it.
