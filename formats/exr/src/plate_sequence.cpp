@@ -82,7 +82,7 @@ std::string layout_difference(const PlateInfo& p, const PlateInfo& ref) {
           << " samples)";
         return s.str();
     };
-    if (blur(p) != blur(ref)) return blur(p) + ", not " + blur(ref);
+    if (p.shutter != ref.shutter) return blur(p) + ", not " + blur(ref);
     if (p.id_mattes.size() != ref.id_mattes.size()) return std::to_string(p.id_mattes.size()) + " Cryptomatte types, not " + std::to_string(ref.id_mattes.size());
     for (std::size_t i = 0; i < p.id_mattes.size(); ++i)
         if (p.id_mattes[i].type != ref.id_mattes[i].type || p.id_mattes[i].ranks != ref.id_mattes[i].ranks)

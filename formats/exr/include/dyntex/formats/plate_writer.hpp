@@ -209,6 +209,7 @@ struct PlateInfo {
     struct Shutter {
         double angle = 0, offset = 0;
         int samples = 0;
+        bool operator==(const Shutter&) const = default;
     };
     std::optional<Shutter> shutter;
     double exp_time = 0;
