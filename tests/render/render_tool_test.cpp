@@ -704,6 +704,17 @@ TEST(RenderTool, ShutterSamplesAndOffsetPlaceTheBlursSharpFrames) {
     }
     EXPECT_GT(d_sharp, 0.01);    // the blur shows
     EXPECT_GT(d_samples, 1e-3);  // 2 samples are not 8
+    // A blurred loop is still seamless: frame first + N (N frames a loop) is frame first, though
+    // half the shutter's samples of frame first lie before the loop's start.
+    {
+        const long n = std::lround(g.shot->period * g.shot->fps);
+        const std::string last = std::to_string(1001 + n);
+        const std::string said = render_output(g.shot_path, g.motion, "--frames " + last + " --shutter 180 -o " + (dir / "b8.####.exr").string(), status);
+        ASSERT_EQ(status, 0) << said;
+        const Plate pn = read_plate((dir / ("b8." + last + ".exr")).string());
+        EXPECT_EQ(pn.rgba.pixels, p8.rgba.pixels) << "blurred frame " << last << " is not frame 1001";
+        EXPECT_EQ(pn.fwd, p8.fwd);
+    }
     // The plates say how they were blurred, in every part, as OpenEXR's and OIIO's tools read
     // them: the exposure (OpenEXR's standard expTime, 180 / 360 / 24 s) and the shutter; a sharp
     // plate has neither.

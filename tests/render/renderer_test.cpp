@@ -256,6 +256,21 @@ TEST(Renderer, LoopIsSeamless) {
     EXPECT_LT(rms(a.composite, b.composite), 1e-6);
     const FrameImage c = r.render(sc.motion, t0 + 0.25 * sc.motion.period);
     EXPECT_GT(rms(a.composite, c.composite), 1e-3);  // it does move
+    // Under motion blur too: the shutter's samples about t + period are those about t, for a
+    // shutter centred on the frame, opening at it and one whose samples cross the loop's start.
+    for (const double offset : {0.0, 1.0}) {
+        RenderOptions blur;
+        blur.shutter_angle_deg = 270;
+        blur.shutter_offset = offset;
+        const Renderer rb = make(sc, blur);
+        for (const double t : {t0, 0.0}) {
+            const FrameImage ba = rb.render(sc.motion, t), bb = rb.render(sc.motion, t + sc.motion.period);
+            EXPECT_LT(rms(ba.composite, bb.composite), 1e-6) << "offset " << offset << " t " << t;
+            EXPECT_LT(rms(ba.composite, r.render(sc.motion, t).composite), 0.5 * rms(a.composite, c.composite))
+                << "offset " << offset << " t " << t;  // a blur, not another loop time
+            EXPECT_GT(rms(ba.composite, r.render(sc.motion, t).composite), 1e-5) << "the blur shows";
+        }
+    }
 }
 
 TEST(Renderer, SharedEdgesHaveNoCracksAndNoDoubleCover) {
