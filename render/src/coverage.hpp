@@ -37,7 +37,7 @@ constexpr int kSamples = 16;
 // n-rooks pattern: sample s at ((s + 0.5) / 16, (perm[s] + 0.5) / 16) of the pixel, so both
 // horizontal and vertical edges get 16 coverage levels.
 constexpr int kPerm[kSamples] = {0, 5, 10, 15, 4, 9, 14, 3, 8, 13, 2, 7, 12, 1, 6, 11};
-constexpr double kMaxCoord = 65536.0;
+constexpr double kMaxCoord = 65536.0;  // px: vertices are clamped to +-this (keeps int64 exact)
 // Sample s's offset from the pixel centre, in 1/256 px.
 constexpr auto kSubDX = [] {
     std::array<std::int64_t, kSamples> d{};
@@ -80,7 +80,7 @@ constexpr auto kPop8 = [] {
     return t;
 }();
 // Share of a fully transparent texel's coverage in the motion-vector weight.
-constexpr float kVectorFloor = 1e-3f;  // px: vertices are clamped to +-this (keeps int64 exact)
+constexpr float kVectorFloor = 1e-3f;
 
 inline double clamp_coord(double v) {
     if (!std::isfinite(v)) return kMaxCoord;
