@@ -20,15 +20,6 @@ namespace dyntex::tool {
 
 namespace {
 
-// "180 degree shutter (centred on the frame), 8 samples": a blur as a plate or a shot has it.
-std::string shutter_phrase(double angle, double offset, int samples) {
-    const std::string where = offset == 0    ? "centred on the frame"
-                              : offset == 1  ? "opening on the frame"
-                              : offset == -1 ? "closing on the frame"
-                                             : "offset " + figure(offset, 3);
-    return figure(angle, 6) + " degree shutter (" + where + "), " + std::to_string(samples) + " samples";
-}
-
 const char* dynamics_name(Dynamics d) {
     switch (d) {
         case Dynamics::Plant: return "plant";

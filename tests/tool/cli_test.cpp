@@ -499,7 +499,7 @@ TEST_F(Cli, CheckFindsWhatASequenceLacks) {
     ASSERT_EQ(run_tool("-q render " + grass + " --motion m.motion.json --frames 1004 --shutter 90 -o C/g.####.exr", dir).status, 0);
     r = run_tool("check 'C/g.####.exr' --frames 1001,1004", dir);
     EXPECT_EQ(r.status, 1) << r.output;
-    EXPECT_NE(r.output.find("frame 1004: its layout is not frame 1001's: blurred by a 90 degree shutter (offset 0, 8 samples), not sharp"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("frame 1004: its layout is not frame 1001's: blurred by a 90 degree shutter (centred on the frame), 8 samples, not sharp"), std::string::npos) << r.output;
     // The frames a delivery must hold: those past the last on disk are missing too.
     r = run_tool("check 'C/g.####.exr' --frames 1001,1006-1008 --headers-only", dir);
     EXPECT_EQ(r.status, 1) << r.output;

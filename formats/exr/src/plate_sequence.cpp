@@ -4,7 +4,6 @@
 #include <atomic>
 #include <filesystem>
 #include <numeric>
-#include <sstream>
 #include <thread>
 
 namespace fs = std::filesystem;
@@ -77,10 +76,7 @@ std::string layout_difference(const PlateInfo& p, const PlateInfo& ref) {
     // Motion blur: a sharp plate among blurred ones (or another shutter) cuts visibly in comp.
     auto blur = [](const PlateInfo& q) {
         if (!q.shutter) return std::string("sharp");
-        std::ostringstream s;
-        s << "blurred by a " << q.shutter->angle << " degree shutter (offset " << q.shutter->offset << ", " << q.shutter->samples
-          << " samples)";
-        return s.str();
+        return "blurred by a " + shutter_phrase(q.shutter->angle, q.shutter->offset, q.shutter->samples);
     };
     if (p.shutter != ref.shutter) return blur(p) + ", not " + blur(ref);
     if (p.id_mattes.size() != ref.id_mattes.size()) return std::to_string(p.id_mattes.size()) + " Cryptomatte types, not " + std::to_string(ref.id_mattes.size());

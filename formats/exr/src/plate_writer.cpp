@@ -791,4 +791,12 @@ std::string expand_frame_pattern(const std::string& given, int frame) {
     return pattern;  // not reached: with_frame_token() gave it a token
 }
 
+std::string shutter_phrase(double angle_deg, double offset, int samples) {
+    const std::string where = offset == 0    ? "centred on the frame"
+                              : offset == 1  ? "opening on the frame"
+                              : offset == -1 ? "closing on the frame"
+                                             : "offset " + figure(offset, 3);
+    return figure(angle_deg, 6) + " degree shutter (" + where + "), " + std::to_string(samples) + " samples";
+}
+
 }  // namespace dyntex

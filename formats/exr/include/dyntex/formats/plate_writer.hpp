@@ -284,4 +284,8 @@ std::string with_frame_token(const std::string& pattern);
 /// The frame token of a pattern, [start, end): its last run of '#' or "%<digits>d". False if none.
 bool find_frame_token(const std::string& pattern, std::size_t& start, std::size_t& end);
 
+/// How a blur is said to users, e.g. "180 degree shutter (centred on the frame), 8 samples"
+/// (inspect's and check's words for a plate's or a shot's shutter).
+std::string shutter_phrase(double angle_deg, double offset, int samples);
+
 }  // namespace dyntex
