@@ -21,8 +21,9 @@ struct Share {
 
 }  // namespace
 
-void IdShareSums::reset(const std::vector<Box>& b) {
-    boxes = b;
+void IdShareSums::reset(const std::vector<IdMatteLayer>& layers) {
+    boxes.clear();
+    for (const IdMatteLayer& l : layers) boxes.push_back({l.frame->x, l.frame->y, l.frame->image.width, l.frame->image.height});
     sums.resize(boxes.size());
     for (std::size_t l = 0; l < boxes.size(); ++l)
         sums[l].assign(static_cast<std::size_t>(std::max(0, boxes[l].w)) * static_cast<std::size_t>(std::max(0, boxes[l].h)), 0.0f);
@@ -136,18 +137,12 @@ void rank_id_shares(int width, int height, const std::vector<IdMatteLayer>& laye
 
 void id_mattes(int width, int height, const std::vector<IdMatteLayer>& layers, const std::vector<IdMatteGroup>& groups,
                int ranks, std::vector<float>& out) {
-    if (ranks <= 0 || layers.empty()) {
-        out.assign(static_cast<std::size_t>(std::max(0, width)) * static_cast<std::size_t>(std::max(0, height)) *
-                       static_cast<std::size_t>(std::max(0, ranks)) * 2,
-                   0.0f);
-        return;
-    }
     IdShareSums acc;
-    std::vector<IdShareSums::Box> boxes;
-    for (const IdMatteLayer& l : layers) boxes.push_back({l.frame->x, l.frame->y, l.frame->image.width, l.frame->image.height});
-    acc.reset(boxes);
-    add_id_shares(width, height, layers, groups, 1.0f, acc);
-    rank_id_shares(width, height, layers, acc, ranks, out);
+    if (ranks > 0 && !layers.empty()) {
+        acc.reset(layers);
+        add_id_shares(width, height, layers, groups, 1.0f, acc);
+    }
+    rank_id_shares(width, height, layers, acc, ranks, out);  // zeros without ranks or layers
 }
 
 }  // namespace dyntex::render

@@ -951,11 +951,7 @@ void Renderer::Impl::render_blurred(const Positions& centre, const std::vector<P
     }
     const bool ids = opt.id_matte_ranks > 0;
     IdShareSums shares;
-    if (ids) {
-        std::vector<IdShareSums::Box> ib;
-        for (const LayerFrame& lf : out.layers) ib.push_back({lf.x, lf.y, lf.image.width, lf.image.height});
-        shares.reset(ib);
-    }
+    if (ids) shares.reset(id_layers(out));  // over the layer parts' union boxes
     const std::vector<IdMatteGroup> groups_of_ids = ids ? id_groups() : std::vector<IdMatteGroup>{};
     // f's layer part l added into the part over its union box: dst += w * src (vectors: copied).
     auto add_part = [&](const LayerFrame& src, LayerFrame& dst, float w, bool vectors) {

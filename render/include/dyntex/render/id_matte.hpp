@@ -47,8 +47,8 @@ struct IdShareSums {
     struct Box { int x = 0, y = 0, w = 0, h = 0; };
     std::vector<Box> boxes;                ///< per layer: the frame px its sums cover
     std::vector<std::vector<float>> sums;  ///< per layer, w x h
-    /// Zero sums over these boxes (per layer: x, y, width, height in frame px).
-    void reset(const std::vector<Box>& b);
+    /// Zero sums over each layer's box: its frame's (LayerFrame x, y and image size).
+    void reset(const std::vector<IdMatteLayer>& layers);
 };
 
 /// Adds weight x each layer's share of each pixel (id_mattes()) to `sums`, whose box for layer i
