@@ -276,11 +276,7 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     ro.layer_ids = std::move(layer_ids);
     po.scale = a.scale;
     // A blurred plate says how (a rest render has no motion to blur).
-    if (ro.shutter_angle_deg > 0 && !a.rest) {
-        po.shutter_angle = ro.shutter_angle_deg;
-        po.shutter_offset = ro.shutter_offset;
-        po.shutter_samples = ro.blur_samples;
-    }
+    if (ro.shutter_angle_deg > 0 && !a.rest) po.shutter = PlateShutter{ro.shutter_angle_deg, ro.shutter_offset, ro.blur_samples};
     if (!stack.groups.empty()) po.layer_groups_json = layer_groups_json(stack).dump();
     // What these plates are made of, for --skip-existing (before the layers' pixels are freed).
     po.render_key = plate_render_key(render::input_key(shot.rig, stack, cards, ro), render::motion_key(motion),

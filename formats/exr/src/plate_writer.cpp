@@ -118,11 +118,11 @@ Imf::Header base_header(int width, int height, const PlateOptions& o) {
     h.insert("oiio:ColorSpace", Imf::StringAttribute(o.colour_space));
     h.insert("software", Imf::StringAttribute(o.software));
     if (o.scale != 1.0) h.insert("dyntex:scale", Imf::FloatAttribute(static_cast<float>(o.scale)));
-    if (o.shutter_angle > 0) {
-        Imf::addExpTime(h, static_cast<float>(o.shutter_angle / 360.0 / o.fps));
-        h.insert("dyntex:shutterAngle", Imf::FloatAttribute(static_cast<float>(o.shutter_angle)));
-        h.insert("dyntex:shutterOffset", Imf::FloatAttribute(static_cast<float>(o.shutter_offset)));
-        h.insert("dyntex:shutterSamples", Imf::IntAttribute(o.shutter_samples));
+    if (o.shutter) {
+        Imf::addExpTime(h, static_cast<float>(o.shutter->angle / 360.0 / o.fps));
+        h.insert("dyntex:shutterAngle", Imf::FloatAttribute(static_cast<float>(o.shutter->angle)));
+        h.insert("dyntex:shutterOffset", Imf::FloatAttribute(static_cast<float>(o.shutter->offset)));
+        h.insert("dyntex:shutterSamples", Imf::IntAttribute(o.shutter->samples));
     }
     for (const auto& [name, value] : o.metadata) h.insert(name, Imf::StringAttribute(value));
     return h;
@@ -497,7 +497,7 @@ Result<PlateInfo> read_plate_info(const std::string& path, PlateRead depth) {
         }
         if (Imf::hasExpTime(h)) info.exp_time = Imf::expTime(h);
         if (const auto* angle = h.findTypedAttribute<Imf::FloatAttribute>("dyntex:shutterAngle")) {
-            PlateInfo::Shutter sh;
+            PlateShutter sh;
             sh.angle = angle->value();
             if (const auto* off = h.findTypedAttribute<Imf::FloatAttribute>("dyntex:shutterOffset")) sh.offset = off->value();
             if (const auto* n = h.findTypedAttribute<Imf::IntAttribute>("dyntex:shutterSamples")) sh.samples = n->value();

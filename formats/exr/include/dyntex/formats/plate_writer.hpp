@@ -59,6 +59,16 @@ bool is_dwa(PlateCompression c);
 /// OpenEXR's default DWA level (its "dwaCompressionLevel"): higher is smaller and lossier.
 constexpr float kDefaultDwaLevel = 45.0f;
 
+/// A motion-blurred plate's shutter, as the plate writes it and read_plate_info() reads it back:
+/// "dyntex:shutterAngle" (float, degrees), "dyntex:shutterOffset" (float, -1 to 1: where the
+/// shutter lay about the frame's time) and "dyntex:shutterSamples" (int, the sharp frames the
+/// plate is the mean of).
+struct PlateShutter {
+    double angle = 0, offset = 0;
+    int samples = 0;
+    bool operator==(const PlateShutter&) const = default;
+};
+
 struct PlateOptions {
     bool half = true;                      ///< colour channels as half; false = float
     PlateCompression compression = PlateCompression::Zip;
@@ -74,13 +84,9 @@ struct PlateOptions {
     std::string software = "dyntex";
     /// Plate px per canvas px; a proxy (not 1) says so in the "dyntex:scale" float attribute.
     double scale = 1.0;
-    /// Motion blur, degrees (0: a sharp plate). Above 0 every part says so: OpenEXR's standard
-    /// "expTime" (the exposure, s: angle / 360 / fps) and "dyntex:shutterAngle" (float, degrees),
-    /// "dyntex:shutterOffset" (float, -1 to 1: where the shutter lay about the frame's time) and
-    /// "dyntex:shutterSamples" (int, the sharp frames the plate is the mean of).
-    double shutter_angle = 0;
-    double shutter_offset = 0;
-    int shutter_samples = 0;
+    /// Motion blur (none: a sharp plate). With one every part says so: OpenEXR's standard
+    /// "expTime" (the exposure, s: angle / 360 / fps) and the PlateShutter attributes.
+    std::optional<PlateShutter> shutter;
     /// The groups that composite as one picture, as JSON (written as the composite part's
     /// "dyntex:layerGroups" string attribute when not empty), so a compositor's script can
     /// rebuild the composite from the parts.
@@ -204,14 +210,8 @@ struct PlateInfo {
     std::string compression, colour_space, software, render_key, timecode;  ///< timecode "HH:MM:SS:FF" ("" if none)
     std::optional<int> frame;               ///< dyntex:frame
     double fps = 0;                         ///< framesPerSecond (0 if absent)
-    /// The blur's shutter (dyntex:shutterAngle, dyntex:shutterOffset, dyntex:shutterSamples),
-    /// when the plate has one; exp_time: OpenEXR's expTime (0 if absent).
-    struct Shutter {
-        double angle = 0, offset = 0;
-        int samples = 0;
-        bool operator==(const Shutter&) const = default;
-    };
-    std::optional<Shutter> shutter;
+    /// The blur's shutter, when the plate has one; exp_time: OpenEXR's expTime (0 if absent).
+    std::optional<PlateShutter> shutter;
     double exp_time = 0;
     bool aces_container = false;
     /// Cryptomatte types in the first part: the type name, its ranks (channel sets x 2) and the
