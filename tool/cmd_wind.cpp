@@ -19,10 +19,12 @@ Error usage(const std::string& option, const std::string& message) { return Erro
 
 Result<std::vector<glm::dvec2>> parse_points(const std::string& text) {
     std::vector<glm::dvec2> pts;
+    if (has_blank_item(text, ';'))
+        return usage("--points", "'" + text + "' has an empty point (two semicolons in a row, or one at an end)");
     for (const auto& item : split(text, ';')) {
         const auto xy = split(item, ',');
         glm::dvec2 p;
-        if (xy.size() != 2 || !parse_number(xy[0], p.x) || !parse_number(xy[1], p.y))
+        if (xy.size() != 2 || has_blank_item(item, ',') || !parse_number(xy[0], p.x) || !parse_number(xy[1], p.y))
             return usage("--points", "'" + item + "' is not a point 'x,y' (pixels)");
         pts.push_back(p);
     }

@@ -46,6 +46,9 @@ private:
 
 /// The non-blank items of `s` between `sep`s.
 std::vector<std::string> split(const std::string& s, char sep);
+/// Whether a non-blank `s` has a blank item between `sep`s ("1,,2", "1,", ",1"): the lists
+/// refuse one as a typo (an item left out) rather than skip it.
+bool has_blank_item(const std::string& s, char sep);
 /// The whole string as a number, no trailing junk; a double must be finite ("nan" and "inf"
 /// are refused: they give null positions and winds).
 bool parse_number(const std::string& s, double& v);

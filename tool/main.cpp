@@ -41,6 +41,18 @@ std::vector<std::string> split(const std::string& s, char sep) {
     return out;
 }
 
+bool has_blank_item(const std::string& s, char sep) {
+    if (s.find_first_not_of(" \t") == std::string::npos) return false;  // blank as a whole: no items
+    std::size_t from = 0;
+    for (;;) {
+        const std::size_t to = s.find(sep, from);
+        const std::string item = s.substr(from, to == std::string::npos ? std::string::npos : to - from);
+        if (item.find_first_not_of(" \t") == std::string::npos) return true;
+        if (to == std::string::npos) return false;
+        from = to + 1;
+    }
+}
+
 bool parse_number(const std::string& s, double& v) {
     try {
         std::size_t used = 0;
@@ -76,6 +88,8 @@ CLI::Validator number_in(double lo, double hi, bool above_lo) {
 
 Result<std::vector<double>> parse_times(const std::string& text, const std::string& option) {
     std::vector<double> ts;
+    if (has_blank_item(text, ','))
+        return Error{"", option, "'" + text + "' has an empty item (two commas in a row, or one at an end)", 2};
     for (const auto& item : split(text, ',')) {
         double t;
         if (!parse_number(item, t)) return Error{"", option, "'" + item + "' is not a time in seconds", 2};
@@ -98,6 +112,8 @@ Result<std::vector<long>> parse_frame_list(const std::string& text, const std::s
     };
     std::vector<long> out;
     std::unordered_set<long> seen;
+    // "1001,,1005" is a frame left out, not a list of two.
+    if (has_blank_item(text, ',')) return bad("an item is empty (two commas in a row, or one at an end)" + forms);
     for (const std::string& item : split(text, ',')) {
         const std::size_t dash = item.find('-', 1);
         long a = 0, b = 0, step = 1;

@@ -116,6 +116,22 @@ TEST_F(Cli, BadUsageExitsTwo) {
         EXPECT_EQ(pose.status, 2) << t;
         EXPECT_NE(pose.output.find("--times: "), std::string::npos) << pose.output;
     }
+    // An empty item in a list is a value left out, not skipped: "0,,1" was read as "0,1".
+    for (const char* t : {"0,,1", "0,1,", ",0"}) {
+        const CommandResult pose = run_tool(std::string("pose a.shot.json --rest --times ") + t, dir);
+        EXPECT_EQ(pose.status, 2) << t << ": " << pose.output;
+        EXPECT_NE(pose.output.find("--times: '" + std::string(t) + "' has an empty item"), std::string::npos) << pose.output;
+    }
+    for (const char* f : {"1001,,1005", "1001-1003,"}) {
+        const CommandResult r =
+            run_tool("render " + example_path("grass", "grass.shot.json") + " --rest -o p.####.exr --frames " + f, dir);
+        EXPECT_EQ(r.status, 2) << f << ": " << r.output;
+        EXPECT_NE(r.output.find("--frames " + std::string(f) + ": an item is empty"), std::string::npos) << r.output;
+        EXPECT_FALSE(fs::exists(dir / "p.1001.exr"));
+    }
+    const CommandResult pts = run_tool("wind a.shot.json --points '1,2;;3,4' --times 0", dir);
+    EXPECT_EQ(pts.status, 2) << pts.output;
+    EXPECT_NE(pts.output.find("--points: '1,2;;3,4' has an empty point"), std::string::npos) << pts.output;
     // Plates are OpenEXR whatever the pattern says; a .png pattern is a usage error, before any work.
     const CommandResult png = run_tool("render a.shot.json --rest -o p.####.png", dir);
     EXPECT_EQ(png.status, 2);
@@ -582,6 +598,9 @@ TEST_F(Cli, ARigLayerThePaintingLacksIsNamed) {
         }
         EXPECT_FALSE(fs::exists(dir / "p.1001.exr"));
     }
+    const CommandResult pts = run_tool("wind a.shot.json --points '1,2;;3,4' --times 0", dir);
+    EXPECT_EQ(pts.status, 2) << pts.output;
+    EXPECT_NE(pts.output.find("--points: '1,2;;3,4' has an empty point"), std::string::npos) << pts.output;
 }
 
 // A preview display or view the OCIO config lacks is the shot's error at its pointer, listing

@@ -120,6 +120,12 @@ TEST_F(WindCommand, BadInputFailsWithUsageOrInputStatus) {
     EXPECT_EQ(run_tool(shot + " --points \"1,2\" --frames 1010-1001").status, 2);
     EXPECT_EQ(run_tool(shot + " --points \"1,2\" --frames 1001-1010x0").status, 2);
     EXPECT_EQ(run_tool(shot + " --points \"1,2\"").status, 2);
+    // An empty item is a value left out: "1,,2" was read as the point (1, 2).
+    for (const char* p : {"1,,2", "1,2;;3,4", "1,2;", "1,2,"}) {
+        const ToolRun r = run_tool(shot + " --points \"" + std::string(p) + "\" --times 0");
+        EXPECT_EQ(r.status, 2) << p;
+    }
+    EXPECT_EQ(run_tool(shot + " --points \"1,2\" --frames 1001,,1002").status, 2);
     EXPECT_EQ(run_tool((dir_ / "missing.shot.json").string() + " --points \"1,2\" --times 0").status, 1);
     // NaN and infinity are not places or times: they printed null winds with exit 0.
     EXPECT_EQ(run_tool(shot + " --points \"nan,2\" --times 0").status, 2);
