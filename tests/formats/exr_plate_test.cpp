@@ -396,6 +396,12 @@ TEST(ExrPlate, ReferenceToolsListPartsAndMotionChannels) {
     const std::string oi = run("oiiotool -a --info -v '" + path + "'");
     for (const char* s : {"composite", "culm", "leaf", "forward.u", "forward.v", "backward.u", "backward.v", "4 subimages"})
         EXPECT_NE(oi.find(s), std::string::npos) << s << "\n" << oi;
+    // OpenEXR's C core library (a reader apart from the C++ one the plates are written with), in
+    // its strict mode, which refuses a header that breaks the file format's rules.
+    const std::string ei = run("exrinfo --strict --verbose --all-metadata '" + path + "'; echo \"exit $?\"");
+    for (const char* s : {"parts: 4", "part 1: composite", "part 3: culm", "'forward.u': float", "'culm.A': half",
+                          "framesPerSecond: rational", "chromaticities: chromaticities", "exit 0"})
+        EXPECT_NE(ei.find(s), std::string::npos) << s << "\n" << ei;
     fs::remove_all(dir);
 }
 
