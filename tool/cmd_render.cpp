@@ -73,6 +73,22 @@ int run_render(const RenderArgs& a, const GlobalOptions& g) {
 
 }  // namespace
 
+bool wants_previews(const ShotData& shot, const RenderRequest& a) {
+    return a.preview || a.preview_gif || a.burn_in || shot.outputs.preview || shot.outputs.preview_gif ||
+           shot.outputs.preview_burn_in;
+}
+
+Status preview_options_apply(const ShotData& shot, const RenderRequest& a) {
+    if (wants_previews(shot, a)) return {};
+    for (const auto& [option, value] : {std::pair{"--display", &a.display}, {"--view", &a.view}, {"--look", &a.look}})
+        if (!value->empty())
+            return Error{"", std::string(option) + " " + *value,
+                         "applies to the previews: add --preview (or --preview-gif, --burn-in); the plates are never "
+                         "seen through a display, view or look",
+                         2};
+    return {};
+}
+
 Result<PreviewLook> preview_look(const ShotData& shot, const ColourConfig& cc, const RenderRequest& a, const std::string& from) {
     PreviewLook pl;
     pl.display = a.display.empty() ? shot.display : a.display;
@@ -98,6 +114,7 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     // other channels: it sets the space, the codec and the layout, so asking for another on the
     // command line is a usage error. (The shot's own half/compression/parts are overridden.)
     const bool aces = a.aces_container || shot.outputs.aces_container;
+    if (Status st = preview_options_apply(shot, a); !st) return st;
     std::string out_space = shot.output_space;
     if (aces) {
         std::string clash;
@@ -363,7 +380,7 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
 
     const bool preview_gif = a.preview_gif || shot.outputs.preview_gif;
     const bool burn_in = a.burn_in || shot.outputs.preview_burn_in;
-    const bool preview = a.preview || shot.outputs.preview || preview_gif || burn_in;
+    const bool preview = wants_previews(shot, a);
     // The previews' display, view and looks are checked before any frame is rendered.
     PreviewLook pl;
     if (preview) {

@@ -71,9 +71,12 @@ int run_shot(const RunArgs& a, const GlobalOptions& g) {
     // A drop-frame time code at a rate that has none, before the bake (render checks again).
     if (a.plates.drop_frame && !a.no_plates)
         if (Status st = drop_frame_usable(shot.fps); !st) return report(st.error());
-    // Previews' display and view before the bake, so a typo costs nothing (render checks again).
-    if (!a.no_plates && (a.plates.preview || a.plates.preview_gif || shot.outputs.preview || shot.outputs.preview_gif))
-        if (auto pl = preview_look(shot, scene.colour, a.plates, {}); !pl) return report(pl.error());
+    // Previews' display, view and looks before the bake, so a typo costs nothing (render checks again).
+    if (!a.no_plates) {
+        if (Status st = preview_options_apply(shot, a.plates); !st) return report(st.error());
+        if (wants_previews(shot, a.plates))
+            if (auto pl = preview_look(shot, scene.colour, a.plates, {}); !pl) return report(pl.error());
+    }
     if (!a.output_dir.empty()) shot.outputs.directory = fs::absolute(a.output_dir).lexically_normal().string();
     const fs::path dir(shot.outputs.directory);
     auto output = [&](const std::string& pattern) { return (dir / expand_output_name(pattern, shot)).string(); };

@@ -68,6 +68,11 @@ struct RenderRequest {
 struct PreviewLook {
     std::string display, view, look;
 };
+/// Whether previews are made: --preview, --preview-gif or --burn-in, or the shot's outputs.
+bool wants_previews(const ShotData& shot, const RenderRequest& req);
+/// --display, --view or --look when no previews are made: a usage error, since they would change
+/// nothing (the plates are never seen through a display, view or look).
+Status preview_options_apply(const ShotData& shot, const RenderRequest& req);
 /// The shot's, or the request's --display, --view, --look over them (a display alone takes its
 /// default view), checked (with `from`, that OCIO can make the transform from that space): the
 /// shot's error at /colour/..., or a usage error naming the option.

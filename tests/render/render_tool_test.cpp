@@ -1196,6 +1196,17 @@ TEST(RenderTool, PreviewsTakeAnotherViewOrLook) {
     EXPECT_EQ(WEXITSTATUS(status), 2) << said;
     EXPECT_NE(said.find("--look nope"), std::string::npos) << said;
     EXPECT_NE(said.find("'half'"), std::string::npos) << "the looks it has: " << said;
+    // Without previews a display, view or look would change nothing (the plates never carry
+    // one): a usage error before any work, from render and from run.
+    const fs::path none = dir / "none";
+    for (const std::string& opt : {std::string("--look half"), std::string("--view Raw"), std::string("--display sRGB")})
+        for (const std::string& cmd : {"render " + shot_path + " --rest --frames 1001 -o " + (none / "g.####.exr").string(),
+                                      "run " + shot_path + " --frames 1001 --no-gltf --no-usd --output-dir " + none.string()}) {
+            said = tool_output(std::string(DYNTEX_TOOL) + " " + cmd + " --ocio-config " + config.string() + " " + opt, status);
+            EXPECT_EQ(WEXITSTATUS(status), 2) << cmd << " " << opt << ": " << said;
+            EXPECT_NE(said.find(opt + ": applies to the previews: add --preview"), std::string::npos) << said;
+            EXPECT_FALSE(fs::exists(none)) << cmd << " " << opt;
+        }
     const std::string bad = example_shot_variant("grass", dir, [](nlohmann::json& doc) { doc["colour"]["look"] = "nope"; });
     said = tool_output(std::string(DYNTEX_TOOL) + " render --ocio-config " + config.string() + " " + bad +
                            " --rest --frames 1001 --preview -o " + out,
