@@ -168,6 +168,14 @@ TEST_F(Cli, BadShotsExitOneNameFilePointerReasonAndCreateNothing) {
         }
     }
     (void)before;
+    // A folder named as a shot or motion file (it opens as a stream and reads as empty JSON).
+    fs::create_directory(dir / "folder.shot.json");
+    for (const std::string& cmd : {std::string("inspect folder.shot.json"), std::string("run folder.shot.json"), "render " +
+                                  example_path("grass", "grass.shot.json") + " --motion folder.shot.json -o p.####.exr"}) {
+        const CommandResult r = run_tool(cmd, dir);
+        EXPECT_EQ(r.status, 1) << cmd << ": " << r.output;
+        EXPECT_NE(r.output.find("folder.shot.json: is a folder, not a file"), std::string::npos) << r.output;
+    }
 }
 
 // A layer colour space the config lacks is the shot's error, at its pointer (it was put on the

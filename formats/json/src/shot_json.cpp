@@ -208,6 +208,9 @@ Status validate_against_schema(const json& doc, const std::string& schema_name, 
 }
 
 Result<json> read_json_file(const std::string& path) {
+    std::error_code ec;
+    // A folder opens as a stream on Linux and reads as an empty file ("unexpected end of input").
+    if (fs::is_directory(path, ec)) return Error{path, "", "is a folder, not a file"};
     std::ifstream in(path, std::ios::binary);
     if (!in) return Error{path, "", fs::exists(path) ? "cannot be read" : "file not found"};
     std::stringstream buffer;
