@@ -21,7 +21,7 @@ namespace dyntex::tool {
 namespace {
 
 struct ExportArgs {
-    std::string shot, motion, output, usd_mode = "skel", dump_points;
+    std::string shot, motion, output, usd_mode, dump_points;  // usd_mode "": skel, not asked for
     bool rest = false;
 };
 
@@ -35,6 +35,9 @@ Status check_export_extension(const std::string& output) {
 int run_export(const ExportArgs& a, const GlobalOptions& g) {
     if (a.motion.empty() && !a.rest) return report(Error{"", "--motion", "a motion file is needed (or --rest)", 2});
     if (Status st = check_export_extension(a.output); !st) return report(st.error());
+    // The mode is the USD writer's: asked for with a glTF output it would do nothing, so say so.
+    if (const std::string ext = lower_extension(a.output); !a.usd_mode.empty() && ext != ".usda" && ext != ".usdz")
+        return report(Error{"", "--usd-mode " + a.usd_mode, "applies to a USD export (.usda, .usdz), not " + a.output, 2});
     auto scene = load_shot_scene(g, a.shot);
     if (!scene) return report(scene.error());
     scene_notes(g, *scene);
@@ -48,7 +51,7 @@ int run_export(const ExportArgs& a, const GlobalOptions& g) {
     ExportRequest req;
     req.output = a.output;
     req.rest = a.rest;
-    req.usd_mode = a.usd_mode;
+    req.usd_mode = a.usd_mode.empty() ? "skel" : a.usd_mode;
     req.dump_points = a.dump_points;
     if (Status st = export_stage(*scene, motion ? &*motion : nullptr, req, g); !st) return report(st.error());
     return 0;
@@ -90,10 +93,10 @@ void add_export_command(CLI::App& app, GlobalOptions& g) {
     add_set_option(cmd, g);
     auto a = std::make_shared<ExportArgs>();
     cmd->add_option("shot", a->shot, "the shot file")->required();
-    cmd->add_option("--motion", a->motion, "baked motion (dyntex bake)")->check(CLI::ExistingFile);
+    auto* motion_opt = cmd->add_option("--motion", a->motion, "baked motion (dyntex bake)")->check(CLI::ExistingFile);
     cmd->add_option("-o,--output", a->output, "out.glb, out.gltf (+ .bin, PNGs), out.usda (+ PNGs) or out.usdz (one package)")->required();
-    cmd->add_flag("--rest", a->rest, "the rig at rest without animation (for re-rigging elsewhere)");
-    cmd->add_option("--usd-mode", a->usd_mode, "skel: UsdSkel skeleton + animation; pointcache: time-sampled points")
+    cmd->add_flag("--rest", a->rest, "the rig at rest without animation (for re-rigging elsewhere)")->excludes(motion_opt);
+    cmd->add_option("--usd-mode", a->usd_mode, "with a USD output: skel (default), UsdSkel skeleton + animation; pointcache: time-sampled points")
         ->check(CLI::IsMember({"skel", "pointcache"}));
     cmd->add_option("--dump-points", a->dump_points, "")->group("");  // hidden: test hook
     cmd->callback([a, &g] { exit_status() = run_export(*a, g); });

@@ -316,6 +316,8 @@ void add_inspect_command(CLI::App& app, GlobalOptions& g) {
             exit_status() = inspect(g, shot, motion, as_json, no_layers);
         } else if (!g.set.empty()) {
             exit_status() = report(Error{"", "--set", "changes a shot file's values; a plate has none to change", 2});
+        } else if (!motion.empty()) {
+            exit_status() = report(Error{"", "--motion", "tells whether a motion file fits a shot; a plate is inspected on its own", 2});
         } else {
             exit_status() = inspect_plate(shot, as_json);
         }

@@ -110,13 +110,16 @@ void add_rig_command(CLI::App& app, GlobalOptions& g) {
     auto* cmd = app.add_subcommand("rig", "build the image regions of a shot's rig (or a rig from its layers with --auto) and report them");
     add_set_option(cmd, g);
     cmd->add_option("shot", a->shot, "X.shot.json")->required();
-    cmd->add_flag("--auto", a->automatic, "build the skeleton from the layers by thinning");
+    auto* auto_flag = cmd->add_flag("--auto", a->automatic, "build the skeleton from the layers by thinning");
     cmd->add_option("-o,--output", a->output, "write the rig to this X.rig.json");
     cmd->add_option("--regions-png", a->regions_png,
                     "write each rigged layer's regions as DIR/<layer>.regions.png (a colour per bone; nearest-fill pixels darker; the layer name as an identifier)");
     cmd->add_flag("--json", a->json, "print the report as JSON");
-    cmd->add_option("--bone-length", a->bone_length, "px, target bone length for --auto")->check(number_in(0, 10000, true));
-    cmd->add_option("--spur", a->spur, "px, prune end branches shorter than this (--auto)")->check(number_in(0, 10000));
+    // Both shape the skeleton --auto builds: without it the shot's own rig is used, and they would do nothing.
+    cmd->add_option("--bone-length", a->bone_length, "px, target bone length for --auto")
+        ->check(number_in(0, 10000, true))
+        ->needs(auto_flag);
+    cmd->add_option("--spur", a->spur, "px, prune end branches shorter than this (--auto)")->check(number_in(0, 10000))->needs(auto_flag);
     cmd->callback([a, &g] { exit_status() = run_rig(*a, g); });
 }
 

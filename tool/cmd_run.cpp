@@ -140,7 +140,7 @@ void add_run_command(CLI::App& app, GlobalOptions& g) {
     cmd->add_option("--output-dir", a->output_dir, "folder for every output (default: the shot's outputs.directory)");
     cmd->add_option("--frames", a->plates.frames, "plates to render: 1001-1240, 1001-1240x2 or 1001,1005 (default: one loop)");
     cmd->add_option("--ocio-config", a->ocio_config, "OpenColorIO config (default: the shot's, $OCIO, then dyntex's own)");
-    cmd->add_flag("--no-plates", a->no_plates, "skip the EXR plates");
+    auto* no_plates = cmd->add_flag("--no-plates", a->no_plates, "skip the EXR plates");
     cmd->add_flag("--no-gltf", a->no_gltf, "skip the glTF export");
     cmd->add_flag("--no-usd", a->no_usd, "skip the USD export");
     cmd->add_flag("--preview", a->plates.preview, "also write display-referred PNG previews of the plates");
@@ -162,6 +162,11 @@ void add_run_command(CLI::App& app, GlobalOptions& g) {
     cmd->add_flag("--skip-existing", a->plates.skip_existing, "keep plates that are already complete and valid");
     cmd->add_option("--memory-limit", a->plates.memory_limit, "the most memory the render may use, e.g. 8GB (as render's)")
         ->transform(CLI::AsSizeValue(true));
+    // The plates' options would do nothing without plates: a usage error, not a silent no-op.
+    for (const char* plate_option : {"--frames", "--preview", "--drop-frame", "--timecode", "--overscan", "--metadata",
+                                     "--display", "--view", "--look", "--cryptomatte", "--burn-in", "--aces-container",
+                                     "--preview-gif", "--skip-existing", "--memory-limit"})
+        cmd->get_option(plate_option)->excludes(no_plates);
     cmd->callback([a, &g] { exit_status() = run_shot(*a, g); });
 }
 

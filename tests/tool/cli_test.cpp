@@ -129,6 +129,34 @@ TEST_F(Cli, BadUsageExitsTwo) {
         EXPECT_NE(r.output.find("--frames " + std::string(f) + ": an item is empty"), std::string::npos) << r.output;
         EXPECT_FALSE(fs::exists(dir / "p.1001.exr"));
     }
+    // --usd-mode is the USD writer's: with a glTF output it did nothing.
+    const CommandResult glb_mode =
+        run_tool("export " + example_path("grass", "grass.shot.json") + " --rest --usd-mode pointcache -o g.glb", dir);
+    EXPECT_EQ(glb_mode.status, 2) << glb_mode.output;
+    EXPECT_NE(glb_mode.output.find("--usd-mode pointcache: applies to a USD export (.usda, .usdz), not g.glb"), std::string::npos)
+        << glb_mode.output;
+    EXPECT_FALSE(fs::exists(dir / "g.glb"));
+    // Options that the rest of the command line makes do nothing are usage errors, before any work.
+    const std::string grass = example_path("grass", "grass.shot.json");
+    // (CLI11 names a clash either way round: "--a excludes --b" or "--b excludes --a".)
+    struct Unused { std::string cmd; std::vector<std::string> said; };
+    const std::vector<std::string> rest_motion = {"--rest", "--motion", " excludes "};
+    for (const Unused& u : std::vector<Unused>{
+             {"render " + grass + " --rest --motion " + grass + " -o p.####.exr", rest_motion},
+             {"export " + grass + " --rest --motion " + grass + " -o p.glb", rest_motion},
+             {"pose " + grass + " --rest --motion " + grass, rest_motion},
+             {"rig " + grass + " --bone-length 20 -o r.rig.json", {"--bone-length requires --auto"}},
+             {"rig " + grass + " --spur 5 -o r.rig.json", {"--spur requires --auto"}},
+             {"inspect p.1001.exr --motion m.motion.json",
+              {"--motion: tells whether a motion file fits a shot; a plate is inspected on its own"}},
+             {"run " + grass + " --no-plates --preview --output-dir out", {"--no-plates", "--preview", " excludes "}},
+             {"run " + grass + " --no-plates --frames 1001 --output-dir out", {"--no-plates", "--frames", " excludes "}}}) {
+        const auto before = listing();
+        const CommandResult r = run_tool(u.cmd, dir);
+        EXPECT_EQ(r.status, 2) << u.cmd << ": " << r.output;
+        for (const std::string& said : u.said) EXPECT_NE(r.output.find(said), std::string::npos) << u.cmd << ": " << r.output;
+        EXPECT_EQ(listing(), before) << u.cmd << " wrote files";
+    }
     const CommandResult pts = run_tool("wind a.shot.json --points '1,2;;3,4' --times 0", dir);
     EXPECT_EQ(pts.status, 2) << pts.output;
     EXPECT_NE(pts.output.find("--points: '1,2;;3,4' has an empty point"), std::string::npos) << pts.output;
