@@ -276,7 +276,8 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     ro.fps = periodic && !whole_loop ? static_cast<double>(loop_frames) / motion.period : fps;
     ro.layer_images = !po.single_part;
     ro.motion_vectors = po.motion_vectors;
-    ro.shutter_angle_deg = a.shutter >= 0 ? a.shutter : shot.outputs.shutter_angle;
+    // A rest render has nothing to blur: the shot's shutter would draw the same frame N times.
+    ro.shutter_angle_deg = a.rest ? 0.0 : a.shutter >= 0 ? a.shutter : shot.outputs.shutter_angle;
     // The samples are the blur's: asked for without a shutter they would do nothing, so say so.
     // A sharp render keeps the default count (its render key does not change with the shot's).
     if (a.shutter_samples > 0 && !(ro.shutter_angle_deg > 0))
@@ -292,8 +293,8 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     ro.id_matte_ranks = po.cryptomatte_ranks;
     ro.layer_ids = std::move(layer_ids);
     po.scale = a.scale;
-    // A blurred plate says how (a rest render has no motion to blur).
-    if (ro.shutter_angle_deg > 0 && !a.rest) po.shutter = PlateShutter{ro.shutter_angle_deg, ro.shutter_offset, ro.blur_samples};
+    // A blurred plate says how.
+    if (ro.shutter_angle_deg > 0) po.shutter = PlateShutter{ro.shutter_angle_deg, ro.shutter_offset, ro.blur_samples};
     if (!stack.groups.empty()) po.layer_groups_json = layer_groups_json(stack).dump();
     // What these plates are made of, for --skip-existing (before the layers' pixels are freed).
     po.render_key = plate_render_key(render::input_key(shot.rig, stack, cards, ro), render::motion_key(motion),
@@ -554,7 +555,7 @@ void add_render_command(CLI::App& app, GlobalOptions& g) {
     auto* motion_opt = cmd->add_option("--motion", a->motion, "motion file (*.motion.json) from dyntex bake");
     cmd->add_option("--frames", a->request.frames, "frames: 1001-1240, 1001-1240x2 or 1001,1005 (default: one loop from the start frame)");
     cmd->add_option("-o,--output", a->request.pattern, "plate path pattern with #### or %04d (default: the shot's outputs.plates)");
-    cmd->add_flag("--rest", a->rest, "render the rest pose (no motion needed)")->excludes(motion_opt);
+    auto* rest = cmd->add_flag("--rest", a->rest, "render the rest pose (no motion needed)")->excludes(motion_opt);
     auto* half = cmd->add_flag("--half", a->request.half, "half-float colour channels (default)");
     auto* flt = cmd->add_flag("--float", a->request.full_float, "32-bit float colour channels");
     half->excludes(flt);
@@ -597,6 +598,9 @@ void add_render_command(CLI::App& app, GlobalOptions& g) {
                     "with --shutter: where the shutter lies about each frame's time, -1 to 1: 0 centred (default), 1 opens "
                     "at it, -1 closes at it (or the shot's outputs.shutter_offset)")
         ->check(number_in(-1, 1));
+    // Nothing moves at rest: no blur and no vectors to write.
+    for (const char* motion_only : {"--shutter", "--shutter-samples", "--shutter-offset", "--layer-vectors"})
+        cmd->get_option(motion_only)->excludes(rest);
     cmd->add_flag("--skip-existing", a->request.skip_existing, "keep plates that are already complete, valid and of this render's layout (parts, channels, half/float)");
     cmd->add_flag("--dry-run", a->request.dry_run,
                   "write nothing: print the frames this render would render as a --frames list (with --skip-existing, "

@@ -670,6 +670,33 @@ TEST(RenderTool, CompressionAndDwaLevelReachThePlateHeader) {
     fs::remove_all(dir);
 }
 
+// A rest render has nothing to blur: under a shot's outputs.shutter_angle it is the sharp rest
+// plate, pixel for pixel, with no shutter in its header (it drew the same frame N times, and their
+// mean is not always the frame's bytes); --shutter or --layer-vectors with --rest is a usage error.
+TEST(RenderTool, ARestRenderIsSharpUnderTheShotsShutter) {
+    const fs::path dir = temp_dir("rest_shutter");
+    const std::string shutter = example_shot_variant("grass", dir, [](nlohmann::json& doc) { doc["outputs"]["shutter_angle"] = 180; });
+    const std::string sharp = (dir / "sharp.####.exr").string(), blurred = (dir / "blurred.####.exr").string();
+    ASSERT_EQ(run_tool("render " + kExamples + "/grass/grass.shot.json --rest --frames 1001 --single-part -o " + sharp), 0);
+    ASSERT_EQ(run_tool("render " + shutter + " --rest --frames 1001 --single-part -o " + blurred), 0);
+    const Plate a = read_plate(expand_frame_pattern(sharp, 1001)), b = read_plate(expand_frame_pattern(blurred, 1001));
+    ASSERT_FALSE(a.rgba.pixels.empty());
+    EXPECT_EQ(a.rgba.pixels, b.rgba.pixels);
+    int status = 0;
+    const std::string eh = tool_output("exrheader '" + expand_frame_pattern(blurred, 1001) + "'", status);
+    EXPECT_EQ(eh.find("shutterAngle"), std::string::npos) << eh;
+    EXPECT_EQ(eh.find("expTime"), std::string::npos) << eh;
+    for (const char* opt : {"--shutter 90", "--shutter-samples 4", "--layer-vectors"}) {
+        const std::string said = tool_output(std::string(DYNTEX_TOOL) + " render " + shutter + " --rest --frames 1001 " + opt +
+                                                 " -o " + (dir / "x.####.exr").string(),
+                                             status);
+        EXPECT_EQ(WEXITSTATUS(status), 2) << opt << ": " << said;
+        EXPECT_NE(said.find(" excludes "), std::string::npos) << said;
+        EXPECT_FALSE(fs::exists(dir / "x.1001.exr"));
+    }
+    fs::remove_all(dir);
+}
+
 // --shutter-samples N (or the shot's outputs.shutter_samples): a blurred plate is the mean of N
 // sharp frames over the shutter, so another N is another picture and another render key; the
 // shot's value and the option's give the same plate, byte for byte; asked for without a shutter,

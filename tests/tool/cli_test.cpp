@@ -104,7 +104,7 @@ TEST_F(Cli, BadUsageExitsTwo) {
     EXPECT_EQ(run_tool("inspect a.shot.json --no-such-flag", dir).status, 2);
     EXPECT_EQ(run_tool("-j -5 inspect a.shot.json", dir).status, 2);
     // NaN passed CLI11's range checks (a blur of NaN degrees rendered as none).
-    for (const char* opt : {"render a.shot.json --rest --shutter nan", "render a.shot.json --rest --scale nan",
+    for (const char* opt : {"render a.shot.json --motion m.motion.json --shutter nan", "render a.shot.json --rest --scale nan",
                             "bake a.shot.json --error-px nan", "rig a.shot.json --auto -o r.rig.json --spur nan"}) {
         const CommandResult r = run_tool(opt, dir);
         EXPECT_EQ(r.status, 2) << opt << ": " << r.output;
