@@ -154,6 +154,18 @@ int run_bake(const BakeArgs& a, const GlobalOptions& g) {
     Result<ShotData> shot = load_shot_with_set(g, a.shot);
     if (!shot) return report(shot.error());
     const ShotData& s = shot.value();
+    // The modal solver's options would do nothing for a walk or a rest shot, so say so.
+    if (s.dynamics != Dynamics::Plant) {
+        const char* option = !a.request.solver.empty()   ? "--solver"
+                             : a.request.no_base_inertia ? "--no-base-inertia"
+                             : a.request.error_px > 0    ? "--error-px"
+                                                         : nullptr;
+        if (option)
+            return report(Error{"", option,
+                                std::string("applies to a plant's bake (modal beams); this shot's dynamics is ") +
+                                    (s.dynamics == Dynamics::Walk ? "a walk" : "rest"),
+                                2});
+    }
     std::string out = a.out;
     if (out.empty()) out = (std::filesystem::path(s.outputs.directory) / expand_output_name(s.outputs.motion, s)).string();
     Result<BakeOutcome> baked = bake_stage(s, a.request, g);
