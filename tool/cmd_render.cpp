@@ -254,6 +254,19 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
         po.metadata[name] = item.substr(eq + 1);
     }
 
+    // What the shot's outputs ask for and these plates cannot hold, because another setting (or
+    // the command line) leaves it out: a note, so a shot template's choice does not vanish unsaid.
+    if (shot.outputs.layer_vectors && !po.layer_vectors) {
+        std::string why;
+        if (aces) why = "ACES containers hold the composite alone";
+        else if (po.single_part) why = std::string(a.single_part ? "--single-part" : "/outputs/layer_parts false") + " leaves out the layer parts";
+        else if (a.rest) why = "a rest render has no motion";
+        else why = std::string(a.no_motion_vectors ? "--no-motion-vectors" : "/outputs/motion_vectors false") + " leaves out the vectors";
+        layer_notes(g, shot.shot_file, {"/outputs/layer_vectors: these plates have no layer vectors: " + why});
+    }
+    if (shot.outputs.cryptomatte > 0 && aces)
+        layer_notes(g, shot.shot_file, {"/outputs/cryptomatte: these plates have no ID mattes: ACES containers hold the composite alone"});
+
     // Cryptomatte: each layer's matte under "<group path>/<layer name>" (a group's layers share
     // the prefix a Cryptomatte node's "<group path>/*" picks), in the composite part.
     po.cryptomatte_ranks = aces ? 0

@@ -697,6 +697,30 @@ TEST(RenderTool, ARestRenderIsSharpUnderTheShotsShutter) {
     fs::remove_all(dir);
 }
 
+// A shot's outputs.layer_vectors or outputs.cryptomatte that another setting leaves out of the
+// plates (no layer parts, no vectors, a rest render, an ACES container) is said in a note naming
+// the shot and its pointer, not dropped unsaid.
+TEST(RenderTool, AShotsOutputThatThePlatesCannotHoldIsNoted) {
+    const fs::path dir = temp_dir("unheld");
+    const std::string no_parts = example_shot_variant("grass", dir, [](nlohmann::json& doc) {
+        doc["outputs"]["layer_vectors"] = true;
+        doc["outputs"]["layer_parts"] = false;
+        doc["outputs"]["cryptomatte"] = true;
+    });
+    struct Case { std::string options, note; };
+    for (const Case& c : std::vector<Case>{
+             {"--rest --frames 1001", "/outputs/layer_vectors: these plates have no layer vectors: /outputs/layer_parts false leaves out the layer parts"},
+             {"--rest --frames 1001 --aces-container", "/outputs/cryptomatte: these plates have no ID mattes: ACES containers hold the composite alone"}}) {
+        int status = 0;
+        const std::string said = tool_output(std::string(DYNTEX_TOOL) + " render " + no_parts + " " + c.options + " -o " +
+                                                 (dir / "p.####.exr").string(),
+                                             status);
+        ASSERT_EQ(status, 0) << said;
+        EXPECT_NE(said.find("note: " + no_parts + ": " + c.note), std::string::npos) << said;
+    }
+    fs::remove_all(dir);
+}
+
 // --shutter-samples N (or the shot's outputs.shutter_samples): a blurred plate is the mean of N
 // sharp frames over the shutter, so another N is another picture and another render key; the
 // shot's value and the option's give the same plate, byte for byte; asked for without a shutter,
