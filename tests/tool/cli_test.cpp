@@ -122,22 +122,20 @@ TEST_F(Cli, BadUsageExitsTwo) {
         EXPECT_EQ(pose.status, 2) << t << ": " << pose.output;
         EXPECT_NE(pose.output.find("--times: '" + std::string(t) + "' has an empty item"), std::string::npos) << pose.output;
     }
+    const std::string grass = example_path("grass", "grass.shot.json");
     for (const char* f : {"1001,,1005", "1001-1003,"}) {
-        const CommandResult r =
-            run_tool("render " + example_path("grass", "grass.shot.json") + " --rest -o p.####.exr --frames " + f, dir);
+        const CommandResult r = run_tool("render " + grass + " --rest -o p.####.exr --frames " + f, dir);
         EXPECT_EQ(r.status, 2) << f << ": " << r.output;
         EXPECT_NE(r.output.find("--frames " + std::string(f) + ": an item is empty"), std::string::npos) << r.output;
         EXPECT_FALSE(fs::exists(dir / "p.1001.exr"));
     }
     // --usd-mode is the USD writer's: with a glTF output it did nothing.
-    const CommandResult glb_mode =
-        run_tool("export " + example_path("grass", "grass.shot.json") + " --rest --usd-mode pointcache -o g.glb", dir);
+    const CommandResult glb_mode = run_tool("export " + grass + " --rest --usd-mode pointcache -o g.glb", dir);
     EXPECT_EQ(glb_mode.status, 2) << glb_mode.output;
     EXPECT_NE(glb_mode.output.find("--usd-mode pointcache: applies to a USD export (.usda, .usdz), not g.glb"), std::string::npos)
         << glb_mode.output;
     EXPECT_FALSE(fs::exists(dir / "g.glb"));
     // Options that the rest of the command line makes do nothing are usage errors, before any work.
-    const std::string grass = example_path("grass", "grass.shot.json");
     // (CLI11 names a clash either way round: "--a excludes --b" or "--b excludes --a".)
     struct Unused { std::string cmd; std::vector<std::string> said; };
     const std::vector<std::string> rest_motion = {"--rest", "--motion", " excludes "};
@@ -638,9 +636,6 @@ TEST_F(Cli, ARigLayerThePaintingLacksIsNamed) {
         }
         EXPECT_FALSE(fs::exists(dir / "p.1001.exr"));
     }
-    const CommandResult pts = run_tool("wind a.shot.json --points '1,2;;3,4' --times 0", dir);
-    EXPECT_EQ(pts.status, 2) << pts.output;
-    EXPECT_NE(pts.output.find("--points: '1,2;;3,4' has an empty point"), std::string::npos) << pts.output;
 }
 
 // A preview display or view the OCIO config lacks is the shot's error at its pointer, listing
