@@ -3,13 +3,13 @@
 #include <signal.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <exception>
 #include <iostream>
 #include <limits>
 #include <new>
-#include <sstream>
 #include <string>
 #include <thread>
 #include <unordered_set>
@@ -32,25 +32,32 @@ int report(const Error& e) {
     return e.exit_code;
 }
 
+namespace {
+
+bool blank(const std::string& t) { return t.find_first_not_of(" \t") == std::string::npos; }
+
+// Every item of `s` between `sep`s, blank ones included, and the empty one after a trailing `sep`.
+std::vector<std::string> all_items(const std::string& s, char sep) {
+    std::vector<std::string> out;
+    std::size_t from = 0;
+    for (std::size_t to; (to = s.find(sep, from)) != std::string::npos; from = to + 1) out.push_back(s.substr(from, to - from));
+    out.push_back(s.substr(from));
+    return out;
+}
+
+}  // namespace
+
 std::vector<std::string> split(const std::string& s, char sep) {
     std::vector<std::string> out;
-    std::string item;
-    std::istringstream in(s);
-    while (std::getline(in, item, sep))
-        if (item.find_first_not_of(" \t") != std::string::npos) out.push_back(item);
+    for (std::string& item : all_items(s, sep))
+        if (!blank(item)) out.push_back(std::move(item));
     return out;
 }
 
 bool has_blank_item(const std::string& s, char sep) {
-    if (s.find_first_not_of(" \t") == std::string::npos) return false;  // blank as a whole: no items
-    std::size_t from = 0;
-    for (;;) {
-        const std::size_t to = s.find(sep, from);
-        const std::string item = s.substr(from, to == std::string::npos ? std::string::npos : to - from);
-        if (item.find_first_not_of(" \t") == std::string::npos) return true;
-        if (to == std::string::npos) return false;
-        from = to + 1;
-    }
+    if (blank(s)) return false;  // blank as a whole: no items
+    const std::vector<std::string> items = all_items(s, sep);
+    return std::any_of(items.begin(), items.end(), blank);
 }
 
 bool parse_number(const std::string& s, double& v) {
