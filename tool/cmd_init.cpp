@@ -39,6 +39,13 @@ std::string ends_stripped(std::string s, const std::string& suffix) {
 
 int run_init(const InitArgs& a, const GlobalOptions& g) {
     if (a.output.empty()) return report(Error{"", "", "-o X.shot.json is required", 2});
+    const fs::path shot_path = fs::absolute(a.output);
+    const fs::path dir = shot_path.parent_path();
+    const std::string stem = ends_stripped(ends_stripped(shot_path.filename().string(), ".json"), ".shot");
+    // The shot's name (its outputs' names) from the file's: made one when the file's is not
+    // (is_shot_name(): "my shot" -> "my_shot"), before the rig is made.
+    const std::string name = shot_name_from(stem);
+    if (name.empty()) return report(Error{"", "-o " + a.output, "its file name gives the shot no name: name it X.shot.json", 2});
     const std::string ext = lower_extension(a.input);
     const bool psd = ext == ".psd" || ext == ".psb";
     if (!psd && ext != ".json")
@@ -83,16 +90,14 @@ int run_init(const InitArgs& a, const GlobalOptions& g) {
     double ground = -1;
     for (int n : rig->roots) ground = std::max(ground, rig->nodes[static_cast<std::size_t>(n)].pos.y);
 
-    const fs::path shot_path = fs::absolute(a.output);
-    const fs::path dir = shot_path.parent_path();
-    const std::string stem = ends_stripped(ends_stripped(shot_path.filename().string(), ".json"), ".shot");
+    if (name != stem) info(g, "shot name '" + name + "' (from the file name '" + stem + "', which cannot be one)");
     const fs::path rig_path = dir / (stem + ".rig.json");
     const std::string layers_rel = fs::relative(fs::absolute(a.input), dir).generic_string();
 
     nlohmann::ordered_json shot;
     shot["schema"] = "dyntex.shot";
     shot["version"] = 1;
-    shot["name"] = stem;
+    shot["name"] = name;
     shot["layers"] = {{psd ? "psd" : "manifest", layers_rel}};
     shot["background"] = {{"transparent", true}};
     // The scale from how tall the picture is (--height-m; without it, about 2 m): the sway is

@@ -126,6 +126,48 @@ TEST_F(ShotFile, GoodShotLoads) {
     }
 }
 
+// A shot's name names its outputs and their folder (out/<name>/): one that leaves the folder
+// (".."), hides the outputs (".x") or reads as a shell option ("-x") is the schema's error at
+// /name; without a name, a file name that cannot be one is refused with the name to add, not
+// used (".shot.json" wrote out/plates/.1001.exr, "..shot.json" ran into out/ itself).
+TEST_F(ShotFile, TheShotsNameCannotLeaveOrHideItsOutputs) {
+    for (const char* bad : {"..", ".", ".x", "-x", "a/b", "a b", ""}) {
+        json k = good();
+        k["name"] = bad;
+        auto wrong = dyntex::load_shot(write(k));
+        ASSERT_FALSE(wrong) << bad;
+        EXPECT_EQ(wrong.error().where, "/name") << wrong.error().to_string();
+        EXPECT_FALSE(dyntex::is_shot_name(bad)) << bad;
+    }
+    for (const char* ok : {"sh010", "_x", "a.b-c_2", "9lives"}) {
+        json k = good();
+        k["name"] = ok;
+        auto fine = dyntex::load_shot(write(k));
+        ASSERT_TRUE(fine) << fine.error().to_string();
+        EXPECT_EQ(fine->name, ok);
+        EXPECT_TRUE(dyntex::is_shot_name(ok)) << ok;
+    }
+    json unnamed = good();
+    unnamed.erase("name");
+    auto from_file = dyntex::load_shot(write(unnamed, "sq010_sh020.shot.json"));
+    ASSERT_TRUE(from_file) << from_file.error().to_string();
+    EXPECT_EQ(from_file->name, "sq010_sh020");
+    for (const auto& [file, fix] : std::vector<std::pair<std::string, std::string>>{
+             {"my shot.shot.json", "add \"name\": \"my_shot\""}, {"-x.shot.json", "add \"name\": \"x\""},
+             {"..shot.json", "add a \"name\""}, {".shot.json", "its file name gives none: add a \"name\""}}) {
+        auto wrong = dyntex::load_shot(write(unnamed, file));
+        ASSERT_FALSE(wrong) << file;
+        EXPECT_EQ(wrong.error().where, "/name") << wrong.error().to_string();
+        EXPECT_EQ(wrong.error().file, (dir / file).string());
+        EXPECT_NE(wrong.error().message.find(fix), std::string::npos) << wrong.error().message;
+    }
+    EXPECT_EQ(dyntex::shot_name_from("my shot"), "my_shot");
+    EXPECT_EQ(dyntex::shot_name_from(".-x"), "x");
+    EXPECT_EQ(dyntex::shot_name_from("b\xc3\xa4r"), "b__r");  // UTF-8 \u00e4: a '_' a byte
+    EXPECT_EQ(dyntex::shot_name_from(".."), "");
+    EXPECT_TRUE(dyntex::is_shot_name(dyntex::shot_name_from("my shot")));
+}
+
 TEST_F(ShotFile, MisspeltKeyNamesPointerAndSuggestion) {
     json j = good();
     j["wind"].erase("mean_speed");

@@ -364,6 +364,20 @@ TEST_F(RigCli, InitMakesAShotInspectLoads) {
         EXPECT_NE(bad.all.find("is not a number"), std::string::npos) << bad.all;
     }
     EXPECT_FALSE(fs::exists(dir / "z.shot.json"));
+    // The shot is named from its file: made a name when the file's is not one (a space), and a
+    // file name that gives none is a usage error before any rig is made.
+    const ToolRun spaced = run("init '" + psd + "' -o 'my shot.shot.json'", dir);
+    ASSERT_EQ(spaced.status, 0) << spaced.all;
+    EXPECT_NE(spaced.all.find("shot name 'my_shot' (from the file name 'my shot'"), std::string::npos) << spaced.all;
+    auto spaced_shot = load_shot((dir / "my shot.shot.json").string());
+    ASSERT_TRUE(spaced_shot) << spaced_shot.error().to_string();
+    EXPECT_EQ(spaced_shot->name, "my_shot");
+    EXPECT_TRUE(fs::exists(dir / "my shot.rig.json"));
+    const ToolRun nameless = run("init '" + psd + "' -o .shot.json", dir);
+    EXPECT_EQ(nameless.status, 2) << nameless.all;
+    EXPECT_NE(nameless.all.find("-o .shot.json: its file name gives the shot no name"), std::string::npos) << nameless.all;
+    EXPECT_EQ(nameless.all.find("bones"), std::string::npos) << nameless.all;  // refused before the rig
+    EXPECT_FALSE(fs::exists(dir / ".shot.json"));
 }
 
 // The shortest path, painting -> init -> bake, on the bundled bamboo: the automatic rig puts

@@ -391,6 +391,25 @@ std::string closest_match(const std::string& word, const std::vector<std::string
     return best;
 }
 
+namespace {
+bool shot_name_char(char c) {
+    return (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_' || c == '.' || c == '-';
+}
+}  // namespace
+
+bool is_shot_name(const std::string& name) {
+    return !name.empty() && name[0] != '.' && name[0] != '-' && std::all_of(name.begin(), name.end(), shot_name_char);
+}
+
+std::string shot_name_from(const std::string& stem) {
+    // Leading dots and dashes dropped; then byte by byte, so a UTF-8 character of several bytes
+    // becomes one '_' a byte.
+    const std::size_t first = std::min(stem.find_first_not_of(".-"), stem.size());
+    std::string out;
+    for (char c : stem.substr(first)) out += shot_name_char(c) ? c : '_';
+    return out;
+}
+
 std::string expand_output_name(const std::string& pattern, const ShotData& shot) {
     std::string out = pattern;
     for (std::size_t pos; (pos = out.find("{name}")) != std::string::npos;) out.replace(pos, 6, shot.name);
@@ -581,6 +600,15 @@ Result<ShotData> load_shot_doc(const std::string& path, json& doc_in, const std:
     std::string stem = fs::path(path).filename().string();
     if (auto pos = stem.find(".shot.json"); pos != std::string::npos) stem = stem.substr(0, pos);
     else stem = fs::path(path).stem().string();
+    // Without "name", the file names the shot; a file name that cannot (a space, a leading
+    // dot: see is_shot_name()) is refused with the name to add, rather than renamed unsaid.
+    if (!doc.contains("name") && !is_shot_name(stem)) {
+        const std::string fix = shot_name_from(stem);
+        if (stem.empty()) return Error{path, "/name", "the shot has no name and its file name gives none: add a \"name\""};
+        return Error{path, "/name",
+                     "the shot has no name and its file name '" + stem + "' cannot be one (letters, digits, _ . and -, "
+                     "not starting with . or -)" + (fix.empty() ? ": add a \"name\"" : ": add \"name\": \"" + fix + "\"")};
+    }
     shot.name = doc.value("name", stem);
 
     const json& layers = doc["layers"];

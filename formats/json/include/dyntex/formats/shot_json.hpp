@@ -48,6 +48,14 @@ Status validate_against_schema(const nlohmann::json& doc, const std::string& sch
 /// Parses a JSON file; a syntax error names the file, line and column.
 Result<nlohmann::json> read_json_file(const std::string& path);
 
+/// Whether `name` can be a shot's name (shot.schema.json's /name): letters, digits, '_', '.' and
+/// '-', not empty and not starting with '.' or '-'. It names outputs and their folder, so ".."
+/// would leave outputs.directory, ".x" would hide them and "-x" reads as an option in a shell.
+bool is_shot_name(const std::string& name);
+/// `stem` made a shot name: leading '.' and '-' dropped, every other character '_' ("my shot" ->
+/// "my_shot", ".x" -> "x"); "" when nothing is left ("", "..").
+std::string shot_name_from(const std::string& stem);
+
 /// Expands "{name}" in an output pattern from the shot.
 std::string expand_output_name(const std::string& pattern, const ShotData& shot);
 
