@@ -62,7 +62,8 @@ int run_check(const CheckArgs& a, const GlobalOptions& g) {
             const PlateInfo& p = *r.reference;
             std::cout << "  as frame " << r.reference_frame << ": " << p.display_window[2] - p.display_window[0] + 1 << " x "
                       << p.display_window[3] - p.display_window[1] + 1 << ", " << count(static_cast<long>(p.parts.size()), "part", "parts")
-                      << ", " << p.compression << ", " << p.colour_space << ", " << figure(p.fps) << " fps"
+                      << ", " << p.compression << ", " << (p.colour_space.empty() ? std::string("no colour space") : p.colour_space)
+                      << ", " << (p.fps > 0 ? figure(p.fps) + " fps" : std::string("no frame rate"))
                       << (p.render_key.empty() ? "" : ", render key " + p.render_key) << "\n";
         }
         for (const auto& pr : r.problems) std::cout << "  frame " << pr.frame << ": " << pr.what << "\n";

@@ -566,6 +566,15 @@ TEST_F(Cli, CheckFindsWhatASequenceLacks) {
     EXPECT_EQ(r.status, 0) << r.output;
     EXPECT_NE(r.output.find("3 frames (1001-1005x2)"), std::string::npos) << r.output;
 
+    // Plates another tool wrote, without a colour space or a frame rate in their headers: the
+    // layout line says so (it printed ", , 0 fps").
+    fs::create_directories(dir / "F");
+    for (const char* f : {"1001", "1002"})
+        ASSERT_EQ(run_shell("oiiotool --create 64x32 4 -d half -o '" + (dir / "F" / (std::string("o.") + f + ".exr")).string() + "'").status, 0);
+    r = run_tool("check 'F/o.####.exr'", dir);
+    EXPECT_EQ(r.status, 0) << r.output;
+    EXPECT_NE(r.output.find("as frame 1001: 64 x 32, 1 part, zip, no colour space, no frame rate\n"), std::string::npos) << r.output;
+
     EXPECT_EQ(run_tool("check C/g.exr", dir).status, 2);
     r = run_tool("check 'E/none.####.exr'", dir);
     EXPECT_EQ(r.status, 1) << r.output;
