@@ -5,8 +5,10 @@
 // (Pixar's own checks of the same files: tests/interop/test_export.py.)
 #include <gtest/gtest.h>
 
+#include <cerrno>
 #include <cstdint>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <regex>
@@ -252,6 +254,14 @@ TEST(Usdz, StoredZipWithEveryFileAlignedTo64Bytes) {
         EXPECT_EQ(got[i].data, files[i].second) << got[i].name;
         EXPECT_EQ(got[i].data_offset % 64, 0u) << got[i].name;
     }
+    // A temporary that cannot be made: the error names the package it was to become (the file
+    // the user asked for) and says which temporary failed, and why.
+    UsdzWriter bad;
+    const std::string tmp = (dir / "no_such_folder" / ".a.tmp.usdz").string();
+    const Status st = bad.open(tmp, path);
+    ASSERT_FALSE(st.is_ok());
+    EXPECT_EQ(st.error().file, path);
+    EXPECT_EQ(st.error().message, "cannot create " + tmp + ": " + std::strerror(ENOENT));
     fs::remove_all(dir);
 }
 

@@ -581,7 +581,7 @@ Status write_usda(const ExportScene& scene, const std::string& path, UsdMode mod
     if (Status st = make_parent_dirs(path); !st) return st;
     const std::string tmp = temporary_path_for(path);
     UsdzWriter zip;
-    if (Status st = zip.open(tmp); !st) return st;
+    if (Status st = zip.open(tmp, path); !st) return st;
     if (Status st = zip.begin_file(stem + ".usda"); !st) return st;
     if (Status st = stream_usda(scene, mode, stem, [&](std::string_view piece) { return zip.append(piece); }); !st) return st;
     if (Status st = zip.end_file(); !st) return st;

@@ -28,32 +28,33 @@ UsdzWriter::~UsdzWriter() {
     }
 }
 
-Status UsdzWriter::fail(const std::string& what) {
+Status UsdzWriter::fail(const std::string& where, const std::string& problem) {
     const std::string why = errno ? std::strerror(errno) : "write failed";
     if (f_) std::fclose(f_);
     f_ = nullptr;
     std::remove(path_.c_str());
-    return Error{path_, what, why};
+    return Error{reported_, where, problem.empty() ? "cannot write " + path_ + ": " + why : problem};
 }
 
 Status UsdzWriter::put(const void* data, std::size_t n) {
-    if (n && std::fwrite(data, 1, n, f_) != n) return fail("write");
+    if (n && std::fwrite(data, 1, n, f_) != n) return fail("");
     offset_ += n;
     return {};
 }
 
-Status UsdzWriter::open(const std::string& path) {
+Status UsdzWriter::open(const std::string& path, const std::string& reported) {
     path_ = path;
+    reported_ = reported.empty() ? path : reported;
     errno = 0;
     f_ = std::fopen(path.c_str(), "wb");
-    if (!f_) return Error{path, "open", std::strerror(errno)};
+    if (!f_) return Error{reported_, "", "cannot create " + path + ": " + std::strerror(errno)};
     offset_ = 0;
     entries_.clear();
     return {};
 }
 
 Status UsdzWriter::begin_file(const std::string& name) {
-    if (!f_ || in_file_) return Error{path_, name, "usdz: begin_file out of order"};
+    if (!f_ || in_file_) return Error{reported_, name, "usdz: begin_file out of order"};
     Entry e;
     e.name = name;
     e.header_offset = offset_;
@@ -88,7 +89,7 @@ Status UsdzWriter::begin_file(const std::string& name) {
 }
 
 Status UsdzWriter::append(std::string_view bytes) {
-    if (!in_file_) return Error{path_, "", "usdz: append outside a file"};
+    if (!in_file_) return Error{reported_, "", "usdz: append outside a file"};
     Entry& e = entries_.back();
     // zlib's crc32 takes uInt lengths: feed large pieces in 1 GiB steps.
     for (std::size_t done = 0; done < bytes.size();) {
@@ -97,12 +98,12 @@ Status UsdzWriter::append(std::string_view bytes) {
         done += n;
     }
     e.size += bytes.size();
-    if (e.size > kMax32) return fail(e.name + ": larger than 4 GiB (zip64 is not written)");
+    if (e.size > kMax32) return fail(e.name, "larger than 4 GiB (zip64 is not written)");
     return put(bytes.data(), bytes.size());
 }
 
 Status UsdzWriter::end_file() {
-    if (!in_file_) return Error{path_, "", "usdz: end_file outside a file"};
+    if (!in_file_) return Error{reported_, "", "usdz: end_file outside a file"};
     in_file_ = false;
     const Entry& e = entries_.back();
     std::string b;
@@ -122,11 +123,11 @@ Status UsdzWriter::add_file(const std::string& name, std::string_view bytes) {
 }
 
 Status UsdzWriter::finish() {
-    if (!f_ || in_file_) return Error{path_, "", "usdz: finish out of order"};
+    if (!f_ || in_file_) return Error{reported_, "", "usdz: finish out of order"};
     const std::uint64_t cd_offset = offset_;
     std::string cd;
     for (const Entry& e : entries_) {
-        if (e.header_offset > kMax32) return fail(e.name + ": beyond 4 GiB (zip64 is not written)");
+        if (e.header_offset > kMax32) return fail(e.name, "beyond 4 GiB (zip64 is not written)");
         le32(cd, kCentralSig);
         le16(cd, kVersion);  // made by: MS-DOS attributes, spec 1.0
         le16(cd, kVersion);
@@ -146,7 +147,7 @@ Status UsdzWriter::finish() {
         le32(cd, static_cast<std::uint32_t>(e.header_offset));
         cd += e.name;
     }
-    if (entries_.size() > 0xffff || cd_offset > kMax32) return fail("too many files or too large for a zip without zip64");
+    if (entries_.size() > 0xffff || cd_offset > kMax32) return fail("", "too many files or too large for a zip without zip64");
     std::string end;
     le32(end, kEndSig);
     le16(end, 0);
@@ -161,8 +162,9 @@ Status UsdzWriter::finish() {
     const bool ok = std::fclose(f_) == 0;
     f_ = nullptr;
     if (!ok) {
+        const std::string why = std::strerror(errno);
         std::remove(path_.c_str());
-        return Error{path_, "close", std::strerror(errno)};
+        return Error{reported_, "", "cannot write " + path_ + ": " + why};
     }
     return {};
 }

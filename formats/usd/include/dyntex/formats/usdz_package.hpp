@@ -26,7 +26,8 @@ public:
     ~UsdzWriter();  ///< closes and removes an unfinished archive
 
     /// Creates the archive at `path` (a temporary name: the caller renames it when finished).
-    Status open(const std::string& path);
+    /// Errors name `reported` (the package it becomes; default `path`) and say what failed.
+    Status open(const std::string& path, const std::string& reported = "");
     /// Starts a file entry named `name` (relative path inside the package, '/' separated).
     Status begin_file(const std::string& name);
     /// Appends bytes to the file begun last.
@@ -49,11 +50,13 @@ public:
     const std::vector<Entry>& entries() const { return entries_; }
 
 private:
-    Status fail(const std::string& what);
+    /// Closes and removes the archive; the error at `where` (an entry, or "") says `problem`, or
+    /// else that the temporary could not be written and why (errno).
+    Status fail(const std::string& where, const std::string& problem = "");
     Status put(const void* data, std::size_t n);
 
     std::FILE* f_ = nullptr;
-    std::string path_;
+    std::string path_, reported_;
     std::uint64_t offset_ = 0;
     bool in_file_ = false;
     std::vector<Entry> entries_;
