@@ -317,6 +317,20 @@ int main(int argc, char** argv) {
     } catch (const CLI::CallForVersion& e) {
         return app.exit(e);
     } catch (const CLI::ParseError& e) {
+        // A misspelt subcommand ("dyntex rendr"): CLI11 says only that one is required.
+        if (app.get_subcommands().empty()) {
+            std::vector<std::string> names;
+            for (const CLI::App* sub : app.get_subcommands({})) names.push_back(sub->get_name());
+            for (const std::string& word : app.remaining())
+                if (!word.empty() && word[0] != '-') {
+                    const std::string near = dyntex::closest_match(word, names);
+                    std::string all;
+                    for (const std::string& n : names) all += (all.empty() ? "" : ", ") + n;
+                    std::cerr << "dyntex: '" << word << "' is not a subcommand" << (near.empty() ? "" : "; did you mean '" + near + "'?")
+                              << " (the subcommands: " << all << "; dyntex --help tells what each does)\n";
+                    return 2;
+                }
+        }
         app.exit(e);
         return 2;  // bad command-line usage
     } catch (const std::bad_alloc&) {
