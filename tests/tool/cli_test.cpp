@@ -100,22 +100,17 @@ TEST_F(Cli, VersionAndHelp) {
 // A misspelt subcommand is named, with the nearest one (CLI11 said only "A subcommand is
 // required"); a word near none lists them all. Exit 2, as any usage error.
 TEST_F(Cli, AMisspeltSubcommandSaysWhichItMeant) {
-    CommandResult r = run_tool("-q rendr x.shot.json", dir);
-    EXPECT_EQ(r.status, 2) << r.output;
-    EXPECT_NE(r.output.find("dyntex: 'rendr' is not a subcommand; did you mean 'render'?"), std::string::npos) << r.output;
-    r = run_tool("-j 2 frobnicate", dir);
-    EXPECT_EQ(r.status, 2) << r.output;
-    EXPECT_NE(r.output.find("'frobnicate' is not a subcommand (the subcommands: run, inspect, check, init, rig, bake, pose, "
-                            "wind, render, export;"),
-              std::string::npos)
-        << r.output;
+    auto says = [&](const std::string& cmd, const std::string& words) {
+        const CommandResult r = run_tool(cmd, dir);
+        EXPECT_EQ(r.status, 2) << cmd << ": " << r.output;
+        EXPECT_NE(r.output.find(words), std::string::npos) << cmd << ": " << r.output;
+    };
+    says("-q rendr x.shot.json", "dyntex: 'rendr' is not a subcommand; did you mean 'render'?");
+    says("-j 2 frobnicate", "'frobnicate' is not a subcommand (the subcommands: run, inspect, check, init, rig, bake, pose, "
+                            "wind, render, export;");
     // No subcommand at all, and a bad global option, keep CLI11's own words.
-    r = run_tool("-q", dir);
-    EXPECT_EQ(r.status, 2) << r.output;
-    EXPECT_NE(r.output.find("A subcommand is required"), std::string::npos) << r.output;
-    r = run_tool("-j bad render x.shot.json", dir);
-    EXPECT_EQ(r.status, 2) << r.output;
-    EXPECT_NE(r.output.find("--threads"), std::string::npos) << r.output;
+    says("-q", "A subcommand is required");
+    says("-j bad render x.shot.json", "--threads");
 }
 
 TEST_F(Cli, BadUsageExitsTwo) {
