@@ -298,6 +298,10 @@ int main(int argc, char** argv) {
     app.add_option("-j,--threads", g.threads, "worker threads (0 = all cores); results do not depend on it")
         ->check(CLI::Range(0, 4096));
     app.add_flag("--stats", g.stats, "print the time of each stage");
+    // The global options may also follow the subcommand (dyntex render SHOT ... -j 2): a
+    // subcommand passes what it does not know up to dyntex (CLI11's fallthrough, which the
+    // subcommands added below take from here).
+    app.fallthrough();
     add_run_command(app, g);
     add_inspect_command(app, g);
     add_check_command(app, g);
@@ -330,6 +334,24 @@ int main(int argc, char** argv) {
                               << " (the subcommands: " << all << "; dyntex --help tells what each does)\n";
                     return 2;
                 }
+        }
+        // A misspelt option of a subcommand ("render --framse"): CLI11 says only that it was not
+        // expected (or that an option it hid is missing); the nearest of the subcommand's own
+        // (and the global) options is named.
+        if (!app.get_subcommands().empty()) {
+            const CLI::App* sub = app.get_subcommands().back();
+            std::vector<std::string> names;
+            for (const CLI::App* a : {sub, static_cast<const CLI::App*>(&app)})
+                for (const CLI::Option* o : a->get_options())
+                    for (const std::string& n : o->get_lnames()) names.push_back("--" + n);
+            for (const std::string& word : app.remaining(true)) {
+                if (word.size() < 3 || word.compare(0, 2, "--") != 0) continue;
+                const std::string near = dyntex::closest_match(word.substr(0, word.find('=')), names);
+                if (near.empty()) continue;
+                std::cerr << "dyntex " << sub->get_name() << ": '" << word << "' is not an option; did you mean '" << near
+                          << "'? (dyntex " << sub->get_name() << " --help lists them)\n";
+                return 2;
+            }
         }
         app.exit(e);
         return 2;  // bad command-line usage

@@ -111,6 +111,30 @@ TEST_F(Cli, AMisspeltSubcommandSaysWhichItMeant) {
     // No subcommand at all, and a bad global option, keep CLI11's own words.
     says("-q", "A subcommand is required");
     says("-j bad render x.shot.json", "--threads");
+    // A misspelt option: the subcommand's nearest (or a global one), even where CLI11 would first
+    // have said that a required option is missing.
+    const std::string grass = example_path("grass", "grass.shot.json");
+    says("render " + grass + " --framse 1001", "dyntex render: '--framse' is not an option; did you mean '--frames'?");
+    says("export " + grass + " --usd-mod skel", "dyntex export: '--usd-mod' is not an option; did you mean '--usd-mode'?");
+    says("render " + grass + " --thread 2", "did you mean '--threads'?");
+    says("render " + grass + " --zzzzzzzz", "--zzzzzzzz");
+}
+
+// The global options may follow the subcommand too: `dyntex inspect SHOT -q --json -j 1` is
+// `dyntex -q -j 1 inspect SHOT --json`.
+TEST_F(Cli, GlobalOptionsMayFollowTheSubcommand) {
+    const std::string grass = example_path("grass", "grass.shot.json");
+    const CommandResult before = run_tool("-q -j 1 inspect " + grass + " --json", dir);
+    const CommandResult after = run_tool("inspect " + grass + " --json -q -j 1", dir);
+    ASSERT_EQ(before.status, 0) << before.output;
+    ASSERT_EQ(after.status, 0) << after.output;
+    EXPECT_EQ(after.output, before.output);
+    const CommandResult loud = run_tool("bake " + grass + " -o m.motion.json --stats", dir);
+    ASSERT_EQ(loud.status, 0) << loud.output;
+    const CommandResult quiet = run_tool("bake " + grass + " -o m2.motion.json --quiet", dir);
+    ASSERT_EQ(quiet.status, 0) << quiet.output;
+    EXPECT_LT(quiet.output.size(), loud.output.size()) << quiet.output;
+    EXPECT_EQ(quiet.output, "") << quiet.output;
 }
 
 TEST_F(Cli, BadUsageExitsTwo) {
