@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "dyntex/formats/motion_json.hpp"
 #include "dyntex/formats/shot_json.hpp"
 
 namespace fs = std::filesystem;
@@ -166,6 +167,46 @@ TEST_F(ShotFile, TheShotsNameCannotLeaveOrHideItsOutputs) {
     EXPECT_EQ(dyntex::shot_name_from("b\xc3\xa4r"), "b__r");  // UTF-8 \u00e4: a '_' a byte
     EXPECT_EQ(dyntex::shot_name_from(".."), "");
     EXPECT_TRUE(dyntex::is_shot_name(dyntex::shot_name_from("my shot")));
+}
+
+// One of dyntex's files given in another's place (a motion file as the shot, a shot as the
+// motion, the painting as a shot) says what it is, not which of its keys are unknown here or
+// where its bytes stop being JSON.
+TEST_F(ShotFile, AnotherKindOfFileSaysWhatItIs) {
+    struct Case { json doc; std::string kind; };
+    for (const auto& [doc, kind] : std::vector<Case>{
+             {{{"schema", "dyntex.motion"}, {"version", 1}, {"channels", json::array()}}, "a motion file (\"dyntex.motion\")"},
+             {{{"schema", "dyntex.rig"}, {"version", 1}, {"nodes", json::array()}}, "a rig file (\"dyntex.rig\")"},
+             {{{"schema", "dyntex.layers"}, {"version", 1}}, "a layers manifest (\"dyntex.layers\")"}}) {
+        auto wrong = dyntex::load_shot(write(doc, "x.shot.json"));
+        ASSERT_FALSE(wrong) << kind;
+        EXPECT_EQ(wrong.error().where, "/schema");
+        EXPECT_EQ(wrong.error().message, "this is " + kind + ", where a shot is expected");
+    }
+    // The other way round: a shot where a motion file or a rig file is expected.
+    const std::string shot = write(good());
+    auto as_motion = dyntex::read_motion(shot);
+    ASSERT_FALSE(as_motion);
+    EXPECT_EQ(as_motion.error().to_string(), shot + ": /schema: this is a shot (\"dyntex.shot\"), where a motion file is expected");
+    auto as_rig = dyntex::load_rig(shot);
+    ASSERT_FALSE(as_rig);
+    EXPECT_EQ(as_rig.error().message, "this is a shot (\"dyntex.shot\"), where a rig file is expected");
+    // Files that are not JSON at all, by their first bytes.
+    for (const auto& [bytes, what] : std::vector<std::pair<std::string, std::string>>{
+             {std::string("8BPS\0\1", 6), "is a Photoshop document, not a JSON file: dyntex init PAINTING.psd -o X.shot.json makes"},
+             {std::string("DTXQ\1\0\0\0", 8), "is a motion file's packed coefficients, not a JSON file: give the .motion.json"},
+             {std::string("\x76\x2f\x31\x01\2\0\0\0", 8), "is an OpenEXR image, not a JSON file"}}) {
+        std::ofstream(dir / "odd.json", std::ios::binary) << bytes;
+        auto r = dyntex::load_shot((dir / "odd.json").string());
+        ASSERT_FALSE(r) << what;
+        EXPECT_EQ(r.error().where, "");
+        EXPECT_EQ(r.error().message.rfind(what, 0), 0u) << r.error().message;
+    }
+    // Anything else keeps the parser's line and column.
+    std::ofstream(dir / "odd.json") << "{\n  \"schema\": dyntex\n}";
+    auto r = dyntex::load_shot((dir / "odd.json").string());
+    ASSERT_FALSE(r);
+    EXPECT_EQ(r.error().where, "line 2, column 13");
 }
 
 TEST_F(ShotFile, MisspeltKeyNamesPointerAndSuggestion) {

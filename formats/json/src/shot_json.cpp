@@ -8,6 +8,7 @@
 #include <mutex>
 #include <regex>
 #include <sstream>
+#include <string_view>
 
 #include <valijson/adapters/nlohmann_json_adapter.hpp>
 #include <valijson/schema.hpp>
@@ -163,9 +164,28 @@ const json* schema_node_at(const json& root, const std::string& pointer) {
     return node;
 }
 
+// What one of dyntex's own documents is, by its "schema" (for a file given where another kind
+// is expected: a motion file as the shot, say).
+const char* document_kind(const std::string& schema) {
+    if (schema == "dyntex.shot") return "a shot";
+    if (schema == "dyntex.motion") return "a motion file";
+    if (schema == "dyntex.rig") return "a rig file";
+    if (schema == "dyntex.layers") return "a layers manifest";
+    return nullptr;
+}
+
 }  // namespace
 
 Status validate_against_schema(const json& doc, const std::string& schema_name, const std::string& file) {
+    // Another of dyntex's documents in this one's place: say what it is, not which of its keys
+    // this schema does not know.
+    if (doc.is_object() && doc.contains("schema") && doc["schema"].is_string()) {
+        const std::string given = doc["schema"].get<std::string>();
+        const char* is = document_kind(given);
+        const char* wanted = document_kind("dyntex." + schema_name);
+        if (is && wanted && given != "dyntex." + schema_name)
+            return Error{file, "/schema", std::string("this is ") + is + " (\"" + given + "\"), where " + wanted + " is expected"};
+    }
     auto schema = get_schema(schema_name);
     if (!schema) return schema.error();
     if (auto e = find_unknown_key((*schema)->doc, (*schema)->doc, doc, "", file)) return *e;
@@ -219,6 +239,19 @@ Result<json> read_json_file(const std::string& path) {
     try {
         return json::parse(text);
     } catch (const json::parse_error& e) {
+        // A file of another kind given for a JSON one: say what it is (by its first bytes).
+        struct Kind { std::string_view magic; const char* what; const char* hint; };
+        static const Kind kKinds[] = {
+            {"8BPS", "a Photoshop document", ": dyntex init PAINTING.psd -o X.shot.json makes a shot of it"},
+            {"DTXQ", "a motion file's packed coefficients", ": give the .motion.json beside it"},
+            {"\x76\x2f\x31\x01", "an OpenEXR image", ""},
+            {"\x89PNG", "a PNG image", ""},
+            {"glTF", "a binary glTF", ""},
+            {"#usda", "a USD layer", ""},
+            {"PK\x03\x04", "a zip archive", ""}};
+        for (const Kind& k : kKinds)
+            if (text.compare(0, k.magic.size(), k.magic) == 0)
+                return Error{path, "", std::string("is ") + k.what + ", not a JSON file" + k.hint};
         // Byte offset -> line and column.
         std::size_t line = 1, col = 1;
         for (std::size_t i = 0; i < std::min<std::size_t>(e.byte, text.size()) && i + 1 < e.byte; ++i) {
