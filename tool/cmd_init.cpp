@@ -1,4 +1,4 @@
-// dyntex init PAINTING.psd|layers.json -o X.shot.json: the shortest way from a painting to a
+// dyntex init PAINTING.psd|layers.json|layers.exr -o X.shot.json: the shortest way from a painting to a
 // moving picture — a shot with the layers, an automatic rig (plant defaults per layer from its
 // name) and a gentle wind, ready for `dyntex run`. Says which layers it skipped and why.
 #include <cstdio>
@@ -47,14 +47,14 @@ int run_init(const InitArgs& a, const GlobalOptions& g) {
     const std::string name = shot_name_from(stem);
     if (name.empty()) return report(Error{"", "-o " + a.output, "its file name gives the shot no name: name it X.shot.json", 2});
     const std::string ext = lower_extension(a.input);
-    const bool psd = ext == ".psd" || ext == ".psb";
-    if (!psd && ext != ".json")
-        return report(Error{a.input, "", "not a painting: expected a .psd or a layers manifest (.json)", 1});
+    const bool psd = ext == ".psd" || ext == ".psb", exr = ext == ".exr";
+    if (!psd && !exr && ext != ".json")
+        return report(Error{a.input, "", "not a painting: expected a .psd, a layers manifest (.json) or a multi-part .exr (a part a layer)", 1});
     auto cc = ColourConfig::load("");
     if (!cc) return report(cc.error());
     LayerReadOptions ro;
     ro.check_flattened = true;  // say now if the layers will not look like the painting
-    auto stack = psd ? read_psd(a.input, *cc, ro) : read_layer_manifest(a.input, *cc, ro);
+    auto stack = psd ? read_psd(a.input, *cc, ro) : exr ? read_multipart_exr(a.input, *cc, ro) : read_layer_manifest(a.input, *cc, ro);
     if (!stack) return report(stack.error());
     layer_notes(g, a.input, stack->notes);
 
@@ -98,7 +98,7 @@ int run_init(const InitArgs& a, const GlobalOptions& g) {
     shot["schema"] = "dyntex.shot";
     shot["version"] = 1;
     shot["name"] = name;
-    shot["layers"] = {{psd ? "psd" : "manifest", layers_rel}};
+    shot["layers"] = {{psd ? "psd" : exr ? "exr" : "manifest", layers_rel}};
     shot["background"] = {{"transparent", true}};
     // The scale from how tall the picture is (--height-m; without it, about 2 m): the sway is
     // relative (A0), so only the wind's correlation length and gust sizes notice it.
@@ -140,7 +140,7 @@ int run_init(const InitArgs& a, const GlobalOptions& g) {
 void add_init_command(CLI::App& app, GlobalOptions& g) {
     auto a = std::make_shared<InitArgs>();
     auto* cmd = app.add_subcommand("init", "make a shot (layers, automatic rig, plant defaults, gentle wind) from a painting");
-    cmd->add_option("painting", a->input, "PAINTING.psd or layers manifest .json")->required();
+    cmd->add_option("painting", a->input, "PAINTING.psd, a layers manifest .json or a multi-part .exr (a part a layer)")->required();
     cmd->add_option("-o,--output", a->output, "X.shot.json to write (the rig goes beside it as X.rig.json)")->required();
     cmd->add_option("--bone-length", a->bone_length, "px, target bone length")->check(number_in(0, 10000, true));
     cmd->add_option("--wind", a->wind_speed, "m/s, mean wind speed")->check(number_in(0, 100));

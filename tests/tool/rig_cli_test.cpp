@@ -578,6 +578,38 @@ TEST_F(RigCli, FadedGroupsFadeAsOnePicture) {
     EXPECT_NE(a.all.find("do not add up"), std::string::npos) << a.all;
 }
 
+// A multi-part EXR painting (a part a layer, as a compositing package or dyntex's own plates
+// write them) is a painting too, as a shot's /layers/exr already was: here the grass's rest plate,
+// whose layer parts init rigs again; that shot's rest render gives the plate's composite back
+// (within half float's rounding: the parts are stored as half).
+TEST_F(RigCli, InitTakesAMultipartExrPainting) {
+    const std::string grass = (kExamples / "grass" / "grass.shot.json").string();
+    ASSERT_EQ(run("-q render '" + grass + "' --rest --frames 1001 -o rest.####.exr", dir).status, 0);
+    const ToolRun r = run("init rest.1001.exr -o e.shot.json", dir);
+    ASSERT_EQ(r.status, 0) << r.all;
+    EXPECT_NE(r.all.find("layer 'grass_front':"), std::string::npos) << r.all;
+    auto shot = load_shot((dir / "e.shot.json").string());
+    ASSERT_TRUE(shot) << shot.error().to_string();
+    EXPECT_EQ(shot->layer_source, LayerSource::MultipartExr);
+    EXPECT_GT(shot->rig.bones.size(), 10u);
+    ASSERT_EQ(run("-q render e.shot.json --rest --single-part --frames 1001 -o again.####.exr", dir).status, 0);
+    auto read = [&](const std::string& f) {
+        auto in = OIIO::ImageInput::open((dir / f).string());
+        std::vector<float> px;
+        if (!in) return px;
+        px.resize(static_cast<std::size_t>(in->spec().width) * in->spec().height * 4);
+        if (!in->read_image(0, 0, 0, 4, OIIO::TypeDesc::FLOAT, px.data())) px.clear();
+        return px;
+    };
+    const std::vector<float> a = read("rest.1001.exr"), b = read("again.1001.exr");
+    ASSERT_EQ(a.size(), 1280u * 720u * 4u);
+    ASSERT_EQ(b.size(), a.size());
+    float worst = 0;
+    for (std::size_t i = 0; i < a.size(); ++i) worst = std::max(worst, std::abs(a[i] - b[i]));
+    EXPECT_LT(worst, 1.0f / 1024) << worst;
+    EXPECT_EQ(run("init r.exr -o x.shot.json", dir).status, 1);  // not there
+}
+
 // Not a painting: a text file named .psd, a truncated PSD, a file of another kind. Exit 1, a
 // message naming the file, nothing written.
 TEST_F(RigCli, InitRefusesWhatIsNotAPaintingAndWritesNothing) {
