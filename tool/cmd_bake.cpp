@@ -12,6 +12,7 @@
 #include "dyntex/plant/plant.hpp"
 #include "dyntex/rig/regions.hpp"
 #include "dyntex/walk/walk.hpp"
+#include "shot_scene.hpp"
 #include "stages.hpp"
 
 namespace dyntex::tool {
@@ -167,7 +168,7 @@ int run_bake(const BakeArgs& a, const GlobalOptions& g) {
                                 2});
     }
     std::string out = a.out;
-    if (out.empty()) out = (std::filesystem::path(s.outputs.directory) / expand_output_name(s.outputs.motion, s)).string();
+    if (out.empty()) out = shot_motion_path(s);
     Result<BakeOutcome> baked = bake_stage(s, a.request, g);
     if (!baked) return report(baked.error());
     if (Status st = write_motion(out, baked->motion, s.rig, baked->facts); !st) return report(st.error());

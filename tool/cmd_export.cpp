@@ -33,7 +33,6 @@ Status check_export_extension(const std::string& output) {
 }
 
 int run_export(const ExportArgs& a, const GlobalOptions& g) {
-    if (a.motion.empty() && !a.rest) return report(Error{"", "--motion", "a motion file is needed (or --rest)", 2});
     if (Status st = check_export_extension(a.output); !st) return report(st.error());
     // The mode is the USD writer's: asked for with a glTF output it would do nothing, so say so.
     if (const std::string ext = lower_extension(a.output); !a.usd_mode.empty() && ext != ".usda" && ext != ".usdz")
@@ -42,10 +41,12 @@ int run_export(const ExportArgs& a, const GlobalOptions& g) {
     if (!scene) return report(scene.error());
     scene_notes(g, *scene);
     std::optional<Motion> motion;
-    if (!a.motion.empty()) {
-        auto m = load_motion_for(a.motion, scene->shot.rig);
+    if (!a.rest) {
+        Result<std::string> path = motion_to_read(a.motion, scene->shot, g);
+        if (!path) return report(path.error());
+        auto m = load_motion_for(*path, scene->shot.rig);
         if (!m) return report(m.error());
-        if (const std::string note = motion_loop_note(*m, scene->shot, a.motion); !note.empty()) info(g, "note: " + note);
+        if (const std::string note = motion_loop_note(*m, scene->shot, *path); !note.empty()) info(g, "note: " + note);
         motion = std::move(*m);
     }
     ExportRequest req;

@@ -30,8 +30,9 @@ int run_pose(const PoseArgs& a, const GlobalOptions& g) {
     const RigData& rig = shot->rig;
     Motion motion;
     if (!a.rest) {
-        if (a.motion.empty()) return report(Error{"", "--motion", "give --motion X.motion.json (or --rest)", 2});
-        Result<Motion> m = load_motion_for(a.motion, rig);
+        Result<std::string> path = motion_to_read(a.motion, *shot, g);
+        if (!path) return report(path.error());
+        Result<Motion> m = load_motion_for(*path, rig);
         if (!m) return report(m.error());
         motion = std::move(m.value());
     }

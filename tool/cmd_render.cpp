@@ -58,11 +58,11 @@ int run_render(const RenderArgs& a, const GlobalOptions& g) {
         motion.period = scene->shot.period;
         motion.fps = scene->shot.fps;
     } else {
-        if (a.motion.empty())
-            return report(Error{"", "--motion", "a motion file is needed (dyntex bake writes one), or --rest", 2});
-        Result<Motion> m = load_motion_for(a.motion, scene->shot.rig);
+        Result<std::string> path = motion_to_read(a.motion, scene->shot, g);
+        if (!path) return report(path.error());
+        Result<Motion> m = load_motion_for(*path, scene->shot.rig);
         if (!m) return report(m.error());
-        if (const std::string note = motion_loop_note(m.value(), scene->shot, a.motion); !note.empty()) info(g, "note: " + note);
+        if (const std::string note = motion_loop_note(m.value(), scene->shot, *path); !note.empty()) info(g, "note: " + note);
         motion = std::move(m.value());
     }
     RenderRequest request = a.request;

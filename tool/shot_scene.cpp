@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 
 #include "dyntex/formats/layer_stack_io.hpp"
 #include "dyntex/formats/motion_json.hpp"
@@ -12,6 +13,23 @@
 namespace dyntex::tool {
 
 std::string rig_file(const ShotData& s) { return s.rig_path.empty() ? s.shot_file : s.rig_path; }
+
+std::string shot_motion_path(const ShotData& s) {
+    return (std::filesystem::path(s.outputs.directory) / expand_output_name(s.outputs.motion, s)).string();
+}
+
+Result<std::string> motion_to_read(const std::string& given, const ShotData& s, const GlobalOptions& g) {
+    if (!given.empty()) return given;
+    const std::string own = shot_motion_path(s);
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(own, ec))
+        return Error{"", "--motion",
+                     "no motion file given, and the shot's own (" + own +
+                         ") is not there: dyntex bake " + s.shot_file + " writes it (or give --motion X.motion.json, or --rest)",
+                     2};
+    info(g, "motion: " + own + " (the shot's outputs.motion; --motion names another)");
+    return own;
+}
 
 void scene_notes(const GlobalOptions& g, const ShotScene& scene) {
     layer_notes(g, scene.shot.layers_path, scene.stack.notes);

@@ -33,6 +33,12 @@ void scene_notes(const GlobalOptions& g, const ShotScene& scene);
 /// The file the shot's rig came from: its rig file, or the shot when the rig is inline.
 std::string rig_file(const ShotData& shot);
 
+/// The shot's own motion file: outputs.motion under outputs.directory, where bake and run write it.
+std::string shot_motion_path(const ShotData& shot);
+/// The motion file a command reads: `given` (--motion), else the shot's own when it is there
+/// (an information line says which), else a usage error at --motion saying how to make it.
+Result<std::string> motion_to_read(const std::string& given, const ShotData& shot, const GlobalOptions& g);
+
 /// A note when the rig does not follow the painting: of the paint of the rigged layers, under a
 /// quarter lies in their bones' regions (method.md 5: a1..a6 or rects; a rig drawn on its painting
 /// has 80-100 % there, the rest goes to the nearest bone), as when the painting was resized or

@@ -120,6 +120,39 @@ TEST_F(Cli, AMisspeltSubcommandSaysWhichItMeant) {
     says("render " + grass + " --zzzzzzzz", "--zzzzzzzz");
 }
 
+// Without --motion, render, export and pose read the shot's own motion file (outputs.motion
+// under outputs.directory, where bake and run write it) and say so; before there is one, the
+// usage error says where it would be and what writes it.
+TEST_F(Cli, WithoutMotionTheShotsOwnMotionFileIsRead) {
+    const std::string grass = example_path("grass", "grass.shot.json");
+    const std::string own = (dir / "out" / "grass" / "grass.motion.json").string();
+    for (const std::string& cmd : {"render " + grass + " --frames 1001", "export " + grass + " -o g.glb", "pose " + grass}) {
+        const CommandResult r = run_tool(cmd, dir);
+        EXPECT_EQ(r.status, 2) << cmd << ": " << r.output;
+        EXPECT_NE(r.output.find("--motion: no motion file given, and the shot's own (" + own + ") is not there: dyntex bake"),
+                  std::string::npos)
+            << cmd << ": " << r.output;
+    }
+    EXPECT_FALSE(fs::exists(dir / "g.glb"));
+    ASSERT_EQ(run_tool("-q bake " + grass, dir).status, 0);
+    ASSERT_TRUE(fs::exists(own));
+    // The same plate as with --motion naming that file.
+    CommandResult r = run_tool("render " + grass + " --frames 1001 -o a.####.exr", dir);
+    ASSERT_EQ(r.status, 0) << r.output;
+    EXPECT_NE(r.output.find("motion: " + own + " (the shot's outputs.motion"), std::string::npos) << r.output;
+    ASSERT_EQ(run_tool("-q render " + grass + " --frames 1001 --motion " + own + " -o b.####.exr", dir).status, 0);
+    auto bytes = [&](const char* f) {
+        std::ifstream in(dir / f, std::ios::binary);
+        return std::string((std::istreambuf_iterator<char>(in)), {});
+    };
+    EXPECT_EQ(bytes("a.1001.exr"), bytes("b.1001.exr"));
+    r = run_tool("-q pose " + grass + " --times 0.5", dir);
+    ASSERT_EQ(r.status, 0) << r.output;
+    EXPECT_EQ(r.output, run_tool("-q pose " + grass + " --times 0.5 --motion " + own, dir).output);
+    EXPECT_EQ(run_tool("-q export " + grass + " -o g.glb", dir).status, 0);
+    EXPECT_TRUE(fs::exists(dir / "g.glb"));
+}
+
 // The global options may follow the subcommand too: `dyntex inspect SHOT -q --json -j 1` is
 // `dyntex -q -j 1 inspect SHOT --json`.
 TEST_F(Cli, GlobalOptionsMayFollowTheSubcommand) {
