@@ -94,7 +94,8 @@ void add_export_command(CLI::App& app, GlobalOptions& g) {
     add_set_option(cmd, g);
     auto a = std::make_shared<ExportArgs>();
     cmd->add_option("shot", a->shot, "the shot file")->required();
-    auto* motion_opt = cmd->add_option("--motion", a->motion, "baked motion (dyntex bake)")->check(CLI::ExistingFile);
+    auto* motion_opt = cmd->add_option("--motion", a->motion,
+                                       "motion file (*.motion.json) from dyntex bake (default: the shot's outputs.motion, where bake writes it)")->check(CLI::ExistingFile);
     cmd->add_option("-o,--output", a->output, "out.glb, out.gltf (+ .bin, PNGs), out.usda (+ PNGs) or out.usdz (one package)")->required();
     cmd->add_flag("--rest", a->rest, "the rig at rest without animation (for re-rigging elsewhere)")->excludes(motion_opt);
     cmd->add_option("--usd-mode", a->usd_mode, "with a USD output: skel (default), UsdSkel skeleton + animation; pointcache: time-sampled points")

@@ -60,7 +60,8 @@ void add_pose_command(CLI::App& app, GlobalOptions& g) {
     add_set_option(cmd, g);
     auto a = std::make_shared<PoseArgs>();
     cmd->add_option("shot", a->shot, "the shot file (*.shot.json)")->required();
-    auto* motion_opt = cmd->add_option("--motion", a->motion, "motion file (*.motion.json) from dyntex bake");
+    auto* motion_opt = cmd->add_option("--motion", a->motion,
+                                       "motion file (*.motion.json) from dyntex bake (default: the shot's outputs.motion, where bake writes it)");
     cmd->add_option("--times", a->times, "comma-separated times in seconds, e.g. 0,0.5,10");
     cmd->add_flag("--rest", a->rest, "the rest pose instead of the motion")->excludes(motion_opt);
     cmd->callback([a, &g] { exit_status() = run_pose(*a, g); });

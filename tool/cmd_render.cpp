@@ -565,7 +565,8 @@ void add_render_command(CLI::App& app, GlobalOptions& g) {
     add_set_option(cmd, g);
     auto a = std::make_shared<RenderArgs>();
     cmd->add_option("shot", a->shot, "the shot file (*.shot.json)")->required();
-    auto* motion_opt = cmd->add_option("--motion", a->motion, "motion file (*.motion.json) from dyntex bake");
+    auto* motion_opt = cmd->add_option("--motion", a->motion,
+                                       "motion file (*.motion.json) from dyntex bake (default: the shot's outputs.motion, where bake writes it)");
     cmd->add_option("--frames", a->request.frames, "frames: 1001-1240, 1001-1240x2 or 1001,1005 (default: one loop from the start frame)");
     cmd->add_option("-o,--output", a->request.pattern, "plate path pattern with #### or %04d (default: the shot's outputs.plates)");
     auto* rest = cmd->add_flag("--rest", a->rest, "render the rest pose (no motion needed)")->excludes(motion_opt);
