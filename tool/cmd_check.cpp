@@ -1,14 +1,21 @@
 // dyntex check PLATES: is a plate sequence complete, readable, of one render and one layout?
-// For a delivery or a farm's output, before it goes to comp: no shot is needed.
+// For a delivery or a farm's output, before it goes to comp: no shot is needed. Given a shot
+// instead, its own plates (outputs.plates) and, by default, the frames of its loop.
 //   dyntex check plates/bamboo.####.exr [--frames 1001-1240] [--headers-only] [--json]
+//   dyntex check bamboo.shot.json
+#include <filesystem>
 #include <iostream>
 #include <limits>
 
 #include <nlohmann/json.hpp>
 
 #include "command.hpp"
+#include "dyntex/formats/atomic_file.hpp"
+#include "dyntex/formats/motion_json.hpp"
 #include "dyntex/formats/plate_sequence.hpp"
+#include "dyntex/formats/shot_json.hpp"
 #include "dyntex/render/renderer.hpp"
+#include "shot_scene.hpp"
 
 namespace dyntex::tool {
 
@@ -19,6 +26,35 @@ struct CheckArgs {
     bool headers_only = false, as_json = false;
 };
 
+// A shot's plates: its outputs.plates pattern, and (unless --frames says) the frames of one
+// loop from its start frame, as render makes by default: the loop of the shot's own motion file
+// when there is one (a walk's length is its motion's), else loop.period for a plant or rest shot.
+Status shot_plates(const CheckArgs& a, const GlobalOptions& g, std::string& pattern, std::optional<std::vector<int>>& frames) {
+    Result<ShotData> shot = load_shot_with_set(g, a.pattern);
+    if (!shot) return shot.error();
+    pattern = (std::filesystem::path(shot->outputs.directory) / expand_output_name(shot->outputs.plates, *shot)).string();
+    if (frames) return {};
+    double period = shot->period;
+    std::string from = "loop.period";
+    const std::string own = shot_motion_path(*shot);
+    std::error_code ec;
+    if (std::filesystem::is_regular_file(own, ec)) {
+        Result<Motion> m = read_motion(own);
+        if (!m) return m.error();
+        period = m->period;
+        from = own;
+    } else if (shot->dynamics == Dynamics::Walk) {
+        info(g, "note: no motion file at " + own + " tells how long the walk is: the frames on disk are checked");
+        return {};
+    }
+    const long n = std::max(1L, std::lround(period * shot->fps));
+    frames.emplace();
+    for (long i = 0; i < n; ++i) frames->push_back(shot->start_frame + static_cast<int>(i));
+    info(g, "checking " + pattern + ", one loop of " + count(n, "frame", "frames") + " from " + std::to_string(shot->start_frame) +
+                " (" + from + ")");
+    return {};
+}
+
 int run_check(const CheckArgs& a, const GlobalOptions& g) {
     std::optional<std::vector<int>> frames;
     if (!a.frames.empty()) {
@@ -26,12 +62,18 @@ int run_check(const CheckArgs& a, const GlobalOptions& g) {
         if (!list) return report(list.error());
         frames.emplace(list->begin(), list->end());
     }
+    std::string pattern = a.pattern;
+    if (lower_extension(a.pattern) == ".json") {  // a shot (another kind of JSON says what it is)
+        if (Status st = shot_plates(a, g, pattern, frames); !st) return report(st.error());
+    } else if (!g.set.empty()) {
+        return report(Error{"", "--set " + g.set.front(), "changes a shot: a plate pattern is checked without one", 2});
+    }
     std::size_t start = 0, end = 0;
-    if (!find_frame_token(a.pattern, start, end))
-        return report(Error{"", "plates", "'" + a.pattern + "' has no frame token (#### or %04d): give the sequence's pattern", 2});
+    if (!find_frame_token(pattern, start, end))
+        return report(Error{"", "plates", "'" + pattern + "' has no frame token (#### or %04d): give the sequence's pattern", 2});
     // -j as render resolves it; check_plate_sequence() takes no more threads than plates.
     const int threads = render::worker_count(g.threads, std::numeric_limits<long>::max());
-    const PlateSequenceReport r = check_plate_sequence(a.pattern, frames, !a.headers_only, threads);
+    const PlateSequenceReport r = check_plate_sequence(pattern, frames, !a.headers_only, threads);
     if (r.frames.empty()) return report(Error{r.pattern, "", "no plates match this pattern"});
 
     if (a.as_json) {
@@ -84,11 +126,15 @@ void add_check_command(CLI::App& app, GlobalOptions& g) {
     auto* cmd = app.add_subcommand(
         "check", "check a plate sequence: every frame present, complete and readable, of one render and one layout");
     auto a = std::make_shared<CheckArgs>();
-    cmd->add_option("plates", a->pattern, "the sequence's pattern, e.g. out/bamboo/plates/bamboo.####.exr")->required();
+    cmd->add_option("plates", a->pattern,
+                    "the sequence's pattern, e.g. out/bamboo/plates/bamboo.####.exr, or a shot (*.shot.json): its outputs.plates, "
+                    "one loop of frames by default")
+        ->required();
     cmd->add_option("--frames", a->frames,
                     "the frames it must hold: 1001-1240, 1001-1240x2 or 1001,1005 (default: the first to the last on disk)");
     cmd->add_flag("--headers-only", a->headers_only, "read the headers and chunk tables only, not every pixel (faster, but a truncated or damaged chunk can pass)");
     cmd->add_flag("--json", a->as_json, "print JSON");
+    add_set_option(cmd, g);
     cmd->callback([a, &g] { exit_status() = run_check(*a, g); });
 }
 

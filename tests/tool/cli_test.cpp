@@ -654,6 +654,37 @@ TEST_F(Cli, CheckFindsWhatASequenceLacks) {
     EXPECT_NE(r.output.find("no plates match"), std::string::npos) << r.output;
 }
 
+// `dyntex check SHOT`: the shot's own plates (outputs.plates), and by default the frames of one
+// loop of its own motion file, so frames missing past the last on disk are found too.
+TEST_F(Cli, CheckAShotChecksItsOwnLoop) {
+    const std::string grass = example_path("grass", "grass.shot.json") + " --set /loop/period=0.25";  // 6 frames
+    ASSERT_EQ(run_tool("-q bake " + grass, dir).status, 0);
+    ASSERT_EQ(run_tool("-q render " + grass + " --frames 1001-1004", dir).status, 0);
+    CommandResult r = run_tool("check " + grass + " --headers-only", dir);
+    EXPECT_EQ(r.status, 1) << r.output;
+    const std::string plates = (dir / "out" / "grass" / "plates" / "grass.####.exr").string();
+    EXPECT_NE(r.output.find("checking " + plates + ", one loop of 6 frames from 1001 (" +
+                            (dir / "out" / "grass" / "grass.motion.json").string() + ")"),
+              std::string::npos)
+        << r.output;
+    EXPECT_NE(r.output.find("6 frames (1001-1006), 4 present"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("frame 1005: missing"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("frame 1006: missing"), std::string::npos) << r.output;
+    // --frames still says which; the rest of the loop rendered, the shot's plates are whole.
+    EXPECT_EQ(run_tool("-q check " + grass + " --frames 1001-1004", dir).status, 0);
+    ASSERT_EQ(run_tool("-q render " + grass + " --frames 1005,1006", dir).status, 0);
+    r = run_tool("check " + grass, dir);
+    EXPECT_EQ(r.status, 0) << r.output;
+    EXPECT_NE(r.output.find("all 6 plates present, complete and readable"), std::string::npos) << r.output;
+    // Another kind of JSON is not a shot; --set changes a shot, so with a pattern it would do nothing.
+    r = run_tool("check out/grass/grass.motion.json", dir);
+    EXPECT_EQ(r.status, 1) << r.output;
+    EXPECT_NE(r.output.find("this is a motion file"), std::string::npos) << r.output;
+    r = run_tool("check '" + plates + "' --set /loop/period=0.25", dir);
+    EXPECT_EQ(r.status, 2) << r.output;
+    EXPECT_NE(r.output.find("--set /loop/period=0.25: changes a shot"), std::string::npos) << r.output;
+}
+
 // A walk's length follows its path and speed, not loop.period: inspect plans the walk and says
 // how long it is and how many plates it makes, the same as the bake (it printed the 10 s loop).
 // A looping cycle on too short a path says how long a path it needs.
