@@ -285,6 +285,42 @@ void remove_unfinished_outputs_on_interrupt() {
     }
 }
 
+// A misspelt subcommand or option, after CLI11 refused the command line: says which was meant
+// ("'rendr' is not a subcommand; did you mean 'render'?", "'--framse' is not an option; did you
+// mean '--frames'?"), where CLI11 says only that a subcommand is required, that an argument was
+// not expected, or that an option it hid is missing. False when nothing is near one.
+bool explain_misspelling(const CLI::App& app) {
+    if (app.get_subcommands().empty()) {
+        std::vector<std::string> names;
+        for (const CLI::App* sub : app.get_subcommands({})) names.push_back(sub->get_name());
+        for (const std::string& word : app.remaining()) {
+            if (word.empty() || word[0] == '-') continue;
+            const std::string near = dyntex::closest_match(word, names);
+            std::string all;
+            for (const std::string& n : names) all += (all.empty() ? "" : ", ") + n;
+            std::cerr << "dyntex: '" << word << "' is not a subcommand" << (near.empty() ? "" : "; did you mean '" + near + "'?")
+                      << " (the subcommands: " << all << "; dyntex --help tells what each does)\n";
+            return true;
+        }
+        return false;
+    }
+    // The subcommand's own options and the global ones (which may follow it).
+    const CLI::App* sub = app.get_subcommands().back();
+    std::vector<std::string> names;
+    for (const CLI::App* a : {sub, &app})
+        for (const CLI::Option* o : a->get_options())
+            for (const std::string& n : o->get_lnames()) names.push_back("--" + n);
+    for (const std::string& word : app.remaining(true)) {
+        if (word.size() < 3 || word.compare(0, 2, "--") != 0) continue;
+        const std::string near = dyntex::closest_match(word.substr(0, word.find('=')), names);
+        if (near.empty()) continue;
+        std::cerr << "dyntex " << sub->get_name() << ": '" << word << "' is not an option; did you mean '" << near << "'? (dyntex "
+                  << sub->get_name() << " --help lists them)\n";
+        return true;
+    }
+    return false;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -321,38 +357,7 @@ int main(int argc, char** argv) {
     } catch (const CLI::CallForVersion& e) {
         return app.exit(e);
     } catch (const CLI::ParseError& e) {
-        // A misspelt subcommand ("dyntex rendr"): CLI11 says only that one is required.
-        if (app.get_subcommands().empty()) {
-            std::vector<std::string> names;
-            for (const CLI::App* sub : app.get_subcommands({})) names.push_back(sub->get_name());
-            for (const std::string& word : app.remaining())
-                if (!word.empty() && word[0] != '-') {
-                    const std::string near = dyntex::closest_match(word, names);
-                    std::string all;
-                    for (const std::string& n : names) all += (all.empty() ? "" : ", ") + n;
-                    std::cerr << "dyntex: '" << word << "' is not a subcommand" << (near.empty() ? "" : "; did you mean '" + near + "'?")
-                              << " (the subcommands: " << all << "; dyntex --help tells what each does)\n";
-                    return 2;
-                }
-        }
-        // A misspelt option of a subcommand ("render --framse"): CLI11 says only that it was not
-        // expected (or that an option it hid is missing); the nearest of the subcommand's own
-        // (and the global) options is named.
-        if (!app.get_subcommands().empty()) {
-            const CLI::App* sub = app.get_subcommands().back();
-            std::vector<std::string> names;
-            for (const CLI::App* a : {sub, static_cast<const CLI::App*>(&app)})
-                for (const CLI::Option* o : a->get_options())
-                    for (const std::string& n : o->get_lnames()) names.push_back("--" + n);
-            for (const std::string& word : app.remaining(true)) {
-                if (word.size() < 3 || word.compare(0, 2, "--") != 0) continue;
-                const std::string near = dyntex::closest_match(word.substr(0, word.find('=')), names);
-                if (near.empty()) continue;
-                std::cerr << "dyntex " << sub->get_name() << ": '" << word << "' is not an option; did you mean '" << near
-                          << "'? (dyntex " << sub->get_name() << " --help lists them)\n";
-                return 2;
-            }
-        }
+        if (explain_misspelling(app)) return 2;
         app.exit(e);
         return 2;  // bad command-line usage
     } catch (const std::bad_alloc&) {
