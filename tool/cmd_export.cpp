@@ -37,13 +37,13 @@ int run_export(const ExportArgs& a, const GlobalOptions& g) {
     // The mode is the USD writer's: asked for with a glTF output it would do nothing, so say so.
     if (const std::string ext = lower_extension(a.output); !a.usd_mode.empty() && ext != ".usda" && ext != ".usdz")
         return report(Error{"", "--usd-mode " + a.usd_mode, "applies to a USD export (.usda, .usdz), not " + a.output, 2});
+    Result<std::string> path = a.rest ? Result<std::string>(std::string()) : motion_to_read(a.motion, a.shot, g);
+    if (!path) return report(path.error());
     auto scene = load_shot_scene(g, a.shot);
     if (!scene) return report(scene.error());
     scene_notes(g, *scene);
     std::optional<Motion> motion;
     if (!a.rest) {
-        Result<std::string> path = motion_to_read(a.motion, scene->shot, g);
-        if (!path) return report(path.error());
         auto m = load_motion_for(*path, scene->shot.rig);
         if (!m) return report(m.error());
         if (const std::string note = motion_loop_note(*m, scene->shot, *path); !note.empty()) info(g, "note: " + note);

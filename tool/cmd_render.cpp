@@ -49,6 +49,8 @@ int run_render(const RenderArgs& a, const GlobalOptions& g) {
     if (const std::string& p = a.request.pattern; !p.empty()) {
         if (lower_extension(p) != ".exr") return report(Error{"", "-o " + p, "plates are OpenEXR files: end the pattern in .exr", 2});
     }
+    Result<std::string> path = a.rest ? Result<std::string>(std::string()) : motion_to_read(a.motion, a.shot, g);
+    if (!path) return report(path.error());
     Result<ShotScene> scene = load_shot_scene(g, a.shot, a.ocio_config);
     if (!scene) return report(scene.error());
     scene_notes(g, *scene);
@@ -58,8 +60,6 @@ int run_render(const RenderArgs& a, const GlobalOptions& g) {
         motion.period = scene->shot.period;
         motion.fps = scene->shot.fps;
     } else {
-        Result<std::string> path = motion_to_read(a.motion, scene->shot, g);
-        if (!path) return report(path.error());
         Result<Motion> m = load_motion_for(*path, scene->shot.rig);
         if (!m) return report(m.error());
         if (const std::string note = motion_loop_note(m.value(), scene->shot, *path); !note.empty()) info(g, "note: " + note);

@@ -31,6 +31,13 @@ Result<std::string> motion_to_read(const std::string& given, const ShotData& s, 
     return own;
 }
 
+Result<std::string> motion_to_read(const std::string& given, const std::string& shot_path, const GlobalOptions& g) {
+    if (!given.empty()) return given;
+    Result<ShotData> shot = load_shot_with_set(g, shot_path);
+    if (!shot) return shot.error();
+    return motion_to_read(given, *shot, g);
+}
+
 void scene_notes(const GlobalOptions& g, const ShotScene& scene) {
     layer_notes(g, scene.shot.layers_path, scene.stack.notes);
     layer_notes(g, rig_file(scene.shot), scene.rig_notes);
