@@ -32,7 +32,12 @@ Result<std::string> motion_to_read(const std::string& given, const ShotData& s, 
 }
 
 Result<std::string> motion_to_read(const std::string& given, const std::string& shot_path, const GlobalOptions& g) {
-    if (!given.empty()) return given;
+    if (!given.empty()) {
+        std::error_code ec;
+        if (std::filesystem::is_directory(given, ec)) return Error{given, "", "is a folder, not a file"};
+        if (!std::filesystem::exists(given, ec)) return Error{given, "", "file not found"};
+        return given;
+    }
     Result<ShotData> shot = load_shot_with_set(g, shot_path);
     if (!shot) return shot.error();
     return motion_to_read(given, *shot, g);

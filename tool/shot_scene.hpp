@@ -38,8 +38,9 @@ std::string shot_motion_path(const ShotData& shot);
 /// The motion file a command reads: `given` (--motion), else the shot's own when it is there
 /// (an information line says which), else a usage error at --motion saying how to make it.
 Result<std::string> motion_to_read(const std::string& given, const ShotData& shot, const GlobalOptions& g);
-/// The same from the shot's file (read with g.set only when `given` is empty): before the layers
-/// and cards are loaded, so a missing motion file is said at once.
+/// The same from the shot's file (read with g.set only when `given` is empty; a `given` that is
+/// not a file is its error): before the layers and cards are loaded, so a missing motion file is
+/// said at once.
 Result<std::string> motion_to_read(const std::string& given, const std::string& shot_path, const GlobalOptions& g);
 
 /// A note when the rig does not follow the painting: of the paint of the rigged layers, under a
