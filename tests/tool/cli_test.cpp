@@ -134,6 +134,13 @@ TEST_F(Cli, WithoutMotionTheShotsOwnMotionFileIsRead) {
             << cmd << ": " << r.output;
     }
     EXPECT_FALSE(fs::exists(dir / "g.glb"));
+    // A --motion that is not there is bad input, said before the painting loads.
+    for (const std::string& cmd :
+         {"render " + grass + " --frames 1001 --motion nope.motion.json", "pose " + grass + " --motion nope.motion.json"}) {
+        const CommandResult r = run_tool(cmd, dir);
+        EXPECT_EQ(r.status, 1) << cmd << ": " << r.output;
+        EXPECT_NE(r.output.find("nope.motion.json: file not found"), std::string::npos) << cmd << ": " << r.output;
+    }
     ASSERT_EQ(run_tool("-q bake " + grass, dir).status, 0);
     ASSERT_TRUE(fs::exists(own));
     // The same plate as with --motion naming that file.
