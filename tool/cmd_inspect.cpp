@@ -1,6 +1,7 @@
 // dyntex inspect SHOT: what a shot will do, without doing it — layers, bones, groups, outputs.
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <iostream>
 
 #include <nlohmann/json.hpp>
@@ -193,6 +194,11 @@ int inspect(const GlobalOptions& opts, const std::string& shot_path, const std::
                       {"half", o.half}, {"layer_parts", o.layer_parts}, {"motion_vectors", o.motion_vectors},
                       {"layer_vectors", o.layer_vectors}, {"drop_frame", o.drop_frame}, {"overscan", o.overscan},
                       {"shutter_angle", o.shutter_angle}};
+    // Whether the bake is done: render, export and pose read this file without --motion.
+    {
+        std::error_code ec;
+        out["outputs"]["motion_baked"] = std::filesystem::is_regular_file(shot_motion_path(*shot), ec);
+    }
     if (o.shutter_angle > 0) {
         out["outputs"]["shutter_offset"] = o.shutter_offset;
         out["outputs"]["shutter_samples"] = o.shutter_samples;
@@ -274,7 +280,10 @@ int inspect(const GlobalOptions& opts, const std::string& shot_path, const std::
     }
     std::cout << "outputs  " << o.directory << "\n";
     for (const char* k : {"plates", "motion", "gltf", "usd"})
-        if (!out["outputs"][k].get<std::string>().empty()) std::cout << "  " << k << ": " << out["outputs"][k].get<std::string>() << "\n";
+        if (!out["outputs"][k].get<std::string>().empty())
+            std::cout << "  " << k << ": " << out["outputs"][k].get<std::string>()
+                      << (std::string(k) == "motion" ? (out["outputs"]["motion_baked"].get<bool>() ? " (baked)" : " (not baked yet)") : "")
+                      << "\n";
     if (o.aces_container)
         std::cout << "  plate format: ACES containers (SMPTE ST 2065-4): ACES2065-1 half RGBA, uncompressed, the composite only\n";
     else std::cout << "  compression: " << o.compression << (dwa ? " at level " + figure(o.dwa_level) : std::string()) << "\n";

@@ -141,8 +141,10 @@ TEST_F(Cli, WithoutMotionTheShotsOwnMotionFileIsRead) {
         EXPECT_EQ(r.status, 1) << cmd << ": " << r.output;
         EXPECT_NE(r.output.find("nope.motion.json: file not found"), std::string::npos) << cmd << ": " << r.output;
     }
+    EXPECT_NE(run_tool("inspect " + grass, dir).output.find("  motion: grass.motion.json (not baked yet)\n"), std::string::npos);
     ASSERT_EQ(run_tool("-q bake " + grass, dir).status, 0);
     ASSERT_TRUE(fs::exists(own));
+    EXPECT_NE(run_tool("inspect " + grass, dir).output.find("  motion: grass.motion.json (baked)\n"), std::string::npos);
     // The same plate as with --motion naming that file.
     CommandResult r = run_tool("render " + grass + " --frames 1001 -o a.####.exr", dir);
     ASSERT_EQ(r.status, 0) << r.output;
