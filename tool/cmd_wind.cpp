@@ -55,6 +55,11 @@ void add_wind_command(CLI::App& app, GlobalOptions& g) {
             return void(exit_status() = report(usage("", "give --times or --frames")));
         auto shot = load_shot_with_set(g, args->shot);
         if (!shot) return void(exit_status() = report(shot.error()));
+        // Only a plant shot's bake feels the wind: for a walk or a rest shot this is the field
+        // its "wind" (or the default) describes, which moves nothing.
+        if (shot->dynamics != Dynamics::Plant)
+            info(g, std::string("note: ") + shot->shot_file + ": this shot's dynamics is " +
+                        (shot->dynamics == Dynamics::Walk ? "a walk" : "rest") + ": no wind moves it; this is the field its /wind describes");
         // With --frames, each row also says its frame: t = (f - start_frame) / fps.
         std::vector<long> frame_numbers;
         Result<std::vector<double>> ts = std::vector<double>{};

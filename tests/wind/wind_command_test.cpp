@@ -114,6 +114,27 @@ TEST_F(WindCommand, CsvAndTimesAndPeriodicity) {
     EXPECT_DOUBLE_EQ(j["times"][3].get<double>(), -2.0 / 24);
 }
 
+// Only a plant's bake feels the wind: for a rest (or walk) shot the field is printed with a note
+// that it moves nothing.
+TEST_F(WindCommand, AShotThatNoWindMovesSaysSo) {
+    const std::string wind = R"({"type": "harmonic", "mean_speed": 2, "harmonics": []})";
+    auto notes = [&](const std::string& shot) {
+        const std::string cmd = std::string(DYNTEX_TOOL) + " wind " + shot + " --points \"1,2\" --times 0 2>&1 >/dev/null";
+        std::string err;
+        FILE* p = popen(cmd.c_str(), "r");
+        if (!p) return err;
+        std::array<char, 4096> buf{};
+        std::size_t n;
+        while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) err.append(buf.data(), n);
+        pclose(p);
+        return err;
+    };
+    EXPECT_EQ(notes(write_shot(wind)), "");
+    const std::string rest = write_shot(wind + R"(, "dynamics": "rest")");
+    EXPECT_NE(notes(rest).find("this shot's dynamics is rest: no wind moves it"), std::string::npos) << notes(rest);
+    EXPECT_EQ(run_tool(rest + " --points \"1,2\" --times 0").status, 0);
+}
+
 TEST_F(WindCommand, BadInputFailsWithUsageOrInputStatus) {
     const std::string shot = write_shot(R"({"type": "stochastic"})");
     EXPECT_EQ(run_tool(shot + " --points \"1,2,3\" --times 0").status, 2);
