@@ -12,6 +12,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <map>
 #include <mutex>
 #include <optional>
 #include <set>
@@ -246,11 +247,15 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
             return Error{shot.shot_file, "/outputs/metadata/" + name, why};
         po.metadata[name] = value;
     }
+    // The command line's over the shot's; one name given twice on it is a typo, not an order.
+    std::map<std::string, std::string> given;
     for (const std::string& item : a.metadata) {
         const std::size_t eq = item.find('=');
         const std::string name = item.substr(0, eq);
         if (eq == std::string::npos) return Error{"", "--metadata " + item, "give NAME=VALUE", 2};
         if (const std::string why = plate_attribute_problem(name); !why.empty()) return Error{"", "--metadata " + item, why, 2};
+        if (const auto [it, fresh] = given.emplace(name, item); !fresh)
+            return Error{"", "--metadata " + item, "'" + name + "' is given twice (--metadata " + it->second + " before it)", 2};
         po.metadata[name] = item.substr(eq + 1);
     }
 

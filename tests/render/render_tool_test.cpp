@@ -977,6 +977,12 @@ TEST(RenderTool, MetadataReachesEveryPartOfThePlates) {
         EXPECT_EQ(WEXITSTATUS(status), 2) << bad << ": " << said;
         EXPECT_NE(said.find(bad), std::string::npos) << said;
     }
+    // One name twice on the command line is a typo, not an order (the shot's is overridden once).
+    said = tool_output(std::string(DYNTEX_TOOL) + " render " + shot_path + " --rest --frames 1001 -o " + out +
+                           " --metadata owner=A --metadata owner=B",
+                       status);
+    EXPECT_EQ(WEXITSTATUS(status), 2) << said;
+    EXPECT_NE(said.find("--metadata owner=B: 'owner' is given twice (--metadata owner=A before it)"), std::string::npos) << said;
     const std::string reserved = example_shot_variant("grass", dir, [](nlohmann::json& doc) {
         doc["outputs"]["metadata"] = {{"timeCode", "00:00:00:00"}};
     });
