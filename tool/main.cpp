@@ -312,10 +312,15 @@ bool explain_misspelling(const CLI::App& app) {
             for (const std::string& n : o->get_lnames()) names.push_back("--" + n);
     for (const std::string& word : app.remaining(true)) {
         if (word.size() < 3 || word.compare(0, 2, "--") != 0) continue;
-        const std::string near = dyntex::closest_match(word.substr(0, word.find('=')), names);
+        const std::string name = word.substr(0, word.find('='));
+        const std::string near = dyntex::closest_match(name, names);
         if (near.empty()) continue;
-        std::cerr << "dyntex " << sub->get_name() << ": '" << word << "' is not an option; did you mean '" << near << "'? (dyntex "
-                  << sub->get_name() << " --help lists them)\n";
+        if (near == name)  // the subcommand's own option, given before the subcommand
+            std::cerr << "dyntex: '" << name << "' is an option of dyntex " << sub->get_name() << ": give it after '"
+                      << sub->get_name() << "' (dyntex " << sub->get_name() << " ... " << name << " ...)\n";
+        else
+            std::cerr << "dyntex " << sub->get_name() << ": '" << word << "' is not an option; did you mean '" << near
+                      << "'? (dyntex " << sub->get_name() << " --help lists them)\n";
         return true;
     }
     return false;

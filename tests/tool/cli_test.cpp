@@ -118,6 +118,8 @@ TEST_F(Cli, AMisspeltSubcommandSaysWhichItMeant) {
     says("export " + grass + " --usd-mod skel", "dyntex export: '--usd-mod' is not an option; did you mean '--usd-mode'?");
     says("render " + grass + " --thread 2", "did you mean '--threads'?");
     says("render " + grass + " --zzzzzzzz", "--zzzzzzzz");
+    // A subcommand's own option before the subcommand: where it goes, not "did you mean" itself.
+    says("--frames 1001 render " + grass, "dyntex: '--frames' is an option of dyntex render: give it after 'render'");
 }
 
 // Without --motion, render, export and pose read the shot's own motion file (outputs.motion
