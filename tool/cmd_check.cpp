@@ -3,7 +3,6 @@
 // instead, its own plates (outputs.plates) and, by default, the frames of its loop.
 //   dyntex check plates/bamboo.####.exr [--frames 1001-1240] [--headers-only] [--json]
 //   dyntex check bamboo.shot.json
-#include <filesystem>
 #include <iostream>
 #include <limits>
 
@@ -13,7 +12,6 @@
 #include "dyntex/formats/atomic_file.hpp"
 #include "dyntex/formats/motion_json.hpp"
 #include "dyntex/formats/plate_sequence.hpp"
-#include "dyntex/formats/shot_json.hpp"
 #include "dyntex/render/renderer.hpp"
 #include "shot_scene.hpp"
 
@@ -32,13 +30,12 @@ struct CheckArgs {
 Status shot_plates(const CheckArgs& a, const GlobalOptions& g, std::string& pattern, std::optional<std::vector<int>>& frames) {
     Result<ShotData> shot = load_shot_with_set(g, a.pattern);
     if (!shot) return shot.error();
-    pattern = (std::filesystem::path(shot->outputs.directory) / expand_output_name(shot->outputs.plates, *shot)).string();
+    pattern = shot_plates_path(*shot);
     if (frames) return {};
     double period = shot->period;
     std::string from = "loop.period";
     const std::string own = shot_motion_path(*shot);
-    std::error_code ec;
-    if (std::filesystem::is_regular_file(own, ec)) {
+    if (shot_motion_baked(*shot)) {
         Result<Motion> m = read_motion(own);
         if (!m) return m.error();
         period = m->period;

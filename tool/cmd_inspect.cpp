@@ -1,7 +1,6 @@
 // dyntex inspect SHOT: what a shot will do, without doing it — layers, bones, groups, outputs.
 #include <cmath>
 #include <cstdio>
-#include <filesystem>
 #include <iostream>
 
 #include <nlohmann/json.hpp>
@@ -195,10 +194,7 @@ int inspect(const GlobalOptions& opts, const std::string& shot_path, const std::
                       {"layer_vectors", o.layer_vectors}, {"drop_frame", o.drop_frame}, {"overscan", o.overscan},
                       {"shutter_angle", o.shutter_angle}};
     // Whether the bake is done: render, export and pose read this file without --motion.
-    {
-        std::error_code ec;
-        out["outputs"]["motion_baked"] = std::filesystem::is_regular_file(shot_motion_path(*shot), ec);
-    }
+    out["outputs"]["motion_baked"] = shot_motion_baked(*shot);
     if (o.shutter_angle > 0) {
         out["outputs"]["shutter_offset"] = o.shutter_offset;
         out["outputs"]["shutter_samples"] = o.shutter_samples;

@@ -202,8 +202,7 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     }
 
     std::string pattern = a.pattern;
-    if (pattern.empty())
-        pattern = (fs::path(shot.outputs.directory) / expand_output_name(shot.outputs.plates, shot)).string();
+    if (pattern.empty()) pattern = shot_plates_path(shot);
     pattern = with_frame_token(pattern);  // messages name the files written
 
     PlateOptions po;

@@ -18,11 +18,19 @@ std::string shot_motion_path(const ShotData& s) {
     return (std::filesystem::path(s.outputs.directory) / expand_output_name(s.outputs.motion, s)).string();
 }
 
+bool shot_motion_baked(const ShotData& s) {
+    std::error_code ec;
+    return std::filesystem::is_regular_file(shot_motion_path(s), ec);
+}
+
+std::string shot_plates_path(const ShotData& s) {
+    return (std::filesystem::path(s.outputs.directory) / expand_output_name(s.outputs.plates, s)).string();
+}
+
 Result<std::string> motion_to_read(const std::string& given, const ShotData& s, const GlobalOptions& g) {
     if (!given.empty()) return given;
     const std::string own = shot_motion_path(s);
-    std::error_code ec;
-    if (!std::filesystem::is_regular_file(own, ec))
+    if (!shot_motion_baked(s))
         return Error{"", "--motion",
                      "no motion file given, and the shot's own (" + own +
                          ") is not there: dyntex bake " + s.shot_file + " writes it (or give --motion X.motion.json, or --rest)",

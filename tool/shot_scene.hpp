@@ -35,6 +35,11 @@ std::string rig_file(const ShotData& shot);
 
 /// The shot's own motion file: outputs.motion under outputs.directory, where bake and run write it.
 std::string shot_motion_path(const ShotData& shot);
+/// Whether that file is there (the shot is baked).
+bool shot_motion_baked(const ShotData& shot);
+/// The shot's own plates: the outputs.plates pattern under outputs.directory, where render writes
+/// them by default.
+std::string shot_plates_path(const ShotData& shot);
 /// The motion file a command reads: `given` (--motion), else the shot's own when it is there
 /// (an information line says which), else a usage error at --motion saying how to make it.
 Result<std::string> motion_to_read(const std::string& given, const ShotData& shot, const GlobalOptions& g);
