@@ -41,9 +41,7 @@ Result<std::string> motion_to_read(const std::string& given, const ShotData& s, 
 
 Result<std::string> motion_to_read(const std::string& given, const std::string& shot_path, const GlobalOptions& g) {
     if (!given.empty()) {
-        std::error_code ec;
-        if (std::filesystem::is_directory(given, ec)) return Error{given, "", "is a folder, not a file"};
-        if (!std::filesystem::exists(given, ec)) return Error{given, "", "file not found"};
+        if (Status st = check_file_to_read(given); !st) return st.error();
         return given;
     }
     Result<ShotData> shot = load_shot_with_set(g, shot_path);

@@ -227,12 +227,18 @@ Status validate_against_schema(const json& doc, const std::string& schema_name, 
     return Error{file, pointer.empty() ? "/" : pointer, msg};
 }
 
-Result<json> read_json_file(const std::string& path) {
+Status check_file_to_read(const std::string& path) {
     std::error_code ec;
     // A folder opens as a stream on Linux and reads as an empty file ("unexpected end of input").
     if (fs::is_directory(path, ec)) return Error{path, "", "is a folder, not a file"};
+    if (!fs::exists(path, ec)) return Error{path, "", "file not found"};
+    return {};
+}
+
+Result<json> read_json_file(const std::string& path) {
+    if (Status st = check_file_to_read(path); !st) return st.error();
     std::ifstream in(path, std::ios::binary);
-    if (!in) return Error{path, "", fs::exists(path) ? "cannot be read" : "file not found"};
+    if (!in) return Error{path, "", "cannot be read"};  // there (check_file_to_read), but not for us
     std::stringstream buffer;
     buffer << in.rdbuf();
     const std::string text = buffer.str();

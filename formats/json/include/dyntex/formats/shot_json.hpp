@@ -47,6 +47,8 @@ Status validate_against_schema(const nlohmann::json& doc, const std::string& sch
 
 /// Parses a JSON file; a syntax error names the file, line and column.
 Result<nlohmann::json> read_json_file(const std::string& path);
+/// The error read_json_file() gives a path that is a folder or is not there; ok otherwise.
+Status check_file_to_read(const std::string& path);
 
 /// Whether `name` can be a shot's name (shot.schema.json's /name): letters, digits, '_', '.' and
 /// '-', not empty and not starting with '.' or '-'. It names outputs and their folder, so ".."
