@@ -22,8 +22,11 @@ struct ToolRun {
     std::string out;
 };
 
-ToolRun run_tool(const std::string& args) {
-    const std::string cmd = std::string(DYNTEX_TOOL) + " -q wind " + args + " 2>/dev/null";
+// `dyntex -q wind ARGS`: its stdout (the field) and status. With `notes`, without -q, and what
+// it says on stderr instead of its stdout.
+ToolRun run_tool(const std::string& args, bool notes = false) {
+    const std::string cmd =
+        std::string(DYNTEX_TOOL) + (notes ? " wind " + args + " 2>&1 >/dev/null" : " -q wind " + args + " 2>/dev/null");
     ToolRun r{-1, ""};
     FILE* p = popen(cmd.c_str(), "r");
     if (!p) return r;
@@ -118,17 +121,7 @@ TEST_F(WindCommand, CsvAndTimesAndPeriodicity) {
 // that it moves nothing.
 TEST_F(WindCommand, AShotThatNoWindMovesSaysSo) {
     const std::string wind = R"({"type": "harmonic", "mean_speed": 2, "harmonics": []})";
-    auto notes = [&](const std::string& shot) {
-        const std::string cmd = std::string(DYNTEX_TOOL) + " wind " + shot + " --points \"1,2\" --times 0 2>&1 >/dev/null";
-        std::string err;
-        FILE* p = popen(cmd.c_str(), "r");
-        if (!p) return err;
-        std::array<char, 4096> buf{};
-        std::size_t n;
-        while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) err.append(buf.data(), n);
-        pclose(p);
-        return err;
-    };
+    auto notes = [&](const std::string& shot) { return run_tool(shot + " --points \"1,2\" --times 0", true).out; };
     EXPECT_EQ(notes(write_shot(wind)), "");
     const std::string rest = write_shot(wind + R"(, "dynamics": "rest")");
     EXPECT_NE(notes(rest).find("this shot's dynamics is rest: no wind moves it"), std::string::npos) << notes(rest);
