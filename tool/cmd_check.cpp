@@ -44,7 +44,7 @@ Status shot_plates(const CheckArgs& a, const GlobalOptions& g, std::string& patt
         info(g, "note: no motion file at " + own + " tells how long the walk is: the frames on disk are checked");
         return {};
     }
-    const long n = std::max(1L, std::lround(period * shot->fps));
+    const long n = loop_frame_count(period, shot->fps);
     frames.emplace();
     for (long i = 0; i < n; ++i) frames->push_back(shot->start_frame + static_cast<int>(i));
     info(g, "checking " + pattern + ", one loop of " + count(n, "frame", "frames") + " from " + std::to_string(shot->start_frame) +

@@ -158,7 +158,7 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     const CardSet& cards = scene.cards;
     // Frames: default one loop from the shot's start frame.
     const double fps = shot.fps;
-    const long loop_frames = std::max(1L, std::lround(motion.period * fps));
+    const long loop_frames = loop_frame_count(motion.period, fps);
     std::vector<int> frames;
     if (a.frames.empty()) {
         for (long i = 0; i < loop_frames; ++i) frames.push_back(shot.start_frame + static_cast<int>(i));
