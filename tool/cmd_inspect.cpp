@@ -202,6 +202,8 @@ int inspect(const GlobalOptions& opts, const std::string& shot_path, const std::
     const Result<PlateCompression> codec = parse_plate_compression(o.compression);
     const bool dwa = codec && is_dwa(codec.value());
     if (dwa) out["outputs"]["dwa_level"] = o.dwa_level;
+    const bool deflates = codec && uses_zip_level(codec.value());
+    if (deflates) out["outputs"]["zip_level"] = o.zip_level;
     out["outputs"]["aces_container"] = o.aces_container;
     out["outputs"]["cryptomatte"] = o.cryptomatte;
     if (!o.timecode.empty()) out["outputs"]["timecode"] = o.timecode;
@@ -282,7 +284,8 @@ int inspect(const GlobalOptions& opts, const std::string& shot_path, const std::
                       << "\n";
     if (o.aces_container)
         std::cout << "  plate format: ACES containers (SMPTE ST 2065-4): ACES2065-1 half RGBA, uncompressed, the composite only\n";
-    else std::cout << "  compression: " << o.compression << (dwa ? " at level " + figure(o.dwa_level) : std::string()) << "\n";
+    else std::cout << "  compression: " << o.compression << (dwa ? " at level " + figure(o.dwa_level) : std::string())
+                   << (deflates ? ", deflate level " + std::to_string(o.zip_level) : std::string()) << "\n";
     for (const auto& [name, value] : o.metadata) std::cout << "  plate attribute " << name << ": " << value << "\n";
     if (o.cryptomatte > 0 && !o.aces_container)
         std::cout << "  ID mattes: Cryptomatte " << kCryptomatteType << ", " << o.cryptomatte << " ranks a pixel\n";

@@ -1,6 +1,6 @@
 // dyntex render SHOT --motion X.motion.json [--frames 1001-1240|1001-1240x2|1001,1005]
 //   [-o plates/shot.####.exr] [--rest] [--half|--float] [--compression zip|zips|piz|rle|dwaa|dwab|b44|b44a|pxr24|none]
-//   [--dwa-level L] [--aces-container] [--metadata NAME=VALUE ...] [--cryptomatte] [--cryptomatte-ranks N]
+//   [--dwa-level L] [--zip-level N] [--aces-container] [--metadata NAME=VALUE ...] [--cryptomatte] [--cryptomatte-ranks N]
 //   [--single-part] [--no-motion-vectors] [--layer-vectors] [--shutter DEG [--shutter-samples N] [--shutter-offset O]] [--skip-existing] [--dry-run] [--preview]
 //   [--preview-gif] [--burn-in] [--display D] [--view V] [--look L] [--scale F] [--overscan PX]
 //   [--ocio-config PATH]
@@ -122,6 +122,7 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
         if (a.full_float) clash = "--float";
         else if (!a.compression.empty() && a.compression != "none") clash = "--compression " + a.compression;
         else if (a.dwa_level > 0) clash = "--dwa-level";
+        else if (a.zip_level > 0) clash = "--zip-level";
         else if (a.layer_vectors) clash = "--layer-vectors";
         else if (a.cryptomatte || a.cryptomatte_ranks > 0) clash = "--cryptomatte";
         if (!clash.empty())
@@ -220,6 +221,10 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     if (a.dwa_level > 0 && !is_dwa(po.compression))
         return Error{"", "--dwa-level", "applies to the dwaa and dwab compressions, not " + to_string(po.compression), 2};
     po.dwa_level = a.dwa_level > 0 ? static_cast<float>(a.dwa_level) : static_cast<float>(shot.outputs.dwa_level);
+    // Likewise the deflate level, which only the codecs that deflate read.
+    if (a.zip_level > 0 && !uses_zip_level(po.compression))
+        return Error{"", "--zip-level", "applies to the zip, zips, dwaa and dwab compressions, not " + to_string(po.compression), 2};
+    po.zip_level = a.zip_level > 0 ? a.zip_level : shot.outputs.zip_level;
     po.single_part = aces || a.single_part || !shot.outputs.layer_parts;
     po.motion_vectors = !aces && !a.no_motion_vectors && shot.outputs.motion_vectors && !a.rest;
     po.aces_container = aces;
@@ -594,6 +599,11 @@ void add_render_command(CLI::App& app, GlobalOptions& g) {
                     "quantisation level of dwaa and dwab (default: the shot's outputs.dwa_level, else 45; higher is "
                     "smaller and lossier)")
         ->check(number_in(0.01, 1000));
+    cmd->add_option("--zip-level", a->request.zip_level,
+                    "deflate level of zip, zips, dwaa and dwab, 1 (fastest) to 9 (smallest) (default: the shot's "
+                    "outputs.zip_level, else OpenEXR's 4); lossless, so the same pixels: level 1 writes the bamboo's "
+                    "plates in ~0.7 of the time, 6 % larger")
+        ->check(CLI::Range(1, 9));
     cmd->add_flag("--cryptomatte", a->request.cryptomatte,
                   "Cryptomatte ID mattes of the layers in the composite part, 6 ranks a pixel (or the shot's "
                   "outputs.cryptomatte): each layer's matte named <group path>/<layer name>");
@@ -654,7 +664,7 @@ void add_render_command(CLI::App& app, GlobalOptions& g) {
     const std::vector<std::pair<const char*, std::vector<const char*>>> groups = {
         {"Shot", {"--set"}},
         {"Frames", {"--motion", "--rest", "--frames", "--output", "--skip-existing", "--dry-run", "--memory-limit"}},
-        {"Plates", {"--half", "--float", "--compression", "--dwa-level", "--aces-container", "--single-part",
+        {"Plates", {"--half", "--float", "--compression", "--dwa-level", "--zip-level", "--aces-container", "--single-part",
                     "--no-motion-vectors", "--layer-vectors", "--cryptomatte", "--cryptomatte-ranks", "--metadata",
                     "--timecode", "--drop-frame", "--shutter", "--shutter-samples", "--shutter-offset", "--overscan", "--scale"}},
         {"Previews", {"--preview", "--preview-gif", "--burn-in", "--display", "--view", "--look"}},

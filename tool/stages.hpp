@@ -39,6 +39,7 @@ struct RenderRequest {
     bool half = false, full_float = false;  ///< override the shot's outputs.half
     std::string compression;      ///< "" = the shot's
     double dwa_level = -1;        ///< dwaa/dwab level; <= 0 = the shot's outputs.dwa_level
+    int zip_level = 0;            ///< deflate level 1-9 (zip, zips, dwaa, dwab); 0 = the shot's outputs.zip_level
     bool aces_container = false;  ///< ACES containers (SMPTE ST 2065-4), or the shot's outputs.aces_container
     std::vector<std::string> metadata;  ///< "NAME=VALUE" plate attributes, over the shot's outputs.metadata
     bool cryptomatte = false;     ///< Cryptomatte ID mattes (the shot's ranks, else 6)

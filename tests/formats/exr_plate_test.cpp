@@ -382,6 +382,68 @@ TEST(ExrPlate, HalfSinglePartAndCompressions) {
     fs::remove_all(dir);
 }
 
+// Every part's pixels, as OpenImageIO reads them (float), one vector a part.
+static std::vector<std::vector<float>> all_parts(const std::string& path) {
+    std::vector<std::vector<float>> out;
+    auto in = OIIO::ImageInput::open(path);
+    if (!in) return out;
+    for (int sub = 0; in->seek_subimage(sub, 0); ++sub) {
+        const OIIO::ImageSpec& spec = in->spec();
+        std::vector<float> px(spec.image_pixels() * static_cast<std::size_t>(spec.nchannels));
+        if (!in->read_image(sub, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, px.data())) return {};
+        out.push_back(std::move(px));
+    }
+    return out;
+}
+
+TEST(ExrPlate, ZipLevelTradesSizeForTimeWithTheSamePixels) {
+    const Rendered r = render_scene();
+    const fs::path dir = temp_dir("ziplevel");
+    // zip, zips and dwaa (whose alpha, vectors and tables are deflated) at deflate levels 1, 4
+    // and 9: every part of every level reads back as the default level's, the files differ,
+    // and zip's shrink as the level rises.
+    for (const PlateCompression c : {PlateCompression::Zip, PlateCompression::Zips, PlateCompression::Dwaa}) {
+        const std::string name = to_string(c);
+        ASSERT_TRUE(uses_zip_level(c)) << name;
+        std::uintmax_t bytes[3];
+        std::vector<std::vector<float>> pixels[3];
+        const int levels[3] = {1, kDefaultZipLevel, 9};
+        for (int k = 0; k < 3; ++k) {
+            PlateOptions o;
+            o.compression = c;
+            o.zip_level = levels[k];
+            const std::string path = (dir / (name + std::to_string(levels[k]) + ".exr")).string();
+            ASSERT_TRUE(write_plate(path, view_of(r.frame), o)) << name;
+            bytes[k] = fs::file_size(path);
+            pixels[k] = all_parts(path);
+            ASSERT_EQ(pixels[k].size(), 1 + r.frame.layers.size()) << name;
+        }
+        EXPECT_EQ(pixels[0], pixels[1]) << name << ": level 1 is lossless";
+        EXPECT_EQ(pixels[2], pixels[1]) << name << ": level 9 is lossless";
+        EXPECT_NE(bytes[0], bytes[1]) << name << ": the level reached the codec";
+        if (c != PlateCompression::Dwaa) {
+            EXPECT_GT(bytes[0], bytes[1]) << name;
+            EXPECT_GE(bytes[1], bytes[2]) << name;
+        }
+    }
+    // Codecs that do not deflate (pxr24 keeps zlib's own level) ignore it.
+    for (const PlateCompression c : {PlateCompression::Piz, PlateCompression::Rle, PlateCompression::None,
+                                     PlateCompression::B44, PlateCompression::Pxr24})
+        EXPECT_FALSE(uses_zip_level(c)) << to_string(c);
+    // A level deflate does not have is refused, naming it; nothing is left behind.
+    for (const int bad : {0, 10}) {
+        PlateOptions o;
+        o.zip_level = bad;
+        const std::string path = (dir / "bad.exr").string();
+        const Status st = write_plate(path, view_of(r.frame), o);
+        ASSERT_FALSE(st);
+        EXPECT_NE(st.error().message.find("zip level is 1 to 9, not " + std::to_string(bad)), std::string::npos)
+            << st.error().message;
+        EXPECT_FALSE(fs::exists(path));
+    }
+    fs::remove_all(dir);
+}
+
 TEST(ExrPlate, ReferenceToolsListPartsAndMotionChannels) {
     const Rendered r = render_scene();
     const fs::path dir = temp_dir("tools");

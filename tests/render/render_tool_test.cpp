@@ -670,6 +670,54 @@ TEST(RenderTool, CompressionAndDwaLevelReachThePlateHeader) {
     fs::remove_all(dir);
 }
 
+// --zip-level (or the shot's outputs.zip_level) sets the deflate level: a level-1 plate is larger
+// than the default's and reads back the same in every part, so --skip-existing keeps it (the
+// render key leaves a lossless setting out). With a codec that does not deflate, or an ACES
+// container, it is a usage error naming the option; a shot's level out of 1..9 is the schema's.
+TEST(RenderTool, ZipLevelChangesTheFileNotThePixels) {
+    const GrassSway g = grass_sway("ziplevel");
+    ASSERT_TRUE(g.shot);
+    const fs::path& dir = g.dir;
+    const std::string &shot_path = g.shot_path, &motion = g.motion;
+    const std::string fast = (dir / "fast.####.exr").string(), dflt = (dir / "dflt.####.exr").string();
+    int status = 0;
+    std::string said = render_output(shot_path, motion, "--frames 1001 --zip-level 1 -o " + fast, status);
+    ASSERT_EQ(status, 0) << said;
+    said = render_output(shot_path, motion, "--frames 1001 -o " + dflt, status);
+    ASSERT_EQ(status, 0) << said;
+    const std::string a = expand_frame_pattern(fast, 1001), b = expand_frame_pattern(dflt, 1001);
+    EXPECT_GT(fs::file_size(a), fs::file_size(b));
+    // oiiotool's own comparison of every part (subimage), pixel for pixel.
+    const std::string diff = tool_output("oiiotool -a --diff --fail 0 --failpercent 0 '" + a + "' '" + b + "'", status);
+    EXPECT_EQ(WEXITSTATUS(status), 0) << diff;
+    EXPECT_EQ(read_plate(a).rgba.pixels, read_plate(b).rgba.pixels);
+    said = render_output(shot_path, motion, "--frames 1001 --skip-existing -o " + fast, status);
+    EXPECT_NE(said.find("1 complete plates kept"), std::string::npos) << said;
+    for (const std::string opts : {"--compression piz --zip-level 2", "--compression pxr24 --zip-level 2"}) {
+        said = render_output(shot_path, motion, "--frames 1001 " + opts + " -o " + (dir / "x.####.exr").string(), status);
+        EXPECT_EQ(WEXITSTATUS(status), 2) << opts << ": " << said;
+        EXPECT_NE(said.find("--zip-level: applies to the zip, zips, dwaa and dwab compressions, not"), std::string::npos) << said;
+        EXPECT_FALSE(fs::exists(dir / "x.1001.exr"));
+    }
+    said = render_output(shot_path, motion, "--frames 1001 --aces-container --zip-level 2 -o " + (dir / "x.####.exr").string(), status);
+    EXPECT_EQ(WEXITSTATUS(status), 2) << said;
+    EXPECT_NE(said.find("not with --zip-level"), std::string::npos) << said;
+    said = render_output(shot_path, motion, "--frames 1001 --zip-level 10 -o " + (dir / "x.####.exr").string(), status);
+    EXPECT_EQ(WEXITSTATUS(status), 2) << said;
+    // The shot's own level: the same file as the option's; out of range, the schema names it.
+    const std::string level1 = example_shot_variant("grass", dir, [](nlohmann::json& doc) { doc["outputs"]["zip_level"] = 1; });
+    said = tool_output(std::string(DYNTEX_TOOL) + " inspect " + level1, status);
+    EXPECT_NE(said.find("compression: zip, deflate level 1"), std::string::npos) << said;
+    said = render_output(level1, motion, "--frames 1001 -o " + (dir / "shot.####.exr").string(), status);
+    ASSERT_EQ(status, 0) << said;
+    EXPECT_EQ(fs::file_size(dir / "shot.1001.exr"), fs::file_size(a));
+    const std::string level0 = example_shot_variant("grass", dir, [](nlohmann::json& doc) { doc["outputs"]["zip_level"] = 0; });
+    said = tool_output(std::string(DYNTEX_TOOL) + " inspect " + level0, status);
+    EXPECT_EQ(WEXITSTATUS(status), 1) << said;
+    EXPECT_NE(said.find("/outputs/zip_level"), std::string::npos) << said;
+    fs::remove_all(dir);
+}
+
 // A rest render has nothing to blur: under a shot's outputs.shutter_angle it is the sharp rest
 // plate, pixel for pixel, with no shutter in its header (it drew the same frame N times, and their
 // mean is not always the frame's bytes); --shutter or --layer-vectors with --rest is a usage error.

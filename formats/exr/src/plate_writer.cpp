@@ -72,6 +72,8 @@ constexpr std::pair<PlateCompression, const char*> kCompressions[] = {
 Imf::Header base_header(int width, int height, const PlateOptions& o) {
     Imf::Header h(width, height);
     h.compression() = exr_compression(o.compression);
+    // OpenEXR 3.1 takes the deflate level from the header object; no attribute records it.
+    if (uses_zip_level(o.compression)) h.zipCompressionLevel() = o.zip_level;
     if (is_dwa(o.compression)) {
         // The level the codec uses (OpenEXR 3.1 takes it from the header object) and the
         // standard attribute that tells readers what it was.
@@ -154,6 +156,7 @@ std::string to_string(PlateCompression c) {
 }
 
 bool is_dwa(PlateCompression c) { return c == PlateCompression::Dwaa || c == PlateCompression::Dwab; }
+bool uses_zip_level(PlateCompression c) { return c == PlateCompression::Zip || c == PlateCompression::Zips || is_dwa(c); }
 
 std::vector<std::string> plate_part_names(const std::vector<std::string>& layer_names, bool single_part) {
     std::vector<std::string> out{kCompositePart};
@@ -205,6 +208,8 @@ Status write_plate(const std::string& path, const PlateFrameView& frame, const P
         if (const std::string why = plate_attribute_problem(name); !why.empty()) return Error{path, "metadata '" + name + "'", why};
     if (frame.composite == nullptr || frame.composite->width <= 0 || frame.composite->height <= 0)
         return Error{path, where, "nothing to write: the composite is empty"};
+    if (uses_zip_level(o.compression) && (o.zip_level < 1 || o.zip_level > 9))
+        return Error{path, where, "the zip level is 1 to 9, not " + std::to_string(o.zip_level)};
     const ImageRGBA& comp = *frame.composite;
     const int ov = frame.overscan;
     if (ov < 0 || comp.width <= 2 * ov || comp.height <= 2 * ov)

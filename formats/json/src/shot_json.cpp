@@ -761,6 +761,7 @@ Result<ShotData> load_shot_doc(const std::string& path, json& doc_in, const std:
         o.half = j.value("half", o.half);
         o.compression = j.value("compression", o.compression);
         o.dwa_level = j.value("dwa_level", o.dwa_level);
+        o.zip_level = j.value("zip_level", o.zip_level);
         o.layer_parts = j.value("layer_parts", o.layer_parts);
         o.motion_vectors = j.value("motion_vectors", o.motion_vectors);
         o.layer_vectors = j.value("layer_vectors", o.layer_vectors);

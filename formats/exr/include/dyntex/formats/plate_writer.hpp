@@ -58,6 +58,11 @@ std::string to_string(PlateCompression c);
 bool is_dwa(PlateCompression c);
 /// OpenEXR's default DWA level (its "dwaCompressionLevel"): higher is smaller and lossier.
 constexpr float kDefaultDwaLevel = 45.0f;
+/// zip, zips, dwaa or dwab: the codecs that deflate and so take PlateOptions::zip_level
+/// (OpenEXR 3.1's DWA deflates its non-colour channels and tables; pxr24 keeps zlib's own level).
+bool uses_zip_level(PlateCompression c);
+/// OpenEXR 3.1's default deflate level ("zipCompressionLevel", 1 fastest to 9 smallest).
+constexpr int kDefaultZipLevel = 4;
 
 /// A motion-blurred plate's shutter, as the plate writes it and read_plate_info() reads it back:
 /// "dyntex:shutterAngle" (float, degrees), "dyntex:shutterOffset" (float, -1 to 1: where the
@@ -74,6 +79,11 @@ struct PlateOptions {
     PlateCompression compression = PlateCompression::Zip;
     /// DWA quantisation level (with dwaa or dwab; written as "dwaCompressionLevel"), > 0.
     float dwa_level = kDefaultDwaLevel;
+    /// Deflate level, 1 to 9, of the codecs uses_zip_level() names. Lossless at every level:
+    /// the pixels read back are the same, only the file's size and the time to write it change
+    /// (one bamboo plate: level 1 writes in 0.71-0.84 of level 4's time, 6 % larger), so it is
+    /// not part of the render key.
+    int zip_level = kDefaultZipLevel;
     bool single_part = false;              ///< composite only
     bool motion_vectors = true;            ///< write forward/backward channels when given
     bool layer_vectors = false;            ///< also in each layer part (with motion_vectors, when given)

@@ -71,6 +71,7 @@ struct ShotData {
         bool half = true;
         std::string compression = "zip";
         double dwa_level = 45;      ///< the dwaa/dwab quantisation level (unused by other codecs)
+        int zip_level = 4;          ///< deflate level 1-9 of zip, zips, dwaa, dwab (lossless: size against write time)
         bool layer_parts = true;
         bool motion_vectors = true;
         bool layer_vectors = false; ///< also each layer part's own motion vectors
