@@ -137,11 +137,17 @@ int main(int argc, char** argv) {
         const fs::path dir = fs::temp_directory_path() / ("dyntex_bench_codecs_" + std::to_string(::getpid()));
         fs::create_directories(dir);
         nlohmann::ordered_json rows = nlohmann::ordered_json::array();
-        for (const std::string& name : plate_compression_names()) {
+        // Every codec at its default level, then zip at deflate levels 1 and 9 (--zip-level).
+        std::vector<std::pair<std::string, int>> cases;
+        for (const std::string& name : plate_compression_names()) cases.emplace_back(name, 0);
+        cases.emplace_back("zip", 1);
+        cases.emplace_back("zip", 9);
+        for (const auto& [name, level] : cases) {
             PlateOptions o;
             o.fps = shot->fps;
             o.compression = parse_plate_compression(name).value();
-            const std::string p = (dir / (name + ".exr")).string();
+            if (level > 0) o.zip_level = level;
+            const std::string p = (dir / (name + std::to_string(level) + ".exr")).string();
             // Wall time (run it under taskset -c 0 for one core): OpenEXR compresses in its own
             // threads once OpenImageIO has opened an EXR, which this thread's CPU time misses.
             std::vector<double> t;
@@ -160,8 +166,12 @@ int main(int argc, char** argv) {
             in->read_image(0, 0, 0, 4, OIIO::TypeDesc::FLOAT, px.data());
             double worst = 0;
             for (std::size_t i = 0; i < px.size(); ++i) worst = std::max(worst, double(std::abs(px[i] - f.composite.pixels[i])));
-            rows.push_back({{"compression", name}, {"bytes", fs::file_size(p)}, {"write_ms", ms},
-                            {"worst_composite_error", worst}});
+            nlohmann::ordered_json row{{"compression", name}};
+            if (uses_zip_level(o.compression)) row["zip_level"] = o.zip_level;
+            row["bytes"] = fs::file_size(p);
+            row["write_ms"] = ms;
+            row["worst_composite_error"] = worst;
+            rows.push_back(row);
         }
         fs::remove_all(dir);
         std::cout << nlohmann::ordered_json{{"bench", "render codecs"}, {"shot", "bamboo"}, {"canvas", {f.width, f.height}},
