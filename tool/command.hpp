@@ -42,7 +42,9 @@ private:
     long total_, last_printed_ = -1;
     bool finished_ = false;
     std::chrono::steady_clock::time_point start_ = std::chrono::steady_clock::now();
-    /// ", 1 min 20 s left" from the pace so far (empty before the first step or when done).
+    /// ", 1 min 20 s left" from the pace so far; empty when done, and before a twentieth of the
+    /// work (at least 3 steps) is: the first steps carry the start-up and, with frames rendered
+    /// side by side, finish together, so a pace from them said 6 min 38 s for a 2 min 17 s render.
     [[nodiscard]] std::string time_left(long done) const;
 };
 

@@ -218,7 +218,7 @@ Progress::Progress(const GlobalOptions& g, std::string label, long total)
     : quiet_(g.quiet), tty_(isatty(2) != 0), label_(std::move(label)), total_(total) {}
 
 std::string Progress::time_left(long done) const {
-    if (done <= 0 || done >= total_) return {};
+    if (done < std::max(3L, total_ / 20) || done >= total_) return {};
     const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
     const long left = std::lround(elapsed / static_cast<double>(done) * static_cast<double>(total_ - done));
     char b[48];

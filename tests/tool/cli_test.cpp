@@ -970,3 +970,18 @@ TEST_F(Cli, ExportExtensionsInAnyCase) {
     EXPECT_EQ(std::string(magic, 4), "glTF");  // binary glTF, as for .glb
     EXPECT_EQ(run_tool("-q export " + shot + " --rest -o Z.FBX", dir).status, 2);
 }
+
+// The time left is said once the pace is known: not from the first frames, which carry the
+// start-up and, rendered side by side, finish together (from frame 1 it said 6 min 38 s for a
+// 2 min 17 s render), but from a twentieth of the frames and at least 3.
+TEST_F(Cli, ProgressSaysTheTimeLeftOnceThePaceIsKnown) {
+    const std::string grass = example_path("grass", "grass.shot.json");
+    const CommandResult r = run_tool("-j 2 render " + grass + " --rest --single-part --frames 1001-1004 -o r.####.exr", dir);
+    ASSERT_EQ(r.status, 0) << r.output;
+    EXPECT_NE(r.output.find("render 1/4\n"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("render 2/4\n"), std::string::npos) << r.output;
+    const std::size_t third = r.output.find("render 3/4, ");
+    ASSERT_NE(third, std::string::npos) << r.output;
+    EXPECT_NE(r.output.substr(third, r.output.find('\n', third) - third).find(" left"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("render 4/4\n"), std::string::npos) << r.output;
+}
