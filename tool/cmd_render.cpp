@@ -395,7 +395,8 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     if (stale > 0)
         info(g, "render: removed " + count(stale, "temporary file", "temporary files") + " an interrupted render left");
     if (todo.size() < frames.size())
-        info(g, "render: " + std::to_string(frames.size() - todo.size()) + " complete plates kept (--skip-existing)");
+        info(g, "render: " + count(static_cast<long>(frames.size() - todo.size()), "complete plate", "complete plates") +
+                     " kept (--skip-existing)");
     if (other_render > 0)
         info(g, "render: " + count(other_render, "plate was", "plates were") +
                     " made from other inputs or options (motion, layers, rig, shutter, ...) and " +

@@ -629,7 +629,7 @@ TEST(RenderTool, OverscanPlatesReachPastTheCanvas) {
     EXPECT_EQ(png->spec().height, 720);
     png->close();
     said = render_output(shot_path, motion, "--frames 1001 --overscan 32 --skip-existing -o " + out, status);
-    EXPECT_NE(said.find("1 complete plates kept"), std::string::npos) << said;
+    EXPECT_NE(said.find("1 complete plate kept"), std::string::npos) << said;
     said = render_output(shot_path, motion, "--frames 1001 --skip-existing -o " + out, status);
     EXPECT_NE(said.find("rendered again"), std::string::npos) << said;
     EXPECT_NE(tool_output("exrheader '" + plate + "'", status).find("dataWindow (type box2i): (0 0) - (1279 719)"),
@@ -655,7 +655,7 @@ TEST(RenderTool, CompressionAndDwaLevelReachThePlateHeader) {
     EXPECT_NE(eh.find("dwaCompressionLevel (type float): 120"), std::string::npos) << eh;
     EXPECT_NE(eh.find("dwa, medium scanline blocks"), std::string::npos) << eh;  // exrheader's name of DWAB
     said = render_output(shot_path, motion, "--frames 1001 --compression dwab --dwa-level 120 --skip-existing -o " + out, status);
-    EXPECT_NE(said.find("1 complete plates kept"), std::string::npos) << said;
+    EXPECT_NE(said.find("1 complete plate kept"), std::string::npos) << said;
     said = render_output(shot_path, motion, "--frames 1001 --compression dwab --skip-existing -o " + out, status);
     EXPECT_NE(said.find("rendered again"), std::string::npos) << said;
     EXPECT_NE(tool_output("exrheader '" + plate + "'", status).find("dwaCompressionLevel (type float): 45"), std::string::npos);
@@ -692,7 +692,7 @@ TEST(RenderTool, ZipLevelChangesTheFileNotThePixels) {
     EXPECT_EQ(WEXITSTATUS(status), 0) << diff;
     EXPECT_EQ(read_plate(a).rgba.pixels, read_plate(b).rgba.pixels);
     said = render_output(shot_path, motion, "--frames 1001 --skip-existing -o " + fast, status);
-    EXPECT_NE(said.find("1 complete plates kept"), std::string::npos) << said;
+    EXPECT_NE(said.find("1 complete plate kept"), std::string::npos) << said;
     for (const std::string opts : {"--compression piz --zip-level 2", "--compression pxr24 --zip-level 2"}) {
         said = render_output(shot_path, motion, "--frames 1001 " + opts + " -o " + (dir / "x.####.exr").string(), status);
         EXPECT_EQ(WEXITSTATUS(status), 2) << opts << ": " << said;
@@ -919,7 +919,7 @@ TEST(RenderTool, AcesContainerPlates) {
         worst = std::max(worst, std::abs(ours[i] - theirs[i]) / std::max(1.0, double(std::abs(theirs[i]))));
     EXPECT_LT(worst, 2e-3) << "against exr2aces";
     said = render_output(g.shot_path, g.motion, "--frames 1001 --aces-container --skip-existing -o " + out, status);
-    EXPECT_NE(said.find("1 complete plates kept"), std::string::npos) << said;
+    EXPECT_NE(said.find("1 complete plate kept"), std::string::npos) << said;
     for (const char* clash : {"--float", "--compression piz", "--layer-vectors", "--compression dwaa --dwa-level 60"}) {
         said = render_output(g.shot_path, g.motion, std::string("--frames 1001 --aces-container ") + clash + " -o " + out, status);
         EXPECT_EQ(WEXITSTATUS(status), 2) << clash << ": " << said;
