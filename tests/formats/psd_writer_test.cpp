@@ -24,7 +24,10 @@ fs::path scratch_dir(const std::string& name) {
 
 // Deterministic test pixels: a hash of the coordinates.
 std::uint8_t hash8(int x, int y, int c, int salt) {
-    std::uint32_t h = static_cast<std::uint32_t>(x * 73856093 ^ y * 19349663 ^ c * 83492791 ^ salt * 2654435761u);
+    // In unsigned arithmetic (wraps by definition; int products past 2^31 were undefined, which
+    // UndefinedBehaviorSanitizer reported). The same values on two's-complement machines.
+    const auto u = [](int v) { return static_cast<std::uint32_t>(v); };
+    std::uint32_t h = u(x) * 73856093u ^ u(y) * 19349663u ^ u(c) * 83492791u ^ u(salt) * 2654435761u;
     h ^= h >> 13;
     h *= 0x5bd1e995u;
     h ^= h >> 15;
