@@ -1,5 +1,6 @@
 #include "dyntex/render/render_key.hpp"
 
+#include <complex>
 #include <string>
 #include <type_traits>
 #include <vector>
@@ -105,6 +106,14 @@ std::uint64_t input_key(const RigData& rig, const LayerStack& stack, const CardS
 }
 
 std::uint64_t motion_key(const Motion& m) {
+    // Values, not bits: -0 and +0 move nothing differently, and a bake's rounding leaves some
+    // coefficients at -0 that the motion file's packed integers read back as +0. Hashed as +0,
+    // so `run`'s plates (rendered from the bake in memory) carry the key a `render` of the
+    // written motion file computes, and --skip-existing keeps them. The bytes hashed are those of
+    // before wherever no -0 occurs, so other keys are unchanged.
+    auto plus_zero = [](double v) { return v == 0.0 ? 0.0 : v; };
+    thread_local std::vector<std::complex<double>> harmonics;
+    thread_local std::vector<double> samples;
     Key k;
     k.value(m.period);
     k.value(m.periodic);
@@ -113,11 +122,15 @@ std::uint64_t motion_key(const Motion& m) {
         k.value(c.kind);
         k.value(c.index);
         k.value(c.parent);
-        k.value(c.mean);
-        k.array(c.harmonics);
-        k.value(c.t0);
+        k.value(plus_zero(c.mean));
+        harmonics.assign(c.harmonics.begin(), c.harmonics.end());
+        for (auto& h : harmonics) h = {plus_zero(h.real()), plus_zero(h.imag())};
+        k.array(harmonics);
+        k.value(plus_zero(c.t0));
         k.value(c.dt);
-        k.array(c.samples);
+        samples.assign(c.samples.begin(), c.samples.end());
+        for (double& v : samples) v = plus_zero(v);
+        k.array(samples);
     }
     return k.get();
 }

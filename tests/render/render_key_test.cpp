@@ -95,6 +95,27 @@ TEST(RenderKey, ChangesWithEveryInputThatReachesAFrame) {
     other = sc.motion;
     other.period *= 2;
     EXPECT_NE(motion_key(other), m);
+    // A coefficient, mean or sample of -0 moves nothing differently from +0 (a bake leaves some
+    // at -0, which the packed motion file reads back as +0): the same key as with +0.
+    Motion zero = sc.motion;
+    zero.channels[0].harmonics[0] = {0.0, 0.0};
+    zero.channels[0].mean = 0.0;
+    Motion negative = zero;
+    negative.channels[0].harmonics[0] = {-0.0, -0.0};
+    negative.channels[0].mean = -0.0;
+    ASSERT_TRUE(std::signbit(negative.channels[0].mean));
+    EXPECT_EQ(motion_key(negative), motion_key(zero));
+    EXPECT_NE(motion_key(zero), m);
+    Motion walk;  // a sampled channel
+    walk.periodic = false;
+    walk.channels.push_back(Channel{});
+    walk.channels[0].t0 = 0.0;
+    walk.channels[0].dt = 0.5;
+    walk.channels[0].samples = {0.0, 1.0, 0.0};
+    Motion walk_negative = walk;
+    walk_negative.channels[0].samples = {-0.0, 1.0, -0.0};
+    walk_negative.channels[0].t0 = -0.0;
+    EXPECT_EQ(motion_key(walk_negative), motion_key(walk));
 }
 
 TEST(RenderKey, PlateKeyFollowsThePlateOptionsButNotTheFrame) {

@@ -985,3 +985,20 @@ TEST_F(Cli, ProgressSaysTheTimeLeftOnceThePaceIsKnown) {
     EXPECT_NE(r.output.substr(third, r.output.find('\n', third) - third).find(" left"), std::string::npos) << r.output;
     EXPECT_NE(r.output.find("render 4/4\n"), std::string::npos) << r.output;
 }
+
+// `run` renders from the bake in memory, and `render` from the motion file run wrote: the two
+// are the same motion, so a `render --skip-existing` after a `run` keeps every plate. (Some of a
+// bake's rounded coefficients are -0, which the packed file reads back as +0; the render key
+// once hashed their bits, and every plate of a run was rendered again.)
+TEST_F(Cli, RenderAfterRunKeepsRunsPlates) {
+    const std::string grass = example_path("grass", "grass.shot.json");
+    // (outputs.directory is relative to the shot's folder: the test's own, absolute)
+    const std::string set = " --set /outputs/directory=" + (dir / "out").string() +
+                            " --set /loop/period=0.5 --set /wind/spectrum/max_hz=12";
+    CommandResult r = run_tool("-q run " + grass + set + " --no-gltf --no-usd", dir);
+    ASSERT_EQ(r.status, 0) << r.output;
+    ASSERT_TRUE(fs::exists(dir / "out" / "plates" / "grass.1012.exr"));
+    r = run_tool("render " + grass + set + " --skip-existing --dry-run", dir);
+    ASSERT_EQ(r.status, 0) << r.output;
+    EXPECT_NE(r.output.find("would render 0 frames of 12"), std::string::npos) << r.output;
+}
