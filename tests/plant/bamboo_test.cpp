@@ -4,6 +4,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <numbers>
@@ -163,6 +165,42 @@ TEST(Bamboo, MotionFileIsByteIdenticalWhateverTheThreadCount) {
     }
     EXPECT_FALSE(text[0].empty());
     EXPECT_TRUE(text[0] == text[1]);
+}
+
+TEST(Bamboo, BakedMotionIsBitForBitItsFileReadBack) {
+    // `dyntex run` renders and exports from the bake in memory, `render` and `export` from the
+    // motion file: the two must be the same numbers, down to the sign of a zero (a -0 that the
+    // packed file reads back as +0 once changed the render key and re-rendered a run's plates).
+    const RigData rig = test::bamboo_like();
+    PlantOptions opt;
+    auto m = bake_plant_from_drag(rig, gusty_drag(rig), kN, kT, kFps, kPpm, kU, kRho, opt, nullptr);
+    ASSERT_TRUE(m.is_ok());
+    const std::filesystem::path dir = std::filesystem::path(DYNTEX_BINARY_DIR) / "plant_test_readback";
+    std::filesystem::create_directories(dir);
+    const std::string path = (dir / "bamboo.motion.json").string();
+    ASSERT_TRUE(write_motion(path, m.value(), rig, {}).is_ok());
+    auto r = read_motion(path);
+    std::filesystem::remove_all(dir);
+    ASSERT_TRUE(r.is_ok()) << r.error().to_string();
+    ASSERT_EQ(r->channels.size(), m->channels.size());
+    auto bits = [](double v) {
+        std::uint64_t u;
+        std::memcpy(&u, &v, sizeof u);
+        return u;
+    };
+    int negative_zeros = 0;
+    for (std::size_t b = 0; b < m->channels.size(); ++b) {
+        const Channel &a = m->channels[b], &c = r->channels[b];
+        EXPECT_EQ(bits(a.mean), bits(c.mean)) << "bone " << b;
+        EXPECT_EQ(bits(a.step), bits(c.step)) << "bone " << b;
+        ASSERT_EQ(a.harmonics.size(), c.harmonics.size()) << "bone " << b;
+        for (std::size_t k = 0; k < a.harmonics.size(); ++k) {
+            for (double v : {a.harmonics[k].real(), a.harmonics[k].imag()}) negative_zeros += v == 0 && std::signbit(v);
+            EXPECT_EQ(bits(a.harmonics[k].real()), bits(c.harmonics[k].real())) << "bone " << b << " harmonic " << k + 1;
+            EXPECT_EQ(bits(a.harmonics[k].imag()), bits(c.harmonics[k].imag())) << "bone " << b << " harmonic " << k + 1;
+        }
+    }
+    EXPECT_EQ(negative_zeros, 0);
 }
 
 TEST(Bamboo, WindFieldBakeMeetsItsBound) {

@@ -990,6 +990,30 @@ TEST_F(Cli, ProgressSaysTheTimeLeftOnceThePaceIsKnown) {
 // are the same motion, so a `render --skip-existing` after a `run` keeps every plate. (Some of a
 // bake's rounded coefficients are -0, which the packed file reads back as +0; the render key
 // once hashed their bits, and every plate of a run was rendered again.)
+// run exports from the bake in memory; export reads the motion file run wrote. The two must give
+// the same bytes: the motion in memory is the motion of its file (signs of zero included).
+TEST_F(Cli, RunsExportsAreTheExportsOfItsMotionFile) {
+    const std::string grass = example_path("grass", "grass.shot.json");
+    const std::string set = " --set /outputs/directory=" + (dir / "out").string() +
+                            " --set /loop/period=0.5 --set /wind/spectrum/max_hz=12";
+    CommandResult r = run_tool("-q run " + grass + set + " --no-plates", dir);
+    ASSERT_EQ(r.status, 0) << r.output;
+    const fs::path motion = dir / "out" / "grass.motion.json";
+    ASSERT_TRUE(fs::exists(motion));
+    fs::create_directories(dir / "again");
+    for (const char* file : {"grass.glb", "grass.usda"}) {
+        r = run_tool("-q export " + grass + set + " --motion " + motion.string() + " -o " + (dir / "again" / file).string(), dir);
+        ASSERT_EQ(r.status, 0) << r.output;
+        auto bytes = [](const fs::path& p) {
+            std::ifstream in(p, std::ios::binary);
+            return std::string(std::istreambuf_iterator<char>(in), {});
+        };
+        const std::string a = bytes(dir / "out" / file);
+        EXPECT_FALSE(a.empty()) << file;
+        EXPECT_TRUE(a == bytes(dir / "again" / file)) << file;
+    }
+}
+
 TEST_F(Cli, RenderAfterRunKeepsRunsPlates) {
     const std::string grass = example_path("grass", "grass.shot.json");
     // (outputs.directory is relative to the shot's folder: the test's own, absolute)

@@ -635,7 +635,9 @@ Motion compress_plant_loop(const RigData& rig_in, const PlantLoop& loop, double 
             int last = 0;
             for (std::size_t k = 0; k < kmax; ++k) {
                 const cpx x = wc[u * kmax + k] - (base ? base[k] : cpx(0));
-                const cpx q = st > 0 ? cpx(st * std::nearbyint(x.real() / st), st * std::nearbyint(x.imag() / st)) : x;
+                // (+ 0.0: a small negative rounds to -0, which the packed file reads back as +0;
+                // the motion in memory, which `run` renders and exports, must equal its file)
+                const cpx q = st > 0 ? cpx(st * std::nearbyint(x.real() / st) + 0.0, st * std::nearbyint(x.imag() / st) + 0.0) : x;
                 qc[u * kmax + k] = q;
                 if (q != cpx(0)) last = static_cast<int>(k) + 1;
             }
