@@ -33,21 +33,23 @@ Status shot_plates(const CheckArgs& a, const GlobalOptions& g, std::string& patt
     pattern = shot_plates_path(*shot);
     if (frames) return {};
     double period = shot->period;
+    bool periodic = true;
     std::string from = "loop.period";
     const std::string own = shot_motion_path(*shot);
     if (shot_motion_baked(*shot)) {
         Result<Motion> m = read_motion(own);
         if (!m) return m.error();
         period = m->period;
+        periodic = m->periodic;
         from = own;
     } else if (shot->dynamics == Dynamics::Walk) {
         info(g, "note: no motion file at " + own + " tells how long the walk is: the frames on disk are checked");
         return {};
     }
-    const long n = loop_frame_count(period, shot->fps);
+    const long n = motion_frame_count(period, shot->fps, periodic);
     frames.emplace();
     for (long i = 0; i < n; ++i) frames->push_back(shot->start_frame + static_cast<int>(i));
-    info(g, "checking " + pattern + ", one loop of " + count(n, "frame", "frames") + " from " + std::to_string(shot->start_frame) +
+    info(g, "checking " + pattern + (periodic ? ", one loop of " : ", the walk's ") + count(n, "frame", "frames") + " from " + std::to_string(shot->start_frame) +
                 " (" + from + ")");
     return {};
 }
@@ -125,7 +127,7 @@ void add_check_command(CLI::App& app, GlobalOptions& g) {
     auto a = std::make_shared<CheckArgs>();
     cmd->add_option("plates", a->pattern,
                     "the sequence's pattern, e.g. out/bamboo/plates/bamboo.####.exr, or a shot (*.shot.json): its outputs.plates, "
-                    "one loop of frames by default")
+                    "one loop (or a walk's frames) by default")
         ->required();
     cmd->add_option("--frames", a->frames,
                     "the frames it must hold: 1001-1240, 1001-1240x2 or 1001,1005 (default: the first to the last on disk)");

@@ -174,7 +174,7 @@ int inspect(const GlobalOptions& opts, const std::string& shot_path, const std::
             return report(e);
         }
         out["walk"] = {{"seconds", walk->period},
-                       {"frames", loop_frame_count(walk->period, shot->fps)},
+                       {"frames", motion_frame_count(walk->period, shot->fps, walk->periodic)},
                        {"loops", walk->periodic},
                        {"footsteps", rep.footsteps.size()},
                        {"step_length_m", rep.step_length_m},
@@ -217,7 +217,7 @@ int inspect(const GlobalOptions& opts, const std::string& shot_path, const std::
         Result<nlohmann::json> doc = read_json_file(motion_path);  // its bake figures
         auto& mo = out["motion"] = {{"file", motion_path}, {"source", m->source}, {"period_s", m->period},
                                     {"periodic", m->periodic}, {"channels", m->channels.size()},
-                                    {"frames", loop_frame_count(m->period, shot->fps)}};
+                                    {"frames", motion_frame_count(m->period, shot->fps, m->periodic)}};
         if (doc && doc->contains("error_px") && m->source == "plant") mo["error_px"] = (*doc)["error_px"];  // (a walk is exact)
         if (doc && doc->contains("info") && (*doc)["info"].contains("max_tip_sway")) mo["max_tip_sway"] = (*doc)["info"]["max_tip_sway"];
         if (const std::string note = motion_loop_note(m.value(), *shot, motion_path); !note.empty()) mo["note"] = note;

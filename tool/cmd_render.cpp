@@ -159,7 +159,7 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     const CardSet& cards = scene.cards;
     // Frames: default one loop from the shot's start frame.
     const double fps = shot.fps;
-    const long loop_frames = loop_frame_count(motion.period, fps);
+    const long loop_frames = motion_frame_count(motion.period, fps, motion.periodic);
     std::vector<int> frames;
     if (a.frames.empty()) {
         for (long i = 0; i < loop_frames; ++i) frames.push_back(shot.start_frame + static_cast<int>(i));
@@ -187,9 +187,10 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
                     figure(static_cast<double>(loop_frames) / motion.period, 6) + " s, so that it closes" +
                     (motion.source == "walk" ? std::string(" (a gait cycle's length follows its cadence)")
                                              : std::string(" (a loop.period of a whole number of frames keeps its pace)")));
-    // A walk does not loop: frames before it or after it hold its first or last pose.
+    // A walk does not loop: frames before it or after it hold its first or last pose. Its last
+    // frame, the first at or after its end, shows the end pose (motion_frame_count()).
     if (!periodic && motion.period > 0) {
-        const long last = static_cast<long>(std::floor(motion.period * fps + 1e-9));
+        const long last = loop_frames - 1;
         long before = 0, after = 0;
         for (int f : frames) {
             before += f < shot.start_frame;

@@ -54,9 +54,6 @@ std::vector<std::string> split(const std::string& s, char sep);
 /// refuse one as a typo (an item left out) rather than skip it.
 bool has_blank_item(const std::string& s, char sep);
 
-/// The plates one loop of `period` s makes at `fps`: round(period x fps), at least 1 (render plays
-/// a loop that is not a whole number of frames in that many, so that it closes).
-inline long loop_frame_count(double period, double fps) { return std::max(1L, std::lround(period * fps)); }
 /// The whole string as a number, no trailing junk; a double must be finite ("nan" and "inf"
 /// are refused: they give null positions and winds).
 bool parse_number(const std::string& s, double& v);

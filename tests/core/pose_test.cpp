@@ -75,6 +75,19 @@ TEST(Motion, FourierChannelIsPeriodicAndExact) {
     }
 }
 
+// A loop plays in round(period x fps) frames; a walk in frames 0..ceil(duration x fps), the last
+// the first at or after its end.
+TEST(Motion, FrameCountOfALoopAndOfAWalk) {
+    EXPECT_EQ(motion_frame_count(10.0, 24, true), 240);
+    EXPECT_EQ(motion_frame_count(4.01, 24, true), 96);  // 96.24 frames: played in 96
+    EXPECT_EQ(motion_frame_count(0.01, 24, true), 1);
+    EXPECT_EQ(motion_frame_count(2.0, 24, false), 49);   // frame 48 at exactly the end
+    EXPECT_EQ(motion_frame_count(2.08, 24, false), 51);  // the end at frame 49.92: frame 50 shows it
+    EXPECT_EQ(motion_frame_count(0.1 * 3, 10, false), 4);  // 0.30000000000000004 s is 3 frames
+    EXPECT_EQ(motion_frame_count(0.0, 24, false), 1);
+    EXPECT_EQ(motion_frame_count(std::nan(""), 24, false), 1);
+}
+
 TEST(Motion, LocalAnglesAccumulateParentsFirstInAnyOrder) {
     // bone 2 on bone 1 on bone 0 (world); channels listed children first
     auto constant = [](ChannelKind k, int index, int parent, double v) {

@@ -1610,6 +1610,45 @@ TEST(RenderTool, ALoopOfAFractionalFrameCountStillCloses) {
     fs::remove_all(dir);
 }
 
+// A walk does not loop, and its end pose falls between two frames: its plates run to the first
+// frame at or after the end, which shows the end pose (the same picture as any frame after it),
+// and its glTF and USD are keyed at the same frames, 1/24 s apart (they were spread over the
+// duration, and the plates stopped a frame short of the end pose).
+TEST(RenderTool, AWalksLastPlateIsItsEndPose) {
+    const fs::path dir = temp_dir("walk_end");
+    const std::string shot = kExamples + "/person/person_walk.shot.json";
+    const std::string motion = (dir / "w.motion.json").string();
+    ASSERT_EQ(run_tool("bake " + shot + " -o " + motion), 0);
+    const double duration = nlohmann::json::parse(std::ifstream(motion))["period"].get<double>();
+    const long K = static_cast<long>(std::ceil(duration * 24 - 1e-9));
+    ASSERT_GT(K, 24);
+    int status = 0;
+    std::string said = render_output(shot, motion, "--dry-run -o " + (dir / "p.####.exr").string(), status);
+    ASSERT_EQ(status, 0) << said;
+    EXPECT_NE(said.find("would render " + std::to_string(K + 1) + " frames of " + std::to_string(K + 1)), std::string::npos) << said;
+    const std::string out = (dir / "p.####.exr").string();
+    const int last = 1001 + static_cast<int>(K);
+    said = render_output(shot, motion, "--single-part --frames " + std::to_string(last - 1) + "," + std::to_string(last) + ",5000 -o " + out, status);
+    ASSERT_EQ(status, 0) << said;
+    EXPECT_NE(said.find("1 frame lies outside the walk (frames 1001 to " + std::to_string(last) + ","), std::string::npos) << said;
+    const Plate before = read_plate(expand_frame_pattern(out, last - 1)), end = read_plate(expand_frame_pattern(out, last)),
+                after = read_plate(expand_frame_pattern(out, 5000));
+    EXPECT_EQ(end.rgba.pixels, after.rgba.pixels);  // the end pose, held
+    EXPECT_NE(before.rgba.pixels, end.rgba.pixels);  // still walking a frame before
+
+    ASSERT_EQ(run_tool("export " + shot + " --motion " + motion + " -o " + (dir / "w.gltf").string()), 0);
+    const auto gltf = nlohmann::json::parse(std::ifstream(dir / "w.gltf"));
+    const auto& input = gltf["accessors"][gltf["animations"][0]["samplers"][0]["input"].get<std::size_t>()];
+    EXPECT_EQ(input["count"].get<long>(), K + 1);
+    EXPECT_NEAR(input["max"][0].get<double>(), K / 24.0, 1e-6);
+    ASSERT_EQ(run_tool("export " + shot + " --motion " + motion + " -o " + (dir / "w.usda").string()), 0);
+    std::ifstream usda(dir / "w.usda");
+    const std::string text((std::istreambuf_iterator<char>(usda)), {});
+    EXPECT_NE(text.find("endTimeCode = " + std::to_string(last) + "\n"), std::string::npos);
+    EXPECT_NE(text.find("timeCodesPerSecond = 24\n"), std::string::npos);
+    fs::remove_all(dir);
+}
+
 // The preview GIF of the whole loop is <plate name>.gif; one of part of it (a farm chunk) is named
 // by its range, so chunks neither overwrite one another's nor the loop's (the last chunk won).
 TEST(RenderTool, APreviewGifOfPartOfTheLoopIsNamedByItsRange) {

@@ -708,16 +708,18 @@ TEST_F(Cli, InspectSaysHowLongAWalkIs) {
     ASSERT_EQ(run_tool("-q bake " + ex + "person_walk.shot.json -o w.motion.json", dir).status, 0);
     const auto motion = nlohmann::json::parse(std::ifstream(dir / "w.motion.json"));
     EXPECT_DOUBLE_EQ(doc["walk"]["seconds"].get<double>(), motion["period"].get<double>());
-    EXPECT_EQ(doc["walk"]["frames"].get<long>(), std::lround(motion["period"].get<double>() * 24));
+    // frames 0..K at k / 24 s, K = ceil(24 x duration): the last shows the end pose
+    const long frames = static_cast<long>(std::ceil(motion["period"].get<double>() * 24 - 1e-9)) + 1;
+    EXPECT_EQ(doc["walk"]["frames"].get<long>(), frames);
     EXPECT_EQ(doc["walk"]["footsteps"].get<std::size_t>(), motion["info"]["footsteps"].size());
     const CommandResult text = run_tool("inspect " + ex + "person_walk.shot.json", dir);
     char secs[128];
     std::snprintf(secs, sizeof secs, "walk     %.3g s at 24 fps from frame 1001 (%ld frames)", motion["period"].get<double>(),
-                  std::lround(motion["period"].get<double>() * 24));
+                  frames);
     EXPECT_NE(text.output.find(secs), std::string::npos) << secs << "\n" << text.output;
     EXPECT_EQ(text.output.find("loop     10 s"), std::string::npos) << text.output;
     // A walk does not loop: plates asked for outside it hold its first or last pose, and say so.
-    const long last = 1001 + static_cast<long>(std::floor(motion["period"].get<double>() * 24));
+    const long last = 1001 + frames - 1;
     const CommandResult out = run_tool("render " + ex + "person_walk.shot.json --motion w.motion.json --single-part --frames 1000,1001," +
                                            std::to_string(last) + ",5000 -o p.####.exr",
                                        dir);

@@ -136,12 +136,19 @@ void add_still_layer_cards(ExportScene& s) {
 
 int loop_frames(const ExportScene& s) {
     if (s.rest_only) return 0;
-    return std::max(1, static_cast<int>(std::lround(s.period * s.fps)));
+    // The plates' frames (motion_frame_count()): a loop's N (key N is key 0 again), a walk's last
+    // frame K, the first at or after its end.
+    const long n = motion_frame_count(s.period, s.fps, s.motion.periodic);
+    return std::max(1, static_cast<int>(s.motion.periodic ? n : n - 1));
 }
 
 double key_time(const ExportScene& s, int k) {
     const int n = loop_frames(s);
-    return n == 0 ? 0.0 : s.period * k / n;
+    if (n == 0) return 0.0;
+    // A loop's N keys span its period (a period that is not a whole number of frames plays
+    // 0.1 % fast or slow, as render plays it); a walk is keyed at its frames' own times, k / fps,
+    // as render draws them (its last key, at or after the end, holds the end pose).
+    return s.motion.periodic ? s.period * k / n : k / s.fps;
 }
 
 glm::dvec3 to_export_space(const ExportScene& s, glm::dvec2 px, int layer) {

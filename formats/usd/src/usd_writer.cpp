@@ -313,8 +313,9 @@ Status stream_usda(const ExportScene& s, UsdMode mode, const std::string& textur
     const int nf = loop_frames(s);
     const bool skel = mode == UsdMode::Skel && nj > 0;
     const bool animated = nf > 0;
-    // Time codes: frame k of the loop is start_frame + k; timeCodesPerSecond = N / period.
-    const double tcps = animated ? nf / s.period : s.fps;
+    // Time codes: frame k of the loop is start_frame + k; timeCodesPerSecond = N / period (a
+    // walk's frames are 1 / fps apart: key_time()).
+    const double tcps = animated && s.motion.periodic ? nf / s.period : s.fps;
 
     Out o(sink);
     o << "#usda 1.0\n(\n    defaultPrim = \"" << root_name << "\"\n"

@@ -43,6 +43,13 @@ double evaluate_channel(const Channel& c, double t, double period, bool periodic
     return v;
 }
 
+long motion_frame_count(double period, double fps, bool periodic) {
+    const double frames = std::isfinite(period * fps) ? std::clamp(period * fps, 0.0, 1e9) : 0.0;
+    if (periodic) return std::max(1L, std::lround(frames));
+    // (- 1e-9: a whole number of frames that rounding left a hair above stays whole)
+    return std::max(0L, static_cast<long>(std::ceil(frames - 1e-9))) + 1;
+}
+
 Pose Motion::evaluate(double t, std::size_t bone_count, std::size_t node_count) const {
     Pose p;
     p.bone_angle.assign(bone_count, 0.0);

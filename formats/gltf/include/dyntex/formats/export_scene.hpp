@@ -78,9 +78,11 @@ Status validate_scene(const ExportScene& s);
 /// but no card mesh (e.g. a still background), so the export shows the whole picture.
 void add_still_layer_cards(ExportScene& s);
 
-/// Frames in one loop (keys are 0..N, key N at t = period equals key 0); 0 when rest_only.
+/// The last key N (keys are 0..N) of the plates' frames (motion_frame_count()): a loop's N
+/// frames, key N at t = period equal to key 0; a walk's last frame, the first at or after its
+/// end. 0 when rest_only.
 int loop_frames(const ExportScene& s);
-/// s, time of key k: k * period / N.
+/// s, time of key k: a loop's k * period / N, a walk's k / fps (the plates' frame times).
 double key_time(const ExportScene& s, int k);
 
 /// px (layer `layer`) -> export metres.

@@ -73,6 +73,14 @@ int first_non_finite_channel(const Motion& m);
 /// for another rig, or for this one before its skeleton changed, would move the wrong bones.
 Status motion_fits_rig(const Motion& m, const RigData& rig);
 
+/// How many frames, from the shot's start frame, show a motion at `fps`: the one count that
+/// render's default range, check's expected sequence, inspect and the glTF and USD keys share.
+/// A loop: N = round(period x fps) frames (frame N is frame 0 again). A motion that does not loop
+/// (a walk): frames k = 0..K at k / fps, K = ceil(period x fps), so that its end pose, which
+/// falls between two frames unless period x fps is whole, is its last frame (evaluate() holds
+/// the end pose after it). At least one frame.
+long motion_frame_count(double period, double fps, bool periodic);
+
 /// Value of one channel at t (s), honouring Motion::periodic for sampled channels.
 double evaluate_channel(const Channel& c, double t, double period, bool periodic);
 
