@@ -161,7 +161,7 @@ int inspect(const GlobalOptions& opts, const std::string& shot_path, const std::
                 {"chosen", pg.representative_bone ? "by the rig" : "the longest branch"}};
     }
     out["loop"] = {{"period_s", shot->period}, {"fps", shot->fps}, {"start_frame", shot->start_frame},
-                   {"frames", static_cast<long>(std::llround(shot->period * shot->fps))}};
+                   {"frames", motion_frame_count(shot->period, shot->fps, true)}};
     // A walk's length follows its path and speed, not the loop: plan it (the walk simulation
     // runs in milliseconds) so the shot says how many plates it makes. A walk that cannot be
     // made is the shot's error here as it would be in bake.
