@@ -2,10 +2,12 @@
 // AP1 chromaticities (ACES S-2014-004), sRGB round trips, config lookup order.
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <thread>
 
 #include <OpenColorIO/OpenColorABI.h>
 
@@ -176,6 +178,37 @@ TEST(Colour, TextureClippingIsCounted) {
     EXPECT_NEAR(clipped.hi, 1.055 * std::pow(2.0, 1 / 2.4) - 0.055, 1e-4);
     EXPECT_EQ(clipped.lo, 0.0f);
     EXPECT_EQ(bytes[0], 255);
+}
+
+// Frames write their previews (and convert their plates) on several threads at once, each making
+// OCIO processors. OpenColorIO 2.1 reads OCIO_OPTIMIZATION_FLAGS into one process-wide static
+// string as it makes one, so ColourConfig makes them one at a time. Built with
+// -fsanitize=thread, this test reports that data race without the lock (the variable is set, to
+// a value longer than the string's inline buffer, so that the race is on heap memory); in any
+// build it checks that processors made on 8 threads at once give the same pixels.
+TEST(Colour, ProcessorsMadeOnManyThreadsAtOnceAgree) {
+    auto cc = bundled();
+    const char* old = std::getenv("OCIO_OPTIMIZATION_FLAGS");
+    const std::string kept = old ? old : "";
+    setenv("OCIO_OPTIMIZATION_FLAGS", "0x000000000000000000000000000000000000000000000000000000000000000", 1);
+    ImageRGBA img{4, 1, {0.18f, 0.18f, 0.18f, 1.0f, 1.0f, 0.0f, 0.0f, 1.0f, 0.5f, 0.25f, 0.0f, 0.5f, 0.0f, 0.0f, 0.0f, 0.0f}};
+    std::vector<unsigned char> want;
+    ASSERT_TRUE(cc.to_display_rgba8(img, "ACEScg", "sRGB", "Standard", want).is_ok());
+    std::vector<std::thread> threads;
+    std::atomic<int> wrong{0};
+    for (int t = 0; t < 8; ++t)
+        threads.emplace_back([&] {
+            for (int i = 0; i < 200; ++i) {
+                std::vector<unsigned char> got;
+                ImageRGBA lin = img;
+                if (!cc.to_display_rgba8(img, "ACEScg", "sRGB", "Standard", got).is_ok() || got != want) ++wrong;
+                if (!cc.convert(lin, "ACEScg", "lin_rec709").is_ok()) ++wrong;
+            }
+        });
+    for (auto& th : threads) th.join();
+    if (old) setenv("OCIO_OPTIMIZATION_FLAGS", kept.c_str(), 1);
+    else unsetenv("OCIO_OPTIMIZATION_FLAGS");
+    EXPECT_EQ(wrong.load(), 0);
 }
 
 TEST(Colour, LookupOrderExplicitThenEnvThenBundled) {

@@ -10,6 +10,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <mutex>
 #include <unistd.h>
 
 namespace OCIO = OCIO_NAMESPACE;
@@ -26,6 +27,17 @@ namespace {
 #ifndef DYNTEX_DATA_DIR
 #define DYNTEX_DATA_DIR ""
 #endif
+
+// Held while OCIO makes a processor. OpenColorIO 2.1 reads OCIO_OPTIMIZATION_FLAGS there
+// (Processor::getOptimizedProcessor, through getDefaultCPUProcessor) into one process-wide
+// static std::string and hands out its c_str(): two threads making processors at once (frames
+// writing their previews or converting their plates in parallel) race on it, which
+// ThreadSanitizer reports. Applying a processor needs no lock: OCIO's CPU processors are
+// thread-safe.
+std::mutex& ocio_processor_mutex() {
+    static std::mutex m;
+    return m;
+}
 
 Error colour_error(const std::string& config_path, const std::string& message) {
     return Error{config_path, "", message, 1};
@@ -152,6 +164,7 @@ Result<OCIO::ConstCPUProcessorRcPtr> cpu_processor(const ColourConfig::Impl* imp
     auto b = find_space(impl, to);
     if (!b) return b.error();
     try {
+        const std::lock_guard<std::mutex> lock(ocio_processor_mutex());
         return impl->config->getProcessor(a.value(), b.value())->getDefaultCPUProcessor();
     } catch (const std::exception& e) {
         return colour_error(impl->path, "cannot convert '" + from + "' to '" + to + "': " + e.what());
@@ -227,7 +240,9 @@ Result<OCIO::ConstCPUProcessorRcPtr> icc_processor(const ColourConfig::Impl* imp
         cs->setSrc(kXyzRole);
         cs->setDst(dst.value()->getName());
         group->appendTransform(cs);
+        std::unique_lock<std::mutex> lock(ocio_processor_mutex());
         auto p = impl->config->getProcessor(group)->getDefaultCPUProcessor();
+        lock.unlock();
         std::error_code ec;
         fs::remove(file, ec);
         return p;
@@ -390,6 +405,7 @@ Result<OCIO::ConstCPUProcessorRcPtr> display_processor(const ColourConfig::Impl*
     auto a = find_space(impl, from);
     if (!a) return a.error();
     try {
+        const std::lock_guard<std::mutex> lock(ocio_processor_mutex());
         if (looks.empty())
             return impl->config->getProcessor(a.value()->getName(), display.c_str(), view.c_str(), OCIO::TRANSFORM_DIR_FORWARD)
                 ->getDefaultCPUProcessor();
