@@ -259,7 +259,7 @@ Status write_motion(const std::string& path, const Motion& m, const RigData& rig
     const std::string bin_name = std::filesystem::path(bin_path).filename().string();
     const std::string json_name = std::filesystem::path(path).filename().string();
     if (Status st = set->write(bin_name, bin); !st) return st;
-    const long frames = std::max(1L, std::lround(m.period * m.fps));
+    const long frames = motion_frame_count(m.period, m.fps, true);  // the packed form is a loop's
     const double positions = static_cast<double>(frames) * static_cast<double>(rig.nodes.size()) * 2.0 * 4.0;
     ojson doc = motion_doc(m, rig, extra_info, false);
     doc["packed"] = ojson{{"file", bin_name},

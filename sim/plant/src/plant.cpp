@@ -187,7 +187,7 @@ long channel_numbers(const Channel& c) {
 double reference_wind_speed(const WindParams& wind) { return wind.mean_speed > 0 ? wind.mean_speed : 1.0; }
 
 int auto_time_samples(const WindParams& wind, double period_s, double fps) {
-    const int frames = static_cast<int>(std::lround(period_s * fps));
+    const int frames = static_cast<int>(motion_frame_count(period_s, fps, true));
     int kmax = 0;
     if (wind.kind == WindKind::Stochastic) kmax = static_cast<int>(std::ceil(wind.max_frequency_hz * period_s));
     if (wind.kind == WindKind::Harmonic)
@@ -720,7 +720,7 @@ Motion compress_plant_loop(const RigData& rig_in, const PlantLoop& loop, double 
         harmonics += kept[b];
     }
     if (report) {
-        const long frames = std::max(1L, std::lround(period_s * fps));
+        const long frames = motion_frame_count(period_s, fps, true);
         report->bones = static_cast<int>(nb);
         report->branches = static_cast<int>(extract_branches(rig).size());
         report->max_error_px = accepted_err;
