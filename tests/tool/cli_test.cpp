@@ -67,6 +67,16 @@ protected:
         fs::create_directories(dir);
     }
     void TearDown() override { fs::remove_all(dir); }
+    // The bytes of file `p` (a path relative to dir, or absolute); empty when it cannot be read.
+    std::string bytes(const fs::path& p) const {
+        std::ifstream in(dir / p, std::ios::binary);
+        return std::string(std::istreambuf_iterator<char>(in), {});
+    }
+    // --set options for a short grass loop (0.5 s, 12 frames) whose outputs go to dir/out
+    // (outputs.directory is relative to the shot's folder: the test's own, absolute).
+    std::string short_grass_loop() const {
+        return " --set /outputs/directory=" + (dir / "out").string() + " --set /loop/period=0.5 --set /wind/spectrum/max_hz=12";
+    }
     // <stem>.shot.json in dir: the grass example with `rig` (a changed copy of its rig) as its
     // rig, written beside it as <stem>.rig.json.
     void write_grass_with_rig(const std::string& stem, const nlohmann::json& rig) const {
@@ -152,10 +162,6 @@ TEST_F(Cli, WithoutMotionTheShotsOwnMotionFileIsRead) {
     ASSERT_EQ(r.status, 0) << r.output;
     EXPECT_NE(r.output.find("motion: " + own + " (the shot's outputs.motion"), std::string::npos) << r.output;
     ASSERT_EQ(run_tool("-q render " + grass + " --frames 1001 --motion " + own + " -o b.####.exr", dir).status, 0);
-    auto bytes = [&](const char* f) {
-        std::ifstream in(dir / f, std::ios::binary);
-        return std::string((std::istreambuf_iterator<char>(in)), {});
-    };
     EXPECT_EQ(bytes("a.1001.exr"), bytes("b.1001.exr"));
     r = run_tool("-q pose " + grass + " --times 0.5", dir);
     ASSERT_EQ(r.status, 0) << r.output;
@@ -526,10 +532,6 @@ TEST_F(Cli, BakeLinesShowReadableFigures) {
 // wedge of wind seeds without a shot file each), and the motion says what the command line set.
 TEST_F(Cli, SetChangesTheShotForOneCommand) {
     const std::string grass = example_path("grass", "grass.shot.json");
-    auto read = [&](const std::string& name) {
-        std::ifstream in(dir / name, std::ios::binary);
-        return std::string(std::istreambuf_iterator<char>(in), {});
-    };
     CommandResult r = run_tool("-q bake " + grass + " --set /wind/seed=2 -o set.motion.json", dir);
     ASSERT_EQ(r.status, 0) << r.output;
     nlohmann::json shot = example_shot("grass", "grass.shot.json");
@@ -540,9 +542,9 @@ TEST_F(Cli, SetChangesTheShotForOneCommand) {
     r = run_tool("-q bake " + grass + " -o seed1.motion.json", dir);
     ASSERT_EQ(r.status, 0) << r.output;
     // The same motion, byte for byte, as the edited file's; another than seed 1's.
-    EXPECT_EQ(read("set.motion.json.bin"), read("file.motion.json.bin"));
-    EXPECT_NE(read("set.motion.json.bin"), read("seed1.motion.json.bin"));
-    nlohmann::json a = nlohmann::json::parse(read("set.motion.json")), b = nlohmann::json::parse(read("file.motion.json"));
+    EXPECT_EQ(bytes("set.motion.json.bin"), bytes("file.motion.json.bin"));
+    EXPECT_NE(bytes("set.motion.json.bin"), bytes("seed1.motion.json.bin"));
+    nlohmann::json a = nlohmann::json::parse(bytes("set.motion.json")), b = nlohmann::json::parse(bytes("file.motion.json"));
     EXPECT_EQ(a["info"]["set"], nlohmann::json::array({"/wind/seed=2"}));
     EXPECT_FALSE(b["info"].contains("set"));
     // The rest alike but the sidecar's name and the JSON's own size in the compression figures.
@@ -568,9 +570,9 @@ TEST_F(Cli, SetChangesTheShotForOneCommand) {
     std::ofstream(dir / "half.shot.json") << shot.dump(2);
     r = run_tool("-q bake half.shot.json -o half_file.motion.json", dir);
     ASSERT_EQ(r.status, 0) << r.output;
-    EXPECT_EQ(read("half.motion.json.bin"), read("half_file.motion.json.bin"));
-    const double full = nlohmann::json::parse(read("seed1.motion.json"))["info"]["max_tip_sway"].get<double>();
-    const double half = nlohmann::json::parse(read("half.motion.json"))["info"]["max_tip_sway"].get<double>();
+    EXPECT_EQ(bytes("half.motion.json.bin"), bytes("half_file.motion.json.bin"));
+    const double full = nlohmann::json::parse(bytes("seed1.motion.json"))["info"]["max_tip_sway"].get<double>();
+    const double half = nlohmann::json::parse(bytes("half.motion.json"))["info"]["max_tip_sway"].get<double>();
     EXPECT_NEAR(half / full, 0.5, 1e-6) << half << " vs " << full;
 
     // inspect shows the changed shot: the name is in every output name.
@@ -988,16 +990,11 @@ TEST_F(Cli, ProgressSaysTheTimeLeftOnceThePaceIsKnown) {
     EXPECT_NE(r.output.find("render 4/4\n"), std::string::npos) << r.output;
 }
 
-// `run` renders from the bake in memory, and `render` from the motion file run wrote: the two
-// are the same motion, so a `render --skip-existing` after a `run` keeps every plate. (Some of a
-// bake's rounded coefficients are -0, which the packed file reads back as +0; the render key
-// once hashed their bits, and every plate of a run was rendered again.)
 // run exports from the bake in memory; export reads the motion file run wrote. The two must give
 // the same bytes: the motion in memory is the motion of its file (signs of zero included).
 TEST_F(Cli, RunsExportsAreTheExportsOfItsMotionFile) {
     const std::string grass = example_path("grass", "grass.shot.json");
-    const std::string set = " --set /outputs/directory=" + (dir / "out").string() +
-                            " --set /loop/period=0.5 --set /wind/spectrum/max_hz=12";
+    const std::string set = short_grass_loop();
     CommandResult r = run_tool("-q run " + grass + set + " --no-plates", dir);
     ASSERT_EQ(r.status, 0) << r.output;
     const fs::path motion = dir / "out" / "grass.motion.json";
@@ -1006,21 +1003,19 @@ TEST_F(Cli, RunsExportsAreTheExportsOfItsMotionFile) {
     for (const char* file : {"grass.glb", "grass.usda"}) {
         r = run_tool("-q export " + grass + set + " --motion " + motion.string() + " -o " + (dir / "again" / file).string(), dir);
         ASSERT_EQ(r.status, 0) << r.output;
-        auto bytes = [](const fs::path& p) {
-            std::ifstream in(p, std::ios::binary);
-            return std::string(std::istreambuf_iterator<char>(in), {});
-        };
-        const std::string a = bytes(dir / "out" / file);
+        const std::string a = bytes(fs::path("out") / file);
         EXPECT_FALSE(a.empty()) << file;
-        EXPECT_TRUE(a == bytes(dir / "again" / file)) << file;
+        EXPECT_TRUE(a == bytes(fs::path("again") / file)) << file;
     }
 }
 
+// `run` renders from the bake in memory, and `render` from the motion file run wrote: the two
+// are the same motion, so a `render --skip-existing` after a `run` keeps every plate. (Some of a
+// bake's rounded coefficients are -0, which the packed file reads back as +0; the render key
+// once hashed their bits, and every plate of a run was rendered again.)
 TEST_F(Cli, RenderAfterRunKeepsRunsPlates) {
     const std::string grass = example_path("grass", "grass.shot.json");
-    // (outputs.directory is relative to the shot's folder: the test's own, absolute)
-    const std::string set = " --set /outputs/directory=" + (dir / "out").string() +
-                            " --set /loop/period=0.5 --set /wind/spectrum/max_hz=12";
+    const std::string set = short_grass_loop();
     CommandResult r = run_tool("-q run " + grass + set + " --no-gltf --no-usd", dir);
     ASSERT_EQ(r.status, 0) << r.output;
     ASSERT_TRUE(fs::exists(dir / "out" / "plates" / "grass.1012.exr"));
