@@ -611,7 +611,8 @@ struct Renderer::Impl {
     void render_tiled(const Positions& centre, const std::vector<std::vector<std::vector<float>>>& mv, bool want_mv,
                       FrameImage& out) const;
     // A motion-blurred frame: the mean of whole frames at the sub-frame samples `subs`.
-    void render_blurred(const Positions& centre, const std::vector<Positions>& subs,
+    // subs[at_t] (at_t >= 0) is at t: its frame is drawn once, with the vectors.
+    void render_blurred(const Positions& centre, const std::vector<Positions>& subs, int at_t,
                         const std::vector<std::vector<std::vector<float>>>& mv, bool want_mv, FrameImage& out) const;
     void render(const Motion* motion, const Pose* pose, double t, FrameImage& out) const;
     // out's size, its composite's, and one LayerFrame a layer (with its blend) when they are made.
@@ -859,12 +860,17 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
     const bool blur = motion != nullptr && opt.shutter_angle_deg > 0 && opt.blur_samples > 1;
     const double frame_dt = 1.0 / opt.fps;
 
-    // Sub-frame times over the shutter, centred on t (and moved by the offset's half shutters).
+    // Sub-frame times over the shutter, centred on t (and moved by the offset's half shutters):
+    // t_s = t + ((s + 0.5) / S - 1/2 + offset / 2) shutter. The bracket is summed first, so with
+    // an odd S and no offset the middle sample is t itself, whose frame also gives the vectors.
     std::vector<double> times;
+    int sample_at_t = -1;
     if (blur) {
         const double shutter = opt.shutter_angle_deg / 360.0 * frame_dt;
-        for (int s = 0; s < opt.blur_samples; ++s)
-            times.push_back(t + (s + 0.5) / opt.blur_samples * shutter - 0.5 * shutter + 0.5 * opt.shutter_offset * shutter);
+        for (int s = 0; s < opt.blur_samples; ++s) {
+            times.push_back(t + ((s + 0.5) / opt.blur_samples - 0.5 + 0.5 * opt.shutter_offset) * shutter);
+            if (times.back() == t) sample_at_t = s;
+        }
     }
     Positions centre;
     positions_at(pose ? *pose : pose_at(*motion, t), centre);
@@ -895,7 +901,7 @@ void Renderer::Impl::render(const Motion* motion, const Pose* pose, double t, Fr
     }
 
     if (blur) {
-        render_blurred(centre, subs, mv, want_mv, out);
+        render_blurred(centre, subs, sample_at_t, mv, want_mv, out);
         return;
     }
     start_frame(out);
@@ -920,7 +926,7 @@ void Renderer::Impl::start_frame(FrameImage& out) const {
 // the union of their boxes, and the ID mattes the mean of their shares, so they still sum to the
 // composite's alpha. The vectors are those of the sharp frame at t (the shutter's centre), as a
 // retime or a vector blur in comp wants them.
-void Renderer::Impl::render_blurred(const Positions& centre, const std::vector<Positions>& subs,
+void Renderer::Impl::render_blurred(const Positions& centre, const std::vector<Positions>& subs, int at_t,
                                     const std::vector<std::vector<std::vector<float>>>& mv, bool want_mv,
                                     FrameImage& out) const {
     start_frame(out);
@@ -970,24 +976,31 @@ void Renderer::Impl::render_blurred(const Positions& centre, const std::vector<P
         }
     };
     thread_local FrameImage sample;
+    // The sharp frame at t's vectors, and its layer parts' (a frame drawn with vectors has the
+    // same colours as one drawn without).
+    auto take_vectors = [&] {
+        out.forward.swap(sample.forward);
+        out.backward.swap(sample.backward);
+        for (std::size_t l = 0; l < out.layers.size(); ++l)
+            if (!sample.layers[l].forward.empty()) add_part(sample.layers[l], out.layers[l], 0.0f, true);
+    };
     const float w = 1.0f / static_cast<float>(subs.size());
-    for (const Positions& sp : subs) {
+    for (std::size_t s = 0; s < subs.size(); ++s) {
+        const bool vectors_here = want_mv && static_cast<int>(s) == at_t;
         start_frame(sample);
-        render_tiled(sp, mv, false, sample);
+        render_tiled(subs[s], mv, vectors_here, sample);
         const float* c = sample.composite.pixels.data();
         float* d = out.composite.pixels.data();
         for (std::size_t k = 0; k < npx * 4; ++k) d[k] += w * c[k];
         for (std::size_t l = 0; l < out.layers.size(); ++l) add_part(sample.layers[l], out.layers[l], w, false);
         if (ids) add_id_shares(width, height, id_layers(sample), groups_of_ids, w, shares);
+        if (vectors_here) take_vectors();
     }
-    if (want_mv) {
+    if (want_mv && at_t < 0) {
         start_frame(sample);
         render_tiled(centre, mv, true, sample);
-        out.forward.swap(sample.forward);
-        out.backward.swap(sample.backward);
-        for (std::size_t l = 0; l < out.layers.size(); ++l)
-            if (!sample.layers[l].forward.empty()) add_part(sample.layers[l], out.layers[l], 0.0f, true);
-    } else {
+        take_vectors();
+    } else if (!want_mv) {
         out.forward.clear();
         out.backward.clear();
     }

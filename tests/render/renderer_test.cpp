@@ -468,7 +468,10 @@ TEST(Renderer, MotionBlurCompositesEachSampleNotEachLayersMean) {
     // red lets (1 - c) of the blue's c through. The blurred frame is the mean of the sharp frames
     // at the shutter's samples, so the blue shows no more than there. Blurring each layer first
     // and compositing the means would let the blue show through the red's blurred edge:
-    // (1 - a) a of it, a quarter where the red's mean alpha a is one half.
+    // (1 - a) a of it, a quarter where the red's mean alpha a is one half. With an odd number of
+    // samples the middle one is at t, and its frame gives the vectors too (drawn once).
+    for (const int samples : {8, 7}) {
+    SCOPED_TRACE(samples);
     GridScene g = grid_scene(200, 100, 60, 2, 0.0, false);
     Layer top = g.stack.layers[0];
     top.name = "top";
@@ -488,7 +491,7 @@ TEST(Renderer, MotionBlurCompositesEachSampleNotEachLayersMean) {
     RenderOptions opt;
     opt.fps = 24;
     opt.shutter_angle_deg = 180;
-    opt.blur_samples = 8;
+    opt.blur_samples = samples;
     opt.layer_images = true;
     opt.motion_vectors = true;
     auto r = Renderer::create(g.rig, g.stack, g.cards, opt);
@@ -496,7 +499,7 @@ TEST(Renderer, MotionBlurCompositesEachSampleNotEachLayersMean) {
     const Motion m1 = root_x_motion({0, -40});  // 10.5 px a frame at t = 0
     const FrameImage f = r->render(m1, 0.0);
 
-    // The sharp frames at the 8 sample times (t + (s + 0.5) / 8 of the shutter, centred on t).
+    // The sharp frames at the sample times (t + (s + 0.5) / samples of the shutter, centred on t).
     RenderOptions sharp_opt = opt;
     sharp_opt.shutter_angle_deg = 0;
     auto sharp = Renderer::create(g.rig, g.stack, g.cards, sharp_opt);
@@ -505,15 +508,15 @@ TEST(Renderer, MotionBlurCompositesEachSampleNotEachLayersMean) {
     std::vector<double> top_mean(static_cast<std::size_t>(f.width) * f.height * 4, 0.0);
     float sharp_blue = 0.0f;
     const double shutter = 0.5 / 24;
-    for (int s = 0; s < 8; ++s) {
-        const FrameImage fs = sharp->render(m1, (s + 0.5) / 8 * shutter - 0.5 * shutter);
-        for (std::size_t i = 0; i < mean.size(); ++i) mean[i] += fs.composite.pixels[i] / 8.0;
+    for (int s = 0; s < samples; ++s) {
+        const FrameImage fs = sharp->render(m1, (s + 0.5) / samples * shutter - 0.5 * shutter);
+        for (std::size_t i = 0; i < mean.size(); ++i) mean[i] += fs.composite.pixels[i] / samples;
         for (std::size_t i = 0; i < mean.size(); i += 4) sharp_blue = std::max(sharp_blue, fs.composite.pixels[i + 2]);
         const LayerFrame& lt = fs.layers[1];
         for (int y = 0; y < lt.image.height; ++y)
             for (int x = 0; x < lt.image.width; ++x)
                 for (int c = 0; c < 4; ++c)
-                    top_mean[(static_cast<std::size_t>(y + lt.y) * f.width + (x + lt.x)) * 4 + c] += lt.image.at(x, y)[c] / 8.0;
+                    top_mean[(static_cast<std::size_t>(y + lt.y) * f.width + (x + lt.x)) * 4 + c] += lt.image.at(x, y)[c] / samples;
     }
     int ramp = 0;
     float worst_blue = 0.0f;
@@ -546,6 +549,24 @@ TEST(Renderer, MotionBlurCompositesEachSampleNotEachLayersMean) {
     ASSERT_EQ(ft.forward.size(), f.forward.size());
     EXPECT_EQ(std::memcmp(ft.forward.data(), f.forward.data(), f.forward.size() * sizeof(float)), 0);
     EXPECT_EQ(std::memcmp(ft.backward.data(), f.backward.data(), f.backward.size() * sizeof(float)), 0);
+    // So are the layer parts' (each over the part's union box, zero outside the sharp part).
+    for (std::size_t l = 0; l < f.layers.size(); ++l) {
+        const LayerFrame& b = f.layers[l];
+        const LayerFrame& s = ft.layers[l];
+        ASSERT_FALSE(b.forward.empty());
+        for (int y = 0; y < b.image.height; ++y)
+            for (int x = 0; x < b.image.width; ++x) {
+                const int sx = x + b.x - s.x, sy = y + b.y - s.y;
+                const bool in = sx >= 0 && sy >= 0 && sx < s.image.width && sy < s.image.height;
+                const std::size_t bi = static_cast<std::size_t>(y) * b.image.width + x;
+                const std::size_t si = in ? static_cast<std::size_t>(sy) * s.image.width + sx : 0;
+                for (int c = 0; c < 2; ++c) {
+                    ASSERT_EQ(b.forward[bi * 2 + c], in ? s.forward[si * 2 + c] : 0.0f) << l << " " << x << "," << y;
+                    ASSERT_EQ(b.backward[bi * 2 + c], in ? s.backward[si * 2 + c] : 0.0f) << l << " " << x << "," << y;
+                }
+            }
+    }
+    }
 }
 
 TEST(Renderer, FramesDoNotDependOnTheThreadCount) {
