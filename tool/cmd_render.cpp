@@ -157,12 +157,12 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     }
     const LayerStack& stack = in_output ? *in_output : scene.stack;
     const CardSet& cards = scene.cards;
-    // Frames: default one loop from the shot's start frame.
+    // Frames: default one loop (or a walk to its end pose) from the shot's start frame.
     const double fps = shot.fps;
-    const long loop_frames = motion_frame_count(motion.period, fps, motion.periodic);
+    const long motion_frames = motion_frame_count(motion.period, fps, motion.periodic);
     std::vector<int> frames;
     if (a.frames.empty()) {
-        for (long i = 0; i < loop_frames; ++i) frames.push_back(shot.start_frame + static_cast<int>(i));
+        for (long i = 0; i < motion_frames; ++i) frames.push_back(shot.start_frame + static_cast<int>(i));
     } else {
         Result<std::vector<long>> f = parse_frame_list(a.frames, "--frames", kMaxFrames);
         if (!f) return f.error();
@@ -174,23 +174,23 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     // plates still close, the motion runs 0.1 % faster or slower. (Frame k was at k / fps, so
     // the loop jumped at its wrap.)
     const bool periodic = motion.periodic;
-    const bool whole_loop = periodic && std::abs(motion.period * fps - static_cast<double>(loop_frames)) < 1e-6;
+    const bool whole_loop = periodic && std::abs(motion.period * fps - static_cast<double>(motion_frames)) < 1e-6;
     auto time_of_frame = [&](int frame) {
         long k = frame - shot.start_frame;
-        if (periodic) k = ((k % loop_frames) + loop_frames) % loop_frames;
+        if (periodic) k = ((k % motion_frames) + motion_frames) % motion_frames;
         return whole_loop || !periodic ? static_cast<double>(k) / fps
-                                       : static_cast<double>(k) * motion.period / static_cast<double>(loop_frames);
+                                       : static_cast<double>(k) * motion.period / static_cast<double>(motion_frames);
     };
     if (periodic && !whole_loop)
         info(g, "note: the loop of " + figure(motion.period, 6) + " s is " + figure(motion.period * fps, 6) + " frames at " +
-                    figure(fps, 6) + " fps: it is played in " + count(loop_frames, "frame", "frames") + " of 1/" +
-                    figure(static_cast<double>(loop_frames) / motion.period, 6) + " s, so that it closes" +
+                    figure(fps, 6) + " fps: it is played in " + count(motion_frames, "frame", "frames") + " of 1/" +
+                    figure(static_cast<double>(motion_frames) / motion.period, 6) + " s, so that it closes" +
                     (motion.source == "walk" ? std::string(" (a gait cycle's length follows its cadence)")
                                              : std::string(" (a loop.period of a whole number of frames keeps its pace)")));
     // A walk does not loop: frames before it or after it hold its first or last pose. Its last
     // frame, the first at or after its end, shows the end pose (motion_frame_count()).
     if (!periodic && motion.period > 0) {
-        const long last = loop_frames - 1;
+        const long last = motion_frames - 1;
         long before = 0, after = 0;
         for (int f : frames) {
             before += f < shot.start_frame;
@@ -296,7 +296,7 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
 
     render::RenderOptions ro;
     // The motion's time per plate: vectors (px per plate) and the shutter follow it.
-    ro.fps = periodic && !whole_loop ? static_cast<double>(loop_frames) / motion.period : fps;
+    ro.fps = periodic && !whole_loop ? static_cast<double>(motion_frames) / motion.period : fps;
     ro.layer_images = !po.single_part;
     ro.motion_vectors = po.motion_vectors;
     // A rest render has nothing to blur: the shot's shutter would draw the same frame N times.
@@ -321,7 +321,7 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     if (!stack.groups.empty()) po.layer_groups_json = layer_groups_json(stack).dump();
     // What these plates are made of, for --skip-existing (before the layers' pixels are freed).
     po.render_key = plate_render_key(render::input_key(shot.rig, stack, cards, ro), render::motion_key(motion),
-                                     shot.start_frame, periodic ? loop_frames : 0, cc->cache_id(), po);
+                                     shot.start_frame, periodic ? motion_frames : 0, cc->cache_id(), po);
     Result<render::Renderer> renderer = render::Renderer::create(shot.rig, stack, cards, ro);
     if (!renderer) {
         Error e = renderer.error();
@@ -551,7 +551,7 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
         if (name.empty()) name = shot.name;
         // Part of the loop (a farm chunk, a test range) is named by its range, so that chunks do
         // not overwrite one another's GIF or the whole loop's.
-        bool whole = static_cast<long>(frames.size()) == loop_frames;
+        bool whole = static_cast<long>(frames.size()) == motion_frames;
         for (std::size_t i = 0; whole && i < frames.size(); ++i) whole = frames[i] == shot.start_frame + static_cast<int>(i);
         if (!whole) {
             const auto [lo, hi] = std::minmax_element(frames.begin(), frames.end());
