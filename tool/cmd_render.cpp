@@ -571,109 +571,136 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
 }
 
 
+std::vector<std::string> add_plate_options(CLI::App* cmd, RenderRequest& r) {
+    std::vector<std::string> names;
+    auto put = [&](CLI::Option* o, const char* group) {
+        o->group(group);
+        names.push_back(o->get_name());
+        return o;
+    };
+    put(cmd->add_option("--frames", r.frames,
+                        "plates to render: 1001-1240, 1001-1240x2 or 1001,1005 (default: one loop from the start frame, or "
+                        "a walk to its end pose)"),
+        "Frames");
+    put(cmd->add_flag("--skip-existing", r.skip_existing,
+                      "keep plates that are already complete, valid and of this render's layout (parts, channels, half/float)"),
+        "Frames");
+    put(cmd->add_option("--memory-limit", r.memory_limit,
+                        "the most memory this render may use, e.g. 8GB or 1500MB (default: what the system has available); "
+                        "fewer frames render at once when -j of them would not fit")
+            ->transform(CLI::AsSizeValue(true)),
+        "Frames");
+    auto* half = put(cmd->add_flag("--half", r.half, "half-float colour channels (default)"), "Plates");
+    auto* flt = put(cmd->add_flag("--float", r.full_float, "32-bit float colour channels"), "Plates");
+    half->excludes(flt);
+    put(cmd->add_option("--compression", r.compression,
+                        "EXR codec: zip (default), zips (one row a block), piz, rle, none (lossless); dwaa, dwab (at "
+                        "--dwa-level), b44, b44a (half channels), pxr24 (lossy)")
+            ->check(CLI::IsMember(plate_compression_names())),
+        "Plates");
+    put(cmd->add_option("--dwa-level", r.dwa_level,
+                        "quantisation level of dwaa and dwab (default: the shot's outputs.dwa_level, else 45; higher is "
+                        "smaller and lossier)")
+            ->check(number_in(0.01, 1000)),
+        "Plates");
+    put(cmd->add_option("--zip-level", r.zip_level,
+                        "deflate level of zip, zips, dwaa and dwab, 1 (fastest) to 9 (smallest) (default: the shot's "
+                        "outputs.zip_level, else OpenEXR's 4); lossless, so the same pixels: level 1 writes the bamboo's "
+                        "plates in ~0.7 of the time, 6 % larger")
+            ->check(CLI::Range(1, 9)),
+        "Plates");
+    put(cmd->add_flag("--aces-container", r.aces_container,
+                      "ACES image containers (SMPTE ST 2065-4) for archive and ACES deliveries: ACES2065-1 (the OCIO "
+                      "aces_interchange role), R, G, B, A half, uncompressed, the composite only (or the shot's "
+                      "outputs.aces_container)"),
+        "Plates");
+    auto* single = put(cmd->add_flag("--single-part", r.single_part, "the composite only, no per-layer parts"), "Plates");
+    auto* no_mv = put(cmd->add_flag("--no-motion-vectors", r.no_motion_vectors, "leave out forward/backward motion vector channels"),
+                      "Plates");
+    put(cmd->add_flag("--layer-vectors", r.layer_vectors,
+                      "also write each layer part's own motion vectors (<layer>.forward.u ...), to vector-blur a part on its own")
+            ->excludes(single)
+            ->excludes(no_mv),
+        "Plates");
+    put(cmd->add_flag("--cryptomatte", r.cryptomatte,
+                      "Cryptomatte ID mattes of the layers in the composite part, 6 ranks a pixel (or the shot's "
+                      "outputs.cryptomatte): each layer's matte named <group path>/<layer name>"),
+        "Plates");
+    put(cmd->add_option("--cryptomatte-ranks", r.cryptomatte_ranks, "Cryptomatte ranks a pixel, 1 to 16 (implies --cryptomatte)")
+            ->check(CLI::Range(1, 16)),
+        "Plates");
+    put(cmd->add_option("--metadata", r.metadata,
+                        "NAME=VALUE: a string attribute in every plate header (repeatable; over the shot's outputs.metadata), "
+                        "e.g. --metadata studio:shot=sq010_sh020")
+            ->allow_extra_args(false)  // one NAME=VALUE an occurrence, never the shot after it
+            ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll),
+        "Plates");
+    put(cmd->add_option("--timecode", r.timecode,
+                        "the start frame's SMPTE time code in the plates, e.g. 01:00:00:00 (the edit's; HH:MM:SS;FF "
+                        "drop-frame), each later frame one more (or the shot's outputs.timecode; default: the frame number's)"),
+        "Plates");
+    put(cmd->add_flag("--drop-frame", r.drop_frame,
+                      "SMPTE drop-frame time code in the plates (29.97 and 59.94 fps; or the shot's outputs.drop_frame)"),
+        "Plates");
+    put(cmd->add_option("--shutter", r.shutter, "motion blur shutter angle in degrees (0 = none)")->check(number_in(0, 360)),
+        "Plates");
+    put(cmd->add_option("--shutter-samples", r.shutter_samples,
+                        "with --shutter: how many sharp frames over the shutter a blurred plate is the mean of (or the shot's "
+                        "outputs.shutter_samples; default 8; more for fast motion)")
+            ->check(CLI::Range(2, 256)),
+        "Plates");
+    put(cmd->add_option("--shutter-offset", r.shutter_offset,
+                        "with --shutter: where the shutter lies about each frame's time, -1 to 1: 0 centred (default), 1 opens "
+                        "at it, -1 closes at it (or the shot's outputs.shutter_offset)")
+            ->check(number_in(-1, 1)),
+        "Plates");
+    put(cmd->add_option("--overscan", r.overscan,
+                        "canvas px drawn beyond each canvas edge (data windows past the display window; or the shot's outputs.overscan)")
+            ->check(CLI::Range(0, 4096)),
+        "Plates");
+    put(cmd->add_option("--scale", r.scale, "output px per canvas px, for a proxy render (0.5: half size; vectors in the plate's px)")
+            ->check(number_in(0.01, 4)),
+        "Plates");
+    put(cmd->add_flag("--preview", r.preview, "also write display-referred PNGs (preview/ beside the plates)"), "Previews");
+    put(cmd->add_flag("--preview-gif", r.preview_gif,
+                      "also the previews as one looping animated GIF, preview/<plate name>.gif (implies --preview)"),
+        "Previews");
+    put(cmd->add_flag("--burn-in", r.burn_in,
+                      "the shot's name and frame number in a corner of every preview, never in the plates (implies "
+                      "--preview; or the shot's outputs.preview_burn_in)"),
+        "Previews");
+    put(cmd->add_option("--display", r.display,
+                        "the previews' OCIO display, over the shot's colour.display (with its default view unless --view)"),
+        "Previews");
+    put(cmd->add_option("--view", r.view, "the previews' OCIO view, over the shot's colour.view"), "Previews");
+    put(cmd->add_option("--look", r.look,
+                        "the previews' OCIO looks (\"show_lut\", \"a, -b\"), in place of the view's own, over the shot's colour.look"),
+        "Previews");
+    return names;
+}
+
 void add_render_command(CLI::App& app, GlobalOptions& g) {
     auto* cmd = app.add_subcommand("render", "render the shot under a motion into multi-part OpenEXR plates");
     add_set_option(cmd, g);
+    cmd->get_option("--set")->group("Shot");
     auto a = std::make_shared<RenderArgs>();
     cmd->add_option("shot", a->shot, "the shot file (*.shot.json)")->required();
     auto* motion_opt = cmd->add_option("--motion", a->motion,
-                                       "motion file (*.motion.json) from dyntex bake (default: the shot's outputs.motion, where bake writes it)");
-    cmd->add_option("--frames", a->request.frames, "frames: 1001-1240, 1001-1240x2 or 1001,1005 (default: one loop from the start frame)");
-    cmd->add_option("-o,--output", a->request.pattern, "plate path pattern with #### or %04d (default: the shot's outputs.plates)");
-    auto* rest = cmd->add_flag("--rest", a->rest, "render the rest pose (no motion needed)")->excludes(motion_opt);
-    auto* half = cmd->add_flag("--half", a->request.half, "half-float colour channels (default)");
-    auto* flt = cmd->add_flag("--float", a->request.full_float, "32-bit float colour channels");
-    half->excludes(flt);
-    cmd->add_option("--compression", a->request.compression,
-                    "EXR codec: zip (default), zips (one row a block), piz, rle, none (lossless); dwaa, dwab (at "
-                    "--dwa-level), b44, b44a (half channels), pxr24 (lossy)")
-        ->check(CLI::IsMember(plate_compression_names()));
-    cmd->add_flag("--aces-container", a->request.aces_container,
-                  "ACES image containers (SMPTE ST 2065-4) for archive and ACES deliveries: ACES2065-1 (the OCIO "
-                  "aces_interchange role), R, G, B, A half, uncompressed, the composite only (or the shot's "
-                  "outputs.aces_container)");
-    cmd->add_option("--metadata", a->request.metadata,
-                    "NAME=VALUE: a string attribute in every plate header (repeatable; over the shot's outputs.metadata), "
-                    "e.g. --metadata studio:shot=sq010_sh020")
-        ->allow_extra_args(false)  // one NAME=VALUE an occurrence, never the shot after it
-        ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
-    cmd->add_option("--dwa-level", a->request.dwa_level,
-                    "quantisation level of dwaa and dwab (default: the shot's outputs.dwa_level, else 45; higher is "
-                    "smaller and lossier)")
-        ->check(number_in(0.01, 1000));
-    cmd->add_option("--zip-level", a->request.zip_level,
-                    "deflate level of zip, zips, dwaa and dwab, 1 (fastest) to 9 (smallest) (default: the shot's "
-                    "outputs.zip_level, else OpenEXR's 4); lossless, so the same pixels: level 1 writes the bamboo's "
-                    "plates in ~0.7 of the time, 6 % larger")
-        ->check(CLI::Range(1, 9));
-    cmd->add_flag("--cryptomatte", a->request.cryptomatte,
-                  "Cryptomatte ID mattes of the layers in the composite part, 6 ranks a pixel (or the shot's "
-                  "outputs.cryptomatte): each layer's matte named <group path>/<layer name>");
-    cmd->add_option("--cryptomatte-ranks", a->request.cryptomatte_ranks,
-                    "Cryptomatte ranks a pixel, 1 to 16 (implies --cryptomatte)")
-        ->check(CLI::Range(1, 16));
-    auto* single = cmd->add_flag("--single-part", a->request.single_part, "the composite only, no per-layer parts");
-    auto* no_mv = cmd->add_flag("--no-motion-vectors", a->request.no_motion_vectors,
-                                "leave out forward/backward motion vector channels");
-    cmd->add_flag("--layer-vectors", a->request.layer_vectors,
-                  "also write each layer part's own motion vectors (<layer>.forward.u ...), to vector-blur a part on its own")
-        ->excludes(single)
-        ->excludes(no_mv);
-    cmd->add_option("--shutter", a->request.shutter, "motion blur shutter angle in degrees (0 = none)")->check(number_in(0, 360));
-    cmd->add_option("--shutter-samples", a->request.shutter_samples,
-                    "with --shutter: how many sharp frames over the shutter a blurred plate is the mean of (or the shot's "
-                    "outputs.shutter_samples; default 8; more for fast motion)")
-        ->check(CLI::Range(2, 256));
-    cmd->add_option("--shutter-offset", a->request.shutter_offset,
-                    "with --shutter: where the shutter lies about each frame's time, -1 to 1: 0 centred (default), 1 opens "
-                    "at it, -1 closes at it (or the shot's outputs.shutter_offset)")
-        ->check(number_in(-1, 1));
+                                       "motion file (*.motion.json) from dyntex bake (default: the shot's outputs.motion, where bake writes it)")
+                           ->group("Frames");
+    auto* rest = cmd->add_flag("--rest", a->rest, "render the rest pose (no motion needed)")->excludes(motion_opt)->group("Frames");
+    cmd->add_option("-o,--output", a->request.pattern, "plate path pattern with #### or %04d (default: the shot's outputs.plates)")
+        ->group("Frames");
+    cmd->add_flag("--dry-run", a->request.dry_run,
+                  "write nothing: print the frames this render would render as a --frames list (with --skip-existing, "
+                  "those whose plate is missing, damaged or of other inputs), and why on stderr")
+        ->group("Frames");
+    add_plate_options(cmd, a->request);
     // Nothing moves at rest: no blur and no vectors to write.
     for (const char* motion_only : {"--shutter", "--shutter-samples", "--shutter-offset", "--layer-vectors"})
         cmd->get_option(motion_only)->excludes(rest);
-    cmd->add_flag("--skip-existing", a->request.skip_existing, "keep plates that are already complete, valid and of this render's layout (parts, channels, half/float)");
-    cmd->add_flag("--dry-run", a->request.dry_run,
-                  "write nothing: print the frames this render would render as a --frames list (with --skip-existing, "
-                  "those whose plate is missing, damaged or of other inputs), and why on stderr");
-    cmd->add_flag("--preview", a->request.preview, "also write display-referred PNGs (preview/ beside the plates)");
-    cmd->add_option("--timecode", a->request.timecode,
-                    "the start frame's SMPTE time code in the plates, e.g. 01:00:00:00 (the edit's; HH:MM:SS;FF "
-                    "drop-frame), each later frame one more (or the shot's outputs.timecode; default: the frame number's)");
-    cmd->add_flag("--drop-frame", a->request.drop_frame,
-                  "SMPTE drop-frame time code in the plates (29.97 and 59.94 fps; or the shot's outputs.drop_frame)");
-    cmd->add_flag("--preview-gif", a->request.preview_gif,
-                  "also the previews as one looping animated GIF, preview/<plate name>.gif (implies --preview)");
-    cmd->add_option("--display", a->request.display,
-                    "the previews' OCIO display, over the shot's colour.display (with its default view unless --view)");
-    cmd->add_option("--view", a->request.view, "the previews' OCIO view, over the shot's colour.view");
-    cmd->add_option("--look", a->request.look,
-                    "the previews' OCIO looks (\"show_lut\", \"a, -b\"), in place of the view's own, over the shot's colour.look");
-    cmd->add_flag("--burn-in", a->request.burn_in,
-                  "the shot's name and frame number in a corner of every preview, never in the plates (implies "
-                  "--preview; or the shot's outputs.preview_burn_in)");
-    cmd->add_option("--overscan", a->request.overscan,
-                    "canvas px drawn beyond each canvas edge (data windows past the display window; or the shot's outputs.overscan)")
-        ->check(CLI::Range(0, 4096));
-    cmd->add_option("--scale", a->request.scale,
-                    "output px per canvas px, for a proxy render (0.5: half size; vectors in the plate's px)")
-        ->check(number_in(0.01, 4));
-    cmd->add_option("--memory-limit", a->request.memory_limit,
-                    "the most memory this render may use, e.g. 8GB or 1500MB (default: what the system has available); "
-                    "fewer frames render at once when -j of them would not fit")
-        ->transform(CLI::AsSizeValue(true));
-    cmd->add_option("--ocio-config", a->ocio_config, "OpenColorIO config (default: the shot's, $OCIO, then dyntex's own)");
-    // Some 30 options: --help lists them by what they are about.
-    const std::vector<std::pair<const char*, std::vector<const char*>>> groups = {
-        {"Shot", {"--set"}},
-        {"Frames", {"--motion", "--rest", "--frames", "--output", "--skip-existing", "--dry-run", "--memory-limit"}},
-        {"Plates", {"--half", "--float", "--compression", "--dwa-level", "--zip-level", "--aces-container", "--single-part",
-                    "--no-motion-vectors", "--layer-vectors", "--cryptomatte", "--cryptomatte-ranks", "--metadata",
-                    "--timecode", "--drop-frame", "--shutter", "--shutter-samples", "--shutter-offset", "--overscan", "--scale"}},
-        {"Previews", {"--preview", "--preview-gif", "--burn-in", "--display", "--view", "--look"}},
-        {"Colour", {"--ocio-config"}},
-    };
-    for (const auto& [group, names] : groups)
-        for (const char* name : names) cmd->get_option(name)->group(group);
+    cmd->add_option("--ocio-config", a->ocio_config, "OpenColorIO config (default: the shot's, $OCIO, then dyntex's own)")
+        ->group("Colour");
     cmd->callback([a, &g] { exit_status() = run_render(*a, g); });
 }
 

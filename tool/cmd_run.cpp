@@ -135,38 +135,18 @@ int run_shot(const RunArgs& a, const GlobalOptions& g) {
 void add_run_command(CLI::App& app, GlobalOptions& g) {
     auto* cmd = app.add_subcommand("run", "the whole job from one shot file: bake, motion file, EXR plates, glTF and USD");
     add_set_option(cmd, g);
+    cmd->get_option("--set")->group("Shot");
     auto a = std::make_shared<RunArgs>();
     cmd->add_option("shot", a->shot, "the shot file (*.shot.json)")->required();
-    cmd->add_option("--output-dir", a->output_dir, "folder for every output (default: the shot's outputs.directory)");
-    cmd->add_option("--frames", a->plates.frames, "plates to render: 1001-1240, 1001-1240x2 or 1001,1005 (default: one loop)");
-    cmd->add_option("--ocio-config", a->ocio_config, "OpenColorIO config (default: the shot's, $OCIO, then dyntex's own)");
-    auto* no_plates = cmd->add_flag("--no-plates", a->no_plates, "skip the EXR plates");
-    cmd->add_flag("--no-gltf", a->no_gltf, "skip the glTF export");
-    cmd->add_flag("--no-usd", a->no_usd, "skip the USD export");
-    cmd->add_flag("--preview", a->plates.preview, "also write display-referred PNG previews of the plates");
-    cmd->add_flag("--drop-frame", a->plates.drop_frame, "SMPTE drop-frame time code in the plates (29.97 and 59.94 fps; as render's)");
-    cmd->add_option("--timecode", a->plates.timecode, "the start frame's SMPTE time code in the plates (as render's)");
-    cmd->add_option("--overscan", a->plates.overscan, "canvas px the plates reach beyond each canvas edge (as render's)")
-        ->check(CLI::Range(0, 4096));
-    cmd->add_option("--metadata", a->plates.metadata, "NAME=VALUE: a string attribute in every plate header (as render's)")
-        ->allow_extra_args(false)
-        ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
-    cmd->add_option("--display", a->plates.display, "the previews' OCIO display (as render's)");
-    cmd->add_option("--view", a->plates.view, "the previews' OCIO view (as render's)");
-    cmd->add_option("--look", a->plates.look, "the previews' OCIO looks (as render's)");
-    cmd->add_flag("--cryptomatte", a->plates.cryptomatte, "Cryptomatte ID mattes of the layers in the plates (as render's)");
-    cmd->add_flag("--burn-in", a->plates.burn_in, "the shot's name and frame number on the previews (as render's)");
-    cmd->add_flag("--aces-container", a->plates.aces_container,
-                  "plates as ACES image containers (SMPTE ST 2065-4; as render's, or the shot's outputs.aces_container)");
-    cmd->add_flag("--preview-gif", a->plates.preview_gif, "also the previews as one looping animated GIF (preview/<plate name>.gif)");
-    cmd->add_flag("--skip-existing", a->plates.skip_existing, "keep plates that are already complete and valid");
-    cmd->add_option("--memory-limit", a->plates.memory_limit, "the most memory the render may use, e.g. 8GB (as render's)")
-        ->transform(CLI::AsSizeValue(true));
-    // The plates' options would do nothing without plates: a usage error, not a silent no-op.
-    for (const char* plate_option : {"--frames", "--preview", "--drop-frame", "--timecode", "--overscan", "--metadata",
-                                     "--display", "--view", "--look", "--cryptomatte", "--burn-in", "--aces-container",
-                                     "--preview-gif", "--skip-existing", "--memory-limit"})
-        cmd->get_option(plate_option)->excludes(no_plates);
+    cmd->add_option("--output-dir", a->output_dir, "folder for every output (default: the shot's outputs.directory)")->group("Outputs");
+    auto* no_plates = cmd->add_flag("--no-plates", a->no_plates, "skip the EXR plates")->group("Outputs");
+    cmd->add_flag("--no-gltf", a->no_gltf, "skip the glTF export")->group("Outputs");
+    cmd->add_flag("--no-usd", a->no_usd, "skip the USD export")->group("Outputs");
+    // The plates' options, as render takes them: they would do nothing without plates, so each is
+    // a usage error with --no-plates, not a silent no-op.
+    for (const std::string& plate_option : add_plate_options(cmd, a->plates)) cmd->get_option(plate_option)->excludes(no_plates);
+    cmd->add_option("--ocio-config", a->ocio_config, "OpenColorIO config (default: the shot's, $OCIO, then dyntex's own)")
+        ->group("Colour");
     cmd->callback([a, &g] { exit_status() = run_shot(*a, g); });
 }
 

@@ -65,6 +65,11 @@ struct RenderRequest {
     std::uint64_t memory_limit = 0;  ///< bytes the whole process may use (0 = what the system has available)
 };
 
+/// Registers on `cmd` the plate options that `render` and `run` share, from --frames to the
+/// previews' --look, into `r`, each in its --help group ("Frames", "Plates", "Previews");
+/// returns their names (run makes each exclude --no-plates).
+std::vector<std::string> add_plate_options(CLI::App* cmd, RenderRequest& r);
+
 /// What the previews are seen through: the OCIO display, view and looks.
 struct PreviewLook {
     std::string display, view, look;

@@ -242,7 +242,9 @@ TEST_F(Cli, BadUsageExitsTwo) {
              {"inspect p.1001.exr --motion m.motion.json",
               {"--motion: tells whether a motion file fits a shot; a plate is inspected on its own"}},
              {"run " + grass + " --no-plates --preview --output-dir out", {"--no-plates", "--preview", " excludes "}},
-             {"run " + grass + " --no-plates --frames 1001 --output-dir out", {"--no-plates", "--frames", " excludes "}}}) {
+             {"run " + grass + " --no-plates --frames 1001 --output-dir out", {"--no-plates", "--frames", " excludes "}},
+             {"run " + grass + " --no-plates --compression piz --output-dir out", {"--no-plates", "--compression", " excludes "}},
+             {"run " + grass + " --shutter 180 --shutter-samples 1 --output-dir out", {"--shutter-samples: Value 1 not in range 2 to 256"}}}) {
         const auto before = listing();
         const CommandResult r = run_tool(u.cmd, dir);
         EXPECT_EQ(r.status, 2) << u.cmd << ": " << r.output;
@@ -458,6 +460,25 @@ TEST_F(Cli, RunAgainKeepsItsOwnPlates) {
     EXPECT_EQ(bad_view.status, 2) << bad_view.output;
     EXPECT_NE(bad_view.output.find("--view Nope"), std::string::npos) << bad_view.output;
     EXPECT_EQ(bad_view.output.find("bake:"), std::string::npos) << bad_view.output;
+}
+
+// run takes every plate option render takes (add_plate_options()), and they reach its plates:
+// here a codec, float colour, the composite alone and a proxy scale, read back by exrheader.
+TEST_F(Cli, RunTakesRendersPlateOptions) {
+    const std::string shot = std::string(DYNTEX_SOURCE_DIR) + "/pipeline_examples/grass/grass.shot.json";
+    const CommandResult r = run_tool("-q run " + shot + short_grass_loop() +
+                                         " --output-dir out --frames 1001 --no-gltf --no-usd --compression piz --float"
+                                         " --single-part --scale 0.5",
+                                     dir);
+    ASSERT_EQ(r.status, 0) << r.output;
+    const fs::path plate = dir / "out" / "plates" / "grass.1001.exr";
+    const CommandResult header = run_shell("exrheader '" + plate.string() + "'");
+    ASSERT_EQ(header.status, 0) << header.output;
+    EXPECT_NE(header.output.find("compression (type compression): piz"), std::string::npos) << header.output;
+    EXPECT_NE(header.output.find("R, 32-bit floating-point"), std::string::npos) << header.output;
+    EXPECT_EQ(header.output.find("part 1:"), std::string::npos) << header.output;  // one part
+    // The proxy's display window is half the canvas's (grass: 1280 x 720).
+    EXPECT_NE(header.output.find("displayWindow (type box2i): (0 0) - (639 359)"), std::string::npos) << header.output;
 }
 
 // Group parameters out of any physical range (f0 of 1e300 Hz, tau0 of 1e300 s: the solve
