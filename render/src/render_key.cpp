@@ -106,11 +106,12 @@ std::uint64_t input_key(const RigData& rig, const LayerStack& stack, const CardS
 }
 
 std::uint64_t motion_key(const Motion& m) {
-    // Values, not bits: -0 and +0 move nothing differently, and a bake's rounding leaves some
-    // coefficients at -0 that the motion file's packed integers read back as +0. Hashed as +0,
-    // so `run`'s plates (rendered from the bake in memory) carry the key a `render` of the
-    // written motion file computes, and --skip-existing keeps them. The bytes hashed are those of
-    // before wherever no -0 occurs, so other keys are unchanged.
+    // Values, not bits: -0 and +0 move nothing differently, and the motion file's packed integers
+    // read a -0 back as +0. dyntex's own bake holds no -0 (its quantised coefficients are made
+    // +0), but a motion from another producer may, and then the plates rendered from it in memory
+    // must carry the key a `render` of its written file computes, for --skip-existing to keep
+    // them. Hashed as +0; the bytes hashed are those of before wherever no -0 occurs, so other
+    // keys are unchanged.
     auto plus_zero = [](double v) { return v == 0.0 ? 0.0 : v; };
     thread_local std::vector<std::complex<double>> harmonics;
     thread_local std::vector<double> samples;
