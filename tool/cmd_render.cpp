@@ -108,15 +108,12 @@ Result<PreviewLook> preview_look(const ShotData& shot, const ColourConfig& cc, c
 // px: the preview GIF's largest width (a quick look that a browser or chat plays at once).
 constexpr int kPreviewGifWidth = 640;
 
-Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest& a, const GlobalOptions& g, bool release_layers) {
-    const ShotData& shot = scene.shot;
-    const ColourConfig* cc = &scene.colour;
+Status plate_request_usable(const ShotData& shot, const ColourConfig& cc, const RenderRequest& a) {
+    if (Status st = preview_options_apply(shot, a); !st) return st;
     // An ACES container (SMPTE ST 2065-4) holds ACES2065-1 half RGB(A), uncompressed, and no
     // other channels: it sets the space, the codec and the layout, so asking for another on the
     // command line is a usage error. (The shot's own half/compression/parts are overridden.)
     const bool aces = a.aces_container || shot.outputs.aces_container;
-    if (Status st = preview_options_apply(shot, a); !st) return st;
-    std::string out_space = shot.output_space;
     if (aces) {
         std::string clash;
         if (a.full_float) clash = "--float";
@@ -129,10 +126,67 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
             return Error{"", "--aces-container",
                          "an ACES container (SMPTE ST 2065-4) is half RGBA, uncompressed, the composite only: not with " + clash,
                          2};
-        out_space = cc->space_name("aces_interchange");
-        if (out_space.empty())
-            return Error{cc->path(), "aces_interchange",
+        if (cc.space_name("aces_interchange").empty())
+            return Error{cc.path(), "aces_interchange",
                          "an ACES container holds ACES2065-1, and this OCIO config has no aces_interchange role naming it"};
+    }
+    Result<PlateCompression> comp =
+        parse_plate_compression(aces ? "none" : a.compression.empty() ? shot.outputs.compression : a.compression);
+    if (!comp) {
+        Error e = comp.error();
+        e.exit_code = a.compression.empty() ? 1 : 2;
+        if (a.compression.empty()) e.file = shot.shot_file;
+        return e;
+    }
+    // The level is a DWA codec's: asked for with another codec it would do nothing, so say so.
+    if (a.dwa_level > 0 && !is_dwa(comp.value()))
+        return Error{"", "--dwa-level", "applies to the dwaa and dwab compressions, not " + to_string(comp.value()), 2};
+    // Likewise the deflate level, which only the codecs that deflate read.
+    if (a.zip_level > 0 && !uses_zip_level(comp.value()))
+        return Error{"", "--zip-level", "applies to the zip, zips, dwaa and dwab compressions, not " + to_string(comp.value()), 2};
+    const bool drop_frame = a.drop_frame || shot.outputs.drop_frame;
+    if (drop_frame)
+        if (Status st = drop_frame_usable(shot.fps); !st) return st;
+    if (const std::string& tc = a.timecode.empty() ? shot.outputs.timecode : a.timecode; !tc.empty()) {
+        if (Result<long long> n = parse_timecode(tc, shot.fps, drop_frame); !n) {
+            if (a.timecode.empty()) return Error{shot.shot_file, "/outputs/timecode", n.error().message};
+            return Error{"", "--timecode " + tc, n.error().message, 2};
+        }
+    }
+    for (const auto& [name, value] : shot.outputs.metadata)
+        if (const std::string why = plate_attribute_problem(name); !why.empty())
+            return Error{shot.shot_file, "/outputs/metadata/" + name, why};
+    // The command line's over the shot's; one name given twice on it is a typo, not an order.
+    std::map<std::string, std::string> given;
+    for (const std::string& item : a.metadata) {
+        const std::size_t eq = item.find('=');
+        const std::string name = item.substr(0, eq);
+        if (eq == std::string::npos) return Error{"", "--metadata " + item, "give NAME=VALUE", 2};
+        if (const std::string why = plate_attribute_problem(name); !why.empty()) return Error{"", "--metadata " + item, why, 2};
+        if (const auto [it, fresh] = given.emplace(name, item); !fresh)
+            return Error{"", "--metadata " + item, "'" + name + "' is given twice (--metadata " + it->second + " before it)", 2};
+    }
+    // The samples and the offset are the blur's: asked for without a shutter they would do
+    // nothing, so say so. (A rest render has nothing to blur.)
+    const bool blurred = !a.rest && (a.shutter >= 0 ? a.shutter : shot.outputs.shutter_angle) > 0;
+    if (a.shutter_samples > 0 && !blurred)
+        return Error{"", "--shutter-samples", "applies to a motion-blurred render: give --shutter (or the shot's outputs.shutter_angle) above 0", 2};
+    if (a.shutter_offset >= -1 && !blurred)
+        return Error{"", "--shutter-offset", "applies to a motion-blurred render: give --shutter (or the shot's outputs.shutter_angle) above 0", 2};
+    if (!a.frames.empty())
+        if (Result<std::vector<long>> f = parse_frame_list(a.frames, "--frames", kMaxFrames); !f) return f.error();
+    return {};
+}
+
+Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest& a, const GlobalOptions& g, bool release_layers) {
+    const ShotData& shot = scene.shot;
+    const ColourConfig* cc = &scene.colour;
+    // The request's own problems first (run has checked them before its bake already).
+    if (Status st = plate_request_usable(shot, *cc, a); !st) return st;
+    const bool aces = a.aces_container || shot.outputs.aces_container;
+    std::string out_space = shot.output_space;
+    if (aces) {
+        out_space = cc->space_name("aces_interchange");  // there (plate_request_usable())
         info(g, "render: ACES containers (SMPTE ST 2065-4): " + out_space +
                     ", R, G, B, A half, uncompressed, the composite only, no motion vectors");
     }
@@ -164,9 +218,8 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     if (a.frames.empty()) {
         for (long i = 0; i < motion_frames; ++i) frames.push_back(shot.start_frame + static_cast<int>(i));
     } else {
-        Result<std::vector<long>> f = parse_frame_list(a.frames, "--frames", kMaxFrames);
-        if (!f) return f.error();
-        frames.assign(f->begin(), f->end());  // each an int (parse_frame_list)
+        const std::vector<long> f = parse_frame_list(a.frames, "--frames", kMaxFrames).value();  // usable (above)
+        frames.assign(f.begin(), f.end());  // each an int (parse_frame_list)
     }
     // A loop wraps by integer frame arithmetic, so frame first + N renders exactly frame first.
     // A period that is not a whole number of frames (10.01 s at 24 fps) is played in N =
@@ -209,22 +262,9 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
 
     PlateOptions po;
     po.half = aces || (a.full_float ? false : (a.half ? true : shot.outputs.half));
-    Result<PlateCompression> comp =
-        parse_plate_compression(aces ? "none" : a.compression.empty() ? shot.outputs.compression : a.compression);
-    if (!comp) {
-        Error e = comp.error();
-        e.exit_code = a.compression.empty() ? 1 : 2;
-        if (a.compression.empty()) e.file = shot.shot_file;
-        return e;
-    }
-    po.compression = comp.value();
-    // The level is a DWA codec's: asked for with another codec it would do nothing, so say so.
-    if (a.dwa_level > 0 && !is_dwa(po.compression))
-        return Error{"", "--dwa-level", "applies to the dwaa and dwab compressions, not " + to_string(po.compression), 2};
+    po.compression =
+        parse_plate_compression(aces ? "none" : a.compression.empty() ? shot.outputs.compression : a.compression).value();
     po.dwa_level = a.dwa_level > 0 ? static_cast<float>(a.dwa_level) : static_cast<float>(shot.outputs.dwa_level);
-    // Likewise the deflate level, which only the codecs that deflate read.
-    if (a.zip_level > 0 && !uses_zip_level(po.compression))
-        return Error{"", "--zip-level", "applies to the zip, zips, dwaa and dwab compressions, not " + to_string(po.compression), 2};
     po.zip_level = a.zip_level > 0 ? a.zip_level : shot.outputs.zip_level;
     po.single_part = aces || a.single_part || !shot.outputs.layer_parts;
     po.motion_vectors = !aces && !a.no_motion_vectors && shot.outputs.motion_vectors && !a.rest;
@@ -232,36 +272,17 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     po.layer_vectors = po.motion_vectors && !po.single_part && (a.layer_vectors || shot.outputs.layer_vectors);
     po.fps = fps;
     po.drop_frame = a.drop_frame || shot.outputs.drop_frame;
-    if (po.drop_frame)
-        if (Status st = drop_frame_usable(fps); !st) return st;
     // The edit's time code: the start frame's label, each later frame one more.
-    if (const std::string& tc = a.timecode.empty() ? shot.outputs.timecode : a.timecode; !tc.empty()) {
-        Result<long long> n = parse_timecode(tc, fps, po.drop_frame);
-        if (!n) {
-            if (a.timecode.empty()) return Error{shot.shot_file, "/outputs/timecode", n.error().message};
-            return Error{"", "--timecode " + tc, n.error().message, 2};
-        }
-        po.timecode_offset = n.value() - shot.start_frame;
-    }
+    if (const std::string& tc = a.timecode.empty() ? shot.outputs.timecode : a.timecode; !tc.empty())
+        po.timecode_offset = parse_timecode(tc, fps, po.drop_frame).value() - shot.start_frame;
     po.colour_space = out_space;
     if (Result<std::array<float, 8>> ch = cc->chromaticities(out_space)) po.chromaticities = ch.value();
     po.software = std::string("dyntex ") + DYNTEX_VERSION;
     // The pipeline's own attributes: the shot's, then --metadata NAME=VALUE over them.
-    for (const auto& [name, value] : shot.outputs.metadata) {
-        if (const std::string why = plate_attribute_problem(name); !why.empty())
-            return Error{shot.shot_file, "/outputs/metadata/" + name, why};
-        po.metadata[name] = value;
-    }
-    // The command line's over the shot's; one name given twice on it is a typo, not an order.
-    std::map<std::string, std::string> given;
+    for (const auto& [name, value] : shot.outputs.metadata) po.metadata[name] = value;
     for (const std::string& item : a.metadata) {
         const std::size_t eq = item.find('=');
-        const std::string name = item.substr(0, eq);
-        if (eq == std::string::npos) return Error{"", "--metadata " + item, "give NAME=VALUE", 2};
-        if (const std::string why = plate_attribute_problem(name); !why.empty()) return Error{"", "--metadata " + item, why, 2};
-        if (const auto [it, fresh] = given.emplace(name, item); !fresh)
-            return Error{"", "--metadata " + item, "'" + name + "' is given twice (--metadata " + it->second + " before it)", 2};
-        po.metadata[name] = item.substr(eq + 1);
+        po.metadata[item.substr(0, eq)] = item.substr(eq + 1);
     }
 
     // What the shot's outputs ask for and these plates cannot hold, because another setting (or
@@ -301,12 +322,7 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     ro.motion_vectors = po.motion_vectors;
     // A rest render has nothing to blur: the shot's shutter would draw the same frame N times.
     ro.shutter_angle_deg = a.rest ? 0.0 : a.shutter >= 0 ? a.shutter : shot.outputs.shutter_angle;
-    // The samples are the blur's: asked for without a shutter they would do nothing, so say so.
-    // A sharp render keeps the default count (its render key does not change with the shot's).
-    if (a.shutter_samples > 0 && !(ro.shutter_angle_deg > 0))
-        return Error{"", "--shutter-samples", "applies to a motion-blurred render: give --shutter (or the shot's outputs.shutter_angle) above 0", 2};
-    if (a.shutter_offset >= -1 && !(ro.shutter_angle_deg > 0))
-        return Error{"", "--shutter-offset", "applies to a motion-blurred render: give --shutter (or the shot's outputs.shutter_angle) above 0", 2};
+    // A sharp render keeps the default sample count (its render key does not change with the shot's).
     if (ro.shutter_angle_deg > 0) {
         ro.blur_samples = a.shutter_samples > 0 ? a.shutter_samples : shot.outputs.shutter_samples;
         ro.shutter_offset = a.shutter_offset >= -1 ? a.shutter_offset : shot.outputs.shutter_offset;

@@ -68,12 +68,10 @@ int run_shot(const RunArgs& a, const GlobalOptions& g) {
         !s)
         return report(s.error());
     ShotData& shot = scene.shot;
-    // A drop-frame time code at a rate that has none, before the bake (render checks again).
-    if (a.plates.drop_frame && !a.no_plates)
-        if (Status st = drop_frame_usable(shot.fps); !st) return report(st.error());
-    // Previews' display, view and looks before the bake, so a typo costs nothing (render checks again).
+    // The plates' options, and the previews' display, view and looks, before the bake, so a typo
+    // costs nothing and writes no motion file (render checks them again).
     if (!a.no_plates) {
-        if (Status st = preview_options_apply(shot, a.plates); !st) return report(st.error());
+        if (Status st = plate_request_usable(shot, scene.colour, a.plates); !st) return report(st.error());
         if (wants_previews(shot, a.plates))
             if (auto pl = preview_look(shot, scene.colour, a.plates, {}); !pl) return report(pl.error());
     }

@@ -84,6 +84,12 @@ Status preview_options_apply(const ShotData& shot, const RenderRequest& req);
 /// shot's error at /colour/..., or a usage error naming the option.
 Result<PreviewLook> preview_look(const ShotData& shot, const ColourConfig& cc, const RenderRequest& req, const std::string& from);
 
+/// The request's own problems, found from the shot and its colour config alone (no layers, no
+/// motion): a clash with an ACES container, a codec, level, time code, --metadata, shutter option
+/// or --frames list that cannot be, and the preview options. `run` checks them before it bakes,
+/// so a typo costs nothing and leaves no motion file; render_stage() checks them first.
+Status plate_request_usable(const ShotData& shot, const ColourConfig& cc, const RenderRequest& req);
+
 /// Renders `motion` into the shot's EXR plates (and PNG previews when asked). With
 /// `release_layers` the scene's layer pixels (and the file's flattened picture) are freed once
 /// the renderer holds its own textures: for a caller that needs them no more (`render`; `run`

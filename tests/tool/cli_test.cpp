@@ -244,7 +244,16 @@ TEST_F(Cli, BadUsageExitsTwo) {
              {"run " + grass + " --no-plates --preview --output-dir out", {"--no-plates", "--preview", " excludes "}},
              {"run " + grass + " --no-plates --frames 1001 --output-dir out", {"--no-plates", "--frames", " excludes "}},
              {"run " + grass + " --no-plates --compression piz --output-dir out", {"--no-plates", "--compression", " excludes "}},
-             {"run " + grass + " --shutter 180 --shutter-samples 1 --output-dir out", {"--shutter-samples: Value 1 not in range 2 to 256"}}}) {
+             {"run " + grass + " --shutter 180 --shutter-samples 1 --output-dir out", {"--shutter-samples: Value 1 not in range 2 to 256"}},
+             // The plates' options that only the shot can tell are wrong stop run before it bakes:
+             // no motion file is written (plate_request_usable()).
+             {"run " + grass + " --dwa-level 50 --output-dir out", {"--dwa-level: applies to the dwaa and dwab compressions, not zip"}},
+             {"run " + grass + " --zip-level 3 --compression piz --output-dir out", {"--zip-level: applies to the zip, zips"}},
+             {"run " + grass + " --frames 1001-1000 --output-dir out", {"--frames 1001-1000: '1001-1000' is an empty range"}},
+             {"run " + grass + " --shutter-offset 1 --output-dir out", {"--shutter-offset: applies to a motion-blurred render"}},
+             {"run " + grass + " --timecode 25:00:00:00 --output-dir out", {"--timecode 25:00:00:00"}},
+             {"run " + grass + " --metadata a=1 --metadata a=2 --output-dir out", {"'a' is given twice"}},
+             {"run " + grass + " --aces-container --float --output-dir out", {"--aces-container", "not with --float"}}}) {
         const auto before = listing();
         const CommandResult r = run_tool(u.cmd, dir);
         EXPECT_EQ(r.status, 2) << u.cmd << ": " << r.output;
