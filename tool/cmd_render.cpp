@@ -45,6 +45,12 @@ struct RenderArgs {
 // More frames than this in one render is a typo, not a shot.
 constexpr long kMaxFrames = 1000000;
 
+// The plates' shutter angle (degrees): the request's over the shot's. A rest render has nothing
+// to blur: the shot's shutter would draw the same frame N times.
+double shutter_angle_of(const ShotData& shot, const RenderRequest& a) {
+    return a.rest ? 0.0 : a.shutter >= 0 ? a.shutter : shot.outputs.shutter_angle;
+}
+
 int run_render(const RenderArgs& a, const GlobalOptions& g) {
     // Plates are OpenEXR: a pattern ending otherwise would name EXR files .png or .tif.
     if (const std::string& p = a.request.pattern; !p.empty()) {
@@ -167,8 +173,8 @@ Status plate_request_usable(const ShotData& shot, const ColourConfig& cc, const 
             return Error{"", "--metadata " + item, "'" + name + "' is given twice (--metadata " + it->second + " before it)", 2};
     }
     // The samples and the offset are the blur's: asked for without a shutter they would do
-    // nothing, so say so. (A rest render has nothing to blur.)
-    const bool blurred = !a.rest && (a.shutter >= 0 ? a.shutter : shot.outputs.shutter_angle) > 0;
+    // nothing, so say so.
+    const bool blurred = shutter_angle_of(shot, a) > 0;
     if (a.shutter_samples > 0 && !blurred)
         return Error{"", "--shutter-samples", "applies to a motion-blurred render: give --shutter (or the shot's outputs.shutter_angle) above 0", 2};
     if (a.shutter_offset >= -1 && !blurred)
@@ -320,8 +326,7 @@ Status render_stage(ShotScene& scene, const Motion& motion, const RenderRequest&
     ro.fps = periodic && !whole_loop ? static_cast<double>(motion_frames) / motion.period : fps;
     ro.layer_images = !po.single_part;
     ro.motion_vectors = po.motion_vectors;
-    // A rest render has nothing to blur: the shot's shutter would draw the same frame N times.
-    ro.shutter_angle_deg = a.rest ? 0.0 : a.shutter >= 0 ? a.shutter : shot.outputs.shutter_angle;
+    ro.shutter_angle_deg = shutter_angle_of(shot, a);
     // A sharp render keeps the default sample count (its render key does not change with the shot's).
     if (ro.shutter_angle_deg > 0) {
         ro.blur_samples = a.shutter_samples > 0 ? a.shutter_samples : shot.outputs.shutter_samples;
